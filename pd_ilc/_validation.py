@@ -1,0 +1,109 @@
+"""Input checks shared by the public classes (private)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ConfigError, NonFiniteError, ShapeError
+
+FloatArray = NDArray[np.float64]
+
+
+def frozen(array: FloatArray) -> FloatArray:
+    """Return ``array`` marked read-only (it must be owned, not a caller's array)."""
+    array.setflags(write=False)
+    return array
+
+
+def as_float_array(value: ArrayLike, name: str) -> FloatArray:
+    """Convert to a float64 array (a copy), raising :class:`ConfigError` if impossible."""
+    try:
+        array = np.array(value, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"{name} must be numeric, got {value!r} ({type(value).__name__})",
+            name=name,
+            value=value,
+        ) from exc
+    return array
+
+
+def check_finite(array: FloatArray, name: str) -> FloatArray:
+    """Raise :class:`NonFiniteError` naming the first non-finite entry of ``array``."""
+    bad = ~np.isfinite(array)
+    if bad.any():
+        index = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise NonFiniteError(
+            f"{name} holds a non-finite value {array[index]!r} at index {index}; "
+            "every input must be finite (check the data that produced it)",
+            name=name,
+            value=array[index],
+        )
+    return array
+
+
+def check_shape(array: FloatArray, shape: tuple[int | None, ...], name: str) -> FloatArray:
+    """Raise :class:`ShapeError` unless ``array.shape`` matches ``shape`` (None = any)."""
+    ok = array.ndim == len(shape) and all(
+        want is None or want == got for want, got in zip(shape, array.shape, strict=False)
+    )
+    if not ok:
+        pretty = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
+        raise ShapeError(
+            f"{name} has shape {array.shape}, expected {pretty}",
+            name=name,
+            value=array.shape,
+        )
+    return array
+
+
+def as_gain_matrix(value: ArrayLike, nv: int, name: str) -> FloatArray:
+    """Turn a scalar, a vector of nv or an (nv, nv) matrix into a checked gain matrix.
+
+    The matrix must be symmetric positive definite, as the paper requires of Kp0 and Kd0.
+
+    Returns:
+        (nv, nv) read-only array.
+    """
+    array = check_finite(as_float_array(value, name), name)
+    if array.ndim == 0:
+        matrix = float(array) * np.eye(nv)
+    elif array.ndim == 1:
+        check_shape(array, (nv,), name)
+        matrix = np.diag(array)
+    else:
+        matrix = check_shape(array, (nv, nv), name)
+    if not np.allclose(matrix, matrix.T, rtol=1e-12, atol=1e-12):
+        raise ConfigError(
+            f"{name} must be symmetric, got {matrix.tolist()}; give a scalar, a vector of "
+            f"{nv} diagonal entries or a symmetric matrix",
+            name=name,
+            value=matrix,
+        )
+    eig_min = float(np.linalg.eigvalsh(matrix).min())
+    if eig_min <= 0.0:
+        raise ConfigError(
+            f"{name} must be positive definite, but its smallest eigenvalue is {eig_min:g} "
+            f"(value {matrix.tolist()}); use positive gains",
+            name=name,
+            value=matrix,
+        )
+    return frozen(np.array(matrix, dtype=np.float64))
+
+
+def positive_float(value: Any, name: str) -> float:
+    """Return ``value`` as a float if it is finite and > 0, else raise ConfigError."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"{name} must be a number, got {value!r}", name=name, value=value
+        ) from exc
+    if not np.isfinite(number) or number <= 0.0:
+        raise ConfigError(
+            f"{name} must be a finite positive number, got {value!r}", name=name, value=value
+        )
+    return number

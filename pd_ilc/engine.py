@@ -1,0 +1,151 @@
+"""The ILC engine: run J trials of a learning law on a robot and return the history."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ._validation import frozen, positive_float
+from .disturbance import Disturbance, NoDisturbance
+from .errors import ConfigError, DivergenceError
+from .history import History, TrialRecord, package_version
+from .laws import LearningLaw
+from .robot import RobotModel
+from .simulate import Rodas3, TrialResult, simulate_trial, time_grid
+from .trajectory import Trajectory, sample
+
+#: Called after each trial with (trial index, number of trials, the record).
+ProgressCallback = Callable[[int, int, TrialRecord], None]
+
+
+def run_ilc(
+    robot: RobotModel,
+    trajectory: Trajectory,
+    law: LearningLaw,
+    *,
+    n_trials: int = 6,
+    duration: float = 5.0,
+    dt: float = 1e-3,
+    disturbance: Disturbance | None = None,
+    initial_state: tuple[Any, Any] | None = None,
+    integrator: Rodas3 | None = None,
+    name: str | None = None,
+    progress: ProgressCallback | None = None,
+) -> History:
+    """Run ``n_trials`` trials of ``law`` and return the history.
+
+    Args:
+        robot: the plant.
+        trajectory: the desired motion qd(t), repeated in every trial.
+        law: the learning law (gains per trial, feedforward from the previous trial).
+        n_trials: number of trials J; trials are j = 0 .. J-1 (the paper's six: 0..5).
+        duration: trial length tf [s].
+        dt: output grid step [s] (the feedforward is stored and replayed on it).
+        disturbance: repeatable Ta(t); default none.
+        initial_state: (q0, dq0) each (nv,), the same in every trial; default on the
+            trajectory (the paper's assumption 2).
+        integrator: simulator settings; default :class:`~pd_ilc.simulate.Rodas3` ().
+        name: case name in the history; default the law's name.
+        progress: optional callback after each trial (for progress bars; the engine
+            itself never prints).
+
+    Returns:
+        The :class:`~pd_ilc.history.History` of all trials.
+
+    Raises:
+        ConfigError: bad settings (the message names them).
+        DivergenceError: a trial diverged; ``.trial`` says which.
+    """
+    if int(n_trials) != n_trials or n_trials < 1:
+        raise ConfigError(
+            f"n_trials must be a positive integer, got {n_trials!r}",
+            name="n_trials",
+            value=n_trials,
+        )
+    n_trials = int(n_trials)
+    positive_float(duration, "duration")
+    t = time_grid(duration, dt)
+    nv = robot.nv
+    law.check(n_trials, nv)
+    settings = integrator if integrator is not None else Rodas3()
+    dist = disturbance if disturbance is not None else NoDisturbance(nv)
+    reference = sample(trajectory, t, nv=nv)
+
+    records: list[TrialRecord] = []
+    previous: TrialResult | None = None
+    for j in range(n_trials):
+        gains = law.gains(j, nv)
+        feedforward = law.feedforward(j, previous, t.size, nv)
+        try:
+            result = simulate_trial(
+                robot,
+                trajectory,
+                t=t,
+                kp=gains.kp,
+                kd=gains.kd,
+                feedforward=feedforward,
+                disturbance=dist,
+                initial_state=initial_state,
+                integrator=settings,
+            )
+        except DivergenceError as exc:
+            raise DivergenceError(
+                f"trial {j} (beta = {gains.beta:g}): {exc}",
+                cause=exc.cause,
+                time=exc.time,
+                trial=j,
+            ) from exc
+        record = TrialRecord(
+            index=j,
+            beta=gains.beta,
+            kp=gains.kp,
+            kd=gains.kd,
+            feedforward=frozen(np.array(feedforward)),
+            result=result,
+        )
+        records.append(record)
+        previous = result
+        if progress is not None:
+            progress(j, n_trials, record)
+
+    metadata = {
+        "robot": {"name": robot.name, "source": robot.source, "nv": nv},
+        "law": law.describe(),
+        "integrator": settings.describe(),
+        "dt": dt,
+        "duration": duration,
+        "n_trials": n_trials,
+        "trajectory": describe(trajectory),
+        "disturbance": describe(dist),
+        "initial_state": None
+        if initial_state is None
+        else [np.asarray(x, float).tolist() for x in initial_state],
+        "pd_ilc_version": package_version(),
+    }
+    return History(
+        name=name or law.name,
+        trials=tuple(records),
+        qd=reference.q,
+        dqd=reference.dq,
+        joint_names=robot.joint_names,
+        metadata=metadata,
+    )
+
+
+def describe(obj: object) -> dict[str, Any] | str:
+    """A JSON-able description of a trajectory or disturbance (dataclass fields or repr)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        out: dict[str, Any] = {"type": type(obj).__name__}
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            if isinstance(value, np.ndarray):
+                out[f.name] = value.tolist()
+            elif isinstance(value, (int, float, str, bool)) or value is None:
+                out[f.name] = value
+            else:
+                out[f.name] = repr(value)
+        return out
+    return repr(obj)
