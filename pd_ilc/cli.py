@@ -109,7 +109,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     case = paper_case(args.variant, n_trials=args.trials, dt=args.dt)
     print(
         f"pd-ilc {__version__}: paper Section 5, variant {args.variant!r}, "
-        f"{case.n_trials} trials of {case.duration:g} s, dt = {case.dt:g} s, Kp0 = Kd0 = {case.gain:g} I",
+        f"{case.n_trials} trials of {case.duration:g} s, dt = {case.dt:g} s, "
+        f"Kp0 = Kd0 = {case.gain:g} I",
         flush=True,
     )
     result = run_paper(
