@@ -9,16 +9,19 @@ from typing import Any
 import numpy as np
 
 from ._validation import frozen, positive_float
-from .disturbance import Disturbance, NoDisturbance
+from .disturbance import Disturbance, NoDisturbance, for_trial
 from .errors import ConfigError, DivergenceError
 from .history import History, TrialRecord, package_version
 from .laws import LearningLaw
+from .noise import MeasurementNoise
 from .robot import RobotModel
 from .simulate import Rodas3, TrialResult, simulate_trial, time_grid
 from .trajectory import Trajectory, sample
 
 #: Called after each trial with (trial index, number of trials, the record).
 ProgressCallback = Callable[[int, int, TrialRecord], None]
+#: The plant of each trial: one robot for all, or a function of the trial index.
+PlantSchedule = RobotModel | Callable[[int], RobotModel]
 
 
 def run_ilc(
@@ -34,6 +37,9 @@ def run_ilc(
     integrator: Rodas3 | None = None,
     name: str | None = None,
     progress: ProgressCallback | None = None,
+    plant: PlantSchedule | None = None,
+    measurement_noise: MeasurementNoise | None = None,
+    torque_limit: Any = None,
 ) -> History:
     """Run ``n_trials`` trials of ``law`` and return the history.
 
@@ -44,13 +50,21 @@ def run_ilc(
         n_trials: number of trials J; trials are j = 0 .. J-1 (the paper's six: 0..5).
         duration: trial length tf [s].
         dt: output grid step [s] (the feedforward is stored and replayed on it).
-        disturbance: repeatable Ta(t); default none.
+        disturbance: Ta(t); default none. A disturbance with a ``for_trial(j)`` method
+            (e.g. :class:`~pd_ilc.disturbance.RandomDisturbance`) acts with its own
+            realisation in each trial (non-repeatable); any other is the same in every
+            trial (repeatable).
         initial_state: (q0, dq0) each (nv,), the same in every trial; default on the
             trajectory (the paper's assumption 2).
         integrator: simulator settings; default :class:`~pd_ilc.simulate.Rodas3` ().
         name: case name in the history; default the law's name.
         progress: optional callback after each trial (for progress bars; the engine
             itself never prints).
+        plant: the simulated robot when it differs from ``robot`` (model error, a
+            payload): one RobotModel, or a function of the trial index (a payload that
+            changes between trials). It must have robot's degrees of freedom.
+        measurement_noise: noise on the q, q' the controller sees, per trial.
+        torque_limit: (nv,) saturation of the applied torque [N m]; default none.
 
     Returns:
         The :class:`~pd_ilc.history.History` of all trials.
@@ -73,23 +87,27 @@ def run_ilc(
     settings = integrator if integrator is not None else Rodas3()
     dist = disturbance if disturbance is not None else NoDisturbance(nv)
     reference = sample(trajectory, t, nv=nv)
+    plant_of = _plant_schedule(robot, plant)
 
     records: list[TrialRecord] = []
     previous: TrialResult | None = None
     for j in range(n_trials):
         gains = law.gains(j, nv)
         feedforward = law.feedforward(j, previous, t.size, nv)
+        noise = None if measurement_noise is None else measurement_noise.sample(j, t, nv)
         try:
             result = simulate_trial(
-                robot,
+                plant_of(j),
                 trajectory,
                 t=t,
                 kp=gains.kp,
                 kd=gains.kd,
                 feedforward=feedforward,
-                disturbance=dist,
+                disturbance=for_trial(dist, j),
                 initial_state=initial_state,
                 integrator=settings,
+                torque_limit=torque_limit,
+                measurement_noise=noise,
             )
         except DivergenceError as exc:
             raise DivergenceError(
@@ -120,6 +138,9 @@ def run_ilc(
         "n_trials": n_trials,
         "trajectory": describe(trajectory),
         "disturbance": describe(dist),
+        "plant": "nominal" if plant is None else describe(plant),
+        "measurement_noise": None if measurement_noise is None else describe(measurement_noise),
+        "torque_limit": None if torque_limit is None else np.asarray(torque_limit, float).tolist(),
         "initial_state": None
         if initial_state is None
         else [np.asarray(x, float).tolist() for x in initial_state],
@@ -149,3 +170,33 @@ def describe(obj: object) -> dict[str, Any] | str:
                 out[f.name] = repr(value)
         return out
     return repr(obj)
+
+
+def _plant_schedule(robot: RobotModel, plant: PlantSchedule | None) -> Callable[[int], RobotModel]:
+    """Normalise the plant argument to a checked function of the trial index."""
+    if plant is None:
+        return lambda j: robot
+    if isinstance(plant, RobotModel):
+        fixed = plant
+        schedule: Callable[[int], RobotModel] = lambda j: fixed  # noqa: E731
+    elif callable(plant):
+        schedule = plant
+    else:
+        raise ConfigError(
+            f"plant must be a RobotModel or a function of the trial index, got {plant!r}",
+            name="plant",
+            value=plant,
+        )
+
+    def checked(j: int) -> RobotModel:
+        model = schedule(j)
+        if not isinstance(model, RobotModel) or model.nv != robot.nv:
+            raise ConfigError(
+                f"the plant of trial {j} must be a RobotModel with {robot.nv} degrees of "
+                f"freedom like the nominal robot, got {model!r}",
+                name="plant",
+                value=model,
+            )
+        return model
+
+    return checked

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ._validation import (
     FloatArray,
@@ -97,12 +98,15 @@ class TrialResult:
         t: (n_steps,) [s].
         q: (n_steps, nv) joint coordinates [rad].
         dq: (n_steps, nv) velocities [rad/s].
-        e: (n_steps, nv) position error qd - q [rad].
-        de: (n_steps, nv) velocity error qd' - q' [rad/s].
-        torque: (n_steps, nv) applied torque T = Kp e + Kd e' + Tff [N m] (before the
-            disturbance), to be replayed by the next trial.
+        e: (n_steps, nv) true position error qd - q [rad].
+        de: (n_steps, nv) true velocity error qd' - q' [rad/s].
+        torque: (n_steps, nv) applied torque [N m] (before the disturbance):
+            T = sat(Kp e_m + Kd e_m' + Tff), with e_m the *measured* error, to be replayed
+            by the next trial.
         n_steps_taken: integrator steps, counting sub-steps of halved intervals.
         max_error_ratio: largest accepted local error estimate over its tolerance (<= 1).
+        q_noise: (n_steps, nv) measurement noise on q the controller saw [rad], or None.
+        dq_noise: (n_steps, nv) measurement noise on q' [rad/s], or None.
     """
 
     t: FloatArray
@@ -113,6 +117,18 @@ class TrialResult:
     torque: FloatArray
     n_steps_taken: int
     max_error_ratio: float
+    q_noise: FloatArray | None = None
+    dq_noise: FloatArray | None = None
+
+    @property
+    def e_measured(self) -> FloatArray:
+        """(n_steps, nv) the position error as measured: qd - (q + noise) [rad]."""
+        return self.e if self.q_noise is None else self.e - self.q_noise
+
+    @property
+    def de_measured(self) -> FloatArray:
+        """(n_steps, nv) the velocity error as measured [rad/s]."""
+        return self.de if self.dq_noise is None else self.de - self.dq_noise
 
 
 def time_grid(duration: float, dt: float) -> FloatArray:
@@ -131,52 +147,88 @@ def time_grid(duration: float, dt: float) -> FloatArray:
 
 
 class _Forcing:
-    """Everything in the closed loop that depends on time only, with lazy refinement."""
+    """Everything in the closed loop that depends on time only, with lazy refinement.
+
+    The commanded torque is ``c(t) - Kp q - Kd q'`` with the exogenous part
+    ``c = Kp qd + Kd qd' + g`` and ``g = Tff - Kp n_q - Kd n_q'`` known on the grid
+    (feedforward and measurement noise, replayed by linear interpolation).
+    """
 
     def __init__(
         self,
         trajectory: Trajectory,
         disturbance: Disturbance,
         t: FloatArray,
-        feedforward: FloatArray,
+        grid_torque: FloatArray,
         kp: FloatArray,
         kd: FloatArray,
     ) -> None:
         self.trajectory = trajectory
         self.disturbance = disturbance
+        self.nv = kp.shape[0]
         self.t = t
-        self.feedforward = feedforward
+        self.g = grid_torque
         self.kp, self.kd = kp, kd
-        ref = sample(trajectory, t, nv=kp.shape[0])
+        ref = sample(trajectory, t, nv=self.nv)
         self.qd, self.dqd = ref.q, ref.dq
-        dist = self._disturbance(t)
-        # u(t) = Kp qd + Kd qd' + Tff - Ta : the exogenous part of the torque.
-        self.u = ref.q @ kp.T + ref.dq @ kd.T + feedforward - dist
-        # du/dt without the feedforward slope (that one is added per interval).
-        self.du_smooth = ref.dq @ kp.T + ref.ddq @ kd.T - self._disturbance_rate(t)
+        self.c = ref.q @ kp.T + ref.dq @ kd.T + grid_torque
+        # dc/dt without the slope of g (that one is constant per interval, added per step).
+        self.dc_smooth = ref.dq @ kp.T + ref.ddq @ kd.T
+        self.ta = self._disturbance(t)
+        self.dta = self._disturbance_rate(t)
 
     def _disturbance(self, t: FloatArray) -> FloatArray:
         value = np.asarray(self.disturbance.evaluate(t), dtype=np.float64)
-        check_shape(value, (t.size, self.kp.shape[0]), "disturbance(t)")
+        check_shape(value, (t.size, self.nv), "disturbance(t)")
         check_finite(value, "disturbance(t)")
         return value
 
     def _disturbance_rate(self, t: FloatArray) -> FloatArray:
         if isinstance(self.disturbance, NoDisturbance):
-            return np.zeros((t.size, self.kp.shape[0]))
+            return np.zeros((t.size, self.nv))
         eps = 1e-6
         return (self._disturbance(t + eps) - self._disturbance(t - eps)) / (2 * eps)
 
-    def at(
-        self, time: float, k: int, fraction: float
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """qd, qd', u, du/dt (smooth part) at ``time`` = t_k + fraction (t_k+1 - t_k)."""
+    def slope(self, k: int) -> FloatArray:
+        """D g/dt on grid interval k (g is linear there)."""
+        return (self.g[k + 1] - self.g[k]) / (self.t[k + 1] - self.t[k])
+
+    def at(self, time: float, k: int, fraction: float) -> _Point:
+        """The forcing at ``time`` = t_k + fraction (t_k+1 - t_k) (for halved intervals)."""
         tt = np.array([time])
-        ref = sample(self.trajectory, tt, nv=self.kp.shape[0])
-        tff = (1.0 - fraction) * self.feedforward[k] + fraction * self.feedforward[k + 1]
-        u = self.kp @ ref.q[0] + self.kd @ ref.dq[0] + tff - self._disturbance(tt)[0]
-        du = self.kp @ ref.dq[0] + self.kd @ ref.ddq[0] - self._disturbance_rate(tt)[0]
-        return ref.q[0], ref.dq[0], u, du
+        ref = sample(self.trajectory, tt, nv=self.nv)
+        g = (1.0 - fraction) * self.g[k] + fraction * self.g[k + 1]
+        return _Point(
+            c=self.kp @ ref.q[0] + self.kd @ ref.dq[0] + g,
+            dc=self.kp @ ref.dq[0] + self.kd @ ref.ddq[0] + self.slope(k),
+            ta=self._disturbance(tt)[0],
+            dta=self._disturbance_rate(tt)[0],
+        )
+
+    def grid_point(self, k: int, interval: int) -> _Point:
+        """The forcing at grid point k, with the slope of g on grid interval ``interval``."""
+        return _Point(
+            c=self.c[k],
+            dc=self.dc_smooth[k] + self.slope(interval),
+            ta=self.ta[k],
+            dta=self.dta[k],
+        )
+
+
+@dataclass(frozen=True)
+class _Point:
+    """The exogenous inputs at one time: c, dc/dt [N m, N m/s]; Ta, dTa/dt."""
+
+    c: FloatArray
+    dc: FloatArray
+    ta: FloatArray
+    dta: FloatArray
+
+
+def _grid_input(value: ArrayLike | None, n: int, nv: int, name: str) -> FloatArray | None:
+    if value is None:
+        return None
+    return check_finite(check_shape(as_float_array(value, name), (n, nv), name), name)
 
 
 def simulate_trial(
@@ -184,25 +236,32 @@ def simulate_trial(
     trajectory: Trajectory,
     *,
     t: FloatArray,
-    kp: FloatArray,
-    kd: FloatArray,
-    feedforward: FloatArray | None = None,
+    kp: ArrayLike,
+    kd: ArrayLike,
+    feedforward: ArrayLike | None = None,
     disturbance: Disturbance | None = None,
-    initial_state: tuple[FloatArray, FloatArray] | None = None,
+    initial_state: tuple[ArrayLike, ArrayLike] | None = None,
     integrator: Rodas3 | None = None,
+    torque_limit: ArrayLike | None = None,
+    measurement_noise: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> TrialResult:
     """Simulate one trial of the PD-feedback + feedforward closed loop.
 
     Args:
         robot: the plant (its Pinocchio model gives the dynamics).
         trajectory: the desired motion qd(t).
-        t: (n_steps,) output grid [s], uniform, starting anywhere.
+        t: (n_steps,) output grid [s], increasing, starting anywhere.
         kp: (nv, nv) position gain [N m/rad] (scalars and vectors are accepted too).
         kd: (nv, nv) velocity gain [N m s/rad].
         feedforward: (n_steps, nv) torque Tff on the grid [N m]; default zeros.
         disturbance: Ta(t); default none.
         initial_state: (q0, dq0), each (nv,); default on the trajectory (qd(0), qd'(0)).
         integrator: settings; default :class:`Rodas3` ().
+        torque_limit: (nv,) symmetric saturation of the applied torque [N m], e.g. the
+            URDF's ``robot.effort_limit``; default none.
+        measurement_noise: (q_noise, dq_noise), each (n_steps, nv) [rad, rad/s], added to
+            what the controller measures (linearly interpolated between samples); the
+            recorded errors ``e``, ``de`` stay the true ones.
 
     Returns:
         The recorded trial.
@@ -222,13 +281,24 @@ def simulate_trial(
     Kp = as_gain_matrix(kp, nv, "kp")
     Kd = as_gain_matrix(kd, nv, "kd")
     n = grid.size
-    if feedforward is None:
-        tff = np.zeros((n, nv))
-    else:
-        tff = check_finite(
-            check_shape(as_float_array(feedforward, "feedforward"), (n, nv), "feedforward"),
-            "feedforward",
+    tff = _grid_input(feedforward, n, nv, "feedforward")
+    tff = np.zeros((n, nv)) if tff is None else tff
+    q_noise = dq_noise = None
+    if measurement_noise is not None:
+        q_noise = _grid_input(measurement_noise[0], n, nv, "q_noise")
+        dq_noise = _grid_input(measurement_noise[1], n, nv, "dq_noise")
+    limit = None
+    if torque_limit is not None:
+        limit = check_finite(
+            check_shape(as_float_array(torque_limit, "torque_limit"), (nv,), "torque_limit"),
+            "torque_limit",
         )
+        if np.any(limit <= 0):
+            raise ConfigError(
+                f"torque_limit must be positive for every joint, got {limit.tolist()}",
+                name="torque_limit",
+                value=limit,
+            )
     dist = disturbance if disturbance is not None else NoDisturbance(nv)
     if dist.nv != nv:
         raise ShapeError(
@@ -236,7 +306,10 @@ def simulate_trial(
             name="disturbance",
             value=dist.nv,
         )
-    forcing = _Forcing(trajectory, dist, grid, tff, Kp, Kd)
+    grid_torque = tff.copy()
+    if q_noise is not None and dq_noise is not None:
+        grid_torque -= q_noise @ Kp.T + dq_noise @ Kd.T
+    forcing = _Forcing(trajectory, dist, grid, grid_torque, Kp, Kd)
     if initial_state is None:
         q0, v0 = forcing.qd[0].copy(), forcing.dqd[0].copy()
     else:
@@ -245,15 +318,14 @@ def simulate_trial(
             check_shape(as_float_array(initial_state[1], "dq0"), (nv,), "dq0"), "dq0"
         )
 
-    stepper = _Stepper(robot, Kp, Kd, settings)
+    stepper = _Stepper(robot, Kp, Kd, limit, settings)
     y = np.concatenate([q0, v0])
     states = np.empty((n, 2 * nv))
     states[0] = y
     for k in range(n - 1):
-        u0, u1 = forcing.u[k], forcing.u[k + 1]
-        h = grid[k + 1] - grid[k]
-        du = forcing.du_smooth[k] + (tff[k + 1] - tff[k]) / h
-        y = stepper.interval(grid[k], h, y, u0, u1, du, forcing, k, depth=0, frac0=0.0, frac1=1.0)
+        p0 = forcing.grid_point(k, k)
+        p1 = forcing.grid_point(k + 1, k)
+        y = stepper.interval(grid[k], grid[k + 1] - grid[k], y, p0, p1, forcing, k, 0.0, 1.0, 0)
         e = forcing.qd[k + 1] - y[:nv]
         if not (
             np.isfinite(y).all()
@@ -273,18 +345,20 @@ def simulate_trial(
 
     q = states[:, :nv]
     dq = states[:, nv:]
-    e = forcing.qd - q
-    de = forcing.dqd - dq
-    torque = e @ Kp.T + de @ Kd.T + tff
+    torque = forcing.c - q @ Kp.T - dq @ Kd.T
+    if limit is not None:
+        torque = np.clip(torque, -limit, limit)
     return TrialResult(
         t=frozen(grid.copy()),
         q=frozen(np.ascontiguousarray(q)),
         dq=frozen(np.ascontiguousarray(dq)),
-        e=frozen(e),
-        de=frozen(de),
+        e=frozen(forcing.qd - q),
+        de=frozen(forcing.dqd - dq),
         torque=frozen(torque),
         n_steps_taken=stepper.steps,
         max_error_ratio=stepper.max_ratio,
+        q_noise=None if q_noise is None else frozen(q_noise),
+        dq_noise=None if dq_noise is None else frozen(dq_noise),
     )
 
 
@@ -292,13 +366,19 @@ class _Stepper:
     """RODAS3 steps of the closed loop y = (q, q'), with interval halving."""
 
     def __init__(
-        self, robot: RobotModel, kp: FloatArray, kd: FloatArray, settings: Rodas3
+        self,
+        robot: RobotModel,
+        kp: FloatArray,
+        kd: FloatArray,
+        limit: FloatArray | None,
+        settings: Rodas3,
     ) -> None:
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
         self.nv = robot.nv
         self.kp, self.kd = kp, kd
+        self.limit = limit
         self.settings = settings
         self.steps = 0
         self.max_ratio = 0.0
@@ -307,37 +387,44 @@ class _Stepper:
         self._jac[:n, n:] = np.eye(n)
         self._eye = np.eye(2 * n)
 
-    def _accel(self, y: FloatArray, u: FloatArray) -> FloatArray:
+    def _torque(self, y: FloatArray, c: FloatArray) -> FloatArray:
         n = self.nv
-        tau = u - self.kp @ y[:n] - self.kd @ y[n:]
-        q = self.robot.configuration(y[:n])
-        return np.asarray(pin.aba(self.model, self.data, q, y[n:], tau))
+        tau = c - self.kp @ y[:n] - self.kd @ y[n:]
+        return tau if self.limit is None else np.clip(tau, -self.limit, self.limit)
 
-    def step(
-        self, h: float, y0: FloatArray, u0: FloatArray, u1: FloatArray, du0: FloatArray
-    ) -> tuple[FloatArray, float]:
-        """One RODAS3 step of size h; returns the new state and its error ratio."""
+    def _rhs(self, y: FloatArray, c: FloatArray, ta: FloatArray) -> FloatArray:
+        n = self.nv
+        q = self.robot.configuration(y[:n])
+        acc = pin.aba(self.model, self.data, q, y[n:], self._torque(y, c) - ta)
+        return np.concatenate([y[n:], acc])
+
+    def step(self, h: float, y0: FloatArray, p0: _Point, p1: _Point) -> tuple[FloatArray, float]:
+        """One RODAS3 step of size h from (t0, y0); returns the new state, error ratio."""
         n = self.nv
         q0, v0 = y0[:n], y0[n:]
-        tau0 = u0 - self.kp @ q0 - self.kd @ v0
+        tau0 = p0.c - self.kp @ q0 - self.kd @ v0
+        kp, kd, dc = self.kp, self.kd, p0.dc
+        if self.limit is not None:
+            # Saturated joints do not respond to the state: zero rows of dT/dy.
+            free = (np.abs(tau0) < self.limit).astype(np.float64)
+            kp, kd, dc = free[:, None] * kp, free[:, None] * kd, free * dc
+            tau0 = np.clip(tau0, -self.limit, self.limit)
         da_dq, da_dv, minv = pin.computeABADerivatives(
-            self.model, self.data, self.robot.configuration(q0), v0, tau0
+            self.model, self.data, self.robot.configuration(q0), v0, tau0 - p0.ta
         )
         a0 = np.array(self.data.ddq)
         jac = self._jac
-        jac[n:, :n] = da_dq - minv @ self.kp
-        jac[n:, n:] = da_dv - minv @ self.kd
+        jac[n:, :n] = da_dq - minv @ kp
+        jac[n:, n:] = da_dv - minv @ kd
         w_inv = np.linalg.inv(self._eye / (h * _GAMMA) - jac)
         f0 = np.concatenate([v0, a0])
-        ft = np.concatenate([np.zeros(n), minv @ du0])
+        ft = np.concatenate([np.zeros(n), minv @ (dc - p0.dta)])
         k1 = w_inv @ (f0 + (h * _GAMMA1) * ft)
         k2 = w_inv @ (f0 + (_C21 / h) * k1 + (h * _GAMMA2) * ft)
         y3 = y0 + 2.0 * k1
-        f3 = np.concatenate([y3[n:], self._accel(y3, u1)])
-        k3 = w_inv @ (f3 + (_C31 * k1 + _C32 * k2) / h)
+        k3 = w_inv @ (self._rhs(y3, p1.c, p1.ta) + (_C31 * k1 + _C32 * k2) / h)
         y4 = y3 + k3
-        f4 = np.concatenate([y4[n:], self._accel(y4, u1)])
-        k4 = w_inv @ (f4 + (_C41 * k1 + _C42 * k2 + _C43 * k3) / h)
+        k4 = w_inv @ (self._rhs(y4, p1.c, p1.ta) + (_C41 * k1 + _C42 * k2 + _C43 * k3) / h)
         y1 = y4 + k4
         scale = self.settings.atol + self.settings.rtol * np.maximum(np.abs(y0), np.abs(y1))
         ratio = float(np.max(np.abs(k4) / scale))
@@ -349,19 +436,17 @@ class _Stepper:
         t0: float,
         h: float,
         y0: FloatArray,
-        u0: FloatArray,
-        u1: FloatArray,
-        du0: FloatArray,
+        p0: _Point,
+        p1: _Point,
         forcing: _Forcing,
         k: int,
-        *,
-        depth: int,
         frac0: float,
         frac1: float,
+        depth: int,
     ) -> FloatArray:
-        """Advance over [t0, t0 + h]; halve it while the error estimate is too large."""
-        y1, ratio = self.step(h, y0, u0, u1, du0)
-        if ratio <= 1.0 and np.isfinite(ratio):
+        """Advance over [t0, t0 + h] inside grid interval k; halve while the error is large."""
+        y1, ratio = self.step(h, y0, p0, p1)
+        if ratio <= 1.0:
             self.max_ratio = max(self.max_ratio, ratio)
             return y1
         if depth >= self.settings.max_halvings:
@@ -373,28 +458,8 @@ class _Stepper:
                 cause="integrator",
                 time=float(t0),
             )
-        # Halve: the forcing at the midpoint (feedforward interpolated linearly in [t_k, t_k+1]).
         frac_mid = 0.5 * (frac0 + frac1)
         tm = t0 + 0.5 * h
-        _, _, um, dum_smooth = forcing.at(tm, k, frac_mid)
-        slope = (forcing.feedforward[k + 1] - forcing.feedforward[k]) / (
-            forcing.t[k + 1] - forcing.t[k]
-        )
-        du_mid = dum_smooth + slope
-        y_mid = self.interval(
-            t0, 0.5 * h, y0, u0, um, du0, forcing, k, depth=depth + 1, frac0=frac0, frac1=frac_mid
-        )
-        u_end = u1
-        return self.interval(
-            tm,
-            0.5 * h,
-            y_mid,
-            um,
-            u_end,
-            du_mid,
-            forcing,
-            k,
-            depth=depth + 1,
-            frac0=frac_mid,
-            frac1=frac1,
-        )
+        pm = forcing.at(tm, k, frac_mid)
+        y_mid = self.interval(t0, 0.5 * h, y0, p0, pm, forcing, k, frac0, frac_mid, depth + 1)
+        return self.interval(tm, 0.5 * h, y_mid, pm, p1, forcing, k, frac_mid, frac1, depth + 1)
