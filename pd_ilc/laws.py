@@ -251,3 +251,289 @@ class FixedPDLaw:
             "kp": np.asarray(self.kp, dtype=float).tolist(),
             "kd": np.asarray(self.kd, dtype=float).tolist(),
         }
+
+
+# -- baseline and related laws ------------------------------------------------------------
+# Each law below keeps fixed feedback gains Kp, Kd inside the trial (the simulator needs
+# positive-definite feedback gains, so pure open-loop learning is not offered) and differs
+# only in how it builds the feedforward Tff^j from the previous trial. All of them learn
+# from the *measured* error e_m = qd - (q + n_q) when the run has measurement noise.
+
+
+def _measured_errors(previous: TrialResult) -> tuple[FloatArray, FloatArray]:
+    """(e_m, e_m') of a recorded trial: the errors the controller saw."""
+    e = getattr(previous, "e_measured", previous.e)
+    de = getattr(previous, "de_measured", previous.de)
+    return np.asarray(e, dtype=np.float64), np.asarray(de, dtype=np.float64)
+
+
+def _previous_feedforward(
+    previous: TrialResult, kp: FloatArray, kd: FloatArray, n_steps: int, nv: int
+) -> FloatArray:
+    """Tff^{j-1} recovered from the record: T^{j-1} - Kp e_m^{j-1} - Kd e_m'^{j-1}.
+
+    Exact (to rounding) for fixed gains; when the torque saturated it is the feedforward
+    the actuator effectively delivered (the learned signal cannot wind up).
+    """
+    torque = _replay_previous_torque(previous, n_steps, nv)
+    e, de = _measured_errors(previous)
+    return torque - e @ kp.T - de @ kd.T
+
+
+@dataclass(frozen=True)
+class FeedbackOnlyLaw:
+    """PD feedback without learning: ``T^j = Kp e^j + Kd e'^j`` and ``Tff^j = 0`` always.
+
+    The reference point of every comparison: what the feedback alone achieves, the same in
+    every trial for a repeatable plant.
+
+    Args:
+        kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
+        kd: velocity gain, same forms [N m s/rad].
+        name: label in results.
+    """
+
+    kp: ArrayLike
+    kd: ArrayLike
+    name: str = "pd-feedback"
+
+    def check(self, n_trials: int, nv: int) -> None:
+        """Validate the gains (symmetric positive definite)."""
+        as_gain_matrix(self.kp, nv, "kp")
+        as_gain_matrix(self.kd, nv, "kd")
+
+    def gains(self, trial: int, nv: int) -> TrialGains:
+        """The same gains in every trial (beta = 1)."""
+        return TrialGains(
+            kp=as_gain_matrix(self.kp, nv, "kp"), kd=as_gain_matrix(self.kd, nv, "kd"), beta=1.0
+        )
+
+    def feedforward(
+        self, trial: int, previous: TrialResult | None, n_steps: int, nv: int
+    ) -> FloatArray:
+        """Zeros: nothing is learned."""
+        return np.zeros((n_steps, nv))
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able description."""
+        return {
+            "law": "pd-feedback",
+            "name": self.name,
+            "kp": np.asarray(self.kp, dtype=float).tolist(),
+            "kd": np.asarray(self.kd, dtype=float).tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class _OfflineILCLaw:
+    """Shared part of the previous-trial (offline) P- and D-type updates."""
+
+    learning_gain: ArrayLike
+    kp: ArrayLike
+    kd: ArrayLike
+    name: str = "offline-ilc"
+
+    _kind = "offline"
+
+    def check(self, n_trials: int, nv: int) -> None:
+        """Validate the learning gain and the feedback gains (symmetric positive definite)."""
+        as_gain_matrix(self.learning_gain, nv, "learning_gain")
+        as_gain_matrix(self.kp, nv, "kp")
+        as_gain_matrix(self.kd, nv, "kd")
+
+    def gains(self, trial: int, nv: int) -> TrialGains:
+        """The same feedback gains in every trial (beta = 1)."""
+        return TrialGains(
+            kp=as_gain_matrix(self.kp, nv, "kp"), kd=as_gain_matrix(self.kd, nv, "kd"), beta=1.0
+        )
+
+    def _learning_signal(self, previous: TrialResult) -> FloatArray:
+        raise NotImplementedError
+
+    def feedforward(
+        self, trial: int, previous: TrialResult | None, n_steps: int, nv: int
+    ) -> FloatArray:
+        """Tff^j = Tff^{j-1} + L s^{j-1} (s = e or e'), Tff^0 = 0."""
+        if previous is None:
+            return np.zeros((n_steps, nv))
+        gain = as_gain_matrix(self.learning_gain, nv, "learning_gain")
+        kp = as_gain_matrix(self.kp, nv, "kp")
+        kd = as_gain_matrix(self.kd, nv, "kd")
+        before = _previous_feedforward(previous, kp, kd, n_steps, nv)
+        return before + self._learning_signal(previous) @ gain.T
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able description."""
+        return {
+            "law": self._kind,
+            "name": self.name,
+            "learning_gain": np.asarray(self.learning_gain, dtype=float).tolist(),
+            "kp": np.asarray(self.kp, dtype=float).tolist(),
+            "kd": np.asarray(self.kd, dtype=float).tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class PTypeILCLaw(_OfflineILCLaw):
+    """P-type (Arimoto) ILC on the previous trial's error, with PD feedback.
+
+    ``Tff^j = Tff^{j-1} + L e^{j-1}``, ``Tff^0 = 0``, applied as
+    ``T^j = Kp e^j + Kd e'^j + Tff^j``. The learning is offline: it uses the whole error
+    of the finished trial j-1 (measured, when there is noise).
+
+    Args:
+        learning_gain: L: scalar, (nv,) or (nv, nv) [N m/rad].
+        kp: feedback position gain [N m/rad].
+        kd: feedback velocity gain [N m s/rad].
+        name: label in results.
+    """
+
+    name: str = "p-type"
+    _kind = "p-type-ilc"
+
+    def _learning_signal(self, previous: TrialResult) -> FloatArray:
+        return _measured_errors(previous)[0]
+
+
+@dataclass(frozen=True)
+class DTypeILCLaw(_OfflineILCLaw):
+    """D-type ILC on the previous trial's velocity error, with PD feedback.
+
+    ``Tff^j = Tff^{j-1} + L e'^{j-1}``, ``Tff^0 = 0``, applied as
+    ``T^j = Kp e^j + Kd e'^j + Tff^j`` (Arimoto's original D-type update, offline).
+
+    Args:
+        learning_gain: L: scalar, (nv,) or (nv, nv) [N m s/rad].
+        kp: feedback position gain [N m/rad].
+        kd: feedback velocity gain [N m s/rad].
+        name: label in results.
+    """
+
+    name: str = "d-type"
+    _kind = "d-type-ilc"
+
+    def _learning_signal(self, previous: TrialResult) -> FloatArray:
+        return _measured_errors(previous)[1]
+
+
+def _constant_schedule(trial: int) -> float:
+    """beta(j) = 1."""
+    return 1.0
+
+
+@dataclass(frozen=True)
+class QFilteredPDLaw:
+    """PD-type ILC with a zero-phase low-pass Q filter on the learned torque.
+
+    ``T^j = beta(j) (Kp e^j + Kd e'^j) + Q[T^{j-1}]``, ``T^{-1} = 0``, where Q is a
+    Butterworth low-pass of order ``order`` and cut-off ``cutoff`` applied forwards and
+    backwards (``scipy.signal.filtfilt``: zero phase, squared magnitude response). Q keeps
+    high-frequency content (measurement noise, non-repeatable disturbances) from
+    accumulating trial after trial, the standard remedy, at the price of not learning
+    what lies above the cut-off. With ``schedule`` the gains switch like the paper's law.
+
+    Args:
+        kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
+        kd: velocity gain, same forms [N m s/rad].
+        cutoff: cut-off frequency of Q [Hz], below the grid's Nyquist frequency.
+        order: Butterworth order (the filtfilt response has twice this order).
+        schedule: beta(j), a callable or a sequence; default 1 in every trial.
+        name: label in results.
+    """
+
+    kp: ArrayLike
+    kd: ArrayLike
+    cutoff: float
+    order: int = 4
+    schedule: Schedule | Sequence[float] = field(default=_constant_schedule)
+    name: str = "q-filtered"
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.cutoff) or self.cutoff <= 0:
+            raise ConfigError(
+                f"cutoff must be a positive frequency [Hz], got {self.cutoff!r}",
+                name="cutoff",
+                value=self.cutoff,
+            )
+        if int(self.order) != self.order or not 1 <= self.order <= 10:
+            raise ConfigError(
+                f"order must be an integer in [1, 10], got {self.order!r}",
+                name="order",
+                value=self.order,
+            )
+        if isinstance(self.schedule, Sequence):
+            object.__setattr__(self, "schedule", tuple(float(b) for b in self.schedule))
+
+    def check(self, n_trials: int, nv: int) -> None:
+        """Validate the gains and that beta(j) is finite and positive."""
+        as_gain_matrix(self.kp, nv, "kp")
+        as_gain_matrix(self.kd, nv, "kd")
+        for j, beta in enumerate(_schedule_values(self.schedule, n_trials)):
+            if not np.isfinite(beta) or beta <= 0:
+                raise ConfigError(
+                    f"beta({j}) = {beta} must be finite and positive", name="schedule", value=beta
+                )
+
+    def gains(self, trial: int, nv: int) -> TrialGains:
+        """beta(trial) Kp and beta(trial) Kd."""
+        beta = _schedule_values(self.schedule, trial + 1)[trial]
+        return TrialGains(
+            kp=frozen(as_gain_matrix(self.kp, nv, "kp") * beta),
+            kd=frozen(as_gain_matrix(self.kd, nv, "kd") * beta),
+            beta=beta,
+        )
+
+    def filter(self, torque: FloatArray, dt: float) -> FloatArray:
+        """Q[torque]: zero-phase Butterworth low-pass along time, (n_steps, nv) [N m].
+
+        Raises:
+            ConfigError: the cut-off is not below the Nyquist frequency 1 / (2 dt), or
+                the signal is too short for the filter's edge padding.
+        """
+        from scipy.signal import butter, filtfilt
+
+        nyquist = 0.5 / dt
+        if self.cutoff >= nyquist:
+            raise ConfigError(
+                f"cutoff {self.cutoff:g} Hz must lie below the Nyquist frequency "
+                f"{nyquist:g} Hz of the grid (dt = {dt:g} s); lower it or refine dt",
+                name="cutoff",
+                value=self.cutoff,
+            )
+        b, a = butter(int(self.order), self.cutoff, btype="low", fs=1.0 / dt)
+        padlen = 3 * max(len(a), len(b))
+        if torque.shape[0] <= padlen:
+            raise ConfigError(
+                f"the trial has {torque.shape[0]} samples, too few for filtfilt's padding of "
+                f"{padlen}; use a longer trial or a lower order",
+                name="order",
+                value=self.order,
+            )
+        return np.asarray(filtfilt(b, a, torque, axis=0), dtype=np.float64)
+
+    def feedforward(
+        self, trial: int, previous: TrialResult | None, n_steps: int, nv: int
+    ) -> FloatArray:
+        """Q[T^{j-1}], the previous trial's applied torque low-passed (zeros at first)."""
+        if previous is None:
+            return np.zeros((n_steps, nv))
+        torque = _replay_previous_torque(previous, n_steps, nv)
+        dt = float(previous.t[1] - previous.t[0])
+        return self.filter(torque, dt)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able description."""
+        schedule = (
+            list(self.schedule)
+            if isinstance(self.schedule, Sequence)
+            else getattr(self.schedule, "__name__", repr(self.schedule))
+        )
+        return {
+            "law": "q-filtered-pd-ilc",
+            "name": self.name,
+            "kp": np.asarray(self.kp, dtype=float).tolist(),
+            "kd": np.asarray(self.kd, dtype=float).tolist(),
+            "cutoff": float(self.cutoff),
+            "order": int(self.order),
+            "schedule": schedule,
+        }
