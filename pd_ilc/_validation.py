@@ -60,10 +60,13 @@ def check_shape(array: FloatArray, shape: tuple[int | None, ...], name: str) -> 
     return array
 
 
-def as_gain_matrix(value: ArrayLike, nv: int, name: str) -> FloatArray:
+def as_gain_matrix(
+    value: ArrayLike, nv: int, name: str, *, semidefinite: bool = False
+) -> FloatArray:
     """Turn a scalar, a vector of nv or an (nv, nv) matrix into a checked gain matrix.
 
-    The matrix must be symmetric positive definite, as the paper requires of Kp0 and Kd0.
+    The matrix must be symmetric positive definite, as the paper requires of Kp0 and Kd0
+    (positive semi-definite with ``semidefinite=True``: zero gains switch feedback off).
 
     Returns:
         (nv, nv) read-only array.
@@ -84,9 +87,10 @@ def as_gain_matrix(value: ArrayLike, nv: int, name: str) -> FloatArray:
             value=matrix,
         )
     eig_min = float(np.linalg.eigvalsh(matrix).min())
-    if eig_min <= 0.0:
+    if eig_min < 0.0 or (eig_min == 0.0 and not semidefinite):
+        kind = "positive semi-definite" if semidefinite else "positive definite"
         raise ConfigError(
-            f"{name} must be positive definite, but its smallest eigenvalue is {eig_min:g} "
+            f"{name} must be {kind}, but its smallest eigenvalue is {eig_min:g} "
             f"(value {matrix.tolist()}); use positive gains",
             name=name,
             value=matrix,

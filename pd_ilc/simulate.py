@@ -251,8 +251,9 @@ def simulate_trial(
         robot: the plant (its Pinocchio model gives the dynamics).
         trajectory: the desired motion qd(t).
         t: (n_steps,) output grid [s], increasing, starting anywhere.
-        kp: (nv, nv) position gain [N m/rad] (scalars and vectors are accepted too).
-        kd: (nv, nv) velocity gain [N m s/rad].
+        kp: (nv, nv) position gain [N m/rad] (scalars and vectors are accepted too);
+            symmetric positive semi-definite (zero switches the feedback off).
+        kd: (nv, nv) velocity gain [N m s/rad], likewise.
         feedforward: (n_steps, nv) torque Tff on the grid [N m]; default zeros.
         disturbance: Ta(t); default none.
         initial_state: (q0, dq0), each (nv,); default on the trajectory (qd(0), qd'(0)).
@@ -278,8 +279,8 @@ def simulate_trial(
         raise ConfigError(
             "t must be an increasing grid of at least two times", name="t", value=grid
         )
-    Kp = as_gain_matrix(kp, nv, "kp")
-    Kd = as_gain_matrix(kd, nv, "kd")
+    Kp = as_gain_matrix(kp, nv, "kp", semidefinite=True)
+    Kd = as_gain_matrix(kd, nv, "kd", semidefinite=True)
     n = grid.size
     tff = _grid_input(feedforward, n, nv, "feedforward")
     tff = np.zeros((n, nv)) if tff is None else tff
