@@ -148,7 +148,94 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
-_COMMANDS = [_add_paper]
+# -- play / export-html ----------------------------------------------------------------
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a trial index >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a trial index >= 0, got {value}")
+    return value
+
+
+def _add_playback_options(p: Any) -> None:
+    p.add_argument("dir", type=Path, help="a results folder written by `pd-ilc paper --out`")
+    p.add_argument(
+        "--case", default="switched", help="which history in DIR (default switched: DIR/switched)"
+    )
+    p.add_argument(
+        "--trial", type=_nonnegative_int, default=None, help="play only this trial (default all)"
+    )
+    p.add_argument(
+        "--speed", type=_positive_float, default=1.0, help="playback speed (default 1: real time)"
+    )
+    p.add_argument(
+        "--robot",
+        default=None,
+        help="robot to draw (bundled name, URDF path or example-robot-data name); "
+        "default the one recorded in the history",
+    )
+
+
+def _playback(args: argparse.Namespace) -> tuple[Any, Any, Any]:
+    from .history import History
+    from .viewer import PlaybackOptions, load_visual_robot
+
+    history = History.load(args.dir / args.case)
+    robot = load_visual_robot(args.robot) if args.robot else None
+    return history, robot, PlaybackOptions(trial=args.trial, speed=args.speed)
+
+
+def _add_play(sub: Any) -> None:
+    p = sub.add_parser("play", help="serve a history live in meshcat (Ctrl-C stops)")
+    _add_playback_options(p)
+    p.add_argument("--log", type=Path, default=None, help="meshcat server log file")
+    p.set_defaults(func=_cmd_play)
+
+
+def _cmd_play(args: argparse.Namespace) -> int:
+    from .viewer import serve_history
+
+    history, robot, options = _playback(args)
+    with serve_history(history, robot, options, log_path=args.log) as (server, info):
+        print(
+            f"serving {args.dir / args.case} ({len(options.trials(history.n_trials))} trial(s), "
+            f"{info.playback.duration:.1f} s at speed {options.speed:g}); open\n"
+            f"{server.web_url}\n"
+            f"(meshcat server pid {server.pid}, log {server.log_path}); Ctrl-C stops",
+            flush=True,
+        )
+        try:
+            while server.process is not None and server.process.poll() is None:
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            print("stopping the meshcat server", flush=True)
+            return 0
+    print("pd-ilc play: the meshcat server exited; see its log", file=sys.stderr)
+    return 1
+
+
+def _add_export_html(sub: Any) -> None:
+    p = sub.add_parser(
+        "export-html", help="write a history as one self-contained HTML page (meshcat)"
+    )
+    _add_playback_options(p)
+    p.add_argument("out", type=Path, help="the .html file to write")
+    p.set_defaults(func=_cmd_export_html)
+
+
+def _cmd_export_html(args: argparse.Namespace) -> int:
+    from .viewer import export_html
+
+    history, robot, options = _playback(args)
+    path = export_html(history, args.out, robot, options)
+    size = path.stat().st_size / 1e6
+    print(f"wrote {path} ({size:.1f} MB); open it in a browser (no server needed)")
+    return 0
+
+
+_COMMANDS = [_add_paper, _add_play, _add_export_html]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -79,3 +79,7 @@ class DivergenceError(PdIlcError, ArithmeticError):
 
 class HistoryFormatError(PdIlcError, ValueError):
     """A saved history is truncated, tampered with, or of an unknown format."""
+
+
+class ViewerError(PdIlcError, RuntimeError):
+    """The meshcat viewer could not do its job (its server did not start, or is gone)."""
