@@ -254,10 +254,10 @@ class FixedPDLaw:
 
 
 # -- baseline and related laws ------------------------------------------------------------
-# Each law below keeps fixed feedback gains Kp, Kd inside the trial (the simulator needs
-# positive-definite feedback gains, so pure open-loop learning is not offered) and differs
-# only in how it builds the feedforward Tff^j from the previous trial. All of them learn
-# from the *measured* error e_m = qd - (q + n_q) when the run has measurement noise.
+# Each law below keeps fixed feedback gains Kp, Kd inside the trial (zero for the offline
+# P- and D-type laws by default: pure learning, no feedback) and differs only in how it
+# builds the feedforward Tff^j from the previous trial. All of them learn from the
+# *measured* error e_m = qd - (q + n_q) when the run has measurement noise.
 
 
 def _measured_errors(previous: TrialResult) -> tuple[FloatArray, FloatArray]:
@@ -329,22 +329,24 @@ class _OfflineILCLaw:
     """Shared part of the previous-trial (offline) P- and D-type updates."""
 
     learning_gain: ArrayLike
-    kp: ArrayLike
-    kd: ArrayLike
+    kp: ArrayLike = 0.0
+    kd: ArrayLike = 0.0
     name: str = "offline-ilc"
 
     _kind = "offline"
 
     def check(self, n_trials: int, nv: int) -> None:
-        """Validate the learning gain and the feedback gains (symmetric positive definite)."""
+        """Validate L (positive definite) and Kp, Kd (positive semi-definite)."""
         as_gain_matrix(self.learning_gain, nv, "learning_gain")
-        as_gain_matrix(self.kp, nv, "kp")
-        as_gain_matrix(self.kd, nv, "kd")
+        as_gain_matrix(self.kp, nv, "kp", semidefinite=True)
+        as_gain_matrix(self.kd, nv, "kd", semidefinite=True)
 
     def gains(self, trial: int, nv: int) -> TrialGains:
-        """The same feedback gains in every trial (beta = 1)."""
+        """The same feedback gains in every trial (beta = 1; zero: no feedback)."""
         return TrialGains(
-            kp=as_gain_matrix(self.kp, nv, "kp"), kd=as_gain_matrix(self.kd, nv, "kd"), beta=1.0
+            kp=as_gain_matrix(self.kp, nv, "kp", semidefinite=True),
+            kd=as_gain_matrix(self.kd, nv, "kd", semidefinite=True),
+            beta=1.0,
         )
 
     def _learning_signal(self, previous: TrialResult) -> FloatArray:
@@ -357,8 +359,8 @@ class _OfflineILCLaw:
         if previous is None:
             return np.zeros((n_steps, nv))
         gain = as_gain_matrix(self.learning_gain, nv, "learning_gain")
-        kp = as_gain_matrix(self.kp, nv, "kp")
-        kd = as_gain_matrix(self.kd, nv, "kd")
+        kp = as_gain_matrix(self.kp, nv, "kp", semidefinite=True)
+        kd = as_gain_matrix(self.kd, nv, "kd", semidefinite=True)
         before = _previous_feedforward(previous, kp, kd, n_steps, nv)
         return before + self._learning_signal(previous) @ gain.T
 
@@ -379,12 +381,13 @@ class PTypeILCLaw(_OfflineILCLaw):
 
     ``Tff^j = Tff^{j-1} + L e^{j-1}``, ``Tff^0 = 0``, applied as
     ``T^j = Kp e^j + Kd e'^j + Tff^j``. The learning is offline: it uses the whole error
-    of the finished trial j-1 (measured, when there is noise).
+    of the finished trial j-1 (measured, when there is noise). With the default
+    Kp = Kd = 0 there is no feedback (pure open-loop learning, Arimoto's setting).
 
     Args:
-        learning_gain: L: scalar, (nv,) or (nv, nv) [N m/rad].
-        kp: feedback position gain [N m/rad].
-        kd: feedback velocity gain [N m s/rad].
+        learning_gain: L: scalar, (nv,) or (nv, nv), positive definite [N m/rad].
+        kp: feedback position gain, positive semi-definite; default 0 [N m/rad].
+        kd: feedback velocity gain, likewise; default 0 [N m s/rad].
         name: label in results.
     """
 
@@ -400,12 +403,13 @@ class DTypeILCLaw(_OfflineILCLaw):
     """D-type ILC on the previous trial's velocity error, with PD feedback.
 
     ``Tff^j = Tff^{j-1} + L e'^{j-1}``, ``Tff^0 = 0``, applied as
-    ``T^j = Kp e^j + Kd e'^j + Tff^j`` (Arimoto's original D-type update, offline).
+    ``T^j = Kp e^j + Kd e'^j + Tff^j`` (Arimoto's original D-type update, offline; with
+    the default Kp = Kd = 0 there is no feedback).
 
     Args:
-        learning_gain: L: scalar, (nv,) or (nv, nv) [N m s/rad].
-        kp: feedback position gain [N m/rad].
-        kd: feedback velocity gain [N m s/rad].
+        learning_gain: L: scalar, (nv,) or (nv, nv), positive definite [N m s/rad].
+        kp: feedback position gain, positive semi-definite; default 0 [N m/rad].
+        kd: feedback velocity gain, likewise; default 0 [N m s/rad].
         name: label in results.
     """
 
