@@ -37,7 +37,7 @@ def check_finite(array: FloatArray, name: str) -> FloatArray:
     if bad.any():
         index = tuple(int(i) for i in np.argwhere(bad)[0])
         raise NonFiniteError(
-            f"{name} holds a non-finite value {array[index]!r} at index {index}; "
+            f"{name} holds a non-finite value {float(array[index])} at index {index}; "
             "every input must be finite (check the data that produced it)",
             name=name,
             value=array[index],
@@ -51,7 +51,8 @@ def check_shape(array: FloatArray, shape: tuple[int | None, ...], name: str) -> 
         want is None or want == got for want, got in zip(shape, array.shape, strict=False)
     )
     if not ok:
-        pretty = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
+        cells = ["any" if s is None else str(s) for s in shape]
+        pretty = "(" + ", ".join(cells) + ("," if len(cells) == 1 else "") + ")"
         raise ShapeError(
             f"{name} has shape {array.shape}, expected {pretty}",
             name=name,
