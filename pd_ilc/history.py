@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,7 @@ from .simulate import TrialResult
 FORMAT = "pd-ilc-history"
 FORMAT_VERSION = 1
 _SERIES = ("q", "dq", "e", "de", "torque")
+_NOISE = ("q_noise", "dq_noise")
 
 
 @dataclass(frozen=True)
@@ -145,6 +147,9 @@ class History:
         arrays["beta"] = np.array([tr.beta for tr in self.trials])
         arrays["n_steps_taken"] = np.array([tr.result.n_steps_taken for tr in self.trials])
         arrays["max_error_ratio"] = np.array([tr.result.max_error_ratio for tr in self.trials])
+        for s in _NOISE:
+            if all(getattr(tr.result, s) is not None for tr in self.trials):
+                arrays[s] = np.stack([getattr(tr.result, s) for tr in self.trials])
         meta = {
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
@@ -186,11 +191,12 @@ class History:
                 f"reads version {FORMAT_VERSION}"
             )
         try:
-            with np.load(npz_path, allow_pickle=False) as npz:
+            # Open the file ourselves: np.load leaks its handle when the archive is broken.
+            with open(npz_path, "rb") as fh, np.load(fh, allow_pickle=False) as npz:
                 arrays = {k: np.array(npz[k]) for k in npz.files}
         except FileNotFoundError as exc:
             raise HistoryFormatError(f"history arrays {npz_path} do not exist") from exc
-        except (OSError, ValueError, EOFError) as exc:
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise HistoryFormatError(
                 f"history arrays {npz_path} cannot be read (truncated?): {exc}"
             ) from exc
@@ -217,6 +223,7 @@ class History:
                 **{s: frozen(arrays[s][j].copy()) for s in _SERIES},
                 n_steps_taken=int(arrays["n_steps_taken"][j]),
                 max_error_ratio=float(arrays["max_error_ratio"][j]),
+                **{s: frozen(arrays[s][j].copy()) for s in _NOISE if s in arrays},
             )
             trials.append(
                 TrialRecord(
