@@ -235,7 +235,231 @@ def _cmd_export_html(args: argparse.Namespace) -> int:
     return 0
 
 
-_COMMANDS = [_add_paper, _add_play, _add_export_html]
+# -- check / compare (analysis) ---------------------------------------------------------
+def _add_check(sub: Any) -> None:
+    p = sub.add_parser(
+        "check",
+        help="evaluate the paper's sufficient gain conditions (eq. 10) along qd",
+        description="Evaluate eq. 10 (sufficient, first-order conditions) for Kd0 and "
+        "K = Kp0/Kd0 along the desired trajectory, under both readings of the sign of F/K, "
+        "and the smallest scale s such that s Kd0 satisfies them.",
+    )
+    p.add_argument("experiment", help="an experiment TOML file, or 'paper'")
+    p.add_argument("--json", type=Path, help="write the report as JSON here")
+    p.add_argument("--plot", type=Path, help="write a PNG of the margins along t here")
+    p.add_argument(
+        "--reading",
+        choices=["eq10", "proof"],
+        default="eq10",
+        help="sign of F/K in lr for the verdict: 'eq10' (-2F/K, default) or 'proof' (+2F/K)",
+    )
+    p.add_argument(
+        "--dt", type=_positive_float, help="evaluation grid step [s] (default the experiment's)"
+    )
+    p.set_defaults(func=_cmd_check)
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .compare import load_case
+    from .conditions import check_conditions
+
+    case = load_case(args.experiment)
+    report = check_conditions(
+        case.robot,
+        case.trajectory,
+        kp0=case.kp0,
+        kd0=case.kd0,
+        duration=case.duration,
+        dt=case.dt if args.dt is None else args.dt,
+        verdict_reading=args.reading,
+    )
+    print(
+        f"pd-ilc {__version__}: eq. 10 for {case.name!r} along qd on [0, {case.duration:g}] s "
+        f"({report.t.size} samples), K = {report.k:g}"
+    )
+    print(f"{'reading':<8} {'lp_min':>10} {'lr_min':>10} {'coupling':>12} {'ok':>5} {'min s':>8}")
+    for name, m in report.readings.items():
+        tag = "  <- verdict" if name == report.verdict_reading else ""
+        print(
+            f"{name:<8} {m.lp_min:>10.4g} {m.lr_min:>10.4g} {m.coupling_margin:>12.4g} "
+            f"{'yes' if m.satisfied else 'no':>5} {report.min_scales[name]:>8.4g}{tag}"
+        )
+    v = report.verdict
+    print(
+        f"lp min at t = {v.t_lp_min:.3f} s, lr min at t = {v.t_lr_min:.3f} s, coupling norm "
+        f"max at t = {v.t_coupling_norm_max:.3f} s"
+    )
+    verdict = "satisfied" if report.satisfied else "NOT satisfied"
+    print(f"verdict ({report.verdict_reading}): {verdict}")
+    print(f"note: {report.note}")
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report.summary(), indent=2), encoding="utf-8")
+        print(f"wrote {args.json}")
+    if args.plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from .plots import plot_conditions
+
+        fig = plt.figure(figsize=(11.5, 6.5))
+        plot_conditions(report, axes=fig.subplots(2, 1, sharex=True))
+        fig.tight_layout()
+        args.plot.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(args.plot, dpi=110)
+        plt.close(fig)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _csv_names(text: str) -> list[str]:
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of names, got {text!r}")
+    return names
+
+
+def _add_compare(sub: Any) -> None:
+    from .compare import LAW_NAMES, SCENARIO_NAMES
+
+    p = sub.add_parser(
+        "compare",
+        help="run several learning laws over several scenarios (robustness study)",
+        description="Laws: "
+        + "; ".join(f"{k}: {v}" for k, v in LAW_NAMES.items())
+        + ". Scenarios: "
+        + ", ".join(SCENARIO_NAMES)
+        + ".",
+    )
+    p.add_argument("experiment", help="an experiment TOML file, or 'paper'")
+    p.add_argument(
+        "--laws",
+        type=_csv_names,
+        default=list(LAW_NAMES),
+        help=f"comma-separated laws (default all: {','.join(LAW_NAMES)})",
+    )
+    p.add_argument(
+        "--scenarios",
+        type=_csv_names,
+        default=list(SCENARIO_NAMES),
+        help=f"comma-separated scenarios (default all: {','.join(SCENARIO_NAMES)})",
+    )
+    p.add_argument("--trials", type=_positive_int, help="number of trials (default the case's)")
+    p.add_argument(
+        "--duration", type=_positive_float, help="trial length [s] (default the case's)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the random scenarios")
+    p.add_argument("--out", type=Path, help="write tables (CSV, Markdown, JSON) and figures here")
+    p.set_defaults(func=_cmd_compare)
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .compare import compare, load_case, standard_scenarios
+
+    case = load_case(args.experiment)
+    scenarios = standard_scenarios(case, args.scenarios, seed=args.seed)
+    n_trials = case.n_trials if args.trials is None else args.trials
+    print(
+        f"pd-ilc {__version__}: compare on {case.name!r}: {len(args.laws)} laws x "
+        f"{len(scenarios)} scenarios x {n_trials} trials",
+        flush=True,
+    )
+    start = time.perf_counter()
+
+    def progress(scenario: str, law: str, j: int, n: int, record: Any) -> None:
+        print(
+            f"[{scenario} / {law}] trial {j + 1}/{n} max|e| = "
+            f"{record.metrics.max_abs_error.max():.3g} rad  "
+            f"({time.perf_counter() - start:5.1f} s elapsed)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    result = compare(
+        case,
+        args.laws,
+        scenarios,
+        n_trials=args.trials,
+        duration=args.duration,
+        keep_histories=False,
+        progress=progress,
+    )
+    print()
+    print(result.to_markdown())
+    for o in result.outcomes.values():
+        if o.diverged:
+            print(f"{o.scenario} / {o.law}: diverged at trial {o.diverged_trial}")
+    names = result.scenario_names
+    if "repeatable" in names and {"fixed", "switched"} <= set(result.laws) and n_trials >= 2:
+        from .paper import PAPER_TABLE1
+
+        table = result.table1()
+        print("\nTable 1 pair (repeatable scenario, trial j = 1, max over joints):")
+        for key in ("fixed", "switched"):
+            ours, theirs = table[key], PAPER_TABLE1[key]
+            print(
+                f"  {key:<9} {ours['position_error']:.4f} rad  "
+                f"{ours['velocity_error']:.4f} rad/s   (paper prints "
+                f"{theirs['position_error']:.2f} / {theirs['velocity_error']:.2f})"
+            )
+    if args.out is not None:
+        from .plots import save_comparison_figures
+
+        out: Path = args.out
+        out.mkdir(parents=True, exist_ok=True)
+        result.to_csv(out / "comparison.csv")
+        result.to_csv(out / "comparison_summary.csv", long=False)
+        (out / "comparison.md").write_text(result.to_markdown(), encoding="utf-8")
+        (out / "comparison.json").write_text(
+            json.dumps(result.summary(), indent=2), encoding="utf-8"
+        )
+        figures = save_comparison_figures(result, out)
+        print("\nwrote comparison.csv, comparison_summary.csv, comparison.md, comparison.json")
+        print(f"and {len(figures)} figures in {out}")
+    return 0
+
+
+# -- run ---------------------------------------------------------------------------------
+def _add_run(sub: Any) -> None:
+    p = sub.add_parser("run", help="run an experiment described in a TOML file")
+    p.add_argument("experiment", type=Path, help="the experiment file (.toml)")
+    p.add_argument("--out", type=Path, help="write histories, figures (PNG) and summary.json here")
+    p.set_defaults(func=_cmd_run)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .experiment import load_experiment, run_experiment
+
+    exp = load_experiment(args.experiment)
+    print(
+        f"pd-ilc {__version__}: experiment {exp.name!r} ({args.experiment}), robot "
+        f"{exp.robot.name} ({exp.robot.nv} joints), {len(exp.cases)} case(s) of "
+        f"{exp.n_trials} trials of {exp.duration:g} s, dt = {exp.dt:g} s",
+        flush=True,
+    )
+    result = run_experiment(exp, progress=lambda name: _Progress(name))
+    print(_trial_table(list(result.histories.values())))
+    if args.out is not None:
+        from .experiment_plots import save_experiment_figures
+
+        out: Path = args.out
+        out.mkdir(parents=True, exist_ok=True)
+        for name, hist in result.histories.items():
+            hist.save(out / name)
+        (out / "summary.json").write_text(json.dumps(result.summary(), indent=2), encoding="utf-8")
+        figures = save_experiment_figures(result, out)
+        print(
+            f"\nwrote {out / 'summary.json'}, histories {'/'.join(result.histories)} "
+            f"(.npz + .json), {len(figures)} figures:"
+        )
+        for path in figures:
+            print(f"  {path}")
+    return 0
+
+
+_COMMANDS = [_add_paper, _add_play, _add_export_html, _add_check, _add_compare, _add_run]
 
 
 def build_parser() -> argparse.ArgumentParser:
