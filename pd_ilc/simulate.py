@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from ._validation import (
     FloatArray,
@@ -272,13 +273,76 @@ def simulate_trial(
         DivergenceError: the state left the sane range (``cause="control"``) or the
             integrator could not meet its tolerance (``cause="integrator"``).
     """
-    nv = robot.nv
-    settings = integrator if integrator is not None else Rodas3()
+    grid = check_grid(t)
+    prepared = prepare_trial(
+        robot,
+        trajectory,
+        grid,
+        kp=kp,
+        kd=kd,
+        feedforward=feedforward,
+        disturbance=disturbance,
+        initial_state=initial_state,
+        torque_limit=torque_limit,
+        measurement_noise=measurement_noise,
+    )
+    outcome = run_prepared(robot, grid, [prepared], integrator)[0]
+    if isinstance(outcome, DivergenceError):
+        raise outcome
+    return outcome
+
+
+# -- the machinery shared by single and batched trials (pd_ilc.batch uses it) ----------
+
+
+def check_grid(t: ArrayLike) -> FloatArray:
+    """The output grid as a checked float array (increasing, at least two times)."""
     grid = check_finite(check_shape(as_float_array(t, "t"), (None,), "t"), "t")
     if grid.size < 2 or np.any(np.diff(grid) <= 0):
         raise ConfigError(
             "t must be an increasing grid of at least two times", name="t", value=grid
         )
+    return grid
+
+
+@dataclass(frozen=True)
+class PreparedTrial:
+    """One trial's inputs, validated and sampled on the grid (internal to pd-ilc).
+
+    Attributes:
+        forcing: the time-only part of the closed loop.
+        kp: (nv, nv) [N m/rad].
+        kd: (nv, nv) [N m s/rad].
+        limit: (nv,) torque saturation [N m], or None.
+        y0: (2 nv,) initial state (q0, q0') [rad, rad/s].
+        q_noise: (n_steps, nv) [rad] or None.
+        dq_noise: (n_steps, nv) [rad/s] or None.
+    """
+
+    forcing: _Forcing
+    kp: FloatArray
+    kd: FloatArray
+    limit: FloatArray | None
+    y0: FloatArray
+    q_noise: FloatArray | None
+    dq_noise: FloatArray | None
+
+
+def prepare_trial(
+    robot: RobotModel,
+    trajectory: Trajectory,
+    grid: FloatArray,
+    *,
+    kp: ArrayLike,
+    kd: ArrayLike,
+    feedforward: ArrayLike | None = None,
+    disturbance: Disturbance | None = None,
+    initial_state: tuple[ArrayLike, ArrayLike] | None = None,
+    torque_limit: ArrayLike | None = None,
+    measurement_noise: tuple[ArrayLike, ArrayLike] | None = None,
+) -> PreparedTrial:
+    """Validate the inputs of one trial (as :func:`simulate_trial` documents them)."""
+    nv = robot.nv
     Kp = as_gain_matrix(kp, nv, "kp", semidefinite=True)
     Kd = as_gain_matrix(kd, nv, "kd", semidefinite=True)
     n = grid.size
@@ -318,149 +382,498 @@ def simulate_trial(
         v0 = check_finite(
             check_shape(as_float_array(initial_state[1], "dq0"), (nv,), "dq0"), "dq0"
         )
-
-    stepper = _Stepper(robot, Kp, Kd, limit, settings)
-    y = np.concatenate([q0, v0])
-    states = np.empty((n, 2 * nv))
-    states[0] = y
-    for k in range(n - 1):
-        p0 = forcing.grid_point(k, k)
-        p1 = forcing.grid_point(k + 1, k)
-        y = stepper.interval(grid[k], grid[k + 1] - grid[k], y, p0, p1, forcing, k, 0.0, 1.0, 0)
-        e = forcing.qd[k + 1] - y[:nv]
-        if not (
-            np.isfinite(y).all()
-            and np.abs(y[nv:]).max() < _MAX_VELOCITY
-            and np.abs(e).max() < _MAX_ERROR
-        ):
-            raise DivergenceError(
-                f"the closed loop diverged at t = {grid[k + 1]:.4g} s "
-                f"(|e| max {np.abs(e).max():.3g}, "
-                f"|q'| max {np.abs(y[nv:]).max():.3g}) while the integrator met its tolerance: "
-                "the control ran away; lower the gains or the schedule, or check the "
-                "feedforward and disturbance",
-                cause="control",
-                time=float(grid[k + 1]),
-            )
-        states[k + 1] = y
-
-    q = states[:, :nv]
-    dq = states[:, nv:]
-    torque = forcing.c - q @ Kp.T - dq @ Kd.T
-    if limit is not None:
-        torque = np.clip(torque, -limit, limit)
-    return TrialResult(
-        t=frozen(grid.copy()),
-        q=frozen(np.ascontiguousarray(q)),
-        dq=frozen(np.ascontiguousarray(dq)),
-        e=frozen(forcing.qd - q),
-        de=frozen(forcing.dqd - dq),
-        torque=frozen(torque),
-        n_steps_taken=stepper.steps,
-        max_error_ratio=stepper.max_ratio,
-        q_noise=None if q_noise is None else frozen(q_noise),
-        dq_noise=None if dq_noise is None else frozen(dq_noise),
+    return PreparedTrial(
+        forcing=forcing,
+        kp=Kp,
+        kd=Kd,
+        limit=limit,
+        y0=np.concatenate([q0, v0]),
+        q_noise=q_noise,
+        dq_noise=dq_noise,
     )
 
 
+# How often (in grid steps) the batch loop checks the sane range; a member that left it is
+# also caught before any halving, so the first violating grid time is always the one named.
+_CHECK_EVERY = 32
+
+
+def run_prepared(
+    robot: RobotModel,
+    grid: FloatArray,
+    trials: list[PreparedTrial],
+    integrator: Rodas3 | None = None,
+    num_threads: int = 1,
+) -> list[TrialResult | DivergenceError]:
+    """Step B prepared trials of one robot together; one result or error per trial.
+
+    Every member is stepped with exactly the arithmetic it gets alone (each operation acts
+    per member, Pinocchio's batched ABA computes each column on its own), so a batch
+    reproduces the one-by-one results; a member that diverges stops, the others go on.
+    """
+    settings = integrator if integrator is not None else Rodas3()
+    nv = robot.nv
+    n = grid.size
+    b = len(trials)
+    stepper = _Stepper(robot, trials, settings, num_threads)
+    states = np.empty((n, b, 2 * nv))
+    states[0] = np.stack([tr.y0 for tr in trials])
+    qd = np.stack([tr.forcing.qd for tr in trials], axis=1)  # (n, b, nv)
+    failures: dict[int, DivergenceError] = {}
+    alive = np.ones(b, dtype=bool)
+    checked = 0  # states[: checked + 1] have passed the sane-range check
+
+    def check(upto: int) -> None:
+        nonlocal checked
+        if upto <= checked:
+            return
+        block = states[checked + 1 : upto + 1]
+        err = np.abs(qd[checked + 1 : upto + 1] - block[:, :, :nv])
+        vel = np.abs(block[:, :, nv:])
+        sane = (
+            np.isfinite(block).all(axis=2)
+            & (vel.max(axis=2) < _MAX_VELOCITY)
+            & (err.max(axis=2) < _MAX_ERROR)
+        )
+        for m in np.flatnonzero(alive & ~sane.all(axis=0)):
+            i = int(np.argmax(~sane[:, m]))
+            k = checked + 1 + i
+            time = float(grid[k])
+            failures[int(m)] = DivergenceError(
+                f"the closed loop diverged at t = {time:.4g} s "
+                f"(|e| max {err[i, m].max():.3g}, |q'| max {vel[i, m].max():.3g}) while the "
+                "integrator met its tolerance: the control ran away; lower the gains or the "
+                "schedule, or check the feedforward and disturbance",
+                cause="control",
+                time=time,
+            )
+            alive[m] = False
+        checked = upto
+
+    y = states[0].copy()
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(n - 1):
+            y1, bad = stepper.grid_step(k, y, alive)
+            if bad.size:
+                states[k + 1] = y1
+                check(k)
+                bad = bad[alive[bad]]
+                if bad.size:
+                    y1[bad] = stepper.halve(k, y[bad], bad, failures, alive)
+            states[k + 1] = y1
+            if not alive.all():
+                dead = ~alive
+                y1[dead] = states[0, dead]  # park finished members on a finite state
+                states[k + 1, dead] = states[0, dead]
+            y = y1
+            if (k + 1) % _CHECK_EVERY == 0:
+                check(k + 1)
+        check(n - 1)
+
+    out: list[TrialResult | DivergenceError] = []
+    for m, tr in enumerate(trials):
+        if m in failures:
+            out.append(failures[m])
+            continue
+        f = tr.forcing
+        q = np.ascontiguousarray(states[:, m, :nv])
+        dq = np.ascontiguousarray(states[:, m, nv:])
+        torque = f.c - q @ tr.kp.T - dq @ tr.kd.T
+        if tr.limit is not None:
+            torque = np.clip(torque, -tr.limit, tr.limit)
+        out.append(
+            TrialResult(
+                t=frozen(grid.copy()),
+                q=frozen(q),
+                dq=frozen(dq),
+                e=frozen(f.qd - q),
+                de=frozen(f.dqd - dq),
+                torque=frozen(torque),
+                n_steps_taken=int(stepper.steps[m]),
+                max_error_ratio=float(stepper.max_ratio[m]),
+                q_noise=None if tr.q_noise is None else frozen(tr.q_noise),
+                dq_noise=None if tr.dq_noise is None else frozen(tr.dq_noise),
+            )
+        )
+    return out
+
+
+def _mv(a: FloatArray, x: FloatArray) -> FloatArray:
+    """Stacked matrix-vector products: (m, r, c) @ (m, c) -> (m, r)."""
+    return np.matmul(a, x[:, :, None])[:, :, 0]
+
+
+class _Members:
+    """Per-member constants of a (sub-)batch: gains, saturation and the member indices."""
+
+    def __init__(
+        self,
+        index: np.ndarray,
+        k: FloatArray,
+        kp: FloatArray,
+        kd: FloatArray,
+        limit: FloatArray | None,
+    ) -> None:
+        self.index = index
+        self.k = k  # (m, nv, 2 nv) = [Kp | Kd]
+        self.kp, self.kd = kp, kd
+        self.limit = limit  # (m, nv); +inf for members without a limit
+
+    def take(self, rows: np.ndarray) -> _Members:
+        return _Members(
+            self.index[rows],
+            self.k[rows],
+            self.kp[rows],
+            self.kd[rows],
+            None if self.limit is None else self.limit[rows],
+        )
+
+
 class _Stepper:
-    """RODAS3 steps of the closed loop y = (q, q'), with interval halving."""
+    """RODAS3 steps of B closed loops y = (q, q') of one robot, with interval halving.
+
+    The linear systems ``(I/(h g) - J) K = R`` with ``J = [[0, I], [A_q, A_v]]`` reduce to
+    the n x n Schur complement ``S = a^2 I - a A_v - A_q`` (``a = 1/(h g)``): with
+    ``N = a I - A_v``, ``W^-1 = [[S^-1 N, S^-1], [a S^-1 N - I, a S^-1]]``, built once per
+    step and applied to the four stages as one matrix-vector product each. ``A_q, A_v``
+    are Pinocchio's analytic ABA derivatives minus ``M^-1 Kp``, ``M^-1 Kd`` (exact, one call
+    per member); the stage accelerations come from one ``abaInParallel`` call per stage.
+    """
 
     def __init__(
         self,
         robot: RobotModel,
-        kp: FloatArray,
-        kd: FloatArray,
-        limit: FloatArray | None,
+        trials: list[PreparedTrial],
         settings: Rodas3,
+        num_threads: int,
     ) -> None:
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
-        self.nv = robot.nv
-        self.kp, self.kd = kp, kd
-        self.limit = limit
+        self.threads = max(1, int(num_threads))
+        self.pool = pin.ModelPool(robot.model, self.threads)
+        self.nv = n = robot.nv
+        self.identity = robot.nq == robot.nv
         self.settings = settings
-        self.steps = 0
-        self.max_ratio = 0.0
-        n = self.nv
-        self._jac = np.zeros((2 * n, 2 * n))
-        self._jac[:n, n:] = np.eye(n)
-        self._eye = np.eye(2 * n)
-
-    def _torque(self, y: FloatArray, c: FloatArray) -> FloatArray:
-        n = self.nv
-        tau = c - self.kp @ y[:n] - self.kd @ y[n:]
-        return tau if self.limit is None else np.clip(tau, -self.limit, self.limit)
-
-    def _rhs(self, y: FloatArray, c: FloatArray, ta: FloatArray) -> FloatArray:
-        n = self.nv
-        q = self.robot.configuration(y[:n])
-        acc = pin.aba(self.model, self.data, q, y[n:], self._torque(y, c) - ta)
-        return np.concatenate([y[n:], acc])
-
-    def step(self, h: float, y0: FloatArray, p0: _Point, p1: _Point) -> tuple[FloatArray, float]:
-        """One RODAS3 step of size h from (t0, y0); returns the new state, error ratio."""
-        n = self.nv
-        q0, v0 = y0[:n], y0[n:]
-        tau0 = p0.c - self.kp @ q0 - self.kd @ v0
-        kp, kd, dc = self.kp, self.kd, p0.dc
-        if self.limit is not None:
-            # Saturated joints do not respond to the state: zero rows of dT/dy.
-            free = (np.abs(tau0) < self.limit).astype(np.float64)
-            kp, kd, dc = free[:, None] * kp, free[:, None] * kd, free * dc
-            tau0 = np.clip(tau0, -self.limit, self.limit)
-        da_dq, da_dv, minv = pin.computeABADerivatives(
-            self.model, self.data, self.robot.configuration(q0), v0, tau0 - p0.ta
+        b = len(trials)
+        self.forcings = [tr.forcing for tr in trials]
+        self.grid = trials[0].forcing.t
+        kp = np.stack([tr.kp for tr in trials])
+        kd = np.stack([tr.kd for tr in trials])
+        limit = None
+        if any(tr.limit is not None for tr in trials):
+            limit = np.stack(
+                [np.full(n, np.inf) if tr.limit is None else tr.limit for tr in trials]
+            )
+        self.all = _Members(np.arange(b), np.concatenate([kp, kd], axis=2), kp, kd, limit)
+        # Grid samples stacked (n_steps, B, nv); dc0[k] is dc/dt at the start of interval k.
+        fs = self.forcings
+        self.c = np.stack([f.c for f in fs], axis=1)
+        self.ta = np.stack([f.ta for f in fs], axis=1)
+        self.dta = np.stack([f.dta for f in fs], axis=1)
+        self.dc0 = np.stack(
+            [f.dc_smooth[:-1] + np.diff(f.g, axis=0) / np.diff(f.t)[:, None] for f in fs],
+            axis=1,
         )
-        a0 = np.array(self.data.ddq)
-        jac = self._jac
-        jac[n:, :n] = da_dq - minv @ kp
-        jac[n:, n:] = da_dv - minv @ kd
-        w_inv = np.linalg.inv(self._eye / (h * _GAMMA) - jac)
-        f0 = np.concatenate([v0, a0])
-        ft = np.concatenate([np.zeros(n), minv @ (dc - p0.dta)])
-        k1 = w_inv @ (f0 + (h * _GAMMA1) * ft)
-        k2 = w_inv @ (f0 + (_C21 / h) * k1 + (h * _GAMMA2) * ft)
+        self.steps = np.zeros(b, dtype=np.int64)
+        self.max_ratio = np.zeros(b)
+        self._eye = np.eye(n)
+        self._nmat = np.empty((n, 2 * n))
+        self._nmat[:, n:] = self._eye
+        self._winv = np.empty((2 * n, 2 * n))
+        self._acc = np.empty((n, 1), order="F")
+
+    # -- dynamics ------------------------------------------------------------------------
+    def _configs(self, theta: FloatArray) -> FloatArray:
+        """Pinocchio configurations (nq, m) of joint coordinates theta (m, nv)."""
+        if self.identity:
+            return theta.T
+        return np.asfortranarray(np.stack([self.robot.configuration(x) for x in theta], 1))
+
+    def _rhs(self, y: FloatArray, c: FloatArray, ta: FloatArray, par: _Members) -> FloatArray:
+        """f(y) = (q', ABA(q, q', sat(c - Kp q - Kd q') - Ta)), (m, 2 nv)."""
+        n = self.nv
+        tau = c - _mv(par.k, y)
+        if par.limit is not None:
+            tau = np.clip(tau, -par.limit, par.limit)
+        out = np.empty_like(y)
+        out[:, :n] = y[:, n:]
+        acc = np.empty((y.shape[0], n))
+        pin.abaInParallel(
+            self.threads, self.pool, self._configs(y[:, :n]), y[:, n:].T, (tau - ta).T, acc.T
+        )
+        out[:, n:] = acc
+        return out
+
+    def _jacobian_parts(
+        self, y0: FloatArray, arg: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """dABA/dq, dABA/dq', M^-1 (each (m, nv, nv)) and f(y0) (m, 2 nv)."""
+        n = self.nv
+        m = y0.shape[0]
+        dq = np.empty((m, n, n))
+        dv = np.empty((m, n, n))
+        minv = np.empty((m, n, n))
+        f0 = np.empty((m, 2 * n))
+        f0[:, :n] = y0[:, n:]
+        cfg = self._configs(y0[:, :n])
+        model, data = self.model, self.data
+        for i in range(m):
+            a_q, a_v, m_inv = pin.computeABADerivatives(model, data, cfg[:, i], y0[i, n:], arg[i])
+            dq[i] = a_q
+            dv[i] = a_v
+            minv[i] = m_inv
+            f0[i, n:] = data.ddq
+        return dq, dv, minv, f0
+
+    # -- one step --------------------------------------------------------------------
+    def step(
+        self,
+        h: float,
+        y0: FloatArray,
+        p0: _Point,
+        c1: FloatArray,
+        ta1: FloatArray,
+        par: _Members,
+    ) -> tuple[FloatArray, FloatArray]:
+        """One RODAS3 step of size h for m members; returns (m, 2 nv) states and ratios."""
+        if y0.shape[0] == 1:
+            return self._step_one(h, y0, p0, c1, ta1, par)
+        n = self.nv
+        alpha = 1.0 / (h * _GAMMA)
+        u0 = p0.c - _mv(par.k, y0)
+        k_eff, dc = par.k, p0.dc
+        if par.limit is not None:
+            # Saturated joints do not respond to the state: zero rows of dT/dy.
+            free = (np.abs(u0) < par.limit).astype(np.float64)
+            k_eff = free[:, :, None] * par.k
+            dc = free * dc
+            u0 = np.clip(u0, -par.limit, par.limit)
+        a_q, a_v, minv, f0 = self._jacobian_parts(y0, u0 - p0.ta)
+        mk = np.matmul(minv, k_eff)  # M^-1 [Kp | Kd]
+        m = y0.shape[0]
+        # N = a I - A_v and S = a N - A_q, with A_v = a_v - M^-1 Kd, A_q = a_q - M^-1 Kp.
+        nmat = np.empty((m, n, 2 * n))
+        np.subtract(alpha * self._eye, a_v, out=nmat[:, :, :n])
+        nmat[:, :, :n] += mk[:, :, n:]
+        nmat[:, :, n:] = self._eye
+        s = alpha * nmat[:, :, :n] - a_q + mk[:, :, :n]
+        top = np.linalg.solve(s, nmat)  # [S^-1 N | S^-1]
+        w_inv = np.empty((m, 2 * n, 2 * n))
+        w_inv[:, :n] = top
+        np.multiply(top, alpha, out=w_inv[:, n:])
+        w_inv[:, n:, :n] -= self._eye
+        ft = _mv(minv, dc - p0.dta)
+        r = f0.copy()
+        r[:, n:] += (h * _GAMMA1) * ft
+        k1 = _mv(w_inv, r)
+        r = f0 + (_C21 / h) * k1
+        r[:, n:] += (h * _GAMMA2) * ft
+        k2 = _mv(w_inv, r)
         y3 = y0 + 2.0 * k1
-        k3 = w_inv @ (self._rhs(y3, p1.c, p1.ta) + (_C31 * k1 + _C32 * k2) / h)
+        k3 = _mv(w_inv, self._rhs(y3, c1, ta1, par) + (_C31 * k1 + _C32 * k2) / h)
         y4 = y3 + k3
-        k4 = w_inv @ (self._rhs(y4, p1.c, p1.ta) + (_C41 * k1 + _C42 * k2 + _C43 * k3) / h)
+        k4 = _mv(w_inv, self._rhs(y4, c1, ta1, par) + (_C41 * k1 + _C42 * k2 + _C43 * k3) / h)
         y1 = y4 + k4
-        scale = self.settings.atol + self.settings.rtol * np.maximum(np.abs(y0), np.abs(y1))
-        ratio = float(np.max(np.abs(k4) / scale))
-        self.steps += 1
+        st = self.settings
+        scale = st.atol + st.rtol * np.maximum(np.abs(y0), np.abs(y1))
+        ratio = np.max(np.abs(k4) / scale, axis=1)
+        self.steps[par.index] += 1
         return y1, ratio
 
-    def interval(
+    def _step_one(
         self,
+        h: float,
+        y0s: FloatArray,
+        p0: _Point,
+        c1s: FloatArray,
+        ta1s: FloatArray,
+        par: _Members,
+    ) -> tuple[FloatArray, FloatArray]:
+        """:meth:`step` for one member with 2-D arrays: the same formulas, fewer NumPy calls."""
+        n = self.nv
+        y0, c1, ta1 = y0s[0], c1s[0], ta1s[0]
+        k, k_eff, dc = par.k[0], par.k[0], p0.dc[0]
+        limit = None if par.limit is None else par.limit[0]
+        alpha = 1.0 / (h * _GAMMA)
+        u0 = p0.c[0] - k @ y0
+        if limit is not None:
+            free = (np.abs(u0) < limit).astype(np.float64)
+            k_eff = free[:, None] * k
+            dc = free * dc
+            u0 = np.clip(u0, -limit, limit)
+        model, data = self.model, self.data
+        a_q, a_v, minv = pin.computeABADerivatives(
+            model, data, self._config(y0[:n]), y0[n:], u0 - p0.ta[0]
+        )
+        f0 = np.concatenate((y0[n:], data.ddq))
+        mk = minv @ k_eff
+        nmat = self._nmat
+        np.subtract(alpha * self._eye, a_v, out=nmat[:, :n])
+        nmat[:, :n] += mk[:, n:]
+        s = alpha * nmat[:, :n] - a_q + mk[:, :n]
+        top = _dgesv(s, nmat)[2]  # [S^-1 N | S^-1] (LAPACK gesv, as np.linalg.solve)
+        w_inv = self._winv
+        w_inv[:n] = top
+        np.multiply(top, alpha, out=w_inv[n:])
+        w_inv[n:, :n] -= self._eye
+        ft = minv @ (dc - p0.dta[0])
+        r = f0.copy()
+        r[n:] += (h * _GAMMA1) * ft
+        k1 = w_inv @ r
+        r = f0 + (_C21 / h) * k1
+        r[n:] += (h * _GAMMA2) * ft
+        k2 = w_inv @ r
+        y3 = y0 + 2.0 * k1
+        k3 = w_inv @ (self._rhs_one(y3, c1, ta1, k, limit) + (_C31 * k1 + _C32 * k2) / h)
+        y4 = y3 + k3
+        k4 = w_inv @ (
+            self._rhs_one(y4, c1, ta1, k, limit) + (_C41 * k1 + _C42 * k2 + _C43 * k3) / h
+        )
+        y1 = y4 + k4
+        st = self.settings
+        scale = st.atol + st.rtol * np.maximum(np.abs(y0), np.abs(y1))
+        self.steps[par.index] += 1
+        return y1[None], np.max(np.abs(k4) / scale, keepdims=True)
+
+    def _config(self, theta: FloatArray) -> FloatArray:
+        return theta if self.identity else self.robot.configuration(theta)
+
+    def _rhs_one(
+        self, y: FloatArray, c: FloatArray, ta: FloatArray, k: FloatArray, limit: FloatArray | None
+    ) -> FloatArray:
+        n = self.nv
+        tau = c - k @ y
+        if limit is not None:
+            tau = np.clip(tau, -limit, limit)
+        acc = self._acc
+        pin.abaInParallel(
+            self.threads,
+            self.pool,
+            self._config(y[:n])[:, None],
+            y[n:, None],
+            (tau - ta)[:, None],
+            acc,
+        )
+        return np.concatenate((y[n:], acc[:, 0]))
+
+    def grid_step(self, k: int, y: FloatArray, alive: np.ndarray) -> tuple[FloatArray, np.ndarray]:
+        """One step over grid interval k for all members.
+
+        Returns:
+            The states (B, 2 nv) and the alive members whose error estimate exceeds the
+            tolerance (to be halved).
+        """
+        p0 = _Point(c=self.c[k], dc=self.dc0[k], ta=self.ta[k], dta=self.dta[k])
+        h = float(self.grid[k + 1] - self.grid[k])
+        y1, ratio = self.step(h, y, p0, self.c[k + 1], self.ta[k + 1], self.all)
+        ok = ratio <= 1.0
+        np.maximum(self.max_ratio, np.where(ok & alive, ratio, 0.0), out=self.max_ratio)
+        return y1, np.flatnonzero(~ok & alive)
+
+    # -- halving -------------------------------------------------------------------------
+    def halve(
+        self,
+        k: int,
+        y0: FloatArray,
+        members: np.ndarray,
+        failures: dict[int, DivergenceError],
+        alive: np.ndarray,
+    ) -> FloatArray:
+        """Redo grid interval k for ``members`` in two halves (recursively)."""
+        t0, t1 = float(self.grid[k]), float(self.grid[k + 1])
+        par = self.all.take(members)
+        p0 = _Point(
+            c=self.c[k, members],
+            dc=self.dc0[k, members],
+            ta=self.ta[k, members],
+            dta=self.dta[k, members],
+        )
+        p1 = _Point(c=self.c[k + 1, members], dc=p0.dc, ta=self.ta[k + 1, members], dta=p0.dta)
+        return self._interval(k, t0, t1 - t0, y0, p0, p1, par, 0.0, 1.0, 1, failures, alive)
+
+    def _midpoint(self, par: _Members, time: float, k: int, fraction: float) -> _Point:
+        points = [self.forcings[int(i)].at(time, k, fraction) for i in par.index]
+        return _Point(
+            c=np.stack([p.c for p in points]),
+            dc=np.stack([p.dc for p in points]),
+            ta=np.stack([p.ta for p in points]),
+            dta=np.stack([p.dta for p in points]),
+        )
+
+    def _interval(
+        self,
+        k: int,
         t0: float,
         h: float,
         y0: FloatArray,
         p0: _Point,
         p1: _Point,
-        forcing: _Forcing,
-        k: int,
+        par: _Members,
         frac0: float,
         frac1: float,
         depth: int,
+        failures: dict[int, DivergenceError],
+        alive: np.ndarray,
     ) -> FloatArray:
-        """Advance over [t0, t0 + h] inside grid interval k; halve while the error is large."""
-        y1, ratio = self.step(h, y0, p0, p1)
-        if ratio <= 1.0:
-            self.max_ratio = max(self.max_ratio, ratio)
-            return y1
-        if depth >= self.settings.max_halvings:
-            raise DivergenceError(
-                f"the integrator cannot meet rtol = {self.settings.rtol:g}, atol = "
-                f"{self.settings.atol:g} at t = {t0:.4g} s even with steps of {h:.3g} s "
-                f"(error ratio {ratio:.3g}): the integrator failed, not the control; loosen "
-                "the tolerance, raise max_halvings, or use a finer output grid dt",
-                cause="integrator",
-                time=float(t0),
-            )
+        """Advance ``par``'s members over [t0, t0 + h] as two halves of size h / 2."""
+        st = self.settings
+        if depth > st.max_halvings:
+            for i in par.index:
+                failures[int(i)] = DivergenceError(
+                    f"the integrator cannot meet rtol = {st.rtol:g}, atol = {st.atol:g} at "
+                    f"t = {t0:.4g} s even with steps of {h:.3g} s: the integrator failed, "
+                    "not the control; loosen the tolerance, raise max_halvings, or use a finer "
+                    "output grid dt",
+                    cause="integrator",
+                    time=float(t0),
+                )
+                alive[i] = False
+            return y0
         frac_mid = 0.5 * (frac0 + frac1)
         tm = t0 + 0.5 * h
-        pm = forcing.at(tm, k, frac_mid)
-        y_mid = self.interval(t0, 0.5 * h, y0, p0, pm, forcing, k, frac0, frac_mid, depth + 1)
-        return self.interval(tm, 0.5 * h, y_mid, pm, p1, forcing, k, frac_mid, frac1, depth + 1)
+        pm = self._midpoint(par, tm, k, frac_mid)
+        y_mid = self._sub(k, t0, 0.5 * h, y0, p0, pm, par, frac0, frac_mid, depth, failures, alive)
+        return self._sub(
+            k, tm, 0.5 * h, y_mid, pm, p1, par, frac_mid, frac1, depth, failures, alive
+        )
+
+    def _sub(
+        self,
+        k: int,
+        t0: float,
+        h: float,
+        y0: FloatArray,
+        p0: _Point,
+        p1: _Point,
+        par: _Members,
+        frac0: float,
+        frac1: float,
+        depth: int,
+        failures: dict[int, DivergenceError],
+        alive: np.ndarray,
+    ) -> FloatArray:
+        """One sub-step of size h; members whose error is too large are halved again."""
+        y1, ratio = self.step(h, y0, p0, p1.c, p1.ta, par)
+        ok = ratio <= 1.0
+        idx = par.index
+        self.max_ratio[idx[ok]] = np.maximum(self.max_ratio[idx[ok]], ratio[ok])
+        bad = np.flatnonzero(~ok)
+        if bad.size:
+            sub = par.take(bad)
+            pick = lambda p: _Point(c=p.c[bad], dc=p.dc[bad], ta=p.ta[bad], dta=p.dta[bad])  # noqa: E731
+            y1[bad] = self._interval(
+                k,
+                t0,
+                h,
+                y0[bad],
+                pick(p0),
+                pick(p1),
+                sub,
+                frac0,
+                frac1,
+                depth + 1,
+                failures,
+                alive,
+            )
+        return y1
