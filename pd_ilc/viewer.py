@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import io
 import os
 import signal
 import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,20 +42,33 @@ import numpy as np
 import pinocchio as pin
 
 from ._validation import FloatArray, frozen, positive_float
-from .errors import ConfigError, RobotFileNotFoundError, RobotModelError, ViewerError
+from .errors import ConfigError, RobotModelError, ViewerError
 from .history import History
+from .robot import RobotModel, load_robot
 
 #: Loopback address every server port binds to.
 LOOPBACK = "127.0.0.1"
 
-# viridis anchors (matplotlib's, sampled at 0, 0.25, 0.5, 0.75, 1): trials are coloured
+# viridis anchors (matplotlib's, sampled at 0, 1/16, ..., 1): trials are coloured
 # like the curves of pd_ilc.plots, without importing matplotlib here.
 _VIRIDIS = np.array(
     [
         [0.267, 0.005, 0.329],
-        [0.229, 0.322, 0.546],
+        [0.282, 0.095, 0.417],
+        [0.279, 0.175, 0.483],
+        [0.259, 0.252, 0.525],
+        [0.230, 0.322, 0.546],
+        [0.199, 0.388, 0.555],
+        [0.173, 0.449, 0.558],
+        [0.149, 0.508, 0.557],
         [0.128, 0.567, 0.551],
+        [0.121, 0.626, 0.533],
+        [0.158, 0.684, 0.502],
+        [0.246, 0.739, 0.452],
         [0.369, 0.789, 0.383],
+        [0.516, 0.831, 0.294],
+        [0.678, 0.864, 0.190],
+        [0.846, 0.887, 0.100],
         [0.993, 0.906, 0.144],
     ]
 )
@@ -68,52 +81,69 @@ _Y_TO_Z = np.array(
 )
 
 
+def _meshcat() -> Any:
+    """Import meshcat (and the submodules used here), silencing pyzmq's DeprecationWarning.
+
+    meshcat 0.3.2 imports ``zmq.eventloop.ioloop``, deprecated since pyzmq 17.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=DeprecationWarning, message=".*zmq.*")
+        import meshcat
+        import meshcat.animation
+        import meshcat.geometry
+        import meshcat.servers.zmqserver
+    return meshcat
+
+
 # -- robot geometry ---------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class VisualRobot:
     """A robot's kinematics and visual geometry, as the viewer draws it.
 
     Attributes:
-        model: Pinocchio model (kinematics only are used).
-        visual_model: Pinocchio visual geometry model.
-        source: where it came from (bundled name, example-robot-data name or URDF path).
+        robot: the controlled robot (its joint coordinates are what histories record).
+        visual_model: Pinocchio visual geometry of the whole URDF (``robot.full_model``
+            when joints are locked, else ``robot.model``).
         ee_frame: the frame whose path is drawn; default the last body frame.
     """
 
-    model: pin.Model
+    robot: RobotModel
     visual_model: pin.GeometryModel
-    source: str
     ee_frame: str = ""
+    model: pin.Model = field(init=False, repr=False)
     data: pin.Data = field(init=False, repr=False)
     visual_data: pin.GeometryData = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        model = self.robot.full_model if self.robot.full_model is not None else self.robot.model
+        object.__setattr__(self, "model", model)
         if not self.ee_frame:
-            bodies = [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
-            object.__setattr__(
-                self, "ee_frame", bodies[-1] if bodies else self.model.frames[-1].name
-            )
-        if not self.model.existFrame(self.ee_frame):
-            names = [f.name for f in self.model.frames]
+            bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+            object.__setattr__(self, "ee_frame", bodies[-1] if bodies else model.frames[-1].name)
+        if not model.existFrame(self.ee_frame):
+            names = [f.name for f in model.frames]
             raise ConfigError(
                 f"end-effector frame {self.ee_frame!r} is not in robot {self.source}; "
                 f"frames are {names}",
                 name="ee_frame",
                 value=self.ee_frame,
             )
-        object.__setattr__(self, "data", self.model.createData())
+        object.__setattr__(self, "data", model.createData())
         object.__setattr__(self, "visual_data", pin.GeometryData(self.visual_model))
 
     @property
+    def source(self) -> str:
+        """Where the robot came from."""
+        return self.robot.source
+
+    @property
     def joint_names(self) -> tuple[str, ...]:
-        """Joint names in the order of the joint coordinates."""
-        return tuple(str(n) for n in list(self.model.names)[1:])
+        """Names of the controlled joints, in the order of the joint coordinates."""
+        return self.robot.joint_names
 
     def configuration(self, theta: FloatArray) -> FloatArray:
-        """Pinocchio configuration (nq,) of joint coordinates theta (nv,) [rad or m]."""
-        if self.model.nq == self.model.nv:
-            return np.asarray(theta, dtype=np.float64)
-        return np.asarray(pin.integrate(self.model, pin.neutral(self.model), theta))
+        """Configuration (nq of the whole URDF,) of joint coordinates theta (nv,)."""
+        return self.robot.full_configuration(np.asarray(theta, dtype=np.float64))
 
     def placements(self, theta: FloatArray) -> tuple[list[FloatArray], FloatArray]:
         """World poses of the visual geometries, and the end-effector position.
@@ -150,67 +180,59 @@ class VisualRobot:
         return out
 
 
-def _package_dirs(path: Path) -> list[str]:
-    dirs = [str(p) for p in [path.parent, *path.parents][:4]]
-    with contextlib.suppress(ImportError):
-        import example_robot_data
-
-        dirs.append(
-            str(Path(example_robot_data.getModelPath("ur_description/urdf/ur5_robot.urdf")))
-        )
-    return dirs
-
-
-def load_visual_robot(source: str | Path, *, ee_frame: str = "") -> VisualRobot:
+def load_visual_robot(
+    source: str | Path | RobotModel,
+    *,
+    joints: Sequence[str] | None = None,
+    ee_frame: str = "",
+) -> VisualRobot:
     """Load a robot's kinematics and visual geometry for the viewer.
 
     Args:
-        source: a bundled name (``"paper"``), a path to a URDF (``package://`` meshes are
-            looked up beside it), or an example-robot-data name (``"ur5"``, ``"panda"``).
+        source: a :class:`~pd_ilc.robot.RobotModel`, or what
+            :func:`~pd_ilc.robot.load_robot` takes: a bundled name (``"paper"``), a URDF
+            path (``package://`` meshes are looked up above it) or an example-robot-data
+            name (``"ur5"``, ``"panda"``). A RobotModel built by hand from a Pinocchio model
+            (no ``urdf_path``) is drawn from the URDF its ``source`` names.
+        joints: the controlled joints (the others are drawn locked at 0); default all.
         ee_frame: the frame whose path is drawn; default the last body frame.
 
     Raises:
         RobotFileNotFoundError: the source is neither a file nor a known robot name.
-        RobotModelError: Pinocchio cannot read the file.
+        RobotModelError: Pinocchio cannot read the file's geometry.
     """
-    from .robot import BUNDLED_ROBOTS, bundled_urdf_path
-
-    text = str(source)
-    if isinstance(source, str) and source in BUNDLED_ROBOTS:
-        path: Path | None = bundled_urdf_path(source)
-    elif Path(text).is_file():
-        path = Path(text)
-    else:
-        path = None
-    if path is not None:
+    robot = source if isinstance(source, RobotModel) else load_robot(source, joints=joints)
+    urdf, dirs = robot.urdf_path, robot.package_dirs
+    if urdf is None:
         try:
-            model = pin.buildModelFromUrdf(str(path))
-            visual = pin.buildGeomFromUrdf(
-                model, str(path), pin.GeometryType.VISUAL, package_dirs=_package_dirs(path)
-            )
-        except (ValueError, RuntimeError) as exc:
+            described = load_robot(robot.source)
+        except RobotModelError as exc:
             raise RobotModelError(
-                f"Pinocchio cannot build the visual model of {path}: {exc}", source=text
+                f"robot {robot.name!r} has no URDF to draw (urdf_path is None and its source "
+                f"{robot.source!r} names none); load it with pd_ilc.load_robot(...)",
+                source=robot.source,
             ) from exc
-        return VisualRobot(model=model, visual_model=visual, source=text, ee_frame=ee_frame)
+        urdf, dirs = described.urdf_path, described.package_dirs
+    model = robot.full_model if robot.full_model is not None else robot.model
     try:
-        import example_robot_data
-    except ImportError as exc:  # pragma: no cover - a dependency
-        raise RobotFileNotFoundError(
-            f"{text!r} is not a file, and example-robot-data is not installed to look it up "
-            "(pip install example-robot-data-loaders)",
-            source=text,
-        ) from exc
-    known = sorted(getattr(example_robot_data.robots_loader, "ROBOTS", {}))
-    if text not in known:
-        raise RobotFileNotFoundError(
-            f"robot {text!r} is neither a URDF file, a bundled robot {sorted(BUNDLED_ROBOTS)} "
-            f"nor an example-robot-data robot {known}",
-            source=text,
+        visual = pin.buildGeomFromUrdf(
+            model, str(urdf), pin.GeometryType.VISUAL, package_dirs=list(dirs)
         )
-    wrapper = example_robot_data.load(text)
-    return VisualRobot(
-        model=wrapper.model, visual_model=wrapper.visual_model, source=text, ee_frame=ee_frame
+    except (ValueError, RuntimeError) as exc:
+        raise RobotModelError(
+            f"Pinocchio cannot build the visual model of {urdf}: {exc}", source=robot.source
+        ) from exc
+    return VisualRobot(robot=robot, visual_model=visual, ee_frame=ee_frame)
+
+
+def robot_for_history(history: History, *, ee_frame: str = "") -> VisualRobot:
+    """The robot a history was recorded on, from its metadata, ready to draw.
+
+    Raises:
+        ConfigError: the history does not record its robot.
+    """
+    return load_visual_robot(
+        history_robot_source(history), joints=list(history.joint_names), ee_frame=ee_frame
     )
 
 
@@ -381,7 +403,7 @@ class SceneInfo:
 
 def _geometry_object(gobj: pin.GeometryObject) -> tuple[Any, FloatArray] | None:
     """The meshcat geometry of a Pinocchio geometry object, and its intrinsic (4, 4) transform."""
-    import meshcat.geometry as mg
+    mg = _meshcat().geometry
 
     scale = np.diag([*np.asarray(gobj.meshScale, dtype=float), 1.0])
     geom = gobj.geometry
@@ -401,7 +423,7 @@ def _geometry_object(gobj: pin.GeometryObject) -> tuple[Any, FloatArray] | None:
 
 
 def _material(rgba: Sequence[float], opacity: float | None = None) -> Any:
-    import meshcat.geometry as mg
+    mg = _meshcat().geometry
 
     alpha = float(rgba[3]) if opacity is None else opacity
     return mg.MeshPhongMaterial(
@@ -410,18 +432,20 @@ def _material(rgba: Sequence[float], opacity: float | None = None) -> Any:
 
 
 def _camera_position(points: FloatArray) -> FloatArray:
-    """A camera position that sees every point: along the normal of a planar motion."""
-    centre = np.zeros(3)
-    radius = float(np.max(np.linalg.norm(points - centre, axis=1))) if len(points) else 1.0
-    radius = max(radius, 0.3)
+    """A camera position [m] that sees the end-effector points, looking at the origin.
+
+    A motion in a vertical plane (the paper's arm) is seen along the plane's normal,
+    slightly from above; any other motion obliquely from the front, right and above.
+    """
+    radius = max(float(np.max(np.linalg.norm(points, axis=1))) if len(points) else 1.0, 0.3)
+    direction = np.array([1.0, -1.2, 0.8])
     spread = points - points.mean(axis=0)
     _, s, vt = np.linalg.svd(spread, full_matrices=False)
-    if s[0] > 0 and s[-1] < 1e-3 * s[0]:
-        direction = vt[-1] * (-1.0 if vt[-1][1] > 0 else 1.0)
-        direction = direction + np.array([0.15, 0.0, 0.25])
-    else:
-        direction = np.array([1.0, -1.2, 0.8])
-    return centre + 2.0 * radius * direction / np.linalg.norm(direction)
+    planar = s[0] > 0 and s[1] > 0.2 * s[0] and s[-1] < 1e-3 * s[0]
+    if planar and abs(vt[-1][2]) < 0.3:
+        normal = vt[-1] * (-1.0 if vt[-1][1] > 0 else 1.0)
+        direction = normal + np.array([0.15, 0.0, 0.25])
+    return 2.0 * radius * direction / np.linalg.norm(direction)
 
 
 def show_history(
@@ -448,12 +472,12 @@ def show_history(
     Raises:
         ConfigError: the robot does not match the history's joints, or bad options.
     """
-    import meshcat.animation as ma
-    import meshcat.geometry as mg
+    ma = _meshcat().animation
+    mg = _meshcat().geometry
 
     opts = options if options is not None else PlaybackOptions()
     if robot is None:
-        robot = load_visual_robot(history_robot_source(history))
+        robot = robot_for_history(history)
     if robot.model.nv != history.nv or robot.joint_names != tuple(history.joint_names):
         raise ConfigError(
             f"robot {robot.source} has joints {list(robot.joint_names)}, but the history was "
@@ -663,13 +687,20 @@ class MeshcatServer:
         )
 
     def visualizer(self) -> Any:
-        """A ``meshcat.Visualizer`` connected to this server (its URL banner suppressed)."""
-        import meshcat
+        """A ``meshcat.Visualizer`` connected to this server.
 
+        Its window is built here rather than by ``meshcat.Visualizer(zmq_url=...)``, which
+        prints a banner and leaks the first of the two ZeroMQ sockets it opens.
+        """
+        meshcat = _meshcat()
         if self.process is None or self.process.poll() is not None:
             raise ViewerError("the meshcat server is not running; start it first")
-        with contextlib.redirect_stdout(io.StringIO()):
-            vis = meshcat.Visualizer(zmq_url=self.zmq_url)
+        window = meshcat.visualizer.ViewerWindow.__new__(meshcat.visualizer.ViewerWindow)
+        window.server_proc = None
+        window.zmq_url = self.zmq_url
+        window.web_url = self.web_url
+        window.connect_zmq()
+        vis = meshcat.Visualizer(window=window)
         self._visualizers.append(vis)
         return vis
 
@@ -694,14 +725,15 @@ class MeshcatServer:
 def _serve(argv: Sequence[str] | None = None) -> int:
     """Run a meshcat server bound to 127.0.0.1 (the child process of MeshcatServer)."""
     import tornado.ioloop
-    from meshcat.servers import zmqserver
+
+    zmqserver = _meshcat().servers.zmqserver
 
     parser = argparse.ArgumentParser(prog="python -m pd_ilc.viewer")
     parser.add_argument("--serve", action="store_true", required=True)
     parser.add_argument("--parent-pid", type=int, default=0)
     args = parser.parse_args(argv)
 
-    class LoopbackBridge(zmqserver.ZMQWebSocketBridge):
+    class LoopbackBridge(zmqserver.ZMQWebSocketBridge):  # type: ignore[name-defined]
         """meshcat's bridge, with its web port bound to 127.0.0.1 (meshcat binds all)."""
 
         def make_app(self) -> Any:
