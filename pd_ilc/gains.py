@@ -6,15 +6,18 @@ dominate 2 K times the joint-space inertia D = M(qd) along the motion. Gains tha
 the 2-link arm (210) are far off for a UR5 wrist (inertia ~0.01 kg m^2) or a heavy
 shoulder, so :func:`default_gains` sets them per joint from the inertia:
 
-    d_i   = max_t M_ii(qd(t))                       [kg m^2 or kg]
-    Kd0_i = bandwidth * d_i                          [N m s/rad]
-    Kp0_i = K * Kd0_i = K * bandwidth * d_i          [N m/rad]
+    d_i   = max_t M_ii(qd(t))                                    [kg m^2 or kg]
+    rho   = max_t lambda_max(diag(d)^-1/2 M(qd(t)) diag(d)^-1/2)  (>= 1, coupling)
+    Kd0_i = bandwidth * rho * d_i                                 [N m s/rad]
+    Kp0_i = K * Kd0_i                                             [N m/rad]
 
-``bandwidth`` [1/s] is the velocity-loop bandwidth each joint gets if it were decoupled
-(Kd0_i / d_i), the same for every joint whatever its size. The default bandwidth 50 /s
-with K = 5 /s gives Kd0 > 2 K D by a factor 5 on the diagonal and learns the arms in
-the tests (UR5, Panda, a 30-joint chain) out of the box; the paper's 2-link case
-(Kp0 = Kd0 = 210) corresponds to a bandwidth of ~14 on its shoulder and K = 1.
+``bandwidth`` [1/s] is the velocity-loop bandwidth each joint gets (Kd0_i / d_i), the
+same for every joint whatever its size; ``rho`` (1 for decoupled joints, ~2 for a UR5 or
+a Panda, ~12 for a 30-link chain) makes the *matrix* inequality hold:
+Kd0 >= bandwidth * M(qd(t)) for all t, so Kd0 - 2 K D is positive definite whenever
+bandwidth > 2 K. The defaults bandwidth = 50 /s, K = 5 /s keep a factor 5 there and learn
+the arms in the tests (UR5, Panda, a 30-joint chain) out of the box; the paper's 2-link
+case (Kp0 = Kd0 = 210) corresponds to a bandwidth of ~14 on its shoulder and K = 1.
 """
 
 from __future__ import annotations
@@ -95,10 +98,20 @@ def inertia_scale(
             name="n_samples",
             value=n_samples,
         )
-    t = np.linspace(0.0, float(duration), int(n_samples))
+    return _inertia_samples(robot, trajectory, duration, int(n_samples))[0]
+
+
+def _inertia_samples(
+    robot: RobotModel, trajectory: Trajectory, duration: float, n_samples: int
+) -> tuple[FloatArray, float]:
+    """(d, rho): the diagonal scale and the coupling factor of the module docstring."""
+    t = np.linspace(0.0, float(duration), n_samples)
     qd = sample(trajectory, t, nv=robot.nv).q
-    diag = np.stack([np.diag(robot.mass_matrix(q)) for q in qd])
-    return np.asarray(diag.max(axis=0), dtype=np.float64)
+    masses = [robot.mass_matrix(q) for q in qd]
+    d = np.asarray(np.max([np.diag(m) for m in masses], axis=0), dtype=np.float64)
+    s = 1.0 / np.sqrt(d)
+    rho = max(float(np.linalg.eigvalsh(s[:, None] * m * s[None]).max()) for m in masses)
+    return d, max(rho, 1.0)
 
 
 def default_gains(
@@ -123,12 +136,16 @@ def default_gains(
     """
     positive_float(bandwidth, "bandwidth")
     positive_float(ratio, "ratio")
-    d = inertia_scale(robot, trajectory, duration)
-    kd0 = bandwidth * d
+    positive_float(duration, "duration")
+    d, rho = _inertia_samples(robot, trajectory, duration, 101)
+    kd0 = bandwidth * rho * d
     return BaseGains(
         kp0=frozen(np.diag(ratio * kd0)),
         kd0=frozen(np.diag(kd0)),
-        how=f"default: Kd0 = {bandwidth:g}/s * max_t diag M(qd), Kp0 = {ratio:g}/s * Kd0",
+        how=(
+            f"default: Kd0 = {bandwidth:g}/s * rho * max_t diag M(qd) with rho = {rho:.4g}, "
+            f"Kp0 = {ratio:g}/s * Kd0"
+        ),
     )
 
 

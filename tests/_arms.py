@@ -1,0 +1,47 @@
+"""URDF generators and trajectories shared by the generic-arm tests (not a test module)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from pd_ilc.trajectory import SumOfSines
+
+
+def chain_urdf(path: Path, n: int, *, joint_type: str = "revolute", extra: str = "") -> Path:
+    """An n-link serial chain alternating y/z axes, 0.1 m links of 1 kg."""
+    parts = ['<robot name="chain">', '<link name="base"/>']
+    parent = "base"
+    limit = '<limit lower="-3" upper="3" effort="100" velocity="10"/>'
+    for i in range(n):
+        axis = "0 1 0" if i % 2 == 0 else "0 0 1"
+        kind = joint_type if i == 0 else "revolute"
+        lim = limit if kind in ("revolute", "prismatic") else ""
+        parts.append(
+            f'<joint name="j{i}" type="{kind}">'
+            f'<parent link="{parent}"/><child link="l{i}"/>'
+            f'<origin xyz="0 0 {0.1 if i else 0}"/><axis xyz="{axis}"/>{lim}</joint>'
+        )
+        parts.append(
+            f'<link name="l{i}"><inertial><origin xyz="0 0 0.05"/><mass value="1"/>'
+            '<inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/>'
+            "</inertial></link>"
+        )
+        parent = f"l{i}"
+    parts.append(extra)
+    parts.append("</robot>")
+    path.write_text("\n".join(parts), encoding="utf-8")
+    return path
+
+
+def smooth_motion(offsets, amplitude: float = 0.4, period: float = 5.0) -> SumOfSines:
+    """One sinusoid per joint about ``offsets`` [rad], staggered phases."""
+    offsets = np.asarray(offsets, dtype=float)
+    nv = offsets.size
+    return SumOfSines(
+        amplitudes=np.full((nv, 1), amplitude),
+        frequencies=np.full((nv, 1), 2 * np.pi / period),
+        phases=np.linspace(0.0, np.pi, nv)[:, None],
+        offsets=offsets,
+    )
