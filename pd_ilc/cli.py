@@ -426,6 +426,12 @@ def _add_run(sub: Any) -> None:
     p = sub.add_parser("run", help="run an experiment described in a TOML file")
     p.add_argument("experiment", type=Path, help="the experiment file (.toml)")
     p.add_argument("--out", type=Path, help="write histories, figures (PNG) and summary.json here")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out from its last complete trial (each trial is written "
+        "as it completes; the resumed histories equal an uninterrupted run)",
+    )
     p.set_defaults(func=_cmd_run)
 
 
@@ -439,17 +445,29 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"{exp.n_trials} trials of {exp.duration:g} s, dt = {exp.dt:g} s",
         flush=True,
     )
-    result = run_experiment(exp, progress=lambda name: _Progress(name))
+    if args.out is None:
+        if args.resume:
+            print(
+                "pd-ilc run: error: --resume needs --out DIR (the run to continue)",
+                file=sys.stderr,
+            )
+            return 2
+        result = run_experiment(exp, progress=lambda name: _Progress(name))
+    else:
+        from .store import run_stored
+
+        # Crash-safe: each trial is on disk (manifest + checksums) as soon as it completes.
+        store, result = run_stored(
+            exp, args.out, resume=args.resume, progress=lambda name: _Progress(name)
+        )
     print(_trial_table(list(result.histories.values())))
     if args.out is not None:
         from .experiment_plots import save_experiment_figures
 
         out: Path = args.out
-        out.mkdir(parents=True, exist_ok=True)
-        for name, hist in result.histories.items():
-            hist.save(out / name)
-        (out / "summary.json").write_text(json.dumps(result.summary(), indent=2), encoding="utf-8")
         figures = save_experiment_figures(result, out)
+        store.record_files(figures)
+        store.finish(result.summary())
         print(
             f"\nwrote {out / 'summary.json'}, histories {'/'.join(result.histories)} "
             f"(.npz + .json), {len(figures)} figures:"

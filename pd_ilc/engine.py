@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -40,6 +40,7 @@ def run_ilc(
     plant: PlantSchedule | None = None,
     measurement_noise: MeasurementNoise | None = None,
     torque_limit: Any = None,
+    resume_from: Sequence[TrialRecord] = (),
 ) -> History:
     """Run ``n_trials`` trials of ``law`` and return the history.
 
@@ -65,6 +66,10 @@ def run_ilc(
             changes between trials). It must have robot's degrees of freedom.
         measurement_noise: noise on the q, q' the controller sees, per trial.
         torque_limit: (nv,) saturation of the applied torque [N m]; default none.
+        resume_from: trials 0 .. k-1 of an earlier, interrupted run with the same
+            settings (e.g. read back by :mod:`pd_ilc.store`): they are kept as they are
+            and the run continues at trial k, fed by trial k-1. Every random part is
+            seeded per trial, so the result equals the uninterrupted run bit for bit.
 
     Returns:
         The :class:`~pd_ilc.history.History` of all trials.
@@ -89,9 +94,9 @@ def run_ilc(
     reference = sample(trajectory, t, nv=nv)
     plant_of = _plant_schedule(robot, plant)
 
-    records: list[TrialRecord] = []
-    previous: TrialResult | None = None
-    for j in range(n_trials):
+    records = _resumed_records(resume_from, n_trials, t, nv)
+    previous: TrialResult | None = records[-1].result if records else None
+    for j in range(len(records), n_trials):
         gains = law.gains(j, nv)
         feedforward = law.feedforward(j, previous, t.size, nv)
         noise = None if measurement_noise is None else measurement_noise.sample(j, t, nv)
@@ -170,6 +175,43 @@ def describe(obj: object) -> dict[str, Any] | str:
                 out[f.name] = repr(value)
         return out
     return repr(obj)
+
+
+def _resumed_records(
+    resume_from: Sequence[TrialRecord], n_trials: int, t: np.ndarray, nv: int
+) -> list[TrialRecord]:
+    """Check the trials a run resumes from: indices 0 .. k-1, this run's grid and joints."""
+    records = list(resume_from)
+    if len(records) > n_trials:
+        raise ConfigError(
+            f"resume_from holds {len(records)} trials but the run has only {n_trials}",
+            name="resume_from",
+            value=len(records),
+        )
+    for j, record in enumerate(records):
+        if not isinstance(record, TrialRecord) or record.index != j:
+            raise ConfigError(
+                f"resume_from[{j}] must be the TrialRecord of trial {j}, got {record!r:.80}",
+                name="resume_from",
+                value=j,
+            )
+        grid = record.result.t
+        if grid.shape != t.shape or not np.array_equal(grid, t):
+            raise ConfigError(
+                f"trial {j} of resume_from has another time grid ({grid.size} samples) than "
+                f"this run ({t.size} samples of dt over the duration); resume with the "
+                "run's own duration and dt",
+                name="resume_from",
+                value=j,
+            )
+        if record.result.torque.shape != (t.size, nv):
+            raise ConfigError(
+                f"trial {j} of resume_from has torques of shape {record.result.torque.shape}, "
+                f"expected {(t.size, nv)} for this robot",
+                name="resume_from",
+                value=j,
+            )
+    return records
 
 
 def _plant_schedule(robot: RobotModel, plant: PlantSchedule | None) -> Callable[[int], RobotModel]:

@@ -245,10 +245,19 @@ class History:
         )
 
 
-def _atomic_write(path: Path, write: Any, *, binary: bool) -> None:
-    """Write through a temporary file in the same folder, then rename over ``path``."""
+def atomic_write(path: Path, write: Any, *, binary: bool) -> None:
+    """Write ``path`` through a temporary file in its folder: fsync, then rename over it.
+
+    A reader (or a crash) sees either the old file or the whole new one, never a part.
+
+    Args:
+        path: the file to write.
+        write: ``write(f)`` writes the content to the open file object ``f``.
+        binary: open the temporary file in binary mode (else UTF-8 text).
+    """
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o644)  # mkstemp makes 0600; results are ordinary files
         with os.fdopen(fd, "wb" if binary else "w", encoding=None if binary else "utf-8") as f:
             write(f)
             f.flush()
@@ -257,6 +266,24 @@ def _atomic_write(path: Path, write: Any, *, binary: bool) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    _fsync_folder(path.parent)
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (where the platform allows opening folders)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # pragma: no cover - e.g. Windows
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover - file systems without folder fsync
+        pass
+    finally:
+        os.close(fd)
+
+
+_atomic_write = atomic_write  # the name History.save used first
 
 
 def package_version() -> str:
