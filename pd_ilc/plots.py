@@ -18,6 +18,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
 
+    from .compare import Comparison
+    from .conditions import ConditionReport
     from .paper import PaperResult
 
 _KINDS = {
@@ -233,6 +235,252 @@ def save_paper_figures(result: PaperResult, out_dir: str | Path) -> list[Path]:
     for name, fig in figures:
         fig.tight_layout()
         path = out / name
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+# -- comparison and convergence conditions ---------------------------------------------------
+_COMPARE_LABELS = {
+    "position_error": "max |e| [rad]",
+    "velocity_error": "max |e'| [rad/s]",
+    "rms_error": "RMS e [rad]",
+}
+_LAW_STYLES = {
+    "switched": ("C3", "o", "-"),
+    "fixed": ("C0", "s", "-"),
+    "pd-feedback": ("0.45", "x", ":"),
+    "p-type": ("C2", "^", "--"),
+    "d-type": ("C4", "v", "--"),
+    "q-filtered": ("C1", "D", "-."),
+    "q-switched": ("C5", "P", "-."),
+}
+
+
+def _law_style(name: str, index: int) -> tuple[Any, str, str]:
+    return _LAW_STYLES.get(name, (f"C{(index + 6) % 10}", "o", "-"))
+
+
+def plot_comparison(
+    comparison: Comparison,
+    scenario: str,
+    *,
+    metric: str = "position_error",
+    ax: Axes | None = None,
+    legend: bool = True,
+) -> list[Line2D]:
+    """Error per trial of every law in one scenario (log scale).
+
+    A law that diverged ends with a cross at its last finite trial.
+
+    Args:
+        comparison: the result of :func:`pd_ilc.compare.compare`.
+        scenario: the scenario's name.
+        metric: ``"position_error"``, ``"velocity_error"`` or ``"rms_error"``.
+        ax: the axis (default a new figure).
+        legend: draw a legend on this axis.
+
+    Returns:
+        One line handle per law, in the comparison's order.
+    """
+    import matplotlib.pyplot as plt
+
+    if metric not in _COMPARE_LABELS:
+        raise ValueError(f"metric must be one of {sorted(_COMPARE_LABELS)}, got {metric!r}")
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.6))
+    assert ax is not None
+    trials = np.arange(comparison.n_trials)
+    lines: list[Line2D] = []
+    for i, law in enumerate(comparison.laws):
+        outcome = comparison.outcome(scenario, law)
+        values = outcome.metric(metric)
+        colour, marker, style = _law_style(law, i)
+        label = (
+            law if not outcome.diverged else f"{law} (diverged at trial {outcome.diverged_trial})"
+        )
+        (line,) = ax.plot(
+            trials, values, color=colour, marker=marker, ls=style, lw=1.4, ms=4.5, label=label
+        )
+        lines.append(line)
+        if outcome.diverged and np.isfinite(values).any():
+            last = int(np.flatnonzero(np.isfinite(values))[-1])
+            ax.plot([last], [values[last]], marker="X", color=colour, ms=10, ls="none")
+    description = next(s.description for s in comparison.scenarios if s.name == scenario)
+    ax.set_title(f"{scenario}\n{description}", fontsize=8.5)
+    ax.set_xlabel("trial j")
+    ax.set_ylabel(_COMPARE_LABELS[metric])
+    ax.set_xticks(trials)
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    if legend:
+        ax.legend(fontsize=7)
+    return lines
+
+
+def plot_comparison_grid(
+    comparison: Comparison,
+    *,
+    metrics: Sequence[str] = ("position_error", "velocity_error"),
+    axes: Sequence[Axes] | np.ndarray | None = None,
+) -> list[Line2D]:
+    """Error per trial per law per scenario: one row per metric, one column per scenario.
+
+    Args:
+        comparison: the result of :func:`pd_ilc.compare.compare`.
+        metrics: the rows.
+        axes: len(metrics) x n_scenarios axes, row-major (default a new figure with one
+            legend for all panels below them).
+
+    Returns:
+        The line handles, panel by panel.
+    """
+    import matplotlib.pyplot as plt
+
+    names = comparison.scenario_names
+    n_rows, n_cols = len(metrics), len(names)
+    fig = None
+    if axes is None:
+        fig, grid = plt.subplots(
+            n_rows, n_cols, figsize=(3.3 * n_cols, 2.9 * n_rows + 0.9), squeeze=False
+        )
+        ax_list = list(grid.ravel())
+    else:
+        ax_list = _axes_for(n_rows * n_cols, axes)
+    lines: list[Line2D] = []
+    for r, metric in enumerate(metrics):
+        for c, scenario in enumerate(names):
+            ax = ax_list[r * n_cols + c]
+            lines += plot_comparison(comparison, scenario, metric=metric, ax=ax, legend=False)
+            if r > 0:
+                ax.set_title("")
+            if c > 0:
+                ax.set_ylabel("")
+    if fig is not None:
+        handles = lines[: len(comparison.laws)]
+        fig.legend(
+            handles,
+            list(comparison.laws),
+            loc="lower center",
+            ncol=min(len(handles), 7),
+            fontsize=8,
+            frameon=False,
+        )
+        fig.suptitle(f"{comparison.case}: error per trial, per law and scenario", fontsize=11)
+        fig.tight_layout(rect=(0, 0.06, 1, 0.97))
+    return lines
+
+
+def plot_conditions(
+    report: ConditionReport, *, axes: Sequence[Axes] | np.ndarray | None = None
+) -> list[Line2D]:
+    """The eq. 10 margins along t: lp, lr under both readings, and the coupling term.
+
+    Args:
+        report: the result of :func:`pd_ilc.conditions.evaluate_conditions`.
+        axes: two axes (default a new figure): lp and lr; lp lr against ||.||^2.
+
+    Returns:
+        The line handles.
+    """
+    ax_list = _axes_for(2, axes)
+    ax1, ax2 = ax_list[0], ax_list[1]
+    t = report.t
+    verdict = report.verdict_reading
+    lines: list[Line2D] = []
+    lines += ax1.plot(t, report.readings[verdict].lp, color="C0", lw=1.3, label="lp(t)")
+    for name, colour in (("eq10", "C3"), ("proof", "C2")):
+        tag = " (verdict)" if name == verdict else ""
+        sign = "-" if name == "eq10" else "+"
+        lines += ax1.plot(
+            t,
+            report.readings[name].lr,
+            color=colour,
+            lw=1.1,
+            ls="-" if name == verdict else "--",
+            label=f"lr(t), {sign}2F/K [{name}]{tag}",
+        )
+    ax1.axhline(0.0, color="k", lw=0.8)
+    ax1.set_ylabel("smallest eigenvalue of\nthe symmetric part [N m s/rad]")
+    ax1.grid(True, alpha=0.3)
+    ax1.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ok = "satisfied" if report.satisfied else "NOT satisfied"
+    ax1.set_title(
+        f"eq. 10 along qd, Kd0 = {np.diag(report.kd0).round(1).tolist()}, K = {report.k:g}: "
+        f"{ok} ({verdict}); min scale {report.min_scale:.3g}",
+        fontsize=9,
+    )
+    for name, colour in (("eq10", "C3"), ("proof", "C2")):
+        m = report.readings[name]
+        lines += ax2.plot(
+            t,
+            m.lp * m.lr,
+            color=colour,
+            lw=1.1,
+            ls="-" if name == verdict else "--",
+            label=f"lp(t) lr(t) [{name}]",
+        )
+    v = report.verdict
+    norm2 = v.coupling_norm**2
+    lines += ax2.plot(t, norm2, color="k", lw=1.2, label="||F/K - (C + C1 - K D)||^2")
+    lines.append(
+        ax2.axhline(
+            v.lp_min * v.lr_min,
+            color="C3",
+            ls=":",
+            lw=1.5,
+            label=f"min lp x min lr [{verdict}] = {v.lp_min * v.lr_min:.3g}",
+        )
+    )
+    lines.append(
+        ax2.axhline(
+            v.coupling_norm_max**2,
+            color="k",
+            ls=":",
+            lw=1.5,
+            label=f"max ||.||^2 = {v.coupling_norm_max**2:.3g}",
+        )
+    )
+    ax2.set_xlabel("t [s]")
+    ax2.set_ylabel("coupling [(N m s/rad)^2]")
+    ax2.grid(True, alpha=0.3)
+    ax2.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax2.set_title(
+        "coupling (verdict: the dotted red line must lie above the dotted black one); "
+        "sufficient, first-order conditions",
+        fontsize=9,
+    )
+    return lines
+
+
+def save_comparison_figures(comparison: Comparison, out_dir: str | Path) -> list[Path]:
+    """Write the comparison figures as PNG in ``out_dir``; return the paths.
+
+    ``comparison_grid.png``: every scenario, position and velocity error per trial;
+    ``comparison_<scenario>.png``: one scenario, both errors side by side.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    plot_comparison_grid(comparison)
+    fig = plt.gcf()
+    path = out / "comparison_grid.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    paths.append(path)
+    for scenario in comparison.scenario_names:
+        fig = plt.figure(figsize=(10, 4))
+        ax1, ax2 = fig.subplots(1, 2)
+        plot_comparison(comparison, scenario, metric="position_error", ax=ax1)
+        plot_comparison(comparison, scenario, metric="velocity_error", ax=ax2, legend=False)
+        fig.tight_layout()
+        path = out / f"comparison_{scenario}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         paths.append(path)
