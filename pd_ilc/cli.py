@@ -356,11 +356,15 @@ def _add_compare(sub: Any) -> None:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from .compare import compare, load_case, standard_scenarios
 
     case = load_case(args.experiment)
+    if args.trials is not None:
+        case = replace(case, n_trials=args.trials)
     scenarios = standard_scenarios(case, args.scenarios, seed=args.seed)
-    n_trials = case.n_trials if args.trials is None else args.trials
+    n_trials = case.n_trials
     print(
         f"pd-ilc {__version__}: compare on {case.name!r}: {len(args.laws)} laws x "
         f"{len(scenarios)} scenarios x {n_trials} trials",
@@ -381,7 +385,6 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         case,
         args.laws,
         scenarios,
-        n_trials=args.trials,
         duration=args.duration,
         keep_histories=False,
         progress=progress,
