@@ -112,11 +112,12 @@ def load_case(source: str | Path, *, variant: str = "paper") -> Case:
 
     Args:
         source: ``"paper"`` (the reference case, :func:`pd_ilc.paper.paper_case`), or the
-            path of an experiment TOML file (read by :mod:`pd_ilc.experiment`).
+            path of an experiment TOML file (read by :mod:`pd_ilc.experiment`; see
+            :func:`_case_from_experiment` for what is taken from it).
         variant: for ``"paper"``: ``"paper"`` (printed values) or ``"textbook"``.
 
     Raises:
-        ConfigError: the source is neither, or the experiment module is not available.
+        ConfigError: the experiment file is invalid or has no PD gains.
     """
     if str(source) == "paper":
         from .paper import paper_case
@@ -138,31 +139,39 @@ def load_case(source: str | Path, *, variant: str = "paper") -> Case:
 
 
 def _case_from_experiment(path: Path) -> Case:
-    """Adapter to :mod:`pd_ilc.experiment` (an experiment TOML file)."""
-    try:
-        import importlib
+    """Adapter to :mod:`pd_ilc.experiment`: the file's robot, task, disturbance and run.
 
-        experiment: Any = importlib.import_module("pd_ilc.experiment")
-    except ImportError as exc:
+    The base gains (and schedule) are those of the file's first switched case, else of
+    its first case. The file's noise, plant, torque limit and initial state are not used:
+    the scenarios set those.
+    """
+    from .experiment import load_experiment
+
+    exp = load_experiment(path)
+    laws = [c.law for c in exp.cases]
+    switched = [law for law in laws if isinstance(law, SwitchedPDLaw)]
+    law: Any = switched[0] if switched else laws[0] if laws else None
+    kp0 = getattr(law, "kp0", getattr(law, "kp", None))
+    kd0 = getattr(law, "kd0", getattr(law, "kd", None))
+    if kp0 is None or kd0 is None:
         raise ConfigError(
-            f"cannot read experiment {path}: this pd-ilc has no experiment module yet; use "
-            "'paper' for the reference case",
-            name="experiment",
+            f"experiment {path} has no case with PD gains (kp0/kd0) to compare laws with; "
+            "add a [[case]] with law = 'switched' or 'fixed'",
+            name="case",
             value=str(path),
-        ) from exc
-    exp: Any = experiment.load_experiment(path)
+        )
     return Case(
-        name=str(getattr(exp, "name", path.stem)),
+        name=exp.name,
         robot=exp.robot,
         trajectory=exp.trajectory,
-        disturbance=getattr(exp, "disturbance", None),
-        kp0=exp.kp0,
-        kd0=exp.kd0,
-        n_trials=int(exp.n_trials),
-        duration=float(exp.duration),
-        dt=float(exp.dt),
-        schedule=getattr(exp, "schedule", paper_schedule),
-        integrator=getattr(exp, "integrator", None),
+        disturbance=exp.disturbance,
+        kp0=kp0,
+        kd0=kd0,
+        n_trials=exp.n_trials,
+        duration=exp.duration,
+        dt=exp.dt,
+        schedule=law.schedule if isinstance(law, SwitchedPDLaw) else paper_schedule,
+        integrator=exp.integrator,
     )
 
 
