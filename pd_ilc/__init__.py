@@ -8,6 +8,8 @@ reference case.
 """
 
 from ._version import __version__
+from .compare import Comparison, Scenario, load_case, standard_scenarios
+from .conditions import ConditionReport, check_conditions, evaluate_conditions
 from .disturbance import CallableDisturbance, Disturbance, NoDisturbance, PaperDisturbance
 from .engine import run_ilc
 from .errors import (
@@ -22,13 +24,18 @@ from .errors import (
 )
 from .history import History, TrialMetrics, TrialRecord
 from .laws import (
+    DTypeILCLaw,
+    FeedbackOnlyLaw,
     FixedPDLaw,
     LearningLaw,
+    PTypeILCLaw,
+    QFilteredPDLaw,
     SwitchedPDLaw,
     TrialGains,
     doubling_schedule,
     paper_schedule,
 )
+from .linearize import Linearization
 from .robot import RobotModel, load_robot
 from .simulate import Rodas3, TrialResult, simulate_trial, time_grid
 from .trajectory import AnalyticTrajectory, SumOfSines, Trajectory, paper_trajectory, sample
@@ -36,21 +43,29 @@ from .trajectory import AnalyticTrajectory, SumOfSines, Trajectory, paper_trajec
 __all__ = [
     "AnalyticTrajectory",
     "CallableDisturbance",
+    "Comparison",
+    "ConditionReport",
     "ConfigError",
+    "DTypeILCLaw",
     "Disturbance",
     "DivergenceError",
+    "FeedbackOnlyLaw",
     "FixedPDLaw",
     "History",
     "HistoryFormatError",
     "LearningLaw",
+    "Linearization",
     "NoDisturbance",
     "NonFiniteError",
+    "PTypeILCLaw",
     "PaperDisturbance",
     "PdIlcError",
+    "QFilteredPDLaw",
     "RobotFileNotFoundError",
     "RobotModel",
     "RobotModelError",
     "Rodas3",
+    "Scenario",
     "ShapeError",
     "SumOfSines",
     "SwitchedPDLaw",
@@ -60,12 +75,16 @@ __all__ = [
     "TrialRecord",
     "TrialResult",
     "__version__",
+    "check_conditions",
     "doubling_schedule",
+    "evaluate_conditions",
+    "load_case",
     "load_robot",
     "paper_schedule",
     "paper_trajectory",
     "run_ilc",
     "sample",
     "simulate_trial",
+    "standard_scenarios",
     "time_grid",
 ]
