@@ -1,5 +1,7 @@
-"""Figures of an experiment (``pd-ilc run``): per case tracking and convergence, and a
-comparison of the cases. matplotlib is imported inside the function only.
+"""Figures of an experiment (``pd-ilc run``).
+
+Per case tracking and convergence, and a comparison of the cases; matplotlib is imported
+inside the function only.
 """
 
 from __future__ import annotations

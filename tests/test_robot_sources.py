@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from _arms import chain_urdf
 
 import pd_ilc
 from pd_ilc.errors import RobotFileNotFoundError, RobotModelError
 from pd_ilc.robot import resolve_package_path
-
-from _arms import chain_urdf
 
 PANDA_ARM = [f"panda_joint{i}" for i in range(1, 8)]
 
@@ -58,8 +57,10 @@ def test_continuous_joint_maps_theta_through_integrate_and_differs_in_tangent_sp
     q = robot.configuration(theta)
     np.testing.assert_allclose(q, [np.cos(0.3), np.sin(0.3), np.cos(-2.0), np.sin(-2.0)])
     # Errors are tangent-space: 2 pi apart is the same configuration.
-    np.testing.assert_allclose(robot.difference(theta, theta + [2 * np.pi, 0.0]), 0, atol=1e-12)
-    np.testing.assert_allclose(robot.difference(theta, theta + [0.1, -0.2]), [0.1, -0.2])
+    np.testing.assert_allclose(
+        robot.difference(theta, theta + np.array([2 * np.pi, 0.0])), 0, atol=1e-12
+    )
+    np.testing.assert_allclose(robot.difference(theta, theta + np.array([0.1, -0.2])), [0.1, -0.2])
 
 
 def test_a_urdf_path_resolves_package_meshes_next_to_it(tmp_path):
@@ -77,7 +78,7 @@ def test_a_urdf_path_resolves_package_meshes_next_to_it(tmp_path):
     assert robot.urdf_path == str(urdf)
     found = resolve_package_path("package://my_arm/meshes/link.stl", robot.package_dirs)
     assert found == package / "link.stl"
-    with pytest.raises(RobotFileNotFoundError, match="cannot resolve 'package://other/x.stl'"):
+    with pytest.raises(RobotFileNotFoundError, match=r"cannot resolve 'package://other/x\.stl'"):
         resolve_package_path("package://other/x.stl", robot.package_dirs)
 
 
