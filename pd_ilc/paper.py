@@ -11,8 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from .batch import Experiment, run_ilc_batch
 from .disturbance import PaperDisturbance
-from .engine import ProgressCallback, run_ilc
+from .engine import ProgressCallback
 from .errors import ConfigError
 from .history import History
 from .laws import FixedPDLaw, SwitchedPDLaw, paper_schedule
@@ -121,21 +122,24 @@ def run_paper(
     progress: ProgressCallback | None = None,
     progress_fixed: ProgressCallback | None = None,
 ) -> PaperResult:
-    """Run the reference case with switched and with fixed gains."""
+    """Run the reference case with switched and with fixed gains.
+
+    The two runs are stepped together as one batch (:func:`~pd_ilc.batch.run_ilc_batch`),
+    which gives the same histories as two :func:`~pd_ilc.engine.run_ilc` calls, faster.
+    """
     case = case if case is not None else paper_case()
-    histories = [
-        run_ilc(
-            case.robot,
-            case.trajectory,
-            law,
-            n_trials=case.n_trials,
-            duration=case.duration,
-            dt=case.dt,
-            disturbance=case.disturbance,
-            integrator=integrator,
-            progress=callback,
-        )
-        for law, callback in ((case.switched_law(), progress), (case.fixed_law(), progress_fixed))
-    ]
+    histories = run_ilc_batch(
+        case.robot,
+        case.trajectory,
+        [
+            Experiment(law=case.switched_law(), progress=progress),
+            Experiment(law=case.fixed_law(), progress=progress_fixed),
+        ],
+        n_trials=case.n_trials,
+        duration=case.duration,
+        dt=case.dt,
+        disturbance=case.disturbance,
+        integrator=integrator,
+    )
     switched, fixed = histories
     return PaperResult(switched=switched, fixed=fixed)
