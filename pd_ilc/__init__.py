@@ -8,6 +8,7 @@ reference case.
 """
 
 from ._version import __version__
+from .batch import Experiment, TrialSpec, run_ilc_batch, simulate_batch
 from .compare import Comparison, Scenario, load_case, standard_scenarios
 from .conditions import ConditionReport, check_conditions, evaluate_conditions
 from .disturbance import CallableDisturbance, Disturbance, NoDisturbance, PaperDisturbance
@@ -49,6 +50,7 @@ __all__ = [
     "DTypeILCLaw",
     "Disturbance",
     "DivergenceError",
+    "Experiment",
     "FeedbackOnlyLaw",
     "FixedPDLaw",
     "History",
@@ -74,6 +76,7 @@ __all__ = [
     "TrialMetrics",
     "TrialRecord",
     "TrialResult",
+    "TrialSpec",
     "__version__",
     "check_conditions",
     "doubling_schedule",
@@ -83,7 +86,9 @@ __all__ = [
     "paper_schedule",
     "paper_trajectory",
     "run_ilc",
+    "run_ilc_batch",
     "sample",
+    "simulate_batch",
     "simulate_trial",
     "standard_scenarios",
     "time_grid",
