@@ -44,7 +44,10 @@ def _mujoco_rollout(name, duration, batch, repeats):
     except ImportError:
         return None, "mujoco not installed"
     if name != "paper":
-        return None, "skipped: meshes/package paths of this URDF are not loadable as is"
+        return None, (
+            "skipped: only the bundled paper URDF is loaded into MuJoCo (UR5/Panda meshes use "
+            "package:// paths MuJoCo does not resolve; the chain is built in code)"
+        )
     path = pd_ilc.robot.bundled_urdf_path("paper")
     try:
         model = mujoco.MjModel.from_xml_path(str(path))
