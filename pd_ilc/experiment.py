@@ -80,6 +80,7 @@ from .limits import check_trajectory_limits, effort_torque_limit
 from .noise import GaussianNoise
 from .robot import RobotModel, load_robot
 from .simulate import Rodas3, time_grid
+from .store import check_case_name
 from .trajectory import (
     SplineTrajectory,
     SumOfSines,
@@ -152,6 +153,9 @@ _PLANT_KEYS = {
     "schedule": (dict,),
     "urdf": (dict,),
 }
+# Sizes past which a file is a mistake, not an experiment (memory and time would run out).
+_MAX_TRIALS = 100_000
+_MAX_SAMPLES = 10_000_000
 _SCHEDULES: dict[str, Callable[[int], float]] = {
     "paper": paper_schedule,
     "doubling": doubling_schedule,
@@ -327,6 +331,12 @@ def load_experiment(path: str | Path) -> Experiment:
         raise ConfigError(
             f"cannot read experiment file {file}: {exc.strerror}", name="path", value=str(file)
         ) from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"experiment file {file} is not UTF-8 text (byte {exc.start}); save it as UTF-8",
+            name="path",
+            value=str(file),
+        ) from exc
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -353,6 +363,16 @@ def load_experiment(path: str | Path) -> Experiment:
     for key, value in (("trials", n_trials), ("duration", duration), ("dt", dt)):
         if not value > 0:
             raise reader.error(("run",), key, f"must be positive, got {value!r}", value)
+    if n_trials > _MAX_TRIALS:
+        raise reader.error(("run",), "trials", f"must be at most {_MAX_TRIALS}, got {n_trials}")
+    if duration / dt > _MAX_SAMPLES:
+        raise reader.error(
+            ("run",),
+            "dt",
+            f"duration / dt = {duration / dt:.3g} samples per trial, more than "
+            f"{_MAX_SAMPLES:.0e}; use a coarser dt or a shorter duration",
+            dt,
+        )
     try:
         t = time_grid(duration, dt)
         integrator = Rodas3(rtol=float(run.get("rtol", 1e-6)), atol=float(run.get("atol", 1e-8)))
@@ -374,6 +394,13 @@ def load_experiment(path: str | Path) -> Experiment:
             )
         else:
             torque_limit = _vector(reader, ("run",), "torque_limit", raw, robot.nv)
+            if np.any(torque_limit <= 0):
+                raise reader.error(
+                    ("run",),
+                    "torque_limit",
+                    f"must be positive for every joint [N m], got {raw!r}",
+                    raw,
+                )
     initial_state = None
     if "initial_state" in run:
         init = dict(run["initial_state"])
@@ -388,7 +415,9 @@ def load_experiment(path: str | Path) -> Experiment:
                 robot.nv,
             ),
         )
-    cases = _build_cases(reader, doc.get("case", []), robot, trajectory, duration, name)
+    cases = _build_cases(
+        reader, doc.get("case", []), robot, trajectory, duration, name, n_trials=n_trials
+    )
     disturbance = _build_disturbance(reader, dict(doc.get("disturbance", {})), robot, seed)
     noise = None
     if "noise" in doc:
@@ -523,6 +552,21 @@ def _build_trajectory(
             where, "type", f"must be one of {sorted(_TRAJECTORY_KEYS)}, got {kind!r}"
         )
     reader.check(table, _TRAJECTORY_KEYS[kind], where)
+    if kind == "minimum_jerk":
+        begin = float(table.get("t_start", 0.0))
+        end = begin + float(table.get("motion_time", duration))
+        if begin > 0.0 or end < duration:
+            key = "t_start" if begin > 0.0 else "motion_time"
+            raise reader.error(
+                where,
+                key,
+                f"the motion runs over [{begin:g}, {end:g}] s but the trial over "
+                f"[0, {duration:g}] s; held still outside the motion, qd is not three times "
+                "differentiable at its ends (the jerk jumps; the paper's assumption 1), so "
+                "let the motion cover the trial (t_start = 0, motion_time = duration) or "
+                "use a spline",
+                table.get(key),
+            )
     try:
         if kind == "paper":
             return paper_trajectory()
@@ -566,6 +610,7 @@ def _build_cases(
     trajectory: Trajectory,
     duration: float,
     default_name: str,
+    n_trials: int = 1,
 ) -> tuple[Case, ...]:
     entries = list(raw) or [{}]
     cases: list[Case] = []
@@ -577,6 +622,10 @@ def _build_cases(
         name = str(entry.get("name", default_name if len(entries) == 1 else f"case{k}"))
         if any(c.name == name for c in cases):
             raise reader.error(where, "name", f"two cases are named {name!r}; names are keys")
+        try:
+            check_case_name(name)
+        except ConfigError as exc:
+            raise reader.error(where, "name", str(exc), name) from exc
         kind = entry.get("law", "switched")
         try:
             gains = resolve_gains(robot, trajectory, duration, entry.get("kp0"), entry.get("kd0"))
@@ -593,6 +642,16 @@ def _build_cases(
                     )
                 schedule: Any = _SCHEDULES[raw_schedule]
             else:
+                if not all(
+                    isinstance(b, (int, float)) and not isinstance(b, bool) for b in raw_schedule
+                ):
+                    raise reader.error(
+                        where,
+                        "schedule",
+                        "expected an array of numbers beta(0), beta(1), ..., got "
+                        f"{raw_schedule!r}",
+                        raw_schedule,
+                    )
                 schedule = [float(b) for b in raw_schedule]
             law: LearningLaw = SwitchedPDLaw(
                 kp0=_scalar_if_isotropic(gains.kp0),
@@ -609,7 +668,7 @@ def _build_cases(
         else:
             raise reader.error(where, "law", f'must be "switched" or "fixed", got {kind!r}')
         try:
-            law.check(1, robot.nv)
+            law.check(n_trials, robot.nv)
         except ConfigError as exc:
             raise reader.error(where, "schedule", str(exc), exc.value) from exc
         cases.append(Case(name=name, law=law))
@@ -686,7 +745,14 @@ def _build_plant(reader: _Reader, table: dict[str, Any], robot: RobotModel) -> A
         reader.check(sub, {"frame": (str,), "changes": _LIST, "offset": _LIST}, where)
         changes: dict[int, float] = {}
         for change in sub.get("changes", []):
-            if not isinstance(change, dict) or set(change) != {"trial", "mass"}:
+            if (
+                not isinstance(change, dict)
+                or set(change) != {"trial", "mass"}
+                or not isinstance(change["trial"], int)
+                or isinstance(change["trial"], bool)
+                or not isinstance(change["mass"], (int, float))
+                or isinstance(change["mass"], bool)
+            ):
                 raise reader.error(
                     where, "changes", f"each change is {{ trial = j, mass = m }}, got {change!r}"
                 )

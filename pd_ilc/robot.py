@@ -273,7 +273,34 @@ def _check_xml(path: Path) -> str:
         raise RobotModelError(
             f"URDF {path} has root element <{root.tag}>, expected <robot>", source=str(path)
         )
+    if root.find("link") is None:
+        raise RobotModelError(
+            f"URDF {path} has no <link> element; a robot needs at least its base link",
+            source=str(path),
+        )
+    for joint in root.findall("joint"):
+        kind = joint.get("type")
+        if kind not in _URDF_JOINT_TYPES:
+            name = joint.get("name")
+            found = _line_of(text, f'name="{name}"') if name else None
+            at = f" (line {found})" if found else ""
+            raise RobotModelError(
+                f"URDF {path}: joint {name!r}{at} has type {kind!r}, which is not a URDF joint "
+                f"type; use one of {sorted(_URDF_JOINT_TYPES)}",
+                source=str(path),
+            )
     return str(root.get("name", path.stem))
+
+
+_URDF_JOINT_TYPES = frozenset(
+    {"revolute", "continuous", "prismatic", "fixed", "floating", "planar"}
+)
+
+
+def _line_of(text: str, needle: str) -> int | None:
+    """1-based line of the first occurrence of ``needle`` in ``text``, if any."""
+    at = text.find(needle)
+    return None if at < 0 else text.count("\n", 0, at) + 1
 
 
 def _package_name_dirs(urdf: Path) -> tuple[str, ...]:
@@ -423,7 +450,11 @@ def _locked_reference(
     values: list[tuple[str, tuple[float, ...]]] = []
     for name in to_lock:
         joint = model.joints[model.getJointId(name)]
-        raw = np.atleast_1d(np.asarray(locked.get(name, np.zeros(joint.nv)), dtype=np.float64))
+        try:
+            value = locked.get(name, np.zeros(joint.nv))
+            raw = np.atleast_1d(np.asarray(value, dtype=np.float64))
+        except (TypeError, ValueError):
+            raw = np.full(joint.nv + 1, np.nan)  # reported below, as a wrong value
         if raw.shape != (joint.nv,) or not np.all(np.isfinite(raw)):
             raise RobotModelError(
                 f"locked value of joint {name!r} must be {joint.nv} finite number(s) "
