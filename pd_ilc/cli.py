@@ -395,7 +395,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         if o.diverged:
             print(f"{o.scenario} / {o.law}: diverged at trial {o.diverged_trial}")
     names = result.scenario_names
-    if "repeatable" in names and {"fixed", "switched"} <= set(result.laws) and n_trials >= 2:
+    pair = {"fixed", "switched"} <= set(result.laws)
+    if case.name == "paper" and "repeatable" in names and pair and n_trials >= 2:
         from .paper import PAPER_TABLE1
 
         table = result.table1()
