@@ -81,7 +81,7 @@ def plot_tracking(
         ax.set_ylabel(f"{history.joint_names[i]}\n{label}")
         ax.grid(True, alpha=0.3)
     ax_list[history.nv - 1].set_xlabel("t [s]")
-    ax_list[0].legend(fontsize=7, ncol=2, loc="upper right")
+    ax_list[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax_list[0].set_title(f"{kind} tracking per trial ({history.name})")
     return lines
 
@@ -209,11 +209,11 @@ def save_paper_figures(result: PaperResult, out_dir: str | Path) -> list[Path]:
     fig = new("fig2_final_tracking.png", figsize=(9, 5.5))
     plot_final_tracking(sw, axes=fig.subplots(2, sw.nv, sharex=True, squeeze=False))
     fig.suptitle(f"Figure 2: tracking after {sw.n_trials - 1} learning updates (switched gains)")
-    fig = new("fig3_position_tracking.png", figsize=(8, 5.5))
+    fig = new("fig3_position_tracking.png", figsize=(9.5, 5.5))
     plot_tracking(
         sw, kind="position", axes=fig.subplots(sw.nv, 1, sharex=True, squeeze=False).ravel()
     )
-    fig = new("fig4_velocity_tracking.png", figsize=(8, 5.5))
+    fig = new("fig4_velocity_tracking.png", figsize=(9.5, 5.5))
     plot_tracking(
         sw, kind="velocity", axes=fig.subplots(sw.nv, 1, sharex=True, squeeze=False).ravel()
     )
