@@ -1,0 +1,631 @@
+"""Every row of docs/bad_input.md: the error class and its message (match=), one test each."""
+
+from __future__ import annotations
+
+import ast
+import json
+import re
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pd_ilc
+from pd_ilc.disturbance import CallableDisturbance, RandomDisturbance
+from pd_ilc.errors import (
+    ConfigError,
+    DivergenceError,
+    HistoryFormatError,
+    NonFiniteError,
+    PdIlcError,
+    RobotFileNotFoundError,
+    RobotModelError,
+    ShapeError,
+)
+from pd_ilc.experiment import load_experiment
+from pd_ilc.laws import FixedPDLaw, SwitchedPDLaw
+from pd_ilc.limits import LimitWarning, check_trajectory_limits
+from pd_ilc.noise import GaussianNoise
+from pd_ilc.robot import bundled_urdf_path, load_robot
+from pd_ilc.simulate import Rodas3, simulate_trial, time_grid
+from pd_ilc.trajectory import (
+    AnalyticTrajectory,
+    SplineTrajectory,
+    SumOfSines,
+    paper_trajectory,
+    sample,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+TABLE = ROOT / "docs" / "bad_input.md"
+PAPER_URDF = bundled_urdf_path("paper").read_text(encoding="utf-8")
+T = time_grid(0.2, 1e-3)
+ROBOT_TOML = '[robot]\nsource = "paper"\n'
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("paper")
+
+
+def urdf(tmp_path: Path, text: str, name: str = "arm.urdf") -> Path:
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def experiment(tmp_path: Path, text: str, name: str = "exp.toml") -> Callable[[], object]:
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return lambda: load_experiment(path)
+
+
+def trial(robot, **kwargs):
+    options = {"t": T, "kp": 210.0, "kd": 210.0, **kwargs}
+    return simulate_trial(robot, paper_trajectory(), **options)
+
+
+# -- rows that are one call and one error: (id, call(tmp_path, robot), error, match) -------
+def _cases() -> list[tuple[str, Callable, type[Exception], str]]:
+    mj = '[trajectory]\ntype = "minimum_jerk"\nstart = [0, 0]\nend = [1, 1]\nmotion_time = 2.0\n'
+    return [
+        (
+            "urdf-malformed-xml",
+            lambda p, r: load_robot(urdf(p, PAPER_URDF.replace("</link>", "</lnk>", 1))),
+            RobotModelError,
+            r"not well-formed XML at line \d+, column \d+: mismatched tag",
+        ),
+        (
+            "urdf-not-robot",
+            lambda p, r: load_robot(urdf(p, "<foo/>")),
+            RobotModelError,
+            r"has root element <foo>, expected <robot>",
+        ),
+        (
+            "urdf-no-link",
+            lambda p, r: load_robot(urdf(p, '<robot name="x"></robot>')),
+            RobotModelError,
+            r"has no <link> element",
+        ),
+        (
+            "urdf-unknown-joint-type",
+            lambda p, r: load_robot(
+                urdf(p, PAPER_URDF.replace('type="revolute"', 'type="banana"', 1))
+            ),
+            RobotModelError,
+            r"joint 'joint1' \(line \d+\) has type 'banana', which is not a URDF joint type; "
+            r"use one of \['continuous'",
+        ),
+        (
+            "urdf-missing-file",
+            lambda p, r: load_robot(p / "nope.urdf"),
+            RobotFileNotFoundError,
+            r"nope\.urdf does not exist; give a path to a \.urdf file, one of the bundled names",
+        ),
+        (
+            "urdf-floating-base",
+            lambda p, r: load_robot(
+                urdf(p, PAPER_URDF.replace('type="revolute"', 'type="floating"', 1))
+            ),
+            RobotModelError,
+            r"JointModelFreeFlyer.*it is a floating base: pd-ilc drives fixed-base arms only; "
+            r"fix the base",
+        ),
+        (
+            "robot-free-flyer-loader",
+            lambda p, r: load_robot("so100"),
+            RobotModelError,
+            r"'so100' has a floating base.*pass fixed_base=True",
+        ),
+        (
+            "urdf-unsupported-joint",
+            lambda p, r: load_robot(
+                urdf(p, PAPER_URDF.replace('type="revolute"', 'type="planar"', 1))
+            ),
+            RobotModelError,
+            r"joint 'joint1' .* JointModelPlanar, which pd-ilc cannot drive; lock it with "
+            r"load_robot\(\.\.\., locked=",
+        ),
+        (
+            "robot-unknown-joint",
+            lambda p, r: load_robot("paper", locked={"elbow": 0.0}),
+            RobotModelError,
+            r"has no joint 'elbow'; its joints are \['joint1', 'joint2'\]",
+        ),
+        (
+            "robot-locked-value",
+            lambda p, r: load_robot("paper", locked={"joint2": "x"}),
+            RobotModelError,
+            r"locked value of joint 'joint2' must be 1 finite number\(s\).*got 'x'",
+        ),
+        (
+            "robot-gravity",
+            lambda p, r: load_robot("paper", gravity=float("nan")),
+            RobotModelError,
+            r"gravity must be a finite magnitude >= 0 \[m/s\^2\], got nan",
+        ),
+        (
+            "shape-gain",
+            lambda p, r: SwitchedPDLaw([1.0, 2.0, 3.0], 210.0).check(3, 2),
+            ShapeError,
+            r"kp0 has shape \(3,\), expected \(2,\)",
+        ),
+        (
+            "shape-trajectory",
+            lambda p, r: sample(SumOfSines([[1.0]] * 3, [[1.0]] * 3), T, nv=2),
+            ShapeError,
+            r"the trajectory has 3 joints but the robot has 2; give one coordinate per",
+        ),
+        (
+            "shape-feedforward",
+            lambda p, r: trial(r, feedforward=np.zeros((T.size, 3))),
+            ShapeError,
+            rf"feedforward has shape \({T.size}, 3\), expected \({T.size}, 2\)",
+        ),
+        (
+            "shape-initial-state",
+            lambda p, r: trial(r, initial_state=([0.0, 1.0, 0.0], [3.0, 0.0])),
+            ShapeError,
+            r"q0 has shape \(3,\), expected \(2,\)",
+        ),
+        (
+            "shape-disturbance",
+            lambda p, r: trial(
+                r, disturbance=CallableDisturbance(lambda t: np.zeros((t.size, 3)), 3)
+            ),
+            ShapeError,
+            r"the disturbance has 3 joints but the robot has 2",
+        ),
+        (
+            "grid-not-multiple",
+            lambda p, r: time_grid(1.0, 0.3),
+            ConfigError,
+            r"duration 1\.0 s is not a whole multiple of dt = 0\.3 s; choose dt that divides",
+        ),
+        (
+            "gain-negative",
+            lambda p, r: SwitchedPDLaw(-1.0, 210.0).check(3, 2),
+            ConfigError,
+            r"kp0 must be positive definite, but its smallest eigenvalue is -1 .*use positive",
+        ),
+        (
+            "gain-indefinite",
+            lambda p, r: FixedPDLaw([[1.0, 2.0], [2.0, 1.0]], 210.0).check(3, 2),
+            ConfigError,
+            r"kp must be positive definite, but its smallest eigenvalue is -1",
+        ),
+        (
+            "gain-not-symmetric",
+            lambda p, r: SwitchedPDLaw(210.0, [[1.0, 2.0], [0.0, 1.0]]).check(3, 2),
+            ConfigError,
+            r"kd0 must be symmetric, got \[\[1\.0, 2\.0\], \[0\.0, 1\.0\]\]; give a scalar",
+        ),
+        (
+            "schedule-not-above-one",
+            lambda p, r: SwitchedPDLaw(1.0, 1.0, schedule=[1.0, 1.0, 2.0]).check(3, 2),
+            ConfigError,
+            r"beta\(1\) = 1\.0 but the paper's law needs beta\(j\) > 1 after the first trial",
+        ),
+        (
+            "schedule-not-increasing",
+            lambda p, r: SwitchedPDLaw(1.0, 1.0, schedule=[1.0, 3.0, 2.0]).check(3, 2),
+            ConfigError,
+            r"the schedule must increase .* beta\(1\) = 3\.0 and beta\(2\) = 2\.0",
+        ),
+        (
+            "schedule-too-short",
+            lambda p, r: SwitchedPDLaw(1.0, 1.0, schedule=[1.0, 2.0]).check(3, 2),
+            ConfigError,
+            r"the gain schedule has 2 entries but 3 trials were asked for; give one beta per",
+        ),
+        (
+            "schedule-not-finite",
+            lambda p, r: SwitchedPDLaw(1.0, 1.0, schedule=[1.0, np.inf]).check(2, 2),
+            ConfigError,
+            r"beta\(1\) = inf must be finite and positive",
+        ),
+        (
+            "trajectory-spline-not-c3",
+            lambda p, r: SplineTrajectory([0, 1, 2], [[0, 0], [1, 1], [0, 0]], degree=3),
+            ConfigError,
+            r"degree must be an integer >= 4 so that qd is three times continuously",
+        ),
+        (
+            "trajectory-hold-not-c3",
+            experiment_call(ROBOT_TOML + mj + "[run]\nduration = 5.0\n"),
+            ConfigError,
+            r"line 7: 'trajectory\.motion_time': the motion runs over \[0, 2\] s but the trial "
+            r"over \[0, 5\] s; .*not three times differentiable",
+        ),
+        (
+            "trajectory-times",
+            lambda p, r: SplineTrajectory([0, 2, 1], [[0, 0], [1, 1], [0, 0]]),
+            ConfigError,
+            r"waypoint times must be at least two and strictly increasing; time 2",
+        ),
+        (
+            "trajectory-velocity-limit",
+            lambda p, r: check_trajectory_limits(
+                load_robot("ur5"), SumOfSines([[1.0]] * 6, [[5.0]] * 6), T
+            ),
+            ConfigError,
+            r"joint 'shoulder_pan_joint': desired \|qd'\| = 5 rad/s .* exceeds its URDF "
+            r"velocity limit 3\.15",
+        ),
+        (
+            "nan-gain",
+            lambda p, r: SwitchedPDLaw(np.nan, 210.0).check(3, 2),
+            NonFiniteError,
+            r"kp0 holds a non-finite value nan",
+        ),
+        (
+            "nan-feedforward",
+            lambda p, r: trial(r, feedforward=np.full((T.size, 2), np.nan)),
+            NonFiniteError,
+            r"feedforward holds a non-finite value nan at index \(0, 0\)",
+        ),
+        (
+            "nan-initial-state",
+            lambda p, r: trial(r, initial_state=([np.inf, 1.0], [3.0, 0.0])),
+            NonFiniteError,
+            r"q0 holds a non-finite value inf at index \(0,\)",
+        ),
+        (
+            "nan-disturbance",
+            lambda p, r: trial(
+                r, disturbance=CallableDisturbance(lambda t: np.full((t.size, 2), np.nan), 2)
+            ),
+            NonFiniteError,
+            r"disturbance\(t\) holds a non-finite value nan",
+        ),
+        (
+            "nan-trajectory-parameters",
+            lambda p, r: SplineTrajectory([0, 1, 2], [[0, 0], [np.nan, 1], [0, 0]]),
+            NonFiniteError,
+            r"waypoints holds a non-finite value nan at index \(1, 0\)",
+        ),
+        (
+            "file-not-toml",
+            experiment_call('[robot\nsource = "paper"\n'),
+            ConfigError,
+            r"is not valid TOML: .*\(at line 1, column 7\)",
+        ),
+        (
+            "file-unknown-key",
+            experiment_call(ROBOT_TOML + "[run]\ntrails = 3\n"),
+            ConfigError,
+            r"line 4: 'run\.trails': unknown key; allowed here: \['atol', 'dt'",
+        ),
+        (
+            "file-wrong-type",
+            experiment_call(ROBOT_TOML + '[run]\ntrials = "3"\n'),
+            ConfigError,
+            r"line 4: 'run\.trials': expected an integer, got a string '3'",
+        ),
+        (
+            "file-path-outside",
+            experiment_call('[robot]\nsource = "../../elsewhere/arm.urdf"\n'),
+            ConfigError,
+            r"line 2: 'robot\.source': path '\.\./\.\./elsewhere/arm\.urdf' leaves the "
+            r"experiment's folder",
+        ),
+        (
+            "file-no-robot",
+            experiment_call('name = "x"\n'),
+            ConfigError,
+            r"missing \[robot\] table; every experiment needs one",
+        ),
+        (
+            "file-case-name-path",
+            experiment_call(ROBOT_TOML + '[[case]]\nname = "../x"\n'),
+            ConfigError,
+            r"line 4: 'case\.name': case name '\.\./x' names files in the result folder, so "
+            r"it must be a plain file name",
+        ),
+        (
+            "divergence-integrator",
+            lambda p, r: trial(
+                r, kp=1e9, kd=1e9, integrator=Rodas3(rtol=1e-12, atol=1e-14, max_halvings=0)
+            ),
+            DivergenceError,
+            r"the integrator cannot meet rtol = 1e-12, atol = 1e-14 .* the integrator failed, "
+            r"not the control",
+        ),
+    ]
+
+
+def experiment_call(text: str) -> Callable:
+    return lambda p, r: experiment(p, text)()
+
+
+CASES = _cases()
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "message"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
+)
+def test_row(call, error, message, tmp_path, robot):
+    with pytest.raises(error, match=message) as info:
+        call(tmp_path, robot)
+    assert isinstance(info.value, PdIlcError)
+
+
+# -- rows that need more than one call ------------------------------------------------------
+def test_urdf_missing_mesh(tmp_path):
+    text = re.sub(
+        r"<geometry>.*?</geometry>",
+        '<geometry><mesh filename="package://nopkg/meshes/x.stl"/></geometry>',
+        PAPER_URDF,
+        count=1,
+        flags=re.S,
+    )
+    path = urdf(tmp_path, text)
+    assert load_robot(path).nv == 2  # the dynamics need no mesh
+    from pd_ilc.viewer import load_visual_robot
+
+    with pytest.raises(RobotModelError, match=r"visual model of .* Mesh .*x\.stl could not"):
+        load_visual_robot(path)
+
+
+def test_urdf_continuous_joints(tmp_path):
+    path = urdf(tmp_path, PAPER_URDF.replace('type="revolute"', 'type="continuous"'))
+    robot = load_robot(path)
+    assert (robot.nq, robot.nv) == (4, 2)
+    result = trial(robot)
+    assert np.isfinite(result.q).all() and np.isfinite(result.torque).all()
+    # The same arm with revolute joints (theta = q): the same motion, to integrator accuracy.
+    reference = trial(load_robot("paper"))
+    np.testing.assert_allclose(result.q, reference.q, atol=1e-6)
+
+
+def test_schedule_in_file(tmp_path):
+    bad = experiment(
+        tmp_path, ROBOT_TOML + "[run]\ntrials = 3\n[[case]]\nschedule = [1, 0.5, 2]\n"
+    )
+    with pytest.raises(ConfigError, match=r"line 6: 'case\.schedule': beta\(1\) = 0\.5 but"):
+        bad()
+    words = experiment(tmp_path, ROBOT_TOML + '[[case]]\nschedule = ["a", 2]\n')
+    with pytest.raises(ConfigError, match=r"'case\.schedule': expected an array of numbers"):
+        words()
+
+
+def test_trajectory_not_finite():
+    spline = SplineTrajectory([0.0, 0.1, 0.15], [[0, 0], [1, 1], [0, 0]])  # ends before T
+    with pytest.raises(NonFiniteError, match=r"the desired trajectory qd is nan at t = 0\.151 s"):
+        sample(spline, T, nv=2)
+    root = AnalyticTrajectory(
+        lambda t: np.stack([np.sqrt(np.abs(t)), t], -1),
+        lambda t: np.stack([0.5 / np.sqrt(np.abs(t)), np.ones_like(t)], -1),
+        lambda t: np.stack([np.zeros_like(t), np.zeros_like(t)], -1),
+        nv=2,
+    )
+    with (
+        np.errstate(divide="ignore"),
+        pytest.raises(NonFiniteError, match=r"qd' is inf at t = 0 s, joint 0"),
+    ):
+        sample(root, T, nv=2)
+
+
+def test_trajectory_position_limit(robot):
+    big = SumOfSines([[10.0], [1.0]], [[1.0], [1.0]])
+    t = time_grid(2.0, 1e-3)
+    with pytest.raises(
+        ConfigError,
+        match=r"joint 'joint1': desired qd = 10 rad \(or m\) at t = 1\.571 s exceeds its URDF "
+        r"upper position limit 6\.2832",
+    ):
+        check_trajectory_limits(robot, big, t)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        found = check_trajectory_limits(robot, big, t, on_violation="warn")
+    assert found and all(issubclass(w.category, LimitWarning) for w in caught)
+
+
+def test_nan_settings():
+    with pytest.raises(ConfigError, match=r"duration must be a finite positive number, got nan"):
+        time_grid(float("nan"), 1e-3)
+    with pytest.raises(ConfigError, match=r"rtol must be a finite positive number, got inf"):
+        Rodas3(rtol=float("inf"))
+    with pytest.raises(ConfigError, match=r"q_std must be a finite standard deviation >= 0"):
+        GaussianNoise(q_std=float("nan"), dq_std=0.0)
+    with pytest.raises(ConfigError, match=r"std must be finite and >= 0 for each of the 2"):
+        RandomDisturbance(std=float("inf"), bandwidth=1.0, seed=0, nv=2)
+
+
+def test_nan_in_file(tmp_path):
+    with pytest.raises(ConfigError, match=r"line 4: 'run\.duration': must be positive, got nan"):
+        experiment(tmp_path, ROBOT_TOML + "[run]\nduration = nan\n")()
+    with pytest.raises(ConfigError, match=r"line 4: 'case\.kp0': kp0 holds a non-finite value"):
+        experiment(tmp_path, ROBOT_TOML + "[[case]]\nkp0 = inf\nkd0 = 1.0\n")()
+    with pytest.raises(ConfigError, match=r"'run\.initial_state\.q0': expected 2 finite"):
+        experiment(tmp_path, ROBOT_TOML + "[run]\ninitial_state = { q0 = [nan, 0.0] }\n")()
+
+
+def test_file_not_utf8(tmp_path):
+    path = tmp_path / "exp.toml"
+    path.write_bytes(b'[robot]\nsource = "\xff\xfe"\n')
+    with pytest.raises(ConfigError, match=r"exp\.toml is not UTF-8 text \(byte 18\)"):
+        load_experiment(path)
+
+
+def test_file_absurd_size(tmp_path):
+    with pytest.raises(ConfigError, match=r"'run\.trials': must be at most 100000"):
+        experiment(tmp_path, ROBOT_TOML + "[run]\ntrials = 10000000000000000000\n")()
+    with pytest.raises(ConfigError, match=r"'run\.dt': duration / dt = 5e\+09 samples per trial"):
+        experiment(tmp_path, ROBOT_TOML + "[run]\nduration = 5.0\ndt = 1e-9\n")()
+
+
+def test_file_code_is_data(tmp_path):
+    marker = tmp_path / "PWNED"
+    code = f"__import__('os').system('touch {marker}')"
+    load = experiment(tmp_path, f'[robot]\nsource = "{code}"\nname_is_code = 1\n')
+    with pytest.raises(ConfigError, match=r"'robot\.name_is_code': unknown key"):
+        load()
+    load = experiment(tmp_path, f'name = "{code}"\n[robot]\nsource = "{code}"\n')
+    with pytest.raises(RobotFileNotFoundError, match=r"line 3: 'robot\.source': URDF file"):
+        load()
+    assert not marker.exists()
+
+
+def test_divergence_control(robot):
+    push = CallableDisturbance(lambda t: np.full((t.size, 2), 1e7), 2)
+    with pytest.raises(
+        DivergenceError, match=r"trial 0 \(beta = 1\): the closed loop diverged"
+    ) as info:
+        pd_ilc.run_ilc(
+            robot,
+            paper_trajectory(),
+            SwitchedPDLaw(210.0, 210.0),
+            n_trials=2,
+            duration=0.2,
+            disturbance=push,
+        )
+    assert (info.value.cause, info.value.trial) == ("control", 0)
+    assert "the control ran away; lower the gains or the schedule" in str(info.value)
+
+
+# -- result folders -------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def result_folder(tmp_path_factory):
+    from pd_ilc.store import run_stored
+
+    folder = tmp_path_factory.mktemp("results")
+    (folder / "exp.toml").write_text(ROBOT_TOML + "[run]\ntrials = 2\nduration = 0.1\n")
+    exp = load_experiment(folder / "exp.toml")
+    store, result = run_stored(exp, folder / "out")
+    store.finish(result.summary())
+    return exp, folder / "out"
+
+
+def test_results_tampered(result_folder, tmp_path):
+    import shutil
+
+    from pd_ilc.store import load_results
+
+    out = shutil.copytree(result_folder[1], tmp_path / "out")
+    path = out / "exp.npz"
+    data = bytearray(path.read_bytes())
+    data[-1] ^= 0x01  # one bit of the last byte
+    path.write_bytes(bytes(data))
+    with pytest.raises(HistoryFormatError, match=r"exp\.npz does not match its SHA-256"):
+        load_results(out)
+    path.write_bytes(path.read_bytes()[:50])
+    with pytest.raises(HistoryFormatError, match=r"exp\.npz has 50 bytes but \d+ were written"):
+        load_results(out)
+    path.unlink()
+    with pytest.raises(HistoryFormatError, match=r"exp\.npz is listed in .* but missing"):
+        load_results(out)
+
+
+def test_results_manifest(result_folder, tmp_path):
+    import shutil
+
+    from pd_ilc.store import load_results
+
+    out = shutil.copytree(result_folder[1], tmp_path / "out")
+    manifest = json.loads((out / "manifest.json").read_text())
+    manifest["complete"] = False
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(HistoryFormatError, match=r"does not match its own checksum"):
+        load_results(out)
+    (out / "manifest.json").write_text("{")
+    with pytest.raises(HistoryFormatError, match=r"manifest\.json is not valid JSON"):
+        load_results(out)
+    (out / "manifest.json").unlink()
+    with pytest.raises(HistoryFormatError, match=r"manifest\.json does not exist"):
+        load_results(out)
+
+
+def test_results_pickle(tmp_path):
+    stem = tmp_path / "h"
+    with open(stem.with_suffix(".npz"), "wb") as f:
+        np.savez(f, t=np.array([object()], dtype=object))
+    (stem.with_suffix(".json")).write_text(
+        json.dumps({"format": "pd-ilc-history", "format_version": 1})
+    )
+    with pytest.raises(HistoryFormatError, match=r"h\.npz cannot be read .*allow_pickle=False"):
+        pd_ilc.History.load(stem)
+
+
+def test_results_other_run(result_folder, tmp_path):
+    from pd_ilc.store import run_stored
+
+    (tmp_path / "exp.toml").write_text(ROBOT_TOML + "[run]\ntrials = 3\nduration = 0.1\n")
+    other = load_experiment(tmp_path / "exp.toml")
+    with pytest.raises(ConfigError, match=r"holds a run of other inputs \(they differ in"):
+        run_stored(other, result_folder[1], resume=True)
+
+
+def test_results_existing_run(result_folder):
+    from pd_ilc.store import run_stored
+
+    exp, out = result_folder
+    before = (out / "manifest.json").read_bytes()
+    with pytest.raises(ConfigError, match=r"already holds a run .* continue it with --resume"):
+        run_stored(exp, out)
+    assert (out / "manifest.json").read_bytes() == before
+
+
+def test_cli_exit_status(tmp_path, capsys):
+    from pd_ilc.cli import main
+
+    path = tmp_path / "exp.toml"
+    path.write_text(ROBOT_TOML + "[run]\ntrails = 3\n")
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"^pd-ilc run: error: .*'run\.trails': unknown key", err, re.M)
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists()  # nothing written for a file that does not load
+
+
+# -- the table and the tests agree; the package is safe by default -------------------------
+def test_every_table_row_has_a_test():
+    rows = set(re.findall(r"^\| `([a-z0-9-]+)` \|", TABLE.read_text(encoding="utf-8"), re.M))
+    parametrized = {c[0] for c in CASES}
+    functions = {
+        name[len("test_") :].replace("_", "-")
+        for name, value in globals().items()
+        if name.startswith("test_") and callable(value)
+    }
+    tested = parametrized | functions
+    assert rows - tested == set(), "rows without a test"
+    assert parametrized - rows == set(), "parametrized rows missing from the table"
+    assert len(rows) >= 50
+
+
+def _calls(tree: ast.AST) -> list[tuple[str, ast.Call]]:
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            func = node.func
+            name = (
+                func.id
+                if isinstance(func, ast.Name)
+                else f"{getattr(func.value, 'id', '?')}.{func.attr}"
+                if isinstance(func, ast.Attribute)
+                else ""
+            )
+            out.append((name, node))
+    return out
+
+
+def test_no_eval_exec_or_pickle_in_the_package():
+    package = ROOT / "pd_ilc"
+    for path in sorted(package.rglob("*.py")):
+        source = path.read_text(encoding="utf-8")
+        tree = ast.parse(source)
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                names = [a.name for a in node.names] + [getattr(node, "module", None) or ""]
+                assert not any(n.split(".")[0] in ("pickle", "marshal", "shelve") for n in names)
+        for name, call in _calls(tree):
+            assert name not in ("eval", "exec", "compile", "__import__"), f"{path}: {name}"
+            if name == "np.load":
+                flags = {k.arg: k.value for k in call.keywords}
+                assert "allow_pickle" in flags, (
+                    f"{path}:{call.lineno} np.load without allow_pickle"
+                )
+                value = flags["allow_pickle"]
+                assert isinstance(value, ast.Constant) and value.value is False, path
