@@ -1377,6 +1377,69 @@ def _consume(
             )
 
 
+def final_rows(table: pd.DataFrame) -> pd.DataFrame:
+    """One row per point: its last trial (for a failed point, the row of the trial that failed).
+
+    Args:
+        table: a sweep table (:func:`sweep_table`).
+    """
+    order = table.sort_values(["point", "trial"], na_position="last", kind="stable")
+    return order.groupby("point", sort=True).tail(1).reset_index(drop=True)
+
+
+def pivot(
+    table: pd.DataFrame,
+    x: str,
+    y: str | None = None,
+    *,
+    metric: str = "max_abs_error",
+    where: Mapping[str, Any] | None = None,
+) -> tuple[list[Any], list[Any], np.ndarray]:
+    """The final ``metric`` over one or two parameters, for line plots and heatmaps.
+
+    Points that share a cell (parameters not in x, y or ``where`` vary) give the cell their
+    largest value (the worst case); a cell with a failed point is NaN.
+
+    Args:
+        table: a sweep table.
+        x: the parameter along the columns.
+        y: the parameter along the rows, or None (one row).
+        metric: a metric column, e.g. ``"max_abs_error"`` [rad] or ``"rms_error_0"``.
+        where: parameter -> value: keep only those points (e.g. ``{"schedule": "fixed"}``).
+
+    Returns:
+        x values, y values (``[None]`` without y), and (n_y, n_x) cell values.
+
+    Raises:
+        ConfigError: an unknown column, or no point left after ``where``.
+    """
+    final = final_rows(table)
+    for name in [x, metric, *([] if y is None else [y]), *(where or {})]:
+        if name not in final.columns:
+            raise ConfigError(
+                f"{name!r} is not a column of the sweep table; columns: {list(final.columns)}",
+                name="column",
+                value=name,
+            )
+    for name, value in (where or {}).items():
+        final = final[final[name] == value]
+    if final.empty:
+        raise ConfigError(
+            f"no point of the sweep has {dict(where or {})}", name="where", value=where
+        )
+    xs = sorted(final[x].dropna().unique().tolist())
+    ys: list[Any] = [None] if y is None else sorted(final[y].dropna().unique().tolist())
+    values = np.full((len(ys), len(xs)), np.nan)
+    for i, yv in enumerate(ys):
+        for k, xv in enumerate(xs):
+            cell = (
+                final[final[x] == xv] if y is None else final[(final[x] == xv) & (final[y] == yv)]
+            )
+            if len(cell) and bool((cell["status"] == "ok").all()):
+                values[i, k] = float(cell[metric].max())
+    return xs, ys, values
+
+
 def read_table(out: str | Path) -> pd.DataFrame:
     """The table a finished sweep wrote (``DIR/results.parquet``).
 
@@ -1404,8 +1467,10 @@ __all__ = [
     "Sweep",
     "SweepProgress",
     "SweepProgressCallback",
+    "final_rows",
     "load_sweep",
     "loaded_experiments",
+    "pivot",
     "read_table",
     "run_points",
     "run_sweep",
