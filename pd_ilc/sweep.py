@@ -286,6 +286,23 @@ class Sweep:
         """The varied parameters: grid first, then random, in file order."""
         return tuple(name for name, _ in self.grid) + tuple(r.name for r in self.random)
 
+    def figure_axes(self) -> tuple[str | None, str | None, str | None]:
+        """The figures' (x, y, by): ``[figure]``, else the first numeric parameters and the law.
+
+        ``by`` defaults to ``schedule``, ``case`` or ``robot`` when varied; x and y to the
+        first varied numeric parameters (y None when there is only one, x None if none).
+        """
+        x, y, by = self.figure
+        names = list(self.parameter_names)
+        numeric = [n for n in names if n in _NUMERIC and n not in (x, y)]
+        if by is None:
+            by = next((n for n in ("schedule", "case", "robot") if n in names and n != x), None)
+        if x is None and numeric:
+            x = numeric.pop(0)
+        if y is None and numeric and x is not None:
+            y = numeric.pop(0)
+        return x, y, by
+
     def points(self) -> tuple[Point, ...]:
         """Every point: the grid's Cartesian product, each with ``samples`` random draws.
 
