@@ -179,7 +179,8 @@ class _Forcing:
         self.dta = self._disturbance_rate(t)
 
     def _disturbance(self, t: FloatArray) -> FloatArray:
-        value = np.asarray(self.disturbance.evaluate(t), dtype=np.float64)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # checked below
+            value = np.asarray(self.disturbance.evaluate(t), dtype=np.float64)
         check_shape(value, (t.size, self.nv), "disturbance(t)")
         check_finite(value, "disturbance(t)")
         return value

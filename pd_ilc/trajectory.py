@@ -180,7 +180,10 @@ def sample(trajectory: Trajectory, t: FloatArray, nv: int | None = None) -> Traj
             name="trajectory",
             value=trajectory.nv,
         )
-    arrays = trajectory.evaluate(time)
+    # Overflow or 0 * inf inside a trajectory is reported below, by time and joint, as a
+    # NonFiniteError (not as a NumPy RuntimeWarning).
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        arrays = trajectory.evaluate(time)
     names = ("qd", "qd'", "qd''")
     for name, arr in zip(names, arrays, strict=True):
         check_shape(arr, (time.size, trajectory.nv), name)
@@ -335,6 +338,8 @@ def minimum_jerk(
 
 
 _SPLINE_BOUNDARIES = ("clamped", "natural")
+# The boundary conditions below set at most 6 derivatives per end, so k - 1 <= 12.
+_MAX_SPLINE_DEGREE = 13
 
 
 @dataclass(frozen=True)
@@ -379,10 +384,11 @@ class SplineTrajectory:
                 name="times",
                 value=times,
             )
-        if int(self.degree) != self.degree or self.degree < 4:
+        if int(self.degree) != self.degree or not 4 <= self.degree <= _MAX_SPLINE_DEGREE:
             raise ConfigError(
                 f"degree must be an integer >= 4 so that qd is three times continuously "
-                f"differentiable (the paper's assumption 1), got {self.degree!r}; use 5",
+                f"differentiable (the paper's assumption 1), and at most {_MAX_SPLINE_DEGREE}, "
+                f"got {self.degree!r}; use 5",
                 name="degree",
                 value=self.degree,
             )
@@ -404,7 +410,15 @@ class SplineTrajectory:
                 name="waypoints",
                 value=times.size,
             )
-        spline = make_interp_spline(times, points, k=k, bc_type=bc, axis=0)
+        try:
+            spline = make_interp_spline(times, points, k=k, bc_type=bc, axis=0)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            raise ConfigError(
+                f"no degree-{k} spline passes through these {times.size} waypoints ({exc}); "
+                "give more waypoints or use degree 5",
+                name="waypoints",
+                value=times.size,
+            ) from exc
         object.__setattr__(self, "times", frozen(times))
         object.__setattr__(self, "waypoints", frozen(points))
         object.__setattr__(self, "degree", k)
