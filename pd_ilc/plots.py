@@ -551,8 +551,7 @@ def plot_sweep_heatmap(
         norm = LogNorm(
             vmin=float(finite.min()), vmax=float(max(finite.max(), finite.min() * 1.01))
         )
-    cmap = plt.get_cmap("viridis").copy()
-    cmap.set_bad("0.8")
+    cmap = plt.get_cmap("viridis").with_extremes(bad="0.8")
     image = ax.imshow(
         np.ma.masked_invalid(values), origin="lower", aspect="auto", cmap=cmap, norm=norm
     )
