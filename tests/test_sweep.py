@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+import os
 import textwrap
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import psutil
 import pytest
 
 import pd_ilc
@@ -15,12 +17,6 @@ from pd_ilc import sweep as sw
 from pd_ilc.cli import main
 from pd_ilc.errors import ConfigError, HistoryFormatError
 from pd_ilc.model_error import PayloadSchedule
-
-pytestmark = [
-    # distributed's LocalCluster: a worker process that is closed while its nanny is still
-    # connected may log a "stream is closed" ResourceWarning on slow machines; nothing else.
-    pytest.mark.filterwarnings("ignore:unclosed <socket:ResourceWarning"),
-]
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -247,7 +243,7 @@ def test_dask_backend_gives_the_same_table_on_loopback(tiny, batched):
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
-        dashboard_address=None,
+        dashboard_address="127.0.0.1:0",  # a free port, loopback only
     )
     client = Client(cluster)
     try:
@@ -255,6 +251,16 @@ def test_dask_backend_gives_the_same_table_on_loopback(tiny, batched):
         workers = client.scheduler_info()["workers"]
         assert len(workers) == 2
         assert all(address.startswith("tcp://127.0.0.1:") for address in workers)
+        worker_pids = list(client.run(os.getpid).values())
+        processes = [psutil.Process(), *(psutil.Process(pid) for pid in worker_pids)]
+        processes += [proc.parent() for proc in processes[1:]]  # the nannies
+        listening = {
+            (proc.pid, conn.laddr.ip)
+            for proc in processes
+            for conn in proc.net_connections(kind="inet")
+            if conn.status == psutil.CONN_LISTEN
+        }
+        assert listening and {ip for _, ip in listening} <= {"127.0.0.1", "::1"}, listening
         table = sw.run_sweep(tiny, backend="dask", client=client, chunk_size=2)
         # each worker built the paper experiment once, not once per point
         assert set(client.run(sw.loaded_experiments).values()) <= {0, 1}
