@@ -232,7 +232,12 @@ class _Reader:
     def local_path(self, where: tuple[str, ...], key: str, text: str) -> Path:
         """A path in the file, relative to its folder, that must stay inside it."""
         base = self.path.parent.resolve()
-        candidate = (base / text).resolve()
+        try:
+            candidate = (base / text).resolve()
+        except (OSError, ValueError) as exc:  # a NUL byte, a name the OS refuses
+            raise self.error(
+                where, key, f"{text!r} is not a valid file name: {exc}", text
+            ) from exc
         if not candidate.is_relative_to(base):
             raise self.error(
                 where,

@@ -319,7 +319,7 @@ def _package_name_dirs(urdf: Path) -> tuple[str, ...]:
     ancestors = list(urdf.resolve().parents)
     for name in names:
         for folder in ancestors:
-            if (folder / name).is_dir():
+            if _is_kind(folder / name, "dir"):
                 found = folder
             elif folder.name == name:
                 found = folder.parent
@@ -351,13 +351,23 @@ def resolve_package_path(filename: str, package_dirs: Sequence[str]) -> Path:
     rest = filename[len("package://") :]
     for folder in package_dirs:
         candidate = Path(folder) / rest
-        if candidate.exists():
+        if _is_kind(candidate, "any"):
             return candidate
     raise RobotFileNotFoundError(
         f"cannot resolve {filename!r}: no folder of {list(package_dirs)} holds {rest!r}; "
         "pass package_dirs=[folder that contains the package] to load_robot",
         source=filename,
     )
+
+
+def _is_kind(path: Path, kind: str) -> bool:
+    """``path`` is a file / a folder / exists; False for names the OS refuses (too long)."""
+    try:
+        if kind == "file":
+            return path.is_file()
+        return path.is_dir() if kind == "dir" else path.exists()
+    except (OSError, ValueError):  # ENAMETOOLONG, a NUL byte, ...
+        return False
 
 
 _PACKAGE_URI = re.compile(r"package://([^\"'<>\s]+)")
@@ -405,7 +415,7 @@ def _resolve_source(source: str | Path) -> _Source:
         path = bundled_urdf_path(source)
         return _Source(path=path, name=source, package_dirs=(str(path.parent),))
     path = Path(source)
-    if path.is_file():
+    if _is_kind(path, "file"):
         return _Source(path=path, name="", package_dirs=_package_name_dirs(path))
     if isinstance(source, str) and os.sep not in source and not source.endswith(".urdf"):
         found = _example_robot_data_source(source, text)

@@ -297,11 +297,24 @@ class Quintic:
             vec = np.zeros(nv) if raw is None else _joint_vector(raw, name, nv)
             object.__setattr__(self, name, frozen(vec))
         object.__setattr__(self, "nv", nv)
-        object.__setattr__(self, "_coefficients", frozen(self._solve()))
+        try:
+            with np.errstate(all="ignore"):
+                coefficients = self._solve()
+        except np.linalg.LinAlgError:
+            coefficients = np.full((6, nv), np.nan)
+        if not np.all(np.isfinite(coefficients)):
+            raise ConfigError(
+                f"the quintic from {start.tolist()} to {end.tolist()} over {self.duration!r} s "
+                "overflows (its coefficients are not finite); give a duration and joint "
+                "values of physical size",
+                name="duration",
+                value=self.duration,
+            )
+        object.__setattr__(self, "_coefficients", frozen(coefficients))
 
     def _solve(self) -> FloatArray:
         """(6, nv) coefficients c_k of q(s) = sum c_k s^k, s = t - t_start in [0, T]."""
-        T = float(self.duration)
+        T = np.float64(self.duration)  # float64 powers overflow to inf, not OverflowError
         q0, q1 = np.asarray(self.start), np.asarray(self.end)
         v0, v1 = np.asarray(self.start_velocity), np.asarray(self.end_velocity)
         a0, a1 = np.asarray(self.start_acceleration), np.asarray(self.end_acceleration)

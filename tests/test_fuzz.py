@@ -153,7 +153,8 @@ STRINGS = [
     "", "paper", "ur5", "so100", "panda", "../arm.urdf", "/etc/passwd", "arm.urdf",
     "traj.csv", "nope.urdf", "switched", "fixed", "doubling", "csv", "spline", "paper",
     "sum_of_sines", "minimum_jerk", "urdf", "warn", "ignore", "error", "natural", "joint1",
-    "tool", "link2", "a/b", "..", "é", "\x00", "x" * 300, "__import__('os')",
+    "tool", "link2", "a/b", "..", "é", "\x00", "x" * 300, "__import__('os')", "a\x00/b.urdf",
+    "a\x00.csv", "x" * 300 + ".urdf", "sub/" * 50 + "a.urdf", "~/arm.urdf",
 ]  # fmt: skip
 NUMBERS = [
     0, 1, 2, -1, 3, 7, 100, 10**6, 2**63 - 1, -(2**63), 0.0, -0.0, 0.5, -0.5, 1e-9, 1e-300,
