@@ -140,6 +140,14 @@ class RandomDisturbance:
                 name="bandwidth",
                 value=self.bandwidth,
             )
+        for name in ("seed", "trial"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or int(value) != value or value < 0:
+                raise ConfigError(
+                    f"{name} must be an integer >= 0 (NumPy's SeedSequence), got {value!r}",
+                    name=name,
+                    value=value,
+                )
         if self.n_components < 1:
             raise ConfigError(
                 f"n_components must be >= 1, got {self.n_components!r}",

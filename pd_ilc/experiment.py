@@ -368,6 +368,8 @@ def load_experiment(path: str | Path) -> Experiment:
     for key, value in (("trials", n_trials), ("duration", duration), ("dt", dt)):
         if not value > 0:
             raise reader.error(("run",), key, f"must be positive, got {value!r}", value)
+    if seed < 0:
+        raise reader.error(("run",), "seed", f"must be an integer >= 0, got {seed}", seed)
     if n_trials > _MAX_TRIALS:
         raise reader.error(("run",), "trials", f"must be at most {_MAX_TRIALS}, got {n_trials}")
     if duration / dt > _MAX_SAMPLES:

@@ -43,6 +43,12 @@ class GaussianNoise:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
+            raise ConfigError(
+                f"seed must be an integer >= 0 (NumPy's SeedSequence), got {self.seed!r}",
+                name="seed",
+                value=self.seed,
+            )
         for name in ("q_std", "dq_std"):
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:

@@ -457,6 +457,15 @@ def test_file_absurd_size(tmp_path):
         experiment(tmp_path, ROBOT_TOML + "[run]\nduration = 5.0\ndt = 1e-9\n")()
 
 
+def test_seed_negative(tmp_path):
+    with pytest.raises(ConfigError, match=r"line 4: 'run\.seed': must be an integer >= 0, got -1"):
+        experiment(tmp_path, ROBOT_TOML + "[run]\nseed = -1\n")()
+    with pytest.raises(ConfigError, match=r"seed must be an integer >= 0 .*got -1"):
+        GaussianNoise(q_std=0.1, dq_std=0.1, seed=-1)
+    with pytest.raises(ConfigError, match=r"seed must be an integer >= 0 .*got -2"):
+        RandomDisturbance(std=1.0, bandwidth=1.0, seed=-2, nv=2)
+
+
 def test_file_code_is_data(tmp_path):
     marker = tmp_path / "PWNED"
     code = f"__import__('os').system('touch {marker}')"
