@@ -215,6 +215,18 @@ class History:
         missing = needed - set(arrays)
         if missing:
             raise HistoryFormatError(f"history arrays {npz_path} lack {sorted(missing)}")
+        try:
+            return cls._from_arrays(meta, arrays)
+        except (AttributeError, IndexError, KeyError, TypeError, ValueError) as exc:
+            raise HistoryFormatError(
+                f"history {stem} is inconsistent ({type(exc).__name__}: {exc}): {npz_path} or "
+                f"{json_path} was altered or mixed with another history; restore it or run "
+                "the experiment again"
+            ) from exc
+
+    @classmethod
+    def _from_arrays(cls, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> History:
+        """Build the history from its parsed metadata and arrays (any error: inconsistent)."""
         t = frozen(arrays["t"])
         trials = []
         for j in range(arrays["beta"].shape[0]):

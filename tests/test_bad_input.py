@@ -558,6 +558,20 @@ def test_results_pickle(tmp_path):
         pd_ilc.History.load(stem)
 
 
+def test_results_inconsistent(result_folder, tmp_path):
+    history = pd_ilc.History.load(result_folder[1] / "exp")
+    history.save(tmp_path / "h")
+    with np.load(tmp_path / "h.npz", allow_pickle=False) as npz:
+        arrays = {k: np.array(npz[k]) for k in npz.files}
+    arrays["q"] = arrays["q"][:1]  # one trial of q, two of everything else
+    with open(tmp_path / "h.npz", "wb") as f:
+        np.savez(f, **arrays)
+    with pytest.raises(
+        HistoryFormatError, match=r"h is inconsistent \(IndexError: .*was altered or mixed"
+    ):
+        pd_ilc.History.load(tmp_path / "h")
+
+
 def test_results_other_run(result_folder, tmp_path):
     from pd_ilc.store import run_stored
 
