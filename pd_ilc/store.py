@@ -316,6 +316,21 @@ class ResultStore:
         return History.load(self.root / name)
 
     # -- writing ---------------------------------------------------------------------------
+    def remove_temporaries(self) -> list[Path]:
+        """Delete the temporary files a killed writer left (``.<name>.*.tmp``); return them.
+
+        They are never listed in the manifest: the rename that completes a file had not
+        happened.
+        """
+        listed = set(self._manifest["files"])
+        removed = []
+        for path in self.root.rglob(".*.tmp"):
+            rel = path.relative_to(self.root).as_posix()
+            if path.is_file() and rel not in listed:
+                path.unlink()
+                removed.append(path)
+        return removed
+
     def check_fingerprint(self, fingerprint: Mapping[str, Any]) -> None:
         """Raise ConfigError unless a resumed run has the recorded inputs."""
         recorded = self._manifest["fingerprint"]
@@ -590,6 +605,7 @@ def run_stored(
     if resume and (folder / MANIFEST).exists():
         store = ResultStore.open(folder)
         store.check_fingerprint(fingerprint)
+        store.remove_temporaries()
     else:
         store = ResultStore.create(folder, fingerprint=fingerprint, cases=cases)
     histories: dict[str, History] = {}

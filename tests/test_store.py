@@ -308,6 +308,23 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path):
     assert (path.stat().st_mode & 0o777) == 0o644
 
 
+def test_resume_removes_the_temporary_file_of_a_killed_write(short_run, tmp_path):
+    exp, _, full = short_run
+    killed = ResultStore.create(
+        tmp_path / "killed",
+        fingerprint=experiment_fingerprint(exp),
+        cases={c.name: exp.n_trials for c in exp.cases},
+    )
+    killed.write_trial("switched", full.histories["switched"].trials[0])
+    # SIGKILL during the write of trial 1: its temporary file, never renamed, never listed.
+    stale = killed.root / "trials" / "switched" / ".trial_0001.npz.k7x2.tmp"
+    stale.write_bytes(b"half a trial")
+    _, resumed = run_stored(exp, killed.root, resume=True)
+    assert not stale.exists()
+    assert not (killed.root / "trials").exists()
+    assert_histories_identical(resumed.histories["switched"], full.histories["switched"])
+
+
 def test_cli_resume_needs_out(tmp_path, capsys):
     from pd_ilc.cli import main
 
