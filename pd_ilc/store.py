@@ -552,9 +552,12 @@ def experiment_fingerprint(experiment: Any) -> dict[str, Any]:
     """
     source = Path(experiment.source) if experiment.source else None
     digest = sha256_file(source) if source is not None and source.is_file() else None
+    urdf = Path(experiment.robot.urdf_path) if experiment.robot.urdf_path else None
     return {
         "name": experiment.name,
         "experiment_sha256": digest,
+        "urdf_sha256": sha256_file(urdf) if urdf is not None and urdf.is_file() else None,
+        "pd_ilc_version": package_version(),
         "robot": experiment.robot.name,
         "nv": experiment.robot.nv,
         "n_trials": experiment.n_trials,

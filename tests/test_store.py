@@ -200,6 +200,25 @@ def test_resume_with_another_experiment_is_refused(short_run, tmp_path):
         run_stored(other, out, resume=True)
 
 
+def test_resume_after_the_urdf_changed_is_refused(tmp_path):
+    from pd_ilc.robot import bundled_urdf_path
+
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(bundled_urdf_path("paper").read_text())
+    text = EXPERIMENT.format(trials=2, duration=0.1, extra="").replace(
+        '"paper"\n[traj', '"arm.urdf"\n[traj'
+    )
+    (tmp_path / "exp.toml").write_text(text)
+    exp = load_experiment(tmp_path / "exp.toml")
+    ResultStore.create(
+        tmp_path / "out", fingerprint=experiment_fingerprint(exp), cases={"switched": 2}
+    )
+    urdf.write_text(urdf.read_text().replace('<mass value="10.0"', '<mass value="11.0"'))
+    changed = load_experiment(tmp_path / "exp.toml")
+    with pytest.raises(ConfigError, match=r"holds a run of other inputs .*'urdf_sha256'"):
+        run_stored(changed, tmp_path / "out", resume=True)
+
+
 def copy_folder(src: Path, dst: Path) -> Path:
     import shutil
 
