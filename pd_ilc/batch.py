@@ -286,7 +286,7 @@ def run_ilc_batch(
         metadata = {
             "robot": {"name": robot.name, "source": robot.source, "nv": nv},
             "law": ex.law.describe(),
-            "integrator": settings.describe(),
+            "integrator": settings.describe(batch_size=len(experiments)),
             "dt": dt,
             "duration": duration,
             "n_trials": n_trials,

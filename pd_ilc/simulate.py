@@ -16,11 +16,20 @@ classical RK4 at 1 ms blows up from Kp = Kd = 1260 on, RODAS3 does not. Steps ar
 with the output grid (RODAS3 evaluates only at the ends of a step, where the feedforward is
 sampled, and the linearly interpolated feedforward is smooth inside each step); a grid
 interval whose error estimate exceeds the tolerance is halved, recursively.
+
+Two implementations of the same step loop exist: the NumPy one here (it also steps batches,
+see :mod:`pd_ilc.batch`) and, for one trial, a C++ one (the private extension
+``pd_ilc._rodas3`` on Pinocchio's C++ API, built at install time). ``Rodas3(backend=...)``
+chooses; both agree to rounding (far below the tolerance), and ``describe()`` says which ran.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 from dataclasses import dataclass
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -37,7 +46,7 @@ from ._validation import (
     positive_float,
 )
 from .disturbance import Disturbance, NoDisturbance
-from .errors import ConfigError, DivergenceError, ShapeError
+from .errors import ConfigError, DivergenceError, PdIlcError, ShapeError
 from .robot import RobotModel
 from .trajectory import Trajectory, sample
 
@@ -49,6 +58,24 @@ _GAMMA1, _GAMMA2 = 0.5, 1.5
 # Sane bounds: past these the closed loop has run away (no arm moves like that).
 _MAX_VELOCITY = 1e4  # [rad/s or m/s]
 _MAX_ERROR = 1e3  # [rad or m]
+_BACKENDS = ("auto", "native", "python")
+
+
+@functools.cache
+def _native_import() -> tuple[ModuleType | None, str]:
+    """The C++ kernel module and, if it cannot be imported, why."""
+    try:
+        # After `import pinocchio` (above): the extension needs the libpinocchio_default and
+        # libboost_serialization the Python package has loaded, by soname.
+        from . import _rodas3  # type: ignore[attr-defined]
+    except ImportError as e:
+        return None, str(e)
+    return _rodas3, ""
+
+
+def native_available() -> bool:
+    """Whether the C++ single-trial kernel (``pd_ilc._rodas3``) was built and imports."""
+    return _native_import()[0] is not None
 
 
 @dataclass(frozen=True)
@@ -60,11 +87,15 @@ class Rodas3:
         atol: absolute tolerance [rad, rad/s] on the same.
         max_halvings: how many times one grid interval may be halved (2**max_halvings
             sub-steps at most) before the trial is declared an integrator failure.
+        backend: who steps a single trial: ``"native"`` (the C++ kernel), ``"python"``
+            (NumPy), or ``"auto"`` (native when the extension imports, else python).
+            Batches of more than one trial always use the NumPy batch stepper.
     """
 
     rtol: float = 1e-6
     atol: float = 1e-8
     max_halvings: int = 12
+    backend: str = "auto"
 
     def __post_init__(self) -> None:
         positive_float(self.rtol, "rtol")
@@ -75,19 +106,40 @@ class Rodas3:
                 name="max_halvings",
                 value=self.max_halvings,
             )
+        if self.backend not in _BACKENDS:
+            raise ConfigError(
+                f"backend must be one of {', '.join(_BACKENDS)}, got {self.backend!r}",
+                name="backend",
+                value=self.backend,
+            )
+        if self.backend == "native" and not native_available():
+            raise ConfigError(
+                "backend='native' needs the C++ extension pd_ilc._rodas3, which does not "
+                f"import ({_native_import()[1]}); reinstall pd-ilc from source "
+                "(pip install .) so that it is built, or use backend='auto' or 'python'",
+                name="backend",
+                value=self.backend,
+            )
 
     @property
     def name(self) -> str:
         """Method name, for provenance."""
         return "rodas3"
 
-    def describe(self) -> dict[str, float | int | str]:
-        """JSON-able description."""
+    def resolved_backend(self, batch_size: int = 1) -> str:
+        """``"native"`` or ``"python"``: what steps a batch of ``batch_size`` trials."""
+        if batch_size > 1 or self.backend == "python":
+            return "python"
+        return "native" if native_available() else "python"
+
+    def describe(self, batch_size: int = 1) -> dict[str, float | int | str]:
+        """JSON-able description; ``backend`` says what ran (:meth:`resolved_backend`)."""
         return {
             "method": self.name,
             "rtol": self.rtol,
             "atol": self.atol,
             "max_halvings": self.max_halvings,
+            "backend": self.resolved_backend(batch_size),
         }
 
 
@@ -205,6 +257,23 @@ class _Forcing:
             dc=self.kp @ ref.dq[0] + self.kd @ ref.ddq[0] + self.slope(k),
             ta=self._disturbance(tt)[0],
             dta=self._disturbance_rate(tt)[0],
+        )
+
+    def midpoints(self) -> _Point:
+        """The forcing at the midpoints of all grid intervals, each (n_steps - 1, nv).
+
+        Row k is :meth:`at` (t_k + (t_k+1 - t_k) / 2, k, 0.5), evaluated for all k at once.
+        """
+        t = self.t
+        tm = t[:-1] + 0.5 * (t[1:] - t[:-1])
+        ref = sample(self.trajectory, tm, nv=self.nv)
+        g = 0.5 * self.g[:-1] + 0.5 * self.g[1:]
+        slope = (self.g[1:] - self.g[:-1]) / (t[1:] - t[:-1])[:, None]
+        return _Point(
+            c=ref.q @ self.kp.T + ref.dq @ self.kd.T + g,
+            dc=ref.dq @ self.kp.T + ref.ddq @ self.kd.T + slope,
+            ta=self._disturbance(tm),
+            dta=self._disturbance_rate(tm),
         )
 
     def grid_point(self, k: int, interval: int) -> _Point:
@@ -413,6 +482,8 @@ def run_prepared(
     reproduces the one-by-one results; a member that diverges stops, the others go on.
     """
     settings = integrator if integrator is not None else Rodas3()
+    if len(trials) == 1 and settings.resolved_backend() == "native":
+        return [_run_native(robot, grid, trials[0], settings)]
     nv = robot.nv
     n = grid.size
     b = len(trials)
@@ -439,15 +510,7 @@ def run_prepared(
         for m in np.flatnonzero(alive & ~sane.all(axis=0)):
             i = int(np.argmax(~sane[:, m]))
             k = checked + 1 + i
-            time = float(grid[k])
-            failures[int(m)] = DivergenceError(
-                f"the closed loop diverged at t = {time:.4g} s "
-                f"(|e| max {err[i, m].max():.3g}, |q'| max {vel[i, m].max():.3g}) while the "
-                "integrator met its tolerance: the control ran away; lower the gains or the "
-                "schedule, or check the feedforward and disturbance",
-                cause="control",
-                time=time,
-            )
+            failures[int(m)] = _control_error(float(grid[k]), err[i, m], vel[i, m])
             alive[m] = False
         checked = upto
 
@@ -476,27 +539,130 @@ def run_prepared(
         if m in failures:
             out.append(failures[m])
             continue
-        f = tr.forcing
-        q = np.ascontiguousarray(states[:, m, :nv])
-        dq = np.ascontiguousarray(states[:, m, nv:])
-        torque = f.c - q @ tr.kp.T - dq @ tr.kd.T
-        if tr.limit is not None:
-            torque = np.clip(torque, -tr.limit, tr.limit)
         out.append(
-            TrialResult(
-                t=frozen(grid.copy()),
-                q=frozen(q),
-                dq=frozen(dq),
-                e=frozen(f.qd - q),
-                de=frozen(f.dqd - dq),
-                torque=frozen(torque),
-                n_steps_taken=int(stepper.steps[m]),
-                max_error_ratio=float(stepper.max_ratio[m]),
-                q_noise=None if tr.q_noise is None else frozen(tr.q_noise),
-                dq_noise=None if tr.dq_noise is None else frozen(tr.dq_noise),
+            _trial_result(
+                grid, tr, states[:, m], int(stepper.steps[m]), float(stepper.max_ratio[m])
             )
         )
     return out
+
+
+def _control_error(time: float, err: FloatArray, vel: FloatArray) -> DivergenceError:
+    """The closed loop left the sane range at ``time`` (errors |e|, |q'| there (nv,))."""
+    return DivergenceError(
+        f"the closed loop diverged at t = {time:.4g} s "
+        f"(|e| max {err.max():.3g}, |q'| max {vel.max():.3g}) while the "
+        "integrator met its tolerance: the control ran away; lower the gains or the "
+        "schedule, or check the feedforward and disturbance",
+        cause="control",
+        time=time,
+    )
+
+
+def _integrator_error(settings: Rodas3, t0: float, h: float) -> DivergenceError:
+    """The integrator could not meet its tolerance on [t0, t0 + h] at the deepest halving."""
+    return DivergenceError(
+        f"the integrator cannot meet rtol = {settings.rtol:g}, atol = {settings.atol:g} at "
+        f"t = {t0:.4g} s even with steps of {h:.3g} s: the integrator failed, "
+        "not the control; loosen the tolerance, raise max_halvings, or use a finer "
+        "output grid dt",
+        cause="integrator",
+        time=float(t0),
+    )
+
+
+def _trial_result(
+    grid: FloatArray, tr: PreparedTrial, states: FloatArray, steps: int, max_ratio: float
+) -> TrialResult:
+    """The recorded trial from its states (n_steps, 2 nv) on the grid."""
+    nv = tr.kp.shape[0]
+    f = tr.forcing
+    q = np.ascontiguousarray(states[:, :nv])
+    dq = np.ascontiguousarray(states[:, nv:])
+    torque = f.c - q @ tr.kp.T - dq @ tr.kd.T
+    if tr.limit is not None:
+        torque = np.clip(torque, -tr.limit, tr.limit)
+    return TrialResult(
+        t=frozen(grid.copy()),
+        q=frozen(q),
+        dq=frozen(dq),
+        e=frozen(f.qd - q),
+        de=frozen(f.dqd - dq),
+        torque=frozen(torque),
+        n_steps_taken=steps,
+        max_error_ratio=max_ratio,
+        q_noise=None if tr.q_noise is None else frozen(tr.q_noise),
+        dq_noise=None if tr.dq_noise is None else frozen(tr.dq_noise),
+    )
+
+
+# -- the C++ single-trial kernel -------------------------------------------------------
+
+_KERNELS: dict[str, Any] = {}  # sha1 of the serialized model -> pd_ilc._rodas3.Kernel
+_MAX_KERNELS = 16
+
+
+def _kernel(robot: RobotModel) -> Any:
+    """The C++ kernel of the robot's model, cached by the model's serialized content."""
+    module = _native_import()[0]
+    assert module is not None
+    text = robot.model.saveToString()
+    key = hashlib.sha1(text.encode()).hexdigest()
+    kernel = _KERNELS.get(key)
+    if kernel is None:
+        if len(_KERNELS) >= _MAX_KERNELS:
+            _KERNELS.pop(next(iter(_KERNELS)))
+        kernel = _KERNELS[key] = module.Kernel(text)
+    return kernel
+
+
+def _run_native(
+    robot: RobotModel, grid: FloatArray, tr: PreparedTrial, settings: Rodas3
+) -> TrialResult | DivergenceError:
+    """One prepared trial stepped by the C++ kernel (the arithmetic of :class:`_Stepper`)."""
+    module = _native_import()[0]
+    assert module is not None
+    f = tr.forcing
+    nv = robot.nv
+    dc0 = f.dc_smooth[:-1] + np.diff(f.g, axis=0) / np.diff(f.t)[:, None]
+
+    def midpoint(time: float, k: int, fraction: float) -> tuple[FloatArray, ...]:
+        p = f.at(time, k, fraction)
+        return p.c, p.dc, p.ta, p.dta
+
+    def midpoints() -> tuple[FloatArray, ...] | None:
+        # Asked at the first halving. If the forcing cannot be evaluated at every midpoint
+        # (non-finite somewhere), fall back to asking point by point, as the NumPy path does,
+        # so that only the midpoints actually visited can raise.
+        try:
+            p = f.midpoints()
+        except PdIlcError:
+            return None
+        return p.c, p.dc, p.ta, p.dta
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        states, status, steps, max_ratio, index, t0, h = _kernel(robot).run(
+            grid,
+            f.c,
+            f.ta,
+            f.dta,
+            dc0,
+            f.qd,
+            np.concatenate([tr.kp, tr.kd], axis=1),
+            np.empty(0) if tr.limit is None else tr.limit,
+            tr.y0,
+            float(settings.rtol),
+            float(settings.atol),
+            int(settings.max_halvings),
+            midpoint,
+            midpoints,
+        )
+    if status == module.STATUS_CONTROL:
+        y = states[index]
+        return _control_error(float(grid[index]), np.abs(f.qd[index] - y[:nv]), np.abs(y[nv:]))
+    if status == module.STATUS_INTEGRATOR:
+        return _integrator_error(settings, t0, h)
+    return _trial_result(grid, tr, states, int(steps), float(max_ratio))
 
 
 def _mv(a: FloatArray, x: FloatArray) -> FloatArray:
@@ -821,14 +987,7 @@ class _Stepper:
         st = self.settings
         if depth > st.max_halvings:
             for i in par.index:
-                failures[int(i)] = DivergenceError(
-                    f"the integrator cannot meet rtol = {st.rtol:g}, atol = {st.atol:g} at "
-                    f"t = {t0:.4g} s even with steps of {h:.3g} s: the integrator failed, "
-                    "not the control; loosen the tolerance, raise max_halvings, or use a finer "
-                    "output grid dt",
-                    cause="integrator",
-                    time=float(t0),
-                )
+                failures[int(i)] = _integrator_error(st, t0, h)
                 alive[i] = False
             return y0
         frac_mid = 0.5 * (frac0 + frac1)

@@ -42,7 +42,13 @@ def _specs():
     ]
 
 
-def _single(robot, spec, grid=GRID, integrator=None):
+# The batch stepper is the NumPy RODAS3; members are compared with the same integrator run
+# alone (backend="python"), to 1e-12. The C++ single-trial kernel agrees with it to rounding
+# in its own tests (tests/test_native.py).
+PYTHON = pd_ilc.Rodas3(backend="python")
+
+
+def _single(robot, spec, grid=GRID, integrator=PYTHON):
     return pd_ilc.simulate_trial(
         robot,
         TRAJ,
@@ -93,7 +99,7 @@ def test_batch_order_does_not_matter(paper_robot, one_by_one):
 
 def test_tight_tolerance_halving_in_batch(paper_robot):
     """At rtol = 1e-9 every member halves intervals, each on its own schedule."""
-    tight = pd_ilc.Rodas3(rtol=1e-9, atol=1e-11)
+    tight = pd_ilc.Rodas3(rtol=1e-9, atol=1e-11, backend="python")
     grid = pd_ilc.time_grid(0.1, 1e-3)
     specs = [
         _specs()[0],
@@ -153,11 +159,12 @@ def test_run_ilc_batch_equals_run_ilc(paper_robot):
                     name=ex.name,
                     initial_state=ex.initial_state,
                     measurement_noise=ex.measurement_noise,
+                    integrator=PYTHON,
                     **{**kw, "disturbance": ex.disturbance or DIST},
                 )
             )
         else:
-            singles.append(pd_ilc.run_ilc(paper_robot, TRAJ, ex, **kw))
+            singles.append(pd_ilc.run_ilc(paper_robot, TRAJ, ex, integrator=PYTHON, **kw))
     for a, b in zip(batch, singles, strict=True):
         _assert_same_history(a, b)
 

@@ -69,7 +69,9 @@ def test_progress_and_provenance(short_run):
         "rtol": 1e-6,
         "atol": 1e-8,
         "max_halvings": 12,
+        "backend": pd_ilc.Rodas3().resolved_backend(),
     }
+    assert meta["integrator"]["backend"] in ("native", "python")
     assert meta["dt"] == 1e-3
     assert meta["pd_ilc_version"] == pd_ilc.__version__
     assert hist.joint_names == ("joint1", "joint2")

@@ -1,0 +1,375 @@
+// RODAS3 step loop of ONE pd-ilc trial in C++ (the module pd_ilc._rodas3).
+//
+// The same formulas as pd_ilc.simulate._Stepper._step_one / _interval / _sub, on
+// Pinocchio's C++ API: the exact Jacobian from computeABADerivatives plus the PD gains
+// (zero rows for saturated joints), the 2n x 2n inverse W^-1 of (I/(h g) - J) built once
+// per step from the n x n Schur complement, four stages, the embedded error estimate K4,
+// and recursive halving of a grid interval whose error exceeds the tolerance. The forcing
+// on the grid is precomputed in Python; the forcing at the midpoints of the grid intervals
+// (first halving) comes from one Python callback, asked once at the first halving, and at
+// deeper halvings from a per-point Python callback (the only times the GIL is taken).
+//
+// The model arrives as its serialized text (pinocchio.Model.saveToString), so this module
+// does not depend on Pinocchio's Python bindings. Load it after `import pinocchio`: the
+// Python package has already loaded libpinocchio_default.so and libboost_serialization,
+// which this module needs by soname.
+
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/aba-derivatives.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/serialization.hpp>
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+namespace py = pybind11;
+
+namespace {
+
+using Vec = Eigen::VectorXd;
+using Mat = Eigen::MatrixXd;
+using RowMap = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
+using CArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+// RODAS3 coefficients (as in pd_ilc/simulate.py).
+constexpr double kGamma = 0.5;
+constexpr double kC21 = 4.0, kC31 = 1.0, kC32 = -1.0, kC41 = 1.0, kC42 = -1.0, kC43 = -8.0 / 3.0;
+constexpr double kGamma1 = 0.5, kGamma2 = 1.5;
+
+enum Status { kOk = 0, kControl = 1, kIntegrator = 2 };
+
+// The exogenous inputs at one time: c, dc/dt [N m, N m/s]; Ta, dTa/dt.
+struct Point {
+  Vec c, dc, ta, dta;
+};
+
+RowMap rows(const CArray& a, py::ssize_t r, py::ssize_t c, const char* name) {
+  if (a.ndim() != 2 || a.shape(0) != r || a.shape(1) != c) {
+    throw py::value_error(std::string(name) + " has the wrong shape");
+  }
+  return RowMap(a.data(), r, c);
+}
+
+class Trial {
+ public:
+  Trial(const pinocchio::Model& model, const CArray& grid, const CArray& c, const CArray& ta,
+        const CArray& dta, const CArray& dc0, const CArray& qd, const CArray& k,
+        const CArray& limit, const CArray& y0, double rtol, double atol, int max_halvings,
+        py::object midpoint, py::object midpoints)
+      : model_(model),
+        data_(model),
+        n_(model.nv),
+        steps_(grid.size()),
+        grid_(grid.data()),
+        c_(rows(c, steps_, n_, "c")),
+        ta_(rows(ta, steps_, n_, "ta")),
+        dta_(rows(dta, steps_, n_, "dta")),
+        dc0_(rows(dc0, steps_ - 1, n_, "dc0")),
+        qd_(rows(qd, steps_, n_, "qd")),
+        k_(rows(k, n_, 2 * n_, "k")),
+        has_limit_(limit.size() > 0),
+        rtol_(rtol),
+        atol_(atol),
+        max_halvings_(max_halvings),
+        midpoint_(std::move(midpoint)),
+        midpoints_(std::move(midpoints)),
+        identity_(model.nq == model.nv),
+        neutral_(pinocchio::neutral(model)),
+        q_(model.nq),
+        eye_(Mat::Identity(n_, n_)) {
+    if (y0.size() != 2 * n_) throw py::value_error("y0 has the wrong size");
+    if (has_limit_ && limit.size() != n_) throw py::value_error("limit has the wrong size");
+    y0_ = Eigen::Map<const Vec>(y0.data(), 2 * n_);
+    if (has_limit_) limit_ = Eigen::Map<const Vec>(limit.data(), n_);
+    const Eigen::Index m = 2 * n_;
+    winv_.resize(m, m);
+    rhs_.resize(n_, m);
+    f_.resize(m);
+    v_.resize(n_);
+    tau_.resize(n_);
+    keff_.resize(n_, m);
+    mk_.resize(n_, m);
+    s_.resize(n_, n_);
+    top_.resize(n_, m);
+    lu_ = Eigen::PartialPivLU<Mat>(n_);
+    for (Vec* x : {&u0_, &dc_}) x->resize(n_);
+    for (Vec* x : {&f0_, &ft_, &r_, &k1_, &k2_, &k3_, &k4_, &y3_, &y4_}) x->resize(m);
+    ft_.resize(n_);
+  }
+
+  // Steps the whole trial; states is (n_steps, 2 nv), row 0 already y0.
+  int run(double* states) {
+    const Eigen::Index m = 2 * n_;
+    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> out(
+        states, steps_, m);
+    out.row(0) = y0_.transpose();
+    Vec y = y0_, y1(m);
+    Point p0;
+    for (Eigen::Index k = 0; k + 1 < steps_; ++k) {
+      p0.c = c_.row(k).transpose();
+      p0.dc = dc0_.row(k).transpose();
+      p0.ta = ta_.row(k).transpose();
+      p0.dta = dta_.row(k).transpose();
+      const double h = grid_[k + 1] - grid_[k];
+      Vec c1 = c_.row(k + 1).transpose(), ta1 = ta_.row(k + 1).transpose();
+      const double ratio = step(h, y, p0, c1, ta1, y1);
+      if (ratio <= 1.0) {
+        max_ratio_ = std::max(max_ratio_, ratio);
+      } else {
+        Point p1{c1, p0.dc, ta1, p0.dta};
+        y1 = interval(k, grid_[k], grid_[k + 1] - grid_[k], y, p0, p1, 0.0, 1.0, 1);
+        if (failed_) return kIntegrator;
+      }
+      out.row(k + 1) = y1.transpose();
+      if (!sane(k + 1, y1)) {
+        fail_index_ = k + 1;
+        return kControl;
+      }
+      y = y1;
+    }
+    return kOk;
+  }
+
+  long n_steps_taken() const { return n_taken_; }
+  double max_ratio() const { return max_ratio_; }
+  long fail_index() const { return fail_index_; }
+  double fail_t0() const { return fail_t0_; }
+  double fail_h() const { return fail_h_; }
+
+ private:
+  const Vec& config(const Eigen::Ref<const Vec>& theta) {
+    if (identity_) {
+      q_ = theta;
+    } else {
+      pinocchio::integrate(model_, neutral_, theta, q_);
+    }
+    return q_;
+  }
+
+  // Sane range after an accepted grid step (as run_prepared's check).
+  bool sane(Eigen::Index k, const Vec& y) const {
+    if (!y.allFinite()) return false;
+    const double vel = y.tail(n_).cwiseAbs().maxCoeff();
+    const double err = (qd_.row(k).transpose() - y.head(n_)).cwiseAbs().maxCoeff();
+    return vel < 1e4 && err < 1e3;
+  }
+
+  // f(y) = (q', ABA(q, q', sat(c - K y) - Ta)) into f_.
+  void rhs(const Vec& y, const Vec& c, const Vec& ta) {
+    tau_ = c - k_ * y;
+    if (has_limit_) tau_ = tau_.cwiseMax(-limit_).cwiseMin(limit_);
+    tau_ -= ta;
+    v_ = y.tail(n_);
+    const Vec& q = config(y.head(n_));
+    pinocchio::aba(model_, data_, q, v_, tau_);
+    f_.head(n_) = y.tail(n_);
+    f_.tail(n_) = data_.ddq;
+  }
+
+  // One RODAS3 step of size h from y0; writes y1 and returns the error ratio.
+  // (y1 must not alias y0.) Work arrays are members: no allocation per step.
+  double step(double h, const Vec& y0, const Point& p0, const Vec& c1, const Vec& ta1,
+              Vec& y1) {
+    const Eigen::Index n = n_;
+    const double alpha = 1.0 / (h * kGamma);
+    u0_.noalias() = p0.c - k_ * y0;
+    keff_ = k_;
+    dc_ = p0.dc;
+    if (has_limit_) {
+      // Saturated joints do not respond to the state: zero rows of dT/dy.
+      for (Eigen::Index i = 0; i < n; ++i) {
+        if (!(std::abs(u0_[i]) < limit_[i])) {
+          keff_.row(i).setZero();
+          dc_[i] = 0.0;
+        }
+      }
+      u0_ = u0_.cwiseMax(-limit_).cwiseMin(limit_);
+    }
+    tau_ = u0_ - p0.ta;
+    v_ = y0.tail(n);
+    const Vec& q = config(y0.head(n));
+    pinocchio::computeABADerivatives(model_, data_, q, v_, tau_);
+    data_.Minv.triangularView<Eigen::StrictlyLower>() =
+        data_.Minv.transpose().triangularView<Eigen::StrictlyLower>();
+    const Mat& minv = data_.Minv;
+    f0_.head(n) = y0.tail(n);
+    f0_.tail(n) = data_.ddq;
+    mk_.noalias() = minv * keff_;  // M^-1 [Kp | Kd]
+    // N = a I - A_v and S = a N - A_q, with A_v = a_v - M^-1 Kd, A_q = a_q - M^-1 Kp.
+    rhs_.leftCols(n) = alpha * eye_ - data_.ddq_dv + mk_.rightCols(n);
+    rhs_.rightCols(n) = eye_;
+    s_ = alpha * rhs_.leftCols(n) - data_.ddq_dq + mk_.leftCols(n);
+    lu_.compute(s_);
+    top_ = lu_.solve(rhs_);  // [S^-1 N | S^-1]
+    winv_.topRows(n) = top_;
+    winv_.bottomRows(n) = alpha * top_;
+    winv_.bottomLeftCorner(n, n) -= eye_;
+    tau_ = dc_ - p0.dta;
+    ft_.noalias() = minv * tau_;
+    r_ = f0_;
+    r_.tail(n) += (h * kGamma1) * ft_;
+    k1_.noalias() = winv_ * r_;
+    r_ = f0_ + (kC21 / h) * k1_;
+    r_.tail(n) += (h * kGamma2) * ft_;
+    k2_.noalias() = winv_ * r_;
+    y3_ = y0 + 2.0 * k1_;
+    rhs(y3_, c1, ta1);
+    r_ = f_ + (kC31 * k1_ + kC32 * k2_) / h;
+    k3_.noalias() = winv_ * r_;
+    y4_ = y3_ + k3_;
+    rhs(y4_, c1, ta1);
+    r_ = f_ + (kC41 * k1_ + kC42 * k2_ + kC43 * k3_) / h;
+    k4_.noalias() = winv_ * r_;
+    y1 = y4_ + k4_;
+    ++n_taken_;
+    double ratio = 0.0;
+    for (Eigen::Index i = 0; i < 2 * n; ++i) {
+      const double scale = atol_ + rtol_ * std::max(std::abs(y0[i]), std::abs(y1[i]));
+      const double e = std::abs(k4_[i]) / scale;
+      if (std::isnan(e)) return e;  // NumPy's max propagates NaN (then the step is halved)
+      ratio = std::max(ratio, e);
+    }
+    return ratio;
+  }
+
+  Point midpoint(double time, Eigen::Index k, double fraction, int depth) {
+    if (depth == 1) {
+      // The midpoint of grid interval k: from the table of all of them, made at first use.
+      if (!asked_) {
+        asked_ = true;
+        py::gil_scoped_acquire gil;
+        py::object table = midpoints_();
+        if (!table.is_none()) {
+          py::tuple parts = table;
+          for (int i = 0; i < 4; ++i) {
+            mid_[i] = py::cast<CArray>(parts[i]);
+            rows(mid_[i], steps_ - 1, n_, "midpoint table");
+          }
+          have_table_ = true;
+        }
+      }
+      if (have_table_) {
+        auto row = [&](int i) {
+          return Vec(Eigen::Map<const Vec>(mid_[i].data() + k * n_, n_));
+        };
+        return Point{row(0), row(1), row(2), row(3)};
+      }
+    }
+    py::gil_scoped_acquire gil;
+    py::tuple p = midpoint_(time, k, fraction);
+    auto vec = [this](const py::handle& h) {
+      const CArray a = py::cast<CArray>(h);
+      if (a.size() != n_) throw py::value_error("the midpoint forcing has the wrong size");
+      return Vec(Eigen::Map<const Vec>(a.data(), n_));
+    };
+    return Point{vec(p[0]), vec(p[1]), vec(p[2]), vec(p[3])};
+  }
+
+  // Advance over [t0, t0 + h] as two halves of size h / 2 (as _Stepper._interval).
+  Vec interval(Eigen::Index k, double t0, double h, const Vec& y0, const Point& p0,
+               const Point& p1, double frac0, double frac1, int depth) {
+    if (depth > max_halvings_) {
+      failed_ = true;
+      fail_t0_ = t0;
+      fail_h_ = h;
+      return y0;
+    }
+    const double frac_mid = 0.5 * (frac0 + frac1);
+    const double tm = t0 + 0.5 * h;
+    const Point pm = midpoint(tm, k, frac_mid, depth);
+    const Vec y_mid = sub(k, t0, 0.5 * h, y0, p0, pm, frac0, frac_mid, depth);
+    return sub(k, tm, 0.5 * h, y_mid, pm, p1, frac_mid, frac1, depth);
+  }
+
+  // One sub-step of size h; halved again if its error is too large (as _Stepper._sub).
+  Vec sub(Eigen::Index k, double t0, double h, const Vec& y0, const Point& p0, const Point& p1,
+          double frac0, double frac1, int depth) {
+    Vec y1(2 * n_);
+    const double ratio = step(h, y0, p0, p1.c, p1.ta, y1);
+    if (ratio <= 1.0) {
+      max_ratio_ = std::max(max_ratio_, ratio);
+      return y1;
+    }
+    return interval(k, t0, h, y0, p0, p1, frac0, frac1, depth + 1);
+  }
+
+  const pinocchio::Model& model_;
+  pinocchio::Data data_;
+  const Eigen::Index n_;
+  const Eigen::Index steps_;
+  const double* grid_;
+  RowMap c_, ta_, dta_, dc0_, qd_, k_;
+  const bool has_limit_;
+  Vec limit_;
+  Vec y0_;
+  const double rtol_, atol_;
+  const int max_halvings_;
+  py::object midpoint_, midpoints_;
+  bool asked_ = false, have_table_ = false;
+  CArray mid_[4];
+  const bool identity_;
+  Vec neutral_;
+  Vec q_, v_, tau_;
+  const Mat eye_;
+  Mat winv_, rhs_, keff_, mk_, s_, top_;
+  Eigen::PartialPivLU<Mat> lu_;
+  Vec f_, u0_, dc_, f0_, ft_, r_, k1_, k2_, k3_, k4_, y3_, y4_;
+  long n_taken_ = 0;
+  double max_ratio_ = 0.0;
+  long fail_index_ = -1;
+  bool failed_ = false;
+  double fail_t0_ = 0.0, fail_h_ = 0.0;
+};
+
+// A robot model loaded once from its serialized text; runs trials.
+class Kernel {
+ public:
+  explicit Kernel(const std::string& serialized) { model_.loadFromString(serialized); }
+
+  int nq() const { return model_.nq; }
+  int nv() const { return model_.nv; }
+
+  py::tuple run(const CArray& grid, const CArray& c, const CArray& ta, const CArray& dta,
+                const CArray& dc0, const CArray& qd, const CArray& k, const CArray& limit,
+                const CArray& y0, double rtol, double atol, int max_halvings,
+                py::object midpoint, py::object midpoints) const {
+    const py::ssize_t n = grid.size();
+    if (grid.ndim() != 1 || n < 2) throw py::value_error("grid must be 1-D with >= 2 times");
+    Trial trial(model_, grid, c, ta, dta, dc0, qd, k, limit, y0, rtol, atol, max_halvings,
+                std::move(midpoint), std::move(midpoints));
+    CArray states({n, static_cast<py::ssize_t>(2 * model_.nv)});
+    double* out = states.mutable_data();
+    int status;
+    {
+      py::gil_scoped_release release;
+      status = trial.run(out);
+    }
+    return py::make_tuple(states, status, trial.n_steps_taken(), trial.max_ratio(),
+                          trial.fail_index(), trial.fail_t0(), trial.fail_h());
+  }
+
+ private:
+  pinocchio::Model model_;
+};
+
+}  // namespace
+
+PYBIND11_MODULE(_rodas3, m) {
+  m.doc() = "RODAS3 step loop of one pd-ilc trial on Pinocchio's C++ API (internal).";
+  py::class_<Kernel>(m, "Kernel")
+      .def(py::init<const std::string&>(), py::arg("serialized_model"))
+      .def_property_readonly("nq", &Kernel::nq)
+      .def_property_readonly("nv", &Kernel::nv)
+      .def("run", &Kernel::run, py::arg("grid"), py::arg("c"), py::arg("ta"), py::arg("dta"),
+           py::arg("dc0"), py::arg("qd"), py::arg("k"), py::arg("limit"), py::arg("y0"),
+           py::arg("rtol"), py::arg("atol"), py::arg("max_halvings"), py::arg("midpoint"),
+           py::arg("midpoints"));
+  m.attr("STATUS_OK") = static_cast<int>(kOk);
+  m.attr("STATUS_CONTROL") = static_cast<int>(kControl);
+  m.attr("STATUS_INTEGRATOR") = static_cast<int>(kIntegrator);
+}
