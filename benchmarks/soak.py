@@ -61,8 +61,14 @@ def slope(y: list[float]) -> float:
     return float(np.polyfit(x, np.asarray(y, dtype=float), 1)[0])
 
 
-def soak_run(args: argparse.Namespace, n_trials: int, traced: bool) -> dict[str, list[float]]:
-    """One run of ``n_trials``; per-trial wall time, memory growth, record size, max|e|."""
+def soak_run(
+    args: argparse.Namespace, n_trials: int, traced: bool, stream: bool = False
+) -> dict[str, list[float]]:
+    """One run of ``n_trials``; per-trial wall time, memory growth, record size, max|e|.
+
+    ``stream=True`` replays the engine's loop keeping only the previous trial (what a
+    run that writes each trial to disk needs), so nothing is kept and memory must be flat.
+    """
     robot = pd_ilc.load_robot("ur5")
     nv = robot.nv
     trajectory = SumOfSines(
@@ -78,7 +84,7 @@ def soak_run(args: argparse.Namespace, n_trials: int, traced: bool) -> dict[str,
     disturbance = RandomDisturbance(std=args.std, bandwidth=5.0, seed=args.seed, nv=nv)
     noise = GaussianNoise(q_std=1e-4, dq_std=1e-3, seed=args.seed + 1)
     store = None
-    if args.store is not None and not traced:
+    if args.store is not None and not traced and not stream:
         from pd_ilc.store import ResultStore
 
         fingerprint = {k: str(v) for k, v in vars(args).items()}
@@ -90,7 +96,7 @@ def soak_run(args: argparse.Namespace, n_trials: int, traced: bool) -> dict[str,
     memory = (lambda: tracemalloc.get_traced_memory()[0]) if traced else rss_bytes
     start_memory = memory()
     clock = [time.perf_counter()]
-    label = "traced" if traced else "RSS"
+    label = "traced" if traced else "stream RSS" if stream else "RSS"
 
     def progress(j: int, n: int, record: pd_ilc.TrialRecord) -> None:
         if store is not None:
@@ -98,7 +104,7 @@ def soak_run(args: argparse.Namespace, n_trials: int, traced: bool) -> dict[str,
         now = time.perf_counter()
         out["time"].append(now - clock[0])
         out["memory"].append(memory() - start_memory)
-        out["record"].append(record_bytes(record))
+        out["record"].append(0 if stream else record_bytes(record))
         out["max_abs_error"].append(float(record.metrics.max_abs_error.max()))
         if j % 20 == 0 or j == n - 1:
             print(
@@ -109,6 +115,9 @@ def soak_run(args: argparse.Namespace, n_trials: int, traced: bool) -> dict[str,
             )
         clock[0] = time.perf_counter()
 
+    if stream:
+        _stream(robot, trajectory, law, n_trials, args, disturbance, noise, progress)
+        return out
     history = pd_ilc.run_ilc(
         robot,
         trajectory,
@@ -128,6 +137,37 @@ def soak_run(args: argparse.Namespace, n_trials: int, traced: bool) -> dict[str,
     return out
 
 
+def _stream(robot, trajectory, law, n_trials, args, disturbance, noise, progress) -> None:
+    """The engine's trial loop, keeping only the previous trial."""
+    t = pd_ilc.time_grid(args.duration, args.dt)
+    nv = robot.nv
+    previous = None
+    for j in range(n_trials):
+        gains = law.gains(j, nv)
+        feedforward = law.feedforward(j, previous, t.size, nv)
+        result = pd_ilc.simulate_trial(
+            robot,
+            trajectory,
+            t=t,
+            kp=gains.kp,
+            kd=gains.kd,
+            feedforward=feedforward,
+            disturbance=disturbance.for_trial(j),
+            measurement_noise=noise.sample(j, t, nv),
+        )
+        record = pd_ilc.TrialRecord(
+            index=j,
+            beta=gains.beta,
+            kp=gains.kp,
+            kd=gains.kd,
+            feedforward=feedforward,
+            result=result,
+        )
+        progress(j, n_trials, record)
+        previous = result
+        del record
+
+
 def memory_summary(run: dict[str, list[float]], warmup: int) -> dict[str, float]:
     """Growth per trial (fit after the warm-up), the record's size, and the excess [bytes]."""
     per_trial = statistics.mean(run["record"])
@@ -144,6 +184,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=200, help="trials of the timed/RSS run")
     parser.add_argument(
+        "--stream-trials", type=int, default=100, help="trials of the run that keeps none"
+    )
+    parser.add_argument(
         "--traced-trials", type=int, default=15, help="trials of the tracemalloc run (slower)"
     )
     parser.add_argument("--duration", type=float, default=1.0, help="trial length [s]")
@@ -156,6 +199,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     main_run = soak_run(args, args.trials, traced=False)
+    stream_run = (
+        soak_run(args, args.stream_trials, traced=False, stream=True)
+        if args.stream_trials
+        else None
+    )
     traced_run = soak_run(args, args.traced_trials, traced=True) if args.traced_trials else None
 
     times = main_run["time"]
@@ -195,6 +243,15 @@ def main(argv: list[str] | None = None) -> int:
         f"trial): excess {rss['excess_bytes_per_trial'] / 1e3:+.1f} kB per trial; "
         f"+{rss['total_mb']:.1f} MB after {args.trials} trials"
     )
+    if stream_run is not None:
+        sw = min(args.warmup, max(0, args.stream_trials - 3))
+        streamed = memory_summary(stream_run, sw)
+        report["stream_rss"] = streamed | {"trials": args.stream_trials}
+        print(
+            f"  RSS, keeping no trial ({args.stream_trials} trials, the engine's loop): "
+            f"{streamed['growth_bytes_per_trial'] / 1e3:+.1f} kB per trial; "
+            f"{streamed['total_mb']:+.1f} MB after {args.stream_trials} trials"
+        )
     if traced_run is not None:
         tw = min(args.warmup, max(0, args.traced_trials - 3))
         traced = memory_summary(traced_run, tw)
