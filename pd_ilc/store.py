@@ -47,21 +47,21 @@ FORMAT = "pd-ilc-results"
 FORMAT_VERSION = 1
 _TRIAL_SERIES = ("t", "q", "dq", "e", "de", "torque", "feedforward", "kp", "kd")
 _TRIAL_OPTIONAL = ("q_noise", "dq_noise")
-_SAFE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.\-]{0,99}$")
+# No dots: History.save takes "<case>.npz" from the stem, so "a.b" would become "a.npz".
+_SAFE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_\-]{0,99}$")
 
 
 def check_case_name(name: str) -> str:
     """A case name, checked to be a plain file name (it names files in the folder).
 
     Raises:
-        ConfigError: the name is empty, has a path separator, starts with a dot, or holds
-            characters other than letters, digits, ``_``, ``.`` and ``-``.
+        ConfigError: the name is empty, longer than 100 characters, or holds characters
+            other than letters, digits, ``_`` and ``-`` (no path separator, no dot).
     """
-    if not isinstance(name, str) or not _SAFE_NAME.match(name) or ".." in name:
+    if not isinstance(name, str) or not _SAFE_NAME.match(name):
         raise ConfigError(
             f"case name {name!r} names files in the result folder, so it must be a plain file "
-            "name: 1-100 letters, digits, '_', '.' or '-', not starting with '.' and without "
-            "'..' or '/'; rename the case",
+            "name: 1-100 letters, digits, '_' or '-' (no '/', no '.'); rename the case",
             name="case",
             value=name,
         )

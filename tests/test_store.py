@@ -304,10 +304,17 @@ def test_pickled_arrays_are_refused(short_run, tmp_path):
         read_trials(killed.root, "switched")
 
 
-@pytest.mark.parametrize("name", ["../evil", "/etc/x", "a/b", ".hidden", "", "x" * 101, "a..b"])
+@pytest.mark.parametrize(
+    "name", ["../evil", "/etc/x", "a/b", ".hidden", "", "x" * 101, "a..b", "a.b", "-x"]
+)
 def test_case_names_that_are_paths_are_refused(name):
     with pytest.raises(ConfigError, match=r"must be a plain file name"):
         check_case_name(name)
+
+
+@pytest.mark.parametrize("name", ["switched", "fixed", "kp_2-x", "A1", "x" * 100])
+def test_plain_case_names_are_kept(name):
+    assert check_case_name(name) == name
 
 
 def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path):
