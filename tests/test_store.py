@@ -98,9 +98,14 @@ def snapshot(folder: Path) -> dict[str, int]:
     return {str(p.relative_to(folder)): p.stat().st_mtime_ns for p in folder.rglob("*")}
 
 
+N_KILL = 12
+
+
 def test_sigkill_mid_trial_then_resume_equals_uninterrupted(tmp_path):
     exp_dir = tmp_path / "exp"
-    exp_path = write_experiment(exp_dir)
+    # Twelve trials of 1 s: whatever the integrator backend's speed, ten trials are still to
+    # run when the poll sees trial 1 on disk, so the kill lands in the middle of a trial.
+    exp_path = write_experiment(exp_dir, trials=N_KILL)
     out = tmp_path / "out"
     cwd, tmp = tmp_path / "cwd", tmp_path / "tmp"
     cwd.mkdir()
@@ -115,14 +120,14 @@ def test_sigkill_mid_trial_then_resume_equals_uninterrupted(tmp_path):
     while trials_complete(out) < 2:  # trials 0 and 1 are on disk; trial 2 is running
         assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
         assert time.monotonic() < deadline, "the run wrote no trial in 120 s"
-        time.sleep(0.01)
+        time.sleep(0.002)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
     assert proc.returncode == -signal.SIGKILL
     if proc.stderr is not None:
         proc.stderr.close()
     killed_at = trials_complete(out)
-    assert 2 <= killed_at < 4, killed_at  # killed before the run finished
+    assert 2 <= killed_at < N_KILL, killed_at  # killed before the run finished
     manifest = json.loads((out / MANIFEST).read_text())
     assert manifest["complete"] is False
     assert not (out / "summary.json").exists()
@@ -136,8 +141,8 @@ def test_sigkill_mid_trial_then_resume_equals_uninterrupted(tmp_path):
     )
     assert resumed.returncode == 0, resumed.stderr
     # Only the trials after the kill ran again.
-    assert f"trial {killed_at}/4" not in resumed.stderr
-    assert f"trial {killed_at + 1}/4" in resumed.stderr
+    assert f"trial {killed_at}/{N_KILL}" not in resumed.stderr
+    assert f"trial {killed_at + 1}/{N_KILL}" in resumed.stderr
 
     uninterrupted = run_experiment(load_experiment(exp_path)).histories["switched"]
     histories = load_results(out)
