@@ -198,12 +198,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--warmup", type=int, default=10, help="trials left out of the fits")
     args = parser.parse_args(argv)
 
-    main_run = soak_run(args, args.trials, traced=False)
+    # The run that keeps nothing goes first, on a fresh heap: after the main run, memory
+    # freed by its history would absorb (hide) a leak.
     stream_run = (
         soak_run(args, args.stream_trials, traced=False, stream=True)
         if args.stream_trials
         else None
     )
+    main_run = soak_run(args, args.trials, traced=False)
     traced_run = soak_run(args, args.traced_trials, traced=True) if args.traced_trials else None
 
     times = main_run["time"]
@@ -230,7 +232,8 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(
         f"\nsoak: {args.trials} trials of {args.duration:g} s on a UR5, Q-filtered PD-ILC, a new "
-        f"random disturbance (std {args.std:g} N m) and measurement noise in every trial"
+        f"random disturbance (std {args.std:g} N m) and measurement noise in every trial; "
+        f"integrator {pd_ilc.Rodas3().describe()}"
         + ("" if args.store is None else f", every trial written to {args.store}")
     )
     print(
