@@ -177,6 +177,8 @@ def memory_summary(run: dict[str, list[float]], warmup: int) -> dict[str, float]
         "growth_bytes_per_trial": growth,
         "excess_bytes_per_trial": growth - per_trial,
         "total_mb": run["memory"][-1] / 1e6,
+        "warmup_mb": run["memory"][warmup] / 1e6,
+        "after_warmup_mb": (run["memory"][-1] - run["memory"][warmup]) / 1e6,
     }
 
 
@@ -253,7 +255,9 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"  RSS, keeping no trial ({args.stream_trials} trials, the engine's loop): "
             f"{streamed['growth_bytes_per_trial'] / 1e3:+.1f} kB per trial; "
-            f"{streamed['total_mb']:+.1f} MB after {args.stream_trials} trials"
+            f"{streamed['after_warmup_mb']:+.2f} MB from trial {sw + 1} to "
+            f"{args.stream_trials} (the first {sw + 1} trials, warm-up: "
+            f"{streamed['warmup_mb']:+.1f} MB)"
         )
     if traced_run is not None:
         tw = min(args.warmup, max(0, args.traced_trials - 3))
