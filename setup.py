@@ -1,0 +1,122 @@
+"""Build of pd-ilc's one C++ extension, ``pd_ilc._rodas3`` (everything else: pyproject.toml).
+
+The extension is the RODAS3 step loop of one trial on Pinocchio's C++ API. It compiles
+against the headers of the ``pin`` and ``cmeel-eigen`` wheels in the build environment
+(``[build-system] requires``), found under their ``cmeel.prefix``, and links
+``libpinocchio_default`` and ``libboost_serialization`` by soname, without an rpath into
+the (temporary) build environment: at run time pd-ilc imports ``pinocchio`` first, which
+has loaded both libraries, and the dynamic loader reuses them. (An rpath
+``$ORIGIN/../cmeel.prefix/lib`` is added for regular installs next to ``pin``.)
+
+The build is optional: without a compiler or the headers pd-ilc installs without it and
+runs the NumPy integrator (``Rodas3(backend="auto")`` then says ``python``), and
+``tests/test_native.py`` fails, so CI shows that the extension did not build.
+Set ``PD_ILC_NO_NATIVE=1`` to skip it on purpose.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import site
+import sys
+import sysconfig
+import warnings
+from pathlib import Path
+
+from setuptools import Extension, setup
+
+DEFINES = [
+    ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),
+    ("BOOST_MPL_LIMIT_LIST_SIZE", "30"),
+    ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
+    ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None),
+    ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"),
+]
+
+
+def _cmeel_prefixes() -> list[Path]:
+    """Every ``cmeel.prefix`` directory of the running (build) environment."""
+    roots: list[str] = list(sys.path)
+    roots += site.getsitepackages() if hasattr(site, "getsitepackages") else []
+    roots += [sysconfig.get_paths()[k] for k in ("purelib", "platlib")]
+    found: list[Path] = []
+    for name in ("pinocchio", "cmeel", "pybind11"):
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.origin:
+            path = Path(spec.origin).resolve()
+            for parent in path.parents:
+                if parent.name == "cmeel.prefix":
+                    found.append(parent)
+                roots.append(str(parent))
+    for root in roots:
+        candidate = Path(root) / "cmeel.prefix"
+        if candidate.is_dir():
+            found.append(candidate.resolve())
+    unique: list[Path] = []
+    for p in found:
+        if p not in unique:
+            unique.append(p)
+    return unique
+
+
+def _first(prefixes: list[Path], relative: str) -> Path | None:
+    for p in prefixes:
+        if (p / relative).exists():
+            return p
+    return None
+
+
+def _extensions() -> list[Extension]:
+    if os.environ.get("PD_ILC_NO_NATIVE"):
+        return []
+    try:
+        import pybind11
+    except ImportError:
+        warnings.warn("pybind11 is missing: pd_ilc._rodas3 is not built", stacklevel=1)
+        return []
+    prefixes = _cmeel_prefixes()
+    pin = _first(prefixes, "include/pinocchio/multibody.hpp")
+    eigen = _first(prefixes, "include/eigen3/Eigen/Core")
+    lib = _first(prefixes, "lib/libpinocchio_default.so")
+    boost = _first(prefixes, "include/boost/version.hpp")
+    if pin is None or eigen is None or lib is None or boost is None:
+        warnings.warn(
+            "Pinocchio/Eigen/Boost headers or libpinocchio_default not found under "
+            f"{[str(p) for p in prefixes]}: pd_ilc._rodas3 is not built",
+            stacklevel=1,
+        )
+        return []
+    libdirs = [str(lib / "lib")]
+    if _first(prefixes, "lib/libboost_serialization.so") is None:
+        warnings.warn("libboost_serialization not found: pd_ilc._rodas3 not built", stacklevel=1)
+        return []
+    libdirs.append(str(_first(prefixes, "lib/libboost_serialization.so") / "lib"))
+    return [
+        Extension(
+            "pd_ilc._rodas3",
+            sources=["pd_ilc/_native/rodas3.cpp"],
+            include_dirs=[
+                pybind11.get_include(),
+                str(pin / "include"),
+                str(boost / "include"),
+                str(eigen / "include" / "eigen3"),
+            ],
+            define_macros=DEFINES,
+            library_dirs=sorted(set(libdirs)),
+            libraries=["pinocchio_default", "boost_serialization"],
+            extra_compile_args=[
+                "-std=c++17",
+                "-O2",
+                "-g0",
+                "-fvisibility=hidden",
+                "-Wno-deprecated-declarations",
+            ],
+            extra_link_args=["-Wl,-rpath,$ORIGIN/../cmeel.prefix/lib"],
+            language="c++",
+            optional=True,
+        )
+    ]
+
+
+setup(ext_modules=_extensions())
