@@ -56,7 +56,8 @@ class PaperDisturbance:
     nv: int = 2
 
     def __post_init__(self) -> None:
-        if not np.isfinite(self.amplitude):
+        numeric = isinstance(self.amplitude, (int, float, np.integer, np.floating))
+        if not numeric or not np.isfinite(self.amplitude):
             raise ConfigError(
                 f"disturbance amplitude must be finite, got {self.amplitude!r}",
                 name="amplitude",
@@ -127,7 +128,15 @@ class RandomDisturbance:
     trial: int = 0
 
     def __post_init__(self) -> None:
-        std = np.broadcast_to(np.asarray(self.std, dtype=np.float64), (self.nv,))
+        try:
+            std = np.broadcast_to(np.asarray(self.std, dtype=np.float64), (self.nv,))
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"std must be a number or {self.nv} numbers (one per joint) [N m], "
+                f"got {self.std!r}",
+                name="std",
+                value=self.std,
+            ) from None
         if not np.all(np.isfinite(std)) or np.any(std < 0):
             raise ConfigError(
                 f"std must be finite and >= 0 for each of the {self.nv} joints, got {self.std!r}",

@@ -51,7 +51,7 @@ class GaussianNoise:
             )
         for name in ("q_std", "dq_std"):
             value = getattr(self, name)
-            if not np.isfinite(value) or value < 0:
+            if not _is_number(value) or not np.isfinite(value) or value < 0:
                 raise ConfigError(
                     f"{name} must be a finite standard deviation >= 0, got {value!r}",
                     name=name,
@@ -63,3 +63,8 @@ class GaussianNoise:
         rng = np.random.default_rng(np.random.SeedSequence([int(self.seed), int(trial)]))
         shape = (np.size(t), nv)
         return self.q_std * rng.standard_normal(shape), self.dq_std * rng.standard_normal(shape)
+
+
+def _is_number(value: object) -> bool:
+    """A real number (not a bool, not a string)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import pd_ilc
-from pd_ilc.disturbance import CallableDisturbance, RandomDisturbance
+from pd_ilc.disturbance import CallableDisturbance, PaperDisturbance, RandomDisturbance
 from pd_ilc.errors import (
     ConfigError,
     DivergenceError,
@@ -432,6 +432,13 @@ def test_nan_settings():
         GaussianNoise(q_std=float("nan"), dq_std=0.0)
     with pytest.raises(ConfigError, match=r"std must be finite and >= 0 for each of the 2"):
         RandomDisturbance(std=float("inf"), bandwidth=1.0, seed=0, nv=2)
+    # ... and values of the wrong kind (a fuzz finding: a table inside the std array).
+    with pytest.raises(ConfigError, match=r"std must be a number or 2 numbers .*got \[1\.0, \{"):
+        RandomDisturbance(std=[1.0, {"a": 1}], bandwidth=1.0, seed=0, nv=2)
+    with pytest.raises(ConfigError, match=r"q_std must be a finite standard deviation >= 0"):
+        GaussianNoise(q_std="0.1", dq_std=0.0)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match=r"disturbance amplitude must be finite, got 'big'"):
+        PaperDisturbance(amplitude="big")  # type: ignore[arg-type]
 
 
 def test_nan_in_file(tmp_path):
