@@ -3,7 +3,8 @@
 Run:  python benchmarks/run_benchmarks.py [--repeats 3] [--duration 1.0] [--out FILE.json]
 
 Per robot (paper arm, UR5, Panda arm, a 30-joint chain), all in this process, medians
-over ``--repeats``: pd-ilc's single RODAS3 trial on the 1 ms grid, its batched trial (batch
+over ``--repeats``: pd-ilc's single RODAS3 trial on the 1 ms grid, stepped in C++
+(``pd_ilc._rodas3``, "native") and in NumPy ("python"), its batched trial (NumPy, batch
 of 32, time per trial), the plain Python RK4 loop over pin.aba at 1 ms, and MuJoCo's
 ``rollout`` where MuJoCo loads the URDF. Then the equal-stability case (paper arm at the
 paper's last gain 2100, where RK4 needs dt <= 2e-4), the accuracy of each against a
@@ -98,15 +99,31 @@ def main(argv: list[str] | None = None) -> int:
         "robots": {},
     }
     header = (
-        f"{'robot':8} {'nv':>3} {'single':>9} {'batched':>9} {'RK4 1ms':>9} "
-        f"{'MuJoCo':>9} {'RK4/single':>10} {'RK4/batch':>9} {'single/batch':>12}"
+        f"{'robot':8} {'nv':>3} {'native':>9} {'python':>9} {'batched':>9} {'RK4 1ms':>9} "
+        f"{'MuJoCo':>9} {'RK4/native':>10} {'RK4/python':>10} {'RK4/batch':>9} "
+        f"{'py/batch':>9}"
     )
+    native = pd_ilc.Rodas3(backend="auto")
+    python = pd_ilc.Rodas3(backend="python")
+    results["single_backend"] = native.resolved_backend()
     print(f"time per {d:g} s trial at 1 kHz [ms], median of {reps}; batch of {nb}")
+    print(
+        f"native: one trial in C++ (pd_ilc._rodas3; here {native.resolved_backend()}), "
+        "python: the NumPy single trial, batched: per trial in the NumPy batch"
+    )
     print(header)
     for name in ROBOTS:
         robot, traj, gain, dist = _case(name)
         single = median_time(
-            lambda: pd_ilc.simulate_trial(robot, traj, t=t, kp=gain, kd=gain, disturbance=dist),
+            lambda: pd_ilc.simulate_trial(
+                robot, traj, t=t, kp=gain, kd=gain, disturbance=dist, integrator=native
+            ),
+            reps,
+        )
+        single_py = median_time(
+            lambda: pd_ilc.simulate_trial(
+                robot, traj, t=t, kp=gain, kd=gain, disturbance=dist, integrator=python
+            ),
             reps,
         )
         specs = [TrialSpec(kp=gain * (1 + 0.01 * i), kd=gain, disturbance=dist) for i in range(nb)]
@@ -121,19 +138,23 @@ def main(argv: list[str] | None = None) -> int:
         row = {
             "nv": robot.nv,
             "single_s": single,
+            "single_python_s": single_py,
             "batched_per_trial_s": batched,
             "rk4_1ms_s": rk4,
             "mujoco_per_trial_s": mj,
             "mujoco_note": mj_note,
             "rk4_over_single": rk4 / single,
+            "rk4_over_single_python": rk4 / single_py,
             "rk4_over_batched": rk4 / batched,
             "single_over_batched": single / batched,
+            "single_python_over_batched": single_py / batched,
         }
         results["robots"][name] = row
         mjs = "-" if mj is None else f"{1e3 * mj:9.1f}"
         print(
-            f"{name:8} {robot.nv:3d} {1e3 * single:9.1f} {1e3 * batched:9.1f} {1e3 * rk4:9.1f} "
-            f"{mjs:>9} {rk4 / single:10.2f} {rk4 / batched:9.2f} {single / batched:12.2f}"
+            f"{name:8} {robot.nv:3d} {1e3 * single:9.1f} {1e3 * single_py:9.1f} "
+            f"{1e3 * batched:9.1f} {1e3 * rk4:9.1f} {mjs:>9} {rk4 / single:10.2f} "
+            f"{rk4 / single_py:10.2f} {rk4 / batched:9.2f} {single_py / batched:9.2f}"
         )
         if mj is None:
             print(f"         MuJoCo: {mj_note}")
@@ -170,7 +191,8 @@ def main(argv: list[str] | None = None) -> int:
             "rk4_over_rodas3": rk4_t / ours,
         }
         print(
-            f"  gain {g:6.0f}: RODAS3 1 ms grid {1e3 * ours:7.1f} ms (err {ours_err:.1e}); "
+            f"  gain {g:6.0f}: RODAS3 ({native.resolved_backend()}) 1 ms grid "
+            f"{1e3 * ours:7.1f} ms (err {ours_err:.1e}); "
             f"RK4 dt {dt_rk4:g} {1e3 * rk4_t:7.1f} ms (err {rk4_err:.1e}); "
             f"RK4 at 1 ms stable: {stable_1ms}; ratio {rk4_t / ours:.2f}"
         )
@@ -182,7 +204,12 @@ def main(argv: list[str] | None = None) -> int:
     grow: dict = {"batch": {}, "duration": {}, "joints": {}}
     for b in (1, 4, 16, nb):
         specs = [TrialSpec(kp=gain, kd=gain, disturbance=dist)] * b
-        tb = median_time(lambda s=specs: simulate_batch(robot, traj, s, t=t), reps) / b
+        tb = (
+            median_time(
+                lambda s=specs: simulate_batch(robot, traj, s, t=t, integrator=python), reps
+            )
+            / b
+        )
         grow["batch"][b] = tb
     print("  batch size  " + "  ".join(f"{b}: {1e3 * v:.1f}" for b, v in grow["batch"].items()))
     for dur in (0.25 * d, 0.5 * d, d):

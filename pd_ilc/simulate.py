@@ -70,7 +70,19 @@ def _native_import() -> tuple[ModuleType | None, str]:
         from . import _rodas3  # type: ignore[attr-defined]
     except ImportError as e:
         return None, str(e)
-    return _rodas3, ""
+    reason = _native_mismatch(_rodas3, pin.__version__)
+    return (None, reason) if reason else (_rodas3, "")
+
+
+def _native_mismatch(module: Any, installed: str) -> str:
+    """Why ``module`` must not be used with Pinocchio ``installed`` ("" if it may)."""
+    built = getattr(module, "PINOCCHIO_VERSION", "unknown")
+    if built == installed:
+        return ""
+    return (
+        f"it was built against Pinocchio {built} but {installed} is installed; rebuild it: "
+        "pip install --force-reinstall --no-deps --no-cache-dir pd-ilc (or your checkout)"
+    )
 
 
 def native_available() -> bool:
@@ -259,21 +271,35 @@ class _Forcing:
             dta=self._disturbance_rate(tt)[0],
         )
 
-    def midpoints(self) -> _Point:
-        """The forcing at the midpoints of all grid intervals, each (n_steps - 1, nv).
+    def midpoints(self, depth: int) -> _Point:
+        """The forcing at the midpoints of all sub-intervals of one halving depth.
 
-        Row k is :meth:`at` (t_k + (t_k+1 - t_k) / 2, k, 0.5), evaluated for all k at once.
+        At depth d every grid interval k is split into m = 2**(d-1) sub-intervals; entry
+        [k, j] is :meth:`at` at the midpoint of sub-interval j, with the times and fractions
+        formed as the halving recursion forms them. Each field is (n_steps - 1, m, nv).
         """
         t = self.t
-        tm = t[:-1] + 0.5 * (t[1:] - t[:-1])
+        h = t[1:] - t[:-1]
+        start = t[:-1, None]
+        frac0 = np.zeros((t.size - 1, 1))
+        for _ in range(depth - 1):  # split every sub-interval in two, in order
+            start = np.stack([start, start + 0.5 * h[:, None]], axis=2).reshape(t.size - 1, -1)
+            frac1 = frac0 + 1.0 / frac0.shape[1]
+            frac0 = np.stack([frac0, 0.5 * (frac0 + frac1)], axis=2).reshape(t.size - 1, -1)
+            h = 0.5 * h
+        m = start.shape[1]
+        tm = (start + 0.5 * h[:, None]).ravel()
+        frac = (frac0 + 0.5 / m).ravel()[:, None]
+        k = np.repeat(np.arange(t.size - 1), m)
         ref = sample(self.trajectory, tm, nv=self.nv)
-        g = 0.5 * self.g[:-1] + 0.5 * self.g[1:]
-        slope = (self.g[1:] - self.g[:-1]) / (t[1:] - t[:-1])[:, None]
+        g = (1.0 - frac) * self.g[k] + frac * self.g[k + 1]
+        slope = ((self.g[1:] - self.g[:-1]) / (t[1:] - t[:-1])[:, None])[k]
+        shape = (t.size - 1, m, self.nv)
         return _Point(
-            c=ref.q @ self.kp.T + ref.dq @ self.kd.T + g,
-            dc=ref.dq @ self.kp.T + ref.ddq @ self.kd.T + slope,
-            ta=self._disturbance(tm),
-            dta=self._disturbance_rate(tm),
+            c=(ref.q @ self.kp.T + ref.dq @ self.kd.T + g).reshape(shape),
+            dc=(ref.dq @ self.kp.T + ref.ddq @ self.kd.T + slope).reshape(shape),
+            ta=self._disturbance(tm).reshape(shape),
+            dta=self._disturbance_rate(tm).reshape(shape),
         )
 
     def grid_point(self, k: int, interval: int) -> _Point:
@@ -630,12 +656,12 @@ def _run_native(
         p = f.at(time, k, fraction)
         return p.c, p.dc, p.ta, p.dta
 
-    def midpoints() -> tuple[FloatArray, ...] | None:
-        # Asked at the first halving. If the forcing cannot be evaluated at every midpoint
-        # (non-finite somewhere), fall back to asking point by point, as the NumPy path does,
-        # so that only the midpoints actually visited can raise.
+    def midpoints(depth: int) -> tuple[FloatArray, ...] | None:
+        # Asked at the first halving to this depth. If the forcing cannot be evaluated at
+        # every such midpoint (non-finite somewhere), fall back to asking point by point, as
+        # the NumPy path does, so that only the midpoints actually visited can raise.
         try:
-            p = f.midpoints()
+            p = f.midpoints(depth)
         except PdIlcError:
             return None
         return p.c, p.dc, p.ta, p.dta

@@ -825,7 +825,11 @@ def _prepare(sweep: Sweep, point: Point) -> _Prepared:
         n_trials=n_trials,
         duration=duration,
         dt=exp.dt,
-        integrator=exp.integrator,
+        # Points run batched (NumPy stepper) or alone; for the same bits either way (tables
+        # that do not depend on chunking or backend), "auto" means the NumPy stepper here.
+        integrator=dataclasses.replace(exp.integrator, backend="python")
+        if exp.integrator.backend == "auto"
+        else exp.integrator,
         disturbance=disturbance,
         noise=noise,
         initial_state=initial_state,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -72,7 +73,13 @@ def test_round_trip_file_run_summary(tmp_path, capsys):
 
 
 def test_bundled_paper_experiment_is_the_paper_case(paper_result):
-    result = run_experiment(bundled_experiment("paper"))
+    # run_paper steps its two cases as one batch (the NumPy stepper); for the same bits the
+    # experiment's single runs use it too (the C++ kernel agrees to rounding: test_native.py)
+    experiment = load_experiment(bundled_experiment("paper"))
+    experiment = dataclasses.replace(
+        experiment, integrator=dataclasses.replace(experiment.integrator, backend="python")
+    )
+    result = run_experiment(experiment)
     assert json.dumps(result.summary()) == json.dumps(paper_result.summary())
     np.testing.assert_array_equal(
         result.histories["fixed"].trials[-1].result.q, paper_result.fixed.trials[-1].result.q

@@ -226,3 +226,50 @@ def test_backend_choice_is_checked(monkeypatch):
     with pytest.raises(ConfigError, match=r"needs the C\+\+ extension .*no such module"):
         pd_ilc.Rodas3(backend="native")
     assert pd_ilc.Rodas3().resolved_backend() == "python"
+
+
+def test_a_kernel_built_for_another_pinocchio_is_refused():
+    """The kernel shares Pinocchio's libraries with the Python package: versions must match."""
+    import types
+
+    assert (
+        simulate._native_mismatch(types.SimpleNamespace(PINOCCHIO_VERSION="4.1.0"), "4.1.0") == ""
+    )
+    reason = simulate._native_mismatch(types.SimpleNamespace(PINOCCHIO_VERSION="3.0.0"), "4.1.0")
+    assert "built against Pinocchio 3.0.0 but 4.1.0 is installed" in reason
+    assert "built against Pinocchio unknown" in simulate._native_mismatch(object(), "4.1.0")
+
+
+@pytest.mark.parametrize("depth", [1, 2, 3])
+def test_midpoint_tables_equal_the_points_the_halving_asks(paper_robot, depth):
+    """The tables the kernel reads hold exactly the forcing _Forcing.at gives at the times
+    and fractions the halving recursion forms (t0 + h/2 of each sub-interval, in order)."""
+    t = pd_ilc.time_grid(0.01, 1e-3)
+    prepared = simulate.prepare_trial(
+        paper_robot,
+        TRAJ,
+        t,
+        kp=[210.0, 300.0],
+        kd=250.0,
+        disturbance=DIST,
+        feedforward=np.outer(np.sin(40 * t), [1.0, -2.0]),
+    )
+    forcing = prepared.forcing
+    table = forcing.midpoints(depth)
+    assert table.c.shape == (t.size - 1, 2 ** (depth - 1), 2)
+
+    def visit(t0, h, f0, f1, d, out):
+        fm, tm = 0.5 * (f0 + f1), t0 + 0.5 * h
+        if d == depth:
+            out.append((tm, fm))
+            return
+        visit(t0, 0.5 * h, f0, fm, d + 1, out)
+        visit(tm, 0.5 * h, fm, f1, d + 1, out)
+
+    for k in (0, 4, t.size - 2):
+        points: list = []
+        visit(float(t[k]), float(t[k + 1] - t[k]), 0.0, 1.0, 1, points)
+        for j, (tm, fm) in enumerate(points):
+            p = forcing.at(tm, k, fm)
+            for name in ("c", "dc", "ta", "dta"):
+                np.testing.assert_array_equal(getattr(table, name)[k, j], getattr(p, name))

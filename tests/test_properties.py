@@ -240,6 +240,9 @@ def test_batched_runs_equal_serial_runs(robot, kp, kd, seed):
         "dt": DT,
         "disturbance": RandomDisturbance(std=1.0, bandwidth=5.0, seed=seed, nv=2),
         "measurement_noise": GaussianNoise(q_std=1e-4, dq_std=1e-3, seed=seed),
+        # bit-for-bit needs the same arithmetic: serial runs on the NumPy stepper the batch
+        # uses (the C++ single-trial kernel agrees to rounding: tests/test_native.py)
+        "integrator": Rodas3(backend="python"),
     }
     try:
         serial = [pd_ilc.run_ilc(robot, paper_trajectory(), law, **common) for law in laws]

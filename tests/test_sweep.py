@@ -153,7 +153,8 @@ def test_shipped_studies_load():
 def test_points_equal_direct_runs(batched, paper_robot):
     """A sweep row is run_ilc's metric for the experiment the parameters describe."""
     traj = pd_ilc.paper_trajectory()
-    kw = {"n_trials": 3, "duration": 0.5}
+    # sweeps run on the NumPy stepper (same bits batched or alone): so do the direct runs
+    kw = {"n_trials": 3, "duration": 0.5, "integrator": pd_ilc.Rodas3(backend="python")}
     plant = PayloadSchedule(paper_robot, "tool", {1: 2.0})
     cases = {
         (0.0, "paper"): pd_ilc.run_ilc(

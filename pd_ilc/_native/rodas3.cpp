@@ -5,9 +5,9 @@
 // (zero rows for saturated joints), the 2n x 2n inverse W^-1 of (I/(h g) - J) built once
 // per step from the n x n Schur complement, four stages, the embedded error estimate K4,
 // and recursive halving of a grid interval whose error exceeds the tolerance. The forcing
-// on the grid is precomputed in Python; the forcing at the midpoints of the grid intervals
-// (first halving) comes from one Python callback, asked once at the first halving, and at
-// deeper halvings from a per-point Python callback (the only times the GIL is taken).
+// on the grid is precomputed in Python; the forcing at the midpoints of the first two
+// halving depths comes from tables asked from Python once each, at the first halving to
+// that depth, and deeper from a per-point Python callback (the only times the GIL is taken).
 //
 // The model arrives as its serialized text (pinocchio.Model.saveToString), so this module
 // does not depend on Pinocchio's Python bindings. Load it after `import pinocchio`: the
@@ -40,6 +40,9 @@ using CArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
 constexpr double kGamma = 0.5;
 constexpr double kC21 = 4.0, kC31 = 1.0, kC32 = -1.0, kC41 = 1.0, kC42 = -1.0, kC43 = -8.0 / 3.0;
 constexpr double kGamma1 = 0.5, kGamma2 = 1.5;
+// Halving depths whose midpoints are asked from Python as one table (2**(d-1) (n-1) points
+// at depth d); deeper midpoints are rare and asked point by point.
+constexpr int kTableDepths = 2;
 
 enum Status { kOk = 0, kControl = 1, kIntegrator = 2 };
 
@@ -238,24 +241,31 @@ class Trial {
   }
 
   Point midpoint(double time, Eigen::Index k, double fraction, int depth) {
-    if (depth == 1) {
-      // The midpoint of grid interval k: from the table of all of them, made at first use.
-      if (!asked_) {
-        asked_ = true;
+    if (depth <= kTableDepths) {
+      // From the table of all midpoints of this depth, asked at first use.
+      Table& table = tables_[depth - 1];
+      const Eigen::Index m = Eigen::Index(1) << (depth - 1);
+      if (!table.asked) {
+        table.asked = true;
         py::gil_scoped_acquire gil;
-        py::object table = midpoints_();
-        if (!table.is_none()) {
-          py::tuple parts = table;
+        py::object parts = midpoints_(depth);
+        if (!parts.is_none()) {
+          py::tuple tuple = parts;
           for (int i = 0; i < 4; ++i) {
-            mid_[i] = py::cast<CArray>(parts[i]);
-            rows(mid_[i], steps_ - 1, n_, "midpoint table");
+            table.part[i] = py::cast<CArray>(tuple[i]);
+            if (table.part[i].size() != (steps_ - 1) * m * n_) {
+              throw py::value_error("the midpoint table has the wrong size");
+            }
           }
-          have_table_ = true;
+          table.ok = true;
         }
       }
-      if (have_table_) {
+      if (table.ok) {
+        // fraction = (2 j + 1) / 2**depth exactly, for sub-interval j.
+        const auto j = static_cast<Eigen::Index>(std::floor(fraction * double(m)));
+        const Eigen::Index offset = (k * m + j) * n_;
         auto row = [&](int i) {
-          return Vec(Eigen::Map<const Vec>(mid_[i].data() + k * n_, n_));
+          return Vec(Eigen::Map<const Vec>(table.part[i].data() + offset, n_));
         };
         return Point{row(0), row(1), row(2), row(3)};
       }
@@ -310,8 +320,11 @@ class Trial {
   const double rtol_, atol_;
   const int max_halvings_;
   py::object midpoint_, midpoints_;
-  bool asked_ = false, have_table_ = false;
-  CArray mid_[4];
+  struct Table {
+    bool asked = false, ok = false;
+    CArray part[4];  // c, dc, ta, dta: (n_steps - 1, 2**(depth-1), nv)
+  };
+  Table tables_[kTableDepths];
   const bool identity_;
   Vec neutral_;
   Vec q_, v_, tau_;
@@ -369,6 +382,9 @@ PYBIND11_MODULE(_rodas3, m) {
            py::arg("dc0"), py::arg("qd"), py::arg("k"), py::arg("limit"), py::arg("y0"),
            py::arg("rtol"), py::arg("atol"), py::arg("max_halvings"), py::arg("midpoint"),
            py::arg("midpoints"));
+  // The Pinocchio the module was compiled against; pd_ilc.simulate refuses to use the
+  // module with another one (the libraries are shared with the Python package at run time).
+  m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   m.attr("STATUS_OK") = static_cast<int>(kOk);
   m.attr("STATUS_CONTROL") = static_cast<int>(kControl);
   m.attr("STATUS_INTEGRATOR") = static_cast<int>(kIntegrator);
