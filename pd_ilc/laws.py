@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -211,20 +211,13 @@ class SwitchedPDLaw:
 
 
 @dataclass(frozen=True)
-class FixedPDLaw:
-    """Conventional PD-type ILC with fixed gains (the paper's "traditional method").
-
-    ``T^j = Kp e^j + Kd e'^j + T^{j-1}``, i.e. the paper's law with beta = 1 in every trial.
-
-    Args:
-        kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
-        kd: velocity gain, same forms [N m s/rad].
-        name: label in results.
-    """
+class _ConstantGainLaw:
+    """Shared part of the laws whose feedback gains are the same in every trial (beta = 1)."""
 
     kp: ArrayLike
     kd: ArrayLike
     name: str = "fixed"
+    _law: ClassVar[str] = ""
 
     def check(self, n_trials: int, nv: int) -> None:
         """Validate the gains (symmetric positive definite)."""
@@ -237,20 +230,36 @@ class FixedPDLaw:
             kp=as_gain_matrix(self.kp, nv, "kp"), kd=as_gain_matrix(self.kd, nv, "kd"), beta=1.0
         )
 
+    def describe(self) -> dict[str, Any]:
+        """JSON-able description."""
+        return {
+            "law": self._law,
+            "name": self.name,
+            "kp": np.asarray(self.kp, dtype=float).tolist(),
+            "kd": np.asarray(self.kd, dtype=float).tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class FixedPDLaw(_ConstantGainLaw):
+    """Conventional PD-type ILC with fixed gains (the paper's "traditional method").
+
+    ``T^j = Kp e^j + Kd e'^j + T^{j-1}``, i.e. the paper's law with beta = 1 in every trial.
+
+    Args:
+        kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
+        kd: velocity gain, same forms [N m s/rad].
+        name: label in results.
+    """
+
+    name: str = "fixed"
+    _law: ClassVar[str] = "fixed-pd-ilc"
+
     def feedforward(
         self, trial: int, previous: TrialResult | None, n_steps: int, nv: int
     ) -> FloatArray:
         """T^{j-1}, the previous trial's applied torque."""
         return _replay_previous_torque(previous, n_steps, nv)
-
-    def describe(self) -> dict[str, Any]:
-        """JSON-able description."""
-        return {
-            "law": "fixed-pd-ilc",
-            "name": self.name,
-            "kp": np.asarray(self.kp, dtype=float).tolist(),
-            "kd": np.asarray(self.kd, dtype=float).tolist(),
-        }
 
 
 # -- baseline and related laws ------------------------------------------------------------
@@ -281,7 +290,7 @@ def _previous_feedforward(
 
 
 @dataclass(frozen=True)
-class FeedbackOnlyLaw:
+class FeedbackOnlyLaw(_ConstantGainLaw):
     """PD feedback without learning: ``T^j = Kp e^j + Kd e'^j`` and ``Tff^j = 0`` always.
 
     The reference point of every comparison: what the feedback alone achieves, the same in
@@ -293,35 +302,14 @@ class FeedbackOnlyLaw:
         name: label in results.
     """
 
-    kp: ArrayLike
-    kd: ArrayLike
     name: str = "pd-feedback"
-
-    def check(self, n_trials: int, nv: int) -> None:
-        """Validate the gains (symmetric positive definite)."""
-        as_gain_matrix(self.kp, nv, "kp")
-        as_gain_matrix(self.kd, nv, "kd")
-
-    def gains(self, trial: int, nv: int) -> TrialGains:
-        """The same gains in every trial (beta = 1)."""
-        return TrialGains(
-            kp=as_gain_matrix(self.kp, nv, "kp"), kd=as_gain_matrix(self.kd, nv, "kd"), beta=1.0
-        )
+    _law: ClassVar[str] = "pd-feedback"
 
     def feedforward(
         self, trial: int, previous: TrialResult | None, n_steps: int, nv: int
     ) -> FloatArray:
         """Zeros: nothing is learned."""
         return np.zeros((n_steps, nv))
-
-    def describe(self) -> dict[str, Any]:
-        """JSON-able description."""
-        return {
-            "law": "pd-feedback",
-            "name": self.name,
-            "kp": np.asarray(self.kp, dtype=float).tolist(),
-            "kd": np.asarray(self.kd, dtype=float).tolist(),
-        }
 
 
 @dataclass(frozen=True)
