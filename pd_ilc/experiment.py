@@ -162,10 +162,11 @@ _SCHEDULES: dict[str, Callable[[int], float]] = {
 }
 
 
-class _Reader:
+class TomlReader:
     """Checks keys and types of a parsed TOML document, reporting lines of the source."""
 
     def __init__(self, text: str, path: Path) -> None:
+        self.text = text
         self.lines = text.splitlines()
         self.path = path
 
@@ -198,6 +199,7 @@ class _Reader:
     def error(
         self, where: tuple[str, ...], key: str, message: str, value: Any = None
     ) -> ConfigError:
+        """A ConfigError naming the file, the line of ``key`` and its dotted name."""
         line = self.line_of(where, key)
         dotted = ".".join((*where, key))
         at = f"line {line}" if line is not None else "(line unknown)"
@@ -319,6 +321,38 @@ class ExperimentResult:
         return {"cases": {name: h.summary() for name, h in self.histories.items()}}
 
 
+def read_toml_document(path: str | Path, kind: str) -> tuple[Path, dict[str, Any], TomlReader]:
+    """Read a UTF-8 TOML file; return its path, its document and a line-aware key checker.
+
+    Args:
+        path: the file.
+        kind: what it is, for messages (``"experiment"``, ``"sweep"``).
+
+    Raises:
+        ConfigError: the file cannot be read, is not UTF-8, or is not valid TOML.
+    """
+    file = Path(path)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(
+            f"cannot read {kind} file {file}: {exc.strerror}", name="path", value=str(file)
+        ) from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{kind} file {file} is not UTF-8 text (byte {exc.start}); save it as UTF-8",
+            name="path",
+            value=str(file),
+        ) from exc
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(
+            f"{file} is not valid TOML: {exc}", name="path", value=str(file)
+        ) from exc
+    return file, doc, TomlReader(text, file)
+
+
 def load_experiment(path: str | Path) -> Experiment:
     """Read, check and build an experiment from a TOML file.
 
@@ -329,26 +363,7 @@ def load_experiment(path: str | Path) -> Experiment:
         RobotFileNotFoundError: the robot does not exist.
         RobotModelError: the robot cannot be driven (e.g. a floating base).
     """
-    file = Path(path)
-    try:
-        text = file.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(
-            f"cannot read experiment file {file}: {exc.strerror}", name="path", value=str(file)
-        ) from exc
-    except UnicodeDecodeError as exc:
-        raise ConfigError(
-            f"experiment file {file} is not UTF-8 text (byte {exc.start}); save it as UTF-8",
-            name="path",
-            value=str(file),
-        ) from exc
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(
-            f"{file} is not valid TOML: {exc}", name="path", value=str(file)
-        ) from exc
-    reader = _Reader(text, file)
+    file, doc, reader = read_toml_document(path, "experiment")
     reader.check(doc, _TOP_KEYS, ())
     name = str(doc.get("name", file.stem))
     if "robot" not in doc:
@@ -499,7 +514,7 @@ def bundled_experiment(name: str) -> Path:
 
 
 # -- builders -----------------------------------------------------------------------------
-def _vector(reader: _Reader, where: tuple[str, ...], key: str, raw: Any, n: int) -> np.ndarray:
+def _vector(reader: TomlReader, where: tuple[str, ...], key: str, raw: Any, n: int) -> np.ndarray:
     try:
         array = np.asarray(raw, dtype=np.float64)
     except (TypeError, ValueError):
@@ -513,7 +528,7 @@ def _vector(reader: _Reader, where: tuple[str, ...], key: str, raw: Any, n: int)
     return array
 
 
-def _build_robot(reader: _Reader, raw: Any) -> RobotModel:
+def _build_robot(reader: TomlReader, raw: Any) -> RobotModel:
     table = dict(raw)
     reader.check(table, _ROBOT_KEYS, ("robot",))
     if "source" not in table:
@@ -548,7 +563,7 @@ def _build_robot(reader: _Reader, raw: Any) -> RobotModel:
 
 
 def _build_trajectory(
-    reader: _Reader, table: dict[str, Any], robot: RobotModel, duration: float
+    reader: TomlReader, table: dict[str, Any], robot: RobotModel, duration: float
 ) -> Trajectory:
     where = ("trajectory",)
     kind = table.pop("type", "paper" if robot.nv == 2 else None)
@@ -611,7 +626,7 @@ def _build_trajectory(
 
 
 def _build_cases(
-    reader: _Reader,
+    reader: TomlReader,
     raw: list[Any],
     robot: RobotModel,
     trajectory: Trajectory,
@@ -691,7 +706,7 @@ def _scalar_if_isotropic(matrix: np.ndarray) -> Any:
 
 
 def _build_disturbance(
-    reader: _Reader, table: dict[str, Any], robot: RobotModel, seed: int
+    reader: TomlReader, table: dict[str, Any], robot: RobotModel, seed: int
 ) -> Disturbance | None:
     reader.check(table, _DISTURBANCE_KEYS, ("disturbance",))
     parts: list[Disturbance] = []
@@ -723,7 +738,7 @@ def _build_disturbance(
     return parts[0] if len(parts) == 1 else SumDisturbance(parts=tuple(parts))
 
 
-def _build_plant(reader: _Reader, table: dict[str, Any], robot: RobotModel) -> Any:
+def _build_plant(reader: TomlReader, table: dict[str, Any], robot: RobotModel) -> Any:
     from .model_error import PayloadSchedule, load_edited_robot, scale_inertias, with_payload
 
     reader.check(table, _PLANT_KEYS, ("plant",))

@@ -80,7 +80,13 @@ import numpy as np
 
 from .disturbance import Disturbance, PaperDisturbance, RandomDisturbance, SumDisturbance
 from .errors import ConfigError, HistoryFormatError
-from .experiment import Experiment, _Reader, bundled_experiment, load_experiment
+from .experiment import (
+    Experiment,
+    TomlReader,
+    bundled_experiment,
+    load_experiment,
+    read_toml_document,
+)
 from .history import History, TrialRecord, atomic_write, package_version
 from .laws import (
     FixedPDLaw,
@@ -97,9 +103,9 @@ if TYPE_CHECKING:
     import pandas as pd
 
 if sys.version_info >= (3, 11):
-    import tomllib
+    pass
 else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
+    pass
 
 #: The parameters a sweep may vary, with what each one sets.
 PARAMETERS: dict[str, str] = {
@@ -364,20 +370,8 @@ def load_sweep(path: str | Path) -> Sweep:
             and its line).
         RobotFileNotFoundError, RobotModelError: a base experiment's robot cannot be loaded.
     """
-    file = Path(path)
-    try:
-        text = file.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(
-            f"cannot read sweep file {file}: {exc.strerror}", name="path", value=str(file)
-        ) from exc
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(
-            f"{file} is not valid TOML: {exc}", name="path", value=str(file)
-        ) from exc
-    reader = _Reader(text, file)
+    file, doc, reader = read_toml_document(path, "sweep")
+    text = reader.text
     reader.check(doc, _TOP_KEYS, ())
     if "base" not in doc:
         raise ConfigError(
@@ -449,7 +443,7 @@ def load_sweep(path: str | Path) -> Sweep:
     return sweep
 
 
-def _read_bases(reader: _Reader, raw: Any) -> tuple[BaseFile, ...]:
+def _read_bases(reader: TomlReader, raw: Any) -> tuple[BaseFile, ...]:
     entries = {"base": raw} if isinstance(raw, str) else dict(raw)
     if not entries:
         raise reader.error((), "base", "the base table is empty; name at least one experiment")
@@ -478,7 +472,7 @@ def _read_bases(reader: _Reader, raw: Any) -> tuple[BaseFile, ...]:
     return tuple(bases)
 
 
-def _check_value(reader: _Reader, where: tuple[str, ...], name: str, value: Any) -> None:
+def _check_value(reader: TomlReader, where: tuple[str, ...], name: str, value: Any) -> None:
     types = _VALUE_TYPES[name]
     ok = isinstance(value, types) and not isinstance(value, bool)
     if ok and isinstance(value, list):
@@ -493,7 +487,9 @@ def _check_value(reader: _Reader, where: tuple[str, ...], name: str, value: Any)
         raise reader.error(where, name, f"expected {expected}, got {value!r}", value)
 
 
-def _read_grid(reader: _Reader, table: dict[str, Any]) -> tuple[tuple[str, tuple[Any, ...]], ...]:
+def _read_grid(
+    reader: TomlReader, table: dict[str, Any]
+) -> tuple[tuple[str, tuple[Any, ...]], ...]:
     grid = []
     for name, spec in table.items():
         if name not in PARAMETERS:
@@ -529,7 +525,7 @@ def _read_grid(reader: _Reader, table: dict[str, Any]) -> tuple[tuple[str, tuple
 
 
 def _read_random(
-    reader: _Reader, table: dict[str, Any]
+    reader: TomlReader, table: dict[str, Any]
 ) -> tuple[tuple[RandomSpec, ...], int, int]:
     samples = table.pop("samples", None)
     seed = table.pop("seed", 0)
@@ -582,7 +578,7 @@ def _read_random(
     return tuple(specs), int(samples or 0), int(seed)
 
 
-def _check_against_bases(reader: _Reader, sweep: Sweep) -> None:
+def _check_against_bases(reader: TomlReader, sweep: Sweep) -> None:
     """What only the base experiments can tell: robot keys, case names, a disturbance."""
     varied = dict(sweep.grid)
     for spec in sweep.random:
