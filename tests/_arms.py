@@ -45,3 +45,12 @@ def smooth_motion(offsets, amplitude: float = 0.4, period: float = 5.0) -> SumOf
         phases=np.linspace(0.0, np.pi, nv)[:, None],
         offsets=offsets,
     )
+
+
+def continuous_paper_urdf(path: Path) -> Path:
+    """The paper's arm with both joints continuous (nq = 4, nv = 2), written to ``path``."""
+    from pd_ilc.robot import bundled_urdf_path
+
+    text = bundled_urdf_path("paper").read_text().replace('type="revolute"', 'type="continuous"')
+    path.write_text(text)
+    return path

@@ -10,6 +10,7 @@ import threading
 
 import numpy as np
 import pytest
+from _arms import continuous_paper_urdf
 
 import pd_ilc
 from pd_ilc import simulate
@@ -121,14 +122,7 @@ def test_deep_halving_and_nonzero_start_agree(paper_robot):
 
 def test_continuous_joints_agree(tmp_path):
     """nq != nv: the kernel builds q = integrate(neutral, theta) as the NumPy path does."""
-    urdf = (
-        pd_ilc.robot.bundled_urdf_path("paper")
-        .read_text()
-        .replace('type="revolute"', 'type="continuous"')
-    )
-    path = tmp_path / "continuous.urdf"
-    path.write_text(urdf)
-    robot = pd_ilc.load_robot(path)
+    robot = pd_ilc.load_robot(continuous_paper_urdf(tmp_path / "continuous.urdf"))
     assert robot.nq == 4 and robot.nv == 2
     t = pd_ilc.time_grid(0.5, 1e-3)
     native, python = _both(robot, TRAJ, t, kp=840.0, kd=840.0, disturbance=DIST)

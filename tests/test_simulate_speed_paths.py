@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from _arms import continuous_paper_urdf
 
 import pd_ilc
 from pd_ilc.batch import TrialSpec, simulate_batch
@@ -118,14 +119,7 @@ def test_third_order_in_the_step_on_the_batched_path(paper_robot, reference_2100
 
 def test_continuous_joints_batch_equals_single(tmp_path):
     """nq != nv (continuous joints): configurations are built per member, same results."""
-    urdf = (
-        pd_ilc.robot.bundled_urdf_path("paper")
-        .read_text()
-        .replace('type="revolute"', 'type="continuous"')
-    )
-    path = tmp_path / "continuous.urdf"
-    path.write_text(urdf)
-    robot = pd_ilc.load_robot(path)
+    robot = pd_ilc.load_robot(continuous_paper_urdf(tmp_path / "continuous.urdf"))
     assert robot.nq == 4 and robot.nv == 2
     t = pd_ilc.time_grid(0.2, 1e-3)
     specs = [TrialSpec(kp=210.0, kd=210.0, disturbance=DIST), TrialSpec(kp=840.0, kd=840.0)]
