@@ -26,6 +26,7 @@ is optional)::
     dt = 0.001                          # [s]
     rtol = 1e-6                         # integrator tolerances
     atol = 1e-8
+    max_stride = 1                      # grid intervals one step may span (> 1: C++ only)
     seed = 0                            # for random disturbances and noise
     limits = "error"                    # desired trajectory vs URDF limits: error|warn|ignore
     torque_limit = "urdf"               # or a vector [N m]; default none
@@ -133,6 +134,7 @@ _RUN_KEYS = {
     "dt": _NUMBER,
     "rtol": _NUMBER,
     "atol": _NUMBER,
+    "max_stride": (int,),
     "seed": (int,),
     "limits": (str,),
     "torque_limit": (str, list),
@@ -397,7 +399,11 @@ def load_experiment(path: str | Path) -> Experiment:
         )
     try:
         t = time_grid(duration, dt)
-        integrator = Rodas3(rtol=float(run.get("rtol", 1e-6)), atol=float(run.get("atol", 1e-8)))
+        integrator = Rodas3(
+            rtol=float(run.get("rtol", 1e-6)),
+            atol=float(run.get("atol", 1e-8)),
+            max_stride=int(run.get("max_stride", 1)),
+        )
     except ConfigError as exc:
         raise reader.error(("run",), exc.name or "dt", str(exc), exc.value) from exc
     trajectory = _build_trajectory(reader, dict(doc.get("trajectory", {})), robot, duration)

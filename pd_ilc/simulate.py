@@ -12,21 +12,26 @@ The integrator is RODAS3 (Sandu et al. 1997; Hairer & Wanner, *Solving ODEs II*)
 linearly-implicit Rosenbrock method, order 3, L-stable and stiffly accurate, with an
 embedded order-2 error estimate. Its Jacobian is exact, from Pinocchio's analytic ABA
 derivatives plus the PD gains, so high gains (stiff closed loops) cost no stability: where
-classical RK4 at 1 ms blows up from Kp = Kd = 1260 on, RODAS3 does not. Steps are aligned
-with the output grid (RODAS3 evaluates only at the ends of a step, where the feedforward is
-sampled, and the linearly interpolated feedforward is smooth inside each step); a grid
-interval whose error estimate exceeds the tolerance is halved, recursively.
+classical RK4 at 1 ms blows up from Kp = Kd = 1260 on, RODAS3 does not. By default steps
+are aligned with the output grid (RODAS3 evaluates only at the ends of a step, where the
+feedforward is sampled, and the linearly interpolated feedforward is smooth inside each
+step); a grid interval whose error estimate exceeds the tolerance is halved, recursively.
+With ``Rodas3(max_stride=m)``, m > 1, a step may also span up to m grid intervals, chosen
+from the error estimate, with the grid points inside it interpolated (cubic Hermite) and the
+feedforward it does not see bounded and charged to the error estimate.
 
-Two implementations of the same step loop exist: the NumPy one here (it also steps batches,
-see :mod:`pd_ilc.batch`) and, for one trial, a C++ one (the private extension
-``pd_ilc._rodas3`` on Pinocchio's C++ API, built at install time). ``Rodas3(backend=...)``
-chooses; both agree to rounding (far below the tolerance), and ``describe()`` says which ran.
+Two implementations of the grid-aligned step loop exist: the NumPy one here (it also steps
+batches together, see :mod:`pd_ilc.batch`) and a C++ one (the private extension
+``pd_ilc._rodas3`` on Pinocchio's C++ API, built at install time; it alone does
+``max_stride > 1``). ``Rodas3(backend=...)`` chooses; both agree to rounding (far below the
+tolerance), and ``describe()`` says which ran.
 """
 
 from __future__ import annotations
 
 import functools
 import hashlib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from types import ModuleType
 from typing import Any
@@ -99,15 +104,24 @@ class Rodas3:
         atol: absolute tolerance [rad, rad/s] on the same.
         max_halvings: how many times one grid interval may be halved (2**max_halvings
             sub-steps at most) before the trial is declared an integrator failure.
-        backend: who steps a single trial: ``"native"`` (the C++ kernel), ``"python"``
-            (NumPy), or ``"auto"`` (native when the extension imports, else python).
-            Batches of more than one trial always use the NumPy batch stepper.
+        backend: who steps the trials: ``"native"`` (the C++ kernel, one trial after
+            another or on ``num_threads`` threads for a batch), ``"python"`` (NumPy; a
+            batch is stepped together, one batched ABA call per stage), or ``"auto"``
+            (native when the extension imports, else python).
+        max_stride: how many grid intervals one step may span (1: every step ends on the
+            next grid point, as the NumPy stepper does). Above 1 the C++ kernel chooses each
+            step from the error estimate, interpolates the grid points inside a step (cubic
+            Hermite) and adds to the estimate a bound of the feedforward it does not see
+            there, so a rough feedforward keeps the steps on the grid. Fewer steps at a loose
+            tolerance: the fast setting for long smooth trials (e.g. ``rtol=1e-4,
+            atol=1e-6, max_stride=16``). Needs the C++ kernel.
     """
 
     rtol: float = 1e-6
     atol: float = 1e-8
     max_halvings: int = 12
     backend: str = "auto"
+    max_stride: int = 1
 
     def __post_init__(self) -> None:
         positive_float(self.rtol, "rtol")
@@ -124,11 +138,31 @@ class Rodas3:
                 name="backend",
                 value=self.backend,
             )
-        if self.backend == "native" and not native_available():
+        if (
+            isinstance(self.max_stride, bool)
+            or int(self.max_stride) != self.max_stride
+            or not 1 <= self.max_stride <= 100_000
+        ):
             raise ConfigError(
-                "backend='native' needs the C++ extension pd_ilc._rodas3, which does not "
+                f"max_stride must be an integer in [1, 100000], got {self.max_stride!r}",
+                name="max_stride",
+                value=self.max_stride,
+            )
+        if self.max_stride > 1 and self.backend == "python":
+            raise ConfigError(
+                f"max_stride = {self.max_stride} needs the C++ kernel, but backend='python' "
+                "(the NumPy stepper ends every step on the grid); use backend='auto' or "
+                "'native', or max_stride=1",
+                name="max_stride",
+                value=self.max_stride,
+            )
+        if (self.backend == "native" or self.max_stride > 1) and not native_available():
+            what = "backend='native'" if self.backend == "native" else "max_stride > 1"
+            raise ConfigError(
+                f"{what} needs the C++ extension pd_ilc._rodas3, which does not "
                 f"import ({_native_import()[1]}); reinstall pd-ilc from source "
-                "(pip install .) so that it is built, or use backend='auto' or 'python'",
+                "(pip install .) so that it is built, or use backend='python' with "
+                "max_stride=1",
                 name="backend",
                 value=self.backend,
             )
@@ -140,7 +174,10 @@ class Rodas3:
 
     def resolved_backend(self, batch_size: int = 1) -> str:
         """``"native"`` or ``"python"``: what steps a batch of ``batch_size`` trials."""
-        if batch_size > 1 or self.backend == "python":
+        del batch_size  # the same choice for every batch size
+        if self.max_stride > 1:
+            return "native"  # checked in __post_init__
+        if self.backend == "python":
             return "python"
         return "native" if native_available() else "python"
 
@@ -151,6 +188,7 @@ class Rodas3:
             "rtol": self.rtol,
             "atol": self.atol,
             "max_halvings": self.max_halvings,
+            "max_stride": self.max_stride,
             "backend": self.resolved_backend(batch_size),
         }
 
@@ -271,30 +309,33 @@ class _Forcing:
             dta=self._disturbance_rate(tt)[0],
         )
 
-    def midpoints(self, depth: int) -> _Point:
+    def midpoints(self, depth: int, start: int = 0, stop: int | None = None) -> _Point:
         """The forcing at the midpoints of all sub-intervals of one halving depth.
 
         At depth d every grid interval k is split into m = 2**(d-1) sub-intervals; entry
-        [k, j] is :meth:`at` at the midpoint of sub-interval j, with the times and fractions
-        formed as the halving recursion forms them. Each field is (n_steps - 1, m, nv).
+        [k - start, j] is :meth:`at` at the midpoint of sub-interval j of grid interval k,
+        with the times and fractions formed as the halving recursion forms them, for the
+        grid intervals start <= k < stop (default all). Each field is (stop - start, m, nv).
         """
-        t = self.t
+        stop = self.t.size - 1 if stop is None else stop
+        t = self.t[start : stop + 1]
+        n = t.size - 1
         h = t[1:] - t[:-1]
-        start = t[:-1, None]
-        frac0 = np.zeros((t.size - 1, 1))
+        begin = t[:-1, None]
+        frac0 = np.zeros((n, 1))
         for _ in range(depth - 1):  # split every sub-interval in two, in order
-            start = np.stack([start, start + 0.5 * h[:, None]], axis=2).reshape(t.size - 1, -1)
+            begin = np.stack([begin, begin + 0.5 * h[:, None]], axis=2).reshape(n, -1)
             frac1 = frac0 + 1.0 / frac0.shape[1]
-            frac0 = np.stack([frac0, 0.5 * (frac0 + frac1)], axis=2).reshape(t.size - 1, -1)
+            frac0 = np.stack([frac0, 0.5 * (frac0 + frac1)], axis=2).reshape(n, -1)
             h = 0.5 * h
-        m = start.shape[1]
-        tm = (start + 0.5 * h[:, None]).ravel()
+        m = begin.shape[1]
+        tm = (begin + 0.5 * h[:, None]).ravel()
         frac = (frac0 + 0.5 / m).ravel()[:, None]
-        k = np.repeat(np.arange(t.size - 1), m)
+        k = np.repeat(np.arange(start, stop), m)
         ref = sample(self.trajectory, tm, nv=self.nv)
         g = (1.0 - frac) * self.g[k] + frac * self.g[k + 1]
-        slope = ((self.g[1:] - self.g[:-1]) / (t[1:] - t[:-1])[:, None])[k]
-        shape = (t.size - 1, m, self.nv)
+        slope = (self.g[k + 1] - self.g[k]) / (self.t[k + 1] - self.t[k])[:, None]
+        shape = (n, m, self.nv)
         return _Point(
             c=(ref.q @ self.kp.T + ref.dq @ self.kd.T + g).reshape(shape),
             dc=(ref.dq @ self.kp.T + ref.ddq @ self.kd.T + slope).reshape(shape),
@@ -501,15 +542,22 @@ def run_prepared(
     integrator: Rodas3 | None = None,
     num_threads: int = 1,
 ) -> list[TrialResult | DivergenceError]:
-    """Step B prepared trials of one robot together; one result or error per trial.
+    """Step B prepared trials of one robot; one result or error per trial.
 
-    Every member is stepped with exactly the arithmetic it gets alone (each operation acts
-    per member, Pinocchio's batched ABA computes each column on its own), so a batch
-    reproduces the one-by-one results; a member that diverges stops, the others go on.
+    Every member is stepped with exactly the arithmetic it gets alone, so a batch
+    reproduces the one-by-one results: on the native backend each member runs alone through
+    the C++ kernel (``num_threads`` at a time); on the NumPy one all members are stepped
+    together (each operation acts per member, Pinocchio's batched ABA computes each column
+    on its own). A member that diverges stops, the others go on.
     """
     settings = integrator if integrator is not None else Rodas3()
-    if len(trials) == 1 and settings.resolved_backend() == "native":
-        return [_run_native(robot, grid, trials[0], settings)]
+    if settings.resolved_backend(len(trials)) == "native":
+        # Each member alone through the kernel (which releases the GIL while it steps).
+        threads = min(max(1, int(num_threads)), len(trials))
+        if threads == 1:
+            return [_run_native(robot, grid, tr, settings) for tr in trials]
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            return list(pool.map(lambda tr: _run_native(robot, grid, tr, settings), trials))
     nv = robot.nv
     n = grid.size
     b = len(trials)
@@ -656,12 +704,13 @@ def _run_native(
         p = f.at(time, k, fraction)
         return p.c, p.dc, p.ta, p.dta
 
-    def midpoints(depth: int) -> tuple[FloatArray, ...] | None:
-        # Asked at the first halving to this depth. If the forcing cannot be evaluated at
-        # every such midpoint (non-finite somewhere), fall back to asking point by point, as
-        # the NumPy path does, so that only the midpoints actually visited can raise.
+    def midpoints(depth: int, start: int, stop: int) -> tuple[FloatArray, ...] | None:
+        # Asked at the first halving to this depth in a block of grid intervals. If the
+        # forcing cannot be evaluated at every such midpoint (non-finite somewhere), fall back
+        # to asking point by point, as the NumPy path does, so that only the midpoints
+        # actually visited can raise.
         try:
-            p = f.midpoints(depth)
+            p = f.midpoints(depth, start, stop)
         except PdIlcError:
             return None
         return p.c, p.dc, p.ta, p.dta
@@ -673,6 +722,8 @@ def _run_native(
             f.ta,
             f.dta,
             dc0,
+            f.dc_smooth,
+            f.g,
             f.qd,
             np.concatenate([tr.kp, tr.kd], axis=1),
             np.empty(0) if tr.limit is None else tr.limit,
@@ -680,6 +731,7 @@ def _run_native(
             float(settings.rtol),
             float(settings.atol),
             int(settings.max_halvings),
+            int(settings.max_stride),
             midpoint,
             midpoints,
         )

@@ -821,10 +821,12 @@ def _prepare(sweep: Sweep, point: Point) -> _Prepared:
         n_trials=n_trials,
         duration=duration,
         dt=exp.dt,
-        # Points run batched (NumPy stepper) or alone; for the same bits either way (tables
-        # that do not depend on chunking or backend), "auto" means the NumPy stepper here.
+        # Points run batched or alone; for the same bits either way (tables that do not
+        # depend on chunking or backend), "auto" means the NumPy stepper here, unless long
+        # steps (max_stride > 1) ask for the C++ kernel (whose results do not depend on
+        # batching either).
         integrator=dataclasses.replace(exp.integrator, backend="python")
-        if exp.integrator.backend == "auto"
+        if exp.integrator.backend == "auto" and exp.integrator.max_stride == 1
         else exp.integrator,
         disturbance=disturbance,
         noise=noise,

@@ -42,10 +42,11 @@ def _specs():
     ]
 
 
-# The batch stepper is the NumPy RODAS3; members are compared with the same integrator run
-# alone (backend="python"), to 1e-12. The C++ single-trial kernel agrees with it to rounding
-# in its own tests (tests/test_native.py).
+# The NumPy batch stepper (backend="python") is compared with the same integrator run alone,
+# to 1e-12; a native batch runs each member alone through the C++ kernel and is compared
+# with the kernel's single runs. The two backends agree to rounding (tests/test_native.py).
 PYTHON = pd_ilc.Rodas3(backend="python")
+NATIVE = pd_ilc.Rodas3(backend="auto")
 
 
 def _single(robot, spec, grid=GRID, integrator=PYTHON):
@@ -77,10 +78,18 @@ def one_by_one(paper_robot):
 
 
 @pytest.mark.parametrize("threads", [1, 2])
-def test_batch_equals_one_by_one(paper_robot, one_by_one, threads):
-    batch = simulate_batch(paper_robot, TRAJ, _specs(), t=GRID, num_threads=threads)
+@pytest.mark.parametrize("integrator", [PYTHON, NATIVE], ids=["python", "auto"])
+def test_batch_equals_one_by_one(paper_robot, one_by_one, threads, integrator):
+    batch = simulate_batch(
+        paper_robot, TRAJ, _specs(), t=GRID, num_threads=threads, integrator=integrator
+    )
     assert len(batch) == len(one_by_one)
-    for a, b in zip(batch, one_by_one, strict=True):
+    alone = (
+        one_by_one
+        if integrator is PYTHON
+        else [_single(paper_robot, s, integrator=integrator) for s in _specs()]
+    )
+    for a, b in zip(batch, alone, strict=True):
         _assert_same(a, b)
     # The members halved different intervals (each on its own schedule).
     steps = [r.n_steps_taken for r in batch]
@@ -92,7 +101,7 @@ def test_batch_equals_one_by_one(paper_robot, one_by_one, threads):
 
 def test_batch_order_does_not_matter(paper_robot, one_by_one):
     specs = _specs()[::-1]
-    batch = simulate_batch(paper_robot, TRAJ, specs, t=GRID)
+    batch = simulate_batch(paper_robot, TRAJ, specs, t=GRID, integrator=PYTHON)
     for a, b in zip(batch, one_by_one[::-1], strict=True):
         _assert_same(a, b)
 
@@ -147,7 +156,7 @@ def test_run_ilc_batch_equals_run_ilc(paper_robot):
         pd_ilc.SwitchedPDLaw(kp0=100.0, kd0=150.0, schedule=[1.0, 3.0, 9.0], name="fast"),
     ]
     kw = {"n_trials": 3, "duration": 0.3, "disturbance": DIST}
-    batch = run_ilc_batch(paper_robot, TRAJ, experiments, num_threads=2, **kw)
+    batch = run_ilc_batch(paper_robot, TRAJ, experiments, num_threads=2, integrator=PYTHON, **kw)
     singles = []
     for ex in experiments:
         if isinstance(ex, Experiment):

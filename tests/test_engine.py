@@ -69,6 +69,7 @@ def test_progress_and_provenance(short_run):
         "rtol": 1e-6,
         "atol": 1e-8,
         "max_halvings": 12,
+        "max_stride": 1,
         "backend": pd_ilc.Rodas3().resolved_backend(),
     }
     assert meta["integrator"]["backend"] in ("native", "python")

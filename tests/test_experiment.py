@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -73,12 +72,9 @@ def test_round_trip_file_run_summary(tmp_path, capsys):
 
 
 def test_bundled_paper_experiment_is_the_paper_case(paper_result):
-    # run_paper steps its two cases as one batch (the NumPy stepper); for the same bits the
-    # experiment's single runs use it too (the C++ kernel agrees to rounding: test_native.py)
+    # run_paper steps its two cases as one batch, the experiment one case after the other:
+    # with the same (default) backend, the same bits
     experiment = load_experiment(bundled_experiment("paper"))
-    experiment = dataclasses.replace(
-        experiment, integrator=dataclasses.replace(experiment.integrator, backend="python")
-    )
     result = run_experiment(experiment)
     assert json.dumps(result.summary()) == json.dumps(paper_result.summary())
     np.testing.assert_array_equal(
@@ -111,12 +107,20 @@ def test_bundled_paper_experiment_is_the_paper_case(paper_result):
             ConfigError,
             "leaves the experiment's folder",
         ),
+        (("seed = 4", "seed = 4\nmax_stride = 0"), ConfigError, r"'run\.max_stride'"),
     ],
 )
 def test_bad_files_name_the_key_and_line(tmp_path, change, error, message):
     path = _write(tmp_path, SMALL.replace(*change, 1))
     with pytest.raises(error, match=message):
         load_experiment(path)
+
+
+def test_long_steps_from_the_file(tmp_path):
+    """[run] max_stride reaches the integrator (and so its provenance)."""
+    exp = load_experiment(_write(tmp_path, SMALL.replace("seed = 4", "seed = 4\nmax_stride = 16")))
+    assert exp.integrator.max_stride == 16
+    assert load_experiment(_write(tmp_path, SMALL)).integrator.max_stride == 1
 
 
 def test_missing_robot_and_invalid_toml(tmp_path, capsys):

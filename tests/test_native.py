@@ -46,7 +46,7 @@ def test_the_native_backend_is_built():
     assert pd_ilc.Rodas3().resolved_backend() == "native"
     assert pd_ilc.Rodas3().describe()["backend"] == "native"
     assert pd_ilc.Rodas3(backend="python").describe()["backend"] == "python"
-    assert pd_ilc.Rodas3().describe(batch_size=4)["backend"] == "python"
+    assert pd_ilc.Rodas3().describe(batch_size=4)["backend"] == "native"
 
 
 def test_paper_case_six_trials_agree():
@@ -267,3 +267,24 @@ def test_midpoint_tables_equal_the_points_the_halving_asks(paper_robot, depth):
             p = forcing.at(tm, k, fm)
             for name in ("c", "dc", "ta", "dta"):
                 np.testing.assert_array_equal(getattr(table, name)[k, j], getattr(p, name))
+
+
+@pytest.mark.parametrize("depth", [1, 2])
+def test_midpoint_table_blocks_are_slices_of_the_whole_table(paper_robot, depth):
+    """The kernel asks the tables block by block (only where it halves): each block holds
+    exactly the rows of the whole table."""
+    t = pd_ilc.time_grid(0.2, 1e-3)
+    prepared = simulate.prepare_trial(
+        paper_robot,
+        TRAJ,
+        t,
+        kp=[210.0, 300.0],
+        kd=250.0,
+        disturbance=DIST,
+        feedforward=np.outer(np.sin(40 * t), [1.0, -2.0]),
+    )
+    whole = prepared.forcing.midpoints(depth)
+    for start, stop in ((0, 64), (64, 128), (192, t.size - 1)):
+        block = prepared.forcing.midpoints(depth, start, stop)
+        for name in ("c", "dc", "ta", "dta"):
+            np.testing.assert_array_equal(getattr(block, name), getattr(whole, name)[start:stop])

@@ -369,7 +369,8 @@ def test_exported_html_shows_the_arm_learning_in_chromium(results_dir, tmp_path,
     assert errors == [] and empty_errors == []
     assert foreign == []  # it plays from file:// with no network
     # the arm, its ghost and the paths are drawn: the page differs from the empty scene
-    assert changed_fraction(shot_a, empty) > 0.01
+    # (they cover 0.9-1.0 % of the 640 x 480 shot, by frame; an empty scene differs by 0)
+    assert changed_fraction(shot_a, empty) > 0.005
     # and the animation plays: two moments differ
     assert changed_fraction(shot_a, shot_b) > 0.002
 

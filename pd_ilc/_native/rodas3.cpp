@@ -6,8 +6,16 @@
 // per step from the n x n Schur complement, four stages, the embedded error estimate K4,
 // and recursive halving of a grid interval whose error exceeds the tolerance. The forcing
 // on the grid is precomputed in Python; the forcing at the midpoints of the first two
-// halving depths comes from tables asked from Python once each, at the first halving to
-// that depth, and deeper from a per-point Python callback (the only times the GIL is taken).
+// halving depths comes from tables asked from Python per block of kBlock grid intervals, at
+// the first halving to that depth in the block, and deeper from a per-point Python callback
+// (the only times the GIL is taken).
+//
+// With max_stride > 1 a step may also span up to max_stride grid intervals (Trial::stride):
+// the step size follows the error estimate, the grid points inside a step come from cubic
+// Hermite interpolation (order 4, with the exact f at both ends), and the part of the
+// exogenous torque a long step cannot see (the feedforward's deviation from what the step
+// assumes, at the grid points inside it) is bounded and added to the error estimate, so a
+// rough feedforward (noise) keeps the steps on the grid.
 //
 // The model arrives as its serialized text (pinocchio.Model.saveToString), so this module
 // does not depend on Pinocchio's Python bindings. Load it after `import pinocchio`: the
@@ -26,6 +34,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <vector>
 
 namespace py = pybind11;
 
@@ -40,9 +49,11 @@ using CArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
 constexpr double kGamma = 0.5;
 constexpr double kC21 = 4.0, kC31 = 1.0, kC32 = -1.0, kC41 = 1.0, kC42 = -1.0, kC43 = -8.0 / 3.0;
 constexpr double kGamma1 = 0.5, kGamma2 = 1.5;
-// Halving depths whose midpoints are asked from Python as one table (2**(d-1) (n-1) points
-// at depth d); deeper midpoints are rare and asked point by point.
+// Halving depths whose midpoints are asked from Python as tables (2**(d-1) points per grid
+// interval at depth d, kBlock intervals per table); deeper midpoints are rare and asked
+// point by point.
 constexpr int kTableDepths = 2;
+constexpr Eigen::Index kBlock = 64;
 
 enum Status { kOk = 0, kControl = 1, kIntegrator = 2 };
 
@@ -61,9 +72,10 @@ RowMap rows(const CArray& a, py::ssize_t r, py::ssize_t c, const char* name) {
 class Trial {
  public:
   Trial(const pinocchio::Model& model, const CArray& grid, const CArray& c, const CArray& ta,
-        const CArray& dta, const CArray& dc0, const CArray& qd, const CArray& k,
-        const CArray& limit, const CArray& y0, double rtol, double atol, int max_halvings,
-        py::object midpoint, py::object midpoints)
+        const CArray& dta, const CArray& dc0, const CArray& dcs, const CArray& g,
+        const CArray& qd, const CArray& k, const CArray& limit, const CArray& y0, double rtol,
+        double atol, int max_halvings, int max_stride, py::object midpoint,
+        py::object midpoints)
       : model_(model),
         data_(model),
         n_(model.nv),
@@ -73,12 +85,15 @@ class Trial {
         ta_(rows(ta, steps_, n_, "ta")),
         dta_(rows(dta, steps_, n_, "dta")),
         dc0_(rows(dc0, steps_ - 1, n_, "dc0")),
+        dcs_(rows(dcs, steps_, n_, "dcs")),
+        g_(rows(g, steps_, n_, "g")),
         qd_(rows(qd, steps_, n_, "qd")),
         k_(rows(k, n_, 2 * n_, "k")),
         has_limit_(limit.size() > 0),
         rtol_(rtol),
         atol_(atol),
         max_halvings_(max_halvings),
+        max_stride_(std::max(1, max_stride)),
         midpoint_(std::move(midpoint)),
         midpoints_(std::move(midpoints)),
         identity_(model.nq == model.nv),
@@ -100,7 +115,10 @@ class Trial {
     s_.resize(n_, n_);
     top_.resize(n_, m);
     lu_ = Eigen::PartialPivLU<Mat>(n_);
-    for (Vec* x : {&u0_, &dc_}) x->resize(n_);
+    minv_.resize(n_, n_);
+    // Here, with the GIL held: an empty CArray is a Python object.
+    for (auto& tables : tables_) tables.resize((steps_ - 2) / kBlock + 1);
+    for (Vec* x : {&u0_, &dc_, &w_}) x->resize(n_);
     for (Vec* x : {&f0_, &ft_, &r_, &k1_, &k2_, &k3_, &k4_, &y3_, &y4_}) x->resize(m);
     ft_.resize(n_);
   }
@@ -113,7 +131,28 @@ class Trial {
     out.row(0) = y0_.transpose();
     Vec y = y0_, y1(m);
     Point p0;
-    for (Eigen::Index k = 0; k + 1 < steps_; ++k) {
+    Eigen::Index stride = 1;  // grid intervals the next step spans
+    Eigen::Index k = 0;
+    while (k + 1 < steps_) {
+      stride = std::min<Eigen::Index>(stride, steps_ - 1 - k);
+      if (stride > 1) {
+        double ratio = 0.0;
+        if (long_step(k, stride, y, out, ratio)) {
+          const Eigen::Index k1 = k + stride;
+          for (Eigen::Index i = k + 1; i <= k1; ++i) {
+            if (!sane(i, out.row(i).transpose())) {
+              fail_index_ = i;
+              return kControl;
+            }
+          }
+          y = out.row(k1).transpose();
+          stride = next_stride(k1, grid_[k1] - grid_[k], ratio, max_stride_);
+          k = k1;
+        } else {
+          stride = next_stride(k, grid_[k + stride] - grid_[k], ratio, stride - 1);
+        }
+        continue;
+      }
       p0.c = c_.row(k).transpose();
       p0.dc = dc0_.row(k).transpose();
       p0.ta = ta_.row(k).transpose();
@@ -123,10 +162,12 @@ class Trial {
       const double ratio = step(h, y, p0, c1, ta1, y1);
       if (ratio <= 1.0) {
         max_ratio_ = std::max(max_ratio_, ratio);
+        if (max_stride_ > 1) stride = next_stride(k + 1, h, ratio, max_stride_);
       } else {
         Point p1{c1, p0.dc, ta1, p0.dta};
         y1 = interval(k, grid_[k], grid_[k + 1] - grid_[k], y, p0, p1, 0.0, 1.0, 1);
         if (failed_) return kIntegrator;
+        stride = 1;
       }
       out.row(k + 1) = y1.transpose();
       if (!sane(k + 1, y1)) {
@@ -134,6 +175,7 @@ class Trial {
         return kControl;
       }
       y = y1;
+      ++k;
     }
     return kOk;
   }
@@ -199,7 +241,8 @@ class Trial {
     pinocchio::computeABADerivatives(model_, data_, q, v_, tau_);
     data_.Minv.triangularView<Eigen::StrictlyLower>() =
         data_.Minv.transpose().triangularView<Eigen::StrictlyLower>();
-    const Mat& minv = data_.Minv;
+    minv_ = data_.Minv;  // kept for forcing_ratio (the stage ABAs below may reuse data_)
+    const Mat& minv = minv_;
     f0_.head(n) = y0.tail(n);
     f0_.tail(n) = data_.ddq;
     mk_.noalias() = minv * keff_;  // M^-1 [Kp | Kd]
@@ -240,20 +283,97 @@ class Trial {
     return ratio;
   }
 
+  // One step over grid intervals k .. k + stride (stride > 1). On success writes the
+  // states at grid points k + 1 .. k + stride into out (the inner ones by cubic Hermite
+  // interpolation) and returns true; `ratio` is the error estimate over its tolerance,
+  // including the bound of the unseen forcing (forcing_ratio).
+  template <class Out>
+  bool long_step(Eigen::Index k, Eigen::Index stride, const Vec& y0, Out& out, double& ratio) {
+    const Eigen::Index k1 = k + stride;
+    const double t0 = grid_[k], h = grid_[k1] - t0;
+    // The feedforward enters linearly over the whole step (its secant): the step integrates
+    // c_smooth(t) + secant(g)(t) to order 3, and forcing_ratio bounds the rest.
+    Point p0{c_.row(k).transpose(),
+             dcs_.row(k).transpose() + (g_.row(k1) - g_.row(k)).transpose() / h,
+             ta_.row(k).transpose(), dta_.row(k).transpose()};
+    const Vec c1 = c_.row(k1).transpose(), ta1 = ta_.row(k1).transpose();
+    Vec y1(2 * n_);
+    const double method = step(h, y0, p0, c1, ta1, y1);
+    ratio = method + forcing_ratio(k, stride, p0, c1, ta1, y0, y1);
+    if (!(ratio <= 1.0)) return false;
+    max_ratio_ = std::max(max_ratio_, ratio);
+    const Vec f0 = f0_;
+    rhs(y1, c1, ta1);  // f at the end of the step, for the interpolation
+    for (Eigen::Index i = k + 1; i < k1; ++i) {
+      const double s = (grid_[i] - t0) / h;
+      const double s2 = s * s, s3 = s2 * s;
+      out.row(i) = ((2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * h * f0 +
+                    (3 * s2 - 2 * s3) * y1 + (s3 - s2) * h * f_)
+                       .transpose();
+    }
+    out.row(k1) = y1.transpose();
+    return true;
+  }
+
+  // Bound of the effect of the exogenous torque x = c - Ta that a step over k .. k + stride
+  // does not see, over the tolerance: the deviation d of x at the inner grid points from the
+  // quadratic the step assumes (x and its slope at the start, x at the end) changes q' by at
+  // most |M^-1| int |d| dt, and q by at most h times that.
+  double forcing_ratio(Eigen::Index k, Eigen::Index stride, const Point& p0, const Vec& c1,
+                       const Vec& ta1, const Vec& y0, const Vec& y1) {
+    const double t0 = grid_[k], h = grid_[k + stride] - t0;
+    const Vec x0 = p0.c - p0.ta, d0 = p0.dc - p0.dta;
+    const Vec a = (c1 - ta1 - x0 - h * d0) / (h * h);
+    w_.setZero();
+    for (Eigen::Index i = k + 1; i < k + stride; ++i) {
+      const double s = grid_[i] - t0;
+      const Vec dev = c_.row(i).transpose() - ta_.row(i).transpose() - x0 - s * d0 - (s * s) * a;
+      w_ += (0.5 * (grid_[i + 1] - grid_[i - 1])) * dev.cwiseAbs();
+    }
+    const Vec dv = minv_.cwiseAbs() * w_;
+    double ratio = 0.0;
+    for (Eigen::Index i = 0; i < n_; ++i) {
+      auto scale = [&](Eigen::Index j) {
+        return atol_ + rtol_ * std::max(std::abs(y0[j]), std::abs(y1[j]));
+      };
+      ratio = std::max({ratio, h * dv[i] / scale(i), dv[i] / scale(n_ + i)});
+    }
+    return ratio;
+  }
+
+  // Grid intervals the next step from grid point k spans (1 .. cap), after a step of size h
+  // with error ratio `ratio` (the usual controller for an order-2 error estimate).
+  Eigen::Index next_stride(Eigen::Index k, double h, double ratio, Eigen::Index cap) const {
+    double factor = 4.0;
+    if (std::isnan(ratio)) {
+      factor = 0.25;
+    } else if (ratio > 0.0) {
+      factor = std::min(4.0, std::max(0.2, 0.9 * std::pow(ratio, -1.0 / 3.0)));
+    }
+    const double target = factor * h;
+    Eigen::Index stride = 1;
+    while (stride < cap && k + stride + 1 < steps_ && grid_[k + stride + 1] - grid_[k] <= target) {
+      ++stride;
+    }
+    return stride;
+  }
+
   Point midpoint(double time, Eigen::Index k, double fraction, int depth) {
     if (depth <= kTableDepths) {
-      // From the table of all midpoints of this depth, asked at first use.
-      Table& table = tables_[depth - 1];
+      // From the table of this depth's midpoints in k's block, asked at first use.
+      Table& table = tables_[depth - 1][k / kBlock];
       const Eigen::Index m = Eigen::Index(1) << (depth - 1);
+      const Eigen::Index start = (k / kBlock) * kBlock;
       if (!table.asked) {
         table.asked = true;
+        const Eigen::Index stop = std::min(start + kBlock, steps_ - 1);
         py::gil_scoped_acquire gil;
-        py::object parts = midpoints_(depth);
+        py::object parts = midpoints_(depth, start, stop);
         if (!parts.is_none()) {
           py::tuple tuple = parts;
           for (int i = 0; i < 4; ++i) {
             table.part[i] = py::cast<CArray>(tuple[i]);
-            if (table.part[i].size() != (steps_ - 1) * m * n_) {
+            if (table.part[i].size() != (stop - start) * m * n_) {
               throw py::value_error("the midpoint table has the wrong size");
             }
           }
@@ -263,7 +383,7 @@ class Trial {
       if (table.ok) {
         // fraction = (2 j + 1) / 2**depth exactly, for sub-interval j.
         const auto j = static_cast<Eigen::Index>(std::floor(fraction * double(m)));
-        const Eigen::Index offset = (k * m + j) * n_;
+        const Eigen::Index offset = ((k - start) * m + j) * n_;
         auto row = [&](int i) {
           return Vec(Eigen::Map<const Vec>(table.part[i].data() + offset, n_));
         };
@@ -313,25 +433,26 @@ class Trial {
   const Eigen::Index n_;
   const Eigen::Index steps_;
   const double* grid_;
-  RowMap c_, ta_, dta_, dc0_, qd_, k_;
+  RowMap c_, ta_, dta_, dc0_, dcs_, g_, qd_, k_;
   const bool has_limit_;
   Vec limit_;
   Vec y0_;
   const double rtol_, atol_;
   const int max_halvings_;
+  const int max_stride_;
   py::object midpoint_, midpoints_;
   struct Table {
     bool asked = false, ok = false;
-    CArray part[4];  // c, dc, ta, dta: (n_steps - 1, 2**(depth-1), nv)
+    CArray part[4];  // c, dc, ta, dta: (intervals in the block, 2**(depth-1), nv)
   };
-  Table tables_[kTableDepths];
+  std::vector<Table> tables_[kTableDepths];  // per depth, per block of kBlock intervals
   const bool identity_;
   Vec neutral_;
   Vec q_, v_, tau_;
   const Mat eye_;
-  Mat winv_, rhs_, keff_, mk_, s_, top_;
+  Mat winv_, rhs_, keff_, mk_, s_, top_, minv_;
   Eigen::PartialPivLU<Mat> lu_;
-  Vec f_, u0_, dc_, f0_, ft_, r_, k1_, k2_, k3_, k4_, y3_, y4_;
+  Vec f_, u0_, dc_, w_, f0_, ft_, r_, k1_, k2_, k3_, k4_, y3_, y4_;
   long n_taken_ = 0;
   double max_ratio_ = 0.0;
   long fail_index_ = -1;
@@ -348,13 +469,14 @@ class Kernel {
   int nv() const { return model_.nv; }
 
   py::tuple run(const CArray& grid, const CArray& c, const CArray& ta, const CArray& dta,
-                const CArray& dc0, const CArray& qd, const CArray& k, const CArray& limit,
-                const CArray& y0, double rtol, double atol, int max_halvings,
-                py::object midpoint, py::object midpoints) const {
+                const CArray& dc0, const CArray& dcs, const CArray& g, const CArray& qd,
+                const CArray& k, const CArray& limit, const CArray& y0, double rtol,
+                double atol, int max_halvings, int max_stride, py::object midpoint,
+                py::object midpoints) const {
     const py::ssize_t n = grid.size();
     if (grid.ndim() != 1 || n < 2) throw py::value_error("grid must be 1-D with >= 2 times");
-    Trial trial(model_, grid, c, ta, dta, dc0, qd, k, limit, y0, rtol, atol, max_halvings,
-                std::move(midpoint), std::move(midpoints));
+    Trial trial(model_, grid, c, ta, dta, dc0, dcs, g, qd, k, limit, y0, rtol, atol,
+                max_halvings, max_stride, std::move(midpoint), std::move(midpoints));
     CArray states({n, static_cast<py::ssize_t>(2 * model_.nv)});
     double* out = states.mutable_data();
     int status;
@@ -379,8 +501,9 @@ PYBIND11_MODULE(_rodas3, m) {
       .def_property_readonly("nq", &Kernel::nq)
       .def_property_readonly("nv", &Kernel::nv)
       .def("run", &Kernel::run, py::arg("grid"), py::arg("c"), py::arg("ta"), py::arg("dta"),
-           py::arg("dc0"), py::arg("qd"), py::arg("k"), py::arg("limit"), py::arg("y0"),
-           py::arg("rtol"), py::arg("atol"), py::arg("max_halvings"), py::arg("midpoint"),
+           py::arg("dc0"), py::arg("dcs"), py::arg("g"), py::arg("qd"), py::arg("k"),
+           py::arg("limit"), py::arg("y0"), py::arg("rtol"), py::arg("atol"),
+           py::arg("max_halvings"), py::arg("max_stride"), py::arg("midpoint"),
            py::arg("midpoints"));
   // The Pinocchio the module was compiled against; pd_ilc.simulate refuses to use the
   // module with another one (the libraries are shared with the Python package at run time).
