@@ -1,11 +1,19 @@
-"""Time per trial: pd-ilc's RODAS3 trial vs a plain Python RK4 loop over pin.aba at 1 ms.
+"""Time per trial at equal accuracy: pd-ilc's RODAS3 trial vs a plain Python RK4 loop.
 
-Run:  python benchmarks/bench_trial.py [--repeats 3]
+Run:  python benchmarks/bench_trial.py [--repeats 5] [--duration 5] [--out FILE.json]
 
-For the paper arm (its Section 5 case, gain 210) and UR5 (inertia-scaled PD, a smooth
-SumOfSines motion), 5 s at 1 kHz, all in this process: the RODAS3 trial stepped in C++
-(``Rodas3(backend="native")``, the default when built) and in NumPy
-(``backend="python"``), and the RK4 loop; prints the medians and the ratios.
+For the paper arm (its Section 5 case, gain 210, RK4 stable at 1 ms there) and UR5
+(inertia-scaled PD, a smooth SumOfSines motion), trials of ``--duration`` s on the 1 kHz
+grid, all in this process, medians over ``--repeats``:
+
+- the plain Python RK4 loop over ``pin.aba`` at dt = 1 ms (the issue's baseline), and its
+  state error against a converged reference (RODAS3 at rtol 1e-11);
+- pd-ilc's default trial (C++ kernel, steps on the grid, rtol 1e-6) and the NumPy one;
+- pd-ilc with long steps (``Rodas3(max_stride=32)``) over a ladder of tolerances, each with
+  its error against the same reference; "equal accuracy" is the fastest pd-ilc setting
+  whose error is at most RK4's.
+
+Prints the table and the ratios; ``--out`` writes them as JSON.
 """
 
 # The timed lambdas run inside their loop iteration (median_time calls them at once).
@@ -14,11 +22,16 @@ SumOfSines motion), 5 s at 1 kHz, all in this process: the RODAS3 trial stepped 
 from __future__ import annotations
 
 import argparse
+import json
+import platform
+from pathlib import Path
 
 import numpy as np
 from _common import gains_for, median_time, rk4_trial, robot_named, smooth_trajectory
 
 import pd_ilc
+
+LADDER = ((1e-3, 1e-5), (1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8))
 
 
 def case(name: str):
@@ -30,37 +43,82 @@ def case(name: str):
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--duration", type=float, default=5.0)
+    parser.add_argument("--out", type=Path, default=None, help="also write JSON here")
     args = parser.parse_args(argv)
     t = pd_ilc.time_grid(args.duration, 1e-3)
-    backends = ["native", "python"] if pd_ilc.simulate.native_available() else ["python"]
-    if len(backends) == 1:
+    native = pd_ilc.simulate.native_available()
+    if not native:
         print("the C++ kernel pd_ilc._rodas3 is not built: timing the NumPy trial only")
-    print(
-        f"{'robot':8} {'native [ms]':>12} {'python [ms]':>12} {'RK4 1 ms [ms]':>14} "
-        f"{'RK4/native':>11} {'RK4/python':>11} {'python/native':>14}"
-    )
+    report: dict = {"duration_s": args.duration, "repeats": args.repeats, "robots": {}}
+    report["machine"] = platform.platform()
     for name in ("paper", "ur5"):
         robot, traj, gain, dist = case(name)
-        times = {}
-        for backend in backends:
-            settings = pd_ilc.Rodas3(backend=backend)
-            times[backend] = median_time(
-                lambda: pd_ilc.simulate_trial(
-                    robot, traj, t=t, kp=gain, kd=gain, disturbance=dist, integrator=settings
-                ),
-                args.repeats,
+
+        def trial(settings, robot=robot, traj=traj, gain=gain, dist=dist):
+            return pd_ilc.simulate_trial(
+                robot, traj, t=t, kp=gain, kd=gain, disturbance=dist, integrator=settings
             )
-        tb = median_time(
-            lambda: rk4_trial(robot, traj, gain, 1e-3, args.duration, dist), args.repeats
-        )
-        tn = times.get("native", float("nan"))
-        tp = times["python"]
+
+        ref = trial(pd_ilc.Rodas3(rtol=1e-11, atol=1e-13))
+        reference = np.hstack([ref.q, ref.dq])
+
+        def error(states: np.ndarray) -> float:
+            return float(np.abs(states - reference).max())
+
+        rk4_s = median_time(lambda: rk4_trial(robot, traj, gain, 1e-3, args.duration, dist), 3)
+        rk4_err = error(rk4_trial(robot, traj, gain, 1e-3, args.duration, dist))
+        rows = []
+        settings_list = [("default (grid, rtol 1e-6)", pd_ilc.Rodas3())]
+        settings_list.append(("numpy (grid, rtol 1e-6)", pd_ilc.Rodas3(backend="python")))
+        if native:
+            for rtol, atol in LADDER:
+                label = f"long steps, rtol {rtol:g}"
+                settings_list.append((label, pd_ilc.Rodas3(rtol=rtol, atol=atol, max_stride=32)))
+        for label, settings in settings_list:
+            res = trial(settings)
+            seconds = median_time(lambda: trial(settings), args.repeats)
+            rows.append(
+                {
+                    "setting": label,
+                    "integrator": settings.describe(),
+                    "seconds": seconds,
+                    "error": error(np.hstack([res.q, res.dq])),
+                    "steps": res.n_steps_taken,
+                    "rk4_over_this": rk4_s / seconds,
+                }
+            )
+        equal = [r for r in rows if r["error"] <= rk4_err]
+        best = min(equal, key=lambda r: r["seconds"]) if equal else None
         print(
-            f"{name:8} {1e3 * tn:12.1f} {1e3 * tp:12.1f} {1e3 * tb:14.1f} "
-            f"{tb / tn:11.2f} {tb / tp:11.2f} {tp / tn:14.2f}"
+            f"\n{name}: {args.duration:g} s at 1 kHz; plain Python RK4, dt = 1 ms: "
+            f"{1e3 * rk4_s:.1f} ms, state error {rk4_err:.1e} (vs RODAS3 at rtol 1e-11)"
         )
+        print(f"  {'pd-ilc setting':28} {'ms':>8} {'error':>9} {'steps':>6} {'RK4/this':>9}")
+        for r in rows:
+            mark = "  <- equal accuracy, fastest" if r is best else ""
+            print(
+                f"  {r['setting']:28} {1e3 * r['seconds']:8.1f} {r['error']:9.1e} "
+                f"{r['steps']:6d} {r['rk4_over_this']:9.2f}{mark}"
+            )
+        report["robots"][name] = {
+            "nv": robot.nv,
+            "rk4_dt": 1e-3,
+            "rk4_seconds": rk4_s,
+            "rk4_error": rk4_err,
+            "pd_ilc": rows,
+            "equal_accuracy": None if best is None else best["setting"],
+            "rk4_over_pd_ilc_at_equal_accuracy": None if best is None else best["rk4_over_this"],
+        }
+        if best is None:
+            print("  (no pd-ilc setting reached RK4's error)")
+        else:
+            print(f"  at equal accuracy: {best['rk4_over_this']:.2f}x faster than RK4")
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(report, indent=2))
+        print(f"\nwrote {args.out}")
     return 0
 
 

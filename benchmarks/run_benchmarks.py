@@ -4,11 +4,13 @@ Run:  python benchmarks/run_benchmarks.py [--repeats 3] [--duration 1.0] [--out 
 
 Per robot (paper arm, UR5, Panda arm, a 30-joint chain), all in this process, medians
 over ``--repeats``: pd-ilc's single RODAS3 trial on the 1 ms grid, stepped in C++
-(``pd_ilc._rodas3``, "native") and in NumPy ("python"), its batched trial (NumPy, batch
-of 32, time per trial), the plain Python RK4 loop over pin.aba at 1 ms, and MuJoCo's
-``rollout`` where MuJoCo loads the URDF. Then the equal-stability case (paper arm at the
-paper's last gain 2100, where RK4 needs dt <= 2e-4), the accuracy of each against a
-converged reference, and how time grows with batch size, trial length and joints.
+(``pd_ilc._rodas3``, "native") and in NumPy ("python"), the native trial with long steps
+(``Rodas3(rtol=1e-4, atol=1e-6, max_stride=32)``, "long"), its batched trial (batch of 32,
+time per trial: the NumPy batch stepper, and native members on ``--threads`` threads), the
+plain Python RK4 loop over pin.aba at 1 ms, and MuJoCo's ``rollout`` where MuJoCo loads the
+URDF; the state error of RK4 and of the long steps against a converged reference. Then the
+equal-stability case (paper arm at the paper's gain 2100, where RK4 needs dt <= 2e-4) and
+how time grows with batch size, trial length and joints.
 """
 
 # The timed lambdas run inside their loop iteration (median_time calls them at once).
@@ -65,7 +67,10 @@ def _mujoco_rollout(name, duration, batch, repeats):
 
 
 def _reference_error(robot, traj, gain, dist, duration, states):
-    """Max state error against RODAS3 at rtol 1e-10 on a 0.25 ms grid (converged)."""
+    """Max state error against RODAS3 at rtol 1e-9 on a 0.25 ms grid (converged); inf if
+    ``states`` is not finite (a blown-up RK4)."""
+    if not np.all(np.isfinite(states)):
+        return float("inf")
     fine = pd_ilc.simulate_trial(
         robot,
         traj,
@@ -73,7 +78,7 @@ def _reference_error(robot, traj, gain, dist, duration, states):
         kp=gain,
         kd=gain,
         disturbance=dist,
-        integrator=pd_ilc.Rodas3(rtol=1e-10, atol=1e-12),
+        integrator=pd_ilc.Rodas3(rtol=1e-9, atol=1e-11, max_halvings=20),
     )
     ref = np.hstack([fine.q, fine.dq])
     stride = (ref.shape[0] - 1) // (states.shape[0] - 1)
@@ -85,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--duration", type=float, default=1.0, help="trial length [s]")
     parser.add_argument("--batch", type=int, default=32)
-    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--threads", type=int, default=2, help="for the native batch")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results.json"))
     args = parser.parse_args(argv)
     d, reps, nb = args.duration, args.repeats, args.batch
@@ -99,62 +104,81 @@ def main(argv: list[str] | None = None) -> int:
         "robots": {},
     }
     header = (
-        f"{'robot':8} {'nv':>3} {'native':>9} {'python':>9} {'batched':>9} {'RK4 1ms':>9} "
-        f"{'MuJoCo':>9} {'RK4/native':>10} {'RK4/python':>10} {'RK4/batch':>9} "
-        f"{'py/batch':>9}"
+        f"{'robot':8} {'nv':>3} {'native':>8} {'python':>8} {'long':>7} {'batch py':>8} "
+        f"{'batch nat':>9} {'RK4 1ms':>8} {'MuJoCo':>7} {'err RK4':>8} {'err long':>8} "
+        f"{'RK4/nat':>7} {'RK4/long':>8} {'py/b.py':>7} {'nat/b.nat':>9}"
     )
     native = pd_ilc.Rodas3(backend="auto")
     python = pd_ilc.Rodas3(backend="python")
+    has_native = native.resolved_backend() == "native"
+    long_steps = pd_ilc.Rodas3(rtol=1e-4, atol=1e-6, max_stride=32) if has_native else None
     results["single_backend"] = native.resolved_backend()
     print(f"time per {d:g} s trial at 1 kHz [ms], median of {reps}; batch of {nb}")
     print(
         f"native: one trial in C++ (pd_ilc._rodas3; here {native.resolved_backend()}), "
-        "python: the NumPy single trial, batched: per trial in the NumPy batch"
+        "python: the NumPy single trial, long: native with long steps at rtol 1e-4; "
+        f"batch py: per trial in the NumPy batch, batch nat: per trial, native members on "
+        f"{args.threads} threads; err: max state error vs RODAS3 at rtol 1e-9"
     )
     print(header)
     for name in ROBOTS:
         robot, traj, gain, dist = _case(name)
-        single = median_time(
-            lambda: pd_ilc.simulate_trial(
-                robot, traj, t=t, kp=gain, kd=gain, disturbance=dist, integrator=native
-            ),
-            reps,
-        )
-        single_py = median_time(
-            lambda: pd_ilc.simulate_trial(
-                robot, traj, t=t, kp=gain, kd=gain, disturbance=dist, integrator=python
-            ),
-            reps,
-        )
-        specs = [TrialSpec(kp=gain * (1 + 0.01 * i), kd=gain, disturbance=dist) for i in range(nb)]
-        batched = (
-            median_time(
-                lambda: simulate_batch(robot, traj, specs, t=t, num_threads=args.threads), reps
+
+        def single(settings, robot=robot, traj=traj, gain=gain, dist=dist):
+            return pd_ilc.simulate_trial(
+                robot, traj, t=t, kp=gain, kd=gain, disturbance=dist, integrator=settings
             )
-            / nb
-        )
+
+        single_nat = median_time(lambda: single(native), reps)
+        single_py = median_time(lambda: single(python), reps)
+        specs = [TrialSpec(kp=gain * (1 + 0.01 * i), kd=gain, disturbance=dist) for i in range(nb)]
+
+        def batch(settings, threads, robot=robot, traj=traj, specs=specs):
+            return simulate_batch(
+                robot, traj, specs, t=t, integrator=settings, num_threads=threads
+            )
+
+        batched_py = median_time(lambda: batch(python, 1), reps) / nb
+        batched_nat = median_time(lambda: batch(native, args.threads), reps) / nb
         rk4 = median_time(lambda: rk4_trial(robot, traj, gain, 1e-3, d, dist), reps)
+        with np.errstate(over="ignore", invalid="ignore"):
+            rk4_err = _reference_error(
+                robot, traj, gain, dist, d, rk4_trial(robot, traj, gain, 1e-3, d, dist)
+            )
+        if long_steps is not None:
+            long_s = median_time(lambda: single(long_steps), reps)
+            res = single(long_steps)
+            long_err = _reference_error(robot, traj, gain, dist, d, np.hstack([res.q, res.dq]))
+        else:
+            long_s = long_err = float("nan")
         mj, mj_note = _mujoco_rollout(name, d, nb, reps)
         row = {
             "nv": robot.nv,
-            "single_s": single,
+            "single_s": single_nat,
             "single_python_s": single_py,
-            "batched_per_trial_s": batched,
+            "single_long_steps_s": long_s,
+            "batched_python_per_trial_s": batched_py,
+            "batched_native_per_trial_s": batched_nat,
+            "batched_native_threads": args.threads,
             "rk4_1ms_s": rk4,
+            "rk4_1ms_error": rk4_err,
+            "long_steps_error": long_err,
             "mujoco_per_trial_s": mj,
             "mujoco_note": mj_note,
-            "rk4_over_single": rk4 / single,
+            "rk4_over_single": rk4 / single_nat,
+            "rk4_over_long_steps": rk4 / long_s,
             "rk4_over_single_python": rk4 / single_py,
-            "rk4_over_batched": rk4 / batched,
-            "single_over_batched": single / batched,
-            "single_python_over_batched": single_py / batched,
+            "single_python_over_batched_python": single_py / batched_py,
+            "single_over_batched_native": single_nat / batched_nat,
         }
         results["robots"][name] = row
-        mjs = "-" if mj is None else f"{1e3 * mj:9.1f}"
+        mjs = "-" if mj is None else f"{1e3 * mj:7.1f}"
         print(
-            f"{name:8} {robot.nv:3d} {1e3 * single:9.1f} {1e3 * single_py:9.1f} "
-            f"{1e3 * batched:9.1f} {1e3 * rk4:9.1f} {mjs:>9} {rk4 / single:10.2f} "
-            f"{rk4 / single_py:10.2f} {rk4 / batched:9.2f} {single_py / batched:9.2f}"
+            f"{name:8} {robot.nv:3d} {1e3 * single_nat:8.1f} {1e3 * single_py:8.1f} "
+            f"{1e3 * long_s:7.1f} {1e3 * batched_py:8.1f} {1e3 * batched_nat:9.1f} "
+            f"{1e3 * rk4:8.1f} {mjs:>7} {rk4_err:8.1e} {long_err:8.1e} "
+            f"{rk4 / single_nat:7.2f} {rk4 / long_s:8.2f} {single_py / batched_py:7.2f} "
+            f"{single_nat / batched_nat:9.2f}"
         )
         if mj is None:
             print(f"         MuJoCo: {mj_note}")
@@ -180,7 +204,22 @@ def main(argv: list[str] | None = None) -> int:
         with np.errstate(over="ignore", invalid="ignore"):
             blow = rk4_trial(robot, traj, np.full(2, g), 1e-3, d, dist)
         stable_1ms = bool(np.all(np.isfinite(blow)) and np.abs(blow).max() < 1e3)
+        long_t = long_err = float("nan")
+        if has_native:
+            fine_long = pd_ilc.Rodas3(rtol=1e-6, atol=1e-8, max_stride=32)
+            lr = pd_ilc.simulate_trial(
+                robot, traj, t=t, kp=g, kd=g, disturbance=dist, integrator=fine_long
+            )
+            long_err = _reference_error(robot, traj, g, dist, d, np.hstack([lr.q, lr.dq]))
+            long_t = median_time(
+                lambda g=g: pd_ilc.simulate_trial(
+                    robot, traj, t=t, kp=g, kd=g, disturbance=dist, integrator=fine_long
+                ),
+                reps,
+            )
         acc[str(g)] = {
+            "long_steps_rtol_1e-6_s": long_t,
+            "long_steps_rtol_1e-6_error": long_err,
             "rodas3_s": ours,
             "rodas3_error": ours_err,
             "rodas3_steps": res.n_steps_taken,
@@ -195,6 +234,10 @@ def main(argv: list[str] | None = None) -> int:
             f"{1e3 * ours:7.1f} ms (err {ours_err:.1e}); "
             f"RK4 dt {dt_rk4:g} {1e3 * rk4_t:7.1f} ms (err {rk4_err:.1e}); "
             f"RK4 at 1 ms stable: {stable_1ms}; ratio {rk4_t / ours:.2f}"
+        )
+        print(
+            f"               long steps at rtol 1e-6 {1e3 * long_t:7.1f} ms (err {long_err:.1e}); "
+            f"ratio {rk4_t / long_t:.2f}"
         )
     results["equal_accuracy_paper"] = acc
 

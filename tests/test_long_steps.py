@@ -25,7 +25,8 @@ pytestmark = pytest.mark.skipif(
 TRAJ = pd_ilc.paper_trajectory()
 DIST = pd_ilc.PaperDisturbance()
 T = pd_ilc.time_grid(2.0, 1e-3)
-REFERENCE = pd_ilc.Rodas3(rtol=1e-11, atol=1e-13)
+# Converged far below every tolerance checked here (those are >= 1e-6).
+REFERENCE = pd_ilc.Rodas3(rtol=1e-9, atol=1e-11)
 
 
 def _state(result):

@@ -1,0 +1,52 @@
+"""The benchmark scripts run end to end and write their JSON (tiny sizes; no timings are
+asserted, only that every number they report is there and the accuracies are sane)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).parents[1] / "benchmarks"
+
+
+def _run(script: str, *args: str) -> str:
+    done = subprocess.run(
+        [sys.executable, str(BENCH / script), *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def test_bench_trial_reports_equal_accuracy(tmp_path):
+    out = tmp_path / "trial.json"
+    printed = _run("bench_trial.py", "--repeats", "1", "--duration", "0.2", "--out", str(out))
+    report = json.loads(out.read_text())
+    for name in ("paper", "ur5"):
+        row = report["robots"][name]
+        assert f"{name}:" in printed
+        assert 0 < row["rk4_error"] < 1e-2
+        errors = [r["error"] for r in row["pd_ilc"]]
+        assert all(0 <= e < 1e-2 for e in errors)
+        assert all(r["seconds"] > 0 and r["rk4_over_this"] > 0 for r in row["pd_ilc"])
+
+
+@pytest.mark.slow
+def test_run_benchmarks_writes_every_robot(tmp_path):
+    out = tmp_path / "results.json"
+    _run(
+        "run_benchmarks.py",
+        *("--repeats", "1", "--duration", "0.02", "--batch", "2", "--out", str(out)),
+    )
+    report = json.loads(out.read_text())
+    assert set(report["robots"]) == {"paper", "ur5", "panda", "chain30"}
+    for row in report["robots"].values():
+        assert row["single_s"] > 0 and row["batched_native_per_trial_s"] > 0
+    assert set(report["growth"]) == {"batch", "duration", "joints"}
