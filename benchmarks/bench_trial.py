@@ -10,8 +10,11 @@ grid, all in this process, medians over ``--repeats``:
   state error against a converged reference (RODAS3 at rtol 1e-11);
 - pd-ilc's default trial (C++ kernel, steps on the grid, rtol 1e-6) and the NumPy one;
 - pd-ilc with long steps (``Rodas3(max_stride=32)``) over a ladder of tolerances, each with
-  its error against the same reference; "equal accuracy" is the fastest pd-ilc setting
-  whose error is at most RK4's.
+  its error against the same reference.
+
+Two accuracy criteria pick the fastest pd-ilc setting: "as accurate as RK4" (its error at
+most RK4's) and "within its tolerance" (its error at most its own rtol; the states are of
+order 1 rad, rad/s).
 
 Prints the table and the ratios; ``--out`` writes them as JSON.
 """
@@ -31,7 +34,7 @@ from _common import gains_for, median_time, rk4_trial, robot_named, smooth_traje
 
 import pd_ilc
 
-LADDER = ((1e-3, 1e-5), (1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8))
+LADDER = ((1e-3, 1e-5), (1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8), (1e-7, 1e-9))
 
 
 def case(name: str):
@@ -90,14 +93,18 @@ def main(argv: list[str] | None = None) -> int:
                 }
             )
         equal = [r for r in rows if r["error"] <= rk4_err]
+        within = [r for r in rows if r["error"] <= r["integrator"]["rtol"]]
         best = min(equal, key=lambda r: r["seconds"]) if equal else None
+        best_tol = min(within, key=lambda r: r["seconds"]) if within else None
         print(
             f"\n{name}: {args.duration:g} s at 1 kHz; plain Python RK4, dt = 1 ms: "
             f"{1e3 * rk4_s:.1f} ms, state error {rk4_err:.1e} (vs RODAS3 at rtol 1e-11)"
         )
         print(f"  {'pd-ilc setting':28} {'ms':>8} {'error':>9} {'steps':>6} {'RK4/this':>9}")
         for r in rows:
-            mark = "  <- equal accuracy, fastest" if r is best else ""
+            picks = (("as accurate as RK4", best), ("within rtol", best_tol))
+            marks = [m for m, b in picks if r is b]
+            mark = f"  <- fastest {', '.join(marks)}" if marks else ""
             print(
                 f"  {r['setting']:28} {1e3 * r['seconds']:8.1f} {r['error']:9.1e} "
                 f"{r['steps']:6d} {r['rk4_over_this']:9.2f}{mark}"
@@ -108,13 +115,18 @@ def main(argv: list[str] | None = None) -> int:
             "rk4_seconds": rk4_s,
             "rk4_error": rk4_err,
             "pd_ilc": rows,
-            "equal_accuracy": None if best is None else best["setting"],
-            "rk4_over_pd_ilc_at_equal_accuracy": None if best is None else best["rk4_over_this"],
+            "as_accurate_as_rk4": None if best is None else best["setting"],
+            "rk4_over_pd_ilc_as_accurate": None if best is None else best["rk4_over_this"],
+            "within_tolerance": None if best_tol is None else best_tol["setting"],
+            "rk4_over_pd_ilc_within_tolerance": None
+            if best_tol is None
+            else best_tol["rk4_over_this"],
         }
-        if best is None:
-            print("  (no pd-ilc setting reached RK4's error)")
-        else:
-            print(f"  at equal accuracy: {best['rk4_over_this']:.2f}x faster than RK4")
+        for label, b in (("as accurate as RK4", best), ("within its tolerance", best_tol)):
+            if b is None:
+                print(f"  {label}: no pd-ilc setting")
+            else:
+                print(f"  {label}: {b['rk4_over_this']:.2f}x faster than RK4 ({b['setting']})")
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(report, indent=2))

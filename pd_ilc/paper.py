@@ -8,6 +8,7 @@ method" it compares against is PD-type ILC with the fixed gains Kp0, Kd0.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -124,8 +125,9 @@ def run_paper(
 ) -> PaperResult:
     """Run the reference case with switched and with fixed gains.
 
-    The two runs are stepped together as one batch (:func:`~pd_ilc.batch.run_ilc_batch`),
-    which gives the same histories as two :func:`~pd_ilc.engine.run_ilc` calls, faster.
+    The two runs are stepped together as one batch (:func:`~pd_ilc.batch.run_ilc_batch`,
+    on two threads where the machine has them), which gives the same histories as two
+    :func:`~pd_ilc.engine.run_ilc` calls, faster.
     """
     case = case if case is not None else paper_case()
     histories = run_ilc_batch(
@@ -140,6 +142,7 @@ def run_paper(
         dt=case.dt,
         disturbance=case.disturbance,
         integrator=integrator,
+        num_threads=min(2, os.cpu_count() or 1),
     )
     switched, fixed = histories
     return PaperResult(switched=switched, fixed=fixed)

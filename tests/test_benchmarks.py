@@ -36,6 +36,8 @@ def test_bench_trial_reports_equal_accuracy(tmp_path):
         errors = [r["error"] for r in row["pd_ilc"]]
         assert all(0 <= e < 1e-2 for e in errors)
         assert all(r["seconds"] > 0 and r["rk4_over_this"] > 0 for r in row["pd_ilc"])
+        # the default setting's error is within its rtol (1e-6), so a pick exists
+        assert row["within_tolerance"] is not None
 
 
 @pytest.mark.slow

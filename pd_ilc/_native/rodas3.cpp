@@ -5,7 +5,7 @@
 // (zero rows for saturated joints), the 2n x 2n inverse W^-1 of (I/(h g) - J) built once
 // per step from the n x n Schur complement, four stages, the embedded error estimate K4,
 // and recursive halving of a grid interval whose error exceeds the tolerance. The forcing
-// on the grid is precomputed in Python; the forcing at the midpoints of the first two
+// on the grid is precomputed in Python; the forcing at the midpoints of the first six
 // halving depths comes from tables asked from Python per block of kBlock grid intervals, at
 // the first halving to that depth in the block, and deeper from a per-point Python callback
 // (the only times the GIL is taken).
@@ -52,7 +52,7 @@ constexpr double kGamma1 = 0.5, kGamma2 = 1.5;
 // Halving depths whose midpoints are asked from Python as tables (2**(d-1) points per grid
 // interval at depth d, kBlock intervals per table); deeper midpoints are rare and asked
 // point by point.
-constexpr int kTableDepths = 2;
+constexpr int kTableDepths = 6;
 constexpr Eigen::Index kBlock = 64;
 
 enum Status { kOk = 0, kControl = 1, kIntegrator = 2 };
