@@ -35,6 +35,7 @@ from _common import gains_for, median_time, rk4_trial, robot_named, smooth_traje
 import pd_ilc
 
 LADDER = ((1e-3, 1e-5), (1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8), (1e-7, 1e-9))
+DOPRI = ((1e-5, 1e-7), (1e-6, 1e-8), (1e-7, 1e-9), (1e-8, 1e-10))
 
 
 def case(name: str):
@@ -79,6 +80,9 @@ def main(argv: list[str] | None = None) -> int:
             for rtol, atol in LADDER:
                 label = f"long steps, rtol {rtol:g}"
                 settings_list.append((label, pd_ilc.Rodas3(rtol=rtol, atol=atol, max_stride=32)))
+            for rtol, atol in DOPRI:
+                label = f"dopri5, rtol {rtol:g}"
+                settings_list.append((label, pd_ilc.simulate.Dopri5(rtol=rtol, atol=atol)))
         for label, settings in settings_list:
             res = trial(settings)
             seconds = median_time(lambda: trial(settings), args.repeats)

@@ -194,6 +194,60 @@ class Rodas3:
 
 
 @dataclass(frozen=True)
+class Dopri5(Rodas3):
+    """Explicit Dormand-Prince 5(4) settings for :func:`simulate_trial` (C++ kernel only).
+
+    For non-stiff closed loops (low gains), where an explicit method of order 5 reaches a
+    given accuracy with fewer evaluations than RODAS3 (order 3). Steps are chosen from the
+    embedded order-4 error estimate and are not tied to the grid: the forcing between grid
+    points comes from cubic Hermite interpolation of the trajectory and disturbance terms
+    (their rates are known on the grid) and linear interpolation of the feedforward, the
+    grid states from cubic Hermite interpolation between step ends, and, as for RODAS3's
+    long steps, the feedforward a step may not see is bounded and charged to the error
+    estimate. At high gains (stiff loops) the steps shrink to stay stable: use
+    :class:`Rodas3` there.
+
+    Attributes:
+        rtol: relative tolerance on the local error of each step.
+        atol: absolute tolerance [rad, rad/s].
+        max_halvings: the smallest step is the mean grid step over 2**max_halvings; a step
+            that fails there is an integrator failure.
+        backend: ``"auto"`` or ``"native"`` (there is no NumPy Dormand-Prince).
+        max_stride: the largest step, in mean grid steps.
+    """
+
+    max_stride: int = 32
+
+    def __post_init__(self) -> None:
+        if self.backend == "python":
+            raise ConfigError(
+                "Dopri5 runs in the C++ kernel only, but backend='python'; use "
+                "backend='auto' or 'native', or Rodas3(backend='python')",
+                name="backend",
+                value=self.backend,
+            )
+        super().__post_init__()
+        if not native_available():
+            raise ConfigError(
+                "Dopri5 needs the C++ extension pd_ilc._rodas3, which does not import "
+                f"({_native_import()[1]}); reinstall pd-ilc from source (pip install .), "
+                "or use Rodas3(backend='python')",
+                name="backend",
+                value=self.backend,
+            )
+
+    @property
+    def name(self) -> str:
+        """Method name, for provenance."""
+        return "dopri5"
+
+    def resolved_backend(self, batch_size: int = 1) -> str:
+        """Always ``"native"`` (checked at construction)."""
+        del batch_size
+        return "native"
+
+
+@dataclass(frozen=True)
 class TrialResult:
     """What one trial recorded on the output grid (all arrays read-only, time-major).
 
@@ -732,6 +786,7 @@ def _run_native(
             float(settings.atol),
             int(settings.max_halvings),
             int(settings.max_stride),
+            module.METHOD_DOPRI5 if isinstance(settings, Dopri5) else module.METHOD_RODAS3,
             midpoint,
             midpoints,
         )

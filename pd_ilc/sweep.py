@@ -97,6 +97,7 @@ from .laws import (
 )
 from .noise import GaussianNoise
 from .robot import RobotModel
+from .simulate import Rodas3
 from .trajectory import sample
 
 if TYPE_CHECKING:
@@ -823,10 +824,12 @@ def _prepare(sweep: Sweep, point: Point) -> _Prepared:
         dt=exp.dt,
         # Points run batched or alone; for the same bits either way (tables that do not
         # depend on chunking or backend), "auto" means the NumPy stepper here, unless long
-        # steps (max_stride > 1) ask for the C++ kernel (whose results do not depend on
-        # batching either).
+        # steps (max_stride > 1) or Dopri5 ask for the C++ kernel (whose results do not
+        # depend on batching either).
         integrator=dataclasses.replace(exp.integrator, backend="python")
-        if exp.integrator.backend == "auto" and exp.integrator.max_stride == 1
+        if type(exp.integrator) is Rodas3
+        and exp.integrator.backend == "auto"
+        and exp.integrator.max_stride == 1
         else exp.integrator,
         disturbance=disturbance,
         noise=noise,

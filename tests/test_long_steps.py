@@ -1,9 +1,11 @@
-"""Long steps of the C++ kernel (``Rodas3(max_stride > 1)``) against converged references.
+"""Steps longer than the grid in the C++ kernel, against converged references.
 
-A step may span several grid intervals: the inner grid points are interpolated and the
-feedforward the step cannot see is bounded and charged to its error estimate. Checked here:
-convergence to the reference as the tolerance shrinks, at every grid point (so the
-interpolation too), on smooth and rough feedforward, at stiff gains; batches; bad settings.
+Two methods: RODAS3 with ``max_stride > 1`` (steps over several grid intervals) and the
+explicit :class:`~pd_ilc.simulate.Dopri5` (steps anywhere). The inner grid points are
+interpolated and the feedforward a step cannot see is bounded and charged to its error
+estimate. Checked here: convergence to the reference as the tolerance shrinks, at every grid
+point (so the interpolation too), on smooth and rough feedforward, at stiff gains; batches;
+bad settings.
 """
 
 from __future__ import annotations
@@ -27,6 +29,17 @@ DIST = pd_ilc.PaperDisturbance()
 T = pd_ilc.time_grid(2.0, 1e-3)
 # Converged far below every tolerance checked here (those are >= 1e-6).
 REFERENCE = pd_ilc.Rodas3(rtol=1e-9, atol=1e-11)
+
+
+def long_rodas3(rtol: float) -> pd_ilc.Rodas3:
+    return pd_ilc.Rodas3(rtol=rtol, atol=rtol * 1e-2, max_stride=32)
+
+
+def dopri5(rtol: float) -> pd_ilc.Rodas3:
+    return simulate.Dopri5(rtol=rtol, atol=rtol * 1e-2)
+
+
+METHODS = pytest.mark.parametrize("method", [long_rodas3, dopri5], ids=["rodas3", "dopri5"])
 
 
 def _state(result):
@@ -58,38 +71,45 @@ def _six_joint_trial(integrator, feedforward=None):
     )
 
 
+@METHODS
 @pytest.mark.parametrize("case", ["paper", "six-joint"])
-def test_long_steps_converge_to_the_reference_as_the_tolerance_shrinks(case):
+def test_long_steps_converge_to_the_reference_as_the_tolerance_shrinks(case, method):
     """Error at every grid point (inner ones interpolated) falls with rtol and stays of the
     order of the tolerance; at loose tolerances the steps really span several intervals."""
     run = _paper if case == "paper" else _six_joint_trial
     ref = _state(run(REFERENCE))
     errors, steps = [], []
     for rtol in (1e-3, 1e-4, 1e-5, 1e-6):
-        res = run(pd_ilc.Rodas3(rtol=rtol, atol=rtol * 1e-2, max_stride=32))
+        res = run(method(rtol))
         errors.append(float(np.abs(_state(res) - ref).max()))
         steps.append(res.n_steps_taken)
         assert res.max_error_ratio <= 1.0
         assert errors[-1] < 10 * rtol, (rtol, errors[-1])
     assert all(a > b for a, b in itertools.pairwise(errors)), errors
-    assert steps[0] < (T.size - 1) / 3, steps  # long steps were taken
-    assert steps == sorted(steps), steps
+    if method is dopri5 and case == "six-joint":
+        # Stiff (gain 5 on light links): the explicit steps are bounded by stability, not
+        # accuracy, so their number hardly depends on rtol (still below the grid's).
+        assert max(steps) < min(1.5 * min(steps), T.size - 1), steps
+    else:
+        assert steps[0] < (T.size - 1) / 3, steps  # long steps were taken
+        assert steps == sorted(steps), steps
 
 
-def test_a_learned_feedforward_is_followed_with_long_steps():
+@METHODS
+def test_a_learned_feedforward_is_followed_with_long_steps(method):
     """Trial 1 of the paper's law replays trial 0's torque (smooth): long steps still
     converge to the grid-aligned reference of the same trial."""
     first = _paper(REFERENCE)
     ff = np.asarray(first.torque)
     ref = _state(_paper(REFERENCE, feedforward=ff))
     for rtol in (1e-4, 1e-6):
-        res = _paper(pd_ilc.Rodas3(rtol=rtol, atol=rtol * 1e-2, max_stride=32), feedforward=ff)
+        res = _paper(method(rtol), feedforward=ff)
         assert np.abs(_state(res) - ref).max() < 10 * rtol
-    res = _paper(pd_ilc.Rodas3(rtol=1e-4, atol=1e-6, max_stride=32), feedforward=ff)
-    assert res.n_steps_taken < (T.size - 1) / 2
+    assert _paper(method(1e-4), feedforward=ff).n_steps_taken < (T.size - 1) / 2
 
 
-def test_a_feedforward_spike_between_step_ends_is_not_skipped():
+@METHODS
+def test_a_feedforward_spike_between_step_ends_is_not_skipped(method):
     """A one-sample torque spike changes the motion by far more than the tolerance; a long
     step over it would miss it entirely, but the unseen-forcing bound makes the steps
     shrink around it, so the result matches the grid-aligned reference."""
@@ -99,18 +119,18 @@ def test_a_feedforward_spike_between_step_ends_is_not_skipped():
     ref = _state(_paper(REFERENCE, feedforward=ff))
     without = _state(_paper(REFERENCE))
     assert np.abs(ref - without).max() > 1e-3  # the spike matters
-    res = _paper(pd_ilc.Rodas3(rtol=1e-5, atol=1e-7, max_stride=64), feedforward=ff)
+    res = _paper(method(1e-5), feedforward=ff)
     assert res.n_steps_taken < (T.size - 1) / 2  # long steps elsewhere
     error = np.abs(_state(res) - ref).max()
     assert error < 1e-4 and error < 1e-2 * np.abs(ref - without).max()
 
 
-def test_measurement_noise_keeps_the_steps_on_the_grid():
+@METHODS
+def test_measurement_noise_keeps_the_steps_on_the_grid(method):
     """Noise enters the forcing sample by sample: no step may span it."""
     rng = np.random.default_rng(0)
     noise = (1e-4 * rng.standard_normal((T.size, 2)), 1e-3 * rng.standard_normal((T.size, 2)))
-    loose = pd_ilc.Rodas3(rtol=1e-4, atol=1e-6, max_stride=32)
-    res = _paper(loose, measurement_noise=noise)
+    res = _paper(method(1e-4), measurement_noise=noise)
     assert res.n_steps_taken >= T.size - 1
     ref = _paper(REFERENCE, measurement_noise=noise)
     assert np.abs(_state(res) - _state(ref)).max() < 1e-3
@@ -118,12 +138,16 @@ def test_measurement_noise_keeps_the_steps_on_the_grid():
 
 @pytest.mark.parametrize("gain", [2100.0, 6720.0])
 def test_long_steps_are_stable_at_the_papers_high_gains(gain):
-    """Where RK4 at 1 ms blows up (from 1260 on), long RODAS3 steps stay accurate."""
+    """Where RK4 at 1 ms blows up (from 1260 on), long RODAS3 steps stay accurate (and
+    Dopri5 too, with steps short enough for stability: more of them)."""
     # (rtol 1e-11 is out of reach in double precision at gain 6720; 1e-9 is converged here)
     ref = _state(_paper(pd_ilc.Rodas3(rtol=1e-9, atol=1e-11), kp=gain, kd=gain))
-    res = _paper(pd_ilc.Rodas3(rtol=1e-5, atol=1e-7, max_stride=32), kp=gain, kd=gain)
+    res = _paper(long_rodas3(1e-5), kp=gain, kd=gain)
     assert np.all(np.isfinite(_state(res)))
     assert np.abs(_state(res) - ref).max() < 1e-4
+    explicit = _paper(dopri5(1e-5), kp=gain, kd=gain)
+    assert np.abs(_state(explicit) - ref).max() < 1e-4
+    assert explicit.n_steps_taken > res.n_steps_taken
 
 
 def test_max_stride_one_is_the_grid_aligned_kernel():
@@ -134,11 +158,12 @@ def test_max_stride_one_is_the_grid_aligned_kernel():
     assert a.n_steps_taken == b.n_steps_taken
 
 
-def test_a_batch_with_long_steps_equals_its_members_alone():
+@METHODS
+def test_a_batch_with_long_steps_equals_its_members_alone(method):
     """Batches on the native backend run each member alone: the same bits, on 1 or 2
     threads."""
     robot = pd_ilc.load_robot("paper")
-    settings = pd_ilc.Rodas3(rtol=1e-5, atol=1e-7, max_stride=16)
+    settings = method(1e-5)
     specs = [
         pd_ilc.TrialSpec(kp=210.0 * (1 + 0.5 * i), kd=210.0, disturbance=DIST) for i in range(4)
     ]
@@ -163,13 +188,13 @@ def test_a_runaway_loop_is_reported_at_its_grid_time():
     ff = np.zeros((T.size, 2))
     ff[500:] = [1e7, 0.0]
     times = []
-    for stride in (1, 32):
+    for settings in (pd_ilc.Rodas3(rtol=1e-4, atol=1e-6), long_rodas3(1e-4), dopri5(1e-4)):
         with pytest.raises(DivergenceError) as info:
-            _paper(pd_ilc.Rodas3(rtol=1e-4, atol=1e-6, max_stride=stride), feedforward=ff)
+            _paper(settings, feedforward=ff)
         assert info.value.cause == "control"
         times.append(info.value.time)
     assert times[0] > 0.5
-    assert abs(times[0] - times[1]) < 5e-3
+    assert abs(times[0] - times[1]) < 5e-3 and abs(times[0] - times[2]) < 5e-3
 
 
 @pytest.mark.parametrize("bad", [0, -3, 1.5, True, "4", 10**6])
@@ -184,3 +209,19 @@ def test_long_steps_need_the_native_backend():
     settings = pd_ilc.Rodas3(max_stride=8)
     assert settings.resolved_backend(batch_size=5) == "native"
     assert settings.describe()["max_stride"] == 8
+
+
+def test_dopri5_settings():
+    with pytest.raises(ConfigError, match="C\\+\\+ kernel only"):
+        simulate.Dopri5(backend="python")
+    with pytest.raises(ConfigError, match="max_stride"):
+        simulate.Dopri5(max_stride=0)
+    settings = simulate.Dopri5(rtol=1e-7)
+    assert settings.describe(batch_size=3) == {
+        "method": "dopri5",
+        "rtol": 1e-7,
+        "atol": 1e-8,
+        "max_halvings": 12,
+        "max_stride": 32,
+        "backend": "native",
+    }

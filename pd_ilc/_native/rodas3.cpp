@@ -56,6 +56,21 @@ constexpr int kTableDepths = 6;
 constexpr Eigen::Index kBlock = 64;
 
 enum Status { kOk = 0, kControl = 1, kIntegrator = 2 };
+enum Method { kRodas3 = 0, kDopri5 = 1 };
+
+// Dormand-Prince 5(4) (Hairer, Norsett & Wanner, Solving ODEs I, II.5): nodes, the
+// weights of the order-5 solution (= the last row, FSAL) and of its error (order 5 - 4).
+constexpr double kDpC[7] = {0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0};
+constexpr double kDpA[7][6] = {
+    {},
+    {0.2},
+    {3.0 / 40.0, 9.0 / 40.0},
+    {44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0},
+    {19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0},
+    {9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0},
+    {35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0}};
+constexpr double kDpE[7] = {71.0 / 57600.0,      0.0, -71.0 / 16695.0, 71.0 / 1920.0,
+                            -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0};
 
 // The exogenous inputs at one time: c, dc/dt [N m, N m/s]; Ta, dTa/dt.
 struct Point {
@@ -74,7 +89,7 @@ class Trial {
   Trial(const pinocchio::Model& model, const CArray& grid, const CArray& c, const CArray& ta,
         const CArray& dta, const CArray& dc0, const CArray& dcs, const CArray& g,
         const CArray& qd, const CArray& k, const CArray& limit, const CArray& y0, double rtol,
-        double atol, int max_halvings, int max_stride, py::object midpoint,
+        double atol, int max_halvings, int max_stride, int method, py::object midpoint,
         py::object midpoints)
       : model_(model),
         data_(model),
@@ -94,6 +109,7 @@ class Trial {
         atol_(atol),
         max_halvings_(max_halvings),
         max_stride_(std::max(1, max_stride)),
+        method_(method),
         midpoint_(std::move(midpoint)),
         midpoints_(std::move(midpoints)),
         identity_(model.nq == model.nv),
@@ -125,6 +141,7 @@ class Trial {
 
   // Steps the whole trial; states is (n_steps, 2 nv), row 0 already y0.
   int run(double* states) {
+    if (method_ == kDopri5) return run_dopri5(states);
     const Eigen::Index m = 2 * n_;
     Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> out(
         states, steps_, m);
@@ -358,6 +375,164 @@ class Trial {
     return stride;
   }
 
+  // -- Dormand-Prince 5(4): explicit, for non-stiff loops (low gains) -----------------
+
+  // The exogenous inputs at any time of the grid: c - g and Ta by cubic Hermite from their
+  // grid values and rates (smooth: the trajectory and the disturbance), g linearly (as the
+  // feedforward is replayed).
+  void forcing_at(double t, Vec& c, Vec& ta) {
+    const double* end = grid_ + steps_;
+    Eigen::Index k = std::upper_bound(grid_, end, t) - grid_ - 1;
+    k = std::min<Eigen::Index>(std::max<Eigen::Index>(k, 0), steps_ - 2);
+    const double hk = grid_[k + 1] - grid_[k];
+    const double s = (t - grid_[k]) / hk;
+    const double s2 = s * s, s3 = s2 * s;
+    const double h00 = 2 * s3 - 3 * s2 + 1, h10 = (s3 - 2 * s2 + s) * hk;
+    const double h01 = 3 * s2 - 2 * s3, h11 = (s3 - s2) * hk;
+    c = h00 * (c_.row(k) - g_.row(k)).transpose() + h10 * dcs_.row(k).transpose() +
+        h01 * (c_.row(k + 1) - g_.row(k + 1)).transpose() + h11 * dcs_.row(k + 1).transpose() +
+        (1 - s) * g_.row(k).transpose() + s * g_.row(k + 1).transpose();
+    ta = h00 * ta_.row(k).transpose() + h10 * dta_.row(k).transpose() +
+         h01 * ta_.row(k + 1).transpose() + h11 * dta_.row(k + 1).transpose();
+  }
+
+  // f(t, y) into out.
+  void rhs_at(double t, const Vec& y, Vec& out) {
+    forcing_at(t, fc_, fta_);
+    rhs(y, fc_, fta_);
+    out = f_;
+  }
+
+  // Bound of the forcing inside (t0, t0 + h) the stages may not see, over the tolerance:
+  // the deviation of x = c - Ta at the inner grid points from the quadratic through x at
+  // t0, t0 + h/2 and t0 + h, through |M^-1| (at y0) as in forcing_ratio.
+  double dopri5_forcing_ratio(double t0, double h, const Vec& y0, const Vec& y1) {
+    const double* end = grid_ + steps_;
+    Eigen::Index i = std::upper_bound(grid_, end, t0) - grid_;
+    if (i >= steps_ || !(grid_[i] < t0 + h)) return 0.0;  // no grid point inside
+    Vec x0(n_), xm(n_), x1(n_);
+    forcing_at(t0, fc_, fta_);
+    x0 = fc_ - fta_;
+    forcing_at(t0 + 0.5 * h, fc_, fta_);
+    xm = fc_ - fta_;
+    forcing_at(t0 + h, fc_, fta_);
+    x1 = fc_ - fta_;
+    w_.setZero();
+    for (; i < steps_ && grid_[i] < t0 + h; ++i) {
+      const double s = (grid_[i] - t0) / h;
+      // Lagrange quadratic through s = 0, 1/2, 1.
+      const Vec model = (2 * (s - 0.5) * (s - 1)) * x0 + (-4 * s * (s - 1)) * xm +
+                        (2 * s * (s - 0.5)) * x1;
+      const Vec dev = c_.row(i).transpose() - ta_.row(i).transpose() - model;
+      const double lo = std::max(grid_[i > 0 ? i - 1 : 0], t0);
+      const double hi = std::min(grid_[std::min(i + 1, steps_ - 1)], t0 + h);
+      w_ += (0.5 * (hi - lo)) * dev.cwiseAbs();
+    }
+    pinocchio::computeMinverse(model_, data_, config(y0.head(n_)));
+    minv_ = data_.Minv;
+    minv_.triangularView<Eigen::StrictlyLower>() =
+        minv_.transpose().triangularView<Eigen::StrictlyLower>();
+    const Vec dv = minv_.cwiseAbs() * w_;
+    double ratio = 0.0;
+    for (Eigen::Index j = 0; j < n_; ++j) {
+      auto scale = [&](Eigen::Index l) {
+        return atol_ + rtol_ * std::max(std::abs(y0[l]), std::abs(y1[l]));
+      };
+      ratio = std::max({ratio, h * dv[j] / scale(j), dv[j] / scale(n_ + j)});
+    }
+    return ratio;
+  }
+
+  // The whole trial with adaptive Dormand-Prince steps (not tied to the grid: at most
+  // max_stride mean grid intervals, at least that over 2**max_halvings); grid states by
+  // cubic Hermite interpolation between step ends (f at the end is the FSAL stage).
+  int run_dopri5(double* states) {
+    const Eigen::Index m = 2 * n_;
+    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> out(
+        states, steps_, m);
+    out.row(0) = y0_.transpose();
+    const double t_end = grid_[steps_ - 1];
+    const double mean = (t_end - grid_[0]) / double(steps_ - 1);
+    const double h_max = max_stride_ * mean;
+    const double h_min = std::ldexp(mean, -max_halvings_);
+    fc_.resize(n_);
+    fta_.resize(n_);
+    Vec stage[7];
+    for (auto& v : stage) v.resize(m);
+    Vec y = y0_, y1(m), ys(m), err(m), f0(m);
+    double t = grid_[0];
+    double h = std::min(mean, h_max);
+    rhs_at(t, y, f0);
+    Eigen::Index next = 1;  // the next grid point to write
+    while (next < steps_) {
+      bool last = false;
+      if (t + h >= t_end - 1e-12 * mean) {
+        h = t_end - t;
+        last = true;
+      }
+      stage[0] = f0;
+      for (int i = 1; i < 7; ++i) {
+        ys = y;
+        for (int j = 0; j < i; ++j) {
+          if (kDpA[i][j] != 0.0) ys += (h * kDpA[i][j]) * stage[j];
+        }
+        if (i == 6) y1 = ys;  // the order-5 solution (FSAL row)
+        rhs_at(last && i >= 5 ? t_end : t + kDpC[i] * h, ys, stage[i]);
+      }
+      err.setZero();
+      for (int i = 0; i < 7; ++i) {
+        if (kDpE[i] != 0.0) err += (h * kDpE[i]) * stage[i];
+      }
+      ++n_taken_;
+      double ratio = 0.0;
+      for (Eigen::Index i = 0; i < m; ++i) {
+        const double scale = atol_ + rtol_ * std::max(std::abs(y[i]), std::abs(y1[i]));
+        const double e = std::abs(err[i]) / scale;
+        if (std::isnan(e)) {
+          ratio = e;
+          break;
+        }
+        ratio = std::max(ratio, e);
+      }
+      if (!std::isnan(ratio) && h > mean) ratio += dopri5_forcing_ratio(t, h, y, y1);
+      if (!(ratio <= 1.0)) {
+        if (h <= h_min) {
+          failed_ = true;
+          fail_t0_ = t;
+          fail_h_ = h;
+          return kIntegrator;
+        }
+        h *= std::isnan(ratio) ? 0.25 : std::max(0.2, 0.9 * std::pow(ratio, -0.2));
+        h = std::max(h, 0.5 * h_min);
+        continue;
+      }
+      max_ratio_ = std::max(max_ratio_, ratio);
+      const double t1 = last ? t_end : t + h;
+      const Vec& f1 = stage[6];
+      for (; next < steps_ && (grid_[next] <= t1 || (last && next == steps_ - 1)); ++next) {
+        if (next == steps_ - 1 && last) {
+          out.row(next) = y1.transpose();
+        } else {
+          const double s = (grid_[next] - t) / h;
+          const double s2 = s * s, s3 = s2 * s;
+          out.row(next) = ((2 * s3 - 3 * s2 + 1) * y + (s3 - 2 * s2 + s) * h * f0 +
+                           (3 * s2 - 2 * s3) * y1 + (s3 - s2) * h * f1)
+                              .transpose();
+        }
+        if (!sane(next, out.row(next).transpose())) {
+          fail_index_ = next;
+          return kControl;
+        }
+      }
+      t = t1;
+      y = y1;
+      f0 = f1;
+      const double factor = ratio > 0.0 ? 0.9 * std::pow(ratio, -0.2) : 5.0;
+      h = std::min(h_max, h * std::min(5.0, std::max(0.2, factor)));
+    }
+    return kOk;
+  }
+
   Point midpoint(double time, Eigen::Index k, double fraction, int depth) {
     if (depth <= kTableDepths) {
       // From the table of this depth's midpoints in k's block, asked at first use.
@@ -440,6 +615,7 @@ class Trial {
   const double rtol_, atol_;
   const int max_halvings_;
   const int max_stride_;
+  const int method_;  // kRodas3 or kDopri5
   py::object midpoint_, midpoints_;
   struct Table {
     bool asked = false, ok = false;
@@ -452,7 +628,7 @@ class Trial {
   const Mat eye_;
   Mat winv_, rhs_, keff_, mk_, s_, top_, minv_;
   Eigen::PartialPivLU<Mat> lu_;
-  Vec f_, u0_, dc_, w_, f0_, ft_, r_, k1_, k2_, k3_, k4_, y3_, y4_;
+  Vec f_, u0_, dc_, w_, f0_, ft_, r_, k1_, k2_, k3_, k4_, y3_, y4_, fc_, fta_;
   long n_taken_ = 0;
   double max_ratio_ = 0.0;
   long fail_index_ = -1;
@@ -471,12 +647,13 @@ class Kernel {
   py::tuple run(const CArray& grid, const CArray& c, const CArray& ta, const CArray& dta,
                 const CArray& dc0, const CArray& dcs, const CArray& g, const CArray& qd,
                 const CArray& k, const CArray& limit, const CArray& y0, double rtol,
-                double atol, int max_halvings, int max_stride, py::object midpoint,
-                py::object midpoints) const {
+                double atol, int max_halvings, int max_stride, int method,
+                py::object midpoint, py::object midpoints) const {
     const py::ssize_t n = grid.size();
     if (grid.ndim() != 1 || n < 2) throw py::value_error("grid must be 1-D with >= 2 times");
+    if (method != kRodas3 && method != kDopri5) throw py::value_error("unknown method");
     Trial trial(model_, grid, c, ta, dta, dc0, dcs, g, qd, k, limit, y0, rtol, atol,
-                max_halvings, max_stride, std::move(midpoint), std::move(midpoints));
+                max_halvings, max_stride, method, std::move(midpoint), std::move(midpoints));
     CArray states({n, static_cast<py::ssize_t>(2 * model_.nv)});
     double* out = states.mutable_data();
     int status;
@@ -503,12 +680,14 @@ PYBIND11_MODULE(_rodas3, m) {
       .def("run", &Kernel::run, py::arg("grid"), py::arg("c"), py::arg("ta"), py::arg("dta"),
            py::arg("dc0"), py::arg("dcs"), py::arg("g"), py::arg("qd"), py::arg("k"),
            py::arg("limit"), py::arg("y0"), py::arg("rtol"), py::arg("atol"),
-           py::arg("max_halvings"), py::arg("max_stride"), py::arg("midpoint"),
-           py::arg("midpoints"));
+           py::arg("max_halvings"), py::arg("max_stride"), py::arg("method"),
+           py::arg("midpoint"), py::arg("midpoints"));
   // The Pinocchio the module was compiled against; pd_ilc.simulate refuses to use the
   // module with another one (the libraries are shared with the Python package at run time).
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   m.attr("STATUS_OK") = static_cast<int>(kOk);
   m.attr("STATUS_CONTROL") = static_cast<int>(kControl);
   m.attr("STATUS_INTEGRATOR") = static_cast<int>(kIntegrator);
+  m.attr("METHOD_RODAS3") = static_cast<int>(kRodas3);
+  m.attr("METHOD_DOPRI5") = static_cast<int>(kDopri5);
 }
