@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
                 settings_list.append((label, pd_ilc.Rodas3(rtol=rtol, atol=atol, max_stride=32)))
             for rtol, atol in DOPRI:
                 label = f"dopri5, rtol {rtol:g}"
-                settings_list.append((label, pd_ilc.simulate.Dopri5(rtol=rtol, atol=atol)))
+                settings_list.append((label, pd_ilc.Dopri5(rtol=rtol, atol=atol)))
         for label, settings in settings_list:
             res = trial(settings)
             seconds = median_time(lambda: trial(settings), args.repeats)

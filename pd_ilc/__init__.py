@@ -38,7 +38,7 @@ from .laws import (
 )
 from .linearize import Linearization
 from .robot import RobotModel, load_robot
-from .simulate import Rodas3, TrialResult, simulate_trial, time_grid
+from .simulate import Dopri5, Rodas3, TrialResult, simulate_trial, time_grid
 from .trajectory import AnalyticTrajectory, SumOfSines, Trajectory, paper_trajectory, sample
 
 __all__ = [
@@ -50,6 +50,7 @@ __all__ = [
     "DTypeILCLaw",
     "Disturbance",
     "DivergenceError",
+    "Dopri5",
     "Experiment",
     "FeedbackOnlyLaw",
     "FixedPDLaw",

@@ -26,7 +26,9 @@ is optional)::
     dt = 0.001                          # [s]
     rtol = 1e-6                         # integrator tolerances
     atol = 1e-8
-    max_stride = 1                      # grid intervals one step may span (> 1: C++ only)
+    method = "rodas3"                   # or "dopri5" (explicit, C++ only: low gains)
+    max_stride = 1                      # grid intervals one step may span (> 1: C++ only;
+                                        # dopri5's default 32)
     seed = 0                            # for random disturbances and noise
     limits = "error"                    # desired trajectory vs URDF limits: error|warn|ignore
     torque_limit = "urdf"               # or a vector [N m]; default none
@@ -80,7 +82,7 @@ from .laws import FixedPDLaw, LearningLaw, SwitchedPDLaw, doubling_schedule, pap
 from .limits import check_trajectory_limits, effort_torque_limit
 from .noise import GaussianNoise
 from .robot import RobotModel, load_robot
-from .simulate import Rodas3, time_grid
+from .simulate import Dopri5, Rodas3, time_grid
 from .store import check_case_name
 from .trajectory import (
     SplineTrajectory,
@@ -134,6 +136,7 @@ _RUN_KEYS = {
     "dt": _NUMBER,
     "rtol": _NUMBER,
     "atol": _NUMBER,
+    "method": (str,),
     "max_stride": (int,),
     "seed": (int,),
     "limits": (str,),
@@ -399,10 +402,15 @@ def load_experiment(path: str | Path) -> Experiment:
         )
     try:
         t = time_grid(duration, dt)
-        integrator = Rodas3(
+        method = str(run.get("method", "rodas3"))
+        if method not in ("rodas3", "dopri5"):
+            raise ConfigError(
+                f"must be 'rodas3' or 'dopri5', got {method!r}", name="method", value=method
+            )
+        integrator = (Rodas3 if method == "rodas3" else Dopri5)(
             rtol=float(run.get("rtol", 1e-6)),
             atol=float(run.get("atol", 1e-8)),
-            max_stride=int(run.get("max_stride", 1)),
+            max_stride=int(run.get("max_stride", 1 if method == "rodas3" else 32)),
         )
     except ConfigError as exc:
         raise reader.error(("run",), exc.name or "dt", str(exc), exc.value) from exc

@@ -29,7 +29,7 @@ from pd_ilc.laws import FixedPDLaw, SwitchedPDLaw
 from pd_ilc.limits import LimitWarning, check_trajectory_limits
 from pd_ilc.noise import GaussianNoise
 from pd_ilc.robot import bundled_urdf_path, load_robot
-from pd_ilc.simulate import Rodas3, simulate_trial, time_grid
+from pd_ilc.simulate import Dopri5, Rodas3, simulate_trial, time_grid
 from pd_ilc.trajectory import (
     AnalyticTrajectory,
     SplineTrajectory,
@@ -439,6 +439,25 @@ def test_nan_settings():
         GaussianNoise(q_std="0.1", dq_std=0.0)  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match=r"disturbance amplitude must be finite, got 'big'"):
         PaperDisturbance(amplitude="big")  # type: ignore[arg-type]
+
+
+def test_integrator_settings(tmp_path):
+    with pytest.raises(
+        ConfigError, match=r"max_stride must be an integer in \[1, 100000\], got 0"
+    ):
+        Rodas3(max_stride=0)
+    with pytest.raises(ConfigError, match=r"max_stride = 8 needs the C\+\+ kernel"):
+        Rodas3(max_stride=8, backend="python")
+    with pytest.raises(ConfigError, match=r"Dopri5 runs in the C\+\+ kernel only"):
+        Dopri5(backend="python")
+    path = tmp_path / "e.toml"
+    path.write_text(
+        'name = "e"\n[robot]\nsource = "paper"\n[trajectory]\ntype = "paper"\n'
+        '[run]\ntrials = 1\nduration = 0.1\nmethod = "euler"\n',
+        encoding="utf-8",
+    )
+    with pytest.raises(ConfigError, match=r"line 9: 'run\.method': must be 'rodas3' or 'dopri5'"):
+        load_experiment(path)
 
 
 def test_nan_in_file(tmp_path):

@@ -108,6 +108,7 @@ def test_bundled_paper_experiment_is_the_paper_case(paper_result):
             "leaves the experiment's folder",
         ),
         (("seed = 4", "seed = 4\nmax_stride = 0"), ConfigError, r"'run\.max_stride'"),
+        (("seed = 4", 'seed = 4\nmethod = "rk4"'), ConfigError, r"'run\.method'.*dopri5"),
     ],
 )
 def test_bad_files_name_the_key_and_line(tmp_path, change, error, message):
@@ -121,6 +122,11 @@ def test_long_steps_from_the_file(tmp_path):
     exp = load_experiment(_write(tmp_path, SMALL.replace("seed = 4", "seed = 4\nmax_stride = 16")))
     assert exp.integrator.max_stride == 16
     assert load_experiment(_write(tmp_path, SMALL)).integrator.max_stride == 1
+    explicit = load_experiment(
+        _write(tmp_path, SMALL.replace("seed = 4", 'seed = 4\nmethod = "dopri5"'))
+    )
+    assert explicit.integrator.describe()["method"] == "dopri5"
+    assert explicit.integrator.max_stride == 32
 
 
 def test_missing_robot_and_invalid_toml(tmp_path, capsys):

@@ -132,7 +132,6 @@ class Trial {
     top_.resize(n_, m);
     lu_ = Eigen::PartialPivLU<Mat>(n_);
     minv_.resize(n_, n_);
-    // Here, with the GIL held: an empty CArray is a Python object.
     for (auto& tables : tables_) tables.resize((steps_ - 2) / kBlock + 1);
     for (Vec* x : {&u0_, &dc_, &w_}) x->resize(n_);
     for (Vec* x : {&f0_, &ft_, &r_, &k1_, &k2_, &k3_, &k4_, &y3_, &y4_}) x->resize(m);
@@ -410,29 +409,29 @@ class Trial {
     const double* end = grid_ + steps_;
     Eigen::Index i = std::upper_bound(grid_, end, t0) - grid_;
     if (i >= steps_ || !(grid_[i] < t0 + h)) return 0.0;  // no grid point inside
-    Vec x0(n_), xm(n_), x1(n_);
     forcing_at(t0, fc_, fta_);
-    x0 = fc_ - fta_;
+    x0_ = fc_ - fta_;
     forcing_at(t0 + 0.5 * h, fc_, fta_);
-    xm = fc_ - fta_;
+    xm_ = fc_ - fta_;
     forcing_at(t0 + h, fc_, fta_);
-    x1 = fc_ - fta_;
+    x1_ = fc_ - fta_;
     w_.setZero();
     for (; i < steps_ && grid_[i] < t0 + h; ++i) {
       const double s = (grid_[i] - t0) / h;
-      // Lagrange quadratic through s = 0, 1/2, 1.
-      const Vec model = (2 * (s - 0.5) * (s - 1)) * x0 + (-4 * s * (s - 1)) * xm +
-                        (2 * s * (s - 0.5)) * x1;
-      const Vec dev = c_.row(i).transpose() - ta_.row(i).transpose() - model;
+      // deviation from the Lagrange quadratic through s = 0, 1/2, 1
+      dev_ = c_.row(i).transpose() - ta_.row(i).transpose() -
+             (2 * (s - 0.5) * (s - 1)) * x0_ + (4 * s * (s - 1)) * xm_ -
+             (2 * s * (s - 0.5)) * x1_;
       const double lo = std::max(grid_[i > 0 ? i - 1 : 0], t0);
       const double hi = std::min(grid_[std::min(i + 1, steps_ - 1)], t0 + h);
-      w_ += (0.5 * (hi - lo)) * dev.cwiseAbs();
+      w_ += (0.5 * (hi - lo)) * dev_.cwiseAbs();
     }
     pinocchio::computeMinverse(model_, data_, config(y0.head(n_)));
     minv_ = data_.Minv;
     minv_.triangularView<Eigen::StrictlyLower>() =
         minv_.transpose().triangularView<Eigen::StrictlyLower>();
-    const Vec dv = minv_.cwiseAbs() * w_;
+    dev_.noalias() = minv_.cwiseAbs() * w_;
+    const Vec& dv = dev_;
     double ratio = 0.0;
     for (Eigen::Index j = 0; j < n_; ++j) {
       auto scale = [&](Eigen::Index l) {
@@ -455,8 +454,7 @@ class Trial {
     const double mean = (t_end - grid_[0]) / double(steps_ - 1);
     const double h_max = max_stride_ * mean;
     const double h_min = std::ldexp(mean, -max_halvings_);
-    fc_.resize(n_);
-    fta_.resize(n_);
+    for (Vec* x : {&fc_, &fta_, &x0_, &xm_, &x1_, &dev_}) x->resize(n_);
     Vec stage[7];
     for (auto& v : stage) v.resize(m);
     Vec y = y0_, y1(m), ys(m), err(m), f0(m);
@@ -547,7 +545,7 @@ class Trial {
         if (!parts.is_none()) {
           py::tuple tuple = parts;
           for (int i = 0; i < 4; ++i) {
-            table.part[i] = py::cast<CArray>(tuple[i]);
+            table.part.push_back(py::cast<CArray>(tuple[i]));
             if (table.part[i].size() != (stop - start) * m * n_) {
               throw py::value_error("the midpoint table has the wrong size");
             }
@@ -619,7 +617,9 @@ class Trial {
   py::object midpoint_, midpoints_;
   struct Table {
     bool asked = false, ok = false;
-    CArray part[4];  // c, dc, ta, dta: (intervals in the block, 2**(depth-1), nv)
+    // c, dc, ta, dta: (intervals in the block, 2**(depth-1), nv); empty until asked (an
+    // empty vector holds no Python object, so the tables cost nothing where no halving is)
+    std::vector<CArray> part;
   };
   std::vector<Table> tables_[kTableDepths];  // per depth, per block of kBlock intervals
   const bool identity_;
@@ -628,7 +628,8 @@ class Trial {
   const Mat eye_;
   Mat winv_, rhs_, keff_, mk_, s_, top_, minv_;
   Eigen::PartialPivLU<Mat> lu_;
-  Vec f_, u0_, dc_, w_, f0_, ft_, r_, k1_, k2_, k3_, k4_, y3_, y4_, fc_, fta_;
+  Vec f_, u0_, dc_, w_, f0_, ft_, r_, k1_, k2_, k3_, k4_, y3_, y4_;
+  Vec fc_, fta_, x0_, xm_, x1_, dev_;  // Dopri5 forcing and its bound
   long n_taken_ = 0;
   double max_ratio_ = 0.0;
   long fail_index_ = -1;
