@@ -9,8 +9,9 @@ grid, all in this process, medians over ``--repeats``:
 - the plain Python RK4 loop over ``pin.aba`` at dt = 1 ms (the issue's baseline), and its
   state error against a converged reference (RODAS3 at rtol 1e-11);
 - pd-ilc's default trial (C++ kernel, steps on the grid, rtol 1e-6) and the NumPy one;
-- pd-ilc with long steps (``Rodas3(max_stride=32)``) over a ladder of tolerances, each with
-  its error against the same reference.
+- pd-ilc with long steps (``Rodas3(max_stride=32)``) and with the explicit
+  ``Dopri5`` (both in C++), each over a ladder of tolerances, with its error against the
+  same reference.
 
 Two accuracy criteria pick the fastest pd-ilc setting: "as accurate as RK4" (its error at
 most RK4's) and "within its tolerance" (its error at most its own rtol; the states are of

@@ -24,7 +24,9 @@ Two implementations of the grid-aligned step loop exist: the NumPy one here (it 
 batches together, see :mod:`pd_ilc.batch`) and a C++ one (the private extension
 ``pd_ilc._rodas3`` on Pinocchio's C++ API, built at install time; it alone does
 ``max_stride > 1``). ``Rodas3(backend=...)`` chooses; both agree to rounding (far below the
-tolerance), and ``describe()`` says which ran.
+tolerance), and ``describe()`` says which ran. The kernel also runs :class:`Dopri5`, an
+explicit Dormand-Prince 5(4) for non-stiff loops (low gains), where order 5 beats RODAS3's
+order 3 at tight tolerances.
 """
 
 from __future__ import annotations
@@ -205,7 +207,8 @@ class Dopri5(Rodas3):
     grid states from cubic Hermite interpolation between step ends, and, as for RODAS3's
     long steps, the feedforward a step may not see is bounded and charged to the error
     estimate. At high gains (stiff loops) the steps shrink to stay stable: use
-    :class:`Rodas3` there.
+    :class:`Rodas3` there. (A subclass of :class:`Rodas3` only so that it is accepted
+    wherever integrator settings are.)
 
     Attributes:
         rtol: relative tolerance on the local error of each step.
