@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import csv
 import io
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +29,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ._validation import FloatArray, as_gain_matrix, frozen
+from .batch import Experiment, run_ilc_batch
 from .disturbance import Disturbance, NoDisturbance, RandomDisturbance, SumDisturbance, for_trial
 from .engine import run_ilc
 from .errors import ConfigError, DivergenceError
@@ -682,6 +685,44 @@ def _outcome(
     )
 
 
+def _run_scenario_batch(
+    case: Case,
+    laws: Sequence[LearningLaw],
+    scenario: Scenario,
+    options: dict[str, Any],
+    common: dict[str, Any],
+    collect: Callable[..., None],
+) -> list[History] | None:
+    """Every law of one scenario as one batch, or None where a batch cannot be used.
+
+    The batch is :func:`~pd_ilc.batch.run_ilc_batch` on two threads; None for a scenario
+    with its own plant (a batch has one robot) or when a member diverged.
+    """
+    if options["plant"] is not None:
+        return None
+    try:
+        return run_ilc_batch(
+            case.robot,
+            case.trajectory,
+            [
+                Experiment(
+                    law=law,
+                    name=f"{law.name} / {scenario.name}",
+                    progress=partial(collect, law=law.name),
+                )
+                for law in laws
+            ],
+            disturbance=options["disturbance"],
+            initial_state=options["initial_state"],
+            measurement_noise=options["measurement_noise"],
+            integrator=options["integrator"],
+            num_threads=min(2, os.cpu_count() or 1),
+            **common,
+        )
+    except DivergenceError:
+        return None
+
+
 def compare(
     case: Case,
     laws: Sequence[LearningLaw | str],
@@ -736,21 +777,45 @@ def compare(
     outcomes: dict[tuple[str, str], RunOutcome] = {}
     for scenario in chosen:
         options = scenario.run_options(run_case)
+        records: dict[str, list[TrialRecord]] = {law.name: [] for law in built}
+        reported = dict.fromkeys(records, 0)  # trials already passed to `progress`
+
+        def collect(
+            j: int,
+            n: int,
+            record: TrialRecord,
+            s: str = scenario.name,
+            records: dict[str, list[TrialRecord]] = records,
+            reported: dict[str, int] = reported,
+            *,
+            law: str,
+        ) -> None:
+            records[law].append(record)
+            if progress is not None and j >= reported[law]:
+                reported[law] = j + 1
+                progress(s, law, j, n, record)
+
+        common: dict[str, Any] = {
+            "n_trials": run_case.n_trials,
+            "duration": run_case.duration,
+            "dt": run_case.dt,
+        }
+        histories = _run_scenario_batch(run_case, built, scenario, options, common, collect)
+        if histories is not None:
+            for law, done in zip(built, histories, strict=True):
+                outcomes[(scenario.name, law.name)] = _outcome(
+                    scenario.name,
+                    law.name,
+                    records[law.name],
+                    run_case.n_trials,
+                    done if keep_histories else None,
+                    None,
+                )
+            continue
+        # One by one (a plant scenario, or a member diverged: each run gets its own
+        # outcome; the runs repeat the batch's trials bit for bit, not reported again).
         for law in built:
-            records: list[TrialRecord] = []
-
-            def collect(
-                j: int,
-                n: int,
-                record: TrialRecord,
-                records: list[TrialRecord] = records,
-                s: str = scenario.name,
-                name: str = law.name,
-            ) -> None:
-                records.append(record)
-                if progress is not None:
-                    progress(s, name, j, n, record)
-
+            records[law.name] = []
             history: History | None = None
             error: DivergenceError | None = None
             try:
@@ -758,11 +823,9 @@ def compare(
                     run_case.robot,
                     run_case.trajectory,
                     law,
-                    n_trials=run_case.n_trials,
-                    duration=run_case.duration,
-                    dt=run_case.dt,
                     name=f"{law.name} / {scenario.name}",
-                    progress=collect,
+                    progress=partial(collect, law=law.name),
+                    **common,
                     **options,
                 )
             except DivergenceError as exc:
@@ -770,7 +833,7 @@ def compare(
             outcomes[(scenario.name, law.name)] = _outcome(
                 scenario.name,
                 law.name,
-                records,
+                records[law.name],
                 run_case.n_trials,
                 history if keep_histories else None,
                 error,

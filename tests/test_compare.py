@@ -48,6 +48,31 @@ def test_table1_ordering_matches_the_paper(table1_run):
             assert PAPER_TABLE1[law][key] / 2 < table[law][key] < 2 * PAPER_TABLE1[law][key]
 
 
+def test_a_scenario_batch_equals_its_laws_run_one_by_one(case):
+    """compare steps the laws of a scenario as one batch: the same histories as run_ilc."""
+    short = replace(case, n_trials=2, duration=0.3)
+    scenarios = standard_scenarios(short, ["initial-error", "measurement-noise"])
+    res = compare(short, ["fixed", "switched", "p-type"], scenarios)
+    for scenario in scenarios:
+        options = scenario.run_options(short)
+        for name in ("fixed", "switched", "p-type"):
+            alone = pd_ilc.run_ilc(
+                short.robot,
+                short.trajectory,
+                make_law(name, short),
+                n_trials=2,
+                duration=0.3,
+                dt=short.dt,
+                name=f"{name} / {scenario.name}",
+                **options,
+            )
+            batched = res.outcome(scenario.name, name).history
+            assert batched is not None and batched.metadata == alone.metadata
+            for a, b in zip(batched.trials, alone.trials, strict=True):
+                np.testing.assert_array_equal(a.result.q, b.result.q)
+                np.testing.assert_array_equal(a.result.torque, b.result.torque)
+
+
 def test_table1_equals_a_direct_run(case, table1_run):
     h = pd_ilc.run_ilc(
         case.robot,
@@ -153,12 +178,19 @@ class _Blowup:
 
 
 def test_divergence_is_a_result_not_a_crash(case):
+    seen: list[tuple[str, str, int]] = []
     res = compare(
         case,
         [_Blowup(), "pd-feedback"],
         [Scenario("repeatable", "test")],
         n_trials=3,
         duration=0.2,
+        progress=lambda s, law, j, n, record: seen.append((s, law, j)),
+    )
+    # The scenario's batch stopped at the divergence and its laws ran again one by one:
+    # each trial is reported once.
+    assert sorted(seen) == sorted(
+        [("repeatable", "blowup", 0)] + [("repeatable", "pd-feedback", j) for j in range(3)]
     )
     o = res.outcome("repeatable", "blowup")
     assert o.diverged and o.diverged_trial == 1 and o.history is None
