@@ -38,7 +38,7 @@ from .laws import (
 )
 from .linearize import Linearization
 from .robot import RobotModel, load_robot
-from .simulate import Dopri5, Rodas3, TrialResult, simulate_trial, time_grid
+from .simulate import Dopri5, Integrator, Rodas3, TrialResult, simulate_trial, time_grid
 from .trajectory import AnalyticTrajectory, SumOfSines, Trajectory, paper_trajectory, sample
 
 __all__ = [
@@ -56,6 +56,7 @@ __all__ = [
     "FixedPDLaw",
     "History",
     "HistoryFormatError",
+    "Integrator",
     "LearningLaw",
     "Linearization",
     "NoDisturbance",

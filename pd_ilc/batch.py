@@ -31,6 +31,7 @@ from .laws import LearningLaw
 from .noise import MeasurementNoise
 from .robot import RobotModel
 from .simulate import (
+    Integrator,
     Rodas3,
     TrialResult,
     check_grid,
@@ -80,7 +81,7 @@ def simulate_batch(
     specs: Sequence[TrialSpec],
     *,
     t: ArrayLike,
-    integrator: Rodas3 | None = None,
+    integrator: Integrator | None = None,
     num_threads: int = 1,
 ) -> list[TrialResult]:
     """Simulate B independent trials of one robot on one grid, stepped together.
@@ -171,7 +172,7 @@ def run_ilc_batch(
     dt: float = 1e-3,
     disturbance: Disturbance | None = None,
     initial_state: tuple[Any, Any] | None = None,
-    integrator: Rodas3 | None = None,
+    integrator: Integrator | None = None,
     measurement_noise: MeasurementNoise | None = None,
     torque_limit: Any = None,
     num_threads: int = 1,

@@ -47,7 +47,7 @@ from .laws import (
 )
 from .noise import GaussianNoise, MeasurementNoise
 from .robot import RobotModel
-from .simulate import Rodas3
+from .simulate import Integrator, Rodas3
 from .trajectory import Trajectory, sample
 
 #: Progress callback of :func:`compare`: (scenario, law, trial, n_trials, record).
@@ -86,7 +86,7 @@ class Case:
     duration: float = 5.0
     dt: float = 1e-3
     schedule: Schedule | Sequence[float] = field(default=paper_schedule)
-    integrator: Rodas3 | None = None
+    integrator: Integrator | None = None
 
     def __post_init__(self) -> None:
         nv = self.robot.nv
@@ -307,7 +307,7 @@ class Scenario:
     initial_state: tuple[Any, Any] | None = None
     plant: RobotModel | Callable[[int], RobotModel] | None = None
     measurement_noise: MeasurementNoise | None = None
-    integrator: Rodas3 | None = None
+    integrator: Integrator | None = None
 
     def run_options(self, case: Case) -> dict[str, Any]:
         """Keyword arguments of :func:`~pd_ilc.engine.run_ilc` for this scenario."""
@@ -344,7 +344,7 @@ def standard_scenarios(
     noise_q_std: float = 1e-3,
     noise_dq_std: float = 1e-2,
     payload_fraction: float = 0.4,
-    noise_integrator: Rodas3 | None = None,
+    noise_integrator: Integrator | None = None,
 ) -> tuple[Scenario, ...]:
     """The robustness study's scenarios for ``case``.
 

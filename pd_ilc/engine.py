@@ -15,7 +15,7 @@ from .history import History, TrialRecord, package_version
 from .laws import LearningLaw
 from .noise import MeasurementNoise
 from .robot import RobotModel
-from .simulate import Rodas3, TrialResult, simulate_trial, time_grid
+from .simulate import Integrator, Rodas3, TrialResult, simulate_trial, time_grid
 from .trajectory import Trajectory, sample
 
 #: Called after each trial with (trial index, number of trials, the record).
@@ -34,7 +34,7 @@ def run_ilc(
     dt: float = 1e-3,
     disturbance: Disturbance | None = None,
     initial_state: tuple[Any, Any] | None = None,
-    integrator: Rodas3 | None = None,
+    integrator: Integrator | None = None,
     name: str | None = None,
     progress: ProgressCallback | None = None,
     plant: PlantSchedule | None = None,

@@ -82,7 +82,7 @@ from .laws import FixedPDLaw, LearningLaw, SwitchedPDLaw, doubling_schedule, pap
 from .limits import check_trajectory_limits, effort_torque_limit
 from .noise import GaussianNoise
 from .robot import RobotModel, load_robot
-from .simulate import Dopri5, Rodas3, time_grid
+from .simulate import Dopri5, Integrator, Rodas3, time_grid
 from .store import check_case_name
 from .trajectory import (
     SplineTrajectory,
@@ -304,7 +304,7 @@ class Experiment:
     n_trials: int = 6
     duration: float = 5.0
     dt: float = 1e-3
-    integrator: Rodas3 = field(default_factory=Rodas3)
+    integrator: Integrator = field(default_factory=Rodas3)
     disturbance: Disturbance | None = None
     measurement_noise: GaussianNoise | None = None
     plant: Any = None

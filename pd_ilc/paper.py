@@ -19,7 +19,7 @@ from .errors import ConfigError
 from .history import History
 from .laws import FixedPDLaw, SwitchedPDLaw, paper_schedule
 from .robot import RobotModel, load_robot
-from .simulate import Rodas3
+from .simulate import Integrator
 from .trajectory import SumOfSines, paper_trajectory
 
 #: The paper's Table 1 (max |e| and |e'| of trial j = 1, read from the printed table).
@@ -119,7 +119,7 @@ class PaperResult:
 def run_paper(
     case: PaperCase | None = None,
     *,
-    integrator: Rodas3 | None = None,
+    integrator: Integrator | None = None,
     progress: ProgressCallback | None = None,
     progress_fixed: ProgressCallback | None = None,
 ) -> PaperResult:

@@ -98,25 +98,10 @@ def native_available() -> bool:
 
 
 @dataclass(frozen=True)
-class Rodas3:
-    """Integrator settings for :func:`simulate_trial`.
+class Integrator:
+    """Integrator settings: the base of :class:`Rodas3` (the default) and :class:`Dopri5`.
 
-    Attributes:
-        rtol: relative tolerance on the local error of each grid interval.
-        atol: absolute tolerance [rad, rad/s] on the same.
-        max_halvings: how many times one grid interval may be halved (2**max_halvings
-            sub-steps at most) before the trial is declared an integrator failure.
-        backend: who steps the trials: ``"native"`` (the C++ kernel, one trial after
-            another or on ``num_threads`` threads for a batch), ``"python"`` (NumPy; a
-            batch is stepped together, one batched ABA call per stage), or ``"auto"``
-            (native when the extension imports, else python).
-        max_stride: how many grid intervals one step may span (1: every step ends on the
-            next grid point, as the NumPy stepper does). Above 1 the C++ kernel chooses each
-            step from the error estimate, interpolates the grid points inside a step (cubic
-            Hermite) and adds to the estimate a bound of the feedforward it does not see
-            there, so a rough feedforward keeps the steps on the grid. Fewer steps at a loose
-            tolerance: the fast setting for long smooth trials (e.g. ``rtol=1e-4,
-            atol=1e-6, max_stride=16``). Needs the C++ kernel.
+    The fields are documented with each.
     """
 
     rtol: float = 1e-6
@@ -172,7 +157,7 @@ class Rodas3:
     @property
     def name(self) -> str:
         """Method name, for provenance."""
-        return "rodas3"
+        raise NotImplementedError
 
     def resolved_backend(self, batch_size: int = 1) -> str:
         """``"native"`` or ``"python"``: what steps a batch of ``batch_size`` trials."""
@@ -196,7 +181,35 @@ class Rodas3:
 
 
 @dataclass(frozen=True)
-class Dopri5(Rodas3):
+class Rodas3(Integrator):
+    """RODAS3 settings for :func:`simulate_trial` (the default integrator).
+
+    Attributes:
+        rtol: relative tolerance on the local error of each grid interval.
+        atol: absolute tolerance [rad, rad/s] on the same.
+        max_halvings: how many times one grid interval may be halved (2**max_halvings
+            sub-steps at most) before the trial is declared an integrator failure.
+        backend: who steps the trials: ``"native"`` (the C++ kernel, one trial after
+            another or on ``num_threads`` threads for a batch), ``"python"`` (NumPy; a
+            batch is stepped together, one batched ABA call per stage), or ``"auto"``
+            (native when the extension imports, else python).
+        max_stride: how many grid intervals one step may span (1: every step ends on the
+            next grid point, as the NumPy stepper does). Above 1 the C++ kernel chooses each
+            step from the error estimate, interpolates the grid points inside a step (cubic
+            Hermite) and adds to the estimate a bound of the feedforward it does not see
+            there, so a rough feedforward keeps the steps on the grid. Fewer steps at a loose
+            tolerance: the fast setting for long smooth trials (e.g. ``rtol=1e-4,
+            atol=1e-6, max_stride=16``). Needs the C++ kernel.
+    """
+
+    @property
+    def name(self) -> str:
+        """Method name, for provenance."""
+        return "rodas3"
+
+
+@dataclass(frozen=True)
+class Dopri5(Integrator):
     """Explicit Dormand-Prince 5(4) settings for :func:`simulate_trial` (C++ kernel only).
 
     For non-stiff closed loops (low gains), where an explicit method of order 5 reaches a
@@ -207,8 +220,7 @@ class Dopri5(Rodas3):
     grid states from cubic Hermite interpolation between step ends, and, as for RODAS3's
     long steps, the feedforward a step may not see is bounded and charged to the error
     estimate. At high gains (stiff loops) the steps shrink to stay stable: use
-    :class:`Rodas3` there. (A subclass of :class:`Rodas3` only so that it is accepted
-    wherever integrator settings are.)
+    :class:`Rodas3` there.
 
     Attributes:
         rtol: relative tolerance on the local error of each step.
@@ -436,7 +448,7 @@ def simulate_trial(
     feedforward: ArrayLike | None = None,
     disturbance: Disturbance | None = None,
     initial_state: tuple[ArrayLike, ArrayLike] | None = None,
-    integrator: Rodas3 | None = None,
+    integrator: Integrator | None = None,
     torque_limit: ArrayLike | None = None,
     measurement_noise: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> TrialResult:
@@ -596,7 +608,7 @@ def run_prepared(
     robot: RobotModel,
     grid: FloatArray,
     trials: list[PreparedTrial],
-    integrator: Rodas3 | None = None,
+    integrator: Integrator | None = None,
     num_threads: int = 1,
 ) -> list[TrialResult | DivergenceError]:
     """Step B prepared trials of one robot; one result or error per trial.
@@ -618,6 +630,7 @@ def run_prepared(
     nv = robot.nv
     n = grid.size
     b = len(trials)
+    assert isinstance(settings, Rodas3)  # the NumPy stepper is RODAS3 (Dopri5 is native)
     stepper = _Stepper(robot, trials, settings, num_threads)
     states = np.empty((n, b, 2 * nv))
     states[0] = np.stack([tr.y0 for tr in trials])
@@ -690,7 +703,7 @@ def _control_error(time: float, err: FloatArray, vel: FloatArray) -> DivergenceE
     )
 
 
-def _integrator_error(settings: Rodas3, t0: float, h: float) -> DivergenceError:
+def _integrator_error(settings: Integrator, t0: float, h: float) -> DivergenceError:
     """The integrator could not meet its tolerance on [t0, t0 + h] at the deepest halving."""
     return DivergenceError(
         f"the integrator cannot meet rtol = {settings.rtol:g}, atol = {settings.atol:g} at "
@@ -748,7 +761,7 @@ def _kernel(robot: RobotModel) -> Any:
 
 
 def _run_native(
-    robot: RobotModel, grid: FloatArray, tr: PreparedTrial, settings: Rodas3
+    robot: RobotModel, grid: FloatArray, tr: PreparedTrial, settings: Integrator
 ) -> TrialResult | DivergenceError:
     """One prepared trial stepped by the C++ kernel (the arithmetic of :class:`_Stepper`)."""
     module = _native_import()[0]

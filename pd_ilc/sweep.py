@@ -827,7 +827,7 @@ def _prepare(sweep: Sweep, point: Point) -> _Prepared:
         # steps (max_stride > 1) or Dopri5 ask for the C++ kernel (whose results do not
         # depend on batching either).
         integrator=dataclasses.replace(exp.integrator, backend="python")
-        if type(exp.integrator) is Rodas3
+        if isinstance(exp.integrator, Rodas3)
         and exp.integrator.backend == "auto"
         and exp.integrator.max_stride == 1
         else exp.integrator,

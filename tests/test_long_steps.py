@@ -35,7 +35,7 @@ def long_rodas3(rtol: float) -> pd_ilc.Rodas3:
     return pd_ilc.Rodas3(rtol=rtol, atol=rtol * 1e-2, max_stride=32)
 
 
-def dopri5(rtol: float) -> pd_ilc.Rodas3:
+def dopri5(rtol: float) -> pd_ilc.Dopri5:
     return simulate.Dopri5(rtol=rtol, atol=rtol * 1e-2)
 
 
@@ -225,3 +225,10 @@ def test_dopri5_settings():
         "max_stride": 32,
         "backend": "native",
     }
+
+
+def test_both_methods_are_integrators_of_their_own_kind():
+    """Dopri5 is not a Rodas3 (code that needs RODAS3, like the NumPy stepper, can tell)."""
+    assert isinstance(simulate.Dopri5(), pd_ilc.Integrator)
+    assert isinstance(pd_ilc.Rodas3(), pd_ilc.Integrator)
+    assert not isinstance(simulate.Dopri5(), pd_ilc.Rodas3)
