@@ -234,21 +234,25 @@ def test_a_kernel_built_for_another_pinocchio_is_refused():
     assert "built against Pinocchio unknown" in simulate._native_mismatch(object(), "4.1.0")
 
 
-@pytest.mark.parametrize("depth", [1, 2, 3])
-def test_midpoint_tables_equal_the_points_the_halving_asks(paper_robot, depth):
-    """The tables the kernel reads hold exactly the forcing _Forcing.at gives at the times
-    and fractions the halving recursion forms (t0 + h/2 of each sub-interval, in order)."""
-    t = pd_ilc.time_grid(0.01, 1e-3)
-    prepared = simulate.prepare_trial(
-        paper_robot,
+def _halving_forcing(robot, t):
+    """The forcing of a trial with unequal gains, a disturbance and a fast feedforward."""
+    return simulate.prepare_trial(
+        robot,
         TRAJ,
         t,
         kp=[210.0, 300.0],
         kd=250.0,
         disturbance=DIST,
         feedforward=np.outer(np.sin(40 * t), [1.0, -2.0]),
-    )
-    forcing = prepared.forcing
+    ).forcing
+
+
+@pytest.mark.parametrize("depth", [1, 2, 3])
+def test_midpoint_tables_equal_the_points_the_halving_asks(paper_robot, depth):
+    """The tables the kernel reads hold exactly the forcing _Forcing.at gives at the times
+    and fractions the halving recursion forms (t0 + h/2 of each sub-interval, in order)."""
+    t = pd_ilc.time_grid(0.01, 1e-3)
+    forcing = _halving_forcing(paper_robot, t)
     table = forcing.midpoints(depth)
     assert table.c.shape == (t.size - 1, 2 ** (depth - 1), 2)
 
@@ -274,17 +278,9 @@ def test_midpoint_table_blocks_are_slices_of_the_whole_table(paper_robot, depth)
     """The kernel asks the tables block by block (only where it halves): each block holds
     exactly the rows of the whole table."""
     t = pd_ilc.time_grid(0.2, 1e-3)
-    prepared = simulate.prepare_trial(
-        paper_robot,
-        TRAJ,
-        t,
-        kp=[210.0, 300.0],
-        kd=250.0,
-        disturbance=DIST,
-        feedforward=np.outer(np.sin(40 * t), [1.0, -2.0]),
-    )
-    whole = prepared.forcing.midpoints(depth)
+    forcing = _halving_forcing(paper_robot, t)
+    whole = forcing.midpoints(depth)
     for start, stop in ((0, 64), (64, 128), (192, t.size - 1)):
-        block = prepared.forcing.midpoints(depth, start, stop)
+        block = forcing.midpoints(depth, start, stop)
         for name in ("c", "dc", "ta", "dta"):
             np.testing.assert_array_equal(getattr(block, name), getattr(whole, name)[start:stop])
