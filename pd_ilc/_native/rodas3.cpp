@@ -133,7 +133,7 @@ class Trial {
     lu_ = Eigen::PartialPivLU<Mat>(n_);
     minv_.resize(n_, n_);
     for (auto& tables : tables_) tables.resize((steps_ - 2) / kBlock + 1);
-    for (Vec* x : {&u0_, &dc_, &w_}) x->resize(n_);
+    for (Vec* x : {&u0_, &dc_, &w_, &dev_}) x->resize(n_);
     for (Vec* x : {&f0_, &ft_, &r_, &k1_, &k2_, &k3_, &k4_, &y3_, &y4_}) x->resize(m);
     ft_.resize(n_);
   }
@@ -343,16 +343,22 @@ class Trial {
     w_.setZero();
     for (Eigen::Index i = k + 1; i < k + stride; ++i) {
       const double s = grid_[i] - t0;
-      const Vec dev = c_.row(i).transpose() - ta_.row(i).transpose() - x0 - s * d0 - (s * s) * a;
-      w_ += (0.5 * (grid_[i + 1] - grid_[i - 1])) * dev.cwiseAbs();
+      dev_ = c_.row(i).transpose() - ta_.row(i).transpose() - x0 - s * d0 - (s * s) * a;
+      w_ += (0.5 * (grid_[i + 1] - grid_[i - 1])) * dev_.cwiseAbs();
     }
-    const Vec dv = minv_.cwiseAbs() * w_;
+    return unseen_ratio(h, y0, y1);
+  }
+
+  // The bound of forcing_ratio from w_ (int |deviation| dt per joint [N m s]) and minv_:
+  // q' changes by at most |M^-1| w_, q by at most h times that; over the tolerance.
+  double unseen_ratio(double h, const Vec& y0, const Vec& y1) {
+    dev_.noalias() = minv_.cwiseAbs() * w_;
     double ratio = 0.0;
     for (Eigen::Index i = 0; i < n_; ++i) {
       auto scale = [&](Eigen::Index j) {
         return atol_ + rtol_ * std::max(std::abs(y0[j]), std::abs(y1[j]));
       };
-      ratio = std::max({ratio, h * dv[i] / scale(i), dv[i] / scale(n_ + i)});
+      ratio = std::max({ratio, h * dev_[i] / scale(i), dev_[i] / scale(n_ + i)});
     }
     return ratio;
   }
@@ -430,16 +436,7 @@ class Trial {
     minv_ = data_.Minv;
     minv_.triangularView<Eigen::StrictlyLower>() =
         minv_.transpose().triangularView<Eigen::StrictlyLower>();
-    dev_.noalias() = minv_.cwiseAbs() * w_;
-    const Vec& dv = dev_;
-    double ratio = 0.0;
-    for (Eigen::Index j = 0; j < n_; ++j) {
-      auto scale = [&](Eigen::Index l) {
-        return atol_ + rtol_ * std::max(std::abs(y0[l]), std::abs(y1[l]));
-      };
-      ratio = std::max({ratio, h * dv[j] / scale(j), dv[j] / scale(n_ + j)});
-    }
-    return ratio;
+    return unseen_ratio(h, y0, y1);
   }
 
   // The whole trial with adaptive Dormand-Prince steps (not tied to the grid: at most
