@@ -27,7 +27,7 @@ import numpy as np
 from _common import gains_for, median_time, rk4_trial, robot_named, smooth_trajectory
 
 import pd_ilc
-from pd_ilc.batch import TrialSpec, simulate_batch
+from pd_ilc.ilc.batch import TrialSpec, simulate_batch
 
 ROBOTS = ("paper", "ur5", "panda", "chain30")
 
@@ -51,7 +51,7 @@ def _mujoco_rollout(name, duration, batch, repeats):
             "skipped: only the bundled paper URDF is loaded into MuJoCo (UR5/Panda meshes use "
             "package:// paths MuJoCo does not resolve; the chain is built in code)"
         )
-    path = pd_ilc.robot.bundled_urdf_path("paper")
+    path = pd_ilc.model.robot.bundled_urdf_path("paper")
     try:
         model = mujoco.MjModel.from_xml_path(str(path))
     except Exception as exc:  # MuJoCo raises ValueError with its compiler message

@@ -2,7 +2,7 @@
 
 Runs one long learning run (Q-filtered PD-ILC, a new band-limited random torque disturbance
 in every trial, measurement noise) through :func:`pd_ilc.run_ilc`, optionally writing every
-trial to a crash-safe result folder (:mod:`pd_ilc.store`) as ``pd-ilc run --out`` does, and
+trial to a crash-safe result folder (:mod:`pd_ilc.results.store`) as ``pd-ilc run --out`` does, and
 reports per trial:
 
 - the wall time of the trial [s] (first vs last trials, and the linear trend);
@@ -31,10 +31,10 @@ from pathlib import Path
 import numpy as np
 
 import pd_ilc
-from pd_ilc.disturbance import RandomDisturbance
-from pd_ilc.laws import QFilteredPDLaw
-from pd_ilc.noise import GaussianNoise
-from pd_ilc.trajectory import SumOfSines
+from pd_ilc.ilc.laws import QFilteredPDLaw
+from pd_ilc.model.disturbance import RandomDisturbance
+from pd_ilc.model.noise import GaussianNoise
+from pd_ilc.model.trajectory import SumOfSines
 
 
 def rss_bytes() -> int:
@@ -85,7 +85,7 @@ def soak_run(
     noise = GaussianNoise(q_std=1e-4, dq_std=1e-3, seed=args.seed + 1)
     store = None
     if args.store is not None and not traced and not stream:
-        from pd_ilc.store import ResultStore
+        from pd_ilc.results.store import ResultStore
 
         fingerprint = {k: str(v) for k, v in vars(args).items()}
         store = ResultStore.create(args.store, fingerprint=fingerprint, cases={"soak": n_trials})

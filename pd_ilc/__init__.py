@@ -1,18 +1,28 @@
-"""pd-ilc: PD-type iterative learning control with gain switching, on Pinocchio.
+"""pd-ilc: iterative learning control for URDF robot arms, on Pinocchio.
 
-The package reads as the data flow: :mod:`~pd_ilc.robot` (URDF -> Pinocchio) ->
-:mod:`~pd_ilc.trajectory` (qd) -> :mod:`~pd_ilc.simulate` (one trial of the plant) ->
-:mod:`~pd_ilc.laws` (how trials learn) -> :mod:`~pd_ilc.engine` / :mod:`~pd_ilc.history`
-(trials, metrics, save/load) -> :mod:`~pd_ilc.plots`, and :mod:`~pd_ilc.paper` for the
-reference case.
+The package reads as its data flow; each layer imports only the layers above it here
+(the import-linter contract in ``pyproject.toml`` enforces it):
+
+- :mod:`pd_ilc.model`: the robot (URDF -> Pinocchio), the desired trajectory qd, the
+  disturbance Ta(t), measurement noise, URDF limits, plant changes (payload, scaled
+  inertias, edited URDF).
+- :mod:`pd_ilc.sim`: one trial of the plant under PD feedback plus a feedforward
+  (TrialResult; the RODAS3 and Dopri5 integrators; the C++ kernel and its NumPy reference).
+- :mod:`pd_ilc.ilc`: how trials learn: the laws and their registry, gains, the learning
+  loop, the history of trials.
+- :mod:`pd_ilc.analysis`: linearisation along qd and the paper's convergence conditions.
+- :mod:`pd_ilc.spec`: what to run, read from TOML files: experiments, sweeps, the paper case.
+- :mod:`pd_ilc.runs`: running specs: comparisons of laws over scenarios, sweeps.
+- :mod:`pd_ilc.results`: result folders (crash-safe, resumable) and their tables.
+- :mod:`pd_ilc.plots`, :mod:`pd_ilc.viewer`: figures (matplotlib) and the 3-D playback
+  (meshcat), both reading results.
+- :mod:`pd_ilc.cli`: the ``pd-ilc`` command.
 """
 
+from . import _deprecated
 from ._version import __version__
-from .batch import Experiment, TrialSpec, run_ilc_batch, simulate_batch
-from .compare import Comparison, Scenario, load_case, standard_scenarios
-from .conditions import ConditionReport, check_conditions, evaluate_conditions
-from .disturbance import CallableDisturbance, Disturbance, NoDisturbance, PaperDisturbance
-from .engine import run_ilc
+from .analysis.conditions import ConditionReport, check_conditions, evaluate_conditions
+from .analysis.linearize import Linearization
 from .errors import (
     ConfigError,
     DivergenceError,
@@ -23,8 +33,10 @@ from .errors import (
     RobotModelError,
     ShapeError,
 )
-from .history import History, TrialMetrics, TrialRecord
-from .laws import (
+from .ilc.batch import Experiment, TrialSpec, run_ilc_batch, simulate_batch
+from .ilc.engine import run_ilc
+from .ilc.history import History, TrialMetrics, TrialRecord
+from .ilc.laws import (
     DTypeILCLaw,
     FeedbackOnlyLaw,
     FixedPDLaw,
@@ -36,10 +48,13 @@ from .laws import (
     doubling_schedule,
     paper_schedule,
 )
-from .linearize import Linearization
-from .robot import RobotModel, load_robot
-from .simulate import Dopri5, Integrator, Rodas3, TrialResult, simulate_trial, time_grid
-from .trajectory import AnalyticTrajectory, SumOfSines, Trajectory, paper_trajectory, sample
+from .model.disturbance import CallableDisturbance, Disturbance, NoDisturbance, PaperDisturbance
+from .model.robot import RobotModel, load_robot
+from .model.trajectory import AnalyticTrajectory, SumOfSines, Trajectory, paper_trajectory, sample
+from .runs.compare import Comparison, Scenario, load_case, standard_scenarios
+from .sim.simulate import Dopri5, Integrator, Rodas3, TrialResult, simulate_trial, time_grid
+
+_deprecated.install()
 
 __all__ = [
     "AnalyticTrajectory",

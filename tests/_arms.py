@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pd_ilc.trajectory import SumOfSines
+from pd_ilc.model.trajectory import SumOfSines
 
 
 def chain_urdf(path: Path, n: int, *, joint_type: str = "revolute", extra: str = "") -> Path:
@@ -49,7 +49,7 @@ def smooth_motion(offsets, amplitude: float = 0.4, period: float = 5.0) -> SumOf
 
 def continuous_paper_urdf(path: Path) -> Path:
     """The paper's arm with both joints continuous (nq = 4, nv = 2), written to ``path``."""
-    from pd_ilc.robot import bundled_urdf_path
+    from pd_ilc.model.robot import bundled_urdf_path
 
     text = bundled_urdf_path("paper").read_text().replace('type="revolute"', 'type="continuous"')
     path.write_text(text)

@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 import pd_ilc
-from pd_ilc.disturbance import CallableDisturbance, PaperDisturbance, RandomDisturbance
 from pd_ilc.errors import (
     ConfigError,
     DivergenceError,
@@ -24,19 +23,20 @@ from pd_ilc.errors import (
     RobotModelError,
     ShapeError,
 )
-from pd_ilc.experiment import load_experiment
-from pd_ilc.laws import FixedPDLaw, SwitchedPDLaw
-from pd_ilc.limits import LimitWarning, check_trajectory_limits
-from pd_ilc.noise import GaussianNoise
-from pd_ilc.robot import bundled_urdf_path, load_robot
-from pd_ilc.simulate import Dopri5, Rodas3, simulate_trial, time_grid
-from pd_ilc.trajectory import (
+from pd_ilc.ilc.laws import FixedPDLaw, SwitchedPDLaw
+from pd_ilc.model.disturbance import CallableDisturbance, PaperDisturbance, RandomDisturbance
+from pd_ilc.model.limits import LimitWarning, check_trajectory_limits
+from pd_ilc.model.noise import GaussianNoise
+from pd_ilc.model.robot import bundled_urdf_path, load_robot
+from pd_ilc.model.trajectory import (
     AnalyticTrajectory,
     SplineTrajectory,
     SumOfSines,
     paper_trajectory,
     sample,
 )
+from pd_ilc.sim.simulate import Dopri5, Rodas3, simulate_trial, time_grid
+from pd_ilc.spec.experiment import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE = ROOT / "docs" / "bad_input.md"
@@ -363,7 +363,7 @@ def test_urdf_missing_mesh(tmp_path):
     )
     path = urdf(tmp_path, text)
     assert load_robot(path).nv == 2  # the dynamics need no mesh
-    from pd_ilc.viewer import load_visual_robot
+    from pd_ilc.viewer.scene import load_visual_robot
 
     with pytest.raises(RobotModelError, match=r"visual model of .* Mesh .*x\.stl could not"):
         load_visual_robot(path)
@@ -524,7 +524,7 @@ def test_divergence_control(robot):
 # -- result folders -------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def result_folder(tmp_path_factory):
-    from pd_ilc.store import run_stored
+    from pd_ilc.results.store import run_stored
 
     folder = tmp_path_factory.mktemp("results")
     (folder / "exp.toml").write_text(ROBOT_TOML + "[run]\ntrials = 2\nduration = 0.1\n")
@@ -537,7 +537,7 @@ def result_folder(tmp_path_factory):
 def test_results_tampered(result_folder, tmp_path):
     import shutil
 
-    from pd_ilc.store import load_results
+    from pd_ilc.results.store import load_results
 
     out = shutil.copytree(result_folder[1], tmp_path / "out")
     path = out / "exp.npz"
@@ -557,7 +557,7 @@ def test_results_tampered(result_folder, tmp_path):
 def test_results_manifest(result_folder, tmp_path):
     import shutil
 
-    from pd_ilc.store import load_results
+    from pd_ilc.results.store import load_results
 
     out = shutil.copytree(result_folder[1], tmp_path / "out")
     manifest = json.loads((out / "manifest.json").read_text())
@@ -599,7 +599,7 @@ def test_results_inconsistent(result_folder, tmp_path):
 
 
 def test_results_other_run(result_folder, tmp_path):
-    from pd_ilc.store import run_stored
+    from pd_ilc.results.store import run_stored
 
     (tmp_path / "exp.toml").write_text(ROBOT_TOML + "[run]\ntrials = 3\nduration = 0.1\n")
     other = load_experiment(tmp_path / "exp.toml")
@@ -608,7 +608,7 @@ def test_results_other_run(result_folder, tmp_path):
 
 
 def test_results_existing_run(result_folder):
-    from pd_ilc.store import run_stored
+    from pd_ilc.results.store import run_stored
 
     exp, out = result_folder
     before = (out / "manifest.json").read_bytes()
@@ -618,7 +618,7 @@ def test_results_existing_run(result_folder):
 
 
 def test_cli_exit_status(tmp_path, capsys):
-    from pd_ilc.cli import main
+    from pd_ilc.cli.main import main
 
     path = tmp_path / "exp.toml"
     path.write_text(ROBOT_TOML + "[run]\ntrails = 3\n")

@@ -3,7 +3,7 @@
 Thousands of inputs, derived from valid seeds by structural mutations (a key deleted, added,
 or given a value of another type or out of range: NaN, inf, negative, huge, a path, a
 nested array, ...) and by textual ones (a line deleted, duplicated or cut, characters
-flipped or inserted), are thrown at :func:`pd_ilc.experiment.load_experiment`,
+flipped or inserted), are thrown at :func:`pd_ilc.spec.experiment.load_experiment`,
 ``pd-ilc run`` (for the files that load and are cheap to run) and
 :func:`pd_ilc.load_robot`. The only allowed failure is a :class:`~pd_ilc.errors.PdIlcError`;
 anything else (a bare NumPy, Pinocchio or TOML-parser exception) fails the test with the
@@ -32,8 +32,8 @@ from typing import Any
 import pytest
 
 from pd_ilc.errors import PdIlcError
-from pd_ilc.experiment import load_experiment
-from pd_ilc.robot import bundled_urdf_path, load_robot
+from pd_ilc.model.robot import bundled_urdf_path, load_robot
+from pd_ilc.spec.experiment import load_experiment
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -340,7 +340,7 @@ def mutate_urdf(text: str, rng: random.Random) -> str:
 
 # -- the test -----------------------------------------------------------------------------
 def _run_cli(path: Path, out: Path | None) -> int:
-    from pd_ilc.cli import main
+    from pd_ilc.cli.main import main
 
     argv = ["run", str(path)] + ([] if out is None else ["--out", str(out)])
     with redirect_stdout(io.StringIO()), redirect_stderr(io.StringIO()):

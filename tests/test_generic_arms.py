@@ -8,9 +8,9 @@ import pytest
 from _arms import chain_urdf, smooth_motion
 
 import pd_ilc
-from pd_ilc.disturbance import RandomDisturbance
-from pd_ilc.gains import default_gains
-from pd_ilc.noise import GaussianNoise
+from pd_ilc.ilc.gains import default_gains
+from pd_ilc.model.disturbance import RandomDisturbance
+from pd_ilc.model.noise import GaussianNoise
 
 ARMS = {
     "ur5": ({}, [0.0, -1.2, 1.5, -1.5, -1.57, 0.0]),

@@ -4,7 +4,7 @@
 - the learning update is linear in the error (eq. 2 in the recorded torque; superposition
   in every law's feedforward);
 - batched runs equal serial runs, bit for bit;
-- save/load round-trips any history (History.save and the per-trial files of pd_ilc.store);
+- save/load round-trips any history (History.save and the per-trial files of pd_ilc.results.store);
 - a run is deterministic for a seed (and trials' random parts differ).
 """
 
@@ -17,10 +17,9 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import pd_ilc
-from pd_ilc.disturbance import PaperDisturbance, RandomDisturbance
 from pd_ilc.errors import PdIlcError
-from pd_ilc.history import History, TrialRecord
-from pd_ilc.laws import (
+from pd_ilc.ilc.history import History, TrialRecord
+from pd_ilc.ilc.laws import (
     DTypeILCLaw,
     FixedPDLaw,
     PTypeILCLaw,
@@ -29,9 +28,10 @@ from pd_ilc.laws import (
     doubling_schedule,
     paper_schedule,
 )
-from pd_ilc.noise import GaussianNoise
-from pd_ilc.simulate import Rodas3, TrialResult, simulate_trial, time_grid
-from pd_ilc.trajectory import SumOfSines, paper_trajectory
+from pd_ilc.model.disturbance import PaperDisturbance, RandomDisturbance
+from pd_ilc.model.noise import GaussianNoise
+from pd_ilc.model.trajectory import SumOfSines, paper_trajectory
+from pd_ilc.sim.simulate import Rodas3, TrialResult, simulate_trial, time_grid
 
 FAST = settings(
     derandomize=True,
@@ -231,7 +231,7 @@ def test_learning_update_is_linear_in_the_error(law, x, y, seed, noise):
     seed=st.integers(0, 2**32 - 1),
 )
 def test_batched_runs_equal_serial_runs(robot, kp, kd, seed):
-    from pd_ilc.batch import run_ilc_batch
+    from pd_ilc.ilc.batch import run_ilc_batch
 
     laws = [SwitchedPDLaw(kp, kd), FixedPDLaw(kd, kp), PTypeILCLaw(learning_gain=kp, kd=kd)]
     common = {
@@ -345,7 +345,7 @@ def test_save_load_round_trips_any_history(tmp_path, history):
 @settings(FAST, max_examples=25)
 @given(history=histories())
 def test_trial_files_round_trip_any_trial(tmp_path_factory, history):
-    from pd_ilc.store import ResultStore
+    from pd_ilc.results.store import ResultStore
 
     folder = tmp_path_factory.mktemp("store")
     store = ResultStore.create(folder, fingerprint={}, cases={"c": history.n_trials})

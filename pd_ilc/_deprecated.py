@@ -1,0 +1,71 @@
+"""Old module paths of pd-ilc 0.1 (``pd_ilc.simulate``, ``pd_ilc.robot``, ...), kept one release.
+
+pd-ilc 0.2 moved every module into its layer (``pd_ilc.model.robot``, ``pd_ilc.sim``, ...).
+Importing an old path still works, gives the new module and warns once with its new name.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.abc
+import importlib.machinery
+import sys
+import warnings
+from types import ModuleType
+
+#: old module (below ``pd_ilc.``) -> the module that replaces it
+MOVED_MODULES: dict[str, str] = {
+    "robot": "pd_ilc.model.robot",
+    "trajectory": "pd_ilc.model.trajectory",
+    "disturbance": "pd_ilc.model.disturbance",
+    "noise": "pd_ilc.model.noise",
+    "limits": "pd_ilc.model.limits",
+    "model_error": "pd_ilc.model.plant_changes",
+    "simulate": "pd_ilc.sim.simulate",
+    "batch": "pd_ilc.ilc.batch",
+    "laws": "pd_ilc.ilc.laws",
+    "gains": "pd_ilc.ilc.gains",
+    "history": "pd_ilc.ilc.history",
+    "engine": "pd_ilc.ilc.engine",
+    "linearize": "pd_ilc.analysis.linearize",
+    "conditions": "pd_ilc.analysis.conditions",
+    "experiment": "pd_ilc.spec.experiment",
+    "paper": "pd_ilc.spec.paper",
+    "compare": "pd_ilc.runs.compare",
+    "sweep": "pd_ilc.runs.sweep",
+    "store": "pd_ilc.results.store",
+    "experiment_plots": "pd_ilc.plots.experiment",
+    "viewer": "pd_ilc.viewer.scene",
+}
+
+
+class _AliasLoader(importlib.abc.Loader):
+    def __init__(self, new: str) -> None:
+        self._new = new
+
+    def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType:
+        warnings.warn(
+            f"{spec.name} moved to {self._new} in pd-ilc 0.2; the old path goes in 0.3",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return importlib.import_module(self._new)
+
+    def exec_module(self, module: ModuleType) -> None:
+        """Nothing to run: the new module is already imported."""
+
+
+class _AliasFinder(importlib.abc.MetaPathFinder):
+    def find_spec(
+        self, fullname: str, path: object = None, target: object = None
+    ) -> importlib.machinery.ModuleSpec | None:
+        prefix, _, name = fullname.partition(".")
+        if prefix != "pd_ilc" or name not in MOVED_MODULES:
+            return None
+        return importlib.machinery.ModuleSpec(fullname, _AliasLoader(MOVED_MODULES[name]))
+
+
+def install() -> None:
+    """Let ``import pd_ilc.<old module>`` find its new module (idempotent)."""
+    if not any(isinstance(f, _AliasFinder) for f in sys.meta_path):
+        sys.meta_path.append(_AliasFinder())

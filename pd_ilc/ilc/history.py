@@ -1,0 +1,303 @@
+"""Trials and histories: what a learning run recorded, its metrics, and save/load.
+
+A :class:`History` is the result of :func:`pd_ilc.ilc.engine.run_ilc`: one
+:class:`TrialRecord` per trial plus provenance (robot, law, integrator, ...). It saves
+losslessly as two files: ``<stem>.npz`` (arrays, loaded with ``allow_pickle=False``) and
+``<stem>.json`` (metadata and the per-trial metrics, human-readable).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._validation import FloatArray, frozen
+from .._version import __version__
+from ..errors import HistoryFormatError
+from ..sim.simulate import TrialResult
+
+FORMAT = "pd-ilc-history"
+FORMAT_VERSION = 1
+_SERIES = ("q", "dq", "e", "de", "torque")
+_NOISE = ("q_noise", "dq_noise")
+
+
+@dataclass(frozen=True)
+class TrialMetrics:
+    """Per-joint error metrics of one trial, each (nv,).
+
+    Attributes:
+        max_abs_error: max_t |e| [rad].
+        max_abs_velocity_error: max_t |e'| [rad/s].
+        rms_error: sqrt(mean_t e^2) [rad].
+    """
+
+    max_abs_error: FloatArray
+    max_abs_velocity_error: FloatArray
+    rms_error: FloatArray
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    """One trial: its index, gains, the feedforward it replayed, and what it recorded.
+
+    Attributes:
+        index: trial number j (0 is the first).
+        beta: the gain scale of this trial.
+        kp: (nv, nv) feedback position gain used [N m/rad].
+        kd: (nv, nv) feedback velocity gain used [N m s/rad].
+        feedforward: (n_steps, nv) torque replayed in this trial [N m].
+        result: the simulated trial (t, q, dq, e, de, torque).
+    """
+
+    index: int
+    beta: float
+    kp: FloatArray
+    kd: FloatArray
+    feedforward: FloatArray
+    result: TrialResult
+    metrics: TrialMetrics = field(init=False)
+
+    def __post_init__(self) -> None:
+        r = self.result
+        metrics = TrialMetrics(
+            max_abs_error=frozen(np.abs(r.e).max(axis=0)),
+            max_abs_velocity_error=frozen(np.abs(r.de).max(axis=0)),
+            rms_error=frozen(np.sqrt(np.mean(r.e**2, axis=0))),
+        )
+        object.__setattr__(self, "metrics", metrics)
+
+    def summary(self) -> dict[str, Any]:
+        """The trial's entry in ``summary.json``."""
+        m = self.metrics
+        return {
+            "trial": self.index,
+            "beta": float(self.beta),
+            "max_abs_error": m.max_abs_error.tolist(),
+            "max_abs_velocity_error": m.max_abs_velocity_error.tolist(),
+            "rms_error": m.rms_error.tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class History:
+    """A learning run: the trials in order and where they came from.
+
+    Attributes:
+        name: the case name (e.g. ``"switched"``).
+        trials: the trial records, index 0 first.
+        qd: (n_steps, nv) desired positions on the grid [rad].
+        dqd: (n_steps, nv) desired velocities [rad/s].
+        joint_names: names of the joints, in the order of the columns.
+        metadata: JSON-able provenance (robot, law, integrator, dt, disturbance, version).
+    """
+
+    name: str
+    trials: tuple[TrialRecord, ...]
+    qd: FloatArray
+    dqd: FloatArray
+    joint_names: tuple[str, ...]
+    metadata: dict[str, Any]
+
+    @property
+    def t(self) -> FloatArray:
+        """(n_steps,) the shared time grid [s]."""
+        return self.trials[0].result.t
+
+    @property
+    def n_trials(self) -> int:
+        """Number of trials."""
+        return len(self.trials)
+
+    @property
+    def nv(self) -> int:
+        """Number of joints."""
+        return self.qd.shape[1]
+
+    def metric(self, name: str) -> FloatArray:
+        """A metric over trials, (n_trials, nv); name as in :class:`TrialMetrics`."""
+        if name not in TrialMetrics.__dataclass_fields__:
+            raise KeyError(
+                f"unknown metric {name!r}; choose from {list(TrialMetrics.__dataclass_fields__)}"
+            )
+        return np.stack([getattr(tr.metrics, name) for tr in self.trials])
+
+    def summary(self) -> dict[str, Any]:
+        """The case's entry in ``summary.json``: ``{"trials": [...]}``."""
+        return {"trials": [tr.summary() for tr in self.trials]}
+
+    # -- persistence -----------------------------------------------------------------
+    def save(self, stem: str | Path) -> tuple[Path, Path]:
+        """Write ``<stem>.npz`` and ``<stem>.json`` (each atomically); return both paths."""
+        stem = Path(stem)
+        stem.parent.mkdir(parents=True, exist_ok=True)
+        arrays: dict[str, np.ndarray] = {"t": self.t, "qd": self.qd, "dqd": self.dqd}
+        for s in _SERIES:
+            arrays[s] = np.stack([getattr(tr.result, s) for tr in self.trials])
+        arrays["feedforward"] = np.stack([tr.feedforward for tr in self.trials])
+        arrays["kp"] = np.stack([tr.kp for tr in self.trials])
+        arrays["kd"] = np.stack([tr.kd for tr in self.trials])
+        arrays["beta"] = np.array([tr.beta for tr in self.trials])
+        arrays["n_steps_taken"] = np.array([tr.result.n_steps_taken for tr in self.trials])
+        arrays["max_error_ratio"] = np.array([tr.result.max_error_ratio for tr in self.trials])
+        for s in _NOISE:
+            if all(getattr(tr.result, s) is not None for tr in self.trials):
+                arrays[s] = np.stack([getattr(tr.result, s) for tr in self.trials])
+        meta = {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "name": self.name,
+            "joint_names": list(self.joint_names),
+            "metadata": self.metadata,
+            "summary": self.summary(),
+        }
+        npz_path = stem.with_suffix(".npz")
+        json_path = stem.with_suffix(".json")
+        _atomic_write(npz_path, lambda f: np.savez(f, allow_pickle=False, **arrays), binary=True)
+        _atomic_write(json_path, lambda f: f.write(json.dumps(meta, indent=2)), binary=False)
+        return npz_path, json_path
+
+    @classmethod
+    def load(cls, stem: str | Path) -> History:
+        """Read a history written by :meth:`save`.
+
+        Raises:
+            HistoryFormatError: a file is missing, truncated, or not a pd-ilc history.
+        """
+        stem = Path(stem)
+        if stem.suffix in (".npz", ".json"):
+            stem = stem.with_suffix("")
+        json_path, npz_path = stem.with_suffix(".json"), stem.with_suffix(".npz")
+        try:
+            meta = json.loads(json_path.read_text(encoding="utf-8"))
+        except FileNotFoundError as exc:
+            raise HistoryFormatError(f"history metadata {json_path} does not exist") from exc
+        except json.JSONDecodeError as exc:
+            raise HistoryFormatError(
+                f"history metadata {json_path} is not valid JSON: {exc}"
+            ) from exc
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+            raise HistoryFormatError(f"{json_path} is not a pd-ilc history (no format {FORMAT!r})")
+        if meta.get("format_version") != FORMAT_VERSION:
+            raise HistoryFormatError(
+                f"{json_path} has format version {meta.get('format_version')!r}; this pd-ilc "
+                f"reads version {FORMAT_VERSION}"
+            )
+        try:
+            # Open the file ourselves: np.load leaks its handle when the archive is broken.
+            with open(npz_path, "rb") as fh, np.load(fh, allow_pickle=False) as npz:
+                arrays = {k: np.array(npz[k]) for k in npz.files}
+        except FileNotFoundError as exc:
+            raise HistoryFormatError(f"history arrays {npz_path} do not exist") from exc
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise HistoryFormatError(
+                f"history arrays {npz_path} cannot be read (truncated?): {exc}"
+            ) from exc
+        needed = {
+            "t",
+            "qd",
+            "dqd",
+            "feedforward",
+            "kp",
+            "kd",
+            "beta",
+            "n_steps_taken",
+            "max_error_ratio",
+            *_SERIES,
+        }
+        missing = needed - set(arrays)
+        if missing:
+            raise HistoryFormatError(f"history arrays {npz_path} lack {sorted(missing)}")
+        try:
+            return cls._from_arrays(meta, arrays)
+        except (AttributeError, IndexError, KeyError, TypeError, ValueError) as exc:
+            raise HistoryFormatError(
+                f"history {stem} is inconsistent ({type(exc).__name__}: {exc}): {npz_path} or "
+                f"{json_path} was altered or mixed with another history; restore it or run "
+                "the experiment again"
+            ) from exc
+
+    @classmethod
+    def _from_arrays(cls, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> History:
+        """Build the history from its parsed metadata and arrays (any error: inconsistent)."""
+        t = frozen(arrays["t"])
+        trials = []
+        for j in range(arrays["beta"].shape[0]):
+            result = TrialResult(
+                t=t,
+                **{s: frozen(arrays[s][j].copy()) for s in _SERIES},
+                n_steps_taken=int(arrays["n_steps_taken"][j]),
+                max_error_ratio=float(arrays["max_error_ratio"][j]),
+                **{s: frozen(arrays[s][j].copy()) for s in _NOISE if s in arrays},
+            )
+            trials.append(
+                TrialRecord(
+                    index=j,
+                    beta=float(arrays["beta"][j]),
+                    kp=frozen(arrays["kp"][j].copy()),
+                    kd=frozen(arrays["kd"][j].copy()),
+                    feedforward=frozen(arrays["feedforward"][j].copy()),
+                    result=result,
+                )
+            )
+        return cls(
+            name=str(meta["name"]),
+            trials=tuple(trials),
+            qd=frozen(arrays["qd"]),
+            dqd=frozen(arrays["dqd"]),
+            joint_names=tuple(meta["joint_names"]),
+            metadata=dict(meta["metadata"]),
+        )
+
+
+def atomic_write(path: Path, write: Any, *, binary: bool) -> None:
+    """Write ``path`` through a temporary file in its folder: fsync, then rename over it.
+
+    A reader (or a crash) sees either the old file or the whole new one, never a part.
+
+    Args:
+        path: the file to write.
+        write: ``write(f)`` writes the content to the open file object ``f``.
+        binary: open the temporary file in binary mode (else UTF-8 text).
+    """
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, 0o644)  # mkstemp makes 0600; results are ordinary files
+        with os.fdopen(fd, "wb" if binary else "w", encoding=None if binary else "utf-8") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    _fsync_folder(path.parent)
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (where the platform allows opening folders)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # pragma: no cover - e.g. Windows
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover - file systems without folder fsync
+        pass
+    finally:
+        os.close(fd)
+
+
+_atomic_write = atomic_write  # the name History.save used first
+
+
+def package_version() -> str:
+    """The pd-ilc version that wrote a result."""
+    return __version__

@@ -1,0 +1,558 @@
+"""Robot model: a URDF loaded into Pinocchio, and the dynamics the rest of pd-ilc needs.
+
+All dynamics come from Pinocchio (ABA, RNEA, CRBA, Coriolis matrix, generalized gravity);
+pd-ilc writes none by hand.
+
+Coordinates: pd-ilc works in *joint coordinates* ``theta`` of size ``nv`` (one angle [rad]
+or displacement [m] per degree of freedom). For arms whose joints are all revolute or
+prismatic, Pinocchio's configuration ``q`` (size ``nq``) is ``theta`` itself; for continuous
+joints (``nq = 2`` per joint, ``(cos, sin)``) the configuration is
+``pin.integrate(model, neutral, theta)``, so errors ``theta_d - theta`` are differences in
+the tangent space and never differences of configurations.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .._validation import FloatArray, frozen
+from ..errors import RobotFileNotFoundError, RobotModelError
+
+#: Bundled robots: name -> URDF file in ``urdf/``.
+BUNDLED_ROBOTS: dict[str, str] = {
+    "paper": "paper_two_link.urdf",
+    "paper-textbook": "paper_two_link_textbook.urdf",
+}
+
+# Joint models pd-ilc can drive: one degree of freedom each, commutative, so that the
+# tangent-space coordinates integrate exactly (q = integrate(neutral, theta)).
+_SUPPORTED_JOINTS = (
+    "JointModelRX",
+    "JointModelRY",
+    "JointModelRZ",
+    "JointModelRevoluteUnaligned",
+    "JointModelRUBX",
+    "JointModelRUBY",
+    "JointModelRUBZ",
+    "JointModelRevoluteUnboundedUnaligned",
+    "JointModelPX",
+    "JointModelPY",
+    "JointModelPZ",
+    "JointModelPrismaticUnaligned",
+)
+
+
+def bundled_urdf_path(name: str) -> Path:
+    """Path of a bundled URDF by robot name (``"paper"``, ``"paper-textbook"``).
+
+    Raises:
+        RobotFileNotFoundError: the name is not bundled (the message lists the names).
+    """
+    if name not in BUNDLED_ROBOTS:
+        raise RobotFileNotFoundError(
+            f"no bundled robot named {name!r}; bundled robots are {sorted(BUNDLED_ROBOTS)}",
+            source=name,
+        )
+    return Path(str(resources.files("pd_ilc.urdf").joinpath(BUNDLED_ROBOTS[name])))
+
+
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """A fixed-base manipulator loaded in Pinocchio.
+
+    Attributes:
+        model: the Pinocchio model (do not modify it; build a new RobotModel instead).
+        name: a short name (the bundled name, or the URDF's robot name).
+        source: where it came from (a path or a name), for provenance in results.
+        urdf_path: the URDF file the model was built from (for viewers), if any.
+        package_dirs: folders that resolve the URDF's ``package://NAME/...`` mesh paths
+            (``package://NAME/rest`` is ``DIR/NAME/rest`` for one of them).
+        locked_joints: joints of the URDF that are not controlled, with the joint
+            coordinates [rad or m] they are locked at (a reduced model), as
+            ``((name, (value, ...)), ...)``.
+        full_model: the Pinocchio model of the whole URDF when joints are locked, else None.
+        reference_configuration: (full_model.nq,) configuration of ``full_model`` that
+            holds the locked joints' values, else None.
+    """
+
+    model: pin.Model
+    name: str
+    source: str
+    urdf_path: str | None = None
+    package_dirs: tuple[str, ...] = ()
+    locked_joints: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    full_model: pin.Model | None = field(default=None, repr=False)
+    reference_configuration: FloatArray | None = field(default=None, repr=False)
+    data: pin.Data = field(init=False, repr=False)
+    _identity_config: bool = field(init=False, repr=False)
+    _neutral: FloatArray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.model.nv == 0:
+            raise RobotModelError(
+                f"robot {self.name!r} has no degree of freedom to control", source=self.source
+            )
+        for joint_id in range(1, self.model.njoints):
+            joint = self.model.joints[joint_id]
+            kind = joint.shortname()
+            if kind not in _SUPPORTED_JOINTS:
+                joint_name = self.model.names[joint_id]
+                hint = (
+                    "it is a floating base: pd-ilc drives fixed-base arms only; fix the base "
+                    "(make the URDF's root joint 'fixed', or load_robot(..., fixed_base=True) "
+                    "for an example-robot-data robot whose loader adds a free-flyer), or lock "
+                    "it (load_robot(..., locked={...}))"
+                    if kind == "JointModelFreeFlyer"
+                    else "lock it with load_robot(..., locked={"
+                    f"{str(joint_name)!r}: value}}), or replace it by revolute/prismatic joints"
+                )
+                raise RobotModelError(
+                    f"joint {joint_name!r} of {self.source} is of type {kind}, which pd-ilc "
+                    f"cannot drive; {hint}; supported: revolute, continuous, prismatic",
+                    source=self.source,
+                )
+        object.__setattr__(self, "package_dirs", tuple(str(d) for d in self.package_dirs))
+        if self.reference_configuration is not None:
+            ref = np.array(self.reference_configuration, dtype=np.float64)
+            object.__setattr__(self, "reference_configuration", frozen(ref))
+        object.__setattr__(self, "data", self.model.createData())
+        object.__setattr__(self, "_identity_config", self.model.nq == self.model.nv)
+        object.__setattr__(self, "_neutral", frozen(np.array(pin.neutral(self.model))))
+
+    # -- sizes and names -------------------------------------------------------------
+    @property
+    def nq(self) -> int:
+        """Size of Pinocchio's configuration vector."""
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Number of degrees of freedom (size of theta, velocities and torques)."""
+        return int(self.model.nv)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Names of the actuated joints, in the order of theta."""
+        return tuple(str(n) for n in list(self.model.names)[1:])
+
+    @property
+    def effort_limit(self) -> FloatArray:
+        """Effort limits from the URDF [N m or N], (nv,)."""
+        return np.array(self.model.effortLimit, dtype=np.float64)
+
+    @property
+    def velocity_limit(self) -> FloatArray:
+        """Velocity limits from the URDF [rad/s or m/s], (nv,)."""
+        return np.array(self.model.velocityLimit, dtype=np.float64)
+
+    @property
+    def position_limits(self) -> tuple[FloatArray, FloatArray]:
+        """Lower and upper joint-coordinate limits, each (nv,); +-inf for continuous."""
+        lower = np.full(self.nv, -np.inf)
+        upper = np.full(self.nv, np.inf)
+        for joint_id in range(1, self.model.njoints):
+            joint = self.model.joints[joint_id]
+            if joint.nq == joint.nv:
+                lower[joint.idx_v] = self.model.lowerPositionLimit[joint.idx_q]
+                upper[joint.idx_v] = self.model.upperPositionLimit[joint.idx_q]
+        return lower, upper
+
+    # -- coordinates -----------------------------------------------------------------
+    def configuration(self, theta: FloatArray) -> FloatArray:
+        """Pinocchio configuration q (nq,) of joint coordinates theta (nv,)."""
+        if self._identity_config:
+            return theta
+        return np.asarray(pin.integrate(self.model, self._neutral, theta))
+
+    def full_configuration(self, theta: FloatArray) -> FloatArray:
+        """Configuration of the whole URDF (locked joints at their values), for viewers.
+
+        Args:
+            theta: (nv,) joint coordinates of the controlled joints.
+
+        Returns:
+            (full_model.nq,) configuration, or ``configuration(theta)`` when nothing is
+            locked.
+        """
+        q = self.configuration(np.asarray(theta, dtype=np.float64))
+        if self.full_model is None or self.reference_configuration is None:
+            return q
+        full = np.array(self.reference_configuration)
+        for joint_id in range(1, self.model.njoints):
+            joint = self.model.joints[joint_id]
+            full_joint = self.full_model.joints[
+                self.full_model.getJointId(self.model.names[joint_id])
+            ]
+            full[full_joint.idx_q : full_joint.idx_q + joint.nq] = q[
+                joint.idx_q : joint.idx_q + joint.nq
+            ]
+        return full
+
+    def difference(self, theta_a: FloatArray, theta_b: FloatArray) -> FloatArray:
+        """Tangent-space difference ``q_b - q_a`` (pin.difference) of joint coordinates, (nv,)."""
+        return np.asarray(
+            pin.difference(self.model, self.configuration(theta_a), self.configuration(theta_b))
+        )
+
+    # -- dynamics (all from Pinocchio) -----------------------------------------------
+    def mass_matrix(self, theta: FloatArray) -> FloatArray:
+        """Joint-space inertia D(theta) = M(q) [kg m^2], (nv, nv), symmetric."""
+        m = np.array(pin.crba(self.model, self.data, self.configuration(theta)))
+        # Pinocchio 2 filled only the upper triangle; symmetrise so both versions agree.
+        return np.triu(m) + np.triu(m, 1).T
+
+    def coriolis_matrix(self, theta: FloatArray, dtheta: FloatArray) -> FloatArray:
+        """Coriolis/centrifugal matrix C(theta, theta') with D' - 2C skew, (nv, nv)."""
+        q = self.configuration(theta)
+        return np.array(pin.computeCoriolisMatrix(self.model, self.data, q, dtheta))
+
+    def gravity(self, theta: FloatArray) -> FloatArray:
+        """Generalized gravity G(theta) [N m], (nv,)."""
+        q = self.configuration(theta)
+        return np.array(pin.computeGeneralizedGravity(self.model, self.data, q))
+
+    def inverse_dynamics(
+        self, theta: FloatArray, dtheta: FloatArray, ddtheta: FloatArray
+    ) -> FloatArray:
+        """RNEA: the torque D q'' + C q' + G [N m], (nv,)."""
+        q = self.configuration(theta)
+        return np.array(pin.rnea(self.model, self.data, q, dtheta, ddtheta))
+
+    def forward_dynamics(
+        self, theta: FloatArray, dtheta: FloatArray, tau: FloatArray
+    ) -> FloatArray:
+        """ABA: the acceleration q'' [rad/s^2] for torque tau [N m], (nv,)."""
+        q = self.configuration(theta)
+        return np.array(pin.aba(self.model, self.data, q, dtheta, tau))
+
+    def inverse_dynamics_trajectory(
+        self, theta: FloatArray, dtheta: FloatArray, ddtheta: FloatArray
+    ) -> FloatArray:
+        """RNEA along a sampled trajectory; inputs and output (n_steps, nv)."""
+        return np.stack(
+            [
+                self.inverse_dynamics(a, b, c)
+                for a, b, c in zip(theta, dtheta, ddtheta, strict=True)
+            ]
+        )
+
+    def energy(self, theta: FloatArray, dtheta: FloatArray) -> tuple[float, float]:
+        """Kinetic and potential energy [J] from Pinocchio."""
+        q = self.configuration(theta)
+        kinetic = float(pin.computeKineticEnergy(self.model, self.data, q, dtheta))
+        potential = float(pin.computePotentialEnergy(self.model, self.data, q))
+        return kinetic, potential
+
+
+def _check_xml(path: Path) -> str:
+    """Parse the URDF as XML first, so a syntax error reports its line."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise RobotModelError(
+            f"cannot read URDF {path}: {exc.strerror}", source=str(path)
+        ) from exc
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        line, column = exc.position
+        raise RobotModelError(
+            f"URDF {path} is not well-formed XML at line {line}, column {column}: {exc.msg}",
+            source=str(path),
+        ) from exc
+    if root.tag != "robot":
+        raise RobotModelError(
+            f"URDF {path} has root element <{root.tag}>, expected <robot>", source=str(path)
+        )
+    if root.find("link") is None:
+        raise RobotModelError(
+            f"URDF {path} has no <link> element; a robot needs at least its base link",
+            source=str(path),
+        )
+    for joint in root.findall("joint"):
+        kind = joint.get("type")
+        if kind not in _URDF_JOINT_TYPES:
+            name = joint.get("name")
+            found = _line_of(text, f'name="{name}"') if name else None
+            at = f" (line {found})" if found else ""
+            raise RobotModelError(
+                f"URDF {path}: joint {name!r}{at} has type {kind!r}, which is not a URDF joint "
+                f"type; use one of {sorted(_URDF_JOINT_TYPES)}",
+                source=str(path),
+            )
+    return str(root.get("name", path.stem))
+
+
+_URDF_JOINT_TYPES = frozenset(
+    {"revolute", "continuous", "prismatic", "fixed", "floating", "planar"}
+)
+
+
+def _line_of(text: str, needle: str) -> int | None:
+    """1-based line of the first occurrence of ``needle`` in ``text``, if any."""
+    at = text.find(needle)
+    return None if at < 0 else text.count("\n", 0, at) + 1
+
+
+def _package_name_dirs(urdf: Path) -> tuple[str, ...]:
+    """Folders that resolve the ``package://NAME/...`` paths of a URDF's meshes.
+
+    For each package NAME the URDF uses, the nearest ancestor folder A of the URDF that
+    contains ``A/NAME`` (or that is itself named NAME: then its parent) is taken, then the
+    folders of ``ROS_PACKAGE_PATH``.
+    """
+    try:
+        text = urdf.read_text(encoding="utf-8")
+    except OSError:
+        return ()
+    names = sorted({uri.split("/", 1)[0] for uri in _PACKAGE_URI.findall(text) if "/" in uri})
+    dirs: list[str] = []
+    ancestors = list(urdf.resolve().parents)
+    for name in names:
+        for folder in ancestors:
+            if _is_kind(folder / name, "dir"):
+                found = folder
+            elif folder.name == name:
+                found = folder.parent
+            else:
+                continue
+            if str(found) not in dirs:
+                dirs.append(str(found))
+            break
+    for entry in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
+        if entry and entry not in dirs:
+            dirs.append(entry)
+    return tuple(dirs)
+
+
+def resolve_package_path(filename: str, package_dirs: Sequence[str]) -> Path:
+    """The file a URDF ``filename`` (``package://NAME/rest``, ``file://``, relative) names.
+
+    Args:
+        filename: a mesh filename as written in the URDF.
+        package_dirs: folders that hold the packages (:attr:`RobotModel.package_dirs`).
+
+    Raises:
+        RobotFileNotFoundError: no package folder holds the file (the message lists them).
+    """
+    if filename.startswith("file://"):
+        return Path(filename[len("file://") :])
+    if not filename.startswith("package://"):
+        return Path(filename)
+    rest = filename[len("package://") :]
+    for folder in package_dirs:
+        candidate = Path(folder) / rest
+        if _is_kind(candidate, "any"):
+            return candidate
+    raise RobotFileNotFoundError(
+        f"cannot resolve {filename!r}: no folder of {list(package_dirs)} holds {rest!r}; "
+        "pass package_dirs=[folder that contains the package] to load_robot",
+        source=filename,
+    )
+
+
+def _is_kind(path: Path, kind: str) -> bool:
+    """``path`` is a file / a folder / exists; False for names the OS refuses (too long)."""
+    try:
+        if kind == "file":
+            return path.is_file()
+        return path.is_dir() if kind == "dir" else path.exists()
+    except (OSError, ValueError):  # ENAMETOOLONG, a NUL byte, ...
+        return False
+
+
+_PACKAGE_URI = re.compile(r"package://([^\"'<>\s]+)")
+
+
+@dataclass(frozen=True)
+class _Source:
+    """Where a robot comes from, resolved."""
+
+    path: Path
+    name: str
+    package_dirs: tuple[str, ...]
+    free_flyer: bool = False
+
+
+def _example_robot_data_source(name: str, text: str) -> _Source | None:
+    """The URDF of an example-robot-data robot, or None if the name is not one."""
+    try:
+        import example_robot_data
+        from example_robot_data.robots_loader import ROBOTS
+    except ImportError:  # pragma: no cover - a dependency
+        return None
+    if name not in ROBOTS:
+        return None
+    loader = ROBOTS[name]
+    if not getattr(loader, "urdf_filename", ""):
+        raise RobotModelError(
+            f"example-robot-data robot {name!r} has no URDF (it is described in SDF); "
+            "pd-ilc loads URDF robots only",
+            source=text,
+        )
+    relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+    model_path = os.path.normpath(loader.model_path or example_robot_data.getModelPath(relative))
+    path = Path(model_path) / relative
+    # example-robot-data's own loader resolves package:// against model_path/../..
+    package_dirs = (os.path.normpath(os.path.join(model_path, "..", "..")), model_path)
+    return _Source(
+        path=path, name=name, package_dirs=package_dirs, free_flyer=bool(loader.free_flyer)
+    )
+
+
+def _resolve_source(source: str | Path) -> _Source:
+    text = str(source)
+    if isinstance(source, str) and source in BUNDLED_ROBOTS:
+        path = bundled_urdf_path(source)
+        return _Source(path=path, name=source, package_dirs=(str(path.parent),))
+    path = Path(source)
+    if _is_kind(path, "file"):
+        return _Source(path=path, name="", package_dirs=_package_name_dirs(path))
+    if isinstance(source, str) and os.sep not in source and not source.endswith(".urdf"):
+        found = _example_robot_data_source(source, text)
+        if found is not None:
+            return found
+    raise RobotFileNotFoundError(
+        f"URDF file {path} does not exist; give a path to a .urdf file, one of the bundled "
+        f"names {sorted(BUNDLED_ROBOTS)}, or an example-robot-data name such as 'ur5', "
+        "'panda', 'kinova', 'z1', 'xarm7' (example_robot_data.robots_loader.ROBOTS)",
+        source=text,
+    )
+
+
+def _locked_reference(
+    model: pin.Model,
+    joints: Sequence[str] | None,
+    locked: Mapping[str, float | Sequence[float]] | None,
+    text: str,
+) -> tuple[list[int], FloatArray, tuple[tuple[str, tuple[float, ...]], ...]]:
+    """Joint ids to lock, the reference configuration, and the locked values."""
+    names = [str(n) for n in list(model.names)[1:]]
+    locked = dict(locked or {})
+    for name in [*(joints or []), *locked]:
+        if name not in names:
+            raise RobotModelError(
+                f"robot {text} has no joint {name!r}; its joints are {names}", source=text
+            )
+    if joints is not None:
+        if len(set(joints)) != len(joints):
+            raise RobotModelError(f"joints {list(joints)} name a joint twice", source=text)
+        both = sorted(set(joints) & set(locked))
+        if both:
+            raise RobotModelError(
+                f"joints {both} are both controlled (joints=) and locked (locked=); "
+                "choose one for each",
+                source=text,
+            )
+        to_lock = [n for n in names if n not in joints]
+    else:
+        to_lock = [n for n in names if n in locked]
+    theta = np.zeros(model.nv)
+    values: list[tuple[str, tuple[float, ...]]] = []
+    for name in to_lock:
+        joint = model.joints[model.getJointId(name)]
+        try:
+            value = locked.get(name, np.zeros(joint.nv))
+            raw = np.atleast_1d(np.asarray(value, dtype=np.float64))
+        except (TypeError, ValueError):
+            raw = np.full(joint.nv + 1, np.nan)  # reported below, as a wrong value
+        if raw.shape != (joint.nv,) or not np.all(np.isfinite(raw)):
+            raise RobotModelError(
+                f"locked value of joint {name!r} must be {joint.nv} finite number(s) "
+                f"(joint coordinates [rad or m]), got {locked.get(name)!r}",
+                source=text,
+            )
+        theta[joint.idx_v : joint.idx_v + joint.nv] = raw
+        values.append((name, tuple(float(x) for x in raw)))
+    reference = np.asarray(pin.integrate(model, pin.neutral(model), theta), dtype=np.float64)
+    ids = [int(model.getJointId(n)) for n in to_lock]
+    return ids, reference, tuple(values)
+
+
+def load_robot(
+    source: str | Path,
+    *,
+    gravity: float | None = None,
+    joints: Sequence[str] | None = None,
+    locked: Mapping[str, float | Sequence[float]] | None = None,
+    fixed_base: bool = False,
+    package_dirs: Sequence[str | Path] | None = None,
+) -> RobotModel:
+    """Load a fixed-base robot from a URDF path, a bundled name or an example-robot-data name.
+
+    Args:
+        source: a path to a ``.urdf`` file (``package://`` meshes are resolved against the
+            folders above it, see :attr:`RobotModel.package_dirs`), a bundled name
+            (``"paper"``, ``"paper-textbook"``), or an example-robot-data name (``"ur5"``,
+            ``"panda"``, ``"kinova"``, ``"z1"``, ``"xarm7"``, ...).
+        gravity: magnitude g [m/s^2] of gravity along -z; default Pinocchio's 9.81.
+        joints: the joints to control, by URDF name; every other joint is locked (a
+            Pinocchio reduced model). Default: all joints not in ``locked``. theta follows
+            the URDF's (Pinocchio's) joint order, whatever the order given here.
+        locked: joint name -> the joint coordinate(s) [rad or m] it is locked at; joints
+            locked without a value here stay at 0 (Pinocchio's neutral configuration).
+        fixed_base: example-robot-data robots whose loader adds a free-flyer root (e.g.
+            ``so100``) raise RobotModelError unless this is True; then the base is bolted to
+            the world, as the URDF itself describes it.
+        package_dirs: extra folders for ``package://`` paths (searched first).
+
+    Returns:
+        The robot.
+
+    Raises:
+        RobotFileNotFoundError: no such file or robot name.
+        RobotModelError: the file is not a valid URDF, the base floats, a joint name is
+            unknown, or a controlled joint is of a type pd-ilc cannot drive (the message
+            names the joint and the fix).
+    """
+    text = str(source)
+    resolved = _resolve_source(source)
+    if resolved.free_flyer and not fixed_base:
+        raise RobotModelError(
+            f"example-robot-data robot {text!r} has a floating base: its loader adds a "
+            "free-flyer root joint 'root_joint' (JointModelFreeFlyer), and pd-ilc drives "
+            "fixed-base arms only; pass fixed_base=True (experiment file: fixed_base = true) "
+            "to bolt its base to the world, or choose a fixed-base arm",
+            source=text,
+        )
+    path = resolved.path
+    robot_name = _check_xml(path)
+    try:
+        full = pin.buildModelFromUrdf(str(path))
+    except (ValueError, RuntimeError) as exc:
+        raise RobotModelError(
+            f"Pinocchio cannot build a model from {path}: {exc}", source=text
+        ) from exc
+    if gravity is not None:
+        g = float(gravity)
+        if not np.isfinite(g) or g < 0:
+            raise RobotModelError(
+                f"gravity must be a finite magnitude >= 0 [m/s^2], got {gravity!r}", source=text
+            )
+        full.gravity.linear = np.array([0.0, 0.0, -g])
+    lock_ids, reference, values = _locked_reference(full, joints, locked, text)
+    if lock_ids:
+        model = pin.buildReducedModel(full, lock_ids, reference)
+        model.gravity = full.gravity
+    else:
+        model = full
+    dirs = tuple(str(Path(d)) for d in (package_dirs or ())) + resolved.package_dirs
+    return RobotModel(
+        model=model,
+        name=resolved.name or robot_name,
+        source=text,
+        urdf_path=str(path),
+        package_dirs=tuple(dict.fromkeys(dirs)),
+        locked_joints=values,
+        full_model=full if lock_ids else None,
+        reference_configuration=reference if lock_ids else None,
+    )

@@ -1,0 +1,52 @@
+"""The command line, run as a user would."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from pd_ilc.cli.main import main
+
+
+def test_paper_writes_table_figures_histories_and_summary(tmp_path, capsys):
+    out = tmp_path / "paper"
+    assert main(["paper", "--trials", "2", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "Table 1 (trial j = 1, max over joints):" in captured.out
+    assert "traditional (fixed)" in captured.out and "ILC, gain switching" in captured.out
+    assert "[switched] trial 2/2" in captured.err  # progress goes to stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert [t["trial"] for t in summary["cases"]["fixed"]["trials"]] == [0, 1]
+    for name in (
+        "fig2_final_tracking",
+        "fig3_position_tracking",
+        "fig4_velocity_tracking",
+        "fig5_position_error",
+        "fig6_velocity_error",
+        "fig7_fixed_vs_switched",
+    ):
+        png = out / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert png.stat().st_size > 10_000
+    for case in ("switched", "fixed"):
+        assert (out / f"{case}.npz").is_file() and (out / f"{case}.json").is_file()
+
+
+def test_bad_arguments_are_named(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["paper", "--trials", "0"])
+    assert info.value.code == 2
+    assert "expected a positive integer, got 0" in capsys.readouterr().err
+
+
+def test_console_script_runs():
+    proc = subprocess.run(
+        [sys.executable, "-m", "pd_ilc.cli", "--version"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert proc.stdout.startswith("pd-ilc ")

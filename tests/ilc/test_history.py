@@ -1,0 +1,75 @@
+"""Saving and loading histories: lossless round trip, clear errors for damaged files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import pd_ilc
+from pd_ilc.errors import HistoryFormatError
+from pd_ilc.model.noise import GaussianNoise
+
+
+@pytest.fixture(scope="module")
+def history(paper_robot):
+    return pd_ilc.run_ilc(
+        paper_robot,
+        pd_ilc.paper_trajectory(),
+        pd_ilc.SwitchedPDLaw(210.0, 210.0),
+        n_trials=2,
+        duration=0.5,
+        measurement_noise=GaussianNoise(1e-4, 1e-3, seed=5),
+    )
+
+
+def test_round_trip_is_lossless(history, tmp_path):
+    npz, js = history.save(tmp_path / "run")
+    assert npz.name == "run.npz" and js.name == "run.json"
+    back = pd_ilc.History.load(tmp_path / "run")
+    assert back.name == history.name
+    assert back.joint_names == history.joint_names
+    assert back.metadata == json.loads(json.dumps(history.metadata))
+    np.testing.assert_array_equal(back.qd, history.qd)
+    for a, b in zip(history.trials, back.trials, strict=True):
+        assert (a.index, a.beta) == (b.index, b.beta)
+        for name in ("kp", "kd", "feedforward"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        for name in ("t", "q", "dq", "e", "de", "torque", "q_noise", "dq_noise"):
+            np.testing.assert_array_equal(getattr(a.result, name), getattr(b.result, name))
+        assert a.result.n_steps_taken == b.result.n_steps_taken
+        assert a.result.max_error_ratio == b.result.max_error_ratio
+    assert back.summary() == history.summary()
+
+
+def test_loading_by_either_file_name(history, tmp_path):
+    history.save(tmp_path / "run")
+    assert pd_ilc.History.load(tmp_path / "run.npz").n_trials == 2
+
+
+def test_missing_and_truncated_files(history, tmp_path):
+    with pytest.raises(HistoryFormatError, match=r"nothing\.json does not exist"):
+        pd_ilc.History.load(tmp_path / "nothing")
+    npz, _ = history.save(tmp_path / "run")
+    data = npz.read_bytes()
+    npz.write_bytes(data[: len(data) // 2])
+    with pytest.raises(HistoryFormatError, match=r"run\.npz cannot be read"):
+        pd_ilc.History.load(tmp_path / "run")
+
+
+def test_tampered_metadata(history, tmp_path):
+    _, js = history.save(tmp_path / "run")
+    meta = json.loads(js.read_text())
+    meta["format"] = "something-else"
+    js.write_text(json.dumps(meta))
+    with pytest.raises(HistoryFormatError, match=r"is not a pd-ilc history"):
+        pd_ilc.History.load(tmp_path / "run")
+    js.write_text("{ not json")
+    with pytest.raises(HistoryFormatError, match=r"is not valid JSON"):
+        pd_ilc.History.load(tmp_path / "run")
+
+
+def test_stored_arrays_are_read_only(history):
+    with pytest.raises(ValueError, match="read-only"):
+        history.trials[0].result.q[0, 0] = 1.0

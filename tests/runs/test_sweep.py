@@ -1,0 +1,394 @@
+"""Sweeps: the file format, expansion, the three backends (identical tables), faults, resume."""
+
+from __future__ import annotations
+
+import json
+import os
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import psutil
+import pytest
+
+import pd_ilc
+from pd_ilc.runs import sweep as sw
+from pd_ilc.cli.main import main
+from pd_ilc.errors import ConfigError, HistoryFormatError
+from pd_ilc.model.plant_changes import PayloadSchedule
+
+ROOT = Path(__file__).resolve().parents[2]
+
+# 2 x 2 x 2 = 8 points, 3 trials of 0.5 s: a payload from trial 1 (runs alone), a
+# disturbance so large that the integrator gives up (a failing point), fixed vs switched.
+TINY = """\
+name = "tiny"
+base = "paper"
+tolerance = 0.02
+
+[run]
+trials = 3
+duration = 0.5
+
+[payload]
+frame = "tool"
+from_trial = 1
+
+[parameters]
+payload_mass = [0.0, 2.0]
+disturbance_amplitude = [1.0, 1e12]
+schedule = ["fixed", "paper"]
+"""
+
+
+def _write(folder: Path, text: str, name: str = "sweep.toml") -> Path:
+    path = folder / name
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path
+
+
+def _metrics(table: pd.DataFrame) -> pd.DataFrame:
+    return table.drop(columns=list(sw.RUN_COLUMNS))
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory) -> sw.Sweep:
+    return sw.load_sweep(_write(tmp_path_factory.mktemp("tiny"), TINY))
+
+
+@pytest.fixture(scope="module")
+def batched(tiny) -> pd.DataFrame:
+    return sw.run_sweep(tiny, backend="batched")
+
+
+# -- the file -------------------------------------------------------------------------------
+def test_unknown_key_names_key_and_line(tmp_path):
+    path = _write(tmp_path, 'base = "paper"\n\n[parameters]\npayload_mas = [1.0]\n')
+    with pytest.raises(ConfigError, match=r"line 4: 'parameters.payload_mas': unknown parameter"):
+        sw.load_sweep(path)
+    path = _write(tmp_path, 'base = "paper"\nsamples = 3\n')
+    with pytest.raises(ConfigError, match=r"line 2: 'samples': unknown key"):
+        sw.load_sweep(path)
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        (
+            '[parameters]\ngain_scale = ["big"]\n',
+            r"line 4: 'parameters.gain_scale': expected numbers",
+        ),
+        ("[parameters]\nschedule = [[]]\n", r"'parameters.schedule': expected strings or lists"),
+        ("[parameters]\npayload_mass = [1.0]\n", r"payload_mass': needs a \[payload\] table"),
+        ('[parameters]\ncase = ["nope"]\n', r"base 'base' has no case 'nope'"),
+        ('[parameters]\nrobot = ["ur5"]\n', r"'ur5' is not a key of base"),
+        ("[parameters]\ngain_scale = []\n", r"the list of values is empty"),
+        ("[random]\nseed = 1\ngain_scale = { uniform = [1.0, 2.0] }\n", r"need samples = N"),
+        (
+            "[random]\nsamples = 2\ngain_scale = { normal = [1.0, 2.0] }\n",
+            r"'random.gain_scale.normal': unknown key",
+        ),
+        ("[random]\nsamples = 2\ngain_scale = { uniform = [2.0, 1.0] }\n", r"low < high"),
+        ('[figure]\nx = "payload_mass"\n', r"'figure.x': 'payload_mass' is not a varied"),
+    ],
+)
+def test_bad_sweep_files(tmp_path, body, message):
+    path = _write(tmp_path, 'base = "paper"\n\n' + body)
+    with pytest.raises(ConfigError, match=message):
+        sw.load_sweep(path)
+
+
+def test_base_must_stay_beside_the_sweep_and_scale_needs_a_disturbance(tmp_path):
+    path = _write(tmp_path, 'base = "../elsewhere.toml"\n')
+    with pytest.raises(ConfigError, match=r"leaves the experiment's folder"):
+        sw.load_sweep(path)
+    _write(tmp_path, '[robot]\nsource = "paper"\n', name="calm.toml")
+    path = _write(tmp_path, 'base = "calm.toml"\n[parameters]\ndisturbance_amplitude = [1.0]\n')
+    with pytest.raises(ConfigError, match=r"has no \[disturbance\] to scale"):
+        sw.load_sweep(path)
+
+
+def test_grid_and_random_expansion(tmp_path):
+    text = """\
+        base = "paper"
+        [parameters]
+        gain_scale = { start = 0.5, stop = 2.0, num = 4 }
+        schedule = ["fixed", "paper"]
+        [random]
+        samples = 3
+        seed = 7
+        seed_unused = 1
+        """
+    with pytest.raises(ConfigError, match=r"'random.seed_unused': unknown key"):
+        sw.load_sweep(_write(tmp_path, text))
+    text = text.replace("seed_unused = 1", "initial_error = { uniform = [-0.1, 0.1] }")
+    spec = sw.load_sweep(_write(tmp_path, text))
+    points = spec.points()
+    assert len(points) == 4 * 2 * 3
+    assert [p.index for p in points] == list(range(24))
+    np.testing.assert_array_equal(
+        sorted({p.params["gain_scale"] for p in points}), np.linspace(0.5, 2.0, 4)
+    )
+    # the last grid parameter varies fastest, then the samples
+    assert [p.params["schedule"] for p in points[:6]] == ["fixed"] * 3 + ["paper"] * 3
+    draws = [p.params["initial_error"] for p in points[:3]]
+    assert all(-0.1 <= d <= 0.1 for d in draws) and len(set(draws)) == 3
+    assert [p.params["initial_error"] for p in points[3:6]] == draws  # crossed with the grid
+    again = sw.load_sweep(_write(tmp_path, text)).points()
+    assert again == points  # seeded: the same points every time
+    other = sw.load_sweep(_write(tmp_path, text.replace("seed = 7", "seed = 8"))).points()
+    assert [p.params["initial_error"] for p in other[:3]] != draws
+
+
+def test_shipped_studies_load():
+    paper = sw.load_sweep(ROOT / "sweeps" / "paper_robustness.toml")
+    assert len(paper.points()) == 32
+    assert paper.figure_axes() == ("payload_mass", "disturbance_amplitude", "schedule")
+    ur5 = sw.load_sweep(ROOT / "sweeps" / "ur5_robustness.toml")
+    assert {p.params["schedule"] for p in ur5.points()} == {"fixed", "paper"}
+
+
+# -- what a point computes --------------------------------------------------------------------
+def test_points_equal_direct_runs(batched, paper_robot):
+    """A sweep row is run_ilc's metric for the experiment the parameters describe."""
+    traj = pd_ilc.paper_trajectory()
+    # sweeps run on the NumPy stepper (same bits batched or alone): so do the direct runs
+    kw = {"n_trials": 3, "duration": 0.5, "integrator": pd_ilc.Rodas3(backend="python")}
+    plant = PayloadSchedule(paper_robot, "tool", {1: 2.0})
+    cases = {
+        (0.0, "paper"): pd_ilc.run_ilc(
+            paper_robot,
+            traj,
+            pd_ilc.SwitchedPDLaw(kp0=210.0, kd0=210.0),
+            disturbance=pd_ilc.PaperDisturbance(1.0),
+            **kw,
+        ),
+        (2.0, "fixed"): pd_ilc.run_ilc(
+            paper_robot,
+            traj,
+            pd_ilc.FixedPDLaw(kp=210.0, kd=210.0),
+            disturbance=pd_ilc.PaperDisturbance(1.0),
+            plant=plant,
+            **kw,
+        ),
+    }
+    for (mass, schedule), history in cases.items():
+        rows = batched[
+            (batched.payload_mass == mass)
+            & (batched.schedule == schedule)
+            & (batched.disturbance_amplitude == 1.0)
+        ].sort_values("trial")
+        assert list(rows.trial) == [0, 1, 2]
+        for k in range(2):
+            np.testing.assert_array_equal(
+                rows[f"max_abs_error_{k}"], history.metric("max_abs_error")[:, k]
+            )
+            np.testing.assert_array_equal(
+                rows[f"rms_error_{k}"], history.metric("rms_error")[:, k]
+            )
+        np.testing.assert_array_equal(
+            rows.max_abs_velocity_error, history.metric("max_abs_velocity_error").max(axis=1)
+        )
+        assert list(rows.beta) == [tr.beta for tr in history.trials]
+        per_trial = history.metric("max_abs_error").max(axis=1)
+        reached = next(j + 1 for j, e in enumerate(per_trial) if e <= 0.02)
+        assert set(rows.trials_to_tolerance) == {reached}
+
+
+def test_payload_and_switching_act_as_the_paper_says(batched):
+    final = sw.final_rows(batched)
+    ok = final[final.status == "ok"].set_index(["payload_mass", "schedule"])
+    # the unknown payload from trial 1 on raises the final error; switching lowers it
+    for schedule in ("fixed", "paper"):
+        assert ok.loc[(2.0, schedule), "max_abs_error"] > ok.loc[(0.0, schedule), "max_abs_error"]
+    for mass in (0.0, 2.0):
+        assert ok.loc[(mass, "paper"), "max_abs_error"] < ok.loc[(mass, "fixed"), "max_abs_error"]
+
+
+def test_failing_point_is_a_row_with_status_and_message(batched, tmp_path):
+    failed = batched[batched.status == "failed"]
+    assert set(failed.point) == {p for p in range(8) if p % 4 in (2, 3)}  # the 1e12 points
+    assert (failed.disturbance_amplitude == 1e12).all()
+    assert failed.error.str.match(
+        r"DivergenceError: trial 0 \(beta = 1\): the integrator cannot meet"
+    ).all()
+    assert failed.trial.tolist() == [0] * 4 and failed.max_abs_error.isna().all()
+    ok = batched[batched.status == "ok"]
+    assert len(ok) == 4 * 3 and (ok.error == "").all() and ok.max_abs_error.notna().all()
+
+    bad = _write(
+        tmp_path,
+        'base = "paper"\n[run]\ntrials = 2\nduration = 0.2\n'
+        "[parameters]\ngain_scale = [1.0, -2.0]\n",
+    )
+    table = sw.run_sweep(bad)
+    row = table[table.point == 1]
+    assert len(row) == 1 and row.status.iloc[0] == "failed" and pd.isna(row.trial.iloc[0])
+    assert row.error.iloc[0].startswith("ConfigError: parameter gain_scale = -2.0 must be finite")
+    assert (table[table.point == 0].status == "ok").all()
+
+
+# -- backends -------------------------------------------------------------------------------
+def test_process_backend_gives_the_same_table(tiny, batched):
+    table = sw.run_sweep(tiny, backend="processes", workers=2, chunk_size=3)
+    pd.testing.assert_frame_equal(_metrics(table), _metrics(batched), check_exact=True)
+    assert table.host.nunique() >= 1
+
+
+def test_dask_backend_gives_the_same_table_on_loopback(tiny, batched):
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",  # a free port, loopback only
+    )
+    client = Client(cluster)
+    try:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        workers = client.scheduler_info()["workers"]
+        assert len(workers) == 2
+        assert all(address.startswith("tcp://127.0.0.1:") for address in workers)
+        worker_pids = list(client.run(os.getpid).values())
+        processes = [psutil.Process(), *(psutil.Process(pid) for pid in worker_pids)]
+        processes += [proc.parent() for proc in processes[1:]]  # the nannies
+        listening = {
+            (proc.pid, conn.laddr.ip)
+            for proc in processes
+            for conn in proc.net_connections(kind="inet")
+            if conn.status == psutil.CONN_LISTEN
+        }
+        assert listening and {ip for _, ip in listening} <= {"127.0.0.1", "::1"}, listening
+        table = sw.run_sweep(tiny, backend="dask", client=client, chunk_size=2)
+        # each worker built the paper experiment once, not once per point
+        assert set(client.run(sw.loaded_experiments).values()) <= {0, 1}
+    finally:
+        client.close()
+        cluster.close()
+    assert client.status == "closed"
+    assert cluster.status.name == "closed"
+    pd.testing.assert_frame_equal(_metrics(table), _metrics(batched), check_exact=True)
+    hosts = set(table.host)
+    assert 1 <= len(hosts) <= 2
+
+
+def test_dask_backend_needs_a_scheduler(tiny):
+    with pytest.raises(ConfigError, match=r"the dask backend needs a scheduler"):
+        sw.run_sweep(tiny, backend="dask")
+    with pytest.raises(ConfigError, match=r"backend must be one of"):
+        sw.run_sweep(tiny, backend="threads")
+
+
+# -- result folders and resume ---------------------------------------------------------------
+class _StopError(Exception):
+    """Stands for an interruption (Ctrl-C, a killed job) after some points."""
+
+
+def test_resume_runs_only_the_missing_points(tiny, batched, tmp_path):
+    out = tmp_path / "run"
+    seen: list[sw.SweepProgress] = []
+
+    def stop_after_three(state: sw.SweepProgress) -> None:
+        seen.append(state)
+        if state.done == 3:
+            raise _StopError
+
+    with pytest.raises(_StopError):
+        sw.run_sweep(tiny, out, chunk_size=1, progress=stop_after_three)
+    assert [s.done for s in seen] == [1, 2, 3] and seen[0].total == 8
+    assert sorted(p.name for p in (out / "points").iterdir()) == [
+        f"{i:06d}.json" for i in range(3)
+    ]
+    assert not (out / "results.parquet").exists()
+    with pytest.raises(ConfigError, match=r"already holds a sweep .* --resume"):
+        sw.run_sweep(tiny, out)
+
+    resumed: list[sw.SweepProgress] = []
+    table = sw.run_sweep(tiny, out, resume=True, chunk_size=1, progress=resumed.append)
+    assert [s.done for s in resumed] == [1, 2, 3, 4, 5] and resumed[-1].total == 5
+    assert resumed[-1].reused == 3 and resumed[-1].eta == 0.0
+    pd.testing.assert_frame_equal(_metrics(table), _metrics(batched), check_exact=True)
+    pd.testing.assert_frame_equal(sw.read_table(out), table, check_exact=True)
+    csv = pd.read_csv(out / "results.csv")
+    assert list(csv.columns) == list(table.columns) and len(csv) == len(table)
+
+    # points lost afterwards (deleted files) are the only ones run again
+    for index in (1, 6):
+        (out / "points" / f"{index:06d}.json").unlink()
+    again: list[sw.SweepProgress] = []
+    table2 = sw.run_sweep(tiny, out, resume=True, progress=again.append)
+    assert again[-1].total == 2 and again[-1].reused == 6
+    pd.testing.assert_frame_equal(_metrics(table2), _metrics(batched), check_exact=True)
+
+
+def test_resume_refuses_another_sweep_and_altered_points(tiny, tmp_path):
+    small = sw.load_sweep(
+        _write(tmp_path, TINY.replace("[0.0, 2.0]", "[0.0]").replace(", 1e12", ""), "small.toml")
+    )
+    out = tmp_path / "run"
+    sw.run_sweep(small, out)
+    with pytest.raises(ConfigError, match=r"holds another sweep"):
+        sw.run_sweep(tiny, out, resume=True)
+    point = out / "points" / "000000.json"
+    data = json.loads(point.read_text())
+    data["params"]["schedule"] = "doubling"
+    point.write_text(json.dumps(data))
+    with pytest.raises(HistoryFormatError, match=r"000000.json does not belong to this sweep"):
+        sw.run_sweep(small, out, resume=True)
+    point.write_text("{ truncated")
+    with pytest.raises(HistoryFormatError, match=r"000000.json is not readable JSON"):
+        sw.run_sweep(small, out, resume=True)
+    with pytest.raises(ConfigError, match=r"resume needs the result folder"):
+        sw.run_sweep(small, resume=True)
+
+
+# -- figures and the CLI ------------------------------------------------------------------------
+def test_heatmap_cells_are_the_final_errors(batched):
+    from pd_ilc.plots.figures import plot_sweep_heatmap, plot_sweep_side_by_side
+
+    ax, image = plot_sweep_heatmap(
+        batched, "payload_mass", "disturbance_amplitude", where={"schedule": "paper"}
+    )
+    cells = np.ma.getdata(image.get_array())
+    mask = np.ma.getmaskarray(image.get_array())
+    final = sw.final_rows(batched)
+    for i, amplitude in enumerate((1.0, 1e12)):
+        for k, mass in enumerate((0.0, 2.0)):
+            row = final[
+                (final.payload_mass == mass)
+                & (final.disturbance_amplitude == amplitude)
+                & (final.schedule == "paper")
+            ]
+            if amplitude == 1e12:
+                assert mask[i, k]  # failed: grey, marked
+            else:
+                assert cells[i, k] == row.max_abs_error.iloc[0]
+    assert "failed" in [t.get_text() for t in ax.texts]
+    _, axes, images = plot_sweep_side_by_side(
+        batched, "payload_mass", "disturbance_amplitude", by="schedule"
+    )
+    assert [a.get_title() for a in axes] == ["schedule = fixed", "schedule = paper"]
+    assert images[0].norm is images[1].norm  # one colour scale for both panels
+
+
+def test_cli_sweep(tmp_path, capsys):
+    path = _write(
+        tmp_path,
+        'base = "paper"\n[run]\ntrials = 2\nduration = 0.3\n'
+        '[parameters]\ngain_scale = [1.0, 2.0]\nschedule = ["fixed", "paper"]\n',
+    )
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "[sweep] 4/4 points (0 failed)" in captured.err and "left" in captured.err
+    assert "4 points, 0 failed" in captured.out
+    for name in ("results.parquet", "results.csv", "sweep_final_error.png", "sweep.json"):
+        assert (out / name).is_file(), name
+    assert main(["sweep", str(path), "--out", str(out)]) == 2
+    assert "already holds a sweep" in capsys.readouterr().err
+    assert main(["sweep", str(path), "--out", str(out), "--resume"]) == 0
+    assert main(["sweep", str(path), "--out", str(out), "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "--scheduler needs --backend dask" in capsys.readouterr().err

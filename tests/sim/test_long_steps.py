@@ -1,0 +1,234 @@
+"""Steps longer than the grid in the C++ kernel, against converged references.
+
+Two methods: RODAS3 with ``max_stride > 1`` (steps over several grid intervals) and the
+explicit :class:`~pd_ilc.sim.simulate.Dopri5` (steps anywhere). The inner grid points are
+interpolated and the feedforward a step cannot see is bounded and charged to its error
+estimate. Checked here: convergence to the reference as the tolerance shrinks, at every grid
+point (so the interpolation too), on smooth and rough feedforward, at stiff gains; batches;
+bad settings.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import pd_ilc
+from pd_ilc.sim import simulate
+from pd_ilc.errors import ConfigError, DivergenceError
+
+pytestmark = pytest.mark.skipif(
+    not simulate.native_available(), reason="the C++ kernel pd_ilc._rodas3 is not built"
+)
+
+TRAJ = pd_ilc.paper_trajectory()
+DIST = pd_ilc.PaperDisturbance()
+T = pd_ilc.time_grid(2.0, 1e-3)
+# Converged far below every tolerance checked here (those are >= 1e-6).
+REFERENCE = pd_ilc.Rodas3(rtol=1e-9, atol=1e-11)
+
+
+def long_rodas3(rtol: float) -> pd_ilc.Rodas3:
+    return pd_ilc.Rodas3(rtol=rtol, atol=rtol * 1e-2, max_stride=32)
+
+
+def dopri5(rtol: float) -> pd_ilc.Dopri5:
+    return simulate.Dopri5(rtol=rtol, atol=rtol * 1e-2)
+
+
+METHODS = pytest.mark.parametrize("method", [long_rodas3, dopri5], ids=["rodas3", "dopri5"])
+
+
+def _state(result):
+    return np.hstack([result.q, result.dq])
+
+
+def _paper(integrator, t=T, **kw):
+    robot = pd_ilc.load_robot("paper")
+    kw.setdefault("kp", 210.0)
+    kw.setdefault("kd", 210.0)
+    return pd_ilc.simulate_trial(robot, TRAJ, t=t, disturbance=DIST, integrator=integrator, **kw)
+
+
+def _six_joint():
+    model = pin.buildSampleModelManipulator()
+    return pd_ilc.RobotModel(model=model, name="sample6", source="pin sample manipulator")
+
+
+def _six_joint_trial(integrator, feedforward=None):
+    robot = _six_joint()
+    traj = pd_ilc.SumOfSines(
+        amplitudes=np.full((6, 1), 0.3),
+        frequencies=np.linspace(1.0, 2.0, 6)[:, None],
+        phases=np.linspace(0.0, np.pi, 6)[:, None],
+    )
+    gain = 100.0 * np.maximum(np.diag(robot.mass_matrix(np.zeros(6))), 0.05)
+    return pd_ilc.simulate_trial(
+        robot, traj, t=T, kp=gain, kd=gain, feedforward=feedforward, integrator=integrator
+    )
+
+
+@METHODS
+@pytest.mark.parametrize("case", ["paper", "six-joint"])
+def test_long_steps_converge_to_the_reference_as_the_tolerance_shrinks(case, method):
+    """Error at every grid point (inner ones interpolated) falls with rtol and stays of the
+    order of the tolerance; at loose tolerances the steps really span several intervals."""
+    run = _paper if case == "paper" else _six_joint_trial
+    ref = _state(run(REFERENCE))
+    errors, steps = [], []
+    for rtol in (1e-3, 1e-4, 1e-5, 1e-6):
+        res = run(method(rtol))
+        errors.append(float(np.abs(_state(res) - ref).max()))
+        steps.append(res.n_steps_taken)
+        assert res.max_error_ratio <= 1.0
+        assert errors[-1] < 10 * rtol, (rtol, errors[-1])
+    assert all(a > b for a, b in itertools.pairwise(errors)), errors
+    if method is dopri5 and case == "six-joint":
+        # Stiff (gain 5 on light links): the explicit steps are bounded by stability, not
+        # accuracy, so their number hardly depends on rtol (still below the grid's).
+        assert max(steps) < min(1.5 * min(steps), T.size - 1), steps
+    else:
+        assert steps[0] < (T.size - 1) / 3, steps  # long steps were taken
+        assert steps == sorted(steps), steps
+
+
+@METHODS
+def test_a_learned_feedforward_is_followed_with_long_steps(method):
+    """Trial 1 of the paper's law replays trial 0's torque (smooth): long steps still
+    converge to the grid-aligned reference of the same trial."""
+    first = _paper(REFERENCE)
+    ff = np.asarray(first.torque)
+    ref = _state(_paper(REFERENCE, feedforward=ff))
+    for rtol in (1e-4, 1e-6):
+        res = _paper(method(rtol), feedforward=ff)
+        assert np.abs(_state(res) - ref).max() < 10 * rtol
+    assert _paper(method(1e-4), feedforward=ff).n_steps_taken < (T.size - 1) / 2
+
+
+@METHODS
+def test_a_feedforward_spike_between_step_ends_is_not_skipped(method):
+    """A one-sample torque spike changes the motion by far more than the tolerance; a long
+    step over it would miss it entirely, but the unseen-forcing bound makes the steps
+    shrink around it, so the result matches the grid-aligned reference."""
+    ff = np.zeros((T.size, 2))
+    spike = 1234  # t = 1.234 s, inside what would otherwise be one long step
+    ff[spike] = [20.0, -10.0]
+    ref = _state(_paper(REFERENCE, feedforward=ff))
+    without = _state(_paper(REFERENCE))
+    assert np.abs(ref - without).max() > 1e-3  # the spike matters
+    res = _paper(method(1e-5), feedforward=ff)
+    assert res.n_steps_taken < (T.size - 1) / 2  # long steps elsewhere
+    error = np.abs(_state(res) - ref).max()
+    assert error < 1e-4 and error < 1e-2 * np.abs(ref - without).max()
+
+
+@METHODS
+def test_measurement_noise_keeps_the_steps_on_the_grid(method):
+    """Noise enters the forcing sample by sample: no step may span it."""
+    rng = np.random.default_rng(0)
+    noise = (1e-4 * rng.standard_normal((T.size, 2)), 1e-3 * rng.standard_normal((T.size, 2)))
+    res = _paper(method(1e-4), measurement_noise=noise)
+    assert res.n_steps_taken >= T.size - 1
+    ref = _paper(REFERENCE, measurement_noise=noise)
+    assert np.abs(_state(res) - _state(ref)).max() < 1e-3
+
+
+@pytest.mark.parametrize("gain", [2100.0, 6720.0])
+def test_long_steps_are_stable_at_the_papers_high_gains(gain):
+    """Where RK4 at 1 ms blows up (from 1260 on), long RODAS3 steps stay accurate (and
+    Dopri5 too, with steps short enough for stability: more of them)."""
+    # (rtol 1e-11 is out of reach in double precision at gain 6720; 1e-9 is converged here)
+    ref = _state(_paper(pd_ilc.Rodas3(rtol=1e-9, atol=1e-11), kp=gain, kd=gain))
+    res = _paper(long_rodas3(1e-5), kp=gain, kd=gain)
+    assert np.all(np.isfinite(_state(res)))
+    assert np.abs(_state(res) - ref).max() < 1e-4
+    explicit = _paper(dopri5(1e-5), kp=gain, kd=gain)
+    assert np.abs(_state(explicit) - ref).max() < 1e-4
+    assert explicit.n_steps_taken > res.n_steps_taken
+
+
+def test_max_stride_one_is_the_grid_aligned_kernel():
+    """max_stride = 1 is the default stepping, bit for bit."""
+    a = _paper(pd_ilc.Rodas3())
+    b = _paper(pd_ilc.Rodas3(max_stride=1, backend="native"))
+    np.testing.assert_array_equal(_state(a), _state(b))
+    assert a.n_steps_taken == b.n_steps_taken
+
+
+@METHODS
+def test_a_batch_with_long_steps_equals_its_members_alone(method):
+    """Batches on the native backend run each member alone: the same bits, on 1 or 2
+    threads."""
+    robot = pd_ilc.load_robot("paper")
+    settings = method(1e-5)
+    specs = [
+        pd_ilc.TrialSpec(kp=210.0 * (1 + 0.5 * i), kd=210.0, disturbance=DIST) for i in range(4)
+    ]
+    alone = [
+        pd_ilc.simulate_trial(
+            robot, TRAJ, t=T, kp=s.kp, kd=s.kd, disturbance=DIST, integrator=settings
+        )
+        for s in specs
+    ]
+    for threads in (1, 2):
+        batch = pd_ilc.simulate_batch(
+            robot, TRAJ, specs, t=T, integrator=settings, num_threads=threads
+        )
+        for a, b in zip(alone, batch, strict=True):
+            np.testing.assert_array_equal(_state(a), _state(b))
+            np.testing.assert_array_equal(a.torque, b.torque)
+
+
+def test_a_runaway_loop_is_reported_at_its_grid_time():
+    """Divergence inside a long step is named at the first grid time out of range, as the
+    grid-aligned kernel names it (to within a few grid steps)."""
+    ff = np.zeros((T.size, 2))
+    ff[500:] = [1e7, 0.0]
+    times = []
+    for settings in (pd_ilc.Rodas3(rtol=1e-4, atol=1e-6), long_rodas3(1e-4), dopri5(1e-4)):
+        with pytest.raises(DivergenceError) as info:
+            _paper(settings, feedforward=ff)
+        assert info.value.cause == "control"
+        times.append(info.value.time)
+    assert times[0] > 0.5
+    assert abs(times[0] - times[1]) < 5e-3 and abs(times[0] - times[2]) < 5e-3
+
+
+@pytest.mark.parametrize("bad", [0, -3, 1.5, True, "4", 10**6])
+def test_bad_max_stride_is_refused(bad):
+    with pytest.raises(ConfigError, match="max_stride"):
+        pd_ilc.Rodas3(max_stride=bad)
+
+
+def test_long_steps_need_the_native_backend():
+    with pytest.raises(ConfigError, match="needs the C\\+\\+ kernel"):
+        pd_ilc.Rodas3(max_stride=8, backend="python")
+    settings = pd_ilc.Rodas3(max_stride=8)
+    assert settings.resolved_backend(batch_size=5) == "native"
+    assert settings.describe()["max_stride"] == 8
+
+
+def test_dopri5_settings():
+    with pytest.raises(ConfigError, match="C\\+\\+ kernel only"):
+        simulate.Dopri5(backend="python")
+    with pytest.raises(ConfigError, match="max_stride"):
+        simulate.Dopri5(max_stride=0)
+    settings = simulate.Dopri5(rtol=1e-7)
+    assert settings.describe(batch_size=3) == {
+        "method": "dopri5",
+        "rtol": 1e-7,
+        "atol": 1e-8,
+        "max_halvings": 12,
+        "max_stride": 32,
+        "backend": "native",
+    }
+
+
+def test_both_methods_are_integrators_of_their_own_kind():
+    """Dopri5 is not a Rodas3 (code that needs RODAS3, like the NumPy stepper, can tell)."""
+    assert isinstance(simulate.Dopri5(), pd_ilc.Integrator)
+    assert isinstance(pd_ilc.Rodas3(), pd_ilc.Integrator)
+    assert not isinstance(simulate.Dopri5(), pd_ilc.Rodas3)
