@@ -22,10 +22,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._files import package_version
 from .._validation import FloatArray, frozen, positive_float
 from ..errors import ConfigError, DivergenceError
 from ..ilc.engine import ProgressCallback, describe
-from ..ilc.history import History, TrialRecord, package_version
 from ..ilc.laws import LearningLaw
 from ..model.disturbance import Disturbance, NoDisturbance, for_trial
 from ..model.noise import MeasurementNoise
@@ -40,6 +40,7 @@ from ..sim.simulate import (
     run_prepared,
     time_grid,
 )
+from .history import History, TrialRecord
 
 
 @dataclass(frozen=True)

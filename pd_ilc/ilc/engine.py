@@ -8,15 +8,16 @@ from typing import Any
 
 import numpy as np
 
+from .._files import package_version
 from .._validation import frozen, positive_float
 from ..errors import ConfigError, DivergenceError
-from ..ilc.history import History, TrialRecord, package_version
 from ..ilc.laws import LearningLaw
 from ..model.disturbance import Disturbance, NoDisturbance, for_trial
 from ..model.noise import MeasurementNoise
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory, sample
 from ..sim.simulate import Integrator, Rodas3, TrialResult, simulate_trial, time_grid
+from .history import History, TrialRecord
 
 #: Called after each trial with (trial index, number of trials, the record).
 ProgressCallback = Callable[[int, int, TrialRecord], None]

@@ -9,8 +9,6 @@ losslessly as two files: ``<stem>.npz`` (arrays, loaded with ``allow_pickle=Fals
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from .._files import atomic_write
 from .._validation import FloatArray, frozen
-from .._version import __version__
 from ..errors import HistoryFormatError
 from ..sim.simulate import TrialResult
 
@@ -160,8 +158,8 @@ class History:
         }
         npz_path = stem.with_suffix(".npz")
         json_path = stem.with_suffix(".json")
-        _atomic_write(npz_path, lambda f: np.savez(f, allow_pickle=False, **arrays), binary=True)
-        _atomic_write(json_path, lambda f: f.write(json.dumps(meta, indent=2)), binary=False)
+        atomic_write(npz_path, lambda f: np.savez(f, allow_pickle=False, **arrays), binary=True)
+        atomic_write(json_path, lambda f: f.write(json.dumps(meta, indent=2)), binary=False)
         return npz_path, json_path
 
     @classmethod
@@ -255,49 +253,3 @@ class History:
             joint_names=tuple(meta["joint_names"]),
             metadata=dict(meta["metadata"]),
         )
-
-
-def atomic_write(path: Path, write: Any, *, binary: bool) -> None:
-    """Write ``path`` through a temporary file in its folder: fsync, then rename over it.
-
-    A reader (or a crash) sees either the old file or the whole new one, never a part.
-
-    Args:
-        path: the file to write.
-        write: ``write(f)`` writes the content to the open file object ``f``.
-        binary: open the temporary file in binary mode (else UTF-8 text).
-    """
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, 0o644)  # mkstemp makes 0600; results are ordinary files
-        with os.fdopen(fd, "wb" if binary else "w", encoding=None if binary else "utf-8") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    _fsync_folder(path.parent)
-
-
-def _fsync_folder(folder: Path) -> None:
-    """Make a rename in ``folder`` durable (where the platform allows opening folders)."""
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:  # pragma: no cover - e.g. Windows
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover - file systems without folder fsync
-        pass
-    finally:
-        os.close(fd)
-
-
-_atomic_write = atomic_write  # the name History.save used first
-
-
-def package_version() -> str:
-    """The pd-ilc version that wrote a result."""
-    return __version__

@@ -39,7 +39,8 @@ import numpy as np
 from .._validation import frozen
 from ..ilc.engine import ProgressCallback, run_ilc
 from ..errors import ConfigError, HistoryFormatError
-from ..ilc.history import History, TrialRecord, atomic_write, package_version
+from .._files import atomic_write, canonical_json, check_case_name, package_version, sha256_file
+from ..ilc.history import History, TrialRecord
 from ..sim.simulate import TrialResult
 
 MANIFEST = "manifest.json"
@@ -47,40 +48,6 @@ FORMAT = "pd-ilc-results"
 FORMAT_VERSION = 1
 _TRIAL_SERIES = ("t", "q", "dq", "e", "de", "torque", "feedforward", "kp", "kd")
 _TRIAL_OPTIONAL = ("q_noise", "dq_noise")
-# No dots: History.save takes "<case>.npz" from the stem, so "a.b" would become "a.npz".
-_SAFE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_\-]{0,99}$")
-
-
-def check_case_name(name: str) -> str:
-    """A case name, checked to be a plain file name (it names files in the folder).
-
-    Raises:
-        ConfigError: the name is empty, longer than 100 characters, or holds characters
-            other than letters, digits, ``_`` and ``-`` (no path separator, no dot).
-    """
-    if not isinstance(name, str) or not _SAFE_NAME.match(name):
-        raise ConfigError(
-            f"case name {name!r} names files in the result folder, so it must be a plain file "
-            "name: 1-100 letters, digits, '_' or '-' (no '/', no '.'); rename the case",
-            name="case",
-            value=name,
-        )
-    return name
-
-
-def sha256_file(path: Path) -> str:
-    """SHA-256 of a file's bytes, as hex."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def _canonical(obj: Any) -> bytes:
-    return json.dumps(obj, sort_keys=True, separators=(",", ":")).encode("utf-8")
-
-
 def _trial_path(case: str, index: int) -> str:
     return f"trials/{case}/trial_{index:04d}.npz"
 
@@ -439,7 +406,7 @@ class ResultStore:
 
     def _write_manifest(self) -> None:
         body = {k: v for k, v in self._manifest.items() if k != "manifest_sha256"}
-        self._manifest["manifest_sha256"] = hashlib.sha256(_canonical(body)).hexdigest()
+        self._manifest["manifest_sha256"] = hashlib.sha256(canonical_json(body)).hexdigest()
         text = json.dumps(self._manifest, indent=2)
         atomic_write(self.root / MANIFEST, lambda f: f.write(text), binary=False)
 
@@ -454,7 +421,7 @@ def _check_manifest(manifest: Any, path: Path) -> None:
             f"version {FORMAT_VERSION}"
         )
     body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
-    if manifest.get("manifest_sha256") != hashlib.sha256(_canonical(body)).hexdigest():
+    if manifest.get("manifest_sha256") != hashlib.sha256(canonical_json(body)).hexdigest():
         raise HistoryFormatError(
             f"{path} does not match its own checksum (manifest_sha256): it was edited or "
             "damaged; run the experiment again"

@@ -78,8 +78,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._files import atomic_write, canonical_json, package_version
 from ..errors import ConfigError, HistoryFormatError
-from ..ilc.history import History, TrialRecord, atomic_write, package_version
+from ..ilc.history import History, TrialRecord
 from ..ilc.laws import (
     FixedPDLaw,
     LearningLaw,
@@ -335,7 +336,7 @@ class Sweep:
             "payload": None if self.payload is None else dataclasses.asdict(self.payload),
             "points": [dict(p.params) for p in self.points()],
         }
-        return hashlib.sha256(_canonical(body)).hexdigest()
+        return hashlib.sha256(canonical_json(body)).hexdigest()
 
 
 def _draw(rng: np.random.Generator, spec: RandomSpec) -> Any:
@@ -347,10 +348,6 @@ def _draw(rng: np.random.Generator, spec: RandomSpec) -> Any:
     if spec.kind == "integers":
         return int(rng.integers(a[0], a[1]))
     return a[int(rng.integers(0, len(a)))]
-
-
-def _canonical(obj: Any) -> bytes:
-    return json.dumps(obj, sort_keys=True, separators=(",", ":")).encode("utf-8")
 
 
 def _normalise(name: str, value: Any) -> Any:

@@ -68,6 +68,7 @@ from typing import Any
 
 import numpy as np
 
+from .._files import check_case_name
 from ..errors import ConfigError, RobotFileNotFoundError
 from ..ilc.engine import ProgressCallback, run_ilc
 from ..ilc.gains import resolve_gains
@@ -90,7 +91,6 @@ from ..model.trajectory import (
     minimum_jerk,
     paper_trajectory,
 )
-from ..results.store import check_case_name
 from ..sim.simulate import Dopri5, Integrator, Rodas3, time_grid
 
 if sys.version_info >= (3, 11):

@@ -15,11 +15,11 @@ import pytest
 
 from pd_ilc.errors import ConfigError, HistoryFormatError
 from pd_ilc.spec.experiment import load_experiment, run_experiment
-from pd_ilc.ilc.history import History, atomic_write
+from pd_ilc._files import atomic_write, check_case_name
+from pd_ilc.ilc.history import History
 from pd_ilc.results.store import (
     MANIFEST,
     ResultStore,
-    check_case_name,
     experiment_fingerprint,
     load_results,
     read_trials,

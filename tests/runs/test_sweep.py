@@ -13,10 +13,10 @@ import psutil
 import pytest
 
 import pd_ilc
-from pd_ilc.runs import sweep as sw
 from pd_ilc.cli.main import main
 from pd_ilc.errors import ConfigError, HistoryFormatError
 from pd_ilc.model.plant_changes import PayloadSchedule
+from pd_ilc.runs import sweep as sw
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -17,8 +17,8 @@ import pinocchio as pin
 import pytest
 
 import pd_ilc
-from pd_ilc.sim import simulate
 from pd_ilc.errors import ConfigError, DivergenceError
+from pd_ilc.sim import simulate
 
 pytestmark = pytest.mark.skipif(
     not simulate.native_available(), reason="the C++ kernel pd_ilc._rodas3 is not built"

@@ -13,9 +13,9 @@ import pytest
 from _arms import continuous_paper_urdf
 
 import pd_ilc
-from pd_ilc.sim import simulate
 from pd_ilc.errors import ConfigError, DivergenceError
 from pd_ilc.model.trajectory import SumOfSines
+from pd_ilc.sim import simulate
 from pd_ilc.spec.paper import paper_case
 
 TRAJ = pd_ilc.paper_trajectory()

@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 
 import pd_ilc
-from pd_ilc.viewer import scene as viewer
 from pd_ilc.cli.main import main
 from pd_ilc.spec.paper import paper_case
+from pd_ilc.viewer import scene as viewer
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = [
