@@ -4,6 +4,7 @@ The C++ kernel is the implementation; the NumPy stepper is its batched reference
 the tests and where the kernel did not build).
 """
 
+from .batch import TrialSpec, check_threads, simulate_batch, stack_results
 from .simulate import (
     Dopri5,
     Integrator,
@@ -24,10 +25,14 @@ __all__ = [
     "PreparedTrial",
     "Rodas3",
     "TrialResult",
+    "TrialSpec",
     "check_grid",
+    "check_threads",
     "native_available",
     "prepare_trial",
     "run_prepared",
+    "simulate_batch",
     "simulate_trial",
+    "stack_results",
     "time_grid",
 ]

@@ -1,0 +1,132 @@
+"""B independent trials of one robot on one grid: :func:`simulate_batch` and its members.
+
+A batch is the same algorithm over a pool of members, not a second algorithm: every member
+is prepared as :func:`~pd_ilc.sim.trial.prepare_trial` prepares a single trial and stepped
+by :func:`~pd_ilc.sim.trial.run_prepared` with the arithmetic it gets alone (on the native
+backend each member runs through the C++ kernel, ``num_threads`` at a time; on the NumPy
+one the members are stepped together, one ``pin.abaInParallel`` call per stage), so
+:func:`simulate_batch` reproduces :func:`~pd_ilc.sim.trial.simulate_trial` member by
+member.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validation import FloatArray
+from ..errors import ConfigError, DivergenceError
+from ..model.disturbance import Disturbance
+from ..model.robot import RobotModel
+from ..model.trajectory import Trajectory
+from .simulate import Integrator, TrialResult, check_grid, prepare_trial, run_prepared
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One member of a batch of trials (the arguments of ``simulate_trial``).
+
+    Attributes:
+        kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
+        kd: velocity gain, same forms [N m s/rad].
+        feedforward: (n_steps, nv) torque on the grid [N m]; default zeros.
+        disturbance: Ta(t); default none.
+        initial_state: (q0, dq0), each (nv,); default on the trajectory.
+        torque_limit: (nv,) saturation [N m]; default none.
+        measurement_noise: (q_noise, dq_noise), each (n_steps, nv); default none.
+    """
+
+    kp: ArrayLike
+    kd: ArrayLike
+    feedforward: ArrayLike | None = None
+    disturbance: Disturbance | None = None
+    initial_state: tuple[ArrayLike, ArrayLike] | None = None
+    torque_limit: ArrayLike | None = None
+    measurement_noise: tuple[ArrayLike, ArrayLike] | None = None
+
+
+def check_threads(num_threads: int) -> int:
+    """``num_threads`` as a positive int, or a :class:`~pd_ilc.errors.ConfigError`."""
+    if int(num_threads) != num_threads or num_threads < 1:
+        raise ConfigError(
+            f"num_threads must be a positive integer, got {num_threads!r}",
+            name="num_threads",
+            value=num_threads,
+        )
+    return int(num_threads)
+
+
+def simulate_batch(
+    robot: RobotModel,
+    trajectory: Trajectory,
+    specs: Sequence[TrialSpec],
+    *,
+    t: ArrayLike,
+    integrator: Integrator | None = None,
+    num_threads: int = 1,
+) -> list[TrialResult]:
+    """Simulate B independent trials of one robot on one grid, stepped together.
+
+    Args:
+        robot: the plant.
+        trajectory: the desired motion qd(t), shared by all members.
+        specs: one :class:`TrialSpec` per member.
+        t: (n_steps,) output grid [s].
+        integrator: settings; default :class:`~pd_ilc.sim.integrators.Rodas3` ().
+        num_threads: threads of Pinocchio's batched ABA, or of the C++ kernel (results do
+            not depend on it).
+
+    Returns:
+        One :class:`~pd_ilc.sim.result.TrialResult` per spec, as ``simulate_trial`` gives it.
+
+    Raises:
+        ConfigError, ShapeError, NonFiniteError: bad input (the message names the member).
+        DivergenceError: a member diverged; ``.trial`` is the member's index (the first one
+            that failed, in order).
+    """
+    if not specs:
+        raise ConfigError("specs is empty; give at least one TrialSpec", name="specs", value=0)
+    threads = check_threads(num_threads)
+    grid = check_grid(t)
+    prepared = []
+    for i, spec in enumerate(specs):
+        if not isinstance(spec, TrialSpec):
+            raise ConfigError(
+                f"specs[{i}] must be a TrialSpec, got {spec!r}", name="specs", value=spec
+            )
+        prepared.append(
+            prepare_trial(
+                robot,
+                trajectory,
+                grid,
+                kp=spec.kp,
+                kd=spec.kd,
+                feedforward=spec.feedforward,
+                disturbance=spec.disturbance,
+                initial_state=spec.initial_state,
+                torque_limit=spec.torque_limit,
+                measurement_noise=spec.measurement_noise,
+            )
+        )
+    outcomes = run_prepared(robot, grid, prepared, integrator, threads)
+    results = []
+    for i, outcome in enumerate(outcomes):
+        if isinstance(outcome, DivergenceError):
+            raise DivergenceError(
+                f"batch member {i}: {outcome}", cause=outcome.cause, time=outcome.time, trial=i
+            ) from outcome
+        results.append(outcome)
+    return results
+
+
+def stack_results(results: Sequence[TrialResult]) -> dict[str, FloatArray]:
+    """The batch's series stacked, e.g. ``"q"``: (B, n_steps, nv), for vectorised analysis."""
+    if not results:
+        raise ConfigError("results is empty", name="results", value=0)
+    return {
+        name: np.stack([getattr(r, name) for r in results])
+        for name in ("q", "dq", "e", "de", "torque")
+    }
