@@ -511,7 +511,8 @@ def _add_sweep(sub: Any) -> None:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from ..runs.sweep import load_sweep, run_sweep
+    from ..results.sweep_folder import run_sweep
+    from ..runs.sweep import load_sweep
 
     if args.scheduler and args.backend != "dask":
         print("pd-ilc sweep: error: --scheduler needs --backend dask", file=sys.stderr)
@@ -534,7 +535,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         progress=lambda state: print(f"[sweep] {state}", file=sys.stderr, flush=True),
     )
     from ..plots.figures import save_sweep_figures
-    from ..runs.sweep import final_rows
+    from ..results.tables import final_rows
 
     final = final_rows(table)
     failed = final[final["status"] != "ok"]

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 import zipfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -36,10 +35,10 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import frozen
-from ..ilc.engine import ProgressCallback, run_ilc
-from ..errors import ConfigError, HistoryFormatError
 from .._files import atomic_write, canonical_json, check_case_name, package_version, sha256_file
+from .._validation import frozen
+from ..errors import ConfigError, HistoryFormatError
+from ..ilc.engine import ProgressCallback, run_ilc
 from ..ilc.history import History, TrialRecord
 from ..sim.simulate import TrialResult
 
@@ -48,6 +47,8 @@ FORMAT = "pd-ilc-results"
 FORMAT_VERSION = 1
 _TRIAL_SERIES = ("t", "q", "dq", "e", "de", "torque", "feedforward", "kp", "kd")
 _TRIAL_OPTIONAL = ("q_noise", "dq_noise")
+
+
 def _trial_path(case: str, index: int) -> str:
     return f"trials/{case}/trial_{index:04d}.npz"
 

@@ -45,41 +45,36 @@ joint's q0), ``seed`` (of the random disturbance and noise) and ``robot`` (a key
 ``base`` table). The loader checks names and types; the values' ranges are checked when a
 point runs, so a bad value (a negative mass) is a failed row, not a failed sweep.
 
-:func:`run_sweep` runs every point and returns a pandas DataFrame with one row per point and
-trial (:func:`sweep_table` documents the columns). Backends: ``"batched"`` (in this process;
-compatible points are stepped together by :func:`pd_ilc.ilc.batch.run_ilc_batch`),
-``"processes"`` (a local process pool) and ``"dask"`` (a ``distributed.Client``, or the
-address of a running scheduler). Every backend runs its chunks of points with the same
-function, :func:`run_points`, whose arithmetic per point does not depend on the other points
-of its batch, so the metrics are the same bit for bit on every backend. Workers build each
-base experiment (robot model, trajectory) once and keep it in a module-level cache.
-
-With ``out=DIR`` every finished point is written at once (``DIR/points/NNNNNN.json``,
-atomically), so ``resume=True`` runs only the points that are missing; at the end the table
-is written as ``DIR/results.parquet`` and ``DIR/results.csv``.
+:class:`SweepBackend` runs points and yields their results (JSON-able dicts, one per point)
+without writing anything; :func:`pd_ilc.results.run_sweep` stores them in a result folder
+and returns the table. Backends: ``"batched"`` (in this process; compatible points are
+stepped together by :func:`pd_ilc.ilc.batch.run_ilc_batch`), ``"processes"`` (a local
+process pool) and ``"dask"`` (a ``distributed.Client``, or the address of a running
+scheduler). Every backend runs its chunks of points with the same function,
+:func:`run_points`, whose arithmetic per point does not depend on the other points of its
+batch, so the metrics are the same bit for bit on every backend. Workers build each base
+experiment (robot model, trajectory) once and keep it in a module-level cache.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
-import io
-import json
 import math
 import os
 import socket
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Generator, Iterable, Mapping, Sequence
+from collections.abc import Callable, Generator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from .._files import atomic_write, canonical_json, package_version
-from ..errors import ConfigError, HistoryFormatError
+from .._files import canonical_json
+from ..errors import ConfigError
 from ..ilc.history import History, TrialRecord
 from ..ilc.laws import (
     FixedPDLaw,
@@ -100,9 +95,6 @@ from ..spec.experiment import (
     load_experiment,
     read_toml_document,
 )
-
-if TYPE_CHECKING:
-    import pandas as pd
 
 if sys.version_info >= (3, 11):
     pass
@@ -1008,173 +1000,6 @@ def run_points(sweep: Sweep, points: Sequence[Point]) -> list[dict[str, Any]]:
     return [results[p.index] for p in points]
 
 
-# -- the table -----------------------------------------------------------------------------
-_METRICS = ("max_abs_error", "max_abs_velocity_error", "rms_error")
-#: Columns that are not results of the computation (left out when comparing backends).
-RUN_COLUMNS = ("wall_time", "host")
-
-
-def sweep_table(sweep: Sweep, results: Iterable[Mapping[str, Any]]) -> pd.DataFrame:
-    """The sweep's table: one row per point and trial, sorted by point and trial.
-
-    Columns: ``point``; one per varied parameter (a list-valued schedule as its JSON text);
-    ``case``, ``law`` (``"switched"`` or ``"fixed"``); ``trial`` (j, 0-based; for a point
-    that failed before its first trial: <NA>); ``beta``; ``max_abs_error``,
-    ``max_abs_velocity_error`` [rad, rad/s] and ``rms_error`` [rad], each the largest over
-    the joints, and per joint k (the robot's order) ``max_abs_error_k``,
-    ``max_abs_velocity_error_k``, ``rms_error_k``; ``trials_to_tolerance`` (trials run up to
-    and including the first with ``max_abs_error`` <= the tolerance, <NA> if none);
-    ``status`` (the point's: ``"ok"`` or ``"failed"``) and ``error`` (its message, ``""``
-    when ok); ``wall_time`` [s] (the point's compute time; a batch's time is shared
-    equally) and ``host`` (``hostname:pid`` of the worker). A failed point keeps the rows of
-    the trials it completed and has one row for the trial that failed, with NaN metrics.
-    """
-    pd = _require("pandas")
-    items = sorted(results, key=lambda r: int(r["point"]))
-    nv = max((len(t["max_abs_error"]) for r in items for t in r["trials"]), default=0)
-    names = sweep.parameter_names
-    rows: list[dict[str, Any]] = []
-    for r in items:
-        params = {n: r["params"].get(n) for n in names}
-        if isinstance(params.get("schedule"), list):
-            params["schedule"] = json.dumps(params["schedule"])
-        per_trial = [max(t["max_abs_error"]) for t in r["trials"]]
-        reached = next((j + 1 for j, e in enumerate(per_trial) if e <= sweep.tolerance), None)
-        common = {
-            "status": r["status"],
-            "error": r["error"],
-            "wall_time": r["wall_time"],
-            "host": r["host"],
-        }
-        head = {"point": int(r["point"]), **params, "case": r["case"], "law": r["law"]}
-        entries: list[dict[str, Any]] = list(r["trials"])
-        if r["status"] != "ok":
-            entries.append({"trial": r["failed_trial"], "beta": math.nan})
-        for t in entries:
-            row: dict[str, Any] = {**head, "trial": t["trial"], "beta": t["beta"]}
-            for metric in _METRICS:
-                values = t.get(metric)
-                row[metric] = max(values) if values else math.nan
-                for k in range(nv):
-                    row[f"{metric}_{k}"] = values[k] if values and k < len(values) else math.nan
-            row["trials_to_tolerance"] = reached
-            row.update(common)
-            rows.append(row)
-    columns = ["point", *names, "case", "law", "trial", "beta"]
-    columns += [m for m in _METRICS] + [f"{m}_{k}" for m in _METRICS for k in range(nv)]
-    columns += ["trials_to_tolerance", "status", "error", "wall_time", "host"]
-    table = pd.DataFrame(rows, columns=columns)
-    table["point"] = table["point"].astype("int64")
-    for col in ("trial", "trials_to_tolerance"):
-        table[col] = table[col].astype("Int64")
-    floats = ["beta", *[c for c in columns if c.startswith(_METRICS)], "wall_time"]
-    floats += [n for n in names if n in _NUMERIC]
-    for col in floats:
-        table[col] = table[col].astype("float64")
-    if "seed" in names:
-        table["seed"] = table["seed"].astype("int64")
-    for col in ["case", "law", "status", "error", "host"] + [
-        n for n in names if n in ("schedule", "case", "robot")
-    ]:
-        table[col] = table[col].astype("string")
-    return table
-
-
-# -- the result folder ---------------------------------------------------------------------
-class _Folder:
-    """``DIR/sweep.json`` (the fingerprint) and ``DIR/points/NNNNNN.json`` (one per point)."""
-
-    def __init__(self, root: Path, sweep: Sweep, resume: bool) -> None:
-        self.root = root
-        self.fingerprint = sweep.fingerprint()
-        head = root / "sweep.json"
-        if head.exists():
-            if not resume:
-                raise ConfigError(
-                    f"{root} already holds a sweep ({head}); continue it with --resume "
-                    "(resume=True), or choose another output folder",
-                    name="out",
-                    value=str(root),
-                )
-            try:
-                recorded = json.loads(head.read_text(encoding="utf-8"))
-            except (OSError, json.JSONDecodeError) as exc:
-                raise HistoryFormatError(
-                    f"{head} is not readable JSON ({exc}); run again"
-                ) from exc
-            if recorded.get("fingerprint") != self.fingerprint:
-                raise ConfigError(
-                    f"{root} holds another sweep (its fingerprint differs: the sweep file, a "
-                    "base experiment or a setting changed); resume it with the same files, or "
-                    "choose another output folder",
-                    name="out",
-                    value=str(root),
-                )
-        else:
-            (root / "points").mkdir(parents=True, exist_ok=True)
-            body = {
-                "format": SWEEP_FORMAT,
-                "format_version": FORMAT_VERSION,
-                "pd_ilc_version": package_version(),
-                "name": sweep.name,
-                "source": sweep.source,
-                "fingerprint": self.fingerprint,
-                "n_points": len(sweep.points()),
-                "sweep_file": sweep.text,
-            }
-            text = json.dumps(body, indent=2)
-            atomic_write(head, lambda f: f.write(text), binary=False)
-        (root / "points").mkdir(parents=True, exist_ok=True)
-
-    def path(self, index: int) -> Path:
-        return self.root / "points" / f"{index:06d}.json"
-
-    def completed(self, points: Sequence[Point]) -> dict[int, dict[str, Any]]:
-        """The point files on disk, checked against the sweep (a mismatch is an error)."""
-        done = {}
-        for point in points:
-            path = self.path(point.index)
-            if not path.exists():
-                continue
-            try:
-                data = json.loads(path.read_text(encoding="utf-8"))
-            except (OSError, json.JSONDecodeError) as exc:
-                raise HistoryFormatError(
-                    f"{path} is not readable JSON ({exc}); delete it to run that point again"
-                ) from exc
-            if (
-                not isinstance(data, dict)
-                or data.get("format") != POINT_FORMAT
-                or data.get("fingerprint") != self.fingerprint
-                or data.get("point") != point.index
-                or data.get("params") != _jsonable(dict(point.params))
-            ):
-                raise HistoryFormatError(
-                    f"{path} does not belong to this sweep (another point, sweep or format); "
-                    "delete it to run that point again"
-                )
-            done[point.index] = data
-        return done
-
-    def write(self, result: Mapping[str, Any]) -> None:
-        text = json.dumps({**result, "fingerprint": self.fingerprint}, indent=1)
-        atomic_write(self.path(int(result["point"])), lambda f: f.write(text), binary=False)
-
-    def write_table(self, table: pd.DataFrame) -> tuple[Path, Path]:
-        buffer = io.BytesIO()
-        table.to_parquet(buffer, index=False)
-        parquet = self.root / "results.parquet"
-        atomic_write(parquet, lambda f: f.write(buffer.getvalue()), binary=True)
-        csv_path = self.root / "results.csv"
-        text = table.to_csv(index=False)
-        atomic_write(csv_path, lambda f: f.write(text), binary=False)
-        return parquet, csv_path
-
-
-def _jsonable(obj: Any) -> Any:
-    return json.loads(json.dumps(obj))
-
-
 # -- progress and backends -----------------------------------------------------------------
 @dataclass(frozen=True)
 class SweepProgress:
@@ -1279,219 +1104,88 @@ def _dask_workers(client: Any) -> int:
     return max(1, len(client.scheduler_info().get("workers", {})))
 
 
-def run_sweep(
-    sweep: Sweep | str | Path,
-    out: str | Path | None = None,
-    *,
-    backend: str = "batched",
-    client: Any = None,
-    scheduler: str | None = None,
-    workers: int | None = None,
-    resume: bool = False,
-    chunk_size: int | None = None,
-    progress: SweepProgressCallback | None = None,
-) -> pd.DataFrame:
-    """Run a sweep and return its table (:func:`sweep_table`).
+@dataclass(frozen=True)
+class SweepBackend:
+    """Where a sweep's points run, and in chunks of how many (validated when built).
 
-    Args:
-        sweep: a parsed sweep, or the path of its TOML file.
-        out: result folder; each point is written there when it finishes, and the table as
-            ``results.parquet`` and ``results.csv`` at the end. None: nothing is written.
-        backend: ``"batched"`` (this process), ``"processes"`` (a local pool of ``workers``
+    Attributes:
+        name: ``"batched"`` (this process), ``"processes"`` (a local pool of ``workers``
             processes) or ``"dask"`` (``client``, or a new client of ``scheduler``).
         client: a ``distributed.Client`` for the dask backend (not closed here).
         scheduler: address ``tcp://HOST:PORT`` of a Dask scheduler (when no client).
         workers: processes of the processes backend; default the CPU count.
-        resume: continue the sweep in ``out``: run only the points not on disk.
         chunk_size: points per task; default 8 in-process, else about four tasks per
             worker (at most 8 points each).
-        progress: called after each finished chunk with a :class:`SweepProgress`.
 
     Raises:
-        ConfigError: a bad backend or setting, ``out`` holds another sweep (or this one
-            without ``resume``), a missing optional dependency (with the install hint).
-        HistoryFormatError: a point file in ``out`` is unreadable or altered.
+        ConfigError: an unknown backend, or workers / chunk_size not a positive integer.
     """
-    _require("pandas")
-    spec = sweep if isinstance(sweep, Sweep) else load_sweep(sweep)
-    if backend not in BACKENDS:
-        raise ConfigError(
-            f"backend must be one of {list(BACKENDS)}, got {backend!r}",
-            name="backend",
-            value=backend,
-        )
-    if workers is not None and (int(workers) != workers or workers < 1):
-        raise ConfigError(
-            f"workers must be a positive integer, got {workers!r}", name="workers", value=workers
-        )
-    if chunk_size is not None and (int(chunk_size) != chunk_size or chunk_size < 1):
-        raise ConfigError(
-            f"chunk_size must be a positive integer, got {chunk_size!r}",
-            name="chunk_size",
-            value=chunk_size,
-        )
-    if resume and out is None:
-        raise ConfigError(
-            "resume needs the result folder (out=DIR, CLI --out DIR)", name="resume", value=True
-        )
-    points = spec.points()
-    folder = None if out is None else _Folder(Path(out), spec, resume)
-    done = {} if folder is None else folder.completed(points)
-    todo = [p for p in points if p.index not in done]
-    n_workers = workers or os.cpu_count() or 1
-    if backend == "dask" and client is not None:
-        n_workers = _dask_workers(client)
-    if chunk_size is None:
-        chunk_size = (
-            8 if backend == "batched" else max(1, min(8, -(-len(todo) // (4 * n_workers))))
-        )
-    chunks = _chunks(todo, chunk_size)
-    if backend == "batched":
-        stream = _batched(spec, chunks)
-    elif backend == "processes":
-        stream = _processes(spec, chunks, n_workers)
-    else:
-        stream = _dask(spec, chunks, client, scheduler)
-    results = dict(done)
-    start = time.perf_counter()
-    try:
-        _consume(stream, folder, results, progress, start, len(todo), len(done))
-    finally:
-        stream.close()  # stops the pool or cancels the Dask tasks on an interruption
-    table = sweep_table(spec, results.values())
-    if folder is not None:
-        folder.write_table(table)
-    return table
 
+    name: str = "batched"
+    client: Any = None
+    scheduler: str | None = None
+    workers: int | None = None
+    chunk_size: int | None = None
 
-def _consume(
-    stream: Generator[list[dict[str, Any]], None, None],
-    folder: _Folder | None,
-    results: dict[int, dict[str, Any]],
-    progress: SweepProgressCallback | None,
-    start: float,
-    total: int,
-    reused: int,
-) -> None:
-    """Store each finished point (on disk first), then report progress."""
-    finished = failed = 0
-    for chunk_results in stream:
-        for result in chunk_results:
-            if folder is not None:
-                folder.write(result)
-            results[int(result["point"])] = result
-            finished += 1
-            failed += result["status"] != "ok"
-        if progress is not None:
-            elapsed = time.perf_counter() - start
-            progress(
-                SweepProgress(
-                    done=finished,
-                    total=total,
-                    failed=failed,
-                    reused=reused,
-                    elapsed=elapsed,
-                    eta=elapsed / finished * (total - finished) if finished else None,
-                )
-            )
-
-
-def final_rows(table: pd.DataFrame) -> pd.DataFrame:
-    """One row per point: its last trial (for a failed point, the row of the trial that failed).
-
-    Args:
-        table: a sweep table (:func:`sweep_table`).
-    """
-    order = table.sort_values(["point", "trial"], na_position="last", kind="stable")
-    return order.groupby("point", sort=True).tail(1).reset_index(drop=True)
-
-
-def pivot(
-    table: pd.DataFrame,
-    x: str,
-    y: str | None = None,
-    *,
-    metric: str = "max_abs_error",
-    where: Mapping[str, Any] | None = None,
-) -> tuple[list[Any], list[Any], np.ndarray]:
-    """The final ``metric`` over one or two parameters, for line plots and heatmaps.
-
-    Points that share a cell (parameters not in x, y or ``where`` vary) give the cell their
-    largest value (the worst case); a cell with a failed point is NaN.
-
-    Args:
-        table: a sweep table.
-        x: the parameter along the columns.
-        y: the parameter along the rows, or None (one row).
-        metric: a metric column, e.g. ``"max_abs_error"`` [rad] or ``"rms_error_0"``.
-        where: parameter -> value: keep only those points (e.g. ``{"schedule": "fixed"}``).
-
-    Returns:
-        x values, y values (``[None]`` without y), and (n_y, n_x) cell values.
-
-    Raises:
-        ConfigError: an unknown column, or no point left after ``where``.
-    """
-    final = final_rows(table)
-    for name in [x, metric, *([] if y is None else [y]), *(where or {})]:
-        if name not in final.columns:
+    def __post_init__(self) -> None:
+        if self.name not in BACKENDS:
             raise ConfigError(
-                f"{name!r} is not a column of the sweep table; columns: {list(final.columns)}",
-                name="column",
-                value=name,
+                f"backend must be one of {list(BACKENDS)}, got {self.name!r}",
+                name="backend",
+                value=self.name,
             )
-    for name, value in (where or {}).items():
-        final = final[final[name] == value]
-    if final.empty:
-        raise ConfigError(
-            f"no point of the sweep has {dict(where or {})}", name="where", value=where
-        )
-    xs = sorted(final[x].dropna().unique().tolist())
-    ys: list[Any] = [None] if y is None else sorted(final[y].dropna().unique().tolist())
-    values = np.full((len(ys), len(xs)), np.nan)
-    for i, yv in enumerate(ys):
-        for k, xv in enumerate(xs):
-            cell = (
-                final[final[x] == xv] if y is None else final[(final[x] == xv) & (final[y] == yv)]
+        workers = self.workers
+        if workers is not None and (int(workers) != workers or workers < 1):
+            raise ConfigError(
+                f"workers must be a positive integer, got {workers!r}",
+                name="workers",
+                value=workers,
             )
-            if len(cell) and bool((cell["status"] == "ok").all()):
-                values[i, k] = float(cell[metric].max())
-    return xs, ys, values
+        size = self.chunk_size
+        if size is not None and (int(size) != size or size < 1):
+            raise ConfigError(
+                f"chunk_size must be a positive integer, got {size!r}",
+                name="chunk_size",
+                value=size,
+            )
 
+    def stream(
+        self, sweep: Sweep, points: Sequence[Point]
+    ) -> Generator[list[dict[str, Any]], None, None]:
+        """Run ``points`` and yield each finished chunk's point results (:func:`run_points`).
 
-def read_table(out: str | Path) -> pd.DataFrame:
-    """The table a finished sweep wrote (``DIR/results.parquet``).
-
-    Raises:
-        HistoryFormatError: there is no table (the sweep did not finish: resume it).
-    """
-    pd = _require("pandas")
-    path = Path(out) / "results.parquet"
-    if not path.is_file():
-        raise HistoryFormatError(
-            f"{path} does not exist: the sweep in {out} has not finished; run it again with "
-            "--resume"
-        )
-    return pd.read_parquet(path)
+        Chunks arrive in the order they finish (not the points' order). Nothing is written:
+        :func:`pd_ilc.results.run_sweep` stores them. Close the generator to stop the pool
+        or cancel the Dask tasks.
+        """
+        n_workers = self.workers or os.cpu_count() or 1
+        if self.name == "dask" and self.client is not None:
+            n_workers = _dask_workers(self.client)
+        size = self.chunk_size
+        if size is None:
+            size = (
+                8 if self.name == "batched" else max(1, min(8, -(-len(points) // (4 * n_workers))))
+            )
+        chunks = _chunks(points, size)
+        if self.name == "batched":
+            return _batched(sweep, chunks)
+        if self.name == "processes":
+            return _processes(sweep, chunks, n_workers)
+        return _dask(sweep, chunks, self.client, self.scheduler)
 
 
 __all__ = [
     "BACKENDS",
     "PARAMETERS",
-    "RUN_COLUMNS",
     "BaseFile",
     "PayloadSpec",
     "Point",
     "RandomSpec",
     "Sweep",
+    "SweepBackend",
     "SweepProgress",
     "SweepProgressCallback",
-    "final_rows",
     "load_sweep",
     "loaded_experiments",
-    "pivot",
-    "read_table",
     "run_points",
-    "run_sweep",
-    "sweep_table",
 ]

@@ -13,6 +13,7 @@ import psutil
 import pytest
 
 import pd_ilc
+from pd_ilc import results as rs
 from pd_ilc.cli.main import main
 from pd_ilc.errors import ConfigError, HistoryFormatError
 from pd_ilc.model.plant_changes import PayloadSchedule
@@ -49,7 +50,7 @@ def _write(folder: Path, text: str, name: str = "sweep.toml") -> Path:
 
 
 def _metrics(table: pd.DataFrame) -> pd.DataFrame:
-    return table.drop(columns=list(sw.RUN_COLUMNS))
+    return table.drop(columns=list(rs.RUN_COLUMNS))
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +60,7 @@ def tiny(tmp_path_factory) -> sw.Sweep:
 
 @pytest.fixture(scope="module")
 def batched(tiny) -> pd.DataFrame:
-    return sw.run_sweep(tiny, backend="batched")
+    return rs.run_sweep(tiny, backend="batched")
 
 
 # -- the file -------------------------------------------------------------------------------
@@ -197,7 +198,7 @@ def test_points_equal_direct_runs(batched, paper_robot):
 
 
 def test_payload_and_switching_act_as_the_paper_says(batched):
-    final = sw.final_rows(batched)
+    final = rs.final_rows(batched)
     ok = final[final.status == "ok"].set_index(["payload_mass", "schedule"])
     # the unknown payload from trial 1 on raises the final error; switching lowers it
     for schedule in ("fixed", "paper"):
@@ -222,7 +223,7 @@ def test_failing_point_is_a_row_with_status_and_message(batched, tmp_path):
         'base = "paper"\n[run]\ntrials = 2\nduration = 0.2\n'
         "[parameters]\ngain_scale = [1.0, -2.0]\n",
     )
-    table = sw.run_sweep(bad)
+    table = rs.run_sweep(bad)
     row = table[table.point == 1]
     assert len(row) == 1 and row.status.iloc[0] == "failed" and pd.isna(row.trial.iloc[0])
     assert row.error.iloc[0].startswith("ConfigError: parameter gain_scale = -2.0 must be finite")
@@ -231,7 +232,7 @@ def test_failing_point_is_a_row_with_status_and_message(batched, tmp_path):
 
 # -- backends -------------------------------------------------------------------------------
 def test_process_backend_gives_the_same_table(tiny, batched):
-    table = sw.run_sweep(tiny, backend="processes", workers=2, chunk_size=3)
+    table = rs.run_sweep(tiny, backend="processes", workers=2, chunk_size=3)
     pd.testing.assert_frame_equal(_metrics(table), _metrics(batched), check_exact=True)
     assert table.host.nunique() >= 1
 
@@ -262,7 +263,7 @@ def test_dask_backend_gives_the_same_table_on_loopback(tiny, batched):
             if conn.status == psutil.CONN_LISTEN
         }
         assert listening and {ip for _, ip in listening} <= {"127.0.0.1", "::1"}, listening
-        table = sw.run_sweep(tiny, backend="dask", client=client, chunk_size=2)
+        table = rs.run_sweep(tiny, backend="dask", client=client, chunk_size=2)
         # each worker built the paper experiment once, not once per point
         assert set(client.run(sw.loaded_experiments).values()) <= {0, 1}
     finally:
@@ -277,9 +278,9 @@ def test_dask_backend_gives_the_same_table_on_loopback(tiny, batched):
 
 def test_dask_backend_needs_a_scheduler(tiny):
     with pytest.raises(ConfigError, match=r"the dask backend needs a scheduler"):
-        sw.run_sweep(tiny, backend="dask")
+        rs.run_sweep(tiny, backend="dask")
     with pytest.raises(ConfigError, match=r"backend must be one of"):
-        sw.run_sweep(tiny, backend="threads")
+        rs.run_sweep(tiny, backend="threads")
 
 
 # -- result folders and resume ---------------------------------------------------------------
@@ -297,21 +298,21 @@ def test_resume_runs_only_the_missing_points(tiny, batched, tmp_path):
             raise _StopError
 
     with pytest.raises(_StopError):
-        sw.run_sweep(tiny, out, chunk_size=1, progress=stop_after_three)
+        rs.run_sweep(tiny, out, chunk_size=1, progress=stop_after_three)
     assert [s.done for s in seen] == [1, 2, 3] and seen[0].total == 8
     assert sorted(p.name for p in (out / "points").iterdir()) == [
         f"{i:06d}.json" for i in range(3)
     ]
     assert not (out / "results.parquet").exists()
     with pytest.raises(ConfigError, match=r"already holds a sweep .* --resume"):
-        sw.run_sweep(tiny, out)
+        rs.run_sweep(tiny, out)
 
     resumed: list[sw.SweepProgress] = []
-    table = sw.run_sweep(tiny, out, resume=True, chunk_size=1, progress=resumed.append)
+    table = rs.run_sweep(tiny, out, resume=True, chunk_size=1, progress=resumed.append)
     assert [s.done for s in resumed] == [1, 2, 3, 4, 5] and resumed[-1].total == 5
     assert resumed[-1].reused == 3 and resumed[-1].eta == 0.0
     pd.testing.assert_frame_equal(_metrics(table), _metrics(batched), check_exact=True)
-    pd.testing.assert_frame_equal(sw.read_table(out), table, check_exact=True)
+    pd.testing.assert_frame_equal(rs.read_table(out), table, check_exact=True)
     csv = pd.read_csv(out / "results.csv")
     assert list(csv.columns) == list(table.columns) and len(csv) == len(table)
 
@@ -319,7 +320,7 @@ def test_resume_runs_only_the_missing_points(tiny, batched, tmp_path):
     for index in (1, 6):
         (out / "points" / f"{index:06d}.json").unlink()
     again: list[sw.SweepProgress] = []
-    table2 = sw.run_sweep(tiny, out, resume=True, progress=again.append)
+    table2 = rs.run_sweep(tiny, out, resume=True, progress=again.append)
     assert again[-1].total == 2 and again[-1].reused == 6
     pd.testing.assert_frame_equal(_metrics(table2), _metrics(batched), check_exact=True)
 
@@ -329,20 +330,20 @@ def test_resume_refuses_another_sweep_and_altered_points(tiny, tmp_path):
         _write(tmp_path, TINY.replace("[0.0, 2.0]", "[0.0]").replace(", 1e12", ""), "small.toml")
     )
     out = tmp_path / "run"
-    sw.run_sweep(small, out)
+    rs.run_sweep(small, out)
     with pytest.raises(ConfigError, match=r"holds another sweep"):
-        sw.run_sweep(tiny, out, resume=True)
+        rs.run_sweep(tiny, out, resume=True)
     point = out / "points" / "000000.json"
     data = json.loads(point.read_text())
     data["params"]["schedule"] = "doubling"
     point.write_text(json.dumps(data))
     with pytest.raises(HistoryFormatError, match=r"000000.json does not belong to this sweep"):
-        sw.run_sweep(small, out, resume=True)
+        rs.run_sweep(small, out, resume=True)
     point.write_text("{ truncated")
     with pytest.raises(HistoryFormatError, match=r"000000.json is not readable JSON"):
-        sw.run_sweep(small, out, resume=True)
+        rs.run_sweep(small, out, resume=True)
     with pytest.raises(ConfigError, match=r"resume needs the result folder"):
-        sw.run_sweep(small, resume=True)
+        rs.run_sweep(small, resume=True)
 
 
 # -- figures and the CLI ------------------------------------------------------------------------
@@ -354,7 +355,7 @@ def test_heatmap_cells_are_the_final_errors(batched):
     )
     cells = np.ma.getdata(image.get_array())
     mask = np.ma.getmaskarray(image.get_array())
-    final = sw.final_rows(batched)
+    final = rs.final_rows(batched)
     for i, amplitude in enumerate((1.0, 1e12)):
         for k, mass in enumerate((0.0, 2.0)):
             row = final[
