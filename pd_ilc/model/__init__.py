@@ -3,6 +3,7 @@
 Everything here is data and pure functions over it; Pinocchio supplies the dynamics.
 """
 
+from .csv_trajectory import load_csv_trajectory
 from .disturbance import (
     CallableDisturbance,
     Disturbance,
@@ -27,21 +28,18 @@ from .plant_changes import (
     scale_inertias,
     with_payload,
 )
-from .robot import RobotModel, bundled_urdf_path, load_robot, resolve_package_path
+from .robot import RobotModel, load_robot
+from .splines import Quintic, SplineTrajectory, derivative_jumps, minimum_jerk
 from .trajectory import (
     AnalyticTrajectory,
-    Quintic,
-    SplineTrajectory,
     SumOfSines,
     Trajectory,
     TrajectorySamples,
     check_derivatives,
-    derivative_jumps,
-    load_csv_trajectory,
-    minimum_jerk,
     paper_trajectory,
     sample,
 )
+from .urdf_sources import bundled_urdf_path, resolve_package_path
 
 __all__ = [
     "AnalyticTrajectory",

@@ -89,7 +89,7 @@ def test_missing_urdf_names_the_path(tmp_path):
 
 
 def test_unknown_bundled_name_lists_the_names():
-    from pd_ilc.model.robot import bundled_urdf_path
+    from pd_ilc.model.urdf_sources import bundled_urdf_path
 
     with pytest.raises(RobotFileNotFoundError, match=r"no bundled robot named 'pape'.*'paper'"):
         bundled_urdf_path("pape")

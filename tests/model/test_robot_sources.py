@@ -9,7 +9,7 @@ from _arms import chain_urdf
 
 import pd_ilc
 from pd_ilc.errors import RobotFileNotFoundError, RobotModelError
-from pd_ilc.model.robot import resolve_package_path
+from pd_ilc.model.urdf_sources import resolve_package_path
 
 PANDA_ARM = [f"panda_joint{i}" for i in range(1, 8)]
 
