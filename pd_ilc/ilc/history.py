@@ -19,7 +19,7 @@ import numpy as np
 from .._files import atomic_write
 from .._validation import FloatArray, frozen
 from ..errors import HistoryFormatError
-from ..sim.simulate import TrialResult
+from ..sim import TrialResult
 
 FORMAT = "pd-ilc-history"
 FORMAT_VERSION = 1

@@ -1,0 +1,191 @@
+"""PD-type laws: the paper's switched law, its fixed-gain baseline, and feedback only.
+
+The paper's law (eqs. 2-3):
+
+    T^j(t) = Kp^j e^j(t) + Kd^j e'^j(t) + T^{j-1}(t),   T^{-1} = 0,
+    Kp^j = beta(j) Kp0,   Kd^j = beta(j) Kd0,   beta(j+1) > beta(j),  beta(j) > 1 (j >= 1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..._validation import FloatArray, as_gain_matrix, frozen
+from ...errors import ConfigError
+from ...sim import TrialResult
+from .base import (
+    Schedule,
+    TrialGains,
+    check_positive_beta,
+    check_schedule_type,
+    describe_schedule,
+    paper_schedule,
+    replay_previous_torque,
+    schedule_values,
+)
+
+
+@dataclass(frozen=True)
+class SwitchedPDLaw:
+    """The paper's PD-type ILC with gain switching.
+
+    Args:
+        kp0: base position gain Kp0: scalar, (nv,) diagonal or (nv, nv) [N m/rad].
+        kd0: base velocity gain Kd0, same forms [N m s/rad].
+        schedule: beta(j), a callable of the trial index or a sequence (one per trial);
+            default :func:`~pd_ilc.ilc.laws.paper_schedule`. The paper's convergence proof
+            needs beta(j) > 1 and increasing for j >= 1; :meth:`check` enforces it.
+        name: label in results.
+    """
+
+    kp0: ArrayLike
+    kd0: ArrayLike
+    schedule: Schedule | Sequence[float] = field(default=paper_schedule)
+    name: str = "switched"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "schedule", check_schedule_type(self.schedule))
+
+    def betas(self, n_trials: int) -> list[float]:
+        """beta(0), ..., beta(n_trials - 1)."""
+        return schedule_values(self.schedule, n_trials)
+
+    def check(self, n_trials: int, nv: int) -> None:
+        """Validate the gains and the schedule against the paper's assumptions.
+
+        Raises:
+            ConfigError: a gain is not positive definite, or beta is not finite and
+                positive, or (for j >= 1) beta(j) <= 1 or beta(j) <= beta(j - 1).
+        """
+        as_gain_matrix(self.kp0, nv, "kp0")
+        as_gain_matrix(self.kd0, nv, "kd0")
+        betas = self.betas(n_trials)
+        for j, beta in enumerate(betas):
+            check_positive_beta(j, beta)
+            if j >= 1 and beta <= 1.0:
+                raise ConfigError(
+                    f"beta({j}) = {beta} but the paper's law needs beta(j) > 1 after the first "
+                    "trial (its convergence proof); use e.g. beta(j) = 2 j, or FixedPDLaw for "
+                    "constant gains",
+                    name="schedule",
+                    value=beta,
+                )
+            if j >= 1 and beta <= betas[j - 1]:
+                raise ConfigError(
+                    f"the schedule must increase (the paper needs beta(j+1) > beta(j)), but "
+                    f"beta({j - 1}) = {betas[j - 1]} and beta({j}) = {beta}",
+                    name="schedule",
+                    value=betas[: j + 1],
+                )
+
+    def gains(self, trial: int, nv: int) -> TrialGains:
+        """beta(trial) Kp0 and beta(trial) Kd0."""
+        beta = self.betas(trial + 1)[trial]
+        kp = as_gain_matrix(self.kp0, nv, "kp0") * beta
+        kd = as_gain_matrix(self.kd0, nv, "kd0") * beta
+        return TrialGains(kp=frozen(kp), kd=frozen(kd), beta=beta)
+
+    def feedforward(
+        self, trial: int, previous: TrialResult | None, n_steps: int, nv: int
+    ) -> FloatArray:
+        """T^{j-1}, the previous trial's applied torque."""
+        return replay_previous_torque(previous, n_steps, nv)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able description."""
+        return {
+            "law": "switched-pd-ilc",
+            "name": self.name,
+            "kp0": np.asarray(self.kp0, dtype=float).tolist(),
+            "kd0": np.asarray(self.kd0, dtype=float).tolist(),
+            "schedule": describe_schedule(self.schedule),
+        }
+
+
+@dataclass(frozen=True)
+class _ConstantGainLaw:
+    """Shared part of the laws whose feedback gains are the same in every trial (beta = 1).
+
+    Subclasses set ``_law`` (the ``"law"`` entry of :meth:`describe`) and define
+    ``feedforward``.
+
+    Args:
+        kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
+        kd: velocity gain, same forms [N m s/rad].
+        name: label in results.
+    """
+
+    kp: ArrayLike
+    kd: ArrayLike
+    name: str = "fixed"
+    _law: ClassVar[str] = ""
+
+    def check(self, n_trials: int, nv: int) -> None:
+        """Validate the gains (symmetric positive definite)."""
+        as_gain_matrix(self.kp, nv, "kp")
+        as_gain_matrix(self.kd, nv, "kd")
+
+    def gains(self, trial: int, nv: int) -> TrialGains:
+        """The same gains in every trial (beta = 1)."""
+        return TrialGains(
+            kp=as_gain_matrix(self.kp, nv, "kp"), kd=as_gain_matrix(self.kd, nv, "kd"), beta=1.0
+        )
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able description."""
+        return {
+            "law": self._law,
+            "name": self.name,
+            "kp": np.asarray(self.kp, dtype=float).tolist(),
+            "kd": np.asarray(self.kd, dtype=float).tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class FixedPDLaw(_ConstantGainLaw):
+    """Conventional PD-type ILC with fixed gains (the paper's "traditional method").
+
+    ``T^j = Kp e^j + Kd e'^j + T^{j-1}``, i.e. the paper's law with beta = 1 in every trial.
+
+    Args:
+        kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
+        kd: velocity gain, same forms [N m s/rad].
+        name: label in results.
+    """
+
+    name: str = "fixed"
+    _law: ClassVar[str] = "fixed-pd-ilc"
+
+    def feedforward(
+        self, trial: int, previous: TrialResult | None, n_steps: int, nv: int
+    ) -> FloatArray:
+        """T^{j-1}, the previous trial's applied torque."""
+        return replay_previous_torque(previous, n_steps, nv)
+
+
+@dataclass(frozen=True)
+class FeedbackOnlyLaw(_ConstantGainLaw):
+    """PD feedback without learning: ``T^j = Kp e^j + Kd e'^j`` and ``Tff^j = 0`` always.
+
+    The reference point of every comparison: what the feedback alone achieves, the same in
+    every trial for a repeatable plant.
+
+    Args:
+        kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
+        kd: velocity gain, same forms [N m s/rad].
+        name: label in results.
+    """
+
+    name: str = "pd-feedback"
+    _law: ClassVar[str] = "pd-feedback"
+
+    def feedforward(
+        self, trial: int, previous: TrialResult | None, n_steps: int, nv: int
+    ) -> FloatArray:
+        """Zeros: nothing is learned."""
+        return np.zeros((n_steps, nv))

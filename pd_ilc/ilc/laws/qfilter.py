@@ -1,0 +1,137 @@
+"""PD-type ILC with a zero-phase low-pass Q filter on the learned torque."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..._validation import FloatArray, as_gain_matrix, frozen
+from ...errors import ConfigError
+from ...sim import TrialResult
+from .base import (
+    Schedule,
+    TrialGains,
+    check_positive_beta,
+    check_schedule_type,
+    describe_schedule,
+    replay_previous_torque,
+    schedule_values,
+)
+
+
+def _constant_schedule(trial: int) -> float:
+    """beta(j) = 1."""
+    return 1.0
+
+
+@dataclass(frozen=True)
+class QFilteredPDLaw:
+    """PD-type ILC with a zero-phase low-pass Q filter on the learned torque.
+
+    ``T^j = beta(j) (Kp e^j + Kd e'^j) + Q[T^{j-1}]``, ``T^{-1} = 0``, where Q is a
+    Butterworth low-pass of order ``order`` and cut-off ``cutoff`` applied forwards and
+    backwards (``scipy.signal.filtfilt``: zero phase, squared magnitude response). Q keeps
+    high-frequency content (measurement noise, non-repeatable disturbances) from
+    accumulating trial after trial, the standard remedy, at the price of not learning
+    what lies above the cut-off. With ``schedule`` the gains switch like the paper's law.
+
+    Args:
+        kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
+        kd: velocity gain, same forms [N m s/rad].
+        cutoff: cut-off frequency of Q [Hz], below the grid's Nyquist frequency.
+        order: Butterworth order (the filtfilt response has twice this order).
+        schedule: beta(j), a callable or a sequence; default 1 in every trial.
+        name: label in results.
+    """
+
+    kp: ArrayLike
+    kd: ArrayLike
+    cutoff: float
+    order: int = 4
+    schedule: Schedule | Sequence[float] = field(default=_constant_schedule)
+    name: str = "q-filtered"
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.cutoff) or self.cutoff <= 0:
+            raise ConfigError(
+                f"cutoff must be a positive frequency [Hz], got {self.cutoff!r}",
+                name="cutoff",
+                value=self.cutoff,
+            )
+        if int(self.order) != self.order or not 1 <= self.order <= 10:
+            raise ConfigError(
+                f"order must be an integer in [1, 10], got {self.order!r}",
+                name="order",
+                value=self.order,
+            )
+        object.__setattr__(self, "schedule", check_schedule_type(self.schedule))
+
+    def check(self, n_trials: int, nv: int) -> None:
+        """Validate the gains and that beta(j) is finite and positive."""
+        as_gain_matrix(self.kp, nv, "kp")
+        as_gain_matrix(self.kd, nv, "kd")
+        for j, beta in enumerate(schedule_values(self.schedule, n_trials)):
+            check_positive_beta(j, beta)
+
+    def gains(self, trial: int, nv: int) -> TrialGains:
+        """beta(trial) Kp and beta(trial) Kd."""
+        beta = schedule_values(self.schedule, trial + 1)[trial]
+        return TrialGains(
+            kp=frozen(as_gain_matrix(self.kp, nv, "kp") * beta),
+            kd=frozen(as_gain_matrix(self.kd, nv, "kd") * beta),
+            beta=beta,
+        )
+
+    def filter(self, torque: FloatArray, dt: float) -> FloatArray:
+        """Q[torque]: zero-phase Butterworth low-pass along time, (n_steps, nv) [N m].
+
+        Raises:
+            ConfigError: the cut-off is not below the Nyquist frequency 1 / (2 dt), or
+                the signal is too short for the filter's edge padding.
+        """
+        from scipy.signal import butter, filtfilt
+
+        nyquist = 0.5 / dt
+        if self.cutoff >= nyquist:
+            raise ConfigError(
+                f"cutoff {self.cutoff:g} Hz must lie below the Nyquist frequency "
+                f"{nyquist:g} Hz of the grid (dt = {dt:g} s); lower it or refine dt",
+                name="cutoff",
+                value=self.cutoff,
+            )
+        b, a = butter(int(self.order), self.cutoff, btype="low", fs=1.0 / dt)
+        padlen = 3 * max(len(a), len(b))
+        if torque.shape[0] <= padlen:
+            raise ConfigError(
+                f"the trial has {torque.shape[0]} samples, too few for filtfilt's padding of "
+                f"{padlen}; use a longer trial or a lower order",
+                name="order",
+                value=self.order,
+            )
+        return np.asarray(filtfilt(b, a, torque, axis=0), dtype=np.float64)
+
+    def feedforward(
+        self, trial: int, previous: TrialResult | None, n_steps: int, nv: int
+    ) -> FloatArray:
+        """Q[T^{j-1}], the previous trial's applied torque low-passed (zeros at first)."""
+        if previous is None:
+            return np.zeros((n_steps, nv))
+        torque = replay_previous_torque(previous, n_steps, nv)
+        dt = float(previous.t[1] - previous.t[0])
+        return self.filter(torque, dt)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able description."""
+        return {
+            "law": "q-filtered-pd-ilc",
+            "name": self.name,
+            "kp": np.asarray(self.kp, dtype=float).tolist(),
+            "kd": np.asarray(self.kd, dtype=float).tolist(),
+            "cutoff": float(self.cutoff),
+            "order": int(self.order),
+            "schedule": describe_schedule(self.schedule),
+        }
