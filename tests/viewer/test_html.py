@@ -1,0 +1,188 @@
+"""The exported page in headless Chromium: the arm learning, played from file://."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pd_ilc
+from pd_ilc.cli.main import main
+from pd_ilc.viewer.playback import PlaybackOptions
+from pd_ilc.viewer.robot import robot_for_history
+from pd_ilc.viewer.scene import _camera_position, show_history
+from pd_ilc.viewer.server import MeshcatServer
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+@pytest.fixture(scope="module")
+def ur5_history() -> pd_ilc.History:
+    """One short UR5 trial (the arm must only move a little for the mesh check)."""
+    robot = pd_ilc.load_robot("ur5")
+    offsets = np.array([0.0, -1.3, 1.6, -1.8, -1.6, 0.0])
+    traj = pd_ilc.SumOfSines(
+        amplitudes=np.full(6, 0.2), frequencies=np.full(6, 2.0), offsets=offsets
+    )
+    law = pd_ilc.SwitchedPDLaw(
+        kp0=np.array([300, 300, 150, 30, 30, 10.0]), kd0=np.array([30, 30, 15, 3, 3, 1.0])
+    )
+    return pd_ilc.run_ilc(robot, traj, law, n_trials=1, duration=0.5, dt=2e-3)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not CHROMIUM.exists():
+        pytest.fail(
+            "Debian chromium is missing at /usr/bin/chromium: apt-get install chromium "
+            "(.ci/run does it)"
+        )
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+def render(browser, page_path: Path, waits_ms, size=(640, 480)):
+    """Screenshots of a file:// page after each wait, and what the page logged.
+
+    Every request that is not for the file itself is recorded and aborted (no network).
+    """
+    from PIL import Image
+
+    context = browser.new_context(viewport={"width": size[0], "height": size[1]})
+    page = context.new_page()
+    errors: list[str] = []
+    foreign: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(f"pageerror: {e}"))
+    url = page_path.resolve().as_uri()
+
+    def route(r):
+        if r.request.url == url or r.request.url.startswith("data:"):
+            r.continue_()
+        else:
+            foreign.append(r.request.url)
+            r.abort()
+
+    page.route("**/*", route)
+    page.goto(url, wait_until="load")
+    shots = []
+    for wait in waits_ms:
+        page.wait_for_timeout(wait)
+        png = page.screenshot()
+        shots.append(np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16))
+    context.close()
+    return shots, errors, foreign
+
+
+def _save(image: np.ndarray, path: Path) -> None:
+    """Keep a screenshot beside the test's files (for looking at a failure)."""
+    from PIL import Image
+
+    Image.fromarray(image.astype(np.uint8)).save(path)
+
+
+def changed_fraction(a: np.ndarray, b: np.ndarray, threshold: int = 40) -> float:
+    """Fraction of pixels whose summed |RGB difference| exceeds ``threshold``."""
+    return float((np.abs(a - b).sum(axis=2) > threshold).mean())
+
+
+def empty_page(camera_position: np.ndarray, out: Path) -> Path:
+    """The same meshcat page and camera with nothing in the scene."""
+    with MeshcatServer() as server:
+        vis = server.visualizer()
+        x, y, z = (float(c) for c in camera_position)
+        vis["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
+        out.write_text(vis.static_html(), encoding="utf-8")
+    return out
+
+
+def test_exported_html_shows_the_arm_learning_in_chromium(results_dir, tmp_path, browser):
+    out = tmp_path / "switched.html"
+    with contextlib.redirect_stdout(io.StringIO()) as printed:
+        assert main(["export-html", str(results_dir), str(out)]) == 0
+    assert f"wrote {out}" in printed.getvalue()
+    html = out.read_text(encoding="utf-8")
+    assert "<script src=" not in html and "http://" not in html.split("<script>")[0]
+    history = pd_ilc.History.load(results_dir / "switched")
+    info_camera = _camera_position(robot_for_history(history).end_effector_path(history.qd))
+    (shot_a, shot_b), errors, foreign = render(browser, out, [1000, 1500])
+    blank = empty_page(info_camera, tmp_path / "empty.html")
+    (empty,), empty_errors, _ = render(browser, blank, [800])
+    for name, image in (("a", shot_a), ("b", shot_b), ("empty", empty)):
+        _save(image, tmp_path / f"paper_{name}.png")
+    assert errors == [] and empty_errors == []
+    assert foreign == []  # it plays from file:// with no network
+    # the arm, its ghost and the paths are drawn: the page differs from the empty scene
+    # (they cover 0.9-1.0 % of the 640 x 480 shot, by frame; an empty scene differs by 0)
+    assert changed_fraction(shot_a, empty) > 0.005
+    # and the animation plays: two moments differ
+    assert changed_fraction(shot_a, shot_b) > 0.002
+
+
+def _silhouette_share(shot: np.ndarray, blank: np.ndarray) -> tuple[float, float]:
+    """Share of the drawn pixels in the largest connected blob, and the drawn fraction."""
+    from scipy import ndimage
+
+    mask = np.abs(shot - blank).sum(axis=2) > 40
+    labels, _ = ndimage.label(mask, structure=np.ones((3, 3)))
+    sizes = np.bincount(labels.ravel())[1:]
+    return float(sizes.max() / sizes.sum()), float(mask.mean())
+
+
+def test_ur5_collada_meshes_render_as_one_connected_arm(ur5_history, tmp_path, browser):
+    robot = robot_for_history(ur5_history)
+    options = PlaybackOptions(ghost_opacity=0.0, paths=False, loop=False)
+    with MeshcatServer() as server:
+        vis = server.visualizer()
+        info = show_history(vis, ur5_history, robot, options)
+        ours = tmp_path / "ur5.html"
+        ours.write_text(vis.static_html(), encoding="utf-8")
+    assert info.skipped == ()
+    empty = empty_page(info.camera_position, tmp_path / "empty.html")
+    size = (480, 360)
+    (blank,), _, _ = render(browser, empty, [300], size)
+    (shot,), errors, _ = render(browser, ours, [800], size)
+    assert errors == []
+    share, drawn = _silhouette_share(shot, blank)
+    _save(shot, tmp_path / "ur5.png")
+    print(f"UR5 drawn with DaeMeshGeometry: {drawn:.2%} of the view, largest blob {share:.1%}")
+    assert drawn > 0.02  # the arm is in view
+    assert share > 0.98, f"the UR5 falls apart: largest blob holds {share:.1%} of it"
+
+    # The check can fail: Pinocchio's own Collada loading draws the links apart.
+    from pinocchio.visualize import MeshcatVisualizer
+
+    final = ur5_history.trials[0].result.q[-1]
+    with MeshcatServer() as server:
+        vis = server.visualizer()
+        pin_vis = MeshcatVisualizer(robot.model, robot.visual_model, robot.visual_model)
+        with contextlib.redirect_stdout(io.StringIO()):
+            pin_vis.initViewer(viewer=vis)
+            pin_vis.loadViewerModel()
+        pin_vis.display(robot.configuration(final))
+        x, y, z = (float(c) for c in info.camera_position)
+        vis["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
+        theirs = tmp_path / "pinocchio_default.html"
+        theirs.write_text(vis.static_html(), encoding="utf-8")
+    (shot,), _, _ = render(browser, theirs, [800], size)
+    share_default, drawn = _silhouette_share(shot, blank)
+    _save(shot, tmp_path / "pinocchio_default.png")
+    print(f"UR5 drawn by Pinocchio: {drawn:.2%} of the view, largest blob {share_default:.1%}")
+    assert share_default < 0.95
