@@ -232,7 +232,7 @@ def test_errors_name_the_problem(case):
 
 
 def test_figures(study, tmp_path):
-    from pd_ilc.plots.figures import plot_comparison, plot_comparison_grid, save_comparison_figures
+    from pd_ilc.plots import plot_comparison, plot_comparison_grid, save_comparison_figures
 
     lines = plot_comparison(study, "payload", metric="velocity_error")
     assert [ln.get_label() for ln in lines] == list(study.laws)

@@ -348,7 +348,7 @@ def test_resume_refuses_another_sweep_and_altered_points(tiny, tmp_path):
 
 # -- figures and the CLI ------------------------------------------------------------------------
 def test_heatmap_cells_are_the_final_errors(batched):
-    from pd_ilc.plots.figures import plot_sweep_heatmap, plot_sweep_side_by_side
+    from pd_ilc.plots import plot_sweep_heatmap, plot_sweep_side_by_side
 
     ax, image = plot_sweep_heatmap(
         batched, "payload_mass", "disturbance_amplitude", where={"schedule": "paper"}
