@@ -1,16 +1,18 @@
-"""Build of pd-ilc's one C++ extension, ``pd_ilc._rodas3`` (everything else: pyproject.toml).
+"""Build of pd-ilc's one C++ extension, ``pd_ilc.sim._kernel`` (everything else: pyproject.toml).
 
-The extension is the RODAS3 step loop of one trial on Pinocchio's C++ API. It compiles
+The extension (``pd_ilc/_native/kernel.cpp``) is the RODAS3 and Dopri5 step loops of one
+trial on Pinocchio's C++ API. It compiles
 against the headers of the ``pin`` and ``cmeel-eigen`` wheels in the build environment
 (``[build-system] requires``), found under their ``cmeel.prefix``, and links
 ``libpinocchio_default`` and ``libboost_serialization`` by soname, without an rpath into
 the (temporary) build environment: at run time pd-ilc imports ``pinocchio`` first, which
 has loaded both libraries, and the dynamic loader reuses them. (An rpath
-``$ORIGIN/../cmeel.prefix/lib`` is added for regular installs next to ``pin``.)
+``$ORIGIN/../../cmeel.prefix/lib``, from ``site-packages/pd_ilc/sim/``, is added for regular
+installs next to ``pin``.)
 
 The build is optional: without a compiler or the headers pd-ilc installs without it and
 runs the NumPy integrator (``Rodas3(backend="auto")`` then says ``python``), and
-``tests/test_native.py`` fails, so CI shows that the extension did not build.
+``tests/sim/test_native.py`` fails, so CI shows that the extension did not build.
 Set ``PD_ILC_NO_NATIVE=1`` to skip it on purpose.
 """
 
@@ -73,7 +75,7 @@ def _extensions() -> list[Extension]:
     try:
         import pybind11
     except ImportError:
-        warnings.warn("pybind11 is missing: pd_ilc._rodas3 is not built", stacklevel=1)
+        warnings.warn("pybind11 is missing: pd_ilc.sim._kernel is not built", stacklevel=1)
         return []
     prefixes = _cmeel_prefixes()
     pin = _first(prefixes, "include/pinocchio/multibody.hpp")
@@ -83,19 +85,21 @@ def _extensions() -> list[Extension]:
     if pin is None or eigen is None or lib is None or boost is None:
         warnings.warn(
             "Pinocchio/Eigen/Boost headers or libpinocchio_default not found under "
-            f"{[str(p) for p in prefixes]}: pd_ilc._rodas3 is not built",
+            f"{[str(p) for p in prefixes]}: pd_ilc.sim._kernel is not built",
             stacklevel=1,
         )
         return []
     libdirs = [str(lib / "lib")]
     if _first(prefixes, "lib/libboost_serialization.so") is None:
-        warnings.warn("libboost_serialization not found: pd_ilc._rodas3 not built", stacklevel=1)
+        warnings.warn(
+            "libboost_serialization not found: pd_ilc.sim._kernel not built", stacklevel=1
+        )
         return []
     libdirs.append(str(_first(prefixes, "lib/libboost_serialization.so") / "lib"))
     return [
         Extension(
-            "pd_ilc._rodas3",
-            sources=["pd_ilc/_native/rodas3.cpp"],
+            "pd_ilc.sim._kernel",
+            sources=["pd_ilc/_native/kernel.cpp"],
             include_dirs=[
                 pybind11.get_include(),
                 str(pin / "include"),
@@ -112,7 +116,7 @@ def _extensions() -> list[Extension]:
                 "-fvisibility=hidden",
                 "-Wno-deprecated-declarations",
             ],
-            extra_link_args=["-Wl,-rpath,$ORIGIN/../cmeel.prefix/lib"],
+            extra_link_args=["-Wl,-rpath,$ORIGIN/../../cmeel.prefix/lib"],
             language="c++",
             optional=True,
         )

@@ -52,7 +52,7 @@ from .model.disturbance import CallableDisturbance, Disturbance, NoDisturbance, 
 from .model.robot import RobotModel, load_robot
 from .model.trajectory import AnalyticTrajectory, SumOfSines, Trajectory, paper_trajectory, sample
 from .runs.compare import Comparison, Scenario, load_case, standard_scenarios
-from .sim.simulate import Dopri5, Integrator, Rodas3, TrialResult, simulate_trial, time_grid
+from .sim import Dopri5, Integrator, Rodas3, TrialResult, simulate_trial, time_grid
 
 _deprecated.install()
 

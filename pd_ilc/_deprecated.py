@@ -21,7 +21,7 @@ MOVED_MODULES: dict[str, str] = {
     "noise": "pd_ilc.model.noise",
     "limits": "pd_ilc.model.limits",
     "model_error": "pd_ilc.model.plant_changes",
-    "simulate": "pd_ilc.sim.simulate",
+    "simulate": "pd_ilc.sim",
     "batch": "pd_ilc.ilc.batch",
     "laws": "pd_ilc.ilc.laws",
     "gains": "pd_ilc.ilc.gains",

@@ -35,7 +35,7 @@ from pd_ilc.model.trajectory import (
     paper_trajectory,
     sample,
 )
-from pd_ilc.sim.simulate import Dopri5, Rodas3, simulate_trial, time_grid
+from pd_ilc.sim import Dopri5, Rodas3, simulate_trial, time_grid
 from pd_ilc.spec.experiment import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -363,7 +363,7 @@ def test_urdf_missing_mesh(tmp_path):
     )
     path = urdf(tmp_path, text)
     assert load_robot(path).nv == 2  # the dynamics need no mesh
-    from pd_ilc.viewer.scene import load_visual_robot
+    from pd_ilc.viewer import load_visual_robot
 
     with pytest.raises(RobotModelError, match=r"visual model of .* Mesh .*x\.stl could not"):
         load_visual_robot(path)

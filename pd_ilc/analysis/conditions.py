@@ -46,7 +46,7 @@ from ..analysis.linearize import Linearization, linearize
 from ..errors import ConfigError
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from ..sim.simulate import time_grid
+from ..sim import time_grid
 
 #: The two readings of the sign of the F/K term in lr: name -> sign of 2 F/K.
 READINGS: dict[str, float] = {"eq10": -1.0, "proof": +1.0}

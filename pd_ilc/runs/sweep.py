@@ -87,7 +87,7 @@ from ..model.disturbance import Disturbance, PaperDisturbance, RandomDisturbance
 from ..model.noise import GaussianNoise
 from ..model.robot import RobotModel
 from ..model.trajectory import sample
-from ..sim.simulate import Rodas3
+from ..sim import Rodas3
 from ..spec.experiment import (
     Experiment,
     TomlReader,

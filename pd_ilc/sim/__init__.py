@@ -1,23 +1,25 @@
 """One trial of the plant: PD feedback plus a feedforward, integrated by RODAS3 or Dopri5.
 
-The C++ kernel is the implementation; the NumPy stepper is its batched reference (used by
-the tests and where the kernel did not build).
+The modules, in the order a trial flows through them:
+
+- :mod:`~pd_ilc.sim.result`: :class:`TrialResult` and the time grid (the types below).
+- :mod:`~pd_ilc.sim.integrators`: the settings :class:`Rodas3`, :class:`Dopri5` and the
+  method's constants (the RODAS3 tableau, the sane range), defined once.
+- :mod:`~pd_ilc.sim.forcing`: the time-only part of the closed loop.
+- :mod:`~pd_ilc.sim.prepare`: one trial's inputs validated (:func:`prepare_trial`).
+- :mod:`~pd_ilc.sim.native`, :mod:`~pd_ilc.sim.kernel`: the C++ kernel (the
+  implementation) and its glue; :mod:`~pd_ilc.sim.stepper`: its batched NumPy reference
+  (used by the tests and where the kernel did not build).
+- :mod:`~pd_ilc.sim.trial`: :func:`run_prepared` (either backend) and
+  :func:`simulate_trial`; :mod:`~pd_ilc.sim.batch`: :func:`simulate_batch` of B members.
 """
 
 from .batch import TrialSpec, check_threads, simulate_batch, stack_results
-from .simulate import (
-    Dopri5,
-    Integrator,
-    PreparedTrial,
-    Rodas3,
-    TrialResult,
-    check_grid,
-    native_available,
-    prepare_trial,
-    run_prepared,
-    simulate_trial,
-    time_grid,
-)
+from .integrators import Dopri5, Integrator, Rodas3
+from .native import native_available
+from .prepare import PreparedTrial, prepare_trial
+from .result import TrialResult, check_grid, time_grid
+from .trial import run_prepared, simulate_trial
 
 __all__ = [
     "Dopri5",

@@ -22,7 +22,10 @@ from ..errors import ConfigError, DivergenceError
 from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from .simulate import Integrator, TrialResult, check_grid, prepare_trial, run_prepared
+from .integrators import Integrator
+from .prepare import prepare_trial
+from .result import TrialResult, check_grid
+from .trial import run_prepared
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from scipy.signal import butter, filtfilt, freqz
 import pd_ilc
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.laws import DTypeILCLaw, FeedbackOnlyLaw, PTypeILCLaw, QFilteredPDLaw
-from pd_ilc.sim.simulate import TrialResult
+from pd_ilc.sim import TrialResult
 
 NV = 2
 KP = np.diag([30.0, 12.0])

@@ -7,7 +7,7 @@ import pytest
 
 import pd_ilc
 from pd_ilc.errors import ConfigError
-from pd_ilc.sim.simulate import TrialResult
+from pd_ilc.sim import TrialResult
 
 
 def _result(torque):

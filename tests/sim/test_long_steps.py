@@ -1,7 +1,7 @@
 """Steps longer than the grid in the C++ kernel, against converged references.
 
 Two methods: RODAS3 with ``max_stride > 1`` (steps over several grid intervals) and the
-explicit :class:`~pd_ilc.sim.simulate.Dopri5` (steps anywhere). The inner grid points are
+explicit :class:`~pd_ilc.sim.integrators.Dopri5` (steps anywhere). The inner grid points are
 interpolated and the feedforward a step cannot see is bounded and charged to its error
 estimate. Checked here: convergence to the reference as the tolerance shrinks, at every grid
 point (so the interpolation too), on smooth and rough feedforward, at stiff gains; batches;
@@ -17,11 +17,11 @@ import pinocchio as pin
 import pytest
 
 import pd_ilc
+from pd_ilc import sim
 from pd_ilc.errors import ConfigError, DivergenceError
-from pd_ilc.sim import simulate
 
 pytestmark = pytest.mark.skipif(
-    not simulate.native_available(), reason="the C++ kernel pd_ilc._rodas3 is not built"
+    not sim.native_available(), reason="the C++ kernel pd_ilc.sim._kernel is not built"
 )
 
 TRAJ = pd_ilc.paper_trajectory()
@@ -36,7 +36,7 @@ def long_rodas3(rtol: float) -> pd_ilc.Rodas3:
 
 
 def dopri5(rtol: float) -> pd_ilc.Dopri5:
-    return simulate.Dopri5(rtol=rtol, atol=rtol * 1e-2)
+    return sim.Dopri5(rtol=rtol, atol=rtol * 1e-2)
 
 
 METHODS = pytest.mark.parametrize("method", [long_rodas3, dopri5], ids=["rodas3", "dopri5"])
@@ -207,17 +207,17 @@ def test_long_steps_need_the_native_backend():
     with pytest.raises(ConfigError, match="needs the C\\+\\+ kernel"):
         pd_ilc.Rodas3(max_stride=8, backend="python")
     settings = pd_ilc.Rodas3(max_stride=8)
-    assert settings.resolved_backend(batch_size=5) == "native"
+    assert settings.resolved_backend() == "native"
     assert settings.describe()["max_stride"] == 8
 
 
 def test_dopri5_settings():
     with pytest.raises(ConfigError, match="C\\+\\+ kernel only"):
-        simulate.Dopri5(backend="python")
+        sim.Dopri5(backend="python")
     with pytest.raises(ConfigError, match="max_stride"):
-        simulate.Dopri5(max_stride=0)
-    settings = simulate.Dopri5(rtol=1e-7)
-    assert settings.describe(batch_size=3) == {
+        sim.Dopri5(max_stride=0)
+    settings = sim.Dopri5(rtol=1e-7)
+    assert settings.describe() == {
         "method": "dopri5",
         "rtol": 1e-7,
         "atol": 1e-8,
@@ -229,6 +229,6 @@ def test_dopri5_settings():
 
 def test_both_methods_are_integrators_of_their_own_kind():
     """Dopri5 is not a Rodas3 (code that needs RODAS3, like the NumPy stepper, can tell)."""
-    assert isinstance(simulate.Dopri5(), pd_ilc.Integrator)
+    assert isinstance(sim.Dopri5(), pd_ilc.Integrator)
     assert isinstance(pd_ilc.Rodas3(), pd_ilc.Integrator)
-    assert not isinstance(simulate.Dopri5(), pd_ilc.Rodas3)
+    assert not isinstance(sim.Dopri5(), pd_ilc.Rodas3)

@@ -1,4 +1,4 @@
-"""The C++ single-trial kernel (pd_ilc._rodas3) against the NumPy RODAS3 it replaces.
+"""The C++ single-trial kernel (pd_ilc.sim._kernel) against the NumPy RODAS3 it replaces.
 
 Both run the same method with the same arithmetic (in a different order), so they agree to
 rounding: far below the integrator's tolerance, and with the same step and halving counts.
@@ -15,7 +15,7 @@ from _arms import continuous_paper_urdf
 import pd_ilc
 from pd_ilc.errors import ConfigError, DivergenceError
 from pd_ilc.model.trajectory import SumOfSines
-from pd_ilc.sim import simulate
+from pd_ilc.sim import native, prepare
 from pd_ilc.spec.paper import paper_case
 
 TRAJ = pd_ilc.paper_trajectory()
@@ -41,12 +41,12 @@ def _assert_agree(a, b, tol=1e-10):
 
 def test_the_native_backend_is_built():
     """CI proves the extension was compiled and imports (this fails if it was not)."""
-    module, reason = simulate._native_import()
-    assert module is not None, f"pd_ilc._rodas3 does not import: {reason}"
+    module, reason = native.kernel_module()
+    assert module is not None, f"pd_ilc.sim._kernel does not import: {reason}"
     assert pd_ilc.Rodas3().resolved_backend() == "native"
     assert pd_ilc.Rodas3().describe()["backend"] == "native"
     assert pd_ilc.Rodas3(backend="python").describe()["backend"] == "python"
-    assert pd_ilc.Rodas3().describe(batch_size=4)["backend"] == "native"
+    assert pd_ilc.Rodas3().describe()["backend"] == "native"
 
 
 def test_paper_case_six_trials_agree():
@@ -216,7 +216,7 @@ def test_threads_give_the_serial_results(paper_robot):
 def test_backend_choice_is_checked(monkeypatch):
     with pytest.raises(ConfigError, match=r"backend must be one of auto, native, python"):
         pd_ilc.Rodas3(backend="fortran")
-    monkeypatch.setattr(simulate, "_native_import", lambda: (None, "no such module"))
+    monkeypatch.setattr(native, "kernel_module", lambda: (None, "no such module"))
     with pytest.raises(ConfigError, match=r"needs the C\+\+ extension .*no such module"):
         pd_ilc.Rodas3(backend="native")
     assert pd_ilc.Rodas3().resolved_backend() == "python"
@@ -226,17 +226,15 @@ def test_a_kernel_built_for_another_pinocchio_is_refused():
     """The kernel shares Pinocchio's libraries with the Python package: versions must match."""
     import types
 
-    assert (
-        simulate._native_mismatch(types.SimpleNamespace(PINOCCHIO_VERSION="4.1.0"), "4.1.0") == ""
-    )
-    reason = simulate._native_mismatch(types.SimpleNamespace(PINOCCHIO_VERSION="3.0.0"), "4.1.0")
+    assert native.version_mismatch(types.SimpleNamespace(PINOCCHIO_VERSION="4.1.0"), "4.1.0") == ""
+    reason = native.version_mismatch(types.SimpleNamespace(PINOCCHIO_VERSION="3.0.0"), "4.1.0")
     assert "built against Pinocchio 3.0.0 but 4.1.0 is installed" in reason
-    assert "built against Pinocchio unknown" in simulate._native_mismatch(object(), "4.1.0")
+    assert "built against Pinocchio unknown" in native.version_mismatch(object(), "4.1.0")
 
 
 def _halving_forcing(robot, t):
     """The forcing of a trial with unequal gains, a disturbance and a fast feedforward."""
-    return simulate.prepare_trial(
+    return prepare.prepare_trial(
         robot,
         TRAJ,
         t,

@@ -1,7 +1,8 @@
-// RODAS3 step loop of ONE pd-ilc trial in C++ (the module pd_ilc._rodas3).
+// The C++ kernel of pd-ilc (the module pd_ilc.sim._kernel): the RODAS3 and Dormand-Prince
+// 5(4) step loops of ONE trial.
 //
-// The same formulas as pd_ilc.simulate._Stepper._step_one / _interval / _sub, on
-// Pinocchio's C++ API: the exact Jacobian from computeABADerivatives plus the PD gains
+// RODAS3: the formulas of the NumPy reference pd_ilc.sim.stepper.Stepper (step, _interval,
+// _sub), on Pinocchio's C++ API: the exact Jacobian from computeABADerivatives plus the PD gains
 // (zero rows for saturated joints), the 2n x 2n inverse W^-1 of (I/(h g) - J) built once
 // per step from the n x n Schur complement, four stages, the embedded error estimate K4,
 // and recursive halving of a grid interval whose error exceeds the tolerance. The forcing
@@ -18,7 +19,11 @@
 // rough feedforward (noise) keeps the steps on the grid.
 //
 // The model arrives as its serialized text (pinocchio.Model.saveToString), so this module
-// does not depend on Pinocchio's Python bindings. Load it after `import pinocchio`: the
+// does not depend on Pinocchio's Python bindings.
+//
+// The RODAS3 coefficients and the sane range (past which the closed loop has run away) are
+// defined once, in Python (pd_ilc/sim/integrators.py: RODAS3, SANE_RANGE), and arrive with
+// every run as dicts; they are not copied here. Load it after `import pinocchio`: the
 // Python package has already loaded libpinocchio_default.so and libboost_serialization,
 // which this module needs by soname.
 
@@ -45,10 +50,48 @@ using Mat = Eigen::MatrixXd;
 using RowMap = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
 using CArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
-// RODAS3 coefficients (as in pd_ilc/simulate.py).
-constexpr double kGamma = 0.5;
-constexpr double kC21 = 4.0, kC31 = 1.0, kC32 = -1.0, kC41 = 1.0, kC42 = -1.0, kC43 = -8.0 / 3.0;
-constexpr double kGamma1 = 0.5, kGamma2 = 1.5;
+// The value of `name` in a dict given by Python; a ValueError naming it if it is missing.
+double entry(const py::dict& d, const char* name, const char* what) {
+  if (!d.contains(name)) {
+    throw py::value_error(std::string(what) + " has no entry '" + name + "'");
+  }
+  return d[name].cast<double>();
+}
+
+void check_size(const py::dict& d, std::size_t n, const char* what) {
+  if (d.size() != n) {
+    throw py::value_error(std::string(what) + " must have " + std::to_string(n) +
+                          " entries, got " + std::to_string(d.size()));
+  }
+}
+
+// RODAS3 coefficients (pd_ilc.sim.integrators.Rodas3Tableau, given per run):
+// (I/(h gamma) - J) K_i = f(y + sum A_ij K_j) + sum C_ij/h K_j + h gamma_i f_t,
+// y3 = y0 + a31 K1, y4 = y3 + K3, y1 = y4 + K4.
+struct Rodas3Tableau {
+  double gamma, a31, c21, c31, c32, c41, c42, c43, gamma1, gamma2;
+
+  static Rodas3Tableau from(const py::dict& d) {
+    const char* what = "the RODAS3 tableau";
+    check_size(d, 10, what);
+    return {entry(d, "gamma", what), entry(d, "a31", what), entry(d, "c21", what),
+            entry(d, "c31", what),   entry(d, "c32", what), entry(d, "c41", what),
+            entry(d, "c42", what),   entry(d, "c43", what), entry(d, "gamma1", what),
+            entry(d, "gamma2", what)};
+  }
+};
+
+// Past these the closed loop has run away (pd_ilc.sim.integrators.SaneRange, given per run).
+struct SaneRange {
+  double max_velocity, max_error;  // [rad/s or m/s], [rad or m]
+
+  static SaneRange from(const py::dict& d) {
+    const char* what = "the sane range";
+    check_size(d, 2, what);
+    return {entry(d, "max_velocity", what), entry(d, "max_error", what)};
+  }
+};
+
 // Halving depths whose midpoints are asked from Python as tables (2**(d-1) points per grid
 // interval at depth d, kBlock intervals per table); deeper midpoints are rare and asked
 // point by point.
@@ -89,8 +132,8 @@ class Trial {
   Trial(const pinocchio::Model& model, const CArray& grid, const CArray& c, const CArray& ta,
         const CArray& dta, const CArray& dc0, const CArray& dcs, const CArray& g,
         const CArray& qd, const CArray& k, const CArray& limit, const CArray& y0, double rtol,
-        double atol, int max_halvings, int max_stride, int method, py::object midpoint,
-        py::object midpoints)
+        double atol, int max_halvings, int max_stride, int method, const Rodas3Tableau& tableau,
+        const SaneRange& sane_range, py::object midpoint, py::object midpoints)
       : model_(model),
         data_(model),
         n_(model.nv),
@@ -110,6 +153,8 @@ class Trial {
         max_halvings_(max_halvings),
         max_stride_(std::max(1, max_stride)),
         method_(method),
+        tab_(tableau),
+        sane_range_(sane_range),
         midpoint_(std::move(midpoint)),
         midpoints_(std::move(midpoints)),
         identity_(model.nq == model.nv),
@@ -212,12 +257,12 @@ class Trial {
     return q_;
   }
 
-  // Sane range after an accepted grid step (as run_prepared's check).
+  // Sane range after an accepted grid step (as the NumPy reference's check).
   bool sane(Eigen::Index k, const Vec& y) const {
     if (!y.allFinite()) return false;
     const double vel = y.tail(n_).cwiseAbs().maxCoeff();
     const double err = (qd_.row(k).transpose() - y.head(n_)).cwiseAbs().maxCoeff();
-    return vel < 1e4 && err < 1e3;
+    return vel < sane_range_.max_velocity && err < sane_range_.max_error;
   }
 
   // f(y) = (q', ABA(q, q', sat(c - K y) - Ta)) into f_.
@@ -237,7 +282,7 @@ class Trial {
   double step(double h, const Vec& y0, const Point& p0, const Vec& c1, const Vec& ta1,
               Vec& y1) {
     const Eigen::Index n = n_;
-    const double alpha = 1.0 / (h * kGamma);
+    const double alpha = 1.0 / (h * tab_.gamma);
     u0_.noalias() = p0.c - k_ * y0;
     keff_ = k_;
     dc_ = p0.dc;
@@ -274,18 +319,18 @@ class Trial {
     tau_ = dc_ - p0.dta;
     ft_.noalias() = minv * tau_;
     r_ = f0_;
-    r_.tail(n) += (h * kGamma1) * ft_;
+    r_.tail(n) += (h * tab_.gamma1) * ft_;
     k1_.noalias() = winv_ * r_;
-    r_ = f0_ + (kC21 / h) * k1_;
-    r_.tail(n) += (h * kGamma2) * ft_;
+    r_ = f0_ + (tab_.c21 / h) * k1_;
+    r_.tail(n) += (h * tab_.gamma2) * ft_;
     k2_.noalias() = winv_ * r_;
-    y3_ = y0 + 2.0 * k1_;
+    y3_ = y0 + tab_.a31 * k1_;
     rhs(y3_, c1, ta1);
-    r_ = f_ + (kC31 * k1_ + kC32 * k2_) / h;
+    r_ = f_ + (tab_.c31 * k1_ + tab_.c32 * k2_) / h;
     k3_.noalias() = winv_ * r_;
     y4_ = y3_ + k3_;
     rhs(y4_, c1, ta1);
-    r_ = f_ + (kC41 * k1_ + kC42 * k2_ + kC43 * k3_) / h;
+    r_ = f_ + (tab_.c41 * k1_ + tab_.c42 * k2_ + tab_.c43 * k3_) / h;
     k4_.noalias() = winv_ * r_;
     y1 = y4_ + k4_;
     ++n_taken_;
@@ -570,7 +615,7 @@ class Trial {
     return Point{vec(p[0]), vec(p[1]), vec(p[2]), vec(p[3])};
   }
 
-  // Advance over [t0, t0 + h] as two halves of size h / 2 (as _Stepper._interval).
+  // Advance over [t0, t0 + h] as two halves of size h / 2 (as Stepper._interval).
   Vec interval(Eigen::Index k, double t0, double h, const Vec& y0, const Point& p0,
                const Point& p1, double frac0, double frac1, int depth) {
     if (depth > max_halvings_) {
@@ -586,7 +631,7 @@ class Trial {
     return sub(k, tm, 0.5 * h, y_mid, pm, p1, frac_mid, frac1, depth);
   }
 
-  // One sub-step of size h; halved again if its error is too large (as _Stepper._sub).
+  // One sub-step of size h; halved again if its error is too large (as Stepper._sub).
   Vec sub(Eigen::Index k, double t0, double h, const Vec& y0, const Point& p0, const Point& p1,
           double frac0, double frac1, int depth) {
     Vec y1(2 * n_);
@@ -611,6 +656,8 @@ class Trial {
   const int max_halvings_;
   const int max_stride_;
   const int method_;  // kRodas3 or kDopri5
+  const Rodas3Tableau tab_;
+  const SaneRange sane_range_;
   py::object midpoint_, midpoints_;
   struct Table {
     bool asked = false, ok = false;
@@ -646,12 +693,14 @@ class Kernel {
                 const CArray& dc0, const CArray& dcs, const CArray& g, const CArray& qd,
                 const CArray& k, const CArray& limit, const CArray& y0, double rtol,
                 double atol, int max_halvings, int max_stride, int method,
-                py::object midpoint, py::object midpoints) const {
+                const py::dict& tableau, const py::dict& sane_range, py::object midpoint,
+                py::object midpoints) const {
     const py::ssize_t n = grid.size();
     if (grid.ndim() != 1 || n < 2) throw py::value_error("grid must be 1-D with >= 2 times");
     if (method != kRodas3 && method != kDopri5) throw py::value_error("unknown method");
     Trial trial(model_, grid, c, ta, dta, dc0, dcs, g, qd, k, limit, y0, rtol, atol,
-                max_halvings, max_stride, method, std::move(midpoint), std::move(midpoints));
+                max_halvings, max_stride, method, Rodas3Tableau::from(tableau),
+                SaneRange::from(sane_range), std::move(midpoint), std::move(midpoints));
     CArray states({n, static_cast<py::ssize_t>(2 * model_.nv)});
     double* out = states.mutable_data();
     int status;
@@ -669,8 +718,8 @@ class Kernel {
 
 }  // namespace
 
-PYBIND11_MODULE(_rodas3, m) {
-  m.doc() = "RODAS3 step loop of one pd-ilc trial on Pinocchio's C++ API (internal).";
+PYBIND11_MODULE(_kernel, m) {
+  m.doc() = "RODAS3 and Dopri5 step loops of one pd-ilc trial on Pinocchio's C++ API (internal).";
   py::class_<Kernel>(m, "Kernel")
       .def(py::init<const std::string&>(), py::arg("serialized_model"))
       .def_property_readonly("nq", &Kernel::nq)
@@ -679,8 +728,8 @@ PYBIND11_MODULE(_rodas3, m) {
            py::arg("dc0"), py::arg("dcs"), py::arg("g"), py::arg("qd"), py::arg("k"),
            py::arg("limit"), py::arg("y0"), py::arg("rtol"), py::arg("atol"),
            py::arg("max_halvings"), py::arg("max_stride"), py::arg("method"),
-           py::arg("midpoint"), py::arg("midpoints"));
-  // The Pinocchio the module was compiled against; pd_ilc.simulate refuses to use the
+           py::arg("tableau"), py::arg("sane_range"), py::arg("midpoint"), py::arg("midpoints"));
+  // The Pinocchio the module was compiled against; pd_ilc.sim.native refuses to use the
   // module with another one (the libraries are shared with the Python package at run time).
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   m.attr("STATUS_OK") = static_cast<int>(kOk);

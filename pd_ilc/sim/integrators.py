@@ -1,0 +1,256 @@
+"""Integrator settings (:class:`Rodas3`, :class:`Dopri5`) and the constants of the method.
+
+The RODAS3 tableau (:data:`RODAS3`) and the sane range of the closed loop
+(:data:`SANE_RANGE`) are defined here once: the NumPy reference stepper reads them, and the
+C++ kernel receives them with every run (it holds no copy). Dopri5 runs in the kernel
+only, so its tableau lives there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .._validation import FloatArray, positive_float
+from ..errors import ConfigError, DivergenceError
+from .native import native_available, unavailable_reason
+
+
+@dataclass(frozen=True)
+class Rodas3Tableau:
+    """The RODAS3 coefficients (Sandu et al. 1997), in the form both steppers use.
+
+    With ``a = 1/(h gamma)``:
+
+        (a I - J) K_i = f(y_i) + sum_j C_ij / h K_j + h gamma_i f_t,
+        y_3 = y0 + a31 K_1,  y_4 = y_3 + K_3,  y1 = y_4 + K_4,
+
+    where stages 1 and 2 are at (t0, y0), stages 3 and 4 at t0 + h (the method is stiffly
+    accurate: y1 is the last stage plus K_4), and K_4 is the embedded error estimate.
+
+    Attributes:
+        gamma: the diagonal of the method.
+        a31: weight of K_1 in the state of stages 3 and 4.
+        c21, c31, c32, c41, c42, c43: the C_ij.
+        gamma1, gamma2: weights of h f_t (the explicit time dependence) in stages 1, 2.
+    """
+
+    gamma: float = 0.5
+    a31: float = 2.0
+    c21: float = 4.0
+    c31: float = 1.0
+    c32: float = -1.0
+    c41: float = 1.0
+    c42: float = -1.0
+    c43: float = -8.0 / 3.0
+    gamma1: float = 0.5
+    gamma2: float = 1.5
+
+
+@dataclass(frozen=True)
+class SaneRange:
+    """Past these bounds the closed loop has run away (no arm moves like that).
+
+    Attributes:
+        max_velocity: bound on |q'| [rad/s or m/s].
+        max_error: bound on |qd - q| [rad or m].
+    """
+
+    max_velocity: float = 1e4
+    max_error: float = 1e3
+
+
+#: The RODAS3 coefficients, for the NumPy stepper and (passed per run) the C++ kernel.
+RODAS3 = Rodas3Tableau()
+#: The sane range, checked on the grid by both backends.
+SANE_RANGE = SaneRange()
+
+_BACKENDS = ("auto", "native", "python")
+
+
+@dataclass(frozen=True)
+class Integrator:
+    """Integrator settings: the base of :class:`Rodas3` (the default) and :class:`Dopri5`.
+
+    The fields are documented with each.
+    """
+
+    rtol: float = 1e-6
+    atol: float = 1e-8
+    max_halvings: int = 12
+    backend: str = "auto"
+    max_stride: int = 1
+
+    def __post_init__(self) -> None:
+        positive_float(self.rtol, "rtol")
+        positive_float(self.atol, "atol")
+        if int(self.max_halvings) != self.max_halvings or not 0 <= self.max_halvings <= 30:
+            raise ConfigError(
+                f"max_halvings must be an integer in [0, 30], got {self.max_halvings!r}",
+                name="max_halvings",
+                value=self.max_halvings,
+            )
+        if self.backend not in _BACKENDS:
+            raise ConfigError(
+                f"backend must be one of {', '.join(_BACKENDS)}, got {self.backend!r}",
+                name="backend",
+                value=self.backend,
+            )
+        if (
+            isinstance(self.max_stride, bool)
+            or int(self.max_stride) != self.max_stride
+            or not 1 <= self.max_stride <= 100_000
+        ):
+            raise ConfigError(
+                f"max_stride must be an integer in [1, 100000], got {self.max_stride!r}",
+                name="max_stride",
+                value=self.max_stride,
+            )
+        if self.max_stride > 1 and self.backend == "python":
+            raise ConfigError(
+                f"max_stride = {self.max_stride} needs the C++ kernel, but backend='python' "
+                "(the NumPy stepper ends every step on the grid); use backend='auto' or "
+                "'native', or max_stride=1",
+                name="max_stride",
+                value=self.max_stride,
+            )
+        if (self.backend == "native" or self.max_stride > 1) and not native_available():
+            what = "backend='native'" if self.backend == "native" else "max_stride > 1"
+            raise ConfigError(
+                f"{what} needs the C++ extension pd_ilc.sim._kernel, which does not "
+                f"import ({unavailable_reason()}); reinstall pd-ilc from source "
+                "(pip install .) so that it is built, or use backend='python' with "
+                "max_stride=1",
+                name="backend",
+                value=self.backend,
+            )
+
+    @property
+    def name(self) -> str:
+        """Method name, for provenance."""
+        raise NotImplementedError
+
+    def resolved_backend(self) -> str:
+        """``"native"`` or ``"python"``: what steps the trials (of any batch size)."""
+        if self.max_stride > 1:
+            return "native"  # checked in __post_init__
+        if self.backend == "python":
+            return "python"
+        return "native" if native_available() else "python"
+
+    def describe(self) -> dict[str, float | int | str]:
+        """JSON-able description; ``backend`` says what ran (:meth:`resolved_backend`)."""
+        return {
+            "method": self.name,
+            "rtol": self.rtol,
+            "atol": self.atol,
+            "max_halvings": self.max_halvings,
+            "max_stride": self.max_stride,
+            "backend": self.resolved_backend(),
+        }
+
+
+@dataclass(frozen=True)
+class Rodas3(Integrator):
+    """RODAS3 settings for :func:`~pd_ilc.sim.trial.simulate_trial` (the default).
+
+    Attributes:
+        rtol: relative tolerance on the local error of each grid interval.
+        atol: absolute tolerance [rad, rad/s] on the same.
+        max_halvings: how many times one grid interval may be halved (2**max_halvings
+            sub-steps at most) before the trial is declared an integrator failure.
+        backend: who steps the trials: ``"native"`` (the C++ kernel, one trial after
+            another or on ``num_threads`` threads for a batch), ``"python"`` (NumPy; a
+            batch is stepped together, one batched ABA call per stage), or ``"auto"``
+            (native when the extension imports, else python).
+        max_stride: how many grid intervals one step may span (1: every step ends on the
+            next grid point, as the NumPy stepper does). Above 1 the C++ kernel chooses each
+            step from the error estimate, interpolates the grid points inside a step (cubic
+            Hermite) and adds to the estimate a bound of the feedforward it does not see
+            there, so a rough feedforward keeps the steps on the grid. Fewer steps at a loose
+            tolerance: the fast setting for long smooth trials (e.g. ``rtol=1e-4,
+            atol=1e-6, max_stride=16``). Needs the C++ kernel.
+    """
+
+    @property
+    def name(self) -> str:
+        """Method name, for provenance."""
+        return "rodas3"
+
+
+@dataclass(frozen=True)
+class Dopri5(Integrator):
+    """Explicit Dormand-Prince 5(4) settings for :func:`~pd_ilc.sim.trial.simulate_trial`.
+
+    It runs in the C++ kernel only.
+
+    For non-stiff closed loops (low gains), where an explicit method of order 5 reaches a
+    given accuracy with fewer evaluations than RODAS3 (order 3). Steps are chosen from the
+    embedded order-4 error estimate and are not tied to the grid: the forcing between grid
+    points comes from cubic Hermite interpolation of the trajectory and disturbance terms
+    (their rates are known on the grid) and linear interpolation of the feedforward, the
+    grid states from cubic Hermite interpolation between step ends, and, as for RODAS3's
+    long steps, the feedforward a step may not see is bounded and charged to the error
+    estimate. At high gains (stiff loops) the steps shrink to stay stable: use
+    :class:`Rodas3` there.
+
+    Attributes:
+        rtol: relative tolerance on the local error of each step.
+        atol: absolute tolerance [rad, rad/s].
+        max_halvings: the smallest step is the mean grid step over 2**max_halvings; a step
+            that fails there is an integrator failure.
+        backend: ``"auto"`` or ``"native"`` (there is no NumPy Dormand-Prince).
+        max_stride: the largest step, in mean grid steps.
+    """
+
+    max_stride: int = 32
+
+    def __post_init__(self) -> None:
+        if self.backend == "python":
+            raise ConfigError(
+                "Dopri5 runs in the C++ kernel only, but backend='python'; use "
+                "backend='auto' or 'native', or Rodas3(backend='python')",
+                name="backend",
+                value=self.backend,
+            )
+        super().__post_init__()
+        if not native_available():
+            raise ConfigError(
+                "Dopri5 needs the C++ extension pd_ilc.sim._kernel, which does not import "
+                f"({unavailable_reason()}); reinstall pd-ilc from source (pip install .), "
+                "or use Rodas3(backend='python')",
+                name="backend",
+                value=self.backend,
+            )
+
+    @property
+    def name(self) -> str:
+        """Method name, for provenance."""
+        return "dopri5"
+
+    def resolved_backend(self) -> str:
+        """Always ``"native"`` (checked at construction)."""
+        return "native"
+
+
+def control_error(time: float, err: FloatArray, vel: FloatArray) -> DivergenceError:
+    """The closed loop left the sane range at ``time`` (errors |e|, |q'| there (nv,))."""
+    return DivergenceError(
+        f"the closed loop diverged at t = {time:.4g} s "
+        f"(|e| max {err.max():.3g}, |q'| max {vel.max():.3g}) while the "
+        "integrator met its tolerance: the control ran away; lower the gains or the "
+        "schedule, or check the feedforward and disturbance",
+        cause="control",
+        time=time,
+    )
+
+
+def integrator_error(settings: Integrator, t0: float, h: float) -> DivergenceError:
+    """The integrator could not meet its tolerance on [t0, t0 + h] at the deepest halving."""
+    return DivergenceError(
+        f"the integrator cannot meet rtol = {settings.rtol:g}, atol = {settings.atol:g} at "
+        f"t = {t0:.4g} s even with steps of {h:.3g} s: the integrator failed, "
+        "not the control; loosen the tolerance, raise max_halvings, or use a finer "
+        "output grid dt",
+        cause="integrator",
+        time=float(t0),
+    )

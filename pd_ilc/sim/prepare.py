@@ -1,0 +1,149 @@
+"""One trial's inputs, validated and sampled on the grid: :func:`prepare_trial`.
+
+Both backends step a :class:`PreparedTrial` and record what they stepped with
+:func:`trial_result`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validation import (
+    FloatArray,
+    as_float_array,
+    as_gain_matrix,
+    check_finite,
+    check_shape,
+    frozen,
+)
+from ..errors import ConfigError, ShapeError
+from ..model.disturbance import Disturbance, NoDisturbance
+from ..model.robot import RobotModel
+from ..model.trajectory import Trajectory
+from .forcing import Forcing
+from .result import TrialResult
+
+
+@dataclass(frozen=True)
+class PreparedTrial:
+    """One trial's inputs, validated and sampled on the grid (internal to pd-ilc).
+
+    Attributes:
+        forcing: the time-only part of the closed loop.
+        kp: (nv, nv) [N m/rad].
+        kd: (nv, nv) [N m s/rad].
+        limit: (nv,) torque saturation [N m], or None.
+        y0: (2 nv,) initial state (q0, q0') [rad, rad/s].
+        q_noise: (n_steps, nv) [rad] or None.
+        dq_noise: (n_steps, nv) [rad/s] or None.
+    """
+
+    forcing: Forcing
+    kp: FloatArray
+    kd: FloatArray
+    limit: FloatArray | None
+    y0: FloatArray
+    q_noise: FloatArray | None
+    dq_noise: FloatArray | None
+
+
+def prepare_trial(
+    robot: RobotModel,
+    trajectory: Trajectory,
+    grid: FloatArray,
+    *,
+    kp: ArrayLike,
+    kd: ArrayLike,
+    feedforward: ArrayLike | None = None,
+    disturbance: Disturbance | None = None,
+    initial_state: tuple[ArrayLike, ArrayLike] | None = None,
+    torque_limit: ArrayLike | None = None,
+    measurement_noise: tuple[ArrayLike, ArrayLike] | None = None,
+) -> PreparedTrial:
+    """Validate the inputs of one trial (``simulate_trial`` documents them)."""
+    nv = robot.nv
+    Kp = as_gain_matrix(kp, nv, "kp", semidefinite=True)
+    Kd = as_gain_matrix(kd, nv, "kd", semidefinite=True)
+    n = grid.size
+    tff = _grid_input(feedforward, n, nv, "feedforward")
+    tff = np.zeros((n, nv)) if tff is None else tff
+    q_noise = dq_noise = None
+    if measurement_noise is not None:
+        q_noise = _grid_input(measurement_noise[0], n, nv, "q_noise")
+        dq_noise = _grid_input(measurement_noise[1], n, nv, "dq_noise")
+    limit = None
+    if torque_limit is not None:
+        limit = check_finite(
+            check_shape(as_float_array(torque_limit, "torque_limit"), (nv,), "torque_limit"),
+            "torque_limit",
+        )
+        if np.any(limit <= 0):
+            raise ConfigError(
+                f"torque_limit must be positive for every joint, got {limit.tolist()}",
+                name="torque_limit",
+                value=limit,
+            )
+    dist = disturbance if disturbance is not None else NoDisturbance(nv)
+    if dist.nv != nv:
+        raise ShapeError(
+            f"the disturbance has {dist.nv} joints but the robot has {nv}",
+            name="disturbance",
+            value=dist.nv,
+        )
+    grid_torque = tff.copy()
+    if q_noise is not None and dq_noise is not None:
+        grid_torque -= q_noise @ Kp.T + dq_noise @ Kd.T
+    forcing = Forcing(trajectory, dist, grid, grid_torque, Kp, Kd)
+    if initial_state is None:
+        q0, v0 = forcing.qd[0].copy(), forcing.dqd[0].copy()
+    else:
+        q0 = check_finite(check_shape(as_float_array(initial_state[0], "q0"), (nv,), "q0"), "q0")
+        v0 = check_finite(
+            check_shape(as_float_array(initial_state[1], "dq0"), (nv,), "dq0"), "dq0"
+        )
+    return PreparedTrial(
+        forcing=forcing,
+        kp=Kp,
+        kd=Kd,
+        limit=limit,
+        y0=np.concatenate([q0, v0]),
+        q_noise=q_noise,
+        dq_noise=dq_noise,
+    )
+
+
+# How often (in grid steps) the batch loop checks the sane range; a member that left it is
+
+
+def _grid_input(value: ArrayLike | None, n: int, nv: int, name: str) -> FloatArray | None:
+    if value is None:
+        return None
+    return check_finite(check_shape(as_float_array(value, name), (n, nv), name), name)
+
+
+def trial_result(
+    grid: FloatArray, tr: PreparedTrial, states: FloatArray, steps: int, max_ratio: float
+) -> TrialResult:
+    """The recorded trial from its states (n_steps, 2 nv) on the grid."""
+    nv = tr.kp.shape[0]
+    f = tr.forcing
+    q = np.ascontiguousarray(states[:, :nv])
+    dq = np.ascontiguousarray(states[:, nv:])
+    torque = f.c - q @ tr.kp.T - dq @ tr.kd.T
+    if tr.limit is not None:
+        torque = np.clip(torque, -tr.limit, tr.limit)
+    return TrialResult(
+        t=frozen(grid.copy()),
+        q=frozen(q),
+        dq=frozen(dq),
+        e=frozen(f.qd - q),
+        de=frozen(f.dqd - dq),
+        torque=frozen(torque),
+        n_steps_taken=steps,
+        max_error_ratio=max_ratio,
+        q_noise=None if tr.q_noise is None else frozen(tr.q_noise),
+        dq_noise=None if tr.dq_noise is None else frozen(tr.dq_noise),
+    )
