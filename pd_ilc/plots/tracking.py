@@ -78,6 +78,9 @@ def plot_final_tracking(
     Args:
         history: the run.
         axes: 2 x nv axes, positions in the first row (default a new figure).
+
+    Returns:
+        The line handles (desired, then actual, per joint; positions first).
     """
     import matplotlib.pyplot as plt
 
@@ -126,6 +129,9 @@ def plot_convergence(
         metric: ``"max_abs_error"``, ``"max_abs_velocity_error"`` or ``"rms_error"``.
         ax: the axis (default a new figure).
         log: logarithmic y axis.
+
+    Returns:
+        The line handles, one per run and joint.
     """
     import matplotlib.pyplot as plt
 
