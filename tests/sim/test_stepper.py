@@ -1,6 +1,7 @@
-"""The fast paths of the simulator: stacked (batched) and single-member arithmetic agree,
-RODAS3 converges to a reference (tolerance and step), and stays stable at gains where a
-classical RK4 at 1 ms blows up."""
+"""The NumPy reference stepper (pd_ilc.sim.stepper): one batched RODAS3 step for every batch
+size, so a member of a batch is stepped exactly as it is alone; RODAS3 converges to a
+reference (tolerance and step), and stays stable at gains where a classical RK4 at 1 ms
+blows up."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import pytest
 from _arms import continuous_paper_urdf
 
 import pd_ilc
-from pd_ilc.ilc.batch import TrialSpec, simulate_batch
+from pd_ilc.sim import TrialSpec, simulate_batch
 
 TRAJ = pd_ilc.paper_trajectory()
 DIST = pd_ilc.PaperDisturbance()
@@ -134,3 +135,62 @@ def test_continuous_joints_batch_equals_single(tmp_path):
         pd_ilc.load_robot("paper"), TRAJ, t=t, kp=210.0, kd=210.0, disturbance=DIST
     )
     np.testing.assert_allclose(_state(batch[0]), _state(revolute), rtol=0, atol=1e-9)
+
+
+def _members(grid):
+    """Members that differ in gains, initial error (forcing halvings of some members only),
+    feedforward, disturbance, saturation and measurement noise."""
+    rng = np.random.default_rng(5)
+    ff = 20.0 * np.sin(3 * grid)[:, None] * np.array([1.0, 0.5])
+    noise = (
+        1e-4 * rng.standard_normal((grid.size, 2)),
+        1e-3 * rng.standard_normal((grid.size, 2)),
+    )
+    return [
+        TrialSpec(kp=210.0, kd=210.0, disturbance=DIST),
+        TrialSpec(kp=6720.0, kd=6720.0, disturbance=DIST, initial_state=X0),
+        TrialSpec(kp=[400.0, 300.0], kd=[250.0, 200.0], feedforward=ff),
+        TrialSpec(kp=210.0, kd=210.0, torque_limit=[40.0, 15.0], initial_state=X0),
+        TrialSpec(kp=420.0, kd=420.0, measurement_noise=noise, feedforward=ff),
+    ]
+
+
+def test_a_batch_of_b_is_each_member_as_a_batch_of_one_bit_for_bit(paper_robot):
+    """Every operation of the step acts per member (stacked matmul and solve loop over the
+    members, one ABA-derivatives call each, batched ABA column by column), and halving
+    takes only the members that need it: so no member's arithmetic depends on the others,
+    and the results are identical, not only close."""
+    grid = pd_ilc.time_grid(0.1, 1e-3)
+    python = pd_ilc.Rodas3(backend="python")
+    specs = _members(grid)
+    batch = simulate_batch(paper_robot, TRAJ, specs, t=grid, integrator=python)
+    steps = []
+    for spec, member in zip(specs, batch, strict=True):
+        (alone,) = simulate_batch(paper_robot, TRAJ, [spec], t=grid, integrator=python)
+        for name in ("q", "dq", "e", "de", "torque"):
+            np.testing.assert_array_equal(getattr(member, name), getattr(alone, name), name)
+        assert member.n_steps_taken == alone.n_steps_taken
+        assert member.max_error_ratio == alone.max_error_ratio
+        steps.append(member.n_steps_taken)
+    # The members halved different intervals: the batch was split into sub-batches.
+    assert len(set(steps)) == len(steps) and max(steps) > grid.size - 1
+
+
+def test_simulate_trial_is_a_batch_of_one(paper_robot):
+    """simulate_trial and simulate_batch of one member run the same stepping."""
+    grid = pd_ilc.time_grid(0.1, 1e-3)
+    spec = _members(grid)[1]
+    python = pd_ilc.Rodas3(backend="python")
+    (member,) = simulate_batch(paper_robot, TRAJ, [spec], t=grid, integrator=python)
+    alone = pd_ilc.simulate_trial(
+        paper_robot,
+        TRAJ,
+        t=grid,
+        kp=spec.kp,
+        kd=spec.kd,
+        disturbance=spec.disturbance,
+        initial_state=spec.initial_state,
+        integrator=python,
+    )
+    np.testing.assert_array_equal(_state(member), _state(alone))
+    assert member.n_steps_taken == alone.n_steps_taken
