@@ -1,0 +1,190 @@
+"""The one learning loop: members with their own plant, resume point and fate in a batch."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import pd_ilc
+from pd_ilc.errors import ConfigError, DivergenceError
+from pd_ilc.ilc.loop import LearningOutcome, LearningRun, learn, run_ilc, run_ilc_batch
+from pd_ilc.model.noise import GaussianNoise
+from pd_ilc.model.plant_changes import scale_inertias
+
+TRAJ = pd_ilc.paper_trajectory()
+DIST = pd_ilc.PaperDisturbance()
+KW = {"n_trials": 3, "duration": 0.3, "disturbance": DIST}
+SERIES = ("q", "dq", "e", "de", "torque")
+
+
+def _assert_identical(a: pd_ilc.History, b: pd_ilc.History) -> None:
+    """Bit for bit: same name, metadata, gains, feedforwards and recorded series."""
+    assert a.name == b.name
+    assert a.metadata == b.metadata
+    assert a.n_trials == b.n_trials
+    np.testing.assert_array_equal(a.qd, b.qd)
+    for ra, rb in zip(a.trials, b.trials, strict=True):
+        assert ra.index == rb.index and ra.beta == rb.beta
+        np.testing.assert_array_equal(ra.kp, rb.kp)
+        np.testing.assert_array_equal(ra.kd, rb.kd)
+        np.testing.assert_array_equal(ra.feedforward, rb.feedforward)
+        for s in SERIES:
+            np.testing.assert_array_equal(getattr(ra.result, s), getattr(rb.result, s), s)
+        assert ra.result.n_steps_taken == rb.result.n_steps_taken
+
+
+class _RunawayLaw(pd_ilc.FixedPDLaw):
+    """Fixed gains, and a huge destabilising feedforward in trial 1."""
+
+    def feedforward(self, trial, previous, n_steps, nv):
+        return np.full((n_steps, nv), 1e7 if trial == 1 else 0.0)
+
+
+@pytest.fixture(scope="module")
+def heavy(paper_robot):
+    return scale_inertias(paper_robot, 1.3)
+
+
+@pytest.mark.parametrize("backend", ["python", "auto"])
+def test_member_with_its_own_plant_equals_its_run_alone(paper_robot, heavy, backend):
+    kw = {**KW, "integrator": pd_ilc.Rodas3(backend=backend)}
+    switched = pd_ilc.SwitchedPDLaw(kp0=210.0, kd0=210.0)
+    fixed = pd_ilc.FixedPDLaw(kp=300.0, kd=300.0)
+    outcomes = learn(
+        paper_robot,
+        TRAJ,
+        [LearningRun(switched), LearningRun(fixed, plant=heavy, name="heavy")],
+        **kw,
+    )
+    assert [o.error for o in outcomes] == [None, None]
+    _assert_identical(outcomes[0].history, run_ilc(paper_robot, TRAJ, switched, **kw))
+    alone = run_ilc(paper_robot, TRAJ, fixed, plant=heavy, name="heavy", **kw)
+    _assert_identical(outcomes[1].history, alone)
+    # The plant is recorded as what was simulated, not as the nominal robot.
+    assert outcomes[0].history.metadata["plant"] == "nominal"
+    plant_meta = outcomes[1].history.metadata["plant"]
+    assert plant_meta != "nominal" and plant_meta["name"] == heavy.name
+    # The heavier arm tracks differently.
+    assert not np.array_equal(
+        outcomes[1].history.trials[0].result.q,
+        run_ilc(paper_robot, TRAJ, fixed, **kw).trials[0].result.q,
+    )
+
+
+def test_plant_schedule_per_trial_in_a_batch(paper_robot, heavy):
+    """A member whose plant changes between trials joins the nominal batch when they agree."""
+    law = pd_ilc.FixedPDLaw(kp=210.0, kd=210.0)
+    schedule = lambda j: heavy if j >= 1 else paper_robot  # noqa: E731
+    outcomes = learn(
+        paper_robot, TRAJ, [LearningRun(law), LearningRun(law, plant=schedule, name="b")], **KW
+    )
+    alone = run_ilc(paper_robot, TRAJ, law, plant=schedule, name="b", **KW)
+    _assert_identical(outcomes[1].history, alone)
+    np.testing.assert_array_equal(
+        outcomes[0].history.trials[0].result.q, outcomes[1].history.trials[0].result.q
+    )
+    assert outcomes[1].history.metadata["plant"] != "nominal"
+
+
+def test_shared_plant_is_recorded(paper_robot, heavy):
+    law = pd_ilc.FixedPDLaw(kp=210.0, kd=210.0)
+    (outcome,) = learn(paper_robot, TRAJ, [LearningRun(law)], plant=heavy, **KW)
+    assert outcome.history.metadata["plant"]["name"] == heavy.name
+    _assert_identical(outcome.history, run_ilc(paper_robot, TRAJ, law, plant=heavy, **KW))
+
+
+def test_resume_in_a_batch_equals_the_uninterrupted_run(paper_robot):
+    noise = GaussianNoise(q_std=1e-4, dq_std=1e-3, seed=5)
+    runs = [
+        LearningRun(pd_ilc.SwitchedPDLaw(kp0=210.0, kd0=210.0), measurement_noise=noise),
+        LearningRun(pd_ilc.QFilteredPDLaw(kp=300.0, kd=300.0, cutoff=20.0)),
+    ]
+    full = learn(paper_robot, TRAJ, runs, **KW)
+    resumed = learn(
+        paper_robot,
+        TRAJ,
+        [
+            LearningRun(
+                runs[0].law, measurement_noise=noise, resume_from=full[0].history.trials[:2]
+            ),
+            LearningRun(runs[1].law, resume_from=full[1].history.trials[:1]),
+        ],
+        **KW,
+    )
+    for a, b in zip(resumed, full, strict=True):
+        _assert_identical(a.history, b.history)
+    assert resumed[0].history.trials[0] is full[0].history.trials[0]
+
+
+def test_diverging_member_stops_and_the_others_finish(paper_robot):
+    good = [pd_ilc.SwitchedPDLaw(kp0=210.0, kd0=210.0), pd_ilc.FixedPDLaw(kp=300.0, kd=300.0)]
+    runs = [LearningRun(good[0]), LearningRun(_RunawayLaw(kp=10.0, kd=10.0)), LearningRun(good[1])]
+    outcomes = learn(paper_robot, TRAJ, runs, **KW)
+    assert all(isinstance(o, LearningOutcome) for o in outcomes)
+    bad = outcomes[1]
+    assert isinstance(bad.error, DivergenceError)
+    assert bad.error.trial == 1 and bad.error.cause == "control"
+    assert str(bad.error).startswith("trial 1 (beta = 1): the closed loop diverged")
+    assert bad.history.n_trials == 1 and bad.history.trials[0].index == 0
+    for outcome, law in zip((outcomes[0], outcomes[2]), good, strict=True):
+        assert outcome.error is None
+        _assert_identical(outcome.history, run_ilc(paper_robot, TRAJ, law, **KW))
+    # Alone, the same run raises the same error; a batch raises it naming the member.
+    with pytest.raises(DivergenceError, match=r"^trial 1 \(beta = 1\): the closed") as alone:
+        run_ilc(paper_robot, TRAJ, runs[1].law, **KW)
+    assert str(alone.value) == str(bad.error) and alone.value.time == bad.error.time
+    with pytest.raises(
+        DivergenceError, match=r"^experiment 1 \(fixed\), trial 1 \(beta = 1\): the closed"
+    ) as batched:
+        run_ilc_batch(paper_robot, TRAJ, [good[0], runs[1].law, good[1]], **KW)
+    assert batched.value.trial == 1 and batched.value.time == bad.error.time
+
+
+def test_divergence_in_the_first_trial_leaves_an_empty_history(paper_robot):
+    class Runaway0(pd_ilc.FixedPDLaw):
+        def feedforward(self, trial, previous, n_steps, nv):
+            return np.full((n_steps, nv), 1e7)
+
+    (outcome,) = learn(paper_robot, TRAJ, [LearningRun(Runaway0(kp=10.0, kd=10.0))], **KW)
+    assert outcome.error is not None and outcome.error.trial == 0
+    assert outcome.history.n_trials == 0
+
+
+def test_bad_runs_name_the_value(paper_robot):
+    law = pd_ilc.FixedPDLaw(kp=210.0, kd=210.0)
+    with pytest.raises(ConfigError, match="runs is empty; give at least one LearningRun"):
+        learn(paper_robot, TRAJ, [])
+    with pytest.raises(ConfigError, match=r"runs\[0\] must be a LearningRun, got FixedPDLaw"):
+        learn(paper_robot, TRAJ, [law])  # type: ignore[list-item]
+    with pytest.raises(ConfigError, match=r"n_trials must be a positive integer, got 1\.5"):
+        learn(paper_robot, TRAJ, [LearningRun(law)], n_trials=1.5)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="num_threads must be a positive integer"):
+        learn(paper_robot, TRAJ, [LearningRun(law)], num_threads=0)
+    with pytest.raises(ConfigError, match=r"the plant of trial 0 must be a RobotModel with 2"):
+        learn(paper_robot, TRAJ, [LearningRun(law, plant=lambda j: "ur5")], duration=0.05)
+    done = run_ilc(paper_robot, TRAJ, law, n_trials=2, duration=0.05).trials
+    with pytest.raises(ConfigError, match="resume_from holds 2 trials but the run has only 1"):
+        learn(paper_robot, TRAJ, [LearningRun(law, resume_from=done)], n_trials=1, duration=0.05)
+    with pytest.raises(ConfigError, match="trial 0 of resume_from has another time grid"):
+        learn(paper_robot, TRAJ, [LearningRun(law, resume_from=done)], duration=0.1)
+
+
+def test_entry_points_keep_their_keywords_in_step():
+    """learn takes the shared settings of run_ilc_batch plus plant; LearningRun holds the
+    per-run settings of run_ilc (in the spirit of python-control's kwargs test)."""
+    import inspect
+
+    def keywords(f):
+        return {
+            p.name for p in inspect.signature(f).parameters.values() if p.kind is p.KEYWORD_ONLY
+        }
+
+    assert keywords(learn) == keywords(run_ilc_batch) | {"plant"}
+    run_fields = set(LearningRun.__dataclass_fields__) - {"law"}
+    assert keywords(run_ilc) == (keywords(learn) - {"num_threads"}) | run_fields
+
+
+def test_experiment_is_the_old_name_of_learning_run():
+    from pd_ilc.ilc.batch import Experiment
+
+    assert Experiment is LearningRun
