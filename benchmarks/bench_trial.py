@@ -53,9 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None, help="also write JSON here")
     args = parser.parse_args(argv)
     t = pd_ilc.time_grid(args.duration, 1e-3)
-    native = pd_ilc.sim.simulate.native_available()
+    native = pd_ilc.sim.native_available()
     if not native:
-        print("the C++ kernel pd_ilc._rodas3 is not built: timing the NumPy trial only")
+        print("the C++ kernel pd_ilc.sim._kernel is not built: timing the NumPy trial only")
     report: dict = {"duration_s": args.duration, "repeats": args.repeats, "robots": {}}
     report["machine"] = platform.platform()
     for name in ("paper", "ur5"):

@@ -4,7 +4,7 @@ Run:  python benchmarks/run_benchmarks.py [--repeats 3] [--duration 1.0] [--out 
 
 Per robot (paper arm, UR5, Panda arm, a 30-joint chain), all in this process, medians
 over ``--repeats``: pd-ilc's single RODAS3 trial on the 1 ms grid, stepped in C++
-(``pd_ilc._rodas3``, "native") and in NumPy ("python"), the native trial with long steps
+(``pd_ilc.sim._kernel``, "native") and in NumPy ("python"), the native trial with long steps
 (``Rodas3(rtol=1e-4, atol=1e-6, max_stride=32)``, "long"), its batched trial (batch of 32,
 time per trial: the NumPy batch stepper, and native members on ``--threads`` threads), the
 plain Python RK4 loop over pin.aba at 1 ms, and MuJoCo's ``rollout`` where MuJoCo loads the
@@ -27,7 +27,7 @@ import numpy as np
 from _common import gains_for, median_time, rk4_trial, robot_named, smooth_trajectory
 
 import pd_ilc
-from pd_ilc.ilc.batch import TrialSpec, simulate_batch
+from pd_ilc.sim import TrialSpec, simulate_batch
 
 ROBOTS = ("paper", "ur5", "panda", "chain30")
 
@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     results["single_backend"] = native.resolved_backend()
     print(f"time per {d:g} s trial at 1 kHz [ms], median of {reps}; batch of {nb}")
     print(
-        f"native: one trial in C++ (pd_ilc._rodas3; here {native.resolved_backend()}), "
+        f"native: one trial in C++ (pd_ilc.sim._kernel; here {native.resolved_backend()}), "
         "python: the NumPy single trial, long: native with long steps at rtol 1e-4; "
         f"batch py: per trial in the NumPy batch, batch nat: per trial, native members on "
         f"{args.threads} threads; err: max state error vs RODAS3 at rtol 1e-9"

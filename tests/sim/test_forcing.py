@@ -27,7 +27,7 @@ def _halving_forcing(robot, t):
 
 @pytest.mark.parametrize("depth", [1, 2, 3])
 def test_midpoint_tables_equal_the_points_the_halving_asks(paper_robot, depth):
-    """The tables the kernel reads hold exactly the forcing _Forcing.at gives at the times
+    """The tables the kernel reads hold exactly the forcing Forcing.at gives at the times
     and fractions the halving recursion forms (t0 + h/2 of each sub-interval, in order)."""
     t = pd_ilc.time_grid(0.01, 1e-3)
     forcing = _halving_forcing(paper_robot, t)
