@@ -16,7 +16,7 @@ from collections.abc import Generator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .._files import atomic_write, package_version
+from .._files import package_version
 from ..errors import ConfigError, HistoryFormatError
 from ..runs.sweep import (
     FORMAT_VERSION,
@@ -30,20 +30,31 @@ from ..runs.sweep import (
     _require,
     load_sweep,
 )
+from .folder import MANIFEST
 from .tables import sweep_table
+from .writer import ResultWriter
 
 if TYPE_CHECKING:
     import pandas as pd
 
 
 class _Folder:
-    """``DIR/sweep.json`` (the fingerprint) and ``DIR/points/NNNNNN.json`` (one per point)."""
+    """A sweep's result folder, written by :class:`~pd_ilc.results.writer.ResultWriter`.
+
+    ``DIR/manifest.json`` (kind ``"sweep"``, the sweep's fingerprint), ``DIR/sweep.json``
+    (the fingerprint and the sweep file), ``DIR/points/NNNNNN.json`` (one per point, written
+    atomically; each names the sweep's fingerprint and its point, so they check themselves
+    and are not listed one by one), and at the end ``results.parquet`` / ``results.csv``.
+    """
 
     def __init__(self, root: Path, sweep: Sweep, resume: bool) -> None:
         self.root = root
         self.fingerprint = sweep.fingerprint()
         head = root / "sweep.json"
-        if head.exists():
+        has_manifest = (root / MANIFEST).exists()
+        if has_manifest:
+            ResultWriter(root, ResultWriter.read_manifest(root)).check_kind("sweep")
+        if has_manifest or head.exists():
             if not resume:
                 raise ConfigError(
                     f"{root} already holds a sweep ({head}); continue it with --resume "
@@ -51,13 +62,8 @@ class _Folder:
                     name="out",
                     value=str(root),
                 )
-            try:
-                recorded = json.loads(head.read_text(encoding="utf-8"))
-            except (OSError, json.JSONDecodeError) as exc:
-                raise HistoryFormatError(
-                    f"{head} is not readable JSON ({exc}); run again"
-                ) from exc
-            if recorded.get("fingerprint") != self.fingerprint:
+            recorded = self._recorded(root, head, has_manifest)
+            if recorded != self.fingerprint:
                 raise ConfigError(
                     f"{root} holds another sweep (its fingerprint differs: the sweep file, a "
                     "base experiment or a setting changed); resume it with the same files, or "
@@ -65,8 +71,20 @@ class _Folder:
                     name="out",
                     value=str(root),
                 )
-        else:
-            (root / "points").mkdir(parents=True, exist_ok=True)
+        if has_manifest:
+            self.writer = ResultWriter.open(root)
+            self.writer.remove_temporaries()
+        else:  # a new folder, or one of pd-ilc 0.1 (sweep.json and points, no manifest)
+            self.writer = ResultWriter.create(
+                root,
+                kind="sweep",
+                fingerprint={
+                    "sweep": self.fingerprint,
+                    "name": sweep.name,
+                    "n_points": len(sweep.points()),
+                },
+            )
+        if "sweep.json" not in self.writer.files:
             body = {
                 "format": SWEEP_FORMAT,
                 "format_version": FORMAT_VERSION,
@@ -77,12 +95,26 @@ class _Folder:
                 "n_points": len(sweep.points()),
                 "sweep_file": sweep.text,
             }
-            text = json.dumps(body, indent=2)
-            atomic_write(head, lambda f: f.write(text), binary=False)
+            self.writer.write_json("sweep.json", body)
         (root / "points").mkdir(parents=True, exist_ok=True)
 
+    @staticmethod
+    def _recorded(root: Path, head: Path, has_manifest: bool) -> Any:
+        """The fingerprint of the sweep the folder holds."""
+        if has_manifest:
+            return ResultWriter.read_manifest(root)["fingerprint"].get("sweep")
+        try:
+            recorded = json.loads(head.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise HistoryFormatError(f"{head} is not readable JSON ({exc}); run again") from exc
+        return recorded.get("fingerprint") if isinstance(recorded, dict) else None
+
     def path(self, index: int) -> Path:
-        return self.root / "points" / f"{index:06d}.json"
+        return self.root / self._rel(index)
+
+    @staticmethod
+    def _rel(index: int) -> str:
+        return f"points/{index:06d}.json"
 
     def completed(self, points: Sequence[Point]) -> dict[int, dict[str, Any]]:
         """The point files on disk, checked against the sweep (a mismatch is an error)."""
@@ -112,17 +144,16 @@ class _Folder:
         return done
 
     def write(self, result: Mapping[str, Any]) -> None:
-        text = json.dumps({**result, "fingerprint": self.fingerprint}, indent=1)
-        atomic_write(self.path(int(result["point"])), lambda f: f.write(text), binary=False)
+        body = {**result, "fingerprint": self.fingerprint}
+        self.writer.write_json(self._rel(int(result["point"])), body, listed=False, indent=1)
 
     def write_table(self, table: pd.DataFrame) -> tuple[Path, Path]:
+        """Write the table (parquet and CSV), then mark the folder complete."""
         buffer = io.BytesIO()
         table.to_parquet(buffer, index=False)
-        parquet = self.root / "results.parquet"
-        atomic_write(parquet, lambda f: f.write(buffer.getvalue()), binary=True)
-        csv_path = self.root / "results.csv"
-        text = table.to_csv(index=False)
-        atomic_write(csv_path, lambda f: f.write(text), binary=False)
+        parquet = self.writer.write_bytes("results.parquet", buffer.getvalue())
+        csv_path = self.writer.write_text("results.csv", table.to_csv(index=False))
+        self.writer.finish(None)
         return parquet, csv_path
 
 

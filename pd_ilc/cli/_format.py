@@ -1,0 +1,143 @@
+"""What the commands share: argparse types, progress lines, the trial table and Table 1."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+# -- argparse types (they reject a bad value by name) -----------------------------------------
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {value}")
+    return value
+
+
+def nonnegative_int(text: str) -> int:
+    """A trial index >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a trial index >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a trial index >= 0, got {value}")
+    return value
+
+
+def csv_names(text: str) -> list[str]:
+    """A comma-separated list of names (at least one)."""
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of names, got {text!r}")
+    return names
+
+
+# -- progress and tables ----------------------------------------------------------------------
+class Progress:
+    """Per-trial progress lines on stderr, with elapsed time and an ETA."""
+
+    def __init__(self, label: str, total_runs: int = 1) -> None:
+        self.label = label
+        self.start = time.perf_counter()
+        self.total_runs = total_runs
+
+    def __call__(self, j: int, n: int, record: Any) -> None:
+        elapsed = time.perf_counter() - self.start
+        eta = elapsed / (j + 1) * (n - j - 1)
+        err = ", ".join(f"{x:.3g}" for x in record.metrics.max_abs_error)
+        print(
+            f"[{self.label}] trial {j + 1}/{n} (beta {record.beta:g}) max|e| = [{err}] rad "
+            f"  {elapsed:5.1f} s elapsed, ~{eta:4.1f} s left",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
+def trial_table(histories: Sequence[Any]) -> str:
+    """Per case, one line per trial: beta and max |e|, max |e'| per joint."""
+    lines = []
+    for hist in histories:
+        names = hist.joint_names
+        head = " | ".join(
+            [f"max|e| {n} [rad]" for n in names] + [f"max|e'| {n} [rad/s]" for n in names]
+        )
+        lines.append(f"\n{hist.name}")
+        lines.append(f"{'trial':>5} | {'beta':>5} | {head}")
+        for tr in hist.trials:
+            m = tr.metrics
+            cells = [
+                f"{x:>{len(f'max|e| {n} [rad]')}.3e}"
+                for x, n in zip(m.max_abs_error, names, strict=True)
+            ]
+            cells += [
+                f"{x:>{len(f'max|e| {n} [rad/s]') + 1}.3e}"
+                for x, n in zip(m.max_abs_velocity_error, names, strict=True)
+            ]
+            lines.append(f"{tr.index:>5} | {tr.beta:>5g} | " + " | ".join(cells))
+    return "\n".join(lines)
+
+
+#: Table 1's rows: law key -> the method's name in ``pd-ilc paper``'s table.
+TABLE1_METHODS = {"fixed": "traditional (fixed)", "switched": "ILC, gain switching"}
+
+
+def table1_text(table: Mapping[str, Mapping[str, float]], *, compact: bool = False) -> str:
+    """The paper's Table 1 as pd-ilc reproduces it, beside the values the paper prints.
+
+    Args:
+        table: law (``"fixed"``, ``"switched"``) -> ``{"position_error": [rad],
+            "velocity_error": [rad/s]}`` at trial j = 1 (``PaperResult.table1()``,
+            ``Comparison.table1()``).
+        compact: the two-line form ``pd-ilc compare`` prints under its tables (the
+            repeatable scenario), instead of ``pd-ilc paper``'s table with a header.
+
+    Returns:
+        The lines, starting with a blank line and the title.
+    """
+    from ..spec.paper import PAPER_TABLE1
+
+    rows = [(key, label, table[key], PAPER_TABLE1[key]) for key, label in TABLE1_METHODS.items()]
+    if compact:
+        lines = ["", "Table 1 pair (repeatable scenario, trial j = 1, max over joints):"]
+        lines += [
+            f"  {key:<9} {ours['position_error']:.4f} rad  "
+            f"{ours['velocity_error']:.4f} rad/s   (paper prints "
+            f"{theirs['position_error']:.2f} / {theirs['velocity_error']:.2f})"
+            for key, _, ours, theirs in rows
+        ]
+        return "\n".join(lines)
+    lines = ["", "Table 1 (trial j = 1, max over joints):"]
+    lines.append(f"{'method':<22} {'position [rad]':>15} {'velocity [rad/s]':>17}   paper prints")
+    lines += [
+        f"{label:<22} {ours['position_error']:>15.4f} {ours['velocity_error']:>17.4f}   "
+        f"{theirs['position_error']:.2f} / {theirs['velocity_error']:.2f}"
+        for _, label, ours, theirs in rows
+    ]
+    return "\n".join(lines)
+
+
+def print_written(out: Any, what: str, figures: Sequence[Any]) -> None:
+    """The closing lines of ``run`` and ``paper``: the summary, the histories, the figures."""
+    print(f"\nwrote {out / 'summary.json'}, {what} (.npz + .json), {len(figures)} figures:")
+    for path in figures:
+        print(f"  {path}")

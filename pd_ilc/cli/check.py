@@ -1,0 +1,95 @@
+"""``pd-ilc check``: the paper's sufficient gain conditions (eq. 10) along qd."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from .._version import __version__
+from ._format import positive_float
+
+
+def add(sub: Any) -> None:
+    """Add the ``check`` subcommand to ``sub``."""
+    p = sub.add_parser(
+        "check",
+        help="evaluate the paper's sufficient gain conditions (eq. 10) along qd",
+        description="Evaluate eq. 10 (sufficient, first-order conditions) for Kd0 and "
+        "K = Kp0/Kd0 along the desired trajectory, under both readings of the sign of F/K, "
+        "and the smallest scale s such that s Kd0 satisfies them.",
+    )
+    p.add_argument("experiment", help="an experiment TOML file, or 'paper'")
+    p.add_argument("--json", type=Path, help="write the report as JSON here")
+    p.add_argument("--plot", type=Path, help="write a PNG of the margins along t here")
+    p.add_argument(
+        "--reading",
+        choices=["eq10", "proof"],
+        default="eq10",
+        help="sign of F/K in lr for the verdict: 'eq10' (-2F/K, default) or 'proof' (+2F/K)",
+    )
+    p.add_argument(
+        "--dt", type=positive_float, help="evaluation grid step [s] (default the experiment's)"
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Evaluate eq. 10 for the case, print the margins and the verdict."""
+    from ..analysis.conditions import check_conditions
+    from ..results import write_file
+    from ..runs.compare import load_case
+
+    case = load_case(args.experiment)
+    report = check_conditions(
+        case.robot,
+        case.trajectory,
+        kp0=case.kp0,
+        kd0=case.kd0,
+        duration=case.duration,
+        dt=case.dt if args.dt is None else args.dt,
+        verdict_reading=args.reading,
+    )
+    print(
+        f"pd-ilc {__version__}: eq. 10 for {case.name!r} along qd on [0, {case.duration:g}] s "
+        f"({report.t.size} samples), K = {report.k:g}"
+    )
+    print(f"{'reading':<8} {'lp_min':>10} {'lr_min':>10} {'coupling':>12} {'ok':>5} {'min s':>8}")
+    for name, m in report.readings.items():
+        tag = "  <- verdict" if name == report.verdict_reading else ""
+        print(
+            f"{name:<8} {m.lp_min:>10.4g} {m.lr_min:>10.4g} {m.coupling_margin:>12.4g} "
+            f"{'yes' if m.satisfied else 'no':>5} {report.min_scales[name]:>8.4g}{tag}"
+        )
+    v = report.verdict
+    print(
+        f"lp min at t = {v.t_lp_min:.3f} s, lr min at t = {v.t_lr_min:.3f} s, coupling norm "
+        f"max at t = {v.t_coupling_norm_max:.3f} s"
+    )
+    verdict = "satisfied" if report.satisfied else "NOT satisfied"
+    print(f"verdict ({report.verdict_reading}): {verdict}")
+    print(f"note: {report.note}")
+    if args.json is not None:
+        text = json.dumps(report.summary(), indent=2)
+        write_file(args.json, lambda path: path.write_text(text, encoding="utf-8"))
+        print(f"wrote {args.json}")
+    if args.plot is not None:
+        write_file(args.plot, lambda path: _save_conditions_figure(report, path))
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _save_conditions_figure(report: Any, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..plots import plot_conditions
+
+    fig = plt.figure(figsize=(11.5, 6.5))
+    plot_conditions(report, axes=fig.subplots(2, 1, sharex=True))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

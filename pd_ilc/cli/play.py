@@ -1,0 +1,91 @@
+"""``pd-ilc play`` and ``pd-ilc export-html``: a history in 3-D (meshcat), live or as HTML."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from ._format import nonnegative_int, positive_float
+
+
+def _add_playback_options(p: Any) -> None:
+    p.add_argument("dir", type=Path, help="a results folder written by `pd-ilc paper --out`")
+    p.add_argument(
+        "--case", default="switched", help="which history in DIR (default switched: DIR/switched)"
+    )
+    p.add_argument(
+        "--trial", type=nonnegative_int, default=None, help="play only this trial (default all)"
+    )
+    p.add_argument(
+        "--speed", type=positive_float, default=1.0, help="playback speed (default 1: real time)"
+    )
+    p.add_argument(
+        "--robot",
+        default=None,
+        help="robot to draw (bundled name, URDF path or example-robot-data name); "
+        "default the one recorded in the history",
+    )
+
+
+def _playback(args: argparse.Namespace) -> tuple[Any, Any, Any]:
+    from ..ilc.history import History
+    from ..viewer import PlaybackOptions, load_visual_robot
+
+    history = History.load(args.dir / args.case)
+    robot = load_visual_robot(args.robot) if args.robot else None
+    return history, robot, PlaybackOptions(trial=args.trial, speed=args.speed)
+
+
+def add_play(sub: Any) -> None:
+    """Add the ``play`` subcommand to ``sub``."""
+    p = sub.add_parser("play", help="serve a history live in meshcat (Ctrl-C stops)")
+    _add_playback_options(p)
+    p.add_argument("--log", type=Path, default=None, help="meshcat server log file")
+    p.set_defaults(func=play)
+
+
+def play(args: argparse.Namespace) -> int:
+    """Serve the history in meshcat until Ctrl-C."""
+    from ..viewer import serve_history
+
+    history, robot, options = _playback(args)
+    with serve_history(history, robot, options, log_path=args.log) as (server, info):
+        print(
+            f"serving {args.dir / args.case} ({len(options.trials(history.n_trials))} trial(s), "
+            f"{info.playback.duration:.1f} s at speed {options.speed:g}); open\n"
+            f"{server.web_url}\n"
+            f"(meshcat server pid {server.pid}, log {server.log_path}); Ctrl-C stops",
+            flush=True,
+        )
+        try:
+            while server.process is not None and server.process.poll() is None:
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            print("stopping the meshcat server", flush=True)
+            return 0
+    print("pd-ilc play: the meshcat server exited; see its log", file=sys.stderr)
+    return 1
+
+
+def add_export_html(sub: Any) -> None:
+    """Add the ``export-html`` subcommand to ``sub``."""
+    p = sub.add_parser(
+        "export-html", help="write a history as one self-contained HTML page (meshcat)"
+    )
+    _add_playback_options(p)
+    p.add_argument("out", type=Path, help="the .html file to write")
+    p.set_defaults(func=export_html)
+
+
+def export_html(args: argparse.Namespace) -> int:
+    """Write the history as one HTML page."""
+    from ..viewer import export_html as write_html
+
+    history, robot, options = _playback(args)
+    path = write_html(history, args.out, robot, options)
+    size = path.stat().st_size / 1e6
+    print(f"wrote {path} ({size:.1f} MB); open it in a browser (no server needed)")
+    return 0

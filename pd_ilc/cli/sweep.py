@@ -1,0 +1,88 @@
+"""``pd-ilc sweep``: a parameter sweep (TOML) in-process, on local processes or on Dask."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from ._format import positive_int
+
+
+def add(sub: Any) -> None:
+    """Add the ``sweep`` subcommand to ``sub``."""
+    p = sub.add_parser(
+        "sweep", help="run a parameter sweep (TOML) in-process, on local processes or on Dask"
+    )
+    p.add_argument("sweep", type=Path, help="the sweep file (.toml)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="result folder: one file per finished point, results.parquet/.csv, figures",
+    )
+    p.add_argument(
+        "--backend",
+        choices=["batched", "processes", "dask"],
+        default="batched",
+        help="batched: this process (compatible points stepped together); processes: a local "
+        "process pool; dask: a Dask scheduler (--scheduler). Same metrics on every backend",
+    )
+    p.add_argument("--scheduler", help="Dask scheduler address, tcp://HOST:PORT (8786 default)")
+    p.add_argument("--workers", type=positive_int, help="processes (default: CPU count)")
+    p.add_argument("--chunk-size", type=positive_int, help="points per task (default: automatic)")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the sweep in --out: run only the points that are not on disk",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the sweep into ``--out``, add its figures, print the final errors."""
+    from ..results import run_sweep
+    from ..runs.sweep import load_sweep
+
+    if args.scheduler and args.backend != "dask":
+        print("pd-ilc sweep: error: --scheduler needs --backend dask", file=sys.stderr)
+        return 2
+    sweep = load_sweep(args.sweep)
+    n_points = len(sweep.points())
+    print(
+        f"sweep {sweep.name}: {n_points} points x {sweep.trials or 'base'} trials, "
+        f"backend {args.backend}",
+        file=sys.stderr,
+    )
+    table = run_sweep(
+        sweep,
+        args.out,
+        backend=args.backend,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        resume=args.resume,
+        chunk_size=args.chunk_size,
+        progress=lambda state: print(f"[sweep] {state}", file=sys.stderr, flush=True),
+    )
+    from ..plots import save_sweep_figures
+    from ..results import add_files, final_rows
+
+    final = final_rows(table)
+    failed = final[final["status"] != "ok"]
+    x, y, by = sweep.figure_axes()
+    figures = (
+        []
+        if x is None
+        else add_files(args.out, lambda d: save_sweep_figures(table, d, x=x, y=y, by=by))
+    )
+    print(
+        f"{len(final)} points, {len(failed)} failed; final max |e| from "
+        f"{final['max_abs_error'].min():.3g} to {final['max_abs_error'].max():.3g} rad"
+    )
+    for _, row in failed.head(5).iterrows():
+        print(f"  point {row['point']} failed: {row['error']}")
+    print(f"wrote {args.out / 'results.parquet'}, {args.out / 'results.csv'}")
+    for path in figures:
+        print(f"  {path}")
+    return 0

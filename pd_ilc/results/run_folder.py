@@ -1,0 +1,158 @@
+"""``pd-ilc run EXPERIMENT.toml --out DIR``: an experiment into a crash-safe, resumable folder.
+
+:func:`run_stored` writes each trial as soon as it completes (``trials/<case>/...``) and each
+complete case as its History; :func:`finish_run` adds the figures and the summary. With
+``resume=True`` the complete trials are read back (checksums verified) and the run continues
+with the next one, fed by the last one's torque. The learning loop is deterministic given
+that torque and every random part is seeded per trial (``SeedSequence([seed, j])``), so the
+resumed history equals an uninterrupted one bit for bit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from .._files import check_case_name, package_version, sha256_file
+from ..ilc.engine import ProgressCallback, run_ilc
+from ..ilc.history import History, TrialRecord
+from .folder import MANIFEST
+from .writer import FileProducer, ResultWriter
+
+
+def experiment_fingerprint(experiment: Any) -> dict[str, Any]:
+    """What a resumed run must share with the one that started: the inputs, by checksum.
+
+    Args:
+        experiment: a :class:`~pd_ilc.spec.experiment.Experiment`.
+    """
+    source = Path(experiment.source) if experiment.source else None
+    digest = sha256_file(source) if source is not None and source.is_file() else None
+    urdf = Path(experiment.robot.urdf_path) if experiment.robot.urdf_path else None
+    return {
+        "name": experiment.name,
+        "experiment_sha256": digest,
+        "urdf_sha256": sha256_file(urdf) if urdf is not None and urdf.is_file() else None,
+        "pd_ilc_version": package_version(),
+        "robot": experiment.robot.name,
+        "nv": experiment.robot.nv,
+        "n_trials": experiment.n_trials,
+        "duration": experiment.duration,
+        "dt": experiment.dt,
+        "integrator": experiment.integrator.describe(),
+        "cases": {c.name: c.law.describe() for c in experiment.cases},
+    }
+
+
+StoredProgress = Callable[[str], ProgressCallback | None]
+
+
+def run_stored(
+    experiment: Any,
+    out: str | Path,
+    *,
+    resume: bool = False,
+    progress: StoredProgress | None = None,
+) -> tuple[ResultWriter, Any]:
+    """Run an experiment into a crash-safe result folder, or resume a killed run there.
+
+    Each case's trials are written as they complete; a complete case is saved as its
+    History (``<case>.npz`` / ``<case>.json``). The summary is left to the caller
+    (:func:`finish_run`), which adds the figures first.
+
+    Args:
+        experiment: a :class:`~pd_ilc.spec.experiment.Experiment`.
+        out: the result folder.
+        resume: continue the run in ``out`` from its last complete trial (a fresh run if
+            ``out`` holds none yet); without it, ``out`` must not hold a run.
+        progress: optional factory case name -> per-trial callback (trials run now only).
+
+    Returns:
+        The store and the :class:`~pd_ilc.spec.experiment.ExperimentResult`.
+
+    Raises:
+        ConfigError: ``out`` holds a run and ``resume`` is False, or the run there has other
+            inputs, or a case name is not a plain file name.
+        HistoryFormatError: a file in ``out`` is damaged (named).
+        DivergenceError: a trial diverged (the trials before it are on disk).
+    """
+    from ..spec.experiment import ExperimentResult
+
+    folder = Path(out)
+    fingerprint = experiment_fingerprint(experiment)
+    cases = {check_case_name(c.name): experiment.n_trials for c in experiment.cases}
+    if resume and (folder / MANIFEST).exists():
+        store = ResultWriter.open(folder)
+        store.check_kind("run")
+        store.check_fingerprint(fingerprint)
+        store.remove_temporaries()
+    else:
+        store = ResultWriter.create(folder, fingerprint=fingerprint, cases=cases)
+    histories: dict[str, History] = {}
+    for case in experiment.cases:
+        if store.case(case.name).complete:
+            histories[case.name] = store.history(case.name)
+            continue
+        done = store.trials(case.name)
+        histories[case.name] = store_case(store, experiment, case, done, progress)
+    return store, ExperimentResult(experiment=experiment, histories=histories)
+
+
+def store_case(
+    store: ResultWriter,
+    experiment: Any,
+    case: Any,
+    done: Sequence[TrialRecord],
+    progress: StoredProgress | None,
+) -> History:
+    """Run one case from ``done`` on, writing each trial, then save its History."""
+    name = case.name
+    shown = None if progress is None else progress(name)
+
+    def on_trial(j: int, n: int, record: TrialRecord) -> None:
+        store.write_trial(name, record)
+        if shown is not None:
+            shown(j, n, record)
+
+    history = run_ilc(
+        experiment.robot,
+        experiment.trajectory,
+        case.law,
+        n_trials=experiment.n_trials,
+        duration=experiment.duration,
+        dt=experiment.dt,
+        disturbance=experiment.disturbance,
+        initial_state=experiment.initial_state,
+        integrator=experiment.integrator,
+        name=name,
+        progress=on_trial,
+        plant=experiment.plant,
+        measurement_noise=experiment.measurement_noise,
+        torque_limit=experiment.torque_limit,
+        resume_from=tuple(done),
+    )
+    store.write_history(history)
+    return history
+
+
+def finish_run(
+    writer: ResultWriter, result: Any, *, figures: FileProducer | None = None
+) -> list[Path]:
+    """Add a finished run's figures and its ``summary.json``; mark the folder complete.
+
+    Args:
+        writer: the folder :func:`run_stored` returned.
+        result: the :class:`~pd_ilc.spec.experiment.ExperimentResult` it returned.
+        figures: ``figures(folder)`` writes the figures into ``folder`` and returns their
+            paths (e.g. ``lambda d: save_experiment_figures(result, d)``).
+
+    Returns:
+        The figures' paths in the result folder.
+    """
+    written = [] if figures is None else writer.write_files(figures)
+    writer.finish(result.summary())
+    return written
+
+
+__all__ = ["StoredProgress", "experiment_fingerprint", "finish_run", "run_stored", "store_case"]

@@ -1,0 +1,91 @@
+"""One trial as a file: ``trials/<case>/trial_NNNN.npz`` of a running case.
+
+A trial file holds the series of the trial's :class:`~pd_ilc.sim.simulate.TrialResult`
+(``t``, ``q``, ``dq``, ``e``, ``de``, ``torque`` and, with measurement noise, ``q_noise``,
+``dq_noise``), the trial's ``kp``, ``kd`` and ``feedforward``, and its scalars (``index``,
+``beta``, ``n_steps_taken``, ``max_error_ratio``). Arrays are read with
+``allow_pickle=False``.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from .._validation import frozen
+from ..errors import HistoryFormatError
+from ..ilc.history import TrialRecord
+from ..sim import TrialResult
+
+_TRIAL_SERIES = ("t", "q", "dq", "e", "de", "torque", "feedforward", "kp", "kd")
+_TRIAL_OPTIONAL = ("q_noise", "dq_noise")
+
+
+def trial_path(case: str, index: int) -> str:
+    """The folder-relative path of trial ``index`` of ``case``."""
+    return f"trials/{case}/trial_{index:04d}.npz"
+
+
+def trial_arrays(record: TrialRecord) -> dict[str, np.ndarray]:
+    """The arrays of one trial file: the trial's series, gains, feedforward and scalars."""
+    r = record.result
+    arrays: dict[str, np.ndarray] = {
+        "t": r.t,
+        "q": r.q,
+        "dq": r.dq,
+        "e": r.e,
+        "de": r.de,
+        "torque": r.torque,
+        "feedforward": record.feedforward,
+        "kp": record.kp,
+        "kd": record.kd,
+        "index": np.array(record.index),
+        "beta": np.array(record.beta, dtype=np.float64),
+        "n_steps_taken": np.array(r.n_steps_taken),
+        "max_error_ratio": np.array(r.max_error_ratio, dtype=np.float64),
+    }
+    for name in _TRIAL_OPTIONAL:
+        value = getattr(r, name)
+        if value is not None:
+            arrays[name] = value
+    return arrays
+
+
+def read_trial(path: Path, index: int) -> TrialRecord:
+    """Read one trial file (already checksum-verified) into a TrialRecord."""
+    try:
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as npz:
+            arrays = {k: np.array(npz[k]) for k in npz.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise HistoryFormatError(f"trial file {path} cannot be read: {exc}") from exc
+    missing = {*_TRIAL_SERIES, "index", "beta", "n_steps_taken", "max_error_ratio"} - set(arrays)
+    if missing:
+        raise HistoryFormatError(f"trial file {path} lacks {sorted(missing)}")
+    if int(arrays["index"]) != index:
+        raise HistoryFormatError(
+            f"trial file {path} holds trial {int(arrays['index'])}, expected {index}"
+        )
+    result = TrialResult(
+        t=frozen(arrays["t"]),
+        q=frozen(arrays["q"]),
+        dq=frozen(arrays["dq"]),
+        e=frozen(arrays["e"]),
+        de=frozen(arrays["de"]),
+        torque=frozen(arrays["torque"]),
+        n_steps_taken=int(arrays["n_steps_taken"]),
+        max_error_ratio=float(arrays["max_error_ratio"]),
+        **{k: frozen(arrays[k]) for k in _TRIAL_OPTIONAL if k in arrays},
+    )
+    return TrialRecord(
+        index=index,
+        beta=float(arrays["beta"]),
+        kp=frozen(arrays["kp"]),
+        kd=frozen(arrays["kd"]),
+        feedforward=frozen(arrays["feedforward"]),
+        result=result,
+    )
+
+
+__all__ = ["read_trial", "trial_arrays", "trial_path"]
