@@ -1,1 +1,80 @@
-"""ilc."""
+"""How trials learn: laws, gains, the learning loop and the history of trials.
+
+In the order a learning run flows through them:
+
+- :mod:`~pd_ilc.ilc.laws`: the :class:`LearningLaw` protocol, one file per law family, and
+  the registry of every law and schedule by name (:data:`LAWS`, :func:`make_law`).
+- :mod:`~pd_ilc.ilc.gains`: base gains Kp0, Kd0 from the robot and the trajectory.
+- :mod:`~pd_ilc.ilc.loop`: the one learning loop, :func:`learn` over
+  :class:`LearningRun` members (:func:`run_ilc` = one run, :func:`run_ilc_batch` = all,
+  raising).
+- :mod:`~pd_ilc.ilc.history`: what a run recorded (:class:`History` of
+  :class:`TrialRecord`) and its save/load.
+"""
+
+from .gains import BaseGains, default_gains, resolve_gains, user_gains
+from .history import History, TrialMetrics, TrialRecord
+from .laws import (
+    LAWS,
+    Q_CUTOFF,
+    SCHEDULES,
+    DTypeILCLaw,
+    FeedbackOnlyLaw,
+    FixedPDLaw,
+    LawInfo,
+    LearningLaw,
+    PTypeILCLaw,
+    QFilteredPDLaw,
+    Schedule,
+    ScheduleLike,
+    SwitchedPDLaw,
+    TrialGains,
+    doubling_schedule,
+    make_law,
+    paper_schedule,
+    resolve_schedule,
+)
+from .loop import (
+    LearningOutcome,
+    LearningRun,
+    PlantSchedule,
+    ProgressCallback,
+    learn,
+    run_ilc,
+    run_ilc_batch,
+)
+
+__all__ = [
+    "LAWS",
+    "Q_CUTOFF",
+    "SCHEDULES",
+    "BaseGains",
+    "DTypeILCLaw",
+    "FeedbackOnlyLaw",
+    "FixedPDLaw",
+    "History",
+    "LawInfo",
+    "LearningLaw",
+    "LearningOutcome",
+    "LearningRun",
+    "PTypeILCLaw",
+    "PlantSchedule",
+    "ProgressCallback",
+    "QFilteredPDLaw",
+    "Schedule",
+    "ScheduleLike",
+    "SwitchedPDLaw",
+    "TrialGains",
+    "TrialMetrics",
+    "TrialRecord",
+    "default_gains",
+    "doubling_schedule",
+    "learn",
+    "make_law",
+    "paper_schedule",
+    "resolve_gains",
+    "resolve_schedule",
+    "run_ilc",
+    "run_ilc_batch",
+    "user_gains",
+]
