@@ -1,8 +1,8 @@
 // The C++ kernel of pd-ilc (the module pd_ilc.sim._kernel): the RODAS3 and Dormand-Prince
 // 5(4) step loops of ONE trial.
 //
-// RODAS3: the formulas of the NumPy reference pd_ilc.sim.stepper.Stepper (step, _interval,
-// _sub), on Pinocchio's C++ API: the exact Jacobian from computeABADerivatives plus the PD gains
+// RODAS3: the formulas of the NumPy reference pd_ilc.sim.stepper.Stepper (step, _interval),
+// on Pinocchio's C++ API: the exact Jacobian from computeABADerivatives plus the PD gains
 // (zero rows for saturated joints), the 2n x 2n inverse W^-1 of (I/(h g) - J) built once
 // per step from the n x n Schur complement, four stages, the embedded error estimate K4,
 // and recursive halving of a grid interval whose error exceeds the tolerance. The forcing
@@ -19,13 +19,13 @@
 // rough feedforward (noise) keeps the steps on the grid.
 //
 // The model arrives as its serialized text (pinocchio.Model.saveToString), so this module
-// does not depend on Pinocchio's Python bindings.
+// does not depend on Pinocchio's Python bindings. Load it after `import pinocchio`: the
+// Python package has already loaded libpinocchio_default.so and libboost_serialization,
+// which this module needs by soname.
 //
 // The RODAS3 coefficients and the sane range (past which the closed loop has run away) are
 // defined once, in Python (pd_ilc/sim/integrators.py: RODAS3, SANE_RANGE), and arrive with
-// every run as dicts; they are not copied here. Load it after `import pinocchio`: the
-// Python package has already loaded libpinocchio_default.so and libboost_serialization,
-// which this module needs by soname.
+// every run as dicts; they are not copied here.
 
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
@@ -631,7 +631,8 @@ class Trial {
     return sub(k, tm, 0.5 * h, y_mid, pm, p1, frac_mid, frac1, depth);
   }
 
-  // One sub-step of size h; halved again if its error is too large (as Stepper._sub).
+  // One sub-step of size h; halved again if its error is too large (as each half in
+  // Stepper._interval).
   Vec sub(Eigen::Index k, double t0, double h, const Vec& y0, const Point& p0, const Point& p1,
           double frac0, double frac1, int depth) {
     Vec y1(2 * n_);

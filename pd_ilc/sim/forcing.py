@@ -27,6 +27,10 @@ class Point:
     ta: FloatArray
     dta: FloatArray
 
+    def take(self, rows: np.ndarray) -> Point:
+        """The members ``rows`` of a stacked point (fields (m, nv))."""
+        return Point(c=self.c[rows], dc=self.dc[rows], ta=self.ta[rows], dta=self.dta[rows])
+
 
 class Forcing:
     """Everything in the closed loop of one trial that depends on time only.

@@ -97,6 +97,8 @@ class Stepper:
         self.dc0 = np.stack([f.dc0 for f in fs], axis=1)
         self.steps = np.zeros(b, dtype=np.int64)
         self.max_ratio = np.zeros(b)
+        self.alive = np.ones(b, dtype=bool)  # members still stepping
+        self.failures: dict[int, DivergenceError] = {}  # member -> what ended it
         self._eye = np.eye(n)
 
     # -- dynamics ------------------------------------------------------------------------
@@ -198,7 +200,7 @@ class Stepper:
         self.steps[par.index] += 1
         return y1, ratio
 
-    def grid_step(self, k: int, y: FloatArray, alive: np.ndarray) -> tuple[FloatArray, np.ndarray]:
+    def grid_step(self, k: int, y: FloatArray) -> tuple[FloatArray, np.ndarray]:
         """One step over grid interval k for all members.
 
         Returns:
@@ -209,21 +211,14 @@ class Stepper:
         h = float(self.grid[k + 1] - self.grid[k])
         y1, ratio = self.step(h, y, p0, self.c[k + 1], self.ta[k + 1], self.all)
         ok = ratio <= 1.0
+        alive = self.alive
         np.maximum(self.max_ratio, np.where(ok & alive, ratio, 0.0), out=self.max_ratio)
         return y1, np.flatnonzero(~ok & alive)
 
     # -- halving -------------------------------------------------------------------------
-    def halve(
-        self,
-        k: int,
-        y0: FloatArray,
-        members: np.ndarray,
-        failures: dict[int, DivergenceError],
-        alive: np.ndarray,
-    ) -> FloatArray:
+    def halve(self, k: int, y0: FloatArray, members: np.ndarray) -> FloatArray:
         """Redo grid interval k for ``members`` in two halves (recursively)."""
         t0, t1 = float(self.grid[k]), float(self.grid[k + 1])
-        par = self.all.take(members)
         p0 = Point(
             c=self.c[k, members],
             dc=self.dc0[k, members],
@@ -231,7 +226,7 @@ class Stepper:
             dta=self.dta[k, members],
         )
         p1 = Point(c=self.c[k + 1, members], dc=p0.dc, ta=self.ta[k + 1, members], dta=p0.dta)
-        return self._interval(k, t0, t1 - t0, y0, p0, p1, par, 0.0, 1.0, 1, failures, alive)
+        return self._interval(k, t0, t1 - t0, y0, p0, p1, self.all.take(members), 0.0, 1.0, 1)
 
     def _midpoint(self, par: _Members, time: float, k: int, fraction: float) -> Point:
         points = [self.forcings[int(i)].at(time, k, fraction) for i in par.index]
@@ -254,63 +249,47 @@ class Stepper:
         frac0: float,
         frac1: float,
         depth: int,
-        failures: dict[int, DivergenceError],
-        alive: np.ndarray,
     ) -> FloatArray:
-        """Advance ``par``'s members over [t0, t0 + h] as two halves of size h / 2."""
+        """Advance ``par``'s members over [t0, t0 + h] as two steps of size h / 2.
+
+        [t0, t0 + h] is the fraction frac0 .. frac1 of grid interval k. A member whose error
+        estimate is too large on a half has that half halved again; past ``max_halvings``
+        it fails.
+        """
         st = self.settings
         if depth > st.max_halvings:
             for i in par.index:
-                failures[int(i)] = integrator_error(st, t0, h)
-                alive[i] = False
+                self.failures[int(i)] = integrator_error(st, t0, h)
+                self.alive[i] = False
             return y0
         frac_mid = 0.5 * (frac0 + frac1)
         tm = t0 + 0.5 * h
         pm = self._midpoint(par, tm, k, frac_mid)
-        y_mid = self._sub(k, t0, 0.5 * h, y0, p0, pm, par, frac0, frac_mid, depth, failures, alive)
-        return self._sub(
-            k, tm, 0.5 * h, y_mid, pm, p1, par, frac_mid, frac1, depth, failures, alive
-        )
-
-    def _sub(
-        self,
-        k: int,
-        t0: float,
-        h: float,
-        y0: FloatArray,
-        p0: Point,
-        p1: Point,
-        par: _Members,
-        frac0: float,
-        frac1: float,
-        depth: int,
-        failures: dict[int, DivergenceError],
-        alive: np.ndarray,
-    ) -> FloatArray:
-        """One sub-step of size h; members whose error is too large are halved again."""
-        y1, ratio = self.step(h, y0, p0, p1.c, p1.ta, par)
-        ok = ratio <= 1.0
-        idx = par.index
-        self.max_ratio[idx[ok]] = np.maximum(self.max_ratio[idx[ok]], ratio[ok])
-        bad = np.flatnonzero(~ok)
-        if bad.size:
-            sub = par.take(bad)
-            pick = lambda p: Point(c=p.c[bad], dc=p.dc[bad], ta=p.ta[bad], dta=p.dta[bad])  # noqa: E731
-            y1[bad] = self._interval(
-                k,
-                t0,
-                h,
-                y0[bad],
-                pick(p0),
-                pick(p1),
-                sub,
-                frac0,
-                frac1,
-                depth + 1,
-                failures,
-                alive,
-            )
-        return y1
+        y = y0
+        for start, pa, pb, fa, fb in (
+            (t0, p0, pm, frac0, frac_mid),
+            (tm, pm, p1, frac_mid, frac1),
+        ):
+            y1, ratio = self.step(0.5 * h, y, pa, pb.c, pb.ta, par)
+            ok = ratio <= 1.0
+            idx = par.index
+            self.max_ratio[idx[ok]] = np.maximum(self.max_ratio[idx[ok]], ratio[ok])
+            bad = np.flatnonzero(~ok)
+            if bad.size:
+                y1[bad] = self._interval(
+                    k,
+                    start,
+                    0.5 * h,
+                    y[bad],
+                    pa.take(bad),
+                    pb.take(bad),
+                    par.take(bad),
+                    fa,
+                    fb,
+                    depth + 1,
+                )
+            y = y1
+        return y
 
 
 # How often (in grid steps) the loop checks the sane range; a member that left it is also
@@ -346,8 +325,7 @@ def run_reference(
     states = np.empty((n, b, 2 * nv))
     states[0] = np.stack([tr.y0 for tr in trials])
     qd = np.stack([tr.forcing.qd for tr in trials], axis=1)  # (n, b, nv)
-    failures: dict[int, DivergenceError] = {}
-    alive = np.ones(b, dtype=bool)
+    failures, alive = stepper.failures, stepper.alive
     checked = 0  # states[: checked + 1] have passed the sane-range check
 
     def check(upto: int) -> None:
@@ -372,13 +350,13 @@ def run_reference(
     y = states[0].copy()
     with np.errstate(over="ignore", invalid="ignore"):
         for k in range(n - 1):
-            y1, bad = stepper.grid_step(k, y, alive)
+            y1, bad = stepper.grid_step(k, y)
             if bad.size:
                 states[k + 1] = y1
                 check(k)
                 bad = bad[alive[bad]]
                 if bad.size:
-                    y1[bad] = stepper.halve(k, y[bad], bad, failures, alive)
+                    y1[bad] = stepper.halve(k, y[bad], bad)
             states[k + 1] = y1
             if not alive.all():
                 dead = ~alive
