@@ -26,7 +26,7 @@ MOVED_MODULES: dict[str, str] = {
     "laws": "pd_ilc.ilc.laws",
     "gains": "pd_ilc.ilc.gains",
     "history": "pd_ilc.ilc.history",
-    "engine": "pd_ilc.ilc.engine",
+    "engine": "pd_ilc.ilc.loop",
     "linearize": "pd_ilc.analysis.linearize",
     "conditions": "pd_ilc.analysis.conditions",
     "experiment": "pd_ilc.spec.experiment",
@@ -35,7 +35,6 @@ MOVED_MODULES: dict[str, str] = {
     "sweep": "pd_ilc.runs.sweep",
     "store": "pd_ilc.results.store",
     "experiment_plots": "pd_ilc.plots.experiment",
-    "viewer": "pd_ilc.viewer.scene",
 }
 
 
