@@ -34,7 +34,6 @@ from .errors import (
     ShapeError,
 )
 from .ilc.batch import Experiment, TrialSpec, run_ilc_batch, simulate_batch
-from .ilc.engine import run_ilc
 from .ilc.history import History, TrialMetrics, TrialRecord
 from .ilc.laws import (
     DTypeILCLaw,
@@ -48,6 +47,7 @@ from .ilc.laws import (
     doubling_schedule,
     paper_schedule,
 )
+from .ilc.loop import run_ilc
 from .model.disturbance import CallableDisturbance, Disturbance, NoDisturbance, PaperDisturbance
 from .model.robot import RobotModel, load_robot
 from .model.trajectory import AnalyticTrajectory, SumOfSines, Trajectory, paper_trajectory, sample

@@ -31,7 +31,7 @@ from pd_ilc.ilc.laws import (
 from pd_ilc.model.disturbance import PaperDisturbance, RandomDisturbance
 from pd_ilc.model.noise import GaussianNoise
 from pd_ilc.model.trajectory import SumOfSines, paper_trajectory
-from pd_ilc.sim.simulate import Rodas3, TrialResult, simulate_trial, time_grid
+from pd_ilc.sim import Rodas3, TrialResult, simulate_trial, time_grid
 
 FAST = settings(
     derandomize=True,
@@ -231,7 +231,7 @@ def test_learning_update_is_linear_in_the_error(law, x, y, seed, noise):
     seed=st.integers(0, 2**32 - 1),
 )
 def test_batched_runs_equal_serial_runs(robot, kp, kd, seed):
-    from pd_ilc.ilc.batch import run_ilc_batch
+    from pd_ilc.ilc.loop import run_ilc_batch
 
     laws = [SwitchedPDLaw(kp, kd), FixedPDLaw(kd, kp), PTypeILCLaw(learning_gain=kp, kd=kd)]
     common = {

@@ -1,6 +1,6 @@
 """Trials and histories: what a learning run recorded, its metrics, and save/load.
 
-A :class:`History` is the result of :func:`pd_ilc.ilc.engine.run_ilc`: one
+A :class:`History` is the result of :func:`pd_ilc.ilc.loop.run_ilc`: one
 :class:`TrialRecord` per trial plus provenance (robot, law, integrator, ...). It saves
 losslessly as two files: ``<stem>.npz`` (arrays, loaded with ``allow_pickle=False``) and
 ``<stem>.json`` (metadata and the per-trial metrics, human-readable).

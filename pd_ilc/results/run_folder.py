@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from .._files import check_case_name, package_version, sha256_file
-from ..ilc.engine import ProgressCallback, run_ilc
 from ..ilc.history import History, TrialRecord
+from ..ilc.loop import ProgressCallback, run_ilc
 from .folder import MANIFEST
 from .writer import FileProducer, ResultWriter
 

@@ -7,10 +7,11 @@ import pytest
 
 import pd_ilc
 from pd_ilc.errors import ConfigError, DivergenceError
-from pd_ilc.ilc.batch import Experiment, TrialSpec, run_ilc_batch, simulate_batch, stack_results
+from pd_ilc.ilc import LearningRun, run_ilc_batch
 from pd_ilc.ilc.laws import PTypeILCLaw
 from pd_ilc.model.disturbance import RandomDisturbance, SumDisturbance
 from pd_ilc.model.noise import GaussianNoise
+from pd_ilc.sim import TrialSpec, simulate_batch, stack_results
 
 TRAJ = pd_ilc.paper_trajectory()
 DIST = pd_ilc.PaperDisturbance()
@@ -145,9 +146,9 @@ def test_run_ilc_batch_equals_run_ilc(paper_robot):
     x0 = (np.array([0.02, 1.01]), np.array([3.0, 0.1]))
     rand = SumDisturbance((DIST, RandomDisturbance(std=1.0, bandwidth=4.0, seed=7, nv=2)))
     experiments = [
-        Experiment(law=pd_ilc.SwitchedPDLaw(kp0=210.0, kd0=210.0)),
-        Experiment(law=pd_ilc.FixedPDLaw(kp=210.0, kd=210.0), initial_state=x0),
-        Experiment(
+        LearningRun(law=pd_ilc.SwitchedPDLaw(kp0=210.0, kd0=210.0)),
+        LearningRun(law=pd_ilc.FixedPDLaw(kp=210.0, kd=210.0), initial_state=x0),
+        LearningRun(
             law=PTypeILCLaw(learning_gain=300.0, kp=300.0, kd=300.0),
             disturbance=rand,
             measurement_noise=GaussianNoise(q_std=1e-4, dq_std=1e-3, seed=5),
@@ -159,7 +160,7 @@ def test_run_ilc_batch_equals_run_ilc(paper_robot):
     batch = run_ilc_batch(paper_robot, TRAJ, experiments, num_threads=2, integrator=PYTHON, **kw)
     singles = []
     for ex in experiments:
-        if isinstance(ex, Experiment):
+        if isinstance(ex, LearningRun):
             singles.append(
                 pd_ilc.run_ilc(
                     paper_robot,
@@ -181,11 +182,11 @@ def test_run_ilc_batch_equals_run_ilc(paper_robot):
 def test_progress_callbacks_per_experiment(paper_robot):
     seen: list[tuple[str, int]] = []
     laws = [
-        Experiment(
+        LearningRun(
             law=pd_ilc.FixedPDLaw(kp=210.0, kd=210.0),
             progress=lambda j, n, r: seen.append(("a", j)),
         ),
-        Experiment(
+        LearningRun(
             law=pd_ilc.FixedPDLaw(kp=300.0, kd=300.0),
             progress=lambda j, n, r: seen.append(("b", j)),
         ),
