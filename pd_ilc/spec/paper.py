@@ -1,80 +1,115 @@
-"""The paper's Section 5 reference case, and its Table 1 comparison.
+"""The paper's Section 5 reference case, read from its experiment file, and Table 1.
 
 Wang, Dong, Wang (2018), Section 5: the 2-link arm, qd = [sin 3t, cos 3t], tf = 5 s,
 Ta = [0.3 sin t, 0.1 (1 - e^-t)], Kp0 = Kd0 = diag(210, 210), beta(j) = 2 j with
 beta(0) = 1, six trials j = 0..5, started on the desired trajectory. The "traditional
-method" it compares against is PD-type ILC with the fixed gains Kp0, Kd0.
+method" it compares against is PD-type ILC with the fixed gains Kp0, Kd0. All of it is
+written once, in the bundled experiment ``pd_ilc/spec/experiments/paper.toml``;
+:func:`paper_case` reads it (and applies a variant or an override), and
+:func:`pd_ilc.runs.experiments.run_paper` runs its two cases.
 """
 
 from __future__ import annotations
 
-import os
+import dataclasses
+import importlib
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ..ilc.batch import Experiment, run_ilc_batch
-from ..ilc.engine import ProgressCallback
 from ..ilc.history import History
-from ..ilc.laws import FixedPDLaw, SwitchedPDLaw, paper_schedule
-from ..model.disturbance import PaperDisturbance
+from ..ilc.laws import LearningLaw
+from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel, load_robot
-from ..model.trajectory import SumOfSines, paper_trajectory
-from ..sim.simulate import Integrator
+from ..model.trajectory import Trajectory
+from .experiment import Experiment, bundled_experiment, load_experiment
+from .run_spec import RunSpec
 
 #: The paper's Table 1 (max |e| and |e'| of trial j = 1, read from the printed table).
 PAPER_TABLE1 = {
     "fixed": {"position_error": 0.11, "velocity_error": 0.26},
     "switched": {"position_error": 0.05, "velocity_error": 0.11},
 }
+#: Variant -> (robot source, gravity [m/s^2] or None for the robot's own).
 VARIANTS = {"paper": ("paper", None), "textbook": ("paper-textbook", 9.8)}
 
 
 @dataclass(frozen=True)
 class PaperCase:
-    """Everything that defines the reference run.
+    """The reference run: the bundled ``paper`` experiment, in a variant.
 
     Attributes:
-        robot: the 2-link arm.
-        trajectory: qd = [sin 3t, cos 3t].
-        disturbance: the paper's Ta with amplitude a.
-        gain: the base gain of Kp0 = Kd0 = gain I [N m/rad, N m s/rad].
-        n_trials: 6 (j = 0..5).
-        duration: 5 s.
-        dt: output grid [s].
+        experiment: the experiment (cases ``switched`` and ``fixed``).
         variant: ``"paper"`` (printed values) or ``"textbook"`` (r2 = 0.25, g = 9.8).
     """
 
-    robot: RobotModel
-    trajectory: SumOfSines
-    disturbance: PaperDisturbance
-    gain: float = 210.0
-    n_trials: int = 6
-    duration: float = 5.0
-    dt: float = 1e-3
+    experiment: Experiment
     variant: str = "paper"
 
-    def switched_law(self) -> SwitchedPDLaw:
-        """The paper's law: beta(0) = 1, beta(j) = 2 j."""
-        return SwitchedPDLaw(
-            kp0=self.gain, kd0=self.gain, schedule=paper_schedule, name="switched"
-        )
+    @property
+    def robot(self) -> RobotModel:
+        """The 2-link arm."""
+        return self.experiment.robot
 
-    def fixed_law(self) -> FixedPDLaw:
+    @property
+    def trajectory(self) -> Trajectory:
+        """The desired motion, qd = [sin 3t, cos 3t]."""
+        return self.experiment.trajectory
+
+    @property
+    def disturbance(self) -> Disturbance:
+        """The paper's Ta with amplitude a."""
+        assert self.experiment.disturbance is not None  # paper.toml has one
+        return self.experiment.disturbance
+
+    @property
+    def gain(self) -> float:
+        """The base gain of Kp0 = Kd0 = gain I [N m/rad, N m s/rad]."""
+        return float(self.experiment.base_law().kp0)  # type: ignore[arg-type]
+
+    @property
+    def n_trials(self) -> int:
+        """Number of trials (6: j = 0..5)."""
+        return self.experiment.n_trials
+
+    @property
+    def duration(self) -> float:
+        """Trial length [s] (5 s)."""
+        return self.experiment.duration
+
+    @property
+    def dt(self) -> float:
+        """Output grid step [s]."""
+        return self.experiment.dt
+
+    def switched_law(self) -> LearningLaw:
+        """The paper's law: beta(0) = 1, beta(j) = 2 j."""
+        return self.run("switched").law
+
+    def fixed_law(self) -> LearningLaw:
         """The traditional method: the same law with beta = 1 throughout."""
-        return FixedPDLaw(kp=self.gain, kd=self.gain, name="fixed")
+        return self.run("fixed").law
+
+    def run(self, case: str) -> RunSpec:
+        """The run of case ``"switched"`` or ``"fixed"``."""
+        return self.experiment.run_of(case)
 
 
 def paper_case(
     variant: str = "paper", *, n_trials: int = 6, dt: float = 1e-3, amplitude: float = 1.0
 ) -> PaperCase:
-    """Build the reference case.
+    """Build the reference case from the bundled experiment ``paper``.
 
     Args:
-        variant: ``"paper"`` or ``"textbook"``.
+        variant: ``"paper"`` or ``"textbook"`` (its robot; the name becomes
+            ``"paper-textbook"``).
         n_trials: number of trials (the paper's 6).
         dt: output grid step [s].
         amplitude: the disturbance amplitude a.
+
+    Raises:
+        ConfigError: an unknown variant (the message lists them).
     """
     if variant not in VARIANTS:
         raise ConfigError(
@@ -82,15 +117,34 @@ def paper_case(
             name="variant",
             value=variant,
         )
+    experiment = load_experiment(bundled_experiment("paper"))
+    changes: dict[str, Any] = {"n_trials": n_trials, "dt": dt}
     source, gravity = VARIANTS[variant]
-    return PaperCase(
-        robot=load_robot(source, gravity=gravity),
-        trajectory=paper_trajectory(),
-        disturbance=PaperDisturbance(amplitude=amplitude),
-        n_trials=n_trials,
-        dt=dt,
-        variant=variant,
-    )
+    if variant != "paper":
+        changes["robot"] = load_robot(source, gravity=gravity)
+        changes["name"] = f"paper-{variant}"
+    if amplitude != 1.0:
+        changes["disturbance"] = dataclasses.replace(
+            experiment.disturbance,  # type: ignore[type-var]
+            amplitude=amplitude,
+        )
+    return PaperCase(experiment=dataclasses.replace(experiment, **changes), variant=variant)
+
+
+def resolve_experiment(source: str | Path, *, variant: str = "paper") -> Experiment:
+    """An experiment by what the command line calls it: ``"paper"`` or a TOML file.
+
+    Args:
+        source: ``"paper"`` (the reference case, :func:`paper_case` (variant)), or the path
+            of an experiment file (:func:`pd_ilc.spec.experiment.load_experiment`).
+        variant: for ``"paper"``: ``"paper"`` (printed values) or ``"textbook"``.
+
+    Raises:
+        ConfigError: the file is invalid (the message names the key and its line).
+    """
+    if str(source) == "paper":
+        return paper_case(variant).experiment
+    return load_experiment(Path(source))
 
 
 @dataclass(frozen=True)
@@ -116,33 +170,20 @@ class PaperResult:
         return out
 
 
-def run_paper(
-    case: PaperCase | None = None,
-    *,
-    integrator: Integrator | None = None,
-    progress: ProgressCallback | None = None,
-    progress_fixed: ProgressCallback | None = None,
-) -> PaperResult:
-    """Run the reference case with switched and with fixed gains.
+def __getattr__(name: str) -> Any:
+    """Old path of ``run_paper``, which runs and so lives a layer up, in runs/."""
+    if name == "run_paper":
+        # runs imports spec, not the other way round: resolved when first asked for.
+        return importlib.import_module("pd_ilc.runs.experiments").run_paper
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-    The two runs are stepped together as one batch (:func:`~pd_ilc.ilc.batch.run_ilc_batch`,
-    on two threads where the machine has them), which gives the same histories as two
-    :func:`~pd_ilc.ilc.engine.run_ilc` calls, faster.
-    """
-    case = case if case is not None else paper_case()
-    histories = run_ilc_batch(
-        case.robot,
-        case.trajectory,
-        [
-            Experiment(law=case.switched_law(), progress=progress),
-            Experiment(law=case.fixed_law(), progress=progress_fixed),
-        ],
-        n_trials=case.n_trials,
-        duration=case.duration,
-        dt=case.dt,
-        disturbance=case.disturbance,
-        integrator=integrator,
-        num_threads=min(2, os.cpu_count() or 1),
-    )
-    switched, fixed = histories
-    return PaperResult(switched=switched, fixed=fixed)
+
+__all__ = [
+    "PAPER_TABLE1",
+    "VARIANTS",
+    "PaperCase",
+    "PaperResult",
+    "paper_case",
+    "resolve_experiment",
+    "run_paper",  # noqa: F822 - resolved by __getattr__ (it lives in pd_ilc.runs)
+]

@@ -18,17 +18,16 @@ from pd_ilc.runs.compare import (
     Comparison,
     Scenario,
     compare,
-    load_case,
-    make_law,
+    named_law,
     standard_scenarios,
-    with_payload,
 )
-from pd_ilc.spec.paper import PAPER_TABLE1
+from pd_ilc.runs.scenarios import with_last_link_payload
+from pd_ilc.spec.paper import PAPER_TABLE1, resolve_experiment
 
 
 @pytest.fixture(scope="module")
 def case():
-    return load_case("paper")
+    return resolve_experiment("paper")
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +58,7 @@ def test_a_scenario_batch_equals_its_laws_run_one_by_one(case):
             alone = pd_ilc.run_ilc(
                 short.robot,
                 short.trajectory,
-                make_law(name, short),
+                named_law(name, short),
                 n_trials=2,
                 duration=0.3,
                 dt=short.dt,
@@ -77,7 +76,7 @@ def test_table1_equals_a_direct_run(case, table1_run):
     h = pd_ilc.run_ilc(
         case.robot,
         case.trajectory,
-        FixedPDLaw(kp=case.kp0, kd=case.kd0),
+        FixedPDLaw(kp=case.base_law().kp0, kd=case.base_law().kd0),
         n_trials=2,
         duration=case.duration,
         dt=case.dt,
@@ -202,7 +201,7 @@ def test_divergence_is_a_result_not_a_crash(case):
 
 
 def test_payload_adds_mass_and_gravity_torque(paper_robot):
-    loaded = with_payload(paper_robot, 2.0)
+    loaded = with_last_link_payload(paper_robot, 2.0)
     assert loaded.model.inertias[2].mass == pytest.approx(7.0)
     assert paper_robot.model.inertias[2].mass == pytest.approx(5.0)  # not modified
     q = np.array([0.3, -0.4])
@@ -215,20 +214,20 @@ def test_payload_adds_mass_and_gravity_torque(paper_robot):
 
 def test_every_named_law_builds(case):
     for name in LAW_NAMES:
-        law = make_law(name, case)
+        law = named_law(name, case)
         law.check(6, 2)
         assert law.name == name
 
 
 def test_errors_name_the_problem(case):
     with pytest.raises(ConfigError, match="unknown law 'ilc'; choose from"):
-        make_law("ilc", case)
+        named_law("ilc", case)
     with pytest.raises(ConfigError, match=r"unknown scenario\(s\) \['storm'\]"):
         standard_scenarios(case, ["storm"])
     with pytest.raises(ConfigError, match="unique law names"):
         compare(case, ["fixed", "fixed"], [Scenario("a", "b")], n_trials=1, duration=0.1)
     with pytest.raises(ConfigError, match="payload mass must be positive"):
-        with_payload(case.robot, 0.0)
+        with_last_link_payload(case.robot, 0.0)
 
 
 def test_figures(study, tmp_path):
