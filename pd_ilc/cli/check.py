@@ -39,14 +39,14 @@ def run(args: argparse.Namespace) -> int:
     """Evaluate eq. 10 for the case, print the margins and the verdict."""
     from ..analysis.conditions import check_conditions
     from ..results import write_file
-    from ..runs.compare import load_case
+    from ..spec.paper import resolve_experiment
 
-    case = load_case(args.experiment)
+    case = resolve_experiment(args.experiment)
     report = check_conditions(
         case.robot,
         case.trajectory,
-        kp0=case.kp0,
-        kd0=case.kd0,
+        kp0=case.base_law().kp0,
+        kd0=case.base_law().kd0,
         duration=case.duration,
         dt=case.dt if args.dt is None else args.dt,
         verdict_reading=args.reading,

@@ -49,9 +49,10 @@ def run(args: argparse.Namespace) -> int:
     """Run the comparison, print its table (and Table 1's pair), write ``--out``."""
     from dataclasses import replace
 
-    from ..runs.compare import compare, load_case, standard_scenarios
+    from ..runs.compare import compare, standard_scenarios
+    from ..spec.paper import resolve_experiment
 
-    case = load_case(args.experiment)
+    case = resolve_experiment(args.experiment)
     if args.trials is not None:
         case = replace(case, n_trials=args.trials)
     scenarios = standard_scenarios(case, args.scenarios, seed=args.seed)
