@@ -134,6 +134,7 @@ def learn(
     torque_limit: Any = None,
     plant: PlantSchedule | None = None,
     num_threads: int = 1,
+    stop_at_divergence: bool = False,
 ) -> list[LearningOutcome]:
     """Run ``n_trials`` trials of every learning run, trial j of all runs together.
 
@@ -153,6 +154,9 @@ def learn(
             :attr:`LearningRun.plant`); default ``robot``.
         num_threads: threads of the C++ kernel or of Pinocchio's batched ABA (the results
             do not depend on it).
+        stop_at_divergence: stop every run at the first trial in which one diverges (the
+            runs keep the trials before it; fail fast, as :func:`run_ilc_batch` does);
+            default False: only the diverging run stops.
 
     Returns:
         One :class:`LearningOutcome` per run, in order.
@@ -160,22 +164,82 @@ def learn(
     Raises:
         ConfigError: bad settings (the message names them).
     """
-    return _learn(
-        robot,
-        trajectory,
-        runs,
-        n_trials=n_trials,
-        duration=duration,
-        dt=dt,
-        disturbance=disturbance,
-        initial_state=initial_state,
-        integrator=integrator,
-        measurement_noise=measurement_noise,
-        torque_limit=torque_limit,
-        plant=plant,
-        num_threads=num_threads,
-        stop_at_divergence=False,
-    )
+    if not runs:
+        raise ConfigError("runs is empty; give at least one LearningRun", name="runs", value=0)
+    n_trials = check_n_trials(n_trials)
+    threads = check_threads(num_threads)
+    positive_float(duration, "duration")
+    t = time_grid(duration, dt)
+    grid = check_grid(t)
+    nv = robot.nv
+    settings = integrator if integrator is not None else Rodas3()
+    members = []
+    for i, run in enumerate(runs):
+        if not isinstance(run, LearningRun):
+            raise ConfigError(
+                f"runs[{i}] must be a LearningRun, got {run!r:.80}", name="runs", value=i
+            )
+        run.law.check(n_trials, nv)
+        own_plant = run.plant if run.plant is not None else plant
+        members.append(
+            _Member(
+                name=run.name or run.law.name,
+                law=run.law,
+                disturbance=_pick(_pick(run.disturbance, disturbance), NoDisturbance(nv)),
+                initial_state=_pick(run.initial_state, initial_state),
+                measurement_noise=_pick(run.measurement_noise, measurement_noise),
+                torque_limit=_pick(run.torque_limit, torque_limit),
+                plant=own_plant,
+                plant_of=plant_schedule(robot, own_plant),
+                progress=run.progress,
+                records=resumed_records(run.resume_from, n_trials, t, nv),
+            )
+        )
+    reference = sample(trajectory, t, nv=nv)
+
+    for j in range(n_trials):
+        active = [m for m in members if m.error is None and len(m.records) == j]
+        if not active:
+            continue
+        trials = [_prepare(m, j, trajectory, t, grid, nv) for m in active]
+        outcomes = _simulate(trials, grid, settings, threads)
+        failed = [isinstance(o, DivergenceError) for o in outcomes]
+        for trial, outcome in zip(trials, outcomes, strict=True):
+            if isinstance(outcome, DivergenceError):
+                trial.member.error = _trial_error(j, trial.gains.beta, outcome)
+        if stop_at_divergence and any(failed):
+            break
+        for trial, outcome in zip(trials, outcomes, strict=True):
+            if isinstance(outcome, TrialResult):
+                _record(trial, j, outcome, n_trials)
+
+    return [
+        LearningOutcome(
+            history=History(
+                name=m.name,
+                trials=tuple(m.records),
+                qd=reference.q,
+                dqd=reference.dq,
+                joint_names=robot.joint_names,
+                metadata=run_metadata(
+                    robot,
+                    trajectory,
+                    m.law,
+                    settings,
+                    dt=dt,
+                    duration=duration,
+                    n_trials=n_trials,
+                    disturbance=m.disturbance,
+                    plant=m.plant,
+                    measurement_noise=m.measurement_noise,
+                    torque_limit=m.torque_limit,
+                    initial_state=m.initial_state,
+                ),
+            ),
+            error=m.error,
+        )
+        for m in members
+    ]
 
 
 def run_ilc(
@@ -296,7 +360,7 @@ def run_ilc_batch(
     if not laws:
         raise ConfigError("laws is empty; give at least one law", name="laws", value=0)
     runs = [law if isinstance(law, LearningRun) else LearningRun(law=law) for law in laws]
-    outcomes = _learn(
+    outcomes = learn(
         robot,
         trajectory,
         runs,
@@ -308,7 +372,6 @@ def run_ilc_batch(
         integrator=integrator,
         measurement_noise=measurement_noise,
         torque_limit=torque_limit,
-        plant=None,
         num_threads=num_threads,
         stop_at_divergence=True,
     )
@@ -357,102 +420,6 @@ class _Trial:
     feedforward: FloatArray
     plant: RobotModel
     prepared: PreparedTrial
-
-
-def _learn(
-    robot: RobotModel,
-    trajectory: Trajectory,
-    runs: Sequence[LearningRun],
-    *,
-    n_trials: int,
-    duration: float,
-    dt: float,
-    disturbance: Disturbance | None,
-    initial_state: tuple[Any, Any] | None,
-    integrator: Integrator | None,
-    measurement_noise: MeasurementNoise | None,
-    torque_limit: Any,
-    plant: PlantSchedule | None,
-    num_threads: int,
-    stop_at_divergence: bool,
-) -> list[LearningOutcome]:
-    """:func:`learn`; with ``stop_at_divergence`` every run stops at the first divergence."""
-    if not runs:
-        raise ConfigError("runs is empty; give at least one LearningRun", name="runs", value=0)
-    n_trials = check_n_trials(n_trials)
-    threads = check_threads(num_threads)
-    positive_float(duration, "duration")
-    t = time_grid(duration, dt)
-    grid = check_grid(t)
-    nv = robot.nv
-    settings = integrator if integrator is not None else Rodas3()
-    members = []
-    for i, run in enumerate(runs):
-        if not isinstance(run, LearningRun):
-            raise ConfigError(
-                f"runs[{i}] must be a LearningRun, got {run!r:.80}", name="runs", value=i
-            )
-        run.law.check(n_trials, nv)
-        own_plant = run.plant if run.plant is not None else plant
-        members.append(
-            _Member(
-                name=run.name or run.law.name,
-                law=run.law,
-                disturbance=_pick(_pick(run.disturbance, disturbance), NoDisturbance(nv)),
-                initial_state=_pick(run.initial_state, initial_state),
-                measurement_noise=_pick(run.measurement_noise, measurement_noise),
-                torque_limit=_pick(run.torque_limit, torque_limit),
-                plant=own_plant,
-                plant_of=plant_schedule(robot, own_plant),
-                progress=run.progress,
-                records=resumed_records(run.resume_from, n_trials, t, nv),
-            )
-        )
-    reference = sample(trajectory, t, nv=nv)
-
-    for j in range(n_trials):
-        active = [m for m in members if m.error is None and len(m.records) == j]
-        if not active:
-            continue
-        trials = [_prepare(m, j, trajectory, t, grid, nv) for m in active]
-        outcomes = _simulate(trials, grid, settings, threads)
-        failed = [isinstance(o, DivergenceError) for o in outcomes]
-        for trial, outcome in zip(trials, outcomes, strict=True):
-            if isinstance(outcome, DivergenceError):
-                trial.member.error = _trial_error(j, trial.gains.beta, outcome)
-        if stop_at_divergence and any(failed):
-            break
-        for trial, outcome in zip(trials, outcomes, strict=True):
-            if isinstance(outcome, TrialResult):
-                _record(trial, j, outcome, n_trials)
-
-    return [
-        LearningOutcome(
-            history=History(
-                name=m.name,
-                trials=tuple(m.records),
-                qd=reference.q,
-                dqd=reference.dq,
-                joint_names=robot.joint_names,
-                metadata=run_metadata(
-                    robot,
-                    trajectory,
-                    m.law,
-                    settings,
-                    dt=dt,
-                    duration=duration,
-                    n_trials=n_trials,
-                    disturbance=m.disturbance,
-                    plant=m.plant,
-                    measurement_noise=m.measurement_noise,
-                    torque_limit=m.torque_limit,
-                    initial_state=m.initial_state,
-                ),
-            ),
-            error=m.error,
-        )
-        for m in members
-    ]
 
 
 def _pick(own: Any, shared: Any) -> Any:

@@ -138,6 +138,14 @@ def test_diverging_member_stops_and_the_others_finish(paper_robot):
     ) as batched:
         run_ilc_batch(paper_robot, TRAJ, [good[0], runs[1].law, good[1]], **KW)
     assert batched.value.trial == 1 and batched.value.time == bad.error.time
+    # Failing fast: every run stops at that trial and keeps the trials before it.
+    fast = learn(paper_robot, TRAJ, runs, stop_at_divergence=True, **KW)
+    assert [o.history.n_trials for o in fast] == [1, 1, 1]
+    assert [o.error is None for o in fast] == [True, False, True]
+    assert str(fast[1].error) == str(bad.error)
+    np.testing.assert_array_equal(
+        fast[2].history.trials[0].result.q, outcomes[2].history.trials[0].result.q
+    )
 
 
 def test_divergence_in_the_first_trial_leaves_an_empty_history(paper_robot):
@@ -179,9 +187,11 @@ def test_entry_points_keep_their_keywords_in_step():
             p.name for p in inspect.signature(f).parameters.values() if p.kind is p.KEYWORD_ONLY
         }
 
-    assert keywords(learn) == keywords(run_ilc_batch) | {"plant"}
+    assert keywords(learn) == keywords(run_ilc_batch) | {"plant", "stop_at_divergence"}
     run_fields = set(LearningRun.__dataclass_fields__) - {"law"}
-    assert keywords(run_ilc) == (keywords(learn) - {"num_threads"}) | run_fields
+    assert (
+        keywords(run_ilc) == (keywords(learn) - {"num_threads", "stop_at_divergence"}) | run_fields
+    )
 
 
 def test_experiment_is_the_old_name_of_learning_run():

@@ -2,15 +2,10 @@
 
 Every law follows one protocol, :class:`LearningLaw` (:mod:`.base`); one file per family:
 
-- :mod:`.pd`: the paper's switched PD-ILC, fixed-gain PD-ILC, PD feedback only;
+- :mod:`.pd`: the paper's switched PD-ILC (eqs. 2-3), fixed-gain PD-ILC, PD feedback only;
 - :mod:`.offline`: P- and D-type ILC on the previous trial's error;
 - :mod:`.qfilter`: PD-ILC with a zero-phase Q filter;
 - :mod:`.registry`: every law and schedule by name (:data:`LAWS`, :func:`make_law`).
-
-The paper's law (eqs. 2-3):
-
-    T^j(t) = Kp^j e^j(t) + Kd^j e'^j(t) + T^{j-1}(t),   T^{-1} = 0,
-    Kp^j = beta(j) Kp0,   Kd^j = beta(j) Kd0,   beta(j+1) > beta(j),  beta(j) > 1 (j >= 1).
 """
 
 from .base import LearningLaw, Schedule, TrialGains, doubling_schedule, paper_schedule
