@@ -1,7 +1,7 @@
 """What a trial records, and its time grid: the types below the simulator.
 
-Laws, histories and result folders read :class:`TrialResult` from here without importing
-the integrators or the C++ kernel.
+This module depends on nothing else of the simulator: laws, histories and result folders
+use :class:`TrialResult` as data, whichever integrator produced it.
 """
 
 from __future__ import annotations
