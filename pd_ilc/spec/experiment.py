@@ -62,7 +62,6 @@ is optional)::
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -80,6 +79,7 @@ from ..model.noise import GaussianNoise
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from ..sim import Dopri5, Integrator, Rodas3, time_grid
+from ._moved import moved_up
 from ._tables import build_disturbance, build_plant, build_robot, build_trajectory
 from .run_spec import LawSpec, RunSpec
 from .toml import ARRAY, NUMBER, TomlReader, is_number, read_toml_document, read_vector
@@ -471,11 +471,8 @@ def _scalar_if_isotropic(matrix: np.ndarray) -> Any:
 
 
 def __getattr__(name: str) -> Any:
-    """Old path of ``run_experiment``, which runs and so lives a layer up, in runs/."""
-    if name == "run_experiment":
-        # runs imports spec, not the other way round: resolved when first asked for.
-        return importlib.import_module("pd_ilc.runs.experiments").run_experiment
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    """Old path of ``run_experiment``, which runs and so lives in pd_ilc.runs.experiments."""
+    return moved_up(__name__, name, {"run_experiment": "pd_ilc.runs.experiments"})
 
 
 __all__ = [

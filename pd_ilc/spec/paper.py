@@ -12,7 +12,6 @@ written once, in the bundled experiment ``pd_ilc/spec/experiments/paper.toml``;
 from __future__ import annotations
 
 import dataclasses
-import importlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,6 +22,7 @@ from ..ilc.laws import LearningLaw
 from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel, load_robot
 from ..model.trajectory import Trajectory
+from ._moved import moved_up
 from .experiment import Experiment, bundled_experiment, load_experiment
 from .run_spec import RunSpec
 
@@ -171,11 +171,8 @@ class PaperResult:
 
 
 def __getattr__(name: str) -> Any:
-    """Old path of ``run_paper``, which runs and so lives a layer up, in runs/."""
-    if name == "run_paper":
-        # runs imports spec, not the other way round: resolved when first asked for.
-        return importlib.import_module("pd_ilc.runs.experiments").run_paper
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    """Old path of ``run_paper``, which runs and so lives in pd_ilc.runs.experiments."""
+    return moved_up(__name__, name, {"run_paper": "pd_ilc.runs.experiments"})
 
 
 __all__ = [

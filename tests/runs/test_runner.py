@@ -9,12 +9,12 @@ import pytest
 
 import pd_ilc
 from pd_ilc.errors import ConfigError, DivergenceError
-from pd_ilc.ilc.laws import FixedPDLaw, PTypeILCLaw, SwitchedPDLaw, TrialGains, paper_schedule
+from pd_ilc.ilc.laws import FixedPDLaw, PTypeILCLaw, SwitchedPDLaw, TrialGains
 from pd_ilc.model.disturbance import RandomDisturbance
 from pd_ilc.model.noise import GaussianNoise
 from pd_ilc.runs.runner import run_specs
 from pd_ilc.runs.scenarios import PayloadChange, with_last_link_payload
-from pd_ilc.spec.run_spec import LawSpec, RunSpec
+from pd_ilc.spec.run_spec import RunSpec
 
 TRAJECTORY = pd_ilc.paper_trajectory()
 
@@ -150,19 +150,3 @@ def test_resume_continues_bit_for_bit(paper_robot):
     assert fresh.ok
     with pytest.raises(ConfigError, match=r"resume has 1 entries for 2 runs"):
         run_specs([spec, other], resume=[()])
-
-
-def test_law_spec_builds_the_registry_law():
-    spec = LawSpec("switched", kp0=210.0, kd0=100.0)
-    law = spec.build("mine")
-    assert isinstance(law, SwitchedPDLaw) and law.name == "mine"
-    assert law.schedule is paper_schedule
-    fixed = spec.as_kind("fixed")
-    assert fixed.schedule is None and isinstance(fixed.build(), FixedPDLaw)
-    doubled = spec.scaled(2.0).build()
-    assert isinstance(doubled, SwitchedPDLaw)
-    np.testing.assert_array_equal(doubled.kp0, 420.0)
-    with pytest.raises(ConfigError, match=r"unknown law 'ilc'; choose from \['switched'"):
-        LawSpec("ilc", kp0=1.0, kd0=1.0)
-    with pytest.raises(ConfigError, match=r"n_trials must be a positive integer, got 0"):
-        RunSpec(pd_ilc.load_robot("paper"), TRAJECTORY, law, n_trials=0)

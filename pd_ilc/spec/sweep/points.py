@@ -121,14 +121,7 @@ def _disturbance_of(disturbance: Disturbance | None, p: dict[str, Any]) -> Distu
     if disturbance is not None and "seed" in p:
         disturbance = _reseeded(disturbance, int(p["seed"]))
     if "disturbance_amplitude" in p and disturbance is not None:
-        factor = float(p["disturbance_amplitude"])
-        if not np.isfinite(factor):
-            raise ConfigError(
-                f"disturbance_amplitude = {factor!r} must be finite",
-                name="disturbance_amplitude",
-                value=factor,
-            )
-        disturbance = _scaled(disturbance, factor)
+        disturbance = _scaled(disturbance, _finite("disturbance_amplitude", p, ""))
     return disturbance
 
 
@@ -149,13 +142,7 @@ def _noise_of(noise: MeasurementNoise | None, p: dict[str, Any]) -> MeasurementN
 def _initial_state_of(exp: Experiment, p: dict[str, Any]) -> tuple[Any, Any] | None:
     initial_state = exp.initial_state
     if "initial_error" in p:
-        offset = float(p["initial_error"])
-        if not np.isfinite(offset):
-            raise ConfigError(
-                f"initial_error = {offset!r} must be finite [rad]",
-                name="initial_error",
-                value=offset,
-            )
+        offset = _finite("initial_error", p, " [rad]")
         if initial_state is None:
             start = sample(exp.trajectory, np.array([0.0]), nv=exp.robot.nv)
             q0, dq0 = start.q[0], start.dq[0]
@@ -207,6 +194,13 @@ def _reseeded(disturbance: Disturbance, seed: int) -> Disturbance:
     if isinstance(disturbance, SumDisturbance):
         return SumDisturbance(tuple(_reseeded(p, seed) for p in disturbance.parts))
     return disturbance
+
+
+def _finite(name: str, p: dict[str, Any], unit: str) -> float:
+    value = float(p[name])
+    if not np.isfinite(value):
+        raise ConfigError(f"{name} = {value!r} must be finite{unit}", name=name, value=value)
+    return value
 
 
 def _positive(name: str, value: float, *, strict: bool) -> float:
