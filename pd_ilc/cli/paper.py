@@ -40,8 +40,9 @@ def add(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the paper case, print its trials and Table 1, and write ``--out``."""
+    from ..runs.experiments import run_paper
     from ..sim import Rodas3
-    from ..spec.paper import paper_case, run_paper
+    from ..spec.paper import paper_case
 
     case = paper_case(args.variant, n_trials=args.trials, dt=args.dt)
     print(

@@ -16,7 +16,8 @@ from typing import Any
 
 from .._files import check_case_name, package_version, sha256_file
 from ..ilc.history import History, TrialRecord
-from ..ilc.loop import ProgressCallback, run_ilc
+from ..ilc.loop import ProgressCallback
+from ..runs.runner import run_specs
 from .folder import MANIFEST
 from .writer import FileProducer, ResultWriter
 
@@ -106,7 +107,11 @@ def store_case(
     done: Sequence[TrialRecord],
     progress: StoredProgress | None,
 ) -> History:
-    """Run one case from ``done`` on, writing each trial, then save its History."""
+    """Run one case from ``done`` on, writing each trial, then save its History.
+
+    The case runs through :func:`pd_ilc.runs.runner.run_specs` (its
+    :meth:`~pd_ilc.spec.experiment.Experiment.run_of`), resumed from ``done``.
+    """
     name = case.name
     shown = None if progress is None else progress(name)
 
@@ -115,23 +120,12 @@ def store_case(
         if shown is not None:
             shown(j, n, record)
 
-    history = run_ilc(
-        experiment.robot,
-        experiment.trajectory,
-        case.law,
-        n_trials=experiment.n_trials,
-        duration=experiment.duration,
-        dt=experiment.dt,
-        disturbance=experiment.disturbance,
-        initial_state=experiment.initial_state,
-        integrator=experiment.integrator,
-        name=name,
-        progress=on_trial,
-        plant=experiment.plant,
-        measurement_noise=experiment.measurement_noise,
-        torque_limit=experiment.torque_limit,
-        resume_from=tuple(done),
+    (outcome,) = run_specs(
+        [experiment.run_of(case)],
+        resume=[tuple(done)],
+        progress=lambda i, j, n, record: on_trial(j, n, record),
     )
+    history = outcome.result()
     store.write_history(history)
     return history
 

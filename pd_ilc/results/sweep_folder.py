@@ -22,14 +22,12 @@ from ..runs.sweep import (
     FORMAT_VERSION,
     POINT_FORMAT,
     SWEEP_FORMAT,
-    Point,
-    Sweep,
     SweepBackend,
     SweepProgress,
     SweepProgressCallback,
     _require,
-    load_sweep,
 )
+from ..spec.sweep import Point, Sweep, load_sweep
 from .folder import MANIFEST
 from .tables import sweep_table
 from .writer import ResultWriter

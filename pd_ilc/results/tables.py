@@ -16,7 +16,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import ConfigError, HistoryFormatError
-from ..runs.sweep import _NUMERIC, Sweep, _require
+from ..runs.sweep import _require
+from ..spec.sweep import NUMERIC_PARAMETERS, Sweep
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -80,7 +81,7 @@ def sweep_table(sweep: Sweep, results: Iterable[Mapping[str, Any]]) -> pd.DataFr
     for col in ("trial", "trials_to_tolerance"):
         table[col] = table[col].astype("Int64")
     floats = ["beta", *[c for c in columns if c.startswith(_METRICS)], "wall_time"]
-    floats += [n for n in names if n in _NUMERIC]
+    floats += [n for n in names if n in NUMERIC_PARAMETERS]
     for col in floats:
         table[col] = table[col].astype("float64")
     if "seed" in names:
