@@ -35,7 +35,7 @@ def run_experiment(
         progress: optional factory case name -> per-trial callback (for the CLI).
 
     Raises:
-        DivergenceError: a case diverged (as :func:`pd_ilc.ilc.engine.run_ilc` says it).
+        DivergenceError: a case diverged (as :func:`pd_ilc.ilc.loop.run_ilc` says it).
     """
     exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment)
     specs = exp.runs()
@@ -58,7 +58,7 @@ def run_paper(
     """Run the reference case with switched and with fixed gains.
 
     The two runs are stepped together as one batch (on two threads where the machine has
-    them), which gives the same histories as two :func:`~pd_ilc.ilc.engine.run_ilc` calls.
+    them), which gives the same histories as two :func:`~pd_ilc.ilc.loop.run_ilc` calls.
 
     Args:
         case: the case; default :func:`pd_ilc.spec.paper.paper_case` ().

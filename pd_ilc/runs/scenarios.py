@@ -91,7 +91,7 @@ def with_last_link_payload(
 class PayloadChange:
     """Plant schedule: the nominal robot before trial ``from_trial``, the loaded one after.
 
-    Callable with the trial index, as :func:`~pd_ilc.ilc.engine.run_ilc`'s ``plant`` takes it.
+    Callable with the trial index, as :func:`~pd_ilc.ilc.loop.run_ilc`'s ``plant`` takes it.
     """
 
     def __init__(self, nominal: RobotModel, loaded: RobotModel, from_trial: int) -> None:
@@ -167,7 +167,7 @@ class Scenario:
         )
 
     def run_options(self, experiment: Experiment) -> dict[str, Any]:
-        """Keyword arguments of :func:`~pd_ilc.ilc.engine.run_ilc` this scenario sets."""
+        """Keyword arguments of :func:`~pd_ilc.ilc.loop.run_ilc` this scenario sets."""
         return self._settings(experiment)
 
 

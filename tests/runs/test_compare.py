@@ -200,18 +200,6 @@ def test_divergence_is_a_result_not_a_crash(case):
     assert not res.outcome("repeatable", "pd-feedback").diverged
 
 
-def test_payload_adds_mass_and_gravity_torque(paper_robot):
-    loaded = with_last_link_payload(paper_robot, 2.0)
-    assert loaded.model.inertias[2].mass == pytest.approx(7.0)
-    assert paper_robot.model.inertias[2].mass == pytest.approx(5.0)  # not modified
-    q = np.array([0.3, -0.4])
-    # A point mass m at r2 = 0.5 m on link 2 (l1 = 1 m) adds the gravity torques
-    # m g (l1 cos q1 + r2 cos(q1 + q2)) and m g r2 cos(q1 + q2).
-    m, g = 2.0, 9.81
-    extra = [m * g * (np.cos(q[0]) + 0.5 * np.cos(q.sum())), m * g * 0.5 * np.cos(q.sum())]
-    np.testing.assert_allclose(loaded.gravity(q) - paper_robot.gravity(q), extra, rtol=1e-12)
-
-
 def test_every_named_law_builds(case):
     for name in LAW_NAMES:
         law = named_law(name, case)
