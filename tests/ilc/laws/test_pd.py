@@ -1,4 +1,4 @@
-"""The paper's switched law and the fixed-gain baseline: schedules, gains, feedforward."""
+"""laws/pd.py: the paper's switched law and the fixed-gain baseline; schedules, gains."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Baseline laws: each first update equals its equation on a hand-built small case."""
+"""Baseline laws (feedback only, P/D-type, Q-filtered): each first update is its equation."""
 
 from __future__ import annotations
 
