@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from numbers import Real
 from types import MappingProxyType
 from typing import Any
 
@@ -107,7 +108,7 @@ def resolve_schedule(value: ScheduleLike) -> Schedule | tuple[float, ...]:
             )
         return SCHEDULES[value]
     if isinstance(value, Sequence):
-        if not all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in value):
+        if not all(isinstance(b, Real) and not isinstance(b, bool) for b in value):
             raise ConfigError(
                 f"expected a list of numbers beta(0), beta(1), ..., got {list(value)!r}",
                 name="schedule",

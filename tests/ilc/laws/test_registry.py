@@ -96,6 +96,7 @@ def test_resolve_schedule():
     assert dict(SCHEDULES) == {"paper": paper_schedule, "doubling": doubling_schedule}
     assert resolve_schedule("paper") is paper_schedule
     assert resolve_schedule([1, 2.5]) == (1.0, 2.5)
+    assert resolve_schedule(list(np.array([1, 2]))) == (1.0, 2.0)
     assert resolve_schedule(doubling_schedule) is doubling_schedule
     with pytest.raises(ConfigError, match=r"unknown schedule 'linear'; choose from \['paper'"):
         resolve_schedule("linear")
