@@ -112,3 +112,18 @@ def positive_float(value: Any, name: str) -> float:
             f"{name} must be a finite positive number, got {value!r}", name=name, value=value
         )
     return number
+
+
+def positive_int(value: Any, name: str) -> int:
+    """Return ``value`` as an int if it is a whole number >= 1, else raise ConfigError.
+
+    Whole floats (``6.0``) are accepted; booleans, strings and NaN are not.
+    """
+    whole = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+    if isinstance(value, (float, np.floating)) and np.isfinite(value):
+        whole = float(value).is_integer()
+    if not whole or value < 1:
+        raise ConfigError(
+            f"{name} must be a positive integer, got {value!r}", name=name, value=value
+        )
+    return int(value)

@@ -77,17 +77,6 @@ def run_metadata(
     }
 
 
-def check_n_trials(n_trials: int) -> int:
-    """``n_trials`` as a positive int, or a :class:`~pd_ilc.errors.ConfigError`."""
-    if int(n_trials) != n_trials or n_trials < 1:
-        raise ConfigError(
-            f"n_trials must be a positive integer, got {n_trials!r}",
-            name="n_trials",
-            value=n_trials,
-        )
-    return int(n_trials)
-
-
 def resumed_records(
     resume_from: Sequence[TrialRecord], n_trials: int, t: FloatArray, nv: int
 ) -> list[TrialRecord]:

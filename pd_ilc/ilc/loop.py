@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import FloatArray, frozen, positive_float
+from .._validation import FloatArray, frozen, positive_float, positive_int
 from ..errors import ConfigError, DivergenceError
 from ..model.disturbance import Disturbance, NoDisturbance, for_trial
 from ..model.noise import MeasurementNoise
@@ -32,14 +32,12 @@ from ..sim import (
     Rodas3,
     TrialResult,
     check_grid,
-    check_threads,
     prepare_trial,
     run_prepared,
     time_grid,
 )
 from ._inputs import (
     PlantSchedule,
-    check_n_trials,
     describe,
     plant_schedule,
     resumed_records,
@@ -166,8 +164,8 @@ def learn(
     """
     if not runs:
         raise ConfigError("runs is empty; give at least one LearningRun", name="runs", value=0)
-    n_trials = check_n_trials(n_trials)
-    threads = check_threads(num_threads)
+    n_trials = positive_int(n_trials, "n_trials")
+    threads = positive_int(num_threads, "num_threads")
     positive_float(duration, "duration")
     t = time_grid(duration, dt)
     grid = check_grid(t)

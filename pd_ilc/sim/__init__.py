@@ -14,7 +14,7 @@ The modules, in the order a trial flows through them:
   :func:`simulate_trial`; :mod:`~pd_ilc.sim.batch`: :func:`simulate_batch` of B members.
 """
 
-from .batch import TrialSpec, check_threads, simulate_batch, stack_results
+from .batch import TrialSpec, simulate_batch, stack_results
 from .integrators import Dopri5, Integrator, Rodas3
 from .native import native_available
 from .prepare import PreparedTrial, prepare_trial
@@ -29,7 +29,6 @@ __all__ = [
     "TrialResult",
     "TrialSpec",
     "check_grid",
-    "check_threads",
     "native_available",
     "prepare_trial",
     "run_prepared",

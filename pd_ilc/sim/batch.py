@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray
+from .._validation import FloatArray, positive_int
 from ..errors import ConfigError, DivergenceError
 from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel
@@ -51,17 +51,6 @@ class TrialSpec:
     measurement_noise: tuple[ArrayLike, ArrayLike] | None = None
 
 
-def check_threads(num_threads: int) -> int:
-    """``num_threads`` as a positive int, or a :class:`~pd_ilc.errors.ConfigError`."""
-    if int(num_threads) != num_threads or num_threads < 1:
-        raise ConfigError(
-            f"num_threads must be a positive integer, got {num_threads!r}",
-            name="num_threads",
-            value=num_threads,
-        )
-    return int(num_threads)
-
-
 def simulate_batch(
     robot: RobotModel,
     trajectory: Trajectory,
@@ -92,7 +81,7 @@ def simulate_batch(
     """
     if not specs:
         raise ConfigError("specs is empty; give at least one TrialSpec", name="specs", value=0)
-    threads = check_threads(num_threads)
+    threads = positive_int(num_threads, "num_threads")
     grid = check_grid(t)
     prepared = []
     for i, spec in enumerate(specs):
