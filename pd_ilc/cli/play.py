@@ -53,14 +53,15 @@ def play(args: argparse.Namespace) -> int:
 
     history, robot, options = _playback(args)
     with serve_history(history, robot, options, log_path=args.log) as (server, info):
-        print(
-            f"serving {args.dir / args.case} ({len(options.trials(history.n_trials))} trial(s), "
-            f"{info.playback.duration:.1f} s at speed {options.speed:g}); open\n"
-            f"{server.web_url}\n"
-            f"(meshcat server pid {server.pid}, log {server.log_path}); Ctrl-C stops",
-            flush=True,
-        )
-        try:
+        try:  # from the first line on: Ctrl-C as soon as the URL shows stops cleanly
+            print(
+                f"serving {args.dir / args.case} "
+                f"({len(options.trials(history.n_trials))} trial(s), "
+                f"{info.playback.duration:.1f} s at speed {options.speed:g}); open\n"
+                f"{server.web_url}\n"
+                f"(meshcat server pid {server.pid}, log {server.log_path}); Ctrl-C stops",
+                flush=True,
+            )
             while server.process is not None and server.process.poll() is None:
                 time.sleep(0.2)
         except KeyboardInterrupt:
