@@ -13,45 +13,60 @@ import sys
 import warnings
 from types import ModuleType
 
-#: old module (below ``pd_ilc.``) -> the module that replaces it
-MOVED_MODULES: dict[str, str] = {
-    "robot": "pd_ilc.model.robot",
-    "trajectory": "pd_ilc.model.trajectory",
-    "disturbance": "pd_ilc.model.disturbance",
-    "noise": "pd_ilc.model.noise",
-    "limits": "pd_ilc.model.limits",
-    "model_error": "pd_ilc.model.plant_changes",
-    "simulate": "pd_ilc.sim",
-    "batch": "pd_ilc.ilc.batch",
-    "laws": "pd_ilc.ilc.laws",
-    "gains": "pd_ilc.ilc.gains",
-    "history": "pd_ilc.ilc.history",
-    "engine": "pd_ilc.ilc.loop",
-    "linearize": "pd_ilc.analysis.linearize",
-    "conditions": "pd_ilc.analysis.conditions",
-    "experiment": "pd_ilc.spec.experiment",
-    "paper": "pd_ilc.spec.paper",
-    "compare": "pd_ilc.runs.compare",
-    "sweep": "pd_ilc.runs.sweep",
-    "store": "pd_ilc.results.store",
-    "experiment_plots": "pd_ilc.plots.experiment",
+#: old module (below ``pd_ilc.``) -> the modules that now hold its names (the first is the
+#: module it became; names that moved a layer up come from the others)
+MOVED_MODULES: dict[str, tuple[str, ...]] = {
+    "robot": ("pd_ilc.model.robot",),
+    "trajectory": (
+        "pd_ilc.model.trajectory",
+        "pd_ilc.model.splines",
+        "pd_ilc.model.csv_trajectory",
+    ),
+    "disturbance": ("pd_ilc.model.disturbance",),
+    "noise": ("pd_ilc.model.noise",),
+    "limits": ("pd_ilc.model.limits",),
+    "model_error": ("pd_ilc.model.plant_changes",),
+    "simulate": ("pd_ilc.sim",),
+    "batch": ("pd_ilc.ilc.batch",),
+    "laws": ("pd_ilc.ilc.laws",),
+    "gains": ("pd_ilc.ilc.gains",),
+    "history": ("pd_ilc.ilc.history",),
+    "engine": ("pd_ilc.ilc.loop",),
+    "linearize": ("pd_ilc.analysis.linearize",),
+    "conditions": ("pd_ilc.analysis.conditions",),
+    "experiment": ("pd_ilc.spec.experiment", "pd_ilc.runs.experiments"),
+    "paper": ("pd_ilc.spec.paper", "pd_ilc.runs.experiments"),
+    "compare": ("pd_ilc.runs.compare", "pd_ilc.spec.paper"),
+    "sweep": ("pd_ilc.runs.sweep", "pd_ilc.results.sweep_folder", "pd_ilc.results.tables"),
+    "store": ("pd_ilc.results.store",),
+    "experiment_plots": ("pd_ilc.plots.experiment",),
 }
 
 
 class _AliasLoader(importlib.abc.Loader):
-    def __init__(self, new: str) -> None:
+    def __init__(self, new: tuple[str, ...]) -> None:
         self._new = new
 
     def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType:
         warnings.warn(
-            f"{spec.name} moved to {self._new} in pd-ilc 0.2; the old path goes in 0.3",
+            f"{spec.name} moved to {' and '.join(self._new)} in pd-ilc 0.2; the old path "
+            "goes in 0.3",
             DeprecationWarning,
             stacklevel=2,
         )
-        return importlib.import_module(self._new)
+        modules = [importlib.import_module(name) for name in self._new]
+        if len(modules) == 1:
+            return modules[0]
+        # Names from several layers: one module that holds them all (the first one wins).
+        alias = ModuleType(spec.name, modules[0].__doc__)
+        for module in reversed(modules):
+            alias.__dict__.update(
+                {k: v for k, v in vars(module).items() if not k.startswith("__")}
+            )
+        return alias
 
     def exec_module(self, module: ModuleType) -> None:
-        """Nothing to run: the new module is already imported."""
+        """Nothing to run: the new modules are already imported."""
 
 
 class _AliasFinder(importlib.abc.MetaPathFinder):

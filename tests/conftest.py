@@ -26,6 +26,6 @@ def paper_robot() -> pd_ilc.RobotModel:
 @pytest.fixture(scope="session")
 def paper_result():
     """The full reference case (six trials, switched and fixed), computed once."""
-    from pd_ilc.spec.paper import run_paper
+    from pd_ilc.runs import run_paper
 
     return run_paper()

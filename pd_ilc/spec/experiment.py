@@ -79,7 +79,6 @@ from ..model.noise import GaussianNoise
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from ..sim import Dopri5, Integrator, Rodas3, time_grid
-from ._moved import moved_up
 from ._tables import build_disturbance, build_plant, build_robot, build_trajectory
 from .run_spec import LawSpec, RunSpec
 from .toml import ARRAY, NUMBER, TomlReader, is_number, read_toml_document, read_vector
@@ -470,11 +469,6 @@ def _scalar_if_isotropic(matrix: np.ndarray) -> Any:
     return matrix
 
 
-def __getattr__(name: str) -> Any:
-    """Old path of ``run_experiment``, which runs and so lives in pd_ilc.runs.experiments."""
-    return moved_up(__name__, name, {"run_experiment": "pd_ilc.runs.experiments"})
-
-
 __all__ = [
     "Case",
     "Experiment",
@@ -483,5 +477,4 @@ __all__ = [
     "bundled_experiment",
     "load_experiment",
     "read_toml_document",
-    "run_experiment",  # noqa: F822 - resolved by __getattr__ (it lives in pd_ilc.runs)
 ]

@@ -22,7 +22,6 @@ from ..ilc.laws import LearningLaw
 from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel, load_robot
 from ..model.trajectory import Trajectory
-from ._moved import moved_up
 from .experiment import Experiment, bundled_experiment, load_experiment
 from .run_spec import RunSpec
 
@@ -170,11 +169,6 @@ class PaperResult:
         return out
 
 
-def __getattr__(name: str) -> Any:
-    """Old path of ``run_paper``, which runs and so lives in pd_ilc.runs.experiments."""
-    return moved_up(__name__, name, {"run_paper": "pd_ilc.runs.experiments"})
-
-
 __all__ = [
     "PAPER_TABLE1",
     "VARIANTS",
@@ -182,5 +176,4 @@ __all__ = [
     "PaperResult",
     "paper_case",
     "resolve_experiment",
-    "run_paper",  # noqa: F822 - resolved by __getattr__ (it lives in pd_ilc.runs)
 ]

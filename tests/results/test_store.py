@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from pd_ilc.errors import ConfigError, HistoryFormatError
-from pd_ilc.spec.experiment import load_experiment, run_experiment
+from pd_ilc.runs import run_experiment
+from pd_ilc.spec.experiment import load_experiment
 from pd_ilc._files import atomic_write, check_case_name
 from pd_ilc.ilc.history import History
 from pd_ilc.results.store import (

@@ -12,7 +12,8 @@ import pytest
 from pd_ilc.cli.main import main
 from pd_ilc.errors import ConfigError, RobotFileNotFoundError
 from pd_ilc.ilc.history import History
-from pd_ilc.spec.experiment import bundled_experiment, load_experiment, run_experiment
+from pd_ilc.runs import run_experiment
+from pd_ilc.spec.experiment import bundled_experiment, load_experiment
 
 SMALL = """\
 name = "small"
