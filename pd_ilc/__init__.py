@@ -1,6 +1,6 @@
 """pd-ilc: iterative learning control for URDF robot arms, on Pinocchio.
 
-The package reads as its data flow; each layer imports only the layers above it here
+The package reads as its data flow; each layer imports only the layers listed before it
 (the import-linter contract in ``pyproject.toml`` enforces it):
 
 - :mod:`pd_ilc.model`: the robot (URDF -> Pinocchio), the desired trajectory qd, the
@@ -19,6 +19,8 @@ The package reads as its data flow; each layer imports only the layers above it 
 - :mod:`pd_ilc.cli`: the ``pd-ilc`` command.
 """
 
+from typing import Any as _Any
+
 from . import _deprecated
 from ._version import __version__
 from .analysis.conditions import ConditionReport, check_conditions, evaluate_conditions
@@ -33,30 +35,93 @@ from .errors import (
     RobotModelError,
     ShapeError,
 )
-from .ilc.batch import Experiment, TrialSpec, run_ilc_batch, simulate_batch
-from .ilc.history import History, TrialMetrics, TrialRecord
-from .ilc.laws import (
+from .ilc import (
+    LAWS,
     DTypeILCLaw,
     FeedbackOnlyLaw,
     FixedPDLaw,
+    History,
     LearningLaw,
+    LearningOutcome,
+    LearningRun,
     PTypeILCLaw,
     QFilteredPDLaw,
     SwitchedPDLaw,
     TrialGains,
+    TrialMetrics,
+    TrialRecord,
     doubling_schedule,
+    learn,
+    make_law,
     paper_schedule,
+    run_ilc,
+    run_ilc_batch,
 )
-from .ilc.loop import run_ilc
-from .model.disturbance import CallableDisturbance, Disturbance, NoDisturbance, PaperDisturbance
-from .model.robot import RobotModel, load_robot
-from .model.trajectory import AnalyticTrajectory, SumOfSines, Trajectory, paper_trajectory, sample
-from .runs.compare import Comparison, Scenario, load_case, standard_scenarios
-from .sim import Dopri5, Integrator, Rodas3, TrialResult, simulate_trial, time_grid
+from .model import (
+    AnalyticTrajectory,
+    CallableDisturbance,
+    Disturbance,
+    NoDisturbance,
+    PaperDisturbance,
+    RobotModel,
+    SplineTrajectory,
+    SumOfSines,
+    Trajectory,
+    load_robot,
+    minimum_jerk,
+    paper_trajectory,
+    sample,
+)
+from .results import load_results, run_stored
+from .runs import (
+    Comparison,
+    Scenario,
+    compare,
+    run_experiment,
+    run_paper,
+    run_specs,
+    standard_scenarios,
+)
+from .sim import (
+    Dopri5,
+    Integrator,
+    Rodas3,
+    TrialResult,
+    TrialSpec,
+    simulate_batch,
+    simulate_trial,
+    time_grid,
+)
+from .spec import RunSpec, load_experiment, load_sweep, resolve_experiment
 
 _deprecated.install()
 
+#: Names of pd-ilc 0.1 that were renamed: old name -> (new home, new name). Kept one release.
+_RENAMED = {
+    "Experiment": ("pd_ilc.ilc", "LearningRun"),  # the batch member, not a TOML experiment
+    "load_case": ("pd_ilc.spec", "resolve_experiment"),
+}
+
+
+def __getattr__(name: str) -> _Any:
+    """Old top-level names, with a DeprecationWarning naming the new one."""
+    if name in _RENAMED:
+        import importlib
+        import warnings
+
+        module, new = _RENAMED[name]
+        warnings.warn(
+            f"pd_ilc.{name} is now {module}.{new} (renamed in pd-ilc 0.2; the old name goes "
+            "in 0.3)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return getattr(importlib.import_module(module), new)
+    raise AttributeError(f"module 'pd_ilc' has no attribute {name!r}")
+
+
 __all__ = [
+    "LAWS",
     "AnalyticTrajectory",
     "CallableDisturbance",
     "Comparison",
@@ -66,13 +131,14 @@ __all__ = [
     "Disturbance",
     "DivergenceError",
     "Dopri5",
-    "Experiment",
     "FeedbackOnlyLaw",
     "FixedPDLaw",
     "History",
     "HistoryFormatError",
     "Integrator",
     "LearningLaw",
+    "LearningOutcome",
+    "LearningRun",
     "Linearization",
     "NoDisturbance",
     "NonFiniteError",
@@ -84,8 +150,10 @@ __all__ = [
     "RobotModel",
     "RobotModelError",
     "Rodas3",
+    "RunSpec",
     "Scenario",
     "ShapeError",
+    "SplineTrajectory",
     "SumOfSines",
     "SwitchedPDLaw",
     "Trajectory",
@@ -96,14 +164,25 @@ __all__ = [
     "TrialSpec",
     "__version__",
     "check_conditions",
+    "compare",
     "doubling_schedule",
     "evaluate_conditions",
-    "load_case",
+    "learn",
+    "load_experiment",
+    "load_results",
     "load_robot",
+    "load_sweep",
+    "make_law",
+    "minimum_jerk",
     "paper_schedule",
     "paper_trajectory",
+    "resolve_experiment",
+    "run_experiment",
     "run_ilc",
     "run_ilc_batch",
+    "run_paper",
+    "run_specs",
+    "run_stored",
     "sample",
     "simulate_batch",
     "simulate_trial",

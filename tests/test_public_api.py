@@ -1,0 +1,137 @@
+"""The public API: what pd_ilc and each layer export, the old paths and names of pd-ilc 0.1,
+and keyword sets that must stay in step across layers (python-control's kwargs_test idea)."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import inspect
+import subprocess
+import sys
+
+import pytest
+
+import pd_ilc
+from pd_ilc._deprecated import MOVED_MODULES
+
+LAYERS = (
+    "model",
+    "sim",
+    "ilc",
+    "analysis",
+    "spec",
+    "runs",
+    "results",
+    "plots",
+    "viewer",
+    "cli",
+)
+
+
+@pytest.mark.parametrize("module", ["pd_ilc", *(f"pd_ilc.{layer}" for layer in LAYERS)])
+def test_every_exported_name_exists_once(module):
+    mod = importlib.import_module(module)
+    names = getattr(mod, "__all__", [])
+    assert names, f"{module} declares no __all__"
+    assert len(names) == len(set(names)), f"{module}.__all__ repeats a name"
+    missing = [n for n in names if not hasattr(mod, n)]
+    assert not missing, f"{module}.__all__ names what it does not have: {missing}"
+
+
+def test_top_level_names_are_the_layers_own_objects():
+    """pd_ilc re-exports; it defines nothing of its own (but its version)."""
+    for name in pd_ilc.__all__:
+        obj = getattr(pd_ilc, name)
+        home = getattr(obj, "__module__", None)
+        if name == "__version__" or home is None:
+            continue
+        assert home.startswith("pd_ilc.") and home != "pd_ilc", (name, home)
+
+
+def test_the_package_docstring_names_every_layer():
+    for layer in LAYERS:
+        assert f":mod:`pd_ilc.{layer}`" in pd_ilc.__doc__
+
+
+def test_importing_pd_ilc_loads_no_plotting_viewer_or_table_library():
+    code = (
+        "import sys, pd_ilc; "
+        "print(sorted(m for m in ('matplotlib', 'meshcat', 'pandas', 'dask') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("old", sorted(MOVED_MODULES))
+def test_old_module_paths_import_with_a_warning_naming_the_new_one(old):
+    sys.modules.pop(f"pd_ilc.{old}", None)
+    with pytest.warns(
+        DeprecationWarning, match=rf"pd_ilc\.{old} moved to {MOVED_MODULES[old][0]}"
+    ):
+        module = importlib.import_module(f"pd_ilc.{old}")
+    new = importlib.import_module(new_name)
+    public = [n for n in getattr(new, "__all__", dir(new)) if not n.startswith("_")]
+    assert public
+    for name in public:
+        assert getattr(module, name) is getattr(new, name), name
+
+
+def test_old_module_paths_keep_the_names_that_moved_a_layer_up():
+    for old in ("paper", "sweep"):
+        sys.modules.pop(f"pd_ilc.{old}", None)
+    with pytest.warns(DeprecationWarning):
+        paper = importlib.import_module("pd_ilc.paper")
+        sweep = importlib.import_module("pd_ilc.sweep")
+    from pd_ilc.results import pivot, run_sweep
+    from pd_ilc.runs import run_paper
+    from pd_ilc.spec import paper_case
+
+    assert paper.run_paper is run_paper and paper.paper_case is paper_case
+    assert sweep.run_sweep is run_sweep and sweep.pivot is pivot
+
+
+@pytest.mark.parametrize(
+    ("old", "new"), [("Experiment", pd_ilc.LearningRun), ("load_case", pd_ilc.resolve_experiment)]
+)
+def test_renamed_top_level_names_warn_and_resolve(old, new):
+    with pytest.warns(DeprecationWarning, match=rf"pd_ilc\.{old} is now .*{new.__name__}"):
+        assert getattr(pd_ilc, old) is new
+
+
+def test_unknown_top_level_name_is_an_attribute_error():
+    with pytest.raises(AttributeError, match="has no attribute 'no_such_thing'"):
+        pd_ilc.no_such_thing  # noqa: B018
+
+
+def _parameters(function) -> set[str]:
+    return set(inspect.signature(function).parameters)
+
+
+def _fields(cls) -> set[str]:
+    return {f.name for f in dataclasses.fields(cls)}
+
+
+def test_a_run_spec_holds_what_run_ilc_takes():
+    """RunSpec is run_ilc's arguments as data: the same names, less the per-call hooks
+    (progress, resume_from) and plus where it came from (law_spec, label)."""
+    assert _fields(pd_ilc.RunSpec) == (
+        _parameters(pd_ilc.run_ilc) - {"progress", "resume_from"}
+    ) | {"law_spec", "label"}
+
+
+def test_an_experiment_holds_the_settings_its_runs_share():
+    from pd_ilc.spec import Experiment
+
+    per_run = {"law", "name", "law_spec", "label"}
+    about_the_file = {"name", "cases", "source", "description"}
+    assert _fields(Experiment) - about_the_file == _fields(pd_ilc.RunSpec) - per_run
+
+
+def test_a_learning_run_member_holds_the_per_run_settings_of_run_spec():
+    """What RunSpec.member hands to the loop: the per-run settings the loop lets differ
+    inside one batch, plus the per-call hooks."""
+    shared = {"robot", "trajectory", "n_trials", "duration", "dt", "integrator"}
+    about = {"law_spec", "label"}
+    assert _fields(pd_ilc.LearningRun) - {"resume_from", "progress"} == (
+        _fields(pd_ilc.RunSpec) - shared - about
+    )
