@@ -64,10 +64,9 @@ def test_importing_pd_ilc_loads_no_plotting_viewer_or_table_library():
 
 @pytest.mark.parametrize("old", sorted(MOVED_MODULES))
 def test_old_module_paths_import_with_a_warning_naming_the_new_one(old):
+    new_name = MOVED_MODULES[old][0]
     sys.modules.pop(f"pd_ilc.{old}", None)
-    with pytest.warns(
-        DeprecationWarning, match=rf"pd_ilc\.{old} moved to {MOVED_MODULES[old][0]}"
-    ):
+    with pytest.warns(DeprecationWarning, match=rf"pd_ilc\.{old} moved to {new_name}"):
         module = importlib.import_module(f"pd_ilc.{old}")
     new = importlib.import_module(new_name)
     public = [n for n in getattr(new, "__all__", dir(new)) if not n.startswith("_")]
