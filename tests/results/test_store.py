@@ -13,10 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pd_ilc.errors import ConfigError, HistoryFormatError
-from pd_ilc.runs import run_experiment
-from pd_ilc.spec.experiment import load_experiment
 from pd_ilc._files import atomic_write, check_case_name
+from pd_ilc.errors import ConfigError, HistoryFormatError
 from pd_ilc.ilc.history import History
 from pd_ilc.results.store import (
     MANIFEST,
@@ -26,6 +24,8 @@ from pd_ilc.results.store import (
     read_trials,
     run_stored,
 )
+from pd_ilc.runs import run_experiment
+from pd_ilc.spec.experiment import load_experiment
 
 # The paper arm with everything that could make a resumed run differ if it were not
 # seeded per trial: a random (non-repeatable) disturbance and measurement noise.
