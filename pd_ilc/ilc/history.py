@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import zipfile
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +26,8 @@ FORMAT = "pd-ilc-history"
 FORMAT_VERSION = 1
 _SERIES = ("q", "dq", "e", "de", "torque")
 _NOISE = ("q_noise", "dq_noise")
+#: The per-trial series :meth:`History.to_dataframe` lays out, in its ``quantity`` order.
+QUANTITIES = (*_SERIES, "feedforward")
 
 
 @dataclass(frozen=True)
@@ -118,6 +121,109 @@ class History:
     def nv(self) -> int:
         """Number of joints."""
         return self.qd.shape[1]
+
+    # -- results as data: stacked arrays (n_trials, n_steps, nv), read-only -----------
+    def _stacked(self, name: str) -> FloatArray:
+        if name == "feedforward":
+            return frozen(np.stack([tr.feedforward for tr in self.trials]))
+        return frozen(np.stack([getattr(tr.result, name) for tr in self.trials]))
+
+    @cached_property
+    def q(self) -> FloatArray:
+        """(n_trials, n_steps, nv) joint coordinates of every trial [rad]."""
+        return self._stacked("q")
+
+    @cached_property
+    def dq(self) -> FloatArray:
+        """(n_trials, n_steps, nv) joint velocities [rad/s]."""
+        return self._stacked("dq")
+
+    @cached_property
+    def e(self) -> FloatArray:
+        """(n_trials, n_steps, nv) position errors qd - q [rad]."""
+        return self._stacked("e")
+
+    @cached_property
+    def de(self) -> FloatArray:
+        """(n_trials, n_steps, nv) velocity errors qd' - q' [rad/s]."""
+        return self._stacked("de")
+
+    @cached_property
+    def torque(self) -> FloatArray:
+        """(n_trials, n_steps, nv) applied torques [N m]."""
+        return self._stacked("torque")
+
+    @cached_property
+    def feedforward(self) -> FloatArray:
+        """(n_trials, n_steps, nv) feedforward torques replayed by each trial [N m]."""
+        return self._stacked("feedforward")
+
+    @cached_property
+    def beta(self) -> FloatArray:
+        """(n_trials,) the gain scale of each trial."""
+        return frozen(np.array([tr.beta for tr in self.trials], dtype=np.float64))
+
+    def to_dataframe(self, quantities: tuple[str, ...] = QUANTITIES) -> Any:
+        """The trials as one tidy pandas DataFrame (long format, one value per row).
+
+        Columns ``trial`` (int), ``t`` [s], ``joint`` (name), ``quantity`` (one of
+        :data:`QUANTITIES`), ``value`` (in the quantity's unit). Rows run trial-major, then
+        quantity, time and joint; :func:`arrays_from_dataframe` gives the stacked arrays back.
+
+        Args:
+            quantities: which series, a subset of :data:`QUANTITIES`.
+
+        Raises:
+            KeyError: an unknown quantity.
+            ImportError: pandas is not installed (``pip install pandas``).
+        """
+        pd = _pandas()
+        unknown = [x for x in quantities if x not in QUANTITIES]
+        if unknown:
+            raise KeyError(f"unknown quantities {unknown}; choose from {list(QUANTITIES)}")
+        n_trials, n_steps, nv = self.n_trials, self.t.size, self.nv
+        values = np.stack([getattr(self, x) for x in quantities], axis=1)  # (j, quantity, k, i)
+        shape = values.shape
+        frame = pd.DataFrame(
+            {
+                "trial": np.repeat(np.arange(n_trials), shape[1] * n_steps * nv),
+                "t": np.tile(np.repeat(self.t, nv), n_trials * shape[1]),
+                "joint": pd.Categorical(
+                    np.tile(np.array(self.joint_names), n_trials * shape[1] * n_steps),
+                    categories=list(self.joint_names),
+                ),
+                "quantity": pd.Categorical(
+                    np.tile(np.repeat(np.array(quantities), n_steps * nv), n_trials),
+                    categories=list(quantities),
+                ),
+                "value": values.reshape(-1),
+            }
+        )
+        return frame
+
+    def metrics_frame(self) -> Any:
+        """Per-trial, per-joint metrics as a pandas DataFrame.
+
+        Columns ``trial``, ``beta``, ``joint`` and one per :class:`TrialMetrics` field
+        (``max_abs_error`` [rad], ``max_abs_velocity_error`` [rad/s], ``rms_error`` [rad]);
+        one row per trial and joint.
+
+        Raises:
+            ImportError: pandas is not installed (``pip install pandas``).
+        """
+        pd = _pandas()
+        nv = self.nv
+        columns: dict[str, Any] = {
+            "trial": np.repeat(np.arange(self.n_trials), nv),
+            "beta": np.repeat(self.beta, nv),
+            "joint": pd.Categorical(
+                np.tile(np.array(self.joint_names), self.n_trials),
+                categories=list(self.joint_names),
+            ),
+        }
+        for name in TrialMetrics.__dataclass_fields__:
+            columns[name] = self.metric(name).reshape(-1)
+        return pd.DataFrame(columns)
 
     def metric(self, name: str) -> FloatArray:
         """A metric over trials, (n_trials, nv); name as in :class:`TrialMetrics`."""
@@ -253,3 +359,48 @@ class History:
             joint_names=tuple(meta["joint_names"]),
             metadata=dict(meta["metadata"]),
         )
+
+
+def arrays_from_dataframe(frame: Any) -> dict[str, FloatArray]:
+    """The stacked arrays of a :meth:`History.to_dataframe` table (rows in any order).
+
+    Returns:
+        ``{"t": (n_steps,), quantity: (n_trials, n_steps, nv), ...}`` for every quantity in
+        the table; joints in the order of the ``joint`` categories (else first seen).
+
+    Raises:
+        ValueError: the table is not complete (a trial, time or joint is missing a value).
+    """
+    pd = _pandas()
+    joints = (
+        list(frame["joint"].cat.categories)
+        if isinstance(frame["joint"].dtype, pd.CategoricalDtype)
+        else list(pd.unique(frame["joint"]))
+    )
+    t = np.unique(frame["t"].to_numpy(dtype=np.float64))
+    trials = np.unique(frame["trial"].to_numpy())
+    out: dict[str, FloatArray] = {"t": frozen(t)}
+    for quantity, rows in frame.groupby("quantity", observed=True, sort=False):
+        table = rows.pivot_table(
+            index=["trial", "t"], columns="joint", values="value", observed=True, sort=True
+        )
+        table = table.reindex(columns=joints)
+        if table.shape != (trials.size * t.size, len(joints)) or table.isna().to_numpy().any():
+            raise ValueError(
+                f"the table's {quantity!r} rows do not cover every trial, time and joint; "
+                "pass a complete History.to_dataframe() table"
+            )
+        out[str(quantity)] = frozen(table.to_numpy().reshape(trials.size, t.size, len(joints)))
+    return out
+
+
+def _pandas() -> Any:
+    """pandas, imported on first use (``import pd_ilc`` does not load it)."""
+    try:
+        import pandas
+    except ImportError as exc:  # pragma: no cover - pandas comes with pd-ilc[sweep]
+        raise ImportError(
+            "History.to_dataframe() and metrics_frame() need pandas: "
+            "pip install pandas (or pd-ilc[sweep])"
+        ) from exc
+    return pandas

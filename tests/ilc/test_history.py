@@ -73,3 +73,57 @@ def test_tampered_metadata(history, tmp_path):
 def test_stored_arrays_are_read_only(history):
     with pytest.raises(ValueError, match="read-only"):
         history.trials[0].result.q[0, 0] = 1.0
+
+
+# -- results as data ---------------------------------------------------------------------
+def test_stacked_arrays_equal_the_per_trial_records(history):
+    n, k, nv = history.n_trials, history.t.size, history.nv
+    for name in ("q", "dq", "e", "de", "torque", "feedforward"):
+        stacked = getattr(history, name)
+        assert stacked.shape == (n, k, nv), name
+        assert not stacked.flags.writeable, name
+        for j, tr in enumerate(history.trials):
+            record = tr.feedforward if name == "feedforward" else getattr(tr.result, name)
+            np.testing.assert_array_equal(stacked[j], record)
+    np.testing.assert_array_equal(history.beta, [tr.beta for tr in history.trials])
+    assert history.t.shape == (k,)
+    with pytest.raises(ValueError, match="read-only"):
+        history.e[0, 0, 0] = 1.0
+
+
+def test_to_dataframe_is_tidy_and_round_trips(history):
+    from pd_ilc.ilc.history import QUANTITIES, arrays_from_dataframe
+
+    frame = history.to_dataframe()
+    assert list(frame.columns) == ["trial", "t", "joint", "quantity", "value"]
+    n, k, nv = history.n_trials, history.t.size, history.nv
+    assert len(frame) == n * k * nv * len(QUANTITIES)
+    row = frame[(frame.trial == 1) & (frame.quantity == "e") & (frame.joint == "joint2")]
+    np.testing.assert_array_equal(row["t"].to_numpy(), history.t)
+    np.testing.assert_array_equal(row["value"].to_numpy(), history.trials[1].result.e[:, 1])
+    back = arrays_from_dataframe(frame.sample(frac=1.0, random_state=0))  # any row order
+    np.testing.assert_array_equal(back["t"], history.t)
+    for name in QUANTITIES:
+        np.testing.assert_array_equal(back[name], getattr(history, name))
+    only_e = history.to_dataframe(quantities=("e",))
+    assert set(only_e["quantity"]) == {"e"}
+    with pytest.raises(KeyError, match="unknown quantities \\['x'\\]"):
+        history.to_dataframe(quantities=("x",))
+    with pytest.raises(ValueError, match="do not cover every trial"):
+        arrays_from_dataframe(frame.iloc[1:])
+
+
+def test_metrics_frame_has_one_row_per_trial_and_joint(history):
+    frame = history.metrics_frame()
+    assert list(frame.columns) == [
+        "trial",
+        "beta",
+        "joint",
+        "max_abs_error",
+        "max_abs_velocity_error",
+        "rms_error",
+    ]
+    assert len(frame) == history.n_trials * history.nv
+    wide = frame.pivot(index="trial", columns="joint", values="max_abs_error")
+    np.testing.assert_array_equal(wide.to_numpy(), history.metric("max_abs_error"))
+    np.testing.assert_array_equal(frame.groupby("trial")["beta"].first(), history.beta)
