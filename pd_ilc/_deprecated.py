@@ -37,9 +37,14 @@ MOVED_MODULES: dict[str, tuple[str, ...]] = {
     "experiment": ("pd_ilc.spec.experiment", "pd_ilc.runs.experiments"),
     "paper": ("pd_ilc.spec.paper", "pd_ilc.runs.experiments"),
     "compare": ("pd_ilc.runs.compare", "pd_ilc.spec.paper"),
-    "sweep": ("pd_ilc.runs.sweep", "pd_ilc.results.sweep_folder", "pd_ilc.results.tables"),
+    "sweep": (
+        "pd_ilc.runs.sweep",
+        "pd_ilc.spec.sweep",
+        "pd_ilc.results.sweep_folder",
+        "pd_ilc.results.tables",
+    ),
     "store": ("pd_ilc.results.store",),
-    "experiment_plots": ("pd_ilc.plots.experiment",),
+    "experiment_plots": ("pd_ilc.plots",),
 }
 
 

@@ -25,23 +25,9 @@ from typing import Any
 from ..errors import ConfigError
 from ..ilc.history import TrialRecord
 from ..spec.run_spec import RunSpec
-from ..spec.sweep import (
-    NUMERIC_PARAMETERS,
-    PARAMETERS,
-    BaseFile,
-    PayloadSpec,
-    Point,
-    RandomSpec,
-    Sweep,
-    base_experiment,
-    load_sweep,
-    loaded_experiments,
-    point_run,
-)
+from ..spec.sweep import Point, Sweep, base_experiment, point_run
 from .runner import run_specs
 
-#: The parameters whose values are numbers (old name of NUMERIC_PARAMETERS).
-_NUMERIC = NUMERIC_PARAMETERS
 BACKENDS = ("batched", "processes", "dask")
 POINT_FORMAT = "pd-ilc-sweep-point"
 SWEEP_FORMAT = "pd-ilc-sweep"
@@ -332,18 +318,4 @@ class SweepBackend:
         return _dask(sweep, chunks, self.client, self.scheduler)
 
 
-__all__ = [
-    "BACKENDS",
-    "PARAMETERS",
-    "BaseFile",
-    "PayloadSpec",
-    "Point",
-    "RandomSpec",
-    "Sweep",
-    "SweepBackend",
-    "SweepProgress",
-    "SweepProgressCallback",
-    "load_sweep",
-    "loaded_experiments",
-    "run_points",
-]
+__all__ = ["BACKENDS", "SweepBackend", "SweepProgress", "SweepProgressCallback", "run_points"]

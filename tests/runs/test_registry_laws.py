@@ -28,6 +28,7 @@ from pd_ilc.runs.experiments import run_experiment
 from pd_ilc.runs.scenarios import Scenario
 from pd_ilc.spec.experiment import load_experiment
 from pd_ilc.spec.paper import resolve_experiment
+from pd_ilc.spec.sweep import load_sweep
 
 K, D = 120.0, 60.0  # base gains Kp0, Kd0 [N m/rad, N m s/rad]
 
@@ -127,7 +128,7 @@ def test_every_law_in_a_sweep(tmp_path, paper_robot):
         f'base = "paper"\n[run]\ntrials = 2\nduration = 0.3\n[parameters]\nlaw = [{names}]\n',
         encoding="utf-8",
     )
-    spec = sw.load_sweep(path)
+    spec = load_sweep(path)
     assert spec.figure_axes()[2] == "law"
     results = sw.run_points(spec, spec.points())
     # sweeps run on the NumPy stepper (the same bits batched or alone): so do the direct runs
@@ -151,13 +152,13 @@ def test_a_bad_law_in_a_sweep_names_it(tmp_path):
     path = tmp_path / "sweep.toml"
     path.write_text('base = "paper"\n[parameters]\nlaw = ["ilc"]\n', encoding="utf-8")
     with pytest.raises(ConfigError, match=r"'parameters\.law': must be one of \['switched'"):
-        sw.load_sweep(path)
+        load_sweep(path)
     path.write_text(
         'base = "paper"\n[run]\ntrials = 2\nduration = 0.1\n'
         '[parameters]\nlaw = ["p-type"]\nschedule = ["paper"]\n',
         encoding="utf-8",
     )
-    spec = sw.load_sweep(path)
+    spec = load_sweep(path)
     (result,) = sw.run_points(spec, spec.points())
     assert result["status"] == "failed"
     assert "the p-type law has no schedule" in result["error"]

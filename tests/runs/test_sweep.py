@@ -18,6 +18,7 @@ from pd_ilc.cli.main import main
 from pd_ilc.errors import ConfigError, HistoryFormatError
 from pd_ilc.model.plant_changes import PayloadSchedule
 from pd_ilc.runs import sweep as sw
+from pd_ilc.spec.sweep import Sweep, load_sweep, loaded_experiments
 
 # 2 x 2 x 2 = 8 points, 3 trials of 0.5 s: a payload from trial 1 (runs alone), a
 # disturbance so large that the integrator gives up (a failing point), fixed vs switched.
@@ -52,8 +53,8 @@ def _metrics(table: pd.DataFrame) -> pd.DataFrame:
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory) -> sw.Sweep:
-    return sw.load_sweep(_write(tmp_path_factory.mktemp("tiny"), TINY))
+def tiny(tmp_path_factory) -> Sweep:
+    return load_sweep(_write(tmp_path_factory.mktemp("tiny"), TINY))
 
 
 @pytest.fixture(scope="module")
@@ -176,7 +177,7 @@ def test_dask_backend_gives_the_same_table_on_loopback(tiny, batched):
         assert listening and {ip for _, ip in listening} <= {"127.0.0.1", "::1"}, listening
         table = rs.run_sweep(tiny, backend="dask", client=client, chunk_size=2)
         # each worker built the paper experiment once, not once per point
-        assert set(client.run(sw.loaded_experiments).values()) <= {0, 1}
+        assert set(client.run(loaded_experiments).values()) <= {0, 1}
     finally:
         client.close()
         cluster.close()
@@ -237,7 +238,7 @@ def test_resume_runs_only_the_missing_points(tiny, batched, tmp_path):
 
 
 def test_resume_refuses_another_sweep_and_altered_points(tiny, tmp_path):
-    small = sw.load_sweep(
+    small = load_sweep(
         _write(tmp_path, TINY.replace("[0.0, 2.0]", "[0.0]").replace(", 1e12", ""), "small.toml")
     )
     out = tmp_path / "run"
