@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _same import assert_same_result
 
 import pd_ilc
 from pd_ilc.errors import ConfigError, DivergenceError
+from pd_ilc.ilc.laws import PTypeILCLaw
 from pd_ilc.ilc.loop import LearningOutcome, LearningRun, learn, run_ilc, run_ilc_batch
+from pd_ilc.model.disturbance import RandomDisturbance, SumDisturbance
 from pd_ilc.model.noise import GaussianNoise
 from pd_ilc.model.plant_changes import scale_inertias
 
@@ -198,3 +201,78 @@ def test_experiment_is_the_old_name_of_learning_run():
     from pd_ilc.ilc.batch import Experiment
 
     assert Experiment is LearningRun
+
+
+# -- run_ilc_batch: several runs, raising (what pd-ilc 0.1's batch did) ------------------
+PYTHON = pd_ilc.Rodas3(backend="python")
+
+
+def _assert_same_history(a, b):
+    assert a.name == b.name
+    assert a.metadata == b.metadata
+    assert a.n_trials == b.n_trials
+    np.testing.assert_array_equal(a.qd, b.qd)
+    for ra, rb in zip(a.trials, b.trials, strict=True):
+        assert ra.index == rb.index and ra.beta == rb.beta
+        np.testing.assert_array_equal(ra.kp, rb.kp)
+        np.testing.assert_allclose(ra.feedforward, rb.feedforward, rtol=0, atol=1e-10)
+        assert_same_result(ra.result, rb.result, tol=1e-12)
+
+
+def test_run_ilc_batch_equals_run_ilc(paper_robot):
+    """Laws, schedules, non-repeatable disturbances, noise seeds and initial errors differ."""
+    x0 = (np.array([0.02, 1.01]), np.array([3.0, 0.1]))
+    rand = SumDisturbance((DIST, RandomDisturbance(std=1.0, bandwidth=4.0, seed=7, nv=2)))
+    experiments = [
+        LearningRun(law=pd_ilc.SwitchedPDLaw(kp0=210.0, kd0=210.0)),
+        LearningRun(law=pd_ilc.FixedPDLaw(kp=210.0, kd=210.0), initial_state=x0),
+        LearningRun(
+            law=PTypeILCLaw(learning_gain=300.0, kp=300.0, kd=300.0),
+            disturbance=rand,
+            measurement_noise=GaussianNoise(q_std=1e-4, dq_std=1e-3, seed=5),
+            name="p-noisy",
+        ),
+        pd_ilc.SwitchedPDLaw(kp0=100.0, kd0=150.0, schedule=[1.0, 3.0, 9.0], name="fast"),
+    ]
+    kw = {"n_trials": 3, "duration": 0.3, "disturbance": DIST}
+    batch = run_ilc_batch(paper_robot, TRAJ, experiments, num_threads=2, integrator=PYTHON, **kw)
+    singles = []
+    for ex in experiments:
+        if isinstance(ex, LearningRun):
+            singles.append(
+                pd_ilc.run_ilc(
+                    paper_robot,
+                    TRAJ,
+                    ex.law,
+                    name=ex.name,
+                    initial_state=ex.initial_state,
+                    measurement_noise=ex.measurement_noise,
+                    integrator=PYTHON,
+                    **{**kw, "disturbance": ex.disturbance or DIST},
+                )
+            )
+        else:
+            singles.append(pd_ilc.run_ilc(paper_robot, TRAJ, ex, integrator=PYTHON, **kw))
+    for a, b in zip(batch, singles, strict=True):
+        _assert_same_history(a, b)
+
+
+def test_progress_callbacks_per_experiment(paper_robot):
+    seen: list[tuple[str, int]] = []
+    laws = [
+        LearningRun(
+            law=pd_ilc.FixedPDLaw(kp=210.0, kd=210.0),
+            progress=lambda j, n, r: seen.append(("a", j)),
+        ),
+        LearningRun(
+            law=pd_ilc.FixedPDLaw(kp=300.0, kd=300.0),
+            progress=lambda j, n, r: seen.append(("b", j)),
+        ),
+    ]
+    run_ilc_batch(paper_robot, TRAJ, laws, n_trials=2, duration=0.1)
+    assert sorted(seen) == [("a", 0), ("a", 1), ("b", 0), ("b", 1)]
+
+
+def test_an_empty_batch_names_the_value(paper_robot):
+    with pytest.raises(ConfigError, match="laws is empty"):
+        run_ilc_batch(paper_robot, TRAJ, [])
