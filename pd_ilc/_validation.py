@@ -100,7 +100,16 @@ def as_gain_matrix(
 
 
 def positive_float(value: Any, name: str) -> float:
-    """Return ``value`` as a float if it is finite and > 0, else raise ConfigError."""
+    """Return ``value`` as a float if it is finite and > 0, else raise ConfigError.
+
+    Booleans and strings are refused (``True`` and ``"1"`` are not numbers here).
+    """
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise ConfigError(
+            f"{name} must be a number, got {value!r} ({type(value).__name__})",
+            name=name,
+            value=value,
+        )
     try:
         number = float(value)
     except (TypeError, ValueError) as exc:

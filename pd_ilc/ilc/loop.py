@@ -29,13 +29,13 @@ from ..model.trajectory import Trajectory, sample
 from ..sim import (
     Integrator,
     PreparedTrial,
-    Rodas3,
     TrialResult,
     check_grid,
     prepare_trial,
     run_prepared,
     time_grid,
 )
+from ..sim.integrators import as_integrator
 from ._inputs import (
     PlantSchedule,
     describe,
@@ -45,6 +45,7 @@ from ._inputs import (
 )
 from .history import History, TrialRecord
 from .laws import LearningLaw, TrialGains
+from .laws.base import check_law
 
 __all__ = [
     "LearningOutcome",
@@ -99,6 +100,7 @@ class LearningRun:
     progress: ProgressCallback | None = None
 
     def __post_init__(self) -> None:
+        check_law(self.law)
         object.__setattr__(self, "resume_from", tuple(self.resume_from))
 
 
@@ -170,7 +172,7 @@ def learn(
     t = time_grid(duration, dt)
     grid = check_grid(t)
     nv = robot.nv
-    settings = integrator if integrator is not None else Rodas3()
+    settings = as_integrator(integrator)
     members = []
     for i, run in enumerate(runs):
         if not isinstance(run, LearningRun):

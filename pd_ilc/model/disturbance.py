@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, check_shape
-from ..errors import ConfigError
+from ..errors import ConfigError, ShapeError
 
 
 @runtime_checkable
@@ -56,7 +56,9 @@ class PaperDisturbance:
     nv: int = 2
 
     def __post_init__(self) -> None:
-        numeric = isinstance(self.amplitude, (int, float, np.integer, np.floating))
+        numeric = isinstance(
+            self.amplitude, (int, float, np.integer, np.floating)
+        ) and not isinstance(self.amplitude, bool)
         if not numeric or not np.isfinite(self.amplitude):
             raise ConfigError(
                 f"disturbance amplitude must be finite, got {self.amplitude!r}",
@@ -230,3 +232,63 @@ def for_trial(disturbance: Disturbance, trial: int) -> Disturbance:
     """The disturbance acting in trial ``trial``: its own realisation if it has one."""
     method = getattr(disturbance, "for_trial", None)
     return method(trial) if callable(method) else disturbance
+
+
+def check_disturbance(disturbance: object, nv: int) -> Disturbance:
+    """``disturbance`` if it is a :class:`Disturbance` of ``nv`` joints, else ConfigError.
+
+    Raises:
+        ConfigError: a plain function (the message says to wrap it in
+            :class:`CallableDisturbance`) or another kind of value.
+        ShapeError: another number of joints than the robot's.
+    """
+    if not isinstance(disturbance, Disturbance):
+        hint = (
+            f"wrap the function: disturbance=CallableDisturbance(f, nv={nv}) (f(t: (n_t,)) -> "
+            f"(n_t, {nv}) [N m])"
+            if callable(disturbance)
+            else "give a PaperDisturbance, RandomDisturbance, CallableDisturbance(f, nv), ... "
+            "or None"
+        )
+        raise ConfigError(
+            f"disturbance must be a Disturbance (with .nv and .evaluate(t)), got "
+            f"{disturbance!r:.80} ({type(disturbance).__name__}); {hint}",
+            name="disturbance",
+            value=disturbance,
+        )
+    if disturbance.nv != nv:
+        raise ShapeError(
+            f"the disturbance has {disturbance.nv} joints but the robot has {nv}",
+            name="disturbance",
+            value=disturbance.nv,
+        )
+    return disturbance
+
+
+def highest_frequency(disturbance: Disturbance) -> float:
+    """The highest frequency [Hz] a disturbance is known to hold (0 if none is known)."""
+    if isinstance(disturbance, RandomDisturbance):
+        return float(disturbance.bandwidth)
+    if isinstance(disturbance, SumDisturbance):
+        return max(highest_frequency(p) for p in disturbance.parts)
+    return 0.0
+
+
+def check_resolved(disturbance: Disturbance, dt: float) -> None:
+    """Raise ConfigError if a random disturbance lies above the grid's Nyquist frequency.
+
+    The grid (step ``dt`` [s]) resolves frequencies below ``1 / (2 dt)``; a disturbance
+    above it aliases in the recorded torque and the feedforward, and makes the integrator
+    take steps far below the grid.
+    """
+    band = highest_frequency(disturbance)
+    nyquist = 0.5 / dt
+    if band >= nyquist:
+        raise ConfigError(
+            f"the random disturbance's bandwidth {band:g} Hz is not below the grid's Nyquist "
+            f"frequency {nyquist:g} Hz (dt = {dt:g} s): the grid cannot represent it; lower "
+            f"the bandwidth below {nyquist:g} Hz (a tenth of it, {nyquist / 10:g} Hz, to "
+            f"resolve it well), or choose dt < {0.5 / band:.3g} s",
+            name="bandwidth",
+            value=band,
+        )

@@ -16,6 +16,8 @@ public names are importable from here too).
 
 from __future__ import annotations
 
+import os
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,10 +27,16 @@ import pinocchio as pin
 
 from .._validation import FloatArray, frozen
 from ..errors import RobotModelError
+from .urdf_checks import (
+    captured_c_stderr,
+    check_model_physics,
+    check_urdf_physics,
+    compare_masses,
+)
 from .urdf_sources import (
     BUNDLED_ROBOTS,
     bundled_urdf_path,
-    check_urdf_xml,
+    read_urdf_xml,
     resolve_package_path,
     resolve_source,
 )
@@ -114,6 +122,7 @@ class RobotModel:
                     f"cannot drive; {hint}; supported: revolute, continuous, prismatic",
                     source=self.source,
                 )
+        check_model_physics(self.model, self.source)
         object.__setattr__(self, "package_dirs", tuple(str(d) for d in self.package_dirs))
         if self.reference_configuration is not None:
             ref = np.array(self.reference_configuration, dtype=np.float64)
@@ -296,6 +305,41 @@ def _locked_reference(
     return ids, reference, tuple(values)
 
 
+def _build_quietly(path: Path, source: str) -> tuple[pin.Model, str]:
+    """Pinocchio's model of a URDF, and what urdfdom printed (kept off the terminal)."""
+    error: Exception | None = None
+    model: pin.Model | None = None
+    with captured_c_stderr() as said:
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except (ValueError, RuntimeError) as exc:
+            error = exc
+    told = said[0] if said else ""
+    if model is None:
+        detail = f"; urdfdom said: {told}" if told else ""
+        raise RobotModelError(
+            f"Pinocchio cannot build a model from {path}: {error}{detail}", source=source
+        ) from error
+    return model, told
+
+
+def _check_mimic(
+    model: pin.Model, mimic: Mapping[str, str], lock_ids: Sequence[int], source: str
+) -> None:
+    """Refuse a controlled joint that mimics another: pd-ilc does not model the coupling."""
+    locked = {str(model.names[i]) for i in lock_ids}
+    for joint, leader in mimic.items():
+        if joint in locked or not model.existJointName(joint):
+            continue
+        raise RobotModelError(
+            f"joint {joint!r} of {source} mimics joint {leader!r} (<mimic>), which pd-ilc "
+            "does not model: it would drive the two independently; lock it "
+            f"(load_robot(..., locked={{{joint!r}: value}}), or joints=[...] without it), or "
+            "remove the <mimic> element to control it as a joint of its own",
+            source=source,
+        )
+
+
 def load_robot(
     source: str | Path,
     *,
@@ -332,6 +376,28 @@ def load_robot(
             unknown, or a controlled joint is of a type pd-ilc cannot drive (the message
             names the joint and the fix).
     """
+    if not isinstance(source, (str, os.PathLike)):
+        raise RobotModelError(
+            f"load_robot needs a robot: a URDF path, a bundled name {sorted(BUNDLED_ROBOTS)} or "
+            f"an example-robot-data name (e.g. 'ur5'), got {source!r} "
+            f"({type(source).__name__})",
+            source=repr(source),
+        )
+    if locked is not None and not isinstance(locked, Mapping):
+        raise RobotModelError(
+            f"locked must map joint names to the values they are locked at, e.g. "
+            f"locked={{'joint2': 0.0}}, got {locked!r} ({type(locked).__name__}); to lock "
+            "joints at 0, give locked={name: 0.0 for name in names}, or list the joints to "
+            "control with joints=[...]",
+            source=str(source),
+        )
+    if joints is not None and (
+        isinstance(joints, str) or not all(isinstance(n, str) for n in joints)
+    ):
+        raise RobotModelError(
+            f"joints must be a list of joint names, e.g. joints=['joint1'], got {joints!r}",
+            source=str(source),
+        )
     text = str(source)
     resolved = resolve_source(source)
     if resolved.free_flyer and not fixed_base:
@@ -343,13 +409,13 @@ def load_robot(
             source=text,
         )
     path = resolved.path
-    robot_name = check_urdf_xml(path)
-    try:
-        full = pin.buildModelFromUrdf(str(path))
-    except (ValueError, RuntimeError) as exc:
-        raise RobotModelError(
-            f"Pinocchio cannot build a model from {path}: {exc}", source=text
-        ) from exc
+    root, xml_text = read_urdf_xml(path)
+    robot_name = str(root.get("name", path.stem))
+    facts = check_urdf_physics(root, xml_text, path)
+    full, said = _build_quietly(path, text)
+    compare_masses(full, facts, text, said)
+    if said:  # urdfdom's remarks on a model that passed every check: keep them
+        print(f"pd-ilc: urdfdom, loading {path}: {said}", file=sys.stderr)
     if gravity is not None:
         g = float(gravity)
         if not np.isfinite(g) or g < 0:
@@ -358,6 +424,7 @@ def load_robot(
             )
         full.gravity.linear = np.array([0.0, 0.0, -g])
     lock_ids, reference, values = _locked_reference(full, joints, locked, text)
+    _check_mimic(full, facts.mimic, lock_ids, text)
     if lock_ids:
         model = pin.buildReducedModel(full, lock_ids, reference)
         model.gravity = full.gravity

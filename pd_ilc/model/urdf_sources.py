@@ -23,6 +23,7 @@ __all__ = [
     "RobotSource",
     "bundled_urdf_path",
     "check_urdf_xml",
+    "read_urdf_xml",
     "resolve_package_path",
     "resolve_source",
 ]
@@ -55,11 +56,26 @@ def check_urdf_xml(path: Path) -> str:
         RobotModelError: unreadable, not well-formed, not a <robot>, no <link>, or a joint
             type URDF does not have (the message gives the line).
     """
+    root, _ = read_urdf_xml(path)
+    return str(root.get("name", path.stem))
+
+
+def read_urdf_xml(path: Path) -> tuple[ET.Element, str]:
+    """The URDF's ``<robot>`` element and text, checked as :func:`check_urdf_xml` does.
+
+    Raises:
+        RobotModelError: as :func:`check_urdf_xml`.
+    """
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise RobotModelError(
             f"cannot read URDF {path}: {exc.strerror}", source=str(path)
+        ) from exc
+    except UnicodeDecodeError as exc:
+        raise RobotModelError(
+            f"URDF {path} is not UTF-8 text (byte {exc.start}); save it as UTF-8",
+            source=str(path),
         ) from exc
     try:
         root = ET.fromstring(text)
@@ -89,7 +105,7 @@ def check_urdf_xml(path: Path) -> str:
                 f"type; use one of {sorted(_URDF_JOINT_TYPES)}",
                 source=str(path),
             )
-    return str(root.get("name", path.stem))
+    return root, text
 
 
 _URDF_JOINT_TYPES = frozenset(

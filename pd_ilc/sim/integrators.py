@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from .._validation import FloatArray, positive_float
 from ..errors import ConfigError, DivergenceError
 from .native import native_available, unavailable_reason
@@ -66,6 +68,9 @@ SANE_RANGE = SaneRange()
 
 _BACKENDS = ("auto", "native", "python")
 
+#: Smallest relative tolerance the integrators accept: 4 machine epsilons of float64.
+MIN_RTOL = 4 * float(np.finfo(np.float64).eps)
+
 
 @dataclass(frozen=True)
 class Integrator:
@@ -81,8 +86,17 @@ class Integrator:
     max_stride: int = 1
 
     def __post_init__(self) -> None:
-        positive_float(self.rtol, "rtol")
+        rtol = positive_float(self.rtol, "rtol")
         positive_float(self.atol, "atol")
+        if rtol < MIN_RTOL:
+            raise ConfigError(
+                f"rtol = {self.rtol!r} is below {MIN_RTOL:.2g} (4 machine epsilons of float64): "
+                "no step can be that accurate in double precision, so the integrator would "
+                "halve its steps until it fails; use rtol >= 1e-12 for a reference run "
+                "(1e-6 is the default)",
+                name="rtol",
+                value=self.rtol,
+            )
         if int(self.max_halvings) != self.max_halvings or not 0 <= self.max_halvings <= 30:
             raise ConfigError(
                 f"max_halvings must be an integer in [0, 30], got {self.max_halvings!r}",
@@ -230,6 +244,29 @@ class Dopri5(Integrator):
     def resolved_backend(self) -> str:
         """Always ``"native"`` (checked at construction)."""
         return "native"
+
+
+def as_integrator(value: object) -> Integrator:
+    """Integrator settings from settings, a method name (``"rodas3"``, ``"dopri5"``) or None.
+
+    A name gives that method's default settings; None gives :class:`Rodas3` ().
+
+    Raises:
+        ConfigError: anything else (the message lists what is accepted).
+    """
+    if value is None:
+        return Rodas3()
+    if isinstance(value, Integrator):
+        return value
+    methods: dict[str, type[Integrator]] = {"rodas3": Rodas3, "dopri5": Dopri5}
+    if isinstance(value, str) and value.lower() in methods:
+        return methods[value.lower()]()
+    raise ConfigError(
+        f"integrator must be Rodas3(...), Dopri5(...) or one of their names {list(methods)}, "
+        f"got {value!r} ({type(value).__name__}); e.g. integrator=Rodas3(rtol=1e-8)",
+        name="integrator",
+        value=value,
+    )
 
 
 def control_error(time: float, err: FloatArray, vel: FloatArray) -> DivergenceError:

@@ -20,7 +20,7 @@ from .._validation import (
     frozen,
 )
 from ..errors import ConfigError, ShapeError
-from ..model.disturbance import Disturbance, NoDisturbance
+from ..model.disturbance import Disturbance, NoDisturbance, check_disturbance, check_resolved
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from .forcing import Forcing
@@ -86,13 +86,9 @@ def prepare_trial(
                 name="torque_limit",
                 value=limit,
             )
-    dist = disturbance if disturbance is not None else NoDisturbance(nv)
-    if dist.nv != nv:
-        raise ShapeError(
-            f"the disturbance has {dist.nv} joints but the robot has {nv}",
-            name="disturbance",
-            value=dist.nv,
-        )
+    dist = check_disturbance(disturbance if disturbance is not None else NoDisturbance(nv), nv)
+    if n > 1:
+        check_resolved(dist, float(np.max(np.diff(grid))))
     grid_torque = tff.copy()
     if q_noise is not None and dq_noise is not None:
         grid_torque -= q_noise @ Kp.T + dq_noise @ Kd.T
@@ -100,10 +96,7 @@ def prepare_trial(
     if initial_state is None:
         q0, v0 = forcing.qd[0].copy(), forcing.dqd[0].copy()
     else:
-        q0 = check_finite(check_shape(as_float_array(initial_state[0], "q0"), (nv,), "q0"), "q0")
-        v0 = check_finite(
-            check_shape(as_float_array(initial_state[1], "dq0"), (nv,), "dq0"), "dq0"
-        )
+        q0, v0 = check_initial_state(initial_state, nv)
     return PreparedTrial(
         forcing=forcing,
         kp=Kp,
@@ -113,6 +106,44 @@ def prepare_trial(
         q_noise=q_noise,
         dq_noise=dq_noise,
     )
+
+
+#: Largest initial joint coordinate [rad or m] and joint speed [rad/s or m/s] accepted:
+#: 1e3 rad is 160 turns and 1e3 rad/s about 10^4 rpm, beyond any arm's joint.
+MAX_INITIAL_POSITION = 1e3
+MAX_INITIAL_SPEED = 1e3
+
+
+def check_initial_state(initial_state: object, nv: int) -> tuple[FloatArray, FloatArray]:
+    """(q0, dq0) checked: a pair of (nv,) finite vectors within the ranges above.
+
+    Raises:
+        ConfigError (ShapeError, NonFiniteError): naming the value, the range and the fix.
+    """
+    if not isinstance(initial_state, (tuple, list)) or len(initial_state) != 2:
+        raise ShapeError(
+            f"initial_state must be a pair (q0, dq0) of {nv} joint coordinates [rad or m] and "
+            f"{nv} speeds [rad/s or m/s], got {initial_state!r:.80}; e.g. "
+            f"initial_state=({[0.0] * nv}, {[0.0] * nv})",
+            name="initial_state",
+            value=initial_state,
+        )
+    out = []
+    for value, name, bound, unit in (
+        (initial_state[0], "q0", MAX_INITIAL_POSITION, "rad or m"),
+        (initial_state[1], "dq0", MAX_INITIAL_SPEED, "rad/s or m/s"),
+    ):
+        array = check_finite(check_shape(as_float_array(value, name), (nv,), name), name)
+        if np.abs(array).max() > bound:
+            raise ConfigError(
+                f"{name} = {array.tolist()} is out of range: pd-ilc accepts |{name}| <= "
+                f"{bound:g} [{unit}] (1e3 rad is 160 turns); give it in {unit.split()[0]}, "
+                "within the joints' range of motion",
+                name=name,
+                value=array,
+            )
+        out.append(array)
+    return out[0], out[1]
 
 
 # How often (in grid steps) the batch loop checks the sane range; a member that left it is

@@ -40,7 +40,7 @@ from ..errors import DivergenceError
 from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from .integrators import Integrator, Rodas3
+from .integrators import Integrator, Rodas3, as_integrator
 from .kernel import run_native
 from .prepare import PreparedTrial, prepare_trial
 from .result import TrialResult, check_grid
@@ -73,7 +73,7 @@ def run_prepared(
         One :class:`~pd_ilc.sim.result.TrialResult`, or the
         :class:`~pd_ilc.errors.DivergenceError` that ended it, per member, in order.
     """
-    settings = integrator if integrator is not None else Rodas3()
+    settings = as_integrator(integrator)
     if settings.resolved_backend() == "native":
         # Each member alone through the kernel (which releases the GIL while it steps).
         threads = min(max(1, int(num_threads)), len(trials))

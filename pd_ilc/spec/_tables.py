@@ -186,7 +186,8 @@ def build_disturbance(
                 )
             )
         except (ConfigError, ValueError) as exc:
-            raise reader.error(where, "std", str(exc), std) from exc
+            key = getattr(exc, "name", None) if getattr(exc, "name", None) in sub else "std"
+            raise reader.error(where, key or "std", str(exc), std) from exc
     if not parts:
         return None
     return parts[0] if len(parts) == 1 else SumDisturbance(parts=tuple(parts))

@@ -73,12 +73,13 @@ from ..errors import ConfigError
 from ..ilc.gains import resolve_gains
 from ..ilc.history import History
 from ..ilc.laws import LAWS, SCHEDULES, LearningLaw
-from ..model.disturbance import Disturbance
+from ..model.disturbance import Disturbance, check_resolved
 from ..model.limits import check_trajectory_limits, effort_torque_limit
 from ..model.noise import GaussianNoise
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from ..sim import Dopri5, Integrator, Rodas3, time_grid
+from ..sim.prepare import check_initial_state
 from ._tables import build_disturbance, build_plant, build_robot, build_trajectory
 from .run_spec import LawSpec, RunSpec
 from .toml import ARRAY, NUMBER, TomlReader, is_number, read_toml_document, read_vector
@@ -273,6 +274,11 @@ def load_experiment(path: str | Path) -> Experiment:
     for key, value in (("trials", n_trials), ("duration", duration), ("dt", dt)):
         if not value > 0:
             raise reader.error(("run",), key, f"must be positive, got {value!r}", value)
+        if not np.isfinite(value):
+            unit = "" if key == "trials" else " [s]"
+            raise reader.error(
+                ("run",), key, f"must be a finite positive number{unit}, got {value!r}", value
+            )
     if seed < 0:
         raise reader.error(("run",), "seed", f"must be an integer >= 0, got {seed}", seed)
     if n_trials > _MAX_TRIALS:
@@ -336,10 +342,22 @@ def load_experiment(path: str | Path) -> Experiment:
                 robot.nv,
             ),
         )
+        try:
+            check_initial_state(initial_state, robot.nv)
+        except ConfigError as exc:
+            key = exc.name if exc.name in ("q0", "dq0") else "q0"
+            raise reader.error(("run", "initial_state"), key, str(exc), exc.value) from exc
     cases = _build_cases(
         reader, doc.get("case", []), robot, trajectory, duration, name, n_trials=n_trials
     )
     disturbance = build_disturbance(reader, dict(doc.get("disturbance", {})), robot, seed)
+    if disturbance is not None:
+        try:
+            check_resolved(disturbance, dt)
+        except ConfigError as exc:
+            raise reader.error(
+                ("disturbance", "random"), "bandwidth", str(exc), exc.value
+            ) from exc
     noise = None
     if "noise" in doc:
         table = dict(doc["noise"])

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ..._validation import FloatArray
+from ..._validation import FloatArray, as_float_array, as_gain_matrix
 from ...errors import ConfigError
 from ...sim import TrialResult
 
@@ -76,21 +77,86 @@ class LearningLaw(Protocol):
         ...
 
 
+def check_law(law: object, name: str = "law") -> None:
+    """Raise ConfigError unless ``law`` is a :class:`LearningLaw` (None, a name, ... are not)."""
+    if isinstance(law, LearningLaw):
+        return
+    from .registry import LAWS  # the registry imports the laws
+
+    raise ConfigError(
+        f"{name} must be a learning law, e.g. SwitchedPDLaw(kp0=210.0, kd0=210.0) or "
+        f"make_law('switched', kp0=210.0, kd0=210.0) (laws: {list(LAWS)}), got {law!r:.80} "
+        f"({type(law).__name__})",
+        name=name,
+        value=law,
+    )
+
+
+# -- gains --------------------------------------------------------------------------------
+
+#: Largest gain eigenvalue a law accepts [N m/rad, N m s/rad, or N/m, N s/m]. The stiffest
+#: joint drives (harmonic drives, direct-drive motors) are about 1e5-1e6 N m/rad: a control
+#: gain far above the joint's own stiffness is a typo (a missing decimal point or unit).
+MAX_GAIN = 1e7
+
+
+def check_gain(value: ArrayLike, name: str, *, semidefinite: bool = False) -> None:
+    """Check a gain when a law is built, before the robot (nv) is known.
+
+    A scalar, an (n,) diagonal or an (n, n) matrix: numbers, finite, symmetric, positive
+    definite (semi-definite with ``semidefinite``) and no larger than :data:`MAX_GAIN`.
+    The shape against the robot is checked by the law's ``check(n_trials, nv)``.
+
+    Raises:
+        ConfigError (NonFiniteError, ShapeError): naming the gain, the value and the fix.
+    """
+    if isinstance(value, (bool, np.bool_, str, bytes)) or (
+        isinstance(value, np.ndarray) and value.dtype.kind not in "iuf"
+    ):
+        raise ConfigError(
+            f"{name} must be a number, a vector or a matrix of numbers [N m/rad or N m s/rad], "
+            f"got {value!r} ({type(value).__name__})",
+            name=name,
+            value=value,
+        )
+    array = as_float_array(value, name)
+    n = 1 if array.ndim == 0 else int(array.shape[0])
+    matrix = as_gain_matrix(array, max(n, 1), name, semidefinite=semidefinite)
+    largest = float(np.linalg.eigvalsh(matrix).max())
+    if largest > MAX_GAIN:
+        raise ConfigError(
+            f"{name} has a gain of {largest:g}, above the {MAX_GAIN:g} [N m/rad or N m s/rad] "
+            "pd-ilc accepts (the stiffest joint drives are about 1e6 N m/rad); check its unit "
+            "and decimal point, e.g. 210.0 for the paper's arm",
+            name=name,
+            value=value,
+        )
+
+
 # -- schedules ----------------------------------------------------------------------------
 
 
 def check_schedule_type(schedule: object) -> Schedule | tuple[float, ...]:
-    """A schedule as a law stores it: the callable itself, or a sequence as floats.
+    """A schedule as a law stores it: a named one's function, the callable, or floats.
+
+    Accepts what experiment files accept (see
+    :func:`~pd_ilc.ilc.laws.registry.resolve_schedule`): a name (``"paper"``,
+    ``"doubling"``), one number per trial (a sequence or a 1-D array), or a function of
+    the trial index.
 
     Raises:
-        ConfigError: neither a callable of the trial index nor a sequence.
+        ConfigError: an unknown name (listing the names), a sequence of non-numbers, or
+            another kind of value.
     """
-    if isinstance(schedule, Sequence) and not isinstance(schedule, str):
-        return tuple(float(b) for b in schedule)
-    if callable(schedule):
-        return schedule
+    from .registry import SCHEDULES, resolve_schedule  # the registry imports the laws
+
+    if isinstance(schedule, np.ndarray) and schedule.ndim == 1:
+        schedule = schedule.tolist()
+    if isinstance(schedule, (str, Sequence)) or callable(schedule):
+        return resolve_schedule(schedule)  # type: ignore[arg-type]
     raise ConfigError(
-        f"schedule must be a callable of the trial index or a sequence, got {schedule!r}",
+        f"schedule must be a callable of the trial index or a sequence, got {schedule!r}; "
+        f"or a name of {list(SCHEDULES)}",
         name="schedule",
         value=schedule,
     )

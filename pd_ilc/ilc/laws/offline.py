@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike
 
 from ..._validation import FloatArray, as_gain_matrix
 from ...sim import TrialResult
-from .base import TrialGains, measured_errors, previous_feedforward
+from .base import TrialGains, check_gain, measured_errors, previous_feedforward
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,11 @@ class _OfflineILCLaw:
     name: str = "offline-ilc"
 
     _kind = "offline"
+
+    def __post_init__(self) -> None:
+        check_gain(self.learning_gain, "learning_gain")
+        check_gain(self.kp, "kp", semidefinite=True)
+        check_gain(self.kd, "kd", semidefinite=True)
 
     def check(self, n_trials: int, nv: int) -> None:
         """Validate L (positive definite) and Kp, Kd (positive semi-definite)."""

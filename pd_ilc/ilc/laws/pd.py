@@ -21,6 +21,7 @@ from ...sim import TrialResult
 from .base import (
     Schedule,
     TrialGains,
+    check_gain,
     check_positive_beta,
     check_schedule_type,
     describe_schedule,
@@ -49,6 +50,8 @@ class SwitchedPDLaw:
     name: str = "switched"
 
     def __post_init__(self) -> None:
+        check_gain(self.kp0, "kp0")
+        check_gain(self.kd0, "kd0")
         object.__setattr__(self, "schedule", check_schedule_type(self.schedule))
 
     def betas(self, n_trials: int) -> list[float]:
@@ -124,6 +127,10 @@ class _ConstantGainLaw:
     kd: ArrayLike
     name: str = "fixed"
     _law: ClassVar[str] = ""
+
+    def __post_init__(self) -> None:
+        check_gain(self.kp, "kp")
+        check_gain(self.kd, "kd")
 
     def check(self, n_trials: int, nv: int) -> None:
         """Validate the gains (symmetric positive definite)."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from numbers import Integral, Real
 from typing import Any
 
 import numpy as np
@@ -15,6 +16,7 @@ from ...sim import TrialResult
 from .base import (
     Schedule,
     TrialGains,
+    check_gain,
     check_positive_beta,
     check_schedule_type,
     describe_schedule,
@@ -56,13 +58,20 @@ class QFilteredPDLaw:
     name: str = "q-filtered"
 
     def __post_init__(self) -> None:
-        if not np.isfinite(self.cutoff) or self.cutoff <= 0:
+        check_gain(self.kp, "kp")
+        check_gain(self.kd, "kd")
+        number = isinstance(self.cutoff, Real) and not isinstance(self.cutoff, bool)
+        if not number or not np.isfinite(self.cutoff) or self.cutoff <= 0:
             raise ConfigError(
                 f"cutoff must be a positive frequency [Hz], got {self.cutoff!r}",
                 name="cutoff",
                 value=self.cutoff,
             )
-        if int(self.order) != self.order or not 1 <= self.order <= 10:
+        whole = not isinstance(self.order, bool) and (
+            isinstance(self.order, Integral)
+            or (isinstance(self.order, Real) and float(self.order).is_integer())
+        )
+        if not whole or not 1 <= self.order <= 10:
             raise ConfigError(
                 f"order must be an integer in [1, 10], got {self.order!r}",
                 name="order",

@@ -83,11 +83,10 @@ def test_beta_at_most_one_after_the_first_trial_is_refused():
 
 
 def test_non_positive_definite_base_gains_are_refused():
-    law = pd_ilc.SwitchedPDLaw(kp0=[[1.0, 0.0], [0.0, -2.0]], kd0=1.0)
     with pytest.raises(
         ConfigError, match=r"kp0 must be positive definite, but its smallest eigenvalue is -2"
     ):
-        law.check(2, 2)
+        pd_ilc.SwitchedPDLaw(kp0=[[1.0, 0.0], [0.0, -2.0]], kd0=1.0).check(2, 2)
     with pytest.raises(
         ConfigError, match=r"kd must be positive definite, but its smallest eigenvalue is 0"
     ):
