@@ -45,47 +45,97 @@ def csv_names(text: str) -> list[str]:
 
 
 # -- progress and tables ----------------------------------------------------------------------
+#: The width the terminal tables keep to [characters].
+TABLE_WIDTH = 100
+
+
+def trial_line(label: str, j: int, n: int, record: Any, extra: str = "") -> str:
+    """One progress line: trial j of 0 .. n-1, beta, max |e| and the worst joint.
+
+    Trials count from 0, as in the paper, the tables, the JSON files and the figures.
+    """
+    err = record.metrics.max_abs_error
+    worst = int(err.argmax())
+    return (
+        f"[{label}] trial {j} of 0-{n - 1} (beta {record.beta:g}) "
+        f"max|e| = {err[worst]:.3g} rad (joint {worst}){extra}"
+    )
+
+
 class Progress:
-    """Per-trial progress lines on stderr, with elapsed time and an ETA."""
+    """Per-trial progress lines on stderr, with elapsed time and an ETA.
+
+    The ETA counts only the trials run by this process: after ``--resume`` the trials read
+    from disk are not in the rate.
+    """
 
     def __init__(self, label: str, total_runs: int = 1) -> None:
         self.label = label
         self.start = time.perf_counter()
         self.total_runs = total_runs
+        self._first: int | None = None
 
     def __call__(self, j: int, n: int, record: Any) -> None:
+        if self._first is None:
+            self._first = j
         elapsed = time.perf_counter() - self.start
-        eta = elapsed / (j + 1) * (n - j - 1)
-        err = ", ".join(f"{x:.3g}" for x in record.metrics.max_abs_error)
-        print(
-            f"[{self.label}] trial {j + 1}/{n} (beta {record.beta:g}) max|e| = [{err}] rad "
-            f"  {elapsed:5.1f} s elapsed, ~{eta:4.1f} s left",
-            file=sys.stderr,
-            flush=True,
+        eta = elapsed / (j - self._first + 1) * (n - j - 1)
+        extra = f"   {elapsed:5.1f} s elapsed, ~{eta:4.1f} s left"
+        print(trial_line(self.label, j, n, record, extra), file=sys.stderr, flush=True)
+
+
+def _per_joint_table(hist: Any) -> list[str]:
+    names = hist.joint_names
+    head = " | ".join(
+        [f"max|e| {n} [rad]" for n in names] + [f"max|e'| {n} [rad/s]" for n in names]
+    )
+    lines = [f"{'trial':>5} | {'beta':>5} | {head}"]
+    for tr in hist.trials:
+        m = tr.metrics
+        cells = [
+            f"{x:>{len(f'max|e| {n} [rad]')}.3e}"
+            for x, n in zip(m.max_abs_error, names, strict=True)
+        ]
+        cells += [
+            f"{x:>{len(f'max|e| {n} [rad/s]') + 1}.3e}"
+            for x, n in zip(m.max_abs_velocity_error, names, strict=True)
+        ]
+        lines.append(f"{tr.index:>5} | {tr.beta:>5g} | " + " | ".join(cells))
+    return lines
+
+
+def _worst_joint_table(hist: Any) -> list[str]:
+    names = hist.joint_names
+    width = min(max(len("worst joint"), *(len(n) for n in names)), 24)
+    velocity = "max|e'| [rad/s]"
+    lines = [
+        f"{'trial':>5} | {'beta':>5} | {'max|e| [rad]':>12} | {'worst joint':<{width}} | "
+        f"{velocity:>15} | {'worst joint':<{width}}"
+    ]
+    for tr in hist.trials:
+        m = tr.metrics
+        i, k = int(m.max_abs_error.argmax()), int(m.max_abs_velocity_error.argmax())
+        lines.append(
+            f"{tr.index:>5} | {tr.beta:>5g} | {m.max_abs_error[i]:>12.3e} | "
+            f"{names[i][:width]:<{width}} | {m.max_abs_velocity_error[k]:>15.3e} | "
+            f"{names[k][:width]:<{width}}"
         )
+    return lines
 
 
 def trial_table(histories: Sequence[Any]) -> str:
-    """Per case, one line per trial: beta and max |e|, max |e'| per joint."""
+    """Per case, one line per trial: beta and max |e|, max |e'|.
+
+    Per joint where that fits in :data:`TABLE_WIDTH` columns (the paper's arm); otherwise
+    the largest over the joints and the worst joint's name (the per-joint values are in
+    the written files: ``summary.json`` and the histories).
+    """
     lines = []
     for hist in histories:
-        names = hist.joint_names
-        head = " | ".join(
-            [f"max|e| {n} [rad]" for n in names] + [f"max|e'| {n} [rad/s]" for n in names]
-        )
-        lines.append(f"\n{hist.name}")
-        lines.append(f"{'trial':>5} | {'beta':>5} | {head}")
-        for tr in hist.trials:
-            m = tr.metrics
-            cells = [
-                f"{x:>{len(f'max|e| {n} [rad]')}.3e}"
-                for x, n in zip(m.max_abs_error, names, strict=True)
-            ]
-            cells += [
-                f"{x:>{len(f'max|e| {n} [rad/s]') + 1}.3e}"
-                for x, n in zip(m.max_abs_velocity_error, names, strict=True)
-            ]
-            lines.append(f"{tr.index:>5} | {tr.beta:>5g} | " + " | ".join(cells))
+        table = _per_joint_table(hist)
+        if max(len(line) for line in table) > TABLE_WIDTH:
+            table = _worst_joint_table(hist)
+        lines += [f"\n{hist.name}", *table]
     return "\n".join(lines)
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from .._version import __version__
-from ._format import csv_names, positive_float, positive_int, table1_text
+from ._format import csv_names, positive_float, positive_int, table1_text, trial_line
 
 
 def add(sub: Any) -> None:
@@ -65,12 +65,9 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
 
     def progress(scenario: str, law: str, j: int, n: int, record: Any) -> None:
+        elapsed = f"  ({time.perf_counter() - start:5.1f} s elapsed)"
         print(
-            f"[{scenario} / {law}] trial {j + 1}/{n} max|e| = "
-            f"{record.metrics.max_abs_error.max():.3g} rad  "
-            f"({time.perf_counter() - start:5.1f} s elapsed)",
-            file=sys.stderr,
-            flush=True,
+            trial_line(f"{scenario} / {law}", j, n, record, elapsed), file=sys.stderr, flush=True
         )
 
     result = compare(

@@ -17,7 +17,7 @@ def test_paper_writes_table_figures_histories_and_summary(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "Table 1 (trial j = 1, max over joints):" in captured.out
     assert "traditional (fixed)" in captured.out and "ILC, gain switching" in captured.out
-    assert "[switched] trial 2/2" in captured.err  # progress goes to stderr
+    assert "[switched] trial 1 of 0-1" in captured.err  # progress goes to stderr, 0-based
     summary = json.loads((out / "summary.json").read_text())
     assert [t["trial"] for t in summary["cases"]["fixed"]["trials"]] == [0, 1]
     for name in (

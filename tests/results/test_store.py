@@ -142,8 +142,8 @@ def test_sigkill_mid_trial_then_resume_equals_uninterrupted(tmp_path):
     )
     assert resumed.returncode == 0, resumed.stderr
     # Only the trials after the kill ran again.
-    assert f"trial {killed_at}/{N_KILL}" not in resumed.stderr
-    assert f"trial {killed_at + 1}/{N_KILL}" in resumed.stderr
+    assert f"trial {killed_at - 1} of 0-{N_KILL - 1} " not in resumed.stderr
+    assert f"trial {killed_at} of 0-{N_KILL - 1} " in resumed.stderr
 
     uninterrupted = run_experiment(load_experiment(exp_path)).histories["switched"]
     histories = load_results(out)
