@@ -678,3 +678,346 @@ def test_no_eval_exec_or_pickle_in_the_package():
                 )
                 value = flags["allow_pickle"]
                 assert isinstance(value, ast.Constant) and value.value is False, path
+
+
+# -- physically invalid robots (issue 16, class 1): refused at load, naming link or joint --
+LINK1_MASS = '<mass value="10.0"/>'
+LINK1_INERTIA = 'ixx="0.01" ixy="0" ixz="0" iyy="0.83" iyz="0" izz="0.83"'
+JOINT1_AXIS = '<axis xyz="0 -1 0"/>'
+JOINT2_ORIGIN = '<origin xyz="1.0 0 0" rpy="0 0 0"/>'
+JOINT1_LIMIT = 'lower="-6.2832" upper="6.2832"'
+
+
+def _mutant(tmp_path: Path, old: str, new: str) -> Path:
+    assert old in PAPER_URDF
+    return urdf(tmp_path, PAPER_URDF.replace(old, new, 1))
+
+
+def test_urdf_negative_mass(tmp_path):
+    path = _mutant(tmp_path, LINK1_MASS, '<mass value="-10.0"/>')
+    with pytest.raises(
+        RobotModelError,
+        match=r"link 'link1' \(line 32\) has mass -10 kg; a mass must be a finite number >= 0 "
+        r"\[kg\] \(0 for a massless link\); correct the link's <inertial>",
+    ):
+        load_robot(path)
+
+
+def test_urdf_inertia_not_psd(tmp_path):
+    path = _mutant(tmp_path, LINK1_INERTIA, LINK1_INERTIA.replace('iyy="0.83"', 'iyy="-0.83"'))
+    with pytest.raises(
+        RobotModelError,
+        match=r"link 'link1' \(line 32\) has an inertia that is not positive semi-definite: "
+        r"its principal moments are \[-0\.83, 0\.01, 0\.83\] kg m\^2 \(each must be >= 0\)",
+    ):
+        load_robot(path)
+
+
+def test_urdf_inertia_triangle(tmp_path):
+    path = _mutant(tmp_path, LINK1_INERTIA, LINK1_INERTIA.replace('izz="0.83"', 'izz="2.0"'))
+    with pytest.raises(
+        RobotModelError,
+        match=r"link 'link1' \(line 32\) has principal moments of inertia \[0\.01, 0\.83, 2\] "
+        r"kg m\^2 that break the triangle inequality I1 \+ I2 >= I3 \(0\.84 < 2\)",
+    ):
+        load_robot(path)
+
+
+def test_urdf_unreadable_mass(tmp_path, capfd):
+    for bad in ("ten", "nan", "1_0"):
+        path = _mutant(tmp_path, LINK1_MASS, f'<mass value="{bad}"/>')
+        with pytest.raises(
+            RobotModelError,
+            match=rf"link 'link1' \(line 32\) has <mass value> = '{bad}', which is not 1 finite "
+            r"decimal number\(s\) \(urdfdom would not read it\)",
+        ):
+            load_robot(path)
+    path = _mutant(tmp_path, LINK1_MASS, "<mass/>")
+    with pytest.raises(RobotModelError, match=r"an <inertial> without <mass value=\.\.\.>"):
+        load_robot(path)
+    # Pinocchio never saw these files: no C++ line reached the terminal ahead of ours.
+    assert "urdfdom" not in capfd.readouterr().err
+
+
+def test_urdf_mass_pinocchio_read_differently(tmp_path):
+    from pd_ilc.model.urdf_checks import UrdfFacts, compare_masses
+
+    model = load_robot("paper").model
+    facts = UrdfFacts(masses={"link1": 12.0, "link2": 5.0, "base_link": 0.0, "tool": 0.0})
+    with pytest.raises(
+        RobotModelError,
+        match=r"Pinocchio read 10 kg for the links \['link1'\] moved by joint 'joint1' of "
+        r"paper, but their <mass> values add up to 12 kg: urdfdom could not read a value; "
+        r"urdfdom said: Error: x",
+    ):
+        compare_masses(model, facts, "paper", "Error: x")
+
+
+def test_urdf_c_stderr_kept_inside_our_message(tmp_path, capfd):
+    from pd_ilc.model.robot import _build_quietly
+
+    path = urdf(tmp_path, '<robot name="x"><link name="a"/><joint name="j" type="fixed"/></robot>')
+    with pytest.raises(
+        RobotModelError, match=r"Pinocchio cannot build a model from .*; urdfdom said: Error:"
+    ):
+        _build_quietly(path, str(path))
+    assert "Error" not in capfd.readouterr().err
+
+
+def test_urdf_zero_axis(tmp_path):
+    path = _mutant(tmp_path, JOINT1_AXIS, '<axis xyz="0 0 0"/>')
+    with pytest.raises(
+        RobotModelError,
+        match=r"joint 'joint1' \(line 24\) has the zero axis '0 0 0': a revolute joint needs a "
+        r"direction to move along; give the joint axis as a non-zero direction",
+    ):
+        load_robot(path)
+
+
+def test_urdf_origin_not_finite(tmp_path):
+    for bad, attr in (('xyz="nan 0 0" rpy="0 0 0"', "xyz"), ('xyz="1 0 0" rpy="0 inf 0"', "rpy")):
+        path = _mutant(tmp_path, JOINT2_ORIGIN, f"<origin {bad}/>")
+        with pytest.raises(
+            RobotModelError,
+            match=rf"joint 'joint2' \(line 50\) has <origin {attr}> = '.*', which is not 3 "
+            r"finite decimal number\(s\).*give the joint's placement \[m, rad\]",
+        ):
+            load_robot(path)
+
+
+def test_urdf_mimic(tmp_path):
+    mimic = '<mimic joint="joint1" multiplier="1" offset="0"/></joint>\n\n  <link name="link2">'
+    path = _mutant(tmp_path, '</joint>\n\n  <link name="link2">', mimic)
+    with pytest.raises(
+        RobotModelError,
+        match=r"joint 'joint2' of .* mimics joint 'joint1' \(<mimic>\), which pd-ilc does not "
+        r"model: it would drive the two independently; lock it",
+    ):
+        load_robot(path)
+    # Locked, a mimic joint is a fixed part of the arm: pd-ilc models that.
+    assert load_robot(path, locked={"joint2": 0.0}).nv == 1
+
+
+def test_urdf_limits_reversed(tmp_path):
+    path = _mutant(tmp_path, JOINT1_LIMIT, 'lower="1.0" upper="-1.0"')
+    with pytest.raises(
+        RobotModelError,
+        match=r"joint 'joint1' \(line 24\) has lower limit 1 > upper limit -1 \[rad or m\]: "
+        r"no position is allowed; swap them",
+    ):
+        load_robot(path)  # at load, not blamed on the trajectory
+
+
+def test_urdf_massless_leaf(tmp_path):
+    # The paper's arm already ends in a massless leaf link (tool) on a fixed joint; add one
+    # with an explicit zero <inertial> too: both are legitimate and the arm still runs.
+    leaf = (
+        '<joint name="cam_joint" type="fixed"><parent link="link1"/><child link="cam"/></joint>'
+        '<link name="cam"><inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" '
+        'iyz="0" izz="0"/></inertial></link></robot>'
+    )
+    robot = load_robot(_mutant(tmp_path, "</robot>", leaf))
+    result = trial(robot)
+    assert np.isfinite(result.q).all()
+    np.testing.assert_allclose(result.q, trial(load_robot("paper")).q, atol=1e-9)
+
+
+def test_robot_massless_joint(tmp_path):
+    leaf = (
+        '<joint name="spin" type="revolute"><parent link="link2"/><child link="tip"/>'
+        '<axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+        '<link name="tip"/></robot>'
+    )
+    with pytest.raises(
+        RobotModelError,
+        match=r"joint 'spin' of .* moves no mass: .*the mass matrix is singular.*a massless "
+        r"leaf link belongs on a fixed joint",
+    ):
+        load_robot(_mutant(tmp_path, "</robot>", leaf))
+
+
+def test_robot_model_invalid():
+    import pinocchio as pin
+
+    model = load_robot("paper").model.copy()
+    inertia = model.inertias[2]
+    model.inertias[2] = pin.Inertia(-1.0, inertia.lever, inertia.inertia)
+    with pytest.raises(
+        RobotModelError,
+        match=r"the body of joint 'joint2' \(links \['link2', 'tool'\]\) of edited has mass -1 "
+        r"kg; a mass must be a finite number >= 0",
+    ):
+        pd_ilc.RobotModel(model=model, name="edited", source="edited")
+
+
+# -- the Python API (issue 16, class 6): PdIlcErrors, never raw built-in errors ------------
+def test_api_plain_function_disturbance(robot):
+    with pytest.raises(
+        ConfigError,
+        match=r"disturbance must be a Disturbance .*\(function\); wrap the function: "
+        r"disturbance=CallableDisturbance\(f, nv=2\)",
+    ):
+        trial(robot, disturbance=lambda t: np.zeros((t.size, 2)))
+    with pytest.raises(ConfigError, match=r"got 3 \(int\); give a PaperDisturbance"):
+        trial(robot, disturbance=3)
+
+
+def test_api_schedule_name():
+    from pd_ilc.ilc.laws.registry import SCHEDULES
+
+    for name, schedule in SCHEDULES.items():
+        assert SwitchedPDLaw(210.0, 210.0, schedule=name).schedule is schedule
+    with pytest.raises(ConfigError, match=r"unknown schedule 'papr'; choose from \['paper'"):
+        SwitchedPDLaw(210.0, 210.0, schedule="papr")
+
+
+def test_api_load_robot_types():
+    with pytest.raises(
+        RobotModelError, match=r"load_robot needs a robot: a URDF path, .*got None \(NoneType\)"
+    ):
+        load_robot(None)  # type: ignore[arg-type]
+    with pytest.raises(
+        RobotModelError,
+        match=r"locked must map joint names to the values they are locked at, e\.g\. "
+        r"locked=\{'joint2': 0\.0\}, got \['joint2'\] \(list\)",
+    ):
+        load_robot("paper", locked=["joint2"])  # type: ignore[arg-type]
+    with pytest.raises(RobotModelError, match=r"joints must be a list of joint names"):
+        load_robot("paper", joints="joint1")
+
+
+def test_api_initial_state_shape(robot):
+    with pytest.raises(
+        ShapeError, match=r"initial_state must be a pair \(q0, dq0\) of 2 joint coordinates"
+    ):
+        trial(robot, initial_state=np.zeros(4))
+    with pytest.raises(ShapeError, match=r"initial_state must be a pair"):
+        pd_ilc.run_ilc(
+            robot,
+            paper_trajectory(),
+            SwitchedPDLaw(210.0, 210.0),
+            n_trials=1,
+            duration=0.02,
+            initial_state=([0.0, 1.0],),
+        )
+
+
+def test_api_integrator_name(robot):
+    from pd_ilc.sim.integrators import as_integrator
+
+    assert as_integrator("rodas3") == Rodas3() and as_integrator("dopri5") == Dopri5()
+    by_name = trial(robot, t=time_grid(0.02, 1e-3), integrator="rodas3")
+    by_object = trial(robot, t=time_grid(0.02, 1e-3), integrator=Rodas3())
+    np.testing.assert_array_equal(by_name.q, by_object.q)
+    with pytest.raises(
+        ConfigError,
+        match=r"integrator must be Rodas3\(\.\.\.\), Dopri5\(\.\.\.\) or one of their names "
+        r"\['rodas3', 'dopri5'\], got 'euler'",
+    ):
+        trial(robot, integrator="euler")
+
+
+def test_api_law_none(robot):
+    with pytest.raises(
+        ConfigError, match=r"law must be a learning law, e\.g\. SwitchedPDLaw\(kp0=210\.0"
+    ):
+        pd_ilc.run_ilc(robot, paper_trajectory(), None, n_trials=1, duration=0.02)  # type: ignore[arg-type]
+
+
+def test_api_bool_and_string_numbers(robot):
+    law = SwitchedPDLaw(210.0, 210.0)
+    with pytest.raises(ConfigError, match=r"n_trials must be a positive integer, got True"):
+        pd_ilc.run_ilc(robot, paper_trajectory(), law, n_trials=True, duration=0.02)
+    with pytest.raises(ConfigError, match=r"duration must be a number, got '1' \(str\)"):
+        pd_ilc.run_ilc(robot, paper_trajectory(), law, n_trials=1, duration="1")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match=r"rtol must be a number, got '1e-6' \(str\)"):
+        Rodas3(rtol="1e-6")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match=r"kp0 must be a number, a vector or a matrix"):
+        SwitchedPDLaw(True, 210.0)
+    with pytest.raises(ConfigError, match=r"disturbance amplitude must be finite, got True"):
+        PaperDisturbance(amplitude=True)
+
+
+def test_api_gains_at_construction():
+    from pd_ilc.ilc.laws import FeedbackOnlyLaw, PTypeILCLaw, QFilteredPDLaw
+
+    with pytest.raises(ConfigError, match=r"kp0 must be positive definite.*-1"):
+        SwitchedPDLaw(-1.0, 210.0)  # no check(), no run_ilc: refused when built
+    with pytest.raises(NonFiniteError, match=r"kd holds a non-finite value nan"):
+        FixedPDLaw(210.0, np.nan)
+    with pytest.raises(ConfigError, match=r"kp must be symmetric"):
+        FeedbackOnlyLaw([[1.0, 2.0], [0.0, 1.0]], 1.0)
+    with pytest.raises(ConfigError, match=r"learning_gain must be positive definite"):
+        PTypeILCLaw(learning_gain=0.0)
+    with pytest.raises(ConfigError, match=r"cutoff must be a positive frequency \[Hz\], got '5'"):
+        QFilteredPDLaw(210.0, 210.0, cutoff="5")  # type: ignore[arg-type]
+
+
+# -- validate at load, not in trial 0 (issue 16, class 4) -----------------------------------
+def test_load_random_above_nyquist(tmp_path, robot):
+    text = ROBOT_TOML + "[disturbance]\nrandom = { std = 0.5, bandwidth = 1000.0, seed = 2 }\n"
+    with pytest.raises(
+        ConfigError,
+        match=r"'disturbance\.random\.bandwidth': the random disturbance's bandwidth 1000 Hz "
+        r"is not below the grid's Nyquist frequency 500 Hz \(dt = 0\.001 s\).*lower the "
+        r"bandwidth below 500 Hz",
+    ):
+        experiment(tmp_path, text)()
+    noisy = RandomDisturbance(std=0.5, bandwidth=1e4, seed=0, nv=2)
+    with pytest.raises(ConfigError, match=r"bandwidth 10000 Hz is not below .* Nyquist"):
+        trial(robot, disturbance=noisy)  # before the integrator runs
+
+
+def test_load_absurd_gains(tmp_path):
+    with pytest.raises(
+        ConfigError,
+        match=r"line 4: 'case\.kp0': kp0 has a gain of 1e\+12, above the 1e\+07 \[N m/rad or "
+        r"N m s/rad\] pd-ilc accepts",
+    ):
+        experiment(tmp_path, ROBOT_TOML + "[[case]]\nkp0 = 1e12\nkd0 = 210.0\n")()
+    with pytest.raises(ConfigError, match=r"kd has a gain of 1e\+12, above the 1e\+07"):
+        FixedPDLaw(210.0, 1e12)
+
+
+def test_load_initial_state_range(tmp_path, robot):
+    with pytest.raises(
+        ConfigError,
+        match=r"line 4: 'run\.initial_state\.q0': q0 = \[1000000\.0, 0\.0\] is out of range: "
+        r"pd-ilc accepts \|q0\| <= 1000 \[rad or m\]",
+    ):
+        experiment(tmp_path, ROBOT_TOML + "[run]\ninitial_state = { q0 = [1e6, 0.0] }\n")()
+    with pytest.raises(
+        ConfigError, match=r"dq0 = \[0\.0, 100000\.0\] is out of range: .*<= 1000 \[rad/s"
+    ):
+        trial(robot, initial_state=([0.0, 0.0], [0.0, 1e5]))
+
+
+def test_load_rtol(tmp_path):
+    with pytest.raises(
+        ConfigError,
+        match=r"line 4: 'run\.rtol': rtol = 1e-30 is below 8\.9e-16 \(4 machine epsilons of "
+        r"float64\)",
+    ):
+        experiment(tmp_path, ROBOT_TOML + "[run]\nrtol = 1e-30\n")()
+    with pytest.raises(ConfigError, match=r"rtol = 1e-30 is below 8\.9e-16"):
+        Rodas3(rtol=1e-30)
+
+
+# -- messages (issue 16, class 7) -----------------------------------------------------------
+def test_file_bom(tmp_path):
+    path = tmp_path / "exp.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + ROBOT_TOML.encode())
+    with pytest.raises(
+        ConfigError,
+        match=r"exp\.toml starts with a UTF-8 byte-order mark \(BOM, bytes EF BB BF\), which "
+        r"TOML does not allow; save it as UTF-8 without BOM",
+    ):
+        load_experiment(path)
+
+
+def test_file_duration_inf(tmp_path):
+    with pytest.raises(
+        ConfigError,
+        match=r"line 4: 'run\.duration': must be a finite positive number \[s\], got inf",
+    ):
+        experiment(tmp_path, ROBOT_TOML + "[run]\nduration = inf\n")()

@@ -129,15 +129,15 @@ def check_initial_state(initial_state: object, nv: int) -> tuple[FloatArray, Flo
             value=initial_state,
         )
     out = []
-    for value, name, bound, unit in (
-        (initial_state[0], "q0", MAX_INITIAL_POSITION, "rad or m"),
-        (initial_state[1], "dq0", MAX_INITIAL_SPEED, "rad/s or m/s"),
+    for value, name, bound, unit, note in (
+        (initial_state[0], "q0", MAX_INITIAL_POSITION, "rad or m", "1e3 rad is 160 turns"),
+        (initial_state[1], "dq0", MAX_INITIAL_SPEED, "rad/s or m/s", "1e3 rad/s is 10^4 rpm"),
     ):
         array = check_finite(check_shape(as_float_array(value, name), (nv,), name), name)
         if np.abs(array).max() > bound:
             raise ConfigError(
                 f"{name} = {array.tolist()} is out of range: pd-ilc accepts |{name}| <= "
-                f"{bound:g} [{unit}] (1e3 rad is 160 turns); give it in {unit.split()[0]}, "
+                f"{bound:g} [{unit}] ({note}); give it in {unit.split()[0]}, "
                 "within the joints' range of motion",
                 name=name,
                 value=array,

@@ -152,6 +152,14 @@ def read_toml_document(path: str | Path, kind: str) -> tuple[Path, dict[str, Any
             name="path",
             value=str(file),
         ) from exc
+    if text.startswith("\ufeff"):
+        raise ConfigError(
+            f"{kind} file {file} starts with a UTF-8 byte-order mark (BOM, bytes EF BB BF), "
+            "which TOML does not allow; save it as UTF-8 without BOM (most editors: 'UTF-8' "
+            "rather than 'UTF-8 with BOM')",
+            name="path",
+            value=str(file),
+        )
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -153,7 +153,7 @@ def check_schedule_type(schedule: object) -> Schedule | tuple[float, ...]:
     if isinstance(schedule, np.ndarray) and schedule.ndim == 1:
         schedule = schedule.tolist()
     if isinstance(schedule, (str, Sequence)) or callable(schedule):
-        return resolve_schedule(schedule)  # type: ignore[arg-type]
+        return resolve_schedule(schedule)
     raise ConfigError(
         f"schedule must be a callable of the trial index or a sequence, got {schedule!r}; "
         f"or a name of {list(SCHEDULES)}",
