@@ -44,6 +44,16 @@ def csv_names(text: str) -> list[str]:
     return names
 
 
+def add_no_figures(parser: argparse.ArgumentParser) -> None:
+    """The ``--no-figures`` switch of the commands that write figures into ``--out``."""
+    parser.add_argument(
+        "--no-figures",
+        dest="figures",
+        action="store_false",
+        help="write the data only (no PNG figures: faster)",
+    )
+
+
 # -- progress and tables ----------------------------------------------------------------------
 #: The width the terminal tables keep to [characters].
 TABLE_WIDTH = 100

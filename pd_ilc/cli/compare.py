@@ -9,7 +9,14 @@ from pathlib import Path
 from typing import Any
 
 from .._version import __version__
-from ._format import csv_names, positive_float, positive_int, table1_text, trial_line
+from ._format import (
+    add_no_figures,
+    csv_names,
+    positive_float,
+    positive_int,
+    table1_text,
+    trial_line,
+)
 
 
 def add(sub: Any) -> None:
@@ -42,6 +49,7 @@ def add(sub: Any) -> None:
     p.add_argument("--duration", type=positive_float, help="trial length [s] (default the case's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random scenarios")
     p.add_argument("--out", type=Path, help="write tables (CSV, Markdown, JSON) and figures here")
+    add_no_figures(p)
     p.set_defaults(func=run)
 
 
@@ -92,7 +100,9 @@ def run(args: argparse.Namespace) -> int:
         from ..results import write_comparison
 
         figures = write_comparison(
-            result, args.out, figures=lambda d: save_comparison_figures(result, d)
+            result,
+            args.out,
+            figures=(lambda d: save_comparison_figures(result, d)) if args.figures else None,
         )
         print("\nwrote comparison.csv, comparison_summary.csv, comparison.md, comparison.json")
         print(f"and {len(figures)} figures in {args.out}")

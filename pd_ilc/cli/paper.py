@@ -9,6 +9,7 @@ from typing import Any
 from .._version import __version__
 from ._format import (
     Progress,
+    add_no_figures,
     positive_float,
     positive_int,
     print_written,
@@ -35,6 +36,7 @@ def add(sub: Any) -> None:
     p.add_argument(
         "--rtol", type=positive_float, default=1e-6, help="integrator relative tolerance"
     )
+    add_no_figures(p)
     p.set_defaults(func=run)
 
 
@@ -64,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
         from ..plots import save_paper_figures
         from ..results import write_paper
 
-        figures = write_paper(result, args.out, figures=lambda d: save_paper_figures(result, d))
+        draw = (lambda d: save_paper_figures(result, d)) if args.figures else None
+        figures = write_paper(result, args.out, figures=draw)
         print_written(args.out, "histories switched/fixed", figures)
     return 0

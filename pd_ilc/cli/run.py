@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from .._version import __version__
-from ._format import Progress, print_written, trial_table
+from ._format import Progress, add_no_figures, print_written, trial_table
 
 
 def add(sub: Any) -> None:
@@ -22,6 +22,7 @@ def add(sub: Any) -> None:
         help="continue the run in --out from its last complete trial (each trial is written "
         "as it completes; the resumed histories equal an uninterrupted run)",
     )
+    add_no_figures(p)
     p.set_defaults(func=run)
 
 
@@ -56,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     print(trial_table(list(result.histories.values())))
     from ..plots import save_experiment_figures
 
-    figures = finish_run(store, result, figures=lambda d: save_experiment_figures(result, d))
+    draw = (lambda d: save_experiment_figures(result, d)) if args.figures else None
+    figures = finish_run(store, result, figures=draw)
     print_written(args.out, f"histories {'/'.join(result.histories)}", figures)
     return 0

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ._format import positive_int
+from ._format import add_no_figures, positive_int
 
 
 def add(sub: Any) -> None:
@@ -37,6 +37,7 @@ def add(sub: Any) -> None:
         action="store_true",
         help="continue the sweep in --out: run only the points that are not on disk",
     )
+    add_no_figures(p)
     p.set_defaults(func=run)
 
 
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     x, y, by = sweep.figure_axes()
     figures = (
         []
-        if x is None
+        if x is None or not args.figures
         else add_files(args.out, lambda d: save_sweep_figures(table, d, x=x, y=y, by=by))
     )
     print(

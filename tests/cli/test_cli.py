@@ -50,3 +50,15 @@ def test_console_script_runs():
         check=True,
     )
     assert proc.stdout.startswith("pd-ilc ")
+
+
+def test_no_figures_writes_the_data_and_no_png(tmp_path, capsys):
+    from pd_ilc.results import load_results
+
+    out = tmp_path / "paper"
+    assert main(["paper", "--trials", "2", "--out", str(out), "--no-figures"]) == 0
+    assert "0 figures" in capsys.readouterr().out
+    assert not list(out.glob("*.png"))
+    histories = load_results(out)  # the manifest's checksums verify
+    assert sorted(histories) == ["fixed", "switched"]
+    assert histories["switched"].n_trials == 2
