@@ -8,7 +8,7 @@ meshcat's ``from_file`` loaders.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -117,6 +117,7 @@ def load_visual_robot(
     source: str | Path | RobotModel,
     *,
     joints: Sequence[str] | None = None,
+    locked: Mapping[str, float | Sequence[float]] | None = None,
     ee_frame: str = "",
 ) -> VisualRobot:
     """Load a robot's kinematics and visual geometry for the viewer.
@@ -127,14 +128,20 @@ def load_visual_robot(
             path (``package://`` meshes are looked up above it) or an example-robot-data
             name (``"ur5"``, ``"panda"``). A RobotModel built by hand from a Pinocchio model
             (no ``urdf_path``) is drawn from the URDF its ``source`` names.
-        joints: the controlled joints (the others are drawn locked at 0); default all.
+        joints: the controlled joints (the others are drawn locked); default all.
+        locked: joint coordinates [rad or m] the uncontrolled joints are drawn at (as
+            :func:`~pd_ilc.model.robot.load_robot` takes them); default 0.
         ee_frame: the frame whose path is drawn; default the last body frame.
 
     Raises:
         RobotFileNotFoundError: the source is neither a file nor a known robot name.
         RobotModelError: Pinocchio cannot read the file's geometry.
     """
-    robot = source if isinstance(source, RobotModel) else load_robot(source, joints=joints)
+    robot = (
+        source
+        if isinstance(source, RobotModel)
+        else load_robot(source, joints=joints, locked=locked)
+    )
     urdf, dirs = robot.urdf_path, robot.package_dirs
     if urdf is None:
         try:
@@ -161,11 +168,19 @@ def load_visual_robot(
 def robot_for_history(history: History, *, ee_frame: str = "") -> VisualRobot:
     """The robot a history was recorded on, from its metadata, ready to draw.
 
+    Locked joints are drawn at the values ``metadata["robot"]["locked"]`` records
+    (``{name: value}``), else at 0.
+
     Raises:
         ConfigError: the history does not record its robot.
     """
+    recorded = history.metadata.get("robot", {})
+    locked = recorded.get("locked") if isinstance(recorded, dict) else None
     return load_visual_robot(
-        history_robot_source(history), joints=list(history.joint_names), ee_frame=ee_frame
+        history_robot_source(history),
+        joints=list(history.joint_names),
+        locked=dict(locked) if isinstance(locked, dict) else None,
+        ee_frame=ee_frame,
     )
 
 
@@ -205,3 +220,50 @@ def meshcat_geometry(gobj: pin.GeometryObject) -> tuple[Any, FloatArray] | None:
         loader = getattr(mg, _MESH_LOADERS[path.suffix.lower()])
         return loader.from_file(str(path)), scale
     return None
+
+
+def compact_geometry(gobj: pin.GeometryObject) -> tuple[Any, FloatArray] | None:
+    """Like :func:`meshcat_geometry`, but a mesh as binary triangles (float32, uint32).
+
+    The triangles are the ones Pinocchio (coal) already loaded, in the mesh file's frame,
+    so the page carries about a quarter of the Collada text's bytes; shapes and meshes
+    coal did not load fall back to :func:`meshcat_geometry`.
+    """
+    mg = import_meshcat().geometry
+
+    geom = gobj.geometry
+    if hasattr(geom, "tri_indices") and getattr(geom, "num_tris", 0) > 0:
+        vertices = np.asarray(geom.vertices(), dtype=np.float64)
+        faces = np.array(
+            [[tri[0], tri[1], tri[2]] for tri in map(geom.tri_indices, range(geom.num_tris))],
+            dtype=np.uint32,
+        )
+        scale = np.diag([*np.asarray(gobj.meshScale, dtype=float), 1.0])
+        return mg.TriangularMeshGeometry(vertices, faces), scale
+    return meshcat_geometry(gobj)
+
+
+def geometry_corners(gobj: pin.GeometryObject) -> FloatArray:
+    """(8, 3) corners [m] of a box around the geometry, in its frame (mesh scale applied).
+
+    A geometry whose size is unknown gives its origin only, (1, 3).
+    """
+    geom = gobj.geometry
+    kind = type(geom).__name__
+    if hasattr(geom, "vertices") and getattr(geom, "num_vertices", 0) > 0:
+        vertices = np.asarray(geom.vertices()) * np.asarray(gobj.meshScale, dtype=float)
+        lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    elif kind in ("Box", "Sphere", "Cylinder", "Capsule"):
+        if kind == "Box":
+            hi = np.asarray(geom.halfSide, dtype=float)
+        elif kind == "Sphere":
+            hi = np.full(3, float(geom.radius))
+        else:
+            r, h = float(geom.radius), float(geom.halfLength)
+            hi = np.array([r, r, h + (r if kind == "Capsule" else 0.0)])
+        lo = -hi
+    else:
+        return np.zeros((1, 3))
+    return np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )

@@ -63,13 +63,12 @@ def _material(rgba: Sequence[float], opacity: float | None = None) -> Any:
     )
 
 
-def _camera_position(points: FloatArray) -> FloatArray:
-    """A camera position [m] that sees the end-effector points, looking at the origin.
+def view_direction(points: FloatArray) -> FloatArray:
+    """Unit direction [world] from which to look at a motion of the end-effector points.
 
     A motion in a vertical plane (the paper's arm) is seen along the plane's normal,
     slightly from above; any other motion obliquely from the front, right and above.
     """
-    radius = max(float(np.max(np.linalg.norm(points, axis=1))) if len(points) else 1.0, 0.3)
     direction = np.array([1.0, -1.2, 0.8])
     spread = points - points.mean(axis=0)
     _, s, vt = np.linalg.svd(spread, full_matrices=False)
@@ -77,7 +76,31 @@ def _camera_position(points: FloatArray) -> FloatArray:
     if planar and abs(vt[-1][2]) < 0.3:
         normal = vt[-1] * (-1.0 if vt[-1][1] > 0 else 1.0)
         direction = normal + np.array([0.15, 0.0, 0.25])
-    return 2.0 * radius * direction / np.linalg.norm(direction)
+    return np.asarray(direction / np.linalg.norm(direction), dtype=np.float64)
+
+
+def _camera_position(points: FloatArray) -> FloatArray:
+    """A camera position [m] that sees the end-effector points, looking at the origin.
+
+    From :func:`view_direction`, at twice the points' largest distance to the origin.
+    """
+    radius = max(float(np.max(np.linalg.norm(points, axis=1))) if len(points) else 1.0, 0.3)
+    return 2.0 * radius * view_direction(points)
+
+
+def check_robot(robot: VisualRobot, history: History) -> None:
+    """Refuse a robot the history was not recorded on.
+
+    Raises:
+        ConfigError: the robot's joints differ from the history's.
+    """
+    if robot.robot.nv != history.nv or robot.joint_names != tuple(history.joint_names):
+        raise ConfigError(
+            f"robot {robot.source} has joints {list(robot.joint_names)}, but the history was "
+            f"recorded with {list(history.joint_names)}; pass the robot the history ran on",
+            name="robot",
+            value=robot.source,
+        )
 
 
 def show_history(
@@ -110,13 +133,7 @@ def show_history(
     opts = options if options is not None else PlaybackOptions()
     if robot is None:
         robot = robot_for_history(history)
-    if robot.model.nv != history.nv or robot.joint_names != tuple(history.joint_names):
-        raise ConfigError(
-            f"robot {robot.source} has joints {list(robot.joint_names)}, but the history was "
-            f"recorded with {list(history.joint_names)}; pass the robot the history ran on",
-            name="robot",
-            value=robot.source,
-        )
+    check_robot(robot, history)
     playback = sample_playback(history, opts)
     scene = vis[root]
     scene.delete()
