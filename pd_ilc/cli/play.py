@@ -1,4 +1,8 @@
-"""``pd-ilc play`` and ``pd-ilc export-html``: a history in 3-D (meshcat), live or as HTML."""
+"""``pd-ilc play`` and ``pd-ilc export-html``: a history in 3-D (meshcat), live or as HTML.
+
+Both give the learning page (:mod:`pd_ilc.viewer.page`: the scene beside the errors, with
+its trial picker and play/pause/speed); ``play`` also serves the live meshcat scene.
+"""
 
 from __future__ import annotations
 
@@ -17,7 +21,10 @@ def _add_playback_options(p: Any) -> None:
         "--case", default="switched", help="which history in DIR (default switched: DIR/switched)"
     )
     p.add_argument(
-        "--trial", type=nonnegative_int, default=None, help="play only this trial (default all)"
+        "--trial",
+        type=nonnegative_int,
+        default=None,
+        help="the trial shown first (default: each trial in turn, from 0)",
     )
     p.add_argument(
         "--speed", type=positive_float, default=1.0, help="playback speed (default 1: real time)"
@@ -44,14 +51,28 @@ def add_play(sub: Any) -> None:
     p = sub.add_parser("play", help="serve a history live in meshcat (Ctrl-C stops)")
     _add_playback_options(p)
     p.add_argument("--log", type=Path, default=None, help="meshcat server log file")
+    p.add_argument(
+        "--page",
+        type=Path,
+        default=None,
+        help="also write the learning page here (default a temporary .html file)",
+    )
     p.set_defaults(func=play)
 
 
 def play(args: argparse.Namespace) -> int:
     """Serve the history in meshcat until Ctrl-C."""
+    import tempfile
+
+    from ..viewer import export_html as write_html
     from ..viewer import serve_history
 
     history, robot, options = _playback(args)
+    page = args.page
+    if page is None:
+        page = Path(tempfile.mkdtemp(prefix="pd_ilc_play_")) / f"{args.case}.html"
+    write_html(history, page, robot, options)
+    print(f"learning page (no server needed): {page.resolve().as_uri()}", flush=True)
     with serve_history(history, robot, options, log_path=args.log) as (server, info):
         try:  # from the first line on: Ctrl-C as soon as the URL shows stops cleanly
             print(
@@ -88,5 +109,7 @@ def export_html(args: argparse.Namespace) -> int:
     history, robot, options = _playback(args)
     path = write_html(history, args.out, robot, options)
     size = path.stat().st_size / 1e6
-    print(f"wrote {path} ({size:.1f} MB); open it in a browser (no server needed)")
+    print(
+        f"wrote {path} ({size:.1f} MB): the learning page; open it in a browser (no server needed)"
+    )
     return 0
