@@ -131,8 +131,8 @@ def test_every_law_in_a_sweep(tmp_path, paper_robot):
     spec = load_sweep(path)
     assert spec.figure_axes()[2] == "law"
     results = sw.run_points(spec, spec.points())
-    # sweeps run on the NumPy stepper (the same bits batched or alone): so do the direct runs
-    kw = {"n_trials": 2, "duration": 0.3, "integrator": pd_ilc.Rodas3(backend="python")}
+    # a point runs with the experiment's integrator, as `pd-ilc run` of it does
+    kw = {"n_trials": 2, "duration": 0.3}
     for result in results:
         kind = result["params"]["law"]
         assert result["status"] == "ok" and result["law"] == kind

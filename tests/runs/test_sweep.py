@@ -66,8 +66,9 @@ def batched(tiny) -> pd.DataFrame:
 def test_points_equal_direct_runs(batched, paper_robot):
     """A sweep row is run_ilc's metric for the experiment the parameters describe."""
     traj = pd_ilc.paper_trajectory()
-    # sweeps run on the NumPy stepper (same bits batched or alone): so do the direct runs
-    kw = {"n_trials": 3, "duration": 0.5, "integrator": pd_ilc.Rodas3(backend="python")}
+    # a point runs with the experiment's integrator (the C++ kernel by default), as
+    # `pd-ilc run` of it does: the same bits batched or alone
+    kw = {"n_trials": 3, "duration": 0.5}
     plant = PayloadSchedule(paper_robot, "tool", {1: 2.0})
     cases = {
         (0.0, "paper"): pd_ilc.run_ilc(

@@ -14,7 +14,6 @@ from ...model.noise import GaussianNoise, MeasurementNoise
 from ...model.plant_changes import PayloadSchedule, with_payload
 from ...model.robot import RobotModel
 from ...model.trajectory import sample
-from ...sim import Rodas3
 from ..experiment import Experiment
 from ..run_spec import LawSpec, RunSpec
 from .description import PARAMETERS, BaseFile, PayloadSpec, Point, Sweep, base_experiment
@@ -59,15 +58,11 @@ def point_run(sweep: Sweep, point: Point) -> RunSpec:
         n_trials=n_trials,
         duration=duration,
         dt=exp.dt,
-        # Points run batched or alone; for the same bits either way (tables that do not
-        # depend on chunking or backend), "auto" means the NumPy stepper here, unless long
-        # steps (max_stride > 1) or Dopri5 ask for the C++ kernel (whose results do not
-        # depend on batching either).
-        integrator=dataclasses.replace(exp.integrator, backend="python")
-        if isinstance(exp.integrator, Rodas3)
-        and exp.integrator.backend == "auto"
-        and exp.integrator.max_stride == 1
-        else exp.integrator,
+        # The experiment's own integrator, as `pd-ilc run` uses it: both backends give the
+        # same bits batched or alone (the kernel runs each member alone; the NumPy stepper
+        # steps each member with the arithmetic it gets alone), so tables do not depend on
+        # chunking or the sweep backend.
+        integrator=exp.integrator,
         disturbance=_disturbance_of(exp.disturbance, p),
         measurement_noise=_noise_of(exp.measurement_noise, p),
         plant=_plant_of(sweep, base, exp, p),
