@@ -4,6 +4,8 @@ In the order a learning run flows through them:
 
 - :mod:`~pd_ilc.ilc.laws`: the :class:`LearningLaw` protocol, one file per law family, and
   the registry of every law and schedule by name (:data:`LAWS`, :func:`make_law`).
+- :mod:`~pd_ilc.ilc.lifted`: the lifted model G of a trial (forward and adjoint sweeps),
+  which the model-based laws (norm-optimal, gradient) learn from.
 - :mod:`~pd_ilc.ilc.gains`: base gains Kp0, Kd0 from the robot and the trajectory.
 - :mod:`~pd_ilc.ilc.loop`: the one learning loop, :func:`learn` over
   :class:`LearningRun` members (:func:`run_ilc` = one run, :func:`run_ilc_batch` = all,
@@ -15,14 +17,20 @@ In the order a learning run flows through them:
 from .gains import BaseGains, default_gains, resolve_gains, user_gains
 from .history import History, TrialMetrics, TrialRecord
 from .laws import (
+    ALL_LAWS,
     LAWS,
+    MODEL_LAWS,
+    MODEL_OPTIONS,
     Q_CUTOFF,
     SCHEDULES,
     DTypeILCLaw,
     FeedbackOnlyLaw,
     FixedPDLaw,
+    GradientLaw,
     LawInfo,
     LearningLaw,
+    ModelBasedLaw,
+    NormOptimalLaw,
     PTypeILCLaw,
     QFilteredPDLaw,
     Schedule,
@@ -34,6 +42,7 @@ from .laws import (
     paper_schedule,
     resolve_schedule,
 )
+from .lifted import LiftedModel, lift, lift_desired, lift_trial
 from .loop import (
     LearningOutcome,
     LearningRun,
@@ -45,18 +54,25 @@ from .loop import (
 )
 
 __all__ = [
+    "ALL_LAWS",
     "LAWS",
+    "MODEL_LAWS",
+    "MODEL_OPTIONS",
     "Q_CUTOFF",
     "SCHEDULES",
     "BaseGains",
     "DTypeILCLaw",
     "FeedbackOnlyLaw",
     "FixedPDLaw",
+    "GradientLaw",
     "History",
     "LawInfo",
     "LearningLaw",
     "LearningOutcome",
     "LearningRun",
+    "LiftedModel",
+    "ModelBasedLaw",
+    "NormOptimalLaw",
     "PTypeILCLaw",
     "PlantSchedule",
     "ProgressCallback",
@@ -70,6 +86,9 @@ __all__ = [
     "default_gains",
     "doubling_schedule",
     "learn",
+    "lift",
+    "lift_desired",
+    "lift_trial",
     "make_law",
     "paper_schedule",
     "resolve_gains",

@@ -44,6 +44,13 @@ is optional)::
     kp0 = 210.0                         # scalar, vector or matrix; omit both for the
     kd0 = 210.0                         # default gains (pd_ilc.ilc.gains.default_gains)
     q_cutoff = 10.0                     # [Hz] the Q filter (q-filtered, q-switched)
+    # law = "norm-optimal" | "gradient" (pd_ilc.ilc.laws.MODEL_LAWS) learn from the lifted
+    # model of [robot] along qd or the last trial, with fixed gains kp0, kd0 and:
+    linearize = "trial"                 # or "desired"
+    q_position = 1.0                    # error weights per joint [1/rad^2], scalar or list
+    q_velocity = 1e-2                   # [s^2/rad^2]
+    r = 1e-12                           # norm-optimal: feedforward-change weight [1/(N m)^2]
+    gamma = "exact"                     # gradient: the line search, or a fixed step
 
     [disturbance]
     paper = { amplitude = 1.0 }         # the paper's Ta (2-link)
@@ -72,7 +79,7 @@ from .._files import check_case_name
 from ..errors import ConfigError
 from ..ilc.gains import resolve_gains
 from ..ilc.history import History
-from ..ilc.laws import LAWS, SCHEDULES, LearningLaw
+from ..ilc.laws import ALL_LAWS, MODEL_LAWS, MODEL_OPTIONS, Q_CUTOFF, SCHEDULES, LearningLaw
 from ..model.disturbance import Disturbance, check_resolved
 from ..model.limits import check_trajectory_limits, effort_torque_limit
 from ..model.noise import GaussianNoise
@@ -115,6 +122,11 @@ _CASE_KEYS = {
     "kp0": (int, float, list),
     "kd0": (int, float, list),
     "q_cutoff": NUMBER,
+    "linearize": (str,),
+    "q_position": (int, float, list),
+    "q_velocity": (int, float, list),
+    "r": (int, float, list),
+    "gamma": (int, float, str),
 }
 _NOISE_KEYS = {"q_std": NUMBER, "dq_std": NUMBER, "seed": (int,)}
 # Sizes past which a file is a mistake, not an experiment (memory and time would run out).
@@ -348,7 +360,14 @@ def load_experiment(path: str | Path) -> Experiment:
             key = exc.name if exc.name in ("q0", "dq0") else "q0"
             raise reader.error(("run", "initial_state"), key, str(exc), exc.value) from exc
     cases = _build_cases(
-        reader, doc.get("case", []), robot, trajectory, duration, name, n_trials=n_trials
+        reader,
+        doc.get("case", []),
+        robot,
+        trajectory,
+        duration,
+        name,
+        n_trials=n_trials,
+        torque_limit=torque_limit,
     )
     disturbance = build_disturbance(reader, dict(doc.get("disturbance", {})), robot, seed)
     if disturbance is not None:
@@ -407,6 +426,7 @@ def _build_cases(
     duration: float,
     default_name: str,
     n_trials: int = 1,
+    torque_limit: Any = None,
 ) -> tuple[Case, ...]:
     entries = list(raw) or [{}]
     cases: list[Case] = []
@@ -423,9 +443,9 @@ def _build_cases(
         except ConfigError as exc:
             raise reader.error(where, "name", str(exc), name) from exc
         kind = entry.get("law", "switched")
-        if kind not in LAWS:
+        if kind not in ALL_LAWS:
             raise reader.error(
-                where, "law", f"must be one of {', '.join(map(repr, LAWS))}; got {kind!r}"
+                where, "law", f"must be one of {', '.join(map(repr, ALL_LAWS))}; got {kind!r}"
             )
         try:
             gains = resolve_gains(robot, trajectory, duration, entry.get("kp0"), entry.get("kd0"))
@@ -439,7 +459,8 @@ def _build_cases(
             kp0=_scalar_if_isotropic(gains.kp0),
             kd0=_scalar_if_isotropic(gains.kd0),
             schedule=schedule,
-            **({"q_cutoff": float(entry["q_cutoff"])} if "q_cutoff" in entry else {}),
+            q_cutoff=float(entry["q_cutoff"]) if "q_cutoff" in entry else Q_CUTOFF,
+            **_model_options(reader, entry, kind, robot, trajectory, torque_limit),
         )
         try:
             law = law_spec.build(name)
@@ -448,7 +469,8 @@ def _build_cases(
         try:
             law.check(n_trials, robot.nv)
         except ConfigError as exc:
-            raise reader.error(where, "schedule", str(exc), exc.value) from exc
+            key = exc.name if kind in MODEL_LAWS and exc.name else "schedule"
+            raise reader.error(where, key, str(exc), exc.value) from exc
         cases.append(Case(name=name, law=law, law_spec=law_spec))
     return tuple(cases)
 
@@ -456,7 +478,7 @@ def _build_cases(
 def _read_schedule(reader: TomlReader, entry: dict[str, Any], kind: str) -> Any:
     """A case's schedule: a name of the registry or a list of numbers; None when absent."""
     where = ("case",)
-    if not LAWS[kind].takes_schedule:
+    if not ALL_LAWS[kind].takes_schedule:
         if "schedule" in entry:
             raise reader.error(where, "schedule", f"the {kind} law has no schedule (beta = 1)")
         return None
@@ -477,6 +499,32 @@ def _read_schedule(reader: TomlReader, entry: dict[str, Any], kind: str) -> Any:
             raw,
         )
     return [float(b) for b in raw]
+
+
+def _model_options(
+    reader: TomlReader,
+    entry: dict[str, Any],
+    kind: str,
+    robot: RobotModel,
+    trajectory: Trajectory,
+    torque_limit: Any,
+) -> dict[str, Any]:
+    """The LawSpec fields of the arm and of a model-based law's options."""
+    allowed = MODEL_OPTIONS.get(kind, ())
+    for key in ("linearize", "q_position", "q_velocity", "r", "gamma"):
+        if key in entry and key not in allowed:
+            raise reader.error(
+                ("case",), key, f"the {kind} law has no option {key!r} (options: {list(allowed)})"
+            )
+    # Every case carries the arm, so that a comparison or a sweep can build a model-based
+    # law from it.
+    fields: dict[str, Any] = {"robot": robot, "trajectory": trajectory}
+    if kind in MODEL_LAWS:
+        options = {key: entry[key] for key in allowed if key in entry}
+        if torque_limit is not None:
+            options["torque_limit"] = torque_limit
+        fields["options"] = options
+    return fields
 
 
 def _scalar_if_isotropic(matrix: np.ndarray) -> Any:

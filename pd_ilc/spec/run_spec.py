@@ -11,7 +11,7 @@ scaled gains, from the same case.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Hashable, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import ConfigError
 from ..ilc.history import TrialRecord
-from ..ilc.laws import LAWS, Q_CUTOFF, LearningLaw, ScheduleLike, make_law
+from ..ilc.laws import ALL_LAWS, MODEL_LAWS, Q_CUTOFF, LearningLaw, ScheduleLike, make_law
 from ..ilc.loop import LearningRun, PlantSchedule, ProgressCallback
 from ..model.disturbance import Disturbance
 from ..model.noise import MeasurementNoise
@@ -40,6 +40,10 @@ class LawSpec:
         schedule: beta(j) of a law that switches its gains (a name, values or a function);
             None: the law's default (the paper's for a switching law).
         q_cutoff: cut-off of the Q filter [Hz] (``"q-filtered"``, ``"q-switched"``).
+        options: keyword arguments of a model-based law (``"norm-optimal"``,
+            ``"gradient"``: weights, ``linearize``, ...; :data:`pd_ilc.ilc.laws.MODEL_OPTIONS`).
+        robot: the arm a model-based law learns from (None for the other laws).
+        trajectory: qd(t) of a model-based law.
     """
 
     kind: str
@@ -47,11 +51,14 @@ class LawSpec:
     kd0: ArrayLike
     schedule: ScheduleLike | None = None
     q_cutoff: float = Q_CUTOFF
+    options: Mapping[str, Any] = field(default_factory=dict)
+    robot: RobotModel | None = None
+    trajectory: Trajectory | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in LAWS:
+        if self.kind not in ALL_LAWS:
             raise ConfigError(
-                f"unknown law {self.kind!r}; choose from {list(LAWS)}",
+                f"unknown law {self.kind!r}; choose from {list(ALL_LAWS)}",
                 name="law",
                 value=self.kind,
             )
@@ -59,10 +66,13 @@ class LawSpec:
     @property
     def takes_schedule(self) -> bool:
         """Whether the law switches its gains with a schedule beta(j)."""
-        return LAWS[self.kind].takes_schedule
+        return ALL_LAWS[self.kind].takes_schedule
 
     def build(self, name: str | None = None) -> LearningLaw:
         """The law (:func:`pd_ilc.ilc.laws.make_law`), labelled ``name`` (default its kind)."""
+        model: dict[str, Any] = {}
+        if self.kind in MODEL_LAWS:
+            model = {"robot": self.robot, "trajectory": self.trajectory, "options": self.options}
         return make_law(
             self.kind,
             kp0=self.kp0,
@@ -70,12 +80,18 @@ class LawSpec:
             schedule=self.schedule if self.takes_schedule else None,
             name=name,
             q_cutoff=self.q_cutoff,
+            **model,
         )
 
     def as_kind(self, kind: str) -> LawSpec:
-        """The law ``kind`` on the same base gains (and schedule, where ``kind`` takes one)."""
-        schedule = self.schedule if kind in LAWS and LAWS[kind].takes_schedule else None
-        return dataclasses.replace(self, kind=kind, schedule=schedule)
+        """The law ``kind`` on the same base gains (and schedule, where ``kind`` takes one).
+
+        A model-based law's options are kept only for a law of the same kind.
+        """
+        known = kind in ALL_LAWS
+        schedule = self.schedule if known and ALL_LAWS[kind].takes_schedule else None
+        options = self.options if kind == self.kind else {}
+        return dataclasses.replace(self, kind=kind, schedule=schedule, options=options)
 
     def scaled(self, factor: float) -> LawSpec:
         """The same law with ``factor`` times the base gains."""

@@ -12,6 +12,13 @@ build them with :func:`make_law` from the base gains Kp0, Kd0:
   beta = 1);
 - ``q-switched``: :class:`~.qfilter.QFilteredPDLaw` (kp0, kd0, cut-off, schedule; default
   the paper's).
+
+The laws that learn from the lifted model of the arm (:data:`MODEL_LAWS`) are built by the
+same :func:`make_law`, given the ``robot`` and ``trajectory`` and their ``options``
+(:data:`MODEL_OPTIONS`):
+
+- ``norm-optimal``: :class:`~.norm_optimal.NormOptimalLaw` (kp = kp0, kd = kd0);
+- ``gradient``: :class:`~.gradient.GradientLaw` (kp = kp0, kd = kd0).
 """
 
 from __future__ import annotations
@@ -25,7 +32,11 @@ from typing import Any
 from numpy.typing import ArrayLike
 
 from ...errors import ConfigError
+from ...model.robot import RobotModel
+from ...model.trajectory import Trajectory
 from .base import LearningLaw, Schedule, doubling_schedule, paper_schedule
+from .gradient import GradientLaw
+from .norm_optimal import NormOptimalLaw
 from .offline import DTypeILCLaw, PTypeILCLaw
 from .pd import FeedbackOnlyLaw, FixedPDLaw, SwitchedPDLaw
 from .qfilter import QFilteredPDLaw
@@ -82,6 +93,30 @@ LAWS: Mapping[str, LawInfo] = MappingProxyType(
 )
 
 
+#: The laws that learn from the lifted model (they need the robot and the trajectory).
+MODEL_LAWS: Mapping[str, LawInfo] = MappingProxyType(
+    {
+        "norm-optimal": LawInfo(
+            "norm-optimal ILC on the lifted model (Riccati), PD feedback Kp0, Kd0", False
+        ),
+        "gradient": LawInfo(
+            "gradient ILC, Tff^j = Tff^{j-1} + gamma G^T Q e^{j-1}, PD feedback Kp0, Kd0", False
+        ),
+    }
+)
+
+#: The options each model-based law takes (keyword arguments of its class).
+MODEL_OPTIONS: Mapping[str, tuple[str, ...]] = MappingProxyType(
+    {
+        "norm-optimal": ("q_position", "q_velocity", "r", "linearize", "torque_limit"),
+        "gradient": ("q_position", "q_velocity", "gamma", "linearize", "torque_limit"),
+    }
+)
+
+#: Every law make_law builds: :data:`LAWS` then :data:`MODEL_LAWS`.
+ALL_LAWS: Mapping[str, LawInfo] = MappingProxyType({**LAWS, **MODEL_LAWS})
+
+
 def resolve_schedule(value: ScheduleLike) -> Schedule | tuple[float, ...]:
     """A gain schedule from its name, its values or a function.
 
@@ -133,6 +168,9 @@ def make_law(
     schedule: ScheduleLike | None = None,
     name: str | None = None,
     q_cutoff: float = Q_CUTOFF,
+    robot: RobotModel | None = None,
+    trajectory: Trajectory | None = None,
+    options: Mapping[str, Any] | None = None,
 ) -> LearningLaw:
     """Build the law named ``kind`` (see :data:`LAWS`) from the base gains.
 
@@ -144,6 +182,9 @@ def make_law(
             takes it); default the paper's. Only for laws with ``takes_schedule``.
         name: label in results; default the law's own (its ``kind``).
         q_cutoff: cut-off of the Q filter [Hz] (``"q-filtered"``, ``"q-switched"``).
+        robot: the model of the arm (laws of :data:`MODEL_LAWS` only).
+        trajectory: qd(t) (laws of :data:`MODEL_LAWS` only).
+        options: keyword arguments of a model-based law (:data:`MODEL_OPTIONS`).
 
     Returns:
         The law, as its class builds it (``check`` it against the run's trials).
@@ -152,9 +193,18 @@ def make_law(
         ConfigError: an unknown ``kind`` (the message lists the names), a schedule given
             to a law without one, or a bad schedule or cut-off.
     """
+    if kind in MODEL_LAWS:
+        return _model_law(kind, kp0, kd0, schedule, name, robot, trajectory, options)
+    if options:
+        raise ConfigError(
+            f"the {kind} law takes no options, got {sorted(options)}; options are for "
+            f"{list(MODEL_LAWS)}",
+            name="options",
+            value=dict(options),
+        )
     if kind not in LAWS:
         raise ConfigError(
-            f"unknown law {kind!r}; choose from {list(LAWS)}", name="law", value=kind
+            f"unknown law {kind!r}; choose from {list(ALL_LAWS)}", name="law", value=kind
         )
     if schedule is not None and not LAWS[kind].takes_schedule:
         switching = [k for k, info in LAWS.items() if info.takes_schedule]
@@ -178,3 +228,40 @@ def make_law(
         ),
     }
     return makers[kind]()
+
+
+def _model_law(
+    kind: str,
+    kp0: ArrayLike,
+    kd0: ArrayLike,
+    schedule: ScheduleLike | None,
+    name: str | None,
+    robot: RobotModel | None,
+    trajectory: Trajectory | None,
+    options: Mapping[str, Any] | None,
+) -> LearningLaw:
+    """A law of :data:`MODEL_LAWS` (see :func:`make_law`)."""
+    if schedule is not None:
+        raise ConfigError(
+            f"the {kind} law has no schedule (fixed gains); leave the schedule out",
+            name="schedule",
+            value=schedule,
+        )
+    if robot is None or trajectory is None:
+        raise ConfigError(
+            f"the {kind} law learns from a model of the arm: give make_law robot= and trajectory=",
+            name="robot",
+            value=None,
+        )
+    opts = dict(options or {})
+    unknown = sorted(set(opts) - set(MODEL_OPTIONS[kind]))
+    if unknown:
+        raise ConfigError(
+            f"unknown option(s) {unknown} of the {kind} law; it takes {list(MODEL_OPTIONS[kind])}",
+            name="options",
+            value=unknown,
+        )
+    if name is not None:
+        opts["name"] = name
+    cls = NormOptimalLaw if kind == "norm-optimal" else GradientLaw
+    return cls(robot=robot, trajectory=trajectory, kp=kp0, kd=kd0, **opts)

@@ -83,3 +83,61 @@ def test_bad_weights_name_the_fix() -> None:
     model = lift_desired(ROBOT, TRAJ, np.linspace(0.0, 0.01, 11), kp=210.0, kd=210.0)
     with pytest.raises(ShapeError, match=r"error must have shape \(11, 4\)"):
         norm_optimal_step(model, np.zeros((11, 2)), np.ones(4), np.ones(2))
+
+
+def test_registry_and_experiment_files_name_the_model_based_laws(tmp_path) -> None:
+    from pd_ilc.ilc.laws import ALL_LAWS, MODEL_LAWS, GradientLaw, make_law
+    from pd_ilc.spec.experiment import load_experiment
+
+    assert list(MODEL_LAWS) == ["norm-optimal", "gradient"]
+    assert set(MODEL_LAWS) <= set(ALL_LAWS)
+    law = make_law(
+        "norm-optimal",
+        kp0=210.0,
+        kd0=210.0,
+        robot=ROBOT,
+        trajectory=TRAJ,
+        options={"r": 1e-10, "linearize": "desired"},
+        name="mine",
+    )
+    assert isinstance(law, NormOptimalLaw) and law.name == "mine" and law.r == 1e-10
+    grad = make_law("gradient", kp0=210.0, kd0=210.0, robot=ROBOT, trajectory=TRAJ)
+    assert isinstance(grad, GradientLaw)
+    with pytest.raises(ConfigError, match="learns from a model of the arm: give make_law robot="):
+        make_law("norm-optimal", kp0=210.0, kd0=210.0)
+    with pytest.raises(ConfigError, match=r"unknown option\(s\) \['gamma'\] of the norm-optimal"):
+        make_law(
+            "norm-optimal", kp0=1.0, kd0=1.0, robot=ROBOT, trajectory=TRAJ, options={"gamma": 1}
+        )
+    with pytest.raises(ConfigError, match=r"the fixed law takes no options, got \['r'\]"):
+        make_law("fixed", kp0=1.0, kd0=1.0, options={"r": 1.0})
+    path = tmp_path / "no.toml"
+    path.write_text(
+        '[robot]\nsource = "paper"\n[trajectory]\ntype = "paper"\n[run]\ntrials = 2\n'
+        "duration = 0.2\ntorque_limit = [300.0, 100.0]\n"
+        '[[case]]\nname = "no"\nlaw = "norm-optimal"\nkp0 = 210.0\nkd0 = 210.0\n'
+        'linearize = "desired"\nq_velocity = [0.0, 1e-3]\nr = 1e-10\n'
+        '[[case]]\nname = "grad"\nlaw = "gradient"\nkp0 = 210.0\nkd0 = 210.0\ngamma = 2.0\n',
+        encoding="utf-8",
+    )
+    exp = load_experiment(path)
+    no, grad_case = (c.law for c in exp.cases)
+    assert isinstance(no, NormOptimalLaw) and no.linearize == "desired"
+    assert no.describe()["q_velocity"] == [0.0, 1e-3]
+    assert no.describe()["torque_limit"] == [300.0, 100.0]
+    assert isinstance(grad_case, GradientLaw) and grad_case.gamma == 2.0
+    bad = tmp_path / "bad.toml"
+    bad.write_text(
+        '[robot]\nsource = "paper"\n[trajectory]\ntype = "paper"\n'
+        '[[case]]\nlaw = "fixed"\nr = 1e-10\n',
+        encoding="utf-8",
+    )
+    with pytest.raises(ConfigError, match="the fixed law has no option 'r'"):
+        load_experiment(bad)
+    bad.write_text(
+        '[robot]\nsource = "paper"\n[trajectory]\ntype = "paper"\n'
+        '[[case]]\nlaw = "norm-optimal"\nr = -1.0\n',
+        encoding="utf-8",
+    )
+    with pytest.raises(ConfigError, match=r"case\.r.*r must be positive"):
+        load_experiment(bad)
