@@ -27,7 +27,8 @@ def add(sub: Any) -> None:
         choices=["batched", "processes", "dask"],
         default="batched",
         help="batched: this process (compatible points stepped together); processes: a local "
-        "process pool; dask: a Dask scheduler (--scheduler). Same metrics on every backend",
+        "process pool; dask: a Dask scheduler (--scheduler), or a local cluster on 127.0.0.1 "
+        "without one. Same metrics on every backend",
     )
     p.add_argument("--scheduler", help="Dask scheduler address, tcp://HOST:PORT (8786 default)")
     p.add_argument("--workers", type=positive_int, help="processes (default: CPU count)")

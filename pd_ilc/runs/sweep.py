@@ -22,6 +22,7 @@ from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from .._validation import positive_int
 from ..errors import ConfigError
 from ..ilc.history import TrialRecord
 from ..spec.run_spec import RunSpec
@@ -208,19 +209,12 @@ def _processes(
 
 
 def _dask(
-    sweep: Sweep, chunks: list[list[Point]], client: Any, scheduler: str | None
+    sweep: Sweep, chunks: list[list[Point]], client: Any, scheduler: str | None, workers: int
 ) -> Generator[list[dict[str, Any]], None, None]:
     distributed = _require("distributed")
     own = client is None
-    if own:
-        if not scheduler:
-            raise ConfigError(
-                "the dask backend needs a scheduler: pass client=distributed.Client(...) or "
-                "scheduler='tcp://HOST:8786' (CLI: --scheduler); start one with `dask "
-                "scheduler` and `dask worker tcp://HOST:8786`, or use --backend processes",
-                name="scheduler",
-                value=scheduler,
-            )
+    cluster = None
+    if own and scheduler:
         try:
             client = distributed.Client(scheduler, timeout="20s")
         except OSError as exc:
@@ -230,6 +224,17 @@ def _dask(
                 name="scheduler",
                 value=scheduler,
             ) from exc
+    elif own:
+        # No scheduler given: a local cluster of worker processes, on loopback only (Dask's
+        # TCP has no authentication) and without a dashboard, stopped with the sweep.
+        cluster = distributed.LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,  # the simulation holds the GIL
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
+        client = distributed.Client(cluster)
     try:
         futures = [
             client.submit(run_points, sweep, chunk, pure=False, retries=2) for chunk in chunks
@@ -242,6 +247,8 @@ def _dask(
     finally:
         if own:
             client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def _dask_workers(client: Any) -> int:
@@ -254,10 +261,12 @@ class SweepBackend:
 
     Attributes:
         name: ``"batched"`` (this process), ``"processes"`` (a local pool of ``workers``
-            processes) or ``"dask"`` (``client``, or a new client of ``scheduler``).
+            processes) or ``"dask"`` (``client``, or a new client of ``scheduler``, or
+            else a local cluster of ``workers`` processes on 127.0.0.1, closed after).
         client: a ``distributed.Client`` for the dask backend (not closed here).
         scheduler: address ``tcp://HOST:PORT`` of a Dask scheduler (when no client).
-        workers: processes of the processes backend; default the CPU count.
+        workers: processes of the processes backend or the local Dask cluster; default
+            the CPU count.
         chunk_size: points per task; default 8 in-process, else about four tasks per
             worker (at most 8 points each).
 
@@ -278,20 +287,9 @@ class SweepBackend:
                 name="backend",
                 value=self.name,
             )
-        workers = self.workers
-        if workers is not None and (int(workers) != workers or workers < 1):
-            raise ConfigError(
-                f"workers must be a positive integer, got {workers!r}",
-                name="workers",
-                value=workers,
-            )
-        size = self.chunk_size
-        if size is not None and (int(size) != size or size < 1):
-            raise ConfigError(
-                f"chunk_size must be a positive integer, got {size!r}",
-                name="chunk_size",
-                value=size,
-            )
+        for name in ("workers", "chunk_size"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, positive_int(getattr(self, name), name))
 
     def stream(
         self, sweep: Sweep, points: Sequence[Point]
@@ -315,7 +313,7 @@ class SweepBackend:
             return _batched(sweep, chunks)
         if self.name == "processes":
             return _processes(sweep, chunks, n_workers)
-        return _dask(sweep, chunks, self.client, self.scheduler)
+        return _dask(sweep, chunks, self.client, self.scheduler, n_workers)
 
 
 __all__ = ["BACKENDS", "SweepBackend", "SweepProgress", "SweepProgressCallback", "run_points"]

@@ -189,11 +189,23 @@ def test_dask_backend_gives_the_same_table_on_loopback(tiny, batched):
     assert 1 <= len(hosts) <= 2
 
 
-def test_dask_backend_needs_a_scheduler(tiny):
-    with pytest.raises(ConfigError, match=r"the dask backend needs a scheduler"):
-        rs.run_sweep(tiny, backend="dask")
+def test_dask_backend_without_a_scheduler_starts_a_local_loopback_cluster(tiny, batched):
+    """No scheduler: a local cluster of two worker processes, the same table, and nothing of
+    it left running (no worker process survives the sweep)."""
+    before = {p.pid for p in psutil.Process().children(recursive=True)}
+    table = rs.run_sweep(tiny, backend="dask", workers=2, chunk_size=2)
+    pd.testing.assert_frame_equal(_metrics(table), _metrics(batched), check_exact=True)
+    assert 1 <= len(set(table.host)) <= 2
+    left = {p.pid for p in psutil.Process().children(recursive=True)} - before
+    alive = [p for p in map(psutil.Process, left) if p.is_running() and p.status() != "zombie"]
+    assert not alive, alive
+
+
+def test_bad_backend_settings_name_the_value(tiny):
     with pytest.raises(ConfigError, match=r"backend must be one of"):
         rs.run_sweep(tiny, backend="threads")
+    with pytest.raises(ConfigError, match=r"workers must be a positive integer, got 0"):
+        rs.run_sweep(tiny, backend="dask", workers=0)
 
 
 # -- result folders and resume ---------------------------------------------------------------
