@@ -247,9 +247,23 @@ def test_locked_fingers_are_drawn_at_their_value_and_the_panda_is_framed(tmp_pat
     assert share > 0.03 and gap >= 3
 
 
-def test_the_page_inline_in_jupyter(paper_history):
+def test_the_page_inline_in_jupyter(paper_history, tmp_path, browser):
     cell = notebook_html(paper_history, height=400)
     text = cell.data
     assert text.startswith("<div") and "<iframe srcdoc=" in text and "height: 400px" in text
     assert 'sandbox="allow-scripts"' in text and "pd-ilc-data" in text
     assert '"' not in text.split('srcdoc="', 1)[1].split('" style=', 1)[0]
+    host = tmp_path / "notebook.html"  # the cell's HTML as Jupyter puts it in its page
+    host.write_text(f"<html><body><p>a cell</p>{text}</body></html>", encoding="utf-8")
+    context = browser.new_context(viewport=VIEWPORT)
+    page = context.new_page()
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(f"pageerror: {e}"))
+    page.goto(host.resolve().as_uri(), wait_until="load")
+    frame = page.frames[1]
+    frame.wait_for_function("window.pdIlc && window.pdIlc.ready")
+    frame.evaluate("pdIlc.setTrial(2)")
+    state = frame.evaluate("({trial: pdIlc.trial, n: pdIlc.nTrials})")
+    context.close()
+    assert errors == [] and state == {"trial": 2, "n": 3}
