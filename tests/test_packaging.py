@@ -43,7 +43,7 @@ def test_every_data_file_is_package_data():
     data = SETUPTOOLS["package-data"]
     missing = []
     for path in _tracked("pd_ilc"):
-        if path.suffix in (".py", ".cpp", ".hpp") or (path.name == "py.typed" and False):
+        if path.suffix in (".py", ".cpp", ".hpp"):  # modules, and the kernel source
             continue
         rel = path.relative_to(ROOT)
         package = ".".join(rel.parent.parts)
