@@ -836,6 +836,19 @@ def test_robot_massless_joint(tmp_path):
         load_robot(_mutant(tmp_path, "</robot>", leaf))
 
 
+def test_robot_singular_mass_matrix(tmp_path):
+    # A fuzz finding: joint2 on joint1's axis (no origin offset), link1 massless between them.
+    text = re.sub(r"<inertial>.*?</inertial>", "", PAPER_URDF, count=1, flags=re.S)
+    path = urdf(tmp_path, text.replace(JOINT2_ORIGIN, '<origin xyz="0 0 0" rpy="0 0 0"/>'))
+    with pytest.raises(
+        RobotModelError,
+        match=r"the mass matrix of .* is singular at its neutral configuration \(smallest "
+        r"eigenvalue .*\): joints \['joint1', 'joint2'\] can move together without moving any "
+        r"inertia",
+    ):
+        load_robot(path)
+
+
 def test_robot_model_invalid():
     import pinocchio as pin
 

@@ -312,10 +312,64 @@ URDF_VALUES = [
 ]  # fmt: skip
 
 
+# Physical mutations: (tag, attributes, values) of masses, inertias, axes, origins, limits
+# and joint types, valid and invalid, close to the edge (tiny, huge, signs, spellings).
+PHYSICS = [
+    ("mass", ("value",), ["-1", "-1e-9", "0", "1e-300", "nan", "ten", "1_0", "1e309", " 5 ",
+                          "+2", ".5", "5."]),
+    ("inertia", ("ixx", "iyy", "izz", "ixy", "ixz", "iyz"),
+     ["-0.83", "0", "10", "1e9", "nan", "x", "-1e-12", "0.42", "1e-300"]),
+    ("axis", ("xyz",), ["0 0 0", "0 0 1", "1 1 0", "nan 0 0", "1e-300 0 0", "1e-160 0 0",
+                        "0 0 -1", "1 0", "1e308 1e308 0"]),
+    ("origin", ("xyz", "rpy"), ["nan 0 0", "0 inf 0", "1e309 0 0", "0 0 0", "1 2 3", "0 0",
+                                "1e300 0 0", "3.1416 0 0"]),
+    ("limit", ("lower", "upper", "effort", "velocity"),
+     ["1", "-1", "0", "-5", "nan", "inf", "1e309", "7"]),
+    ("joint", ("type",), ["revolute", "continuous", "prismatic", "fixed", "floating",
+                          "planar", "banana"]),
+]  # fmt: skip
+
+
+def mutate_physics(root: ET.Element, rng: random.Random) -> None:
+    """One physical mutation (see PHYSICS), or a <mimic> added to a joint, in place."""
+    if rng.random() < 0.1:
+        joints = root.findall("joint")
+        if joints:
+            mimic = ET.SubElement(rng.choice(joints), "mimic")
+            mimic.set("joint", rng.choice(["joint1", "joint2", "nope"]))
+        return
+    tag, attributes, values = rng.choice(PHYSICS)
+    elements = list(root.iter(tag))
+    if elements:
+        rng.choice(elements).set(rng.choice(attributes), rng.choice(values))
+
+
+def check_loaded_robot(robot: Any) -> str | None:
+    """What is wrong with a robot that loaded (None: its dynamics are physical)."""
+    import numpy as np
+    import pinocchio as pin
+
+    model = robot.model
+    for k in range(1, model.njoints):
+        body = model.inertias[k]
+        moments = np.linalg.eigvalsh(np.array(body.inertia))
+        if not (body.mass >= 0 and np.isfinite(moments).all() and moments[0] >= -1e-9):
+            return f"body {k} has mass {body.mass} and moments {moments}"
+    mass = np.array(pin.crba(model, model.createData(), pin.neutral(model)))
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    if not np.isfinite(mass).all() or np.linalg.eigvalsh(mass).min() <= 0:
+        return f"the mass matrix at the neutral configuration is {mass.tolist()}"
+    return None
+
+
 def mutate_urdf(text: str, rng: random.Random) -> str:
     if rng.random() < 0.3:
         return mutate_text(text, rng)
     root = ET.fromstring(text)
+    if rng.random() < 0.5:
+        for _ in range(rng.choice([1, 1, 2])):
+            mutate_physics(root, rng)
+        return ET.tostring(root, encoding="unicode")
     elements = list(root.iter())
     for _ in range(rng.choice([1, 1, 2, 3])):
         element = rng.choice(elements)
@@ -383,6 +437,9 @@ def test_fuzz_front_doors(tmp_path, record_property, capsys):
                 f"{exc}\n--- input ---\n{text}"
             )
         outcomes[f"{door}: loaded"] += 1
+        wrong = check_loaded_robot(loaded) if door == "urdf" else None
+        if wrong is not None:  # a physically invalid robot that loaded: the finding
+            pytest.fail(f"urdf input {k} loaded, but {wrong}\n--- input ---\n{text}")
         cheap = (
             door == "experiment"
             and loaded.n_trials * loaded.duration / loaded.dt * len(loaded.cases) <= 200

@@ -199,10 +199,17 @@ def _check_joint(joint: ET.Element, path: Path, text: str) -> str | None:
     if axis_element is not None:
         fix = 'give the joint axis as a non-zero direction, e.g. <axis xyz="0 0 1"/>'
         axis = _numbers(axis_element.get("xyz"), 3, "<axis xyz>", where, fix)
-        if not np.linalg.norm(axis) > 0.0:
+        with np.errstate(all="ignore"):  # the length as urdfdom computes it, to normalise
+            length = float(np.sqrt(np.sum(axis * axis)))
+        if not length > 0.0:
             raise RobotModelError(
                 f"{where} has the zero axis {axis_element.get('xyz')!r}: a {kind} joint needs "
                 f"a direction to move along; {fix}",
+                source=where,
+            )
+        if not np.isfinite(length):
+            raise RobotModelError(
+                f"{where} has the axis {axis_element.get('xyz')!r}, whose length overflows; {fix}",
                 source=where,
             )
     limit = joint.find("limit")
@@ -333,6 +340,14 @@ def _check_moves_mass(model: pin.Model, source: str) -> None:
     """Every degree of freedom moves some inertia (else the mass matrix is singular)."""
     data = model.createData()
     mass = np.array(pin.crba(model, data, pin.neutral(model)))
+    mass = np.triu(mass) + np.triu(mass, 1).T  # some Pinocchio versions fill one triangle
+    if not np.isfinite(mass).all():
+        raise RobotModelError(
+            f"the mass matrix of {source} at its neutral configuration is not finite: a mass, "
+            "an inertia or an origin is too large to compute with (check for values like "
+            "1e300); give them in kg, kg m^2 and m",
+            source=source,
+        )
     diagonal = np.diag(mass)
     scale = max(float(np.abs(diagonal).max()), 1e-300)
     for joint_id in range(1, model.njoints):
@@ -346,6 +361,21 @@ def _check_moves_mass(model: pin.Model, source: str) -> None:
                     "make the joint fixed (a massless leaf link belongs on a fixed joint)",
                     source=source,
                 )
+    moments, vectors = np.linalg.eigh(mass)
+    if not moments[0] > 1e-12 * max(float(moments[-1]), 1e-300):
+        weights = np.zeros(model.njoints)
+        for joint_id in range(1, model.njoints):
+            joint = model.joints[joint_id]
+            weights[joint_id] = np.abs(vectors[joint.idx_v : joint.idx_v + joint.nv, 0]).max()
+        names = [str(model.names[k]) for k in range(1, model.njoints) if weights[k] > 1e-3]
+        raise RobotModelError(
+            f"the mass matrix of {source} is singular at its neutral configuration (smallest "
+            f"eigenvalue {moments[0]:.3g}, largest {moments[-1]:.3g}): joints {names} can move "
+            "together without moving any inertia (e.g. two joints on one axis with a massless "
+            "link between them); give the links between them mass and inertia, or make one of "
+            "the joints fixed",
+            source=source,
+        )
 
 
 @contextlib.contextmanager
