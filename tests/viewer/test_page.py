@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -156,7 +157,10 @@ def test_the_learning_page_plays_picks_trials_and_follows_the_cursor(
         speed = page.evaluate("pdIlc.setSpeed(2), pdIlc.play(), pdIlc.speed")
         page.wait_for_timeout(300)
         after = page.evaluate("({t: pdIlc.time, playing: pdIlc.playing})")
+        share, gap = _framed(page)
     assert errors == [] and foreign == []
+    print(f"the paper's arm spans {share:.0%} of the scene, {gap} px from its edge")
+    assert share > 0.4 and gap >= 3
     assert "trial 0/2" in hud0 and "t 0.60 s" in hud0 and "max|e|" in hud0 and "beta" in hud0
     assert "trial 2/2" in hud2 and "beta 4.00" in hud2
     assert scene_changed > 0.002, scene_changed  # trial 0 lags the desired motion by far
@@ -188,7 +192,8 @@ def _ur5_history() -> pd_ilc.History:
 
 
 def _framed(page) -> tuple[float, int]:
-    """Share of the scene pane the robot covers, and its smallest gap to the pane's edge."""
+    """How much of the scene pane the drawing spans (the larger of its box's width and height
+    over the pane's), and its smallest gap to the pane's edge [px]."""
     x, y, w, h = scene_box(page)
     with_arm = shot(page)[y : y + h, x : x + w]
     page.evaluate(
@@ -198,7 +203,8 @@ def _framed(page) -> tuple[float, int]:
     blank = shot(page)[y : y + h, x : x + w]
     rows, cols = np.nonzero(np.abs(with_arm - blank).sum(axis=2) > 40)
     gap = min(rows.min(), cols.min(), h - 1 - rows.max(), w - 1 - cols.max())
-    return float(rows.size / (w * h)), int(gap)
+    span = max((rows.max() - rows.min() + 1) / h, (cols.max() - cols.min() + 1) / w)
+    return float(span), int(gap)
 
 
 def test_ur5_page_is_lean_and_the_ghost_shares_the_arm_meshes(tmp_path, browser):
@@ -221,8 +227,8 @@ def test_ur5_page_is_lean_and_the_ghost_shares_the_arm_meshes(tmp_path, browser)
         share, gap = _framed(page)
     assert errors == []
     assert len(shared) == 7 and all(same and own for same, own in shared)
-    print(f"UR5 covers {share:.1%} of the scene, {gap} px from its edge")
-    assert share > 0.05 and gap >= 3  # the camera frames the arm, whole
+    print(f"UR5 spans {share:.0%} of the scene, {gap} px from its edge")
+    assert share > 0.4 and gap >= 3  # the camera frames the arm, whole
 
 
 def test_locked_fingers_are_drawn_at_their_value_and_the_panda_is_framed(tmp_path, browser):
@@ -243,8 +249,13 @@ def test_locked_fingers_are_drawn_at_their_value_and_the_panda_is_framed(tmp_pat
     # each finger slides 0.02 m along the hand's y axis (0.0584 m in front of the hand)
     np.testing.assert_allclose(sorted(o[1] for o in opening), [-0.02, 0.02], atol=1e-6)
     np.testing.assert_allclose([o[2] for o in opening], [0.0584, 0.0584], atol=1e-6)
-    print(f"Panda covers {share:.1%} of the scene, {gap} px from its edge")
-    assert share > 0.03 and gap >= 3
+    # a history that records its locked joints is drawn with them
+    recorded = dict(history.metadata["robot"], locked=FINGERS)
+    again = replace(history, metadata={**history.metadata, "robot": recorded})
+    q = robot_for_history(again).configuration(history.qd[0])
+    np.testing.assert_array_equal(q[-2:], [0.02, 0.02])
+    print(f"Panda spans {share:.0%} of the scene, {gap} px from its edge")
+    assert share > 0.4 and gap >= 3
 
 
 def test_the_page_inline_in_jupyter(paper_history, tmp_path, browser):
