@@ -1,8 +1,11 @@
 """What the model says about learning: the linearisation along qd and the paper's conditions.
 
 Both come from Pinocchio's analytic algorithms at (qd, qd', qd''); nothing here simulates.
+The convergence certificate (:mod:`.certificate`) bounds any law linear in the error
+through the lifted model of a trial (:mod:`pd_ilc.ilc.lifted`).
 """
 
+from .certificate import Certificate, PairCertificate, certify
 from .conditions import (
     ConditionReport,
     Margins,
@@ -15,9 +18,12 @@ from .conditions import (
 from .linearize import Linearization, linearize
 
 __all__ = [
+    "Certificate",
     "ConditionReport",
     "Linearization",
     "Margins",
+    "PairCertificate",
+    "certify",
     "check_conditions",
     "evaluate_conditions",
     "gain_ratio",

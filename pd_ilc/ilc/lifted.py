@@ -37,7 +37,6 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
-from scipy.linalg import expm
 
 from .._validation import FloatArray, as_float_array, as_gain_matrix, check_shape, frozen
 from ..errors import ConfigError, ShapeError
@@ -168,6 +167,49 @@ class LiftedModel:
         return self.apply(eye).reshape(rows, cols)
 
 
+_PADE13 = (
+    64764752532480000.0,
+    32382376266240000.0,
+    7771770303897600.0,
+    1187353796428800.0,
+    129060195264000.0,
+    10559470521600.0,
+    670442572800.0,
+    33522128640.0,
+    1323241920.0,
+    40840800.0,
+    960960.0,
+    16380.0,
+    182.0,
+    1.0,
+)
+
+
+def _expm(a: FloatArray) -> FloatArray:
+    """Matrix exponentials of a stack (m, n, n): Pade 13 with scaling and squaring.
+
+    Higham (2005)'s degree-13 approximant with one scaling for the whole stack (the
+    largest 1-norm brought below theta_13 = 5.37), in batched NumPy: many small matrices
+    at once, where scipy.linalg.expm loops over them.
+    """
+    norm = float(np.abs(a).sum(axis=1).max()) if a.size else 0.0
+    squarings = max(0, int(np.ceil(np.log2(norm / 5.371920351148152)))) if norm > 0 else 0
+    x = a / 2.0**squarings
+    b = _PADE13
+    eye = np.broadcast_to(np.eye(a.shape[1]), a.shape)
+    x2 = x @ x
+    x4 = x2 @ x2
+    x6 = x4 @ x2
+    u = x @ (
+        x6 @ (b[13] * x6 + b[11] * x4 + b[9] * x2) + b[7] * x6 + b[5] * x4 + b[3] * x2 + b[1] * eye
+    )
+    v = x6 @ (b[12] * x6 + b[10] * x4 + b[8] * x2) + b[6] * x6 + b[4] * x4 + b[2] * x2 + b[0] * eye
+    r = np.linalg.solve(v - u, v + u)
+    for _ in range(squarings):
+        r = r @ r
+    return np.asarray(r, dtype=np.float64)
+
+
 def _continuous(
     robot: RobotModel,
     q: FloatArray,
@@ -249,7 +291,7 @@ def lift(
     a0[:, s : s + nv, s + nv :] = slope
     a1[:, s : s + nv, s + nv :] = slope
     omega = 0.5 * h[:, None, None] * (a0 + a1) + (h**2 / 12.0)[:, None, None] * (a1 @ a0 - a0 @ a1)
-    e = expm(omega)
+    e = _expm(omega)
     phi = e[:, :s, :s]
     e1 = e[:, :s, s : s + nv]
     e2 = e[:, :s, s + nv :]

@@ -69,7 +69,11 @@ def stacked_error(previous: TrialResult) -> FloatArray:
 
 
 def norm_optimal_step(
-    model: LiftedModel, error: ArrayLike, q_diag: ArrayLike, r_diag: ArrayLike
+    model: LiftedModel,
+    error: ArrayLike,
+    q_diag: ArrayLike,
+    r_diag: ArrayLike,
+    rhs: ArrayLike | None = None,
 ) -> FloatArray:
     """The norm-optimal change of feedforward ``(G^T Q G + R)^-1 G^T Q e`` by Riccati.
 
@@ -83,6 +87,8 @@ def norm_optimal_step(
         error: (n_steps, 2 nv) the error (e, e') to remove [rad, rad/s].
         q_diag: (2 nv,) weights of (e, e') per sample [1/rad^2, s^2/rad^2], >= 0.
         r_diag: (nv,) weights of the feedforward change [1/(N m)^2], > 0.
+        rhs: (n_steps, nv) added to ``G^T Q e`` (then the result solves
+            ``(G^T Q G + R) du = G^T Q e + rhs``); default none.
 
     Returns:
         (n_steps, nv) the feedforward change du [N m].
@@ -102,6 +108,8 @@ def norm_optimal_step(
     w = np.diag(np.concatenate([qd, rd]))
     lin = np.zeros((n, m))
     lin[:, :s] = -qd * e
+    if rhs is not None:
+        lin[:, s:] = -np.asarray(rhs, dtype=np.float64).reshape(n, nv)
     gains = np.empty((n - 1, nv, m))
     offsets = np.empty((n - 1, nv))
     f = np.zeros((m, m))

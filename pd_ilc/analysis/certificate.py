@@ -1,0 +1,366 @@
+"""A convergence certificate for any learning law whose update is linear in the error.
+
+Such a law replays ``u_{j+1} = u_j + L_j e_j`` (e = (e, e') per sample): the PD-ILC laws
+(``L_j = [Kp_j, Kd_j]`` per sample: the torque of trial j is replayed), P- and D-type ILC
+(``[L, 0]``, ``[0, L]``), norm-optimal ILC (``L = (G^T Q G + R)^-1 G^T Q``) and gradient
+ILC with a fixed step (``L = gamma G^T Q``). Linearised along qd (:mod:`pd_ilc.ilc.lifted`),
+trial j's error is ``e_j = G_j d_j`` with ``d_j = u* - u_j`` the feedforward still missing
+(u*, the torque of perfect tracking, does not depend on the feedback gains), hence
+
+    d_{j+1} = A_j d_j,   A_j = I - L_j G_j                     (the certified map)
+    e_{j+1} = T_j e_j,   T_j = I - G_{j+1} (K_{j+1} - K_j + L_j)  (the prediction)
+
+to first order; ``K`` is the feedback [Kp, Kd] per sample. Where the gains switch
+(``K_{j+1} != K_j``) the error map seen from e_j is affine in the sense of issue 13: the
+part ``-G_{j+1} (K_{j+1} - K_j) e_j`` (the response of the new loop to the old
+feedforward) is reported as ``switch_norm``. The map A_j acts on the feedforward samples
+k = 1 .. N-1: the sample at t = 0 is left out, because no law corrects it (e_0 = 0 by the
+initial state) and it acts on the error only through the first interval.
+
+Reported per trial pair: the spectral radius of A_j (asymptotic convergence when < 1;
+exact from the diagonal blocks for laws acting sample by sample, whose A_j is block lower
+triangular; else by ARPACK), its induced 2-norm (monotonic convergence of ``||d||`` when
+< 1; Lanczos on ``A_j^T A_j`` through forward and adjoint sweeps), a transient-growth
+warning when the radius is < 1 but the norm is not, and, given a recorded history, the
+predicted ``max |e_{j+1}|`` next to the observed one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse.linalg import LinearOperator
+
+from .._validation import FloatArray, as_gain_matrix
+from ..errors import ConfigError
+from ..ilc.history import History
+from ..ilc.laws import (
+    DTypeILCLaw,
+    FixedPDLaw,
+    GradientLaw,
+    LearningLaw,
+    NormOptimalLaw,
+    PTypeILCLaw,
+    SwitchedPDLaw,
+)
+from ..ilc.laws.norm_optimal import norm_optimal_step
+from ..ilc.lifted import LiftedModel, lift_desired
+from ..model.robot import RobotModel
+from ..model.trajectory import Trajectory
+from ..sim.result import time_grid
+
+_LINEAR_LAWS = "switched, fixed, p-type, d-type, norm-optimal, gradient (fixed gamma)"
+
+
+@dataclass(frozen=True)
+class PairCertificate:
+    """The certificate of one trial pair j -> j+1.
+
+    Attributes:
+        trial: j.
+        beta: the gain scale of trial j; beta_next of trial j+1.
+        beta_next: the gain scale of trial j+1.
+        spectral_radius: of A_j (< 1: the feedforward converges asymptotically).
+        norm: induced 2-norm of A_j (< 1: it converges monotonically).
+        monotonic: norm < 1.
+        transient_growth: spectral_radius < 1 <= norm.
+        products: forward plus adjoint sweeps spent on the norm (and radius).
+        predicted: predicted max |e_{j+1}| [rad] from the recorded e_j, or None.
+        observed: recorded max |e_{j+1}| [rad], or None.
+        switch_norm: max |G_{j+1} (K_{j+1} - K_j) e_j| [rad], the part of the prediction
+            due to the gain switch (0 with fixed gains), or None.
+    """
+
+    trial: int
+    beta: float
+    beta_next: float
+    spectral_radius: float
+    norm: float
+    monotonic: bool
+    transient_growth: bool
+    products: int
+    predicted: float | None = None
+    observed: float | None = None
+    switch_norm: float | None = None
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The certificate of a law over a run's trial pairs.
+
+    Attributes:
+        law: the law's name.
+        n_steps: grid samples N of a trial.
+        pairs: one :class:`PairCertificate` per pair j -> j+1.
+        warnings: plain-language findings (transient growth, no asymptotic convergence).
+    """
+
+    law: str
+    n_steps: int
+    pairs: tuple[PairCertificate, ...]
+    warnings: tuple[str, ...]
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-able form."""
+        return {
+            "law": self.law,
+            "n_steps": self.n_steps,
+            "pairs": [vars(p) for p in self.pairs],
+            "warnings": list(self.warnings),
+        }
+
+
+@dataclass(frozen=True)
+class _Learning:
+    """L_j: the law's update u_{j+1} - u_j from e_j, with its transpose."""
+
+    apply: Callable[[FloatArray], FloatArray]  # (N, 2 nv) -> (N, nv)
+    adjoint: Callable[[FloatArray], FloatArray]  # (N, nv) -> (N, 2 nv)
+    samplewise: FloatArray | None  # (nv, 2 nv) per sample, when L acts sample by sample
+    symmetrizer: FloatArray | None = None  # D with D A D^-1 symmetric (samples 1 .. N-1)
+
+
+def _samplewise(matrix: FloatArray) -> _Learning:
+    return _Learning(apply=lambda e: e @ matrix.T, adjoint=lambda v: v @ matrix, samplewise=matrix)
+
+
+def _feedback(law: LearningLaw, trial: int, nv: int) -> FloatArray:
+    g = law.gains(trial, nv)
+    return np.concatenate([g.kp, g.kd], axis=1)
+
+
+def learning_operator(law: LearningLaw, trial: int, model: LiftedModel, nv: int) -> _Learning:
+    """L_j of a law linear in the error (``model``: the G the law itself learns from).
+
+    Raises:
+        ConfigError: the law's update is not linear in the error (the message lists the
+            laws that are).
+    """
+    if isinstance(law, SwitchedPDLaw | FixedPDLaw):
+        return _samplewise(_feedback(law, trial, nv))
+    if isinstance(law, PTypeILCLaw | DTypeILCLaw):
+        gain = as_gain_matrix(law.learning_gain, nv, "learning_gain")
+        zero = np.zeros((nv, nv))
+        blocks = [gain, zero] if isinstance(law, PTypeILCLaw) else [zero, gain]
+        return _samplewise(np.concatenate(blocks, axis=1))
+    if isinstance(law, NormOptimalLaw):
+        q, r = law.q_diag(nv), np.broadcast_to(np.asarray(law.r, dtype=float), (nv,))
+        zeros = np.zeros((model.n_steps, 2 * nv))
+        return _Learning(
+            apply=lambda e: norm_optimal_step(model, e, q, r),
+            # L^T v = Q G (G^T Q G + R)^-1 v
+            adjoint=lambda v: q * model.apply(norm_optimal_step(model, zeros, q, r, rhs=v)),
+            samplewise=None,
+            symmetrizer=np.tile(np.sqrt(r), model.n_steps - 1),
+        )
+    if isinstance(law, GradientLaw) and not isinstance(law.gamma, str):
+        q, gamma = law.q_diag(nv), float(law.gamma)
+        return _Learning(
+            apply=lambda e: gamma * model.adjoint(q * e),
+            adjoint=lambda v: gamma * q * model.apply(v),
+            samplewise=None,
+        )
+    name = getattr(law, "name", type(law).__name__)
+    hint = (
+        "; give it a fixed gamma (its exact line search depends on the error nonlinearly)"
+        if isinstance(law, GradientLaw)
+        else ""
+    )
+    raise ConfigError(
+        f"law {name!r} ({type(law).__name__}) does not update its feedforward linearly in "
+        f"the error (u_j+1 = u_j + L e_j), so it has no certificate{hint}; certified laws: "
+        f"{_LINEAR_LAWS}",
+        name="law",
+        value=name,
+    )
+
+
+def _radius_samplewise(model: LiftedModel, matrix: FloatArray) -> float:
+    """Exact radius of the block lower-triangular A = I - L G (blocks k >= 1)."""
+    blocks = np.eye(model.nv)[None] - matrix[None] @ model.gam1  # I - L_kk G_kk, k >= 1
+    return float(np.abs(np.linalg.eigvals(blocks)).max())
+
+
+def _operator(model: LiftedModel, learn: _Learning) -> tuple[LinearOperator, LinearOperator]:
+    """A = I - L G and A^T on the feedforward samples k = 1 .. N-1."""
+    n, nv = model.n_steps, model.nv
+    size = (n - 1) * nv
+
+    def embed(x: np.ndarray) -> FloatArray:
+        full = np.zeros((n, nv))
+        full[1:] = np.asarray(x).reshape(n - 1, nv)
+        return full
+
+    def forward(x: np.ndarray) -> FloatArray:
+        v = embed(x)
+        return (v - learn.apply(model.apply(v)))[1:].ravel()
+
+    def backward(x: np.ndarray) -> FloatArray:
+        v = embed(x)
+        return (v - model.adjoint(learn.adjoint(v)))[1:].ravel()
+
+    a = LinearOperator((size, size), matvec=forward, rmatvec=backward, dtype=np.float64)
+    at = LinearOperator((size, size), matvec=backward, rmatvec=forward, dtype=np.float64)
+    return a, at
+
+
+#: Lanczos steps of the certificate (each costs a forward and an adjoint sweep per operator).
+ITERATIONS = 20
+
+
+def _lanczos(op: Callable[[FloatArray], FloatArray], size: int, steps: int) -> FloatArray:
+    """Ritz values of a symmetric operator after ``steps`` Lanczos steps.
+
+    With full re-orthogonalisation, from a fixed start; the extremes converge to the
+    operator's extreme eigenvalues from inside, much faster than power iteration.
+    """
+    steps = min(steps, size)
+    basis = np.zeros((steps, size))
+    alpha = np.zeros(steps)
+    beta = np.zeros(steps)
+    x = np.random.default_rng(0).standard_normal(size)
+    basis[0] = x / np.linalg.norm(x)
+    m = steps
+    for i in range(steps):
+        w = op(basis[i])
+        alpha[i] = basis[i] @ w
+        w = w - basis[: i + 1].T @ (basis[: i + 1] @ w)
+        w = w - basis[: i + 1].T @ (basis[: i + 1] @ w)
+        if i + 1 == steps:
+            break
+        beta[i] = np.linalg.norm(w)
+        if beta[i] <= 1e-14 * max(1.0, abs(alpha[i])):
+            m = i + 1
+            break
+        basis[i + 1] = w / beta[i]
+    tri = np.diag(alpha[:m]) + np.diag(beta[: m - 1], 1) + np.diag(beta[: m - 1], -1)
+    return np.asarray(np.linalg.eigvalsh(tri), dtype=np.float64)
+
+
+def map_norm_and_radius(
+    model: LiftedModel, learn: _Learning, *, iterations: int = ITERATIONS
+) -> tuple[float, float, int]:
+    """(spectral radius, induced 2-norm, sweeps) of A = I - L G on samples 1 .. N-1.
+
+    The norm is the square root of the largest Ritz value of ``A^T A`` after
+    ``iterations`` Lanczos steps (a lower bound converging to it); the radius is exact
+    (from the diagonal blocks) for a law acting sample by sample, else the extreme Ritz
+    values of A made symmetric: gradient ILC's A is symmetric, norm-optimal's
+    ``(G^T Q G + R)^-1 R`` is similar to the symmetric ``R^1/2 (G^T Q G + R)^-1 R^1/2``.
+    """
+    a, at = _operator(model, learn)
+    size = a.shape[0]
+    gram = _lanczos(lambda x: at.matvec(a.matvec(x)), size, iterations)
+    norm = float(np.sqrt(max(gram[-1], 0.0)))
+    sweeps = 4 * iterations
+    if learn.samplewise is not None:
+        radius = _radius_samplewise(model, learn.samplewise)
+    else:
+        scale = np.ones(size) if learn.symmetrizer is None else learn.symmetrizer
+        ritz = _lanczos(lambda x: scale * a.matvec(x / scale), size, iterations)
+        radius = float(np.abs(ritz).max())
+        sweeps += 2 * iterations
+    return radius, norm, sweeps
+
+
+def predict_next_error(
+    model_next: LiftedModel,
+    learn: _Learning,
+    gain_step: FloatArray,
+    error: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """T_j e_j and the switch part G_{j+1} (K_{j+1} - K_j) e_j, each (N, 2 nv)."""
+    switch = model_next.apply(error @ gain_step.T)
+    return error - switch - model_next.apply(learn.apply(error)), switch
+
+
+def certify(
+    robot: RobotModel,
+    trajectory: Trajectory,
+    law: LearningLaw,
+    *,
+    n_trials: int,
+    duration: float,
+    dt: float,
+    history: History | None = None,
+) -> Certificate:
+    """Certify ``law`` over trial pairs j -> j+1, j = 0 .. n_trials - 2, along qd.
+
+    Args:
+        robot: the model of the arm.
+        trajectory: qd(t).
+        law: a law whose update is linear in the error (see the module).
+        n_trials: trials of the run (>= 2).
+        duration: trial length [s].
+        dt: grid step [s].
+        history: a recorded run of ``law``: adds the predicted and observed next-trial
+            errors.
+
+    Returns:
+        The certificate.
+
+    Raises:
+        ConfigError: the law is not linear in the error, or n_trials < 2.
+    """
+    if n_trials < 2:
+        raise ConfigError(
+            f"a certificate needs at least 2 trials (one pair), got {n_trials}",
+            name="n_trials",
+            value=n_trials,
+        )
+    nv = robot.nv
+    law.check(n_trials, nv)
+    t = time_grid(duration, dt)
+    models: dict[tuple[float, ...], LiftedModel] = {}
+
+    def model_of(j: int) -> LiftedModel:
+        g = law.gains(j, nv)
+        key = tuple(np.concatenate([g.kp.ravel(), g.kd.ravel()]))
+        if key not in models:
+            models[key] = lift_desired(robot, trajectory, t, kp=g.kp, kd=g.kd)
+        return models[key]
+
+    pairs: list[PairCertificate] = []
+    warnings: list[str] = []
+    for j in range(n_trials - 1):
+        model_j, model_next = model_of(j), model_of(j + 1)
+        learn = learning_operator(law, j, model_j, nv)
+        radius, norm, products = map_norm_and_radius(model_j, learn)
+        predicted = observed = switch_norm = None
+        if history is not None and j + 1 < len(history.trials):
+            rec, nxt = history.trials[j], history.trials[j + 1]
+            err = np.concatenate([rec.result.e, rec.result.de], axis=1)
+            step = _feedback(law, j + 1, nv) - _feedback(law, j, nv)
+            pred, switch = predict_next_error(model_next, learn, step, err)
+            predicted = float(np.abs(pred[:, :nv]).max())
+            observed = float(np.abs(nxt.result.e).max())
+            switch_norm = float(np.abs(switch[:, :nv]).max())
+        pair = PairCertificate(
+            trial=j,
+            beta=law.gains(j, nv).beta,
+            beta_next=law.gains(j + 1, nv).beta,
+            spectral_radius=radius,
+            norm=norm,
+            monotonic=norm < 1.0,
+            transient_growth=radius < 1.0 <= norm,
+            products=products,
+            predicted=predicted,
+            observed=observed,
+            switch_norm=switch_norm,
+        )
+        pairs.append(pair)
+        if pair.transient_growth:
+            warnings.append(
+                f"trial {j} -> {j + 1}: spectral radius {radius:.4g} < 1 but norm {norm:.4g} "
+                ">= 1: it converges asymptotically, with transient growth possible"
+            )
+        elif radius >= 1.0:
+            warnings.append(
+                f"trial {j} -> {j + 1}: spectral radius {radius:.4g} >= 1: no asymptotic "
+                "convergence of the lifted model"
+            )
+    return Certificate(
+        law=law.name, n_steps=int(t.size), pairs=tuple(pairs), warnings=tuple(warnings)
+    )

@@ -1,0 +1,98 @@
+"""The convergence certificate: dense checks and predicted vs observed next-trial errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import pd_ilc
+from pd_ilc.analysis.certificate import (
+    _operator,
+    certify,
+    learning_operator,
+    map_norm_and_radius,
+)
+from pd_ilc.errors import ConfigError
+from pd_ilc.ilc import (
+    DTypeILCLaw,
+    FixedPDLaw,
+    GradientLaw,
+    NormOptimalLaw,
+    PTypeILCLaw,
+    QFilteredPDLaw,
+    SwitchedPDLaw,
+    run_ilc,
+)
+from pd_ilc.ilc.lifted import lift_desired
+
+ROBOT = pd_ilc.load_robot("paper")
+TRAJ = pd_ilc.paper_trajectory()
+
+
+def _laws():
+    return [
+        FixedPDLaw(210.0, 210.0),
+        FixedPDLaw(2100.0, 2100.0),
+        PTypeILCLaw(learning_gain=2000.0, kp=210.0, kd=210.0),
+        DTypeILCLaw(learning_gain=210.0, kp=210.0, kd=210.0),
+        NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, linearize="desired", r=1e-10),
+        GradientLaw(ROBOT, TRAJ, 210.0, 210.0, linearize="desired", gamma=3e5),
+    ]
+
+
+@pytest.mark.parametrize("law", _laws(), ids=lambda law: type(law).__name__)
+def test_norm_and_radius_equal_dense_numpy(law) -> None:
+    t = np.linspace(0.0, 0.05, 51)
+    g = law.gains(0, 2)
+    model = lift_desired(ROBOT, TRAJ, t, kp=g.kp, kd=g.kd)
+    learn = learning_operator(law, 0, model, 2)
+    a, at = _operator(model, learn)
+    size = a.shape[0]
+    dense = a.matmat(np.eye(size))
+    np.testing.assert_allclose(at.matmat(np.eye(size)), dense.T, rtol=0, atol=1e-10)
+    radius, norm, _ = map_norm_and_radius(model, learn, iterations=size)
+    assert norm == pytest.approx(np.linalg.norm(dense, 2), rel=1e-9)
+    if learn.samplewise is not None:
+        # Block lower triangular: the radius is that of the diagonal blocks (the dense
+        # eigensolver is not accurate for this non-normal matrix).
+        assert not np.triu(dense, 2).any()
+        blocks = np.array([dense[2 * k : 2 * k + 2, 2 * k : 2 * k + 2] for k in range(50)])
+        assert radius == pytest.approx(np.abs(np.linalg.eigvals(blocks)).max(), rel=1e-12)
+    else:
+        assert radius == pytest.approx(np.abs(np.linalg.eigvals(dense)).max(), rel=1e-9)
+    # 20 Lanczos steps already give the norm from below within 1e-3 here.
+    _, norm20, sweeps20 = map_norm_and_radius(model, learn)
+    assert norm20 <= norm * (1 + 1e-12) and norm20 >= norm * (1 - 1e-3)
+    assert sweeps20 >= 80
+
+
+@pytest.mark.parametrize(
+    "law", [FixedPDLaw(210.0, 210.0), SwitchedPDLaw(210.0, 210.0)], ids=["fixed", "switched"]
+)
+def test_predicted_next_error_matches_the_simulation(law) -> None:
+    kw = dict(n_trials=4, duration=0.5, dt=1e-3)
+    history = run_ilc(ROBOT, TRAJ, law, disturbance=pd_ilc.PaperDisturbance(), **kw)
+    cert = certify(ROBOT, TRAJ, law, history=history, **kw)
+    assert [p.trial for p in cert.pairs] == [0, 1, 2]
+    for pair in cert.pairs[1:]:  # once errors are small (trial >= 1)
+        assert pair.predicted == pytest.approx(pair.observed, rel=0.2)
+        assert pair.spectral_radius < 1.0 and pair.norm < 1.0 and pair.monotonic
+    switch = [p.switch_norm for p in cert.pairs]
+    if isinstance(law, FixedPDLaw):
+        assert switch == [0.0, 0.0, 0.0]
+    else:
+        assert all(s > 0 for s in switch)
+        # Higher gains: faster asymptotic rate per trial.
+        radii = [p.spectral_radius for p in cert.pairs]
+        assert radii[2] < radii[1] < radii[0]
+    assert cert.to_dict()["law"] == law.name
+
+
+def test_laws_not_linear_in_the_error_are_refused() -> None:
+    kw = dict(n_trials=3, duration=0.05, dt=1e-3)
+    with pytest.raises(ConfigError, match="does not update its feedforward linearly"):
+        certify(ROBOT, TRAJ, QFilteredPDLaw(210.0, 210.0, cutoff=10.0), **kw)
+    with pytest.raises(ConfigError, match="give it a fixed gamma"):
+        certify(ROBOT, TRAJ, GradientLaw(ROBOT, TRAJ, 210.0, 210.0), **kw)
+    with pytest.raises(ConfigError, match="at least 2 trials"):
+        certify(ROBOT, TRAJ, FixedPDLaw(210.0, 210.0), n_trials=1, duration=0.05, dt=1e-3)
