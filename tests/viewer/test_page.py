@@ -114,7 +114,7 @@ def test_the_learning_page_plays_picks_trials_and_follows_the_cursor(
         state = page.evaluate("({trial: pdIlc.trial, n: pdIlc.nTrials, playing: pdIlc.playing})")
         assert state == {"trial": 0, "n": 3, "playing": True}
         # the cursor follows the animation: time and cursor advance together
-        page.evaluate("pdIlc.pause(), pdIlc.seek(0.1), pdIlc.play()")
+        page.evaluate("pdIlc.pause(), pdIlc.setSpeed(0.5), pdIlc.seek(0.1), pdIlc.play()")
         page.wait_for_timeout(200)
         a = page.evaluate("({t: pdIlc.time, x: pdIlc.cursorX})")
         page.wait_for_timeout(400)
@@ -127,7 +127,7 @@ def test_the_learning_page_plays_picks_trials_and_follows_the_cursor(
         # pause at a sample time: the arm and the cursor show that time
         page.click("#pd-ilc-play")
         assert page.evaluate("pdIlc.playing") is False
-        page.evaluate("pdIlc.seek(0.6)")
+        page.evaluate("pdIlc.setTrial(0), pdIlc.seek(0.6)")  # (a slow machine may be past 0)
         hud0 = page.text_content("#pd-ilc-hud")
         shot0 = shot(page)
         names = [n.rsplit("/", 1)[1] for n in learning_page(history, robot)[1].nodes]
