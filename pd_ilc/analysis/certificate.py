@@ -285,6 +285,7 @@ def certify(
     duration: float,
     dt: float,
     history: History | None = None,
+    iterations: int = ITERATIONS,
 ) -> Certificate:
     """Certify ``law`` over trial pairs j -> j+1, j = 0 .. n_trials - 2, along qd.
 
@@ -297,6 +298,7 @@ def certify(
         dt: grid step [s].
         history: a recorded run of ``law``: adds the predicted and observed next-trial
             errors.
+        iterations: Lanczos steps per operator (see :func:`map_norm_and_radius`).
 
     Returns:
         The certificate.
@@ -327,7 +329,7 @@ def certify(
     for j in range(n_trials - 1):
         model_j, model_next = model_of(j), model_of(j + 1)
         learn = learning_operator(law, j, model_j, nv)
-        radius, norm, products = map_norm_and_radius(model_j, learn)
+        radius, norm, products = map_norm_and_radius(model_j, learn, iterations=iterations)
         predicted = observed = switch_norm = None
         if history is not None and j + 1 < len(history.trials):
             rec, nxt = history.trials[j], history.trials[j + 1]

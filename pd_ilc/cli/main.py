@@ -1,9 +1,10 @@
 """The ``pd-ilc`` command line: the parser of every subcommand, and the entry point.
 
 Each subcommand is a module (:mod:`.paper`, :mod:`.run`, :mod:`.compare`, :mod:`.sweep`,
-:mod:`.check`, :mod:`.play` for ``play`` and ``export-html``) with ``add(subparsers)`` and a
-command ``(args) -> int`` that parses, calls the library and prints; heavy imports happen
-inside the command that needs them. Shared printing and argparse types: :mod:`._format`.
+:mod:`.check`, :mod:`.certify`, :mod:`.play` for ``play`` and ``export-html``) with
+``add(subparsers)`` and a command ``(args) -> int`` that parses, calls the library and
+prints; heavy imports happen inside the command that needs them. Shared printing and
+argparse types: :mod:`._format`.
 """
 
 from __future__ import annotations
@@ -14,13 +15,14 @@ from collections.abc import Sequence
 
 from .._version import __version__
 from ..errors import PdIlcError
-from . import check, compare, paper, play, run, sweep
+from . import certify, check, compare, paper, play, run, sweep
 
 _COMMANDS = [
     paper.add,
     play.add_play,
     play.add_export_html,
     check.add,
+    certify.add,
     compare.add,
     run.add,
     sweep.add,

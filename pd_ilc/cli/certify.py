@@ -1,0 +1,127 @@
+"""``pd-ilc certify``: the convergence certificate of an experiment's laws (issue 13)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from .._version import __version__
+from ._format import positive_float
+
+
+def add(sub: Any) -> None:
+    """Add the ``certify`` subcommand to ``sub``."""
+    p = sub.add_parser(
+        "certify",
+        help="certify convergence of each case's law from the lifted model",
+        description="For each case whose law updates its feedforward linearly in the error "
+        "(switched, fixed, p-type, d-type, norm-optimal, gradient with a fixed gamma), the "
+        "trial-to-trial map of the missing feedforward, A_j = I - L_j G_j, along qd: its "
+        "spectral radius (< 1: asymptotic convergence) and induced 2-norm (< 1: monotonic). "
+        "With --observe the case is simulated and each predicted next-trial error is shown "
+        "next to the observed one.",
+    )
+    p.add_argument("experiment", help="an experiment TOML file, or 'paper'")
+    p.add_argument("--case", action="append", help="only this case (repeatable)")
+    p.add_argument(
+        "--observe", action="store_true", help="simulate the cases: predicted vs observed"
+    )
+    p.add_argument(
+        "--iterations", type=int, default=20, help="Lanczos steps for the norm (default 20)"
+    )
+    p.add_argument("--duration", type=positive_float, help="trial length [s] (default the file's)")
+    p.add_argument("--json", type=Path, help="write the certificates as JSON here")
+    p.add_argument("--plot", type=Path, help="write a PNG of radius, norm and errors here")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Certify the cases, print one table per case."""
+    from ..analysis.certificate import certify
+    from ..errors import ConfigError
+    from ..results import write_file
+    from ..runs.runner import run_specs
+    from ..spec.paper import resolve_experiment
+
+    exp = resolve_experiment(args.experiment)
+    duration = exp.duration if args.duration is None else args.duration
+    names = [c.name for c in exp.cases] if not args.case else list(args.case)
+    print(
+        f"pd-ilc {__version__}: certificate of {exp.name!r} along qd, "
+        f"{exp.n_trials} trials of {duration:g} s at dt = {exp.dt:g} s"
+    )
+    report: dict[str, Any] = {}
+    for name in names:
+        spec = exp.run_of(name).replace(duration=duration)
+        history = run_specs([spec])[0].result() if args.observe else None
+        try:
+            cert = certify(
+                exp.robot,
+                exp.trajectory,
+                spec.law,
+                n_trials=exp.n_trials,
+                duration=duration,
+                dt=exp.dt,
+                history=history,
+                iterations=args.iterations,
+            )
+        except ConfigError as exc:
+            if exc.name != "law":
+                raise
+            print(f"\ncase {name!r}: not certified: {exc}")
+            report[name] = {"certified": False, "reason": str(exc)}
+            continue
+        print(f"\ncase {name!r} (law {cert.law}):")
+        print(
+            f"{'j->j+1':>7} {'beta':>11} {'radius':>10} {'norm':>10} {'monotonic':>9} "
+            f"{'predicted':>10} {'observed':>10} {'switch':>10}"
+        )
+        for p in cert.pairs:
+            pred = "-" if p.predicted is None else f"{p.predicted:.3e}"
+            obs = "-" if p.observed is None else f"{p.observed:.3e}"
+            sw = "-" if p.switch_norm is None else f"{p.switch_norm:.3e}"
+            print(
+                f"{p.trial:>3}->{p.trial + 1:<3} {p.beta:>5g}->{p.beta_next:<5g} "
+                f"{p.spectral_radius:>10.6f} {p.norm:>10.6f} {'yes' if p.monotonic else 'no':>9} "
+                f"{pred:>10} {obs:>10} {sw:>10}"
+            )
+        for warning in cert.warnings:
+            print(f"warning: {warning}")
+        report[name] = {"certified": True, **cert.to_dict()}
+    if args.json is not None:
+        text = json.dumps(report, indent=2)
+        write_file(args.json, lambda path: path.write_text(text, encoding="utf-8"))
+        print(f"wrote {args.json}")
+    if args.plot is not None:
+        write_file(args.plot, lambda path: _save_figure(report, path))
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _save_figure(report: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_rate, ax_err) = plt.subplots(1, 2, figsize=(11.0, 4.0))
+    for name, entry in report.items():
+        if not entry["certified"]:
+            continue
+        pairs = entry["pairs"]
+        j = [p["trial"] for p in pairs]
+        (line,) = ax_rate.plot(j, [p["spectral_radius"] for p in pairs], "o-", label=name)
+        ax_rate.plot(j, [p["norm"] for p in pairs], "s--", color=line.get_color())
+        if pairs and pairs[0]["observed"] is not None:
+            nxt = [k + 1 for k in j]
+            ax_err.semilogy(nxt, [p["observed"] for p in pairs], "o-", color=line.get_color())
+            ax_err.semilogy(nxt, [p["predicted"] for p in pairs], "x:", color=line.get_color())
+    ax_rate.axhline(1.0, color="k", lw=0.8)
+    ax_rate.set(xlabel="trial pair j -> j+1", ylabel="radius (o) and norm (s) of A_j")
+    ax_rate.legend()
+    ax_err.set(xlabel="trial j+1", ylabel="max |e| [rad]: observed (o), predicted (x)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
