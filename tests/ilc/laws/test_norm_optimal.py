@@ -166,4 +166,4 @@ def test_converges_monotonically_on_a_plant_unlike_its_model(linearize: str) -> 
         return next(j for j, e in enumerate(errors) if e <= level)
 
     assert first_below(nominal, 1e-4) == 2
-    assert first_below(perturbed, 1e-4) == 5  # three trials slower
+    assert first_below(perturbed, 1e-4) == 4  # two trials slower
