@@ -13,9 +13,9 @@ BENCH = Path(__file__).parents[1] / "benchmarks"
 def test_bench_model_based_smoke(tmp_path):
     out = tmp_path / "mb.json"
     args = ["--duration", "0.2", "--trials", "3", "--repeats", "1", "--growth", "0.1"]
+    args += ["--joints", "paper", "--out", str(out)]
     done = subprocess.run(
-        [sys.executable, str(BENCH / "bench_model_based.py"), *args, "--joints", "paper"]
-        + ["--out", str(out)],
+        [sys.executable, str(BENCH / "bench_model_based.py"), *args],
         capture_output=True,
         text=True,
         timeout=600,
