@@ -30,7 +30,15 @@ from ._meshcat import import_meshcat, pack_command, viewer_javascript
 from ._page_assets import PAGE_CSS, PAGE_JS
 from .playback import PlaybackOptions, trial_colour
 from .robot import VisualRobot, compact_geometry, geometry_corners, robot_for_history
-from .scene import _DESIRED_COLOUR, _GHOST_COLOUR, _hex, _material, check_robot, view_direction
+from .scene import (
+    _DESIRED_COLOUR,
+    _GHOST_COLOUR,
+    _hex,
+    _js_quaternion,
+    _material,
+    check_robot,
+    view_direction,
+)
 
 #: meshcat's default camera: vertical field of view [deg].
 _FOV_DEG = 75.0
@@ -73,15 +81,7 @@ def _b64(array: np.ndarray, dtype: str = "<f4") -> str:
 
 def _pose_rows(poses: list[FloatArray]) -> FloatArray:
     """(n_nodes, 7) positions and three.js quaternions (x, y, z, w) of (4, 4) poses."""
-    import pinocchio as pin
-
-    out = np.empty((len(poses), 7))
-    for i, pose in enumerate(poses):
-        quat = pin.Quaternion(np.asarray(pose[:3, :3]))
-        quat.normalize()
-        out[i, :3] = pose[:3, 3]
-        out[i, 3:] = (quat.x, quat.y, quat.z, quat.w)
-    return out
+    return np.array([[*pose[:3, 3], *_js_quaternion(pose[:3, :3])] for pose in poses])
 
 
 def _peak_envelope(t: FloatArray, values: FloatArray, n_max: int) -> tuple[FloatArray, FloatArray]:
