@@ -44,7 +44,8 @@ class PlaybackOptions:
 
     Attributes:
         trial: the trial whose motion the arm follows; ``None`` plays every trial one
-            after another.
+            after another. On the learning page (:mod:`.page`): the trial shown first,
+            ``None`` shows trial 0 and then each next trial in turn.
         speed: playback speed; 1 is real time, 2 twice as fast.
         fps: animation frames per second of playback [1/s].
         ghost_opacity: opacity of the desired-motion ghost in (0, 1]; 0 hides it.
