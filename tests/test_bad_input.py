@@ -1034,3 +1034,19 @@ def test_file_duration_inf(tmp_path):
         match=r"line 4: 'run\.duration': must be a finite positive number \[s\], got inf",
     ):
         experiment(tmp_path, ROBOT_TOML + "[run]\nduration = inf\n")()
+
+
+def test_plant_urdf_no_temporary_folder(tmp_path, monkeypatch):
+    import tempfile
+
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    good = ROBOT_TOML + "[plant]\nurdf = { masses = { link2 = 6.0 } }\n"
+    exp = experiment(tmp_path, good)()
+    assert exp.plant.model.inertias[2].mass == pytest.approx(6.0)
+    assert exp.plant.urdf_path == exp.robot.urdf_path  # viewers draw the original geometry
+    bad = ROBOT_TOML + "[plant]\nurdf = { masses = { link2 = -6.0 } }\n"
+    with pytest.raises(PdIlcError, match=r"link2"):
+        experiment(tmp_path, bad)()
+    assert list(scratch.iterdir()) == []  # nothing left behind, loaded or refused

@@ -7,6 +7,7 @@ documents the keys.
 
 from __future__ import annotations
 
+import dataclasses
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -202,8 +203,16 @@ def build_plant(reader: TomlReader, table: dict[str, Any], robot: RobotModel) ->
     if "urdf" in table:
         sub = dict(table["urdf"])
         reader.check(sub, {"masses": (dict,), "mass_scale": (dict,)}, ("plant", "urdf"))
-        folder = Path(tempfile.mkdtemp(prefix="pd-ilc-urdf-"))
-        plant = load_edited_robot(plant, folder / "plant.urdf", **sub)
+        with tempfile.TemporaryDirectory(prefix="pd-ilc-urdf-") as folder:
+            edited = load_edited_robot(plant, Path(folder) / "plant.urdf", **sub)
+        # The model is in memory, the edited file gone with its folder (also when loading
+        # failed). The edits change masses and inertias only: viewers draw the original.
+        plant = dataclasses.replace(
+            edited,
+            source=f"{plant.source} (edited)",
+            urdf_path=plant.urdf_path,
+            package_dirs=plant.package_dirs,
+        )
     if "scale" in table:
         plant = scale_inertias(plant, table["scale"])
     if "payload" in table:
