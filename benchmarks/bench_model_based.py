@@ -5,7 +5,8 @@ Run:  python benchmarks/bench_model_based.py [--duration 5] [--trials 8] [--repe
 
 1. Trials to reach max |e| <= 1e-5 rad, on the paper's case (gain 210, its disturbance)
    and the UR5 example (examples/ur5.toml: default gains, URDF torque limit): norm-optimal
-   ILC along the trial's motion and along qd, gradient ILC (exact line search) and the
+   ILC along the trial's motion (one update, and two: ``model_iterations=2``) and along
+   qd, gradient ILC (exact line search) and the
    paper's switched law and fixed PD-ILC; the max |e| of every trial.
 2. On the UR5's trial: the cost of one norm-optimal update (lifted model + Riccati) and of
    the certificate of one trial pair (20 Lanczos steps), next to the cost of simulating
@@ -39,6 +40,7 @@ ROOT = Path(__file__).parents[1]
 TARGET = 1e-5
 LAWS = (
     ("norm-optimal (trial)", "norm-optimal", {"linearize": "trial"}),
+    ("norm-optimal (trial, 2)", "norm-optimal", {"linearize": "trial", "model_iterations": 2}),
     ("norm-optimal (qd)", "norm-optimal", {"linearize": "desired"}),
     ("gradient", "gradient", {"linearize": "trial"}),
     ("switched", "switched", {}),

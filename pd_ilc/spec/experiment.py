@@ -51,6 +51,7 @@ is optional)::
     q_velocity = 1e-2                   # [s^2/rad^2]
     r = 1e-12                           # norm-optimal: feedforward-change weight [1/(N m)^2]
     gamma = "exact"                     # gradient: the line search, or a fixed step
+    model_iterations = 1                # > 1: Newton steps on the model per trial
 
     [disturbance]
     paper = { amplitude = 1.0 }         # the paper's Ta (2-link)
@@ -127,6 +128,7 @@ _CASE_KEYS = {
     "q_velocity": (int, float, list),
     "r": (int, float, list),
     "gamma": (int, float, str),
+    "model_iterations": (int,),
 }
 _NOISE_KEYS = {"q_std": NUMBER, "dq_std": NUMBER, "seed": (int,)}
 # Sizes past which a file is a mistake, not an experiment (memory and time would run out).
@@ -511,7 +513,7 @@ def _model_options(
 ) -> dict[str, Any]:
     """The LawSpec fields of the arm and of a model-based law's options."""
     allowed = MODEL_OPTIONS.get(kind, ())
-    for key in ("linearize", "q_position", "q_velocity", "r", "gamma"):
+    for key in ("linearize", "q_position", "q_velocity", "r", "gamma", "model_iterations"):
         if key in entry and key not in allowed:
             raise reader.error(
                 ("case",), key, f"the {kind} law has no option {key!r} (options: {list(allowed)})"

@@ -23,11 +23,17 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..._validation import FloatArray, as_float_array, as_gain_matrix, check_finite
+from ..._validation import (
+    FloatArray,
+    as_float_array,
+    as_gain_matrix,
+    check_finite,
+    positive_int,
+)
 from ...errors import ConfigError, ShapeError
 from ...model.robot import RobotModel
 from ...model.trajectory import Trajectory
-from ...sim import TrialResult
+from ...sim import TrialResult, simulate_trial
 from ..lifted import LiftedModel, lift_desired, lift_trial
 from .base import TrialGains, measured_errors, previous_feedforward
 
@@ -155,6 +161,12 @@ class ModelBasedLaw:
             previous trial's motion, rebuilt every trial).
         torque_limit: (nv,) [N m]: the feedforward is clipped to it (and saturated joints
             of the previous trial are modelled as such); default none.
+        model_iterations: updates per trial. 1: one step on the lifted model. k > 1: k - 1
+            more steps, each on the model simulated with the last candidate feedforward
+            (the error predicted as ``e_j + e_model(u) - e_model(u_j)``, re-linearised
+            along the model's motion): Newton's method on the model, which removes the
+            nonlinearity of the first, large update (costs 2 model trials and one lifted
+            model per extra step; the model starts on qd and has no disturbance).
         name: label in results.
     """
 
@@ -166,6 +178,7 @@ class ModelBasedLaw:
     q_velocity: ArrayLike = 1e-2
     linearize: str = "trial"
     torque_limit: ArrayLike | None = None
+    model_iterations: int = 1
     name: str = "model-based"
     _cache: dict[tuple[int, float, float], LiftedModel] = field(
         default_factory=dict, init=False, repr=False
@@ -215,6 +228,7 @@ class ModelBasedLaw:
         as_gain_matrix(self.kp, nv, "kp")
         as_gain_matrix(self.kd, nv, "kd")
         self.q_diag(nv)
+        positive_int(self.model_iterations, "model_iterations")
         self._check_step(nv)
         self._limit(nv)
 
@@ -257,12 +271,36 @@ class ModelBasedLaw:
         if previous is None:
             return np.zeros((n_steps, nv))
         g = self.gains(trial - 1, nv)
-        u = previous_feedforward(previous, g.kp, g.kd, n_steps, nv)
-        u = u + self.step(self.model(previous), stacked_error(previous), nv)
-        limit = self._limit(nv)
-        if limit is not None:
-            u = np.clip(u, -limit, limit)
+        u_j = previous_feedforward(previous, g.kp, g.kd, n_steps, nv)
+        e_j = stacked_error(previous)
+        u = self._project(u_j + self.step(self.model(previous), e_j, nv), nv)
+        if self.model_iterations > 1:
+            base = self._simulate(previous, u_j)
+            for _ in range(self.model_iterations - 1):
+                trial_u = self._simulate(previous, u)
+                predicted = e_j + stacked_error(trial_u) - stacked_error(base)
+                model = lift_trial(
+                    self.robot, trial_u, kp=g.kp, kd=g.kd, torque_limit=self.torque_limit
+                )
+                u = self._project(u + self.step(model, predicted, nv), nv)
         return u
+
+    def _project(self, u: FloatArray, nv: int) -> FloatArray:
+        limit = self._limit(nv)
+        return u if limit is None else np.clip(u, -limit, limit)
+
+    def _simulate(self, previous: TrialResult, u: FloatArray) -> TrialResult:
+        """The model's trial under feedforward u (on qd at t = 0, no disturbance)."""
+        g = self.gains(0, self.robot.nv)
+        return simulate_trial(
+            self.robot,
+            self.trajectory,
+            t=np.asarray(previous.t),
+            kp=g.kp,
+            kd=g.kd,
+            feedforward=u,
+            torque_limit=self.torque_limit,
+        )
 
     def _weights(self) -> dict[str, Any]:
         return {
@@ -280,6 +318,7 @@ class ModelBasedLaw:
             "kd": np.asarray(self.kd, dtype=float).tolist(),
             **self._weights(),
             "linearize": self.linearize,
+            "model_iterations": int(self.model_iterations),
             "torque_limit": None
             if self.torque_limit is None
             else np.asarray(self.torque_limit, dtype=float).tolist(),

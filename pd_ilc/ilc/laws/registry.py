@@ -108,8 +108,22 @@ MODEL_LAWS: Mapping[str, LawInfo] = MappingProxyType(
 #: The options each model-based law takes (keyword arguments of its class).
 MODEL_OPTIONS: Mapping[str, tuple[str, ...]] = MappingProxyType(
     {
-        "norm-optimal": ("q_position", "q_velocity", "r", "linearize", "torque_limit"),
-        "gradient": ("q_position", "q_velocity", "gamma", "linearize", "torque_limit"),
+        "norm-optimal": (
+            "q_position",
+            "q_velocity",
+            "r",
+            "linearize",
+            "torque_limit",
+            "model_iterations",
+        ),
+        "gradient": (
+            "q_position",
+            "q_velocity",
+            "gamma",
+            "linearize",
+            "torque_limit",
+            "model_iterations",
+        ),
     }
 )
 

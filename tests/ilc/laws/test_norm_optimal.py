@@ -167,3 +167,15 @@ def test_converges_monotonically_on_a_plant_unlike_its_model(linearize: str) -> 
 
     assert first_below(nominal, 1e-4) == 2
     assert first_below(perturbed, 1e-4) == 4  # two trials slower
+
+
+def test_model_iterations_remove_the_nonlinearity_of_the_first_update() -> None:
+    kw = dict(n_trials=2, duration=1.0, dt=1e-3, disturbance=pd_ilc.PaperDisturbance())
+    one = _max_errors(run_ilc(ROBOT, TRAJ, NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0), **kw))
+    law = NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, model_iterations=2)
+    two = _max_errors(run_ilc(ROBOT, TRAJ, law, **kw))
+    assert two[0] == one[0]
+    assert two[1] < 0.1 * one[1]  # measured: 2.9e-6 vs 5.3e-4 rad (Newton on the model)
+    assert law.describe()["model_iterations"] == 2
+    with pytest.raises(ConfigError, match="model_iterations"):
+        NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, model_iterations=0).check(2, 2)
