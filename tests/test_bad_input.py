@@ -1050,3 +1050,188 @@ def test_plant_urdf_no_temporary_folder(tmp_path, monkeypatch):
     with pytest.raises(PdIlcError, match=r"link2"):
         experiment(tmp_path, bad)()
     assert list(scratch.iterdir()) == []  # nothing left behind, loaded or refused
+
+
+# -- a generated corpus of physically invalid robots: each names its link or joint ---------
+def _urdf_corpus() -> list[tuple[str, str, str]]:
+    """(id, URDF text, regex the RobotModelError must match)."""
+    import xml.etree.ElementTree as ET
+
+    out = []
+
+    def variant(tag: str, name: str, child: str, attr: str, value: str) -> str:
+        root = ET.fromstring(PAPER_URDF)
+        owner = next(e for e in root.iter(tag) if e.get("name") == name)
+        target = owner.find(child) if child else owner
+        assert target is not None
+        target.set(attr, value)
+        return ET.tostring(root, encoding="unicode")
+
+    bad_numbers = ["nan", "inf", "-inf", "ten", "1_0", "1e309", "", "1,5", "0x10"]
+    for link in ("link1", "link2"):
+        for value in ["-1", "-1e-9", *bad_numbers]:
+            text = variant("link", link, "inertial/mass", "value", value)
+            out.append((f"mass-{link}-{value}", text, rf"link '{link}' \(line \d+\) has "))
+        for attr in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz"):
+            for value in ["-5", "nan", "x", "1e309"]:
+                text = variant("link", link, "inertial/inertia", attr, value)
+                out.append((f"inertia-{link}-{attr}-{value}", text, rf"link '{link}' "))
+        for attr in ("xyz", "rpy"):
+            text = variant("link", link, "inertial/origin", attr, "0 nan 0")
+            out.append((f"com-{link}-{attr}", text, rf"link '{link}' .*<inertial><origin"))
+    for joint in ("joint1", "joint2"):
+        for value in ["0 0 0", "nan 0 1", "1 0", "x y z", "1e308 1e308 0", "0 0 1e-200"]:
+            text = variant("joint", joint, "axis", "xyz", value)
+            out.append((f"axis-{joint}-{value}", text, rf"joint '{joint}' \(line \d+\) has "))
+        for attr in ("xyz", "rpy"):
+            for value in ["nan 0 0", "0 inf 0", "1e309 0 0", "0 0", "a b c"]:
+                text = variant("joint", joint, "origin", attr, value)
+                out.append((f"origin-{joint}-{attr}-{value}", text, rf"joint '{joint}' "))
+        for attr, value in (("lower", "7"), ("upper", "-7"), ("effort", "-1"), ("velocity", "-1")):
+            text = variant("joint", joint, "limit", attr, value)
+            out.append((f"limit-{joint}-{attr}", text, rf"joint '{joint}' \(line \d+\) has "))
+        for value in ("nan", "x"):
+            text = variant("joint", joint, "limit", "lower", value)
+            out.append((f"limit-{joint}-lower-{value}", text, rf"joint '{joint}' .*<limit lower>"))
+        mimic = (
+            '<mimic joint="joint1"/></joint>'
+            if joint == "joint2"
+            else '<mimic joint="joint2"/></joint>'
+        )
+        at = PAPER_URDF.index(f'<joint name="{joint}"')
+        end = PAPER_URDF.index("</joint>", at)
+        text = PAPER_URDF[:end] + mimic + PAPER_URDF[end + len("</joint>") :]
+        out.append((f"mimic-{joint}", text, rf"joint '{joint}' of .* mimics joint"))
+    return out
+
+
+URDF_CORPUS = _urdf_corpus()
+
+
+@pytest.mark.parametrize(
+    ("text", "message"), [c[1:] for c in URDF_CORPUS], ids=[c[0] for c in URDF_CORPUS]
+)
+def test_corpus_invalid_robot(text, message, tmp_path, capfd):
+    with pytest.raises(RobotModelError, match=message):
+        load_robot(urdf(tmp_path, text))
+    assert "urdf_parser" not in capfd.readouterr().err  # no C++ line ahead of ours
+
+
+def _api_corpus() -> list[tuple[str, Callable, type[Exception], str]]:
+    """(id, call(robot), error, regex): bad Python API calls, each a PdIlcError."""
+    from pd_ilc.ilc.laws import DTypeILCLaw, FeedbackOnlyLaw, PTypeILCLaw, QFilteredPDLaw
+
+    traj = paper_trajectory()
+    law = SwitchedPDLaw(210.0, 210.0)
+
+    def run(r, **kw):
+        options = {"n_trials": 1, "duration": 0.02, **kw}
+        return pd_ilc.run_ilc(r, traj, options.pop("law", law), **options)
+
+    out: list[tuple[str, Callable, type[Exception], str]] = []
+    for value in (True, "1", "x", None, [1.0], float("nan"), -1.0, 0.0, float("inf")):
+        out.append(
+            (f"duration-{value!r}", lambda r, v=value: run(r, duration=v), ConfigError, "duration")
+        )
+        out.append((f"dt-{value!r}", lambda r, v=value: run(r, dt=v), ConfigError, r"\bdt\b"))
+    for value in (True, False, "3", 0, -1, 2.5, float("nan"), None):
+        out.append(
+            (f"n_trials-{value!r}", lambda r, v=value: run(r, n_trials=v), ConfigError, "n_trials")
+        )
+    for value in ("euler", 3, True, Rodas3):
+        out.append(
+            (
+                f"integrator-{value!r}",
+                lambda r, v=value: run(r, integrator=v),
+                ConfigError,
+                "integrator must be",
+            )
+        )
+    for value in (None, "switched", 3, SwitchedPDLaw):
+        out.append(
+            (
+                f"law-{value!r}",
+                lambda r, v=value: run(r, law=v),
+                ConfigError,
+                "law must be a learning law",
+            )
+        )
+    for value in (lambda t: t, 3, "paper", np.zeros(2)):
+        out.append(
+            (
+                f"disturbance-{type(value).__name__}",
+                lambda r, v=value: run(r, disturbance=v),
+                ConfigError,
+                "disturbance must be a Disturbance",
+            )
+        )
+    states = (np.zeros(4), ([0.0, 0.0],), 0.0, ([1e4, 0.0], [0.0, 0.0]), ([0.0, 0.0], [0.0, 1e4]))
+    for k, value in enumerate(states):
+        out.append(
+            (
+                f"initial_state-{k}",
+                lambda r, v=value: run(r, initial_state=v),
+                ConfigError,
+                r"initial_state must be a pair|out of range",
+            )
+        )
+    for make, label in (
+        (lambda v: SwitchedPDLaw(v, 210.0), "switched-kp0"),
+        (lambda v: SwitchedPDLaw(210.0, v), "switched-kd0"),
+        (lambda v: FixedPDLaw(v, 210.0), "fixed-kp"),
+        (lambda v: FeedbackOnlyLaw(210.0, v), "feedback-kd"),
+        (lambda v: PTypeILCLaw(learning_gain=v), "p-type-L"),
+        (lambda v: DTypeILCLaw(learning_gain=v), "d-type-L"),
+        (lambda v: QFilteredPDLaw(v, 210.0, cutoff=5.0), "q-filtered-kp"),
+    ):
+        for value in (True, "210", -1.0, float("nan"), 1e12, [[1.0, 2.0], [0.0, 1.0]], [[[1.0]]]):
+            out.append(
+                (
+                    f"{label}-{value!r}",
+                    lambda r, m=make, v=value: m(v),
+                    ConfigError,
+                    r"k[pd]0?|learning_gain",
+                )
+            )
+    for value in ("papr", 3, True, ["a", "b"], {"a": 1}):
+        out.append(
+            (
+                f"schedule-{value!r}",
+                lambda r, v=value: SwitchedPDLaw(210.0, 210.0, schedule=v),
+                ConfigError,
+                r"schedule|beta\(0\)",
+            )
+        )
+    for value in (None, 3, ["joint2"], b"paper"):
+        out.append(
+            (
+                f"load_robot-{value!r}",
+                lambda r, v=value: load_robot(v),
+                RobotModelError,
+                "load_robot needs a robot",
+            )
+        )
+    for value in (["joint2"], "joint2", 0.0):
+        out.append(
+            (
+                f"locked-{value!r}",
+                lambda r, v=value: load_robot("paper", locked=v),
+                RobotModelError,
+                "locked must map joint names",
+            )
+        )
+    for value in (1e-30, 1e-17, "1e-6", True, 0.0, -1.0):
+        out.append((f"rtol-{value!r}", lambda r, v=value: Rodas3(rtol=v), ConfigError, "rtol"))
+    return out
+
+
+API_CORPUS = _api_corpus()
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "message"), [c[1:] for c in API_CORPUS], ids=[c[0] for c in API_CORPUS]
+)
+def test_corpus_api(call, error, message, robot):
+    with pytest.raises(error, match=message) as info:
+        call(robot)
+    assert isinstance(info.value, PdIlcError)

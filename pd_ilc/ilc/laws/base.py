@@ -79,7 +79,7 @@ class LearningLaw(Protocol):
 
 def check_law(law: object, name: str = "law") -> None:
     """Raise ConfigError unless ``law`` is a :class:`LearningLaw` (None, a name, ... are not)."""
-    if isinstance(law, LearningLaw):
+    if isinstance(law, LearningLaw) and not isinstance(law, type):
         return
     from .registry import LAWS  # the registry imports the laws
 
