@@ -65,6 +65,10 @@ class GradientLaw(ModelBasedLaw):
     name: str = "gradient"
     _law: ClassVar[str] = "gradient-ilc"
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._check_step(0)
+
     def _check_step(self, nv: int) -> None:
         rule = self.gamma
         if isinstance(rule, str):

@@ -35,7 +35,7 @@ from ...model.robot import RobotModel
 from ...model.trajectory import Trajectory
 from ...sim import TrialResult, simulate_trial
 from ..lifted import LiftedModel, lift_desired, lift_trial
-from .base import TrialGains, measured_errors, previous_feedforward
+from .base import TrialGains, check_gain, measured_errors, previous_feedforward
 
 #: The linearisations a model-based law offers.
 LINEARIZATIONS = ("desired", "trial")
@@ -66,6 +66,18 @@ def diagonal_weight(value: ArrayLike, nv: int, name: str, *, positive: bool) -> 
             value=arr,
         )
     return arr.copy()
+
+
+def _check_weight(value: ArrayLike, name: str, *, positive: bool) -> None:
+    """A weight when the law is built (nv unknown): a scalar or a vector of them."""
+    arr = check_finite(as_float_array(value, name), name)
+    if arr.ndim > 1:
+        raise ShapeError(
+            f"{name} must be a scalar or one weight per joint, got shape {arr.shape}",
+            name=name,
+            value=arr.shape,
+        )
+    diagonal_weight(arr, max(arr.size, 1) if arr.ndim else 1, name, positive=positive)
 
 
 def stacked_error(previous: TrialResult) -> FloatArray:
@@ -186,6 +198,11 @@ class ModelBasedLaw:
     _law: ClassVar[str] = ""
 
     def __post_init__(self) -> None:
+        check_gain(self.kp, "kp")
+        check_gain(self.kd, "kd")
+        for value, name in ((self.q_position, "q_position"), (self.q_velocity, "q_velocity")):
+            _check_weight(value, name, positive=False)
+        positive_int(self.model_iterations, "model_iterations")
         if self.linearize not in LINEARIZATIONS:
             raise ConfigError(
                 f"linearize must be one of {list(LINEARIZATIONS)}, got {self.linearize!r}",
@@ -339,6 +356,10 @@ class NormOptimalLaw(ModelBasedLaw):
     r: ArrayLike = 1e-12
     name: str = "norm-optimal"
     _law: ClassVar[str] = "norm-optimal-ilc"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_weight(self.r, "r", positive=True)
 
     def _check_step(self, nv: int) -> None:
         diagonal_weight(self.r, nv, "r", positive=True)

@@ -70,7 +70,7 @@ def test_torque_limit_projects_the_feedforward() -> None:
 
 
 def test_bad_weights_name_the_fix() -> None:
-    with pytest.raises(ConfigError, match=r"r must be positive for every joint, got \[0.0, 0.0\]"):
+    with pytest.raises(ConfigError, match=r"r must be positive for every joint, got \[0.0\]"):
         NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, r=0.0).check(3, 2)
     with pytest.raises(ConfigError, match="q_position must be non-negative"):
         NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, q_position=[-1.0, 1.0]).check(3, 2)
