@@ -238,7 +238,8 @@ class ResultWriter(ResultFolder):
         Raises:
             ConfigError: ``produce`` returned a path outside its folder.
         """
-        with _staging(self.root) as staging:
+        # Absolute, so that the paths produce() returns are the same from any working folder.
+        with _staging(self.root.resolve()) as staging:
             made = [Path(p) for p in produce(staging)]
             rels = []
             for path in made:

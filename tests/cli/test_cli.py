@@ -62,3 +62,17 @@ def test_no_figures_writes_the_data_and_no_png(tmp_path, capsys):
     histories = load_results(out)  # the manifest's checksums verify
     assert sorted(histories) == ["fixed", "switched"]
     assert histories["switched"].n_trials == 2
+
+
+@pytest.mark.parametrize("figures", [True, False])
+def test_paper_out_relative_to_the_working_folder(tmp_path, monkeypatch, capsys, figures):
+    """README command 1 gives a relative --out (results/paper)."""
+    from pd_ilc.results import load_results
+
+    monkeypatch.chdir(tmp_path)
+    argv = ["paper", "--trials", "2", "--out", "results/paper"]
+    assert main(argv + ([] if figures else ["--no-figures"])) == 0
+    out = tmp_path / "results" / "paper"
+    assert len(list(out.glob("fig*.png"))) == (6 if figures else 0)
+    assert sorted(load_results(out)) == ["fixed", "switched"]
+    assert not list(out.glob(".files.*"))  # no staging folder left behind
