@@ -43,6 +43,14 @@ def describe(obj: object) -> dict[str, Any] | str:
     return repr(obj)
 
 
+def _robot_entry(robot: RobotModel) -> dict[str, Any]:
+    """What a history records of its robot: enough to load and draw it again."""
+    entry: dict[str, Any] = {"name": robot.name, "source": robot.source, "nv": robot.nv}
+    if robot.locked_joints:  # the viewer draws them there (joint coordinates [rad or m])
+        entry["locked"] = {name: list(values) for name, values in robot.locked_joints}
+    return entry
+
+
 def run_metadata(
     robot: RobotModel,
     trajectory: Trajectory,
@@ -61,7 +69,7 @@ def run_metadata(
     """Provenance of one learning run's history (JSON-able; ``plant`` None is nominal)."""
     noise, limit, start = measurement_noise, torque_limit, initial_state
     return {
-        "robot": {"name": robot.name, "source": robot.source, "nv": robot.nv},
+        "robot": _robot_entry(robot),
         "law": law.describe(),
         "integrator": settings.describe(),
         "dt": dt,

@@ -276,3 +276,21 @@ def test_progress_callbacks_per_experiment(paper_robot):
 def test_an_empty_batch_names_the_value(paper_robot):
     with pytest.raises(ConfigError, match="laws is empty"):
         run_ilc_batch(paper_robot, TRAJ, [])
+
+
+def test_a_history_records_the_locked_joints_of_its_robot(tmp_path):
+    """So that the robot can be loaded (and drawn) again as it was: locked at its values."""
+    arm = pd_ilc.load_robot("paper", joints=["joint1"], locked={"joint2": 0.3})
+    traj = pd_ilc.SumOfSines(
+        amplitudes=[[0.2]], frequencies=[[3.0]], phases=[[0.0]], offsets=[0.0]
+    )
+    law = pd_ilc.FixedPDLaw(kp=210.0, kd=210.0)
+    history = run_ilc(arm, traj, law, n_trials=1, duration=0.05)
+    recorded = history.metadata["robot"]
+    assert recorded["locked"] == {"joint2": [0.3]}
+    history.save(tmp_path / "h")
+    again = pd_ilc.History.load(tmp_path / "h").metadata["robot"]
+    same = pd_ilc.load_robot(again["source"], joints=["joint1"], locked=again["locked"])
+    assert same.locked_joints == arm.locked_joints
+    full = run_ilc(pd_ilc.load_robot("paper"), TRAJ, law, n_trials=1, duration=0.05)
+    assert "locked" not in full.metadata["robot"]  # nothing locked, nothing recorded
