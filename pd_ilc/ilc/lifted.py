@@ -223,17 +223,23 @@ def _continuous(
     model = robot.model
     data = model.createData()
     n, nv = q.shape
-    a = np.zeros((n, 2 * nv, 2 * nv))
-    b = np.zeros((n, 2 * nv, nv))
-    a[:, :nv, nv:] = np.eye(nv)
+    mass = np.empty((n, nv, nv))
+    rhs = np.empty((n, nv, 3 * nv))  # [dRNEA/dq | dRNEA/dq' | F]
     for k in range(n):
         config = robot.configuration(q[k])
         dtau_dq, dtau_dv, m = pin.computeRNEADerivatives(model, data, config, dq[k], ddq[k])
-        m = np.triu(m) + np.triu(m, 1).T  # Pinocchio 2 filled the upper triangle only
-        minv_f = np.linalg.solve(m, np.diag(free[k]))  # M^-1 F
-        a[k, nv:, :nv] = -np.linalg.solve(m, dtau_dq) - minv_f @ kp
-        a[k, nv:, nv:] = -np.linalg.solve(m, dtau_dv) - minv_f @ kd
-        b[k, nv:] = minv_f
+        mass[k] = np.triu(m) + np.triu(m, 1).T  # Pinocchio 2 filled the upper triangle only
+        rhs[k, :, :nv] = dtau_dq
+        rhs[k, :, nv : 2 * nv] = dtau_dv
+    rhs[:, :, 2 * nv :] = free[:, :, None] * np.eye(nv)
+    sol = np.linalg.solve(mass, rhs)  # M^-1 [dRNEA/dq | dRNEA/dq' | F], one batched solve
+    minv_f = sol[:, :, 2 * nv :]
+    a = np.zeros((n, 2 * nv, 2 * nv))
+    a[:, :nv, nv:] = np.eye(nv)
+    a[:, nv:, :nv] = -sol[:, :, :nv] - minv_f @ kp
+    a[:, nv:, nv:] = -sol[:, :, nv : 2 * nv] - minv_f @ kd
+    b = np.zeros((n, 2 * nv, nv))
+    b[:, nv:] = minv_f
     return a, b
 
 
