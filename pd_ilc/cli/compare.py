@@ -21,7 +21,7 @@ from ._format import (
 
 def add(sub: Any) -> None:
     """Add the ``compare`` subcommand to ``sub``."""
-    from ..runs.compare import LAW_NAMES, SCENARIO_NAMES
+    from ..runs.compare import DEFAULT_LAWS, LAW_NAMES, SCENARIO_NAMES
 
     p = sub.add_parser(
         "compare",
@@ -36,8 +36,8 @@ def add(sub: Any) -> None:
     p.add_argument(
         "--laws",
         type=csv_names,
-        default=list(LAW_NAMES),
-        help=f"comma-separated laws (default all: {','.join(LAW_NAMES)})",
+        default=list(DEFAULT_LAWS),
+        help=f"comma-separated laws (default: {','.join(DEFAULT_LAWS)})",
     )
     p.add_argument(
         "--scenarios",

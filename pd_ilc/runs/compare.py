@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 from .._validation import FloatArray, as_gain_matrix, frozen
 from ..errors import ConfigError, DivergenceError
 from ..ilc.history import History, TrialRecord
-from ..ilc.laws import LAWS, LearningLaw, Schedule, paper_schedule
+from ..ilc.laws import ALL_LAWS, LAWS, LearningLaw, Schedule, paper_schedule
 from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
@@ -58,7 +58,11 @@ CompareProgress = Callable[[str, str, int, int, TrialRecord], None]
 METRICS = ("position_error", "velocity_error", "rms_error")
 _UNITS = {"position_error": "rad", "velocity_error": "rad/s", "rms_error": "rad"}
 #: The registry's laws and their descriptions (what ``pd-ilc compare --laws`` lists).
-LAW_NAMES: dict[str, str] = {name: info.description for name, info in LAWS.items()}
+#: Every law a comparison can name (the registry's, model-based ones included).
+LAW_NAMES: dict[str, str] = {name: info.description for name, info in ALL_LAWS.items()}
+#: The laws ``pd-ilc compare`` runs by default: all but the model-based ones, which cost
+#: a lifted model per trial.
+DEFAULT_LAWS: tuple[str, ...] = tuple(LAWS)
 
 
 def named_law(name: str, experiment: Experiment) -> LearningLaw:
@@ -446,6 +450,7 @@ def _deprecated(old: str, new: str) -> None:
 
 
 __all__ = [
+    "DEFAULT_LAWS",
     "LAW_NAMES",
     "METRICS",
     "SCENARIO_NAMES",

@@ -12,11 +12,13 @@ import pytest
 import pd_ilc
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.laws import (
-    LAWS,
+    ALL_LAWS,
     DTypeILCLaw,
     FeedbackOnlyLaw,
     FixedPDLaw,
+    GradientLaw,
     LearningLaw,
+    NormOptimalLaw,
     PTypeILCLaw,
     QFilteredPDLaw,
     SwitchedPDLaw,
@@ -34,7 +36,9 @@ K, D = 120.0, 60.0  # base gains Kp0, Kd0 [N m/rad, N m s/rad]
 
 
 def by_hand(kind: str, kp: float = K, kd: float = D) -> LearningLaw:
-    """The registry's law ``kind`` on gains (kp, kd), built from its class."""
+    """The registry's law ``kind`` on gains (kp, kd), built from its class (the model-based
+    ones on the paper's arm and qd, as the paper case's files give them)."""
+    arm = {"robot": pd_ilc.load_robot("paper"), "trajectory": pd_ilc.paper_trajectory()}
     return {
         "switched": lambda: SwitchedPDLaw(kp0=kp, kd0=kd, schedule=paper_schedule),
         "fixed": lambda: FixedPDLaw(kp=kp, kd=kd),
@@ -45,11 +49,13 @@ def by_hand(kind: str, kp: float = K, kd: float = D) -> LearningLaw:
         "q-switched": lambda: QFilteredPDLaw(
             kp=kp, kd=kd, cutoff=10.0, schedule=paper_schedule, name="q-switched"
         ),
+        "norm-optimal": lambda: NormOptimalLaw(kp=kp, kd=kd, **arm),
+        "gradient": lambda: GradientLaw(kp=kp, kd=kd, **arm),
     }[kind]()
 
 
 def test_the_table_covers_the_registry():
-    assert {by_hand(kind).name for kind in LAWS} == set(LAWS)
+    assert {by_hand(kind).name for kind in ALL_LAWS} == set(ALL_LAWS)
 
 
 def _assert_same(a: pd_ilc.History, b: pd_ilc.History) -> None:
@@ -62,7 +68,7 @@ def _assert_same(a: pd_ilc.History, b: pd_ilc.History) -> None:
 
 def _experiment(folder: Path) -> Path:
     cases = "".join(
-        f'[[case]]\nname = "{kind}"\nlaw = "{kind}"\nkp0 = {K}\nkd0 = {D}\n' for kind in LAWS
+        f'[[case]]\nname = "{kind}"\nlaw = "{kind}"\nkp0 = {K}\nkd0 = {D}\n' for kind in ALL_LAWS
     )
     path = folder / "laws.toml"
     path.write_text(
@@ -88,7 +94,7 @@ def _experiment(folder: Path) -> Path:
 
 def test_every_law_in_an_experiment_file(tmp_path, paper_robot):
     result = run_experiment(_experiment(tmp_path))
-    assert list(result.histories) == list(LAWS)
+    assert list(result.histories) == list(ALL_LAWS)
     for kind, history in result.histories.items():
         alone = pd_ilc.run_ilc(
             paper_robot,
@@ -122,7 +128,7 @@ def test_case_keys_are_checked_per_law(tmp_path):
 
 
 def test_every_law_in_a_sweep(tmp_path, paper_robot):
-    names = ", ".join(f'"{kind}"' for kind in LAWS)
+    names = ", ".join(f'"{kind}"' for kind in ALL_LAWS)
     path = tmp_path / "sweep.toml"
     path.write_text(
         f'base = "paper"\n[run]\ntrials = 2\nduration = 0.3\n[parameters]\nlaw = [{names}]\n',
@@ -167,9 +173,9 @@ def test_a_bad_law_in_a_sweep_names_it(tmp_path):
 def test_every_law_in_a_comparison(paper_robot):
     experiment = resolve_experiment("paper")
     res = compare(
-        experiment, list(LAWS), [Scenario("repeatable", "test")], n_trials=2, duration=0.3
+        experiment, list(ALL_LAWS), [Scenario("repeatable", "test")], n_trials=2, duration=0.3
     )
-    for kind in LAWS:
+    for kind in ALL_LAWS:
         alone = pd_ilc.run_ilc(
             paper_robot,
             pd_ilc.paper_trajectory(),
