@@ -53,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
         f"{exp.n_trials} trials of {duration:g} s at dt = {exp.dt:g} s"
     )
     report: dict[str, Any] = {}
+    certified: dict[str, Any] = {}
     for name in names:
         spec = exp.run_of(name).replace(duration=duration)
         history = run_specs([spec])[0].result() if args.observe else None
@@ -90,38 +91,14 @@ def run(args: argparse.Namespace) -> int:
         for warning in cert.warnings:
             print(f"warning: {warning}")
         report[name] = {"certified": True, **cert.to_dict()}
+        certified[name] = cert
     if args.json is not None:
         text = json.dumps(report, indent=2)
         write_file(args.json, lambda path: path.write_text(text, encoding="utf-8"))
         print(f"wrote {args.json}")
     if args.plot is not None:
-        write_file(args.plot, lambda path: _save_figure(report, path))
+        from ..plots import save_certificate_figure
+
+        write_file(args.plot, lambda path: save_certificate_figure(certified, path))
         print(f"wrote {args.plot}")
     return 0
-
-
-def _save_figure(report: dict[str, Any], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax_rate, ax_err) = plt.subplots(1, 2, figsize=(11.0, 4.0))
-    for name, entry in report.items():
-        if not entry["certified"]:
-            continue
-        pairs = entry["pairs"]
-        j = [p["trial"] for p in pairs]
-        (line,) = ax_rate.plot(j, [p["spectral_radius"] for p in pairs], "o-", label=name)
-        ax_rate.plot(j, [p["norm"] for p in pairs], "s--", color=line.get_color())
-        if pairs and pairs[0]["observed"] is not None:
-            nxt = [k + 1 for k in j]
-            ax_err.semilogy(nxt, [p["observed"] for p in pairs], "o-", color=line.get_color())
-            ax_err.semilogy(nxt, [p["predicted"] for p in pairs], "x:", color=line.get_color())
-    ax_rate.axhline(1.0, color="k", lw=0.8)
-    ax_rate.set(xlabel="trial pair j -> j+1", ylabel="radius (o) and norm (s) of A_j")
-    ax_rate.legend()
-    ax_err.set(xlabel="trial j+1", ylabel="max |e| [rad]: observed (o), predicted (x)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)

@@ -4,11 +4,12 @@ Every ``plot_*`` function takes ``ax=None`` (or ``axes=None``) and returns its h
 every ``save_*`` function writes one result's figure set as PNG files and returns the paths.
 
 Modules: :mod:`.tracking` (tracking and convergence per trial), :mod:`.comparison` (laws
-compared per scenario), :mod:`.conditions` (the eq. 10 margins), :mod:`.sweep` (sweep
-heatmaps and lines), :mod:`.figure_sets` (the ``save_*`` functions, which only compose the
-others).
+compared per scenario), :mod:`.conditions` (the eq. 10 margins), :mod:`.certificate` (the
+convergence certificate per trial pair), :mod:`.sweep` (sweep heatmaps and lines),
+:mod:`.figure_sets` (the ``save_*`` functions, which only compose the others).
 """
 
+from .certificate import plot_certificate, save_certificate_figure
 from .comparison import plot_comparison, plot_comparison_grid
 from .conditions import plot_conditions
 from .figure_sets import (
@@ -21,6 +22,7 @@ from .sweep import plot_sweep_heatmap, plot_sweep_lines, plot_sweep_side_by_side
 from .tracking import plot_convergence, plot_final_tracking, plot_tracking
 
 __all__ = [
+    "plot_certificate",
     "plot_comparison",
     "plot_comparison_grid",
     "plot_conditions",
@@ -30,6 +32,7 @@ __all__ = [
     "plot_sweep_lines",
     "plot_sweep_side_by_side",
     "plot_tracking",
+    "save_certificate_figure",
     "save_comparison_figures",
     "save_experiment_figures",
     "save_paper_figures",
