@@ -23,6 +23,7 @@ from typing import Any as _Any
 
 from . import _deprecated
 from ._version import __version__
+from .analysis.certificate import Certificate, certify
 from .analysis.conditions import ConditionReport, check_conditions, evaluate_conditions
 from .analysis.linearize import Linearization
 from .errors import (
@@ -36,14 +37,18 @@ from .errors import (
     ShapeError,
 )
 from .ilc import (
+    ALL_LAWS,
     LAWS,
     DTypeILCLaw,
     FeedbackOnlyLaw,
     FixedPDLaw,
+    GradientLaw,
     History,
     LearningLaw,
     LearningOutcome,
     LearningRun,
+    LiftedModel,
+    NormOptimalLaw,
     PTypeILCLaw,
     QFilteredPDLaw,
     SwitchedPDLaw,
@@ -121,9 +126,11 @@ def __getattr__(name: str) -> _Any:
 
 
 __all__ = [
+    "ALL_LAWS",
     "LAWS",
     "AnalyticTrajectory",
     "CallableDisturbance",
+    "Certificate",
     "Comparison",
     "ConditionReport",
     "ConfigError",
@@ -133,15 +140,18 @@ __all__ = [
     "Dopri5",
     "FeedbackOnlyLaw",
     "FixedPDLaw",
+    "GradientLaw",
     "History",
     "HistoryFormatError",
     "Integrator",
     "LearningLaw",
     "LearningOutcome",
     "LearningRun",
+    "LiftedModel",
     "Linearization",
     "NoDisturbance",
     "NonFiniteError",
+    "NormOptimalLaw",
     "PTypeILCLaw",
     "PaperDisturbance",
     "PdIlcError",
@@ -163,6 +173,7 @@ __all__ = [
     "TrialResult",
     "TrialSpec",
     "__version__",
+    "certify",
     "check_conditions",
     "compare",
     "doubling_schedule",

@@ -29,9 +29,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.sparse.linalg import LinearOperator
 
 from .._validation import FloatArray, as_gain_matrix
 from ..errors import ConfigError
@@ -50,6 +50,9 @@ from ..ilc.lifted import LiftedModel, lift_desired
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from ..sim.result import time_grid
+
+if TYPE_CHECKING:
+    from scipy.sparse.linalg import LinearOperator
 
 _LINEAR_LAWS = "switched, fixed, p-type, d-type, norm-optimal, gradient (fixed gamma)"
 
@@ -184,6 +187,9 @@ def _radius_samplewise(model: LiftedModel, matrix: FloatArray) -> float:
 
 
 def _operator(model: LiftedModel, learn: _Learning) -> tuple[LinearOperator, LinearOperator]:
+    # scipy.sparse costs a quarter second to import: only when a certificate is asked for
+    from scipy.sparse.linalg import LinearOperator
+
     """A = I - L G and A^T on the feedforward samples k = 1 .. N-1."""
     n, nv = model.n_steps, model.nv
     size = (n - 1) * nv
