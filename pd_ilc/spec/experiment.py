@@ -76,11 +76,8 @@ from typing import Any
 
 import numpy as np
 
-from .._files import check_case_name
 from ..errors import ConfigError
-from ..ilc.gains import resolve_gains
 from ..ilc.history import History
-from ..ilc.laws import ALL_LAWS, MODEL_LAWS, MODEL_OPTIONS, Q_CUTOFF, SCHEDULES, LearningLaw
 from ..model.disturbance import Disturbance, check_resolved
 from ..model.limits import check_trajectory_limits, effort_torque_limit
 from ..model.noise import GaussianNoise
@@ -89,8 +86,9 @@ from ..model.trajectory import Trajectory
 from ..sim import Dopri5, Integrator, Rodas3, time_grid
 from ..sim.prepare import check_initial_state
 from ._tables import build_disturbance, build_plant, build_robot, build_trajectory
+from .cases import Case, build_cases
 from .run_spec import LawSpec, RunSpec
-from .toml import ARRAY, NUMBER, TomlReader, is_number, read_toml_document, read_vector
+from .toml import ARRAY, NUMBER, read_toml_document, read_vector
 
 _TOP_KEYS = {
     "name": (str,),
@@ -116,40 +114,10 @@ _RUN_KEYS = {
     "torque_limit": (str, list),
     "initial_state": (dict,),
 }
-_CASE_KEYS = {
-    "name": (str,),
-    "law": (str,),
-    "schedule": (str, list),
-    "kp0": (int, float, list),
-    "kd0": (int, float, list),
-    "q_cutoff": NUMBER,
-    "linearize": (str,),
-    "q_position": (int, float, list),
-    "q_velocity": (int, float, list),
-    "r": (int, float, list),
-    "gamma": (int, float, str),
-    "model_iterations": (int,),
-}
 _NOISE_KEYS = {"q_std": NUMBER, "dq_std": NUMBER, "seed": (int,)}
 # Sizes past which a file is a mistake, not an experiment (memory and time would run out).
 _MAX_TRIALS = 100_000
 _MAX_SAMPLES = 10_000_000
-
-
-@dataclass(frozen=True)
-class Case:
-    """One learning run of an experiment: a named law.
-
-    Attributes:
-        name: the case's name (its key in results).
-        law: the learning law.
-        law_spec: the registry law and base gains ``law`` was built from (None for a law
-            given as an object).
-    """
-
-    name: str
-    law: LearningLaw
-    law_spec: LawSpec | None = None
 
 
 @dataclass(frozen=True)
@@ -361,7 +329,7 @@ def load_experiment(path: str | Path) -> Experiment:
         except ConfigError as exc:
             key = exc.name if exc.name in ("q0", "dq0") else "q0"
             raise reader.error(("run", "initial_state"), key, str(exc), exc.value) from exc
-    cases = _build_cases(
+    cases = build_cases(
         reader,
         doc.get("case", []),
         robot,
@@ -420,129 +388,10 @@ def bundled_experiment(name: str) -> Path:
     return path
 
 
-def _build_cases(
-    reader: TomlReader,
-    raw: list[Any],
-    robot: RobotModel,
-    trajectory: Trajectory,
-    duration: float,
-    default_name: str,
-    n_trials: int = 1,
-    torque_limit: Any = None,
-) -> tuple[Case, ...]:
-    entries = list(raw) or [{}]
-    cases: list[Case] = []
-    for k, entry in enumerate(entries):
-        where = ("case",)
-        if not isinstance(entry, dict):
-            raise reader.error((), "case", f"expected [[case]] tables, got {entry!r}")
-        reader.check(entry, _CASE_KEYS, where)
-        name = str(entry.get("name", default_name if len(entries) == 1 else f"case{k}"))
-        if any(c.name == name for c in cases):
-            raise reader.error(where, "name", f"two cases are named {name!r}; names are keys")
-        try:
-            check_case_name(name)
-        except ConfigError as exc:
-            raise reader.error(where, "name", str(exc), name) from exc
-        kind = entry.get("law", "switched")
-        if kind not in ALL_LAWS:
-            raise reader.error(
-                where, "law", f"must be one of {', '.join(map(repr, ALL_LAWS))}; got {kind!r}"
-            )
-        try:
-            gains = resolve_gains(robot, trajectory, duration, entry.get("kp0"), entry.get("kd0"))
-        except ConfigError as exc:
-            raise reader.error(where, exc.name or "kp0", str(exc), exc.value) from exc
-        schedule = _read_schedule(reader, entry, kind)
-        if "q_cutoff" in entry and not kind.startswith("q-"):
-            raise reader.error(where, "q_cutoff", f"the {kind} law has no Q filter")
-        law_spec = LawSpec(
-            kind=kind,
-            kp0=_scalar_if_isotropic(gains.kp0),
-            kd0=_scalar_if_isotropic(gains.kd0),
-            schedule=schedule,
-            q_cutoff=float(entry["q_cutoff"]) if "q_cutoff" in entry else Q_CUTOFF,
-            **_model_options(reader, entry, kind, robot, trajectory, torque_limit),
-        )
-        try:
-            law = law_spec.build(name)
-        except ConfigError as exc:
-            raise reader.error(where, exc.name or "law", str(exc), exc.value) from exc
-        try:
-            law.check(n_trials, robot.nv)
-        except ConfigError as exc:
-            key = exc.name if kind in MODEL_LAWS and exc.name else "schedule"
-            raise reader.error(where, key, str(exc), exc.value) from exc
-        cases.append(Case(name=name, law=law, law_spec=law_spec))
-    return tuple(cases)
-
-
-def _read_schedule(reader: TomlReader, entry: dict[str, Any], kind: str) -> Any:
-    """A case's schedule: a name of the registry or a list of numbers; None when absent."""
-    where = ("case",)
-    if not ALL_LAWS[kind].takes_schedule:
-        if "schedule" in entry:
-            raise reader.error(where, "schedule", f"the {kind} law has no schedule (beta = 1)")
-        return None
-    raw = entry.get("schedule", "paper")
-    if isinstance(raw, str):
-        if raw not in SCHEDULES:
-            raise reader.error(
-                where,
-                "schedule",
-                f"must be one of {sorted(SCHEDULES)} or an array, got {raw!r}",
-            )
-        return SCHEDULES[raw]
-    if not all(is_number(b) for b in raw):
-        raise reader.error(
-            where,
-            "schedule",
-            f"expected an array of numbers beta(0), beta(1), ..., got {raw!r}",
-            raw,
-        )
-    return [float(b) for b in raw]
-
-
-def _model_options(
-    reader: TomlReader,
-    entry: dict[str, Any],
-    kind: str,
-    robot: RobotModel,
-    trajectory: Trajectory,
-    torque_limit: Any,
-) -> dict[str, Any]:
-    """The LawSpec fields of the arm and of a model-based law's options."""
-    allowed = MODEL_OPTIONS.get(kind, ())
-    for key in ("linearize", "q_position", "q_velocity", "r", "gamma", "model_iterations"):
-        if key in entry and key not in allowed:
-            raise reader.error(
-                ("case",), key, f"the {kind} law has no option {key!r} (options: {list(allowed)})"
-            )
-    # Every case carries the arm, so that a comparison or a sweep can build a model-based
-    # law from it.
-    fields: dict[str, Any] = {"robot": robot, "trajectory": trajectory}
-    if kind in MODEL_LAWS:
-        options = {key: entry[key] for key in allowed if key in entry}
-        if torque_limit is not None:
-            options["torque_limit"] = torque_limit
-        fields["options"] = options
-    return fields
-
-
-def _scalar_if_isotropic(matrix: np.ndarray) -> Any:
-    """A scalar gain when the matrix is c I (so the law describes itself as the paper's)."""
-    diag = np.diag(matrix)
-    if np.allclose(matrix, np.diag(diag), rtol=0, atol=0) and np.all(diag == diag[0]):
-        return float(diag[0])
-    return matrix
-
-
 __all__ = [
     "Case",
     "Experiment",
     "ExperimentResult",
-    "TomlReader",
     "bundled_experiment",
     "load_experiment",
-    "read_toml_document",
 ]
