@@ -2,7 +2,7 @@
 
 Runs one long learning run (Q-filtered PD-ILC, a new band-limited random torque disturbance
 in every trial, measurement noise) through :func:`pd_ilc.run_ilc`, optionally writing every
-trial to a crash-safe result folder (:mod:`pd_ilc.results.store`) as ``pd-ilc run --out`` does, and
+trial to a crash-safe result folder (:mod:`pd_ilc.results`) as ``pd-ilc run --out`` does, and
 reports per trial:
 
 - the wall time of the trial [s] (first vs last trials, and the linear trend);
@@ -85,10 +85,10 @@ def soak_run(
     noise = GaussianNoise(q_std=1e-4, dq_std=1e-3, seed=args.seed + 1)
     store = None
     if args.store is not None and not traced and not stream:
-        from pd_ilc.results.store import ResultStore
+        from pd_ilc.results import ResultWriter
 
         fingerprint = {k: str(v) for k, v in vars(args).items()}
-        store = ResultStore.create(args.store, fingerprint=fingerprint, cases={"soak": n_trials})
+        store = ResultWriter.create(args.store, fingerprint=fingerprint, cases={"soak": n_trials})
     out: dict[str, list[float]] = {"time": [], "memory": [], "record": [], "max_abs_error": []}
     gc.collect()
     if traced:

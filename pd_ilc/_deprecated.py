@@ -27,7 +27,7 @@ MOVED_MODULES: dict[str, tuple[str, ...]] = {
     "limits": ("pd_ilc.model.limits",),
     "model_error": ("pd_ilc.model.plant_changes",),
     "simulate": ("pd_ilc.sim",),
-    "batch": ("pd_ilc.ilc.batch",),
+    "batch": ("pd_ilc.ilc.loop", "pd_ilc.sim.batch"),
     "laws": ("pd_ilc.ilc.laws",),
     "gains": ("pd_ilc.ilc.gains",),
     "history": ("pd_ilc.ilc.history",),
@@ -43,8 +43,18 @@ MOVED_MODULES: dict[str, tuple[str, ...]] = {
         "pd_ilc.results.sweep_folder",
         "pd_ilc.results.tables",
     ),
-    "store": ("pd_ilc.results.store",),
+    "store": (
+        "pd_ilc.results.run_folder",
+        "pd_ilc.results.folder",
+        "pd_ilc.results.writer",
+    ),
     "experiment_plots": ("pd_ilc.plots",),
+}
+
+#: Names that were renamed inside a moved module: old module -> old name -> (module, name).
+RENAMED: dict[str, dict[str, tuple[str, str]]] = {
+    "batch": {"Experiment": ("pd_ilc.ilc.loop", "LearningRun")},
+    "store": {"ResultStore": ("pd_ilc.results.writer", "ResultWriter")},
 }
 
 
@@ -60,7 +70,8 @@ class _AliasLoader(importlib.abc.Loader):
             stacklevel=2,
         )
         modules = [importlib.import_module(name) for name in self._new]
-        if len(modules) == 1:
+        renamed = RENAMED.get(spec.name.partition(".")[2], {})
+        if len(modules) == 1 and not renamed:
             return modules[0]
         # Names from several layers: one module that holds them all (the first one wins).
         alias = ModuleType(spec.name, modules[0].__doc__)
@@ -68,6 +79,8 @@ class _AliasLoader(importlib.abc.Loader):
             alias.__dict__.update(
                 {k: v for k, v in vars(module).items() if not k.startswith("__")}
             )
+        for old, (home, new) in renamed.items():
+            setattr(alias, old, getattr(importlib.import_module(home), new))
         return alias
 
     def exec_module(self, module: ModuleType) -> None:

@@ -524,7 +524,7 @@ def test_divergence_control(robot):
 # -- result folders -------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def result_folder(tmp_path_factory):
-    from pd_ilc.results.store import run_stored
+    from pd_ilc.results import run_stored
 
     folder = tmp_path_factory.mktemp("results")
     (folder / "exp.toml").write_text(ROBOT_TOML + "[run]\ntrials = 2\nduration = 0.1\n")
@@ -537,7 +537,7 @@ def result_folder(tmp_path_factory):
 def test_results_tampered(result_folder, tmp_path):
     import shutil
 
-    from pd_ilc.results.store import load_results
+    from pd_ilc.results import load_results
 
     out = shutil.copytree(result_folder[1], tmp_path / "out")
     path = out / "exp.npz"
@@ -557,7 +557,7 @@ def test_results_tampered(result_folder, tmp_path):
 def test_results_manifest(result_folder, tmp_path):
     import shutil
 
-    from pd_ilc.results.store import load_results
+    from pd_ilc.results import load_results
 
     out = shutil.copytree(result_folder[1], tmp_path / "out")
     manifest = json.loads((out / "manifest.json").read_text())
@@ -599,7 +599,7 @@ def test_results_inconsistent(result_folder, tmp_path):
 
 
 def test_results_other_run(result_folder, tmp_path):
-    from pd_ilc.results.store import run_stored
+    from pd_ilc.results import run_stored
 
     (tmp_path / "exp.toml").write_text(ROBOT_TOML + "[run]\ntrials = 3\nduration = 0.1\n")
     other = load_experiment(tmp_path / "exp.toml")
@@ -608,7 +608,7 @@ def test_results_other_run(result_folder, tmp_path):
 
 
 def test_results_existing_run(result_folder):
-    from pd_ilc.results.store import run_stored
+    from pd_ilc.results import run_stored
 
     exp, out = result_folder
     before = (out / "manifest.json").read_bytes()

@@ -4,7 +4,7 @@
 - the learning update is linear in the error (eq. 2 in the recorded torque; superposition
   in every law's feedforward);
 - batched runs equal serial runs, bit for bit;
-- save/load round-trips any history (History.save and the per-trial files of pd_ilc.results.store);
+- save/load round-trips any history (History.save and the per-trial files of pd_ilc.results);
 - a run is deterministic for a seed (and trials' random parts differ).
 """
 
@@ -345,14 +345,14 @@ def test_save_load_round_trips_any_history(tmp_path, history):
 @settings(FAST, max_examples=25)
 @given(history=histories())
 def test_trial_files_round_trip_any_trial(tmp_path_factory, history):
-    from pd_ilc.results.store import ResultStore
+    from pd_ilc.results import ResultWriter
 
     folder = tmp_path_factory.mktemp("store")
-    store = ResultStore.create(folder, fingerprint={}, cases={"c": history.n_trials})
+    store = ResultWriter.create(folder, fingerprint={}, cases={"c": history.n_trials})
     with np.errstate(invalid="ignore", over="ignore"):
         for trial in history.trials:
             store.write_trial("c", trial)
-        again = ResultStore.open(folder).trials("c")
+        again = ResultWriter.open(folder).trials("c")
     assert_same(
         History(history.name, again, history.qd, history.dqd, history.joint_names, {}),
         History(history.name, history.trials, history.qd, history.dqd, history.joint_names, {}),

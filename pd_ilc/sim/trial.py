@@ -145,4 +145,4 @@ def simulate_trial(
     return outcome
 
 
-# -- the machinery shared by single and batched trials (pd_ilc.ilc.batch uses it) ----------
+# -- the machinery shared by single and batched trials (pd_ilc.sim.batch uses it) ----------

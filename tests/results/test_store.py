@@ -16,9 +16,9 @@ import pytest
 from pd_ilc._files import atomic_write, check_case_name
 from pd_ilc.errors import ConfigError, HistoryFormatError
 from pd_ilc.ilc.history import History
-from pd_ilc.results.store import (
+from pd_ilc.results import (
     MANIFEST,
-    ResultStore,
+    ResultWriter,
     experiment_fingerprint,
     load_results,
     read_trials,
@@ -172,7 +172,7 @@ def test_resume_from_every_trial_is_bit_identical(short_run, tmp_path, k):
     exp, _, full = short_run
     # Emulate a kill after k trials of the first case: a fresh folder holding only those.
     killed = tmp_path / "killed"
-    partial = ResultStore.create(
+    partial = ResultWriter.create(
         killed,
         fingerprint=experiment_fingerprint(exp),
         cases={c.name: exp.n_trials for c in exp.cases},
@@ -216,7 +216,7 @@ def test_resume_after_the_urdf_changed_is_refused(tmp_path):
     )
     (tmp_path / "exp.toml").write_text(text)
     exp = load_experiment(tmp_path / "exp.toml")
-    ResultStore.create(
+    ResultWriter.create(
         tmp_path / "out", fingerprint=experiment_fingerprint(exp), cases={"switched": 2}
     )
     urdf.write_text(urdf.read_text().replace('<mass value="10.0"', '<mass value="11.0"'))
@@ -257,12 +257,12 @@ def test_missing_file_is_named(short_run, tmp_path):
     folder = copy_folder(out, tmp_path / "copy")
     (folder / "summary.json").unlink()
     with pytest.raises(HistoryFormatError, match=r"summary\.json is listed .* but missing"):
-        ResultStore.open(folder)
+        ResultWriter.open(folder)
 
 
 def test_tampered_trial_file_is_named(short_run, tmp_path):
     exp, _, full = short_run
-    killed = ResultStore.create(
+    killed = ResultWriter.create(
         tmp_path / "killed",
         fingerprint=experiment_fingerprint(exp),
         cases={"switched": 3, "fixed": 3},
@@ -293,7 +293,7 @@ def test_edited_manifest_is_detected(short_run, tmp_path):
 
 def test_pickled_arrays_are_refused(short_run, tmp_path):
     exp, _, _ = short_run
-    killed = ResultStore.create(
+    killed = ResultWriter.create(
         tmp_path / "killed",
         fingerprint=experiment_fingerprint(exp),
         cases={"switched": 3, "fixed": 3},
@@ -342,7 +342,7 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path):
 
 def test_resume_removes_the_temporary_file_of_a_killed_write(short_run, tmp_path):
     exp, _, full = short_run
-    killed = ResultStore.create(
+    killed = ResultWriter.create(
         tmp_path / "killed",
         fingerprint=experiment_fingerprint(exp),
         cases={c.name: exp.n_trials for c in exp.cases},
