@@ -10,7 +10,6 @@ same scene exports as one self-contained HTML page (:mod:`pd_ilc.viewer.html`).
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -222,24 +221,3 @@ def _js_quaternion(rotation: FloatArray) -> list[float]:
     quat = pin.Quaternion(np.asarray(rotation))
     quat.normalize()
     return [float(quat.x), float(quat.y), float(quat.z), float(quat.w)]
-
-
-# Names this module held before the viewer was split (pd-ilc 0.2 development): each now
-# lives in its own module; ``from pd_ilc.viewer.scene import X`` still finds it.
-_MOVED = {
-    "LOOPBACK": "server",
-    "MeshcatServer": "server",
-    "serve_history": "server",
-    "export_html": "html",
-    "scene_html": "html",
-    "history_robot_source": "robot",
-    "load_visual_robot": "robot",
-    "ViewerError": "server",
-}
-
-
-def __getattr__(name: str) -> Any:
-    """The names that moved to :mod:`.server`, :mod:`.html` and :mod:`.robot`."""
-    if name in _MOVED:
-        return getattr(importlib.import_module(f"{__package__}.{_MOVED[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
