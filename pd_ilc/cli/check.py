@@ -75,21 +75,8 @@ def run(args: argparse.Namespace) -> int:
         write_file(args.json, lambda path: path.write_text(text, encoding="utf-8"))
         print(f"wrote {args.json}")
     if args.plot is not None:
-        write_file(args.plot, lambda path: _save_conditions_figure(report, path))
+        from ..plots import save_conditions_figure
+
+        write_file(args.plot, lambda path: save_conditions_figure(report, path))
         print(f"wrote {args.plot}")
     return 0
-
-
-def _save_conditions_figure(report: Any, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ..plots import plot_conditions
-
-    fig = plt.figure(figsize=(11.5, 6.5))
-    plot_conditions(report, axes=fig.subplots(2, 1, sharex=True))
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)

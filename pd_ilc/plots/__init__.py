@@ -11,7 +11,7 @@ convergence certificate per trial pair), :mod:`.sweep` (sweep heatmaps and lines
 
 from .certificate import plot_certificate, save_certificate_figure
 from .comparison import plot_comparison, plot_comparison_grid
-from .conditions import plot_conditions
+from .conditions import plot_conditions, save_conditions_figure
 from .figure_sets import (
     save_comparison_figures,
     save_experiment_figures,
@@ -34,6 +34,7 @@ __all__ = [
     "plot_tracking",
     "save_certificate_figure",
     "save_comparison_figures",
+    "save_conditions_figure",
     "save_experiment_figures",
     "save_paper_figures",
     "save_sweep_figures",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -96,3 +97,16 @@ def plot_conditions(
         fontsize=9,
     )
     return lines
+
+
+def save_conditions_figure(report: ConditionReport, path: str | Path) -> Path:
+    """Write :func:`plot_conditions` of ``report`` (margins over time) as a PNG file."""
+    from .figure_sets import _pyplot
+
+    plt = _pyplot()
+    fig = plt.figure(figsize=(11.5, 6.5))
+    plot_conditions(report, axes=fig.subplots(2, 1, sharex=True))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
