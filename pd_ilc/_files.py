@@ -18,6 +18,9 @@ from typing import IO, Any
 from ._version import __version__
 from .errors import ConfigError
 
+#: Kernel file systems (not storage): an output path under one is refused.
+_VIRTUAL_ROOTS = (Path("/proc"), Path("/sys"), Path("/dev"))
+
 # No dots: History.save takes "<case>.npz" from the stem, so "a.b" would become "a.npz".
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_\-]{0,99}$")
 
@@ -97,6 +100,91 @@ def check_case_name(name: str) -> str:
             value=name,
         )
     return name
+
+
+def check_output_path(path: str | os.PathLike[str], *, folder: bool, what: str) -> Path:
+    """An output path, checked before anything is written to it.
+
+    Refused: an empty path (``Path("")`` would be the current folder), a path under
+    ``/proc``, ``/sys`` or ``/dev``, an existing file where a folder is expected (or a folder
+    where a file is expected), a path below an existing file, and a place this process
+    cannot write in (probed by creating and removing a hidden file in the nearest existing
+    folder, so read-only mounts are found too).
+
+    Args:
+        path: the output path as given.
+        folder: a folder is expected (``--out``), else a file (``--json``, ``--plot``).
+        what: how the message names the path (``"--out"``, ``"the result folder"``).
+
+    Returns:
+        The path.
+
+    Raises:
+        ConfigError: the path is refused; the message names it and the fix.
+    """
+    kind = "folder" if folder else "file"
+    text = os.fspath(path) if isinstance(path, os.PathLike) else path
+    if not isinstance(text, str) or not text.strip():
+        raise ConfigError(
+            f"{what} is empty ({text!r}); give a {kind} name, e.g. "
+            f"{'results/run1' if folder else 'results/report.json'}",
+            name=what,
+            value=text,
+        )
+    target = Path(text)
+    resolved = target.resolve()
+    for root in _VIRTUAL_ROOTS:
+        if resolved == root or root in resolved.parents:
+            raise ConfigError(
+                f"{what} {text!r} is under {root}, a kernel file system, not storage; "
+                f"choose a {kind} on disk",
+                name=what,
+                value=text,
+            )
+    try:
+        exists = target.exists()
+    except OSError as exc:
+        raise ConfigError(
+            f"{what} {text!r} cannot be examined ({exc.strerror}); choose another {kind}",
+            name=what,
+            value=text,
+        ) from None
+    if exists and folder and not target.is_dir():
+        raise ConfigError(
+            f"{what} {text!r} is an existing file, not a folder; choose a folder (it is "
+            "created if needed)",
+            name=what,
+            value=text,
+        )
+    if exists and not folder and target.is_dir():
+        raise ConfigError(
+            f"{what} {text!r} is a folder, but a file is expected; give a file name, e.g. "
+            f"{str(target / 'name')!r} with its extension",
+            name=what,
+            value=text,
+        )
+    parent = resolved if exists and folder else resolved.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(
+            f"{what} {text!r} lies below {str(parent)!r}, which is a file, not a folder; "
+            f"choose another {kind}",
+            name=what,
+            value=text,
+        )
+    try:
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=".pd-ilc-probe.", suffix=".tmp")
+    except OSError as exc:
+        raise ConfigError(
+            f"{what} {text!r}: cannot write in {str(parent)!r} ({exc.strerror}); choose a "
+            f"{kind} where you can write",
+            name=what,
+            value=text,
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
+    return target
 
 
 def package_version() -> str:

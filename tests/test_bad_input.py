@@ -1235,3 +1235,146 @@ def test_corpus_api(call, error, message, robot):
     with pytest.raises(error, match=message) as info:
         call(robot)
     assert isinstance(info.value, PdIlcError)
+
+
+# -- output paths (--out, --json, --plot, export-html's page): refused before anything runs ---
+# (command words with OUT where the bad path goes, is a folder expected, the option's name)
+_OUTPUTS = [
+    (["run", "exp.toml", "--out", "OUT"], True, "--out"),
+    (["paper", "--out", "OUT"], True, "--out"),
+    (["compare", "paper", "--out", "OUT"], True, "--out"),
+    (["sweep", "sweep.toml", "--out", "OUT"], True, "--out"),
+    (["check", "paper", "--json", "OUT"], False, "--json"),
+    (["check", "paper", "--plot", "OUT"], False, "--plot"),
+    (["certify", "paper", "--json", "OUT"], False, "--json"),
+    (["certify", "paper", "--plot", "OUT"], False, "--plot"),
+    (["export-html", "results", "OUT"], False, "OUT"),
+    (["play", "results", "--page", "OUT"], False, "--page"),
+    (["play", "results", "--log", "OUT"], False, "--log"),
+]
+# bad kind -> (the path, given the working folder; the message)
+_BAD_OUTPUTS: dict[str, tuple[Callable[[Path, bool], str], str]] = {
+    "out-empty": (lambda cwd, folder: "", r"is empty \(''\); give a (folder|file) name"),
+    "out-existing-file": (
+        lambda cwd, folder: str(cwd / "taken.txt") if folder else str(cwd / "a_folder"),
+        r"is an existing file, not a folder|is a folder, but a file is expected",
+    ),
+    "out-proc": (
+        lambda cwd, folder: "/proc/self/pd-ilc-out" if folder else "/proc/pd-ilc.json",
+        r"is under /proc, a kernel file system, not storage",
+    ),
+    "out-below-file": (
+        lambda cwd, folder: str(cwd / "taken.txt" / "sub"),
+        r"lies below .*taken\.txt', which is a file, not a folder",
+    ),
+}
+
+
+def _tree(root: Path) -> dict[str, bytes | None]:
+    return {
+        str(p.relative_to(root)): (p.read_bytes() if p.is_file() else None)
+        for p in sorted(root.rglob("*"))
+    }
+
+
+def _refused_output(words, cwd: Path, capsys) -> str:
+    from pd_ilc.cli.main import main
+
+    (cwd / "taken.txt").write_text("a file\n")
+    (cwd / "a_folder").mkdir(exist_ok=True)
+    before = _tree(cwd)
+    assert main(words) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err  # one line, no argparse usage text
+    assert _tree(cwd) == before  # nothing written, not even into the working folder
+    return err
+
+
+@pytest.mark.parametrize("kind", sorted(_BAD_OUTPUTS))
+@pytest.mark.parametrize("words", [w for w, _, _ in _OUTPUTS], ids=lambda w: "-".join(w[:2]))
+def test_corpus_output_paths(words, kind, tmp_path, monkeypatch, capsys):
+    """Every output option of every command, each kind of bad path (44 command lines)."""
+    monkeypatch.chdir(tmp_path)
+    folder, option = next((f, o) for w, f, o in _OUTPUTS if w == words)
+    make, message = _BAD_OUTPUTS[kind]
+    argv = [make(tmp_path, folder) if w == "OUT" else w for w in words]
+    err = _refused_output(argv, tmp_path, capsys)
+    assert re.match(rf"pd-ilc {words[0]}: error: {re.escape(option)} .*({message})", err), err
+
+
+def test_out_empty(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "exp.toml").write_text(ROBOT_TOML + "[run]\ntrials = 1\nduration = 0.1\n")
+    err = _refused_output(["run", "exp.toml", "--out", ""], tmp_path, capsys)
+    assert err.startswith("pd-ilc run: error: --out is empty (''); give a folder name")
+
+
+def test_out_existing_file(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    err = _refused_output(["paper", "--out", "taken.txt"], tmp_path, capsys)
+    assert "--out 'taken.txt' is an existing file, not a folder" in err
+    err = _refused_output(["check", "paper", "--json", "a_folder"], tmp_path, capsys)
+    assert "--json 'a_folder' is a folder, but a file is expected" in err
+
+
+def test_out_proc(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    err = _refused_output(["paper", "--out", "/proc/self/x"], tmp_path, capsys)
+    assert "is under /proc, a kernel file system, not storage; choose a folder on disk" in err
+    for path in ["/sys/x.json", "/dev/null"]:
+        err = _refused_output(["check", "paper", "--json", path], tmp_path, capsys)
+        assert "a kernel file system" in err
+
+
+def test_out_below_file(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    err = _refused_output(["paper", "--out", "taken.txt/sub"], tmp_path, capsys)
+    assert "lies below" in err and "which is a file, not a folder" in err
+
+
+def test_out_read_only(tmp_path):
+    """A folder this process cannot write in (as root: the command runs as nobody)."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+
+    base = Path(tempfile.mkdtemp(prefix="pd-ilc-ro-"))  # not under pytest's 0700 folders
+    try:
+        base.chmod(0o755)
+        (base / "ro").mkdir(mode=0o555)
+        (base / "ro").chmod(0o555)
+        cmd = [sys.executable, "-m", "pd_ilc.cli", "paper", "--out", str(base / "ro" / "sub")]
+        if os.geteuid() == 0:
+            if shutil.which("setpriv") is None:
+                pytest.skip("running as root without setpriv: cannot drop write permission")
+            cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", *cmd]
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=base, timeout=120)
+        assert proc.returncode == 2, proc.stderr
+        assert "Traceback" not in proc.stderr
+        assert re.fullmatch(
+            r"pd-ilc paper: error: --out '.*/ro/sub': cannot write in '.*/ro' \(Permission "
+            r"denied\); choose a folder where you can write\n",
+            proc.stderr,
+        ), proc.stderr
+        assert list((base / "ro").iterdir()) == []
+    finally:
+        shutil.rmtree(base)
+
+
+def test_out_api(tmp_path):
+    """The library refuses the same paths: ResultWriter.create, write_file, run_stored."""
+    from pd_ilc.results import ResultWriter, write_file
+
+    (tmp_path / "taken.txt").write_text("x")
+    with pytest.raises(ConfigError, match=r"the result folder is empty"):
+        ResultWriter.create("", fingerprint={})
+    with pytest.raises(ConfigError, match=r"the result folder '.*taken.txt' is an existing file"):
+        ResultWriter.create(tmp_path / "taken.txt", fingerprint={})
+    with pytest.raises(ConfigError, match=r"the output file '.*' is a folder"):
+        write_file(tmp_path, lambda p: p.write_text("x"))
+    with pytest.raises(ConfigError, match=r"is under /proc"):
+        write_file("/proc/x.json", lambda p: p.write_text("x"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.txt"]

@@ -6,6 +6,7 @@ import argparse
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 # -- argparse types (they reject a bad value by name) -----------------------------------------
@@ -42,6 +43,43 @@ def csv_names(text: str) -> list[str]:
     if not names:
         raise argparse.ArgumentTypeError(f"expected a comma-separated list of names, got {text!r}")
     return names
+
+
+class OutputPathError(Exception):
+    """An output path refused while the command line is parsed.
+
+    Not a ``ValueError``, so argparse lets it through: :func:`pd_ilc.cli.main.main` prints
+    it as one line ``pd-ilc <command>: error: ...`` and exits with status 2 (argparse would
+    add its usage text).
+    """
+
+
+def _output(option: str, *, folder: bool) -> Callable[[str], Path]:
+    def convert(text: str) -> Path:
+        from .._files import check_output_path
+        from ..errors import ConfigError
+
+        try:
+            return check_output_path(text, folder=folder, what=option)
+        except ConfigError as exc:
+            raise OutputPathError(str(exc)) from None
+
+    convert.__name__ = "output folder" if folder else "output file"
+    return convert
+
+
+def output_folder(option: str = "--out") -> Callable[[str], Path]:
+    """The argparse type of an output folder (``--out``): checked before anything runs.
+
+    Args:
+        option: the option's name, for the message.
+    """
+    return _output(option, folder=True)
+
+
+def output_file(option: str) -> Callable[[str], Path]:
+    """The argparse type of an output file (``--json``, ``--plot``, an ``.html`` page)."""
+    return _output(option, folder=False)
 
 
 def add_no_figures(parser: argparse.ArgumentParser) -> None:

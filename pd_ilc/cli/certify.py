@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 from typing import Any
 
 from .._version import __version__
-from ._format import positive_float
+from ._format import output_file, positive_float
 
 
 def add(sub: Any) -> None:
@@ -32,8 +31,12 @@ def add(sub: Any) -> None:
         "--iterations", type=int, default=20, help="Lanczos steps for the norm (default 20)"
     )
     p.add_argument("--duration", type=positive_float, help="trial length [s] (default the file's)")
-    p.add_argument("--json", type=Path, help="write the certificates as JSON here")
-    p.add_argument("--plot", type=Path, help="write a PNG of radius, norm and errors here")
+    p.add_argument(
+        "--json", type=output_file("--json"), help="write the certificates as JSON here"
+    )
+    p.add_argument(
+        "--plot", type=output_file("--plot"), help="write a PNG of radius, norm and errors here"
+    )
     p.set_defaults(func=run)
 
 

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 from typing import Any
 
 from .._version import __version__
-from ._format import positive_float
+from ._format import output_file, positive_float
 
 
 def add(sub: Any) -> None:
@@ -21,8 +20,10 @@ def add(sub: Any) -> None:
         "and the smallest scale s such that s Kd0 satisfies them.",
     )
     p.add_argument("experiment", help="an experiment TOML file, or 'paper'")
-    p.add_argument("--json", type=Path, help="write the report as JSON here")
-    p.add_argument("--plot", type=Path, help="write a PNG of the margins along t here")
+    p.add_argument("--json", type=output_file("--json"), help="write the report as JSON here")
+    p.add_argument(
+        "--plot", type=output_file("--plot"), help="write a PNG of the margins along t here"
+    )
     p.add_argument(
         "--reading",
         choices=["eq10", "proof"],

@@ -5,13 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 from .._version import __version__
 from ._format import (
     add_no_figures,
     csv_names,
+    output_folder,
     positive_float,
     positive_int,
     table1_text,
@@ -48,7 +48,9 @@ def add(sub: Any) -> None:
     p.add_argument("--trials", type=positive_int, help="number of trials (default the case's)")
     p.add_argument("--duration", type=positive_float, help="trial length [s] (default the case's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random scenarios")
-    p.add_argument("--out", type=Path, help="write tables (CSV, Markdown, JSON) and figures here")
+    p.add_argument(
+        "--out", type=output_folder(), help="write tables (CSV, Markdown, JSON) and figures here"
+    )
     add_no_figures(p)
     p.set_defaults(func=run)
 

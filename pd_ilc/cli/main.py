@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from .._version import __version__
 from ..errors import PdIlcError
 from . import certify, check, compare, paper, play, run, sweep
+from ._format import OutputPathError
 
 _COMMANDS = [
     paper.add,
@@ -44,7 +45,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``pd-ilc``; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except OutputPathError as exc:  # an output path, refused before anything runs
+        words = list(sys.argv[1:] if argv is None else argv)
+        command = next((w for w in words if not w.startswith("-")), "")
+        print(f"pd-ilc {command}: error: {exc}", file=sys.stderr)
+        return 2
     try:
         return int(args.func(args))
     except PdIlcError as exc:

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import Any
 
 from .._version import __version__
 from ._format import (
     Progress,
     add_no_figures,
+    output_folder,
     positive_float,
     positive_int,
     print_written,
@@ -22,7 +22,9 @@ def add(sub: Any) -> None:
     """Add the ``paper`` subcommand to ``sub``."""
     p = sub.add_parser("paper", help="reproduce the paper's Section 5 (switched vs fixed gains)")
     p.add_argument(
-        "--out", type=Path, help="write histories, Figures 2-7 (PNG) and summary.json here"
+        "--out",
+        type=output_folder(),
+        help="write histories, Figures 2-7 (PNG) and summary.json here",
     )
     p.add_argument(
         "--variant", choices=["paper", "textbook"], default="paper", help="arm parameters"

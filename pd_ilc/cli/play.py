@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ._format import nonnegative_int, positive_float
+from ._format import nonnegative_int, output_file, positive_float
 
 
 def _add_playback_options(p: Any) -> None:
@@ -50,10 +50,12 @@ def add_play(sub: Any) -> None:
     """Add the ``play`` subcommand to ``sub``."""
     p = sub.add_parser("play", help="serve a history live in meshcat (Ctrl-C stops)")
     _add_playback_options(p)
-    p.add_argument("--log", type=Path, default=None, help="meshcat server log file")
+    p.add_argument(
+        "--log", type=output_file("--log"), default=None, help="meshcat server log file"
+    )
     p.add_argument(
         "--page",
-        type=Path,
+        type=output_file("--page"),
         default=None,
         help="also write the learning page here (default a temporary .html file)",
     )
@@ -98,7 +100,7 @@ def add_export_html(sub: Any) -> None:
         "export-html", help="write a history as one self-contained HTML page (meshcat)"
     )
     _add_playback_options(p)
-    p.add_argument("out", type=Path, help="the .html file to write")
+    p.add_argument("out", type=output_file("OUT"), help="the .html file to write")
     p.set_defaults(func=export_html)
 
 

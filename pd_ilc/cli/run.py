@@ -8,14 +8,16 @@ from pathlib import Path
 from typing import Any
 
 from .._version import __version__
-from ._format import Progress, add_no_figures, print_written, trial_table
+from ._format import Progress, add_no_figures, output_folder, print_written, trial_table
 
 
 def add(sub: Any) -> None:
     """Add the ``run`` subcommand to ``sub``."""
     p = sub.add_parser("run", help="run an experiment described in a TOML file")
     p.add_argument("experiment", type=Path, help="the experiment file (.toml)")
-    p.add_argument("--out", type=Path, help="write histories, figures (PNG) and summary.json here")
+    p.add_argument(
+        "--out", type=output_folder(), help="write histories, figures (PNG) and summary.json here"
+    )
     p.add_argument(
         "--resume",
         action="store_true",

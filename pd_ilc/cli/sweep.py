@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ._format import add_no_figures, positive_int
+from ._format import add_no_figures, output_folder, positive_int
 
 
 def add(sub: Any) -> None:
@@ -18,7 +18,7 @@ def add(sub: Any) -> None:
     p.add_argument("sweep", type=Path, help="the sweep file (.toml)")
     p.add_argument(
         "--out",
-        type=Path,
+        type=output_folder(),
         required=True,
         help="result folder: one file per finished point, results.parquet/.csv, figures",
     )

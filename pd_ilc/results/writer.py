@@ -24,7 +24,14 @@ from typing import Any
 
 import numpy as np
 
-from .._files import atomic_write, check_case_name, fsync_folder, package_version, sha256_file
+from .._files import (
+    atomic_write,
+    check_case_name,
+    check_output_path,
+    fsync_folder,
+    package_version,
+    sha256_file,
+)
 from ..errors import ConfigError
 from ..ilc.history import History, TrialRecord
 from .folder import FORMAT, FORMAT_VERSION, KINDS, MANIFEST, ResultFolder, manifest_checksum
@@ -72,7 +79,7 @@ class ResultWriter(ResultFolder):
             raise ConfigError(
                 f"kind must be one of {list(KINDS)}, got {kind!r}", name="kind", value=kind
             )
-        folder = Path(root)
+        folder = check_output_path(root, folder=True, what="the result folder")
         if (folder / MANIFEST).exists():
             held = cls(folder, cls.read_manifest(folder)).kind
             if not replace:
@@ -370,7 +377,7 @@ def write_file(path: str | Path, produce: Callable[[Path], object]) -> Path:
     Returns:
         ``path``.
     """
-    target = Path(path)
+    target = check_output_path(path, folder=False, what="the output file")
     with _staging(target.parent) as staging:
         tmp = staging / target.name
         produce(tmp)
