@@ -10,19 +10,29 @@ trial j's error is ``e_j = G_j d_j`` with ``d_j = u* - u_j`` the feedforward sti
     d_{j+1} = A_j d_j,   A_j = I - L_j G_j                     (the certified map)
     e_{j+1} = T_j e_j,   T_j = I - G_{j+1} (K_{j+1} - K_j + L_j)  (the prediction)
 
-to first order; ``K`` is the feedback [Kp, Kd] per sample. Where the gains switch
+to first order; ``K`` is the feedback [Kp, Kd] per sample. The Q-filtered laws replay
+``u_{j+1} = Q [u_j + K_j e_j]`` with Q the zero-phase filter (linear, transposed exactly by
+:meth:`~pd_ilc.ilc.laws.qfilter.QFilteredPDLaw.filter_transpose`), hence
+
+    d_{j+1} = Q (I - K_j G_j) d_j + (I - Q) u*                  (A_j = Q (I - K_j G_j))
+    e_{j+1} = T_j e_j + G_{j+1} (I - Q) u_j,  T_j = I - G_{j+1} (K_{j+1} - K_j + Q K_j)
+
+affine also with fixed gains: the filter keeps part of u* (its high frequencies) from being
+learned; the term ``G_{j+1} (I - Q) u_j`` is reported as ``filter_norm``. Where the gains switch
 (``K_{j+1} != K_j``) the error map seen from e_j is affine in the sense of issue 13: the
 part ``-G_{j+1} (K_{j+1} - K_j) e_j`` (the response of the new loop to the old
 feedforward) is reported as ``switch_norm``. The map A_j acts on the feedforward samples
 k = 1 .. N-1: the sample at t = 0 is left out, because no law corrects it (e_0 = 0 by the
-initial state) and it acts on the error only through the first interval.
+initial state) and it acts on the error only through the first interval; under a Q filter,
+which does correct it, A_j acts on all N samples.
 
 Reported per trial pair: the spectral radius of A_j (asymptotic convergence when < 1;
 exact from the diagonal blocks for laws acting sample by sample, whose A_j is block lower
-triangular; else by ARPACK), its induced 2-norm (monotonic convergence of ``||d||`` when
-< 1; Lanczos on ``A_j^T A_j`` through forward and adjoint sweeps), a transient-growth
-warning when the radius is < 1 but the norm is not, and, given a recorded history, the
-predicted ``max |e_{j+1}|`` next to the observed one.
+triangular; Lanczos for the norm-optimal and gradient laws, whose A_j is similar to a
+symmetric matrix; ARPACK for the Q-filtered laws), its induced 2-norm (monotonic
+convergence of ``||d||`` when < 1; Lanczos on ``A_j^T A_j`` through forward and adjoint
+sweeps), a transient-growth warning when the radius is < 1 but the norm is not, and, given
+a recorded history, the predicted ``max |e_{j+1}|`` next to the observed one.
 """
 
 from __future__ import annotations
@@ -34,7 +44,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._validation import FloatArray, as_gain_matrix
-from ..errors import ConfigError
+from ..errors import ConfigError, PdIlcError
 from ..ilc.history import History
 from ..ilc.laws import (
     DTypeILCLaw,
@@ -43,8 +53,10 @@ from ..ilc.laws import (
     LearningLaw,
     NormOptimalLaw,
     PTypeILCLaw,
+    QFilteredPDLaw,
     SwitchedPDLaw,
 )
+from ..ilc.laws.base import previous_feedforward
 from ..ilc.laws.norm_optimal import norm_optimal_step
 from ..ilc.lifted import LiftedModel, lift_desired
 from ..model.robot import RobotModel
@@ -54,7 +66,9 @@ from ..sim.result import time_grid
 if TYPE_CHECKING:
     from scipy.sparse.linalg import LinearOperator
 
-_LINEAR_LAWS = "switched, fixed, p-type, d-type, norm-optimal, gradient (fixed gamma)"
+_LINEAR_LAWS = (
+    "switched, fixed, q-filtered, q-switched, p-type, d-type, norm-optimal, gradient (fixed gamma)"
+)
 
 
 @dataclass(frozen=True)
@@ -74,6 +88,8 @@ class PairCertificate:
         observed: recorded max |e_{j+1}| [rad], or None.
         switch_norm: max |G_{j+1} (K_{j+1} - K_j) e_j| [rad], the part of the prediction
             due to the gain switch (0 with fixed gains), or None.
+        filter_norm: max |G_{j+1} (I - Q) u_j| [rad], the part of the prediction due to a
+            Q filter's affine term (what it keeps from being learned), or None (no filter).
     """
 
     trial: int
@@ -87,6 +103,7 @@ class PairCertificate:
     predicted: float | None = None
     observed: float | None = None
     switch_norm: float | None = None
+    filter_norm: float | None = None
 
 
 @dataclass(frozen=True)
@@ -117,12 +134,23 @@ class Certificate:
 
 @dataclass(frozen=True)
 class _Learning:
-    """L_j: the law's update u_{j+1} - u_j from e_j, with its transpose."""
+    """L_j: the law's update u_{j+1} - u_j from e_j, with its transpose.
+
+    With ``retain`` (a Q filter) the update is ``u_{j+1} = R u_j + L e_j`` and the map
+    ``A = R - L G``, on all samples; without it R = I and A acts on samples 1 .. N-1.
+    """
 
     apply: Callable[[FloatArray], FloatArray]  # (N, 2 nv) -> (N, nv)
     adjoint: Callable[[FloatArray], FloatArray]  # (N, nv) -> (N, 2 nv)
     samplewise: FloatArray | None  # (nv, 2 nv) per sample, when L acts sample by sample
     symmetrizer: FloatArray | None = None  # D with D A D^-1 symmetric (samples 1 .. N-1)
+    retain: Callable[[FloatArray], FloatArray] | None = None  # R: (N, nv) -> (N, nv)
+    retain_adjoint: Callable[[FloatArray], FloatArray] | None = None  # R^T
+
+    @property
+    def first(self) -> int:
+        """The first feedforward sample the map acts on."""
+        return 1 if self.retain is None else 0
 
 
 def _samplewise(matrix: FloatArray) -> _Learning:
@@ -143,6 +171,15 @@ def learning_operator(law: LearningLaw, trial: int, model: LiftedModel, nv: int)
     """
     if isinstance(law, SwitchedPDLaw | FixedPDLaw):
         return _samplewise(_feedback(law, trial, nv))
+    if isinstance(law, QFilteredPDLaw):
+        gain, dt = _feedback(law, trial, nv), float(model.t[1] - model.t[0])
+        return _Learning(
+            apply=lambda e: law.filter(e @ gain.T, dt),
+            adjoint=lambda v: law.filter_transpose(v, dt) @ gain,
+            samplewise=None,
+            retain=lambda u: law.filter(u, dt),
+            retain_adjoint=lambda u: law.filter_transpose(u, dt),
+        )
     if isinstance(law, PTypeILCLaw | DTypeILCLaw):
         gain = as_gain_matrix(law.learning_gain, nv, "learning_gain")
         zero = np.zeros((nv, nv))
@@ -190,22 +227,24 @@ def _operator(model: LiftedModel, learn: _Learning) -> tuple[LinearOperator, Lin
     # scipy.sparse costs a quarter second to import: only when a certificate is asked for
     from scipy.sparse.linalg import LinearOperator
 
-    """A = I - L G and A^T on the feedforward samples k = 1 .. N-1."""
-    n, nv = model.n_steps, model.nv
-    size = (n - 1) * nv
+    """A = R - L G and A^T on the feedforward samples k = first .. N-1 (R = I or Q)."""
+    n, nv, first = model.n_steps, model.nv, learn.first
+    size = (n - first) * nv
+    retain = learn.retain or (lambda v: v)
+    retain_adjoint = learn.retain_adjoint or (lambda v: v)
 
     def embed(x: np.ndarray) -> FloatArray:
         full = np.zeros((n, nv))
-        full[1:] = np.asarray(x).reshape(n - 1, nv)
+        full[first:] = np.asarray(x).reshape(n - first, nv)
         return full
 
     def forward(x: np.ndarray) -> FloatArray:
         v = embed(x)
-        return (v - learn.apply(model.apply(v)))[1:].ravel()
+        return (retain(v) - learn.apply(model.apply(v)))[first:].ravel()
 
     def backward(x: np.ndarray) -> FloatArray:
         v = embed(x)
-        return (v - model.adjoint(learn.adjoint(v)))[1:].ravel()
+        return (retain_adjoint(v) - model.adjoint(learn.adjoint(v)))[first:].ravel()
 
     a = LinearOperator((size, size), matvec=forward, rmatvec=backward, dtype=np.float64)
     at = LinearOperator((size, size), matvec=backward, rmatvec=forward, dtype=np.float64)
@@ -245,6 +284,36 @@ def _lanczos(op: Callable[[FloatArray], FloatArray], size: int, steps: int) -> F
     return np.asarray(np.linalg.eigvalsh(tri), dtype=np.float64)
 
 
+def _radius_arnoldi(a: LinearOperator, iterations: int) -> tuple[float, int]:
+    """(largest |eigenvalue|, sweeps) of a general A by ARPACK.
+
+    Implicitly restarted Arnoldi with ``2 iterations`` (at least 20) Krylov vectors, from
+    a fixed start; each product with A costs a forward sweep and the filter's two passes.
+    """
+    from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
+
+    size = a.shape[0]
+    count = [0]
+
+    def matvec(x: np.ndarray) -> FloatArray:
+        count[0] += 1
+        return np.asarray(a.matvec(x), dtype=np.float64)
+
+    op = LinearOperator(a.shape, matvec=matvec, dtype=np.float64)
+    start = np.random.default_rng(0).standard_normal(size)
+    ncv = min(size - 1, max(2 * iterations, 20))
+    try:
+        values = eigs(op, k=1, which="LM", ncv=ncv, v0=start, tol=1e-12, return_eigenvectors=False)
+    except ArpackNoConvergence as exc:
+        if not len(exc.eigenvalues):
+            raise PdIlcError(
+                f"ARPACK found no eigenvalue of A_j with {ncv} Krylov vectors; raise "
+                f"iterations (now {iterations})"
+            ) from exc
+        values = exc.eigenvalues
+    return float(np.abs(values).max()), 2 * count[0]
+
+
 def map_norm_and_radius(
     model: LiftedModel, learn: _Learning, *, iterations: int = ITERATIONS
 ) -> tuple[float, float, int]:
@@ -263,6 +332,9 @@ def map_norm_and_radius(
     sweeps = 4 * iterations
     if learn.samplewise is not None:
         radius = _radius_samplewise(model, learn.samplewise)
+    elif learn.retain is not None:
+        radius, count = _radius_arnoldi(a, iterations)
+        sweeps += count
     else:
         scale = np.ones(size) if learn.symmetrizer is None else learn.symmetrizer
         ritz = _lanczos(lambda x: scale * a.matvec(x / scale), size, iterations)
@@ -276,10 +348,16 @@ def predict_next_error(
     learn: _Learning,
     gain_step: FloatArray,
     error: FloatArray,
+    offset: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """T_j e_j and the switch part G_{j+1} (K_{j+1} - K_j) e_j, each (N, 2 nv)."""
+    """T_j e_j and the switch part G_{j+1} (K_{j+1} - K_j) e_j, each (N, 2 nv).
+
+    ``offset`` (N, nv): a feedforward change not linear in e_j (a Q filter's
+    ``(Q - I) u_j``), added to the prediction.
+    """
     switch = model_next.apply(error @ gain_step.T)
-    return error - switch - model_next.apply(learn.apply(error)), switch
+    change = learn.apply(error) if offset is None else learn.apply(error) + offset
+    return error - switch - model_next.apply(change), switch
 
 
 def certify(
@@ -336,12 +414,18 @@ def certify(
         model_j, model_next = model_of(j), model_of(j + 1)
         learn = learning_operator(law, j, model_j, nv)
         radius, norm, products = map_norm_and_radius(model_j, learn, iterations=iterations)
-        predicted = observed = switch_norm = None
+        predicted = observed = switch_norm = filter_norm = None
         if history is not None and j + 1 < len(history.trials):
             rec, nxt = history.trials[j], history.trials[j + 1]
             err = np.concatenate([rec.result.e, rec.result.de], axis=1)
             step = _feedback(law, j + 1, nv) - _feedback(law, j, nv)
-            pred, switch = predict_next_error(model_next, learn, step, err)
+            offset = None
+            if learn.retain is not None:  # (Q - I) u_j
+                g = law.gains(j, nv)
+                u_j = previous_feedforward(rec.result, g.kp, g.kd, t.size, nv)
+                offset = learn.retain(u_j) - u_j
+                filter_norm = float(np.abs(model_next.apply(offset)[:, :nv]).max())
+            pred, switch = predict_next_error(model_next, learn, step, err, offset)
             predicted = float(np.abs(pred[:, :nv]).max())
             observed = float(np.abs(nxt.result.e).max())
             switch_norm = float(np.abs(switch[:, :nv]).max())
@@ -357,6 +441,7 @@ def certify(
             predicted=predicted,
             observed=observed,
             switch_norm=switch_norm,
+            filter_norm=filter_norm,
         )
         pairs.append(pair)
         if pair.transient_growth:

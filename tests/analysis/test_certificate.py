@@ -15,6 +15,7 @@ from pd_ilc.analysis.certificate import (
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc import (
     DTypeILCLaw,
+    FeedbackOnlyLaw,
     FixedPDLaw,
     GradientLaw,
     NormOptimalLaw,
@@ -23,6 +24,7 @@ from pd_ilc.ilc import (
     SwitchedPDLaw,
     run_ilc,
 )
+from pd_ilc.ilc.laws.registry import make_law
 from pd_ilc.ilc.lifted import lift_desired
 
 ROBOT = pd_ilc.load_robot("paper")
@@ -91,8 +93,56 @@ def test_predicted_next_error_matches_the_simulation(law) -> None:
 def test_laws_not_linear_in_the_error_are_refused() -> None:
     kw = dict(n_trials=3, duration=0.05, dt=1e-3)
     with pytest.raises(ConfigError, match="does not update its feedforward linearly"):
-        certify(ROBOT, TRAJ, QFilteredPDLaw(210.0, 210.0, cutoff=10.0), **kw)
+        certify(ROBOT, TRAJ, FeedbackOnlyLaw(210.0, 210.0), **kw)
     with pytest.raises(ConfigError, match="give it a fixed gamma"):
         certify(ROBOT, TRAJ, GradientLaw(ROBOT, TRAJ, 210.0, 210.0), **kw)
     with pytest.raises(ConfigError, match="at least 2 trials"):
         certify(ROBOT, TRAJ, FixedPDLaw(210.0, 210.0), n_trials=1, duration=0.05, dt=1e-3)
+
+
+@pytest.mark.parametrize(("cutoff", "order"), [(10.0, 4), (100.0, 2), (30.0, 1)])
+def test_q_filter_transpose_equals_the_dense_transpose(cutoff, order) -> None:
+    law = QFilteredPDLaw(210.0, 210.0, cutoff=cutoff, order=order)
+    n = 51
+    dense = law.filter(np.eye(n), 1e-3)  # column k: Q of the unit vector at sample k
+    np.testing.assert_allclose(law.filter_transpose(np.eye(n), 1e-3), dense.T, rtol=0, atol=1e-10)
+    x = np.random.default_rng(3).standard_normal((n, 2))
+    np.testing.assert_allclose(law.filter_transpose(x, 1e-3), dense.T @ x, rtol=0, atol=1e-10)
+    assert np.abs(dense - dense.T).max() > 0.1  # the edge padding: Q is not symmetric
+
+
+@pytest.mark.parametrize("kind", ["q-filtered", "q-switched"])
+def test_q_filtered_map_equals_dense_numpy(kind) -> None:
+    """A_j = Q (I - K_j G_j) on all samples, from dense numpy matrices of Q, K and G."""
+    law = make_law(kind, kp0=210.0, kd0=210.0)
+    n, nv, j = 51, 2, 2
+    t = np.linspace(0.0, 0.05, n)
+    g = law.gains(j, nv)
+    model = lift_desired(ROBOT, TRAJ, t, kp=g.kp, kd=g.kd)
+    learn = learning_operator(law, j, model, nv)
+    size = n * nv
+    lifted = model.apply(np.eye(size).reshape(n, nv, size)).reshape(n * 2 * nv, size)
+    feedback = np.kron(np.eye(n), np.concatenate([g.kp, g.kd], axis=1))
+    q = np.kron(law.filter(np.eye(n), 1e-3), np.eye(nv))
+    expected = q @ (np.eye(size) - feedback @ lifted)
+    a, at = _operator(model, learn)
+    assert a.shape == (size, size)
+    np.testing.assert_allclose(a.matmat(np.eye(size)), expected, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(at.matmat(np.eye(size)), expected.T, rtol=0, atol=1e-9)
+    radius, norm, _ = map_norm_and_radius(model, learn)
+    assert norm == pytest.approx(np.linalg.norm(expected, 2), rel=1e-6)
+    assert radius == pytest.approx(np.abs(np.linalg.eigvals(expected)).max(), rel=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["q-filtered", "q-switched"])
+def test_q_filtered_prediction_matches_the_simulation(kind) -> None:
+    law = make_law(kind, kp0=210.0, kd0=210.0)
+    kw = dict(n_trials=4, duration=0.5, dt=1e-3)
+    history = run_ilc(ROBOT, TRAJ, law, disturbance=pd_ilc.PaperDisturbance(), **kw)
+    cert = certify(ROBOT, TRAJ, law, history=history, **kw)
+    for pair in cert.pairs[1:]:  # once errors are small (trial >= 1)
+        assert pair.predicted == pytest.approx(pair.observed, rel=0.2)
+        assert pair.filter_norm is not None and pair.filter_norm > 0  # Q keeps part of u*
+    # filtfilt's odd edge extension makes ||Q|| about 3 here: the map is no contraction.
+    assert all(pair.norm > 1.0 and not pair.monotonic for pair in cert.pairs)
+    assert cert.warnings

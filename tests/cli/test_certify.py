@@ -24,7 +24,7 @@ kp0 = 210.0
 kd0 = 210.0
 [[case]]
 name = "qf"
-law = "q-filtered"
+law = "pd-feedback"
 kp0 = 210.0
 kd0 = 210.0
 """

@@ -95,14 +95,14 @@ class QFilteredPDLaw:
             beta=beta,
         )
 
-    def filter(self, torque: FloatArray, dt: float) -> FloatArray:
-        """Q[torque]: zero-phase Butterworth low-pass along time, (n_steps, nv) [N m].
+    def _coefficients(self, dt: float, n_steps: int) -> tuple[FloatArray, FloatArray, int]:
+        """(b, a, padlen) of the Butterworth filter on a grid of ``n_steps`` samples.
 
         Raises:
             ConfigError: the cut-off is not below the Nyquist frequency 1 / (2 dt), or
                 the signal is too short for the filter's edge padding.
         """
-        from scipy.signal import butter, filtfilt
+        from scipy.signal import butter
 
         nyquist = 0.5 / dt
         if self.cutoff >= nyquist:
@@ -114,14 +114,63 @@ class QFilteredPDLaw:
             )
         b, a = butter(int(self.order), self.cutoff, btype="low", fs=1.0 / dt)
         padlen = 3 * max(len(a), len(b))
-        if torque.shape[0] <= padlen:
+        if n_steps <= padlen:
             raise ConfigError(
-                f"the trial has {torque.shape[0]} samples, too few for filtfilt's padding of "
+                f"the trial has {n_steps} samples, too few for filtfilt's padding of "
                 f"{padlen}; use a longer trial or a lower order",
                 name="order",
                 value=self.order,
             )
+        return np.asarray(b, dtype=np.float64), np.asarray(a, dtype=np.float64), padlen
+
+    def filter(self, torque: FloatArray, dt: float) -> FloatArray:
+        """Q[torque]: zero-phase Butterworth low-pass along time, (n_steps, nv) [N m].
+
+        Raises:
+            ConfigError: the cut-off is not below the Nyquist frequency 1 / (2 dt), or
+                the signal is too short for the filter's edge padding.
+        """
+        from scipy.signal import filtfilt
+
+        b, a, _ = self._coefficients(dt, torque.shape[0])
         return np.asarray(filtfilt(b, a, torque, axis=0), dtype=np.float64)
+
+    def filter_transpose(self, signal: FloatArray, dt: float) -> FloatArray:
+        """Q^T[signal]: the exact transpose of :meth:`filter` along time, (n_steps, m).
+
+        ``filtfilt`` is linear: ``Q = C J F1 J F1 E`` with E its odd edge extension by
+        ``padlen`` samples, F1 ``lfilter`` started from ``zi`` times the first sample (the
+        zero-state response F plus ``r x_0``, r the response to ``zi``), J time reversal and
+        C the crop back to the trial. Its transpose applies the transposed steps in reverse
+        order; ``F^T = J F J`` (F is lower-triangular Toeplitz). O(n_steps) per column.
+
+        Raises:
+            ConfigError: as :meth:`filter`.
+        """
+        from scipy.signal import lfilter, lfilter_zi
+
+        w = np.asarray(signal, dtype=np.float64)
+        n = w.shape[0]
+        b, a, p = self._coefficients(dt, n)
+        size = n + 2 * p
+        zero_input = lfilter(b, a, np.zeros(size), zi=lfilter_zi(b, a))[0]
+
+        def f1_transpose(v: FloatArray) -> FloatArray:
+            out = np.asarray(lfilter(b, a, v[::-1], axis=0), dtype=np.float64)[::-1].copy()
+            out[0] += np.tensordot(zero_input, v, axes=(0, 0))
+            return out
+
+        g = np.zeros((size, *w.shape[1:]))
+        g[p : p + n] = w[::-1]  # J C^T w (C^T pads with zeros; J reverses)
+        g = f1_transpose(g)[::-1]  # J F1^T
+        g = f1_transpose(g)  # F1^T
+        x = g[p : p + n].copy()  # E^T: the middle, plus the odd extensions' parts
+        left, right = g[:p], g[p + n :]
+        x[0] += 2.0 * left.sum(axis=0)
+        x[p:0:-1] -= left
+        x[-1] += 2.0 * right.sum(axis=0)
+        x[n - 2 : n - 2 - p : -1] -= right
+        return x
 
     def feedforward(
         self, trial: int, previous: TrialResult | None, n_steps: int, nv: int
