@@ -24,6 +24,15 @@ _VIRTUAL_ROOTS = (Path("/proc"), Path("/sys"), Path("/dev"))
 # No dots: History.save takes "<case>.npz" from the stem, so "a.b" would become "a.npz".
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_\-]{0,99}$")
 
+#: Case names a result folder's own files take (``<case>.json`` would overwrite them):
+#: name -> that file. Refused in any letter case (case-insensitive file systems).
+RESERVED_CASE_NAMES = {
+    "manifest": "manifest.json",
+    "summary": "summary.json",
+    "comparison": "comparison.json",
+    "sweep": "sweep.json",
+}
+
 
 def atomic_write(path: Path, write: Callable[[IO[Any]], object], *, binary: bool) -> None:
     """Write ``path`` through a temporary file in its folder: fsync, then rename over it.
@@ -89,13 +98,23 @@ def check_case_name(name: str) -> str:
     """A case name, checked to be a plain file name (it names files in a result folder).
 
     Raises:
-        ConfigError: the name is empty, longer than 100 characters, or holds characters
-            other than letters, digits, ``_`` and ``-`` (no path separator, no dot).
+        ConfigError: the name is empty, longer than 100 characters, holds characters
+            other than letters, digits, ``_`` and ``-`` (no path separator, no dot), or is
+            one of :data:`RESERVED_CASE_NAMES`.
     """
     if not isinstance(name, str) or not _SAFE_NAME.match(name):
         raise ConfigError(
             f"case name {name!r} names files in the result folder, so it must be a plain file "
             "name: 1-100 letters, digits, '_' or '-' (no '/', no '.'); rename the case",
+            name="case",
+            value=name,
+        )
+    own = RESERVED_CASE_NAMES.get(name.lower())
+    if own is not None:
+        raise ConfigError(
+            f"case name {name!r} is reserved: the result folder writes its own {own}, which "
+            f"{name}.json would overwrite (reserved: {', '.join(RESERVED_CASE_NAMES)}, in any "
+            f'letter case); rename the case, e.g. name = "{name}_case"',
             name="case",
             value=name,
         )

@@ -1378,3 +1378,43 @@ def test_out_api(tmp_path):
     with pytest.raises(ConfigError, match=r"is under /proc"):
         write_file("/proc/x.json", lambda p: p.write_text("x"))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.txt"]
+
+
+# -- result folders: reserved case names, a run refused in its first trial -----------------
+@pytest.mark.parametrize("name", ["manifest", "summary", "Summary", "comparison", "SWEEP"])
+def test_file_case_name_reserved(name, tmp_path):
+    load = experiment(tmp_path, ROBOT_TOML + f'[[case]]\nname = "{name}"\n')
+    with pytest.raises(
+        ConfigError,
+        match=rf"line 4: 'case\.name': case name '{name}' is reserved: the result folder "
+        rf"writes its own {name.lower()}\.json, .* rename the case, e.g. name = \"{name}_case\"",
+    ):
+        load()
+    from pd_ilc._files import check_case_name
+
+    with pytest.raises(ConfigError, match="is reserved"):
+        check_case_name(name)
+    assert check_case_name(f"{name}_case") == f"{name}_case"
+
+
+_DIVERGES = "[disturbance]\nrandom = { std = 1e7, bandwidth = 100.0, seed = 2 }\n"
+
+
+def test_results_failed_first_trial(tmp_path, capsys):
+    """A run refused in trial 0 leaves no folder; the corrected experiment then runs there."""
+    from pd_ilc.cli.main import main
+    from pd_ilc.results import ResultWriter
+
+    path, out = tmp_path / "exp.toml", tmp_path / "out"
+    run = ROBOT_TOML + "[run]\ntrials = 2\nduration = 0.1\n"
+    path.write_text(run + _DIVERGES)
+    assert main(["run", str(path), "--out", str(out), "--no-figures"]) == 2
+    assert "trial 0" in capsys.readouterr().err
+    assert not out.exists()
+    out.mkdir()  # a folder the user made: kept, but no manifest is left in it
+    assert main(["run", str(path), "--out", str(out), "--no-figures"]) == 2
+    assert list(out.iterdir()) == []
+    ResultWriter.create(out, fingerprint={"other": 1}, cases={"x": 2})  # killed in trial 0
+    path.write_text(run)  # corrected
+    assert main(["run", str(path), "--out", str(out), "--no-figures"]) == 0
+    assert (out / "summary.json").is_file()

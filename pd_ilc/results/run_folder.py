@@ -10,6 +10,7 @@ resumed history equals an uninterrupted one bit for bit.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -83,6 +84,7 @@ def run_stored(
     folder = Path(out)
     fingerprint = experiment_fingerprint(experiment)
     cases = {check_case_name(c.name): experiment.n_trials for c in experiment.cases}
+    new_folder = not folder.exists()
     if resume and (folder / MANIFEST).exists():
         store = ResultWriter.open(folder)
         store.check_kind("run")
@@ -91,13 +93,26 @@ def run_stored(
     else:
         store = ResultWriter.create(folder, fingerprint=fingerprint, cases=cases)
     histories: dict[str, History] = {}
-    for case in experiment.cases:
-        if store.case(case.name).complete:
-            histories[case.name] = store.history(case.name)
-            continue
-        done = store.trials(case.name)
-        histories[case.name] = store_case(store, experiment, case, done, progress)
+    try:
+        for case in experiment.cases:
+            if store.case(case.name).complete:
+                histories[case.name] = store.history(case.name)
+                continue
+            done = store.trials(case.name)
+            histories[case.name] = store_case(store, experiment, case, done, progress)
+    except BaseException:
+        if not store.files:  # refused in its first trial: leave no manifest-only folder
+            _remove_empty_run(store.root, remove_folder=new_folder)
+        raise
     return store, ExperimentResult(experiment=experiment, histories=histories)
+
+
+def _remove_empty_run(folder: Path, *, remove_folder: bool) -> None:
+    """Remove the manifest of a run that wrote nothing (and the folder, if it made it)."""
+    (folder / MANIFEST).unlink(missing_ok=True)
+    if remove_folder:
+        with contextlib.suppress(OSError):  # not empty: something else is in it
+            folder.rmdir()
 
 
 def store_case(

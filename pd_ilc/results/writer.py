@@ -68,7 +68,9 @@ class ResultWriter(ResultFolder):
                 sweep).
             kind: what writes the folder, one of :data:`~pd_ilc.results.folder.KINDS`.
             replace: start over in a folder that holds a previous result of the same kind
-                (``pd-ilc paper --out DIR`` run twice), instead of refusing.
+                (``pd-ilc paper --out DIR`` run twice), instead of refusing. A run folder that
+                holds no file yet (its run failed or was killed in its first trial) is
+                started over in without it.
 
         Raises:
             ConfigError: ``root`` already holds a result (resume it, or choose another
@@ -81,8 +83,12 @@ class ResultWriter(ResultFolder):
             )
         folder = check_output_path(root, folder=True, what="the result folder")
         if (folder / MANIFEST).exists():
-            held = cls(folder, cls.read_manifest(folder)).kind
-            if not replace:
+            previous = cls(folder, cls.read_manifest(folder))
+            held = previous.kind
+            # A run folder that holds no file (its run was refused or killed in its first
+            # trial) holds no result: the corrected rerun starts over in it.
+            empty = held == kind == "run" and not previous.complete and not previous.files
+            if not replace and not empty:
                 raise ConfigError(
                     f"{folder} already holds a {held} ({folder / MANIFEST}); continue it with "
                     "--resume (resume=True), or choose another output folder",
