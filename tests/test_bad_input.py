@@ -1418,3 +1418,71 @@ def test_results_failed_first_trial(tmp_path, capsys):
     path.write_text(run)  # corrected
     assert main(["run", str(path), "--out", str(out), "--no-figures"]) == 0
     assert (out / "summary.json").is_file()
+
+
+def _wait_for(predicate: Callable[[], bool], timeout: float = 60.0) -> None:
+    import time
+
+    end = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < end, "timed out"
+        time.sleep(0.05)
+
+
+def test_results_locked(tmp_path):
+    """Two processes on one --out: the second is refused, naming the first one's pid."""
+    import signal
+    import subprocess
+    import sys
+
+    from pd_ilc.results import ResultFolder
+
+    slow, quick, out = tmp_path / "slow.toml", tmp_path / "quick.toml", tmp_path / "out"
+    slow.write_text(ROBOT_TOML + "[run]\ntrials = 2000\nduration = 1.0\n")
+    quick.write_text(ROBOT_TOML + "[run]\ntrials = 2\nduration = 0.1\n")
+    cli = [sys.executable, "-m", "pd_ilc.cli"]
+    first = subprocess.Popen(
+        [*cli, "run", str(slow), "--out", str(out), "--no-figures"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        _wait_for(lambda: (out / "trials").is_dir())  # running: its first trial is written
+        for words in (
+            ["run", str(quick), "--out", str(out)],
+            ["run", str(slow), "--out", str(out), "--resume"],  # beside the running run
+        ):
+            second = subprocess.run([*cli, *words], capture_output=True, text=True, timeout=120)
+            assert second.returncode == 2, second.stderr
+            assert "Traceback" not in second.stderr
+            assert re.search(
+                rf"^pd-ilc run: error: .*out is in use: pd-ilc process {first.pid} is writing a "
+                rf"result there .*kill {first.pid}\), or choose another output folder$",
+                second.stderr,
+                re.M,
+            ), second.stderr
+        assert first.poll() is None  # the first run was not disturbed
+    finally:
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+    assert ResultFolder.open(out).kind == "run"  # the killed run's folder verifies
+    # the kernel dropped the lock with its holder: the run can be resumed by another process
+    from pd_ilc.results.lock import holder_pid, lock_folder
+
+    assert holder_pid(out) is None
+    lock_folder(out)()
+
+
+def test_results_locked_in_process(tmp_path):
+    """The lock is re-entrant within a process and released by finish (Python API)."""
+    from pd_ilc.results import ResultWriter
+    from pd_ilc.results.lock import holder_pid
+
+    writer = ResultWriter.create(tmp_path / "f", kind="paper", fingerprint={})
+    import os
+
+    assert holder_pid(tmp_path / "f") == os.getpid()
+    ResultWriter.open(tmp_path / "f").release()  # the same process is never refused
+    writer.finish(None)
+    assert holder_pid(tmp_path / "f") is None
+    assert sorted(p.name for p in (tmp_path / "f").iterdir()) == ["manifest.json"]  # no file

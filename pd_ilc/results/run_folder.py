@@ -101,6 +101,7 @@ def run_stored(
             done = store.trials(case.name)
             histories[case.name] = store_case(store, experiment, case, done, progress)
     except BaseException:
+        store.release()
         if not store.files:  # refused in its first trial: leave no manifest-only folder
             _remove_empty_run(store.root, remove_folder=new_folder)
         raise

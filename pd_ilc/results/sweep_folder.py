@@ -209,12 +209,16 @@ def run_sweep(
     results = dict(done)
     start = time.perf_counter()
     try:
-        _consume(stream, folder, results, progress, start, len(todo), len(done))
+        try:
+            _consume(stream, folder, results, progress, start, len(todo), len(done))
+        finally:
+            stream.close()  # stops the pool or cancels the Dask tasks on an interruption
+        table = sweep_table(spec, results.values())
+        if folder is not None:
+            folder.write_table(table)
     finally:
-        stream.close()  # stops the pool or cancels the Dask tasks on an interruption
-    table = sweep_table(spec, results.values())
-    if folder is not None:
-        folder.write_table(table)
+        if folder is not None:
+            folder.writer.release()  # the folder's lock
     return table
 
 

@@ -20,7 +20,7 @@ import shutil
 import tempfile
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -35,7 +35,10 @@ from .._files import (
 from ..errors import ConfigError
 from ..ilc.history import History, TrialRecord
 from .folder import FORMAT, FORMAT_VERSION, KINDS, MANIFEST, ResultFolder, manifest_checksum
+from .lock import FolderHold
 from .trial_files import trial_arrays, trial_path
+
+_W = TypeVar("_W", bound="ResultWriter")
 
 #: ``produce(folder)`` writes files into ``folder`` and returns their paths (e.g. figures).
 FileProducer = Callable[[Path], Iterable["str | Path"]]
@@ -45,8 +48,12 @@ class ResultWriter(ResultFolder):
     """A result folder being written, and its manifest: the only object that writes results.
 
     Build one with :meth:`create` (a new folder) or :meth:`open` (an existing folder, every
-    listed file verified, to resume it).
+    listed file verified, to resume it). Both take the folder's OS lock
+    (:mod:`pd_ilc.results.lock`), held until :meth:`finish` or :meth:`release` (or the
+    process ends): another process that writes there is refused, with this one's pid.
     """
+
+    _hold: FolderHold | None = None
 
     @classmethod
     def create(
@@ -82,30 +89,16 @@ class ResultWriter(ResultFolder):
                 f"kind must be one of {list(KINDS)}, got {kind!r}", name="kind", value=kind
             )
         folder = check_output_path(root, folder=True, what="the result folder")
-        if (folder / MANIFEST).exists():
-            previous = cls(folder, cls.read_manifest(folder))
-            held = previous.kind
-            # A run folder that holds no file (its run was refused or killed in its first
-            # trial) holds no result: the corrected rerun starts over in it.
-            empty = held == kind == "run" and not previous.complete and not previous.files
-            if not replace and not empty:
-                raise ConfigError(
-                    f"{folder} already holds a {held} ({folder / MANIFEST}); continue it with "
-                    "--resume (resume=True), or choose another output folder",
-                    name="out",
-                    value=str(folder),
-                )
-            if held != kind:
-                raise ConfigError(
-                    f"{folder} holds a pd-ilc {held} result, and a {kind} replaces only a "
-                    f"{kind}; choose another output folder",
-                    name="out",
-                    value=str(folder),
-                )
         names = dict(cases or {})
         for name in names:
             check_case_name(name)
         folder.mkdir(parents=True, exist_ok=True)
+        hold = FolderHold(folder)  # refused while another process writes there
+        try:
+            cls._check_replaceable(folder, kind, replace)
+        except BaseException:
+            hold.release()
+            raise
         manifest = {
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
@@ -120,8 +113,59 @@ class ResultWriter(ResultFolder):
             "files": {},
         }
         writer = cls(folder, manifest)
+        writer._hold = hold
         writer._write_manifest()
         return writer
+
+    @classmethod
+    def open(cls: type[_W], root: str | Path) -> _W:
+        """Open an existing folder to write on (resume), every listed file verified.
+
+        Raises:
+            ConfigError: another process writes there (its pid named).
+            HistoryFormatError: the manifest or a listed file is missing or altered.
+        """
+        folder = Path(root)
+        hold = FolderHold(folder) if folder.is_dir() else None
+        try:
+            writer = super().open(folder)
+        except BaseException:
+            if hold is not None:
+                hold.release()
+            raise
+        writer._hold = hold
+        return writer
+
+    def release(self) -> None:
+        """Drop this writer's hold on the folder's lock (:meth:`finish` does it)."""
+        if self._hold is not None:
+            self._hold.release()
+            self._hold = None
+
+    @classmethod
+    def _check_replaceable(cls, folder: Path, kind: str, replace: bool) -> None:
+        """Raise ConfigError unless a new ``kind`` may start in ``folder``."""
+        if not (folder / MANIFEST).exists():
+            return
+        previous = cls(folder, cls.read_manifest(folder))
+        held = previous.kind
+        # A run folder that holds no file (its run was refused or killed in its first
+        # trial) holds no result: the corrected rerun starts over in it.
+        empty = held == kind == "run" and not previous.complete and not previous.files
+        if not replace and not empty:
+            raise ConfigError(
+                f"{folder} already holds a {held} ({folder / MANIFEST}); continue it with "
+                "--resume (resume=True), or choose another output folder",
+                name="out",
+                value=str(folder),
+            )
+        if held != kind:
+            raise ConfigError(
+                f"{folder} holds a pd-ilc {held} result, and a {kind} replaces only a "
+                f"{kind}; choose another output folder",
+                name="out",
+                value=str(folder),
+            )
 
     # -- resuming --------------------------------------------------------------------------
     def check_kind(self, kind: str) -> None:
@@ -317,6 +361,7 @@ class ResultWriter(ResultFolder):
             path = self.write_json(name, dict(summary))
         self._manifest["complete"] = True
         self._write_manifest()
+        self.release()
         return path
 
     # -- the manifest ------------------------------------------------------------------------
