@@ -16,8 +16,9 @@ def add(sub: Any) -> None:
         "certify",
         help="certify convergence of each case's law from the lifted model",
         description="For each case whose law updates its feedforward linearly in the error "
-        "(switched, fixed, p-type, d-type, norm-optimal, gradient with a fixed gamma), the "
-        "trial-to-trial map of the missing feedforward, A_j = I - L_j G_j, along qd: its "
+        "(switched, fixed, p-type, d-type, q-filtered, q-switched, norm-optimal, gradient "
+        "with a fixed gamma), the trial-to-trial map of the missing feedforward, "
+        "A_j = I - L_j G_j (Q (I - L_j G_j) for the Q-filtered laws), along qd: its "
         "spectral radius (< 1: asymptotic convergence) and induced 2-norm (< 1: monotonic). "
         "With --observe the case is simulated and each predicted next-trial error is shown "
         "next to the observed one.",
