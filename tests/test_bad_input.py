@@ -1486,3 +1486,43 @@ def test_results_locked_in_process(tmp_path):
     writer.finish(None)
     assert holder_pid(tmp_path / "f") is None
     assert sorted(p.name for p in (tmp_path / "f").iterdir()) == ["manifest.json"]  # no file
+
+
+def test_sweep_workers_die_with_parent(tmp_path):
+    """Killing a --backend processes sweep (SIGKILL or SIGTERM) leaves no worker behind."""
+    import signal
+    import subprocess
+    import sys
+
+    psutil = pytest.importorskip("psutil")
+    path = tmp_path / "sweep.toml"
+    path.write_text(
+        'base = "paper"\n[run]\ntrials = 40\nduration = 1.0\n'
+        "[parameters]\ngain_scale = [" + ", ".join(f"{1 + k / 10:g}" for k in range(40)) + "]\n"
+    )
+    cli = [sys.executable, "-m", "pd_ilc.cli"]
+    options = ["--backend", "processes", "--workers", "2", "--chunk-size", "1"]
+    for sig in (signal.SIGKILL, signal.SIGTERM):
+        out = tmp_path / f"out-{sig.name}"
+        parent = subprocess.Popen(
+            [*cli, "sweep", str(path), "--out", str(out), *options],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        try:
+            me = psutil.Process(parent.pid)
+
+            def workers(me=me) -> list:
+                return [
+                    p for p in me.children(recursive=True) if "spawn_main" in " ".join(p.cmdline())
+                ]
+
+            points = out / "points"
+            _wait_for(lambda p=points: len(workers()) == 2 and p.is_dir(), timeout=120)
+            children = me.children(recursive=True)  # the workers and any helper process
+        finally:
+            parent.send_signal(sig)
+            parent.wait()
+        _, alive = psutil.wait_procs(children, timeout=20)
+        alive = [p for p in alive if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+        assert alive == [], (sig.name, alive)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 import socket
+import sys
 import time
 from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
@@ -97,8 +98,27 @@ def _result(
     }
 
 
-def _init_worker(sweep: Sweep) -> None:
-    """Process-pool initializer: build the base experiments once per worker."""
+def _die_with_parent(parent: int) -> None:
+    """Make this worker process die with its parent (pid ``parent``), even on SIGKILL.
+
+    On Linux the kernel sends the worker SIGKILL when its parent exits
+    (``prctl(PR_SET_PDEATHSIG)``); a parent that already died is noticed by the worker's
+    parent pid. Elsewhere the pool's own shutdown is relied on.
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGKILL))
+    if os.getppid() != parent:  # the parent died before the line above
+        os._exit(1)
+
+
+def _init_worker(sweep: Sweep, parent: int | None = None) -> None:
+    """Process-pool initializer: die with the parent, build the base experiments once."""
+    if parent is not None:
+        _die_with_parent(parent)
     for base in sweep.bases:
         base_experiment(base)
 
@@ -197,7 +217,10 @@ def _processes(
 
     context = multiprocessing.get_context("spawn")  # no fork of a threaded parent
     with ProcessPoolExecutor(
-        max_workers=workers, mp_context=context, initializer=_init_worker, initargs=(sweep,)
+        max_workers=workers,
+        mp_context=context,
+        initializer=_init_worker,
+        initargs=(sweep, os.getpid()),
     ) as pool:
         futures = [pool.submit(run_points, sweep, chunk) for chunk in chunks]
         try:
