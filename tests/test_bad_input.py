@@ -1526,3 +1526,70 @@ def test_sweep_workers_die_with_parent(tmp_path):
         _, alive = psutil.wait_procs(children, timeout=20)
         alive = [p for p in alive if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
         assert alive == [], (sig.name, alive)
+
+
+# -- bounded work: sweep points are counted before they are built --------------------------
+def _sweep_file(tmp_path: Path, body: str) -> Path:
+    path = tmp_path / "sweep.toml"
+    path.write_text('base = "paper"\n' + body)
+    return path
+
+
+def test_sweep_max_points(tmp_path, capsys):
+    """A grid of 1e8 points (or one range of 1e8 values) is refused at once, not built."""
+    import time
+
+    from pd_ilc.cli.main import main
+    from pd_ilc.spec.sweep import MAX_POINTS, load_sweep
+
+    assert MAX_POINTS == 100_000
+    ranges = "\n".join(
+        f"{name} = {{ start = 0.001, stop = 1.0, num = 100 }}"
+        for name in ("gain_scale", "noise_q_std", "noise_dq_std", "initial_error")
+    )
+    grid = _sweep_file(tmp_path, "[parameters]\n" + ranges + "\n")
+    start = time.perf_counter()
+    with pytest.raises(
+        ConfigError,
+        match=r"the sweep has 100,000,000 points \(100 x 100 x 100 x 100 values\), more than "
+        r"the 100,000 .* allow more with --max-points N \(pd-ilc sweep\), max_points = N in "
+        r"the sweep file's \[run\] table",
+    ):
+        load_sweep(grid)
+    one = _sweep_file(
+        tmp_path, "[parameters]\ngain_scale = { start = 1, stop = 2, num = 100000000 }\n"
+    )
+    with pytest.raises(ConfigError, match=r"'parameters\.gain_scale\.num': 100,000,000 values"):
+        load_sweep(one)
+    draws = _sweep_file(
+        tmp_path, "[random]\nsamples = 100000000\ngain_scale = { uniform = [1.0, 2.0] }\n"
+    )
+    with pytest.raises(ConfigError, match=r"100,000,000 points \(1 values x 100000000 samples"):
+        load_sweep(draws)
+    assert time.perf_counter() - start < 10  # counted, not built
+    out = tmp_path / "out"
+    assert main(["sweep", str(grid), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pd-ilc sweep: error: ") and len(err.strip().splitlines()) == 1
+    assert "--max-points N" in err and not out.exists()
+
+
+def test_sweep_max_points_raised(tmp_path, capsys):
+    """The limit is the caller's: --max-points N, [run] max_points = N, max_points=N."""
+    from pd_ilc.cli.main import main
+    from pd_ilc.spec.sweep import Sweep, load_sweep
+
+    three = "[parameters]\ngain_scale = [1.0, 1.5, 2.0]\n"
+    path = _sweep_file(tmp_path, "[run]\nmax_points = 2\n" + three)
+    with pytest.raises(ConfigError, match=r"line 3: 'run\.max_points': the sweep has 3 points"):
+        load_sweep(path)
+    assert load_sweep(path, max_points=3).n_points == 3  # the caller's limit wins
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--max-points", "2"]) == 2
+    assert "the sweep has 3 points (3 values), more than the 2" in capsys.readouterr().err
+    sweep = load_sweep(_sweep_file(tmp_path, three))
+    assert sweep.n_points == len(sweep.points()) == 3
+    with pytest.raises(ConfigError, match=r"the sweep has 3 points"):  # the API too
+        Sweep(name="s", bases=sweep.bases, grid=sweep.grid, max_points=2)
+    for bad in (0, True, "3"):
+        with pytest.raises(ConfigError, match=r"max_points must be a positive integer"):
+            load_sweep(path, max_points=bad)

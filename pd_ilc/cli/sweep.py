@@ -34,6 +34,11 @@ def add(sub: Any) -> None:
     p.add_argument("--workers", type=positive_int, help="processes (default: CPU count)")
     p.add_argument("--chunk-size", type=positive_int, help="points per task (default: automatic)")
     p.add_argument(
+        "--max-points",
+        type=positive_int,
+        help="allow a sweep of more points than 100000 (the file's [run] max_points, if any)",
+    )
+    p.add_argument(
         "--resume",
         action="store_true",
         help="continue the sweep in --out: run only the points that are not on disk",
@@ -50,8 +55,8 @@ def run(args: argparse.Namespace) -> int:
     if args.scheduler and args.backend != "dask":
         print("pd-ilc sweep: error: --scheduler needs --backend dask", file=sys.stderr)
         return 2
-    sweep = load_sweep(args.sweep)
-    n_points = len(sweep.points())
+    sweep = load_sweep(args.sweep, max_points=args.max_points)
+    n_points = sweep.n_points
     print(
         f"sweep {sweep.name}: {n_points} points x {sweep.trials or 'base'} trials, "
         f"backend {args.backend}",

@@ -53,6 +53,7 @@ turns a point into the :class:`~pd_ilc.spec.run_spec.RunSpec` it runs.
 """
 
 from .description import (
+    MAX_POINTS,
     NUMERIC_PARAMETERS,
     PARAMETERS,
     BaseFile,
@@ -67,6 +68,7 @@ from .points import point_run
 from .reader import load_sweep
 
 __all__ = [
+    "MAX_POINTS",
     "NUMERIC_PARAMETERS",
     "PARAMETERS",
     "BaseFile",

@@ -6,7 +6,7 @@ import dataclasses
 import hashlib
 import math
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -96,6 +96,36 @@ class Point:
     params: Mapping[str, Any]
 
 
+#: The most points a sweep may have unless asked for more (``--max-points N``, ``[run]
+#: max_points = N``, ``load_sweep(..., max_points=N)``): each point's result stays in memory
+#: until the table is written (a few kB each), and the grid itself is built in memory.
+MAX_POINTS = 100_000
+
+
+def check_point_count(sizes: Sequence[int], samples: int, limit: int) -> int:
+    """The number of points of a grid of ``sizes`` values x ``samples`` draws, at most ``limit``.
+
+    Counted before any point is built.
+
+    Raises:
+        ConfigError: more points than ``limit``; the message says how to allow more.
+    """
+    count = math.prod(sizes) * max(samples, 1)
+    if count > limit:
+        factors = " x ".join(str(n) for n in sizes) or "1"
+        draws = f" x {samples} samples" if samples else ""
+        raise ConfigError(
+            f"the sweep has {count:,} points ({factors} values{draws}), more than the "
+            f"{limit:,} pd-ilc runs unless asked (each is a whole learning run; the grid is "
+            "built in memory); use fewer values, or allow more with --max-points N (pd-ilc "
+            "sweep), max_points = N in the sweep file's [run] table, or "
+            "load_sweep(..., max_points=N)",
+            name="max_points",
+            value=count,
+        )
+    return count
+
+
 @dataclass(frozen=True)
 class Sweep:
     """A parsed sweep description (plain data: it travels to workers as is).
@@ -116,6 +146,7 @@ class Sweep:
         source: the sweep file.
         text: the sweep file's text.
         description: free text.
+        max_points: the most points allowed (:data:`MAX_POINTS` unless asked for more).
     """
 
     name: str
@@ -132,16 +163,23 @@ class Sweep:
     source: str = ""
     text: str = field(default="", repr=False)
     description: str = ""
+    max_points: int = MAX_POINTS
 
     def __post_init__(self) -> None:
         if not self.bases:
             raise ConfigError("a sweep needs a base experiment", name="base", value=None)
+        check_point_count([len(values) for _, values in self.grid], self.samples, self.max_points)
         if not (np.isfinite(self.tolerance) and self.tolerance > 0):
             raise ConfigError(
                 f"tolerance must be a positive error [rad], got {self.tolerance!r}",
                 name="tolerance",
                 value=self.tolerance,
             )
+
+    @property
+    def n_points(self) -> int:
+        """How many points :meth:`points` makes (counted, not built)."""
+        return math.prod(len(values) for _, values in self.grid) * max(self.samples, 1)
 
     @property
     def parameter_names(self) -> tuple[str, ...]:

@@ -13,6 +13,7 @@ from ...ilc.laws import ALL_LAWS
 from ..experiment import bundled_experiment
 from ..toml import TomlReader, is_number, read_toml_document
 from .description import (
+    MAX_POINTS,
     NUMERIC_PARAMETERS,
     PARAMETERS,
     BaseFile,
@@ -20,6 +21,7 @@ from .description import (
     RandomSpec,
     Sweep,
     base_experiment,
+    check_point_count,
 )
 
 _VALUE_TYPES: dict[str, tuple[type, ...]] = {
@@ -41,7 +43,11 @@ _TOP_KEYS: dict[str, tuple[type, ...]] = {
     "random": (dict,),
     "figure": (dict,),
 }
-_RUN_KEYS: dict[str, tuple[type, ...]] = {"trials": (int,), "duration": (int, float)}
+_RUN_KEYS: dict[str, tuple[type, ...]] = {
+    "trials": (int,),
+    "duration": (int, float),
+    "max_points": (int,),
+}
 _PAYLOAD_KEYS: dict[str, tuple[type, ...]] = {
     "frame": (str,),
     "from_trial": (int,),
@@ -66,8 +72,12 @@ def _normalise(name: str, value: Any) -> Any:
     return value
 
 
-def load_sweep(path: str | Path) -> Sweep:
+def load_sweep(path: str | Path, *, max_points: int | None = None) -> Sweep:
     """Read and check a sweep file, and load its base experiments once to check them.
+
+    The points are counted before any is built: more than ``max_points`` (else the file's
+    ``[run] max_points``, else :data:`~pd_ilc.spec.sweep.description.MAX_POINTS`) is
+    refused.
 
     Raises:
         ConfigError: not valid TOML, an unknown key or parameter, a value of the wrong type,
@@ -108,8 +118,22 @@ def load_sweep(path: str | Path) -> Sweep:
             from_trial=from_trial,
             offset=(float(offset[0]), float(offset[1]), float(offset[2])),
         )
-    grid = _read_grid(reader, dict(doc.get("parameters", {})))
+    if max_points is not None and (
+        not isinstance(max_points, int) or isinstance(max_points, bool) or max_points < 1
+    ):
+        raise ConfigError(
+            f"max_points must be a positive integer, got {max_points!r}",
+            name="max_points",
+            value=max_points,
+        )
+    limit = int(max_points or run.get("max_points", MAX_POINTS))
+    grid = _read_grid(reader, dict(doc.get("parameters", {})), limit)
     randoms, samples, seed = _read_random(reader, dict(doc.get("random", {})))
+    try:
+        check_point_count([len(values) for _, values in grid], samples, limit)
+    except ConfigError as exc:
+        where = ("run",) if "max_points" in run and max_points is None else ()
+        raise reader.error(where, "max_points" if where else "parameters", str(exc)) from None
     names = [n for n, _ in grid] + [r.name for r in randoms]
     duplicated = sorted({n for n in names if names.count(n) > 1})
     if duplicated:
@@ -141,6 +165,7 @@ def load_sweep(path: str | Path) -> Sweep:
         source=str(file),
         text=text,
         description=str(doc.get("description", "")),
+        max_points=limit,
     )
     _check_against_bases(reader, sweep)
     return sweep
@@ -197,7 +222,7 @@ def _check_value(reader: TomlReader, where: tuple[str, ...], name: str, value: A
 
 
 def _read_grid(
-    reader: TomlReader, table: dict[str, Any]
+    reader: TomlReader, table: dict[str, Any], limit: int
 ) -> tuple[tuple[str, tuple[Any, ...]], ...]:
     grid = []
     for name, spec in table.items():
@@ -214,6 +239,14 @@ def _read_grid(
                 raise reader.error(("parameters",), name, f"{why}; or give a list of values")
             if spec["num"] < 1:
                 raise reader.error(where, "num", f"must be >= 1, got {spec['num']}")
+            if spec["num"] > limit:  # before the range is built
+                raise reader.error(
+                    where,
+                    "num",
+                    f"{spec['num']:,} values are more than the {limit:,} points a sweep may "
+                    "have unless asked; allow more with --max-points N (pd-ilc sweep) or "
+                    "max_points = N in [run]",
+                )
             if spec.get("log", False):
                 if not (spec["start"] > 0 and spec["stop"] > 0):
                     raise reader.error(where, "start", "a log range needs start, stop > 0")
