@@ -1593,3 +1593,20 @@ def test_sweep_max_points_raised(tmp_path, capsys):
     for bad in (0, True, "3"):
         with pytest.raises(ConfigError, match=r"max_points must be a positive integer"):
             load_sweep(path, max_points=bad)
+
+
+def test_file_run_too_large(tmp_path):
+    """trials x samples x joints is bounded (each under its own limit, not their product)."""
+    from pd_ilc.spec.sweep import load_sweep
+
+    load = experiment(tmp_path, ROBOT_TOML + "[run]\ntrials = 100000\nduration = 1.0\n")
+    with pytest.raises(
+        ConfigError,
+        match=r"line 4: 'run\.trials': 100000 trials x 1001 samples x 2 joints = 2e\+08 values, "
+        r"more than the 1e\+08 a run keeps in memory \(about 10 GB for its histories\); use "
+        r"fewer trials",
+    ):
+        load()
+    big = _sweep_file(tmp_path, "[run]\ntrials = 90000\n[parameters]\ngain_scale = [1.0]\n")
+    with pytest.raises(ConfigError, match=r"'run\.trials': each point: 90000 trials x "):
+        load_sweep(big)

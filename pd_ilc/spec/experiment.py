@@ -118,6 +118,32 @@ _NOISE_KEYS = {"q_std": NUMBER, "dq_std": NUMBER, "seed": (int,)}
 # Sizes past which a file is a mistake, not an experiment (memory and time would run out).
 _MAX_TRIALS = 100_000
 _MAX_SAMPLES = 10_000_000
+# trials x samples x joints: a History keeps about six (samples, joints) float64 series per
+# trial (q, q', e, e', torque, feedforward: 48 bytes per value), so 1e8 is about 5 GB.
+_MAX_VALUES = 100_000_000
+
+
+def check_run_size(n_trials: int, n_samples: int, nv: int) -> None:
+    """Refuse a run whose histories would not fit in memory (trials x samples x joints).
+
+    Args:
+        n_trials: trials of the run.
+        n_samples: samples per trial (duration / dt + 1).
+        nv: joints.
+
+    Raises:
+        ConfigError: more than 1e8 values (about 5 GB of histories).
+    """
+    values = n_trials * n_samples * nv
+    if values > _MAX_VALUES:
+        raise ConfigError(
+            f"{n_trials} trials x {n_samples} samples x {nv} joints = {values:.3g} values, "
+            f"more than the {_MAX_VALUES:.0e} a run keeps in memory (about "
+            f"{48 * values / 1e9:.0f} GB for its histories); use fewer trials, a coarser dt "
+            "or a shorter duration",
+            name="trials",
+            value=n_trials,
+        )
 
 
 @dataclass(frozen=True)
@@ -273,6 +299,10 @@ def load_experiment(path: str | Path) -> Experiment:
             f"{_MAX_SAMPLES:.0e}; use a coarser dt or a shorter duration",
             dt,
         )
+    try:
+        check_run_size(n_trials, round(duration / dt) + 1, robot.nv)
+    except ConfigError as exc:
+        raise reader.error(("run",), "trials", str(exc), n_trials) from None
     try:
         t = time_grid(duration, dt)
         method = str(run.get("method", "rodas3"))

@@ -10,7 +10,7 @@ import numpy as np
 
 from ...errors import ConfigError
 from ...ilc.laws import ALL_LAWS
-from ..experiment import bundled_experiment
+from ..experiment import bundled_experiment, check_run_size
 from ..toml import TomlReader, is_number, read_toml_document
 from .description import (
     MAX_POINTS,
@@ -336,6 +336,13 @@ def _check_against_bases(reader: TomlReader, sweep: Sweep) -> None:
         )
     for base in sweep.bases:
         exp = base_experiment(base)
+        n_trials = sweep.trials if sweep.trials is not None else exp.n_trials
+        duration = sweep.duration if sweep.duration is not None else exp.duration
+        try:  # each point is one run: the same bound as an experiment file's
+            check_run_size(n_trials, round(duration / exp.dt) + 1, exp.robot.nv)
+        except ConfigError as exc:
+            key = "trials" if sweep.trials is not None else "duration"  # the base passed
+            raise reader.error(("run",), key, f"each point: {exc}", n_trials) from None
         cases = [c.name for c in exp.cases]
         for value in varied.get("case", ()):
             if value not in cases:
