@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
-from typing import Any
 
 import numpy as np
 import pytest
+from _laws import BlowupLaw
 
 import pd_ilc
 from pd_ilc.errors import ConfigError
-from pd_ilc.ilc.laws import FixedPDLaw, TrialGains
+from pd_ilc.ilc.laws import FixedPDLaw
 from pd_ilc.runs.compare import (
     LAW_NAMES,
     SCENARIO_NAMES,
@@ -158,29 +158,11 @@ def test_tables(study, tmp_path):
     json.dumps(study.summary())
 
 
-class _Blowup:
-    """A law whose second trial replays an absurd torque (to force a divergence)."""
-
-    name = "blowup"
-
-    def check(self, n_trials: int, nv: int) -> None:
-        pass
-
-    def gains(self, trial: int, nv: int) -> TrialGains:
-        return TrialGains(kp=np.eye(nv) * 100.0, kd=np.eye(nv) * 20.0, beta=1.0)
-
-    def feedforward(self, trial: int, previous: Any, n_steps: int, nv: int) -> np.ndarray:
-        return np.full((n_steps, nv), 0.0 if trial == 0 else 1e7)
-
-    def describe(self) -> dict[str, Any]:
-        return {"law": "blowup"}
-
-
 def test_divergence_is_a_result_not_a_crash(case):
     seen: list[tuple[str, str, int]] = []
     res = compare(
         case,
-        [_Blowup(), "pd-feedback"],
+        [BlowupLaw(), "pd-feedback"],
         [Scenario("repeatable", "test")],
         n_trials=3,
         duration=0.2,

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import pytest
+from _laws import BlowupLaw
 
 import pd_ilc
 from pd_ilc.errors import ConfigError, DivergenceError
-from pd_ilc.ilc.laws import FixedPDLaw, PTypeILCLaw, SwitchedPDLaw, TrialGains
+from pd_ilc.ilc.laws import FixedPDLaw, PTypeILCLaw, SwitchedPDLaw
 from pd_ilc.model.disturbance import RandomDisturbance
 from pd_ilc.model.noise import GaussianNoise
 from pd_ilc.runs.runner import run_specs
@@ -85,28 +84,10 @@ def test_runs_that_cannot_share_a_batch_get_their_own(paper_robot):
     assert base.replace(law=SwitchedPDLaw(1.0, 1.0)).batch_key == base.batch_key
 
 
-class _Blowup:
-    """A law whose second trial replays an absurd torque (to force a divergence)."""
-
-    name = "blowup"
-
-    def check(self, n_trials: int, nv: int) -> None:
-        pass
-
-    def gains(self, trial: int, nv: int) -> TrialGains:
-        return TrialGains(kp=np.eye(nv) * 100.0, kd=np.eye(nv) * 20.0, beta=1.0)
-
-    def feedforward(self, trial: int, previous: Any, n_steps: int, nv: int) -> np.ndarray:
-        return np.full((n_steps, nv), 0.0 if trial == 0 else 1e7)
-
-    def describe(self) -> dict[str, Any]:
-        return {"law": "blowup"}
-
-
 def test_failures_are_outcomes_and_progress_reports_each_trial_once(paper_robot):
     good = RunSpec(paper_robot, TRAJECTORY, FixedPDLaw(kp=100.0, kd=50.0), n_trials=3)
     good = good.replace(duration=0.2)
-    bad = good.replace(law=_Blowup())
+    bad = good.replace(law=BlowupLaw())
     seen: list[tuple[int, int]] = []
     out = run_specs(
         [bad, good], failures=(DivergenceError,), progress=lambda i, j, n, r: seen.append((i, j))

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from _browser import launch
 
 import pd_ilc
 from pd_ilc.spec.paper import paper_case
@@ -31,3 +32,9 @@ def results_dir(tmp_path_factory, paper_history) -> Path:
     out = tmp_path_factory.mktemp("paper")
     paper_history.save(out / "switched")
     return out
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """One headless Chromium for every viewer test."""
+    yield from launch()

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _browser import file_page, screenshot
 
 import pd_ilc
 from pd_ilc.cli.main import main
@@ -15,18 +16,6 @@ from pd_ilc.viewer.playback import PlaybackOptions
 from pd_ilc.viewer.robot import robot_for_history
 from pd_ilc.viewer.scene import _camera_position, show_history
 from pd_ilc.viewer.server import MeshcatServer
-
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 
 
 @pytest.fixture(scope="module")
@@ -43,51 +32,17 @@ def ur5_history() -> pd_ilc.History:
     return pd_ilc.run_ilc(robot, traj, law, n_trials=1, duration=0.5, dt=2e-3)
 
 
-@pytest.fixture(scope="module")
-def browser():
-    if not CHROMIUM.exists():
-        pytest.fail(
-            "Debian chromium is missing at /usr/bin/chromium: apt-get install chromium "
-            "(.ci/run does it)"
-        )
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
-        yield b
-        b.close()
-
-
 def render(browser, page_path: Path, waits_ms, size=(640, 480)):
     """Screenshots of a file:// page after each wait, and what the page logged.
 
     Every request that is not for the file itself is recorded and aborted (no network).
     """
-    from PIL import Image
-
-    context = browser.new_context(viewport={"width": size[0], "height": size[1]})
-    page = context.new_page()
-    errors: list[str] = []
-    foreign: list[str] = []
-    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    page.on("pageerror", lambda e: errors.append(f"pageerror: {e}"))
-    url = page_path.resolve().as_uri()
-
-    def route(r):
-        if r.request.url == url or r.request.url.startswith("data:"):
-            r.continue_()
-        else:
-            foreign.append(r.request.url)
-            r.abort()
-
-    page.route("**/*", route)
-    page.goto(url, wait_until="load")
-    shots = []
-    for wait in waits_ms:
-        page.wait_for_timeout(wait)
-        png = page.screenshot()
-        shots.append(np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16))
-    context.close()
+    viewport = {"width": size[0], "height": size[1]}
+    with file_page(browser, page_path, viewport) as (page, errors, foreign):
+        shots = []
+        for wait in waits_ms:
+            page.wait_for_timeout(wait)
+            shots.append(screenshot(page))
     return shots, errors, foreign
 
 

@@ -13,72 +13,24 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _browser import file_page, screenshot
 
 import pd_ilc
 from pd_ilc.cli.main import main
 from pd_ilc.viewer import export_html, learning_page, load_visual_robot, notebook_html
 from pd_ilc.viewer.robot import robot_for_history
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 VIEWPORT = {"width": 1000, "height": 520}
 ARM_JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 FINGERS = {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}
 
 
-@pytest.fixture(scope="module")
-def browser():
-    if not CHROMIUM.exists():
-        pytest.fail("Debian chromium is missing at /usr/bin/chromium: apt-get install chromium")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
-        yield b
-        b.close()
-
-
 @contextlib.contextmanager
 def opened(browser, path: Path):
-    """A page on a file:// page: yields (page, errors, foreign requests); aborts the network."""
-    context = browser.new_context(viewport=VIEWPORT)
-    page = context.new_page()
-    errors: list[str] = []
-    foreign: list[str] = []
-    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    page.on("pageerror", lambda e: errors.append(f"pageerror: {e}"))
-    url = path.resolve().as_uri()
-
-    def route(r):
-        if r.request.url == url or r.request.url.startswith("data:"):
-            r.continue_()
-        else:
-            foreign.append(r.request.url)
-            r.abort()
-
-    page.route("**/*", route)
-    page.goto(url, wait_until="load")
-    page.wait_for_function("window.pdIlc && window.pdIlc.ready")
-    try:
+    """The learning page, once its scene is ready: yields (page, errors, foreign requests)."""
+    with file_page(browser, path, VIEWPORT) as (page, errors, foreign):
+        page.wait_for_function("window.pdIlc && window.pdIlc.ready")
         yield page, errors, foreign
-    finally:
-        context.close()
-
-
-def shot(page) -> np.ndarray:
-    from PIL import Image
-
-    png = page.screenshot()
-    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
 
 
 def changed(a: np.ndarray, b: np.ndarray, threshold: int = 40) -> float:
@@ -129,7 +81,7 @@ def test_the_learning_page_plays_picks_trials_and_follows_the_cursor(
         assert page.evaluate("pdIlc.playing") is False
         page.evaluate("pdIlc.setTrial(0), pdIlc.seek(0.6)")  # (a slow machine may be past 0)
         hud0 = page.text_content("#pd-ilc-hud")
-        shot0 = shot(page)
+        shot0 = screenshot(page)
         names = [n.rsplit("/", 1)[1] for n in learning_page(history, robot)[1].nodes]
         q = np.array([np.interp(0.6, history.t, history.trials[0].result.q[:, i]) for i in (0, 1)])
         expected = robot.placements(q)[0]
@@ -143,7 +95,7 @@ def test_the_learning_page_plays_picks_trials_and_follows_the_cursor(
         page.select_option("#pd-ilc-trial", "2")
         assert page.evaluate("({trial: pdIlc.trial, t: pdIlc.time})") == {"trial": 2, "t": 0.6}
         hud2 = page.text_content("#pd-ilc-hud")
-        shot2 = shot(page)
+        shot2 = screenshot(page)
         x, y, w, h = scene_box(page)
         scene_changed = changed(shot0[y : y + h, x : x + w], shot2[y : y + h, x : x + w])
         panel_changed = changed(shot0[:, x + w :], shot2[:, x + w :])
@@ -195,12 +147,12 @@ def _framed(page) -> tuple[float, int]:
     """How much of the scene pane the drawing spans (the larger of its box's width and height
     over the pane's), and its smallest gap to the pane's edge [px]."""
     x, y, w, h = scene_box(page)
-    with_arm = shot(page)[y : y + h, x : x + w]
+    with_arm = screenshot(page)[y : y + h, x : x + w]
     page.evaluate(
         "pdIlc.viewer.scene_tree.find(['meshcat']).object.visible = false, pdIlc.viewer.render()"
     )
     page.wait_for_timeout(100)
-    blank = shot(page)[y : y + h, x : x + w]
+    blank = screenshot(page)[y : y + h, x : x + w]
     rows, cols = np.nonzero(np.abs(with_arm - blank).sum(axis=2) > 40)
     gap = min(rows.min(), cols.min(), h - 1 - rows.max(), w - 1 - cols.max())
     span = max((rows.max() - rows.min() + 1) / h, (cols.max() - cols.min() + 1) / w)
