@@ -1349,7 +1349,9 @@ def test_out_read_only(tmp_path):
         cmd = [sys.executable, "-m", "pd_ilc.cli", "paper", "--out", str(base / "ro" / "sub")]
         if os.geteuid() == 0:
             if shutil.which("setpriv") is None:
-                pytest.skip("running as root without setpriv: cannot drop write permission")
+                pytest.fail(
+                    "as root this test needs setpriv (Debian's util-linux) to drop write permission"
+                )
             cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", *cmd]
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=base, timeout=120)
         assert proc.returncode == 2, proc.stderr
