@@ -1350,7 +1350,8 @@ def test_out_read_only(tmp_path):
         if os.geteuid() == 0:
             if shutil.which("setpriv") is None:
                 pytest.fail(
-                    "as root this test needs setpriv (Debian's util-linux) to drop write permission"
+                    "as root this test needs setpriv (Debian's util-linux) to drop write "
+                    "permission"
                 )
             cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", *cmd]
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=base, timeout=120)
