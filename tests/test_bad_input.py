@@ -1334,7 +1334,7 @@ def test_out_below_file(tmp_path, monkeypatch, capsys):
 
 
 def test_out_read_only(tmp_path):
-    """A folder this process cannot write in (as root: the command runs as nobody)."""
+    """A folder this process cannot write in (as root: the command runs without capabilities)."""
     import os
     import shutil
     import subprocess
@@ -1353,7 +1353,9 @@ def test_out_read_only(tmp_path):
                     "as root this test needs setpriv (Debian's util-linux) to drop write "
                     "permission"
                 )
-            cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", *cmd]
+            # Root without capabilities (no CAP_DAC_OVERRIDE) obeys the folder's mode, and
+            # stays uid 0 so it can still read an install under /root (another uid cannot).
+            cmd = ["setpriv", "--bounding-set=-all", "--inh-caps=-all", "--", *cmd]
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=base, timeout=120)
         assert proc.returncode == 2, proc.stderr
         assert "Traceback" not in proc.stderr
