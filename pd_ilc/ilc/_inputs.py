@@ -22,9 +22,11 @@ from ..model.trajectory import Trajectory
 from ..sim import Integrator
 from .history import TrialRecord
 from .laws import LearningLaw
+from .plant import Plant, SimulatedPlant, as_plant
 
-#: The plant of each trial: one robot for all, or a function of the trial index.
-PlantSchedule = RobotModel | Callable[[int], RobotModel]
+#: The plant of each trial: one for all, or a function of the trial index. A bare robot
+#: model is pd-ilc's simulator on it (:class:`~pd_ilc.ilc.plant.SimulatedPlant`).
+PlantSchedule = RobotModel | Plant | Callable[[int], RobotModel | Plant]
 
 
 def describe(obj: object) -> dict[str, Any] | str:
@@ -77,12 +79,23 @@ def run_metadata(
         "n_trials": n_trials,
         "trajectory": describe(trajectory),
         "disturbance": describe(disturbance),
-        "plant": "nominal" if plant is None else describe(plant),
+        "plant": _plant_entry(plant),
         "measurement_noise": None if noise is None else describe(noise),
         "torque_limit": None if limit is None else np.asarray(limit, float).tolist(),
         "initial_state": None if start is None else [np.asarray(x, float).tolist() for x in start],
         "pd_ilc_version": package_version(),
     }
+
+
+def _plant_entry(plant: PlantSchedule | None) -> dict[str, Any] | str:
+    """What a history records of its plant: "nominal", a model's or an engine's description."""
+    if plant is None:
+        return "nominal"
+    if isinstance(plant, SimulatedPlant):
+        return describe(plant.robot)
+    if not isinstance(plant, RobotModel) and isinstance(plant, Plant):
+        return plant.describe()
+    return describe(plant)
 
 
 def resumed_records(
@@ -122,28 +135,33 @@ def resumed_records(
     return records
 
 
-def plant_schedule(robot: RobotModel, plant: PlantSchedule | None) -> Callable[[int], RobotModel]:
+def plant_schedule(robot: RobotModel, plant: PlantSchedule | None) -> Callable[[int], Plant]:
     """Normalise the plant argument to a checked function of the trial index."""
     if plant is None:
-        return lambda j: robot
-    if isinstance(plant, RobotModel):
-        fixed = plant
-        schedule: Callable[[int], RobotModel] = lambda j: fixed  # noqa: E731
+        nominal = SimulatedPlant(robot)
+        return lambda j: nominal
+    if isinstance(plant, (RobotModel, Plant)):
+        fixed = as_plant(plant)
+        schedule: Callable[[int], object] = lambda j: fixed  # noqa: E731
     elif callable(plant):
         schedule = plant
     else:
         raise ConfigError(
-            f"plant must be a RobotModel or a function of the trial index, got {plant!r}",
+            f"plant must be a RobotModel, a Plant or a function of the trial index, got "
+            f"{plant!r:.80}",
             name="plant",
             value=plant,
         )
+    wrapped: dict[int, SimulatedPlant] = {}  # one plant per robot model: trials batch by it
 
-    def checked(j: int) -> RobotModel:
+    def checked(j: int) -> Plant:
         model = schedule(j)
-        if not isinstance(model, RobotModel) or model.nv != robot.nv:
+        if isinstance(model, RobotModel):
+            model = wrapped.setdefault(id(model), SimulatedPlant(model))
+        if not isinstance(model, Plant) or model.robot.nv != robot.nv:
             raise ConfigError(
-                f"the plant of trial {j} must be a RobotModel with {robot.nv} degrees of "
-                f"freedom like the nominal robot, got {model!r}",
+                f"the plant of trial {j} must be a RobotModel or a Plant with {robot.nv} "
+                f"degrees of freedom like the nominal robot, got {model!r:.80}",
                 name="plant",
                 value=model,
             )

@@ -32,7 +32,6 @@ from ..sim import (
     TrialResult,
     check_grid,
     prepare_trial,
-    run_prepared,
     time_grid,
 )
 from ..sim.integrators import as_integrator
@@ -46,6 +45,7 @@ from ._inputs import (
 from .history import History, TrialRecord
 from .laws import LearningLaw, TrialGains
 from .laws.base import check_law
+from .plant import Plant
 
 __all__ = [
     "LearningOutcome",
@@ -78,9 +78,12 @@ class LearningRun:
             trajectory (the paper's assumption 2).
         measurement_noise: noise on the q, q' the controller sees, per trial.
         torque_limit: (nv,) saturation of the applied torque [N m].
-        plant: the simulated robot when it differs from the nominal one (model error, a
-            payload): one RobotModel, or a function of the trial index (a payload that
-            changes between trials), with the nominal robot's degrees of freedom.
+        plant: what runs the trials when it is not pd-ilc's simulator on the nominal
+            robot: a RobotModel (a model error, a payload), another engine
+            (:class:`~pd_ilc.ilc.plant.Plant`, e.g.
+            :class:`~pd_ilc.sim.mujoco.MujocoPlant`), or a function of the trial index
+            giving either (a payload that changes between trials), with the nominal
+            robot's degrees of freedom.
         resume_from: trials 0 .. k-1 of an earlier, interrupted run with the same settings
             (e.g. read back by :mod:`pd_ilc.results`): kept as they are, and the run
             continues at trial k, fed by trial k-1. Every random part is seeded per trial,
@@ -400,7 +403,7 @@ class _Member:
     measurement_noise: MeasurementNoise | None
     torque_limit: Any
     plant: PlantSchedule | None
-    plant_of: Callable[[int], RobotModel]
+    plant_of: Callable[[int], Plant]
     progress: ProgressCallback | None
     records: list[TrialRecord]
     error: DivergenceError | None = None
@@ -418,7 +421,7 @@ class _Trial:
     member: _Member
     gains: TrialGains
     feedforward: FloatArray
-    plant: RobotModel
+    plant: Plant
     prepared: PreparedTrial
 
 
@@ -435,7 +438,7 @@ def _prepare(
     noise = member.measurement_noise
     plant = member.plant_of(j)
     prepared = prepare_trial(
-        plant,
+        plant.robot,
         trajectory,
         grid,
         kp=gains.kp,
@@ -460,9 +463,15 @@ def _simulate(
     for indices in groups.values():
         plant = trials[indices[0]].plant
         batch = [trials[k].prepared for k in indices]
-        for k, outcome in zip(
-            indices, run_prepared(plant, grid, batch, settings, threads), strict=True
-        ):
+        results = plant.run(grid, batch, settings, threads)
+        if len(results) != len(batch):
+            raise ConfigError(
+                f"plant {plant!r:.60} returned {len(results)} outcomes for {len(batch)} "
+                "trials; a Plant's run() gives one per trial",
+                name="plant",
+                value=plant,
+            )
+        for k, outcome in zip(indices, results, strict=True):
             outcomes[k] = outcome
     return [o for o in outcomes if o is not None]
 

@@ -85,7 +85,7 @@ def test_bad_settings(paper_robot):
     with pytest.raises(ConfigError, match=r"duration must be a finite positive number, got -1"):
         pd_ilc.run_ilc(paper_robot, traj, law, duration=-1.0)
     with pytest.raises(
-        ConfigError, match=r"plant must be a RobotModel or a function of the trial index"
+        ConfigError, match=r"plant must be a RobotModel, a Plant or a function of the trial index"
     ):
         pd_ilc.run_ilc(paper_robot, traj, law, duration=0.01, plant="ur5")  # type: ignore[arg-type]
 

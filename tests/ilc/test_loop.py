@@ -171,7 +171,9 @@ def test_bad_runs_name_the_value(paper_robot):
         learn(paper_robot, TRAJ, [LearningRun(law)], n_trials=1.5)  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="num_threads must be a positive integer"):
         learn(paper_robot, TRAJ, [LearningRun(law)], num_threads=0)
-    with pytest.raises(ConfigError, match=r"the plant of trial 0 must be a RobotModel with 2"):
+    with pytest.raises(
+        ConfigError, match=r"the plant of trial 0 must be a RobotModel or a Plant with 2"
+    ):
         learn(paper_robot, TRAJ, [LearningRun(law, plant=lambda j: "ur5")], duration=0.05)
     done = run_ilc(paper_robot, TRAJ, law, n_trials=2, duration=0.05).trials
     with pytest.raises(ConfigError, match="resume_from holds 2 trials but the run has only 1"):

@@ -1,0 +1,122 @@
+"""What runs one trial of a learning run: the :class:`Plant` protocol, and pd-ilc's own.
+
+A plant takes what trials need (the time grid and, per trial, a
+:class:`~pd_ilc.sim.PreparedTrial`: the desired motion, the trial's PD gains, the
+feedforward samples, the torque limit, the initial state and the measured noise) and gives
+what they recorded (a :class:`~pd_ilc.sim.TrialResult`: t, q, q', the applied torque), or
+the :class:`~pd_ilc.errors.DivergenceError` that stopped one of them. The learning loop,
+the result folders, resume, comparisons and sweeps take any plant:
+
+- :class:`SimulatedPlant`: pd-ilc's own simulator (Pinocchio's ABA stepped by RODAS3 in
+  C++ or NumPy); a bare :class:`~pd_ilc.model.robot.RobotModel` given as a plant means this.
+- :class:`pd_ilc.sim.mujoco.MujocoPlant`: the same URDF in MuJoCo, a second engine.
+
+A real arm is not a plant of the loop (its trials happen outside the process, between two
+commands); :class:`pd_ilc.results.session.IlcSession` learns on it through files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+from .._validation import FloatArray
+from ..errors import ConfigError, DivergenceError
+from ..model.robot import RobotModel
+from ..sim import Integrator, PreparedTrial, TrialResult, run_prepared
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """Runs trials: prepared inputs on a grid in, recorded trials out.
+
+    Attributes:
+        robot: the plant's rigid-body model (its joints are the nominal robot's); the
+            loop prepares the trials' inputs with it.
+    """
+
+    @property
+    def robot(self) -> RobotModel:
+        """The plant's model (nv and joint order as the nominal robot's)."""
+        ...
+
+    def run(
+        self,
+        grid: FloatArray,
+        trials: Sequence[PreparedTrial],
+        settings: Integrator,
+        threads: int,
+    ) -> list[TrialResult | DivergenceError]:
+        """Run independent trials on one grid.
+
+        Args:
+            grid: (n_steps,) output grid [s].
+            trials: the trials' prepared inputs.
+            settings: pd-ilc's integrator settings (a plant with its own integrator may
+                ignore them, and says so in :meth:`describe`).
+            threads: threads the plant may use.
+
+        Returns:
+            One outcome per trial, in order: the recorded trial on ``grid``, or the
+            divergence that stopped it (the others go on).
+        """
+        ...
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able provenance: the engine, its version and settings, the robot."""
+        ...
+
+
+@dataclass(frozen=True)
+class SimulatedPlant:
+    """pd-ilc's own simulator on a robot model (the default plant).
+
+    Attributes:
+        robot: the simulated robot (the nominal one, or one with a model error).
+    """
+
+    robot: RobotModel
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.robot, RobotModel):
+            raise ConfigError(
+                f"SimulatedPlant needs a RobotModel, got {self.robot!r:.80}",
+                name="robot",
+                value=self.robot,
+            )
+
+    def run(
+        self,
+        grid: FloatArray,
+        trials: Sequence[PreparedTrial],
+        settings: Integrator,
+        threads: int,
+    ) -> list[TrialResult | DivergenceError]:
+        """The trials stepped by :func:`~pd_ilc.sim.run_prepared`."""
+        return run_prepared(self.robot, grid, list(trials), settings, threads)
+
+    def describe(self) -> dict[str, Any]:
+        """``{"engine": "pd-ilc", "robot": ...}``."""
+        return {"engine": "pd-ilc", "robot": self.robot.name, "source": self.robot.source}
+
+
+def as_plant(value: object) -> Plant:
+    """A plant from a :class:`Plant` or a bare robot model (pd-ilc's simulator on it).
+
+    Raises:
+        ConfigError: ``value`` is neither.
+    """
+    if isinstance(value, RobotModel):
+        return SimulatedPlant(value)
+    if isinstance(value, Plant):
+        return value
+    raise ConfigError(
+        f"a plant must be a RobotModel or have robot, run(grid, trials, settings, threads) "
+        f"and describe() (pd_ilc.ilc.plant.Plant), got {value!r:.80}",
+        name="plant",
+        value=value,
+    )
+
+
+__all__ = ["Plant", "SimulatedPlant", "as_plant"]
