@@ -10,7 +10,7 @@ plant, measurement noise, integrator) and turns an experiment and a law into the
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 from .._validation import FloatArray
 from ..errors import ConfigError
 from ..ilc.laws import LearningLaw
+from ..ilc.loop import PlantSchedule
 from ..model.disturbance import (
     Disturbance,
     NoDisturbance,
@@ -120,7 +121,9 @@ class Scenario:
         disturbance: Ta acting in the runs (``None``: the experiment's); one with a
             ``for_trial`` method is non-repeatable.
         initial_state: (q0, dq0) each (nv,), the same in every trial; None: on qd.
-        plant: the simulated robot, or a function of the trial index; None: the nominal robot.
+        plant: the simulated robot, another engine, or a function of the trial index;
+            None: the experiment's plant (its ``[plant]`` table; the nominal robot on
+            pd-ilc's simulator when it has none).
         measurement_noise: noise on what the controller measures; None: none.
         integrator: simulator settings for this scenario; None: the experiment's.
     """
@@ -129,7 +132,7 @@ class Scenario:
     description: str
     disturbance: Disturbance | None = None
     initial_state: tuple[Any, Any] | None = None
-    plant: RobotModel | Callable[[int], RobotModel] | None = None
+    plant: PlantSchedule | None = None
     measurement_noise: MeasurementNoise | None = None
     integrator: Integrator | None = None
 
@@ -142,7 +145,7 @@ class Scenario:
         return {
             "disturbance": disturbance,
             "initial_state": self.initial_state,
-            "plant": self.plant,
+            "plant": self.plant if self.plant is not None else experiment.plant,
             "measurement_noise": self.measurement_noise,
             "integrator": integrator,
         }
@@ -151,8 +154,9 @@ class Scenario:
         """The run of ``law`` in this scenario, named ``"<law> / <scenario>"``.
 
         The experiment gives the robot, the trajectory, the trials, the grid, the
-        integrator and the nominal disturbance; its noise, plant, torque limit and initial
-        state are not used: the scenario sets those.
+        integrator, the nominal disturbance and the plant (engine or model error) of the
+        scenarios without their own; its noise, torque limit and initial state are not
+        used: the scenario sets those.
         """
         return RunSpec(
             robot=experiment.robot,

@@ -12,7 +12,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError, RobotFileNotFoundError
+from ..errors import ConfigError, RobotFileNotFoundError, RobotModelError
 from ..model.disturbance import (
     Disturbance,
     PaperDisturbance,
@@ -53,11 +53,17 @@ TRAJECTORY_KEYS: dict[str, dict[str, tuple[type, ...]]] = {
 }
 DISTURBANCE_KEYS: dict[str, tuple[type, ...]] = {"paper": (dict,), "random": (dict,)}
 PLANT_KEYS: dict[str, tuple[type, ...]] = {
+    "engine": (str,),
+    "mujoco": (dict,),
     "scale": (int, float, dict),
     "payload": (dict,),
     "schedule": (dict,),
     "urdf": (dict,),
 }
+
+#: What may run the trials: pd-ilc's own simulator, or MuJoCo (``pd-ilc[mujoco]``).
+ENGINES = ("pd-ilc", "mujoco")
+_MODEL_EDITS = ("scale", "payload", "schedule", "urdf")
 
 
 def build_robot(reader: TomlReader, raw: Any) -> RobotModel:
@@ -197,6 +203,14 @@ def build_disturbance(
 def build_plant(reader: TomlReader, table: dict[str, Any], robot: RobotModel) -> Any:
     """[plant]: the simulated robot, a trial -> robot schedule, or None (the nominal one)."""
     reader.check(table, PLANT_KEYS, ("plant",))
+    engine = table.pop("engine", "pd-ilc")
+    options = dict(table.pop("mujoco", {}))
+    if engine not in ENGINES:
+        raise reader.error(("plant",), "engine", f"must be one of {list(ENGINES)}", engine)
+    if engine == "mujoco":
+        return _mujoco_plant(reader, table, options, robot)
+    if options:
+        raise reader.error(("plant",), "mujoco", 'applies only with engine = "mujoco"')
     if not table:
         return None
     plant = robot
@@ -247,4 +261,29 @@ def build_plant(reader: TomlReader, table: dict[str, Any], robot: RobotModel) ->
         return PayloadSchedule(
             plant, sub["frame"], changes, offset=tuple(sub.get("offset", (0.0, 0.0, 0.0)))
         )
+    return plant
+
+
+def _mujoco_plant(
+    reader: TomlReader, edits: dict[str, Any], options: dict[str, Any], robot: RobotModel
+) -> Any:
+    """[plant] engine = "mujoco": the robot's URDF compiled into MuJoCo, a second engine."""
+    where = ("plant", "mujoco")
+    reader.check(options, {"substeps": (int,), "integrator": (str,)}, where)
+    for key in _MODEL_EDITS:
+        if key in edits:
+            raise reader.error(
+                ("plant",),
+                key,
+                'cannot be combined with engine = "mujoco": MuJoCo compiles the URDF file as '
+                "it is, and this edits the model in Python; edit the URDF itself, or use "
+                'engine = "pd-ilc"',
+            )
+    from ..sim.mujoco import MujocoPlant  # only with the engine: mujoco is an extra
+
+    try:
+        plant = MujocoPlant(robot, **options)
+        plant.compiled  # noqa: B018 - compiled and checked against Pinocchio now, not in trial 0
+    except (ConfigError, RobotModelError) as exc:
+        raise reader.error(("plant",), "engine", str(exc), "mujoco") from exc
     return plant

@@ -61,7 +61,9 @@ is optional)::
     q_std = 1e-4
     dq_std = 1e-3
 
-    [plant]                             # the simulated plant differs from the nominal robot
+    [plant]                             # what runs the trials, if not the nominal robot
+    engine = "pd-ilc"                   # or "mujoco" (pd-ilc[mujoco]): the URDF in MuJoCo,
+    mujoco = { substeps = 4, integrator = "RK4" }  # its steps per grid step; no edits below
     scale = 1.1                         # link masses/inertias (or { joint = factor })
     payload = { frame = "tool0", mass = 1.0, offset = [0, 0, 0] }
     schedule = { frame = "tool0", changes = [{ trial = 3, mass = 2.0 }] }
