@@ -83,13 +83,25 @@ def run(args: argparse.Namespace) -> int:
         if x is None or not args.figures
         else add_files(args.out, lambda d: save_sweep_figures(table, d, x=x, y=y, by=by))
     )
-    print(
-        f"{len(final)} points, {len(failed)} failed; final max |e| from "
-        f"{final['max_abs_error'].min():.3g} to {final['max_abs_error'].max():.3g} rad"
+    ok = final[final["status"] == "ok"]
+    spread = (
+        f"final max |e| from {ok['max_abs_error'].min():.3g} to "
+        f"{ok['max_abs_error'].max():.3g} rad"
+        if len(ok)
+        else "no point completed"
     )
+    print(f"{len(final)} points, {len(failed)} failed; {spread}")
     for _, row in failed.head(5).iterrows():
         print(f"  point {row['point']} failed: {row['error']}")
     print(f"wrote {args.out / 'results.parquet'}, {args.out / 'results.csv'}")
     for path in figures:
         print(f"  {path}")
+    if len(final) and not len(ok):
+        # A sweep with no result is a failed command, not a result (scripts test the code).
+        print(
+            f"pd-ilc sweep: error: all {len(final)} points failed (the first: "
+            f"{failed['error'].iloc[0]}); see {args.out / 'results.csv'}",
+            file=sys.stderr,
+        )
+        return 1
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import textwrap
 from pathlib import Path
 
@@ -318,3 +319,31 @@ def test_cli_sweep(tmp_path, capsys):
     assert main(["sweep", str(path), "--out", str(out), "--resume"]) == 0
     assert main(["sweep", str(path), "--out", str(out), "--scheduler", "tcp://127.0.0.1:1"]) == 2
     assert "--scheduler needs --backend dask" in capsys.readouterr().err
+
+
+def test_cli_sweep_whose_points_all_fail_exits_non_zero(tmp_path, capsys):
+    """A sweep with no result is a failed command; one with some results is not."""
+    all_bad = _write(
+        tmp_path,
+        'base = "paper"\n[run]\ntrials = 2\nduration = 0.2\n'
+        "[parameters]\ngain_scale = [-1.0, -2.0]\n",
+        "all_bad.toml",
+    )
+    assert main(["sweep", str(all_bad), "--out", str(tmp_path / "a"), "--no-figures"]) == 1
+    captured = capsys.readouterr()
+    assert "2 points, 2 failed; no point completed" in captured.out
+    assert re.search(
+        r"pd-ilc sweep: error: all 2 points failed \(the first: ConfigError: parameter "
+        r"gain_scale = -1\.0 must be finite.*\); see .*results\.csv\n$",
+        captured.err,
+    ), captured.err
+    assert (tmp_path / "a" / "results.csv").is_file()  # the failures are still a table
+
+    some_bad = _write(
+        tmp_path,
+        'base = "paper"\n[run]\ntrials = 2\nduration = 0.2\n'
+        "[parameters]\ngain_scale = [1.0, -2.0]\n",
+        "some_bad.toml",
+    )
+    assert main(["sweep", str(some_bad), "--out", str(tmp_path / "b"), "--no-figures"]) == 0
+    assert "2 points, 1 failed; final max |e| from" in capsys.readouterr().out
