@@ -18,7 +18,9 @@ from ._format import nonnegative_int, output_file, positive_float
 def _add_playback_options(p: Any) -> None:
     p.add_argument("dir", type=Path, help="a results folder written by `pd-ilc paper --out`")
     p.add_argument(
-        "--case", default="switched", help="which history in DIR (default switched: DIR/switched)"
+        "--case",
+        default=None,
+        help="which history in DIR (default: switched, or DIR's only case)",
     )
     p.add_argument(
         "--trial",
@@ -37,11 +39,39 @@ def _add_playback_options(p: Any) -> None:
     )
 
 
-def _playback(args: argparse.Namespace) -> tuple[Any, Any, Any]:
+def _history(folder: Path, case: str | None) -> Any:
+    """The history ``case`` of a result folder (or of a folder of saved histories)."""
+    from ..errors import ConfigError
     from ..ilc.history import History
+    from ..results import ResultFolder
+    from ..results.folder import MANIFEST
+
+    if not folder.is_dir():
+        raise ConfigError(
+            f"{folder} is not a folder; give a result folder written by `pd-ilc paper --out` "
+            "or `pd-ilc run --out`",
+            name="dir",
+            value=str(folder),
+        )
+    if not (folder / MANIFEST).is_file():  # histories saved with History.save
+        return History.load(folder / (case or "switched"))
+    names = [c.name for c in ResultFolder.open(folder).cases()]
+    if case is None:
+        case = "switched" if "switched" in names or len(names) != 1 else names[0]
+    if case not in names:
+        held = f"its cases: {', '.join(names)}" if names else "it holds no case"
+        raise ConfigError(
+            f"{folder} has no case {case!r}; {held}; choose one with --case",
+            name="case",
+            value=case,
+        )
+    return ResultFolder.open(folder).history(case)
+
+
+def _playback(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     from ..viewer import PlaybackOptions, load_visual_robot
 
-    history = History.load(args.dir / args.case)
+    history = _history(args.dir, args.case)
     robot = load_visual_robot(args.robot) if args.robot else None
     return history, robot, PlaybackOptions(trial=args.trial, speed=args.speed)
 
