@@ -187,6 +187,34 @@ def trial_table(histories: Sequence[Any]) -> str:
     return "\n".join(lines)
 
 
+#: A joint at its torque limit for more than this share of a trial is reported.
+SATURATED_SHARE = 0.5
+
+
+def saturation_lines(histories: Sequence[Any], share: float = SATURATED_SHARE) -> list[str]:
+    """A warning per case whose torque limit held a joint for most of a trial.
+
+    The run is valid, but its errors then say more about the limit than about the law.
+    """
+    import numpy as np  # the histories hold NumPy arrays already
+
+    lines = []
+    for hist in histories:
+        saturation = hist.saturation
+        if saturation is None or not np.any(saturation > share):
+            continue
+        j, i = np.unravel_index(int(np.argmax(saturation)), saturation.shape)
+        limit = float(np.asarray(hist.metadata["torque_limit"])[i])
+        trials = [int(k) for k in np.flatnonzero((saturation > share).any(axis=1))]
+        lines.append(
+            f"warning: {hist.name}: joint {hist.joint_names[i]} is at its torque limit "
+            f"({limit:g} N m) for {saturation[j, i]:.0%} of trial {j} (trials over "
+            f"{share:.0%}: {', '.join(map(str, trials))}); the arm cannot follow the "
+            "trajectory with this limit: raise torque_limit or slow the trajectory"
+        )
+    return lines
+
+
 #: Table 1's rows: law key -> the method's name in ``pd-ilc paper``'s table.
 TABLE1_METHODS = {"fixed": "traditional (fixed)", "switched": "ILC, gain switching"}
 

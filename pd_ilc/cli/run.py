@@ -8,7 +8,14 @@ from pathlib import Path
 from typing import Any
 
 from .._version import __version__
-from ._format import Progress, add_no_figures, output_folder, print_written, trial_table
+from ._format import (
+    Progress,
+    add_no_figures,
+    output_folder,
+    print_written,
+    saturation_lines,
+    trial_table,
+)
 
 
 def add(sub: Any) -> None:
@@ -48,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
             )
             return 2
         result = run_experiment(exp, progress=lambda name: Progress(name))
-        print(trial_table(list(result.histories.values())))
+        _print_trials(list(result.histories.values()))
         return 0
     from ..results import finish_run, run_stored
 
@@ -56,10 +63,16 @@ def run(args: argparse.Namespace) -> int:
     store, result = run_stored(
         exp, args.out, resume=args.resume, progress=lambda name: Progress(name)
     )
-    print(trial_table(list(result.histories.values())))
+    _print_trials(list(result.histories.values()))
     from ..plots import save_experiment_figures
 
     draw = (lambda d: save_experiment_figures(result, d)) if args.figures else None
     figures = finish_run(store, result, figures=draw)
     print_written(args.out, f"histories {'/'.join(result.histories)}", figures)
     return 0
+
+
+def _print_trials(histories: list[Any]) -> None:
+    print(trial_table(histories))
+    for line in saturation_lines(histories):
+        print(line, file=sys.stderr)

@@ -233,9 +233,32 @@ class History:
             )
         return np.stack([getattr(tr.metrics, name) for tr in self.trials])
 
+    @cached_property
+    def saturation(self) -> FloatArray | None:
+        """(n_trials, nv) share of each trial's samples with the torque at its limit, or None.
+
+        None when the run had no torque limit (``metadata["torque_limit"]``). A joint at
+        its limit most of a trial cannot follow the trajectory: the run is valid, but its
+        errors say more about the limit than about the law.
+        """
+        limit = self.metadata.get("torque_limit")
+        if limit is None or not self.trials:
+            return None
+        bound = np.asarray(limit, dtype=np.float64) * (1.0 - 1e-9)  # clipped values sit on it
+        return frozen(np.mean(np.abs(self.torque) >= bound, axis=1))
+
     def summary(self) -> dict[str, Any]:
-        """The case's entry in ``summary.json``: ``{"trials": [...]}``."""
-        return {"trials": [tr.summary() for tr in self.trials]}
+        """The case's entry in ``summary.json``: ``{"trials": [...]}``.
+
+        With a torque limit each trial also gives ``saturated_fraction``, (nv,): the share
+        of its samples at the limit (:attr:`saturation`).
+        """
+        trials = [tr.summary() for tr in self.trials]
+        saturation = self.saturation
+        if saturation is not None:
+            for entry, row in zip(trials, saturation, strict=True):
+                entry["saturated_fraction"] = row.tolist()
+        return {"trials": trials}
 
     # -- persistence -----------------------------------------------------------------
     def save(self, stem: str | Path) -> tuple[Path, Path]:
