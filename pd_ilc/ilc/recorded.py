@@ -1,0 +1,565 @@
+"""A trial recorded on a real arm: its log read, checked and resampled onto the time grid.
+
+A session (:class:`pd_ilc.results.session.IlcSession`) writes trial j's command; the robot
+runs it and logs it. The log is a CSV file::
+
+    # pd-ilc log                       (free comment lines are allowed)
+    # trial = 3                        copied from the command: a log of another trial,
+    # command = 5f0c...e1              or of another command, is refused
+    t, q_joint1, q_joint2, dq_joint1, dq_joint2, tau_joint1, tau_joint2
+    0.0000, 0.0, 1.0, 3.0, 0.0, 12.5, -3.1
+    0.0021, ...
+
+``t`` is the time from the trial's start [s]; ``q_<joint>`` the joint angles [rad],
+``dq_<joint>`` the speeds [rad/s], ``tau_<joint>`` the torque the drive APPLIED [N m] (the
+robot's PD plus the feedforward, after any saturation). Columns are taken by name, in any
+order; every joint of the robot needs its three columns, and no other column is allowed.
+The log may have any rate at or above the grid's, with timestamp jitter.
+
+Resampling (:func:`resample_log`): q by cubic Hermite interpolation through the logged
+(q, q') pairs (error O(h^4) in the log step h, where linear interpolation of q would be
+O(h^2 q''): 4e-6 rad at 500 Hz for |q''| = 9 rad/s^2, as large as a learned trial's
+error), q' and the torque linearly (O(h^2); the torque is what the next trial replays and
+the learning laws read no derivative of it). The torque's feedforward part is known
+exactly (the command's, linear between grid times): only the rest, the robot's feedback,
+is interpolated. A grid time up to :data:`EDGE_STEPS` grid steps
+outside the log (timestamp jitter at the ends) is extrapolated from the nearest interval.
+
+The checks (:func:`recorded_trial`), each a :class:`~pd_ilc.errors.ConfigError` naming the
+line (or sample) or column and the fix: NaN or non-numeric cell; time not increasing
+(duplicate or backwards); a gap longer than :data:`MAX_GAP_STEPS` grid steps; a rate below
+the grid's (median log step more than :data:`RATE_SLACK` x dt); a log that does not cover
+the trial; missing, extra or misnamed columns; degrees instead of radians
+(:func:`check_units`); a log of another trial or command.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validation import FloatArray, frozen
+from ..errors import ConfigError
+from ..sim import TrialResult
+
+#: Longest gap between two log rows [grid steps] that is interpolated over.
+MAX_GAP_STEPS = 3.0
+#: The median log step may exceed dt by this factor (timestamp jitter) before the log's
+#: rate counts as below the grid's.
+RATE_SLACK = 1.05
+#: How far [grid steps] the log may start after 0 or end before the duration (jitter).
+EDGE_STEPS = 0.25
+#: Degrees instead of radians: a joint whose max |q - qd| exceeds this [rad] while
+#: max |q pi/180 - qd| is below :data:`DEGREES_RATIO` times it.
+DEGREES_MIN_ERROR = 0.5
+#: The same for the speeds [rad/s].
+DEGREES_MIN_SPEED_ERROR = 5.0
+DEGREES_RATIO = 0.2
+#: The quantities of a log, their column prefixes and units.
+_QUANTITIES = (("q", "rad"), ("dq", "rad/s"), ("tau", "N m"))
+
+
+@dataclass(frozen=True)
+class TrialLog:
+    """A trial's log as read (time order as logged, columns in the robot's joint order).
+
+    Attributes:
+        t: (m,) time from the trial's start [s].
+        q: (m, nv) joint angles [rad].
+        dq: (m, nv) joint speeds [rad/s].
+        tau: (m, nv) applied torque [N m].
+        trial: the ``# trial = j`` header, or None (arrays given without one).
+        command: the ``# command = <sha256>`` header, or None.
+        lines: (m,) the file line of each row, or None (arrays: rows are "samples").
+        source: the file, or "" for arrays.
+    """
+
+    t: FloatArray
+    q: FloatArray
+    dq: FloatArray
+    tau: FloatArray
+    trial: int | None = None
+    command: str | None = None
+    lines: tuple[int, ...] | None = None
+    source: str = ""
+
+    def where(self, k: int) -> str:
+        """Row ``k`` for a message: ``"log.csv, line 12"`` or ``"sample 10"``."""
+        if self.lines is None:
+            return f"sample {k}"
+        return f"{self.source}, line {self.lines[k]}"
+
+
+def log_columns(joint_names: Sequence[str]) -> list[str]:
+    """The header of a log: ``t``, then ``q_<joint>``, ``dq_<joint>``, ``tau_<joint>``."""
+    return ["t"] + [f"{p}_{name}" for p, _ in _QUANTITIES for name in joint_names]
+
+
+def log_csv(
+    t: ArrayLike,
+    q: ArrayLike,
+    dq: ArrayLike,
+    tau: ArrayLike,
+    joint_names: Sequence[str],
+    *,
+    trial: int,
+    command: str,
+) -> str:
+    """A log as CSV text (the format above); values with 17 significant digits."""
+    arrays = [np.asarray(a, dtype=np.float64) for a in (q, dq, tau)]
+    table = np.column_stack([np.asarray(t, dtype=np.float64), *arrays])
+    lines = ["# pd-ilc log", f"# trial = {int(trial)}", f"# command = {command}"]
+    lines.append(", ".join(log_columns(joint_names)))
+    lines.extend(",".join(repr(x) for x in row) for row in table.tolist())
+    return "\n".join(lines) + "\n"
+
+
+def read_log(path: str | Path, joint_names: Sequence[str]) -> TrialLog:
+    """Read a log file (columns by name; checked for cells, header and columns).
+
+    Args:
+        path: the CSV file.
+        joint_names: the robot's joints; the log's columns are taken in this order.
+
+    Raises:
+        ConfigError: unreadable file, a bad header, a missing, extra or misnamed column,
+            a row of the wrong length, a non-numeric or non-finite cell (line and column
+            named).
+    """
+    file = Path(path)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise ConfigError(
+            f"cannot read the log {file}: {reason}", name="log", value=str(file)
+        ) from None
+    headers: dict[str, tuple[int, str]] = {}
+    rows: list[tuple[int, list[str]]] = []
+    for number, row in enumerate(csv.reader(text.splitlines()), start=1):
+        if not row or not "".join(row).strip():
+            continue
+        first = row[0].strip()
+        if first.startswith("#"):
+            key, eq, value = ",".join(row).lstrip("# ").partition("=")
+            if eq:
+                headers[key.strip().lower()] = (number, value.strip())
+            continue
+        rows.append((number, [cell.strip() for cell in row]))
+    if not rows:
+        raise ConfigError(
+            f"{file} holds no header row; a log starts with the command's '# trial = j' and "
+            f"'# command = ...' lines, then the header {', '.join(log_columns(joint_names))}",
+            name="log",
+            value=str(file),
+        )
+    (header_line, header), body = rows[0], rows[1:]
+    order = _column_order(header, joint_names, f"{file}, line {header_line}")
+    if not body:
+        raise ConfigError(
+            f"{file} has a header but no data rows; log the whole trial", name="log", value=0
+        )
+    width = len(header)
+    for number, row in body:
+        if len(row) != width:
+            raise ConfigError(
+                f"{file}, line {number}: {len(row)} values, expected {width} (as in the "
+                f"header, line {header_line}); every row needs t and each joint's q, dq, tau",
+                name="row",
+                value=number,
+            )
+    values = _parse_cells(body, header, str(file))
+    table = values[:, order]
+    nv = len(joint_names)
+    return TrialLog(
+        t=frozen(table[:, 0].copy()),
+        q=frozen(table[:, 1 : 1 + nv].copy()),
+        dq=frozen(table[:, 1 + nv : 1 + 2 * nv].copy()),
+        tau=frozen(table[:, 1 + 2 * nv :].copy()),
+        trial=_header_int(headers, "trial", file),
+        command=headers["command"][1] if "command" in headers else None,
+        lines=tuple(number for number, _ in body),
+        source=str(file),
+    )
+
+
+def log_from_arrays(
+    t: ArrayLike,
+    q: ArrayLike,
+    dq: ArrayLike,
+    tau: ArrayLike,
+    nv: int,
+    *,
+    trial: int | None = None,
+    command: str | None = None,
+) -> TrialLog:
+    """A log given as arrays (``session.record(t, q, dq, tau)``), shapes and cells checked.
+
+    Raises:
+        ConfigError: an array of the wrong shape, or a non-numeric or non-finite value
+            (its sample and joint named).
+    """
+    time = _array(t, "t")
+    if time.ndim != 1 or time.size < 2:
+        raise ConfigError(
+            f"t must be a 1-D array of at least two times [s], got shape {time.shape}",
+            name="t",
+            value=time.shape,
+        )
+    arrays = {}
+    for name, value in (("q", q), ("dq", dq), ("tau", tau)):
+        array = _array(value, name)
+        if array.shape != (time.size, nv):
+            raise ConfigError(
+                f"{name} has shape {array.shape}, expected {(time.size, nv)} (one row per "
+                f"time of t, one column per joint in the robot's order)",
+                name=name,
+                value=array.shape,
+            )
+        arrays[name] = array
+    for name, array in (("t", time[:, None]), *arrays.items()):
+        bad = np.argwhere(~np.isfinite(array))
+        if bad.size:
+            k, i = bad[0]
+            joint = "" if name == "t" else f", joint {i}"
+            raise ConfigError(
+                f"sample {k}{joint}: {name} is {array[k, i]}; a log holds finite numbers only "
+                "(drop or repair the sample)",
+                name=name,
+                value=int(k),
+            )
+    return TrialLog(
+        t=frozen(time.copy()),
+        q=frozen(arrays["q"].copy()),
+        dq=frozen(arrays["dq"].copy()),
+        tau=frozen(arrays["tau"].copy()),
+        trial=trial,
+        command=command,
+    )
+
+
+def recorded_trial(
+    log: TrialLog,
+    *,
+    grid: FloatArray,
+    qd: FloatArray,
+    dqd: FloatArray,
+    joint_names: Sequence[str],
+    trial: int,
+    command: str,
+    feedforward: FloatArray | None = None,
+    max_gap_steps: float = MAX_GAP_STEPS,
+) -> TrialResult:
+    """The trial a log recorded, checked and resampled onto the grid.
+
+    Args:
+        log: the log (:func:`read_log` or :func:`log_from_arrays`).
+        grid: (n,) the trial's time grid [s].
+        qd: (n, nv) desired angles on the grid [rad].
+        dqd: (n, nv) desired speeds [rad/s].
+        joint_names: the robot's joints (for messages).
+        trial: the trial the log must be of.
+        command: the sha256 of the command it must have run.
+        feedforward: (n, nv) the command's feedforward [N m] (see :func:`resample_log`),
+            or None.
+        max_gap_steps: longest gap interpolated over [grid steps].
+
+    Returns:
+        The :class:`~pd_ilc.sim.TrialResult` on the grid: q, q' and the applied torque
+        resampled, e = qd - q, e' = qd' - q', ``n_steps_taken`` the number of log rows,
+        ``max_error_ratio`` 0 (no integrator).
+
+    Raises:
+        ConfigError: the log is of another trial or command, its time is not increasing,
+            has a gap, is too slow or too short, or it is in degrees (named).
+    """
+    check_identity(log, trial, command)
+    check_times(log, grid, max_gap_steps)
+    q, dq, tau = resample_log(log.t, log.q, log.dq, log.tau, grid, feedforward)
+    check_units(q, dq, qd, dqd, joint_names, log.source or "the log")
+    return TrialResult(
+        t=frozen(np.array(grid, dtype=np.float64)),
+        q=frozen(q),
+        dq=frozen(dq),
+        e=frozen(qd - q),
+        de=frozen(dqd - dq),
+        torque=frozen(tau),
+        n_steps_taken=int(log.t.size),
+        max_error_ratio=0.0,
+    )
+
+
+def check_identity(log: TrialLog, trial: int, command: str) -> None:
+    """Refuse a log of another trial or of another command (its header lines)."""
+    where = log.source or "the log"
+    fix = (
+        f"run trial {trial}'s command (its files hold '# trial = {trial}' and "
+        f"'# command = {command}') and copy both lines into the log's header"
+    )
+    if log.lines is not None and log.trial is None:
+        raise ConfigError(f"{where} has no '# trial = j' line; {fix}", name="trial", value=None)
+    if log.trial is not None and log.trial != trial:
+        raise ConfigError(
+            f"{where} is a log of trial {log.trial}, but the session waits for trial "
+            f"{trial}; {fix}",
+            name="trial",
+            value=log.trial,
+        )
+    if log.lines is not None and log.command is None:
+        raise ConfigError(
+            f"{where} has no '# command = <sha256>' line; {fix}", name="command", value=None
+        )
+    if log.command is not None and log.command != command:
+        raise ConfigError(
+            f"{where} ran command {log.command[:16]}..., not trial {trial}'s command "
+            f"{command[:16]}... (another session, or a command written again); {fix}",
+            name="command",
+            value=log.command,
+        )
+
+
+def check_times(log: TrialLog, grid: FloatArray, max_gap_steps: float = MAX_GAP_STEPS) -> None:
+    """The log's time: increasing, no long gap, a rate at or above the grid's, the whole trial.
+
+    Raises:
+        ConfigError: naming the rows (lines or samples), the times and the bound.
+    """
+    t = log.t
+    dt = float(np.median(np.diff(grid)))
+    steps = np.diff(t)
+    bad = np.flatnonzero(steps <= 0)
+    if bad.size:
+        k = int(bad[0])
+        what = "repeats" if steps[k] == 0 else "goes back from"
+        raise ConfigError(
+            f"{log.where(k + 1)}: t = {t[k + 1]:.6g} s {what} t = {t[k]:.6g} s of "
+            f"{log.where(k)}; the time column must increase (one row per sample, in time "
+            "order: drop duplicated rows, sort by time)",
+            name="t",
+            value=float(t[k + 1]),
+        )
+    median = float(np.median(steps))
+    if median > RATE_SLACK * dt:
+        raise ConfigError(
+            f"{log.source or 'the log'} is sampled at {1 / median:.4g} Hz (median step "
+            f"{median * 1e3:.4g} ms), below the grid's {1 / dt:.4g} Hz (dt = {dt * 1e3:.4g} "
+            f"ms); log at {1 / dt:.4g} Hz or faster, or use a coarser dt in the experiment",
+            name="t",
+            value=median,
+        )
+    gap = np.flatnonzero(steps > max_gap_steps * dt)
+    if gap.size:
+        k = int(gap[0])
+        raise ConfigError(
+            f"{log.where(k)} to {log.where(k + 1)}: a gap of {steps[k] * 1e3:.4g} ms (t = "
+            f"{t[k]:.6g} to {t[k + 1]:.6g} s), longer than {max_gap_steps:g} grid steps "
+            f"({max_gap_steps * dt * 1e3:.4g} ms); samples were lost: run the trial again",
+            name="t",
+            value=float(steps[k]),
+        )
+    edge = EDGE_STEPS * dt
+    start, end = float(grid[0]), float(grid[-1])
+    if t[0] > start + edge or t[-1] < end - edge:
+        raise ConfigError(
+            f"{log.source or 'the log'} covers t = {t[0]:.6g} to {t[-1]:.6g} s, but the trial "
+            f"runs from {start:g} to {end:g} s (allowed: {edge * 1e3:.3g} ms short at each "
+            "end); log the whole trial, from its start",
+            name="t",
+            value=(float(t[0]), float(t[-1])),
+        )
+
+
+def resample_log(
+    t: FloatArray,
+    q: FloatArray,
+    dq: FloatArray,
+    tau: FloatArray,
+    grid: FloatArray,
+    feedforward: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """q, q', torque on the grid: q cubic Hermite through (q, q'), q' and torque linear.
+
+    With the trial's ``feedforward`` (known exactly: linear between grid times), only the
+    rest of the torque (the robot's feedback, tau - tff at the log times) is interpolated
+    and tff is added back on the grid: the kinks tff has at every grid time are not
+    smeared over by a log whose times are not the grid's.
+
+    Args:
+        t: (m,) increasing log times [s].
+        q: (m, nv) joint angles [rad].
+        dq: (m, nv) joint speeds [rad/s].
+        tau: (m, nv) applied torque [N m].
+        grid: (n,) the times to resample at [s]; those outside [t[0], t[-1]] are
+            extrapolated from the first or last interval.
+        feedforward: (n, nv) the trial's feedforward on ``grid`` [N m], or None.
+
+    Returns:
+        (q, dq, tau) each (n, nv).
+    """
+    if feedforward is not None:
+        at_log = np.column_stack(
+            [np.interp(t, grid, feedforward[:, i]) for i in range(feedforward.shape[1])]
+        )
+        q_grid, dq_grid, feedback = resample_log(t, q, dq, tau - at_log, grid)
+        return q_grid, dq_grid, feedback + feedforward
+    k = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, t.size - 2)
+    h = (t[k + 1] - t[k])[:, None]
+    s = (grid - t[k])[:, None] / h
+    h00 = (1 + 2 * s) * (1 - s) ** 2
+    h10 = s * (1 - s) ** 2
+    h01 = s**2 * (3 - 2 * s)
+    h11 = s**2 * (s - 1)
+    q_grid = h00 * q[k] + h10 * h * dq[k] + h01 * q[k + 1] + h11 * h * dq[k + 1]
+    dq_grid = (1 - s) * dq[k] + s * dq[k + 1]
+    tau_grid = (1 - s) * tau[k] + s * tau[k + 1]
+    return q_grid, dq_grid, tau_grid
+
+
+def check_units(
+    q: FloatArray,
+    dq: FloatArray,
+    qd: FloatArray,
+    dqd: FloatArray,
+    joint_names: Sequence[str],
+    where: str = "the log",
+) -> None:
+    """Refuse angles (speeds) in degrees: far from qd, but close to it once times pi/180.
+
+    A joint's log is in degrees when max |q - qd| > :data:`DEGREES_MIN_ERROR` rad (a
+    tracking error no PD-controlled trial has) while max |q pi/180 - qd| is less than
+    :data:`DEGREES_RATIO` times that; the same for q' with
+    :data:`DEGREES_MIN_SPEED_ERROR` rad/s.
+    """
+    scale = math.pi / 180.0
+    for prefix, values, desired, bound, unit in (
+        ("q", q, qd, DEGREES_MIN_ERROR, "rad"),
+        ("dq", dq, dqd, DEGREES_MIN_SPEED_ERROR, "rad/s"),
+    ):
+        as_is = np.abs(values - desired).max(axis=0)
+        converted = np.abs(values * scale - desired).max(axis=0)
+        for i, name in enumerate(joint_names):
+            if as_is[i] > bound and converted[i] < DEGREES_RATIO * as_is[i]:
+                raise ConfigError(
+                    f"{where}: column {prefix}_{name} looks like degrees: it is up to "
+                    f"{as_is[i]:.4g} from the command's {prefix}d, but within "
+                    f"{converted[i]:.3g} of it once multiplied by pi/180; log "
+                    f"{'angles' if prefix == 'q' else 'speeds'} in {unit}",
+                    name=f"{prefix}_{name}",
+                    value=float(as_is[i]),
+                )
+
+
+# -- parsing ------------------------------------------------------------------------------
+
+
+def _column_order(header: list[str], joint_names: Sequence[str], where: str) -> list[int]:
+    """Indices of t, q_*, dq_*, tau_* (robot order) in ``header``; refuse other columns."""
+    expected = log_columns(joint_names)
+    seen: dict[str, int] = {}
+    for m, name in enumerate(header):
+        if name in seen:
+            raise ConfigError(
+                f"{where}: column {name!r} appears twice; each column once",
+                name="header",
+                value=name,
+            )
+        seen[name] = m
+    missing = [c for c in expected if c not in seen]
+    extra = [c for c in header if c not in expected]
+    if missing or extra:
+        parts = []
+        if missing:
+            parts.append(f"no column {missing}")
+        if extra:
+            parts.append(f"unknown column {extra}")
+        raise ConfigError(
+            f"{where}: the header has {' and '.join(parts)}; the robot's joints are "
+            f"{list(joint_names)} and a log has exactly the columns {', '.join(expected)} "
+            "(any order: columns are taken by name)",
+            name="header",
+            value=missing or extra,
+        )
+    return [seen[c] for c in expected]
+
+
+def _parse_cells(body: list[tuple[int, list[str]]], header: list[str], file: str) -> FloatArray:
+    """The data rows as floats; the first bad cell named by line and column."""
+    try:
+        values = np.array([row for _, row in body], dtype=np.float64)
+    except ValueError:
+        for number, row in body:
+            for m, cell in enumerate(row):
+                try:
+                    float(cell)
+                except ValueError:
+                    raise ConfigError(
+                        f"{file}, line {number}, column {header[m]!r}: {cell!r} is not a "
+                        "number; a log holds numbers only (units in the header comment)",
+                        name=header[m],
+                        value=cell,
+                    ) from None
+        raise
+    bad = np.argwhere(~np.isfinite(values))
+    if bad.size:
+        k, m = bad[0]
+        number = body[k][0]
+        raise ConfigError(
+            f"{file}, line {number}, column {header[m]!r}: {body[k][1][m]!r} is not a finite "
+            "number (a sensor dropout?); repair or drop the row (a dropped row is "
+            f"interpolated over, up to {MAX_GAP_STEPS:g} grid steps)",
+            name=header[m],
+            value=number,
+        )
+    return values
+
+
+def _header_int(headers: dict[str, tuple[int, str]], key: str, file: Path) -> int | None:
+    if key not in headers:
+        return None
+    number, value = headers[key]
+    try:
+        return int(value)
+    except ValueError:
+        raise ConfigError(
+            f"{file}, line {number}: '# {key} = {value}' is not a trial number; copy the "
+            "command's header line",
+            name=key,
+            value=value,
+        ) from None
+
+
+def _array(value: ArrayLike, name: str) -> FloatArray:
+    try:
+        return np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"{name} must be an array of numbers, got {type(value).__name__}",
+            name=name,
+            value=None,
+        ) from None
+
+
+__all__ = [
+    "DEGREES_MIN_ERROR",
+    "DEGREES_MIN_SPEED_ERROR",
+    "DEGREES_RATIO",
+    "EDGE_STEPS",
+    "MAX_GAP_STEPS",
+    "RATE_SLACK",
+    "TrialLog",
+    "check_identity",
+    "check_times",
+    "check_units",
+    "log_columns",
+    "log_csv",
+    "log_from_arrays",
+    "read_log",
+    "recorded_trial",
+    "resample_log",
+]

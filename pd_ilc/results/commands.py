@@ -1,0 +1,370 @@
+"""A trial's command for a real arm (CSV and NPZ, with a checksum), and its safety checks.
+
+Command j tells the robot what to run in trial j: the time grid ``t`` (n,) [s], the desired
+motion ``qd``, ``dqd`` on it (n, nv) [rad, rad/s] (the robot runs its PD on them), the
+trial's gains ``kp``, ``kd`` (nv, nv) [N m/rad, N m s/rad], the feedforward ``tff`` (n, nv)
+[N m] to add to the PD (replayed by linear interpolation between grid times), the start
+state ``q0``, ``dq0`` (nv,) and the joint names. Its ``sha256`` (:func:`command_sha256`)
+covers all of these and the trial index; a log must copy it (``# command = ...``), so a log
+of another command is refused. A session writes each command twice, in the same folder:
+
+- ``commands/trial_0003.npz``: the arrays, and ``trial``, ``sha256``, ``joint_names``,
+  ``torque_limit``, ``max_torque_rate`` (read with ``allow_pickle=False``);
+- ``commands/trial_0003.csv``: a commented header (``# pd-ilc command``,
+  ``# trial = 3``, ``# command = <sha256>``, the gains, limits and units as JSON) and the
+  columns ``t, qd_<joint>..., dqd_<joint>..., tff_<joint>...`` (17 significant digits:
+  the CSV gives back the NPZ's values bit for bit, and the same checksum).
+
+Hardware safety (:func:`check_feedforward`), before a command is written: |tff| within the
+torque limits, and |d tff/dt| within a stated bound (default :func:`default_torque_rate`:
+from zero to the full limit in :data:`RATE_TIME` = 10 ms). A violation is refused, naming
+the joint, the time, the value and the limit, unless clipping was asked for.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import zipfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validation import FloatArray, frozen
+from ..errors import ConfigError
+
+COMMAND_FORMAT = "pd-ilc command"
+#: The default rate bound goes from zero to the full torque limit in this time [s].
+RATE_TIME = 0.01
+_ARRAYS = ("t", "qd", "dqd", "kp", "kd", "feedforward", "q0", "dq0")
+_LIMITS = ("torque_limit", "max_torque_rate")
+
+
+def default_torque_rate(torque_limit: ArrayLike) -> FloatArray:
+    """The default bound on |d tff/dt| [N m/s]: each joint's limit in 10 ms (limit / 0.01 s)."""
+    return frozen(np.asarray(torque_limit, dtype=np.float64) / RATE_TIME)
+
+
+@dataclass(frozen=True, eq=False)
+class Command:
+    """Trial ``trial``'s command (arrays read-only, time-major).
+
+    Attributes:
+        trial: the trial index j.
+        t: (n,) time grid [s].
+        qd: (n, nv) desired angles [rad].
+        dqd: (n, nv) desired speeds [rad/s].
+        kp: (nv, nv) position gain [N m/rad].
+        kd: (nv, nv) velocity gain [N m s/rad].
+        feedforward: (n, nv) torque added to the PD [N m].
+        q0: (nv,) start angles [rad].
+        dq0: (nv,) start speeds [rad/s].
+        joint_names: the joints, in the columns' order.
+        beta: the trial's gain scale (provenance).
+        torque_limit: (nv,) the limits the feedforward was checked against [N m].
+        max_torque_rate: (nv,) the bound on |d tff/dt| it was checked against [N m/s].
+        clipped: what clipping changed ("" if nothing).
+        sha256: the checksum of the command (computed).
+    """
+
+    trial: int
+    t: FloatArray
+    qd: FloatArray
+    dqd: FloatArray
+    kp: FloatArray
+    kd: FloatArray
+    feedforward: FloatArray
+    q0: FloatArray
+    dq0: FloatArray
+    joint_names: tuple[str, ...]
+    beta: float = 1.0
+    torque_limit: FloatArray | None = None
+    max_torque_rate: FloatArray | None = None
+    clipped: str = ""
+    sha256: str = field(init=False)
+
+    def __post_init__(self) -> None:
+        for name in (*_ARRAYS, *_LIMITS):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, frozen(np.array(value, dtype=np.float64)))
+        object.__setattr__(self, "joint_names", tuple(str(n) for n in self.joint_names))
+        object.__setattr__(self, "trial", int(self.trial))
+        n, nv = self.t.size, len(self.joint_names)
+        shapes: dict[str, tuple[int, ...]] = {"qd": (n, nv), "dqd": (n, nv), "kp": (nv, nv)}
+        shapes.update({"feedforward": (n, nv), "kd": (nv, nv), "q0": (nv,), "dq0": (nv,)})
+        for name, shape in shapes.items():
+            if getattr(self, name).shape != shape:
+                raise ConfigError(
+                    f"command {name} has shape {getattr(self, name).shape}, expected {shape}",
+                    name=name,
+                    value=getattr(self, name).shape,
+                )
+        object.__setattr__(self, "sha256", command_sha256(self))
+
+    @property
+    def nv(self) -> int:
+        """Number of joints."""
+        return len(self.joint_names)
+
+
+def command_sha256(command: Command) -> str:
+    """SHA-256 of what the robot runs: trial index, joint names and the arrays (float64)."""
+    digest = hashlib.sha256()
+    digest.update(json.dumps([COMMAND_FORMAT, command.trial, list(command.joint_names)]).encode())
+    for name in _ARRAYS:
+        array = np.ascontiguousarray(getattr(command, name), dtype="<f8")
+        digest.update(f"{name}{array.shape}".encode())
+        digest.update(array.tobytes())
+    return digest.hexdigest()
+
+
+def check_feedforward(
+    feedforward: ArrayLike,
+    t: FloatArray,
+    joint_names: Sequence[str],
+    *,
+    torque_limit: ArrayLike,
+    max_torque_rate: ArrayLike,
+    clip: bool = False,
+    trial: int = 0,
+) -> tuple[FloatArray, str]:
+    """Check a feedforward against the hardware's limits; clip it only if asked.
+
+    Args:
+        feedforward: (n, nv) [N m].
+        t: (n,) the grid [s].
+        joint_names: the joints (for messages).
+        torque_limit: (nv,) |tff| <= torque_limit [N m].
+        max_torque_rate: (nv,) |d tff/dt| <= max_torque_rate [N m/s] (between grid times).
+        clip: clip the magnitude, then limit the rate (a forward pass), instead of refusing.
+        trial: the trial (for messages).
+
+    Returns:
+        The feedforward (clipped, with ``clip``) and what clipping changed ("" if nothing).
+
+    Raises:
+        ConfigError: a sample is beyond a limit and ``clip`` is False (the first one: its
+            joint, time, value and limit).
+    """
+    u = np.array(feedforward, dtype=np.float64)
+    limit = np.asarray(torque_limit, dtype=np.float64)
+    rate = np.asarray(max_torque_rate, dtype=np.float64)
+    dt = np.diff(t)
+    notes = []
+    over = np.abs(u) > limit
+    if over.any():
+        if not clip:
+            k, i = _first(over)
+            raise ConfigError(
+                f"trial {trial}'s feedforward on joint {joint_names[i]!r} is {u[k, i]:.6g} N m "
+                f"at t = {t[k]:.6g} s, beyond its torque limit {limit[i]:.6g} N m; nothing was "
+                "written. Lower the gains or raise [run] torque_limit, or let the session clip "
+                "it ([session] clip = true)",
+                name="torque_limit",
+                value=float(u[k, i]),
+            )
+        notes += [
+            f"{int(over[:, i].sum())} samples of {name} clipped to +-{limit[i]:.6g} N m"
+            for i, name in enumerate(joint_names)
+            if over[:, i].any()
+        ]
+        u = np.clip(u, -limit, limit)
+    speed = np.abs(np.diff(u, axis=0)) / dt[:, None]
+    fast = speed > rate * (1 + 1e-12)
+    if fast.any():
+        if not clip:
+            k, i = _first(fast)
+            raise ConfigError(
+                f"trial {trial}'s feedforward on joint {joint_names[i]!r} changes at "
+                f"{speed[k, i]:.6g} N m/s between t = {t[k]:.6g} and {t[k + 1]:.6g} s, beyond "
+                f"the bound {rate[i]:.6g} N m/s; nothing was written. Lower the gains, raise "
+                "[session] max_torque_rate, or let the session clip it ([session] clip = true)",
+                name="max_torque_rate",
+                value=float(speed[k, i]),
+            )
+        notes += [
+            f"{int(fast[:, i].sum())} steps of {name} rate-limited to {rate[i]:.6g} N m/s"
+            for i, name in enumerate(joint_names)
+            if fast[:, i].any()
+        ]
+        for k in range(1, u.shape[0]):
+            step = rate * dt[k - 1]
+            u[k] = u[k - 1] + np.clip(u[k] - u[k - 1], -step, step)
+    return u, "; ".join(notes)
+
+
+def _first(mask: np.ndarray) -> tuple[int, int]:
+    """(sample, joint) of the earliest True (the first joint at that time)."""
+    k, i = np.argwhere(mask)[0]
+    return int(k), int(i)
+
+
+# -- files --------------------------------------------------------------------------------
+
+
+def command_npz(command: Command) -> bytes:
+    """The NPZ file of a command, as bytes."""
+    arrays: dict[str, Any] = {name: getattr(command, name) for name in _ARRAYS}
+    for name in _LIMITS:
+        if getattr(command, name) is not None:
+            arrays[name] = getattr(command, name)
+    arrays["trial"] = np.array(command.trial)
+    arrays["beta"] = np.array(command.beta, dtype=np.float64)
+    arrays["joint_names"] = np.array(command.joint_names, dtype=np.str_)
+    arrays["sha256"] = np.array(command.sha256, dtype=np.str_)
+    arrays["clipped"] = np.array(command.clipped, dtype=np.str_)
+    buffer = io.BytesIO()
+    np.savez(buffer, allow_pickle=False, **arrays)
+    return buffer.getvalue()
+
+
+def command_csv(command: Command) -> str:
+    """The CSV file of a command (header comments, then one row per grid time)."""
+
+    def js(a: FloatArray | None) -> str:
+        return json.dumps(None if a is None else a.tolist())
+
+    names = command.joint_names
+    lines = [
+        f"# {COMMAND_FORMAT}",
+        f"# trial = {command.trial}",
+        f"# command = {command.sha256}",
+        f"# joints = {json.dumps(list(names))}",
+        f"# beta = {command.beta!r}",
+        f"# kp = {js(command.kp)}  [N m/rad]",
+        f"# kd = {js(command.kd)}  [N m s/rad]",
+        f"# q0 = {js(command.q0)}  [rad]",
+        f"# dq0 = {js(command.dq0)}  [rad/s]",
+        f"# torque_limit = {js(command.torque_limit)}  [N m]",
+        f"# max_torque_rate = {js(command.max_torque_rate)}  [N m/s]",
+        f"# clipped = {json.dumps(command.clipped)}",
+        "# units: t [s], qd [rad], dqd [rad/s], tff [N m] (torque added to the PD)",
+        "# log this trial with '# trial' and '# command' copied, then the header",
+        "# t, q_<joint>..., dq_<joint>..., tau_<joint>... (the applied torque)",
+        ", ".join(
+            ["t"] + [f"{p}_{n}" for p in ("qd", "dqd", "tff") for n in names],
+        ),
+    ]
+    table = np.column_stack([command.t, command.qd, command.dqd, command.feedforward])
+    lines.extend(",".join(repr(x) for x in row) for row in table.tolist())
+    return "\n".join(lines) + "\n"
+
+
+def read_command(path: str | Path) -> Command:
+    """Read a command file (``.npz`` or ``.csv``) and verify its checksum.
+
+    Raises:
+        ConfigError: the file cannot be read, is not a pd-ilc command, or does not match
+            its checksum (altered).
+    """
+    file = Path(path)
+    try:
+        if file.suffix == ".npz":
+            command, recorded = _read_npz(file)
+        else:
+            command, recorded = _read_csv(file)
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(
+            f"{file} is not a readable pd-ilc command ({type(exc).__name__}: {exc}); use the "
+            "file the session wrote",
+            name="command",
+            value=str(file),
+        ) from None
+    if command.sha256 != recorded:
+        raise ConfigError(
+            f"{file} does not match its checksum ({command.sha256[:16]}... != "
+            f"{recorded[:16]}...): it was altered; use the file the session wrote",
+            name="command",
+            value=str(file),
+        )
+    return command
+
+
+def _read_npz(file: Path) -> tuple[Command, str]:
+    with open(file, "rb") as fh, np.load(fh, allow_pickle=False) as npz:
+        a = {k: np.array(npz[k]) for k in npz.files}
+    command = Command(
+        trial=int(a["trial"]),
+        t=a["t"],
+        qd=a["qd"],
+        dqd=a["dqd"],
+        kp=a["kp"],
+        kd=a["kd"],
+        feedforward=a["feedforward"],
+        q0=a["q0"],
+        dq0=a["dq0"],
+        joint_names=tuple(str(n) for n in a["joint_names"]),
+        beta=float(a["beta"]),
+        torque_limit=a.get("torque_limit"),
+        max_torque_rate=a.get("max_torque_rate"),
+        clipped=str(a["clipped"]),
+    )
+    return command, str(a["sha256"])
+
+
+def _read_csv(file: Path) -> tuple[Command, str]:
+    meta: dict[str, str] = {}
+    rows = []
+    header: list[str] | None = None
+    for line in file.read_text(encoding="utf-8").splitlines():
+        if line.startswith("#"):
+            key, eq, value = line[1:].partition("=")
+            if eq:
+                meta[key.strip()] = value.split("  [")[0].strip()
+        elif line.strip():
+            if header is None:
+                header = [c.strip() for c in line.split(",")]
+            else:
+                rows.append([float(c) for c in line.split(",")])
+    if f"# {COMMAND_FORMAT}" not in file.read_text(encoding="utf-8") or header is None:
+        raise ConfigError(
+            f"{file} is not a pd-ilc command (no '# {COMMAND_FORMAT}' line or no header)",
+            name="command",
+            value=str(file),
+        )
+    names = tuple(json.loads(meta["joints"]))
+    nv = len(names)
+    table = np.array(rows, dtype=np.float64)
+
+    def array(key: str) -> Any:
+        value = json.loads(meta[key])
+        return None if value is None else np.array(value, dtype=np.float64)
+
+    command = Command(
+        trial=int(meta["trial"]),
+        t=table[:, 0],
+        qd=table[:, 1 : 1 + nv],
+        dqd=table[:, 1 + nv : 1 + 2 * nv],
+        feedforward=table[:, 1 + 2 * nv :],
+        kp=array("kp"),
+        kd=array("kd"),
+        q0=array("q0"),
+        dq0=array("dq0"),
+        joint_names=names,
+        beta=float(meta["beta"]),
+        torque_limit=array("torque_limit"),
+        max_torque_rate=array("max_torque_rate"),
+        clipped=str(json.loads(meta["clipped"])),
+    )
+    return command, meta["command"]
+
+
+__all__ = [
+    "COMMAND_FORMAT",
+    "RATE_TIME",
+    "Command",
+    "check_feedforward",
+    "command_csv",
+    "command_npz",
+    "command_sha256",
+    "default_torque_rate",
+    "read_command",
+]

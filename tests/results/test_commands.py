@@ -1,0 +1,129 @@
+"""Command files (CSV and NPZ, checksum) and the hardware safety check."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pd_ilc.errors import ConfigError
+from pd_ilc.results.commands import (
+    Command,
+    check_feedforward,
+    command_csv,
+    command_npz,
+    default_torque_rate,
+    read_command,
+)
+from pd_ilc.sim import time_grid
+
+T = time_grid(0.1, 2e-3)
+NAMES = ("shoulder", "elbow")
+
+
+def make_command(trial=3, feedforward=None):
+    rng = np.random.default_rng(trial)
+    n = T.size
+    return Command(
+        trial=trial,
+        t=T,
+        qd=rng.normal(size=(n, 2)),
+        dqd=rng.normal(size=(n, 2)),
+        kp=np.diag([420.0, 420.0]),
+        kd=np.diag([420.0, 410.0]),
+        feedforward=rng.normal(size=(n, 2)) if feedforward is None else feedforward,
+        q0=[0.1, 0.2],
+        dq0=[0.0, 0.0],
+        joint_names=NAMES,
+        beta=2.0,
+        torque_limit=[150.0, 28.0],
+        max_torque_rate=[15000.0, 2800.0],
+    )
+
+
+def test_csv_and_npz_give_the_command_back_bit_for_bit(tmp_path):
+    command = make_command()
+    (tmp_path / "c.npz").write_bytes(command_npz(command))
+    (tmp_path / "c.csv").write_text(command_csv(command))
+    for name in ("c.npz", "c.csv"):
+        back = read_command(tmp_path / name)
+        assert back.sha256 == command.sha256
+        np.testing.assert_array_equal(back.feedforward, command.feedforward)
+        np.testing.assert_array_equal(back.kd, command.kd)
+        assert back.joint_names == NAMES and back.trial == 3 and back.beta == 2.0
+    text = (tmp_path / "c.csv").read_text().splitlines()
+    assert text[:3] == ["# pd-ilc command", "# trial = 3", f"# command = {command.sha256}"]
+    header = [c.strip() for c in next(x for x in text if not x.startswith("#")).split(",")]
+    assert header == ["t", *(f"{p}_{n}" for p in ("qd", "dqd", "tff") for n in NAMES)]
+
+
+def test_checksum_covers_arrays_and_trial():
+    a = make_command()
+    ff = np.array(a.feedforward)
+    ff[5, 1] += 1e-12
+    assert make_command(feedforward=ff).sha256 != a.sha256
+    assert make_command(trial=3).sha256 == a.sha256
+    assert len(a.sha256) == 64
+
+
+@pytest.mark.parametrize("name", ["c.npz", "c.csv"])
+def test_altered_command_refused(tmp_path, name):
+    command = make_command()
+    (tmp_path / "c.npz").write_bytes(command_npz(command))
+    (tmp_path / "c.csv").write_text(command_csv(command))
+    if name == "c.csv":
+        lines = (tmp_path / name).read_text().splitlines()
+        cells = lines[-1].split(",")
+        cells[-1] = "0.5"
+        lines[-1] = ",".join(cells)
+        (tmp_path / name).write_text("\n".join(lines) + "\n")
+    else:
+        data = dict(np.load(tmp_path / name, allow_pickle=False))
+        data["feedforward"] = data["feedforward"] * 2
+        np.savez(tmp_path / name, allow_pickle=False, **data)
+    with pytest.raises(ConfigError, match=r"does not match its checksum .* altered"):
+        read_command(tmp_path / name)
+
+
+def test_default_rate_is_the_limit_in_10_ms():
+    np.testing.assert_allclose(default_torque_rate([150.0, 28.0]), [15000.0, 2800.0])
+
+
+def test_torque_over_the_limit_is_refused_naming_joint_time_value_limit():
+    ff = np.zeros((T.size, 2))
+    ff[20, 1] = 30.5
+    with pytest.raises(
+        ConfigError,
+        match=r"trial 2's feedforward on joint 'elbow' is 30\.5 N m at t = 0\.04 s, beyond its "
+        r"torque limit 28 N m; nothing was written",
+    ):
+        check_feedforward(
+            ff, T, NAMES, torque_limit=[150, 28], max_torque_rate=[1e9, 1e9], trial=2
+        )
+
+
+def test_rate_over_the_bound_is_refused():
+    ff = np.zeros((T.size, 2))
+    ff[10:, 0] = 40.0  # 40 N m in one 2 ms step: 20000 N m/s
+    with pytest.raises(
+        ConfigError,
+        match=r"joint 'shoulder' changes at 20000 N m/s between t = 0\.018 and 0\.02 s, beyond "
+        r"the bound 15000 N m/s",
+    ):
+        check_feedforward(ff, T, NAMES, torque_limit=[150, 28], max_torque_rate=[15000, 2800])
+
+
+def test_clip_keeps_both_limits_and_says_what_it_did():
+    rng = np.random.default_rng(0)
+    ff = rng.normal(0.0, 60.0, (T.size, 2))
+    limit, rate = np.array([150.0, 28.0]), np.array([15000.0, 2800.0])
+    out, note = check_feedforward(
+        ff, T, NAMES, torque_limit=limit, max_torque_rate=rate, clip=True
+    )
+    assert np.all(np.abs(out) <= limit)
+    assert np.all(np.abs(np.diff(out, axis=0)) / np.diff(T)[:, None] <= rate * (1 + 1e-9))
+    assert "samples of elbow clipped to +-28 N m" in note
+    assert "rate-limited" in note
+    untouched, empty = check_feedforward(
+        ff * 0.0, T, NAMES, torque_limit=limit, max_torque_rate=rate, clip=True
+    )
+    assert empty == "" and not untouched.any()
