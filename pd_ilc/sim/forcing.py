@@ -94,6 +94,28 @@ class Forcing:
             dta=self._disturbance_rate(tt)[0],
         )
 
+    def exogenous(self, times: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The exogenous torques at arbitrary times, vectorised (for fixed-step engines).
+
+        ``g`` is interpolated linearly on the grid as :meth:`at` does (held constant
+        outside it), so at a grid time ``c`` is ``self.c`` there.
+
+        Args:
+            times: (m,) times [s], within the grid.
+
+        Returns:
+            (c, ta): ``c = Kp qd + Kd qd' + g`` and the disturbance Ta, each (m, nv) [N m].
+        """
+        tt = np.asarray(times, dtype=np.float64)
+        ref = sample(self.trajectory, tt, nv=self.nv)
+        if self.t.size == 1:
+            g = np.broadcast_to(self.g[0], (tt.size, self.nv))
+        else:
+            k = np.clip(np.searchsorted(self.t, tt, side="right") - 1, 0, self.t.size - 2)
+            frac = np.clip((tt - self.t[k]) / (self.t[k + 1] - self.t[k]), 0.0, 1.0)[:, None]
+            g = (1.0 - frac) * self.g[k] + frac * self.g[k + 1]
+        return ref.q @ self.kp.T + ref.dq @ self.kd.T + g, self._disturbance(tt)
+
     def midpoints(self, depth: int, start: int = 0, stop: int | None = None) -> Point:
         """The forcing at the midpoints of all sub-intervals of one halving depth.
 

@@ -1,0 +1,359 @@
+"""The MuJoCo plant: a second engine checked against pd-ilc's own, physics against physics.
+
+Tolerances: MuJoCo's RK4 at h = dt / 4 = 0.25 ms and RODAS3 at rtol 1e-9 each miss the
+exact trial by about 1e-9 of max |e| (measured: 1e-11 to 4e-8 here), so the two engines
+must agree to 1e-6 relative, a hundred times what was measured; a model or a closed loop
+that differs (a missing clip, a disturbance with the wrong sign, a noise not replayed, a
+joint mapped to another) moves the error by percent.
+"""
+
+from __future__ import annotations
+
+import pickle
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from _arms import chain_urdf, smooth_motion
+
+from pd_ilc.errors import ConfigError, DivergenceError, RobotModelError
+from pd_ilc.ilc.gains import default_gains
+from pd_ilc.ilc.plant import Plant
+from pd_ilc.model.plant_changes import with_payload
+from pd_ilc.model.robot import load_robot
+from pd_ilc.model.trajectory import sample
+from pd_ilc.sim import Rodas3, TrialResult, prepare_trial, simulate_trial, time_grid
+from pd_ilc.sim.mujoco import DEFAULT_SUBSTEPS, MujocoPlant, compile_robot
+from pd_ilc.spec.experiment import load_experiment
+from pd_ilc.spec.paper import paper_case
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+AGREE = 1e-6  # relative agreement of the engines (module docstring)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return paper_case()
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return load_experiment(EXAMPLES / "ur5.toml")
+
+
+def _feedforward(robot, trajectory, grid, share):
+    """``share`` of the inverse dynamics along qd: a feedforward that moves the arm."""
+    ref = sample(trajectory, grid, nv=robot.nv)
+    return share * robot.inverse_dynamics_trajectory(ref.q, ref.dq, ref.ddq)
+
+
+def _both(robot, trajectory, grid, *, substeps=DEFAULT_SUBSTEPS, rtol=1e-9, **inputs):
+    """(pd-ilc's trial at a tight RODAS3, MuJoCo's trial) of the same inputs."""
+    ref = simulate_trial(
+        robot, trajectory, t=grid, integrator=Rodas3(rtol=rtol, atol=rtol * 1e-2), **inputs
+    )
+    prepared = prepare_trial(robot, trajectory, grid, **inputs)
+    (outcome,) = MujocoPlant(robot, substeps=substeps).run(grid, [prepared])
+    assert isinstance(outcome, TrialResult), outcome
+    return ref, outcome
+
+
+def _assert_agree(ref, got, tol=AGREE, dq_tol=AGREE):
+    """max |e|, max |e'| and q to ``tol`` (relative to max |e|); q' to ``dq_tol``."""
+    scale, rate = np.abs(ref.e).max(), np.abs(ref.de).max()
+    assert abs(np.abs(got.e).max() - scale) <= tol * scale
+    assert abs(np.abs(got.de).max() - rate) <= tol * rate
+    np.testing.assert_allclose(got.q, ref.q, rtol=0, atol=tol * scale)
+    np.testing.assert_allclose(got.dq, ref.dq, rtol=0, atol=dq_tol * rate)
+
+
+def _tree_urdf(path: Path) -> Path:
+    """A branched arm whose joints MuJoCo orders differently from Pinocchio."""
+
+    def link(name):
+        return (
+            f'<link name="{name}"><inertial><origin xyz="0.02 0 0.05"/><mass value="1"/>'
+            '<inertia ixx="2e-3" iyy="1e-3" izz="1.5e-3" ixy="0" ixz="0" iyz="0"/>'
+            "</inertial></link>"
+        )
+
+    def joint(name, parent, child, axis, xyz):
+        return (
+            f'<joint name="{name}" type="revolute"><parent link="{parent}"/>'
+            f'<child link="{child}"/><origin xyz="{xyz}" rpy="0.1 0.2 0.3"/>'
+            f'<axis xyz="{axis}"/><limit lower="-3" upper="3" effort="5" velocity="10"/>'
+            "</joint>"
+        )
+
+    parts = [
+        '<robot name="tree"><link name="base"/>',
+        *(link(n) for n in ("root", "left", "left2", "right")),
+        joint("z_right", "root", "right", "1 0 0", "0 0.1 0"),
+        joint("y_left", "root", "left", "0 0 1", "0 -0.1 0"),
+        joint("x_root", "base", "root", "0 1 0", "0 0 0.1"),
+        joint("w_left2", "left", "left2", "0 1 0", "0 0 0.1"),
+        "</robot>",
+    ]
+    path.write_text("\n".join(parts), encoding="utf-8")
+    return path
+
+
+# -- 1. the compiled model is the robot's ---------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["paper", "ur5"])
+def test_inverse_dynamics_equals_pinocchio(name):
+    robot = load_robot(name)
+    compiled = compile_robot(robot)
+    assert compiled.self_check < 1e-12
+    data = mujoco.MjData(compiled.model)
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        q = rng.uniform(-np.pi, np.pi, robot.nv)
+        v, a = 3 * rng.normal(size=(2, robot.nv))
+        data.qpos[compiled.qpos], data.qvel[compiled.dof], data.qacc[compiled.dof] = q, v, a
+        mujoco.mj_inverse(compiled.model, data)
+        tau = robot.inverse_dynamics(q, v, a)
+        np.testing.assert_allclose(
+            data.qfrc_inverse[compiled.dof], tau, rtol=0, atol=1e-12 * np.abs(tau).max()
+        )
+    assert compiled.model.opt.gravity.tolist() == [0.0, 0.0, -9.81]
+    assert not compiled.model.dof_damping.any() and not compiled.model.dof_armature.any()
+
+
+def test_locked_joints_are_fixed_at_their_values(tmp_path):
+    # Locked revolute joints at nonzero angles, and a locked prismatic one: MuJoCo's model
+    # with those joints made fixed equals Pinocchio's reduced model.
+    revolute = load_robot(chain_urdf(tmp_path / "c.urdf", 4), locked={"j1": 0.7, "j3": -1.1})
+    prismatic = load_robot(
+        chain_urdf(tmp_path / "p.urdf", 3, joint_type="prismatic"), locked={"j0": 0.3}
+    )
+    for robot in (revolute, prismatic):
+        compiled = compile_robot(robot)
+        assert compiled.model.nv == robot.nv == 2
+        assert compiled.self_check < 1e-12
+    wrong = load_robot(chain_urdf(tmp_path / "w.urdf", 4), locked={"j1": 0.0})
+    object.__setattr__(wrong, "locked_joints", (("j1", (0.7,)),))  # the file's lock is 0
+    with pytest.raises(RobotModelError, match="is not the robot's"):
+        compile_robot(wrong)
+
+
+# -- 2. one trial on both engines -----------------------------------------------------------
+
+
+@pytest.mark.parametrize("gain", [210.0, 2100.0])
+def test_paper_arm_trial_agrees_with_pd_ilc(paper, gain):
+    grid = time_grid(0.5, 1e-3)
+    ff = _feedforward(paper.robot, paper.trajectory, grid, 0.5)
+    ref, got = _both(
+        paper.robot,
+        paper.trajectory,
+        grid,
+        kp=gain,
+        kd=gain,
+        feedforward=ff,
+        disturbance=paper.disturbance,
+    )
+    # At 2100 the loop's fast mode has h lambda ~ 0.7 at h = 0.25 ms: RK4 misses the
+    # first milliseconds' velocity transient by ~1.5e-5 of max |e'| (measured), while
+    # q, max |e| and max |e'| agree to 5e-8.
+    _assert_agree(ref, got, dq_tol=AGREE if gain < 1000 else 1e-4)
+    assert got.max_error_ratio == 0.0 and got.n_steps_taken == 500 * DEFAULT_SUBSTEPS
+
+
+def test_ur5_trial_agrees_with_pd_ilc(ur5):
+    grid = time_grid(0.5, 1e-3)
+    gains = default_gains(ur5.robot, ur5.trajectory, 5.0)
+    ff = _feedforward(ur5.robot, ur5.trajectory, grid, 0.8)
+    ref, got = _both(ur5.robot, ur5.trajectory, grid, kp=gains.kp0, kd=gains.kd0, feedforward=ff)
+    _assert_agree(ref, got)
+    np.testing.assert_allclose(got.torque, ref.torque, rtol=0, atol=1e-6 * 150)
+
+
+@pytest.mark.parametrize("arm", ["paper", "ur5"])
+def test_rk4_converges_to_pd_ilc_at_fourth_order(paper, ur5, arm):
+    # The difference to a tight RODAS3 reference falls ~16x per halving of MuJoCo's step.
+    case = paper if arm == "paper" else ur5
+    robot, trajectory = case.robot, case.trajectory
+    grid = time_grid(1.0, 1e-3)
+    if arm == "paper":
+        kp = kd = 210.0
+    else:
+        gains = default_gains(robot, trajectory, 5.0)
+        kp, kd = gains.kp0, gains.kd0
+    inputs = {"kp": kp, "kd": kd, "feedforward": _feedforward(robot, trajectory, grid, 0.5)}
+    ref = simulate_trial(
+        robot, trajectory, t=grid, integrator=Rodas3(rtol=1e-11, atol=1e-13), **inputs
+    )
+    prepared = prepare_trial(robot, trajectory, grid, **inputs)
+    diff = []
+    for substeps in (1, 2, 4):
+        (got,) = MujocoPlant(robot, substeps=substeps).run(grid, [prepared])
+        diff.append(np.abs(got.q - ref.q).max())
+    ratios = [diff[0] / diff[1], diff[1] / diff[2]]
+    assert all(10 < r < 25 for r in ratios), (diff, ratios)
+
+
+# -- 3. every input of the closed loop goes through ----------------------------------------
+
+
+def _paper_inputs(paper, grid, what):
+    rng = np.random.default_rng(11)
+    n = grid.size
+    return {
+        "limit": {"torque_limit": [60.0, 20.0], "initial_state": ([0.3, 0.8], [0.0, 0.0])},
+        "disturbance": {"disturbance": paper.disturbance},
+        "noise": {
+            "measurement_noise": (1e-3 * rng.normal(size=(n, 2)), 1e-2 * rng.normal(size=(n, 2)))
+        },
+        "initial_state": {"initial_state": ([0.2, 1.3], [1.0, -2.0])},
+    }[what]
+
+
+@pytest.mark.parametrize("what", ["limit", "disturbance", "noise", "initial_state"])
+def test_inputs_go_through(paper, what):
+    grid = time_grid(0.5, 1e-3)
+    inputs = _paper_inputs(paper, grid, what)
+    ref, got = _both(paper.robot, paper.trajectory, grid, kp=210.0, kd=210.0, **inputs)
+    _assert_agree(ref, got)
+    plain = simulate_trial(paper.robot, paper.trajectory, t=grid, kp=210.0, kd=210.0)
+    moved = np.abs(got.q - plain.q).max() / np.abs(plain.e).max()
+    assert moved > 100 * AGREE  # the input changed the trial: the agreement is not vacuous
+    if what == "limit":
+        assert np.isclose(np.abs(got.torque).max(axis=0), [60.0, 20.0]).all()  # saturated
+
+
+def test_joints_are_mapped_by_name(tmp_path):
+    # A branched arm MuJoCo orders [x_root, z_right, y_left, w_left2], Pinocchio
+    # [x_root, y_left, w_left2, z_right] (the callback indexes qpos, qvel, qfrc by joint).
+    robot = load_robot(_tree_urdf(tmp_path / "tree.urdf"))
+    compiled = compile_robot(robot)
+    assert not compiled.identity
+    grid = time_grid(0.5, 1e-3)
+    trajectory = smooth_motion([0.1, -0.2, 0.3, 0.0], amplitude=0.5, period=1.0)
+    ref, got = _both(
+        robot,
+        trajectory,
+        grid,
+        kp=[4.0, 2.0, 1.0, 1.5],
+        kd=[0.4, 0.2, 0.1, 0.15],
+        initial_state=([0.2, -0.1, 0.4, 0.1], [0.0, 1.0, 0.0, -1.0]),
+    )
+    _assert_agree(ref, got)
+
+
+# -- 4. refusals, pickling, divergence ----------------------------------------------------
+
+
+def test_plant_edited_in_python_is_refused(paper):
+    heavy = with_payload(paper.robot, 2.0, "tool")
+    with pytest.raises(RobotModelError, match=r"is not the robot's.*with_payload"):
+        _ = MujocoPlant(heavy).compiled
+
+
+def test_missing_mujoco_names_the_extra(paper, monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    plant = MujocoPlant(paper.robot)
+    grid = time_grid(0.1, 1e-3)
+    with pytest.raises(ConfigError, match=r'pip install "pd-ilc\[mujoco\]"'):
+        plant.run(grid, [])
+    with pytest.raises(ConfigError, match=r'pip install "pd-ilc\[mujoco\]"'):
+        plant.describe()
+
+
+def test_bad_settings_are_refused(paper):
+    with pytest.raises(ConfigError, match="integrator must be one of MuJoCo's"):
+        MujocoPlant(paper.robot, integrator="rk4")
+    with pytest.raises(ConfigError, match="substeps must be a positive integer"):
+        MujocoPlant(paper.robot, substeps=0)
+    grid = np.array([0.0, 1e-3, 3e-3])
+    with pytest.raises(ConfigError, match="uniform grid"):
+        MujocoPlant(paper.robot).run(grid, [])
+
+
+def test_pickle_round_trip_and_provenance(paper):
+    plant = MujocoPlant(paper.robot, substeps=2)
+    assert isinstance(plant, Plant)
+    grid = time_grid(0.2, 1e-3)
+    prepared = prepare_trial(paper.robot, paper.trajectory, grid, kp=210.0, kd=210.0)
+    (first,) = plant.run(grid, [prepared])
+    copy = pickle.loads(pickle.dumps(plant))
+    assert "compiled" not in vars(copy) and copy.substeps == 2
+    (again,) = copy.run(grid, [prepared])
+    np.testing.assert_array_equal(again.q, first.q)
+    described = copy.describe()
+    assert described == {
+        "engine": "mujoco",
+        "mujoco_version": mujoco.__version__,
+        "integrator": "RK4",
+        "substeps": 2,
+        "robot": "paper",
+        "source": "paper",
+    }
+
+
+def test_divergent_trial_is_reported_and_the_others_go_on(paper):
+    grid = time_grid(0.5, 1e-3)
+    good = prepare_trial(paper.robot, paper.trajectory, grid, kp=210.0, kd=210.0)
+    absurd = prepare_trial(paper.robot, paper.trajectory, grid, kp=1e7, kd=1e7)
+    sentinel_calls = []
+
+    def sentinel(model, data):
+        sentinel_calls.append(data.time)
+
+    mujoco.set_mjcb_control(sentinel)
+    try:
+        outcomes = MujocoPlant(paper.robot).run(grid, [absurd, good])
+        assert mujoco.get_mjcb_control() is sentinel  # the previous callback is back
+    finally:
+        mujoco.set_mjcb_control(None)
+    assert not sentinel_calls
+    failure, result = outcomes
+    assert isinstance(failure, DivergenceError)
+    assert failure.cause == "control" and 0 < failure.time < 0.5
+    assert "diverged in MuJoCo" in str(failure) and "substeps" in str(failure)
+    (alone,) = MujocoPlant(paper.robot).run(grid, [good])
+    np.testing.assert_array_equal(result.q, alone.q)
+
+
+def test_euler_is_first_order(paper):
+    # MuJoCo's semi-implicit Euler with the PD law as an applied force: the difference to
+    # pd-ilc's trial halves with the step.
+    grid = time_grid(0.5, 1e-3)
+    inputs = {"kp": 210.0, "kd": 210.0}
+    ref = simulate_trial(
+        paper.robot, paper.trajectory, t=grid, integrator=Rodas3(rtol=1e-9), **inputs
+    )
+    prepared = prepare_trial(paper.robot, paper.trajectory, grid, **inputs)
+    diff = []
+    for substeps in (4, 8):
+        (got,) = MujocoPlant(paper.robot, substeps, "Euler").run(grid, [prepared])
+        diff.append(np.abs(got.q - ref.q).max())
+    assert 1.6 < diff[0] / diff[1] < 2.5, diff
+
+
+def test_exogenous_matches_the_forcing(paper):
+    grid = time_grid(0.2, 1e-3)
+    rng = np.random.default_rng(5)
+    ff = rng.normal(size=(grid.size, 2))
+    tr = prepare_trial(
+        paper.robot,
+        paper.trajectory,
+        grid,
+        kp=210.0,
+        kd=21.0,
+        feedforward=ff,
+        disturbance=paper.disturbance,
+    )
+    forcing = tr.forcing
+    c, ta = forcing.exogenous(grid)
+    np.testing.assert_allclose(c, forcing.c, rtol=1e-14, atol=1e-12)
+    np.testing.assert_array_equal(ta, forcing.ta)
+    k, fraction = 37, 0.3
+    time = grid[k] + fraction * (grid[k + 1] - grid[k])
+    c, ta = forcing.exogenous(np.array([time]))
+    point = forcing.at(time, k, fraction)
+    np.testing.assert_allclose(c[0], point.c, rtol=1e-13)
+    np.testing.assert_allclose(ta[0], point.ta, rtol=1e-13)
