@@ -243,7 +243,8 @@ def _cases() -> list[tuple[str, Callable, type[Exception], str]]:
             "trajectory-times",
             lambda p, r: SplineTrajectory([0, 2, 1], [[0, 0], [1, 1], [0, 0]]),
             ConfigError,
-            r"waypoint times must be at least two and strictly increasing; time 2",
+            r"waypoint times must strictly increase; times\[2\] = 1 s is not after "
+            r"times\[1\] = 2 s$",
         ),
         (
             "trajectory-velocity-limit",

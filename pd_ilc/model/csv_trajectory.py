@@ -76,6 +76,24 @@ def load_csv_trajectory(
                     name=header[m],
                     value=cell,
                 ) from None
+            if not np.isfinite(values[k, m]):
+                raise ConfigError(
+                    f"{file}, line {number}, column {header[m]!r}: {cell.strip()!r} is not "
+                    "finite; every time and joint value must be a finite number",
+                    name=header[m],
+                    value=cell,
+                )
+    lines = [number for number, _ in rows[1:]]
+    times = values[:, 0]
+    for k in range(1, times.size):
+        if not times[k] > times[k - 1]:
+            raise ConfigError(
+                f"{file}, line {lines[k]}: time {times[k]:g} s is not after "
+                f"{times[k - 1]:g} s (line {lines[k - 1]}); the rows' times must strictly "
+                "increase (one row per time, in order)",
+                name=header[0],
+                value=float(times[k]),
+            )
     columns = header[1:]
     if joint_names is not None:
         missing = [n for n in joint_names if n not in columns]

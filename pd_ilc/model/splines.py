@@ -164,11 +164,17 @@ class SplineTrajectory:
         if points.ndim == 1:
             points = points[:, None]
         check_shape(points, (times.size, None), "waypoints")
-        if times.size < 2 or np.any(np.diff(times) <= 0):
-            bad = int(np.argmax(np.diff(times) <= 0)) + 1 if times.size >= 2 else 0
+        if times.size < 2:
             raise ConfigError(
-                f"waypoint times must be at least two and strictly increasing; time {bad} "
-                f"({times[bad] if times.size else None!r} s) is not after the one before",
+                f"waypoint times must be at least two, got {times.size}",
+                name="times",
+                value=times,
+            )
+        if np.any(np.diff(times) <= 0):
+            bad = int(np.argmax(np.diff(times) <= 0)) + 1
+            raise ConfigError(
+                f"waypoint times must strictly increase; times[{bad}] = {times[bad]:g} s is "
+                f"not after times[{bad - 1}] = {times[bad - 1]:g} s",
                 name="times",
                 value=times,
             )

@@ -20,3 +20,33 @@ def test_csv_columns_by_joint_name_and_bad_cells_name_the_line(tmp_path):
     path.write_text("t, a\n0, 0\n1, x\n2, 1\n", encoding="utf-8")
     with pytest.raises(ConfigError, match=r"line 3, column 'a': 'x' is not a number"):
         load_csv_trajectory(path)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "t, a\n0, 0\n# a comment\n1, nan\n2, 1\n",
+            r"w\.csv, line 4, column 'a': 'nan' is not finite; every time and joint value must",
+        ),
+        (
+            "t, a\n0, 0\n1, inf\n2, 1\n",
+            r"w\.csv, line 3, column 'a': 'inf' is not finite",
+        ),
+        (
+            "t, a\n0, 0\n0.5, 1\n0.5, 2\n2, 1\n",
+            r"w\.csv, line 4: time 0\.5 s is not after 0\.5 s \(line 3\); the rows' times must "
+            r"strictly increase",
+        ),
+        (
+            "t, a\n0, 0\n0.7, 1\n# later\n0.5, 2\n2, 1\n",
+            r"w\.csv, line 5: time 0\.5 s is not after 0\.7 s \(line 3\)",
+        ),
+    ],
+)
+def test_bad_rows_name_the_line_without_numpy_reprs(tmp_path, text, message):
+    path = tmp_path / "w.csv"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(ConfigError, match=message) as info:
+        load_csv_trajectory(path)
+    assert "np." not in str(info.value) and "array(" not in str(info.value)
