@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 from .._version import __version__
 from ..errors import PdIlcError
-from . import certify, check, compare, paper, play, run, sweep
+from . import certify, check, compare, learn, paper, play, run, sweep
 from ._format import OutputPathError
 
 _COMMANDS = [
@@ -27,6 +27,7 @@ _COMMANDS = [
     compare.add,
     run.add,
     sweep.add,
+    learn.add,
 ]
 
 

@@ -1,0 +1,552 @@
+"""Learning on a real arm through files: :class:`IlcSession` (``pd-ilc learn``).
+
+pd-ilc writes trial j's command (:mod:`pd_ilc.results.commands`); the user runs it on the
+robot and logs it (:mod:`pd_ilc.ilc.recorded`); the session reads the log, stores trial j
+like any trial of ``pd-ilc run`` and writes trial j+1's command::
+
+    session = IlcSession.start("arm.toml", "session/")   # writes commands/trial_0000.*
+    # ... run commands/trial_0000.csv on the robot, log it to log0.csv ...
+    session.record_log("log0.csv")                       # stores trial 0, writes trial 1's
+    session = IlcSession.open("session/")                # any time later, in any process
+
+The folder is a result folder (``manifest.json`` of kind ``"session"``, checksums, atomic
+files, the OS lock) in the run-folder layout, plus the commands::
+
+    DIR/manifest.json, DIR/experiment.toml           the inputs (a copy of the experiment)
+    DIR/commands/trial_NNNN.{npz,csv}                 each trial's command
+    DIR/trials/<case>/trial_NNNN.npz                  each recorded trial
+    DIR/<case>.{npz,json}, DIR/summary.json           once the last trial is recorded
+
+so :func:`~pd_ilc.results.read_trials`, :func:`~pd_ilc.results.load_results` and
+``pd-ilc export-html`` read it. Everything is in the folder: a process killed between two
+rounds (or inside one) loses nothing, and :meth:`IlcSession.open` finishes a round that a
+kill interrupted (the next command is a function of the stored trials). A bad log, or a next
+command beyond the hardware limits, is refused before anything is written.
+
+The session learns with the case's law (any law of the registry, the model-based ones too),
+on the experiment's grid and trajectory; the experiment's ``[disturbance]``, ``[noise]``
+and ``[plant]`` describe simulations and are not used. The hardware limits: the
+experiment's ``[run] torque_limit`` (else the URDF's effort limits) and a ``[session]``
+table (:func:`read_session_table`)::
+
+    [session]
+    max_torque_rate = 15000.0   # |d tff/dt| bound [N m/s], a number or one per joint;
+                                # default each joint's torque limit in 10 ms
+    clip = false                # true: clip a command to the limits (and record it)
+    max_gap_steps = 3.0         # longest gap in a log interpolated over [grid steps]
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validation import FloatArray, frozen
+from ..errors import ConfigError
+from ..ilc._inputs import run_metadata
+from ..ilc.history import History, TrialRecord
+from ..ilc.recorded import MAX_GAP_STEPS, TrialLog, log_from_arrays, read_log, recorded_trial
+from ..model.limits import effort_torque_limit
+from ..model.trajectory import sample
+from ..sim import TrialResult, time_grid
+from .commands import Command, check_feedforward, command_csv, command_npz, default_torque_rate
+from .commands import read_command as read_command_file
+from .folder import MANIFEST
+from .run_folder import experiment_fingerprint
+from .writer import ResultWriter
+
+KIND = "session"
+_SESSION_KEYS: dict[str, tuple[type, ...]] = {
+    "max_torque_rate": (int, float, list),
+    "clip": (bool,),
+    "max_gap_steps": (int, float),
+}
+
+
+def command_path(trial: int, suffix: str = "csv") -> str:
+    """The folder-relative path of trial ``trial``'s command (``suffix`` csv or npz)."""
+    return f"commands/trial_{trial:04d}.{suffix}"
+
+
+@dataclass(frozen=True)
+class SessionSettings:
+    """A session's hardware limits and log tolerance.
+
+    Attributes:
+        torque_limit: (nv,) |tff| bound [N m].
+        max_torque_rate: (nv,) |d tff/dt| bound [N m/s].
+        clip: clip a command to the limits instead of refusing it.
+        max_gap_steps: longest gap in a log interpolated over [grid steps].
+    """
+
+    torque_limit: FloatArray
+    max_torque_rate: FloatArray
+    clip: bool = False
+    max_gap_steps: float = MAX_GAP_STEPS
+
+    def __post_init__(self) -> None:
+        for name in ("torque_limit", "max_torque_rate"):
+            value = np.array(getattr(self, name), dtype=np.float64)
+            if value.ndim != 1 or not np.all(np.isfinite(value)) or np.any(value <= 0):
+                raise ConfigError(
+                    f"{name} must be positive and finite for every joint, got {value.tolist()}",
+                    name=name,
+                    value=value.tolist(),
+                )
+            object.__setattr__(self, name, frozen(value))
+        gap = float(self.max_gap_steps)
+        if not (math.isfinite(gap) and gap >= 1.0):
+            raise ConfigError(
+                f"max_gap_steps must be a number >= 1 [grid steps], got {self.max_gap_steps!r}",
+                name="max_gap_steps",
+                value=self.max_gap_steps,
+            )
+        object.__setattr__(self, "max_gap_steps", gap)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able (the folder's fingerprint)."""
+        return {
+            "torque_limit": self.torque_limit.tolist(),
+            "max_torque_rate": self.max_torque_rate.tolist(),
+            "clip": bool(self.clip),
+            "max_gap_steps": self.max_gap_steps,
+        }
+
+
+def read_session_table(path: str | Path) -> dict[str, Any]:
+    """The ``[session]`` table of an experiment file, keys and types checked ({} if none).
+
+    Raises:
+        ConfigError: an unknown key or a value of the wrong type (its line named).
+    """
+    from ..spec.toml import read_toml_document
+
+    _, doc, reader = read_toml_document(path, "experiment")
+    table = doc.get("session", {})
+    if not isinstance(table, dict):
+        raise reader.error((), "session", "must be a table [session]", table)
+    reader.check(table, _SESSION_KEYS, ("session",))
+    out = dict(table)
+    if "max_torque_rate" in out:
+        rate = np.asarray(out["max_torque_rate"], dtype=object)
+        try:
+            values = np.asarray(rate, dtype=np.float64)
+        except (TypeError, ValueError):
+            values = np.array([np.nan])
+        if not np.all(np.isfinite(values)) or np.any(values <= 0):
+            raise reader.error(
+                ("session",),
+                "max_torque_rate",
+                "must be a positive number or one per joint [N m/s], got "
+                f"{table['max_torque_rate']!r}",
+                table["max_torque_rate"],
+            )
+        out["max_torque_rate"] = values
+    return out
+
+
+def session_settings(
+    experiment: Any,
+    *,
+    max_torque_rate: ArrayLike | None = None,
+    clip: bool | None = None,
+    max_gap_steps: float | None = None,
+) -> SessionSettings:
+    """The limits of a session on ``experiment``: arguments, else its file, else defaults.
+
+    Raises:
+        ConfigError: no torque limit (no ``[run] torque_limit`` and no URDF effort
+            limits), or a bad value.
+    """
+    table = read_session_table(experiment.source) if experiment.source else {}
+    nv = experiment.robot.nv
+    limit = experiment.torque_limit
+    if limit is None:
+        try:
+            limit = effort_torque_limit(experiment.robot)
+        except ConfigError as exc:
+            raise ConfigError(
+                f"a session on a real arm needs torque limits: {exc} (in [run] of "
+                f"{experiment.source})",
+                name="torque_limit",
+                value=exc.value,
+            ) from exc
+    rate = max_torque_rate if max_torque_rate is not None else table.get("max_torque_rate")
+    rate = default_torque_rate(limit) if rate is None else np.asarray(rate, dtype=np.float64)
+    rate = np.broadcast_to(rate, (nv,)) if np.ndim(rate) == 0 else rate
+    if np.shape(rate) != (nv,):
+        raise ConfigError(
+            f"max_torque_rate must be one number or {nv} (one per joint) [N m/s], got "
+            f"{np.asarray(rate).tolist()}",
+            name="max_torque_rate",
+            value=np.asarray(rate).tolist(),
+        )
+    return SessionSettings(
+        torque_limit=np.asarray(limit, dtype=np.float64),
+        max_torque_rate=np.asarray(rate, dtype=np.float64),
+        clip=bool(table.get("clip", False) if clip is None else clip),
+        max_gap_steps=float(
+            table.get("max_gap_steps", MAX_GAP_STEPS) if max_gap_steps is None else max_gap_steps
+        ),
+    )
+
+
+class IlcSession:
+    """A learning run on a real arm, one trial per :meth:`record`; its state is its folder.
+
+    Build one with :meth:`start` (a new folder, command 0 written) or :meth:`open` (an
+    existing folder). The session holds the folder's lock until :meth:`close` (or the end of
+    a ``with`` block, or of the process).
+    """
+
+    def __init__(self, store: ResultWriter, experiment: Any, case: str, settings: SessionSettings):
+        self._store = store
+        self.experiment = experiment
+        self.case = case
+        self.settings = settings
+        self.run = experiment.run_of(case)
+        self.t = time_grid(experiment.duration, experiment.dt)
+        reference = sample(experiment.trajectory, self.t, nv=experiment.robot.nv)
+        self.qd, self.dqd = reference.q, reference.dq
+        self._records = list(store.trials(case))
+
+    # -- building -----------------------------------------------------------------------
+    @classmethod
+    def start(
+        cls,
+        experiment: str | Path,
+        folder: str | Path,
+        *,
+        case: str | None = None,
+        max_torque_rate: ArrayLike | None = None,
+        clip: bool | None = None,
+        max_gap_steps: float | None = None,
+    ) -> IlcSession:
+        """Start a session in a new ``folder``: write trial 0's command.
+
+        Args:
+            experiment: the experiment file (TOML).
+            folder: the session folder (must not hold a result yet).
+            case: the experiment's case to learn with (default its first).
+            max_torque_rate: bound on |d tff/dt| [N m/s] (default ``[session]``, else each
+                joint's torque limit in 10 ms).
+            clip: clip commands to the limits (default ``[session] clip``, else False).
+            max_gap_steps: longest gap in a log [grid steps] (default 3).
+
+        Raises:
+            ConfigError: ``folder`` holds a result, the experiment or the case is bad,
+                or command 0 is beyond the limits (nothing is written then).
+        """
+        from ..spec.experiment import load_experiment
+
+        source = Path(experiment).resolve()
+        exp = load_experiment(source)
+        name = exp.cases[0].name if case is None else exp.run_of(case).name
+        settings = session_settings(
+            exp, max_torque_rate=max_torque_rate, clip=clip, max_gap_steps=max_gap_steps
+        )
+        root = Path(folder)
+        if (root / MANIFEST).exists():
+            raise ConfigError(
+                f"{root} already holds a pd-ilc result ({root / MANIFEST}); continue a session "
+                f"with `pd-ilc learn {root}` (IlcSession.open), or choose another folder",
+                name="out",
+                value=str(root),
+            )
+        exp.run_of(name).law.check(exp.n_trials, exp.robot.nv)
+        fingerprint = _fingerprint(exp, source, name, settings)
+        # Command 0 is computed (and checked) before anything is written.
+        draft = cls.__new__(cls)
+        draft.experiment, draft.case, draft.settings = exp, name, settings
+        draft.run = exp.run_of(name)
+        draft.t = time_grid(exp.duration, exp.dt)
+        reference = sample(exp.trajectory, draft.t, nv=exp.robot.nv)
+        draft.qd, draft.dqd = reference.q, reference.dq
+        first = draft._command(0, None)
+        store = ResultWriter.create(
+            root, fingerprint=fingerprint, cases={name: exp.n_trials}, kind=KIND
+        )
+        try:
+            store.write_text("experiment.toml", source.read_text(encoding="utf-8"))
+            session = cls(store, exp, name, settings)
+            session._write_command(first)
+        except BaseException:
+            store.release()
+            raise
+        return session
+
+    @classmethod
+    def open(cls, folder: str | Path) -> IlcSession:
+        """Open a session folder (every file verified) and finish an interrupted round.
+
+        Raises:
+            ConfigError: not a session folder, another process holds it, or the
+                experiment file changed or is gone (its copy is in the folder).
+            HistoryFormatError: a file of the folder is missing or altered.
+        """
+        from ..spec.experiment import load_experiment
+
+        store = ResultWriter.open(folder)
+        try:
+            store.check_kind(KIND)
+            recorded = store.fingerprint
+            info = recorded.get("session", {})
+            source = Path(str(info.get("experiment", "")))
+            if not source.is_file():
+                raise ConfigError(
+                    f"the experiment file {source} that started the session in {folder} is "
+                    f"gone; restore it (a copy is {Path(folder) / 'experiment.toml'})",
+                    name="experiment",
+                    value=str(source),
+                )
+            exp = load_experiment(source)
+            case = str(info["case"])
+            settings = SessionSettings(
+                torque_limit=np.asarray(info["torque_limit"], dtype=np.float64),
+                max_torque_rate=np.asarray(info["max_torque_rate"], dtype=np.float64),
+                clip=bool(info["clip"]),
+                max_gap_steps=float(info["max_gap_steps"]),
+            )
+            store.check_fingerprint(_fingerprint(exp, source, case, settings))
+            store.remove_temporaries()
+            session = cls(store, exp, case, settings)
+            session._repair()
+        except BaseException:
+            store.release()
+            raise
+        return session
+
+    def close(self) -> None:
+        """Release the folder's lock (the session can be opened again elsewhere)."""
+        self._store.release()
+
+    def __enter__(self) -> IlcSession:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- state --------------------------------------------------------------------------
+    @property
+    def folder(self) -> Path:
+        """The session folder."""
+        return self._store.root
+
+    @property
+    def n_trials(self) -> int:
+        """Trials the experiment asks for."""
+        return int(self.experiment.n_trials)
+
+    @property
+    def next_trial(self) -> int:
+        """The trial whose log the session waits for (``n_trials`` when complete)."""
+        return len(self._records)
+
+    @property
+    def complete(self) -> bool:
+        """Every trial is recorded."""
+        return self.next_trial >= self.n_trials
+
+    @property
+    def history(self) -> History:
+        """The recorded trials so far, as a History (at least one must be recorded).
+
+        Raises:
+            ConfigError: no trial is recorded yet.
+        """
+        if not self._records:
+            raise ConfigError(
+                f"the session in {self.folder} has recorded no trial yet; record trial 0's "
+                "log first",
+                name="history",
+                value=0,
+            )
+        return self._history()
+
+    def command_file(self, suffix: str = "csv") -> Path:
+        """The pending command's file (``suffix`` csv or npz).
+
+        Raises:
+            ConfigError: the session is complete (no command is pending).
+        """
+        if self.complete:
+            raise ConfigError(
+                f"the session in {self.folder} is complete ({self.n_trials} trials recorded); "
+                "start a new one for more trials",
+                name="trial",
+                value=self.next_trial,
+            )
+        return self.folder / command_path(self.next_trial, suffix)
+
+    @property
+    def command(self) -> Command:
+        """The pending command, read back from its file (checksum verified)."""
+        return read_command_file(self.command_file("npz"))
+
+    # -- recording ----------------------------------------------------------------------
+    def record(self, t: ArrayLike, q: ArrayLike, dq: ArrayLike, tau: ArrayLike) -> TrialRecord:
+        """Store the pending trial from arrays, then write the next command.
+
+        Args:
+            t: (m,) time from the trial's start [s], increasing, at least the grid's rate.
+            q: (m, nv) joint angles [rad], the robot's joint order.
+            dq: (m, nv) joint speeds [rad/s].
+            tau: (m, nv) the applied torque [N m].
+
+        Returns:
+            The stored trial.
+
+        Raises:
+            ConfigError: a bad log (see :mod:`pd_ilc.ilc.recorded`) or a next command
+                beyond the limits; nothing is written then.
+        """
+        return self._store_trial(log_from_arrays(t, q, dq, tau, self.experiment.robot.nv))
+
+    def record_log(self, path: str | Path) -> TrialRecord:
+        """Store the pending trial from a log file, then write the next command.
+
+        Raises:
+            ConfigError: a bad log (the message names the line or column and the fix) or a
+                next command beyond the limits; nothing is written then.
+        """
+        return self._store_trial(read_log(path, self.experiment.robot.joint_names))
+
+    def _store_trial(self, log: TrialLog) -> TrialRecord:
+        command = self.command  # raises when complete
+        j = command.trial
+        result = recorded_trial(
+            log,
+            grid=self.t,
+            qd=self.qd,
+            dqd=self.dqd,
+            joint_names=self.experiment.robot.joint_names,
+            trial=j,
+            command=command.sha256,
+            feedforward=command.feedforward,
+            max_gap_steps=self.settings.max_gap_steps,
+        )
+        record = TrialRecord(
+            index=j,
+            beta=command.beta,
+            kp=command.kp,
+            kd=command.kd,
+            feedforward=command.feedforward,
+            result=result,
+        )
+        following = self._command(j + 1, result) if j + 1 < self.n_trials else None
+        self._store.write_trial(self.case, record)
+        self._records.append(record)
+        if following is not None:
+            self._write_command(following)
+        else:
+            self._finish()
+        return record
+
+    # -- internals ----------------------------------------------------------------------
+    def _command(self, j: int, previous: TrialResult | None) -> Command:
+        """Trial j's command from the law and trial j-1, checked against the limits."""
+        nv, law = self.experiment.robot.nv, self.run.law
+        gains = law.gains(j, nv)
+        feedforward = law.feedforward(j, previous, self.t.size, nv)
+        s = self.settings
+        safe, clipped = check_feedforward(
+            feedforward,
+            self.t,
+            self.experiment.robot.joint_names,
+            torque_limit=s.torque_limit,
+            max_torque_rate=s.max_torque_rate,
+            clip=s.clip,
+            trial=j,
+        )
+        start = self.experiment.initial_state
+        return Command(
+            trial=j,
+            t=self.t,
+            qd=self.qd,
+            dqd=self.dqd,
+            kp=gains.kp,
+            kd=gains.kd,
+            feedforward=safe,
+            q0=self.qd[0] if start is None else start[0],
+            dq0=self.dqd[0] if start is None else start[1],
+            joint_names=self.experiment.robot.joint_names,
+            beta=gains.beta,
+            torque_limit=s.torque_limit,
+            max_torque_rate=s.max_torque_rate,
+            clipped=clipped,
+        )
+
+    def _write_command(self, command: Command) -> None:
+        self._store.write_bytes(command_path(command.trial, "npz"), command_npz(command))
+        self._store.write_text(command_path(command.trial, "csv"), command_csv(command))
+
+    def _repair(self) -> None:
+        """Finish a round a kill interrupted: the next command, or the complete case."""
+        if self._store.case(self.case).complete:
+            return
+        if self.complete:
+            self._finish()
+            return
+        j = self.next_trial
+        files = self._store.files
+        if any(command_path(j, s) not in files for s in ("npz", "csv")):
+            previous = self._records[-1].result if self._records else None
+            self._write_command(self._command(j, previous))
+
+    def _history(self) -> History:
+        exp = self.experiment
+        metadata = run_metadata(
+            exp.robot,
+            exp.trajectory,
+            self.run.law,
+            exp.integrator,
+            dt=exp.dt,
+            duration=exp.duration,
+            n_trials=exp.n_trials,
+            disturbance=None,  # type: ignore[arg-type]
+            plant=None,
+            measurement_noise=None,
+            torque_limit=self.settings.torque_limit,
+            initial_state=exp.initial_state,
+        )
+        metadata["plant"] = {"engine": "recorded", "session": str(self.folder)}
+        metadata["integrator"] = "none: trials recorded on the robot"
+        metadata["disturbance"] = "recorded"
+        metadata["session"] = self.settings.describe()
+        return History(
+            name=self.case,
+            trials=tuple(self._records),
+            qd=self.qd,
+            dqd=self.dqd,
+            joint_names=exp.robot.joint_names,
+            metadata=metadata,
+        )
+
+    def _finish(self) -> None:
+        history = self._history()
+        self._store.write_history(history)
+        self._store.finish({"cases": {self.case: history.summary()}})
+
+
+def _fingerprint(
+    experiment: Any, source: Path, case: str, settings: SessionSettings
+) -> dict[str, Any]:
+    return {
+        **experiment_fingerprint(experiment),
+        "session": {"experiment": str(source), "case": case, **settings.describe()},
+    }
+
+
+__all__ = [
+    "KIND",
+    "IlcSession",
+    "SessionSettings",
+    "command_path",
+    "read_session_table",
+    "session_settings",
+]
