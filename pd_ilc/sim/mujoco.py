@@ -41,6 +41,7 @@ import pinocchio as pin
 from .._validation import FloatArray, positive_int
 from ..errors import ConfigError, DivergenceError, RobotModelError
 from ..model.robot import RobotModel
+from ..model.urdf_sources import read_urdf_xml
 from . import integrators
 from .prepare import PreparedTrial, trial_result
 from .result import TrialResult, check_grid
@@ -105,13 +106,19 @@ def mujoco_urdf(robot: RobotModel) -> str:
             "compiles the URDF file, so load the robot with load_robot(path)",
             source=robot.source,
         )
-    root = ET.fromstring(Path(robot.urdf_path).read_text(encoding="utf-8"))
+    root, _ = read_urdf_xml(Path(robot.urdf_path))
     for parent in root.iter():
         for child in list(parent):
             if child.tag in ("visual", "collision", "dynamics", "mimic"):
                 parent.remove(child)
     joints = {j.get("name"): j for j in root.iter("joint") if j.get("type") is not None}
     for name, values in robot.locked_joints:
+        if name not in joints:
+            raise RobotModelError(
+                f"robot {robot.name!r} locks joint {name!r}, which its URDF {robot.urdf_path} "
+                "no longer has; load the robot again from the file",
+                source=robot.source,
+            )
         _fix_joint(joints[name], values, robot.source)
     for old in root.findall("mujoco"):
         root.remove(old)

@@ -16,7 +16,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-from _arms import chain_urdf, smooth_motion
+from _arms import chain_urdf, continuous_paper_urdf, smooth_motion
 
 from pd_ilc.errors import ConfigError, DivergenceError, RobotModelError
 from pd_ilc.ilc.gains import default_gains
@@ -123,16 +123,19 @@ def test_inverse_dynamics_equals_pinocchio(name):
     assert not compiled.model.dof_damping.any() and not compiled.model.dof_armature.any()
 
 
-def test_locked_joints_are_fixed_at_their_values(tmp_path):
-    # Locked revolute joints at nonzero angles, and a locked prismatic one: MuJoCo's model
-    # with those joints made fixed equals Pinocchio's reduced model.
-    revolute = load_robot(chain_urdf(tmp_path / "c.urdf", 4), locked={"j1": 0.7, "j3": -1.1})
-    prismatic = load_robot(
-        chain_urdf(tmp_path / "p.urdf", 3, joint_type="prismatic"), locked={"j0": 0.3}
-    )
-    for robot in (revolute, prismatic):
+def test_locked_and_continuous_joints(tmp_path):
+    # Locked revolute joints at nonzero angles, a locked prismatic one, the Panda with its
+    # fingers locked: MuJoCo's model with those joints made fixed equals Pinocchio's
+    # reduced model. Continuous joints (nq = 2 in Pinocchio) are hinges in MuJoCo.
+    robots = [
+        load_robot(chain_urdf(tmp_path / "c.urdf", 4), locked={"j1": 0.7, "j3": -1.1}),
+        load_robot(chain_urdf(tmp_path / "p.urdf", 3, joint_type="prismatic"), locked={"j0": 0.3}),
+        load_robot("panda", locked={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.03}),
+        load_robot(continuous_paper_urdf(tmp_path / "continuous.urdf")),
+    ]
+    for robot in robots:
         compiled = compile_robot(robot)
-        assert compiled.model.nv == robot.nv == 2
+        assert compiled.model.nv == compiled.model.nq == robot.nv
         assert compiled.self_check < 1e-12
     wrong = load_robot(chain_urdf(tmp_path / "w.urdf", 4), locked={"j1": 0.0})
     object.__setattr__(wrong, "locked_joints", (("j1", (0.7,)),))  # the file's lock is 0
@@ -240,6 +243,22 @@ def test_joints_are_mapped_by_name(tmp_path):
         kp=[4.0, 2.0, 1.0, 1.5],
         kd=[0.4, 0.2, 0.1, 0.15],
         initial_state=([0.2, -0.1, 0.4, 0.1], [0.0, 1.0, 0.0, -1.0]),
+    )
+    _assert_agree(ref, got)
+
+
+def test_continuous_joints_trial(paper, tmp_path):
+    # Pinocchio's (cos, sin) configuration against MuJoCo's hinge angle, past +-pi.
+    robot = load_robot(continuous_paper_urdf(tmp_path / "continuous.urdf"))
+    grid = time_grid(0.5, 1e-3)
+    ref, got = _both(
+        robot,
+        paper.trajectory,
+        grid,
+        kp=210.0,
+        kd=210.0,
+        initial_state=([3.0, -3.5], [4.0, 0.0]),
+        disturbance=paper.disturbance,
     )
     _assert_agree(ref, got)
 
