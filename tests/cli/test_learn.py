@@ -1,0 +1,104 @@
+"""pd-ilc learn: start, record, status; errors are one line and exit 2."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from pd_ilc.cli.main import main
+from pd_ilc.ilc.recorded import log_csv
+from pd_ilc.results import read_trials
+from pd_ilc.results.commands import read_command
+
+EXPERIMENT = """name = "learn-cli"
+[robot]
+source = "paper"
+[trajectory]
+type = "paper"
+[run]
+trials = 2
+duration = 0.2
+dt = 0.002
+torque_limit = [300.0, 100.0]
+"""
+
+
+@pytest.fixture
+def started(tmp_path, capsys):
+    path = tmp_path / "exp.toml"
+    path.write_text(EXPERIMENT)
+    out = tmp_path / "session"
+    assert main(["learn", str(path), "--out", str(out)]) == 0
+    return path, out, capsys.readouterr().out
+
+
+def good_log(out, path, trial, error=1e-3):
+    command = read_command(out / "commands" / f"trial_{trial:04d}.npz")
+    t = command.t
+    q = command.qd - error
+    path.write_text(
+        log_csv(
+            t,
+            q,
+            command.dqd,
+            np.ones_like(q),
+            command.joint_names,
+            trial=trial,
+            command=command.sha256,
+        )
+    )
+    return path
+
+
+def test_start_prints_the_command_and_what_to_do(started):
+    _, out, text = started
+    command = read_command(out / "commands" / "trial_0000.csv")
+    assert "case 'learn-cli'" in text and "2 trials of 0.2 s" in text
+    assert "|tff| <= 300, 100 N m, |d tff/dt| <= 3e+04, 1e+04 N m/s (refused beyond)" in text
+    assert f"# command = {command.sha256}" in text
+    assert f"pd-ilc learn {out} --record LOG.csv" in text
+
+
+def test_record_stores_the_trial_and_writes_the_next_command(started, tmp_path, capsys):
+    _, out, _ = started
+    log = good_log(out, tmp_path / "log0.csv", 0, error=2e-3)
+    assert main(["learn", str(out), "--record", str(log)]) == 0
+    text = capsys.readouterr().out
+    assert re.search(r"^trial 0: max\|e\| = 0\.002 rad .*from 101 log rows", text, re.M)
+    assert "trial_0001.csv" in text
+    assert len(read_trials(out, "learn-cli")) == 1
+    log = good_log(out, tmp_path / "log1.csv", 1)
+    assert main(["learn", str(out), "--record", str(log)]) == 0
+    assert f"complete: the history is {out / 'learn-cli'}.npz" in capsys.readouterr().out
+    assert main(["learn", str(out)]) == 0
+    status = capsys.readouterr().out
+    assert "2 of 2 trials recorded" in status and "max|e| per trial [rad]: 0.002, 0.001" in status
+
+
+@pytest.mark.parametrize(
+    ("words", "message"),
+    [
+        (
+            ["{out}", "--record", "{log}"],
+            r"is a log of trial 1, but the session waits for trial 0",
+        ),
+        (["{exp}"], r"starting a session from .* needs --out DIR"),
+        (["{exp}", "--out", "{out}"], r"already holds a pd-ilc result .*`pd-ilc learn"),
+        (["{exp}", "--out", "{tmp}/new", "--record", "{log}"], r"--record goes with a session"),
+        (["{tmp}/nothing"], r"is neither an experiment file nor a session folder"),
+        (["{exp}", "--out", "{tmp}/other", "--case", "nope"], r"has no case 'nope'"),
+    ],
+)
+def test_errors_are_one_line_exit_2(started, tmp_path, capsys, words, message):
+    exp, out, _ = started
+    log = good_log(out, tmp_path / "log.csv", 0)
+    log.write_text(log.read_text().replace("# trial = 0", "# trial = 1"))
+    argv = [w.format(out=out, log=log, exp=exp, tmp=tmp_path) for w in words]
+    before = sorted(p.name for p in out.rglob("*"))
+    assert main(["learn", *argv]) == 2
+    err = capsys.readouterr().err
+    assert re.fullmatch(rf"pd-ilc learn: error: .*{message}.*\n", err, re.S)
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert sorted(p.name for p in out.rglob("*")) == before
