@@ -290,7 +290,10 @@ class _Control:
         gains = np.hstack([tr.kp, tr.kd])  # tau = c - [Kp Kd] (q, q')
         y = np.empty(2 * nv)
         qpos, qvel, force = data.qpos, data.qvel, data.qfrc_applied
-        sel, dsel = compiled.qpos, compiled.dof
+        whole = slice(None)  # views, cheaper than index arrays, when the orders agree
+        sel = whole if compiled.identity else compiled.qpos
+        dsel = whole if compiled.identity else compiled.dof
+        low = None if limit is None else -limit
         inv_half = 1.0 / half
         dot, sub, minimum, maximum = np.dot, np.subtract, np.minimum, np.maximum
         base = 0
@@ -313,7 +316,7 @@ class _Control:
             y[nv:] = qvel[dsel]
             sub(c[i], dot(gains, y), out=tau)
             if limit is not None:
-                minimum(maximum(tau, -limit, out=tau), limit, out=tau)
+                minimum(maximum(tau, low, out=tau), limit, out=tau)
             force[dsel] = tau - ta[i]
 
         self.load = load
