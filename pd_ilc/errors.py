@@ -58,7 +58,9 @@ class DivergenceError(PdIlcError, ArithmeticError):
     Attributes:
         cause: ``"integrator"`` when the integrator could not meet its tolerance (the
             numerical method failed), ``"control"`` when the integrator was accurate but
-            the closed loop itself ran away (gains, schedule, disturbance).
+            the closed loop itself ran away (gains, schedule, learned feedforward),
+            ``"input"`` when an input the user gave was implausible before the failure (a
+            disturbance far above the joints' effort limits).
         trial: the trial index, when known.
         time: the time at which it happened [s].
     """

@@ -291,3 +291,56 @@ def integrator_error(settings: Integrator, t0: float, h: float) -> DivergenceErr
         cause="integrator",
         time=float(t0),
     )
+
+
+#: A disturbance above this many times a joint's URDF effort limit is beyond what any
+#: motor or environment of that arm applies: a trial that fails under it blames the input.
+INPUT_FACTOR = 10.0
+
+
+def input_error(
+    failure: DivergenceError,
+    ta: FloatArray,
+    t: FloatArray,
+    effort: FloatArray,
+    joint_names: tuple[str, ...],
+) -> DivergenceError:
+    """``failure`` blamed on the input when the disturbance was implausible before it.
+
+    Args:
+        failure: what the integrator or the sane-range check reported.
+        ta: (n_steps, nv) the disturbance on the grid [N m].
+        t: (n_steps,) the grid [s].
+        effort: (nv,) the URDF effort limits [N m] (0 or inf: unknown, not checked).
+        joint_names: (nv,) the joints' names, for the message.
+
+    Returns:
+        ``failure`` itself, or a DivergenceError with cause ``"input"`` naming the
+        disturbance's size, its time and the joint's effort limit.
+    """
+    known = np.isfinite(effort) & (effort > 0)
+    # Up to the end of the grid interval it failed in (the inputs it was stepping through).
+    upto = np.arange(t.size) <= np.searchsorted(t, failure.time)
+    if not known.any() or not upto.any():
+        return failure
+    ratio = np.abs(ta[upto][:, known]) / effort[known]
+    if not ratio.max() > INPUT_FACTOR:
+        return failure
+    k, m = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    joint = int(np.flatnonzero(known)[m])
+    what = {
+        "integrator": "the integrator could not meet its tolerance",
+        "control": "the closed loop left the sane range",
+    }.get(failure.cause, failure.cause)
+    error = DivergenceError(
+        f"the disturbance reaches |Ta| = {abs(ta[k, joint]):.3g} N m on joint "
+        f"{joint_names[joint]!r} at t = {t[k]:.4g} s, {ratio[k, m]:.3g} times its effort limit "
+        f"({effort[joint]:g} N m), and the trial failed at t = {failure.time:.4g} s ({what}): "
+        "the input is to blame, not the integrator or the control; check the "
+        "disturbance's amplitude and units",
+        cause="input",
+        time=failure.time,
+        trial=failure.trial,
+    )
+    error.__cause__ = failure
+    return error

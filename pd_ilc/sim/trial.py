@@ -33,6 +33,7 @@ from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray
@@ -40,7 +41,7 @@ from ..errors import DivergenceError
 from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from .integrators import Integrator, Rodas3, as_integrator
+from .integrators import Integrator, Rodas3, as_integrator, input_error
 from .kernel import run_native
 from .prepare import PreparedTrial, prepare_trial
 from .result import TrialResult, check_grid
@@ -74,15 +75,26 @@ def run_prepared(
         :class:`~pd_ilc.errors.DivergenceError` that ended it, per member, in order.
     """
     settings = as_integrator(integrator)
+    outcomes: list[TrialResult | DivergenceError]
     if settings.resolved_backend() == "native":
         # Each member alone through the kernel (which releases the GIL while it steps).
         threads = min(max(1, int(num_threads)), len(trials))
         if threads == 1:
-            return [run_native(robot, grid, tr, settings) for tr in trials]
-        with ThreadPoolExecutor(max_workers=threads) as pool:
-            return list(pool.map(lambda tr: run_native(robot, grid, tr, settings), trials))
-    assert isinstance(settings, Rodas3)  # the NumPy reference is RODAS3 (Dopri5 is native)
-    return run_reference(robot, grid, trials, settings, num_threads)
+            outcomes = [run_native(robot, grid, tr, settings) for tr in trials]
+        else:
+            with ThreadPoolExecutor(max_workers=threads) as pool:
+                outcomes = list(pool.map(lambda tr: run_native(robot, grid, tr, settings), trials))
+    else:
+        assert isinstance(settings, Rodas3)  # the NumPy reference is RODAS3 (Dopri5 is native)
+        outcomes = run_reference(robot, grid, trials, settings, num_threads)
+    # Which of control, integrator or input failed: an implausible disturbance is the input's.
+    effort = np.asarray(robot.model.effortLimit, dtype=np.float64)
+    return [
+        input_error(o, tr.forcing.ta, grid, effort, robot.joint_names)
+        if isinstance(o, DivergenceError)
+        else o
+        for o, tr in zip(outcomes, trials, strict=True)
+    ]
 
 
 def simulate_trial(

@@ -125,8 +125,9 @@ def test_failing_point_is_a_row_with_status_and_message(batched, tmp_path):
     failed = batched[batched.status == "failed"]
     assert set(failed.point) == {p for p in range(8) if p % 4 in (2, 3)}  # the 1e12 points
     assert (failed.disturbance_amplitude == 1e12).all()
-    assert failed.error.str.match(
-        r"DivergenceError: trial 0 \(beta = 1\): the integrator cannot meet"
+    assert failed.error.str.match(  # an absurd disturbance: the input, not the integrator
+        r"DivergenceError: trial 0 \(beta = 1\): the disturbance reaches \|Ta\| = .* N m on "
+        r"joint 'joint1' .* the input is to blame, not the integrator or the control"
     ).all()
     assert failed.trial.tolist() == [0] * 4 and failed.max_abs_error.isna().all()
     ok = batched[batched.status == "ok"]

@@ -3,6 +3,8 @@ tolerance convergence), stiffness, the fixed point of the law, saturation, noise
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -284,3 +286,39 @@ def test_time_grid_must_divide_the_duration():
     with pytest.raises(ConfigError, match=r"duration 1.0 s is not a whole multiple of dt = 0.3 s"):
         pd_ilc.time_grid(1.0, 0.3)
     assert pd_ilc.time_grid(5.0, 1e-3).size == 5001
+
+
+@pytest.mark.parametrize("backend", ["native", "python"])
+def test_an_implausible_disturbance_is_blamed_on_the_input(paper_robot, backend):
+    """1e12 N m against 5000 N m effort limits: the input failed, not the integrator."""
+    t = pd_ilc.time_grid(0.2, 1e-3)
+    settings = pd_ilc.Rodas3(backend=backend)
+    with pytest.raises(DivergenceError) as info:
+        pd_ilc.simulate_trial(
+            paper_robot,
+            TRAJ,
+            t=t,
+            kp=K210,
+            kd=K210,
+            disturbance=pd_ilc.PaperDisturbance(amplitude=1e12),
+            integrator=settings,
+        )
+    assert info.value.cause == "input"
+    assert re.match(
+        r"the disturbance reaches \|Ta\| = 3e\+08 N m on joint 'joint1' at t = 0\.001 s, "
+        r"6e\+04 times its effort limit \(5000 N m\), and the trial failed at t = .* s \(the "
+        r"integrator could not meet its tolerance\): the input is to blame",
+        str(info.value),
+    ), str(info.value)
+    assert isinstance(info.value.__cause__, DivergenceError)
+    assert info.value.__cause__.cause == "integrator"  # what the stepper itself saw
+    # A disturbance the arm's motors could meet fails nowhere.
+    pd_ilc.simulate_trial(
+        paper_robot,
+        TRAJ,
+        t=t,
+        kp=K210,
+        kd=K210,
+        disturbance=pd_ilc.PaperDisturbance(amplitude=1e5),
+        integrator=settings,
+    )
