@@ -61,16 +61,9 @@ SELF_CHECK_RTOL = 1e-8
 UNIFORM_RTOL = 1e-6
 # Grid intervals whose half-step inputs are precomputed at once (bounds the memory).
 _BLOCK = 256
-_DISABLED = (
-    "mjDSBL_CONTACT",
-    "mjDSBL_CONSTRAINT",
-    "mjDSBL_LIMIT",
-    "mjDSBL_EQUALITY",
-    "mjDSBL_FRICTIONLOSS",
-    "mjDSBL_SPRING",
-    "mjDSBL_DAMPER",
-    "mjDSBL_AUTORESET",  # a bad state is reported as a divergence, not reset to qpos0
-)
+# Off: contacts, limits, every constraint, passive forces, and the reset to qpos0 after a
+# bad state (reported as a divergence instead).
+_DISABLED = "CONTACT CONSTRAINT LIMIT EQUALITY FRICTIONLOSS SPRING DAMPER AUTORESET"
 _WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC", "mjWARN_INERTIA")
 _INSTALL_HINT = 'pip install "pd-ilc[mujoco]"'
 
@@ -207,8 +200,8 @@ def _compile(mujoco: Any, robot: RobotModel) -> CompiledRobot:
             f"MuJoCo cannot compile the URDF {robot.urdf_path} of {robot.name!r}: {exc}",
             source=robot.source,
         ) from exc
-    for flag in _DISABLED:
-        model.opt.disableflags |= int(getattr(mujoco.mjtDisableBit, flag))
+    for flag in _DISABLED.split():
+        model.opt.disableflags |= int(getattr(mujoco.mjtDisableBit, f"mjDSBL_{flag}"))
     model.opt.gravity[:] = np.asarray(robot.model.gravity.linear, dtype=np.float64)
     model.dof_armature[:] = 0.0
     model.dof_damping[:] = 0.0
@@ -231,9 +224,7 @@ def _compile(mujoco: Any, robot: RobotModel) -> CompiledRobot:
         )
     qpos = np.array([model.jnt_qposadr[i] for i in ids], dtype=np.intp)
     dof = np.array([model.jnt_dofadr[i] for i in ids], dtype=np.intp)
-    identity = bool(np.array_equal(qpos, np.arange(robot.nv))) and bool(
-        np.array_equal(dof, np.arange(robot.nv))
-    )
+    identity = bool((qpos == np.arange(robot.nv)).all() and (dof == qpos).all())
     compiled = CompiledRobot(model, qpos, dof, identity, 0.0)
     worst = _self_check(mujoco, robot, compiled)
     return CompiledRobot(model, qpos, dof, identity, worst)
@@ -278,9 +269,8 @@ def _self_check(mujoco: Any, robot: RobotModel, compiled: CompiledRobot) -> floa
 class _Control:
     """The trial's PD law plus feedforward as MuJoCo's control callback (at every stage).
 
-    ``callback`` is a closure over ``data``'s arrays (the per-stage work is two vector
-    copies, one matrix-vector product and, with a limit, one clip); ``load`` hands it the
-    inputs of the next block of half steps.
+    ``callback`` is a closure over ``data``'s arrays (per stage: two copies, a product, a
+    clip); ``load`` hands it the inputs of the next block of half steps.
     """
 
     def __init__(
@@ -293,7 +283,8 @@ class _Control:
         whole = slice(None)  # views, cheaper than index arrays, when the orders agree
         sel = whole if compiled.identity else compiled.qpos
         dsel = whole if compiled.identity else compiled.dof
-        low = None if limit is None else -limit
+        high = np.full(nv, np.inf) if limit is None else limit
+        low = -high
         inv_half = 1.0 / half
         dot, sub, minimum, maximum = np.dot, np.subtract, np.minimum, np.maximum
         base = 0
@@ -315,8 +306,7 @@ class _Control:
             y[:nv] = qpos[sel]
             y[nv:] = qvel[dsel]
             sub(c[i], dot(gains, y), out=tau)
-            if limit is not None:
-                minimum(maximum(tau, low, out=tau), limit, out=tau)
+            minimum(maximum(tau, low, out=tau), high, out=tau)
             force[dsel] = tau - ta[i]
 
         self.load = load
