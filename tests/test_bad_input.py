@@ -1616,3 +1616,392 @@ def test_file_run_too_large(tmp_path):
     big = _sweep_file(tmp_path, "[run]\ntrials = 90000\n[parameters]\ngain_scale = [1.0]\n")
     with pytest.raises(ConfigError, match=r"'run\.trials': each point: 90000 trials x "):
         load_sweep(big)
+
+
+# -- logs of trials on a real arm, and their commands (pd-ilc learn, IlcSession) -------------
+SESSION_TOML = ROBOT_TOML + (
+    '[trajectory]\ntype = "paper"\n'
+    "[run]\ntrials = 3\nduration = 0.2\ndt = 0.002\ntorque_limit = [300.0, 100.0]\n"
+)
+
+
+def _session(tmp_path: Path, text: str = SESSION_TOML, **options):
+    from pd_ilc.results.session import IlcSession
+
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    (tmp_path / "exp.toml").write_text(text)
+    return IlcSession.start(tmp_path / "exp.toml", tmp_path / "session", **options)
+
+
+def _log_rows(session, *, rate=500.0, jitter=2e-4, tau=1.0, seed=0, duration=None):
+    """A plausible log of the pending trial: (t, q, dq, tau) at ``rate`` with jitter."""
+    rng = np.random.default_rng(seed)
+    end = session.experiment.duration if duration is None else duration
+    n = round(end * rate) + 1
+    t = np.clip(np.arange(n) / rate + rng.uniform(-jitter, jitter, n), 0.0, end)
+    q, dq, _ = paper_trajectory().evaluate(t)
+    return t, q + 1e-3, dq, np.full((n, 2), float(tau))
+
+
+def _write_log(session, path: Path, rows=None, *, trial=None, command=None, edit=None) -> Path:
+    from pd_ilc.ilc.recorded import log_csv
+
+    pending = session.command
+    t, q, dq, tau = _log_rows(session) if rows is None else rows
+    text = log_csv(
+        t,
+        q,
+        dq,
+        tau,
+        session.experiment.robot.joint_names,
+        trial=pending.trial if trial is None else trial,
+        command=pending.sha256 if command is None else command,
+    )
+    lines = text.splitlines()
+    if edit is not None:
+        lines = edit(lines)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _set_cell(row: int, column: int, value: str):
+    """An edit: cell ``column`` of data row ``row`` (line 5 + row) set to ``value``."""
+
+    def edit(lines):
+        cells = lines[4 + row].split(",")
+        cells[column] = value
+        lines[4 + row] = ",".join(cells)
+        return lines
+
+    return edit
+
+
+def _refused(session, log: Path, error: type[Exception], match: str) -> None:
+    """The log is refused with ``match``, and the folder is left byte for byte as it was."""
+    folder = session.folder
+    before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    with pytest.raises(error, match=match):
+        session.record_log(log)
+    assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
+
+
+@pytest.fixture
+def session(tmp_path):
+    with _session(tmp_path) as s:
+        yield s
+
+
+def test_log_nan(session, tmp_path):
+    log = _write_log(session, tmp_path / "log.csv", edit=_set_cell(4, 1, "nan"))
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"log\.csv, line 9, column 'q_joint1': 'nan' is not a finite number \(a sensor "
+        r"dropout\?\); repair or drop the row",
+    )
+
+
+def test_log_not_a_number(session, tmp_path):
+    log = _write_log(session, tmp_path / "log.csv", edit=_set_cell(4, 6, "abc"))
+    _refused(session, log, ConfigError, r"line 9, column 'tau_joint2': 'abc' is not a number")
+
+
+def test_log_row_length(session, tmp_path):
+    def edit(lines):
+        lines[8] = ",".join(lines[8].split(",")[:-1])
+        return lines
+
+    log = _write_log(session, tmp_path / "log.csv", edit=edit)
+    _refused(
+        session, log, ConfigError, r"line 9: 6 values, expected 7 \(as in the header, line 4\)"
+    )
+
+
+def test_log_gap(session, tmp_path):
+    t, q, dq, tau = _log_rows(session, jitter=0.0)
+    keep = np.r_[0:10, 15 : t.size]  # 5 rows lost: a 12 ms gap
+    rows = (t[keep], q[keep], dq[keep], tau[keep])
+    log = _write_log(session, tmp_path / "log.csv", rows)
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"log\.csv, line 14 to .*log\.csv, line 15: a gap of 12 ms \(t = 0\.018 to 0\.03 s\), "
+        r"longer than 3 grid steps \(6 ms\); samples were lost: run the trial again",
+    )
+
+
+def _drop_columns(prefix_or_name: str, rename: str | None = None):
+    def edit(lines):
+        header = [c.strip() for c in lines[3].split(",")]
+        if rename is not None:
+            lines[3] = ", ".join(rename if c == prefix_or_name else c for c in header)
+            return lines
+        keep = [m for m, c in enumerate(header) if not c.endswith(prefix_or_name)]
+        return lines[:3] + [",".join(line.split(",")[m] for m in keep) for line in lines[3:]]
+
+    return edit
+
+
+def test_log_missing_joint(session, tmp_path):
+    log = _write_log(session, tmp_path / "log.csv", edit=_drop_columns("_joint2"))
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"the header has no column \['q_joint2', 'dq_joint2', 'tau_joint2'\]; the robot's "
+        r"joints are \['joint1', 'joint2'\] and a log has exactly the columns t, q_joint1",
+    )
+
+
+def test_log_extra_joint(session, tmp_path):
+    def edit(lines):
+        lines[3] += ", q_joint3"
+        return lines[:4] + [line + ",0.0" for line in lines[4:]]
+
+    log = _write_log(session, tmp_path / "log.csv", edit=edit)
+    _refused(session, log, ConfigError, r"the header has unknown column \['q_joint3'\]")
+
+
+def test_log_misnamed_joint(session, tmp_path):
+    log = _write_log(session, tmp_path / "log.csv", edit=_drop_columns("q_joint2", "q_elbow"))
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"the header has no column \['q_joint2'\] and unknown column \['q_elbow'\]",
+    )
+
+
+def test_log_joint_order(tmp_path):
+    """Columns are taken by name: a log in another column order stores the same trial."""
+    stored = []
+    for name, order in (("a", None), ("b", [0, 6, 3, 2, 5, 1, 4])):
+        with _session(tmp_path / name) as s:
+
+            def edit(lines, order=order):
+                if order is None:
+                    return lines
+                head = [c.strip() for c in lines[3].split(",")]
+                out = [*lines[:3], ", ".join(head[m] for m in order)]
+                return out + [",".join(x.split(",")[m] for m in order) for x in lines[4:]]
+
+            stored.append(s.record_log(_write_log(s, tmp_path / f"{name}.csv", edit=edit)))
+    np.testing.assert_array_equal(stored[0].result.q, stored[1].result.q)
+    np.testing.assert_array_equal(stored[0].result.torque, stored[1].result.torque)
+
+
+def test_log_time_backwards(session, tmp_path):
+    t, q, dq, tau = _log_rows(session)
+    t = t.copy()
+    t[5] = t[4] - 1e-4
+    log = _write_log(session, tmp_path / "log.csv", (t, q, dq, tau))
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"log\.csv, line 10: t = \S+ s goes back from t = \S+ s of .*log\.csv, line 9; the "
+        r"time column must increase",
+    )
+
+
+def test_log_time_duplicate(session, tmp_path):
+    t, q, dq, tau = _log_rows(session)
+    dup = np.r_[0:6, 5 : t.size]
+    log = _write_log(session, tmp_path / "log.csv", (t[dup], q[dup], dq[dup], tau[dup]))
+    _refused(session, log, ConfigError, r"line 11: t = \S+ s repeats t = \S+ s .*drop duplicated")
+
+
+def test_log_too_short(session, tmp_path):
+    log = _write_log(session, tmp_path / "log.csv", _log_rows(session, duration=0.15))
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"covers t = \S+ to 0\.14\d* s, but the trial runs from 0 to 0\.2 s \(allowed: 0\.5 ms "
+        r"short at each end\); log the whole trial",
+    )
+
+
+def test_log_rate_too_low(session, tmp_path):
+    log = _write_log(session, tmp_path / "log.csv", _log_rows(session, rate=250.0, jitter=0.0))
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"is sampled at 250 Hz \(median step 4 ms\), below the grid's 500 Hz \(dt = 2 ms\); "
+        r"log at 500 Hz or faster",
+    )
+
+
+def test_log_degrees(session, tmp_path):
+    t, q, dq, tau = _log_rows(session)
+    log = _write_log(session, tmp_path / "log.csv", (t, np.degrees(q), dq, tau))
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"column q_joint1 looks like degrees: it is up to \S+ from the command's qd, but "
+        r"within \S+ of it once multiplied by pi/180; log angles in rad",
+    )
+
+
+def test_log_other_trial(session, tmp_path):
+    log = _write_log(session, tmp_path / "log.csv", trial=1)
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"is a log of trial 1, but the session waits for trial 0; run trial 0's command",
+    )
+
+
+def test_log_other_command(session, tmp_path):
+    log = _write_log(session, tmp_path / "log.csv", command="0" * 64)
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"ran command 0000000000000000\.\.\., not trial 0's command \w{16}\.\.\. \(another "
+        r"session, or a command written again\)",
+    )
+
+
+def test_log_no_header_lines(session, tmp_path):
+    log = _write_log(session, tmp_path / "log.csv", edit=lambda lines: lines[3:])
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"has no '# trial = j' line; run trial 0's command .* copy both lines into the log's",
+    )
+
+
+def test_log_unreadable(session, tmp_path):
+    _refused(
+        session,
+        tmp_path / "missing.csv",
+        ConfigError,
+        r"cannot read the log .*missing\.csv: No such file or directory",
+    )
+
+
+def test_log_arrays(session):
+    t, q, dq, tau = _log_rows(session)
+    bad = q.copy()
+    bad[5, 1] = np.nan
+    with pytest.raises(ConfigError, match=r"sample 5, joint 1: q is nan; a log holds finite"):
+        session.record(t, bad, dq, tau)
+    with pytest.raises(ConfigError, match=r"q has shape \(101, 3\), expected \(101, 2\)"):
+        session.record(t, np.zeros((t.size, 3)), dq, tau)
+    t2 = t.copy()
+    t2[7] = t2[6]
+    with pytest.raises(ConfigError, match=r"sample 7: t = \S+ s repeats t = \S+ s of sample 6"):
+        session.record(t2, q, dq, tau)
+    with pytest.raises(ConfigError, match=r"looks like degrees"):
+        session.record(t, np.degrees(q), dq, tau)
+    assert session.next_trial == 0
+
+
+def test_log_session_complete(session, tmp_path):
+    for j in range(3):
+        session.record_log(_write_log(session, tmp_path / f"log{j}.csv"))
+    assert session.complete
+    with pytest.raises(
+        ConfigError, match=r"is complete \(3 trials recorded\); start a new one for more trials"
+    ):
+        session.record(*_log_rows(session))
+
+
+def test_command_torque_limit(session, tmp_path):
+    rows = _log_rows(session)
+    tau = np.column_stack([np.full(rows[0].size, 10.0), np.full(rows[0].size, 150.0)])
+    log = _write_log(session, tmp_path / "log.csv", (*rows[:3], tau))
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"trial 1's feedforward on joint 'joint2' is 150 N m at t = 0 s, beyond its torque "
+        r"limit 100 N m; nothing was written",
+    )
+    assert session.next_trial == 0
+
+
+def test_command_torque_rate(session, tmp_path):
+    t, q, dq, _ = _log_rows(session, jitter=0.0)
+    tau = np.column_stack([np.where(t > 0.1, 50.0, 0.0), np.zeros(t.size)])
+    log = _write_log(session, tmp_path / "log.csv", (t, q, dq, tau))
+    # the default bound: 300 N m in 10 ms = 30000 N m/s; 50 N m in 2 ms is 25000: accepted
+    session_rate = session.settings.max_torque_rate
+    np.testing.assert_allclose(session_rate, [30000.0, 10000.0])
+    tau2 = np.column_stack([np.where(t > 0.1, 90.0, 0.0), np.zeros(t.size)])
+    log = _write_log(session, tmp_path / "log.csv", (t, q, dq, tau2))
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"trial 1's feedforward on joint 'joint1' changes at 45000 N m/s between t = 0\.1 and "
+        r"0\.102 s, beyond the bound 30000 N m/s; nothing was written",
+    )
+
+
+def test_command_clip(tmp_path):
+    text = SESSION_TOML + "[session]\nclip = true\n"
+    from pd_ilc.results.session import read_session_table
+
+    (tmp_path / "t.toml").write_text(text)
+    assert read_session_table(tmp_path / "t.toml") == {"clip": True}
+    with _session(tmp_path, clip=True) as s:
+        rows = _log_rows(s)
+        tau = np.column_stack([np.full(rows[0].size, 10.0), np.full(rows[0].size, 150.0)])
+        s.record(*rows[:3], tau)
+        command = s.command
+        assert np.abs(command.feedforward[:, 1]).max() == 100.0
+        assert command.clipped == "101 samples of joint2 clipped to +-100 N m"
+        csv_text = s.command_file("csv").read_text()
+        assert '# clipped = "101 samples of joint2 clipped to +-100 N m"' in csv_text
+
+
+def test_command_altered(session):
+    from pd_ilc.results.commands import read_command
+
+    path = session.command_file("csv")
+    text = path.read_text().splitlines()
+    cells = text[-1].split(",")
+    cells[-1] = "1.0"
+    text[-1] = ",".join(cells)
+    path.write_text("\n".join(text) + "\n")
+    with pytest.raises(ConfigError, match=r"does not match its checksum .*: it was altered; use"):
+        read_command(path)
+
+
+def test_session_no_torque_limit(tmp_path):
+    text = PAPER_URDF.replace('effort="5000"', 'effort="0"')
+    urdf(tmp_path, text)
+    toml = '[robot]\nsource = "arm.urdf"\n[trajectory]\ntype = "paper"\n[run]\nduration = 0.2\n'
+    with pytest.raises(
+        ConfigError,
+        match=r"a session on a real arm needs torque limits: joints \['joint1', 'joint2'\] .* "
+        r"have no positive effort limit in the URDF",
+    ):
+        _session(tmp_path, toml)
+    assert not (tmp_path / "session").exists()
+
+
+def test_session_experiment_changed(tmp_path):
+    from pd_ilc.results.session import IlcSession
+
+    _session(tmp_path).close()
+    (tmp_path / "exp.toml").write_text(SESSION_TOML.replace("trials = 3", "trials = 4"))
+    with pytest.raises(
+        ConfigError, match=r"holds a run of other inputs \(they differ in \[.*'experiment_sha256'"
+    ):
+        IlcSession.open(tmp_path / "session")
+
+
+def test_session_locked(session):
+    from pd_ilc.results.session import IlcSession
+
+    with pytest.raises(ConfigError, match=r"is already open in this process; close\(\) it"):
+        IlcSession.open(session.folder)

@@ -39,6 +39,8 @@ table (:func:`read_session_table`)::
 from __future__ import annotations
 
 import math
+import os
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -61,6 +63,10 @@ from .run_folder import experiment_fingerprint
 from .writer import ResultWriter
 
 KIND = "session"
+# (st_dev, st_ino) of the session folders open in this process: the folder lock is
+# re-entrant within a process, so a second IlcSession on one folder is refused here (its
+# manifest in memory would go stale beside the first one's writes).
+_OPEN: set[tuple[int, int]] = set()
 _SESSION_KEYS: dict[str, tuple[type, ...]] = {
     "max_torque_rate": (int, float, list),
     "clip": (bool,),
@@ -205,6 +211,17 @@ class IlcSession:
     """
 
     def __init__(self, store: ResultWriter, experiment: Any, case: str, settings: SessionSettings):
+        st = os.stat(store.root)
+        key = (st.st_dev, st.st_ino)
+        if key in _OPEN:
+            raise ConfigError(
+                f"the session in {store.root} is already open in this process; close() it "
+                "(or leave its with block) before opening it again",
+                name="folder",
+                value=str(store.root),
+            )
+        _OPEN.add(key)
+        self._closed = weakref.finalize(self, _OPEN.discard, key)
         self._store = store
         self.experiment = experiment
         self.case = case
@@ -271,12 +288,13 @@ class IlcSession:
         store = ResultWriter.create(
             root, fingerprint=fingerprint, cases={name: exp.n_trials}, kind=KIND
         )
+        session = None
         try:
             store.write_text("experiment.toml", source.read_text(encoding="utf-8"))
             session = cls(store, exp, name, settings)
             session._write_command(first)
         except BaseException:
-            store.release()
+            (store.release if session is None else session.close)()
             raise
         return session
 
@@ -292,6 +310,7 @@ class IlcSession:
         from ..spec.experiment import load_experiment
 
         store = ResultWriter.open(folder)
+        session = None
         try:
             store.check_kind(KIND)
             recorded = store.fingerprint
@@ -317,13 +336,14 @@ class IlcSession:
             session = cls(store, exp, case, settings)
             session._repair()
         except BaseException:
-            store.release()
+            (store.release if session is None else session.close)()
             raise
         return session
 
     def close(self) -> None:
         """Release the folder's lock (the session can be opened again elsewhere)."""
         self._store.release()
+        self._closed()
 
     def __enter__(self) -> IlcSession:
         return self
