@@ -99,6 +99,7 @@ from .sim import (
     simulate_trial,
     time_grid,
 )
+from .sim.mujoco import MujocoPlant  # imports mujoco only when a plant is compiled
 from .spec import RunSpec, load_experiment, load_sweep, resolve_experiment
 
 _deprecated.install()
@@ -151,6 +152,7 @@ __all__ = [
     "LearningRun",
     "LiftedModel",
     "Linearization",
+    "MujocoPlant",
     "NoDisturbance",
     "NonFiniteError",
     "NormOptimalLaw",

@@ -55,7 +55,15 @@ def test_the_package_docstring_names_every_layer():
 
 def test_importing_pd_ilc_loads_no_plotting_viewer_or_table_library():
     """Fast from the first command: the heavy libraries load where they are used."""
-    heavy = ("matplotlib", "meshcat", "pandas", "dask", "scipy.signal", "scipy.sparse")
+    heavy = (
+        "matplotlib",
+        "meshcat",
+        "pandas",
+        "dask",
+        "scipy.signal",
+        "scipy.sparse",
+        "mujoco",
+    )
     code = f"import sys, pd_ilc; print(sorted(m for m in {heavy!r} if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
