@@ -11,12 +11,12 @@ robot's logger would: rows at ``--rate`` Hz (default 500) with timestamp jitter 
         --out log0.csv
     pd-ilc learn session/ --record log0.csv        # writes commands/trial_0001.*
 
-The simulated arm is pd-ilc's plant (:func:`pd_ilc.sim.run_prepared`: Pinocchio's ABA
-stepped by RODAS3) on the robot named by ``--robot``; it knows nothing of the experiment.
-Between the command's grid times the desired motion is the cubic Hermite curve through its
-(qd, qd') samples and the feedforward is linear, as the command file says it is replayed.
-The arm is stepped on the union of the command's grid and the log's times, so the logged
-states are the integrated ones (no interpolation on the robot's side).
+The simulated arm is pd-ilc's plant (:class:`pd_ilc.ilc.plant.SimulatedPlant`: Pinocchio's
+ABA stepped by RODAS3) or, with ``--engine mujoco``, the same URDF in MuJoCo
+(:class:`pd_ilc.sim.mujoco.MujocoPlant`, RK4), on the robot named by ``--robot``; it knows
+nothing of the experiment. Between the command's grid times the desired motion is the
+cubic Hermite curve through its (qd, qd') samples and the feedforward is linear, as the
+command file says it is replayed.
 """
 
 from __future__ import annotations
@@ -25,18 +25,21 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from pd_ilc.ilc.recorded import log_csv
+from pd_ilc.ilc.plant import SimulatedPlant
+from pd_ilc.ilc.recorded import log_csv, resample_log
 from pd_ilc.model.robot import RobotModel, load_robot
 from pd_ilc.results.commands import Command, read_command
-from pd_ilc.sim import Rodas3, prepare_trial, run_prepared
+from pd_ilc.sim import Rodas3, TrialResult, prepare_trial
 
 RATE = 500.0  # [Hz] the logger's rate
 JITTER = 2e-4  # [s] timestamp jitter, uniform in +-JITTER
 Q_STD = 1e-6  # [rad] encoder noise (about a 22-bit encoder)
 DQ_STD = 1e-4  # [rad/s] speed noise
+REFINE = 4  # the arm is stepped on the command's grid refined this many times
 
 
 class HermiteMotion:
@@ -66,6 +69,7 @@ def run_command(
     command: Command,
     robot: RobotModel,
     *,
+    engine: str = "pd-ilc",
     rate: float = RATE,
     jitter: float = JITTER,
     q_std: float = Q_STD,
@@ -74,8 +78,22 @@ def run_command(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Run one command on the simulated arm; return its log (t, q, dq, tau).
 
-    The arm's PD acts on its sensor readings (true state plus the noise), which are also
-    what the log records; tau is the torque applied (saturated at the command's limit).
+    The arm is stepped on the command's grid refined :data:`REFINE` times (uniform, as
+    MuJoCo needs); its PD acts on its sensor readings (true state plus noise, drawn on that
+    grid and linear between), which are also what the log records. The states at the log's
+    times are the cubic Hermite curve through the refined grid's (q, q') (error O(h^4),
+    h = dt / 4), and tau is the PD law there plus the feedforward, saturated at the
+    command's torque limit: the torque the drive applied at that instant.
+
+    Args:
+        command: the trial's command.
+        robot: the arm.
+        engine: ``"pd-ilc"`` (pd-ilc's plant) or ``"mujoco"`` (the same URDF in MuJoCo).
+        rate: log rate [Hz].
+        jitter: timestamp jitter, uniform in +-jitter [s].
+        q_std: angle noise [rad].
+        dq_std: speed noise [rad/s].
+        seed: noise and jitter seed (with the trial index).
 
     Returns:
         t (m,) [s], q (m, nv) [rad], dq (m, nv) [rad/s], tau (m, nv) [N m].
@@ -86,19 +104,21 @@ def run_command(
             f"{list(robot.joint_names)}"
         )
     rng = np.random.default_rng([seed, command.trial])
-    duration = float(command.t[-1])
-    t_log = log_times(duration, rate, jitter, rng)
-    grid = np.union1d(command.t, t_log)
-    feedforward = np.column_stack(
-        [np.interp(grid, command.t, command.feedforward[:, i]) for i in range(command.nv)]
-    )
+    grid = np.linspace(command.t[0], command.t[-1], (command.t.size - 1) * REFINE + 1)
+    t_log = log_times(float(command.t[-1]), rate, jitter, rng)
+
+    def on(times: np.ndarray, values: np.ndarray, where: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.interp(where, times, v) for v in values.T])
+
+    feedforward = on(command.t, command.feedforward, grid)
     noise = (
         rng.normal(0.0, q_std, (grid.size, command.nv)),
         rng.normal(0.0, dq_std, (grid.size, command.nv)),
     )
+    motion = HermiteMotion(command.t, command.qd, command.dqd)
     trial = prepare_trial(
         robot,
-        HermiteMotion(command.t, command.qd, command.dqd),
+        motion,
         grid,
         kp=command.kp,
         kd=command.kd,
@@ -107,13 +127,28 @@ def run_command(
         torque_limit=command.torque_limit,
         measurement_noise=noise,
     )
-    (result,) = run_prepared(robot, grid, [trial], Rodas3(rtol=1e-8, atol=1e-10), 1)
-    if not hasattr(result, "q"):
+    (result,) = plant(robot, engine).run(grid, [trial], Rodas3(rtol=1e-8, atol=1e-10), 1)
+    if not isinstance(result, TrialResult):
         raise SystemExit(f"the simulated arm diverged: {result}")
-    rows = np.searchsorted(grid, t_log)
-    q = result.q[rows] + noise[0][rows]
-    dq = result.dq[rows] + noise[1][rows]
-    return t_log, q, dq, np.array(result.torque[rows])
+    q, dq, _ = resample_log(grid, result.q, result.dq, result.torque, t_log)
+    q_seen, dq_seen = q + on(grid, noise[0], t_log), dq + on(grid, noise[1], t_log)
+    qd, dqd, _ = motion.evaluate(t_log)
+    tau = (qd - q_seen) @ command.kp.T + (dqd - dq_seen) @ command.kd.T
+    tau += on(command.t, command.feedforward, t_log)
+    if command.torque_limit is not None:
+        tau = np.clip(tau, -command.torque_limit, command.torque_limit)
+    return t_log, q_seen, dq_seen, tau
+
+
+def plant(robot: RobotModel, engine: str) -> Any:
+    """The simulated arm: pd-ilc's plant, or MuJoCo's (``pip install pd-ilc[mujoco]``)."""
+    if engine == "pd-ilc":
+        return SimulatedPlant(robot)
+    if engine == "mujoco":
+        from pd_ilc.sim.mujoco import MujocoPlant
+
+        return MujocoPlant(robot)
+    raise SystemExit(f"--engine must be pd-ilc or mujoco, got {engine!r}")
 
 
 def write_log(path: str | Path, command: Command, t, q, dq, tau) -> Path:
@@ -135,12 +170,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--q-std", type=float, default=Q_STD, help="angle noise [rad]")
     parser.add_argument("--dq-std", type=float, default=DQ_STD, help="speed noise [rad/s]")
     parser.add_argument("--seed", type=int, default=0, help="noise and jitter seed")
+    parser.add_argument(
+        "--engine",
+        choices=("pd-ilc", "mujoco"),
+        default="pd-ilc",
+        help="the simulated arm: pd-ilc's plant (default) or MuJoCo (pd-ilc[mujoco])",
+    )
     args = parser.parse_args(argv)
     command = read_command(args.command)
     robot = load_robot(args.robot)
     t, q, dq, tau = run_command(
         command,
         robot,
+        engine=args.engine,
         rate=args.rate,
         jitter=args.jitter,
         q_std=args.q_std,

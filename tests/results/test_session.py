@@ -148,6 +148,23 @@ def test_noise_free_round_trip_equals_the_loop(
     np.testing.assert_allclose(max_errors(records), loop[case][0], rtol=1e-5, atol=1e-8)
 
 
+def test_round_trip_on_mujoco(experiment_file, robot_script, arm, loop, tmp_path):
+    """The robot on MuJoCo (a second engine) against the in-process loop on MuJoCo."""
+    pytest.importorskip("mujoco")
+    from pd_ilc.sim.mujoco import MujocoPlant
+
+    exp = load_experiment(experiment_file)
+    law = exp.run_of("switched").law
+    in_process = run_ilc(
+        exp.robot, exp.trajectory, law, n_trials=6, duration=1.0, dt=2e-3, plant=MujocoPlant(arm)
+    )
+    with IlcSession.start(experiment_file, tmp_path / "s") as session:
+        records = run_rounds(session, robot_script, arm, engine="mujoco")
+    spread = loop["switched"][1]
+    difference = np.abs(max_errors(records) - max_errors(in_process))
+    assert np.all(difference <= 2.0 * spread), (difference, spread)
+
+
 def test_reopened_session_continues_identically(
     experiment_file, robot_script, arm, sessions, tmp_path
 ):
