@@ -102,3 +102,18 @@ def test_errors_are_one_line_exit_2(started, tmp_path, capsys, words, message):
     assert re.fullmatch(rf"pd-ilc learn: error: .*{message}.*\n", err, re.S)
     assert err.count("\n") == 1 and "Traceback" not in err
     assert sorted(p.name for p in out.rglob("*")) == before
+
+
+def test_a_complete_session_folder_is_read_like_a_run(started, tmp_path, capsys):
+    from pd_ilc.results import load_results
+
+    _, out, _ = started
+    for j in range(2):
+        log = good_log(out, tmp_path / f"log{j}.csv", j, error=1e-3 * (2 - j))
+        assert main(["learn", str(out), "--record", str(log)]) == 0
+    history = load_results(out)["learn-cli"]
+    np.testing.assert_allclose(history.e[:, :, 0].max(axis=1), [2e-3, 1e-3])
+    assert history.metadata["plant"]["engine"] == "recorded"
+    page = tmp_path / "page.html"
+    assert main(["export-html", str(out), "--case", "learn-cli", str(page)]) == 0
+    assert page.stat().st_size > 10_000 and "learning page" in capsys.readouterr().out
