@@ -38,25 +38,22 @@ table (:func:`read_session_table`)::
 
 from __future__ import annotations
 
-import math
 import os
 import weakref
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, frozen
 from ..errors import ConfigError
 from ..ilc._inputs import run_metadata
 from ..ilc.history import History, TrialRecord
-from ..ilc.recorded import MAX_GAP_STEPS, TrialLog, log_from_arrays, read_log, recorded_trial
-from ..model.limits import effort_torque_limit
+from ..ilc.recorded import TrialLog, log_from_arrays, read_log, recorded_trial
 from ..model.trajectory import sample
 from ..sim import TrialResult, time_grid
-from .commands import Command, check_feedforward, command_csv, command_npz, default_torque_rate
+from ._session_settings import SessionSettings, read_session_table, session_settings
+from .commands import Command, check_feedforward, command_csv, command_npz
 from .commands import read_command as read_command_file
 from .folder import MANIFEST
 from .run_folder import experiment_fingerprint
@@ -67,139 +64,11 @@ KIND = "session"
 # re-entrant within a process, so a second IlcSession on one folder is refused here (its
 # manifest in memory would go stale beside the first one's writes).
 _OPEN: set[tuple[int, int]] = set()
-_SESSION_KEYS: dict[str, tuple[type, ...]] = {
-    "max_torque_rate": (int, float, list),
-    "clip": (bool,),
-    "max_gap_steps": (int, float),
-}
 
 
 def command_path(trial: int, suffix: str = "csv") -> str:
     """The folder-relative path of trial ``trial``'s command (``suffix`` csv or npz)."""
     return f"commands/trial_{trial:04d}.{suffix}"
-
-
-@dataclass(frozen=True)
-class SessionSettings:
-    """A session's hardware limits and log tolerance.
-
-    Attributes:
-        torque_limit: (nv,) |tff| bound [N m].
-        max_torque_rate: (nv,) |d tff/dt| bound [N m/s].
-        clip: clip a command to the limits instead of refusing it.
-        max_gap_steps: longest gap in a log interpolated over [grid steps].
-    """
-
-    torque_limit: FloatArray
-    max_torque_rate: FloatArray
-    clip: bool = False
-    max_gap_steps: float = MAX_GAP_STEPS
-
-    def __post_init__(self) -> None:
-        for name in ("torque_limit", "max_torque_rate"):
-            value = np.array(getattr(self, name), dtype=np.float64)
-            if value.ndim != 1 or not np.all(np.isfinite(value)) or np.any(value <= 0):
-                raise ConfigError(
-                    f"{name} must be positive and finite for every joint, got {value.tolist()}",
-                    name=name,
-                    value=value.tolist(),
-                )
-            object.__setattr__(self, name, frozen(value))
-        gap = float(self.max_gap_steps)
-        if not (math.isfinite(gap) and gap >= 1.0):
-            raise ConfigError(
-                f"max_gap_steps must be a number >= 1 [grid steps], got {self.max_gap_steps!r}",
-                name="max_gap_steps",
-                value=self.max_gap_steps,
-            )
-        object.__setattr__(self, "max_gap_steps", gap)
-
-    def describe(self) -> dict[str, Any]:
-        """JSON-able (the folder's fingerprint)."""
-        return {
-            "torque_limit": self.torque_limit.tolist(),
-            "max_torque_rate": self.max_torque_rate.tolist(),
-            "clip": bool(self.clip),
-            "max_gap_steps": self.max_gap_steps,
-        }
-
-
-def read_session_table(path: str | Path) -> dict[str, Any]:
-    """The ``[session]`` table of an experiment file, keys and types checked ({} if none).
-
-    Raises:
-        ConfigError: an unknown key or a value of the wrong type (its line named).
-    """
-    from ..spec.toml import read_toml_document
-
-    _, doc, reader = read_toml_document(path, "experiment")
-    table = doc.get("session", {})
-    if not isinstance(table, dict):
-        raise reader.error((), "session", "must be a table [session]", table)
-    reader.check(table, _SESSION_KEYS, ("session",))
-    out = dict(table)
-    if "max_torque_rate" in out:
-        rate = np.asarray(out["max_torque_rate"], dtype=object)
-        try:
-            values = np.asarray(rate, dtype=np.float64)
-        except (TypeError, ValueError):
-            values = np.array([np.nan])
-        if not np.all(np.isfinite(values)) or np.any(values <= 0):
-            raise reader.error(
-                ("session",),
-                "max_torque_rate",
-                "must be a positive number or one per joint [N m/s], got "
-                f"{table['max_torque_rate']!r}",
-                table["max_torque_rate"],
-            )
-        out["max_torque_rate"] = values
-    return out
-
-
-def session_settings(
-    experiment: Any,
-    *,
-    max_torque_rate: ArrayLike | None = None,
-    clip: bool | None = None,
-    max_gap_steps: float | None = None,
-) -> SessionSettings:
-    """The limits of a session on ``experiment``: arguments, else its file, else defaults.
-
-    Raises:
-        ConfigError: no torque limit (no ``[run] torque_limit`` and no URDF effort
-            limits), or a bad value.
-    """
-    table = read_session_table(experiment.source) if experiment.source else {}
-    nv = experiment.robot.nv
-    limit = experiment.torque_limit
-    if limit is None:
-        try:
-            limit = effort_torque_limit(experiment.robot)
-        except ConfigError as exc:
-            raise ConfigError(
-                f"a session on a real arm needs torque limits: {exc} (in [run] of "
-                f"{experiment.source})",
-                name="torque_limit",
-                value=exc.value,
-            ) from exc
-    rate = max_torque_rate if max_torque_rate is not None else table.get("max_torque_rate")
-    rate = default_torque_rate(limit) if rate is None else np.asarray(rate, dtype=np.float64)
-    rate = np.broadcast_to(rate, (nv,)) if np.ndim(rate) == 0 else rate
-    if np.shape(rate) != (nv,):
-        raise ConfigError(
-            f"max_torque_rate must be one number or {nv} (one per joint) [N m/s], got "
-            f"{np.asarray(rate).tolist()}",
-            name="max_torque_rate",
-            value=np.asarray(rate).tolist(),
-        )
-    return SessionSettings(
-        torque_limit=np.asarray(limit, dtype=np.float64),
-        max_torque_rate=np.asarray(rate, dtype=np.float64),
-        clip=bool(table.get("clip", False) if clip is None else clip),
-        max_gap_steps=float(
-            table.get("max_gap_steps", MAX_GAP_STEPS) if max_gap_steps is None else max_gap_steps
-        ),
-    )
 
 
 class IlcSession:
