@@ -1930,19 +1930,16 @@ def test_command_torque_limit(session, tmp_path):
 
 def test_command_torque_rate(session, tmp_path):
     t, q, dq, _ = _log_rows(session, jitter=0.0)
-    tau = np.column_stack([np.where(t > 0.1, 50.0, 0.0), np.zeros(t.size)])
-    log = _write_log(session, tmp_path / "log.csv", (t, q, dq, tau))
-    # the default bound: 300 N m in 10 ms = 30000 N m/s; 50 N m in 2 ms is 25000: accepted
-    session_rate = session.settings.max_torque_rate
-    np.testing.assert_allclose(session_rate, [30000.0, 10000.0])
-    tau2 = np.column_stack([np.where(t > 0.1, 90.0, 0.0), np.zeros(t.size)])
+    # the default bound: -300 to 300 N m in 10 ms = 60000 N m/s; 150 N m in 2 ms is 75000
+    np.testing.assert_allclose(session.settings.max_torque_rate, [60000.0, 20000.0])
+    tau2 = np.column_stack([np.where(t > 0.1, 150.0, 0.0), np.zeros(t.size)])
     log = _write_log(session, tmp_path / "log.csv", (t, q, dq, tau2))
     _refused(
         session,
         log,
         ConfigError,
-        r"trial 1's feedforward on joint 'joint1' changes at 45000 N m/s between t = 0\.1 and "
-        r"0\.102 s, beyond the bound 30000 N m/s; nothing was written",
+        r"trial 1's feedforward on joint 'joint1' changes at 75000 N m/s between t = 0\.1 and "
+        r"0\.102 s, beyond the bound 60000 N m/s; nothing was written",
     )
 
 

@@ -34,7 +34,7 @@ def add(sub: Any) -> None:
         type=positive_float,
         default=None,
         help="bound on |d tff/dt| [N m/s] (default [session] max_torque_rate, else each "
-        "joint's torque limit in 10 ms)",
+        "joint's full range, 2 x its torque limit, in 10 ms)",
     )
     p.add_argument(
         "--clip",

@@ -17,7 +17,8 @@ of another command is refused. A session writes each command twice, in the same 
 
 Hardware safety (:func:`check_feedforward`), before a command is written: |tff| within the
 torque limits, and |d tff/dt| within a stated bound (default :func:`default_torque_rate`:
-from zero to the full limit in :data:`RATE_TIME` = 10 ms). A violation is refused, naming
+the full effort range, -limit to +limit, in :data:`RATE_TIME` = 10 ms). A violation is
+refused, naming
 the joint, the time, the value and the limit, unless clipping was asked for.
 """
 
@@ -46,8 +47,13 @@ _LIMITS = ("torque_limit", "max_torque_rate")
 
 
 def default_torque_rate(torque_limit: ArrayLike) -> FloatArray:
-    """The default bound on |d tff/dt| [N m/s]: each joint's limit in 10 ms (limit / 0.01 s)."""
-    return frozen(np.asarray(torque_limit, dtype=np.float64) / RATE_TIME)
+    """The default bound on |d tff/dt| [N m/s]: each joint's full effort range in 10 ms.
+
+    From -limit to +limit in :data:`RATE_TIME`: 2 limit / 0.01 s (30000 N m/s for a UR5's
+    150 N m joints). The switched law on ``examples/ur5.toml`` (2 s) needs up to 24000 N m/s
+    there, at the start of its later trials (the in-process loop's applied torque).
+    """
+    return frozen(2.0 * np.asarray(torque_limit, dtype=np.float64) / RATE_TIME)
 
 
 @dataclass(frozen=True, eq=False)

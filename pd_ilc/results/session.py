@@ -30,8 +30,8 @@ experiment's ``[run] torque_limit`` (else the URDF's effort limits) and a ``[ses
 table (:func:`read_session_table`)::
 
     [session]
-    max_torque_rate = 15000.0   # |d tff/dt| bound [N m/s], a number or one per joint;
-                                # default each joint's torque limit in 10 ms
+    max_torque_rate = 30000.0   # |d tff/dt| bound [N m/s], a number or one per joint;
+                                # default each joint's full range (2 x limit) in 10 ms
     clip = false                # true: clip a command to the limits (and record it)
     max_gap_steps = 3.0         # longest gap in a log interpolated over [grid steps]
 """
@@ -120,7 +120,7 @@ class IlcSession:
             folder: the session folder (must not hold a result yet).
             case: the experiment's case to learn with (default its first).
             max_torque_rate: bound on |d tff/dt| [N m/s] (default ``[session]``, else each
-                joint's torque limit in 10 ms).
+                joint's full range, 2 x its torque limit, in 10 ms).
             clip: clip commands to the limits (default ``[session] clip``, else False).
             max_gap_steps: longest gap in a log [grid steps] (default 3).
 

@@ -56,7 +56,7 @@ def test_start_prints_the_command_and_what_to_do(started):
     _, out, text = started
     command = read_command(out / "commands" / "trial_0000.csv")
     assert "case 'learn-cli'" in text and "2 trials of 0.2 s" in text
-    assert "|tff| <= 300, 100 N m, |d tff/dt| <= 3e+04, 1e+04 N m/s (refused beyond)" in text
+    assert "|tff| <= 300, 100 N m, |d tff/dt| <= 6e+04, 2e+04 N m/s (refused beyond)" in text
     assert f"# command = {command.sha256}" in text
     assert f"pd-ilc learn {out} --record LOG.csv" in text
 

@@ -84,8 +84,8 @@ def test_altered_command_refused(tmp_path, name):
         read_command(tmp_path / name)
 
 
-def test_default_rate_is_the_limit_in_10_ms():
-    np.testing.assert_allclose(default_torque_rate([150.0, 28.0]), [15000.0, 2800.0])
+def test_default_rate_is_the_full_range_in_10_ms():
+    np.testing.assert_allclose(default_torque_rate([150.0, 28.0]), [30000.0, 5600.0])
 
 
 def test_torque_over_the_limit_is_refused_naming_joint_time_value_limit():
