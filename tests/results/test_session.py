@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from pd_ilc.errors import ConfigError
+from pd_ilc.ilc.laws import ALL_LAWS, MODEL_LAWS
 from pd_ilc.ilc.loop import run_ilc
 from pd_ilc.model.noise import GaussianNoise
 from pd_ilc.results import load_results, read_trials
@@ -146,6 +147,35 @@ def test_noise_free_round_trip_equals_the_loop(
             session, robot_script, arm, via_file=False, jitter=0.0, q_std=0.0, dq_std=0.0
         )
     np.testing.assert_allclose(max_errors(records), loop[case][0], rtol=1e-5, atol=1e-8)
+
+
+@pytest.mark.parametrize("law", list(ALL_LAWS))
+def test_every_law_of_the_registry(law, robot_script, arm, tmp_path):
+    """Each law through files (no noise, no jitter) gives the in-process loop's trials."""
+    path = tmp_path / "exp.toml"
+    case = f'[[case]]\nname = "c"\nlaw = "{law}"\nkp0 = 210.0\nkd0 = 210.0\n'
+    path.write_text(
+        EXPERIMENT.split("[[case]]")[0]
+        .replace("trials = 6", "trials = 3")
+        .replace("duration = 1.0", "duration = 0.4")
+        + case
+    )
+    exp = load_experiment(path)
+    history = run_ilc(
+        exp.robot, exp.trajectory, exp.run_of("c").law, n_trials=3, duration=0.4, dt=2e-3
+    )
+    with IlcSession.start(path, tmp_path / "s") as session:
+        records = run_rounds(
+            session, robot_script, arm, via_file=False, jitter=0.0, q_std=0.0, dq_std=0.0
+        )
+    np.testing.assert_allclose(max_errors(records), max_errors(history), rtol=1e-5, atol=1e-8)
+    for ours, theirs in zip(records, history.trials, strict=True):
+        # The integrators' tolerances (1e-9 rad) times the gains; a model-based law inverts
+        # its lifted model (r = 1e-12) and amplifies them further.
+        share = 1e-3 if law in MODEL_LAWS else 1e-5
+        scale = float(np.abs(theirs.feedforward).max())
+        np.testing.assert_allclose(ours.feedforward, theirs.feedforward, atol=share * scale)
+        assert ours.beta == theirs.beta
 
 
 def test_round_trip_on_mujoco(experiment_file, robot_script, arm, loop, tmp_path):
