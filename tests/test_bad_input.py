@@ -1833,6 +1833,9 @@ def test_log_rate_too_low(session, tmp_path):
         r"is sampled at 250 Hz \(median step 4 ms\), below the grid's 500 Hz \(dt = 2 ms\); "
         r"log at 500 Hz or faster",
     )
+    t, q, dq, tau = _log_rows(session)
+    log = _write_log(session, tmp_path / "ms.csv", (t * 1e3, q, dq, tau))
+    _refused(session, log, ConfigError, r"\(is t in milliseconds\? give it in seconds\)")
 
 
 def test_log_degrees(session, tmp_path):

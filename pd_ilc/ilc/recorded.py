@@ -162,10 +162,14 @@ def check_times(log: TrialLog, grid: FloatArray, max_gap_steps: float = MAX_GAP_
         )
     median = float(np.median(steps))
     if median > RATE_SLACK * dt:
+        unit = ""
+        if 0.1 * dt <= median / 1e3 <= RATE_SLACK * dt:
+            unit = " (is t in milliseconds? give it in seconds)"
         raise ConfigError(
             f"{log.source or 'the log'} is sampled at {1 / median:.4g} Hz (median step "
             f"{median * 1e3:.4g} ms), below the grid's {1 / dt:.4g} Hz (dt = {dt * 1e3:.4g} "
-            f"ms); log at {1 / dt:.4g} Hz or faster, or use a coarser dt in the experiment",
+            f"ms){unit}; log at {1 / dt:.4g} Hz or faster, or use a coarser dt in the "
+            "experiment",
             name="t",
             value=median,
         )
