@@ -11,7 +11,7 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.i
 
 def test_the_notebooks_are_there():
     names = {p.stem for p in NOTEBOOKS}
-    assert {"a_paper_section5", "b_ur5_payload", "c_analysis"} <= names
+    assert {"a_paper_section5", "b_ur5_payload", "c_analysis", "d_mujoco_second_engine"} <= names
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
