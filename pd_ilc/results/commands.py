@@ -18,8 +18,8 @@ of another command is refused. A session writes each command twice, in the same 
 Hardware safety (:func:`check_feedforward`), before a command is written: |tff| within the
 torque limits, and |d tff/dt| within a stated bound (default :func:`default_torque_rate`:
 the full effort range, -limit to +limit, in :data:`RATE_TIME` = 10 ms). A violation is
-refused, naming
-the joint, the time, the value and the limit, unless clipping was asked for.
+refused, naming the joint, the time, the value and the limit, unless clipping was asked
+for.
 """
 
 from __future__ import annotations
