@@ -79,7 +79,7 @@ from .model import (
     paper_trajectory,
     sample,
 )
-from .results import load_results, run_stored
+from .results import IlcSession, load_results, run_stored
 from .runs import (
     Comparison,
     Scenario,
@@ -146,6 +146,7 @@ __all__ = [
     "GradientLaw",
     "History",
     "HistoryFormatError",
+    "IlcSession",
     "Integrator",
     "LearningLaw",
     "LearningOutcome",

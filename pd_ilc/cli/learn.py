@@ -97,6 +97,20 @@ def learn(args: argparse.Namespace) -> int:
             f"{exp.robot.name} ({exp.robot.nv} joints), {exp.n_trials} trials of "
             f"{exp.duration:g} s, dt = {exp.dt:g} s, in {args.out}"
         )
+        ignored = [
+            f"[{name}]"
+            for name, value in (
+                ("disturbance", exp.disturbance),
+                ("noise", exp.measurement_noise),
+                ("plant", exp.plant),
+            )
+            if value is not None
+        ]
+        if ignored:
+            print(
+                f"note: {', '.join(ignored)} describe simulations; the real arm is the plant "
+                "of a session, so they are not used"
+            )
         limit = session.settings
         print(
             f"limits: |tff| <= {_vector(limit.torque_limit)} N m, |d tff/dt| <= "

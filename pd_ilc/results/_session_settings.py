@@ -20,12 +20,6 @@ from ..ilc.recorded import MAX_GAP_STEPS
 from ..model.limits import effort_torque_limit
 from .commands import default_torque_rate
 
-_SESSION_KEYS: dict[str, tuple[type, ...]] = {
-    "max_torque_rate": (int, float, list),
-    "clip": (bool,),
-    "max_gap_steps": (int, float),
-}
-
 
 @dataclass(frozen=True)
 class SessionSettings:
@@ -78,30 +72,11 @@ def read_session_table(path: str | Path) -> dict[str, Any]:
     Raises:
         ConfigError: an unknown key or a value of the wrong type (its line named).
     """
+    from ..spec._tables import build_session
     from ..spec.toml import read_toml_document
 
     _, doc, reader = read_toml_document(path, "experiment")
-    table = doc.get("session", {})
-    if not isinstance(table, dict):
-        raise reader.error((), "session", "must be a table [session]", table)
-    reader.check(table, _SESSION_KEYS, ("session",))
-    out = dict(table)
-    if "max_torque_rate" in out:
-        rate = np.asarray(out["max_torque_rate"], dtype=object)
-        try:
-            values = np.asarray(rate, dtype=np.float64)
-        except (TypeError, ValueError):
-            values = np.array([np.nan])
-        if not np.all(np.isfinite(values)) or np.any(values <= 0):
-            raise reader.error(
-                ("session",),
-                "max_torque_rate",
-                "must be a positive number or one per joint [N m/s], got "
-                f"{table['max_torque_rate']!r}",
-                table["max_torque_rate"],
-            )
-        out["max_torque_rate"] = values
-    return out
+    return build_session(reader, doc.get("session", {}))
 
 
 def session_settings(
@@ -117,7 +92,7 @@ def session_settings(
         ConfigError: no torque limit (no ``[run] torque_limit`` and no URDF effort
             limits), or a bad value.
     """
-    table = read_session_table(experiment.source) if experiment.source else {}
+    table = dict(getattr(experiment, "session", {}))
     nv = experiment.robot.nv
     limit = experiment.torque_limit
     if limit is None:

@@ -12,6 +12,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..errors import ConfigError, RobotFileNotFoundError, RobotModelError
 from ..model.disturbance import (
     Disturbance,
@@ -287,3 +289,34 @@ def _mujoco_plant(
     except (ConfigError, RobotModelError) as exc:
         raise reader.error(("plant",), "engine", str(exc), "mujoco") from exc
     return plant
+
+
+#: ``[session]``: a real arm's limits, read by :class:`pd_ilc.results.session.IlcSession`.
+SESSION_KEYS: dict[str, tuple[type, ...]] = {
+    "max_torque_rate": (int, float, list),
+    "clip": (bool,),
+    "max_gap_steps": (int, float),
+}
+
+
+def build_session(reader: TomlReader, table: Any) -> dict[str, Any]:
+    """[session]: keys and types checked, ``max_torque_rate`` positive [N m/s] ({} if none)."""
+    if not isinstance(table, dict):
+        raise reader.error((), "session", "must be a table [session]", table)
+    reader.check(table, SESSION_KEYS, ("session",))
+    out = dict(table)
+    if "max_torque_rate" in out:
+        try:
+            values = np.asarray(out["max_torque_rate"], dtype=np.float64)
+        except (TypeError, ValueError):
+            values = np.array([np.nan])
+        if not np.all(np.isfinite(values)) or np.any(values <= 0):
+            raise reader.error(
+                ("session",),
+                "max_torque_rate",
+                "must be a positive number or one per joint [N m/s], got "
+                f"{table['max_torque_rate']!r}",
+                table["max_torque_rate"],
+            )
+        out["max_torque_rate"] = values
+    return out

@@ -68,6 +68,11 @@ is optional)::
     payload = { frame = "tool0", mass = 1.0, offset = [0, 0, 0] }
     schedule = { frame = "tool0", changes = [{ trial = 3, mass = 2.0 }] }
     urdf = { masses = { link = 2.0 }, mass_scale = { link = 1.2 } }
+
+    [session]                           # on a real arm (pd-ilc learn), checked per command
+    max_torque_rate = 30000.0           # |d tff/dt| bound [N m/s] (or one per joint)
+    clip = false                        # clip a command to the limits instead of refusing
+    max_gap_steps = 3                   # longest gap in a log, in grid steps
 """
 
 from __future__ import annotations
@@ -87,7 +92,13 @@ from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from ..sim import Dopri5, Integrator, Rodas3, time_grid
 from ..sim.prepare import check_initial_state
-from ._tables import build_disturbance, build_plant, build_robot, build_trajectory
+from ._tables import (
+    build_disturbance,
+    build_plant,
+    build_robot,
+    build_session,
+    build_trajectory,
+)
 from .cases import Case, build_cases
 from .run_spec import LawSpec, RunSpec
 from .toml import ARRAY, NUMBER, read_toml_document, read_vector
@@ -102,6 +113,7 @@ _TOP_KEYS = {
     "disturbance": (dict,),
     "noise": (dict,),
     "plant": (dict,),
+    "session": (dict,),
 }
 _RUN_KEYS = {
     "trials": (int,),
@@ -168,6 +180,9 @@ class Experiment:
         initial_state: (q0, dq0) or None (on the trajectory).
         source: the TOML file.
         description: free text.
+        session: the ``[session]`` table (a real arm's limits: ``max_torque_rate``
+            [N m/s], ``clip``, ``max_gap_steps``), checked; used only by
+            :class:`pd_ilc.results.session.IlcSession`.
     """
 
     name: str
@@ -185,6 +200,7 @@ class Experiment:
     initial_state: tuple[Any, Any] | None = None
     source: str = ""
     description: str = ""
+    session: dict[str, Any] = field(default_factory=dict)
 
     def runs(self) -> tuple[RunSpec, ...]:
         """One :class:`~pd_ilc.spec.run_spec.RunSpec` per case, in order."""
@@ -405,6 +421,7 @@ def load_experiment(path: str | Path) -> Experiment:
         initial_state=initial_state,
         source=str(file),
         description=str(doc.get("description", "")),
+        session=build_session(reader, doc.get("session", {})),
     )
 
 

@@ -117,3 +117,20 @@ def test_a_complete_session_folder_is_read_like_a_run(started, tmp_path, capsys)
     page = tmp_path / "page.html"
     assert main(["export-html", str(out), "--case", "learn-cli", str(page)]) == 0
     assert page.stat().st_size > 10_000 and "learning page" in capsys.readouterr().out
+
+
+def test_start_says_which_simulation_tables_a_session_ignores(tmp_path, capsys):
+    path = tmp_path / "sim.toml"
+    path.write_text(
+        EXPERIMENT + '[disturbance]\npaper = { amplitude = 1.0 }\n[plant]\nengine = "mujoco"\n'
+    )
+    assert main(["learn", str(path), "--out", str(tmp_path / "s")]) == 0
+    out = capsys.readouterr().out
+    assert (
+        "note: [disturbance], [plant] describe simulations; the real arm is the plant of a "
+        "session, so they are not used\n"
+    ) in out
+    plain = tmp_path / "plain.toml"
+    plain.write_text(EXPERIMENT)
+    assert main(["learn", str(plain), "--out", str(tmp_path / "p")]) == 0
+    assert "note:" not in capsys.readouterr().out

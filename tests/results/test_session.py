@@ -285,6 +285,24 @@ def test_session_table_and_limits(tmp_path):
         read_session_table(path)
 
 
+def test_the_experiment_files_session_table_sets_the_limits(experiment_file, tmp_path, capsys):
+    """[session] is part of the experiment file: loaded (and checked) with it, used by the
+    session, and accepted (ignored) by `pd-ilc run`."""
+    from pd_ilc.cli.main import main
+    from pd_ilc.spec.experiment import load_experiment
+
+    path = tmp_path / "with_session.toml"
+    path.write_text(
+        experiment_file.read_text() + "\n[session]\nmax_torque_rate = [1e4, 2e3]\nclip = true\n"
+    )
+    np.testing.assert_array_equal(load_experiment(path).session["max_torque_rate"], [1e4, 2e3])
+    with IlcSession.start(path, tmp_path / "s") as session:
+        np.testing.assert_array_equal(session.settings.max_torque_rate, [1e4, 2e3])
+        assert session.settings.clip is True
+    assert main(["run", str(path), "--no-figures"]) == 0
+    capsys.readouterr()
+
+
 def test_a_command_over_the_limit_is_refused_and_nothing_written(experiment_file, tmp_path):
     folder = tmp_path / "session"
     # Trial 0's feedforward is zero: a rate bound cannot refuse it, so trial 1's is checked.
