@@ -180,8 +180,7 @@ def test_every_law_of_the_registry(law, robot_script, arm, tmp_path):
 
 def test_round_trip_on_mujoco(experiment_file, robot_script, arm, loop, tmp_path):
     """The robot on MuJoCo (a second engine) against the in-process loop on MuJoCo."""
-    pytest.importorskip("mujoco")
-    from pd_ilc.sim.mujoco import MujocoPlant
+    from pd_ilc.sim.mujoco import MujocoPlant  # mujoco is in the test extra: never skipped
 
     exp = load_experiment(experiment_file)
     law = exp.run_of("switched").law
