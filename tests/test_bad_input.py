@@ -506,9 +506,25 @@ def test_file_code_is_data(tmp_path):
 
 
 def test_divergence_control(robot):
-    push = CallableDisturbance(lambda t: np.full((t.size, 2), 1e7), 2)
+    class Runaway(pd_ilc.FixedPDLaw):  # a law whose feedforward blows up in trial 1
+        def feedforward(self, trial, previous, n_steps, nv):
+            return np.full((n_steps, nv), 1e7 if trial else 0.0)
+
     with pytest.raises(
-        DivergenceError, match=r"trial 0 \(beta = 1\): the closed loop diverged"
+        DivergenceError, match=r"trial 1 \(beta = 1\): the closed loop diverged"
+    ) as info:
+        pd_ilc.run_ilc(robot, paper_trajectory(), Runaway(210.0, 210.0), n_trials=2, duration=0.2)
+    assert (info.value.cause, info.value.trial) == ("control", 1)
+    assert "the control ran away; lower the gains or the schedule" in str(info.value)
+
+
+def test_divergence_input(robot):
+    push = CallableDisturbance(lambda t: np.full((t.size, 2), 1e7), 2)  # 2000x the effort
+    with pytest.raises(
+        DivergenceError,
+        match=r"trial 0 \(beta = 1\): the disturbance reaches \|Ta\| = 1e\+07 N m on joint "
+        r"'joint1' at t = 0 s, 2e\+03 times its effort limit \(5000 N m\), and the trial "
+        r"failed at .* the input is to blame, not the integrator or the control",
     ) as info:
         pd_ilc.run_ilc(
             robot,
@@ -518,8 +534,7 @@ def test_divergence_control(robot):
             duration=0.2,
             disturbance=push,
         )
-    assert (info.value.cause, info.value.trial) == ("control", 0)
-    assert "the control ran away; lower the gains or the schedule" in str(info.value)
+    assert (info.value.cause, info.value.trial) == ("input", 0)
 
 
 # -- result folders -------------------------------------------------------------------------
@@ -2005,3 +2020,114 @@ def test_session_locked(session):
 
     with pytest.raises(ConfigError, match=r"is already open in this process; close\(\) it"):
         IlcSession.open(session.folder)
+
+
+# -- engines: [plant] engine and pd_ilc.MujocoPlant ----------------------------------------
+
+ENGINE_TOML = (
+    ROBOT_TOML + '[trajectory]\ntype = "paper"\n[run]\ntrials = 2\nduration = 0.2\n'
+    '[[case]]\nname = "switched"\nkp0 = 210.0\nkd0 = 210.0\n[plant]\n'
+)
+
+
+def test_plant_engine_unknown(tmp_path):
+    with pytest.raises(
+        ConfigError, match=r"line 13: 'plant\.engine': must be one of \['pd-ilc', 'mujoco'\]"
+    ):
+        experiment(tmp_path, ENGINE_TOML + 'engine = "bullet"\n')()
+
+
+def test_plant_engine_edits(tmp_path):
+    with pytest.raises(
+        ConfigError,
+        match=r"'plant\.payload': cannot be combined with engine = \"mujoco\": MuJoCo compiles "
+        r"the URDF file as it is, and this edits the model in Python; edit the URDF itself, "
+        r"or use engine = \"pd-ilc\"",
+    ):
+        experiment(
+            tmp_path, ENGINE_TOML + 'engine = "mujoco"\npayload = { frame = "tool", mass = 1.0 }\n'
+        )()
+
+
+def test_mujoco_missing(tmp_path, robot, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    with pytest.raises(
+        ConfigError,
+        match=r"'plant\.engine': the MuJoCo plant needs the mujoco package, which is not "
+        r"installed: pip install \"pd-ilc\[mujoco\]\"",
+    ):
+        experiment(tmp_path, ENGINE_TOML + 'engine = "mujoco"\n')()
+
+
+def test_mujoco_edited_plant(robot):
+    from pd_ilc.model.plant_changes import with_payload
+
+    heavy = with_payload(robot, 2.0, "tool")
+    with pytest.raises(
+        RobotModelError, match=r"is not the robot's.*with_payload.*not in that file"
+    ):
+        _ = pd_ilc.MujocoPlant(heavy).compiled
+
+
+def test_mujoco_settings(tmp_path, robot):
+    with pytest.raises(ConfigError, match=r"integrator must be one of MuJoCo's"):
+        pd_ilc.MujocoPlant(robot, integrator="rk4")
+    with pytest.raises(ConfigError, match=r"substeps must be a positive integer"):
+        pd_ilc.MujocoPlant(robot, substeps=0)
+    with pytest.raises(ConfigError, match=r"'plant\.mujoco\.substeps': .*substeps must be"):
+        experiment(tmp_path, ENGINE_TOML + 'engine = "mujoco"\nmujoco = { substeps = 0 }\n')()
+
+
+def test_mujoco_grid(robot):
+    with pytest.raises(ConfigError, match=r"uniform grid"):
+        pd_ilc.MujocoPlant(robot).run(np.array([0.0, 1e-3, 3e-3]), [])
+
+
+# -- what a run, a sweep and the viewer report ---------------------------------------------
+
+
+def test_torque_limit_saturated(tmp_path, capsys):
+    from pd_ilc.cli.main import main
+
+    path = tmp_path / "sat.toml"
+    path.write_text(
+        ROBOT_TOML + '[trajectory]\ntype = "minimum_jerk"\nstart = [0.0, 0.5]\n'
+        "end = [1.5, -1.0]\nmotion_time = 0.5\n[run]\ntrials = 2\nduration = 0.5\n"
+        'torque_limit = [5.0, 2000.0]\n[[case]]\nname = "switched"\nkp0 = 210.0\nkd0 = 210.0\n',
+        encoding="utf-8",
+    )
+    assert main(["run", str(path), "--no-figures"]) == 0  # valid: it runs, and says so
+    assert re.search(
+        r"warning: switched: joint joint1 is at its torque limit \(5 N m\) for \d+% of trial "
+        r"\d \(trials over 50%: 0, 1\); the arm cannot follow the trajectory with this limit",
+        capsys.readouterr().err,
+    )
+
+
+def test_sweep_all_failed(tmp_path, capsys):
+    from pd_ilc.cli.main import main
+
+    path = tmp_path / "s.toml"
+    path.write_text(
+        'base = "paper"\n[run]\ntrials = 2\nduration = 0.2\n[parameters]\ngain_scale = [-1.0]\n',
+        encoding="utf-8",
+    )
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--no-figures"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert re.search(r"pd-ilc sweep: error: all 1 points failed \(the first: ConfigError", err)
+
+
+def test_export_html_no_case(tmp_path, capsys):
+    from pd_ilc.cli.main import main
+
+    out = tmp_path / "paper"
+    assert main(["paper", "--out", str(out), "--no-figures"]) == 0
+    capsys.readouterr()
+    assert main(["export-html", str(out), str(tmp_path / "p.html"), "--case", "nope"]) == 2
+    assert capsys.readouterr().err == (
+        f"pd-ilc export-html: error: {out} has no case 'nope'; its cases: switched, fixed; "
+        "choose one with --case\n"
+    )

@@ -287,6 +287,8 @@ def _mujoco_plant(
         plant = MujocoPlant(robot, **options)
         plant.compiled  # noqa: B018 - compiled and checked against Pinocchio now, not in trial 0
     except (ConfigError, RobotModelError) as exc:
+        if getattr(exc, "name", None) in options:  # a setting of the mujoco table
+            raise reader.error(where, str(exc.name), str(exc), options[exc.name]) from exc
         raise reader.error(("plant",), "engine", str(exc), "mujoco") from exc
     return plant
 
