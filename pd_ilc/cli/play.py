@@ -102,13 +102,13 @@ def play(args: argparse.Namespace) -> int:
     history, robot, options = _playback(args)
     page = args.page
     if page is None:
-        page = Path(tempfile.mkdtemp(prefix="pd_ilc_play_")) / f"{args.case}.html"
+        page = Path(tempfile.mkdtemp(prefix="pd_ilc_play_")) / f"{history.name}.html"
     write_html(history, page, robot, options)
     print(f"learning page (no server needed): {page.resolve().as_uri()}", flush=True)
     with serve_history(history, robot, options, log_path=args.log) as (server, info):
         try:  # from the first line on: Ctrl-C as soon as the URL shows stops cleanly
             print(
-                f"serving {args.dir / args.case} "
+                f"serving {args.dir / history.name} "
                 f"({len(options.trials(history.n_trials))} trial(s), "
                 f"{info.playback.duration:.1f} s at speed {options.speed:g}); open\n"
                 f"{server.web_url}\n"
