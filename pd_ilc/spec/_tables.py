@@ -287,8 +287,9 @@ def _mujoco_plant(
         plant = MujocoPlant(robot, **options)
         plant.compiled  # noqa: B018 - compiled and checked against Pinocchio now, not in trial 0
     except (ConfigError, RobotModelError) as exc:
-        if getattr(exc, "name", None) in options:  # a setting of the mujoco table
-            raise reader.error(where, str(exc.name), str(exc), options[exc.name]) from exc
+        key = getattr(exc, "name", None)
+        if isinstance(key, str) and key in options:  # a setting of the mujoco table
+            raise reader.error(where, key, str(exc), options[key]) from exc
         raise reader.error(("plant",), "engine", str(exc), "mujoco") from exc
     return plant
 
