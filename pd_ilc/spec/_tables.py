@@ -287,9 +287,9 @@ def _mujoco_plant(
         plant = MujocoPlant(robot, **options)
         plant.compiled  # noqa: B018 - compiled and checked against Pinocchio now, not in trial 0
     except (ConfigError, RobotModelError) as exc:
-        key = getattr(exc, "name", None)
-        if isinstance(key, str) and key in options:  # a setting of the mujoco table
-            raise reader.error(where, key, str(exc), options[key]) from exc
+        setting = getattr(exc, "name", None)
+        if isinstance(setting, str) and setting in options:  # a key of the mujoco table
+            raise reader.error(where, setting, str(exc), options[setting]) from exc
         raise reader.error(("plant",), "engine", str(exc), "mujoco") from exc
     return plant
 
