@@ -47,6 +47,12 @@ namespace {
 
 using Vec = Eigen::VectorXd;
 using Mat = Eigen::MatrixXd;
+// Pinocchio's algorithms are called with exactly the argument types that
+// libpinocchio_default instantiates (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION): Ref<const
+// VectorXd> for aba and computeABADerivatives, VectorXd for neutral and integrate. Any
+// other type instantiates the algorithm again in this file, which is most of a build's
+// time and memory (measured: about 1 minute and 2.5 GB per algorithm).
+using CRef = Eigen::Ref<const Vec>;
 using RowMap = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
 using CArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
@@ -160,6 +166,7 @@ class Trial {
         identity_(model.nq == model.nv),
         neutral_(pinocchio::neutral(model)),
         q_(model.nq),
+        zero_(Vec::Zero(n_)),
         eye_(Mat::Identity(n_, n_)) {
     if (y0.size() != 2 * n_) throw py::value_error("y0 has the wrong size");
     if (has_limit_ && limit.size() != n_) throw py::value_error("limit has the wrong size");
@@ -252,7 +259,8 @@ class Trial {
     if (identity_) {
       q_ = theta;
     } else {
-      pinocchio::integrate(model_, neutral_, theta, q_);
+      theta_ = theta;  // a VectorXd, the type integrate is instantiated for
+      pinocchio::integrate(model_, neutral_, theta_, q_);
     }
     return q_;
   }
@@ -272,7 +280,7 @@ class Trial {
     tau_ -= ta;
     v_ = y.tail(n_);
     const Vec& q = config(y.head(n_));
-    pinocchio::aba(model_, data_, q, v_, tau_);
+    pinocchio::aba(model_, data_, CRef(q), CRef(v_), CRef(tau_));
     f_.head(n_) = y.tail(n_);
     f_.tail(n_) = data_.ddq;
   }
@@ -299,7 +307,7 @@ class Trial {
     tau_ = u0_ - p0.ta;
     v_ = y0.tail(n);
     const Vec& q = config(y0.head(n));
-    pinocchio::computeABADerivatives(model_, data_, q, v_, tau_);
+    pinocchio::computeABADerivatives(model_, data_, CRef(q), CRef(v_), CRef(tau_));
     data_.Minv.triangularView<Eigen::StrictlyLower>() =
         data_.Minv.transpose().triangularView<Eigen::StrictlyLower>();
     minv_ = data_.Minv;  // kept for forcing_ratio (the stage ABAs below may reuse data_)
@@ -477,7 +485,11 @@ class Trial {
       const double hi = std::min(grid_[std::min(i + 1, steps_ - 1)], t0 + h);
       w_ += (0.5 * (hi - lo)) * dev_.cwiseAbs();
     }
-    pinocchio::computeMinverse(model_, data_, config(y0.head(n_)));
+    // M^-1 at y0 from an ABA pass there (WORLD convention: what computeMinverse(model,
+    // data) reads; bit-identical to computeMinverse(model, data, q)).
+    pinocchio::aba(model_, data_, CRef(config(y0.head(n_))), CRef(zero_), CRef(zero_),
+                   pinocchio::Convention::WORLD);
+    pinocchio::computeMinverse(model_, data_);
     minv_ = data_.Minv;
     minv_.triangularView<Eigen::StrictlyLower>() =
         minv_.transpose().triangularView<Eigen::StrictlyLower>();
@@ -669,7 +681,7 @@ class Trial {
   std::vector<Table> tables_[kTableDepths];  // per depth, per block of kBlock intervals
   const bool identity_;
   Vec neutral_;
-  Vec q_, v_, tau_;
+  Vec q_, zero_, theta_, v_, tau_;
   const Mat eye_;
   Mat winv_, rhs_, keff_, mk_, s_, top_, minv_;
   Eigen::PartialPivLU<Mat> lu_;
