@@ -4,9 +4,9 @@ The extension (``pd_ilc/_native/kernel.cpp``) is the RODAS3 and Dopri5 step loop
 trial on Pinocchio's C++ API. It compiles
 against the headers of the ``pin`` and ``cmeel-eigen`` wheels in the build environment
 (``[build-system] requires``), found under their ``cmeel.prefix``, and links
-``libpinocchio_default`` and ``libboost_serialization`` by soname, without an rpath into
-the (temporary) build environment: at run time pd-ilc imports ``pinocchio`` first, which
-has loaded both libraries, and the dynamic loader reuses them. (An rpath
+``libpinocchio_default`` by soname, without an rpath into the (temporary) build
+environment: at run time pd-ilc imports ``pinocchio`` first, which has loaded the library,
+and the dynamic loader reuses it. (An rpath
 ``$ORIGIN/../../cmeel.prefix/lib``, from ``site-packages/pd_ilc/sim/``, is added for regular
 installs next to ``pin``.)
 
@@ -90,12 +90,6 @@ def _extensions() -> list[Extension]:
         )
         return []
     libdirs = [str(lib / "lib")]
-    if _first(prefixes, "lib/libboost_serialization.so") is None:
-        warnings.warn(
-            "libboost_serialization not found: pd_ilc.sim._kernel not built", stacklevel=1
-        )
-        return []
-    libdirs.append(str(_first(prefixes, "lib/libboost_serialization.so") / "lib"))
     return [
         Extension(
             "pd_ilc.sim._kernel",
@@ -108,7 +102,7 @@ def _extensions() -> list[Extension]:
             ],
             define_macros=DEFINES,
             library_dirs=sorted(set(libdirs)),
-            libraries=["pinocchio_default", "boost_serialization"],
+            libraries=["pinocchio_default"],
             extra_compile_args=[
                 "-std=c++17",
                 "-O2",

@@ -18,10 +18,12 @@
 // assumes, at the grid points inside it) is bounded and added to the error estimate, so a
 // rough feedforward (noise) keeps the steps on the grid.
 //
-// The model arrives as its serialized text (pinocchio.Model.saveToString), so this module
-// does not depend on Pinocchio's Python bindings. Load it after `import pinocchio`: the
-// Python package has already loaded libpinocchio_default.so and libboost_serialization,
-// which this module needs by soname.
+// The model arrives as arrays (pd_ilc.sim.kernel.model_arrays: each joint's type, axis,
+// parent and placement, each body's inertia, gravity, armature) and is rebuilt here with
+// Model::addJoint, so this module depends neither on Pinocchio's Python bindings nor on its
+// serialization (whose headers and boost_serialization would double the build's memory).
+// Load it after `import pinocchio`: the Python package has already loaded
+// libpinocchio_default.so, which this module needs by soname.
 //
 // The RODAS3 coefficients and the sane range (past which the closed loop has run away) are
 // defined once, in Python (pd_ilc/sim/integrators.py: RODAS3, SANE_RANGE), and arrive with
@@ -31,7 +33,6 @@
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
-#include <pinocchio/serialization.hpp>
 
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -694,10 +695,78 @@ class Trial {
   double fail_t0_ = 0.0, fail_h_ = 0.0;
 };
 
-// A robot model loaded once from its serialized text; runs trials.
+// The joint types model_arrays sends, by code (pd_ilc.sim.kernel.JOINT_CODES).
+enum JointCode : long {
+  kRX = 0, kRY, kRZ, kRevoluteUnaligned, kRUBX, kRUBY, kRUBZ, kRevoluteUnboundedUnaligned,
+  kPX, kPY, kPZ, kPrismaticUnaligned
+};
+
+pinocchio::JointModel joint_model(long code, const Eigen::Vector3d& axis) {
+  switch (code) {
+    case kRX: return pinocchio::JointModelRX();
+    case kRY: return pinocchio::JointModelRY();
+    case kRZ: return pinocchio::JointModelRZ();
+    case kRevoluteUnaligned: return pinocchio::JointModelRevoluteUnaligned(axis);
+    case kRUBX: return pinocchio::JointModelRUBX();
+    case kRUBY: return pinocchio::JointModelRUBY();
+    case kRUBZ: return pinocchio::JointModelRUBZ();
+    case kRevoluteUnboundedUnaligned: return pinocchio::JointModelRevoluteUnboundedUnaligned(axis);
+    case kPX: return pinocchio::JointModelPX();
+    case kPY: return pinocchio::JointModelPY();
+    case kPZ: return pinocchio::JointModelPZ();
+    case kPrismaticUnaligned: return pinocchio::JointModelPrismaticUnaligned(axis);
+    default: throw py::value_error("unknown joint code " + std::to_string(code));
+  }
+}
+
+// The model from its arrays: per joint i (1-based in the model, row i - 1 here) its type,
+// axis (3), parent, placement (rotation row-major 9, translation 3) and its body's inertia
+// (mass, lever 3, rotational inertia at the centre of mass row-major 9); gravity (linear 3,
+// angular 3) and armature (nv). Placements and inertias are stored as given (exactly).
+pinocchio::Model build_model(const py::array_t<long, py::array::c_style | py::array::forcecast>& types,
+                             const py::array_t<long, py::array::c_style | py::array::forcecast>& parents,
+                             const CArray& axes, const CArray& placements,
+                             const CArray& inertias, const CArray& gravity,
+                             const CArray& armature) {
+  const py::ssize_t n = types.size();
+  if (parents.size() != n || axes.size() != 3 * n || placements.size() != 12 * n ||
+      inertias.size() != 13 * n || gravity.size() != 6) {
+    throw py::value_error("model arrays of inconsistent sizes");
+  }
+  pinocchio::Model model;
+  const long* type = types.data();
+  const long* parent = parents.data();
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const double* a = axes.data() + 3 * i;
+    const double* m = placements.data() + 12 * i;
+    const double* y = inertias.data() + 13 * i;
+    Eigen::Matrix3d rotation;
+    rotation << m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8];
+    const pinocchio::SE3 placement(rotation, Eigen::Vector3d(m[9], m[10], m[11]));
+    const auto id = model.addJoint(static_cast<pinocchio::JointIndex>(parent[i]),
+                                   joint_model(type[i], Eigen::Vector3d(a[0], a[1], a[2])),
+                                   placement, "joint" + std::to_string(i + 1));
+    Eigen::Matrix3d inertia;
+    inertia << y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11], y[12];
+    model.inertias[id] = pinocchio::Inertia(y[0], Eigen::Vector3d(y[1], y[2], y[3]),
+                                            pinocchio::Symmetric3(inertia));
+  }
+  const double* g = gravity.data();
+  model.gravity = pinocchio::Motion(Eigen::Vector3d(g[0], g[1], g[2]),
+                                    Eigen::Vector3d(g[3], g[4], g[5]));
+  if (armature.size() != model.nv) throw py::value_error("armature has the wrong size");
+  model.armature = Eigen::Map<const Vec>(armature.data(), model.nv);
+  return model;
+}
+
+// A robot model rebuilt once from its arrays; runs trials.
 class Kernel {
  public:
-  explicit Kernel(const std::string& serialized) { model_.loadFromString(serialized); }
+  Kernel(const py::array_t<long, py::array::c_style | py::array::forcecast>& types,
+         const py::array_t<long, py::array::c_style | py::array::forcecast>& parents,
+         const CArray& axes, const CArray& placements, const CArray& inertias,
+         const CArray& gravity, const CArray& armature)
+      : model_(build_model(types, parents, axes, placements, inertias, gravity, armature)) {}
 
   int nq() const { return model_.nq; }
   int nv() const { return model_.nv; }
@@ -734,7 +803,12 @@ class Kernel {
 PYBIND11_MODULE(_kernel, m) {
   m.doc() = "RODAS3 and Dopri5 step loops of one pd-ilc trial on Pinocchio's C++ API (internal).";
   py::class_<Kernel>(m, "Kernel")
-      .def(py::init<const std::string&>(), py::arg("serialized_model"))
+      .def(py::init<const py::array_t<long, py::array::c_style | py::array::forcecast>&,
+                    const py::array_t<long, py::array::c_style | py::array::forcecast>&,
+                    const CArray&, const CArray&, const CArray&, const CArray&,
+                    const CArray&>(),
+           py::arg("types"), py::arg("parents"), py::arg("axes"), py::arg("placements"),
+           py::arg("inertias"), py::arg("gravity"), py::arg("armature"))
       .def_property_readonly("nq", &Kernel::nq)
       .def_property_readonly("nv", &Kernel::nv)
       .def("run", &Kernel::run, py::arg("grid"), py::arg("c"), py::arg("ta"), py::arg("dta"),

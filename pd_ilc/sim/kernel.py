@@ -3,8 +3,9 @@
 The kernel runs RODAS3 (the arithmetic of the NumPy reference, :mod:`pd_ilc.sim.stepper`)
 and Dopri5. It receives the grid forcing, the gains, the settings and, with every run, the
 method's constants from :mod:`pd_ilc.sim.integrators` (``RODAS3``, ``SANE_RANGE``, read
-when the run starts), so the C++ code holds no copy of them. One kernel per robot model is
-cached, keyed by the model's serialized content.
+when the run starts), so the C++ code holds no copy of them. The model goes over as arrays
+(:func:`model_arrays`; the kernel rebuilds it with ``Model::addJoint``), and one kernel per
+model is cached, keyed by those arrays.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import hashlib
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from .._validation import FloatArray
 from ..errors import DivergenceError, PdIlcError
@@ -24,8 +26,77 @@ from .native import kernel_module
 from .prepare import PreparedTrial, trial_result
 from .result import TrialResult
 
-_KERNELS: dict[str, Any] = {}  # sha1 of the serialized model -> pd_ilc.sim._kernel.Kernel
+_KERNELS: dict[str, Any] = {}  # sha1 of the model's arrays -> pd_ilc.sim._kernel.Kernel
 _MAX_KERNELS = 16
+
+#: The joint types the kernel rebuilds (RobotModel accepts only these), by Pinocchio's short
+#: name; the codes are the C++ side's ``JointCode``.
+JOINT_CODES = {
+    name: code
+    for code, name in enumerate(
+        (
+            "JointModelRX",
+            "JointModelRY",
+            "JointModelRZ",
+            "JointModelRevoluteUnaligned",
+            "JointModelRUBX",
+            "JointModelRUBY",
+            "JointModelRUBZ",
+            "JointModelRevoluteUnboundedUnaligned",
+            "JointModelPX",
+            "JointModelPY",
+            "JointModelPZ",
+            "JointModelPrismaticUnaligned",
+        )
+    )
+}
+
+
+def _axis(model: Any, joint: Any, kind: str) -> np.ndarray:
+    """The unit axis of an unaligned joint, as stored (its motion subspace S = (v, w))."""
+    specific = joint.extract()
+    if hasattr(specific, "axis"):
+        return np.array(specific.axis, dtype=np.float64)
+    # The unbounded kind does not expose its axis in Python: S holds it, copied as stored.
+    data = joint.createData()
+    joint.calc(data, pin.neutral(model))
+    motion = np.array(data.S, dtype=np.float64).reshape(6)
+    return motion[:3] if kind.startswith("JointModelPrismatic") else motion[3:]
+
+
+def model_arrays(model: Any) -> dict[str, np.ndarray]:
+    """What the kernel rebuilds a Pinocchio model from (everything its algorithms read).
+
+    Per joint j = 1 .. njoints - 1 (row j - 1): ``types`` (code), ``parents``, ``axes``
+    (3, for the unaligned joints), ``placements`` (rotation row-major, translation: 12),
+    ``inertias`` (mass [kg], lever [m] (3), rotational inertia at the centre of mass
+    [kg m^2] row-major (9): 13); ``gravity`` (linear, angular: 6) and ``armature`` (nv,).
+    """
+    n = model.njoints - 1
+    out = {
+        "types": np.empty(n, dtype=np.int64),
+        "parents": np.empty(n, dtype=np.int64),
+        "axes": np.zeros((n, 3)),
+        "placements": np.empty((n, 12)),
+        "inertias": np.empty((n, 13)),
+    }
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        kind = joint.shortname()
+        out["types"][j - 1] = JOINT_CODES[kind]
+        if kind.endswith("Unaligned"):
+            out["axes"][j - 1] = _axis(model, joint, kind)
+        out["parents"][j - 1] = model.parents[j]
+        placement = model.jointPlacements[j]
+        out["placements"][j - 1, :9] = placement.rotation.ravel()
+        out["placements"][j - 1, 9:] = placement.translation
+        body = model.inertias[j]
+        out["inertias"][j - 1, 0] = body.mass
+        out["inertias"][j - 1, 1:4] = body.lever
+        out["inertias"][j - 1, 4:] = body.inertia.ravel()
+    out["gravity"] = np.array(model.gravity.vector, dtype=np.float64)
+    out["armature"] = np.array(model.armature, dtype=np.float64)
+    return out
 
 
 def _module() -> Any:
@@ -35,14 +106,18 @@ def _module() -> Any:
 
 
 def kernel(robot: RobotModel) -> Any:
-    """The C++ kernel of the robot's model, cached by the model's serialized content."""
-    text = robot.model.saveToString()
-    key = hashlib.sha1(text.encode()).hexdigest()
+    """The C++ kernel of the robot's model, cached by the model's arrays."""
+    arrays = model_arrays(robot.model)
+    digest = hashlib.sha1()
+    for name in sorted(arrays):
+        digest.update(name.encode())
+        digest.update(np.ascontiguousarray(arrays[name]).tobytes())
+    key = digest.hexdigest()
     cached = _KERNELS.get(key)
     if cached is None:
         if len(_KERNELS) >= _MAX_KERNELS:
             _KERNELS.pop(next(iter(_KERNELS)))
-        cached = _KERNELS[key] = _module().Kernel(text)
+        cached = _KERNELS[key] = _module().Kernel(**arrays)
     return cached
 
 

@@ -124,6 +124,78 @@ def test_continuous_joints_agree(tmp_path):
     np.testing.assert_allclose(native.q, revolute.q, rtol=0, atol=1e-9)
 
 
+def _every_joint_type_arm() -> pd_ilc.RobotModel:
+    """One joint of each type the kernel rebuilds, odd placements, armature, tilted gravity."""
+    import pinocchio as pin
+
+    from pd_ilc.sim.kernel import JOINT_CODES
+
+    rng = np.random.default_rng(3)
+    axis = np.array([0.0, 0.6, 0.8])
+    joints = {
+        "JointModelRX": pin.JointModelRX(),
+        "JointModelRY": pin.JointModelRY(),
+        "JointModelRZ": pin.JointModelRZ(),
+        "JointModelRevoluteUnaligned": pin.JointModelRevoluteUnaligned(axis),
+        "JointModelRUBX": pin.JointModelRUBX(),
+        "JointModelRUBY": pin.JointModelRUBY(),
+        "JointModelRUBZ": pin.JointModelRUBZ(),
+        "JointModelPX": pin.JointModelPX(),
+        "JointModelPY": pin.JointModelPY(),
+        "JointModelPZ": pin.JointModelPZ(),
+        "JointModelPrismaticUnaligned": pin.JointModelPrismaticUnaligned(axis[::-1].copy()),
+    }
+    model = pin.Model()
+    parent = 0
+    for name, joint in joints.items():
+        placement = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(scale=0.1, size=3))
+        parent = model.addJoint(parent, joint, placement, name)
+        inertia = pin.Inertia.FromBox(0.5 + rng.random(), 0.05, 0.08, 0.2)
+        inertia.lever = rng.normal(scale=0.05, size=3)
+        model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
+    # The unbounded unaligned revolute is built by the URDF parser only (continuous joint
+    # on an unaligned axis): the paper arm's continuous variant has aligned axes, so this
+    # type comes from a one-joint URDF below.
+    assert set(JOINT_CODES) - set(joints) == {"JointModelRevoluteUnboundedUnaligned"}
+    model.armature = rng.random(model.nv) * 0.05
+    model.gravity = pin.Motion(np.array([1.0, -2.0, -9.0]), np.zeros(3))
+    return pd_ilc.RobotModel(model=model, name="every-joint", source="test")
+
+
+def test_every_joint_type_armature_and_gravity_reach_the_kernel():
+    """The kernel rebuilds the model from arrays: any joint, placement, inertia, armature
+    and gravity it dropped or changed would show against the NumPy path on Pinocchio's
+    own model."""
+    robot = _every_joint_type_arm()
+    t = pd_ilc.time_grid(0.3, 1e-3)
+    traj = SumOfSines(
+        amplitudes=np.full((robot.nv, 1), 0.05),
+        frequencies=np.full((robot.nv, 1), 3.0),
+        offsets=np.zeros(robot.nv),
+    )
+    native, python = _both(robot, traj, t, kp=400.0, kd=40.0)
+    _assert_agree(native, python)
+    assert np.abs(native.e).max() > 1e-4  # a trial that moves, not a trivial agreement
+
+
+def test_an_unbounded_unaligned_joint_reaches_the_kernel(tmp_path):
+    path = tmp_path / "one.urdf"
+    path.write_text(
+        '<robot name="one"><link name="base"/><link name="arm"><inertial><origin '
+        'xyz="0.1 0 0.2"/><mass value="2"/><inertia ixx="0.1" iyy="0.2" izz="0.3" ixy="0.01" '
+        'ixz="0" iyz="0"/></inertial></link><joint name="j" type="continuous"><parent '
+        'link="base"/><child link="arm"/><axis xyz="0 0.6 0.8"/></joint></robot>',
+        encoding="utf-8",
+    )
+    robot = pd_ilc.load_robot(path)
+    assert robot.model.joints[1].shortname() == "JointModelRevoluteUnboundedUnaligned"
+    t = pd_ilc.time_grid(0.3, 1e-3)
+    traj = SumOfSines(amplitudes=[[0.5]], frequencies=[[4.0]], offsets=[0.0])
+    native, python = _both(robot, traj, t, kp=50.0, kd=5.0)
+    _assert_agree(native, python)
+    assert np.abs(native.e).max() > 1e-4
+
+
 def _errors(run):
     out = []
     for backend in ("native", "python"):
