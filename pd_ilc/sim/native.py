@@ -17,8 +17,8 @@ import pinocchio as pin
 def kernel_module() -> tuple[ModuleType | None, str]:
     """The C++ kernel module and, if it cannot be imported or used, why (else "")."""
     try:
-        # After `import pinocchio` (above): the extension needs the libpinocchio_default and
-        # libboost_serialization the Python package has loaded, by soname.
+        # After `import pinocchio` (above): the extension needs the libpinocchio_default the
+        # Python package has loaded, by soname.
         from . import _kernel  # type: ignore[attr-defined]
     except ImportError as e:
         return None, str(e)
