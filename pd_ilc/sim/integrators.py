@@ -8,6 +8,8 @@ only, so its tableau lives there.
 
 from __future__ import annotations
 
+import functools
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,7 +151,10 @@ class Integrator:
             return "native"  # checked in __post_init__
         if self.backend == "python":
             return "python"
-        return "native" if native_available() else "python"
+        if native_available():
+            return "native"
+        _warn_fallback()
+        return "python"
 
     def describe(self) -> dict[str, float | int | str]:
         """JSON-able description; ``backend`` says what ran (:meth:`resolved_backend`)."""
@@ -244,6 +249,23 @@ class Dopri5(Integrator):
     def resolved_backend(self) -> str:
         """Always ``"native"`` (checked at construction)."""
         return "native"
+
+
+class NativeFallbackWarning(UserWarning):
+    """The C++ kernel is not available: trials run on the (slower) NumPy integrator."""
+
+
+@functools.cache
+def _warn_fallback() -> None:
+    """Say once per process that ``backend="auto"`` fell back to NumPy, why, and the cost."""
+    warnings.warn(
+        f"pd-ilc's C++ kernel is not available ({unavailable_reason()}); trials run on the "
+        "NumPy integrator instead, with the same results but 10-20x slower. To build the "
+        "kernel, reinstall with a C++ compiler: pip install --force-reinstall --no-deps "
+        "--no-cache-dir pd-ilc (or your checkout)",
+        NativeFallbackWarning,
+        stacklevel=3,
+    )
 
 
 def as_integrator(value: object) -> Integrator:

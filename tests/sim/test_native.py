@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 import pd_ilc
 from pd_ilc.errors import ConfigError
-from pd_ilc.sim import native
+from pd_ilc.sim import integrators, native
+from pd_ilc.sim.integrators import NativeFallbackWarning
 
 
 def test_the_native_backend_is_built():
@@ -25,7 +28,18 @@ def test_backend_choice_is_checked(monkeypatch):
     monkeypatch.setattr(native, "kernel_module", lambda: (None, "no such module"))
     with pytest.raises(ConfigError, match=r"needs the C\+\+ extension .*no such module"):
         pd_ilc.Rodas3(backend="native")
-    assert pd_ilc.Rodas3().resolved_backend() == "python"
+    integrators._warn_fallback.cache_clear()
+    with pytest.warns(NativeFallbackWarning) as caught:
+        assert pd_ilc.Rodas3().resolved_backend() == "python"
+        assert pd_ilc.Rodas3().resolved_backend() == "python"  # said once, not per trial
+    assert len(caught) == 1
+    assert re.fullmatch(
+        r"pd-ilc's C\+\+ kernel is not available \(no such module\); trials run on the NumPy "
+        r"integrator instead, with the same results but 10-20x slower\. To build the kernel, "
+        r"reinstall with a C\+\+ compiler: .*",
+        str(caught[0].message),
+    )
+    integrators._warn_fallback.cache_clear()  # later tests see the real kernel again
 
 
 def test_a_kernel_built_for_another_pinocchio_is_refused():
