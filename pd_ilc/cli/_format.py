@@ -111,7 +111,10 @@ def trial_line(label: str, j: int, n: int, record: Any, extra: str = "") -> str:
 
 
 class Progress:
-    """Per-trial progress lines on stderr, with elapsed time and an ETA.
+    """Per-trial progress on stderr: a bar on a terminal, else lines with elapsed time and ETA.
+
+    ``PD_ILC_PROGRESS`` = ``auto`` | ``bar`` | ``lines`` | ``none`` chooses
+    (:mod:`pd_ilc.cli._progress`).
 
     The ETA counts only the trials run by this process: after ``--resume`` the trials read
     from disk are not in the rate.
@@ -122,8 +125,19 @@ class Progress:
         self.start = time.perf_counter()
         self.total_runs = total_runs
         self._first: int | None = None
+        self._task: int | None = None
 
     def __call__(self, j: int, n: int, record: Any) -> None:
+        from . import _progress
+
+        if _progress.mode() == "none":
+            return
+        if _progress.bar_available():  # a terminal: one bar per run (rich)
+            bars = _progress.bars()
+            if self._task is None:  # a resumed run starts at the trial it resumes from
+                self._task = bars.add(self.label, total=n, completed=j)
+            bars.update(self._task, j + 1, _progress.status_of(record))
+            return
         if self._first is None:
             self._first = j
         elapsed = time.perf_counter() - self.start

@@ -3,19 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import sys
-import time
 from typing import Any
 
 from .._version import __version__
 from ._format import (
+    Progress,
     add_no_figures,
     csv_names,
     output_folder,
     positive_float,
     positive_int,
     table1_text,
-    trial_line,
 )
 
 
@@ -72,13 +70,11 @@ def run(args: argparse.Namespace) -> int:
         f"{len(scenarios)} scenarios x {n_trials} trials",
         flush=True,
     )
-    start = time.perf_counter()
+    runs: dict[str, Progress] = {}
 
     def progress(scenario: str, law: str, j: int, n: int, record: Any) -> None:
-        elapsed = f"  ({time.perf_counter() - start:5.1f} s elapsed)"
-        print(
-            trial_line(f"{scenario} / {law}", j, n, record, elapsed), file=sys.stderr, flush=True
-        )
+        label = f"{scenario} / {law}"
+        runs.setdefault(label, Progress(label))(j, n, record)  # a bar per run on a terminal
 
     result = compare(
         case,

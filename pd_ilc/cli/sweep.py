@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         resume=args.resume,
         chunk_size=args.chunk_size,
-        progress=lambda state: print(f"[sweep] {state}", file=sys.stderr, flush=True),
+        progress=_sweep_progress(sweep.name),
     )
     from ..plots import save_sweep_figures
     from ..results import add_files, final_rows
@@ -105,3 +105,23 @@ def run(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def _sweep_progress(name: str) -> Any:
+    """The sweep's progress: a bar of points on a terminal, else a line per chunk."""
+    from . import _progress
+
+    task: list[int] = []
+
+    def report(state: Any) -> None:
+        if _progress.mode() == "none":
+            return
+        if not _progress.bar_available():
+            print(f"[sweep] {state}", file=sys.stderr, flush=True)
+            return
+        bars = _progress.bars()
+        if not task:
+            task.append(bars.add(f"sweep {name}", total=state.total))
+        bars.update(task[0], state.done, f"{state.failed} failed")
+
+    return report
