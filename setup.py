@@ -1,12 +1,16 @@
 """Build of pd-ilc's one C++ extension, ``pd_ilc.sim._kernel`` (everything else: pyproject.toml).
 
-The extension (``pd_ilc/_native/kernel.cpp``) is the RODAS3 and Dopri5 step loops of one
-trial on Pinocchio's C++ API. It compiles
-against the headers of the ``pin`` and ``cmeel-eigen`` wheels in the build environment
-(``[build-system] requires``), found under their ``cmeel.prefix``, and links
-``libpinocchio_default`` by soname, without an rpath into the (temporary) build
-environment: at run time pd-ilc imports ``pinocchio`` first, which has loaded the library,
-and the dynamic loader reuses it. (An rpath
+The extension is the RODAS3 and Dopri5 step loops of one trial on Pinocchio's C++ API, in
+two translation units: ``pd_ilc/_native/kernel.cpp`` (pybind11 and the step loops) and
+``pd_ilc/_native/dynamics.cpp`` (everything that includes Pinocchio, behind
+``dynamics.hpp``), so that no compile holds both (each peaks under 1 GB; as one file they
+took 1.45 GB). They compile one after the other, so the build's peak memory is the larger
+of the two; ``PD_ILC_BUILD_JOBS=2`` compiles them at once (faster, but the two peaks add
+up). The extension compiles against the headers of the ``pin`` and ``cmeel-eigen`` wheels
+in the build environment (``[build-system] requires``), found under their
+``cmeel.prefix``, and links ``libpinocchio_default`` by soname, without an rpath into the
+(temporary) build environment: at run time pd-ilc imports ``pinocchio`` first, which has
+loaded the library, and the dynamic loader reuses it. (An rpath
 ``$ORIGIN/../../cmeel.prefix/lib``, from ``site-packages/pd_ilc/sim/``, is added for regular
 installs next to ``pin``.)
 
@@ -77,6 +81,10 @@ def _extensions() -> list[Extension]:
     except ImportError:
         warnings.warn("pybind11 is missing: pd_ilc.sim._kernel is not built", stacklevel=1)
         return []
+    from pybind11.setup_helpers import ParallelCompile
+
+    # PD_ILC_BUILD_JOBS=2: the two sources at once (default 1: one after the other).
+    ParallelCompile("PD_ILC_BUILD_JOBS", default=1).install()
     prefixes = _cmeel_prefixes()
     pin = _first(prefixes, "include/pinocchio/multibody.hpp")
     eigen = _first(prefixes, "include/eigen3/Eigen/Core")
@@ -93,7 +101,8 @@ def _extensions() -> list[Extension]:
     return [
         Extension(
             "pd_ilc.sim._kernel",
-            sources=["pd_ilc/_native/kernel.cpp"],
+            sources=["pd_ilc/_native/kernel.cpp", "pd_ilc/_native/dynamics.cpp"],
+            depends=["pd_ilc/_native/dynamics.hpp"],
             include_dirs=[
                 pybind11.get_include(),
                 str(pin / "include"),

@@ -18,21 +18,20 @@
 // assumes, at the grid points inside it) is bounded and added to the error estimate, so a
 // rough feedforward (noise) keeps the steps on the grid.
 //
-// The model arrives as arrays (pd_ilc.sim.kernel.model_arrays: each joint's type, axis,
-// parent and placement, each body's inertia, gravity, armature) and is rebuilt here with
-// Model::addJoint, so this module depends neither on Pinocchio's Python bindings nor on its
-// serialization (whose headers and boost_serialization would double the build's memory).
-// Load it after `import pinocchio`: the Python package has already loaded
-// libpinocchio_default.so, which this module needs by soname.
+// Pinocchio is behind dynamics.hpp (RobotModel, Dynamics; no Pinocchio header here): the
+// model, rebuilt from the arrays Python sends (pd_ilc.sim.kernel.model_arrays), and the
+// calls (ABA, its derivatives, M^-1, integrate) are in dynamics.cpp, a translation unit of
+// its own, so that neither compile holds both Pinocchio and pybind11 (issue 15: each stays
+// under 1 GB). Load the module after `import pinocchio`: the Python package has already
+// loaded libpinocchio_default.so, which the module needs by soname.
 //
 // The RODAS3 coefficients and the sane range (past which the closed loop has run away) are
 // defined once, in Python (pd_ilc/sim/integrators.py: RODAS3, SANE_RANGE), and arrive with
 // every run as dicts; they are not copied here.
 
-#include <pinocchio/multibody.hpp>
-#include <pinocchio/algorithm/aba.hpp>
-#include <pinocchio/algorithm/aba-derivatives.hpp>
-#include <pinocchio/algorithm/joint-configuration.hpp>
+#include "dynamics.hpp"
+
+#include <Eigen/LU>
 
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -48,12 +47,8 @@ namespace {
 
 using Vec = Eigen::VectorXd;
 using Mat = Eigen::MatrixXd;
-// Pinocchio's algorithms are called with exactly the argument types that
-// libpinocchio_default instantiates (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION): Ref<const
-// VectorXd> for aba and computeABADerivatives, VectorXd for neutral and integrate. Any
-// other type instantiates the algorithm again in this file, which is most of a build's
-// time and memory (measured: about 1 minute and 2.5 GB per algorithm).
-using CRef = Eigen::Ref<const Vec>;
+using pd_ilc::Dynamics;
+using pd_ilc::RobotModel;
 using RowMap = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
 using CArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
@@ -136,14 +131,13 @@ RowMap rows(const CArray& a, py::ssize_t r, py::ssize_t c, const char* name) {
 
 class Trial {
  public:
-  Trial(const pinocchio::Model& model, const CArray& grid, const CArray& c, const CArray& ta,
+  Trial(const RobotModel& model, const CArray& grid, const CArray& c, const CArray& ta,
         const CArray& dta, const CArray& dc0, const CArray& dcs, const CArray& g,
         const CArray& qd, const CArray& k, const CArray& limit, const CArray& y0, double rtol,
         double atol, int max_halvings, int max_stride, int method, const Rodas3Tableau& tableau,
         const SaneRange& sane_range, py::object midpoint, py::object midpoints)
-      : model_(model),
-        data_(model),
-        n_(model.nv),
+      : dyn_(model),
+        n_(model.nv()),
         steps_(grid.size()),
         grid_(grid.data()),
         c_(rows(c, steps_, n_, "c")),
@@ -164,10 +158,6 @@ class Trial {
         sane_range_(sane_range),
         midpoint_(std::move(midpoint)),
         midpoints_(std::move(midpoints)),
-        identity_(model.nq == model.nv),
-        neutral_(pinocchio::neutral(model)),
-        q_(model.nq),
-        zero_(Vec::Zero(n_)),
         eye_(Mat::Identity(n_, n_)) {
     if (y0.size() != 2 * n_) throw py::value_error("y0 has the wrong size");
     if (has_limit_ && limit.size() != n_) throw py::value_error("limit has the wrong size");
@@ -256,15 +246,7 @@ class Trial {
   double fail_h() const { return fail_h_; }
 
  private:
-  const Vec& config(const Eigen::Ref<const Vec>& theta) {
-    if (identity_) {
-      q_ = theta;
-    } else {
-      theta_ = theta;  // a VectorXd, the type integrate is instantiated for
-      pinocchio::integrate(model_, neutral_, theta_, q_);
-    }
-    return q_;
-  }
+  const Vec& config(const Eigen::Ref<const Vec>& theta) { return dyn_.config(theta); }
 
   // Sane range after an accepted grid step (as the NumPy reference's check).
   bool sane(Eigen::Index k, const Vec& y) const {
@@ -281,9 +263,9 @@ class Trial {
     tau_ -= ta;
     v_ = y.tail(n_);
     const Vec& q = config(y.head(n_));
-    pinocchio::aba(model_, data_, CRef(q), CRef(v_), CRef(tau_));
+    dyn_.aba(q, v_, tau_);
     f_.head(n_) = y.tail(n_);
-    f_.tail(n_) = data_.ddq;
+    f_.tail(n_) = dyn_.ddq();
   }
 
   // One RODAS3 step of size h from y0; writes y1 and returns the error ratio.
@@ -308,18 +290,16 @@ class Trial {
     tau_ = u0_ - p0.ta;
     v_ = y0.tail(n);
     const Vec& q = config(y0.head(n));
-    pinocchio::computeABADerivatives(model_, data_, CRef(q), CRef(v_), CRef(tau_));
-    data_.Minv.triangularView<Eigen::StrictlyLower>() =
-        data_.Minv.transpose().triangularView<Eigen::StrictlyLower>();
-    minv_ = data_.Minv;  // kept for forcing_ratio (the stage ABAs below may reuse data_)
+    dyn_.aba_derivatives(q, v_, tau_);  // M^-1 made symmetric
+    minv_ = dyn_.minv();  // kept for forcing_ratio (the stage ABAs below may reuse the Data)
     const Mat& minv = minv_;
     f0_.head(n) = y0.tail(n);
-    f0_.tail(n) = data_.ddq;
+    f0_.tail(n) = dyn_.ddq();
     mk_.noalias() = minv * keff_;  // M^-1 [Kp | Kd]
     // N = a I - A_v and S = a N - A_q, with A_v = a_v - M^-1 Kd, A_q = a_q - M^-1 Kp.
-    rhs_.leftCols(n) = alpha * eye_ - data_.ddq_dv + mk_.rightCols(n);
+    rhs_.leftCols(n) = alpha * eye_ - dyn_.ddq_dv() + mk_.rightCols(n);
     rhs_.rightCols(n) = eye_;
-    s_ = alpha * rhs_.leftCols(n) - data_.ddq_dq + mk_.leftCols(n);
+    s_ = alpha * rhs_.leftCols(n) - dyn_.ddq_dq() + mk_.leftCols(n);
     lu_.compute(s_);
     top_ = lu_.solve(rhs_);  // [S^-1 N | S^-1]
     winv_.topRows(n) = top_;
@@ -486,12 +466,10 @@ class Trial {
       const double hi = std::min(grid_[std::min(i + 1, steps_ - 1)], t0 + h);
       w_ += (0.5 * (hi - lo)) * dev_.cwiseAbs();
     }
-    // M^-1 at y0 from an ABA pass there (WORLD convention: what computeMinverse(model,
-    // data) reads; bit-identical to computeMinverse(model, data, q)).
-    pinocchio::aba(model_, data_, CRef(config(y0.head(n_))), CRef(zero_), CRef(zero_),
-                   pinocchio::Convention::WORLD);
-    pinocchio::computeMinverse(model_, data_);
-    minv_ = data_.Minv;
+    // M^-1 at y0 (Dynamics::minverse: an ABA pass there in the WORLD convention, then
+    // computeMinverse; its upper triangle).
+    dyn_.minverse(config(y0.head(n_)));
+    minv_ = dyn_.minv();
     minv_.triangularView<Eigen::StrictlyLower>() =
         minv_.transpose().triangularView<Eigen::StrictlyLower>();
     return unseen_ratio(h, y0, y1);
@@ -657,8 +635,7 @@ class Trial {
     return interval(k, t0, h, y0, p0, p1, frac0, frac1, depth + 1);
   }
 
-  const pinocchio::Model& model_;
-  pinocchio::Data data_;
+  Dynamics dyn_;  // this trial's pinocchio::Data, on the Kernel's shared model
   const Eigen::Index n_;
   const Eigen::Index steps_;
   const double* grid_;
@@ -680,9 +657,7 @@ class Trial {
     std::vector<CArray> part;
   };
   std::vector<Table> tables_[kTableDepths];  // per depth, per block of kBlock intervals
-  const bool identity_;
-  Vec neutral_;
-  Vec q_, zero_, theta_, v_, tau_;
+  Vec v_, tau_;
   const Mat eye_;
   Mat winv_, rhs_, keff_, mk_, s_, top_, minv_;
   Eigen::PartialPivLU<Mat> lu_;
@@ -695,81 +670,34 @@ class Trial {
   double fail_t0_ = 0.0, fail_h_ = 0.0;
 };
 
-// The joint types model_arrays sends, by code (pd_ilc.sim.kernel.JOINT_CODES).
-enum JointCode : long {
-  kRX = 0, kRY, kRZ, kRevoluteUnaligned, kRUBX, kRUBY, kRUBZ, kRevoluteUnboundedUnaligned,
-  kPX, kPY, kPZ, kPrismaticUnaligned
-};
+using LongArray = py::array_t<long, py::array::c_style | py::array::forcecast>;
 
-pinocchio::JointModel joint_model(long code, const Eigen::Vector3d& axis) {
-  switch (code) {
-    case kRX: return pinocchio::JointModelRX();
-    case kRY: return pinocchio::JointModelRY();
-    case kRZ: return pinocchio::JointModelRZ();
-    case kRevoluteUnaligned: return pinocchio::JointModelRevoluteUnaligned(axis);
-    case kRUBX: return pinocchio::JointModelRUBX();
-    case kRUBY: return pinocchio::JointModelRUBY();
-    case kRUBZ: return pinocchio::JointModelRUBZ();
-    case kRevoluteUnboundedUnaligned: return pinocchio::JointModelRevoluteUnboundedUnaligned(axis);
-    case kPX: return pinocchio::JointModelPX();
-    case kPY: return pinocchio::JointModelPY();
-    case kPZ: return pinocchio::JointModelPZ();
-    case kPrismaticUnaligned: return pinocchio::JointModelPrismaticUnaligned(axis);
-    default: throw py::value_error("unknown joint code " + std::to_string(code));
-  }
-}
-
-// The model from its arrays: per joint i (1-based in the model, row i - 1 here) its type,
-// axis (3), parent, placement (rotation row-major 9, translation 3) and its body's inertia
-// (mass, lever 3, rotational inertia at the centre of mass row-major 9); gravity (linear 3,
-// angular 3) and armature (nv). Placements and inertias are stored as given (exactly).
-pinocchio::Model build_model(const py::array_t<long, py::array::c_style | py::array::forcecast>& types,
-                             const py::array_t<long, py::array::c_style | py::array::forcecast>& parents,
-                             const CArray& axes, const CArray& placements,
-                             const CArray& inertias, const CArray& gravity,
-                             const CArray& armature) {
+// The model's arrays (pd_ilc::ModelArrays: their layout) after checking their sizes; the
+// pointers are valid while the arrays are.
+pd_ilc::ModelArrays model_arrays(const LongArray& types, const LongArray& parents,
+                                 const CArray& axes, const CArray& placements,
+                                 const CArray& inertias, const CArray& gravity,
+                                 const CArray& armature) {
   const py::ssize_t n = types.size();
   if (parents.size() != n || axes.size() != 3 * n || placements.size() != 12 * n ||
       inertias.size() != 13 * n || gravity.size() != 6) {
     throw py::value_error("model arrays of inconsistent sizes");
   }
-  pinocchio::Model model;
-  const long* type = types.data();
-  const long* parent = parents.data();
-  for (py::ssize_t i = 0; i < n; ++i) {
-    const double* a = axes.data() + 3 * i;
-    const double* m = placements.data() + 12 * i;
-    const double* y = inertias.data() + 13 * i;
-    Eigen::Matrix3d rotation;
-    rotation << m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8];
-    const pinocchio::SE3 placement(rotation, Eigen::Vector3d(m[9], m[10], m[11]));
-    const auto id = model.addJoint(static_cast<pinocchio::JointIndex>(parent[i]),
-                                   joint_model(type[i], Eigen::Vector3d(a[0], a[1], a[2])),
-                                   placement, "joint" + std::to_string(i + 1));
-    Eigen::Matrix3d inertia;
-    inertia << y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11], y[12];
-    model.inertias[id] = pinocchio::Inertia(y[0], Eigen::Vector3d(y[1], y[2], y[3]),
-                                            pinocchio::Symmetric3(inertia));
-  }
-  const double* g = gravity.data();
-  model.gravity = pinocchio::Motion(Eigen::Vector3d(g[0], g[1], g[2]),
-                                    Eigen::Vector3d(g[3], g[4], g[5]));
-  if (armature.size() != model.nv) throw py::value_error("armature has the wrong size");
-  model.armature = Eigen::Map<const Vec>(armature.data(), model.nv);
-  return model;
+  return {static_cast<long>(n), types.data(),     parents.data(), axes.data(),
+          placements.data(),    inertias.data(),  gravity.data(), armature.data(),
+          static_cast<long>(armature.size())};
 }
 
 // A robot model rebuilt once from its arrays; runs trials.
 class Kernel {
  public:
-  Kernel(const py::array_t<long, py::array::c_style | py::array::forcecast>& types,
-         const py::array_t<long, py::array::c_style | py::array::forcecast>& parents,
-         const CArray& axes, const CArray& placements, const CArray& inertias,
-         const CArray& gravity, const CArray& armature)
-      : model_(build_model(types, parents, axes, placements, inertias, gravity, armature)) {}
+  Kernel(const LongArray& types, const LongArray& parents, const CArray& axes,
+         const CArray& placements, const CArray& inertias, const CArray& gravity,
+         const CArray& armature)
+      : model_(model_arrays(types, parents, axes, placements, inertias, gravity, armature)) {}
 
-  int nq() const { return model_.nq; }
-  int nv() const { return model_.nv; }
+  int nq() const { return model_.nq(); }
+  int nv() const { return model_.nv(); }
 
   py::tuple run(const CArray& grid, const CArray& c, const CArray& ta, const CArray& dta,
                 const CArray& dc0, const CArray& dcs, const CArray& g, const CArray& qd,
@@ -783,7 +711,7 @@ class Kernel {
     Trial trial(model_, grid, c, ta, dta, dc0, dcs, g, qd, k, limit, y0, rtol, atol,
                 max_halvings, max_stride, method, Rodas3Tableau::from(tableau),
                 SaneRange::from(sane_range), std::move(midpoint), std::move(midpoints));
-    CArray states({n, static_cast<py::ssize_t>(2 * model_.nv)});
+    CArray states({n, static_cast<py::ssize_t>(2 * model_.nv())});
     double* out = states.mutable_data();
     int status;
     {
@@ -795,7 +723,7 @@ class Kernel {
   }
 
  private:
-  pinocchio::Model model_;
+  const RobotModel model_;  // read-only: shared by the trials that run concurrently
 };
 
 }  // namespace
@@ -803,10 +731,8 @@ class Kernel {
 PYBIND11_MODULE(_kernel, m) {
   m.doc() = "RODAS3 and Dopri5 step loops of one pd-ilc trial on Pinocchio's C++ API (internal).";
   py::class_<Kernel>(m, "Kernel")
-      .def(py::init<const py::array_t<long, py::array::c_style | py::array::forcecast>&,
-                    const py::array_t<long, py::array::c_style | py::array::forcecast>&,
-                    const CArray&, const CArray&, const CArray&, const CArray&,
-                    const CArray&>(),
+      .def(py::init<const LongArray&, const LongArray&, const CArray&, const CArray&,
+                    const CArray&, const CArray&, const CArray&>(),
            py::arg("types"), py::arg("parents"), py::arg("axes"), py::arg("placements"),
            py::arg("inertias"), py::arg("gravity"), py::arg("armature"))
       .def_property_readonly("nq", &Kernel::nq)
@@ -818,7 +744,7 @@ PYBIND11_MODULE(_kernel, m) {
            py::arg("tableau"), py::arg("sane_range"), py::arg("midpoint"), py::arg("midpoints"));
   // The Pinocchio the module was compiled against; pd_ilc.sim.native refuses to use the
   // module with another one (the libraries are shared with the Python package at run time).
-  m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  m.attr("PINOCCHIO_VERSION") = pd_ilc::pinocchio_version();
   m.attr("STATUS_OK") = static_cast<int>(kOk);
   m.attr("STATUS_CONTROL") = static_cast<int>(kControl);
   m.attr("STATUS_INTEGRATOR") = static_cast<int>(kIntegrator);

@@ -1,0 +1,99 @@
+// The robot dynamics of pd-ilc's C++ kernel (pd_ilc/_native/dynamics.cpp), behind opaque
+// handles: this header includes neither Pinocchio nor pybind11, so kernel.cpp (pybind11 and
+// the step loops) and dynamics.cpp (Pinocchio) compile as two translation units, each with
+// a fraction of the memory the two together would take.
+//
+// RobotModel is built once (per pd_ilc.sim._kernel.Kernel) and only read afterwards, so
+// the threads running trials on one Kernel share it; each Dynamics (one per trial) owns its
+// own pinocchio::Data and work vectors, so trials run concurrently without locks.
+
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+
+namespace pd_ilc {
+
+// The Pinocchio version dynamics.cpp was compiled against (PINOCCHIO_VERSION).
+const char* pinocchio_version();
+
+// A model as arrays (pd_ilc.sim.kernel.model_arrays), C order, sizes already checked by the
+// caller: per joint i (1-based in the model, row i - 1 here) its type code (JointCode in
+// dynamics.cpp), parent, axis (3), placement (rotation row-major 9, translation 3) and its
+// body's inertia (mass, lever 3, rotational inertia at the centre of mass row-major 9);
+// gravity (linear 3, angular 3) and armature (armature_size, which must be nv).
+struct ModelArrays {
+  long n_joints;
+  const long* types;
+  const long* parents;
+  const double* axes;
+  const double* placements;
+  const double* inertias;
+  const double* gravity;
+  const double* armature;
+  long armature_size;
+};
+
+// A pinocchio::Model rebuilt from its arrays (std::invalid_argument, a ValueError in
+// Python, for an unknown joint code or a wrong armature size). Read-only once built.
+class RobotModel {
+ public:
+  explicit RobotModel(const ModelArrays& arrays);
+  ~RobotModel();
+  RobotModel(const RobotModel&) = delete;
+  RobotModel& operator=(const RobotModel&) = delete;
+
+  int nq() const;
+  int nv() const;
+
+ private:
+  friend class Dynamics;
+  struct Impl;
+  std::unique_ptr<const Impl> impl_;
+};
+
+// One trial's dynamics on a shared RobotModel (which must outlive it): its own
+// pinocchio::Data. The results are read through the accessors, which refer to the Data's
+// members (valid until the next call).
+class Dynamics {
+ public:
+  using Vec = Eigen::VectorXd;
+  using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+  explicit Dynamics(const RobotModel& model);
+  ~Dynamics();
+  Dynamics(const Dynamics&) = delete;
+  Dynamics& operator=(const Dynamics&) = delete;
+
+  // The configuration q (nq) of the coordinates theta (nv): theta itself when nq == nv,
+  // else integrate(neutral, theta). The reference is valid until the next call.
+  const Vec& config(const Eigen::Ref<const Vec>& theta);
+
+  // pinocchio::aba (LOCAL convention): ddq().
+  void aba(const Vec& q, const Vec& v, const Vec& tau);
+
+  // pinocchio::computeABADerivatives: ddq(), ddq_dq(), ddq_dv() and minv(), which is made
+  // symmetric (Pinocchio fills its upper triangle).
+  void aba_derivatives(const Vec& q, const Vec& v, const Vec& tau);
+
+  // M^-1 at q: pinocchio::aba (WORLD convention, v = tau = 0) then computeMinverse(model,
+  // data), which reads that pass (bit-identical to computeMinverse(model, data, q)); minv()
+  // with only its upper triangle filled.
+  void minverse(const Vec& q);
+
+  const Vec& ddq() const { return *ddq_; }
+  const RowMat& ddq_dq() const { return *ddq_dq_; }
+  const RowMat& ddq_dv() const { return *ddq_dv_; }
+  const RowMat& minv() const { return *minv_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  // The Data's members (fixed addresses inside impl_), for inline reads.
+  const Vec* ddq_;
+  const RowMat* ddq_dq_;
+  const RowMat* ddq_dv_;
+  const RowMat* minv_;
+};
+
+}  // namespace pd_ilc
