@@ -45,7 +45,7 @@ from ._inputs import (
 from .history import History, TrialRecord
 from .laws import LearningLaw, TrialGains
 from .laws.base import check_law
-from .plant import Plant
+from .plant import Plant, run_on_plants
 
 __all__ = [
     "LearningOutcome",
@@ -205,7 +205,9 @@ def learn(
         if not active:
             continue
         trials = [_prepare(m, j, trajectory, t, grid, nv) for m in active]
-        outcomes = _simulate(trials, grid, settings, threads)
+        outcomes = run_on_plants(
+            [(tr.plant, tr.prepared) for tr in trials], grid, settings, threads
+        )
         failed = [isinstance(o, DivergenceError) for o in outcomes]
         for trial, outcome in zip(trials, outcomes, strict=True):
             if isinstance(outcome, DivergenceError):
@@ -450,30 +452,6 @@ def _prepare(
         measurement_noise=None if noise is None else noise.sample(j, t, nv),
     )
     return _Trial(member, gains, feedforward, plant, prepared)
-
-
-def _simulate(
-    trials: list[_Trial], grid: FloatArray, settings: Integrator, threads: int
-) -> list[TrialResult | DivergenceError]:
-    """One batch per plant (in order of first appearance); outcomes in the trials' order."""
-    groups: dict[int, list[int]] = {}
-    for k, trial in enumerate(trials):
-        groups.setdefault(id(trial.plant), []).append(k)
-    outcomes: list[TrialResult | DivergenceError | None] = [None] * len(trials)
-    for indices in groups.values():
-        plant = trials[indices[0]].plant
-        batch = [trials[k].prepared for k in indices]
-        results = plant.run(grid, batch, settings, threads)
-        if len(results) != len(batch):
-            raise ConfigError(
-                f"plant {plant!r:.60} returned {len(results)} outcomes for {len(batch)} "
-                "trials; a Plant's run() gives one per trial",
-                name="plant",
-                value=plant,
-            )
-        for k, outcome in zip(indices, results, strict=True):
-            outcomes[k] = outcome
-    return [o for o in outcomes if o is not None]
 
 
 def _trial_error(j: int, beta: float, outcome: DivergenceError) -> DivergenceError:

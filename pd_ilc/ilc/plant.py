@@ -119,4 +119,37 @@ def as_plant(value: object) -> Plant:
     )
 
 
-__all__ = ["Plant", "SimulatedPlant", "as_plant"]
+def run_on_plants(
+    jobs: Sequence[tuple[Plant, PreparedTrial]],
+    grid: FloatArray,
+    settings: Integrator,
+    threads: int,
+) -> list[TrialResult | DivergenceError]:
+    """Trials on their plants, the trials of one plant as one batch; outcomes in order.
+
+    One :meth:`Plant.run` per plant, in order of first appearance.
+
+    Raises:
+        ConfigError: a plant did not return one outcome per trial.
+    """
+    groups: dict[int, list[int]] = {}
+    for k, (plant, _) in enumerate(jobs):
+        groups.setdefault(id(plant), []).append(k)
+    outcomes: list[TrialResult | DivergenceError | None] = [None] * len(jobs)
+    for indices in groups.values():
+        plant = jobs[indices[0]][0]
+        batch = [jobs[k][1] for k in indices]
+        results = plant.run(grid, batch, settings, threads)
+        if len(results) != len(batch):
+            raise ConfigError(
+                f"plant {plant!r:.60} returned {len(results)} outcomes for {len(batch)} "
+                "trials; a Plant's run() gives one per trial",
+                name="plant",
+                value=plant,
+            )
+        for k, outcome in zip(indices, results, strict=True):
+            outcomes[k] = outcome
+    return [o for o in outcomes if o is not None]
+
+
+__all__ = ["Plant", "SimulatedPlant", "as_plant", "run_on_plants"]

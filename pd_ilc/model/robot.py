@@ -49,9 +49,10 @@ __all__ = [
     "resolve_package_path",
 ]
 
-# Joint models pd-ilc can drive: one degree of freedom each, commutative, so that the
-# tangent-space coordinates integrate exactly (q = integrate(neutral, theta)).
-_SUPPORTED_JOINTS = (
+#: Joint models pd-ilc can drive: one degree of freedom each, commutative, so that the
+#: tangent-space coordinates integrate exactly (q = integrate(neutral, theta)). The C++
+#: kernel rebuilds each by its index here (pd_ilc.sim.kernel.JOINT_CODES).
+SUPPORTED_JOINTS = (
     "JointModelRX",
     "JointModelRY",
     "JointModelRZ",
@@ -106,7 +107,7 @@ class RobotModel:
         for joint_id in range(1, self.model.njoints):
             joint = self.model.joints[joint_id]
             kind = joint.shortname()
-            if kind not in _SUPPORTED_JOINTS:
+            if kind not in SUPPORTED_JOINTS:
                 joint_name = self.model.names[joint_id]
                 hint = (
                     "it is a floating base: pd-ilc drives fixed-base arms only; fix the base "

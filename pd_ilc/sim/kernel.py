@@ -19,7 +19,7 @@ import pinocchio as pin
 
 from .._validation import FloatArray
 from ..errors import DivergenceError, PdIlcError
-from ..model.robot import RobotModel
+from ..model.robot import SUPPORTED_JOINTS, RobotModel
 from . import integrators
 from .integrators import Dopri5, Integrator, control_error, integrator_error
 from .native import kernel_module
@@ -29,27 +29,9 @@ from .result import TrialResult
 _KERNELS: dict[str, Any] = {}  # sha1 of the model's arrays -> pd_ilc.sim._kernel.Kernel
 _MAX_KERNELS = 16
 
-#: The joint types the kernel rebuilds (RobotModel accepts only these), by Pinocchio's short
-#: name; the codes are the C++ side's ``JointCode``.
-JOINT_CODES = {
-    name: code
-    for code, name in enumerate(
-        (
-            "JointModelRX",
-            "JointModelRY",
-            "JointModelRZ",
-            "JointModelRevoluteUnaligned",
-            "JointModelRUBX",
-            "JointModelRUBY",
-            "JointModelRUBZ",
-            "JointModelRevoluteUnboundedUnaligned",
-            "JointModelPX",
-            "JointModelPY",
-            "JointModelPZ",
-            "JointModelPrismaticUnaligned",
-        )
-    )
-}
+#: The joint types the kernel rebuilds (the ones RobotModel accepts), by Pinocchio's short
+#: name; the codes (their order in SUPPORTED_JOINTS) are the C++ side's ``JointCode``.
+JOINT_CODES = {name: code for code, name in enumerate(SUPPORTED_JOINTS)}
 
 
 def _axis(model: Any, joint: Any, kind: str) -> np.ndarray:
