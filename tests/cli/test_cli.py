@@ -76,3 +76,21 @@ def test_paper_out_relative_to_the_working_folder(tmp_path, monkeypatch, capsys,
     assert len(list(out.glob("fig*.png"))) == (6 if figures else 0)
     assert sorted(load_results(out)) == ["fixed", "switched"]
     assert not list(out.glob(".files.*"))  # no staging folder left behind
+
+
+def test_a_reader_that_goes_away_is_no_traceback():
+    """`pd-ilc paper | head -1`: the pipe closes under the command; it ends quietly, 0."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pd_ilc.cli", "paper", "--no-figures"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout is not None
+    proc.stdout.close()  # the reader is gone before the first line
+    _, err = proc.communicate(timeout=120)
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
+    assert proc.returncode == 0
