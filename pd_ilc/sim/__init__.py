@@ -12,6 +12,8 @@ The modules, in the order a trial flows through them:
   (used by the tests and where the kernel did not build).
 - :mod:`~pd_ilc.sim.trial`: :func:`run_prepared` (either backend) and
   :func:`simulate_trial`; :mod:`~pd_ilc.sim.batch`: :func:`simulate_batch` of B members.
+- :mod:`~pd_ilc.sim.mujoco`: :class:`~pd_ilc.sim.mujoco.MujocoPlant`, the same prepared
+  trials in MuJoCo (a second engine; ``pd-ilc[mujoco]``, imported when first used).
 """
 
 from .batch import TrialSpec, simulate_batch, stack_results
