@@ -52,3 +52,21 @@ def test_run_benchmarks_writes_every_robot(tmp_path):
     for row in report["robots"].values():
         assert row["single_s"] > 0 and row["batched_native_per_trial_s"] > 0
     assert set(report["growth"]) == {"batch", "duration", "joints"}
+
+
+def test_bench_chains_reports_equal_accuracy(tmp_path):
+    out = tmp_path / "chains.json"
+    printed = _run(
+        "bench_chains.py",
+        *("--repeats", "1", "--duration", "0.02", "--joints", "2", "6", "--out", str(out)),
+    )
+    report = json.loads(out.read_text())
+    assert set(report["chains"]) == {"chain2", "chain6"}
+    for name, row in report["chains"].items():
+        assert f"{name} (nv" in printed
+        assert row["default"]["seconds"] > 0 and row["default"]["n_steps_taken"] >= 20
+        assert 0 <= row["default"]["q_error"] < 1e-4
+        assert row["reference"]["q_change_at_rtol_1e-10"] < 1e-8
+        eq = row["rk4_equal_accuracy"]
+        assert eq is not None and eq["q_error"] <= row["default"]["q_error"]
+        assert eq["default_over_rk4"] > 0

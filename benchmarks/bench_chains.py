@@ -1,0 +1,247 @@
+"""Chains of N joints: pd-ilc's default trial vs a plain Python RK4 loop at equal accuracy.
+
+Run:  python benchmarks/bench_chains.py [--repeats 3] [--duration 1] [--joints 2 6 12 30]
+                                        [--out FILE.json]
+
+Every chain is built by the same generator, ``_common._chain(n)`` (revolute links of
+0.2 m and 1 kg, axes alternating y/z; ``robot_named("chain30")`` is this chain, while
+``robot_named("chain6")`` is Pinocchio's sample manipulator and is not used here), with the
+benchmarks' inertia-scaled gains (``gains_for``, Kp = Kd) and smooth motion
+(``smooth_trajectory``), on the 1 ms grid, all in this process. Per chain:
+
+- a reference, RODAS3 at rtol 1e-9 on the grid, checked against rtol 1e-10 (the difference
+  is printed: it bounds the reference's own error);
+- pd-ilc's default ``Rodas3()`` (median time, error, integrator steps against the grid's
+  intervals: the rest are halved sub-steps and rejected attempts);
+- ``Rodas3(rtol, atol=rtol/100, max_stride=32)`` at rtol 1e-4, 1e-5, 1e-6;
+- the plain RK4 loop (``_common.rk4_trial``) at dt = 1e-3, 5e-4, 2.5e-4, 1e-4, ... (each run
+  once: time, error, or "blows up") down to the first dt at which it is as accurate as the
+  default, which is then timed as a median of ``--repeats`` (of 1 if one run takes more
+  than 10 s); the ratio default / RK4 at equal accuracy;
+- why: the largest |eigenvalue| of the closed loop's Jacobian at the start (the stiffness:
+  RK4 is stable for dt <= 2.785 / |lambda| on a real negative eigenvalue), and the cost of
+  one ``pin.computeABADerivatives`` and one ``pin.aba`` call (timed from Python) against the
+  kernel's time per step.
+
+The error is max |q - q_ref| over the grid and joints [rad] ("as accurate": RK4's is at
+most the default's); the state error (q and q') is reported beside it.
+"""
+
+# The timed lambdas run inside their loop iteration (median_time calls them at once).
+# ruff: noqa: B023
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from _common import _chain, gains_for, median_time, rk4_trial, smooth_trajectory
+
+import pd_ilc
+
+RK4_DTS = (1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5, 2.5e-5, 1e-5, 5e-6, 2.5e-6, 1e-6, 5e-7)
+LONG_RTOLS = (1e-4, 1e-5, 1e-6)
+RK4_STABILITY = 2.785  # RK4's stability interval on the negative real axis
+
+
+def chain(n: int) -> pd_ilc.RobotModel:
+    return pd_ilc.RobotModel(model=_chain(n), name=f"chain{n}", source=f"chain of {n} links")
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def _per_call(fn, calls: int = 2000) -> float:
+    t0 = time.perf_counter()
+    for _ in range(calls):
+        fn()
+    return (time.perf_counter() - t0) / calls
+
+
+def stiffness(robot, trajectory, gain) -> float:
+    """Largest |eigenvalue| of the closed loop's Jacobian at t = 0 [1/s]."""
+    model, data = robot.model, robot.model.createData()
+    q, v, _ = (x[0] for x in trajectory.evaluate(np.zeros(1)))
+    pin.computeABADerivatives(model, data, q, v, np.zeros(robot.nv))
+    minv = np.asarray(data.Minv)
+    minv = np.triu(minv) + np.triu(minv, 1).T
+    n = robot.nv
+    jac = np.zeros((2 * n, 2 * n))
+    jac[:n, n:] = np.eye(n)
+    jac[n:, :n] = data.ddq_dq - minv * gain
+    jac[n:, n:] = data.ddq_dv - minv * gain
+    return float(np.abs(np.linalg.eigvals(jac)).max())
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--duration", type=float, default=1.0, help="trial length [s]")
+    parser.add_argument("--joints", type=int, nargs="+", default=[2, 6, 12, 30])
+    parser.add_argument("--out", type=Path, default=None, help="also write JSON here")
+    args = parser.parse_args(argv)
+    d, reps = args.duration, args.repeats
+    t = pd_ilc.time_grid(d, 1e-3)
+    native = pd_ilc.sim.native_available()
+    report: dict = {
+        "duration_s": d,
+        "repeats": reps,
+        "machine": platform.platform(),
+        "generator": "benchmarks/_common.py _chain(n)",
+        "default_backend": pd_ilc.Rodas3().resolved_backend(),
+        "chains": {},
+    }
+    print(f"{d:g} s trials at 1 kHz; times [ms]; err = max |q - q_ref| [rad]")
+    for n in args.joints:
+        robot = chain(n)
+        traj, gain = smooth_trajectory(robot), gains_for(robot)
+
+        def trial(settings, robot=robot, traj=traj, gain=gain):
+            return pd_ilc.simulate_trial(robot, traj, t=t, kp=gain, kd=gain, integrator=settings)
+
+        ref, ref_s = _timed(lambda: trial(pd_ilc.Rodas3(rtol=1e-9, atol=1e-11, max_halvings=22)))
+        check = trial(pd_ilc.Rodas3(rtol=1e-10, atol=1e-12, max_halvings=24))
+        ref_states = np.hstack([ref.q, ref.dq])
+
+        def errors(states: np.ndarray, ref_states=ref_states, nv=robot.nv) -> tuple[float, float]:
+            if not np.all(np.isfinite(states)):
+                return float("inf"), float("inf")
+            diff = np.abs(states - ref_states)
+            return float(diff[:, :nv].max()), float(diff.max())
+
+        ref_change = errors(np.hstack([check.q, check.dq]))
+        default_s = median_time(lambda: trial(pd_ilc.Rodas3()), reps)
+        res = trial(pd_ilc.Rodas3())
+        default_err = errors(np.hstack([res.q, res.dq]))
+        row: dict = {
+            "nv": robot.nv,
+            "max_gain": float(gain.max()),
+            "min_gain": float(gain.min()),
+            "stiffness_per_s": stiffness(robot, traj, gain),
+            "reference": {
+                "settings": "Rodas3(rtol=1e-9, atol=1e-11), 1 ms grid",
+                "seconds": ref_s,
+                "n_steps_taken": ref.n_steps_taken,
+                "q_change_at_rtol_1e-10": ref_change[0],
+                "state_change_at_rtol_1e-10": ref_change[1],
+            },
+            "default": {
+                "seconds": default_s,
+                "q_error": default_err[0],
+                "state_error": default_err[1],
+                "n_steps_taken": res.n_steps_taken,
+                "grid_intervals": len(t) - 1,
+                "steps_per_interval": res.n_steps_taken / (len(t) - 1),
+                "seconds_per_step": default_s / res.n_steps_taken,
+            },
+            "long_steps": [],
+            "rk4": [],
+        }
+        row["rk4_stable_dt_estimate"] = RK4_STABILITY / row["stiffness_per_s"]
+        print(
+            f"\nchain{n} (nv {robot.nv}, gains {gain.min():.3g}..{gain.max():.4g}, "
+            f"|lambda|max {row['stiffness_per_s']:.3g}/s, RK4 stable for dt <~ "
+            f"{row['rk4_stable_dt_estimate']:.2g} s)"
+        )
+        print(
+            f"  reference rtol 1e-9: {1e3 * ref_s:.0f} ms, {ref.n_steps_taken} steps; "
+            f"change at rtol 1e-10: q {ref_change[0]:.1e}, state {ref_change[1]:.1e}"
+        )
+        print(
+            f"  default Rodas3(): {1e3 * default_s:.1f} ms, err {default_err[0]:.1e} "
+            f"(state {default_err[1]:.1e}), {res.n_steps_taken} steps for {len(t) - 1} "
+            f"intervals ({row['default']['steps_per_interval']:.2f} per interval), "
+            f"{1e6 * row['default']['seconds_per_step']:.1f} us per step"
+        )
+        if native:
+            for rtol in LONG_RTOLS:
+                settings = pd_ilc.Rodas3(rtol=rtol, atol=rtol / 100, max_stride=32)
+                long_s = median_time(lambda: trial(settings), reps)
+                lr = trial(settings)
+                err = errors(np.hstack([lr.q, lr.dq]))
+                row["long_steps"].append(
+                    {
+                        "rtol": rtol,
+                        "seconds": long_s,
+                        "q_error": err[0],
+                        "state_error": err[1],
+                        "n_steps_taken": lr.n_steps_taken,
+                    }
+                )
+                print(
+                    f"  Rodas3(rtol={rtol:g}, max_stride=32): {1e3 * long_s:.1f} ms, err "
+                    f"{err[0]:.1e} (state {err[1]:.1e}), {lr.n_steps_taken} steps"
+                )
+        match = None
+        for dt in RK4_DTS:
+            with np.errstate(over="ignore", invalid="ignore"):
+                out, rk4_s = _timed(lambda: rk4_trial(robot, traj, gain, dt, d))
+            states = out[:: round(1e-3 / dt)]
+            blew = bool(not np.all(np.isfinite(out)) or np.abs(out).max() > 1e3)
+            err = (float("inf"), float("inf")) if blew else errors(states)
+            entry = {"dt": dt, "seconds_one_run": rk4_s, "blows_up": blew}
+            entry.update(q_error=err[0], state_error=err[1])
+            row["rk4"].append(entry)
+            what = "blows up" if blew else f"err {err[0]:.1e} (state {err[1]:.1e})"
+            print(f"  RK4 dt {dt:g}: {1e3 * rk4_s:.1f} ms (one run), {what}")
+            if not blew and err[0] <= default_err[0]:
+                match = entry
+                break
+        if match is not None:
+            dt = match["dt"]
+            n_rep = reps if match["seconds_one_run"] < 10 else 1
+            rk4_s = median_time(lambda: rk4_trial(robot, traj, gain, dt, d), n_rep)
+            row["rk4_equal_accuracy"] = {
+                "dt": dt,
+                "seconds": rk4_s,
+                "repeats": n_rep,
+                "q_error": match["q_error"],
+                "default_over_rk4": default_s / rk4_s,
+            }
+            print(
+                f"  RK4 as accurate as the default: dt {dt:g}, {1e3 * rk4_s:.1f} ms "
+                f"(median of {n_rep}); default / RK4 = {default_s / rk4_s:.3f}"
+            )
+        else:
+            row["rk4_equal_accuracy"] = None
+            print(f"  RK4 not as accurate as the default down to dt {RK4_DTS[-1]:g}")
+        # Cost per call, from Python (a call's overhead ~ 1 us included).
+        model, data = robot.model, robot.model.createData()
+        q, v, tau = np.full(n, 0.1), np.full(n, 0.1), np.ones(n)
+        row["aba_derivatives_call_s"] = _per_call(
+            lambda: pin.computeABADerivatives(model, data, q, v, tau)
+        )
+        row["aba_call_s"] = _per_call(lambda: pin.aba(model, data, q, v, tau))
+        dyn = row["aba_derivatives_call_s"] + 2 * row["aba_call_s"]
+        row["rest_per_step_s"] = row["default"]["seconds_per_step"] - dyn
+        print(
+            f"  per call: computeABADerivatives {1e6 * row['aba_derivatives_call_s']:.1f} us, "
+            f"aba {1e6 * row['aba_call_s']:.1f} us; per kernel step (1 ABA derivatives + "
+            f"2 ABA) {1e6 * dyn:.1f} us of {1e6 * row['default']['seconds_per_step']:.1f} us, "
+            f"the rest (dense {n}x{n} LU, solves, products, sub-grid forcing) "
+            f"{1e6 * row['rest_per_step_s']:.1f} us"
+        )
+        report["chains"][f"chain{n}"] = row
+    print("\nscaling: joints, default [ms], RK4 at equal accuracy [ms], default / RK4")
+    for row in report["chains"].values():
+        eq = row["rk4_equal_accuracy"]
+        rk4 = "-" if eq is None else f"{1e3 * eq['seconds']:.1f}"
+        ratio = "-" if eq is None else f"{eq['default_over_rk4']:.3f}"
+        print(f"  {row['nv']:3d} {1e3 * row['default']['seconds']:9.1f} {rk4:>9} {ratio:>7}")
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(report, indent=2))
+        print(f"\nwrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
