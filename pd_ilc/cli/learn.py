@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ._format import output_folder, positive_float
+from ._format import add_no_figures, output_folder, positive_float
 
 
 def add(sub: Any) -> None:
@@ -42,6 +42,7 @@ def add(sub: Any) -> None:
         default=None,
         help="clip commands to the limits instead of refusing them (default [session] clip)",
     )
+    add_no_figures(p)
     p.set_defaults(func=learn)
 
 
@@ -58,6 +59,7 @@ def learn(args: argparse.Namespace) -> int:
                 name="out",
                 value=str(target),
             )
+        finished = None
         with IlcSession.open(target) as session:
             if args.record is not None:
                 record = session.record_log(args.record)
@@ -67,7 +69,11 @@ def learn(args: argparse.Namespace) -> int:
                     f"{', '.join(f'{x:.3g}' for x in record.metrics.max_abs_error)}), from "
                     f"{record.result.n_steps_taken} log rows; stored in {target}"
                 )
+                if session.complete:
+                    finished = (session.experiment, session.case, session.history)
             _status(session)
+        if finished is not None and args.figures:  # the last trial: the run's figures
+            _figures(target, *finished)
         return 0
     if not target.is_file():
         raise ConfigError(
@@ -119,6 +125,19 @@ def learn(args: argparse.Namespace) -> int:
         )
         _status(session)
     return 0
+
+
+def _figures(folder: Path, experiment: Any, case: str, history: Any) -> None:
+    """The figures ``pd-ilc run`` draws, into the complete session's folder (its manifest)."""
+    from ..plots import save_experiment_figures
+    from ..results import add_files
+    from ..spec.experiment import ExperimentResult
+
+    result = ExperimentResult(experiment, {case: history})
+    paths = add_files(folder, lambda d: save_experiment_figures(result, d))
+    print(f"{len(paths)} figures:")
+    for path in paths:
+        print(f"  {path}")
 
 
 def _vector(values: Any) -> str:

@@ -161,7 +161,9 @@ def plot_convergence(
     ax.set_xlabel("trial j")
     ax.set_ylabel(units.get(metric, metric))
     ax.set_xticks(np.arange(max(h.n_trials for h in runs)))
-    if log:
+    # A log axis needs a positive value (an error that is exactly zero in every trial, e.g.
+    # a perfectly tracked velocity, is drawn on a linear axis instead of warning).
+    if log and any(np.any(h.metric(metric) > 0) for h in runs):
         ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)

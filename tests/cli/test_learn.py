@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 
 import numpy as np
@@ -111,8 +112,14 @@ def test_a_complete_session_folder_is_read_like_a_run(started, tmp_path, capsys)
     for j in range(2):
         log = good_log(out, tmp_path / f"log{j}.csv", j, error=1e-3 * (2 - j))
         assert main(["learn", str(out), "--record", str(log)]) == 0
+    printed = capsys.readouterr().out
     history = load_results(out)["learn-cli"]
     np.testing.assert_allclose(history.e[:, :, 0].max(axis=1), [2e-3, 1e-3])
+    # The last trial draws the figures `pd-ilc run` draws, listed in the manifest.
+    figures = sorted(out.glob("*.png"))
+    assert figures and f"{len(figures)} figures:" in printed
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert all(f.name in manifest["files"] for f in figures)
     assert history.metadata["plant"]["engine"] == "recorded"
     page = tmp_path / "page.html"
     assert main(["export-html", str(out), "--case", "learn-cli", str(page)]) == 0
@@ -134,3 +141,11 @@ def test_start_says_which_simulation_tables_a_session_ignores(tmp_path, capsys):
     plain.write_text(EXPERIMENT)
     assert main(["learn", str(plain), "--out", str(tmp_path / "p")]) == 0
     assert "note:" not in capsys.readouterr().out
+
+
+def test_no_figures_leaves_the_complete_session_without_pngs(started, tmp_path, capsys):
+    _, out, _ = started
+    for j in range(2):
+        log = good_log(out, tmp_path / f"log{j}.csv", j)
+        assert main(["learn", str(out), "--record", str(log), "--no-figures"]) == 0
+    assert not list(out.glob("*.png")) and "figures:" not in capsys.readouterr().out
