@@ -101,6 +101,10 @@ def _silhouette_share(shot: np.ndarray, blank: np.ndarray) -> tuple[float, float
     return float(sizes.max() / sizes.sum()), float(mask.mean())
 
 
+#: Wait after load before the UR5 screenshots [ms]: its Collada meshes are parsed in the page.
+MESHES_IN_MS = 3000
+
+
 def test_ur5_collada_meshes_render_as_one_connected_arm(ur5_history, tmp_path, browser):
     robot = robot_for_history(ur5_history)
     options = PlaybackOptions(ghost_opacity=0.0, paths=False, loop=False)
@@ -113,7 +117,10 @@ def test_ur5_collada_meshes_render_as_one_connected_arm(ur5_history, tmp_path, b
     empty = empty_page(info.camera_position, tmp_path / "empty.html")
     size = (480, 360)
     (blank,), _, _ = render(browser, empty, [300], size)
-    (shot,), errors, _ = render(browser, ours, [800], size)
+    # The page parses its Collada meshes asynchronously: under load, 0.8 s after loading a
+    # link could still be missing (seen in CI: the arm "fell apart" because wrist 1 was not
+    # drawn yet). Wait until every mesh is surely in.
+    (shot,), errors, _ = render(browser, ours, [MESHES_IN_MS], size)
     assert errors == []
     share, drawn = _silhouette_share(shot, blank)
     _save(shot, tmp_path / "ur5.png")
@@ -136,7 +143,7 @@ def test_ur5_collada_meshes_render_as_one_connected_arm(ur5_history, tmp_path, b
         vis["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
         theirs = tmp_path / "pinocchio_default.html"
         theirs.write_text(vis.static_html(), encoding="utf-8")
-    (shot,), _, _ = render(browser, theirs, [800], size)
+    (shot,), _, _ = render(browser, theirs, [MESHES_IN_MS], size)
     share_default, drawn = _silhouette_share(shot, blank)
     _save(shot, tmp_path / "pinocchio_default.png")
     print(f"UR5 drawn by Pinocchio: {drawn:.2%} of the view, largest blob {share_default:.1%}")
