@@ -292,17 +292,20 @@ def test_time_grid_must_divide_the_duration():
 def test_an_implausible_disturbance_is_blamed_on_the_input(paper_robot, backend):
     """1e12 N m against 5000 N m effort limits: the input failed, not the integrator."""
     t = pd_ilc.time_grid(0.2, 1e-3)
-    settings = pd_ilc.Rodas3(backend=backend)
-    with pytest.raises(DivergenceError) as info:
-        pd_ilc.simulate_trial(
+
+    def trial(amplitude: float) -> pd_ilc.TrialResult:
+        return pd_ilc.simulate_trial(
             paper_robot,
             TRAJ,
             t=t,
             kp=K210,
             kd=K210,
-            disturbance=pd_ilc.PaperDisturbance(amplitude=1e12),
-            integrator=settings,
+            disturbance=pd_ilc.PaperDisturbance(amplitude=amplitude),
+            integrator=pd_ilc.Rodas3(backend=backend),
         )
+
+    with pytest.raises(DivergenceError) as info:
+        trial(1e12)
     assert info.value.cause == "input"
     assert re.match(
         r"the disturbance reaches \|Ta\| = 3e\+08 N m on joint 'joint1' at t = 0\.001 s, "
@@ -312,13 +315,4 @@ def test_an_implausible_disturbance_is_blamed_on_the_input(paper_robot, backend)
     ), str(info.value)
     assert isinstance(info.value.__cause__, DivergenceError)
     assert info.value.__cause__.cause == "integrator"  # what the stepper itself saw
-    # A disturbance the arm's motors could meet fails nowhere.
-    pd_ilc.simulate_trial(
-        paper_robot,
-        TRAJ,
-        t=t,
-        kp=K210,
-        kd=K210,
-        disturbance=pd_ilc.PaperDisturbance(amplitude=1e5),
-        integrator=settings,
-    )
+    trial(1e5)  # a disturbance the arm's motors could meet fails nowhere
