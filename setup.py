@@ -1,12 +1,13 @@
 """Build of pd-ilc's one C++ extension, ``pd_ilc.sim._kernel`` (everything else: pyproject.toml).
 
-The extension is the RODAS3 and Dopri5 step loops of one trial on Pinocchio's C++ API, in
-two translation units: ``pd_ilc/_native/kernel.cpp`` (pybind11 and the step loops) and
-``pd_ilc/_native/dynamics.cpp`` (everything that includes Pinocchio, behind
-``dynamics.hpp``), so that no compile holds both (each peaks under 1 GB; as one file they
-took 1.45 GB). They compile one after the other, so the build's peak memory is the larger
-of the two; ``PD_ILC_BUILD_JOBS=2`` compiles them at once (faster, but the two peaks add
-up). The extension compiles against the headers of the ``pin`` and ``cmeel-eigen`` wheels
+The extension is the RODAS3 and Dopri5 step loops of one trial on Pinocchio's C++ API and
+the lifted model of a trial, in three translation units: ``pd_ilc/_native/kernel.cpp``
+(pybind11 and the step loops), ``pd_ilc/_native/dynamics.cpp`` (everything that includes
+Pinocchio, behind ``dynamics.hpp``) and ``pd_ilc/_native/lifted.cpp`` (Eigen only, behind
+``lifted.hpp``), so that no compile holds both Pinocchio and pybind11 (each peaks under
+1 GB; as one file they took 1.45 GB). They compile one after the other, so the build's
+peak memory is the largest of the three; ``PD_ILC_BUILD_JOBS=2`` compiles two at once
+(faster, but the peaks add up). The extension compiles against the headers of the ``pin`` and ``cmeel-eigen`` wheels
 in the build environment (``[build-system] requires``), found under their
 ``cmeel.prefix``, and links ``libpinocchio_default`` by soname, without an rpath into the
 (temporary) build environment: at run time pd-ilc imports ``pinocchio`` first, which has
@@ -101,8 +102,12 @@ def _extensions() -> list[Extension]:
     return [
         Extension(
             "pd_ilc.sim._kernel",
-            sources=["pd_ilc/_native/kernel.cpp", "pd_ilc/_native/dynamics.cpp"],
-            depends=["pd_ilc/_native/dynamics.hpp"],
+            sources=[
+                "pd_ilc/_native/kernel.cpp",
+                "pd_ilc/_native/dynamics.cpp",
+                "pd_ilc/_native/lifted.cpp",
+            ],
+            depends=["pd_ilc/_native/dynamics.hpp", "pd_ilc/_native/lifted.hpp"],
             include_dirs=[
                 pybind11.get_include(),
                 str(pin / "include"),

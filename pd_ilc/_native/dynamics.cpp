@@ -18,6 +18,7 @@
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/rnea-derivatives.hpp>
 
 #include <stdexcept>
 #include <string>
@@ -29,7 +30,7 @@ namespace {
 using Vec = Eigen::VectorXd;
 // Pinocchio's algorithms are called with exactly the argument types that
 // libpinocchio_default instantiates (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION): Ref<const
-// VectorXd> for aba and computeABADerivatives, VectorXd for neutral and integrate. Any
+// VectorXd> for aba, computeABADerivatives and computeRNEADerivatives, VectorXd for neutral and integrate. Any
 // other type instantiates the algorithm again in this file, which is most of a build's
 // time and memory (measured: about 1 minute and 2.5 GB per algorithm).
 using CRef = Eigen::Ref<const Vec>;
@@ -122,7 +123,10 @@ Dynamics::Dynamics(const RobotModel& model)
       ddq_(&impl_->data.ddq),
       ddq_dq_(&impl_->data.ddq_dq),
       ddq_dv_(&impl_->data.ddq_dv),
-      minv_(&impl_->data.Minv) {}
+      minv_(&impl_->data.Minv),
+      dtau_dq_(&impl_->data.dtau_dq),
+      dtau_dv_(&impl_->data.dtau_dv),
+      mass_(&impl_->data.M) {}
 
 Dynamics::~Dynamics() = default;
 
@@ -146,6 +150,13 @@ void Dynamics::aba_derivatives(const Vec& q, const Vec& v, const Vec& tau) {
   pinocchio::computeABADerivatives(impl_->model, data, CRef(q), CRef(v), CRef(tau));
   data.Minv.triangularView<Eigen::StrictlyLower>() =
       data.Minv.transpose().triangularView<Eigen::StrictlyLower>();
+}
+
+void Dynamics::rnea_derivatives(const Vec& q, const Vec& v, const Vec& a) {
+  pinocchio::Data& data = impl_->data;
+  pinocchio::computeRNEADerivatives(impl_->model, data, CRef(q), CRef(v), CRef(a));
+  data.M.triangularView<Eigen::StrictlyLower>() =
+      data.M.transpose().triangularView<Eigen::StrictlyLower>();
 }
 
 void Dynamics::minverse(const Vec& q) {

@@ -76,6 +76,10 @@ class Dynamics {
   // symmetric (Pinocchio fills its upper triangle).
   void aba_derivatives(const Vec& q, const Vec& v, const Vec& tau);
 
+  // pinocchio::computeRNEADerivatives at (q, v, a): dtau_dq(), dtau_dv() and mass(), which
+  // is made symmetric (Pinocchio fills its upper triangle).
+  void rnea_derivatives(const Vec& q, const Vec& v, const Vec& a);
+
   // M^-1 at q: pinocchio::aba (WORLD convention, v = tau = 0) then computeMinverse(model,
   // data), which reads that pass (bit-identical to computeMinverse(model, data, q)); minv()
   // with only its upper triangle filled.
@@ -85,6 +89,9 @@ class Dynamics {
   const RowMat& ddq_dq() const { return *ddq_dq_; }
   const RowMat& ddq_dv() const { return *ddq_dv_; }
   const RowMat& minv() const { return *minv_; }
+  const RowMat& dtau_dq() const { return *dtau_dq_; }
+  const RowMat& dtau_dv() const { return *dtau_dv_; }
+  const Eigen::MatrixXd& mass() const { return *mass_; }
 
  private:
   struct Impl;
@@ -94,6 +101,9 @@ class Dynamics {
   const RowMat* ddq_dq_;
   const RowMat* ddq_dv_;
   const RowMat* minv_;
+  const RowMat* dtau_dq_;
+  const RowMat* dtau_dv_;
+  const Eigen::MatrixXd* mass_;
 };
 
 }  // namespace pd_ilc

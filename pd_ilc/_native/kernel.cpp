@@ -1,5 +1,6 @@
 // The C++ kernel of pd-ilc (the module pd_ilc.sim._kernel): the RODAS3 and Dormand-Prince
-// 5(4) step loops of ONE trial.
+// 5(4) step loops of ONE trial, and the bindings of the lifted model (lifted.hpp:
+// Kernel.lift, lifted_apply, lifted_adjoint, norm_optimal).
 //
 // RODAS3: the formulas of the NumPy reference pd_ilc.sim.stepper.Stepper (step, _interval),
 // on Pinocchio's C++ API: the exact Jacobian from computeABADerivatives plus the PD gains
@@ -30,6 +31,7 @@
 // every run as dicts; they are not copied here.
 
 #include "dynamics.hpp"
+#include "lifted.hpp"
 
 #include <Eigen/LU>
 
@@ -699,6 +701,27 @@ class Kernel {
   int nq() const { return model_.nq(); }
   int nv() const { return model_.nv(); }
 
+  // The lifted model (pd_ilc.ilc.lifted.lift): (phi, gam0, gam1) of every grid interval.
+  py::tuple lift(const CArray& t, const CArray& q, const CArray& dq, const CArray& ddq,
+                 const CArray& kp, const CArray& kd, const CArray& free, int threads) const {
+    const py::ssize_t n = t.size(), nv = model_.nv(), s = 2 * nv;
+    if (t.ndim() != 1 || n < 2) throw py::value_error("t must be 1-D with >= 2 times");
+    for (const CArray* a : {&q, &dq, &ddq, &free}) {
+      if (a->size() != n * nv) throw py::value_error("q, dq, ddq and free must be (n, nv)");
+    }
+    if (kp.size() != nv * nv || kd.size() != nv * nv) {
+      throw py::value_error("kp and kd must be (nv, nv)");
+    }
+    CArray phi({n - 1, s, s}), gam0({n - 1, s, nv}), gam1({n - 1, s, nv});
+    double *p = phi.mutable_data(), *g0 = gam0.mutable_data(), *g1 = gam1.mutable_data();
+    {
+      py::gil_scoped_release release;
+      pd_ilc::lift(model_, static_cast<long>(n), t.data(), q.data(), dq.data(), ddq.data(),
+                   kp.data(), kd.data(), free.data(), p, g0, g1, threads);
+    }
+    return py::make_tuple(phi, gam0, gam1);
+  }
+
   py::tuple run(const CArray& grid, const CArray& c, const CArray& ta, const CArray& dta,
                 const CArray& dc0, const CArray& dcs, const CArray& g, const CArray& qd,
                 const CArray& k, const CArray& limit, const CArray& y0, double rtol,
@@ -726,6 +749,72 @@ class Kernel {
   const RobotModel model_;  // read-only: shared by the trials that run concurrently
 };
 
+// The sizes (n, nv) of a lifted model's arrays, checked against each other.
+std::pair<long, long> lifted_sizes(const CArray& phi, const CArray& gam0, const CArray& gam1) {
+  if (phi.ndim() != 3 || gam0.ndim() != 3 || gam1.ndim() != 3 || phi.shape(1) != phi.shape(2) ||
+      phi.shape(1) % 2 != 0) {
+    throw py::value_error("phi must be (n - 1, 2 nv, 2 nv), gam0 and gam1 (n - 1, 2 nv, nv)");
+  }
+  const long n = static_cast<long>(phi.shape(0)) + 1, nv = static_cast<long>(phi.shape(1)) / 2;
+  for (const CArray* g : {&gam0, &gam1}) {
+    if (g->shape(0) != n - 1 || g->shape(1) != 2 * nv || g->shape(2) != nv) {
+      throw py::value_error("gam0 and gam1 must be (n - 1, 2 nv, nv)");
+    }
+  }
+  return {n, nv};
+}
+
+// G v (LiftedModel.apply): u (n, nv, m) -> (n, 2 nv, m).
+CArray lifted_apply(const CArray& phi, const CArray& gam0, const CArray& gam1, const CArray& u) {
+  const auto [n, nv] = lifted_sizes(phi, gam0, gam1);
+  if (u.ndim() != 3 || u.shape(0) != n || u.shape(1) != nv) {
+    throw py::value_error("u must be (n, nv, m)");
+  }
+  const long m = static_cast<long>(u.shape(2));
+  CArray out({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(2 * nv),
+              static_cast<py::ssize_t>(m)});
+  double* o = out.mutable_data();
+  {
+    py::gil_scoped_release release;
+    pd_ilc::lifted_apply(n, nv, m, phi.data(), gam0.data(), gam1.data(), u.data(), o);
+  }
+  return out;
+}
+
+// G^T w (LiftedModel.adjoint): w (n, 2 nv, m) -> (n, nv, m).
+CArray lifted_adjoint(const CArray& phi, const CArray& gam0, const CArray& gam1,
+                      const CArray& w) {
+  const auto [n, nv] = lifted_sizes(phi, gam0, gam1);
+  if (w.ndim() != 3 || w.shape(0) != n || w.shape(1) != 2 * nv) {
+    throw py::value_error("w must be (n, 2 nv, m)");
+  }
+  const long m = static_cast<long>(w.shape(2));
+  CArray out({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(nv),
+              static_cast<py::ssize_t>(m)});
+  double* o = out.mutable_data();
+  {
+    py::gil_scoped_release release;
+    pd_ilc::lifted_adjoint(n, nv, m, phi.data(), gam0.data(), gam1.data(), w.data(), o);
+  }
+  return out;
+}
+
+// The norm-optimal step's Riccati recursion (norm_optimal_step): lin (n, 3 nv), w (3 nv).
+CArray norm_optimal(const CArray& phi, const CArray& gam0, const CArray& gam1, const CArray& lin,
+                    const CArray& w) {
+  const auto [n, nv] = lifted_sizes(phi, gam0, gam1);
+  if (lin.size() != n * 3 * nv || w.size() != 3 * nv) {
+    throw py::value_error("lin must be (n, 3 nv) and w (3 nv,)");
+  }
+  CArray du({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(nv)});
+  double* d = du.mutable_data();
+  {
+    py::gil_scoped_release release;
+    pd_ilc::norm_optimal(n, nv, phi.data(), gam0.data(), gam1.data(), lin.data(), w.data(), d);
+  }
+  return du;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_kernel, m) {
@@ -741,7 +830,15 @@ PYBIND11_MODULE(_kernel, m) {
            py::arg("dc0"), py::arg("dcs"), py::arg("g"), py::arg("qd"), py::arg("k"),
            py::arg("limit"), py::arg("y0"), py::arg("rtol"), py::arg("atol"),
            py::arg("max_halvings"), py::arg("max_stride"), py::arg("method"),
-           py::arg("tableau"), py::arg("sane_range"), py::arg("midpoint"), py::arg("midpoints"));
+           py::arg("tableau"), py::arg("sane_range"), py::arg("midpoint"), py::arg("midpoints"))
+      .def("lift", &Kernel::lift, py::arg("t"), py::arg("q"), py::arg("dq"), py::arg("ddq"),
+           py::arg("kp"), py::arg("kd"), py::arg("free"), py::arg("threads"));
+  m.def("lifted_apply", &lifted_apply, py::arg("phi"), py::arg("gam0"), py::arg("gam1"),
+        py::arg("u"));
+  m.def("lifted_adjoint", &lifted_adjoint, py::arg("phi"), py::arg("gam0"), py::arg("gam1"),
+        py::arg("w"));
+  m.def("norm_optimal", &norm_optimal, py::arg("phi"), py::arg("gam0"), py::arg("gam1"),
+        py::arg("lin"), py::arg("w"));
   // The Pinocchio the module was compiled against; pd_ilc.sim.native refuses to use the
   // module with another one (the libraries are shared with the Python package at run time).
   m.attr("PINOCCHIO_VERSION") = pd_ilc::pinocchio_version();

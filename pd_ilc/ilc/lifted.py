@@ -32,20 +32,80 @@ fourth order otherwise; no step-size limit for stiff loops). Its first block row
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_float_array, as_gain_matrix, check_shape, frozen
-from ..errors import ConfigError, ShapeError
+from ..errors import ConfigError, RobotModelError, ShapeError
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory, sample
+from ..sim.kernel import kernel
+from ..sim.native import kernel_module, native_available, unavailable_reason
 from ..sim.result import TrialResult, check_grid
 
 #: Largest G (rows x columns) that :meth:`LiftedModel.dense` forms.
 MAX_DENSE = 4_000_000
+
+#: Who builds a lifted model and runs its sweeps: ``"auto"`` is the C++ kernel when it was
+#: built (:func:`pd_ilc.sim.native_available`), else NumPy.
+BACKENDS = ("native", "python")
+
+
+def _module() -> Any:
+    module = kernel_module()[0]
+    if module is None:
+        raise ConfigError(
+            f"backend='native' needs the C++ kernel, which cannot be used here "
+            f"({unavailable_reason()}); use backend='python'",
+            name="backend",
+            value="native",
+        )
+    return module
+
+
+#: Threads the C++ lift splits the grid intervals over (each interval is independent; the
+#: NumPy path is batched instead).
+LIFT_THREADS = min(2, os.cpu_count() or 1)
+
+
+def native_norm_optimal(model: LiftedModel, lin: FloatArray, weights: FloatArray) -> FloatArray:
+    """The norm-optimal Riccati recursion on the C++ kernel (a model with backend "native").
+
+    Args:
+        model: the lifted model.
+        lin: (n_steps, 3 nv) the linear term of the LQ cost per sample.
+        weights: (3 nv,) its diagonal weights (Q on (e, e'), then R).
+
+    Returns:
+        (n_steps, nv) the feedforward change [N m]; see
+        :func:`pd_ilc.ilc.laws.norm_optimal.norm_optimal_step`.
+    """
+    result: FloatArray = _module().norm_optimal(model.phi, model.gam0, model.gam1, lin, weights)
+    return result
+
+
+def resolve_backend(backend: str) -> str:
+    """``"native"`` or ``"python"`` for a requested ``"auto"``, ``"native"`` or ``"python"``.
+
+    Raises:
+        ConfigError: an unknown backend, or ``"native"`` without the C++ kernel.
+    """
+    if backend == "auto":
+        return "native" if native_available() else "python"
+    if backend not in BACKENDS:
+        raise ConfigError(
+            f"backend must be one of ['auto', 'native', 'python'], got {backend!r}",
+            name="backend",
+            value=backend,
+        )
+    if backend == "native":
+        _module()
+    return backend
 
 
 @dataclass(frozen=True)
@@ -60,6 +120,9 @@ class LiftedModel:
         gam1: (n_steps - 1, 2 nv, nv) response to the feedforward at its end.
         kp: (nv, nv) position gain of the trial [N m/rad].
         kd: (nv, nv) velocity gain [N m s/rad].
+        backend: who runs the sweeps and the norm-optimal Riccati recursion on it:
+            ``"native"`` (the C++ kernel, which also built the arrays) or ``"python"``
+            (NumPy).
     """
 
     t: FloatArray
@@ -68,6 +131,15 @@ class LiftedModel:
     gam1: FloatArray
     kp: FloatArray
     kd: FloatArray
+    backend: str = "python"
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ConfigError(
+                f"backend must be one of {list(BACKENDS)}, got {self.backend!r}",
+                name="backend",
+                value=self.backend,
+            )
 
     @property
     def n_steps(self) -> int:
@@ -103,6 +175,9 @@ class LiftedModel:
         single = u.ndim == 2
         if single:
             u = u[:, :, None]
+        if self.backend == "native":
+            out = _module().lifted_apply(self.phi, self.gam0, self.gam1, u)
+            return out[:, :, 0] if single else out
         drive = np.matmul(self.gam0, u[:-1]) + np.matmul(self.gam1, u[1:])
         out = np.zeros((self.n_steps, 2 * self.nv, u.shape[2]))
         x = out[0]
@@ -133,6 +208,9 @@ class LiftedModel:
         single = arr.ndim == 2
         if single:
             arr = arr[:, :, None]
+        if self.backend == "native":
+            out = _module().lifted_adjoint(self.phi, self.gam0, self.gam1, arr)
+            return out[:, :, 0] if single else out
         n = self.n_steps
         p = np.empty((n, 2 * self.nv, arr.shape[2]))  # p[k] = dJ/dx_k, k >= 1
         lam = arr[n - 1].copy()
@@ -253,6 +331,7 @@ def lift(
     kp: ArrayLike,
     kd: ArrayLike,
     saturated: ArrayLike | None = None,
+    backend: str = "auto",
 ) -> LiftedModel:
     """The lifted model of a trial linearised along the motion (q, q', q'').
 
@@ -266,6 +345,9 @@ def lift(
         kd: its velocity gain, same forms [N m s/rad].
         saturated: (n_steps, nv) booleans, True where the applied torque is at its limit
             (the torque then does not respond); default none.
+        backend: ``"auto"`` (the C++ kernel when built), ``"native"`` or ``"python"``; the
+            model keeps it for its sweeps. Both compute the same formulas (agreeing to
+            about 1e-13 relative); the kernel is 10-30x faster.
 
     Returns:
         Phi, Gam0, Gam1 of every grid interval.
@@ -286,6 +368,29 @@ def lift(
     if saturated is not None:
         sat = check_shape(np.asarray(saturated, dtype=bool), (n, nv), "saturated")
         free = np.where(sat, 0.0, 1.0)
+    if resolve_backend(backend) == "native":
+        try:
+            phi, gam0, gam1 = kernel(robot).lift(
+                grid,
+                *arrays,
+                np.ascontiguousarray(Kp),
+                np.ascontiguousarray(Kd),
+                free,
+                LIFT_THREADS,
+            )
+        except RuntimeError as exc:  # a mass matrix that is not positive definite
+            raise RobotModelError(
+                f"{robot.name}: {exc}; check the inertias of its URDF", source=robot.name
+            ) from exc
+        return LiftedModel(
+            t=frozen(grid.copy()),
+            phi=frozen(phi),
+            gam0=frozen(gam0),
+            gam1=frozen(gam1),
+            kp=frozen(Kp),
+            kd=frozen(Kd),
+            backend="native",
+        )
     a, b = _continuous(robot, arrays[0], arrays[1], arrays[2], Kp, Kd, free)
     h = np.diff(grid)
     s = 2 * nv
@@ -318,6 +423,7 @@ def lift_desired(
     *,
     kp: ArrayLike,
     kd: ArrayLike,
+    backend: str = "auto",
 ) -> LiftedModel:
     """The lifted model linearised along the desired motion (qd, qd', qd'').
 
@@ -327,13 +433,14 @@ def lift_desired(
         t: (n_steps,) the trial's grid [s].
         kp: position gain [N m/rad].
         kd: velocity gain [N m s/rad].
+        backend: as :func:`lift`.
 
     Returns:
         :func:`lift` along qd.
     """
     grid = check_grid(t)
     ref = sample(trajectory, grid, nv=robot.nv)
-    return lift(robot, grid, ref.q, ref.dq, ref.ddq, kp=kp, kd=kd)
+    return lift(robot, grid, ref.q, ref.dq, ref.ddq, kp=kp, kd=kd, backend=backend)
 
 
 def lift_trial(
@@ -343,6 +450,7 @@ def lift_trial(
     kp: ArrayLike,
     kd: ArrayLike,
     torque_limit: ArrayLike | None = None,
+    backend: str = "auto",
 ) -> LiftedModel:
     """The lifted model linearised along a recorded trial's motion.
 
@@ -357,6 +465,7 @@ def lift_trial(
         kd: its velocity gain [N m s/rad].
         torque_limit: (nv,) saturation [N m]: joints whose recorded torque is at the limit
             are modelled as saturated; default none.
+        backend: as :func:`lift`.
 
     Returns:
         :func:`lift` along the trial.
@@ -366,4 +475,14 @@ def lift_trial(
     if torque_limit is not None:
         limit = np.broadcast_to(as_float_array(torque_limit, "torque_limit"), (robot.nv,))
         saturated = np.abs(np.asarray(result.torque)) >= limit * (1.0 - 1e-12)
-    return lift(robot, result.t, result.q, result.dq, ddq, kp=kp, kd=kd, saturated=saturated)
+    return lift(
+        robot,
+        result.t,
+        result.q,
+        result.dq,
+        ddq,
+        kp=kp,
+        kd=kd,
+        saturated=saturated,
+        backend=backend,
+    )

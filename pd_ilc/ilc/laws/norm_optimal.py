@@ -34,7 +34,7 @@ from ...errors import ConfigError, ShapeError
 from ...model.robot import RobotModel
 from ...model.trajectory import Trajectory
 from ...sim import TrialResult, simulate_trial
-from ..lifted import LiftedModel, lift_desired, lift_trial
+from ..lifted import LiftedModel, lift_desired, lift_trial, native_norm_optimal
 from .base import TrialGains, check_gain, measured_errors, previous_feedforward
 
 #: The linearisations a model-based law offers.
@@ -123,11 +123,13 @@ def norm_optimal_step(
         )
     qd = np.asarray(q_diag, dtype=np.float64)
     rd = np.asarray(r_diag, dtype=np.float64)
-    w = np.diag(np.concatenate([qd, rd]))
     lin = np.zeros((n, m))
     lin[:, :s] = -qd * e
     if rhs is not None:
         lin[:, s:] = -np.asarray(rhs, dtype=np.float64).reshape(n, nv)
+    if model.backend == "native":
+        return native_norm_optimal(model, lin, np.concatenate([qd, rd]))
+    w = np.diag(np.concatenate([qd, rd]))
     gains = np.empty((n - 1, nv, m))
     offsets = np.empty((n - 1, nv))
     f = np.zeros((m, m))

@@ -1,0 +1,443 @@
+// The lifted model of one trial and the norm-optimal Riccati recursion (lifted.hpp): the
+// arithmetic of pd_ilc.ilc.lifted and pd_ilc.ilc.laws.norm_optimal in C++ (issue 13: the
+// NumPy reference costs about 10 simulated trials per update on a UR5, this about 1.5).
+//
+// Discretisation (pd_ilc.ilc.lifted): over grid interval k the augmented state
+// z = (dx, du_k, du_{k+1} - du_k) follows the fourth-order Magnus exponential of
+//     Omega = [[X, Y, Z], [0, 0, I], [0, 0, 0]],
+//     X = h/2 (A0 + A1) + h^2/12 (A1 A0 - A0 A1),  Y = h/2 (B0 + B1) + h^2/12 (A1 B0 - A0 B1),
+//     Z = h/12 (B1 - B0),
+// at A = [[0, I], [P, V]], B = [[0], [Bb]] of both ends. Omega is block upper triangular
+// with the nilpotent N = [[0, I], [0, 0]] in its lower right corner, and every polynomial
+// in it, and the Pade quotient, keeps that form [[X, W], [0, a I + b N]]; the exponential
+// is computed on it (Block below), with products of s x s blocks instead of 4nv x 4nv
+// matrices (a quarter of the work), by Higham (2005)'s scaling and squaring with the Pade
+// degree (3, 5, 7, 9, 13) chosen per interval from the 1-norm of Omega after a diagonal
+// balancing by powers of 2 (exact). The NumPy reference takes degree 13 with one scaling
+// for all intervals, without balancing; both are exact to rounding, and agree to ~1e-15.
+// The intervals are independent and split over threads; the sweeps and the Riccati
+// recursion are sequential.
+
+#include "lifted.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <utility>
+#include <vector>
+
+namespace pd_ilc {
+
+namespace {
+
+using Vec = Eigen::VectorXd;
+using Mat = Eigen::MatrixXd;
+using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using CMap = Eigen::Map<const RowMat>;
+using MMap = Eigen::Map<RowMat>;
+using VMap = Eigen::Map<const Vec>;
+
+// [[X, W], [0, a I + b N]]: X (s, s), W (s, 2 nv), N the shift [[0, I], [0, 0]] (nv blocks).
+struct Block {
+  Mat x, w;
+  double a = 0.0, b = 0.0;
+
+  void resize(Eigen::Index s, Eigen::Index c) {
+    x.resize(s, s);
+    w.resize(s, c);
+  }
+};
+
+// r = p q (r distinct from p and q; W N moves W's first nv columns to its last nv).
+void mul(const Block& p, const Block& q, Block& r, Eigen::Index nv) {
+  // lazyProduct: coefficient-based, without GEMM's packing (2x faster at these sizes)
+  r.x.noalias() = p.x.lazyProduct(q.x);
+  r.w.noalias() = p.x.lazyProduct(q.w);
+  r.w += q.a * p.w;
+  if (q.b != 0.0) r.w.rightCols(nv) += q.b * p.w.leftCols(nv);
+  r.a = p.a * q.a;
+  r.b = p.a * q.b + p.b * q.a;
+}
+
+// r = c0 I + sum_i c_i P_i
+void combine(Block& r, std::initializer_list<std::pair<double, const Block*>> terms, double c0) {
+  r.x.setIdentity();
+  r.x *= c0;
+  r.w.setZero();
+  r.a = c0;
+  r.b = 0.0;
+  for (const auto& [coef, p] : terms) {
+    r.x += coef * p->x;
+    r.w += coef * p->w;
+    r.a += coef * p->a;
+    r.b += coef * p->b;
+  }
+}
+
+// Higham (2005), Table 10.2 / Algorithm 10.20: Pade coefficients b_0 .. b_m, and theta_m.
+constexpr double kB3[] = {120.0, 60.0, 12.0, 1.0};
+constexpr double kB5[] = {30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0};
+constexpr double kB7[] = {17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0};
+constexpr double kB9[] = {17643225600.0, 8821612800.0, 2075673600.0, 302702400.0, 30270240.0,
+                          2162160.0,     110880.0,     3960.0,       90.0,        1.0};
+constexpr double kB13[] = {64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
+                           1187353796428800.0,  129060195264000.0,   10559470521600.0,
+                           670442572800.0,      33522128640.0,       1323241920.0,
+                           40840800.0,          960960.0,            16380.0,
+                           182.0,               1.0};
+constexpr double kTheta3 = 1.495585217958292e-2;
+constexpr double kTheta5 = 2.539398330063230e-1;
+constexpr double kTheta7 = 9.504178996162932e-1;
+constexpr double kTheta9 = 2.097847961257068e0;
+constexpr double kTheta13 = 5.371920351148152e0;
+
+// exp of the block form of Omega = (x, w, 0, 1), its upper row [exp(X), W'] in r.x, r.w;
+// all work in preallocated blocks (one Exponential per thread).
+class Exponential {
+ public:
+  Exponential(Eigen::Index nv) : nv_(nv), lu_(2 * nv) {
+    for (Block* b : {&om_, &o2_, &o4_, &o6_, &o8_, &t1_, &t2_, &u_, &v_, &d_, &n_, &r_, &tmp_}) {
+      b->resize(2 * nv, 2 * nv);
+    }
+    rhs_.resize(2 * nv, 4 * nv);
+    sol_.resize(2 * nv, 4 * nv);
+  }
+
+  const Block& operator()(const Mat& x, const Mat& w) {
+    const Eigen::Index nv = nv_;
+    balance(x, w);
+    // 1-norm of the balanced Omega: the columns of X, of W, and of W over N
+    double norm = om_.x.cwiseAbs().colwise().sum().maxCoeff();
+    norm = std::max(norm, om_.w.leftCols(nv).cwiseAbs().colwise().sum().maxCoeff());
+    norm = std::max(norm, om_.w.rightCols(nv).cwiseAbs().colwise().sum().maxCoeff() + om_.b);
+    int squarings = 0;
+    if (norm > kTheta13) {
+      squarings = static_cast<int>(std::ceil(std::log2(norm / kTheta13)));
+      const double scale = std::ldexp(1.0, -squarings);
+      om_.x *= scale;
+      om_.w *= scale;
+      om_.b *= scale;
+    }
+    mul(om_, om_, o2_, nv);
+    if (norm <= kTheta3) {
+      combine(t1_, {{kB3[3], &o2_}}, kB3[1]);
+      mul(om_, t1_, u_, nv);
+      combine(v_, {{kB3[2], &o2_}}, kB3[0]);
+    } else if (norm <= kTheta5) {
+      mul(o2_, o2_, o4_, nv);
+      combine(t1_, {{kB5[5], &o4_}, {kB5[3], &o2_}}, kB5[1]);
+      mul(om_, t1_, u_, nv);
+      combine(v_, {{kB5[4], &o4_}, {kB5[2], &o2_}}, kB5[0]);
+    } else if (norm <= kTheta7) {
+      mul(o2_, o2_, o4_, nv);
+      mul(o4_, o2_, o6_, nv);
+      combine(t1_, {{kB7[7], &o6_}, {kB7[5], &o4_}, {kB7[3], &o2_}}, kB7[1]);
+      mul(om_, t1_, u_, nv);
+      combine(v_, {{kB7[6], &o6_}, {kB7[4], &o4_}, {kB7[2], &o2_}}, kB7[0]);
+    } else if (norm <= kTheta9) {
+      mul(o2_, o2_, o4_, nv);
+      mul(o4_, o2_, o6_, nv);
+      mul(o4_, o4_, o8_, nv);
+      combine(t1_, {{kB9[9], &o8_}, {kB9[7], &o6_}, {kB9[5], &o4_}, {kB9[3], &o2_}}, kB9[1]);
+      mul(om_, t1_, u_, nv);
+      combine(v_, {{kB9[8], &o8_}, {kB9[6], &o6_}, {kB9[4], &o4_}, {kB9[2], &o2_}}, kB9[0]);
+    } else {
+      const double* b = kB13;
+      mul(o2_, o2_, o4_, nv);
+      mul(o4_, o2_, o6_, nv);
+      combine(t1_, {{b[13], &o6_}, {b[11], &o4_}, {b[9], &o2_}}, 0.0);
+      mul(o6_, t1_, t2_, nv);
+      combine(t1_, {{1.0, &t2_}, {b[7], &o6_}, {b[5], &o4_}, {b[3], &o2_}}, b[1]);
+      mul(om_, t1_, u_, nv);
+      combine(t1_, {{b[12], &o6_}, {b[10], &o4_}, {b[8], &o2_}}, 0.0);
+      mul(o6_, t1_, t2_, nv);
+      combine(v_, {{1.0, &t2_}, {b[6], &o6_}, {b[4], &o4_}, {b[2], &o2_}}, b[0]);
+    }
+    // R = (V - U)^-1 (V + U), by back-substitution on the block form
+    combine(d_, {{1.0, &v_}, {-1.0, &u_}}, 0.0);
+    combine(n_, {{1.0, &v_}, {1.0, &u_}}, 0.0);
+    r_.a = n_.a / d_.a;
+    r_.b = (n_.b - d_.b * r_.a) / d_.a;
+    lu_.compute(d_.x);
+    const Eigen::Index s = 2 * nv;
+    rhs_.leftCols(s) = n_.x;  // one solve for [X | W]
+    rhs_.rightCols(s) = n_.w - r_.a * d_.w;
+    rhs_.rightCols(nv) -= r_.b * d_.w.leftCols(nv);
+    sol_.noalias() = lu_.solve(rhs_);
+    r_.x = sol_.leftCols(s);
+    r_.w = sol_.rightCols(s);
+    for (int i = 0; i < squarings; ++i) {
+      mul(r_, r_, tmp_, nv);
+      std::swap(r_, tmp_);
+    }
+    // undo the balancing: exp(Omega) = D exp(D^-1 Omega D) D^-1
+    r_.x = d_scale_.asDiagonal() * r_.x * d_scale_.cwiseInverse().asDiagonal();
+    r_.w = d_scale_.asDiagonal() * r_.w;
+    r_.w.leftCols(nv) /= e1_;
+    r_.w.rightCols(nv) /= e2_;
+    return r_;
+  }
+
+ private:
+  // om_ = D^-1 Omega D with D = diag(d (s), e1 I, e2 I), powers of 2 (exact): Parlett and
+  // Reinsch's balancing of X (LAPACK gebal's), then e1 to bring W's first columns to X's
+  // norm and e2 / e1 (the weight of N) to half of it. A stiff joint's position and velocity
+  // differ in scale by its frequency; balanced, the Pade degree drops (UR5: 13 to 7).
+  void balance(const Mat& x, const Mat& w) {
+    const Eigen::Index s = x.rows(), nv = nv_;
+    om_.x = x;
+    d_scale_.setOnes(s);
+    for (int sweep = 0; sweep < 3; ++sweep) {
+      bool changed = false;
+      for (Eigen::Index i = 0; i < s; ++i) {
+        const double c = om_.x.col(i).cwiseAbs().sum() - std::abs(om_.x(i, i));
+        const double r = om_.x.row(i).cwiseAbs().sum() - std::abs(om_.x(i, i));
+        if (c == 0.0 || r == 0.0) continue;
+        const double f = std::exp2(std::round(0.5 * std::log2(r / c)));
+        if (f != 1.0 && c * f + r / f < 0.95 * (c + r)) {
+          om_.x.col(i) *= f;
+          om_.x.row(i) /= f;
+          d_scale_(i) *= f;
+          changed = true;
+        }
+      }
+      if (!changed) break;
+    }
+    const double nx = std::max(om_.x.cwiseAbs().colwise().sum().maxCoeff(), kTheta3);
+    om_.w = d_scale_.cwiseInverse().asDiagonal() * w;
+    const double wy = om_.w.leftCols(nv).cwiseAbs().colwise().sum().maxCoeff();
+    e1_ = wy > nx ? std::exp2(-std::ceil(std::log2(wy / nx))) : 1.0;
+    e2_ = e1_ * std::exp2(std::floor(std::log2(0.5 * nx)));
+    om_.w.leftCols(nv) *= e1_;
+    om_.w.rightCols(nv) *= e2_;
+    om_.a = 0.0;
+    om_.b = e2_ / e1_;
+  }
+
+  const Eigen::Index nv_;
+  Vec d_scale_;
+  double e1_ = 1.0, e2_ = 1.0;
+  Block om_, o2_, o4_, o6_, o8_, t1_, t2_, u_, v_, d_, n_, r_, tmp_;
+  Mat rhs_, sol_;
+  Eigen::PartialPivLU<Mat> lu_;
+};
+
+// A (s, s) and B (s, nv) at one linearisation point (pd_ilc.ilc.lifted._continuous).
+struct Point {
+  Mat a, b;
+};
+
+class Linearizer {
+ public:
+  Linearizer(const RobotModel& model, const double* q, const double* dq, const double* ddq,
+             const double* kp, const double* kd, const double* free)
+      : dyn_(model),
+        nv_(model.nv()),
+        q_(q),
+        dq_(dq),
+        ddq_(ddq),
+        free_(free),
+        kp_(CMap(kp, nv_, nv_)),
+        kd_(CMap(kd, nv_, nv_)),
+        v_(nv_),
+        acc_(nv_),
+        rhs_(nv_, 3 * nv_) {}
+
+  void at(long k, Point& p) {
+    const Eigen::Index nv = nv_, s = 2 * nv;
+    const Vec& config = dyn_.config(VMap(q_ + k * nv, nv));
+    v_ = VMap(dq_ + k * nv, nv);
+    acc_ = VMap(ddq_ + k * nv, nv);
+    dyn_.rnea_derivatives(config, v_, acc_);
+    rhs_.leftCols(nv) = dyn_.dtau_dq();
+    rhs_.middleCols(nv, nv) = dyn_.dtau_dv();
+    rhs_.rightCols(nv) = VMap(free_ + k * nv, nv).asDiagonal();
+    llt_.compute(dyn_.mass());
+    if (llt_.info() != Eigen::Success) {
+      throw std::runtime_error("the mass matrix at grid sample " + std::to_string(k) +
+                               " is not positive definite");
+    }
+    sol_ = llt_.solve(rhs_);  // M^-1 [dRNEA/dq | dRNEA/dq' | F]
+    const auto minv_f = sol_.rightCols(nv);
+    p.a.setZero(s, s);
+    p.a.topRightCorner(nv, nv).setIdentity();
+    p.a.bottomLeftCorner(nv, nv).noalias() = -minv_f * kp_;
+    p.a.bottomLeftCorner(nv, nv) -= sol_.leftCols(nv);
+    p.a.bottomRightCorner(nv, nv).noalias() = -minv_f * kd_;
+    p.a.bottomRightCorner(nv, nv) -= sol_.middleCols(nv, nv);
+    p.b.setZero(s, nv);
+    p.b.bottomRows(nv) = minv_f;
+  }
+
+ private:
+  Dynamics dyn_;
+  const Eigen::Index nv_;
+  const double *q_, *dq_, *ddq_, *free_;
+  const Mat kp_, kd_;
+  Vec v_, acc_;
+  Mat rhs_, sol_;
+  Eigen::LLT<Mat> llt_;
+};
+
+// Intervals [lo, hi) of the lift.
+void lift_range(const RobotModel& model, long lo, long hi, const double* t, const double* q,
+                const double* dq, const double* ddq, const double* kp, const double* kd,
+                const double* free, double* phi, double* gam0, double* gam1) {
+  const Eigen::Index nv = model.nv(), s = 2 * nv;
+  Linearizer lin(model, q, dq, ddq, kp, kd, free);
+  Point p0, p1;
+  lin.at(lo, p0);
+  Exponential expm(nv);
+  Mat x(s, s), w(s, 2 * nv);
+  for (long k = lo; k < hi; ++k) {
+    lin.at(k + 1, p1);
+    const double h = t[k + 1] - t[k];
+    // A = [[0, I], [P, V]] and B = [[0], [Bb]]: the commutators by nv x nv blocks,
+    // [A1, A0] = [[P0 - P1, V0 - V1], [V1 P0 - V0 P1, P1 - P0 + V1 V0 - V0 V1]],
+    // A1 B0 - A0 B1 = [[Bb0 - Bb1], [V1 Bb0 - V0 Bb1]].
+    const auto P0 = p0.a.bottomLeftCorner(nv, nv), V0 = p0.a.bottomRightCorner(nv, nv);
+    const auto P1 = p1.a.bottomLeftCorner(nv, nv), V1 = p1.a.bottomRightCorner(nv, nv);
+    const auto b0 = p0.b.bottomRows(nv), b1 = p1.b.bottomRows(nv);
+    const double c = h * h / 12.0;
+    x = (0.5 * h) * (p0.a + p1.a);
+    x.topLeftCorner(nv, nv) += c * (P0 - P1);
+    x.topRightCorner(nv, nv) += c * (V0 - V1);
+    x.bottomLeftCorner(nv, nv).noalias() += c * (V1 * P0);
+    x.bottomLeftCorner(nv, nv).noalias() -= c * (V0 * P1);
+    x.bottomRightCorner(nv, nv) += c * (P1 - P0);
+    x.bottomRightCorner(nv, nv).noalias() += c * (V1 * V0);
+    x.bottomRightCorner(nv, nv).noalias() -= c * (V0 * V1);
+    auto y = w.leftCols(nv);
+    y = (0.5 * h) * (p0.b + p1.b);
+    y.topRows(nv) += c * (b0 - b1);
+    y.bottomRows(nv).noalias() += c * (V1 * b0);
+    y.bottomRows(nv).noalias() -= c * (V0 * b1);
+    w.rightCols(nv) = (h / 12.0) * (p1.b - p0.b);
+    const Block& r = expm(x, w);
+    MMap(phi + k * s * s, s, s) = r.x;
+    MMap(gam0 + k * s * nv, s, nv) = r.w.leftCols(nv) - r.w.rightCols(nv);
+    MMap(gam1 + k * s * nv, s, nv) = r.w.rightCols(nv);
+    std::swap(p0, p1);
+  }
+}
+
+}  // namespace
+
+void lift(const RobotModel& model, long n, const double* t, const double* q, const double* dq,
+          const double* ddq, const double* kp, const double* kd, const double* free,
+          double* phi, double* gam0, double* gam1, int threads) {
+  const long intervals = n - 1;
+  const long parts = std::max(1L, std::min<long>(threads, intervals / 64));
+  if (parts == 1) {
+    lift_range(model, 0, intervals, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1);
+    return;
+  }
+  std::vector<std::thread> pool;
+  std::vector<std::exception_ptr> errors(parts);
+  for (long i = 0; i < parts; ++i) {
+    const long lo = intervals * i / parts, hi = intervals * (i + 1) / parts;
+    pool.emplace_back([&, i, lo, hi] {
+      try {
+        lift_range(model, lo, hi, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1);
+      } catch (...) {
+        errors[i] = std::current_exception();
+      }
+    });
+  }
+  for (auto& th : pool) th.join();
+  for (auto& err : errors) {
+    if (err) std::rethrow_exception(err);
+  }
+}
+
+void lifted_apply(long n, long nv, long m, const double* phi, const double* gam0,
+                  const double* gam1, const double* u, double* out) {
+  const long s = 2 * nv;
+  MMap(out, s, m).setZero();
+  RowMat x = RowMat::Zero(s, m);
+  for (long k = 0; k + 1 < n; ++k) {
+    RowMat next = CMap(phi + k * s * s, s, s) * x;
+    next.noalias() += CMap(gam0 + k * s * nv, s, nv) * CMap(u + k * nv * m, nv, m);
+    next.noalias() += CMap(gam1 + k * s * nv, s, nv) * CMap(u + (k + 1) * nv * m, nv, m);
+    x.swap(next);
+    MMap(out + (k + 1) * s * m, s, m) = x;
+  }
+}
+
+void lifted_adjoint(long n, long nv, long m, const double* phi, const double* gam0,
+                    const double* gam1, const double* w, double* out) {
+  const long s = 2 * nv;
+  MMap(out, n * nv, m).setZero();
+  // lam = dJ/dx_k for k = n-1 .. 1
+  RowMat lam = CMap(w + (n - 1) * s * m, s, m);
+  for (long k = n - 1; k >= 1; --k) {
+    MMap(out + k * nv * m, nv, m).noalias() += CMap(gam1 + (k - 1) * s * nv, s, nv).transpose() * lam;
+    MMap(out + (k - 1) * nv * m, nv, m).noalias() +=
+        CMap(gam0 + (k - 1) * s * nv, s, nv).transpose() * lam;
+    if (k > 1) {
+      RowMat prev = CMap(w + (k - 1) * s * m, s, m);
+      prev.noalias() += CMap(phi + (k - 1) * s * s, s, s).transpose() * lam;
+      lam.swap(prev);
+    }
+  }
+}
+
+void norm_optimal(long n, long nv, const double* phi, const double* gam0, const double* gam1,
+                  const double* lin, const double* w, double* du) {
+  const long s = 2 * nv, m = s + nv;
+  const Vec weight = VMap(w, m);
+  std::vector<Mat> gains(n - 1);
+  std::vector<Vec> offsets(n - 1);
+  Mat p = weight.asDiagonal();
+  Vec sv = VMap(lin + (n - 1) * m, m);
+  Mat g(s, m), ph(m, nv), hph(nv, nv), ftph(m, nv), pnew(m, m);
+  Vec htsv(nv);
+  Eigen::PartialPivLU<Mat> lu;
+  for (long k = n - 2; k >= 0; --k) {
+    // F = [[Phi, Gam0], [0, 0]] = [G; 0], H = [Gam1; I]
+    g.leftCols(s) = CMap(phi + k * s * s, s, s);
+    g.rightCols(nv) = CMap(gam0 + k * s * nv, s, nv);
+    const CMap g1(gam1 + k * s * nv, s, nv);
+    ph.noalias() = p.leftCols(s) * g1;
+    ph += p.rightCols(nv);
+    hph.noalias() = g1.transpose() * ph.topRows(s);
+    hph += ph.bottomRows(nv);
+    ftph.noalias() = g.transpose() * ph.topRows(s);
+    htsv.noalias() = g1.transpose() * sv.head(s);
+    htsv += sv.tail(nv);
+    lu.compute(hph);
+    gains[k] = lu.solve(ftph.transpose());
+    offsets[k] = lu.solve(htsv);
+    const Mat pg = p.topLeftCorner(s, s) * g;
+    pnew.noalias() = g.transpose() * pg;
+    pnew.noalias() -= ftph * gains[k];
+    pnew.diagonal() += weight;
+    p = 0.5 * (pnew + pnew.transpose());
+    Vec svn = VMap(lin + k * m, m);
+    svn.noalias() += g.transpose() * sv.head(s);
+    svn.noalias() -= ftph * offsets[k];
+    sv.swap(svn);
+  }
+  MMap out(du, n, nv);
+  out.row(0) = -(p.bottomRightCorner(nv, nv).partialPivLu().solve(sv.tail(nv))).transpose();
+  Vec z = Vec::Zero(m);
+  z.tail(nv) = out.row(0).transpose();
+  Vec x(s);
+  for (long k = 0; k + 1 < n; ++k) {
+    const Vec next = -(gains[k] * z) - offsets[k];
+    out.row(k + 1) = next.transpose();
+    x.noalias() = CMap(phi + k * s * s, s, s) * z.head(s);
+    x.noalias() += CMap(gam0 + k * s * nv, s, nv) * z.tail(nv);
+    x.noalias() += CMap(gam1 + k * s * nv, s, nv) * next;
+    z.head(s) = x;
+    z.tail(nv) = next;
+  }
+}
+
+}  // namespace pd_ilc
