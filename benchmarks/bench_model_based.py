@@ -8,9 +8,10 @@ Run:  python benchmarks/bench_model_based.py [--duration 5] [--trials 8] [--repe
    ILC along the trial's motion (one update, and two: ``model_iterations=2``) and along
    qd, gradient ILC (exact line search) and the
    paper's switched law and fixed PD-ILC; the max |e| of every trial.
-2. On the UR5's trial: the cost of one norm-optimal update (lifted model + Riccati) and of
-   the certificate of one trial pair (20 Lanczos steps), next to the cost of simulating
-   the trial (C++ kernel), medians over ``--repeats``.
+2. On the UR5's trial: the cost of one norm-optimal update (lifted model + Riccati; the
+   lift on ``LIFT_THREADS`` threads, and on one) and of the certificate of one trial pair
+   (20 Lanczos steps), next to the cost of simulating the trial (C++ kernel), medians
+   over ``--repeats``.
 3. Growth of the update's cost with the horizon (1, 2, 5, 10 s on the UR5) and with the
    joints (paper 2, UR5 6, Panda 7, a 30-link chain; 1 s).
 
@@ -32,6 +33,7 @@ from pd_ilc._validation import as_gain_matrix
 from pd_ilc.analysis.certificate import learning_operator, map_norm_and_radius
 from pd_ilc.ilc import learn, make_law
 from pd_ilc.ilc.laws.norm_optimal import norm_optimal_step, stacked_error
+from pd_ilc.ilc import lifted
 from pd_ilc.ilc.lifted import lift_desired, lift_trial
 from pd_ilc.ilc.loop import LearningRun
 from pd_ilc.spec.experiment import load_experiment
@@ -123,9 +125,17 @@ def update_costs(robot, trajectory, kp, kd, duration: float, repeats: int) -> di
         map_norm_and_radius(model, learning_operator(law, 0, model, nv))
 
     sim = median_time(lambda: pd_ilc.simulate_trial(robot, trajectory, t=t, kp=kp, kd=kd), repeats)
+    threads = lifted.LIFT_THREADS
+    try:  # the same update with the lift on one thread (a trial is simulated on one)
+        lifted.LIFT_THREADS = 1
+        single = median_time(update, repeats)
+    finally:
+        lifted.LIFT_THREADS = threads
     return {
         "simulate_s": sim,
+        "lift_threads": threads,
         "norm_optimal_update_s": median_time(update, repeats),
+        "norm_optimal_update_1_thread_s": single,
         "certificate_pair_s": median_time(certificate, repeats),
     }
 
@@ -156,7 +166,8 @@ def main() -> None:
     print(
         f"ur5 {args.duration:g} s: simulate {costs['simulate_s']:.3f} s, norm-optimal update "
         f"{costs['norm_optimal_update_s']:.3f} s "
-        f"({costs['norm_optimal_update_s'] / costs['simulate_s']:.2f} trials), certificate "
+        f"({costs['norm_optimal_update_s'] / costs['simulate_s']:.2f} trials; on one thread "
+        f"{costs['norm_optimal_update_1_thread_s'] / costs['simulate_s']:.2f}), certificate "
         f"pair {costs['certificate_pair_s']:.3f} s "
         f"({costs['certificate_pair_s'] / costs['simulate_s']:.2f} trials)"
     )
