@@ -7,11 +7,11 @@ Pinocchio, behind ``dynamics.hpp``) and ``pd_ilc/_native/lifted.cpp`` (Eigen onl
 ``lifted.hpp``), so that no compile holds both Pinocchio and pybind11 (each peaks under
 1 GB; as one file they took 1.45 GB). They compile one after the other, so the build's
 peak memory is the largest of the three; ``PD_ILC_BUILD_JOBS=2`` compiles two at once
-(faster, but the peaks add up). The extension compiles against the headers of the ``pin`` and ``cmeel-eigen`` wheels
-in the build environment (``[build-system] requires``), found under their
-``cmeel.prefix``, and links ``libpinocchio_default`` by soname, without an rpath into the
-(temporary) build environment: at run time pd-ilc imports ``pinocchio`` first, which has
-loaded the library, and the dynamic loader reuses it. (An rpath
+(faster, but the peaks add up). The extension compiles against the headers of the ``pin``
+and ``cmeel-eigen`` wheels in the build environment (``[build-system] requires``), found
+under their ``cmeel.prefix``, and links ``libpinocchio_default`` by soname, without an
+rpath into the (temporary) build environment: at run time pd-ilc imports ``pinocchio``
+first, which has loaded the library, and the dynamic loader reuses it. (An rpath
 ``$ORIGIN/../../cmeel.prefix/lib``, from ``site-packages/pd_ilc/sim/``, is added for regular
 installs next to ``pin``.)
 

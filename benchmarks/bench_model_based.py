@@ -8,8 +8,9 @@ Run:  python benchmarks/bench_model_based.py [--duration 5] [--trials 8] [--repe
    ILC along the trial's motion (one update, and two: ``model_iterations=2``) and along
    qd, gradient ILC (exact line search) and the
    paper's switched law and fixed PD-ILC; the max |e| of every trial.
-2. On the UR5's trial: the cost of one norm-optimal update (lifted model + Riccati; the
-   lift on ``LIFT_THREADS`` threads, and on one) and of the certificate of one trial pair
+2. On the UR5's trial: the cost of one norm-optimal update (lifted model + Riccati, as
+   the law runs it: the Riccati recursion behind the lift's ``LIFT_THREADS`` threads; and
+   one after the other on one thread) and of the certificate of one trial pair
    (20 Lanczos steps), next to the cost of simulating the trial (C++ kernel), medians
    over ``--repeats``.
 3. Growth of the update's cost with the horizon (1, 2, 5, 10 s on the UR5) and with the
@@ -31,9 +32,8 @@ from _common import gains_for, median_time, robot_named, smooth_trajectory
 import pd_ilc
 from pd_ilc._validation import as_gain_matrix
 from pd_ilc.analysis.certificate import learning_operator, map_norm_and_radius
-from pd_ilc.ilc import learn, make_law
-from pd_ilc.ilc.laws.norm_optimal import norm_optimal_step, stacked_error
-from pd_ilc.ilc import lifted
+from pd_ilc.ilc import learn, lifted, make_law
+from pd_ilc.ilc.laws.norm_optimal import norm_optimal_step, norm_optimal_update, stacked_error
 from pd_ilc.ilc.lifted import lift_desired, lift_trial
 from pd_ilc.ilc.loop import LearningRun
 from pd_ilc.spec.experiment import load_experiment
@@ -114,7 +114,10 @@ def update_costs(robot, trajectory, kp, kd, duration: float, repeats: int) -> di
     q = np.concatenate([np.ones(nv), np.full(nv, 1e-2)])
     r = np.full(nv, 1e-12)
 
-    def update() -> None:
+    def update() -> None:  # as NormOptimalLaw(linearize="trial") does it
+        norm_optimal_update(robot, result, stacked_error(result), q, r, kp=kp, kd=kd)
+
+    def sequential() -> None:  # the lift, then the Riccati recursion
         model = lift_trial(robot, result, kp=kp, kd=kd)
         norm_optimal_step(model, stacked_error(result), q, r)
 
@@ -126,9 +129,9 @@ def update_costs(robot, trajectory, kp, kd, duration: float, repeats: int) -> di
 
     sim = median_time(lambda: pd_ilc.simulate_trial(robot, trajectory, t=t, kp=kp, kd=kd), repeats)
     threads = lifted.LIFT_THREADS
-    try:  # the same update with the lift on one thread (a trial is simulated on one)
+    try:  # the update on one thread at a time (a trial is simulated on one)
         lifted.LIFT_THREADS = 1
-        single = median_time(update, repeats)
+        single = median_time(sequential, repeats)
     finally:
         lifted.LIFT_THREADS = threads
     return {

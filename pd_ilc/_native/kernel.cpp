@@ -701,10 +701,9 @@ class Kernel {
   int nq() const { return model_.nq(); }
   int nv() const { return model_.nv(); }
 
-  // The lifted model (pd_ilc.ilc.lifted.lift): (phi, gam0, gam1) of every grid interval.
-  py::tuple lift(const CArray& t, const CArray& q, const CArray& dq, const CArray& ddq,
-                 const CArray& kp, const CArray& kd, const CArray& free, int threads) const {
-    const py::ssize_t n = t.size(), nv = model_.nv(), s = 2 * nv;
+  void check_lift(const CArray& t, const CArray& q, const CArray& dq, const CArray& ddq,
+                  const CArray& kp, const CArray& kd, const CArray& free) const {
+    const py::ssize_t n = t.size(), nv = model_.nv();
     if (t.ndim() != 1 || n < 2) throw py::value_error("t must be 1-D with >= 2 times");
     for (const CArray* a : {&q, &dq, &ddq, &free}) {
       if (a->size() != n * nv) throw py::value_error("q, dq, ddq and free must be (n, nv)");
@@ -712,6 +711,13 @@ class Kernel {
     if (kp.size() != nv * nv || kd.size() != nv * nv) {
       throw py::value_error("kp and kd must be (nv, nv)");
     }
+  }
+
+  // The lifted model (pd_ilc.ilc.lifted.lift): (phi, gam0, gam1) of every grid interval.
+  py::tuple lift(const CArray& t, const CArray& q, const CArray& dq, const CArray& ddq,
+                 const CArray& kp, const CArray& kd, const CArray& free, int threads) const {
+    const py::ssize_t n = t.size(), nv = model_.nv(), s = 2 * nv;
+    check_lift(t, q, dq, ddq, kp, kd, free);
     CArray phi({n - 1, s, s}), gam0({n - 1, s, nv}), gam1({n - 1, s, nv});
     double *p = phi.mutable_data(), *g0 = gam0.mutable_data(), *g1 = gam1.mutable_data();
     {
@@ -720,6 +726,28 @@ class Kernel {
                    kp.data(), kd.data(), free.data(), p, g0, g1, threads);
     }
     return py::make_tuple(phi, gam0, gam1);
+  }
+
+  // lift, then norm_optimal on it, pipelined (lifted.hpp): (phi, gam0, gam1, du).
+  py::tuple lift_norm_optimal(const CArray& t, const CArray& q, const CArray& dq,
+                              const CArray& ddq, const CArray& kp, const CArray& kd,
+                              const CArray& free, const CArray& lin, const CArray& w,
+                              int threads) const {
+    const py::ssize_t n = t.size(), nv = model_.nv(), s = 2 * nv;
+    check_lift(t, q, dq, ddq, kp, kd, free);
+    if (lin.size() != n * 3 * nv || w.size() != 3 * nv) {
+      throw py::value_error("lin must be (n, 3 nv) and w (3 nv,)");
+    }
+    CArray phi({n - 1, s, s}), gam0({n - 1, s, nv}), gam1({n - 1, s, nv}), du({n, nv});
+    double *p = phi.mutable_data(), *g0 = gam0.mutable_data(), *g1 = gam1.mutable_data();
+    double* d = du.mutable_data();
+    {
+      py::gil_scoped_release release;
+      pd_ilc::lift_norm_optimal(model_, static_cast<long>(n), t.data(), q.data(), dq.data(),
+                                ddq.data(), kp.data(), kd.data(), free.data(), lin.data(),
+                                w.data(), p, g0, g1, d, threads);
+    }
+    return py::make_tuple(phi, gam0, gam1, du);
   }
 
   py::tuple run(const CArray& grid, const CArray& c, const CArray& ta, const CArray& dta,
@@ -832,7 +860,10 @@ PYBIND11_MODULE(_kernel, m) {
            py::arg("max_halvings"), py::arg("max_stride"), py::arg("method"),
            py::arg("tableau"), py::arg("sane_range"), py::arg("midpoint"), py::arg("midpoints"))
       .def("lift", &Kernel::lift, py::arg("t"), py::arg("q"), py::arg("dq"), py::arg("ddq"),
-           py::arg("kp"), py::arg("kd"), py::arg("free"), py::arg("threads"));
+           py::arg("kp"), py::arg("kd"), py::arg("free"), py::arg("threads"))
+      .def("lift_norm_optimal", &Kernel::lift_norm_optimal, py::arg("t"), py::arg("q"),
+           py::arg("dq"), py::arg("ddq"), py::arg("kp"), py::arg("kd"), py::arg("free"),
+           py::arg("lin"), py::arg("w"), py::arg("threads"));
   m.def("lifted_apply", &lifted_apply, py::arg("phi"), py::arg("gam0"), py::arg("gam1"),
         py::arg("u"));
   m.def("lifted_adjoint", &lifted_adjoint, py::arg("phi"), py::arg("gam0"), py::arg("gam1"),

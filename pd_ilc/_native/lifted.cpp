@@ -24,8 +24,11 @@
 #include <Eigen/LU>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <condition_variable>
 #include <exception>
+#include <mutex>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -56,9 +59,8 @@ struct Block {
 
 // r = p q (r distinct from p and q; W N moves W's first nv columns to its last nv).
 void mul(const Block& p, const Block& q, Block& r, Eigen::Index nv) {
-  // lazyProduct: coefficient-based, without GEMM's packing (2x faster at these sizes)
-  r.x.noalias() = p.x.lazyProduct(q.x);
-  r.w.noalias() = p.x.lazyProduct(q.w);
+  r.x.noalias() = p.x * q.x;
+  r.w.noalias() = p.x * q.w;
   r.w += q.a * p.w;
   if (q.b != 0.0) r.w.rightCols(nv) += q.b * p.w.leftCols(nv);
   r.a = p.a * q.a;
@@ -258,6 +260,10 @@ class Linearizer {
     rhs_.leftCols(nv) = dyn_.dtau_dq();
     rhs_.middleCols(nv, nv) = dyn_.dtau_dv();
     rhs_.rightCols(nv) = VMap(free_ + k * nv, nv).asDiagonal();
+    if (!dyn_.mass().allFinite() || !rhs_.allFinite()) {
+      throw std::runtime_error("the dynamics at grid sample " + std::to_string(k) +
+                               " are not finite");
+    }
     llt_.compute(dyn_.mass());
     if (llt_.info() != Eigen::Success) {
       throw std::runtime_error("the mass matrix at grid sample " + std::to_string(k) +
@@ -285,19 +291,37 @@ class Linearizer {
   Eigen::LLT<Mat> llt_;
 };
 
-// Intervals [lo, hi) of the lift.
-void lift_range(const RobotModel& model, long lo, long hi, const double* t, const double* q,
-                const double* dq, const double* ddq, const double* kp, const double* kd,
-                const double* free, double* phi, double* gam0, double* gam1) {
-  const Eigen::Index nv = model.nv(), s = 2 * nv;
-  Linearizer lin(model, q, dq, ddq, kp, kd, free);
-  Point p0, p1;
-  lin.at(lo, p0);
-  Exponential expm(nv);
-  Mat x(s, s), w(s, 2 * nv);
-  for (long k = lo; k < hi; ++k) {
-    lin.at(k + 1, p1);
-    const double h = t[k + 1] - t[k];
+// The lift of intervals [lo, hi), last first (each interval reads A and B at both ends;
+// the order does not change a bit of the result).
+class IntervalLifter {
+ public:
+  IntervalLifter(const RobotModel& model, const double* t, const double* q, const double* dq,
+                 const double* ddq, const double* kp, const double* kd, const double* free,
+                 double* phi, double* gam0, double* gam1)
+      : nv_(model.nv()),
+        lin_(model, q, dq, ddq, kp, kd, free),
+        expm_(nv_),
+        x_(2 * nv_, 2 * nv_),
+        w_(2 * nv_, 2 * nv_),
+        t_(t),
+        phi_(phi),
+        gam0_(gam0),
+        gam1_(gam1) {}
+
+  void run(long lo, long hi) {
+    lin_.at(hi, p1_);
+    for (long k = hi - 1; k >= lo; --k) {
+      lin_.at(k, p0_);
+      interval(k, p0_, p1_);
+      std::swap(p0_, p1_);  // A_k is the next interval's end
+    }
+  }
+
+ private:
+  // Phi, Gam0, Gam1 of interval k from A, B at its start (p0) and end (p1).
+  void interval(long k, const Point& p0, const Point& p1) {
+    const Eigen::Index nv = nv_, s = 2 * nv;
+    const double h = t_[k + 1] - t_[k];
     // A = [[0, I], [P, V]] and B = [[0], [Bb]]: the commutators by nv x nv blocks,
     // [A1, A0] = [[P0 - P1, V0 - V1], [V1 P0 - V0 P1, P1 - P0 + V1 V0 - V0 V1]],
     // A1 B0 - A0 B1 = [[Bb0 - Bb1], [V1 Bb0 - V0 Bb1]].
@@ -305,55 +329,116 @@ void lift_range(const RobotModel& model, long lo, long hi, const double* t, cons
     const auto P1 = p1.a.bottomLeftCorner(nv, nv), V1 = p1.a.bottomRightCorner(nv, nv);
     const auto b0 = p0.b.bottomRows(nv), b1 = p1.b.bottomRows(nv);
     const double c = h * h / 12.0;
-    x = (0.5 * h) * (p0.a + p1.a);
-    x.topLeftCorner(nv, nv) += c * (P0 - P1);
-    x.topRightCorner(nv, nv) += c * (V0 - V1);
-    x.bottomLeftCorner(nv, nv).noalias() += c * (V1 * P0);
-    x.bottomLeftCorner(nv, nv).noalias() -= c * (V0 * P1);
-    x.bottomRightCorner(nv, nv) += c * (P1 - P0);
-    x.bottomRightCorner(nv, nv).noalias() += c * (V1 * V0);
-    x.bottomRightCorner(nv, nv).noalias() -= c * (V0 * V1);
-    auto y = w.leftCols(nv);
+    x_ = (0.5 * h) * (p0.a + p1.a);
+    x_.topLeftCorner(nv, nv) += c * (P0 - P1);
+    x_.topRightCorner(nv, nv) += c * (V0 - V1);
+    x_.bottomLeftCorner(nv, nv).noalias() += c * (V1 * P0);
+    x_.bottomLeftCorner(nv, nv).noalias() -= c * (V0 * P1);
+    x_.bottomRightCorner(nv, nv) += c * (P1 - P0);
+    x_.bottomRightCorner(nv, nv).noalias() += c * (V1 * V0);
+    x_.bottomRightCorner(nv, nv).noalias() -= c * (V0 * V1);
+    auto y = w_.leftCols(nv);
     y = (0.5 * h) * (p0.b + p1.b);
     y.topRows(nv) += c * (b0 - b1);
     y.bottomRows(nv).noalias() += c * (V1 * b0);
     y.bottomRows(nv).noalias() -= c * (V0 * b1);
-    w.rightCols(nv) = (h / 12.0) * (p1.b - p0.b);
-    const Block& r = expm(x, w);
-    MMap(phi + k * s * s, s, s) = r.x;
-    MMap(gam0 + k * s * nv, s, nv) = r.w.leftCols(nv) - r.w.rightCols(nv);
-    MMap(gam1 + k * s * nv, s, nv) = r.w.rightCols(nv);
-    std::swap(p0, p1);
+    w_.rightCols(nv) = (h / 12.0) * (p1.b - p0.b);
+    const Block& r = expm_(x_, w_);
+    MMap(phi_ + k * s * s, s, s) = r.x;
+    MMap(gam0_ + k * s * nv, s, nv) = r.w.leftCols(nv) - r.w.rightCols(nv);
+    MMap(gam1_ + k * s * nv, s, nv) = r.w.rightCols(nv);
   }
-}
+
+  const Eigen::Index nv_;
+  Linearizer lin_;
+  Exponential expm_;
+  Point p0_, p1_;
+  Mat x_, w_;
+  const double* t_;
+  double *phi_, *gam0_, *gam1_;
+};
+
+// Intervals per job of the lift's threads.
+constexpr long kBlock = 64;
+
+// The lift on worker threads, in jobs of kBlock intervals taken from the end of the grid
+// (job j: intervals n - 1 - (j + 1) kBlock .. n - 2 - j kBlock), so that the Riccati
+// recursion, which runs backwards in time, can follow them (wait). join() rethrows a
+// worker's exception (a mass matrix that is not positive definite).
+class Pipeline {
+ public:
+  Pipeline(const RobotModel& model, long n, const double* t, const double* q, const double* dq,
+           const double* ddq, const double* kp, const double* kd, const double* free,
+           double* phi, double* gam0, double* gam1, int threads)
+      : intervals_(n - 1), jobs_((intervals_ + kBlock - 1) / kBlock), done_(jobs_, 0) {
+    const long workers = std::max(1L, std::min<long>(threads, jobs_));
+    for (long i = 0; i < workers; ++i) {
+      pool_.emplace_back([this, &model, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1] {
+        try {
+          IntervalLifter lifter(model, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1);
+          for (long j = next_++; j < jobs_ && !failed_; j = next_++) {
+            const long hi = intervals_ - j * kBlock;
+            lifter.run(std::max(0L, hi - kBlock), hi);
+            std::lock_guard<std::mutex> lock(mutex_);
+            done_[j] = 1;
+            ready_.notify_all();
+          }
+        } catch (...) {
+          std::lock_guard<std::mutex> lock(mutex_);
+          if (!error_) error_ = std::current_exception();
+          failed_ = true;
+          ready_.notify_all();
+        }
+      });
+    }
+  }
+
+  ~Pipeline() {
+    for (auto& th : pool_) {
+      if (th.joinable()) th.join();
+    }
+  }
+
+  // Block until interval k is written.
+  void wait(long k) {
+    const long j = (intervals_ - 1 - k) / kBlock;
+    std::unique_lock<std::mutex> lock(mutex_);
+    ready_.wait(lock, [&] { return done_[j] != 0 || failed_; });
+    if (done_[j] == 0) {
+      lock.unlock();
+      join();  // rethrows the worker's exception
+      throw std::runtime_error("the lift stopped before grid interval " + std::to_string(k));
+    }
+  }
+
+  void join() {
+    for (auto& th : pool_) {
+      if (th.joinable()) th.join();
+    }
+    if (error_) {
+      std::exception_ptr err = error_;
+      error_ = nullptr;
+      std::rethrow_exception(err);
+    }
+  }
+
+ private:
+  const long intervals_, jobs_;
+  std::vector<char> done_;  // guarded by mutex_
+  std::atomic<long> next_{0};
+  std::atomic<bool> failed_{false};
+  std::exception_ptr error_;
+  std::mutex mutex_;
+  std::condition_variable ready_;
+  std::vector<std::thread> pool_;
+};
 
 }  // namespace
 
 void lift(const RobotModel& model, long n, const double* t, const double* q, const double* dq,
           const double* ddq, const double* kp, const double* kd, const double* free,
           double* phi, double* gam0, double* gam1, int threads) {
-  const long intervals = n - 1;
-  const long parts = std::max(1L, std::min<long>(threads, intervals / 64));
-  if (parts == 1) {
-    lift_range(model, 0, intervals, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1);
-    return;
-  }
-  std::vector<std::thread> pool;
-  std::vector<std::exception_ptr> errors(parts);
-  for (long i = 0; i < parts; ++i) {
-    const long lo = intervals * i / parts, hi = intervals * (i + 1) / parts;
-    pool.emplace_back([&, i, lo, hi] {
-      try {
-        lift_range(model, lo, hi, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1);
-      } catch (...) {
-        errors[i] = std::current_exception();
-      }
-    });
-  }
-  for (auto& th : pool) th.join();
-  for (auto& err : errors) {
-    if (err) std::rethrow_exception(err);
-  }
+  Pipeline(model, n, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1, threads).join();
 }
 
 void lifted_apply(long n, long nv, long m, const double* phi, const double* gam0,
@@ -388,8 +473,12 @@ void lifted_adjoint(long n, long nv, long m, const double* phi, const double* ga
   }
 }
 
-void norm_optimal(long n, long nv, const double* phi, const double* gam0, const double* gam1,
-                  const double* lin, const double* w, double* du) {
+namespace {
+
+// The Riccati recursion of norm_optimal; wait(k) returns once interval k may be read.
+template <typename Wait>
+void riccati(long n, long nv, const double* phi, const double* gam0, const double* gam1,
+             const double* lin, const double* w, double* du, Wait&& wait) {
   const long s = 2 * nv, m = s + nv;
   const Vec weight = VMap(w, m);
   std::vector<Mat> gains(n - 1);
@@ -400,6 +489,7 @@ void norm_optimal(long n, long nv, const double* phi, const double* gam0, const 
   Vec htsv(nv);
   Eigen::PartialPivLU<Mat> lu;
   for (long k = n - 2; k >= 0; --k) {
+    wait(k);
     // F = [[Phi, Gam0], [0, 0]] = [G; 0], H = [Gam1; I]
     g.leftCols(s) = CMap(phi + k * s * s, s, s);
     g.rightCols(nv) = CMap(gam0 + k * s * nv, s, nv);
@@ -438,6 +528,22 @@ void norm_optimal(long n, long nv, const double* phi, const double* gam0, const 
     z.head(s) = x;
     z.tail(nv) = next;
   }
+}
+
+}  // namespace
+
+void norm_optimal(long n, long nv, const double* phi, const double* gam0, const double* gam1,
+                  const double* lin, const double* w, double* du) {
+  riccati(n, nv, phi, gam0, gam1, lin, w, du, [](long) {});
+}
+
+void lift_norm_optimal(const RobotModel& model, long n, const double* t, const double* q,
+                       const double* dq, const double* ddq, const double* kp, const double* kd,
+                       const double* free, const double* lin, const double* w, double* phi,
+                       double* gam0, double* gam1, double* du, int threads) {
+  Pipeline pipeline(model, n, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1, threads);
+  riccati(n, model.nv(), phi, gam0, gam1, lin, w, du, [&](long k) { pipeline.wait(k); });
+  pipeline.join();
 }
 
 }  // namespace pd_ilc

@@ -34,4 +34,12 @@ void lifted_adjoint(long n, long nv, long m, const double* phi, const double* ga
 void norm_optimal(long n, long nv, const double* phi, const double* gam0, const double* gam1,
                   const double* lin, const double* w, double* du);
 
+// lift and norm_optimal at once: the Riccati recursion (on the calling thread) runs
+// backwards in time behind the lift's threads, which take the intervals from the end; the
+// results are those of the two calls.
+void lift_norm_optimal(const RobotModel& model, long n, const double* t, const double* q,
+                       const double* dq, const double* ddq, const double* kp, const double* kd,
+                       const double* free, const double* lin, const double* w, double* phi,
+                       double* gam0, double* gam1, double* du, int threads);
+
 }  // namespace pd_ilc

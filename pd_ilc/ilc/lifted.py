@@ -37,16 +37,23 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_float_array, as_gain_matrix, check_shape, frozen
+from .._validation import (
+    FloatArray,
+    as_float_array,
+    as_gain_matrix,
+    check_finite,
+    check_shape,
+    frozen,
+)
 from ..errors import ConfigError, RobotModelError, ShapeError
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory, sample
 from ..sim.kernel import kernel
 from ..sim.native import kernel_module, native_available, unavailable_reason
 from ..sim.result import TrialResult, check_grid
+from ._lifted_numpy import lift_numpy
 
 #: Largest G (rows x columns) that :meth:`LiftedModel.dense` forms.
 MAX_DENSE = 4_000_000
@@ -245,82 +252,6 @@ class LiftedModel:
         return self.apply(eye).reshape(rows, cols)
 
 
-_PADE13 = (
-    64764752532480000.0,
-    32382376266240000.0,
-    7771770303897600.0,
-    1187353796428800.0,
-    129060195264000.0,
-    10559470521600.0,
-    670442572800.0,
-    33522128640.0,
-    1323241920.0,
-    40840800.0,
-    960960.0,
-    16380.0,
-    182.0,
-    1.0,
-)
-
-
-def _expm(a: FloatArray) -> FloatArray:
-    """Matrix exponentials of a stack (m, n, n): Pade 13 with scaling and squaring.
-
-    Higham (2005)'s degree-13 approximant with one scaling for the whole stack (the
-    largest 1-norm brought below theta_13 = 5.37), in batched NumPy: many small matrices
-    at once, where scipy.linalg.expm loops over them.
-    """
-    norm = float(np.abs(a).sum(axis=1).max()) if a.size else 0.0
-    squarings = max(0, int(np.ceil(np.log2(norm / 5.371920351148152)))) if norm > 0 else 0
-    x = a / 2.0**squarings
-    b = _PADE13
-    eye = np.broadcast_to(np.eye(a.shape[1]), a.shape)
-    x2 = x @ x
-    x4 = x2 @ x2
-    x6 = x4 @ x2
-    u = x @ (
-        x6 @ (b[13] * x6 + b[11] * x4 + b[9] * x2) + b[7] * x6 + b[5] * x4 + b[3] * x2 + b[1] * eye
-    )
-    v = x6 @ (b[12] * x6 + b[10] * x4 + b[8] * x2) + b[6] * x6 + b[4] * x4 + b[2] * x2 + b[0] * eye
-    r = np.linalg.solve(v - u, v + u)
-    for _ in range(squarings):
-        r = r @ r
-    return np.asarray(r, dtype=np.float64)
-
-
-def _continuous(
-    robot: RobotModel,
-    q: FloatArray,
-    dq: FloatArray,
-    ddq: FloatArray,
-    kp: FloatArray,
-    kd: FloatArray,
-    free: FloatArray,
-) -> tuple[FloatArray, FloatArray]:
-    """A(t_k) (n, 2nv, 2nv) and B(t_k) (n, 2nv, nv) at the linearisation points."""
-    model = robot.model
-    data = model.createData()
-    n, nv = q.shape
-    mass = np.empty((n, nv, nv))
-    rhs = np.empty((n, nv, 3 * nv))  # [dRNEA/dq | dRNEA/dq' | F]
-    for k in range(n):
-        config = robot.configuration(q[k])
-        dtau_dq, dtau_dv, m = pin.computeRNEADerivatives(model, data, config, dq[k], ddq[k])
-        mass[k] = np.triu(m) + np.triu(m, 1).T  # Pinocchio 2 filled the upper triangle only
-        rhs[k, :, :nv] = dtau_dq
-        rhs[k, :, nv : 2 * nv] = dtau_dv
-    rhs[:, :, 2 * nv :] = free[:, :, None] * np.eye(nv)
-    sol = np.linalg.solve(mass, rhs)  # M^-1 [dRNEA/dq | dRNEA/dq' | F], one batched solve
-    minv_f = sol[:, :, 2 * nv :]
-    a = np.zeros((n, 2 * nv, 2 * nv))
-    a[:, :nv, nv:] = np.eye(nv)
-    a[:, nv:, :nv] = -sol[:, :, :nv] - minv_f @ kp
-    a[:, nv:, nv:] = -sol[:, :, nv : 2 * nv] - minv_f @ kd
-    b = np.zeros((n, 2 * nv, nv))
-    b[:, nv:] = minv_f
-    return a, b
-
-
 def lift(
     robot: RobotModel,
     t: ArrayLike,
@@ -356,64 +287,139 @@ def lift(
         ShapeError: an array does not match (n_steps, nv).
         ConfigError: a bad grid or gain.
     """
-    grid = check_grid(t)
-    nv = robot.nv
-    n = grid.size
-    arrays = []
-    for value, name in ((q, "q"), (dq, "dq"), (ddq, "ddq")):
-        arrays.append(check_shape(as_float_array(value, name), (n, nv), name))
-    Kp = as_gain_matrix(kp, nv, "kp", semidefinite=True)
-    Kd = as_gain_matrix(kd, nv, "kd", semidefinite=True)
-    free = np.ones((n, nv))
-    if saturated is not None:
-        sat = check_shape(np.asarray(saturated, dtype=bool), (n, nv), "saturated")
-        free = np.where(sat, 0.0, 1.0)
-    if resolve_backend(backend) == "native":
-        try:
-            phi, gam0, gam1 = kernel(robot).lift(
-                grid,
-                *arrays,
-                np.ascontiguousarray(Kp),
-                np.ascontiguousarray(Kd),
-                free,
-                LIFT_THREADS,
+    inputs = LiftInputs.checked(robot, t, q, dq, ddq, kp=kp, kd=kd, saturated=saturated)
+    return inputs.lift(robot, backend)
+
+
+@dataclass(frozen=True)
+class LiftInputs:
+    """The checked inputs of :func:`lift` (shapes as there; ``free`` is 1 - saturated)."""
+
+    t: FloatArray
+    q: FloatArray
+    dq: FloatArray
+    ddq: FloatArray
+    kp: FloatArray
+    kd: FloatArray
+    free: FloatArray
+
+    @classmethod
+    def checked(
+        cls,
+        robot: RobotModel,
+        t: ArrayLike,
+        q: ArrayLike,
+        dq: ArrayLike,
+        ddq: ArrayLike,
+        *,
+        kp: ArrayLike,
+        kd: ArrayLike,
+        saturated: ArrayLike | None = None,
+    ) -> LiftInputs:
+        """Check the arguments of :func:`lift` (which it documents and raises for)."""
+        grid = check_grid(t)
+        nv, n = robot.nv, grid.size
+        arrays = [
+            np.ascontiguousarray(
+                check_finite(check_shape(as_float_array(value, name), (n, nv), name), name)
             )
-        except RuntimeError as exc:  # a mass matrix that is not positive definite
-            raise RobotModelError(
-                f"{robot.name}: {exc}; check the inertias of its URDF", source=robot.name
-            ) from exc
+            for value, name in ((q, "q"), (dq, "dq"), (ddq, "ddq"))
+        ]
+        free = np.ones((n, nv))
+        if saturated is not None:
+            sat = check_shape(np.asarray(saturated, dtype=bool), (n, nv), "saturated")
+            free = np.where(sat, 0.0, 1.0)
+        return cls(
+            grid,
+            arrays[0],
+            arrays[1],
+            arrays[2],
+            np.ascontiguousarray(as_gain_matrix(kp, nv, "kp", semidefinite=True)),
+            np.ascontiguousarray(as_gain_matrix(kd, nv, "kd", semidefinite=True)),
+            free,
+        )
+
+    @classmethod
+    def of_trial(
+        cls,
+        robot: RobotModel,
+        result: TrialResult,
+        *,
+        kp: ArrayLike,
+        kd: ArrayLike,
+        torque_limit: ArrayLike | None = None,
+    ) -> LiftInputs:
+        """The inputs of :func:`lift_trial` (see there)."""
+        ddq = np.gradient(np.asarray(result.dq), np.asarray(result.t), axis=0, edge_order=2)
+        saturated = None
+        if torque_limit is not None:
+            limit = np.broadcast_to(as_float_array(torque_limit, "torque_limit"), (robot.nv,))
+            saturated = np.abs(np.asarray(result.torque)) >= limit * (1.0 - 1e-12)
+        return cls.checked(
+            robot, result.t, result.q, result.dq, ddq, kp=kp, kd=kd, saturated=saturated
+        )
+
+    def arrays(
+        self,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(t, q, dq, ddq, kp, kd, free), the order both backends take."""
+        return (self.t, self.q, self.dq, self.ddq, self.kp, self.kd, self.free)
+
+    def lift(self, robot: RobotModel, backend: str) -> LiftedModel:
+        """The lifted model of these inputs, built by ``backend`` (as :func:`lift`)."""
+        if resolve_backend(backend) == "native":
+            phi, gam0, gam1 = _native(robot, "lift", self.arrays())
+            return self.model(phi, gam0, gam1, "native")
+        return self.model(*lift_numpy(robot, *self.arrays()), "python")
+
+    def model(
+        self, phi: FloatArray, gam0: FloatArray, gam1: FloatArray, backend: str
+    ) -> LiftedModel:
+        """The lifted model of these inputs from its interval maps."""
         return LiftedModel(
-            t=frozen(grid.copy()),
+            t=frozen(self.t.copy()),
             phi=frozen(phi),
             gam0=frozen(gam0),
             gam1=frozen(gam1),
-            kp=frozen(Kp),
-            kd=frozen(Kd),
-            backend="native",
+            kp=frozen(self.kp.copy()),
+            kd=frozen(self.kd.copy()),
+            backend=backend,
         )
-    a, b = _continuous(robot, arrays[0], arrays[1], arrays[2], Kp, Kd, free)
-    h = np.diff(grid)
-    s = 2 * nv
-    big = np.zeros((n, 2 * s, 2 * s))  # A~ at each grid point, without the 1/h block
-    big[:, :s, :s] = a
-    big[:, :s, s : s + nv] = b
-    a0, a1 = big[:-1].copy(), big[1:].copy()
-    slope = np.eye(nv)[None] / h[:, None, None]
-    a0[:, s : s + nv, s + nv :] = slope
-    a1[:, s : s + nv, s + nv :] = slope
-    omega = 0.5 * h[:, None, None] * (a0 + a1) + (h**2 / 12.0)[:, None, None] * (a1 @ a0 - a0 @ a1)
-    e = _expm(omega)
-    phi = e[:, :s, :s]
-    e1 = e[:, :s, s : s + nv]
-    e2 = e[:, :s, s + nv :]
-    return LiftedModel(
-        t=frozen(grid.copy()),
-        phi=frozen(np.ascontiguousarray(phi)),
-        gam0=frozen(np.ascontiguousarray(e1 - e2)),
-        gam1=frozen(np.ascontiguousarray(e2)),
-        kp=frozen(Kp),
-        kd=frozen(Kd),
+
+
+def _native(robot: RobotModel, call: str, arrays: tuple[Any, ...]) -> Any:
+    """``Kernel.<call>(*arrays, LIFT_THREADS)`` of the robot's C++ kernel."""
+    try:
+        return getattr(kernel(robot), call)(*arrays, LIFT_THREADS)
+    except RuntimeError as exc:  # dynamics not finite, or a mass matrix not positive definite
+        raise RobotModelError(
+            f"{robot.name}: {exc}; check the inertias of its URDF", source=robot.name
+        ) from exc
+
+
+def lift_and_solve(
+    robot: RobotModel, inputs: LiftInputs, lin: FloatArray, weights: FloatArray
+) -> tuple[LiftedModel, FloatArray]:
+    """:func:`lift` and the norm-optimal Riccati recursion on it, in one C++ call.
+
+    The recursion runs backwards in time behind the lift's threads, which take the grid
+    intervals from the end (the results are bit for bit those of the two calls one after
+    the other); with :data:`LIFT_THREADS` = 2 the pair costs about 0.6 of the two.
+
+    Args:
+        robot: the arm.
+        inputs: the lift's checked inputs.
+        lin: (n_steps, 3 nv) the linear term of the LQ cost per sample.
+        weights: (3 nv,) its diagonal weights (Q on (e, e'), then R).
+
+    Returns:
+        The lifted model (backend "native") and the (n_steps, nv) feedforward change [N m]
+        (:func:`pd_ilc.ilc.laws.norm_optimal.norm_optimal_step`).
+    """
+    phi, gam0, gam1, du = _native(
+        robot, "lift_norm_optimal", (*inputs.arrays(), np.ascontiguousarray(lin), weights)
     )
+    return inputs.model(phi, gam0, gam1, "native"), du
 
 
 def lift_desired(
@@ -470,19 +476,5 @@ def lift_trial(
     Returns:
         :func:`lift` along the trial.
     """
-    ddq = np.gradient(np.asarray(result.dq), np.asarray(result.t), axis=0, edge_order=2)
-    saturated = None
-    if torque_limit is not None:
-        limit = np.broadcast_to(as_float_array(torque_limit, "torque_limit"), (robot.nv,))
-        saturated = np.abs(np.asarray(result.torque)) >= limit * (1.0 - 1e-12)
-    return lift(
-        robot,
-        result.t,
-        result.q,
-        result.dq,
-        ddq,
-        kp=kp,
-        kd=kd,
-        saturated=saturated,
-        backend=backend,
-    )
+    inputs = LiftInputs.of_trial(robot, result, kp=kp, kd=kd, torque_limit=torque_limit)
+    return inputs.lift(robot, backend)

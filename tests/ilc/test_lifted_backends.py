@@ -112,3 +112,42 @@ def test_backend_names_are_checked() -> None:
     model = lift_desired(robot, pd_ilc.paper_trajectory(), np.linspace(0, 0.01, 11), kp=1, kd=1)
     with pytest.raises(ConfigError, match="backend must be one of"):
         LiftedModel(model.t, model.phi, model.gam0, model.gam1, model.kp, model.kd, "gpu")
+
+
+def test_fused_update_equals_the_two_steps() -> None:
+    from pd_ilc.ilc.laws.norm_optimal import norm_optimal_update
+
+    robot = pd_ilc.load_robot("paper")
+    t = np.linspace(0.0, 0.8, 801)  # 13 jobs of 64 intervals on 2 threads
+    traj = pd_ilc.paper_trajectory()
+    result = pd_ilc.simulate_trial(robot, traj, t=t, kp=210.0, kd=210.0)
+    e = stacked_error(result)
+    q, r = np.array([1.0, 1.0, 1e-2, 1e-2]), np.full(2, 1e-8)
+    kw = dict(kp=210.0, kd=210.0, torque_limit=np.array([40.0, 40.0]))
+    model, du = norm_optimal_update(robot, result, e, q, r, backend="native", **kw)
+    alone = lift_trial(robot, result, backend="native", **kw)
+    assert np.array_equal(model.phi, alone.phi) and np.array_equal(model.gam0, alone.gam0)
+    assert np.array_equal(du, norm_optimal_step(alone, e, q, r))  # bit for bit
+    ref_model, ref = norm_optimal_update(robot, result, e, q, r, backend="python", **kw)
+    assert ref_model.backend == "python"
+    assert np.linalg.norm(du - ref) <= 1e-9 * np.linalg.norm(ref)
+
+
+def test_a_failing_lift_thread_stops_the_pipeline() -> None:
+    """A worker's error reaches Python from the fused call (no hang, no garbage)."""
+    from pd_ilc.sim.kernel import kernel
+
+    robot = pd_ilc.load_robot("paper")
+    n = 700
+    t = np.linspace(0.0, 0.699, n)
+    q = np.zeros((n, 2))
+    q[650, 0] = np.nan  # in the first job the workers take (the grid's end)
+    zeros, eye = np.zeros((n, 2)), np.eye(2)
+    k = kernel(robot)
+    args = (t, q, zeros, zeros, eye, eye, np.ones((n, 2)))
+    with pytest.raises(RuntimeError, match="grid sample 650 are not finite"):
+        k.lift_norm_optimal(*args, np.zeros((n, 6)), np.ones(6), 2)
+    with pytest.raises(RuntimeError, match="grid sample 650 are not finite"):
+        k.lift(*args, 2)
+    with pytest.raises(pd_ilc.errors.NonFiniteError, match="q holds a non-finite value"):
+        lift(robot, t, q, zeros, zeros, kp=1.0, kd=1.0)

@@ -34,7 +34,16 @@ from ...errors import ConfigError, ShapeError
 from ...model.robot import RobotModel
 from ...model.trajectory import Trajectory
 from ...sim import TrialResult, simulate_trial
-from ..lifted import LiftedModel, lift_desired, lift_trial, native_norm_optimal
+from .._lifted_numpy import lift_numpy
+from ..lifted import (
+    LiftedModel,
+    LiftInputs,
+    lift_and_solve,
+    lift_desired,
+    lift_trial,
+    native_norm_optimal,
+    resolve_backend,
+)
 from .base import TrialGains, check_gain, measured_errors, previous_feedforward
 
 #: The linearisations a model-based law offers.
@@ -86,6 +95,20 @@ def stacked_error(previous: TrialResult) -> FloatArray:
     return np.concatenate([e, de], axis=1)
 
 
+def _lq_terms(
+    error: FloatArray, q_diag: ArrayLike, r_diag: ArrayLike, rhs: ArrayLike | None
+) -> tuple[FloatArray, FloatArray]:
+    """(lin (n, 3 nv), weights (3 nv,)) of the LQ problem of :func:`norm_optimal_step`."""
+    n, s = error.shape
+    nv = s // 2
+    qd = np.asarray(q_diag, dtype=np.float64)
+    lin = np.zeros((n, s + nv))
+    lin[:, :s] = -qd * error
+    if rhs is not None:
+        lin[:, s:] = -np.asarray(rhs, dtype=np.float64).reshape(n, nv)
+    return lin, np.concatenate([qd, np.asarray(r_diag, dtype=np.float64)])
+
+
 def norm_optimal_step(
     model: LiftedModel,
     error: ArrayLike,
@@ -121,15 +144,10 @@ def norm_optimal_step(
             name="error",
             value=e.shape,
         )
-    qd = np.asarray(q_diag, dtype=np.float64)
-    rd = np.asarray(r_diag, dtype=np.float64)
-    lin = np.zeros((n, m))
-    lin[:, :s] = -qd * e
-    if rhs is not None:
-        lin[:, s:] = -np.asarray(rhs, dtype=np.float64).reshape(n, nv)
+    lin, weights = _lq_terms(e, q_diag, r_diag, rhs)
     if model.backend == "native":
-        return native_norm_optimal(model, lin, np.concatenate([qd, rd]))
-    w = np.diag(np.concatenate([qd, rd]))
+        return native_norm_optimal(model, lin, weights)
+    w = np.diag(weights)
     gains = np.empty((n - 1, nv, m))
     offsets = np.empty((n - 1, nv))
     f = np.zeros((m, m))
@@ -158,6 +176,53 @@ def norm_optimal_step(
         x = model.phi[k] @ z[:s] + model.gam0[k] @ z[s:] + model.gam1[k] @ du[k + 1]
         z = np.concatenate([x, du[k + 1]])
     return du
+
+
+def norm_optimal_update(
+    robot: RobotModel,
+    along: TrialResult,
+    error: ArrayLike,
+    q_diag: ArrayLike,
+    r_diag: ArrayLike,
+    *,
+    kp: ArrayLike,
+    kd: ArrayLike,
+    torque_limit: ArrayLike | None = None,
+    backend: str = "auto",
+) -> tuple[LiftedModel, FloatArray]:
+    """:func:`~pd_ilc.ilc.lifted.lift_trial` along ``along``, then :func:`norm_optimal_step`.
+
+    On the C++ kernel both run in one call, the Riccati recursion behind the lift's threads
+    (:func:`~pd_ilc.ilc.lifted.lift_and_solve`: the same numbers, about 0.6 of the time);
+    on NumPy one after the other.
+
+    Args:
+        robot: the model of the plant.
+        along: the trial whose motion the model is linearised along.
+        error: (n_steps, 2 nv) the error (e, e') to remove [rad, rad/s].
+        q_diag: (2 nv,) weights of (e, e') [1/rad^2, s^2/rad^2].
+        r_diag: (nv,) weights of the feedforward change [1/(N m)^2].
+        kp: position gain of the trial to be modelled [N m/rad].
+        kd: its velocity gain [N m s/rad].
+        torque_limit: (nv,) [N m], as :func:`~pd_ilc.ilc.lifted.lift_trial`.
+        backend: ``"auto"``, ``"native"`` or ``"python"``.
+
+    Returns:
+        The lifted model and the (n_steps, nv) feedforward change du [N m].
+    """
+    inputs = LiftInputs.of_trial(robot, along, kp=kp, kd=kd, torque_limit=torque_limit)
+    if resolve_backend(backend) == "python":
+        model = inputs.model(*lift_numpy(robot, *inputs.arrays()), "python")
+        return model, norm_optimal_step(model, error, q_diag, r_diag)
+    e = np.asarray(error, dtype=np.float64)
+    n, s = inputs.t.size, 2 * robot.nv
+    if e.shape != (n, s):
+        raise ShapeError(
+            f"error must have shape ({n}, {s}) ((e, e') per sample), got {e.shape}",
+            name="error",
+            value=e.shape,
+        )
+    return lift_and_solve(robot, inputs, *_lq_terms(e, q_diag, r_diag, None))
 
 
 @dataclass(frozen=True, eq=False)
@@ -267,12 +332,9 @@ class ModelBasedLaw:
 
     def model(self, previous: TrialResult) -> LiftedModel:
         """The lifted model G of the next trial (along qd, or along ``previous``)."""
-        nv = self.robot.nv
-        g = self.gains(0, nv)
         if self.linearize == "trial":
-            return lift_trial(
-                self.robot, previous, kp=g.kp, kd=g.kd, torque_limit=self.torque_limit
-            )
+            return self.model_along(previous)
+        g = self.gains(0, self.robot.nv)
         t = np.asarray(previous.t)
         key = (t.size, float(t[0]), float(t[-1]))
         if key not in self._cache:
@@ -292,17 +354,27 @@ class ModelBasedLaw:
         g = self.gains(trial - 1, nv)
         u_j = previous_feedforward(previous, g.kp, g.kd, n_steps, nv)
         e_j = stacked_error(previous)
-        u = self._project(u_j + self.step(self.model(previous), e_j, nv), nv)
+        if self.linearize == "trial":
+            change = self.step_along(previous, e_j, nv)
+        else:
+            change = self.step(self.model(previous), e_j, nv)
+        u = self._project(u_j + change, nv)
         if self.model_iterations > 1:
             base = self._simulate(previous, u_j)
             for _ in range(self.model_iterations - 1):
                 trial_u = self._simulate(previous, u)
                 predicted = e_j + stacked_error(trial_u) - stacked_error(base)
-                model = lift_trial(
-                    self.robot, trial_u, kp=g.kp, kd=g.kd, torque_limit=self.torque_limit
-                )
-                u = self._project(u + self.step(model, predicted, nv), nv)
+                u = self._project(u + self.step_along(trial_u, predicted, nv), nv)
         return u
+
+    def model_along(self, along: TrialResult) -> LiftedModel:
+        """The lifted model G along the motion of the trial ``along``."""
+        g = self.gains(0, self.robot.nv)
+        return lift_trial(self.robot, along, kp=g.kp, kd=g.kd, torque_limit=self.torque_limit)
+
+    def step_along(self, along: TrialResult, error: FloatArray, nv: int) -> FloatArray:
+        """:meth:`step` on :meth:`model_along` (the norm-optimal law: in one pass)."""
+        return self.step(self.model_along(along), error, nv)
 
     def _project(self, u: FloatArray, nv: int) -> FloatArray:
         limit = self._limit(nv)
@@ -371,6 +443,16 @@ class NormOptimalLaw(ModelBasedLaw):
         return norm_optimal_step(
             model, error, self.q_diag(nv), diagonal_weight(self.r, nv, "r", positive=True)
         )
+
+    def step_along(self, along: TrialResult, error: FloatArray, nv: int) -> FloatArray:
+        """The lift along ``along`` and the step in one pass (:func:`norm_optimal_update`)."""
+        g = self.gains(0, nv)
+        r = diagonal_weight(self.r, nv, "r", positive=True)
+        limit = self.torque_limit
+        q = self.q_diag(nv)
+        return norm_optimal_update(
+            self.robot, along, error, q, r, kp=g.kp, kd=g.kd, torque_limit=limit
+        )[1]
 
     def _weights(self) -> dict[str, Any]:
         return {**super()._weights(), "r": np.asarray(self.r, dtype=float).tolist()}
