@@ -2,11 +2,13 @@
 
 Run:  python benchmarks/bench_install.py [--out FILE.json] [--keep]
 
-Creates a virtual environment in a temporary folder, runs ``python -m pip install <repo>``
-in it under ``/usr/bin/time -v`` (GNU time) and prints the wall time and the peak resident
-memory of the largest process (the C++ compiler, when the kernel builds), then checks that
-the installed package imports its C++ kernel. The pip cache is used as it is (a first
-install on a new machine also downloads the wheels).
+Clones the repository's committed state into a temporary folder (a checkout's own
+``build/`` folder would let setuptools reuse its object files), creates a virtual
+environment there, runs ``python -m pip install <clone>`` in it under ``/usr/bin/time -v``
+(GNU time) and prints the wall time and the peak resident memory of the largest process
+(the C++ compiler, when the kernel builds), then checks that the installed package imports
+its C++ kernel. The pip cache is used as it is (a first install on a new machine also
+downloads the wheels).
 """
 
 from __future__ import annotations
@@ -34,11 +36,13 @@ def main(argv: list[str] | None = None) -> int:
     gnu_time = shutil.which("time") or "/usr/bin/time"
     folder = Path(tempfile.mkdtemp(prefix="pd-ilc-install-"))
     try:
+        source = folder / "pd-ilc"
+        subprocess.run(["git", "clone", "-q", str(ROOT), str(source)], check=True)
         subprocess.run([sys.executable, "-m", "venv", str(folder / "venv")], check=True)
         python = folder / "venv" / "bin" / "python"
         start = time.perf_counter()
         done = subprocess.run(
-            [gnu_time, "-v", str(python), "-m", "pip", "install", "-q", str(ROOT)],
+            [gnu_time, "-v", str(python), "-m", "pip", "install", "-q", str(source)],
             capture_output=True,
             text=True,
         )
