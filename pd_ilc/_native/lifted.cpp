@@ -481,19 +481,24 @@ void riccati(long n, long nv, const double* phi, const double* gam0, const doubl
              const double* lin, const double* w, double* du, Wait&& wait) {
   const long s = 2 * nv, m = s + nv;
   const Vec weight = VMap(w, m);
-  std::vector<Mat> gains(n - 1);
-  std::vector<Vec> offsets(n - 1);
+  // the feedback gains K_k (nv, m) and offsets k_k (nv) of every step, in one buffer each
+  std::vector<double> gain_buf(static_cast<std::size_t>((n - 1) * nv * m));
+  std::vector<double> offset_buf(static_cast<std::size_t>((n - 1) * nv));
+  using MatMap = Eigen::Map<Mat>;
+  using VecMap = Eigen::Map<Vec>;
   Mat p = weight.asDiagonal();
-  Vec sv = VMap(lin + (n - 1) * m, m);
-  Mat g(s, m), ph(m, nv), hph(nv, nv), ftph(m, nv), pnew(m, m);
+  Vec sv = VMap(lin + (n - 1) * m, m), svn(m);
+  Mat g(s, m), pg(s, m), ph(m, nv), hph(nv, nv), ftph(m, nv), pnew(m, m);
   Vec htsv(nv);
-  Eigen::PartialPivLU<Mat> lu;
+  Eigen::PartialPivLU<Mat> lu(nv);
   for (long k = n - 2; k >= 0; --k) {
     wait(k);
     // F = [[Phi, Gam0], [0, 0]] = [G; 0], H = [Gam1; I]
     g.leftCols(s) = CMap(phi + k * s * s, s, s);
     g.rightCols(nv) = CMap(gam0 + k * s * nv, s, nv);
     const CMap g1(gam1 + k * s * nv, s, nv);
+    MatMap gain(gain_buf.data() + k * nv * m, nv, m);
+    VecMap offset(offset_buf.data() + k * nv, nv);
     ph.noalias() = p.leftCols(s) * g1;
     ph += p.rightCols(nv);
     hph.noalias() = g1.transpose() * ph.topRows(s);
@@ -502,25 +507,25 @@ void riccati(long n, long nv, const double* phi, const double* gam0, const doubl
     htsv.noalias() = g1.transpose() * sv.head(s);
     htsv += sv.tail(nv);
     lu.compute(hph);
-    gains[k] = lu.solve(ftph.transpose());
-    offsets[k] = lu.solve(htsv);
-    const Mat pg = p.topLeftCorner(s, s) * g;
+    gain.noalias() = lu.solve(ftph.transpose());
+    offset.noalias() = lu.solve(htsv);
+    pg.noalias() = p.topLeftCorner(s, s) * g;
     pnew.noalias() = g.transpose() * pg;
-    pnew.noalias() -= ftph * gains[k];
+    pnew.noalias() -= ftph * gain;
     pnew.diagonal() += weight;
     p = 0.5 * (pnew + pnew.transpose());
-    Vec svn = VMap(lin + k * m, m);
+    svn = VMap(lin + k * m, m);
     svn.noalias() += g.transpose() * sv.head(s);
-    svn.noalias() -= ftph * offsets[k];
+    svn.noalias() -= ftph * offset;
     sv.swap(svn);
   }
   MMap out(du, n, nv);
   out.row(0) = -(p.bottomRightCorner(nv, nv).partialPivLu().solve(sv.tail(nv))).transpose();
-  Vec z = Vec::Zero(m);
+  Vec z = Vec::Zero(m), next(nv), x(s);
   z.tail(nv) = out.row(0).transpose();
-  Vec x(s);
   for (long k = 0; k + 1 < n; ++k) {
-    const Vec next = -(gains[k] * z) - offsets[k];
+    next.noalias() = -(Eigen::Map<const Mat>(gain_buf.data() + k * nv * m, nv, m) * z);
+    next -= Eigen::Map<const Vec>(offset_buf.data() + k * nv, nv);
     out.row(k + 1) = next.transpose();
     x.noalias() = CMap(phi + k * s * s, s, s) * z.head(s);
     x.noalias() += CMap(gam0 + k * s * nv, s, nv) * z.tail(nv);
