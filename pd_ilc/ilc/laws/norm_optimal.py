@@ -95,6 +95,18 @@ def stacked_error(previous: TrialResult) -> FloatArray:
     return np.concatenate([e, de], axis=1)
 
 
+def _checked_error(error: ArrayLike, n: int, nv: int) -> FloatArray:
+    """The error (e, e') as an (n, 2 nv) float array, or a ShapeError."""
+    e = np.asarray(error, dtype=np.float64)
+    if e.shape != (n, 2 * nv):
+        raise ShapeError(
+            f"error must have shape ({n}, {2 * nv}) ((e, e') per sample), got {e.shape}",
+            name="error",
+            value=e.shape,
+        )
+    return e
+
+
 def _lq_terms(
     error: FloatArray, q_diag: ArrayLike, r_diag: ArrayLike, rhs: ArrayLike | None
 ) -> tuple[FloatArray, FloatArray]:
@@ -137,13 +149,7 @@ def norm_optimal_step(
     n, nv = model.n_steps, model.nv
     s = 2 * nv
     m = s + nv
-    e = np.asarray(error, dtype=np.float64)
-    if e.shape != (n, s):
-        raise ShapeError(
-            f"error must have shape ({n}, {s}) ((e, e') per sample), got {e.shape}",
-            name="error",
-            value=e.shape,
-        )
+    e = _checked_error(error, n, nv)
     lin, weights = _lq_terms(e, q_diag, r_diag, rhs)
     if model.backend == "native":
         return native_norm_optimal(model, lin, weights)
@@ -214,14 +220,7 @@ def norm_optimal_update(
     if resolve_backend(backend) == "python":
         model = inputs.model(*lift_numpy(robot, *inputs.arrays()), "python")
         return model, norm_optimal_step(model, error, q_diag, r_diag)
-    e = np.asarray(error, dtype=np.float64)
-    n, s = inputs.t.size, 2 * robot.nv
-    if e.shape != (n, s):
-        raise ShapeError(
-            f"error must have shape ({n}, {s}) ((e, e') per sample), got {e.shape}",
-            name="error",
-            value=e.shape,
-        )
+    e = _checked_error(error, inputs.t.size, robot.nv)
     return lift_and_solve(robot, inputs, *_lq_terms(e, q_diag, r_diag, None))
 
 
