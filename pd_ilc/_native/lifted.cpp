@@ -46,37 +46,37 @@ using CMap = Eigen::Map<const RowMat>;
 using MMap = Eigen::Map<RowMat>;
 using VMap = Eigen::Map<const Vec>;
 
-// [[X, W], [0, a I + b N]]: X (s, s), W (s, 2 nv), N the shift [[0, I], [0, 0]] (nv blocks).
+// [[X, W], [0, a I + b N]]: X (s, s), W (s, 2 nv), N the shift [[0, I], [0, 0]] (nv blocks);
+// X and W side by side in one s x 2s matrix, so that a product is one call to Eigen's
+// GEMM (at these sizes its cost is mostly per call).
 struct Block {
-  Mat x, w;
+  Mat xw;
   double a = 0.0, b = 0.0;
 
-  void resize(Eigen::Index s, Eigen::Index c) {
-    x.resize(s, s);
-    w.resize(s, c);
-  }
+  void resize(Eigen::Index s) { xw.resize(s, 2 * s); }
+  auto x() { return xw.leftCols(xw.rows()); }
+  auto x() const { return xw.leftCols(xw.rows()); }
+  auto w() { return xw.rightCols(xw.rows()); }
+  auto w() const { return xw.rightCols(xw.rows()); }
 };
 
 // r = p q (r distinct from p and q; W N moves W's first nv columns to its last nv).
 void mul(const Block& p, const Block& q, Block& r, Eigen::Index nv) {
-  r.x.noalias() = p.x * q.x;
-  r.w.noalias() = p.x * q.w;
-  r.w += q.a * p.w;
-  if (q.b != 0.0) r.w.rightCols(nv) += q.b * p.w.leftCols(nv);
+  r.xw.noalias() = p.x() * q.xw;  // [X_p X_q | X_p W_q]
+  r.w() += q.a * p.w();
+  if (q.b != 0.0) r.w().rightCols(nv) += q.b * p.w().leftCols(nv);
   r.a = p.a * q.a;
   r.b = p.a * q.b + p.b * q.a;
 }
 
 // r = c0 I + sum_i c_i P_i
 void combine(Block& r, std::initializer_list<std::pair<double, const Block*>> terms, double c0) {
-  r.x.setIdentity();
-  r.x *= c0;
-  r.w.setZero();
+  r.xw.setZero();
+  r.x().diagonal().setConstant(c0);
   r.a = c0;
   r.b = 0.0;
   for (const auto& [coef, p] : terms) {
-    r.x += coef * p->x;
-    r.w += coef * p->w;
+    r.xw += coef * p->xw;
     r.a += coef * p->a;
     r.b += coef * p->b;
   }
@@ -105,25 +105,22 @@ class Exponential {
  public:
   Exponential(Eigen::Index nv) : nv_(nv), lu_(2 * nv) {
     for (Block* b : {&om_, &o2_, &o4_, &o6_, &o8_, &t1_, &t2_, &u_, &v_, &d_, &n_, &r_, &tmp_}) {
-      b->resize(2 * nv, 2 * nv);
+      b->resize(2 * nv);
     }
-    rhs_.resize(2 * nv, 4 * nv);
-    sol_.resize(2 * nv, 4 * nv);
   }
 
   const Block& operator()(const Mat& x, const Mat& w) {
     const Eigen::Index nv = nv_;
     balance(x, w);
     // 1-norm of the balanced Omega: the columns of X, of W, and of W over N
-    double norm = om_.x.cwiseAbs().colwise().sum().maxCoeff();
-    norm = std::max(norm, om_.w.leftCols(nv).cwiseAbs().colwise().sum().maxCoeff());
-    norm = std::max(norm, om_.w.rightCols(nv).cwiseAbs().colwise().sum().maxCoeff() + om_.b);
+    double norm = om_.x().cwiseAbs().colwise().sum().maxCoeff();
+    norm = std::max(norm, om_.w().leftCols(nv).cwiseAbs().colwise().sum().maxCoeff());
+    norm = std::max(norm, om_.w().rightCols(nv).cwiseAbs().colwise().sum().maxCoeff() + om_.b);
     int squarings = 0;
     if (norm > kTheta13) {
       squarings = static_cast<int>(std::ceil(std::log2(norm / kTheta13)));
       const double scale = std::ldexp(1.0, -squarings);
-      om_.x *= scale;
-      om_.w *= scale;
+      om_.xw *= scale;
       om_.b *= scale;
     }
     mul(om_, om_, o2_, nv);
@@ -166,23 +163,19 @@ class Exponential {
     combine(n_, {{1.0, &v_}, {1.0, &u_}}, 0.0);
     r_.a = n_.a / d_.a;
     r_.b = (n_.b - d_.b * r_.a) / d_.a;
-    lu_.compute(d_.x);
-    const Eigen::Index s = 2 * nv;
-    rhs_.leftCols(s) = n_.x;  // one solve for [X | W]
-    rhs_.rightCols(s) = n_.w - r_.a * d_.w;
-    rhs_.rightCols(nv) -= r_.b * d_.w.leftCols(nv);
-    sol_.noalias() = lu_.solve(rhs_);
-    r_.x = sol_.leftCols(s);
-    r_.w = sol_.rightCols(s);
+    lu_.compute(d_.x());
+    n_.w() -= r_.a * d_.w();  // one solve for [X | W]
+    n_.w().rightCols(nv) -= r_.b * d_.w().leftCols(nv);
+    r_.xw.noalias() = lu_.solve(n_.xw);
     for (int i = 0; i < squarings; ++i) {
       mul(r_, r_, tmp_, nv);
       std::swap(r_, tmp_);
     }
     // undo the balancing: exp(Omega) = D exp(D^-1 Omega D) D^-1
-    r_.x = d_scale_.asDiagonal() * r_.x * d_scale_.cwiseInverse().asDiagonal();
-    r_.w = d_scale_.asDiagonal() * r_.w;
-    r_.w.leftCols(nv) /= e1_;
-    r_.w.rightCols(nv) /= e2_;
+    r_.xw = d_scale_.asDiagonal() * r_.xw;
+    r_.x() = r_.x() * d_scale_.cwiseInverse().asDiagonal();
+    r_.w().leftCols(nv) /= e1_;
+    r_.w().rightCols(nv) /= e2_;
     return r_;
   }
 
@@ -193,31 +186,33 @@ class Exponential {
   // differ in scale by its frequency; balanced, the Pade degree drops (UR5: 13 to 7).
   void balance(const Mat& x, const Mat& w) {
     const Eigen::Index s = x.rows(), nv = nv_;
-    om_.x = x;
+    auto ox = om_.x();
+    ox = x;
     d_scale_.setOnes(s);
     for (int sweep = 0; sweep < 3; ++sweep) {
       bool changed = false;
       for (Eigen::Index i = 0; i < s; ++i) {
-        const double c = om_.x.col(i).cwiseAbs().sum() - std::abs(om_.x(i, i));
-        const double r = om_.x.row(i).cwiseAbs().sum() - std::abs(om_.x(i, i));
+        const double c = ox.col(i).cwiseAbs().sum() - std::abs(ox(i, i));
+        const double r = ox.row(i).cwiseAbs().sum() - std::abs(ox(i, i));
         if (c == 0.0 || r == 0.0) continue;
         const double f = std::exp2(std::round(0.5 * std::log2(r / c)));
         if (f != 1.0 && c * f + r / f < 0.95 * (c + r)) {
-          om_.x.col(i) *= f;
-          om_.x.row(i) /= f;
+          ox.col(i) *= f;
+          ox.row(i) /= f;
           d_scale_(i) *= f;
           changed = true;
         }
       }
       if (!changed) break;
     }
-    const double nx = std::max(om_.x.cwiseAbs().colwise().sum().maxCoeff(), kTheta3);
-    om_.w = d_scale_.cwiseInverse().asDiagonal() * w;
-    const double wy = om_.w.leftCols(nv).cwiseAbs().colwise().sum().maxCoeff();
+    const double nx = std::max(ox.cwiseAbs().colwise().sum().maxCoeff(), kTheta3);
+    auto ow = om_.w();
+    ow = d_scale_.cwiseInverse().asDiagonal() * w;
+    const double wy = ow.leftCols(nv).cwiseAbs().colwise().sum().maxCoeff();
     e1_ = wy > nx ? std::exp2(-std::ceil(std::log2(wy / nx))) : 1.0;
     e2_ = e1_ * std::exp2(std::floor(std::log2(0.5 * nx)));
-    om_.w.leftCols(nv) *= e1_;
-    om_.w.rightCols(nv) *= e2_;
+    ow.leftCols(nv) *= e1_;
+    ow.rightCols(nv) *= e2_;
     om_.a = 0.0;
     om_.b = e2_ / e1_;
   }
@@ -226,7 +221,6 @@ class Exponential {
   Vec d_scale_;
   double e1_ = 1.0, e2_ = 1.0;
   Block om_, o2_, o4_, o6_, o8_, t1_, t2_, u_, v_, d_, n_, r_, tmp_;
-  Mat rhs_, sol_;
   Eigen::PartialPivLU<Mat> lu_;
 };
 
@@ -344,9 +338,9 @@ class IntervalLifter {
     y.bottomRows(nv).noalias() -= c * (V0 * b1);
     w_.rightCols(nv) = (h / 12.0) * (p1.b - p0.b);
     const Block& r = expm_(x_, w_);
-    MMap(phi_ + k * s * s, s, s) = r.x;
-    MMap(gam0_ + k * s * nv, s, nv) = r.w.leftCols(nv) - r.w.rightCols(nv);
-    MMap(gam1_ + k * s * nv, s, nv) = r.w.rightCols(nv);
+    MMap(phi_ + k * s * s, s, s) = r.x();
+    MMap(gam0_ + k * s * nv, s, nv) = r.w().leftCols(nv) - r.w().rightCols(nv);
+    MMap(gam1_ + k * s * nv, s, nv) = r.w().rightCols(nv);
   }
 
   const Eigen::Index nv_;
