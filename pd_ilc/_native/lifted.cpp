@@ -225,8 +225,10 @@ class Exponential {
 };
 
 // A (s, s) and B (s, nv) at one linearisation point (pd_ilc.ilc.lifted._continuous).
+// [A | B] (s, s + nv): A = [[0, I], [P, V]] and B = [[0], [Bb]], so that the bottom rows
+// [P | V | Bb] enter the commutators as one GEMM operand.
 struct Point {
-  Mat a, b;
+  Mat ab;
 };
 
 class Linearizer {
@@ -239,11 +241,12 @@ class Linearizer {
         dq_(dq),
         ddq_(ddq),
         free_(free),
-        kp_(CMap(kp, nv_, nv_)),
-        kd_(CMap(kd, nv_, nv_)),
+        gains_(nv_, 2 * nv_),
         v_(nv_),
         acc_(nv_),
-        rhs_(nv_, 3 * nv_) {}
+        rhs_(nv_, 3 * nv_) {
+    gains_ << CMap(kp, nv_, nv_), CMap(kd, nv_, nv_);  // [Kp | Kd]
+  }
 
   void at(long k, Point& p) {
     const Eigen::Index nv = nv_, s = 2 * nv;
@@ -265,21 +268,19 @@ class Linearizer {
     }
     sol_ = llt_.solve(rhs_);  // M^-1 [dRNEA/dq | dRNEA/dq' | F]
     const auto minv_f = sol_.rightCols(nv);
-    p.a.setZero(s, s);
-    p.a.topRightCorner(nv, nv).setIdentity();
-    p.a.bottomLeftCorner(nv, nv).noalias() = -minv_f * kp_;
-    p.a.bottomLeftCorner(nv, nv) -= sol_.leftCols(nv);
-    p.a.bottomRightCorner(nv, nv).noalias() = -minv_f * kd_;
-    p.a.bottomRightCorner(nv, nv) -= sol_.middleCols(nv, nv);
-    p.b.setZero(s, nv);
-    p.b.bottomRows(nv) = minv_f;
+    p.ab.setZero(s, s + nv);
+    p.ab.block(0, nv, nv, nv).setIdentity();
+    auto pv = p.ab.block(nv, 0, nv, s);  // [P | V] = -M^-1 [dRNEA/dq | dRNEA/dq'] - M^-1 F K
+    pv.noalias() = -minv_f * gains_;
+    pv -= sol_.leftCols(s);
+    p.ab.bottomRightCorner(nv, nv) = minv_f;
   }
 
  private:
   Dynamics dyn_;
   const Eigen::Index nv_;
   const double *q_, *dq_, *ddq_, *free_;
-  const Mat kp_, kd_;
+  Mat gains_;
   Vec v_, acc_;
   Mat rhs_, sol_;
   Eigen::LLT<Mat> llt_;
@@ -297,6 +298,8 @@ class IntervalLifter {
         expm_(nv_),
         x_(2 * nv_, 2 * nv_),
         w_(2 * nv_, 2 * nv_),
+        t0_(nv_, 3 * nv_),
+        t1_(nv_, 3 * nv_),
         t_(t),
         phi_(phi),
         gam0_(gam0),
@@ -316,27 +319,25 @@ class IntervalLifter {
   void interval(long k, const Point& p0, const Point& p1) {
     const Eigen::Index nv = nv_, s = 2 * nv;
     const double h = t_[k + 1] - t_[k];
-    // A = [[0, I], [P, V]] and B = [[0], [Bb]]: the commutators by nv x nv blocks,
+    // The commutators by nv x nv blocks:
     // [A1, A0] = [[P0 - P1, V0 - V1], [V1 P0 - V0 P1, P1 - P0 + V1 V0 - V0 V1]],
-    // A1 B0 - A0 B1 = [[Bb0 - Bb1], [V1 Bb0 - V0 Bb1]].
-    const auto P0 = p0.a.bottomLeftCorner(nv, nv), V0 = p0.a.bottomRightCorner(nv, nv);
-    const auto P1 = p1.a.bottomLeftCorner(nv, nv), V1 = p1.a.bottomRightCorner(nv, nv);
-    const auto b0 = p0.b.bottomRows(nv), b1 = p1.b.bottomRows(nv);
+    // A1 B0 - A0 B1 = [[Bb0 - Bb1], [V1 Bb0 - V0 Bb1]]; t0_ = V1 [P0 | V0 | Bb0] and
+    // t1_ = V0 [P1 | V1 | Bb1] hold the products.
+    const auto a0 = p0.ab.leftCols(s), a1 = p1.ab.leftCols(s);
+    const auto b0 = p0.ab.rightCols(nv), b1 = p1.ab.rightCols(nv);
+    t0_.noalias() = p1.ab.block(nv, nv, nv, nv) * p0.ab.bottomRows(nv);
+    t1_.noalias() = p0.ab.block(nv, nv, nv, nv) * p1.ab.bottomRows(nv);
     const double c = h * h / 12.0;
-    x_ = (0.5 * h) * (p0.a + p1.a);
-    x_.topLeftCorner(nv, nv) += c * (P0 - P1);
-    x_.topRightCorner(nv, nv) += c * (V0 - V1);
-    x_.bottomLeftCorner(nv, nv).noalias() += c * (V1 * P0);
-    x_.bottomLeftCorner(nv, nv).noalias() -= c * (V0 * P1);
-    x_.bottomRightCorner(nv, nv) += c * (P1 - P0);
-    x_.bottomRightCorner(nv, nv).noalias() += c * (V1 * V0);
-    x_.bottomRightCorner(nv, nv).noalias() -= c * (V0 * V1);
+    x_ = (0.5 * h) * (a0 + a1);
+    x_.topRows(nv) += c * (a0.bottomRows(nv) - a1.bottomRows(nv));
+    x_.bottomRows(nv) += c * (t0_.leftCols(s) - t1_.leftCols(s));
+    x_.bottomRightCorner(nv, nv) +=
+        c * (a1.bottomLeftCorner(nv, nv) - a0.bottomLeftCorner(nv, nv));
     auto y = w_.leftCols(nv);
-    y = (0.5 * h) * (p0.b + p1.b);
-    y.topRows(nv) += c * (b0 - b1);
-    y.bottomRows(nv).noalias() += c * (V1 * b0);
-    y.bottomRows(nv).noalias() -= c * (V0 * b1);
-    w_.rightCols(nv) = (h / 12.0) * (p1.b - p0.b);
+    y = (0.5 * h) * (b0 + b1);
+    y.topRows(nv) += c * (b0.bottomRows(nv) - b1.bottomRows(nv));
+    y.bottomRows(nv) += c * (t0_.rightCols(nv) - t1_.rightCols(nv));
+    w_.rightCols(nv) = (h / 12.0) * (b1 - b0);
     const Block& r = expm_(x_, w_);
     MMap(phi_ + k * s * s, s, s) = r.x();
     MMap(gam0_ + k * s * nv, s, nv) = r.w().leftCols(nv) - r.w().rightCols(nv);
@@ -347,7 +348,7 @@ class IntervalLifter {
   Linearizer lin_;
   Exponential expm_;
   Point p0_, p1_;
-  Mat x_, w_;
+  Mat x_, w_, t0_, t1_;
   const double* t_;
   double *phi_, *gam0_, *gam1_;
 };
