@@ -457,7 +457,8 @@ void lifted_adjoint(long n, long nv, long m, const double* phi, const double* ga
   // lam = dJ/dx_k for k = n-1 .. 1
   RowMat lam = CMap(w + (n - 1) * s * m, s, m);
   for (long k = n - 1; k >= 1; --k) {
-    MMap(out + k * nv * m, nv, m).noalias() += CMap(gam1 + (k - 1) * s * nv, s, nv).transpose() * lam;
+    MMap(out + k * nv * m, nv, m).noalias() +=
+        CMap(gam1 + (k - 1) * s * nv, s, nv).transpose() * lam;
     MMap(out + (k - 1) * nv * m, nv, m).noalias() +=
         CMap(gam0 + (k - 1) * s * nv, s, nv).transpose() * lam;
     if (k > 1) {
