@@ -24,6 +24,7 @@ from pd_ilc.errors import (
     ShapeError,
 )
 from pd_ilc.ilc.laws import FixedPDLaw, SwitchedPDLaw
+from pd_ilc.ilc.lifted import lift
 from pd_ilc.model.disturbance import CallableDisturbance, PaperDisturbance, RandomDisturbance
 from pd_ilc.model.limits import LimitWarning, check_trajectory_limits
 from pd_ilc.model.noise import GaussianNoise
@@ -286,6 +287,20 @@ def _cases() -> list[tuple[str, Callable, type[Exception], str]]:
             lambda p, r: SplineTrajectory([0, 1, 2], [[0, 0], [np.nan, 1], [0, 0]]),
             NonFiniteError,
             r"waypoints holds a non-finite value nan at index \(1, 0\)",
+        ),
+        (
+            "nan-lift-motion",
+            lambda p, r: lift(
+                r,
+                T,
+                np.full((T.size, 2), np.nan),
+                np.zeros((T.size, 2)),
+                np.zeros((T.size, 2)),
+                kp=210.0,
+                kd=210.0,
+            ),
+            NonFiniteError,
+            r"q holds a non-finite value nan at index \(0, 0\)",
         ),
         (
             "file-not-toml",
