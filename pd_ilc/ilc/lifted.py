@@ -28,6 +28,12 @@ fourth order otherwise; no step-size limit for stiff loops). Its first block row
 :meth:`LiftedModel.apply` (``G v``, forward sweep) and :meth:`LiftedModel.adjoint`
 (``G^T w``, adjoint sweep) cost O(n_steps nv^2) each after the O(n_steps nv^3) set-up of
 :func:`lift`; :meth:`LiftedModel.dense` forms G for short horizons only (tests).
+
+**Backends.** The C++ kernel (``pd_ilc/_native/lifted.cpp``, the default when it is built)
+lifts the grid intervals on :data:`LIFT_THREADS` threads and runs the sweeps and the
+norm-optimal Riccati recursion (:func:`lift_and_solve` runs that recursion right behind
+the lift); NumPy (``backend="python"``, :mod:`pd_ilc.ilc._lifted_numpy`) is the reference
+the kernel is tested against (1e-12), about 10x slower.
 """
 
 from __future__ import annotations
@@ -62,6 +68,10 @@ MAX_DENSE = 4_000_000
 #: built (:func:`pd_ilc.sim.native_available`), else NumPy.
 BACKENDS = ("native", "python")
 
+#: Threads the C++ lift splits the grid intervals over (each interval is independent; the
+#: NumPy path is batched instead).
+LIFT_THREADS = min(2, os.cpu_count() or 1)
+
 
 def _module() -> Any:
     module = kernel_module()[0]
@@ -73,11 +83,6 @@ def _module() -> Any:
             value="native",
         )
     return module
-
-
-#: Threads the C++ lift splits the grid intervals over (each interval is independent; the
-#: NumPy path is batched instead).
-LIFT_THREADS = min(2, os.cpu_count() or 1)
 
 
 def native_norm_optimal(model: LiftedModel, lin: FloatArray, weights: FloatArray) -> FloatArray:
@@ -278,14 +283,17 @@ def lift(
             (the torque then does not respond); default none.
         backend: ``"auto"`` (the C++ kernel when built), ``"native"`` or ``"python"``; the
             model keeps it for its sweeps. Both compute the same formulas (agreeing to
-            about 1e-13 relative); the kernel is 10-30x faster.
+            about 1e-13 relative); the kernel is about 10x faster.
 
     Returns:
         Phi, Gam0, Gam1 of every grid interval.
 
     Raises:
         ShapeError: an array does not match (n_steps, nv).
-        ConfigError: a bad grid or gain.
+        NonFiniteError: the motion holds a NaN or an infinity.
+        ConfigError: a bad grid, gain or backend.
+        RobotModelError: the dynamics along the motion are not finite, or a mass matrix
+            is not positive definite (C++ kernel).
     """
     inputs = LiftInputs.checked(robot, t, q, dq, ddq, kp=kp, kd=kd, saturated=saturated)
     return inputs.lift(robot, backend)
@@ -404,7 +412,8 @@ def lift_and_solve(
 
     The recursion runs backwards in time behind the lift's threads, which take the grid
     intervals from the end (the results are bit for bit those of the two calls one after
-    the other); with :data:`LIFT_THREADS` = 2 the pair costs about 0.6 of the two.
+    the other); with :data:`LIFT_THREADS` = 2 on two cores the pair costs about 0.8 of the
+    two calls.
 
     Args:
         robot: the arm.

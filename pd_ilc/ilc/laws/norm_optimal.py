@@ -34,7 +34,6 @@ from ...errors import ConfigError, ShapeError
 from ...model.robot import RobotModel
 from ...model.trajectory import Trajectory
 from ...sim import TrialResult, simulate_trial
-from .._lifted_numpy import lift_numpy
 from ..lifted import (
     LiftedModel,
     LiftInputs,
@@ -199,8 +198,8 @@ def norm_optimal_update(
     """:func:`~pd_ilc.ilc.lifted.lift_trial` along ``along``, then :func:`norm_optimal_step`.
 
     On the C++ kernel both run in one call, the Riccati recursion behind the lift's threads
-    (:func:`~pd_ilc.ilc.lifted.lift_and_solve`: the same numbers, about 0.6 of the time);
-    on NumPy one after the other.
+    (:func:`~pd_ilc.ilc.lifted.lift_and_solve`: the same numbers, about 0.8 of the time
+    on two cores); on NumPy one after the other.
 
     Args:
         robot: the model of the plant.
@@ -215,10 +214,14 @@ def norm_optimal_update(
 
     Returns:
         The lifted model and the (n_steps, nv) feedforward change du [N m].
+
+    Raises:
+        ShapeError: the error or the recorded motion has the wrong shape.
+        ConfigError: a bad gain or backend.
     """
     inputs = LiftInputs.of_trial(robot, along, kp=kp, kd=kd, torque_limit=torque_limit)
     if resolve_backend(backend) == "python":
-        model = inputs.model(*lift_numpy(robot, *inputs.arrays()), "python")
+        model = inputs.lift(robot, "python")
         return model, norm_optimal_step(model, error, q_diag, r_diag)
     e = _checked_error(error, inputs.t.size, robot.nv)
     return lift_and_solve(robot, inputs, *_lq_terms(e, q_diag, r_diag, None))
