@@ -31,6 +31,7 @@
 #include <mutex>
 #include <stdexcept>
 #include <string>
+#include <system_error>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -368,23 +369,12 @@ class Pipeline {
       : intervals_(n - 1), jobs_((intervals_ + kBlock - 1) / kBlock), done_(jobs_, 0) {
     const long workers = std::max(1L, std::min<long>(threads, jobs_));
     for (long i = 0; i < workers; ++i) {
-      pool_.emplace_back([this, &model, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1] {
-        try {
-          IntervalLifter lifter(model, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1);
-          for (long j = next_++; j < jobs_ && !failed_; j = next_++) {
-            const long hi = intervals_ - j * kBlock;
-            lifter.run(std::max(0L, hi - kBlock), hi);
-            std::lock_guard<std::mutex> lock(mutex_);
-            done_[j] = 1;
-            ready_.notify_all();
-          }
-        } catch (...) {
-          std::lock_guard<std::mutex> lock(mutex_);
-          if (!error_) error_ = std::current_exception();
-          failed_ = true;
-          ready_.notify_all();
-        }
-      });
+      try {
+        start(model, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1);
+      } catch (const std::system_error&) {  // no thread to be had: go on with fewer
+        if (pool_.empty()) throw;
+        break;
+      }
     }
   }
 
@@ -418,6 +408,29 @@ class Pipeline {
   }
 
  private:
+  // One worker: it takes jobs until none is left or one of them failed.
+  void start(const RobotModel& model, const double* t, const double* q, const double* dq,
+             const double* ddq, const double* kp, const double* kd, const double* free,
+             double* phi, double* gam0, double* gam1) {
+    pool_.emplace_back([this, &model, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1] {
+      try {
+        IntervalLifter lifter(model, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1);
+        for (long j = next_++; j < jobs_ && !failed_; j = next_++) {
+          const long hi = intervals_ - j * kBlock;
+          lifter.run(std::max(0L, hi - kBlock), hi);
+          std::lock_guard<std::mutex> lock(mutex_);
+          done_[j] = 1;
+          ready_.notify_all();
+        }
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (!error_) error_ = std::current_exception();
+        failed_ = true;
+        ready_.notify_all();
+      }
+    });
+  }
+
   const long intervals_, jobs_;
   std::vector<char> done_;  // guarded by mutex_
   std::atomic<long> next_{0};
