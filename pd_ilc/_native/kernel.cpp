@@ -103,7 +103,7 @@ constexpr int kTableDepths = 6;
 constexpr Eigen::Index kBlock = 64;
 
 enum Status { kOk = 0, kControl = 1, kIntegrator = 2 };
-enum Method { kRodas3 = 0, kDopri5 = 1 };
+enum Method { kRodas3 = 0, kDopri5 = 1, kRodas4 = 2 };
 
 // Dormand-Prince 5(4) (Hairer, Norsett & Wanner, Solving ODEs I, II.5): nodes, the
 // weights of the order-5 solution (= the last row, FSAL) and of its error (order 5 - 4).
@@ -118,6 +118,30 @@ constexpr double kDpA[7][6] = {
     {35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0}};
 constexpr double kDpE[7] = {71.0 / 57600.0,      0.0, -71.0 / 16695.0, 71.0 / 1920.0,
                             -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0};
+
+// RODAS4 (Hairer & Wanner, Solving ODEs II, VI.4; the coefficients of their rodas.f), in
+// the form of the RODAS3 step: (I/(h gamma) - J) K_i = f(t0 + c_i h, y0 + sum_j A_ij K_j)
+// + sum_j C_ij / h K_j + h d_i f_t. Order 4, L-stable and stiffly accurate: stages 5 and 6
+// are at t0 + h, y1 = (stage 6's state) + K_6, and K_6 is the embedded (order 3) error.
+constexpr int kRo4Stages = 6;
+constexpr double kRo4Gamma = 0.25;
+constexpr double kRo4C[6] = {0.0, 0.386, 0.21, 0.63, 1.0, 1.0};
+constexpr double kRo4D[6] = {0.25, -0.1043, 0.1035, -0.0362, 0.0, 0.0};
+constexpr double kRo4A[6][5] = {
+    {},
+    {1.544},
+    {0.9466785280815826, 0.2557011698983284},
+    {3.314825187068521, 2.896124015972201, 0.9986419139977817},
+    {1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950},
+    {1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 1.0}};
+constexpr double kRo4Cij[6][5] = {
+    {},
+    {-5.6688},
+    {-2.430093356833875, -0.2063599157091915},
+    {-0.1073529058151375, -9.594562251023355, -20.47028614809616},
+    {7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160},
+    {8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136,
+     -6.058818238834054}};
 
 // The exogenous inputs at one time: c, dc/dt [N m, N m/s]; Ta, dTa/dt.
 struct Point {
@@ -185,7 +209,7 @@ class Trial {
 
   // Steps the whole trial; states is (n_steps, 2 nv), row 0 already y0.
   int run(double* states) {
-    if (method_ == kDopri5) return run_dopri5(states);
+    if (method_ == kDopri5 || method_ == kRodas4) return run_free(states);
     const Eigen::Index m = 2 * n_;
     Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> out(
         states, steps_, m);
@@ -270,15 +294,15 @@ class Trial {
     f_.tail(n_) = dyn_.ddq();
   }
 
-  // One RODAS3 step of size h from y0; writes y1 and returns the error ratio.
-  // (y1 must not alias y0.) Work arrays are members: no allocation per step.
-  double step(double h, const Vec& y0, const Point& p0, const Vec& c1, const Vec& ta1,
-              Vec& y1) {
+  // The closed loop linearised at y0 with the exogenous inputs (c, dc/dt, Ta, dTa/dt) there:
+  // f0_ = f(y0), minv_ = M^-1, mk_ = M^-1 [Kp | Kd] (zero rows for saturated joints, which
+  // do not respond to the state) and ft_ = M^-1 (dc/dt - dTa/dt), the tail of df/dt; the
+  // Data then holds the ABA derivatives at y0 (read by factor).
+  void linearize(const Vec& y0, const Vec& c, const Vec& dc, const Vec& ta, const Vec& dta) {
     const Eigen::Index n = n_;
-    const double alpha = 1.0 / (h * tab_.gamma);
-    u0_.noalias() = p0.c - k_ * y0;
+    u0_.noalias() = c - k_ * y0;
     keff_ = k_;
-    dc_ = p0.dc;
+    dc_ = dc;
     if (has_limit_) {
       // Saturated joints do not respond to the state: zero rows of dT/dy.
       for (Eigen::Index i = 0; i < n; ++i) {
@@ -289,26 +313,42 @@ class Trial {
       }
       u0_ = u0_.cwiseMax(-limit_).cwiseMin(limit_);
     }
-    tau_ = u0_ - p0.ta;
+    tau_ = u0_ - ta;
     v_ = y0.tail(n);
     const Vec& q = config(y0.head(n));
     dyn_.aba_derivatives(q, v_, tau_);  // M^-1 made symmetric
-    minv_ = dyn_.minv();  // kept for forcing_ratio (the stage ABAs below may reuse the Data)
-    const Mat& minv = minv_;
+    minv_ = dyn_.minv();  // kept: the stage ABAs may reuse the Data
     f0_.head(n) = y0.tail(n);
     f0_.tail(n) = dyn_.ddq();
-    mk_.noalias() = minv * keff_;  // M^-1 [Kp | Kd]
-    // N = a I - A_v and S = a N - A_q, with A_v = a_v - M^-1 Kd, A_q = a_q - M^-1 Kp.
-    rhs_.leftCols(n) = alpha * eye_ - dyn_.ddq_dv() + mk_.rightCols(n);
+    mk_.noalias() = minv_ * keff_;  // M^-1 [Kp | Kd]
+    tau_ = dc_ - dta;
+    ft_.noalias() = minv_ * tau_;
+  }
+
+  // winv_ = (a I - J)^-1 (2n x 2n) for J = [[0, I], [A_q, A_v]] from the ABA derivatives
+  // (ddq_dq, ddq_dv) and mk_ of linearize, through the n x n Schur complement:
+  // N = a I - A_v and S = a N - A_q, with A_v = a_v - M^-1 Kd, A_q = a_q - M^-1 Kp.
+  template <class M>
+  void factor(double alpha, const M& ddq_dq, const M& ddq_dv) {
+    const Eigen::Index n = n_;
+    rhs_.leftCols(n) = alpha * eye_ - ddq_dv + mk_.rightCols(n);
     rhs_.rightCols(n) = eye_;
-    s_ = alpha * rhs_.leftCols(n) - dyn_.ddq_dq() + mk_.leftCols(n);
+    s_ = alpha * rhs_.leftCols(n) - ddq_dq + mk_.leftCols(n);
     lu_.compute(s_);
     top_ = lu_.solve(rhs_);  // [S^-1 N | S^-1]
     winv_.topRows(n) = top_;
     winv_.bottomRows(n) = alpha * top_;
     winv_.bottomLeftCorner(n, n) -= eye_;
-    tau_ = dc_ - p0.dta;
-    ft_.noalias() = minv * tau_;
+  }
+
+  // One RODAS3 step of size h from y0; writes y1 and returns the error ratio.
+  // (y1 must not alias y0.) Work arrays are members: no allocation per step.
+  double step(double h, const Vec& y0, const Point& p0, const Vec& c1, const Vec& ta1,
+              Vec& y1) {
+    const Eigen::Index n = n_;
+    const double alpha = 1.0 / (h * tab_.gamma);
+    linearize(y0, p0.c, p0.dc, p0.ta, p0.dta);
+    factor(alpha, dyn_.ddq_dq(), dyn_.ddq_dv());
     r_ = f0_;
     r_.tail(n) += (h * tab_.gamma1) * ft_;
     k1_.noalias() = winv_ * r_;
@@ -416,15 +456,14 @@ class Trial {
     return stride;
   }
 
-  // -- Dormand-Prince 5(4): explicit, for non-stiff loops (low gains) -----------------
+  // -- Free steps (Dopri5, RODAS4): not tied to the grid ----------------------------------
 
   // The exogenous inputs at any time of the grid: c - g and Ta by cubic Hermite from their
   // grid values and rates (smooth: the trajectory and the disturbance), g linearly (as the
-  // feedforward is replayed).
-  void forcing_at(double t, Vec& c, Vec& ta) {
-    const double* end = grid_ + steps_;
-    Eigen::Index k = std::upper_bound(grid_, end, t) - grid_ - 1;
-    k = std::min<Eigen::Index>(std::max<Eigen::Index>(k, 0), steps_ - 2);
+  // feedforward is replayed). With dc, dta: their rates too (g's slope on the interval
+  // that starts at or before t, i.e. from the right at a grid point).
+  void forcing_at(double t, Vec& c, Vec& ta, Vec* dc = nullptr, Vec* dta = nullptr) {
+    const Eigen::Index k = interval_of(t);
     const double hk = grid_[k + 1] - grid_[k];
     const double s = (t - grid_[k]) / hk;
     const double s2 = s * s, s3 = s2 * s;
@@ -435,6 +474,21 @@ class Trial {
         (1 - s) * g_.row(k).transpose() + s * g_.row(k + 1).transpose();
     ta = h00 * ta_.row(k).transpose() + h10 * dta_.row(k).transpose() +
          h01 * ta_.row(k + 1).transpose() + h11 * dta_.row(k + 1).transpose();
+    if (dc == nullptr) return;
+    // d/dt of the Hermite basis (the h10, h11 ones already carry their factor hk).
+    const double d00 = (6 * s2 - 6 * s) / hk, d10 = 3 * s2 - 4 * s + 1;
+    const double d01 = -d00, d11 = 3 * s2 - 2 * s;
+    *dc = d00 * (c_.row(k) - g_.row(k)).transpose() + d10 * dcs_.row(k).transpose() +
+          d01 * (c_.row(k + 1) - g_.row(k + 1)).transpose() + d11 * dcs_.row(k + 1).transpose() +
+          (g_.row(k + 1) - g_.row(k)).transpose() / hk;
+    *dta = d00 * ta_.row(k).transpose() + d10 * dta_.row(k).transpose() +
+           d01 * ta_.row(k + 1).transpose() + d11 * dta_.row(k + 1).transpose();
+  }
+
+  // The grid interval k (0 .. steps - 2) with grid[k] <= t < grid[k + 1] (clamped).
+  Eigen::Index interval_of(double t) const {
+    const Eigen::Index k = std::upper_bound(grid_, grid_ + steps_, t) - grid_ - 1;
+    return std::min<Eigen::Index>(std::max<Eigen::Index>(k, 0), steps_ - 2);
   }
 
   // f(t, y) into out.
@@ -446,56 +500,131 @@ class Trial {
 
   // Bound of the forcing inside (t0, t0 + h) the stages may not see, over the tolerance:
   // the deviation of x = c - Ta at the inner grid points from the quadratic through x at
-  // t0, t0 + h/2 and t0 + h, through |M^-1| (at y0) as in forcing_ratio.
-  double dopri5_forcing_ratio(double t0, double h, const Vec& y0, const Vec& y1) {
-    const double* end = grid_ + steps_;
-    Eigen::Index i = std::upper_bound(grid_, end, t0) - grid_;
+  // t0, t0 + h/2 and t0 + h, through |M^-1| (at y0) as in forcing_ratio. M^-1 is minv_
+  // when have_minv (RODAS4 has it from its linearisation), else computed at y0.
+  double unseen_ratio_free(double t0, double h, const Vec& y0, const Vec& y1, bool have_minv) {
+    Eigen::Index i = std::upper_bound(grid_, grid_ + steps_, t0) - grid_;
     if (i >= steps_ || !(grid_[i] < t0 + h)) return 0.0;  // no grid point inside
-    forcing_at(t0, fc_, fta_);
-    x0_ = fc_ - fta_;
-    forcing_at(t0 + 0.5 * h, fc_, fta_);
-    xm_ = fc_ - fta_;
-    forcing_at(t0 + h, fc_, fta_);
-    x1_ = fc_ - fta_;
+    for (int j = 0; j < 3; ++j) {
+      forcing_at(t0 + 0.5 * j * h, fc_, fta_);
+      xnode_[j] = fc_ - fta_;
+    }
     w_.setZero();
     for (; i < steps_ && grid_[i] < t0 + h; ++i) {
       const double s = (grid_[i] - t0) / h;
       // deviation from the Lagrange quadratic through s = 0, 1/2, 1
       dev_ = c_.row(i).transpose() - ta_.row(i).transpose() -
-             (2 * (s - 0.5) * (s - 1)) * x0_ + (4 * s * (s - 1)) * xm_ -
-             (2 * s * (s - 0.5)) * x1_;
+             (2 * (s - 0.5) * (s - 1)) * xnode_[0] + (4 * s * (s - 1)) * xnode_[1] -
+             (2 * s * (s - 0.5)) * xnode_[2];
       const double lo = std::max(grid_[i > 0 ? i - 1 : 0], t0);
       const double hi = std::min(grid_[std::min(i + 1, steps_ - 1)], t0 + h);
       w_ += (0.5 * (hi - lo)) * dev_.cwiseAbs();
     }
-    // M^-1 at y0 (Dynamics::minverse: an ABA pass there in the WORLD convention, then
-    // computeMinverse; its upper triangle).
-    dyn_.minverse(config(y0.head(n_)));
-    minv_ = dyn_.minv();
-    minv_.triangularView<Eigen::StrictlyLower>() =
-        minv_.transpose().triangularView<Eigen::StrictlyLower>();
+    if (!have_minv) {
+      // M^-1 at y0 (Dynamics::minverse: an ABA pass there in the WORLD convention, then
+      // computeMinverse; its upper triangle).
+      dyn_.minverse(config(y0.head(n_)));
+      minv_ = dyn_.minv();
+      minv_.triangularView<Eigen::StrictlyLower>() =
+          minv_.transpose().triangularView<Eigen::StrictlyLower>();
+    }
     return unseen_ratio(h, y0, y1);
   }
 
-  // The whole trial with adaptive Dormand-Prince steps (not tied to the grid: at most
-  // max_stride mean grid intervals, at least that over 2**max_halvings); grid states by
-  // cubic Hermite interpolation between step ends (f at the end is the FSAL stage).
-  int run_dopri5(double* states) {
+  // The error ratio of the local error estimate err of a step y0 -> y1 (max norm).
+  double error_ratio(const Vec& err, const Vec& y0, const Vec& y1) const {
+    double ratio = 0.0;
+    for (Eigen::Index i = 0; i < 2 * n_; ++i) {
+      const double scale = atol_ + rtol_ * std::max(std::abs(y0[i]), std::abs(y1[i]));
+      const double e = std::abs(err[i]) / scale;
+      if (std::isnan(e)) return e;
+      ratio = std::max(ratio, e);
+    }
+    return ratio;
+  }
+
+  // One Dormand-Prince 5(4) step (Hairer, Norsett & Wanner I, II.5) of size h from (t, y)
+  // with f0 = f(t, y): y1, f1 = f(t + h, y1) (the FSAL stage) and the error ratio. `end` is
+  // t + h, given exactly for the last step.
+  double dopri5_attempt(double t, double h, double end, const Vec& y, const Vec& f0, Vec& y1,
+                        Vec& f1) {
+    stage_[0] = f0;
+    for (int i = 1; i < 7; ++i) {
+      ys_ = y;
+      for (int j = 0; j < i; ++j) {
+        if (kDpA[i][j] != 0.0) ys_ += (h * kDpA[i][j]) * stage_[j];
+      }
+      if (i == 6) y1 = ys_;  // the order-5 solution (FSAL row)
+      rhs_at(i >= 5 ? end : t + kDpC[i] * h, ys_, stage_[i]);
+    }
+    f1 = stage_[6];
+    err_.setZero();
+    for (int i = 0; i < 7; ++i) {
+      if (kDpE[i] != 0.0) err_ += (h * kDpE[i]) * stage_[i];
+    }
+    return error_ratio(err_, y, y1);
+  }
+
+  // The linearisation of RODAS4 at (t, y), the start of its next step: linearize with the
+  // forcing there, and a copy of the ABA derivatives (the stages' ABAs may reuse the Data,
+  // and a rejected step factors again with a smaller h).
+  void rodas4_linearize(double t, const Vec& y) {
+    forcing_at(t, fc_, fta_, &fdc_, &fdta_);
+    linearize(y, fc_, fdc_, fta_, fdta_);
+    jq_ = dyn_.ddq_dq();
+    jv_ = dyn_.ddq_dv();
+  }
+
+  // One RODAS4 step of size h from (t, y) linearised there (rodas4_linearize): y1 and the
+  // error ratio; `end` is t + h, given exactly for the last step.
+  double rodas4_attempt(double t, double h, double end, const Vec& y, Vec& y1) {
+    const Eigen::Index n = n_;
+    factor(1.0 / (h * kRo4Gamma), jq_, jv_);
+    for (int i = 0; i < kRo4Stages; ++i) {
+      if (i == 0) {
+        r_ = f0_;
+      } else {
+        ys_ = y;
+        for (int j = 0; j < i; ++j) ys_ += kRo4A[i][j] * stage_[j];
+        rhs_at(i >= 4 ? end : t + kRo4C[i] * h, ys_, r_);
+        for (int j = 0; j < i; ++j) r_ += (kRo4Cij[i][j] / h) * stage_[j];
+      }
+      if (kRo4D[i] != 0.0) r_.tail(n) += (h * kRo4D[i]) * ft_;
+      stage_[i].noalias() = winv_ * r_;
+    }
+    y1 = ys_ + stage_[kRo4Stages - 1];
+    return error_ratio(stage_[kRo4Stages - 1], y, y1);
+  }
+
+  // The whole trial in free steps of Dopri5 or RODAS4 (at most max_stride mean grid
+  // intervals, at least that over 2**max_halvings; the step size from the error estimate);
+  // grid states by cubic Hermite interpolation between step ends, with the exact f at both.
+  int run_free(double* states) {
     const Eigen::Index m = 2 * n_;
     Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> out(
         states, steps_, m);
     out.row(0) = y0_.transpose();
+    const bool rodas = method_ == kRodas4;
+    // The exponent of the step-size controller: 1 / (order of the error estimate + 1).
+    const double exponent = rodas ? 0.25 : 0.2;
     const double t_end = grid_[steps_ - 1];
     const double mean = (t_end - grid_[0]) / double(steps_ - 1);
     const double h_max = max_stride_ * mean;
     const double h_min = std::ldexp(mean, -max_halvings_);
-    for (Vec* x : {&fc_, &fta_, &x0_, &xm_, &x1_, &dev_}) x->resize(n_);
-    Vec stage[7];
-    for (auto& v : stage) v.resize(m);
-    Vec y = y0_, y1(m), ys(m), err(m), f0(m);
+    for (Vec* x : {&fc_, &fta_, &fdc_, &fdta_, &dev_}) x->resize(n_);
+    for (auto& x : xnode_) x.resize(n_);
+    for (auto& v : stage_) v.resize(m);
+    ys_.resize(m);
+    err_.resize(m);
+    Vec y = y0_, y1(m), f0(m), f1(m);
     double t = grid_[0];
     double h = std::min(mean, h_max);
-    rhs_at(t, y, f0);
+    if (rodas) {
+      rodas4_linearize(t, y);
+      f0 = f0_;
+    } else {
+      rhs_at(t, y, f0);
+    }
     Eigen::Index next = 1;  // the next grid point to write
     while (next < steps_) {
       bool last = false;
@@ -503,31 +632,10 @@ class Trial {
         h = t_end - t;
         last = true;
       }
-      stage[0] = f0;
-      for (int i = 1; i < 7; ++i) {
-        ys = y;
-        for (int j = 0; j < i; ++j) {
-          if (kDpA[i][j] != 0.0) ys += (h * kDpA[i][j]) * stage[j];
-        }
-        if (i == 6) y1 = ys;  // the order-5 solution (FSAL row)
-        rhs_at(last && i >= 5 ? t_end : t + kDpC[i] * h, ys, stage[i]);
-      }
-      err.setZero();
-      for (int i = 0; i < 7; ++i) {
-        if (kDpE[i] != 0.0) err += (h * kDpE[i]) * stage[i];
-      }
+      const double end = last ? t_end : t + h;
+      double ratio = rodas ? rodas4_attempt(t, h, end, y, y1) : dopri5_attempt(t, h, end, y, f0, y1, f1);
       ++n_taken_;
-      double ratio = 0.0;
-      for (Eigen::Index i = 0; i < m; ++i) {
-        const double scale = atol_ + rtol_ * std::max(std::abs(y[i]), std::abs(y1[i]));
-        const double e = std::abs(err[i]) / scale;
-        if (std::isnan(e)) {
-          ratio = e;
-          break;
-        }
-        ratio = std::max(ratio, e);
-      }
-      if (!std::isnan(ratio) && h > mean) ratio += dopri5_forcing_ratio(t, h, y, y1);
+      if (!std::isnan(ratio) && h > mean) ratio += unseen_ratio_free(t, h, y, y1, rodas);
       if (!(ratio <= 1.0)) {
         if (h <= h_min) {
           failed_ = true;
@@ -535,14 +643,17 @@ class Trial {
           fail_h_ = h;
           return kIntegrator;
         }
-        h *= std::isnan(ratio) ? 0.25 : std::max(0.2, 0.9 * std::pow(ratio, -0.2));
+        h *= std::isnan(ratio) ? 0.25 : std::max(0.2, 0.9 * std::pow(ratio, -exponent));
         h = std::max(h, 0.5 * h_min);
         continue;
       }
       max_ratio_ = std::max(max_ratio_, ratio);
-      const double t1 = last ? t_end : t + h;
-      const Vec& f1 = stage[6];
-      for (; next < steps_ && (grid_[next] <= t1 || (last && next == steps_ - 1)); ++next) {
+      if (rodas) {
+        // The next step starts here: its linearisation gives f(end, y1) for the output.
+        rodas4_linearize(end, y1);
+        f1 = f0_;
+      }
+      for (; next < steps_ && (grid_[next] <= end || (last && next == steps_ - 1)); ++next) {
         if (next == steps_ - 1 && last) {
           out.row(next) = y1.transpose();
         } else {
@@ -557,10 +668,10 @@ class Trial {
           return kControl;
         }
       }
-      t = t1;
+      t = end;
       y = y1;
       f0 = f1;
-      const double factor = ratio > 0.0 ? 0.9 * std::pow(ratio, -0.2) : 5.0;
+      const double factor = ratio > 0.0 ? 0.9 * std::pow(ratio, -exponent) : 5.0;
       h = std::min(h_max, h * std::min(5.0, std::max(0.2, factor)));
     }
     return kOk;
@@ -648,7 +759,7 @@ class Trial {
   const double rtol_, atol_;
   const int max_halvings_;
   const int max_stride_;
-  const int method_;  // kRodas3 or kDopri5
+  const int method_;  // kRodas3, kDopri5 or kRodas4
   const Rodas3Tableau tab_;
   const SaneRange sane_range_;
   py::object midpoint_, midpoints_;
@@ -664,7 +775,10 @@ class Trial {
   Mat winv_, rhs_, keff_, mk_, s_, top_, minv_;
   Eigen::PartialPivLU<Mat> lu_;
   Vec f_, u0_, dc_, w_, f0_, ft_, r_, k1_, k2_, k3_, k4_, y3_, y4_;
-  Vec fc_, fta_, x0_, xm_, x1_, dev_;  // Dopri5 forcing and its bound
+  Vec fc_, fta_, fdc_, fdta_, dev_;  // free steps: the forcing and its bound
+  Vec xnode_[3];
+  Vec stage_[7], ys_, err_;
+  Dynamics::RowMat jq_, jv_;  // RODAS4: the ABA derivatives at the step's start
   long n_taken_ = 0;
   double max_ratio_ = 0.0;
   long fail_index_ = -1;
@@ -758,7 +872,7 @@ class Kernel {
                 py::object midpoints) const {
     const py::ssize_t n = grid.size();
     if (grid.ndim() != 1 || n < 2) throw py::value_error("grid must be 1-D with >= 2 times");
-    if (method != kRodas3 && method != kDopri5) throw py::value_error("unknown method");
+    if (method != kRodas3 && method != kDopri5 && method != kRodas4) throw py::value_error("unknown method");
     Trial trial(model_, grid, c, ta, dta, dc0, dcs, g, qd, k, limit, y0, rtol, atol,
                 max_halvings, max_stride, method, Rodas3Tableau::from(tableau),
                 SaneRange::from(sane_range), std::move(midpoint), std::move(midpoints));
@@ -878,4 +992,5 @@ PYBIND11_MODULE(_kernel, m) {
   m.attr("STATUS_INTEGRATOR") = static_cast<int>(kIntegrator);
   m.attr("METHOD_RODAS3") = static_cast<int>(kRodas3);
   m.attr("METHOD_DOPRI5") = static_cast<int>(kDopri5);
+  m.attr("METHOD_RODAS4") = static_cast<int>(kRodas4);
 }

@@ -45,7 +45,7 @@ def add(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the paper case, print its trials and Table 1, and write ``--out``."""
     from ..runs.experiments import run_paper
-    from ..sim import Rodas3
+    from ..sim.integrators import default_integrator
     from ..spec.paper import paper_case
 
     case = paper_case(args.variant, n_trials=args.trials, dt=args.dt)
@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     )
     result = run_paper(
         case,
-        integrator=Rodas3(rtol=args.rtol),
+        integrator=default_integrator(rtol=args.rtol),
         progress=Progress("switched"),
         progress_fixed=Progress("fixed"),
     )

@@ -37,7 +37,8 @@ from ..ilc.laws import ALL_LAWS, LAWS, LearningLaw, Schedule, paper_schedule
 from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from ..sim import Integrator, Rodas3
+from ..sim import Integrator
+from ..sim.integrators import default_integrator
 from ..spec.experiment import Case as ExperimentCase
 from ..spec.experiment import Experiment
 from ..spec.paper import resolve_experiment
@@ -437,7 +438,7 @@ def Case(  # noqa: N802 - the old class name, now a function building an Experim
         duration=duration,
         dt=dt,
         disturbance=disturbance,
-        integrator=Rodas3() if integrator is None else integrator,
+        integrator=default_integrator() if integrator is None else integrator,
     )
 
 

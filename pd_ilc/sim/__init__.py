@@ -17,7 +17,7 @@ The modules, in the order a trial flows through them:
 """
 
 from .batch import TrialSpec, simulate_batch, stack_results
-from .integrators import Dopri5, Integrator, Rodas3
+from .integrators import Dopri5, Integrator, Rodas3, Rodas4
 from .native import native_available
 from .prepare import PreparedTrial, prepare_trial
 from .result import TrialResult, check_grid, time_grid
@@ -28,6 +28,7 @@ __all__ = [
     "Integrator",
     "PreparedTrial",
     "Rodas3",
+    "Rodas4",
     "TrialResult",
     "TrialSpec",
     "check_grid",

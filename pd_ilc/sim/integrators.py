@@ -1,4 +1,4 @@
-"""Integrator settings (:class:`Rodas3`, :class:`Dopri5`) and the constants of the method.
+"""Integrator settings (:class:`Rodas4`, the default; :class:`Rodas3`, :class:`Dopri5`).
 
 The RODAS3 tableau (:data:`RODAS3`) and the sane range of the closed loop
 (:data:`SANE_RANGE`) are defined here once: the NumPy reference stepper reads them, and the
@@ -224,22 +224,8 @@ class Dopri5(Integrator):
     max_stride: int = 32
 
     def __post_init__(self) -> None:
-        if self.backend == "python":
-            raise ConfigError(
-                "Dopri5 runs in the C++ kernel only, but backend='python'; use "
-                "backend='auto' or 'native', or Rodas3(backend='python')",
-                name="backend",
-                value=self.backend,
-            )
+        _native_only(self, "Dopri5")
         super().__post_init__()
-        if not native_available():
-            raise ConfigError(
-                "Dopri5 needs the C++ extension pd_ilc.sim._kernel, which does not import "
-                f"({unavailable_reason()}); reinstall pd-ilc from source (pip install .), "
-                "or use Rodas3(backend='python')",
-                name="backend",
-                value=self.backend,
-            )
 
     @property
     def name(self) -> str:
@@ -249,6 +235,66 @@ class Dopri5(Integrator):
     def resolved_backend(self) -> str:
         """Always ``"native"`` (checked at construction)."""
         return "native"
+
+
+@dataclass(frozen=True)
+class Rodas4(Integrator):
+    """RODAS4 settings (Hairer and Wanner's Rosenbrock method of order 4) in free steps.
+
+    It runs in the C++ kernel only.
+
+    Linearly implicit (one exact Jacobian and one LU per step, six stages), L-stable and
+    stiffly accurate: stiff closed loops (high gains, light links) cost it no more steps
+    than soft ones, and its order 4 reaches a tolerance in fewer steps than RODAS3. Steps
+    are chosen from the embedded order-3 error estimate and are not tied to the grid, as
+    :class:`Dopri5`'s: the forcing between grid points comes from cubic Hermite
+    interpolation of the trajectory and disturbance terms and linear interpolation of the
+    feedforward, the grid states from cubic Hermite interpolation between step ends, and
+    the kinks of the feedforward a long step does not see are bounded and charged to the
+    error estimate (a rough feedforward keeps the steps on the grid).
+
+    Attributes:
+        rtol: relative tolerance on the local error of each step.
+        atol: absolute tolerance [rad, rad/s].
+        max_halvings: the smallest step is the mean grid step over 2**max_halvings; a step
+            that fails there is an integrator failure.
+        backend: ``"auto"`` or ``"native"`` (there is no NumPy RODAS4).
+        max_stride: the largest step, in mean grid steps.
+    """
+
+    max_stride: int = 32
+
+    def __post_init__(self) -> None:
+        _native_only(self, "Rodas4")
+        super().__post_init__()
+
+    @property
+    def name(self) -> str:
+        """Method name, for provenance."""
+        return "rodas4"
+
+    def resolved_backend(self) -> str:
+        """Always ``"native"`` (checked at construction)."""
+        return "native"
+
+
+def _native_only(settings: Integrator, method: str) -> None:
+    """Refuse ``backend="python"`` and a missing kernel for a method that runs in C++ only."""
+    if settings.backend == "python":
+        raise ConfigError(
+            f"{method} runs in the C++ kernel only, but backend='python'; use "
+            "backend='auto' or 'native', or Rodas3(backend='python')",
+            name="backend",
+            value=settings.backend,
+        )
+    if not native_available():
+        raise ConfigError(
+            f"{method} needs the C++ extension pd_ilc.sim._kernel, which does not import "
+            f"({unavailable_reason()}); reinstall pd-ilc from source (pip install .), "
+            "or use Rodas3(backend='python')",
+            name="backend",
+            value=settings.backend,
+        )
 
 
 class NativeFallbackWarning(UserWarning):
@@ -268,24 +314,43 @@ def _warn_fallback() -> None:
     )
 
 
-def as_integrator(value: object) -> Integrator:
-    """Integrator settings from settings, a method name (``"rodas3"``, ``"dopri5"``) or None.
+def default_integrator(rtol: float = 1e-6, atol: float = 1e-8) -> Integrator:
+    """The default settings: :class:`Rodas4` in free steps, or :class:`Rodas3` without C++.
 
-    A name gives that method's default settings; None gives :class:`Rodas3` ().
+    RODAS4 lets its error estimate choose every step (and spans grid points where the
+    motion allows); it needs the C++ kernel. Without the kernel the NumPy reference runs
+    RODAS3 on the grid at the same tolerances, 10-20x slower (a warning says so once).
+
+    Args:
+        rtol: relative tolerance on the local error of each step.
+        atol: absolute tolerance [rad, rad/s].
+    """
+    if native_available():
+        return Rodas4(rtol=rtol, atol=atol)
+    settings = Rodas3(rtol=rtol, atol=atol)
+    settings.resolved_backend()  # warns once that the NumPy integrator runs
+    return settings
+
+
+def as_integrator(value: object) -> Integrator:
+    """Integrator settings from settings, a method name (``"rodas3"``, ...) or None.
+
+    A name gives that method's default settings; None gives :func:`default_integrator` ().
 
     Raises:
         ConfigError: anything else (the message lists what is accepted).
     """
     if value is None:
-        return Rodas3()
+        return default_integrator()
     if isinstance(value, Integrator):
         return value
-    methods: dict[str, type[Integrator]] = {"rodas3": Rodas3, "dopri5": Dopri5}
+    methods: dict[str, type[Integrator]] = {"rodas3": Rodas3, "rodas4": Rodas4, "dopri5": Dopri5}
     if isinstance(value, str) and value.lower() in methods:
         return methods[value.lower()]()
     raise ConfigError(
-        f"integrator must be Rodas3(...), Dopri5(...) or one of their names {list(methods)}, "
-        f"got {value!r} ({type(value).__name__}); e.g. integrator=Rodas3(rtol=1e-8)",
+        f"integrator must be Rodas4(...), Rodas3(...), Dopri5(...) or one of their names "
+        f"{list(methods)}, got {value!r} ({type(value).__name__}); e.g. "
+        "integrator=Rodas4(rtol=1e-8)",
         name="integrator",
         value=value,
     )

@@ -21,7 +21,7 @@ from .._validation import FloatArray
 from ..errors import DivergenceError, PdIlcError
 from ..model.robot import SUPPORTED_JOINTS, RobotModel
 from . import integrators
-from .integrators import Dopri5, Integrator, control_error, integrator_error
+from .integrators import Dopri5, Integrator, Rodas4, control_error, integrator_error
 from .native import kernel_module
 from .prepare import PreparedTrial, trial_result
 from .result import TrialResult
@@ -103,6 +103,15 @@ def kernel(robot: RobotModel) -> Any:
     return cached
 
 
+def _method(module: Any, settings: Integrator) -> int:
+    """The kernel's code for the method of ``settings``."""
+    if isinstance(settings, Dopri5):
+        return int(module.METHOD_DOPRI5)
+    if isinstance(settings, Rodas4):
+        return int(module.METHOD_RODAS4)
+    return int(module.METHOD_RODAS3)
+
+
 def run_native(
     robot: RobotModel, grid: FloatArray, tr: PreparedTrial, settings: Integrator
 ) -> TrialResult | DivergenceError:
@@ -154,7 +163,7 @@ def run_native(
             float(settings.atol),
             int(settings.max_halvings),
             int(settings.max_stride),
-            module.METHOD_DOPRI5 if isinstance(settings, Dopri5) else module.METHOD_RODAS3,
+            _method(module, settings),
             dataclasses.asdict(integrators.RODAS3),
             dataclasses.asdict(integrators.SANE_RANGE),
             midpoint,

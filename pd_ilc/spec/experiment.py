@@ -26,9 +26,10 @@ is optional)::
     dt = 0.001                          # [s]
     rtol = 1e-6                         # integrator tolerances
     atol = 1e-8
-    method = "rodas3"                   # or "dopri5" (explicit, C++ only: low gains)
-    max_stride = 1                      # grid intervals one step may span (> 1: C++ only;
-                                        # dopri5's default 32)
+    method = "rodas4"                   # default (C++; rodas3 without it), "rodas3" (grid
+                                        # steps, NumPy or C++), "dopri5" (explicit, C++)
+    max_stride = 32                     # grid intervals one step may span (rodas3's
+                                        # default 1; > 1 is C++ only)
     seed = 0                            # for random disturbances and noise
     limits = "error"                    # desired trajectory vs URDF limits: error|warn|ignore
     torque_limit = "urdf"               # or a vector [N m]; default none
@@ -77,6 +78,7 @@ is optional)::
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -90,7 +92,8 @@ from ..model.limits import check_trajectory_limits, effort_torque_limit
 from ..model.noise import GaussianNoise
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from ..sim import Dopri5, Integrator, Rodas3, time_grid
+from ..sim import Dopri5, Integrator, Rodas3, Rodas4, time_grid
+from ..sim.integrators import default_integrator
 from ..sim.prepare import check_initial_state
 from ._tables import (
     build_disturbance,
@@ -192,7 +195,7 @@ class Experiment:
     n_trials: int = 6
     duration: float = 5.0
     dt: float = 1e-3
-    integrator: Integrator = field(default_factory=Rodas3)
+    integrator: Integrator = field(default_factory=default_integrator)
     disturbance: Disturbance | None = None
     measurement_noise: GaussianNoise | None = None
     plant: Any = None
@@ -323,16 +326,27 @@ def load_experiment(path: str | Path) -> Experiment:
         raise reader.error(("run",), "trials", str(exc), n_trials) from None
     try:
         t = time_grid(duration, dt)
-        method = str(run.get("method", "rodas3"))
-        if method not in ("rodas3", "dopri5"):
+        rtol, atol = float(run.get("rtol", 1e-6)), float(run.get("atol", 1e-8))
+        methods: dict[str, type[Integrator]] = {
+            "rodas4": Rodas4,
+            "rodas3": Rodas3,
+            "dopri5": Dopri5,
+        }
+        method = run.get("method")
+        if method is not None and method not in methods:
             raise ConfigError(
-                f"must be 'rodas3' or 'dopri5', got {method!r}", name="method", value=method
+                f"must be one of {', '.join(map(repr, methods))}, got {method!r}",
+                name="method",
+                value=method,
             )
-        integrator = (Rodas3 if method == "rodas3" else Dopri5)(
-            rtol=float(run.get("rtol", 1e-6)),
-            atol=float(run.get("atol", 1e-8)),
-            max_stride=int(run.get("max_stride", 1 if method == "rodas3" else 32)),
-        )
+        if method is None:
+            integrator = default_integrator(rtol=rtol, atol=atol)
+            if "max_stride" in run:
+                integrator = dataclasses.replace(integrator, max_stride=int(run["max_stride"]))
+        else:
+            cls = methods[method]
+            stride = int(run.get("max_stride", 1 if cls is Rodas3 else 32))
+            integrator = cls(rtol=rtol, atol=atol, max_stride=stride)
     except ConfigError as exc:
         raise reader.error(("run",), exc.name or "dt", str(exc), exc.value) from exc
     trajectory = build_trajectory(reader, dict(doc.get("trajectory", {})), robot, duration)

@@ -26,7 +26,8 @@ from ..model.disturbance import Disturbance
 from ..model.noise import MeasurementNoise
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from ..sim import Integrator, Rodas3
+from ..sim import Integrator
+from ..sim.integrators import default_integrator
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,7 +133,7 @@ class RunSpec:
     n_trials: int = 6
     duration: float = 5.0
     dt: float = 1e-3
-    integrator: Integrator = field(default_factory=Rodas3)
+    integrator: Integrator = field(default_factory=default_integrator)
     disturbance: Disturbance | None = None
     measurement_noise: MeasurementNoise | None = None
     plant: PlantSchedule | None = None
@@ -151,7 +152,7 @@ class RunSpec:
                 value=self.n_trials,
             )
         if self.integrator is None:
-            object.__setattr__(self, "integrator", Rodas3())
+            object.__setattr__(self, "integrator", default_integrator())
 
     def replace(self, **changes: Any) -> RunSpec:
         """A copy with some fields changed (``dataclasses.replace``)."""

@@ -64,13 +64,14 @@ def test_progress_and_provenance(short_run):
     meta = hist.metadata
     assert meta["robot"]["name"] == "paper"
     assert meta["law"]["law"] == "switched-pd-ilc"
+    native = pd_ilc.sim.native_available()  # the default: RODAS4 in C++, else RODAS3
     assert meta["integrator"] == {
-        "method": "rodas3",
+        "method": "rodas4" if native else "rodas3",
         "rtol": 1e-6,
         "atol": 1e-8,
         "max_halvings": 12,
-        "max_stride": 1,
-        "backend": pd_ilc.Rodas3().resolved_backend(),
+        "max_stride": 32 if native else 1,
+        "backend": "native" if native else "python",
     }
     assert meta["integrator"]["backend"] in ("native", "python")
     assert meta["dt"] == 1e-3

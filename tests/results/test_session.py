@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import pd_ilc
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.laws import ALL_LAWS, MODEL_LAWS
 from pd_ilc.ilc.loop import run_ilc
@@ -27,6 +28,10 @@ from pd_ilc.spec.experiment import load_experiment
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "examples" / "external_robot.py"
 CASES = ("switched", "norm-optimal")
+# The integrator the external script simulates its arm with (examples/external_robot.py):
+# the in-process loops below use it too, so that the round trip is compared with the same
+# plant simulation and differs only by what goes through the files.
+SCRIPT_INTEGRATOR = pd_ilc.Rodas3(rtol=1e-8, atol=1e-10)
 EXPERIMENT = """name = "round-trip"
 [robot]
 source = "paper"
@@ -99,7 +104,12 @@ def loop(experiment_file):
     out = {}
     for case in CASES:
         law = exp.run_of(case).law
-        options = {"n_trials": 6, "duration": exp.duration, "dt": exp.dt}
+        options = {
+            "n_trials": 6,
+            "duration": exp.duration,
+            "dt": exp.dt,
+            "integrator": SCRIPT_INTEGRATOR,
+        }
         clean = max_errors(run_ilc(exp.robot, exp.trajectory, law, **options))
         spread = 0.0
         for seed in (0, 1):
@@ -162,7 +172,13 @@ def test_every_law_of_the_registry(law, robot_script, arm, tmp_path):
     )
     exp = load_experiment(path)
     history = run_ilc(
-        exp.robot, exp.trajectory, exp.run_of("c").law, n_trials=3, duration=0.4, dt=2e-3
+        exp.robot,
+        exp.trajectory,
+        exp.run_of("c").law,
+        n_trials=3,
+        duration=0.4,
+        dt=2e-3,
+        integrator=SCRIPT_INTEGRATOR,
     )
     with IlcSession.start(path, tmp_path / "s") as session:
         records = run_rounds(

@@ -131,7 +131,7 @@ def test_divergent_member_is_named_and_timed_like_alone(paper_robot):
     bad_ff[:, 1] = 1e7
     specs = [TrialSpec(kp=210.0, kd=210.0), TrialSpec(kp=210.0, kd=210.0, feedforward=bad_ff)]
     with pytest.raises(DivergenceError) as alone:
-        _single(paper_robot, specs[1], grid)
+        _single(paper_robot, specs[1], grid, integrator=None)  # the default, as the batch's
     with pytest.raises(DivergenceError, match="batch member 1") as batched:
         simulate_batch(paper_robot, TRAJ, specs, t=grid)
     assert batched.value.cause == alone.value.cause

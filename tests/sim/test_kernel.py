@@ -119,7 +119,13 @@ def test_continuous_joints_agree(tmp_path):
     native, python = _both(robot, TRAJ, t, kp=840.0, kd=840.0, disturbance=DIST)
     _assert_agree(native, python)
     revolute = pd_ilc.simulate_trial(
-        pd_ilc.load_robot("paper"), TRAJ, t=t, kp=840.0, kd=840.0, disturbance=DIST
+        pd_ilc.load_robot("paper"),
+        TRAJ,
+        t=t,
+        kp=840.0,
+        kd=840.0,
+        disturbance=DIST,
+        integrator=pd_ilc.Rodas3(),
     )
     np.testing.assert_allclose(native.q, revolute.q, rtol=0, atol=1e-9)
 

@@ -1,7 +1,8 @@
 """Steps longer than the grid in the C++ kernel, against converged references.
 
-Two methods: RODAS3 with ``max_stride > 1`` (steps over several grid intervals) and the
-explicit :class:`~pd_ilc.sim.integrators.Dopri5` (steps anywhere). The inner grid points are
+Three methods: RODAS3 with ``max_stride > 1`` (steps over several grid intervals), the
+explicit :class:`~pd_ilc.sim.integrators.Dopri5` and the default
+:class:`~pd_ilc.sim.integrators.Rodas4` (steps anywhere). The inner grid points are
 interpolated and the feedforward a step cannot see is bounded and charged to its error
 estimate. Checked here: convergence to the reference as the tolerance shrinks, at every grid
 point (so the interpolation too), on smooth and rough feedforward, at stiff gains; batches;
@@ -39,7 +40,13 @@ def dopri5(rtol: float) -> pd_ilc.Dopri5:
     return sim.Dopri5(rtol=rtol, atol=rtol * 1e-2)
 
 
-METHODS = pytest.mark.parametrize("method", [long_rodas3, dopri5], ids=["rodas3", "dopri5"])
+def rodas4(rtol: float) -> pd_ilc.Rodas4:
+    return pd_ilc.Rodas4(rtol=rtol, atol=rtol * 1e-2)
+
+
+METHODS = pytest.mark.parametrize(
+    "method", [long_rodas3, dopri5, rodas4], ids=["rodas3", "dopri5", "rodas4"]
+)
 
 
 def _state(result):
@@ -148,6 +155,10 @@ def test_long_steps_are_stable_at_the_papers_high_gains(gain):
     explicit = _paper(dopri5(1e-5), kp=gain, kd=gain)
     assert np.abs(_state(explicit) - ref).max() < 1e-4
     assert explicit.n_steps_taken > res.n_steps_taken
+    # RODAS4 is L-stable: the stiffness costs it no steps, unlike Dopri5.
+    default = _paper(rodas4(1e-5), kp=gain, kd=gain)
+    assert np.abs(_state(default) - ref).max() < 1e-4
+    assert 2 * default.n_steps_taken < explicit.n_steps_taken
 
 
 def test_max_stride_one_is_the_grid_aligned_kernel():
@@ -188,13 +199,14 @@ def test_a_runaway_loop_is_reported_at_its_grid_time():
     ff = np.zeros((T.size, 2))
     ff[500:] = [1e7, 0.0]
     times = []
-    for settings in (pd_ilc.Rodas3(rtol=1e-4, atol=1e-6), long_rodas3(1e-4), dopri5(1e-4)):
+    methods = (pd_ilc.Rodas3(rtol=1e-4, atol=1e-6), long_rodas3(1e-4), dopri5(1e-4), rodas4(1e-4))
+    for settings in methods:
         with pytest.raises(DivergenceError) as info:
             _paper(settings, feedforward=ff)
         assert info.value.cause == "control"
         times.append(info.value.time)
     assert times[0] > 0.5
-    assert abs(times[0] - times[1]) < 5e-3 and abs(times[0] - times[2]) < 5e-3
+    assert all(abs(times[0] - other) < 5e-3 for other in times[1:])
 
 
 @pytest.mark.parametrize("bad", [0, -3, 1.5, True, "4", 10**6])
@@ -227,8 +239,25 @@ def test_dopri5_settings():
     }
 
 
-def test_both_methods_are_integrators_of_their_own_kind():
-    """Dopri5 is not a Rodas3 (code that needs RODAS3, like the NumPy stepper, can tell)."""
-    assert isinstance(sim.Dopri5(), pd_ilc.Integrator)
-    assert isinstance(pd_ilc.Rodas3(), pd_ilc.Integrator)
+def test_rodas4_settings():
+    with pytest.raises(ConfigError, match="Rodas4 runs in the C\\+\\+ kernel only"):
+        pd_ilc.Rodas4(backend="python")
+    with pytest.raises(ConfigError, match="max_stride"):
+        pd_ilc.Rodas4(max_stride=0)
+    assert pd_ilc.Rodas4().describe() == {
+        "method": "rodas4",
+        "rtol": 1e-6,
+        "atol": 1e-8,
+        "max_halvings": 12,
+        "max_stride": 32,
+        "backend": "native",
+    }
+
+
+def test_every_method_is_an_integrator_of_its_own_kind():
+    """Dopri5 and Rodas4 are not Rodas3 (code that needs RODAS3, like the NumPy stepper,
+    can tell)."""
+    for cls in (sim.Dopri5, pd_ilc.Rodas3, pd_ilc.Rodas4):
+        assert isinstance(cls(), pd_ilc.Integrator)
     assert not isinstance(sim.Dopri5(), pd_ilc.Rodas3)
+    assert not isinstance(pd_ilc.Rodas4(), pd_ilc.Rodas3)

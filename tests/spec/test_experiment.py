@@ -13,6 +13,8 @@ from pd_ilc.cli.main import main
 from pd_ilc.errors import ConfigError, RobotFileNotFoundError
 from pd_ilc.ilc.history import History
 from pd_ilc.runs import run_experiment
+from pd_ilc.sim import Rodas3
+from pd_ilc.sim.integrators import default_integrator
 from pd_ilc.spec.experiment import bundled_experiment, load_experiment
 
 SMALL = """\
@@ -122,7 +124,10 @@ def test_long_steps_from_the_file(tmp_path):
     """[run] max_stride reaches the integrator (and so its provenance)."""
     exp = load_experiment(_write(tmp_path, SMALL.replace("seed = 4", "seed = 4\nmax_stride = 16")))
     assert exp.integrator.max_stride == 16
-    assert load_experiment(_write(tmp_path, SMALL)).integrator.max_stride == 1
+    default = load_experiment(_write(tmp_path, SMALL)).integrator
+    assert default == default_integrator()  # RODAS4 in free steps where the kernel is
+    rodas3 = SMALL.replace("seed = 4", 'seed = 4\nmethod = "rodas3"')
+    assert load_experiment(_write(tmp_path, rodas3)).integrator == Rodas3()  # grid steps
     explicit = load_experiment(
         _write(tmp_path, SMALL.replace("seed = 4", 'seed = 4\nmethod = "dopri5"'))
     )

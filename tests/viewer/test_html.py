@@ -101,8 +101,27 @@ def _silhouette_share(shot: np.ndarray, blank: np.ndarray) -> tuple[float, float
     return float(sizes.max() / sizes.sum()), float(mask.mean())
 
 
-#: Wait after load before the UR5 screenshots [ms]: its Collada meshes are parsed in the page.
-MESHES_IN_MS = 3000
+#: The UR5 page is polled every this many ms [ms] until two shots in a row are the same
+#: (its Collada meshes are parsed in the page, and its one-pass playback has ended) ...
+SETTLE_POLL_MS = 1000
+#: ... for at most this many polls.
+SETTLE_POLLS = 20
+
+
+def settled_shot(browser, page_path: Path, size):
+    """A screenshot of a file:// page once it has stopped changing, and what it logged."""
+    viewport = {"width": size[0], "height": size[1]}
+    with file_page(browser, page_path, viewport) as (page, errors, _):
+        previous = None
+        for _ in range(SETTLE_POLLS):
+            page.wait_for_timeout(SETTLE_POLL_MS)
+            shot = screenshot(page)
+            if previous is not None and np.array_equal(shot, previous):
+                break
+            previous = shot
+        else:
+            pytest.fail(f"the page still changed after {SETTLE_POLLS * SETTLE_POLL_MS} ms")
+    return shot, errors
 
 
 def test_ur5_collada_meshes_render_as_one_connected_arm(ur5_history, tmp_path, browser):
@@ -117,10 +136,10 @@ def test_ur5_collada_meshes_render_as_one_connected_arm(ur5_history, tmp_path, b
     empty = empty_page(info.camera_position, tmp_path / "empty.html")
     size = (480, 360)
     (blank,), _, _ = render(browser, empty, [300], size)
-    # The page parses its Collada meshes asynchronously: under load, 0.8 s after loading a
-    # link could still be missing (seen in CI: the arm "fell apart" because wrist 1 was not
-    # drawn yet). Wait until every mesh is surely in.
-    (shot,), errors, _ = render(browser, ours, [MESHES_IN_MS], size)
+    # The page parses its Collada meshes asynchronously: under load, 0.8 s and even 3 s
+    # after loading a link could still be missing (the arm "fell apart" because wrist 1 was
+    # not drawn yet). Judge the page once it has settled.
+    shot, errors = settled_shot(browser, ours, size)
     assert errors == []
     share, drawn = _silhouette_share(shot, blank)
     _save(shot, tmp_path / "ur5.png")
@@ -143,7 +162,7 @@ def test_ur5_collada_meshes_render_as_one_connected_arm(ur5_history, tmp_path, b
         vis["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
         theirs = tmp_path / "pinocchio_default.html"
         theirs.write_text(vis.static_html(), encoding="utf-8")
-    (shot,), _, _ = render(browser, theirs, [MESHES_IN_MS], size)
+    shot, _ = settled_shot(browser, theirs, size)
     share_default, drawn = _silhouette_share(shot, blank)
     _save(shot, tmp_path / "pinocchio_default.png")
     print(f"UR5 drawn by Pinocchio: {drawn:.2%} of the view, largest blob {share_default:.1%}")

@@ -1,0 +1,89 @@
+"""RODAS4, the default integrator, against the closed form of a linear closed loop.
+
+A single prismatic joint under gravity with PD feedback on a sine is a linear ODE with
+sinusoidal forcing: its exact solution is one matrix exponential of the loop augmented with
+the sine's oscillator. RODAS4 must converge to it as the tolerance shrinks (its global error
+proportional to the tolerance), in the soft case and in a stiff one (eigenvalues -1 and
+-1e5 [1/s]) where an explicit method needs a thousand times more steps. Also: what the
+default is, with and without the C++ kernel.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.linalg import expm
+
+import pd_ilc
+from pd_ilc import sim
+from pd_ilc.sim import integrators
+
+pytestmark = pytest.mark.skipif(
+    not sim.native_available(), reason="the C++ kernel pd_ilc.sim._kernel is not built"
+)
+
+MASS = 2.0  # [kg]
+AMPLITUDE, OMEGA = 0.3, 4.0  # qd = A sin(w t) [m, rad/s]
+T = pd_ilc.time_grid(1.0, 1e-3)
+
+
+def _slider() -> pd_ilc.RobotModel:
+    model = pin.Model()
+    joint = model.addJoint(0, pin.JointModelPZ(), pin.SE3.Identity(), "slider")
+    model.appendBodyToJoint(joint, pin.Inertia.FromBox(MASS, 0.1, 0.1, 0.1), pin.SE3.Identity())
+    return pd_ilc.RobotModel(model=model, name="slider", source="one prismatic joint")
+
+
+def _exact(kp: float, kd: float) -> np.ndarray:
+    """(n, 2) exact (q, q') on T: z = (q, q', sin wt, cos wt, 1), z' = A z."""
+    g = 9.81  # gravity acts along the joint's axis (-z)
+    a = np.zeros((5, 5))
+    a[0, 1] = 1.0
+    a[1] = [-kp / MASS, -kd / MASS, kp * AMPLITUDE / MASS, kd * AMPLITUDE * OMEGA / MASS, -g]
+    a[2, 3], a[3, 2] = OMEGA, -OMEGA
+    z0 = np.array([0.0, AMPLITUDE * OMEGA, 0.0, 1.0, 1.0])  # starts on qd(0), qd'(0)
+    return np.array([(expm(a * t) @ z0)[:2] for t in T])
+
+
+def _trial(settings: pd_ilc.Integrator, kp: float, kd: float) -> pd_ilc.TrialResult:
+    trajectory = pd_ilc.SumOfSines(amplitudes=[[AMPLITUDE]], frequencies=[[OMEGA]], phases=[[0.0]])
+    return pd_ilc.simulate_trial(_slider(), trajectory, t=T, kp=kp, kd=kd, integrator=settings)
+
+
+@pytest.mark.parametrize(("kp", "kd"), [(400.0, 40.0), (1e5, 1e5)], ids=["soft", "stiff"])
+def test_converges_to_the_closed_form_in_proportion_to_the_tolerance(kp, kd):
+    exact = _exact(kp, kd)
+    errors = []
+    for rtol in (1e-5, 1e-7, 1e-9):
+        res = _trial(pd_ilc.Rodas4(rtol=rtol, atol=rtol * 1e-2), kp, kd)
+        error = float(np.abs(np.hstack([res.q, res.dq]) - exact).max())
+        assert error < 10 * rtol, (rtol, error)
+        errors.append(error)
+    # 100 times the tolerance, at least 20 times the accuracy (not a fixed floor)
+    assert errors[0] > 20 * errors[1] > 400 * errors[2]
+
+
+def test_a_stiff_loop_costs_rodas4_no_more_steps_than_the_grid():
+    """Eigenvalues -1 and -1e5 [1/s]: Dopri5 must keep h |lambda| inside its stability
+    region (h < 3.3e-5 s), RODAS4 (L-stable) steps over the fast mode."""
+    implicit = _trial(pd_ilc.Rodas4(rtol=1e-6, atol=1e-8), 1e5, 1e5)
+    explicit = _trial(pd_ilc.Dopri5(rtol=1e-6, atol=1e-8, max_halvings=20), 1e5, 1e5)
+    exact = _exact(1e5, 1e5)
+    for res in (implicit, explicit):
+        assert np.abs(np.hstack([res.q, res.dq]) - exact).max() < 1e-5
+    assert implicit.n_steps_taken < T.size - 1
+    assert explicit.n_steps_taken > 10 * (T.size - 1)
+
+
+def test_the_default_is_rodas4_and_rodas3_without_the_kernel(monkeypatch):
+    assert integrators.default_integrator() == pd_ilc.Rodas4()
+    assert integrators.as_integrator(None) == pd_ilc.Rodas4()
+    assert integrators.as_integrator("rodas4") == pd_ilc.Rodas4()
+    assert integrators.default_integrator(rtol=1e-8, atol=1e-10) == pd_ilc.Rodas4(1e-8, 1e-10)
+    monkeypatch.setattr(integrators, "native_available", lambda: False)
+    integrators._warn_fallback.cache_clear()
+    with pytest.warns(integrators.NativeFallbackWarning, match="NumPy integrator"):
+        fallback = integrators.default_integrator()
+    assert fallback == pd_ilc.Rodas3()
+    assert fallback.resolved_backend() == "python"
