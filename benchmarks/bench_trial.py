@@ -1,16 +1,18 @@
-"""Time per trial at equal accuracy: pd-ilc's RODAS3 trial vs a plain Python RK4 loop.
+"""Time per trial at equal accuracy: pd-ilc's trial vs a plain Python RK4 loop.
 
 Run:  python benchmarks/bench_trial.py [--repeats 5] [--duration 5] [--out FILE.json]
 
-For the paper arm (its Section 5 case, gain 210, RK4 stable at 1 ms there) and UR5
+For the paper arm (its Section 5 case at gain 210, RK4 stable at 1 ms there, and at the
+paper's gain 2100, where RK4 at 1 ms blows up and runs at dt = 0.2 ms) and UR5
 (inertia-scaled PD, a smooth SumOfSines motion), trials of ``--duration`` s on the 1 kHz
 grid, all in this process, medians over ``--repeats``:
 
-- the plain Python RK4 loop over ``pin.aba`` at dt = 1 ms (the issue's baseline), and its
-  state error against a converged reference (RODAS3 at rtol 1e-11);
-- pd-ilc's default trial (C++ kernel, steps on the grid, rtol 1e-6) and the NumPy one;
-- pd-ilc with long steps (``Rodas3(max_stride=32)``) and with the explicit
-  ``Dopri5`` (both in C++), each over a ladder of tolerances, with its error against the
+- the plain Python RK4 loop over ``pin.aba`` (the issue's baseline), and its state error
+  against a converged reference (RODAS3 at rtol 1e-11);
+- pd-ilc's default trial (``Rodas4()``: C++, free steps, rtol 1e-6), the former default
+  (``Rodas3()`` on the grid, C++) and the NumPy one;
+- pd-ilc's ``Rodas4``, long RODAS3 steps (``Rodas3(max_stride=32)``) and the explicit
+  ``Dopri5`` (all in C++), each over a ladder of tolerances, with its error against the
   same reference.
 
 Two accuracy criteria pick the fastest pd-ilc setting: "as accurate as RK4" (its error at
@@ -37,12 +39,19 @@ import pd_ilc
 
 LADDER = ((1e-3, 1e-5), (1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8), (1e-7, 1e-9))
 DOPRI = ((1e-5, 1e-7), (1e-6, 1e-8), (1e-7, 1e-9), (1e-8, 1e-10))
+RODAS4 = ((1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8), (1e-7, 1e-9), (1e-8, 1e-10))
+
+
+#: RK4's step per case [s]: 1 ms, except at gain 2100, where it blows up (from 1260 on).
+RK4_DT = {"paper": 1e-3, "paper-2100": 2e-4, "ur5": 1e-3}
 
 
 def case(name: str):
+    if name.startswith("paper"):
+        gain = 2100.0 if name == "paper-2100" else 210.0
+        robot = robot_named("paper")
+        return robot, pd_ilc.paper_trajectory(), np.full(2, gain), pd_ilc.PaperDisturbance()
     robot = robot_named(name)
-    if name == "paper":
-        return robot, pd_ilc.paper_trajectory(), np.full(2, 210.0), pd_ilc.PaperDisturbance()
     return robot, smooth_trajectory(robot), gains_for(robot), None
 
 
@@ -58,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         print("the C++ kernel pd_ilc.sim._kernel is not built: timing the NumPy trial only")
     report: dict = {"duration_s": args.duration, "repeats": args.repeats, "robots": {}}
     report["machine"] = platform.platform()
-    for name in ("paper", "ur5"):
+    for name in ("paper", "paper-2100", "ur5"):
         robot, traj, gain, dist = case(name)
 
         def trial(settings, robot=robot, traj=traj, gain=gain, dist=dist):
@@ -72,12 +81,20 @@ def main(argv: list[str] | None = None) -> int:
         def error(states: np.ndarray) -> float:
             return float(np.abs(states - reference).max())
 
-        rk4_s = median_time(lambda: rk4_trial(robot, traj, gain, 1e-3, args.duration, dist), 3)
-        rk4_err = error(rk4_trial(robot, traj, gain, 1e-3, args.duration, dist))
+        dt = RK4_DT[name]
+        every = round(1e-3 / dt)  # RK4's states on the 1 ms grid
+        rk4_s = median_time(lambda: rk4_trial(robot, traj, gain, dt, args.duration, dist), 3)
+        rk4_err = error(rk4_trial(robot, traj, gain, dt, args.duration, dist)[::every])
         rows = []
-        settings_list = [("default (grid, rtol 1e-6)", pd_ilc.Rodas3())]
+        default = pd_ilc.sim.integrators.default_integrator()
+        settings_list = [(f"default ({default.name}, rtol 1e-6)", default)]
+        if native:
+            settings_list.append(("rodas3 grid, rtol 1e-6 (C++)", pd_ilc.Rodas3()))
         settings_list.append(("numpy (grid, rtol 1e-6)", pd_ilc.Rodas3(backend="python")))
         if native:
+            for rtol, atol in RODAS4:
+                label = f"rodas4, rtol {rtol:g}"
+                settings_list.append((label, pd_ilc.Rodas4(rtol=rtol, atol=atol)))
             for rtol, atol in LADDER:
                 label = f"long steps, rtol {rtol:g}"
                 settings_list.append((label, pd_ilc.Rodas3(rtol=rtol, atol=atol, max_stride=32)))
@@ -102,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         best = min(equal, key=lambda r: r["seconds"]) if equal else None
         best_tol = min(within, key=lambda r: r["seconds"]) if within else None
         print(
-            f"\n{name}: {args.duration:g} s at 1 kHz; plain Python RK4, dt = 1 ms: "
+            f"\n{name}: {args.duration:g} s at 1 kHz; plain Python RK4, dt = {dt * 1e3:g} ms: "
             f"{1e3 * rk4_s:.1f} ms, state error {rk4_err:.1e} (vs RODAS3 at rtol 1e-11)"
         )
         print(f"  {'pd-ilc setting':28} {'ms':>8} {'error':>9} {'steps':>6} {'RK4/this':>9}")
@@ -114,9 +131,18 @@ def main(argv: list[str] | None = None) -> int:
                 f"  {r['setting']:28} {1e3 * r['seconds']:8.1f} {r['error']:9.1e} "
                 f"{r['steps']:6d} {r['rk4_over_this']:9.2f}{mark}"
             )
+        first = rows[0]
+        default_ok = first["error"] <= rk4_err
+        print(
+            f"  default: {first['rk4_over_this']:.2f}x faster than RK4, error "
+            f"{first['error']:.1e} ({'at most' if default_ok else 'above'} RK4's)"
+        )
         report["robots"][name] = {
             "nv": robot.nv,
-            "rk4_dt": 1e-3,
+            "rk4_dt": dt,
+            "default": first["setting"],
+            "rk4_over_default": first["rk4_over_this"],
+            "default_as_accurate_as_rk4": default_ok,
             "rk4_seconds": rk4_s,
             "rk4_error": rk4_err,
             "pd_ilc": rows,

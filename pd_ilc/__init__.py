@@ -7,7 +7,8 @@ The package reads as its data flow; each layer imports only the layers listed be
   disturbance Ta(t), measurement noise, URDF limits, plant changes (payload, scaled
   inertias, edited URDF).
 - :mod:`pd_ilc.sim`: one trial of the plant under PD feedback plus a feedforward
-  (TrialResult; the RODAS3 and Dopri5 integrators; the C++ kernel and its NumPy reference).
+  (TrialResult; the RODAS4, RODAS3 and Dopri5 integrators; the C++ kernel and its NumPy
+  reference).
 - :mod:`pd_ilc.ilc`: how trials learn: the laws and their registry, gains, the learning
   loop, the history of trials.
 - :mod:`pd_ilc.analysis`: linearisation along qd and the paper's convergence conditions.

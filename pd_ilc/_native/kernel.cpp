@@ -1,5 +1,5 @@
-// The C++ kernel of pd-ilc (the module pd_ilc.sim._kernel): the RODAS3 and Dormand-Prince
-// 5(4) step loops of ONE trial, and the bindings of the lifted model (lifted.hpp:
+// The C++ kernel of pd-ilc (the module pd_ilc.sim._kernel): the RODAS3, RODAS4 and
+// Dormand-Prince 5(4) step loops of ONE trial, and the bindings of the lifted model (lifted.hpp:
 // Kernel.lift, lifted_apply, lifted_adjoint, norm_optimal).
 //
 // RODAS3: the formulas of the NumPy reference pd_ilc.sim.stepper.Stepper (step, _interval),
@@ -19,6 +19,11 @@
 // assumes, at the grid points inside it) is bounded and added to the error estimate, so a
 // rough feedforward (noise) keeps the steps on the grid.
 //
+// RODAS4 (the default) and Dopri5 take free steps (Trial::run_free, one loop for both): not
+// tied to the grid, the forcing at their stages from cubic Hermite interpolation of the
+// grid values and rates, the grid states interpolated between step ends, and the same bound
+// of the forcing a step does not see. RODAS4 shares RODAS3's linearisation and W^-1.
+//
 // Pinocchio is behind dynamics.hpp (RobotModel, Dynamics; no Pinocchio header here): the
 // model, rebuilt from the arrays Python sends (pd_ilc.sim.kernel.model_arrays), and the
 // calls (ABA, its derivatives, M^-1, integrate) are in dynamics.cpp, a translation unit of
@@ -28,7 +33,8 @@
 //
 // The RODAS3 coefficients and the sane range (past which the closed loop has run away) are
 // defined once, in Python (pd_ilc/sim/integrators.py: RODAS3, SANE_RANGE), and arrive with
-// every run as dicts; they are not copied here.
+// every run as dicts; they are not copied here. RODAS4 and Dopri5 run here only, so their
+// tableaus are here.
 
 #include "dynamics.hpp"
 #include "lifted.hpp"

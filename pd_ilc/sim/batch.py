@@ -67,7 +67,8 @@ def simulate_batch(
         trajectory: the desired motion qd(t), shared by all members.
         specs: one :class:`TrialSpec` per member.
         t: (n_steps,) output grid [s].
-        integrator: settings; default :class:`~pd_ilc.sim.integrators.Rodas3` ().
+        integrator: settings; default
+            :func:`~pd_ilc.sim.integrators.default_integrator` () (RODAS4 in C++).
         num_threads: threads of Pinocchio's batched ABA, or of the C++ kernel (results do
             not depend on it).
 

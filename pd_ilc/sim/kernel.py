@@ -1,7 +1,7 @@
 """The glue to the C++ kernel: one prepared trial stepped by ``pd_ilc.sim._kernel``.
 
-The kernel runs RODAS3 (the arithmetic of the NumPy reference, :mod:`pd_ilc.sim.stepper`)
-and Dopri5. It receives the grid forcing, the gains, the settings and, with every run, the
+The kernel runs RODAS3 (the arithmetic of the NumPy reference, :mod:`pd_ilc.sim.stepper`),
+RODAS4 and Dopri5 (whose tableaus it holds). It receives the grid forcing, the gains, the settings and, with every run, the
 method's constants from :mod:`pd_ilc.sim.integrators` (``RODAS3``, ``SANE_RANGE``, read
 when the run starts), so the C++ code holds no copy of them. The model goes over as arrays
 (:func:`model_arrays`; the kernel rebuilds it with ``Model::addJoint``), and one kernel per
@@ -121,8 +121,8 @@ def run_native(
         robot: the plant.
         grid: (n_steps,) output grid [s].
         tr: the trial's inputs.
-        settings: :class:`~pd_ilc.sim.integrators.Rodas3` or
-            :class:`~pd_ilc.sim.integrators.Dopri5`.
+        settings: :class:`~pd_ilc.sim.integrators.Rodas3`,
+            :class:`~pd_ilc.sim.integrators.Rodas4` or :class:`~pd_ilc.sim.integrators.Dopri5`.
 
     Returns:
         The recorded trial, or the :class:`~pd_ilc.errors.DivergenceError` that ended it.

@@ -8,25 +8,30 @@ with ``Tff`` the feedforward (the previous trial's torque T^{j-1} in the paper's
 the plant is ``q'' = ABA(q, q', T - Ta)`` (the disturbance enters on the left of eq. 1).
 ``Tff`` is known on the output grid and replayed by linear interpolation in time.
 
-The integrator is RODAS3 (Sandu et al. 1997; Hairer & Wanner, *Solving ODEs II*): a
-linearly-implicit Rosenbrock method, order 3, L-stable and stiffly accurate, with an
-embedded order-2 error estimate. Its Jacobian is exact, from Pinocchio's analytic ABA
-derivatives plus the PD gains, so high gains (stiff closed loops) cost no stability: where
-classical RK4 at 1 ms blows up from Kp = Kd = 1260 on, RODAS3 does not. By default steps
-are aligned with the output grid (RODAS3 evaluates only at the ends of a step, where the
-feedforward is sampled, and the linearly interpolated feedforward is smooth inside each
-step); a grid interval whose error estimate exceeds the tolerance is halved, recursively.
-With ``Rodas3(max_stride=m)``, m > 1, a step may also span up to m grid intervals, chosen
-from the error estimate, with the grid points inside it interpolated (cubic Hermite) and the
-feedforward it does not see bounded and charged to the error estimate.
+The default integrator is RODAS4 (Hairer & Wanner, *Solving ODEs II*, VI.4) in the C++
+kernel: a linearly-implicit Rosenbrock method, order 4, L-stable and stiffly accurate, with
+an embedded order-3 error estimate that chooses every step, not tied to the output grid
+(:class:`~pd_ilc.sim.integrators.Rodas4`). Its Jacobian is exact, from Pinocchio's analytic
+ABA derivatives plus the PD gains, so high gains (stiff closed loops) cost no stability:
+where classical RK4 at 1 ms blows up from Kp = Kd = 1260 on, RODAS4 does not. The forcing
+between grid points comes from cubic Hermite interpolation of the trajectory terms and
+linear interpolation of the feedforward, the grid states from cubic Hermite interpolation
+between step ends, and the part of the forcing a long step does not see is bounded and
+charged to its error estimate (a rough feedforward keeps the steps on the grid).
+
+RODAS3 (Sandu et al. 1997; order 3, :class:`~pd_ilc.sim.integrators.Rodas3`) is the method
+with a NumPy reference, and what runs without the kernel. Its steps are aligned with the
+output grid (RODAS3 evaluates only at the ends of a step, where the feedforward is
+sampled); a grid interval whose error estimate exceeds the tolerance is halved,
+recursively. With ``Rodas3(max_stride=m)``, m > 1, a step may also span up to m grid
+intervals (C++ only).
 
 Two backends step prepared trials (:func:`run_prepared`): the C++ kernel
 (``pd_ilc.sim._kernel`` on Pinocchio's C++ API, built at install time, see
-:mod:`pd_ilc.sim.kernel`; it alone does ``max_stride > 1`` and
-:class:`~pd_ilc.sim.integrators.Dopri5`) and its NumPy reference (:mod:`pd_ilc.sim.stepper`,
-batched). ``Rodas3(backend=...)`` chooses; both agree to rounding (far below the
-tolerance), and ``describe()`` says which ran. Dopri5 is an explicit Dormand-Prince 5(4)
-for non-stiff loops (low gains), where order 5 beats RODAS3's order 3 at tight tolerances.
+:mod:`pd_ilc.sim.kernel`; it alone does RODAS4, Dopri5 and ``max_stride > 1``) and the
+NumPy reference of RODAS3 (:mod:`pd_ilc.sim.stepper`, batched). ``Rodas3(backend=...)``
+chooses; both agree to rounding (far below the tolerance), and ``describe()`` says which
+ran. Dopri5 is an explicit Dormand-Prince 5(4) for non-stiff loops (low gains).
 """
 
 from __future__ import annotations
@@ -67,7 +72,8 @@ def run_prepared(
         robot: the plant.
         grid: (n_steps,) output grid [s], the one the trials were prepared on.
         trials: the B members (:func:`~pd_ilc.sim.prepare.prepare_trial`).
-        integrator: settings; default :class:`~pd_ilc.sim.integrators.Rodas3` ().
+        integrator: settings; default
+            :func:`~pd_ilc.sim.integrators.default_integrator` () (RODAS4 in C++).
         num_threads: kernel threads, or threads of Pinocchio's batched ABA.
 
     Returns:
@@ -123,7 +129,8 @@ def simulate_trial(
         feedforward: (n_steps, nv) torque Tff on the grid [N m]; default zeros.
         disturbance: Ta(t); default none.
         initial_state: (q0, dq0), each (nv,); default on the trajectory (qd(0), qd'(0)).
-        integrator: settings; default :class:`~pd_ilc.sim.integrators.Rodas3` ().
+        integrator: settings; default
+            :func:`~pd_ilc.sim.integrators.default_integrator` () (RODAS4 in C++).
         torque_limit: (nv,) symmetric saturation of the applied torque [N m], e.g. the
             URDF's ``robot.effort_limit``; default none.
         measurement_noise: (q_noise, dq_noise), each (n_steps, nv) [rad, rad/s], added to
