@@ -11,8 +11,9 @@ benchmarks' inertia-scaled gains (``gains_for``, Kp = Kd) and smooth motion
 
 - a reference, RODAS3 at rtol 1e-9 on the grid, checked against rtol 1e-10 (the difference
   is printed: it bounds the reference's own error);
-- pd-ilc's default ``Rodas3()`` (median time, error, integrator steps against the grid's
-  intervals: the rest are halved sub-steps and rejected attempts);
+- pd-ilc's default (``Rodas4P2()``: free steps, rtol 1e-6; median time, error, integrator
+  steps against the grid's intervals) and the former default ``Rodas3()`` on the grid
+  (its steps beyond the intervals are halved sub-steps and rejected attempts);
 - ``Rodas3(rtol, atol=rtol/100, max_stride=32)`` at rtol 1e-4, 1e-5, 1e-6;
 - the plain RK4 loop (``_common.rk4_trial``) at dt = 1e-3, 5e-4, 2.5e-4, 1e-4, ... (each run
   once: time, error, or "blows up") down to the first dt at which it is as accurate as the
@@ -47,6 +48,10 @@ import pd_ilc
 RK4_DTS = (1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5, 2.5e-5, 1e-5, 5e-6, 2.5e-6, 1e-6, 5e-7)
 LONG_RTOLS = (1e-4, 1e-5, 1e-6)
 RK4_STABILITY = 2.785  # RK4's stability interval on the negative real axis
+DEFAULT = pd_ilc.sim.integrators.default_integrator()
+#: ABA calls per step of the default besides its one ABA-derivatives call (Rodas4P2: the
+#: stages 2-6; RODAS3, without the kernel: 2).
+ABAS_PER_STEP = 5 if DEFAULT.name == "rodas4p2" else 2
 
 
 def chain(n: int) -> pd_ilc.RobotModel:
@@ -96,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         "repeats": reps,
         "machine": platform.platform(),
         "generator": "benchmarks/_common.py _chain(n)",
-        "default_backend": pd_ilc.Rodas3().resolved_backend(),
+        "default": DEFAULT.describe(),
         "chains": {},
     }
     print(f"{d:g} s trials at 1 kHz; times [ms]; err = max |q - q_ref| [rad]")
@@ -118,9 +123,12 @@ def main(argv: list[str] | None = None) -> int:
             return float(diff[:, :nv].max()), float(diff.max())
 
         ref_change = errors(np.hstack([check.q, check.dq]))
-        default_s = median_time(lambda: trial(pd_ilc.Rodas3()), reps)
-        res = trial(pd_ilc.Rodas3())
+        default_s = median_time(lambda: trial(DEFAULT), reps)
+        res = trial(DEFAULT)
         default_err = errors(np.hstack([res.q, res.dq]))
+        grid_s = median_time(lambda: trial(pd_ilc.Rodas3()), reps)
+        grid = trial(pd_ilc.Rodas3())
+        grid_err = errors(np.hstack([grid.q, grid.dq]))
         row: dict = {
             "nv": robot.nv,
             "max_gain": float(gain.max()),
@@ -132,6 +140,12 @@ def main(argv: list[str] | None = None) -> int:
                 "n_steps_taken": ref.n_steps_taken,
                 "q_change_at_rtol_1e-10": ref_change[0],
                 "state_change_at_rtol_1e-10": ref_change[1],
+            },
+            "rodas3_grid": {
+                "seconds": grid_s,
+                "q_error": grid_err[0],
+                "state_error": grid_err[1],
+                "steps": grid.n_steps_taken,
             },
             "default": {
                 "seconds": default_s,
@@ -156,7 +170,9 @@ def main(argv: list[str] | None = None) -> int:
             f"change at rtol 1e-10: q {ref_change[0]:.1e}, state {ref_change[1]:.1e}"
         )
         print(
-            f"  default Rodas3(): {1e3 * default_s:.1f} ms, err {default_err[0]:.1e} "
+            f"  Rodas3() on the grid (the former default): {1e3 * grid_s:.1f} ms, err "
+            f"{grid_err[0]:.1e}, {grid.n_steps_taken} steps\n"
+            f"  default {DEFAULT.name}: {1e3 * default_s:.1f} ms, err {default_err[0]:.1e} "
             f"(state {default_err[1]:.1e}), {res.n_steps_taken} steps for {len(t) - 1} "
             f"intervals ({row['default']['steps_per_interval']:.2f} per interval), "
             f"{1e6 * row['default']['seconds_per_step']:.1f} us per step"
@@ -220,12 +236,13 @@ def main(argv: list[str] | None = None) -> int:
             lambda: pin.computeABADerivatives(model, data, q, v, tau)
         )
         row["aba_call_s"] = _per_call(lambda: pin.aba(model, data, q, v, tau))
-        dyn = row["aba_derivatives_call_s"] + 2 * row["aba_call_s"]
+        dyn = row["aba_derivatives_call_s"] + ABAS_PER_STEP * row["aba_call_s"]
         row["rest_per_step_s"] = row["default"]["seconds_per_step"] - dyn
         print(
             f"  per call: computeABADerivatives {1e6 * row['aba_derivatives_call_s']:.1f} us, "
             f"aba {1e6 * row['aba_call_s']:.1f} us; per kernel step (1 ABA derivatives + "
-            f"2 ABA) {1e6 * dyn:.1f} us of {1e6 * row['default']['seconds_per_step']:.1f} us, "
+            f"{ABAS_PER_STEP} ABA) {1e6 * dyn:.1f} us of "
+            f"{1e6 * row['default']['seconds_per_step']:.1f} us, "
             f"the rest (dense {n}x{n} LU, solves, products, sub-grid forcing) "
             f"{1e6 * row['rest_per_step_s']:.1f} us"
         )

@@ -9,9 +9,9 @@ grid, all in this process, medians over ``--repeats``:
 
 - the plain Python RK4 loop over ``pin.aba`` (the issue's baseline), and its state error
   against a converged reference (RODAS3 at rtol 1e-11);
-- pd-ilc's default trial (``Rodas4()``: C++, free steps, rtol 1e-6), the former default
+- pd-ilc's default trial (``Rodas4P2()``: C++, free steps, rtol 1e-6), the former default
   (``Rodas3()`` on the grid, C++) and the NumPy one;
-- pd-ilc's ``Rodas4``, long RODAS3 steps (``Rodas3(max_stride=32)``) and the explicit
+- pd-ilc's ``Rodas4P2``, long RODAS3 steps (``Rodas3(max_stride=32)``) and the explicit
   ``Dopri5`` (all in C++), each over a ladder of tolerances, with its error against the
   same reference.
 
@@ -39,7 +39,7 @@ import pd_ilc
 
 LADDER = ((1e-3, 1e-5), (1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8), (1e-7, 1e-9))
 DOPRI = ((1e-5, 1e-7), (1e-6, 1e-8), (1e-7, 1e-9), (1e-8, 1e-10))
-RODAS4 = ((1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8), (1e-7, 1e-9), (1e-8, 1e-10))
+Rodas4P2 = ((1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8), (1e-7, 1e-9), (1e-8, 1e-10))
 
 
 #: RK4's step per case [s]: 1 ms, except at gain 2100, where it blows up (from 1260 on).
@@ -92,9 +92,9 @@ def main(argv: list[str] | None = None) -> int:
             settings_list.append(("rodas3 grid, rtol 1e-6 (C++)", pd_ilc.Rodas3()))
         settings_list.append(("numpy (grid, rtol 1e-6)", pd_ilc.Rodas3(backend="python")))
         if native:
-            for rtol, atol in RODAS4:
-                label = f"rodas4, rtol {rtol:g}"
-                settings_list.append((label, pd_ilc.Rodas4(rtol=rtol, atol=atol)))
+            for rtol, atol in Rodas4P2:
+                label = f"rodas4p2, rtol {rtol:g}"
+                settings_list.append((label, pd_ilc.Rodas4P2(rtol=rtol, atol=atol)))
             for rtol, atol in LADDER:
                 label = f"long steps, rtol {rtol:g}"
                 settings_list.append((label, pd_ilc.Rodas3(rtol=rtol, atol=atol, max_stride=32)))

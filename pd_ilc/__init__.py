@@ -7,7 +7,7 @@ The package reads as its data flow; each layer imports only the layers listed be
   disturbance Ta(t), measurement noise, URDF limits, plant changes (payload, scaled
   inertias, edited URDF).
 - :mod:`pd_ilc.sim`: one trial of the plant under PD feedback plus a feedforward
-  (TrialResult; the RODAS4, RODAS3 and Dopri5 integrators; the C++ kernel and its NumPy
+  (TrialResult; the Rodas4P2, RODAS3 and Dopri5 integrators; the C++ kernel and its NumPy
   reference).
 - :mod:`pd_ilc.ilc`: how trials learn: the laws and their registry, gains, the learning
   loop, the history of trials.
@@ -94,7 +94,7 @@ from .sim import (
     Dopri5,
     Integrator,
     Rodas3,
-    Rodas4,
+    Rodas4P2,
     TrialResult,
     TrialSpec,
     simulate_batch,
@@ -168,7 +168,7 @@ __all__ = [
     "RobotModel",
     "RobotModelError",
     "Rodas3",
-    "Rodas4",
+    "Rodas4P2",
     "RunSpec",
     "Scenario",
     "ShapeError",

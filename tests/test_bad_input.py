@@ -474,7 +474,7 @@ def test_integrator_settings(tmp_path):
     )
     with pytest.raises(
         ConfigError,
-        match=r"line 9: 'run\.method': must be one of 'rodas4', 'rodas3', 'dopri5', got 'euler'",
+        match=r"line 9: 'run\.method': must be one of 'rodas4p2', 'rodas3', 'dopri5', got 'euler'",
     ):
         load_experiment(path)
 
@@ -958,8 +958,8 @@ def test_api_integrator_name(robot):
     np.testing.assert_array_equal(by_name.q, by_object.q)
     with pytest.raises(
         ConfigError,
-        match=r"integrator must be Rodas4\(\.\.\.\), Rodas3\(\.\.\.\), Dopri5\(\.\.\.\) or one "
-        r"of their names \['rodas3', 'rodas4', 'dopri5'\], got 'euler'",
+        match=r"integrator must be Rodas4P2\(\.\.\.\), Rodas3\(\.\.\.\), Dopri5\(\.\.\.\) or one "
+        r"of their names \['rodas3', 'rodas4p2', 'dopri5'\], got 'euler'",
     ):
         trial(robot, integrator="euler")
 

@@ -64,7 +64,8 @@ def test_bench_chains_reports_equal_accuracy(tmp_path):
     assert set(report["chains"]) == {"chain2", "chain6"}
     for name, row in report["chains"].items():
         assert f"{name} (nv" in printed
-        assert row["default"]["seconds"] > 0 and row["default"]["n_steps_taken"] >= 20
+        assert row["default"]["seconds"] > 0 and row["default"]["n_steps_taken"] >= 1
+        assert row["rodas3_grid"]["steps"] >= 20  # RODAS3 steps on the grid: 20 intervals
         assert 0 <= row["default"]["q_error"] < 1e-4
         assert row["reference"]["q_change_at_rtol_1e-10"] < 1e-8
         eq = row["rk4_equal_accuracy"]

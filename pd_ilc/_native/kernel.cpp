@@ -1,4 +1,4 @@
-// The C++ kernel of pd-ilc (the module pd_ilc.sim._kernel): the RODAS3, RODAS4 and
+// The C++ kernel of pd-ilc (the module pd_ilc.sim._kernel): the RODAS3, Rodas4P2 and
 // Dormand-Prince 5(4) step loops of ONE trial, and the bindings of the lifted model (lifted.hpp:
 // Kernel.lift, lifted_apply, lifted_adjoint, norm_optimal).
 //
@@ -19,10 +19,10 @@
 // assumes, at the grid points inside it) is bounded and added to the error estimate, so a
 // rough feedforward (noise) keeps the steps on the grid.
 //
-// RODAS4 (the default) and Dopri5 take free steps (Trial::run_free, one loop for both): not
+// Rodas4P2 (the default) and Dopri5 take free steps (Trial::run_free, one loop for both): not
 // tied to the grid, the forcing at their stages from cubic Hermite interpolation of the
 // grid values and rates, the grid states interpolated between step ends, and the same bound
-// of the forcing a step does not see. RODAS4 shares RODAS3's linearisation and W^-1.
+// of the forcing a step does not see. Rodas4P2 shares RODAS3's linearisation and W^-1.
 //
 // Pinocchio is behind dynamics.hpp (RobotModel, Dynamics; no Pinocchio header here): the
 // model, rebuilt from the arrays Python sends (pd_ilc.sim.kernel.model_arrays), and the
@@ -33,7 +33,7 @@
 //
 // The RODAS3 coefficients and the sane range (past which the closed loop has run away) are
 // defined once, in Python (pd_ilc/sim/integrators.py: RODAS3, SANE_RANGE), and arrive with
-// every run as dicts; they are not copied here. RODAS4 and Dopri5 run here only, so their
+// every run as dicts; they are not copied here. Rodas4P2 and Dopri5 run here only, so their
 // tableaus are here.
 
 #include "dynamics.hpp"
@@ -109,7 +109,7 @@ constexpr int kTableDepths = 6;
 constexpr Eigen::Index kBlock = 64;
 
 enum Status { kOk = 0, kControl = 1, kIntegrator = 2 };
-enum Method { kRodas3 = 0, kDopri5 = 1, kRodas4 = 2 };
+enum Method { kRodas3 = 0, kDopri5 = 1, kRodas4P2 = 2 };
 
 // Dormand-Prince 5(4) (Hairer, Norsett & Wanner, Solving ODEs I, II.5): nodes, the
 // weights of the order-5 solution (= the last row, FSAL) and of its error (order 5 - 4).
@@ -125,29 +125,32 @@ constexpr double kDpA[7][6] = {
 constexpr double kDpE[7] = {71.0 / 57600.0,      0.0, -71.0 / 16695.0, 71.0 / 1920.0,
                             -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0};
 
-// RODAS4 (Hairer & Wanner, Solving ODEs II, VI.4; the coefficients of their rodas.f), in
+// Rodas4P2 (Steinebach 2020, "Improvement of Rosenbrock-Wanner method RODASP"; the
+// coefficients as tabulated in OrdinaryDiffEq.jl): the six-stage structure of Hairer and
+// Wanner's RODAS4 (Solving ODEs II, VI.4) with coefficients that keep order 4 on stiff
+// problems that track a slow solution (Prothero-Robinson), as a closed loop tracks qd. In
 // the form of the RODAS3 step: (I/(h gamma) - J) K_i = f(t0 + c_i h, y0 + sum_j A_ij K_j)
-// + sum_j C_ij / h K_j + h d_i f_t. Order 4, L-stable and stiffly accurate: stages 5 and 6
-// are at t0 + h, y1 = (stage 6's state) + K_6, and K_6 is the embedded (order 3) error.
+// + sum_j C_ij / h K_j + h d_i f_t. L-stable and stiffly accurate: stages 5 and 6 are at
+// t0 + h, y1 = (stage 6's state) + K_6, and K_6 is the embedded (order 3) error.
 constexpr int kRo4Stages = 6;
 constexpr double kRo4Gamma = 0.25;
-constexpr double kRo4C[6] = {0.0, 0.386, 0.21, 0.63, 1.0, 1.0};
-constexpr double kRo4D[6] = {0.25, -0.1043, 0.1035, -0.0362, 0.0, 0.0};
+constexpr double kRo4C[6] = {0.0, 0.75, 0.321448134013046, 0.519745732277726, 1.0, 1.0};
+constexpr double kRo4D[6] = {0.25, -0.5, -0.189532918363016, 0.085612108792769, 0.0, 0.0};
 constexpr double kRo4A[6][5] = {
     {},
-    {1.544},
-    {0.9466785280815826, 0.2557011698983284},
-    {3.314825187068521, 2.896124015972201, 0.9986419139977817},
-    {1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950},
-    {1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 1.0}};
+    {3.0},
+    {0.906377755268814, -0.189707390391685},
+    {3.758617027739064, 1.161741776019525, -0.849258085312803},
+    {7.089566927282776, 4.573591406461604, -8.423496976860259, -0.959280113459775},
+    {7.089566927282776, 4.573591406461604, -8.423496976860259, -0.959280113459775, 1.0}};
 constexpr double kRo4Cij[6][5] = {
     {},
-    {-5.6688},
-    {-2.430093356833875, -0.2063599157091915},
-    {-0.1073529058151375, -9.594562251023355, -20.47028614809616},
-    {7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160},
-    {8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136,
-     -6.058818238834054}};
+    {-12.0},
+    {-6.354581592719008, 0.338972550544623},
+    {-8.575016317114033, -7.606483992117508, 12.224997650124820},
+    {-5.888975457523102, -8.157396617841821, 24.805546872612922, 12.790401512796979},
+    {-4.408651676063871, -6.692003137674639, 24.625568527593117, 16.627521966636085,
+     -5.714285714285718}};
 
 // The exogenous inputs at one time: c, dc/dt [N m, N m/s]; Ta, dTa/dt.
 struct Point {
@@ -215,7 +218,7 @@ class Trial {
 
   // Steps the whole trial; states is (n_steps, 2 nv), row 0 already y0.
   int run(double* states) {
-    if (method_ == kDopri5 || method_ == kRodas4) return run_free(states);
+    if (method_ == kDopri5 || method_ == kRodas4P2) return run_free(states);
     const Eigen::Index m = 2 * n_;
     Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> out(
         states, steps_, m);
@@ -462,7 +465,7 @@ class Trial {
     return stride;
   }
 
-  // -- Free steps (Dopri5, RODAS4): not tied to the grid ----------------------------------
+  // -- Free steps (Dopri5, Rodas4P2): not tied to the grid --------------------------------
 
   // The exogenous inputs at any time of the grid: c - g and Ta by cubic Hermite from their
   // grid values and rates (smooth: the trajectory and the disturbance), g linearly (as the
@@ -507,7 +510,7 @@ class Trial {
   // Bound of the forcing inside (t0, t0 + h) the stages may not see, over the tolerance:
   // the deviation of x = c - Ta at the inner grid points from the quadratic through x at
   // t0, t0 + h/2 and t0 + h, through |M^-1| (at y0) as in forcing_ratio. M^-1 is minv_
-  // when have_minv (RODAS4 has it from its linearisation), else computed at y0.
+  // when have_minv (Rodas4P2 has it from its linearisation), else computed at y0.
   double unseen_ratio_free(double t0, double h, const Vec& y0, const Vec& y1, bool have_minv) {
     Eigen::Index i = std::upper_bound(grid_, grid_ + steps_, t0) - grid_;
     if (i >= steps_ || !(grid_[i] < t0 + h)) return 0.0;  // no grid point inside
@@ -571,19 +574,19 @@ class Trial {
     return error_ratio(err_, y, y1);
   }
 
-  // The linearisation of RODAS4 at (t, y), the start of its next step: linearize with the
+  // The linearisation of Rodas4P2 at (t, y), the start of its next step: linearize with the
   // forcing there, and a copy of the ABA derivatives (the stages' ABAs may reuse the Data,
   // and a rejected step factors again with a smaller h).
-  void rodas4_linearize(double t, const Vec& y) {
+  void rodas4p2_linearize(double t, const Vec& y) {
     forcing_at(t, fc_, fta_, &fdc_, &fdta_);
     linearize(y, fc_, fdc_, fta_, fdta_);
     jq_ = dyn_.ddq_dq();
     jv_ = dyn_.ddq_dv();
   }
 
-  // One RODAS4 step of size h from (t, y) linearised there (rodas4_linearize): y1 and the
+  // One Rodas4P2 step of size h from (t, y) linearised there (rodas4p2_linearize): y1 and the
   // error ratio; `end` is t + h, given exactly for the last step.
-  double rodas4_attempt(double t, double h, double end, const Vec& y, Vec& y1) {
+  double rodas4p2_attempt(double t, double h, double end, const Vec& y, Vec& y1) {
     const Eigen::Index n = n_;
     factor(1.0 / (h * kRo4Gamma), jq_, jv_);
     for (int i = 0; i < kRo4Stages; ++i) {
@@ -602,7 +605,7 @@ class Trial {
     return error_ratio(stage_[kRo4Stages - 1], y, y1);
   }
 
-  // The whole trial in free steps of Dopri5 or RODAS4 (at most max_stride mean grid
+  // The whole trial in free steps of Dopri5 or Rodas4P2 (at most max_stride mean grid
   // intervals, at least that over 2**max_halvings; the step size from the error estimate);
   // grid states by cubic Hermite interpolation between step ends, with the exact f at both.
   int run_free(double* states) {
@@ -610,7 +613,7 @@ class Trial {
     Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> out(
         states, steps_, m);
     out.row(0) = y0_.transpose();
-    const bool rodas = method_ == kRodas4;
+    const bool rodas = method_ == kRodas4P2;
     // The exponent of the step-size controller: 1 / (order of the error estimate + 1).
     const double exponent = rodas ? 0.25 : 0.2;
     const double t_end = grid_[steps_ - 1];
@@ -626,7 +629,7 @@ class Trial {
     double t = grid_[0];
     double h = std::min(mean, h_max);
     if (rodas) {
-      rodas4_linearize(t, y);
+      rodas4p2_linearize(t, y);
       f0 = f0_;
     } else {
       rhs_at(t, y, f0);
@@ -639,7 +642,7 @@ class Trial {
         last = true;
       }
       const double end = last ? t_end : t + h;
-      double ratio = rodas ? rodas4_attempt(t, h, end, y, y1) : dopri5_attempt(t, h, end, y, f0, y1, f1);
+      double ratio = rodas ? rodas4p2_attempt(t, h, end, y, y1) : dopri5_attempt(t, h, end, y, f0, y1, f1);
       ++n_taken_;
       if (!std::isnan(ratio) && h > mean) ratio += unseen_ratio_free(t, h, y, y1, rodas);
       if (!(ratio <= 1.0)) {
@@ -656,7 +659,7 @@ class Trial {
       max_ratio_ = std::max(max_ratio_, ratio);
       if (rodas) {
         // The next step starts here: its linearisation gives f(end, y1) for the output.
-        rodas4_linearize(end, y1);
+        rodas4p2_linearize(end, y1);
         f1 = f0_;
       }
       for (; next < steps_ && (grid_[next] <= end || (last && next == steps_ - 1)); ++next) {
@@ -765,7 +768,7 @@ class Trial {
   const double rtol_, atol_;
   const int max_halvings_;
   const int max_stride_;
-  const int method_;  // kRodas3, kDopri5 or kRodas4
+  const int method_;  // kRodas3, kDopri5 or kRodas4P2
   const Rodas3Tableau tab_;
   const SaneRange sane_range_;
   py::object midpoint_, midpoints_;
@@ -784,7 +787,7 @@ class Trial {
   Vec fc_, fta_, fdc_, fdta_, dev_;  // free steps: the forcing and its bound
   Vec xnode_[3];
   Vec stage_[7], ys_, err_;
-  Dynamics::RowMat jq_, jv_;  // RODAS4: the ABA derivatives at the step's start
+  Dynamics::RowMat jq_, jv_;  // Rodas4P2: the ABA derivatives at the step's start
   long n_taken_ = 0;
   double max_ratio_ = 0.0;
   long fail_index_ = -1;
@@ -878,7 +881,7 @@ class Kernel {
                 py::object midpoints) const {
     const py::ssize_t n = grid.size();
     if (grid.ndim() != 1 || n < 2) throw py::value_error("grid must be 1-D with >= 2 times");
-    if (method != kRodas3 && method != kDopri5 && method != kRodas4) throw py::value_error("unknown method");
+    if (method != kRodas3 && method != kDopri5 && method != kRodas4P2) throw py::value_error("unknown method");
     Trial trial(model_, grid, c, ta, dta, dc0, dcs, g, qd, k, limit, y0, rtol, atol,
                 max_halvings, max_stride, method, Rodas3Tableau::from(tableau),
                 SaneRange::from(sane_range), std::move(midpoint), std::move(midpoints));
@@ -998,5 +1001,5 @@ PYBIND11_MODULE(_kernel, m) {
   m.attr("STATUS_INTEGRATOR") = static_cast<int>(kIntegrator);
   m.attr("METHOD_RODAS3") = static_cast<int>(kRodas3);
   m.attr("METHOD_DOPRI5") = static_cast<int>(kDopri5);
-  m.attr("METHOD_RODAS4") = static_cast<int>(kRodas4);
+  m.attr("METHOD_RODAS4P2") = static_cast<int>(kRodas4P2);
 }

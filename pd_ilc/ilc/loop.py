@@ -151,7 +151,7 @@ def learn(
         disturbance: Ta(t) of the runs that do not set their own; default none.
         initial_state: (q0, dq0) of the runs that do not set their own.
         integrator: simulator settings; default
-            :func:`~pd_ilc.sim.integrators.default_integrator` () (RODAS4 in C++).
+            :func:`~pd_ilc.sim.integrators.default_integrator` () (Rodas4P2 in C++).
         measurement_noise: noise of the runs that do not set their own.
         torque_limit: (nv,) saturation [N m] of the runs that do not set their own.
         plant: the plant of the runs that do not set their own (see
@@ -279,7 +279,7 @@ def run_ilc(
         initial_state: (q0, dq0) each (nv,), the same in every trial; default on the
             trajectory (the paper's assumption 2).
         integrator: simulator settings; default
-            :func:`~pd_ilc.sim.integrators.default_integrator` () (RODAS4 in C++).
+            :func:`~pd_ilc.sim.integrators.default_integrator` () (Rodas4P2 in C++).
         name: case name in the history; default the law's name.
         progress: optional callback after each trial.
         plant: the simulated robot when it differs from ``robot`` (see
@@ -351,7 +351,7 @@ def run_ilc_batch(
         disturbance: shared Ta(t) for runs that do not set their own.
         initial_state: shared (q0, dq0) for runs that do not set their own.
         integrator: simulator settings; default
-            :func:`~pd_ilc.sim.integrators.default_integrator` () (RODAS4 in C++).
+            :func:`~pd_ilc.sim.integrators.default_integrator` () (Rodas4P2 in C++).
         measurement_noise: shared measurement noise.
         torque_limit: shared (nv,) saturation [N m].
         num_threads: threads of the C++ kernel or of Pinocchio's batched ABA.

@@ -1,11 +1,11 @@
-"""One trial of the plant: PD feedback plus a feedforward, integrated by RODAS4 (default),
-RODAS3 or Dopri5.
+"""One trial of the plant: PD feedback plus a feedforward, integrated by Rodas4P2 or another.
 
 The modules, in the order a trial flows through them:
 
 - :mod:`~pd_ilc.sim.result`: :class:`TrialResult` and the time grid (the types below).
-- :mod:`~pd_ilc.sim.integrators`: the settings :class:`Rodas4` (the default),
-  :class:`Rodas3`, :class:`Dopri5` and the methods' constants (the RODAS3 tableau, the sane range), defined once.
+- :mod:`~pd_ilc.sim.integrators`: the settings :class:`Rodas4P2` (the default),
+  :class:`Rodas3`, :class:`Dopri5` and the methods' constants (the RODAS3 tableau, the
+  sane range), defined once.
 - :mod:`~pd_ilc.sim.forcing`: the time-only part of the closed loop.
 - :mod:`~pd_ilc.sim.prepare`: one trial's inputs validated (:func:`prepare_trial`).
 - :mod:`~pd_ilc.sim.native`, :mod:`~pd_ilc.sim.kernel`: the C++ kernel (the
@@ -18,7 +18,7 @@ The modules, in the order a trial flows through them:
 """
 
 from .batch import TrialSpec, simulate_batch, stack_results
-from .integrators import Dopri5, Integrator, Rodas3, Rodas4
+from .integrators import Dopri5, Integrator, Rodas3, Rodas4P2
 from .native import native_available
 from .prepare import PreparedTrial, prepare_trial
 from .result import TrialResult, check_grid, time_grid
@@ -29,7 +29,7 @@ __all__ = [
     "Integrator",
     "PreparedTrial",
     "Rodas3",
-    "Rodas4",
+    "Rodas4P2",
     "TrialResult",
     "TrialSpec",
     "check_grid",

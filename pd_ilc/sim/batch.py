@@ -68,7 +68,7 @@ def simulate_batch(
         specs: one :class:`TrialSpec` per member.
         t: (n_steps,) output grid [s].
         integrator: settings; default
-            :func:`~pd_ilc.sim.integrators.default_integrator` () (RODAS4 in C++).
+            :func:`~pd_ilc.sim.integrators.default_integrator` () (Rodas4P2 in C++).
         num_threads: threads of Pinocchio's batched ABA, or of the C++ kernel (results do
             not depend on it).
 

@@ -1,4 +1,4 @@
-"""Integrator settings (:class:`Rodas4`, the default; :class:`Rodas3`, :class:`Dopri5`).
+"""Integrator settings (:class:`Rodas4P2`, the default; :class:`Rodas3`, :class:`Dopri5`).
 
 The RODAS3 tableau (:data:`RODAS3`) and the sane range of the closed loop
 (:data:`SANE_RANGE`) are defined here once: the NumPy reference stepper reads them, and the
@@ -197,7 +197,42 @@ class Rodas3(Integrator):
 
 
 @dataclass(frozen=True)
-class Dopri5(Integrator):
+class FreeSteps(Integrator):
+    """The base of the methods whose steps are not tied to the grid (C++ kernel only).
+
+    :class:`Rodas4P2` and :class:`Dopri5`: the step size comes from the error estimate, at
+    most ``max_stride`` mean grid steps (32 by default), at least that over
+    ``2**max_halvings``.
+    """
+
+    max_stride: int = 32
+
+    def __post_init__(self) -> None:
+        method = type(self).__name__
+        if self.backend == "python":
+            raise ConfigError(
+                f"{method} runs in the C++ kernel only, but backend='python'; use "
+                "backend='auto' or 'native', or Rodas3(backend='python')",
+                name="backend",
+                value=self.backend,
+            )
+        if not native_available():
+            raise ConfigError(
+                f"{method} needs the C++ extension pd_ilc.sim._kernel, which does not import "
+                f"({unavailable_reason()}); reinstall pd-ilc from source (pip install .), "
+                "or use Rodas3(backend='python')",
+                name="backend",
+                value=self.backend,
+            )
+        super().__post_init__()
+
+    def resolved_backend(self) -> str:
+        """Always ``"native"`` (checked at construction)."""
+        return "native"
+
+
+@dataclass(frozen=True)
+class Dopri5(FreeSteps):
     """Explicit Dormand-Prince 5(4) settings for :func:`~pd_ilc.sim.trial.simulate_trial`.
 
     It runs in the C++ kernel only.
@@ -221,31 +256,25 @@ class Dopri5(Integrator):
         max_stride: the largest step, in mean grid steps.
     """
 
-    max_stride: int = 32
-
-    def __post_init__(self) -> None:
-        _native_only(self, "Dopri5")
-        super().__post_init__()
-
     @property
     def name(self) -> str:
         """Method name, for provenance."""
         return "dopri5"
 
-    def resolved_backend(self) -> str:
-        """Always ``"native"`` (checked at construction)."""
-        return "native"
-
 
 @dataclass(frozen=True)
-class Rodas4(Integrator):
-    """RODAS4 settings (Hairer and Wanner's Rosenbrock method of order 4) in free steps.
+class Rodas4P2(FreeSteps):
+    """Rodas4P2 settings (a Rosenbrock method of order 4, the default) in free steps.
 
     It runs in the C++ kernel only.
 
-    Linearly implicit (one exact Jacobian and one LU per step, six stages), L-stable and
-    stiffly accurate: stiff closed loops (high gains, light links) cost it no more steps
-    than soft ones, and its order 4 reaches a tolerance in fewer steps than RODAS3. Steps
+    Steinebach's Rodas4P2 (2020): the six-stage structure of Hairer and Wanner's RODAS4
+    with coefficients that keep order 4 where a stiff loop tracks a slow solution (the
+    Prothero-Robinson problem; a closed loop tracking qd is one), where RODAS4 falls to
+    order 3 and takes 1.4-1.7x more steps on these arms. Linearly implicit (one exact
+    Jacobian and one LU per step), L-stable and stiffly accurate: stiff closed loops (high
+    gains, light links) cost it no stability, and its order 4 reaches a tolerance in fewer
+    steps than RODAS3. Steps
     are chosen from the embedded order-3 error estimate and are not tied to the grid, as
     :class:`Dopri5`'s: the forcing between grid points comes from cubic Hermite
     interpolation of the trajectory and disturbance terms and linear interpolation of the
@@ -258,43 +287,14 @@ class Rodas4(Integrator):
         atol: absolute tolerance [rad, rad/s].
         max_halvings: the smallest step is the mean grid step over 2**max_halvings; a step
             that fails there is an integrator failure.
-        backend: ``"auto"`` or ``"native"`` (there is no NumPy RODAS4).
+        backend: ``"auto"`` or ``"native"`` (there is no NumPy Rodas4P2).
         max_stride: the largest step, in mean grid steps.
     """
-
-    max_stride: int = 32
-
-    def __post_init__(self) -> None:
-        _native_only(self, "Rodas4")
-        super().__post_init__()
 
     @property
     def name(self) -> str:
         """Method name, for provenance."""
-        return "rodas4"
-
-    def resolved_backend(self) -> str:
-        """Always ``"native"`` (checked at construction)."""
-        return "native"
-
-
-def _native_only(settings: Integrator, method: str) -> None:
-    """Refuse ``backend="python"`` and a missing kernel for a method that runs in C++ only."""
-    if settings.backend == "python":
-        raise ConfigError(
-            f"{method} runs in the C++ kernel only, but backend='python'; use "
-            "backend='auto' or 'native', or Rodas3(backend='python')",
-            name="backend",
-            value=settings.backend,
-        )
-    if not native_available():
-        raise ConfigError(
-            f"{method} needs the C++ extension pd_ilc.sim._kernel, which does not import "
-            f"({unavailable_reason()}); reinstall pd-ilc from source (pip install .), "
-            "or use Rodas3(backend='python')",
-            name="backend",
-            value=settings.backend,
-        )
+        return "rodas4p2"
 
 
 class NativeFallbackWarning(UserWarning):
@@ -315,9 +315,9 @@ def _warn_fallback() -> None:
 
 
 def default_integrator(rtol: float = 1e-6, atol: float = 1e-8) -> Integrator:
-    """The default settings: :class:`Rodas4` in free steps, or :class:`Rodas3` without C++.
+    """The default settings: :class:`Rodas4P2` in free steps, or :class:`Rodas3` without C++.
 
-    RODAS4 lets its error estimate choose every step (and spans grid points where the
+    Rodas4P2 lets its error estimate choose every step (and spans grid points where the
     motion allows); it needs the C++ kernel. Without the kernel the NumPy reference runs
     RODAS3 on the grid at the same tolerances, 10-20x slower (a warning says so once).
 
@@ -326,7 +326,7 @@ def default_integrator(rtol: float = 1e-6, atol: float = 1e-8) -> Integrator:
         atol: absolute tolerance [rad, rad/s].
     """
     if native_available():
-        return Rodas4(rtol=rtol, atol=atol)
+        return Rodas4P2(rtol=rtol, atol=atol)
     settings = Rodas3(rtol=rtol, atol=atol)
     settings.resolved_backend()  # warns once that the NumPy integrator runs
     return settings
@@ -344,13 +344,17 @@ def as_integrator(value: object) -> Integrator:
         return default_integrator()
     if isinstance(value, Integrator):
         return value
-    methods: dict[str, type[Integrator]] = {"rodas3": Rodas3, "rodas4": Rodas4, "dopri5": Dopri5}
+    methods: dict[str, type[Integrator]] = {
+        "rodas3": Rodas3,
+        "rodas4p2": Rodas4P2,
+        "dopri5": Dopri5,
+    }
     if isinstance(value, str) and value.lower() in methods:
         return methods[value.lower()]()
     raise ConfigError(
-        f"integrator must be Rodas4(...), Rodas3(...), Dopri5(...) or one of their names "
+        f"integrator must be Rodas4P2(...), Rodas3(...), Dopri5(...) or one of their names "
         f"{list(methods)}, got {value!r} ({type(value).__name__}); e.g. "
-        "integrator=Rodas4(rtol=1e-8)",
+        "integrator=Rodas4P2(rtol=1e-8)",
         name="integrator",
         value=value,
     )

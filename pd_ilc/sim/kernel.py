@@ -1,9 +1,10 @@
 """The glue to the C++ kernel: one prepared trial stepped by ``pd_ilc.sim._kernel``.
 
 The kernel runs RODAS3 (the arithmetic of the NumPy reference, :mod:`pd_ilc.sim.stepper`),
-RODAS4 and Dopri5 (whose tableaus it holds). It receives the grid forcing, the gains, the settings and, with every run, the
-method's constants from :mod:`pd_ilc.sim.integrators` (``RODAS3``, ``SANE_RANGE``, read
-when the run starts), so the C++ code holds no copy of them. The model goes over as arrays
+Rodas4P2 and Dopri5 (whose tableaus it holds). It receives the grid forcing, the gains, the
+settings and, with every run, the method's constants from :mod:`pd_ilc.sim.integrators`
+(``RODAS3``, ``SANE_RANGE``, read when the run starts), so the C++ code holds no copy of
+them. The model goes over as arrays
 (:func:`model_arrays`; the kernel rebuilds it with ``Model::addJoint``), and one kernel per
 model is cached, keyed by those arrays.
 """
@@ -21,7 +22,7 @@ from .._validation import FloatArray
 from ..errors import DivergenceError, PdIlcError
 from ..model.robot import SUPPORTED_JOINTS, RobotModel
 from . import integrators
-from .integrators import Dopri5, Integrator, Rodas4, control_error, integrator_error
+from .integrators import Dopri5, Integrator, Rodas4P2, control_error, integrator_error
 from .native import kernel_module
 from .prepare import PreparedTrial, trial_result
 from .result import TrialResult
@@ -107,8 +108,8 @@ def _method(module: Any, settings: Integrator) -> int:
     """The kernel's code for the method of ``settings``."""
     if isinstance(settings, Dopri5):
         return int(module.METHOD_DOPRI5)
-    if isinstance(settings, Rodas4):
-        return int(module.METHOD_RODAS4)
+    if isinstance(settings, Rodas4P2):
+        return int(module.METHOD_RODAS4P2)
     return int(module.METHOD_RODAS3)
 
 
@@ -122,7 +123,7 @@ def run_native(
         grid: (n_steps,) output grid [s].
         tr: the trial's inputs.
         settings: :class:`~pd_ilc.sim.integrators.Rodas3`,
-            :class:`~pd_ilc.sim.integrators.Rodas4` or :class:`~pd_ilc.sim.integrators.Dopri5`.
+            :class:`~pd_ilc.sim.integrators.Rodas4P2` or :class:`~pd_ilc.sim.integrators.Dopri5`.
 
     Returns:
         The recorded trial, or the :class:`~pd_ilc.errors.DivergenceError` that ended it.

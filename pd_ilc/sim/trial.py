@@ -8,12 +8,14 @@ with ``Tff`` the feedforward (the previous trial's torque T^{j-1} in the paper's
 the plant is ``q'' = ABA(q, q', T - Ta)`` (the disturbance enters on the left of eq. 1).
 ``Tff`` is known on the output grid and replayed by linear interpolation in time.
 
-The default integrator is RODAS4 (Hairer & Wanner, *Solving ODEs II*, VI.4) in the C++
-kernel: a linearly-implicit Rosenbrock method, order 4, L-stable and stiffly accurate, with
+The default integrator is Rodas4P2 (Steinebach 2020: the structure of Hairer & Wanner's
+RODAS4, *Solving ODEs II*, VI.4, with coefficients that avoid its order reduction on stiff
+tracking problems) in the C++ kernel: a linearly-implicit Rosenbrock method, order 4,
+L-stable and stiffly accurate, with
 an embedded order-3 error estimate that chooses every step, not tied to the output grid
-(:class:`~pd_ilc.sim.integrators.Rodas4`). Its Jacobian is exact, from Pinocchio's analytic
+(:class:`~pd_ilc.sim.integrators.Rodas4P2`). Its Jacobian is exact, from Pinocchio's analytic
 ABA derivatives plus the PD gains, so high gains (stiff closed loops) cost no stability:
-where classical RK4 at 1 ms blows up from Kp = Kd = 1260 on, RODAS4 does not. The forcing
+where classical RK4 at 1 ms blows up from Kp = Kd = 1260 on, Rodas4P2 does not. The forcing
 between grid points comes from cubic Hermite interpolation of the trajectory terms and
 linear interpolation of the feedforward, the grid states from cubic Hermite interpolation
 between step ends, and the part of the forcing a long step does not see is bounded and
@@ -28,7 +30,7 @@ intervals (C++ only).
 
 Two backends step prepared trials (:func:`run_prepared`): the C++ kernel
 (``pd_ilc.sim._kernel`` on Pinocchio's C++ API, built at install time, see
-:mod:`pd_ilc.sim.kernel`; it alone does RODAS4, Dopri5 and ``max_stride > 1``) and the
+:mod:`pd_ilc.sim.kernel`; it alone does Rodas4P2, Dopri5 and ``max_stride > 1``) and the
 NumPy reference of RODAS3 (:mod:`pd_ilc.sim.stepper`, batched). ``Rodas3(backend=...)``
 chooses; both agree to rounding (far below the tolerance), and ``describe()`` says which
 ran. Dopri5 is an explicit Dormand-Prince 5(4) for non-stiff loops (low gains).
@@ -73,7 +75,7 @@ def run_prepared(
         grid: (n_steps,) output grid [s], the one the trials were prepared on.
         trials: the B members (:func:`~pd_ilc.sim.prepare.prepare_trial`).
         integrator: settings; default
-            :func:`~pd_ilc.sim.integrators.default_integrator` () (RODAS4 in C++).
+            :func:`~pd_ilc.sim.integrators.default_integrator` () (Rodas4P2 in C++).
         num_threads: kernel threads, or threads of Pinocchio's batched ABA.
 
     Returns:
@@ -130,7 +132,7 @@ def simulate_trial(
         disturbance: Ta(t); default none.
         initial_state: (q0, dq0), each (nv,); default on the trajectory (qd(0), qd'(0)).
         integrator: settings; default
-            :func:`~pd_ilc.sim.integrators.default_integrator` () (RODAS4 in C++).
+            :func:`~pd_ilc.sim.integrators.default_integrator` () (Rodas4P2 in C++).
         torque_limit: (nv,) symmetric saturation of the applied torque [N m], e.g. the
             URDF's ``robot.effort_limit``; default none.
         measurement_noise: (q_noise, dq_noise), each (n_steps, nv) [rad, rad/s], added to

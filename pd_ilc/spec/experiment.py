@@ -26,7 +26,7 @@ is optional)::
     dt = 0.001                          # [s]
     rtol = 1e-6                         # integrator tolerances
     atol = 1e-8
-    method = "rodas4"                   # default (C++; rodas3 without it), "rodas3" (grid
+    method = "rodas4p2"                   # default (C++; rodas3 without it), "rodas3" (grid
                                         # steps, NumPy or C++), "dopri5" (explicit, C++)
     max_stride = 32                     # grid intervals one step may span (rodas3's
                                         # default 1; > 1 is C++ only)
@@ -92,7 +92,7 @@ from ..model.limits import check_trajectory_limits, effort_torque_limit
 from ..model.noise import GaussianNoise
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from ..sim import Dopri5, Integrator, Rodas3, Rodas4, time_grid
+from ..sim import Dopri5, Integrator, Rodas3, Rodas4P2, time_grid
 from ..sim.integrators import default_integrator
 from ..sim.prepare import check_initial_state
 from ._tables import (
@@ -328,7 +328,7 @@ def load_experiment(path: str | Path) -> Experiment:
         t = time_grid(duration, dt)
         rtol, atol = float(run.get("rtol", 1e-6)), float(run.get("atol", 1e-8))
         methods: dict[str, type[Integrator]] = {
-            "rodas4": Rodas4,
+            "rodas4p2": Rodas4P2,
             "rodas3": Rodas3,
             "dopri5": Dopri5,
         }

@@ -64,9 +64,9 @@ def test_progress_and_provenance(short_run):
     meta = hist.metadata
     assert meta["robot"]["name"] == "paper"
     assert meta["law"]["law"] == "switched-pd-ilc"
-    native = pd_ilc.sim.native_available()  # the default: RODAS4 in C++, else RODAS3
+    native = pd_ilc.sim.native_available()  # the default: Rodas4P2 in C++, else RODAS3
     assert meta["integrator"] == {
-        "method": "rodas4" if native else "rodas3",
+        "method": "rodas4p2" if native else "rodas3",
         "rtol": 1e-6,
         "atol": 1e-8,
         "max_halvings": 12,

@@ -2,7 +2,7 @@
 
 Three methods: RODAS3 with ``max_stride > 1`` (steps over several grid intervals), the
 explicit :class:`~pd_ilc.sim.integrators.Dopri5` and the default
-:class:`~pd_ilc.sim.integrators.Rodas4` (steps anywhere). The inner grid points are
+:class:`~pd_ilc.sim.integrators.Rodas4P2` (steps anywhere). The inner grid points are
 interpolated and the feedforward a step cannot see is bounded and charged to its error
 estimate. Checked here: convergence to the reference as the tolerance shrinks, at every grid
 point (so the interpolation too), on smooth and rough feedforward, at stiff gains; batches;
@@ -40,12 +40,12 @@ def dopri5(rtol: float) -> pd_ilc.Dopri5:
     return sim.Dopri5(rtol=rtol, atol=rtol * 1e-2)
 
 
-def rodas4(rtol: float) -> pd_ilc.Rodas4:
-    return pd_ilc.Rodas4(rtol=rtol, atol=rtol * 1e-2)
+def rodas4p2(rtol: float) -> pd_ilc.Rodas4P2:
+    return pd_ilc.Rodas4P2(rtol=rtol, atol=rtol * 1e-2)
 
 
 METHODS = pytest.mark.parametrize(
-    "method", [long_rodas3, dopri5, rodas4], ids=["rodas3", "dopri5", "rodas4"]
+    "method", [long_rodas3, dopri5, rodas4p2], ids=["rodas3", "dopri5", "rodas4p2"]
 )
 
 
@@ -155,8 +155,8 @@ def test_long_steps_are_stable_at_the_papers_high_gains(gain):
     explicit = _paper(dopri5(1e-5), kp=gain, kd=gain)
     assert np.abs(_state(explicit) - ref).max() < 1e-4
     assert explicit.n_steps_taken > res.n_steps_taken
-    # RODAS4 is L-stable: the stiffness costs it no steps, unlike Dopri5.
-    default = _paper(rodas4(1e-5), kp=gain, kd=gain)
+    # Rodas4P2 is L-stable: the stiffness costs it no steps, unlike Dopri5.
+    default = _paper(rodas4p2(1e-5), kp=gain, kd=gain)
     assert np.abs(_state(default) - ref).max() < 1e-4
     assert 2 * default.n_steps_taken < explicit.n_steps_taken
 
@@ -199,7 +199,12 @@ def test_a_runaway_loop_is_reported_at_its_grid_time():
     ff = np.zeros((T.size, 2))
     ff[500:] = [1e7, 0.0]
     times = []
-    methods = (pd_ilc.Rodas3(rtol=1e-4, atol=1e-6), long_rodas3(1e-4), dopri5(1e-4), rodas4(1e-4))
+    methods = (
+        pd_ilc.Rodas3(rtol=1e-4, atol=1e-6),
+        long_rodas3(1e-4),
+        dopri5(1e-4),
+        rodas4p2(1e-4),
+    )
     for settings in methods:
         with pytest.raises(DivergenceError) as info:
             _paper(settings, feedforward=ff)
@@ -240,12 +245,12 @@ def test_dopri5_settings():
 
 
 def test_rodas4_settings():
-    with pytest.raises(ConfigError, match="Rodas4 runs in the C\\+\\+ kernel only"):
-        pd_ilc.Rodas4(backend="python")
+    with pytest.raises(ConfigError, match="Rodas4P2 runs in the C\\+\\+ kernel only"):
+        pd_ilc.Rodas4P2(backend="python")
     with pytest.raises(ConfigError, match="max_stride"):
-        pd_ilc.Rodas4(max_stride=0)
-    assert pd_ilc.Rodas4().describe() == {
-        "method": "rodas4",
+        pd_ilc.Rodas4P2(max_stride=0)
+    assert pd_ilc.Rodas4P2().describe() == {
+        "method": "rodas4p2",
         "rtol": 1e-6,
         "atol": 1e-8,
         "max_halvings": 12,
@@ -255,9 +260,9 @@ def test_rodas4_settings():
 
 
 def test_every_method_is_an_integrator_of_its_own_kind():
-    """Dopri5 and Rodas4 are not Rodas3 (code that needs RODAS3, like the NumPy stepper,
+    """Dopri5 and Rodas4P2 are not Rodas3 (code that needs RODAS3, like the NumPy stepper,
     can tell)."""
-    for cls in (sim.Dopri5, pd_ilc.Rodas3, pd_ilc.Rodas4):
+    for cls in (sim.Dopri5, pd_ilc.Rodas3, pd_ilc.Rodas4P2):
         assert isinstance(cls(), pd_ilc.Integrator)
     assert not isinstance(sim.Dopri5(), pd_ilc.Rodas3)
-    assert not isinstance(pd_ilc.Rodas4(), pd_ilc.Rodas3)
+    assert not isinstance(pd_ilc.Rodas4P2(), pd_ilc.Rodas3)

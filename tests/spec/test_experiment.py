@@ -125,7 +125,7 @@ def test_long_steps_from_the_file(tmp_path):
     exp = load_experiment(_write(tmp_path, SMALL.replace("seed = 4", "seed = 4\nmax_stride = 16")))
     assert exp.integrator.max_stride == 16
     default = load_experiment(_write(tmp_path, SMALL)).integrator
-    assert default == default_integrator()  # RODAS4 in free steps where the kernel is
+    assert default == default_integrator()  # Rodas4P2 in free steps where the kernel is
     rodas3 = SMALL.replace("seed = 4", 'seed = 4\nmethod = "rodas3"')
     assert load_experiment(_write(tmp_path, rodas3)).integrator == Rodas3()  # grid steps
     explicit = load_experiment(

@@ -1,8 +1,8 @@
-"""RODAS4, the default integrator, against the closed form of a linear closed loop.
+"""Rodas4P2, the default integrator, against the closed form of a linear closed loop.
 
 A single prismatic joint under gravity with PD feedback on a sine is a linear ODE with
 sinusoidal forcing: its exact solution is one matrix exponential of the loop augmented with
-the sine's oscillator. RODAS4 must converge to it as the tolerance shrinks (its global error
+the sine's oscillator. Rodas4P2 must converge to it as the tolerance shrinks (its global error
 proportional to the tolerance), in the soft case and in a stiff one (eigenvalues -1 and
 -1e5 [1/s]) where an explicit method needs a thousand times more steps. Also: what the
 default is, with and without the C++ kernel.
@@ -56,7 +56,7 @@ def test_converges_to_the_closed_form_in_proportion_to_the_tolerance(kp, kd):
     exact = _exact(kp, kd)
     errors = []
     for rtol in (1e-5, 1e-7, 1e-9):
-        res = _trial(pd_ilc.Rodas4(rtol=rtol, atol=rtol * 1e-2), kp, kd)
+        res = _trial(pd_ilc.Rodas4P2(rtol=rtol, atol=rtol * 1e-2), kp, kd)
         error = float(np.abs(np.hstack([res.q, res.dq]) - exact).max())
         assert error < 10 * rtol, (rtol, error)
         errors.append(error)
@@ -66,8 +66,8 @@ def test_converges_to_the_closed_form_in_proportion_to_the_tolerance(kp, kd):
 
 def test_a_stiff_loop_costs_rodas4_no_more_steps_than_the_grid():
     """Eigenvalues -1 and -1e5 [1/s]: Dopri5 must keep h |lambda| inside its stability
-    region (h < 3.3e-5 s), RODAS4 (L-stable) steps over the fast mode."""
-    implicit = _trial(pd_ilc.Rodas4(rtol=1e-6, atol=1e-8), 1e5, 1e5)
+    region (h < 3.3e-5 s), Rodas4P2 (L-stable) steps over the fast mode."""
+    implicit = _trial(pd_ilc.Rodas4P2(rtol=1e-6, atol=1e-8), 1e5, 1e5)
     explicit = _trial(pd_ilc.Dopri5(rtol=1e-6, atol=1e-8, max_halvings=20), 1e5, 1e5)
     exact = _exact(1e5, 1e5)
     for res in (implicit, explicit):
@@ -77,10 +77,10 @@ def test_a_stiff_loop_costs_rodas4_no_more_steps_than_the_grid():
 
 
 def test_the_default_is_rodas4_and_rodas3_without_the_kernel(monkeypatch):
-    assert integrators.default_integrator() == pd_ilc.Rodas4()
-    assert integrators.as_integrator(None) == pd_ilc.Rodas4()
-    assert integrators.as_integrator("rodas4") == pd_ilc.Rodas4()
-    assert integrators.default_integrator(rtol=1e-8, atol=1e-10) == pd_ilc.Rodas4(1e-8, 1e-10)
+    assert integrators.default_integrator() == pd_ilc.Rodas4P2()
+    assert integrators.as_integrator(None) == pd_ilc.Rodas4P2()
+    assert integrators.as_integrator("rodas4p2") == pd_ilc.Rodas4P2()
+    assert integrators.default_integrator(rtol=1e-8, atol=1e-10) == pd_ilc.Rodas4P2(1e-8, 1e-10)
     monkeypatch.setattr(integrators, "native_available", lambda: False)
     integrators._warn_fallback.cache_clear()
     with pytest.warns(integrators.NativeFallbackWarning, match="NumPy integrator"):
