@@ -959,7 +959,7 @@ def test_api_integrator_name(robot):
     with pytest.raises(
         ConfigError,
         match=r"integrator must be Rodas4P2\(\.\.\.\), Rodas3\(\.\.\.\), Dopri5\(\.\.\.\) or one "
-        r"of their names \['rodas3', 'rodas4p2', 'dopri5'\], got 'euler'",
+        r"of their names \['rodas4p2', 'rodas3', 'dopri5'\], got 'euler'",
     ):
         trial(robot, integrator="euler")
 

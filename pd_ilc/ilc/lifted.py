@@ -134,7 +134,8 @@ class LiftedModel:
         kd: (nv, nv) velocity gain [N m s/rad].
         backend: who runs the sweeps and the norm-optimal Riccati recursion on it:
             ``"native"`` (the C++ kernel, which also built the arrays) or ``"python"``
-            (NumPy).
+            (NumPy). A native model used where the kernel is not available (e.g. unpickled
+            on another machine) runs them on NumPy (:attr:`runs_native`), equal to 1e-12.
     """
 
     t: FloatArray
@@ -152,6 +153,11 @@ class LiftedModel:
                 name="backend",
                 value=self.backend,
             )
+
+    @property
+    def runs_native(self) -> bool:
+        """Whether the sweeps and the Riccati recursion run on the C++ kernel here."""
+        return self.backend == "native" and native_available()
 
     @property
     def n_steps(self) -> int:
@@ -187,7 +193,7 @@ class LiftedModel:
         single = u.ndim == 2
         if single:
             u = u[:, :, None]
-        if self.backend == "native":
+        if self.runs_native:
             out = _module().lifted_apply(self.phi, self.gam0, self.gam1, u)
             return out[:, :, 0] if single else out
         drive = np.matmul(self.gam0, u[:-1]) + np.matmul(self.gam1, u[1:])
@@ -220,7 +226,7 @@ class LiftedModel:
         single = arr.ndim == 2
         if single:
             arr = arr[:, :, None]
-        if self.backend == "native":
+        if self.runs_native:
             out = _module().lifted_adjoint(self.phi, self.gam0, self.gam1, arr)
             return out[:, :, 0] if single else out
         n = self.n_steps

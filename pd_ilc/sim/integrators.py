@@ -314,6 +314,10 @@ def _warn_fallback() -> None:
     )
 
 
+#: The methods by name (``Integrator.name``; experiment files' ``[run] method``).
+METHODS: dict[str, type[Integrator]] = {"rodas4p2": Rodas4P2, "rodas3": Rodas3, "dopri5": Dopri5}
+
+
 def default_integrator(rtol: float = 1e-6, atol: float = 1e-8) -> Integrator:
     """The default settings: :class:`Rodas4P2` in free steps, or :class:`Rodas3` without C++.
 
@@ -344,16 +348,11 @@ def as_integrator(value: object) -> Integrator:
         return default_integrator()
     if isinstance(value, Integrator):
         return value
-    methods: dict[str, type[Integrator]] = {
-        "rodas3": Rodas3,
-        "rodas4p2": Rodas4P2,
-        "dopri5": Dopri5,
-    }
-    if isinstance(value, str) and value.lower() in methods:
-        return methods[value.lower()]()
+    if isinstance(value, str) and value.lower() in METHODS:
+        return METHODS[value.lower()]()
     raise ConfigError(
         f"integrator must be Rodas4P2(...), Rodas3(...), Dopri5(...) or one of their names "
-        f"{list(methods)}, got {value!r} ({type(value).__name__}); e.g. "
+        f"{list(METHODS)}, got {value!r} ({type(value).__name__}); e.g. "
         "integrator=Rodas4P2(rtol=1e-8)",
         name="integrator",
         value=value,

@@ -26,7 +26,7 @@ is optional)::
     dt = 0.001                          # [s]
     rtol = 1e-6                         # integrator tolerances
     atol = 1e-8
-    method = "rodas4p2"                   # default (C++; rodas3 without it), "rodas3" (grid
+    method = "rodas4p2"                 # default (C++; rodas3 without it), "rodas3" (grid
                                         # steps, NumPy or C++), "dopri5" (explicit, C++)
     max_stride = 32                     # grid intervals one step may span (rodas3's
                                         # default 1; > 1 is C++ only)
@@ -92,8 +92,8 @@ from ..model.limits import check_trajectory_limits, effort_torque_limit
 from ..model.noise import GaussianNoise
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from ..sim import Dopri5, Integrator, Rodas3, Rodas4P2, time_grid
-from ..sim.integrators import default_integrator
+from ..sim import Integrator, Rodas3, time_grid
+from ..sim.integrators import METHODS, default_integrator
 from ..sim.prepare import check_initial_state
 from ._tables import (
     build_disturbance,
@@ -327,15 +327,10 @@ def load_experiment(path: str | Path) -> Experiment:
     try:
         t = time_grid(duration, dt)
         rtol, atol = float(run.get("rtol", 1e-6)), float(run.get("atol", 1e-8))
-        methods: dict[str, type[Integrator]] = {
-            "rodas4p2": Rodas4P2,
-            "rodas3": Rodas3,
-            "dopri5": Dopri5,
-        }
         method = run.get("method")
-        if method is not None and method not in methods:
+        if method is not None and method not in METHODS:
             raise ConfigError(
-                f"must be one of {', '.join(map(repr, methods))}, got {method!r}",
+                f"must be one of {', '.join(map(repr, METHODS))}, got {method!r}",
                 name="method",
                 value=method,
             )
@@ -344,7 +339,7 @@ def load_experiment(path: str | Path) -> Experiment:
             if "max_stride" in run:
                 integrator = dataclasses.replace(integrator, max_stride=int(run["max_stride"]))
         else:
-            cls = methods[method]
+            cls = METHODS[method]
             stride = int(run.get("max_stride", 1 if cls is Rodas3 else 32))
             integrator = cls(rtol=rtol, atol=atol, max_stride=stride)
     except ConfigError as exc:

@@ -151,3 +151,27 @@ def test_a_failing_lift_thread_stops_the_pipeline() -> None:
         k.lift(*args, 2)
     with pytest.raises(pd_ilc.errors.NonFiniteError, match="q holds a non-finite value"):
         lift(robot, t, q, zeros, zeros, kp=1.0, kd=1.0)
+
+
+def test_a_native_model_without_the_kernel_runs_on_numpy(monkeypatch) -> None:
+    """A kernel-built model used where the kernel is not available (e.g. unpickled on
+    another machine, inside a law's cache) runs its sweeps and Riccati on NumPy."""
+    import pickle
+
+    import pd_ilc.ilc.lifted as lifted_module
+
+    robot = pd_ilc.load_robot("paper")
+    t = np.linspace(0.0, 0.2, 101)
+    native, numpy = _both(robot, pd_ilc.paper_trajectory(), t, 210.0, 210.0)
+    rng = np.random.default_rng(5)
+    v, w = rng.standard_normal((t.size, 2)), rng.standard_normal((t.size, 4))
+    e = rng.standard_normal((t.size, 4)) * 1e-3
+    q, r = np.ones(4), np.full(2, 1e-6)
+    expected = (native.apply(v), native.adjoint(w), norm_optimal_step(native, e, q, r))
+    monkeypatch.setattr(lifted_module, "native_available", lambda: False)
+    moved = pickle.loads(pickle.dumps(native))
+    assert moved.backend == "native" and not moved.runs_native
+    got = (moved.apply(v), moved.adjoint(w), norm_optimal_step(moved, e, q, r))
+    for ours, theirs in zip(got, expected, strict=True):
+        assert _rel(ours, theirs) <= 1e-9
+    assert _rel(moved.apply(v), numpy.apply(v)) <= 1e-12

@@ -150,7 +150,7 @@ def norm_optimal_step(
     m = s + nv
     e = _checked_error(error, n, nv)
     lin, weights = _lq_terms(e, q_diag, r_diag, rhs)
-    if model.backend == "native":
+    if model.runs_native:
         return native_norm_optimal(model, lin, weights)
     w = np.diag(weights)
     gains = np.empty((n - 1, nv, m))
