@@ -466,6 +466,8 @@ def test_integrator_settings(tmp_path):
         Rodas3(max_stride=8, backend="python")
     with pytest.raises(ConfigError, match=r"Dopri5 runs in the C\+\+ kernel only"):
         Dopri5(backend="python")
+    with pytest.raises(ConfigError, match=r"Rodas4P2 runs in the C\+\+ kernel only"):
+        pd_ilc.Rodas4P2(backend="python")
     path = tmp_path / "e.toml"
     path.write_text(
         'name = "e"\n[robot]\nsource = "paper"\n[trajectory]\ntype = "paper"\n'
@@ -953,6 +955,7 @@ def test_api_integrator_name(robot):
     from pd_ilc.sim.integrators import as_integrator
 
     assert as_integrator("rodas3") == Rodas3() and as_integrator("dopri5") == Dopri5()
+    assert as_integrator("rodas4p2") == pd_ilc.Rodas4P2() == as_integrator(None)
     by_name = trial(robot, t=time_grid(0.02, 1e-3), integrator="rodas3")
     by_object = trial(robot, t=time_grid(0.02, 1e-3), integrator=Rodas3())
     np.testing.assert_array_equal(by_name.q, by_object.q)
