@@ -1,6 +1,6 @@
 // The C++ kernel of pd-ilc (the module pd_ilc.sim._kernel): the RODAS3, Rodas4P2 and
-// Dormand-Prince 5(4) step loops of ONE trial, and the bindings of the lifted model (lifted.hpp:
-// Kernel.lift, lifted_apply, lifted_adjoint, norm_optimal).
+// Dormand-Prince 5(4) step loops of ONE trial, and the bindings of the lifted model
+// (lifted.hpp: Kernel.lift, lifted_apply, lifted_adjoint, norm_optimal).
 //
 // RODAS3: the formulas of the NumPy reference pd_ilc.sim.stepper.Stepper (step, _interval),
 // on Pinocchio's C++ API: the exact Jacobian from computeABADerivatives plus the PD gains
@@ -19,8 +19,8 @@
 // assumes, at the grid points inside it) is bounded and added to the error estimate, so a
 // rough feedforward (noise) keeps the steps on the grid.
 //
-// Rodas4P2 (the default) and Dopri5 take free steps (Trial::run_free, one loop for both): not
-// tied to the grid, the forcing at their stages from cubic Hermite interpolation of the
+// Rodas4P2 (the default) and Dopri5 take free steps (Trial::run_free, one loop for both):
+// not tied to the grid, the forcing at their stages from cubic Hermite interpolation of the
 // grid values and rates, the grid states interpolated between step ends, and the same bound
 // of the forcing a step does not see. Rodas4P2 shares RODAS3's linearisation and W^-1.
 //
@@ -642,7 +642,8 @@ class Trial {
         last = true;
       }
       const double end = last ? t_end : t + h;
-      double ratio = rodas ? rodas4p2_attempt(t, h, end, y, y1) : dopri5_attempt(t, h, end, y, f0, y1, f1);
+      double ratio = rodas ? rodas4p2_attempt(t, h, end, y, y1)
+                           : dopri5_attempt(t, h, end, y, f0, y1, f1);
       ++n_taken_;
       if (!std::isnan(ratio) && h > mean) ratio += unseen_ratio_free(t, h, y, y1, rodas);
       if (!(ratio <= 1.0)) {
@@ -881,7 +882,9 @@ class Kernel {
                 py::object midpoints) const {
     const py::ssize_t n = grid.size();
     if (grid.ndim() != 1 || n < 2) throw py::value_error("grid must be 1-D with >= 2 times");
-    if (method != kRodas3 && method != kDopri5 && method != kRodas4P2) throw py::value_error("unknown method");
+    if (method != kRodas3 && method != kDopri5 && method != kRodas4P2) {
+      throw py::value_error("unknown method");
+    }
     Trial trial(model_, grid, c, ta, dta, dc0, dcs, g, qd, k, limit, y0, rtol, atol,
                 max_halvings, max_stride, method, Rodas3Tableau::from(tableau),
                 SaneRange::from(sane_range), std::move(midpoint), std::move(midpoints));
