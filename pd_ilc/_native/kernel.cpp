@@ -605,6 +605,44 @@ class Trial {
     return error_ratio(stage_[kRo4Stages - 1], y, y1);
   }
 
+  // Where a free step of proposed size h from t ends. The replayed feedforward g (with the
+  // measurement noise in it) has a kink at every grid point. A step shorter than two mean
+  // grid intervals must not cross the next grid point when the kink there matters
+  // (kink_matters): it ends on it, or splits the interval into equal steps up to it. Any
+  // other step ends where the error estimate puts it (a long step's kinks are bounded:
+  // unseen_ratio_free), the last one on the grid's end.
+  double step_end(double t, double h, double mean, const Vec& y) {
+    const double t_end = grid_[steps_ - 1];
+    if (t + h >= t_end - 1e-12 * mean) return t_end;
+    if (h >= 2.0 * mean) return t + h;
+    const Eigen::Index i = std::upper_bound(grid_, grid_ + steps_, t) - grid_;  // < steps
+    if (!kink_matters(i, h, y)) return t + h;
+    const double next = grid_[i];
+    if (t + h >= next) return next;
+    const double pieces = std::ceil((next - t) / h);
+    return pieces <= 1.0 ? next : t + (next - t) / pieces;
+  }
+
+  // Whether the kink of g at grid point i (its jump in slope, kappa per joint) could move
+  // q' by more than a tenth of the tolerance in a step of size h across it: at most
+  // |M^-1| kappa h^2 / 4, with M^-1 from the step's start (minv_, which Rodas4P2 has;
+  // for Dopri5, which has none, any kink matters).
+  bool kink_matters(Eigen::Index i, double h, const Vec& y) {
+    if (i < 1) return true;
+    if (i >= steps_ - 1) return false;  // the grid's end: no kink
+    const double left = grid_[i] - grid_[i - 1], right = grid_[i + 1] - grid_[i];
+    dev_ = ((g_.row(i + 1) - g_.row(i)) / right - (g_.row(i) - g_.row(i - 1)) / left)
+               .transpose()
+               .cwiseAbs();
+    if (method_ != kRodas4P2) return dev_.maxCoeff() > 0.0;
+    w_.noalias() = minv_.cwiseAbs() * dev_;
+    for (Eigen::Index j = 0; j < n_; ++j) {
+      const double scale = atol_ + rtol_ * std::abs(y[n_ + j]);
+      if (!(0.25 * h * h * w_[j] <= 0.1 * scale)) return true;
+    }
+    return false;
+  }
+
   // The whole trial in free steps of Dopri5 or Rodas4P2 (at most max_stride mean grid
   // intervals, at least that over 2**max_halvings; the step size from the error estimate);
   // grid states by cubic Hermite interpolation between step ends, with the exact f at both.
@@ -636,12 +674,9 @@ class Trial {
     }
     Eigen::Index next = 1;  // the next grid point to write
     while (next < steps_) {
-      bool last = false;
-      if (t + h >= t_end - 1e-12 * mean) {
-        h = t_end - t;
-        last = true;
-      }
-      const double end = last ? t_end : t + h;
+      const double end = step_end(t, h, mean, y);
+      h = end - t;
+      const bool last = end == t_end;
       double ratio = rodas ? rodas4p2_attempt(t, h, end, y, y1)
                            : dopri5_attempt(t, h, end, y, f0, y1, f1);
       ++n_taken_;

@@ -143,6 +143,20 @@ def test_measurement_noise_keeps_the_steps_on_the_grid(method):
     assert np.abs(_state(res) - _state(ref)).max() < 1e-3
 
 
+def test_the_default_steps_to_the_kinks_of_noise_and_stays_accurate():
+    """Noise puts a kink in the replayed forcing at every grid point: the default ends its
+    short steps on the grid points where a kink matters, so it neither crosses them (a
+    step with a kink inside fails its error estimate again and again) nor loses accuracy,
+    and takes fewer steps than RODAS3's halved grid intervals."""
+    rng = np.random.default_rng(0)
+    noise = (1e-4 * rng.standard_normal((T.size, 2)), 1e-3 * rng.standard_normal((T.size, 2)))
+    ref = _state(_paper(REFERENCE, measurement_noise=noise))
+    default = _paper(pd_ilc.Rodas4P2(), measurement_noise=noise)
+    grid = _paper(pd_ilc.Rodas3(), measurement_noise=noise)
+    assert np.abs(_state(default) - ref).max() < 1e-6  # rtol
+    assert default.n_steps_taken < min(2 * (T.size - 1), grid.n_steps_taken)
+
+
 @pytest.mark.parametrize("gain", [2100.0, 6720.0])
 def test_long_steps_are_stable_at_the_papers_high_gains(gain):
     """Where RK4 at 1 ms blows up (from 1260 on), long RODAS3 steps stay accurate (and
