@@ -54,6 +54,16 @@ def test_run_benchmarks_writes_every_robot(tmp_path):
     assert set(report["growth"]) == {"batch", "duration", "joints"}
 
 
+def test_bench_noise_reports_every_setting(tmp_path):
+    out = tmp_path / "noise.json"
+    _run("bench_noise.py", "--repeats", "1", "--duration", "0.1", "--out", str(out))
+    report = json.loads(out.read_text())
+    for rows in report["robots"].values():
+        assert len(rows) == 4
+        for row in rows:
+            assert row["seconds"] > 0 and row["steps"] >= 1 and 0 <= row["q_error"] < 1e-3
+
+
 def test_bench_chains_reports_equal_accuracy(tmp_path):
     out = tmp_path / "chains.json"
     printed = _run(

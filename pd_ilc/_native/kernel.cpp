@@ -619,7 +619,8 @@ class Trial {
     if (!kink_matters(i, h, y)) return t + h;
     const double next = grid_[i];
     if (t + h >= next) return next;
-    const double pieces = std::ceil((next - t) / h);
+    // (a step a rounding error short of the grid point ends on it)
+    const double pieces = std::ceil((next - t) / h * (1.0 - 1e-9));
     return pieces <= 1.0 ? next : t + (next - t) / pieces;
   }
 

@@ -35,20 +35,22 @@ def _slider() -> pd_ilc.RobotModel:
     return pd_ilc.RobotModel(model=model, name="slider", source="one prismatic joint")
 
 
-def _exact(kp: float, kd: float) -> np.ndarray:
-    """(n, 2) exact (q, q') on T: z = (q, q', sin wt, cos wt, 1), z' = A z."""
+def _exact(kp: float, kd: float, t: np.ndarray = T) -> np.ndarray:
+    """(n, 2) exact (q, q') on t: z = (q, q', sin wt, cos wt, 1), z' = A z."""
     g = 9.81  # gravity acts along the joint's axis (-z)
     a = np.zeros((5, 5))
     a[0, 1] = 1.0
     a[1] = [-kp / MASS, -kd / MASS, kp * AMPLITUDE / MASS, kd * AMPLITUDE * OMEGA / MASS, -g]
     a[2, 3], a[3, 2] = OMEGA, -OMEGA
     z0 = np.array([0.0, AMPLITUDE * OMEGA, 0.0, 1.0, 1.0])  # starts on qd(0), qd'(0)
-    return np.array([(expm(a * t) @ z0)[:2] for t in T])
+    return np.array([(expm(a * time) @ z0)[:2] for time in t])
 
 
-def _trial(settings: pd_ilc.Integrator, kp: float, kd: float) -> pd_ilc.TrialResult:
+def _trial(
+    settings: pd_ilc.Integrator, kp: float, kd: float, t: np.ndarray = T
+) -> pd_ilc.TrialResult:
     trajectory = pd_ilc.SumOfSines(amplitudes=[[AMPLITUDE]], frequencies=[[OMEGA]], phases=[[0.0]])
-    return pd_ilc.simulate_trial(_slider(), trajectory, t=T, kp=kp, kd=kd, integrator=settings)
+    return pd_ilc.simulate_trial(_slider(), trajectory, t=t, kp=kp, kd=kd, integrator=settings)
 
 
 @pytest.mark.parametrize(("kp", "kd"), [(400.0, 40.0), (1e5, 1e5)], ids=["soft", "stiff"])
@@ -64,7 +66,22 @@ def test_converges_to_the_closed_form_in_proportion_to_the_tolerance(kp, kd):
     assert errors[0] > 20 * errors[1] > 400 * errors[2]
 
 
-def test_a_stiff_loop_costs_rodas4_no_more_steps_than_the_grid():
+def test_order_four_in_fixed_steps():
+    """Steps of the grid's size (a tolerance no step fails, max_stride 1): halving the step
+    divides the error by 2^4."""
+    errors = []
+    for dt in (2e-2, 1e-2, 5e-3, 2.5e-3):
+        t = pd_ilc.time_grid(1.0, dt)
+        fixed = pd_ilc.Rodas4P2(rtol=1e3, atol=1e3, max_stride=1)
+        res = _trial(fixed, 400.0, 40.0, t)
+        # free steps of the grid's mean size, so the last may fall a rounding error short
+        assert t.size - 1 <= res.n_steps_taken <= t.size
+        errors.append(float(np.abs(np.hstack([res.q, res.dq]) - _exact(400.0, 40.0, t)).max()))
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    np.testing.assert_allclose(orders, 4.0, atol=0.1)
+
+
+def test_a_stiff_loop_costs_rodas4p2_no_more_steps_than_the_grid():
     """Eigenvalues -1 and -1e5 [1/s]: Dopri5 must keep h |lambda| inside its stability
     region (h < 3.3e-5 s), Rodas4P2 (L-stable) steps over the fast mode."""
     implicit = _trial(pd_ilc.Rodas4P2(rtol=1e-6, atol=1e-8), 1e5, 1e5)
@@ -76,7 +93,7 @@ def test_a_stiff_loop_costs_rodas4_no_more_steps_than_the_grid():
     assert explicit.n_steps_taken > 10 * (T.size - 1)
 
 
-def test_the_default_is_rodas4_and_rodas3_without_the_kernel(monkeypatch):
+def test_the_default_is_rodas4p2_and_rodas3_without_the_kernel(monkeypatch):
     assert integrators.default_integrator() == pd_ilc.Rodas4P2()
     assert integrators.as_integrator(None) == pd_ilc.Rodas4P2()
     assert integrators.as_integrator("rodas4p2") == pd_ilc.Rodas4P2()
