@@ -1,15 +1,26 @@
-"""Shared pieces of the benchmarks: robots, the plain RK4 baseline, median timing."""
+"""Shared pieces of the benchmarks: robots, the plain RK4 baseline, median timing, reports."""
 
 from __future__ import annotations
 
+import json
 import statistics
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 import pd_ilc
+
+
+def write_report(path: Path | None, report: dict) -> None:
+    """Write a benchmark's report as JSON to ``path`` (its folder made), if one is given."""
+    if path is None:
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=2))
+    print(f"\nwrote {path}")
 
 
 def median_time(fn: Callable[[], object], repeats: int) -> float:

@@ -34,14 +34,13 @@ most the default's); the state error (q and q') is reported beside it.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from _common import _chain, gains_for, median_time, rk4_trial, smooth_trajectory
+from _common import _chain, gains_for, median_time, rk4_trial, smooth_trajectory, write_report
 
 import pd_ilc
 
@@ -253,10 +252,7 @@ def main(argv: list[str] | None = None) -> int:
         rk4 = "-" if eq is None else f"{1e3 * eq['seconds']:.1f}"
         ratio = "-" if eq is None else f"{eq['default_over_rk4']:.3f}"
         print(f"  {row['nv']:3d} {1e3 * row['default']['seconds']:9.1f} {rk4:>9} {ratio:>7}")
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(report, indent=2))
-        print(f"\nwrote {args.out}")
+    write_report(args.out, report)
     return 0
 
 

@@ -16,12 +16,11 @@ steps and the largest q error against RODAS3 at rtol 1e-10 on the grid, for the 
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 from pathlib import Path
 
 import numpy as np
-from _common import gains_for, median_time, robot_named, smooth_trajectory
+from _common import gains_for, median_time, robot_named, smooth_trajectory, write_report
 
 import pd_ilc
 
@@ -91,10 +90,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"q error {error:.1e}"
             )
         report["robots"][name] = rows
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(report, indent=2))
-        print(f"\nwrote {args.out}")
+    write_report(args.out, report)
     return 0
 
 

@@ -28,12 +28,11 @@ Prints the table and the ratios; ``--out`` writes them as JSON.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 from pathlib import Path
 
 import numpy as np
-from _common import gains_for, median_time, rk4_trial, robot_named, smooth_trajectory
+from _common import gains_for, median_time, rk4_trial, robot_named, smooth_trajectory, write_report
 
 import pd_ilc
 
@@ -158,10 +157,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {label}: no pd-ilc setting")
             else:
                 print(f"  {label}: {b['rk4_over_this']:.2f}x faster than RK4 ({b['setting']})")
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(report, indent=2))
-        print(f"\nwrote {args.out}")
+    write_report(args.out, report)
     return 0
 
 

@@ -19,12 +19,11 @@ how time grows with batch size, trial length and joints.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 from pathlib import Path
 
 import numpy as np
-from _common import gains_for, median_time, rk4_trial, robot_named, smooth_trajectory
+from _common import gains_for, median_time, rk4_trial, robot_named, smooth_trajectory, write_report
 
 import pd_ilc
 from pd_ilc.sim import TrialSpec, simulate_batch
@@ -276,9 +275,7 @@ def main(argv: list[str] | None = None) -> int:
         "  joints (chain) " + "  ".join(f"{k}: {1e3 * v:.1f}" for k, v in grow["joints"].items())
     )
     results["growth"] = {k: {str(a): b for a, b in v.items()} for k, v in grow.items()}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2))
-    print(f"\nwrote {args.out}")
+    write_report(args.out, results)
     return 0
 
 
