@@ -245,7 +245,7 @@ class Dopri5(FreeSteps):
     grid states from cubic Hermite interpolation between step ends, and, as for RODAS3's
     long steps, the feedforward a step may not see is bounded and charged to the error
     estimate. At high gains (stiff loops) the steps shrink to stay stable: use
-    :class:`Rodas3` there.
+    :class:`Rodas4P2` there.
 
     Attributes:
         rtol: relative tolerance on the local error of each step.
@@ -270,17 +270,17 @@ class Rodas4P2(FreeSteps):
 
     Steinebach's Rodas4P2 (2020): the six-stage structure of Hairer and Wanner's RODAS4
     with coefficients that keep order 4 where a stiff loop tracks a slow solution (the
-    Prothero-Robinson problem; a closed loop tracking qd is one), where RODAS4 falls to
-    order 3 and takes 1.4-1.7x more steps on these arms. Linearly implicit (one exact
+    Prothero-Robinson problem; a closed loop tracking qd is one); with RODAS4's own
+    coefficients these arms took 1.4-1.7x more steps. Linearly implicit (one exact
     Jacobian and one LU per step), L-stable and stiffly accurate: stiff closed loops (high
     gains, light links) cost it no stability, and its order 4 reaches a tolerance in fewer
-    steps than RODAS3. Steps
-    are chosen from the embedded order-3 error estimate and are not tied to the grid, as
-    :class:`Dopri5`'s: the forcing between grid points comes from cubic Hermite
-    interpolation of the trajectory and disturbance terms and linear interpolation of the
-    feedforward, the grid states from cubic Hermite interpolation between step ends, and
-    the kinks of the feedforward a long step does not see are bounded and charged to the
-    error estimate (a rough feedforward keeps the steps on the grid).
+    steps than RODAS3. Steps are chosen from the embedded order-3 error estimate and are
+    not tied to the grid, as :class:`Dopri5`'s: the forcing between grid points comes from
+    cubic Hermite interpolation of the trajectory and disturbance terms and linear
+    interpolation of the feedforward, the grid states from cubic Hermite interpolation
+    between step ends. The feedforward (and measurement noise) has a kink at every grid
+    point: a short step does not cross one whose kink matters at the tolerance, and what a
+    long step does not see is bounded and charged to its error estimate.
 
     Attributes:
         rtol: relative tolerance on the local error of each step.
