@@ -22,7 +22,13 @@ benchmarks' inertia-scaled gains (``gains_for``, Kp = Kd) and smooth motion
 - why: the largest |eigenvalue| of the closed loop's Jacobian at the start (the stiffness:
   RK4 is stable for dt <= 2.785 / |lambda| on a real negative eigenvalue), and the cost of
   one ``pin.computeABADerivatives`` and one ``pin.aba`` call (timed from Python) against the
-  kernel's time per step.
+  kernel's time per step;
+- whether the loop tracks: the default trial's max |qd - q| [rad] and the largest real part
+  of the closed loop's eigenvalues at 11 of its states (> 0: unstable there);
+- the same chain under pd-ilc's own default gains (``pd_ilc.ilc.default_gains``: from the
+  largest inertia along the motion, Kp = 5 Kd), which a user gets when giving none: its
+  stiffness, real parts, tracking, and the default's time, steps and error against its own
+  RODAS3 reference (no RK4: it would need dt below 2.8 / |lambda|max).
 
 The error is max |q - q_ref| over the grid and joints [rad] ("as accurate": RK4's is at
 most the default's); the state error (q and q') is reported beside it.
@@ -70,19 +76,64 @@ def _per_call(fn, calls: int = 2000) -> float:
     return (time.perf_counter() - t0) / calls
 
 
-def stiffness(robot, trajectory, gain) -> float:
-    """Largest |eigenvalue| of the closed loop's Jacobian at t = 0 [1/s]."""
+def eigenvalues(robot, q, v, tau, kp, kd) -> np.ndarray:
+    """Eigenvalues of the closed loop's Jacobian at the state (q, v) under torque tau [1/s]
+    (kp, kd: (nv,) diagonal gains)."""
     model, data = robot.model, robot.model.createData()
-    q, v, _ = (x[0] for x in trajectory.evaluate(np.zeros(1)))
-    pin.computeABADerivatives(model, data, q, v, np.zeros(robot.nv))
+    pin.computeABADerivatives(model, data, q, v, tau)
     minv = np.asarray(data.Minv)
     minv = np.triu(minv) + np.triu(minv, 1).T
     n = robot.nv
     jac = np.zeros((2 * n, 2 * n))
     jac[:n, n:] = np.eye(n)
-    jac[n:, :n] = data.ddq_dq - minv * gain
-    jac[n:, n:] = data.ddq_dv - minv * gain
-    return float(np.abs(np.linalg.eigvals(jac)).max())
+    jac[n:, :n] = data.ddq_dq - minv * kp
+    jac[n:, n:] = data.ddq_dv - minv * kd
+    return np.linalg.eigvals(jac)
+
+
+def stiffness(robot, trajectory, kp, kd) -> float:
+    """Largest |eigenvalue| of the closed loop's Jacobian at t = 0 [1/s] (on the reference,
+    where the PD torque is zero)."""
+    q, v, _ = (x[0] for x in trajectory.evaluate(np.zeros(1)))
+    return float(np.abs(eigenvalues(robot, q, v, np.zeros(robot.nv), kp, kd)).max())
+
+
+def largest_real_part(robot, result, kp, kd, samples: int = 11) -> float:
+    """The largest real part of the closed loop's eigenvalues at ``samples`` of the trial's
+    grid states, under the torque applied there [1/s]; > 0: the loop is unstable there."""
+    picks = np.linspace(0, result.t.size - 1, samples).round().astype(int)
+    return max(
+        float(eigenvalues(robot, result.q[k], result.dq[k], result.torque[k], kp, kd).real.max())
+        for k in picks
+    )
+
+
+def under_default_gains(robot, traj, t, reps) -> dict:
+    """The chain under pd-ilc's default gains: spectrum, tracking, the default's cost."""
+    base = pd_ilc.ilc.default_gains(robot, traj, float(t[-1] - t[0]))
+    kp, kd = np.diag(base.kp0), np.diag(base.kd0)
+
+    def trial(settings):
+        return pd_ilc.simulate_trial(robot, traj, t=t, kp=kp, kd=kd, integrator=settings)
+
+    ref, ref_s = _timed(lambda: trial(pd_ilc.Rodas3(rtol=1e-9, atol=1e-11, max_halvings=22)))
+    seconds = median_time(lambda: trial(DEFAULT), reps)
+    res = trial(DEFAULT)
+    diff = np.abs(np.hstack([res.q - ref.q, res.dq - ref.dq]))
+    return {
+        "how": base.how,
+        "kd_min": float(kd.min()),
+        "kd_max": float(kd.max()),
+        "stiffness_per_s": stiffness(robot, traj, kp, kd),
+        "max_real_eigenvalue_per_s": largest_real_part(robot, res, kp, kd),
+        "tracking_error_rad": float(np.abs(res.e).max()),
+        "reference_seconds": ref_s,
+        "reference_steps": ref.n_steps_taken,
+        "seconds": seconds,
+        "n_steps_taken": res.n_steps_taken,
+        "q_error": float(diff[:, : robot.nv].max()),
+        "state_error": float(diff.max()),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -132,7 +183,9 @@ def main(argv: list[str] | None = None) -> int:
             "nv": robot.nv,
             "max_gain": float(gain.max()),
             "min_gain": float(gain.min()),
-            "stiffness_per_s": stiffness(robot, traj, gain),
+            "stiffness_per_s": stiffness(robot, traj, gain, gain),
+            "tracking_error_rad": float(np.abs(res.e).max()),
+            "max_real_eigenvalue_per_s": largest_real_part(robot, res, gain, gain),
             "reference": {
                 "settings": "Rodas3(rtol=1e-9, atol=1e-11), 1 ms grid",
                 "seconds": ref_s,
@@ -163,6 +216,10 @@ def main(argv: list[str] | None = None) -> int:
             f"\nchain{n} (nv {robot.nv}, gains {gain.min():.3g}..{gain.max():.4g}, "
             f"|lambda|max {row['stiffness_per_s']:.3g}/s, RK4 stable for dt <~ "
             f"{row['rk4_stable_dt_estimate']:.2g} s)"
+        )
+        print(
+            f"  tracking: max |qd - q| {row['tracking_error_rad']:.3g} rad; largest real part "
+            f"of the loop's eigenvalues along the trial {row['max_real_eigenvalue_per_s']:.3g}/s"
         )
         print(
             f"  reference rtol 1e-9: {1e3 * ref_s:.0f} ms, {ref.n_steps_taken} steps; "
@@ -245,6 +302,15 @@ def main(argv: list[str] | None = None) -> int:
             f"the rest (dense {n}x{n} LU, solves, products, sub-grid forcing) "
             f"{1e6 * row['rest_per_step_s']:.1f} us"
         )
+        dg = row["under_default_gains"] = under_default_gains(robot, traj, t, reps)
+        print(
+            f"  under pd-ilc's default gains (Kd {dg['kd_min']:.3g}..{dg['kd_max']:.4g}): "
+            f"|lambda|max {dg['stiffness_per_s']:.3g}/s, largest real part "
+            f"{dg['max_real_eigenvalue_per_s']:.3g}/s, max |qd - q| "
+            f"{dg['tracking_error_rad']:.3g} rad; default {1e3 * dg['seconds']:.1f} ms, "
+            f"{dg['n_steps_taken']} steps, err {dg['q_error']:.1e} (state "
+            f"{dg['state_error']:.1e}) against RODAS3 rtol 1e-9 ({dg['reference_steps']} steps)"
+        )
         report["chains"][f"chain{n}"] = row
     print("\nscaling: joints, default [ms], RK4 at equal accuracy [ms], default / RK4")
     for row in report["chains"].values():
@@ -252,6 +318,13 @@ def main(argv: list[str] | None = None) -> int:
         rk4 = "-" if eq is None else f"{1e3 * eq['seconds']:.1f}"
         ratio = "-" if eq is None else f"{eq['default_over_rk4']:.3f}"
         print(f"  {row['nv']:3d} {1e3 * row['default']['seconds']:9.1f} {rk4:>9} {ratio:>7}")
+    print("under pd-ilc's default gains: joints, default [ms], steps, max |qd - q| [rad]")
+    for row in report["chains"].values():
+        dg = row["under_default_gains"]
+        print(
+            f"  {row['nv']:3d} {1e3 * dg['seconds']:9.1f} {dg['n_steps_taken']:6d} "
+            f"{dg['tracking_error_rad']:9.3g}"
+        )
     write_report(args.out, report)
     return 0
 

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 BENCH = Path(__file__).parents[1] / "benchmarks"
@@ -81,3 +82,10 @@ def test_bench_chains_reports_equal_accuracy(tmp_path):
         eq = row["rk4_equal_accuracy"]
         assert eq is not None and eq["q_error"] <= row["default"]["q_error"]
         assert eq["default_over_rk4"] > 0
+        assert 0 <= row["tracking_error_rad"] < 0.1
+        assert np.isfinite(row["max_real_eigenvalue_per_s"])
+        # pd-ilc's own default gains: a stable loop along the motion, tracked, accurate
+        dg = row["under_default_gains"]
+        assert dg["max_real_eigenvalue_per_s"] < 0 and dg["tracking_error_rad"] < 0.1
+        assert dg["n_steps_taken"] >= 1 and 0 <= dg["q_error"] < 1e-4
+        assert dg["stiffness_per_s"] > 0
