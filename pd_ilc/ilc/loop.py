@@ -25,7 +25,7 @@ from ..errors import ConfigError, DivergenceError
 from ..model.disturbance import Disturbance, NoDisturbance, for_trial
 from ..model.noise import MeasurementNoise
 from ..model.robot import RobotModel
-from ..model.trajectory import Trajectory, sample
+from ..model.trajectory import Trajectory, TrajectorySamples, sample
 from ..sim import (
     Integrator,
     PreparedTrial,
@@ -205,7 +205,7 @@ def learn(
         active = [m for m in members if m.error is None and len(m.records) == j]
         if not active:
             continue
-        trials = [_prepare(m, j, trajectory, t, grid, nv) for m in active]
+        trials = [_prepare(m, j, trajectory, reference, grid, nv) for m in active]
         outcomes = run_on_plants(
             [(tr.plant, tr.prepared) for tr in trials], grid, settings, threads
         )
@@ -435,9 +435,18 @@ def _pick(own: Any, shared: Any) -> Any:
 
 
 def _prepare(
-    member: _Member, j: int, trajectory: Trajectory, t: FloatArray, grid: FloatArray, nv: int
+    member: _Member,
+    j: int,
+    trajectory: Trajectory,
+    reference: TrajectorySamples,
+    grid: FloatArray,
+    nv: int,
 ) -> _Trial:
-    """Trial j of a member: the law's gains and feedforward, the plant, the sampled inputs."""
+    """Trial j of a member: the law's gains and feedforward, the plant, the sampled inputs.
+
+    ``reference`` is the trajectory sampled on the grid, once per run.
+    """
+    t = reference.t
     gains = member.law.gains(j, nv)
     feedforward = member.law.feedforward(j, member.previous, t.size, nv)
     noise = member.measurement_noise
@@ -453,6 +462,7 @@ def _prepare(
         initial_state=member.initial_state,
         torque_limit=member.torque_limit,
         measurement_noise=None if noise is None else noise.sample(j, t, nv),
+        reference=reference,
     )
     return _Trial(member, gains, feedforward, plant, prepared)
 

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import FloatArray, check_finite, check_shape
+from ..errors import ShapeError
 from ..model.disturbance import Disturbance, NoDisturbance
-from ..model.trajectory import Trajectory, sample
+from ..model.trajectory import Trajectory, TrajectorySamples, sample
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,7 @@ class Forcing:
         grid_torque: FloatArray,
         kp: FloatArray,
         kd: FloatArray,
+        reference: TrajectorySamples | None = None,
     ) -> None:
         self.trajectory = trajectory
         self.disturbance = disturbance
@@ -55,7 +57,14 @@ class Forcing:
         self.t = t
         self.g = grid_torque
         self.kp, self.kd = kp, kd
-        ref = sample(trajectory, t, nv=self.nv)
+        ref = sample(trajectory, t, nv=self.nv) if reference is None else reference
+        if reference is not None and not np.array_equal(reference.t, t):
+            raise ShapeError(
+                f"the reference was sampled on {reference.t.size} times, not on this trial's "
+                f"grid of {t.size}; sample the trajectory on the grid (model.trajectory.sample)",
+                name="reference",
+                value=reference.t.size,
+            )
         self.qd, self.dqd = ref.q, ref.dq
         self.c = ref.q @ kp.T + ref.dq @ kd.T + grid_torque
         # dc/dt without the slope of g (that one is constant per interval, added per step).

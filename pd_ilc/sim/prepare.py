@@ -22,7 +22,7 @@ from .._validation import (
 from ..errors import ConfigError, ShapeError
 from ..model.disturbance import Disturbance, NoDisturbance, check_disturbance, check_resolved
 from ..model.robot import RobotModel
-from ..model.trajectory import Trajectory
+from ..model.trajectory import Trajectory, TrajectorySamples
 from .forcing import Forcing
 from .result import TrialResult
 
@@ -62,8 +62,14 @@ def prepare_trial(
     initial_state: tuple[ArrayLike, ArrayLike] | None = None,
     torque_limit: ArrayLike | None = None,
     measurement_noise: tuple[ArrayLike, ArrayLike] | None = None,
+    reference: TrajectorySamples | None = None,
 ) -> PreparedTrial:
-    """Validate the inputs of one trial (``simulate_trial`` documents them)."""
+    """Validate the inputs of one trial (``simulate_trial`` documents them).
+
+    ``reference`` is ``trajectory`` already sampled on ``grid``
+    (:func:`~pd_ilc.model.trajectory.sample`), for callers that run many trials of one
+    motion (the learning loop samples it once per run); sampled here when None.
+    """
     nv = robot.nv
     Kp = as_gain_matrix(kp, nv, "kp", semidefinite=True)
     Kd = as_gain_matrix(kd, nv, "kd", semidefinite=True)
@@ -92,7 +98,7 @@ def prepare_trial(
     grid_torque = tff.copy()
     if q_noise is not None and dq_noise is not None:
         grid_torque -= q_noise @ Kp.T + dq_noise @ Kd.T
-    forcing = Forcing(trajectory, dist, grid, grid_torque, Kp, Kd)
+    forcing = Forcing(trajectory, dist, grid, grid_torque, Kp, Kd, reference)
     if initial_state is None:
         q0, v0 = forcing.qd[0].copy(), forcing.dqd[0].copy()
     else:

@@ -160,7 +160,8 @@ def _keywords(function) -> set[str]:
 
 def test_a_trial_takes_the_same_inputs_alone_prepared_and_in_a_batch():
     """TrialSpec's fields, prepare_trial's keywords and simulate_trial's (less the grid and
-    the integrator settings, which a batch shares) stay in step."""
+    the integrator settings, which a batch shares) stay in step. (prepare_trial also takes
+    the trajectory already sampled on the grid: the motion's, not a trial's input.)"""
     fields = {f.name for f in dataclasses.fields(TrialSpec)}
-    assert _keywords(prepare_trial) == fields
+    assert _keywords(prepare_trial) - {"reference"} == fields
     assert _keywords(simulate_trial) - {"t", "integrator"} == fields

@@ -62,3 +62,22 @@ def test_midpoint_table_blocks_are_slices_of_the_whole_table(paper_robot, depth)
         block = forcing.midpoints(depth, start, stop)
         for name in ("c", "dc", "ta", "dta"):
             np.testing.assert_array_equal(getattr(block, name), getattr(whole, name)[start:stop])
+
+
+def test_a_reference_sampled_once_gives_the_forcing_sampled_per_trial(paper_robot):
+    """The learning loop samples qd on the grid once per run and hands it to every trial:
+    the forcing is the same arrays as when each trial samples it, and a reference sampled
+    on another grid is refused."""
+    from pd_ilc.model.trajectory import sample
+
+    t = pd_ilc.time_grid(0.05, 1e-3)
+    kw = {"kp": 210.0, "kd": 210.0, "disturbance": DIST}
+    own = prepare.prepare_trial(paper_robot, TRAJ, t, **kw).forcing
+    shared = prepare.prepare_trial(
+        paper_robot, TRAJ, t, reference=sample(TRAJ, t, nv=2), **kw
+    ).forcing
+    for name in ("qd", "dqd", "c", "dc_smooth", "dc0", "ta", "dta"):
+        np.testing.assert_array_equal(getattr(shared, name), getattr(own, name))
+    other = sample(TRAJ, pd_ilc.time_grid(0.05, 5e-4), nv=2)
+    with pytest.raises(pd_ilc.errors.ShapeError, match="not on this trial's grid of 51"):
+        prepare.prepare_trial(paper_robot, TRAJ, t, reference=other, **kw)
