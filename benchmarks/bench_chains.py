@@ -28,7 +28,11 @@ benchmarks' inertia-scaled gains (``gains_for``, Kp = Kd) and smooth motion
 - the same chain under pd-ilc's own default gains (``pd_ilc.ilc.default_gains``: from the
   largest inertia along the motion, Kp = 5 Kd), which a user gets when giving none: its
   stiffness, real parts, tracking, and the default's time, steps and error against its own
-  RODAS3 reference (no RK4: it would need dt below 2.8 / |lambda|max).
+  RODAS3 reference (no RK4: it would need dt below 2.8 / |lambda|max);
+- SciPy's variable-order BDF (``solve_ivp(method="BDF")``, the exact Jacobian from
+  ``pin.computeABADerivatives``, pure Python) on both gain rules at rtol 1e-6 and 1e-8
+  (atol rtol / 100): steps, Jacobians, time, error on the grid from its dense output; a
+  multistep method, against which the one-step default's growth in steps is measured.
 
 The error is max |q - q_ref| over the grid and joints [rad] ("as accurate": RK4's is at
 most the default's); the state error (q and q') is reported beside it.
@@ -52,6 +56,7 @@ import pd_ilc
 
 RK4_DTS = (1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5, 2.5e-5, 1e-5, 5e-6, 2.5e-6, 1e-6, 5e-7)
 LONG_RTOLS = (1e-4, 1e-5, 1e-6)
+BDF_RTOLS = (1e-6, 1e-8)
 RK4_STABILITY = 2.785  # RK4's stability interval on the negative real axis
 DEFAULT = pd_ilc.sim.integrators.default_integrator()
 #: ABA calls per step of the default besides its one ABA-derivatives call (Rodas4P2: the
@@ -108,6 +113,55 @@ def largest_real_part(robot, result, kp, kd, samples: int = 11) -> float:
     )
 
 
+def scipy_bdf(robot, traj, kp, kd, t, rtol: float, reference: np.ndarray) -> dict:
+    """SciPy's BDF on the same trial (exact c(t) = Kp qd + Kd qd', the exact Jacobian)."""
+    from scipy.integrate import solve_ivp
+
+    model, data, n = robot.model, robot.model.createData(), robot.nv
+
+    def torque(time, y):
+        qd, dqd, _ = (x[0] for x in traj.evaluate(np.array([time])))
+        return kp * (qd - y[:n]) + kd * (dqd - y[n:])
+
+    def f(time, y):
+        return np.concatenate([y[n:], pin.aba(model, data, y[:n], y[n:], torque(time, y))])
+
+    def jac(time, y):
+        pin.computeABADerivatives(model, data, y[:n], y[n:], torque(time, y))
+        minv = np.asarray(data.Minv)
+        minv = np.triu(minv) + np.triu(minv, 1).T
+        out = np.zeros((2 * n, 2 * n))
+        out[:n, n:] = np.eye(n)
+        out[n:, :n] = data.ddq_dq - minv * kp
+        out[n:, n:] = data.ddq_dv - minv * kd
+        return out
+
+    q0, v0, _ = (x[0] for x in traj.evaluate(t[:1]))
+    y0 = np.concatenate([q0, v0])
+    span = (float(t[0]), float(t[-1]))
+    kw = {"method": "BDF", "jac": jac, "rtol": rtol, "atol": rtol / 100, "dense_output": True}
+    sol, seconds = _timed(lambda: solve_ivp(f, span, y0, **kw))
+    diff = np.abs(sol.sol(t).T - reference)
+    return {
+        "rtol": rtol,
+        "seconds": seconds,
+        "n_steps_taken": int(sol.t.size - 1),
+        "jacobians": int(sol.njev),
+        "rhs_calls": int(sol.nfev),
+        "q_error": float(diff[:, :n].max()),
+        "state_error": float(diff.max()),
+    }
+
+
+def _print_bdf(rows: list[dict]) -> None:
+    for b in rows:
+        print(
+            f"    SciPy BDF rtol {b['rtol']:g}: {1e3 * b['seconds']:.1f} ms, "
+            f"{b['n_steps_taken']} steps ({b['jacobians']} Jacobians, {b['rhs_calls']} f), "
+            f"err {b['q_error']:.1e} (state {b['state_error']:.1e})"
+        )
+
+
 def under_default_gains(robot, traj, t, reps) -> dict:
     """The chain under pd-ilc's default gains: spectrum, tracking, the default's cost."""
     base = pd_ilc.ilc.default_gains(robot, traj, float(t[-1] - t[0]))
@@ -120,7 +174,9 @@ def under_default_gains(robot, traj, t, reps) -> dict:
     seconds = median_time(lambda: trial(DEFAULT), reps)
     res = trial(DEFAULT)
     diff = np.abs(np.hstack([res.q - ref.q, res.dq - ref.dq]))
+    reference = np.hstack([ref.q, ref.dq])
     return {
+        "scipy_bdf": [scipy_bdf(robot, traj, kp, kd, t, r, reference) for r in BDF_RTOLS],
         "how": base.how,
         "kd_min": float(kd.min()),
         "kd_max": float(kd.max()),
@@ -252,6 +308,10 @@ def main(argv: list[str] | None = None) -> int:
                     f"  Rodas3(rtol={rtol:g}, max_stride=32): {1e3 * long_s:.1f} ms, err "
                     f"{err[0]:.1e} (state {err[1]:.1e}), {lr.n_steps_taken} steps"
                 )
+        row["scipy_bdf"] = [
+            scipy_bdf(robot, traj, gain, gain, t, r, ref_states) for r in BDF_RTOLS
+        ]
+        _print_bdf(row["scipy_bdf"])
         match = None
         for dt in RK4_DTS:
             with np.errstate(over="ignore", invalid="ignore"):
@@ -311,6 +371,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{dg['n_steps_taken']} steps, err {dg['q_error']:.1e} (state "
             f"{dg['state_error']:.1e}) against RODAS3 rtol 1e-9 ({dg['reference_steps']} steps)"
         )
+        _print_bdf(dg["scipy_bdf"])
         report["chains"][f"chain{n}"] = row
     print("\nscaling: joints, default [ms], RK4 at equal accuracy [ms], default / RK4")
     for row in report["chains"].values():
@@ -325,6 +386,14 @@ def main(argv: list[str] | None = None) -> int:
             f"  {row['nv']:3d} {1e3 * dg['seconds']:9.1f} {dg['n_steps_taken']:6d} "
             f"{dg['tracking_error_rad']:9.3g}"
         )
+    print("SciPy BDF (gains_for | default gains): joints, rtol, [ms], steps, err")
+    for row in report["chains"].values():
+        for a, b in zip(row["scipy_bdf"], row["under_default_gains"]["scipy_bdf"], strict=True):
+            print(
+                f"  {row['nv']:3d} {a['rtol']:g} | {1e3 * a['seconds']:7.1f} "
+                f"{a['n_steps_taken']:5d} {a['q_error']:.1e} | {1e3 * b['seconds']:7.1f} "
+                f"{b['n_steps_taken']:5d} {b['q_error']:.1e}"
+            )
     write_report(args.out, report)
     return 0
 
