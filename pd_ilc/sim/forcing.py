@@ -61,7 +61,7 @@ class Forcing:
         if reference is not None and not np.array_equal(reference.t, t):
             raise ShapeError(
                 f"the reference was sampled on {reference.t.size} times, not on this trial's "
-                f"grid of {t.size}; sample the trajectory on the grid (model.trajectory.sample)",
+                f"grid of {t.size}; sample it on the grid (pd_ilc.model.trajectory.sample)",
                 name="reference",
                 value=reference.t.size,
             )
