@@ -81,19 +81,24 @@ def _per_call(fn, calls: int = 2000) -> float:
     return (time.perf_counter() - t0) / calls
 
 
-def eigenvalues(robot, q, v, tau, kp, kd) -> np.ndarray:
-    """Eigenvalues of the closed loop's Jacobian at the state (q, v) under torque tau [1/s]
-    (kp, kd: (nv,) diagonal gains)."""
-    model, data = robot.model, robot.model.createData()
+def closed_loop_jacobian(model, data, q, v, tau, kp, kd) -> np.ndarray:
+    """d(q', q'')/d(q, q') of the PD loop at the state (q, v) under torque tau, (2 nv, 2 nv)
+    [1/s, 1/s^2] (kp, kd: (nv,) diagonal gains), from Pinocchio's ABA derivatives."""
     pin.computeABADerivatives(model, data, q, v, tau)
     minv = np.asarray(data.Minv)
     minv = np.triu(minv) + np.triu(minv, 1).T
-    n = robot.nv
+    n = model.nv
     jac = np.zeros((2 * n, 2 * n))
     jac[:n, n:] = np.eye(n)
     jac[n:, :n] = data.ddq_dq - minv * kp
     jac[n:, n:] = data.ddq_dv - minv * kd
-    return np.linalg.eigvals(jac)
+    return jac
+
+
+def eigenvalues(robot, q, v, tau, kp, kd) -> np.ndarray:
+    """Eigenvalues of the closed loop's Jacobian at the state (q, v) under torque tau [1/s]."""
+    model = robot.model
+    return np.linalg.eigvals(closed_loop_jacobian(model, model.createData(), q, v, tau, kp, kd))
 
 
 def stiffness(robot, trajectory, kp, kd) -> float:
@@ -127,14 +132,7 @@ def scipy_bdf(robot, traj, kp, kd, t, rtol: float, reference: np.ndarray) -> dic
         return np.concatenate([y[n:], pin.aba(model, data, y[:n], y[n:], torque(time, y))])
 
     def jac(time, y):
-        pin.computeABADerivatives(model, data, y[:n], y[n:], torque(time, y))
-        minv = np.asarray(data.Minv)
-        minv = np.triu(minv) + np.triu(minv, 1).T
-        out = np.zeros((2 * n, 2 * n))
-        out[:n, n:] = np.eye(n)
-        out[n:, :n] = data.ddq_dq - minv * kp
-        out[n:, n:] = data.ddq_dv - minv * kd
-        return out
+        return closed_loop_jacobian(model, data, y[:n], y[n:], torque(time, y), kp, kd)
 
     q0, v0, _ = (x[0] for x in traj.evaluate(t[:1]))
     y0 = np.concatenate([q0, v0])
