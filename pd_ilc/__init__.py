@@ -91,6 +91,7 @@ from .runs import (
     standard_scenarios,
 )
 from .sim import (
+    Bdf,
     Dopri5,
     Integrator,
     Rodas3,
@@ -134,6 +135,7 @@ __all__ = [
     "ALL_LAWS",
     "LAWS",
     "AnalyticTrajectory",
+    "Bdf",
     "CallableDisturbance",
     "Certificate",
     "Comparison",

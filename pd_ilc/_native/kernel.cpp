@@ -46,6 +46,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -109,7 +110,7 @@ constexpr int kTableDepths = 6;
 constexpr Eigen::Index kBlock = 64;
 
 enum Status { kOk = 0, kControl = 1, kIntegrator = 2 };
-enum Method { kRodas3 = 0, kDopri5 = 1, kRodas4P2 = 2 };
+enum Method { kRodas3 = 0, kDopri5 = 1, kRodas4P2 = 2, kBdf = 3 };
 
 // Dormand-Prince 5(4) (Hairer, Norsett & Wanner, Solving ODEs I, II.5): nodes, the
 // weights of the order-5 solution (= the last row, FSAL) and of its error (order 5 - 4).
@@ -151,6 +152,14 @@ constexpr double kRo4Cij[6][5] = {
     {-5.888975457523102, -8.157396617841821, 24.805546872612922, 12.790401512796979},
     {-4.408651676063871, -6.692003137674639, 24.625568527593117, 16.627521966636085,
      -5.714285714285718}};
+
+// BDF of variable order 1-5 in the quasi-constant step size (NDF) form of Shampine and
+// Reichelt, "The MATLAB ODE suite" (1997), as SciPy's solve_ivp(method="BDF") has it:
+// kappa per order, gamma_k = sum_{j<=k} 1/j, alpha = (1 - kappa) gamma and the error
+// constants kappa gamma + 1 / (k + 1).
+constexpr int kBdfMaxOrder = 5;
+constexpr int kNewtonMaxIter = 4;
+constexpr double kBdfKappa[6] = {0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0};
 
 // The exogenous inputs at one time: c, dc/dt [N m, N m/s]; Ta, dTa/dt.
 struct Point {
@@ -219,6 +228,7 @@ class Trial {
   // Steps the whole trial; states is (n_steps, 2 nv), row 0 already y0.
   int run(double* states) {
     if (method_ == kDopri5 || method_ == kRodas4P2) return run_free(states);
+    if (method_ == kBdf) return run_bdf(states);
     const Eigen::Index m = 2 * n_;
     Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> out(
         states, steps_, m);
@@ -463,6 +473,262 @@ class Trial {
       ++stride;
     }
     return stride;
+  }
+
+  // -- BDF: variable order and step, not tied to the grid ------------------------------
+
+  // The largest |x_i| / scale_i.
+  static double scaled_max(const Vec& x, const Vec& scale) {
+    return (x.array().abs() / scale.array()).maxCoeff();
+  }
+
+  // D[0 .. order] rescaled from step size h to factor * h (SciPy's change_D).
+  static void change_differences(std::vector<Vec>& d, int order, double factor) {
+    auto r_of = [order](double f) {
+      Mat r = Mat::Ones(order + 1, order + 1);
+      for (int i = 1; i <= order; ++i) {
+        for (int j = 0; j <= order; ++j) {
+          const double mij = j == 0 ? 0.0 : (i - 1 - f * j) / double(i);
+          r(i, j) = r(i - 1, j) * mij;
+        }
+      }
+      return r;
+    };
+    const Mat ru = r_of(factor) * r_of(1.0);
+    std::vector<Vec> old(d.begin(), d.begin() + order + 1);
+    for (int i = 0; i <= order; ++i) {
+      d[i] = ru(0, i) * old[0];
+      for (int j = 1; j <= order; ++j) d[i] += ru(j, i) * old[j];
+    }
+  }
+
+  // Newton iterations for the BDF step to t_new (SciPy's solve_bdf_system) with the LU of
+  // (I - c_lu J) in winv_ (as (I / c_lu - J)^-1): y and the correction d; false if they
+  // do not converge within kNewtonMaxIter iterations.
+  bool bdf_newton(double t_new, const Vec& y_predict, double c, double c_lu, const Vec& psi,
+                  const Vec& scale, double tol, Vec& y, Vec& d, int& iterations) {
+    d.setZero();
+    y = y_predict;
+    double dy_norm_old = -1.0;
+    for (int k = 0; k < kNewtonMaxIter; ++k) {
+      iterations = k + 1;
+      rhs_at(t_new, y, r_);
+      if (!r_.allFinite()) return false;
+      r_ = c * r_ - psi - d;
+      k1_.noalias() = winv_ * r_;
+      k1_ /= c_lu;
+      const double dy_norm = scaled_max(k1_, scale);
+      const double rate = dy_norm_old < 0.0 ? -1.0 : dy_norm / dy_norm_old;
+      if (rate >= 0.0 &&
+          (rate >= 1.0 || std::pow(rate, kNewtonMaxIter - k) / (1.0 - rate) * dy_norm > tol)) {
+        return false;
+      }
+      y += k1_;
+      d += k1_;
+      if (dy_norm == 0.0 || (rate >= 0.0 && rate / (1.0 - rate) * dy_norm < tol)) return true;
+      dy_norm_old = dy_norm;
+    }
+    return false;
+  }
+
+  // Bound of the replayed feedforward (and noise) g a BDF step over (t0, t0 + h) does not
+  // see, over the tolerance: the deviation of g at the inner grid points from its secant
+  // over the step, through |M^-1| (minv_, of the last Jacobian) as in forcing_ratio. The
+  // rest of the forcing is smooth between grid points (Hermite in its known rates) and
+  // enters the step's Newton iterations where it needs it.
+  double feedforward_unseen_ratio(double t0, double h, const Vec& y0, const Vec& y1) {
+    Eigen::Index i = std::upper_bound(grid_, grid_ + steps_, t0) - grid_;
+    if (i >= steps_ || !(grid_[i] < t0 + h)) return 0.0;  // no grid point inside
+    auto g_at = [this](double time, Vec& out) {
+      const Eigen::Index k = interval_of(time);
+      const double s = (time - grid_[k]) / (grid_[k + 1] - grid_[k]);
+      out = (1 - s) * g_.row(k).transpose() + s * g_.row(k + 1).transpose();
+    };
+    g_at(t0, xnode_[0]);
+    g_at(t0 + h, xnode_[1]);
+    w_.setZero();
+    for (; i < steps_ && grid_[i] < t0 + h; ++i) {
+      const double s = (grid_[i] - t0) / h;
+      dev_ = g_.row(i).transpose() - (1 - s) * xnode_[0] - s * xnode_[1];
+      const double lo = std::max(grid_[i > 0 ? i - 1 : 0], t0);
+      const double hi = std::min(grid_[std::min(i + 1, steps_ - 1)], t0 + h);
+      w_ += (0.5 * (hi - lo)) * dev_.cwiseAbs();
+    }
+    return unseen_ratio(h, y0, y1);
+  }
+
+  // The whole trial in BDF steps of order 1-5 (at most max_stride mean grid intervals, at
+  // least that over 2**max_halvings), with the Jacobian of the closed loop refreshed only
+  // when Newton's iterations fail and the LU when the step size or order changes; grid
+  // states from the interpolating polynomial of the backward differences.
+  int run_bdf(double* states) {
+    const Eigen::Index m = 2 * n_;
+    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> out(
+        states, steps_, m);
+    out.row(0) = y0_.transpose();
+    double gamma[kBdfMaxOrder + 1], alpha[kBdfMaxOrder + 1], error_const[kBdfMaxOrder + 1];
+    gamma[0] = 0.0;
+    for (int k = 1; k <= kBdfMaxOrder; ++k) gamma[k] = gamma[k - 1] + 1.0 / k;
+    for (int k = 0; k <= kBdfMaxOrder; ++k) {
+      alpha[k] = (1.0 - kBdfKappa[k]) * gamma[k];
+      error_const[k] = kBdfKappa[k] * gamma[k] + 1.0 / (k + 1);
+    }
+    const double t_end = grid_[steps_ - 1];
+    const double mean = (t_end - grid_[0]) / double(steps_ - 1);
+    const double h_max = max_stride_ * mean;
+    const double h_min = std::ldexp(mean, -max_halvings_);
+    const double newton_tol =
+        std::max(10.0 * std::numeric_limits<double>::epsilon() / rtol_,
+                 std::min(0.03, std::sqrt(rtol_)));
+    for (Vec* x : {&fc_, &fta_, &fdc_, &fdta_, &dev_}) x->resize(n_);
+    for (auto& x : xnode_) x.resize(n_);
+    std::vector<Vec> dd(kBdfMaxOrder + 3, Vec::Zero(m));
+    Vec y = y0_, f0(m), yp(m), psi(m), yn(m), d(m), scale(m), err(m);
+    double t = grid_[0];
+    // The Jacobian at the start, and f there for the first difference.
+    rodas4p2_linearize(t, y);
+    f0 = f0_;
+    // The initial step (Hairer, Norsett & Wanner I, II.4, for order 1).
+    scale = (atol_ + rtol_ * y.array().abs()).matrix();
+    const double d0 = scaled_max(y, scale), d1 = scaled_max(f0, scale);
+    double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+    h0 = std::min({h0, h_max, t_end - t});
+    yn = y + h0 * f0;
+    rhs_at(t + h0, yn, err);
+    const double d2 = scaled_max(err - f0, scale) / h0;
+    const double h1 = (d1 <= 1e-15 && d2 <= 1e-15) ? std::max(1e-6, 1e-3 * h0)
+                                                    : std::sqrt(0.01 / std::max(d1, d2));
+    // (no shorter than the shortest step allowed: the error control shortens no further)
+    double h = std::max(h_min, std::min({100.0 * h0, h1, h_max}));
+    dd[0] = y;
+    dd[1] = h * f0;
+    int order = 1, n_equal = 0;
+    bool have_lu = false;
+    double c_lu = 0.0;
+    Eigen::Index next = 1;  // the next grid point to write
+    while (next < steps_) {
+      if (h > h_max) {
+        change_differences(dd, order, h_max / h);
+        h = h_max;
+        n_equal = 0;
+        have_lu = false;
+      }
+      bool current_jac = false, last = false;
+      double error_norm = 0.0, safety = 0.0, t_new = t;
+      for (;;) {
+        if (h < h_min) {
+          failed_ = true;
+          fail_t0_ = t;
+          fail_h_ = h;
+          return kIntegrator;
+        }
+        t_new = t + h;
+        last = t_new >= t_end - 1e-12 * mean;
+        if (last) {
+          t_new = t_end;
+          change_differences(dd, order, (t_new - t) / h);
+          n_equal = 0;
+          have_lu = false;
+          h = t_new - t;
+        }
+        yp = dd[0];
+        for (int j = 1; j <= order; ++j) yp += dd[j];
+        scale = (atol_ + rtol_ * yp.array().abs()).matrix();
+        psi.setZero();
+        for (int j = 1; j <= order; ++j) psi += gamma[j] * dd[j];
+        psi /= alpha[order];
+        const double c = h / alpha[order];
+        bool converged = false;
+        int iterations = 0;
+        for (;;) {
+          if (!have_lu) {
+            factor(1.0 / c, jq_, jv_);
+            c_lu = c;
+            have_lu = true;
+          }
+          converged = bdf_newton(t_new, yp, c, c_lu, psi, scale, newton_tol, yn, d, iterations);
+          if (converged || current_jac) break;
+          rodas4p2_linearize(t_new, yp);  // a fresh Jacobian, then a new LU
+          have_lu = false;
+          current_jac = true;
+        }
+        ++n_taken_;
+        if (!converged) {
+          h *= 0.5;
+          change_differences(dd, order, 0.5);
+          n_equal = 0;
+          have_lu = false;
+          continue;
+        }
+        safety = 0.9 * (2 * kNewtonMaxIter + 1) / (2 * kNewtonMaxIter + iterations);
+        scale = (atol_ + rtol_ * yn.array().abs()).matrix();
+        err = error_const[order] * d;
+        error_norm = scaled_max(err, scale);
+        if (!std::isnan(error_norm)) error_norm += feedforward_unseen_ratio(t, h, y, yn);
+        if (!(error_norm <= 1.0)) {
+          const double factor =
+              std::isnan(error_norm)
+                  ? 0.25
+                  : std::max(0.2, safety * std::pow(error_norm, -1.0 / (order + 1)));
+          h *= factor;
+          change_differences(dd, order, factor);
+          n_equal = 0;
+          // (the LU of the old step size stays: a modified Newton iteration, as in SciPy)
+          continue;
+        }
+        break;
+      }
+      max_ratio_ = std::max(max_ratio_, error_norm);
+      const double t_old = t;
+      t = t_new;
+      y = yn;
+      ++n_equal;
+      dd[order + 2] = d - dd[order + 1];
+      dd[order + 1] = d;
+      for (int i = order; i >= 0; --i) dd[i] += dd[i + 1];
+      if (n_equal >= order + 1) {
+        // the order (one down, the same, one up) whose step size would be largest
+        double norms[3] = {std::numeric_limits<double>::infinity(), error_norm,
+                           std::numeric_limits<double>::infinity()};
+        if (order > 1) norms[0] = scaled_max(error_const[order - 1] * dd[order], scale);
+        if (order < kBdfMaxOrder) {
+          norms[2] = scaled_max(error_const[order + 1] * dd[order + 2], scale);
+        }
+        int best = 0;
+        double factors[3];
+        for (int i = 0; i < 3; ++i) {
+          factors[i] = norms[i] > 0.0 ? std::pow(norms[i], -1.0 / (order + i)) : 10.0;
+          if (factors[i] > factors[best]) best = i;
+        }
+        order += best - 1;
+        const double factor = std::min(10.0, safety * factors[best]);
+        h *= factor;
+        change_differences(dd, order, factor);
+        n_equal = 0;
+        have_lu = false;
+      }
+      // Grid states inside (t_old, t]: the interpolating polynomial of the differences
+      // (at step size h and this order, as they stand after the update).
+      for (; next < steps_ && (grid_[next] <= t || (last && next == steps_ - 1)); ++next) {
+        if (last && next == steps_ - 1) {
+          out.row(next) = y.transpose();
+        } else {
+          yp = dd[0];
+          double p = 1.0;
+          for (int j = 0; j < order; ++j) {
+            p *= (grid_[next] - (t - h * j)) / (h * (1 + j));
+            yp += p * dd[j + 1];
+          }
+          out.row(next) = yp.transpose();
+        }
+        if (!sane(next, out.row(next).transpose())) {
+          fail_index_ = next;
+          return kControl;
+        }
+      }
+      (void)t_old;
+    }
+    return kOk;
   }
 
   // -- Free steps (Dopri5, Rodas4P2): not tied to the grid --------------------------------
@@ -918,7 +1184,7 @@ class Kernel {
                 py::object midpoints) const {
     const py::ssize_t n = grid.size();
     if (grid.ndim() != 1 || n < 2) throw py::value_error("grid must be 1-D with >= 2 times");
-    if (method != kRodas3 && method != kDopri5 && method != kRodas4P2) {
+    if (method != kRodas3 && method != kDopri5 && method != kRodas4P2 && method != kBdf) {
       throw py::value_error("unknown method");
     }
     Trial trial(model_, grid, c, ta, dta, dc0, dcs, g, qd, k, limit, y0, rtol, atol,
@@ -1041,4 +1307,5 @@ PYBIND11_MODULE(_kernel, m) {
   m.attr("METHOD_RODAS3") = static_cast<int>(kRodas3);
   m.attr("METHOD_DOPRI5") = static_cast<int>(kDopri5);
   m.attr("METHOD_RODAS4P2") = static_cast<int>(kRodas4P2);
+  m.attr("METHOD_BDF") = static_cast<int>(kBdf);
 }

@@ -18,13 +18,14 @@ The modules, in the order a trial flows through them:
 """
 
 from .batch import TrialSpec, simulate_batch, stack_results
-from .integrators import Dopri5, Integrator, Rodas3, Rodas4P2
+from .integrators import Bdf, Dopri5, Integrator, Rodas3, Rodas4P2
 from .native import native_available
 from .prepare import PreparedTrial, prepare_trial
 from .result import TrialResult, check_grid, time_grid
 from .trial import run_prepared, simulate_trial
 
 __all__ = [
+    "Bdf",
     "Dopri5",
     "Integrator",
     "PreparedTrial",

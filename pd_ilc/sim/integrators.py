@@ -297,6 +297,44 @@ class Rodas4P2(FreeSteps):
         return "rodas4p2"
 
 
+@dataclass(frozen=True)
+class Bdf(FreeSteps):
+    """BDF settings (backward differentiation, variable order 1-5) in free steps.
+
+    It runs in the C++ kernel only.
+
+    The quasi-constant step size BDF (NDF) of Shampine and Reichelt (1997), as SciPy's
+    ``solve_ivp(method="BDF")``: a multistep method, so a step costs one ABA per Newton
+    iteration (one to four) and the Jacobian of the closed loop (one ABA-derivatives call
+    and an LU) is refreshed only when Newton's iterations stop converging, the LU when the
+    step size or the order changes. Having no internal stages, it keeps its order on the
+    stiff components of long chains, where the one-step :class:`Rodas4P2` takes ever
+    shorter steps (see the README's **N joints**). The error estimate is the order's
+    (max norm over the state, as for every method here); the grid states come from the
+    polynomial of the backward differences. It does not bound the forcing between its
+    steps: a one-sample spike in the feedforward may go unseen, and the kinks of a replayed
+    feedforward or of measurement noise cost it steps; for those trials use
+    :class:`Rodas4P2`.
+
+    Attributes:
+        rtol: relative tolerance on the local error of each step.
+        atol: absolute tolerance [rad, rad/s].
+        max_halvings: the smallest step is the mean grid step over 2**max_halvings; a step
+            that fails there is an integrator failure. 30 by default: at the start a
+            stiff loop's fast transient is resolved by steps of order 1 far below a grid
+            step (its predictor extrapolates the transient; a one-step method damps it).
+        backend: ``"auto"`` or ``"native"`` (there is no NumPy BDF).
+        max_stride: the largest step, in mean grid steps.
+    """
+
+    max_halvings: int = 30
+
+    @property
+    def name(self) -> str:
+        """Method name, for provenance."""
+        return "bdf"
+
+
 class NativeFallbackWarning(UserWarning):
     """The C++ kernel is not available: trials run on the (slower) NumPy integrator."""
 
@@ -315,7 +353,12 @@ def _warn_fallback() -> None:
 
 
 #: The methods by name (``Integrator.name``; experiment files' ``[run] method``).
-METHODS: dict[str, type[Integrator]] = {"rodas4p2": Rodas4P2, "rodas3": Rodas3, "dopri5": Dopri5}
+METHODS: dict[str, type[Integrator]] = {
+    "rodas4p2": Rodas4P2,
+    "rodas3": Rodas3,
+    "dopri5": Dopri5,
+    "bdf": Bdf,
+}
 
 
 def default_integrator(rtol: float = 1e-6, atol: float = 1e-8) -> Integrator:

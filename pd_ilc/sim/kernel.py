@@ -22,7 +22,7 @@ from .._validation import FloatArray
 from ..errors import DivergenceError, PdIlcError
 from ..model.robot import SUPPORTED_JOINTS, RobotModel
 from . import integrators
-from .integrators import Dopri5, Integrator, Rodas4P2, control_error, integrator_error
+from .integrators import Bdf, Dopri5, Integrator, Rodas4P2, control_error, integrator_error
 from .native import kernel_module
 from .prepare import PreparedTrial, trial_result
 from .result import TrialResult
@@ -110,6 +110,8 @@ def _method(module: Any, settings: Integrator) -> int:
         return int(module.METHOD_DOPRI5)
     if isinstance(settings, Rodas4P2):
         return int(module.METHOD_RODAS4P2)
+    if isinstance(settings, Bdf):
+        return int(module.METHOD_BDF)
     return int(module.METHOD_RODAS3)
 
 
