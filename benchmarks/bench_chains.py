@@ -32,7 +32,8 @@ benchmarks' inertia-scaled gains (``gains_for``, Kp = Kd) and smooth motion
 - SciPy's variable-order BDF (``solve_ivp(method="BDF")``, the exact Jacobian from
   ``pin.computeABADerivatives``, pure Python) on both gain rules at rtol 1e-6 and 1e-8
   (atol rtol / 100): steps, Jacobians, time, error on the grid from its dense output; a
-  multistep method, against which the one-step default's growth in steps is measured.
+  multistep method, against which the one-step default's growth in steps is measured;
+  and pd-ilc's own ``Bdf`` (the same method in the C++ kernel) at the same tolerances.
 
 The error is max |q - q_ref| over the grid and joints [rad] ("as accurate": RK4's is at
 most the default's); the state error (q and q') is reported beside it.
@@ -151,11 +152,32 @@ def scipy_bdf(robot, traj, kp, kd, t, rtol: float, reference: np.ndarray) -> dic
     }
 
 
-def _print_bdf(rows: list[dict]) -> None:
+def kernel_bdf(trial, reps, reference: np.ndarray, nv: int) -> list[dict]:
+    """pd-ilc's own ``Bdf`` (in the C++ kernel) at BDF_RTOLS: median time, steps, error."""
+    rows = []
+    for rtol in BDF_RTOLS:
+        settings = pd_ilc.Bdf(rtol=rtol, atol=rtol / 100)
+        seconds = median_time(lambda: trial(settings), reps)
+        res = trial(settings)
+        diff = np.abs(np.hstack([res.q, res.dq]) - reference)
+        rows.append(
+            {
+                "rtol": rtol,
+                "seconds": seconds,
+                "n_steps_taken": res.n_steps_taken,
+                "q_error": float(diff[:, :nv].max()),
+                "state_error": float(diff.max()),
+            }
+        )
+    return rows
+
+
+def _print_bdf(rows: list[dict], who: str = "SciPy BDF") -> None:
     for b in rows:
+        calls = f" ({b['jacobians']} Jacobians, {b['rhs_calls']} f)" if "jacobians" in b else ""
         print(
-            f"    SciPy BDF rtol {b['rtol']:g}: {1e3 * b['seconds']:.1f} ms, "
-            f"{b['n_steps_taken']} steps ({b['jacobians']} Jacobians, {b['rhs_calls']} f), "
+            f"    {who} rtol {b['rtol']:g}: {1e3 * b['seconds']:.1f} ms, "
+            f"{b['n_steps_taken']} steps{calls}, "
             f"err {b['q_error']:.1e} (state {b['state_error']:.1e})"
         )
 
@@ -175,6 +197,7 @@ def under_default_gains(robot, traj, t, reps) -> dict:
     reference = np.hstack([ref.q, ref.dq])
     return {
         "scipy_bdf": [scipy_bdf(robot, traj, kp, kd, t, r, reference) for r in BDF_RTOLS],
+        "kernel_bdf": kernel_bdf(trial, reps, reference, robot.nv),
         "how": base.how,
         "kd_min": float(kd.min()),
         "kd_max": float(kd.max()),
@@ -310,6 +333,8 @@ def main(argv: list[str] | None = None) -> int:
             scipy_bdf(robot, traj, gain, gain, t, r, ref_states) for r in BDF_RTOLS
         ]
         _print_bdf(row["scipy_bdf"])
+        row["kernel_bdf"] = kernel_bdf(trial, reps, ref_states, robot.nv)
+        _print_bdf(row["kernel_bdf"], "pd-ilc Bdf")
         match = None
         for dt in RK4_DTS:
             with np.errstate(over="ignore", invalid="ignore"):
@@ -370,6 +395,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{dg['state_error']:.1e}) against RODAS3 rtol 1e-9 ({dg['reference_steps']} steps)"
         )
         _print_bdf(dg["scipy_bdf"])
+        _print_bdf(dg["kernel_bdf"], "pd-ilc Bdf")
         report["chains"][f"chain{n}"] = row
     print("\nscaling: joints, default [ms], RK4 at equal accuracy [ms], default / RK4")
     for row in report["chains"].values():
@@ -384,14 +410,16 @@ def main(argv: list[str] | None = None) -> int:
             f"  {row['nv']:3d} {1e3 * dg['seconds']:9.1f} {dg['n_steps_taken']:6d} "
             f"{dg['tracking_error_rad']:9.3g}"
         )
-    print("SciPy BDF (gains_for | default gains): joints, rtol, [ms], steps, err")
-    for row in report["chains"].values():
-        for a, b in zip(row["scipy_bdf"], row["under_default_gains"]["scipy_bdf"], strict=True):
-            print(
-                f"  {row['nv']:3d} {a['rtol']:g} | {1e3 * a['seconds']:7.1f} "
-                f"{a['n_steps_taken']:5d} {a['q_error']:.1e} | {1e3 * b['seconds']:7.1f} "
-                f"{b['n_steps_taken']:5d} {b['q_error']:.1e}"
-            )
+    for key, who in (("scipy_bdf", "SciPy BDF"), ("kernel_bdf", "pd-ilc Bdf")):
+        print(f"{who} (gains_for | default gains): joints, rtol, [ms], steps, err")
+        for row in report["chains"].values():
+            pairs = zip(row[key], row["under_default_gains"][key], strict=True)
+            for a, b in pairs:
+                print(
+                    f"  {row['nv']:3d} {a['rtol']:g} | {1e3 * a['seconds']:7.1f} "
+                    f"{a['n_steps_taken']:5d} {a['q_error']:.1e} | {1e3 * b['seconds']:7.1f} "
+                    f"{b['n_steps_taken']:5d} {b['q_error']:.1e}"
+                )
     write_report(args.out, report)
     return 0
 
