@@ -476,7 +476,10 @@ def test_integrator_settings(tmp_path):
     )
     with pytest.raises(
         ConfigError,
-        match=r"line 9: 'run\.method': must be one of 'rodas4p2', 'rodas3', 'dopri5', got 'euler'",
+        match=(
+            r"line 9: 'run\.method': must be one of 'rodas4p2', 'rodas3', 'dopri5', 'bdf', "
+            r"got 'euler'"
+        ),
     ):
         load_experiment(path)
 
@@ -956,13 +959,15 @@ def test_api_integrator_name(robot):
 
     assert as_integrator("rodas3") == Rodas3() and as_integrator("dopri5") == Dopri5()
     assert as_integrator("rodas4p2") == pd_ilc.Rodas4P2() == as_integrator(None)
+    assert as_integrator("bdf") == pd_ilc.Bdf()
     by_name = trial(robot, t=time_grid(0.02, 1e-3), integrator="rodas3")
     by_object = trial(robot, t=time_grid(0.02, 1e-3), integrator=Rodas3())
     np.testing.assert_array_equal(by_name.q, by_object.q)
     with pytest.raises(
         ConfigError,
-        match=r"integrator must be Rodas4P2\(\.\.\.\), Rodas3\(\.\.\.\), Dopri5\(\.\.\.\) or one "
-        r"of their names \['rodas4p2', 'rodas3', 'dopri5'\], got 'euler'",
+        match=r"integrator must be Rodas4P2\(\.\.\.\), Rodas3\(\.\.\.\), Dopri5\(\.\.\.\), "
+        r"Bdf\(\.\.\.\) or one of their names \['rodas4p2', 'rodas3', 'dopri5', 'bdf'\], "
+        r"got 'euler'",
     ):
         trial(robot, integrator="euler")
 

@@ -394,8 +394,8 @@ def as_integrator(value: object) -> Integrator:
     if isinstance(value, str) and value.lower() in METHODS:
         return METHODS[value.lower()]()
     raise ConfigError(
-        f"integrator must be Rodas4P2(...), Rodas3(...), Dopri5(...) or one of their names "
-        f"{list(METHODS)}, got {value!r} ({type(value).__name__}); e.g. "
+        "integrator must be Rodas4P2(...), Rodas3(...), Dopri5(...), Bdf(...) or one of their "
+        f"names {list(METHODS)}, got {value!r} ({type(value).__name__}); e.g. "
         "integrator=Rodas4P2(rtol=1e-8)",
         name="integrator",
         value=value,
