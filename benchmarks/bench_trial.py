@@ -11,9 +11,9 @@ grid, all in this process, medians over ``--repeats``:
   against a converged reference (RODAS3 at rtol 1e-11);
 - pd-ilc's default trial (``Rodas4P2()``: C++, free steps, rtol 1e-6), the former default
   (``Rodas3()`` on the grid, C++) and the NumPy one;
-- pd-ilc's ``Rodas4P2``, long RODAS3 steps (``Rodas3(max_stride=32)``) and the explicit
-  ``Dopri5`` (all in C++), each over a ladder of tolerances, with its error against the
-  same reference.
+- pd-ilc's ``Rodas4P2``, long RODAS3 steps (``Rodas3(max_stride=32)``), the explicit
+  ``Dopri5`` and the multistep ``Bdf`` (all in C++), each over a ladder of tolerances, with
+  its error against the same reference.
 
 Two accuracy criteria pick the fastest pd-ilc setting: "as accurate as RK4" (its error at
 most RK4's) and "within its tolerance" (its error at most its own rtol; the states are of
@@ -39,6 +39,7 @@ import pd_ilc
 LADDER = ((1e-3, 1e-5), (1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8), (1e-7, 1e-9))
 DOPRI = ((1e-5, 1e-7), (1e-6, 1e-8), (1e-7, 1e-9), (1e-8, 1e-10))
 Rodas4P2 = ((1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8), (1e-7, 1e-9), (1e-8, 1e-10))
+BDF = ((1e-6, 1e-8), (1e-7, 1e-9), (1e-8, 1e-10))
 
 
 #: RK4's step per case [s]: 1 ms, except at gain 2100, where it blows up (from 1260 on).
@@ -100,6 +101,9 @@ def main(argv: list[str] | None = None) -> int:
             for rtol, atol in DOPRI:
                 label = f"dopri5, rtol {rtol:g}"
                 settings_list.append((label, pd_ilc.Dopri5(rtol=rtol, atol=atol)))
+            for rtol, atol in BDF:
+                label = f"bdf, rtol {rtol:g}"
+                settings_list.append((label, pd_ilc.Bdf(rtol=rtol, atol=atol)))
         for label, settings in settings_list:
             res = trial(settings)
             seconds = median_time(lambda: trial(settings), args.repeats)
