@@ -679,7 +679,6 @@ class Trial {
         break;
       }
       max_ratio_ = std::max(max_ratio_, error_norm);
-      const double t_old = t;
       t = t_new;
       y = yn;
       ++n_equal;
@@ -707,7 +706,7 @@ class Trial {
         n_equal = 0;
         have_lu = false;
       }
-      // Grid states inside (t_old, t]: the interpolating polynomial of the differences
+      // Grid states inside the step: the interpolating polynomial of the differences
       // (at step size h and this order, as they stand after the update).
       for (; next < steps_ && (grid_[next] <= t || (last && next == steps_ - 1)); ++next) {
         if (last && next == steps_ - 1) {
@@ -726,7 +725,6 @@ class Trial {
           return kControl;
         }
       }
-      (void)t_old;
     }
     return kOk;
   }
