@@ -28,7 +28,8 @@ benchmarks' inertia-scaled gains (``gains_for``, Kp = Kd) and smooth motion
 - the same chain under pd-ilc's own default gains (``pd_ilc.ilc.default_gains``: from the
   largest inertia along the motion, Kp = 5 Kd), which a user gets when giving none: its
   stiffness, real parts, tracking, and the default's time, steps and error against its own
-  RODAS3 reference (no RK4: it would need dt below 2.8 / |lambda|max);
+  RODAS3 reference (no RK4: it would need dt below 2.8 / |lambda|max), and the same for an
+  ILC trial after the first (trial 0's torque replayed as the feedforward);
 - SciPy's variable-order BDF (``solve_ivp(method="BDF")``, the exact Jacobian from
   ``pin.computeABADerivatives``, pure Python) on both gain rules at rtol 1e-6 and 1e-8
   (atol rtol / 100): steps, Jacobians, time, error on the grid from its dense output; a
@@ -187,17 +188,42 @@ def under_default_gains(robot, traj, t, reps) -> dict:
     base = pd_ilc.ilc.default_gains(robot, traj, float(t[-1] - t[0]))
     kp, kd = np.diag(base.kp0), np.diag(base.kd0)
 
-    def trial(settings):
-        return pd_ilc.simulate_trial(robot, traj, t=t, kp=kp, kd=kd, integrator=settings)
+    def trial(settings, feedforward=None):
+        return pd_ilc.simulate_trial(
+            robot, traj, t=t, kp=kp, kd=kd, feedforward=feedforward, integrator=settings
+        )
 
-    ref, ref_s = _timed(lambda: trial(pd_ilc.Rodas3(rtol=1e-9, atol=1e-11, max_halvings=22)))
+    tight = pd_ilc.Rodas3(rtol=1e-9, atol=1e-11, max_halvings=22)
+    ref, ref_s = _timed(lambda: trial(tight))
     seconds = median_time(lambda: trial(DEFAULT), reps)
     res = trial(DEFAULT)
     diff = np.abs(np.hstack([res.q - ref.q, res.dq - ref.dq]))
     reference = np.hstack([ref.q, ref.dq])
+    # An ILC trial after the first: trial 0's torque replayed (the PD-type laws' trial 1 at
+    # equal learning and feedback gains), linear between its samples, so with a kink at
+    # every grid point.
+    feedforward = np.asarray(ref.torque)
+    ref1 = trial(tight, feedforward)
+    reference1 = np.hstack([ref1.q, ref1.dq])
+
+    def learned(settings):
+        return trial(settings, feedforward)
+
+    seconds1 = median_time(lambda: learned(DEFAULT), reps)
+    res1 = learned(DEFAULT)
+    diff1 = np.abs(np.hstack([res1.q, res1.dq]) - reference1)
     return {
         "scipy_bdf": [scipy_bdf(robot, traj, kp, kd, t, r, reference) for r in BDF_RTOLS],
         "kernel_bdf": kernel_bdf(trial, reps, reference, robot.nv),
+        "learned_feedforward": {
+            "what": "trial 0's torque replayed as the feedforward (linear between samples)",
+            "reference_steps": ref1.n_steps_taken,
+            "seconds": seconds1,
+            "n_steps_taken": res1.n_steps_taken,
+            "q_error": float(diff1[:, : robot.nv].max()),
+            "state_error": float(diff1.max()),
+            "kernel_bdf": kernel_bdf(learned, reps, reference1, robot.nv),
+        },
         "how": base.how,
         "kd_min": float(kd.min()),
         "kd_max": float(kd.max()),
@@ -396,6 +422,13 @@ def main(argv: list[str] | None = None) -> int:
         )
         _print_bdf(dg["scipy_bdf"])
         _print_bdf(dg["kernel_bdf"], "pd-ilc Bdf")
+        lf = dg["learned_feedforward"]
+        print(
+            f"  an ILC trial after the first ({lf['what']}): default "
+            f"{1e3 * lf['seconds']:.1f} ms, {lf['n_steps_taken']} steps, err "
+            f"{lf['q_error']:.1e} (state {lf['state_error']:.1e})"
+        )
+        _print_bdf(lf["kernel_bdf"], "pd-ilc Bdf")
         report["chains"][f"chain{n}"] = row
     print("\nscaling: joints, default [ms], RK4 at equal accuracy [ms], default / RK4")
     for row in report["chains"].values():
@@ -403,12 +436,16 @@ def main(argv: list[str] | None = None) -> int:
         rk4 = "-" if eq is None else f"{1e3 * eq['seconds']:.1f}"
         ratio = "-" if eq is None else f"{eq['default_over_rk4']:.3f}"
         print(f"  {row['nv']:3d} {1e3 * row['default']['seconds']:9.1f} {rk4:>9} {ratio:>7}")
-    print("under pd-ilc's default gains: joints, default [ms], steps, max |qd - q| [rad]")
+    print(
+        "under pd-ilc's default gains: joints, default [ms], steps, max |qd - q| [rad]; "
+        "with a learned feedforward: [ms], steps"
+    )
     for row in report["chains"].values():
         dg = row["under_default_gains"]
+        lf = dg["learned_feedforward"]
         print(
             f"  {row['nv']:3d} {1e3 * dg['seconds']:9.1f} {dg['n_steps_taken']:6d} "
-            f"{dg['tracking_error_rad']:9.3g}"
+            f"{dg['tracking_error_rad']:9.3g} {1e3 * lf['seconds']:9.1f} {lf['n_steps_taken']:6d}"
         )
     for key, who in (("scipy_bdf", "SciPy BDF"), ("kernel_bdf", "pd-ilc Bdf")):
         print(f"{who} (gains_for | default gains): joints, rtol, [ms], steps, err")

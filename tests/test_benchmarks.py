@@ -90,7 +90,11 @@ def test_bench_chains_reports_equal_accuracy(tmp_path):
         assert dg["n_steps_taken"] >= 1 and 0 <= dg["q_error"] < 1e-4
         assert dg["stiffness_per_s"] > 0
         # SciPy's BDF on the same trials: converges to the reference as rtol tightens
-        for bdf in (row["scipy_bdf"], dg["scipy_bdf"], row["kernel_bdf"], dg["kernel_bdf"]):
+        # an ILC trial after the first (a learned feedforward): accurate as well
+        lf = dg["learned_feedforward"]
+        assert lf["n_steps_taken"] >= 1 and 0 <= lf["q_error"] < 1e-4
+        bdfs = (row["scipy_bdf"], dg["scipy_bdf"], row["kernel_bdf"], dg["kernel_bdf"])
+        for bdf in (*bdfs, lf["kernel_bdf"]):
             assert [b["rtol"] for b in bdf] == [1e-6, 1e-8]
             assert bdf[1]["q_error"] < bdf[0]["q_error"] < 1e-4
             assert bdf[1]["n_steps_taken"] > bdf[0]["n_steps_taken"] >= 1

@@ -354,6 +354,8 @@ class Trial {
     rhs_.rightCols(n) = eye_;
     s_ = alpha * rhs_.leftCols(n) - ddq_dq + mk_.leftCols(n);
     lu_.compute(s_);
+    alpha_ = alpha;
+    damping_valid_ = false;
     top_ = lu_.solve(rhs_);  // [S^-1 N | S^-1]
     winv_.topRows(n) = top_;
     winv_.bottomRows(n) = alpha * top_;
@@ -441,13 +443,25 @@ class Trial {
       dev_ = c_.row(i).transpose() - ta_.row(i).transpose() - x0 - s * d0 - (s * s) * a;
       w_ += (0.5 * (grid_[i + 1] - grid_[i - 1])) * dev_.cwiseAbs();
     }
-    return unseen_ratio(h, y0, y1);
+    return unseen_ratio(h, y0, y1, w_);
   }
 
-  // The bound of forcing_ratio from w_ (int |deviation| dt per joint [N m s]) and minv_:
-  // q' changes by at most |M^-1| w_, q by at most h times that; over the tolerance.
-  double unseen_ratio(double h, const Vec& y0, const Vec& y1) {
-    dev_.noalias() = minv_.cwiseAbs() * w_;
+  // The bound of forcing_ratio from w (int |deviation| dt per joint [N m s]) and minv_:
+  // q' changes by at most |M^-1| w, q by at most h times that; over the tolerance.
+  // `damped` (the implicit methods, with a factor(a) at this step's size current): q'
+  // changes by about a^2 |S^-1 M^-1| w instead (damping()), the closed loop's response.
+  // Linearised, a torque d moves the state over the step by about (I - J / a)^-1 [0; M^-1]
+  // int d, whose q' rows are a^2 S^-1 M^-1 int d (winv_ = (a I - J)^-1). For a mode of rate
+  // -lambda that is 1 / (1 + lambda / a) of the open-loop M^-1 int d: about a / lambda for a
+  // stiff mode (a light link under high gains). Against the exact response
+  // (1 - e^(-h lambda)) / (h lambda) it is larger for Rodas4P2 (a = 4 / h) and up to 1.3x
+  // smaller for BDF of order 1 (a = 1 / h, implicit Euler).
+  double unseen_ratio(double h, const Vec& y0, const Vec& y1, const Vec& w, bool damped = false) {
+    if (damped && alpha_ > 0.0) {
+      dev_.noalias() = (alpha_ * alpha_) * (damping() * w);
+    } else {
+      dev_.noalias() = minv_.cwiseAbs() * w;
+    }
     double ratio = 0.0;
     for (Eigen::Index i = 0; i < n_; ++i) {
       auto scale = [&](Eigen::Index j) {
@@ -456,6 +470,16 @@ class Trial {
       ratio = std::max({ratio, h * dev_[i] / scale(i), dev_[i] / scale(n_ + i)});
     }
     return ratio;
+  }
+
+  // |S^-1 M^-1| for S of the last factor() (its LU) and minv_ when first asked after it: with
+  // alpha^2, the q' rows of (I - J / alpha)^-1 [0; M^-1] in absolute value.
+  const Mat& damping() {
+    if (!damping_valid_) {
+      damping_ = lu_.solve(minv_).cwiseAbs();
+      damping_valid_ = true;
+    }
+    return damping_;
   }
 
   // Grid intervals the next step from grid point k spans (1 .. cap), after a step of size h
@@ -533,19 +557,15 @@ class Trial {
 
   // Bound of the replayed feedforward (and noise) g a BDF step over (t0, t0 + h) does not
   // see, over the tolerance: the deviation of g at the inner grid points from its secant
-  // over the step, through |M^-1| (minv_, of the last Jacobian) as in forcing_ratio. The
+  // over the step, through the closed loop (unseen_ratio, damped; minv_ of the last
+  // Jacobian). The
   // rest of the forcing is smooth between grid points (Hermite in its known rates) and
   // enters the step's Newton iterations where it needs it.
   double feedforward_unseen_ratio(double t0, double h, const Vec& y0, const Vec& y1) {
     Eigen::Index i = std::upper_bound(grid_, grid_ + steps_, t0) - grid_;
     if (i >= steps_ || !(grid_[i] < t0 + h)) return 0.0;  // no grid point inside
-    auto g_at = [this](double time, Vec& out) {
-      const Eigen::Index k = interval_of(time);
-      const double s = (time - grid_[k]) / (grid_[k + 1] - grid_[k]);
-      out = (1 - s) * g_.row(k).transpose() + s * g_.row(k + 1).transpose();
-    };
-    g_at(t0, xnode_[0]);
-    g_at(t0 + h, xnode_[1]);
+    feedforward_at(t0, xnode_[0]);
+    feedforward_at(t0 + h, xnode_[1]);
     w_.setZero();
     for (; i < steps_ && grid_[i] < t0 + h; ++i) {
       const double s = (grid_[i] - t0) / h;
@@ -554,7 +574,14 @@ class Trial {
       const double hi = std::min(grid_[std::min(i + 1, steps_ - 1)], t0 + h);
       w_ += (0.5 * (hi - lo)) * dev_.cwiseAbs();
     }
-    return unseen_ratio(h, y0, y1);
+    return unseen_ratio(h, y0, y1, w_, true);
+  }
+
+  // The replayed feedforward g at time t, linear between its grid values.
+  void feedforward_at(double t, Vec& out) const {
+    const Eigen::Index k = interval_of(t);
+    const double s = (t - grid_[k]) / (grid_[k + 1] - grid_[k]);
+    out = (1 - s) * g_.row(k).transpose() + s * g_.row(k + 1).transpose();
   }
 
   // The whole trial in BDF steps of order 1-5 (at most max_stride mean grid intervals, at
@@ -582,6 +609,8 @@ class Trial {
                  std::min(0.03, std::sqrt(rtol_)));
     for (Vec* x : {&fc_, &fta_, &fdc_, &fdta_, &dev_}) x->resize(n_);
     for (auto& x : xnode_) x.resize(n_);
+    for (auto& x : gnode_) x.resize(n_);
+    wg_.resize(n_);
     std::vector<Vec> dd(kBdfMaxOrder + 3, Vec::Zero(m));
     Vec y = y0_, f0(m), yp(m), psi(m), yn(m), d(m), scale(m), err(m);
     double t = grid_[0];
@@ -775,23 +804,42 @@ class Trial {
   // the deviation of x = c - Ta at the inner grid points from the quadratic through x at
   // t0, t0 + h/2 and t0 + h, through |M^-1| (at y0) as in forcing_ratio. M^-1 is minv_
   // when have_minv (Rodas4P2 has it from its linearisation), else computed at y0.
+  // Rodas4P2 bounds the replayed feedforward g (its kinks) apart, through the closed loop
+  // (unseen_ratio, damped), and only the smooth rest through |M^-1|: that rest the stages
+  // mostly do see, and the default's accuracy at rtol 1e-6 on the paper arm rests on the
+  // margin of its open-loop bound (damped too, the paper arm at gain 2100 was 4.4e-7 off
+  // instead of 2.2e-7).
   double unseen_ratio_free(double t0, double h, const Vec& y0, const Vec& y1, bool have_minv) {
     Eigen::Index i = std::upper_bound(grid_, grid_ + steps_, t0) - grid_;
     if (i >= steps_ || !(grid_[i] < t0 + h)) return 0.0;  // no grid point inside
+    const bool apart = have_minv;  // g bounded apart (Rodas4P2)
     for (int j = 0; j < 3; ++j) {
       forcing_at(t0 + 0.5 * j * h, fc_, fta_);
       xnode_[j] = fc_ - fta_;
+      if (apart) {
+        feedforward_at(t0 + 0.5 * j * h, gnode_[j]);
+        xnode_[j] -= gnode_[j];
+      }
     }
     w_.setZero();
+    wg_.setZero();
     for (; i < steps_ && grid_[i] < t0 + h; ++i) {
       const double s = (grid_[i] - t0) / h;
       // deviation from the Lagrange quadratic through s = 0, 1/2, 1
-      dev_ = c_.row(i).transpose() - ta_.row(i).transpose() -
-             (2 * (s - 0.5) * (s - 1)) * xnode_[0] + (4 * s * (s - 1)) * xnode_[1] -
-             (2 * s * (s - 0.5)) * xnode_[2];
+      const double l0 = 2 * (s - 0.5) * (s - 1), l1 = 4 * s * (s - 1), l2 = 2 * s * (s - 0.5);
       const double lo = std::max(grid_[i > 0 ? i - 1 : 0], t0);
       const double hi = std::min(grid_[std::min(i + 1, steps_ - 1)], t0 + h);
-      w_ += (0.5 * (hi - lo)) * dev_.cwiseAbs();
+      if (apart) {
+        dev_ = c_.row(i).transpose() - g_.row(i).transpose() - ta_.row(i).transpose() -
+               l0 * xnode_[0] + l1 * xnode_[1] - l2 * xnode_[2];
+        w_ += (0.5 * (hi - lo)) * dev_.cwiseAbs();
+        dev_ = g_.row(i).transpose() - l0 * gnode_[0] + l1 * gnode_[1] - l2 * gnode_[2];
+        wg_ += (0.5 * (hi - lo)) * dev_.cwiseAbs();
+      } else {
+        dev_ = c_.row(i).transpose() - ta_.row(i).transpose() - l0 * xnode_[0] +
+               l1 * xnode_[1] - l2 * xnode_[2];
+        w_ += (0.5 * (hi - lo)) * dev_.cwiseAbs();
+      }
     }
     if (!have_minv) {
       // M^-1 at y0 (Dynamics::minverse: an ABA pass there in the WORLD convention, then
@@ -801,7 +849,8 @@ class Trial {
       minv_.triangularView<Eigen::StrictlyLower>() =
           minv_.transpose().triangularView<Eigen::StrictlyLower>();
     }
-    return unseen_ratio(h, y0, y1);
+    const double smooth = unseen_ratio(h, y0, y1, w_);
+    return wg_.isZero(0.0) ? smooth : smooth + unseen_ratio(h, y0, y1, wg_, true);
   }
 
   // The error ratio of the local error estimate err of a step y0 -> y1 (max norm).
@@ -900,7 +949,14 @@ class Trial {
                .transpose()
                .cwiseAbs();
     if (method_ != kRodas4P2) return dev_.maxCoeff() > 0.0;
-    w_.noalias() = minv_.cwiseAbs() * dev_;
+    if (alpha_ > 0.0) {
+      // Damped as in unseen_ratio, by the previous attempt's factor (of step size h_prev): a
+      // mode damps at h at most h_prev / h times less than at h_prev.
+      const double h_prev = 1.0 / (alpha_ * kRo4Gamma);
+      w_.noalias() = (alpha_ * alpha_ * std::max(1.0, h_prev / h)) * (damping() * dev_);
+    } else {
+      w_.noalias() = minv_.cwiseAbs() * dev_;  // no factor yet: the open-loop bound
+    }
     for (Eigen::Index j = 0; j < n_; ++j) {
       const double scale = atol_ + rtol_ * std::abs(y[n_ + j]);
       if (!(0.25 * h * h * w_[j] <= 0.1 * scale)) return true;
@@ -925,6 +981,8 @@ class Trial {
     const double h_min = std::ldexp(mean, -max_halvings_);
     for (Vec* x : {&fc_, &fta_, &fdc_, &fdta_, &dev_}) x->resize(n_);
     for (auto& x : xnode_) x.resize(n_);
+    for (auto& x : gnode_) x.resize(n_);
+    wg_.resize(n_);
     for (auto& v : stage_) v.resize(m);
     ys_.resize(m);
     err_.resize(m);
@@ -1082,11 +1140,13 @@ class Trial {
   std::vector<Table> tables_[kTableDepths];  // per depth, per block of kBlock intervals
   Vec v_, tau_;
   const Mat eye_;
-  Mat winv_, rhs_, keff_, mk_, s_, top_, minv_;
+  Mat winv_, rhs_, keff_, mk_, s_, top_, minv_, damping_;
+  double alpha_ = 0.0;
+  bool damping_valid_ = false;
   Eigen::PartialPivLU<Mat> lu_;
   Vec f_, u0_, dc_, w_, f0_, ft_, r_, k1_, k2_, k3_, k4_, y3_, y4_;
   Vec fc_, fta_, fdc_, fdta_, dev_;  // free steps: the forcing and its bound
-  Vec xnode_[3];
+  Vec xnode_[3], gnode_[3], wg_;  // unseen_ratio_free: the nodes, g's part apart
   Vec stage_[7], ys_, err_;
   Dynamics::RowMat jq_, jv_;  // Rodas4P2: the ABA derivatives at the step's start
   long n_taken_ = 0;

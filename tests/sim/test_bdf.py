@@ -47,8 +47,10 @@ def test_a_stiff_loop_costs_bdf_fewer_steps_than_the_grid():
 
 @pytest.mark.slow
 def test_on_a_long_chain_bdf_matches_the_reference_in_fewer_steps_than_rodas4p2(tmp_path):
-    """A 12-joint chain under pd-ilc's default gains: BDF at rtol 1e-8 is as close to a
-    tight RODAS3 reference as Rodas4P2 at its default, in fewer steps."""
+    """A 12-joint chain under pd-ilc's default gains: BDF at rtol 1e-8 is within 2e-8 rad
+    of a tight RODAS3 reference, in fewer steps than Rodas4P2 at the same tolerance (a
+    multistep method has no internal stages whose order a stiff, turning Jacobian
+    reduces)."""
     robot = pd_ilc.load_robot(chain_urdf(tmp_path / "chain12.urdf", 12))
     n = robot.nv
     traj = pd_ilc.SumOfSines(
@@ -65,11 +67,10 @@ def test_on_a_long_chain_bdf_matches_the_reference_in_fewer_steps_than_rodas4p2(
 
     ref = trial(pd_ilc.Rodas3(rtol=1e-10, atol=1e-12, max_halvings=22))
     bdf = trial(pd_ilc.Bdf(rtol=1e-8, atol=1e-10))
-    rodas = trial(pd_ilc.Rodas4P2())
-    bdf_error = np.abs(bdf.q - ref.q).max()
-    assert bdf_error < 2e-8
-    assert bdf_error < 10 * np.abs(rodas.q - ref.q).max()
-    assert bdf.n_steps_taken < rodas.n_steps_taken  # 407 against 586 when written
+    rodas = trial(pd_ilc.Rodas4P2(rtol=1e-8, atol=1e-10, max_halvings=20))
+    assert np.abs(bdf.q - ref.q).max() < 2e-8
+    assert np.abs(rodas.q - ref.q).max() < 2e-8
+    assert bdf.n_steps_taken < rodas.n_steps_taken  # 407 against 1204 when written
 
 
 def test_bdf_is_named_and_native_only():

@@ -16,6 +16,7 @@ import itertools
 import numpy as np
 import pinocchio as pin
 import pytest
+from _arms import chain_urdf
 
 import pd_ilc
 from pd_ilc import sim
@@ -155,6 +156,43 @@ def test_the_default_steps_to_the_kinks_of_noise_and_stays_accurate():
     grid = _paper(pd_ilc.Rodas3(), measurement_noise=noise)
     assert np.abs(_state(default) - ref).max() < 1e-6  # rtol
     assert default.n_steps_taken < min(2 * (T.size - 1), grid.n_steps_taken)
+
+
+def test_a_light_chains_learned_feedforward_is_crossed_in_long_steps(tmp_path):
+    """An 8-joint chain of light links under pd-ilc's default gains (a stiff loop) replays
+    trial 0's torque. What a step does not see of it (its kinks, and what lies between the
+    stages) moves a stiff joint only as far as its loop lets it within the step: the default
+    bounds it by the closed loop's response, not by the open-loop M^-1. It converges to the
+    reference as rtol shrinks, and its steps grow as rtol loosens: at rtol 1e-5 fewer than
+    half the grid's intervals (369 when written; 1001 with the open-loop bound, whose step
+    counts did not even fall with the tolerance)."""
+    robot = pd_ilc.load_robot(chain_urdf(tmp_path / "chain8.urdf", 8))
+    traj = pd_ilc.SumOfSines(
+        amplitudes=np.full((8, 1), 0.3),
+        frequencies=np.linspace(1.0, 2.0, 8)[:, None],
+        phases=np.linspace(0.0, np.pi, 8)[:, None],
+    )
+    t = pd_ilc.time_grid(1.0, 1e-3)
+    gains = pd_ilc.ilc.default_gains(robot, traj, 1.0)
+    kp, kd = np.diag(gains.kp0), np.diag(gains.kd0)
+    tight = pd_ilc.Rodas3(rtol=1e-10, atol=1e-12, max_halvings=22)
+
+    def trial(settings, feedforward=None):
+        return pd_ilc.simulate_trial(
+            robot, traj, t=t, kp=kp, kd=kd, feedforward=feedforward, integrator=settings
+        )
+
+    ff = np.asarray(trial(tight).torque)
+    ref = _state(trial(tight, ff))
+    errors, steps = [], []
+    for rtol in (1e-5, 1e-6, 1e-7):
+        res = trial(rodas4p2(rtol), ff)
+        errors.append(float(np.abs(_state(res) - ref).max()))
+        steps.append(res.n_steps_taken)
+        assert errors[-1] < rtol, (rtol, errors[-1])
+    assert all(a > b for a, b in itertools.pairwise(errors)), errors
+    assert steps == sorted(steps), steps
+    assert steps[0] < (t.size - 1) / 2, steps
 
 
 @pytest.mark.parametrize("gain", [2100.0, 6720.0])
