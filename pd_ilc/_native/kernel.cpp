@@ -506,10 +506,13 @@ class Trial {
     return (x.array().abs() / scale.array()).maxCoeff();
   }
 
-  // D[0 .. order] rescaled from step size h to factor * h (SciPy's change_D).
-  static void change_differences(std::vector<Vec>& d, int order, double factor) {
+  // D[0 .. order] rescaled from step size h to factor * h (SciPy's change_D): the R of
+  // factor times the R of 1 (U), fixed-size on the stack, and the old differences copied
+  // into member scratch (no allocation per call).
+  void change_differences(std::vector<Vec>& d, int order, double factor) {
+    using Small = Eigen::Matrix<double, kBdfMaxOrder + 1, kBdfMaxOrder + 1>;
     auto r_of = [order](double f) {
-      Mat r = Mat::Ones(order + 1, order + 1);
+      Small r = Small::Ones();
       for (int i = 1; i <= order; ++i) {
         for (int j = 0; j <= order; ++j) {
           const double mij = j == 0 ? 0.0 : (i - 1 - f * j) / double(i);
@@ -518,11 +521,17 @@ class Trial {
       }
       return r;
     };
-    const Mat ru = r_of(factor) * r_of(1.0);
-    std::vector<Vec> old(d.begin(), d.begin() + order + 1);
+    const Small r = r_of(factor), u = r_of(1.0);
+    Small ru = Small::Zero();
     for (int i = 0; i <= order; ++i) {
-      d[i] = ru(0, i) * old[0];
-      for (int j = 1; j <= order; ++j) d[i] += ru(j, i) * old[j];
+      for (int j = 0; j <= order; ++j) {
+        for (int k = 0; k <= order; ++k) ru(i, j) += r(i, k) * u(k, j);
+      }
+    }
+    for (int i = 0; i <= order; ++i) bdf_old_[i] = d[i];
+    for (int i = 0; i <= order; ++i) {
+      d[i] = ru(0, i) * bdf_old_[0];
+      for (int j = 1; j <= order; ++j) d[i] += ru(j, i) * bdf_old_[j];
     }
   }
 
@@ -612,6 +621,7 @@ class Trial {
     for (auto& x : gnode_) x.resize(n_);
     wg_.resize(n_);
     std::vector<Vec> dd(kBdfMaxOrder + 3, Vec::Zero(m));
+    bdf_old_.assign(kBdfMaxOrder + 1, Vec::Zero(m));
     Vec y = y0_, f0(m), yp(m), psi(m), yn(m), d(m), scale(m), err(m);
     double t = grid_[0];
     // The Jacobian at the start, and f there for the first difference.
@@ -1146,6 +1156,7 @@ class Trial {
   Eigen::PartialPivLU<Mat> lu_;
   Vec f_, u0_, dc_, w_, f0_, ft_, r_, k1_, k2_, k3_, k4_, y3_, y4_;
   Vec fc_, fta_, fdc_, fdta_, dev_;  // free steps: the forcing and its bound
+  std::vector<Vec> bdf_old_;  // change_differences: the differences before rescaling
   Vec xnode_[3], gnode_[3], wg_;  // unseen_ratio_free: the nodes, g's part apart
   Vec stage_[7], ys_, err_;
   Dynamics::RowMat jq_, jv_;  // Rodas4P2: the ABA derivatives at the step's start

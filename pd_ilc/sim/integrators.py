@@ -311,10 +311,12 @@ class Bdf(FreeSteps):
     stiff components of long chains, where the one-step :class:`Rodas4P2` takes ever
     shorter steps (see the README's **N joints**). The error estimate is the order's
     (max norm over the state, as for every method here); the grid states come from the
-    polynomial of the backward differences. It does not bound the forcing between its
-    steps: a one-sample spike in the feedforward may go unseen, and the kinks of a replayed
-    feedforward or of measurement noise cost it steps; for those trials use
-    :class:`Rodas4P2`.
+    polynomial of the backward differences. What a step does not see of the replayed
+    feedforward (its deviation from the secant over the step) is bounded through the
+    closed loop and charged to the error estimate, so a one-sample spike still shortens
+    the steps; but the kinks of a learned feedforward or of measurement noise (one at
+    every grid point) cost it many steps and accuracy: for those trials, every ILC trial
+    after the first, use :class:`Rodas4P2`.
 
     Attributes:
         rtol: relative tolerance on the local error of each step.
