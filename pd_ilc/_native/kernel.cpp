@@ -1,5 +1,5 @@
-// The C++ kernel of pd-ilc (the module pd_ilc.sim._kernel): the RODAS3, Rodas4P2 and
-// Dormand-Prince 5(4) step loops of ONE trial, and the bindings of the lifted model
+// The C++ kernel of pd-ilc (the module pd_ilc.sim._kernel): the RODAS3, Rodas4P2,
+// Dormand-Prince 5(4) and BDF step loops of ONE trial, and the bindings of the lifted model
 // (lifted.hpp: Kernel.lift, lifted_apply, lifted_adjoint, norm_optimal).
 //
 // RODAS3: the formulas of the NumPy reference pd_ilc.sim.stepper.Stepper (step, _interval),
@@ -22,7 +22,10 @@
 // Rodas4P2 (the default) and Dopri5 take free steps (Trial::run_free, one loop for both):
 // not tied to the grid, the forcing at their stages from cubic Hermite interpolation of the
 // grid values and rates, the grid states interpolated between step ends, and the same bound
-// of the forcing a step does not see. Rodas4P2 shares RODAS3's linearisation and W^-1.
+// of the forcing a step does not see (for Rodas4P2 the feedforward's part through the
+// closed loop's response over the step, from the step's own LU). Rodas4P2 shares RODAS3's
+// linearisation and W^-1. Bdf (Trial::run_bdf) is SciPy's variable-order NDF on the same
+// linearisation, with the feedforward it does not see bounded the same way.
 //
 // Pinocchio is behind dynamics.hpp (RobotModel, Dynamics; no Pinocchio header here): the
 // model, rebuilt from the arrays Python sends (pd_ilc.sim.kernel.model_arrays), and the
@@ -567,9 +570,8 @@ class Trial {
   // Bound of the replayed feedforward (and noise) g a BDF step over (t0, t0 + h) does not
   // see, over the tolerance: the deviation of g at the inner grid points from its secant
   // over the step, through the closed loop (unseen_ratio, damped; minv_ of the last
-  // Jacobian). The
-  // rest of the forcing is smooth between grid points (Hermite in its known rates) and
-  // enters the step's Newton iterations where it needs it.
+  // Jacobian). The rest of the forcing is smooth between grid points (Hermite in its known
+  // rates) and enters the step's Newton iterations where it needs it.
   double feedforward_unseen_ratio(double t0, double h, const Vec& y0, const Vec& y1) {
     Eigen::Index i = std::upper_bound(grid_, grid_ + steps_, t0) - grid_;
     if (i >= steps_ || !(grid_[i] < t0 + h)) return 0.0;  // no grid point inside

@@ -280,7 +280,9 @@ class Rodas4P2(FreeSteps):
     interpolation of the feedforward, the grid states from cubic Hermite interpolation
     between step ends. The feedforward (and measurement noise) has a kink at every grid
     point: a short step does not cross one whose kink matters at the tolerance, and what a
-    long step does not see is bounded and charged to its error estimate.
+    long step does not see is bounded and charged to its error estimate (the feedforward's
+    part through the closed loop's response over the step, which a stiff joint's loop
+    damps; the smooth rest through the open-loop M^-1).
 
     Attributes:
         rtol: relative tolerance on the local error of each step.
