@@ -89,10 +89,10 @@ def test_bench_chains_reports_equal_accuracy(tmp_path):
         assert dg["max_real_eigenvalue_per_s"] < 0 and dg["tracking_error_rad"] < 0.1
         assert dg["n_steps_taken"] >= 1 and 0 <= dg["q_error"] < 1e-4
         assert dg["stiffness_per_s"] > 0
-        # SciPy's BDF on the same trials: converges to the reference as rtol tightens
         # an ILC trial after the first (a learned feedforward): accurate as well
         lf = dg["learned_feedforward"]
         assert lf["n_steps_taken"] >= 1 and 0 <= lf["q_error"] < 1e-4
+        # SciPy's and pd-ilc's BDF on the same trials: converge as rtol tightens
         bdfs = (row["scipy_bdf"], dg["scipy_bdf"], row["kernel_bdf"], dg["kernel_bdf"])
         for bdf in (*bdfs, lf["kernel_bdf"]):
             assert [b["rtol"] for b in bdf] == [1e-6, 1e-8]

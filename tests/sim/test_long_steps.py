@@ -164,7 +164,7 @@ def test_a_light_chains_learned_feedforward_is_crossed_in_long_steps(tmp_path):
     stages) moves a stiff joint only as far as its loop lets it within the step: the default
     bounds it by the closed loop's response, not by the open-loop M^-1. It converges to the
     reference as rtol shrinks, and its steps grow as rtol loosens: at rtol 1e-5 fewer than
-    half the grid's intervals (369 when written; 1001 with the open-loop bound, whose step
+    half the grid's intervals (416 when written; 1001 with the open-loop bound, whose step
     counts did not even fall with the tolerance)."""
     robot = pd_ilc.load_robot(chain_urdf(tmp_path / "chain8.urdf", 8))
     traj = pd_ilc.SumOfSines(
