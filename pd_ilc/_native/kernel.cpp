@@ -951,8 +951,9 @@ class Trial {
 
   // Whether the kink of g at grid point i (its jump in slope, kappa per joint) could move
   // q' by more than a tenth of the tolerance in a step of size h across it: at most
-  // |M^-1| kappa h^2 / 4, with M^-1 from the step's start (minv_, which Rodas4P2 has;
-  // for Dopri5, which has none, any kink matters).
+  // kappa h^2 / 4 through the closed loop (as in unseen_ratio, damped), with M^-1 from the
+  // step's start (minv_, which Rodas4P2 has; for Dopri5, which has none, any kink
+  // matters). No kink (g linear there, or no feedforward at all) never matters.
   bool kink_matters(Eigen::Index i, double h, const Vec& y) {
     if (i < 1) return true;
     if (i >= steps_ - 1) return false;  // the grid's end: no kink
@@ -960,7 +961,7 @@ class Trial {
     dev_ = ((g_.row(i + 1) - g_.row(i)) / right - (g_.row(i) - g_.row(i - 1)) / left)
                .transpose()
                .cwiseAbs();
-    if (method_ != kRodas4P2) return dev_.maxCoeff() > 0.0;
+    if (method_ != kRodas4P2 || dev_.isZero(0.0)) return dev_.maxCoeff() > 0.0;
     if (alpha_ > 0.0) {
       // Damped as in unseen_ratio, by the previous attempt's factor (of step size h_prev): a
       // mode damps at h at most h_prev / h times less than at h_prev.
