@@ -158,32 +158,40 @@ def test_the_default_steps_to_the_kinks_of_noise_and_stays_accurate():
     assert default.n_steps_taken < min(2 * (T.size - 1), grid.n_steps_taken)
 
 
-def test_a_light_chains_learned_feedforward_is_crossed_in_long_steps(tmp_path):
-    """An 8-joint chain of light links under pd-ilc's default gains (a stiff loop) replays
-    trial 0's torque. What a step does not see of it (its kinks, and what lies between the
-    stages) moves a stiff joint only as far as its loop lets it within the step: the default
-    bounds it by the closed loop's response, not by the open-loop M^-1. It converges to the
-    reference as rtol shrinks, and its steps grow as rtol loosens: at rtol 1e-5 fewer than
-    half the grid's intervals (416 when written; 1001 with the open-loop bound, whose step
-    counts did not even fall with the tolerance)."""
+LIGHT_T = pd_ilc.time_grid(1.0, 1e-3)
+LIGHT_REFERENCE = pd_ilc.Rodas3(rtol=1e-10, atol=1e-12, max_halvings=22)
+
+
+def _light_chain(tmp_path):
+    """An 8-joint chain of light links under pd-ilc's default gains (a stiff loop: Kd from
+    290 on the first joint to 0.17 on the last): ``trial(integrator, feedforward=None)``."""
     robot = pd_ilc.load_robot(chain_urdf(tmp_path / "chain8.urdf", 8))
     traj = pd_ilc.SumOfSines(
         amplitudes=np.full((8, 1), 0.3),
         frequencies=np.linspace(1.0, 2.0, 8)[:, None],
         phases=np.linspace(0.0, np.pi, 8)[:, None],
     )
-    t = pd_ilc.time_grid(1.0, 1e-3)
     gains = pd_ilc.ilc.default_gains(robot, traj, 1.0)
     kp, kd = np.diag(gains.kp0), np.diag(gains.kd0)
-    tight = pd_ilc.Rodas3(rtol=1e-10, atol=1e-12, max_halvings=22)
 
     def trial(settings, feedforward=None):
         return pd_ilc.simulate_trial(
-            robot, traj, t=t, kp=kp, kd=kd, feedforward=feedforward, integrator=settings
+            robot, traj, t=LIGHT_T, kp=kp, kd=kd, feedforward=feedforward, integrator=settings
         )
 
-    ff = np.asarray(trial(tight).torque)
-    ref = _state(trial(tight, ff))
+    return trial
+
+
+def test_a_light_chains_learned_feedforward_is_crossed_in_long_steps(tmp_path):
+    """The light chain replays trial 0's torque. What a step does not see of it (its kinks,
+    and what lies between the stages) moves a stiff joint only as far as its loop lets it
+    within the step: the default bounds it by the closed loop's response, not by the
+    open-loop M^-1. It converges to the reference as rtol shrinks, and its steps grow as
+    rtol loosens: at rtol 1e-5 fewer than half the grid's intervals (416 when written; 1001
+    with the open-loop bound, whose step counts did not even fall with the tolerance)."""
+    trial = _light_chain(tmp_path)
+    ff = np.asarray(trial(LIGHT_REFERENCE).torque)
+    ref = _state(trial(LIGHT_REFERENCE, ff))
     errors, steps = [], []
     for rtol in (1e-5, 1e-6, 1e-7):
         res = trial(rodas4p2(rtol), ff)
@@ -192,7 +200,23 @@ def test_a_light_chains_learned_feedforward_is_crossed_in_long_steps(tmp_path):
         assert errors[-1] < rtol, (rtol, errors[-1])
     assert all(a > b for a, b in itertools.pairwise(errors)), errors
     assert steps == sorted(steps), steps
-    assert steps[0] < (t.size - 1) / 2, steps
+    assert steps[0] < (LIGHT_T.size - 1) / 2, steps
+
+
+@pytest.mark.parametrize("joint", [0, 7], ids=["heavy", "light"])
+def test_a_spike_on_a_light_chain_is_not_skipped(tmp_path, joint):
+    """The closed-loop bound is smaller than the open-loop one, so check that it still sees
+    a one-sample torque spike of 1 N m on the chain's first joint and on its lightest, most
+    damped one (which it moves by 2e-3 and by 1.0 in the state): the default and Bdf end
+    within their tolerance of the reference."""
+    trial = _light_chain(tmp_path)
+    ff = np.zeros((LIGHT_T.size, 8))
+    ff[567, joint] = 1.0
+    ref = _state(trial(LIGHT_REFERENCE, ff))
+    assert np.abs(ref - _state(trial(LIGHT_REFERENCE))).max() > 1e-3  # the spike matters
+    for settings, rtol in ((pd_ilc.Rodas4P2(), 1e-6), (pd_ilc.Bdf(rtol=1e-8, atol=1e-10), 1e-8)):
+        error = np.abs(_state(trial(settings, ff)) - ref).max()
+        assert error < rtol, (settings.name, error)  # 1.3e-7 and 5.1e-9 when written
 
 
 @pytest.mark.parametrize("gain", [2100.0, 6720.0])
