@@ -585,7 +585,8 @@ class Trial {
       const double hi = std::min(grid_[std::min(i + 1, steps_ - 1)], t0 + h);
       w_ += (0.5 * (hi - lo)) * dev_.cwiseAbs();
     }
-    return unseen_ratio(h, y0, y1, w_, true);
+    // (no feedforward, or linear here: nothing unseen, and no damping to compute)
+    return w_.isZero(0.0) ? 0.0 : unseen_ratio(h, y0, y1, w_, true);
   }
 
   // The replayed feedforward g at time t, linear between its grid values.
