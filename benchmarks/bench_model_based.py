@@ -32,11 +32,11 @@ from _common import gains_for, median_time, robot_named, smooth_trajectory
 import pd_ilc
 from pd_ilc._validation import as_gain_matrix
 from pd_ilc.analysis.certificate import learning_operator, map_norm_and_radius
+from pd_ilc.config.experiment import load_experiment
 from pd_ilc.ilc import learn, lifted, make_law
 from pd_ilc.ilc.laws.norm_optimal import norm_optimal_step, norm_optimal_update, stacked_error
 from pd_ilc.ilc.lifted import lift_desired, lift_trial
 from pd_ilc.ilc.loop import LearningRun
-from pd_ilc.spec.experiment import load_experiment
 
 ROOT = Path(__file__).parents[1]
 TARGET = 1e-5

@@ -20,13 +20,15 @@ from pathlib import Path
 import numpy as np
 
 import pd_ilc
+from pd_ilc.config.experiment import bundled_experiment, load_experiment
 from pd_ilc.runs import run_experiment
-from pd_ilc.spec.experiment import bundled_experiment, load_experiment
 
 ROOT = Path(__file__).parents[1]
 
 
-def _timed(experiment: pd_ilc.spec.experiment.Experiment) -> tuple[dict[str, list[float]], float]:
+def _timed(
+    experiment: pd_ilc.config.experiment.Experiment,
+) -> tuple[dict[str, list[float]], float]:
     t0 = time.perf_counter()
     result = run_experiment(experiment)
     seconds = time.perf_counter() - t0

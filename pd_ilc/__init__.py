@@ -12,7 +12,7 @@ The package reads as its data flow; each layer imports only the layers listed be
 - :mod:`pd_ilc.ilc`: how trials learn: the laws and their registry, gains, the learning
   loop, the history of trials.
 - :mod:`pd_ilc.analysis`: linearisation along qd and the paper's convergence conditions.
-- :mod:`pd_ilc.spec`: what to run, read from TOML files: experiments, sweeps, the paper case.
+- :mod:`pd_ilc.config`: what to run, read from TOML files: experiments, sweeps, the paper case.
 - :mod:`pd_ilc.runs`: running specs: comparisons of laws over scenarios, sweeps.
 - :mod:`pd_ilc.results`: result folders (crash-safe, resumable) and their tables.
 - :mod:`pd_ilc.plots`, :mod:`pd_ilc.viewer`: figures (matplotlib) and the 3-D playback
@@ -20,13 +20,11 @@ The package reads as its data flow; each layer imports only the layers listed be
 - :mod:`pd_ilc.cli`: the ``pd-ilc`` command.
 """
 
-from typing import Any as _Any
-
-from . import _deprecated
 from ._version import __version__
 from .analysis.certificate import Certificate, certify
 from .analysis.conditions import ConditionReport, check_conditions, evaluate_conditions
 from .analysis.linearize import Linearization
+from .config import RunSpec, load_experiment, load_sweep, resolve_experiment
 from .errors import (
     ConfigError,
     DivergenceError,
@@ -103,33 +101,6 @@ from .sim import (
     time_grid,
 )
 from .sim.mujoco import MujocoPlant  # imports mujoco only when a plant is compiled
-from .spec import RunSpec, load_experiment, load_sweep, resolve_experiment
-
-_deprecated.install()
-
-#: Names of pd-ilc 0.1 that were renamed: old name -> (new home, new name). Kept one release.
-_RENAMED = {
-    "Experiment": ("pd_ilc.ilc", "LearningRun"),  # the batch member, not a TOML experiment
-    "load_case": ("pd_ilc.spec", "resolve_experiment"),
-}
-
-
-def __getattr__(name: str) -> _Any:
-    """Old top-level names, with a DeprecationWarning naming the new one."""
-    if name in _RENAMED:
-        import importlib
-        import warnings
-
-        module, new = _RENAMED[name]
-        warnings.warn(
-            f"pd_ilc.{name} is now {module}.{new} (renamed in pd-ilc 0.2; the old name goes "
-            "in 0.3)",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return getattr(importlib.import_module(module), new)
-    raise AttributeError(f"module 'pd_ilc' has no attribute {name!r}")
-
 
 __all__ = [
     "ALL_LAWS",

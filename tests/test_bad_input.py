@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import pd_ilc
+from pd_ilc.config.experiment import load_experiment
 from pd_ilc.errors import (
     ConfigError,
     DivergenceError,
@@ -37,7 +38,6 @@ from pd_ilc.model.trajectory import (
     sample,
 )
 from pd_ilc.sim import Dopri5, Rodas3, simulate_trial, time_grid
-from pd_ilc.spec.experiment import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE = ROOT / "docs" / "bad_input.md"
@@ -1587,7 +1587,7 @@ def test_sweep_max_points(tmp_path, capsys):
     import time
 
     from pd_ilc.cli.main import main
-    from pd_ilc.spec.sweep import MAX_POINTS, load_sweep
+    from pd_ilc.config.sweep import MAX_POINTS, load_sweep
 
     assert MAX_POINTS == 100_000
     ranges = "\n".join(
@@ -1624,7 +1624,7 @@ def test_sweep_max_points(tmp_path, capsys):
 def test_sweep_max_points_raised(tmp_path, capsys):
     """The limit is the caller's: --max-points N, [run] max_points = N, max_points=N."""
     from pd_ilc.cli.main import main
-    from pd_ilc.spec.sweep import Sweep, load_sweep
+    from pd_ilc.config.sweep import Sweep, load_sweep
 
     three = "[parameters]\ngain_scale = [1.0, 1.5, 2.0]\n"
     path = _sweep_file(tmp_path, "[run]\nmax_points = 2\n" + three)
@@ -1644,7 +1644,7 @@ def test_sweep_max_points_raised(tmp_path, capsys):
 
 def test_file_run_too_large(tmp_path):
     """trials x samples x joints is bounded (each under its own limit, not their product)."""
-    from pd_ilc.spec.sweep import load_sweep
+    from pd_ilc.config.sweep import load_sweep
 
     load = experiment(tmp_path, ROBOT_TOML + "[run]\ntrials = 100000\nduration = 1.0\n")
     with pytest.raises(

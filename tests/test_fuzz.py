@@ -3,7 +3,7 @@
 Thousands of inputs, derived from valid seeds by structural mutations (a key deleted, added,
 or given a value of another type or out of range: NaN, inf, negative, huge, a path, a
 nested array, ...) and by textual ones (a line deleted, duplicated or cut, characters
-flipped or inserted), are thrown at :func:`pd_ilc.spec.experiment.load_experiment`,
+flipped or inserted), are thrown at :func:`pd_ilc.config.experiment.load_experiment`,
 ``pd-ilc run`` (for the files that load and are cheap to run) and
 :func:`pd_ilc.load_robot`. The only allowed failure is a :class:`~pd_ilc.errors.PdIlcError`;
 anything else (a bare NumPy, Pinocchio or TOML-parser exception) fails the test with the
@@ -31,9 +31,9 @@ from typing import Any
 
 import pytest
 
+from pd_ilc.config.experiment import load_experiment
 from pd_ilc.errors import PdIlcError
 from pd_ilc.model.robot import bundled_urdf_path, load_robot
-from pd_ilc.spec.experiment import load_experiment
 
 if sys.version_info >= (3, 11):
     import tomllib

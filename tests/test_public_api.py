@@ -1,5 +1,5 @@
-"""The public API: what pd_ilc and each layer export, the old paths and names of pd-ilc 0.1,
-and keyword sets that must stay in step across layers (python-control's kwargs_test idea)."""
+"""The public API: what pd_ilc and each layer export, and keyword sets that must stay in step
+across layers (python-control's kwargs_test idea)."""
 
 from __future__ import annotations
 
@@ -12,14 +12,13 @@ import sys
 import pytest
 
 import pd_ilc
-from pd_ilc._deprecated import MOVED_MODULES
 
 LAYERS = (
     "model",
     "sim",
     "ilc",
     "analysis",
-    "spec",
+    "config",
     "runs",
     "results",
     "plots",
@@ -69,41 +68,6 @@ def test_importing_pd_ilc_loads_no_plotting_viewer_or_table_library():
     assert out.stdout.strip() == "[]"
 
 
-@pytest.mark.parametrize("old", sorted(MOVED_MODULES))
-def test_old_module_paths_import_with_a_warning_naming_the_new_one(old):
-    new_name = MOVED_MODULES[old][0]
-    sys.modules.pop(f"pd_ilc.{old}", None)
-    with pytest.warns(DeprecationWarning, match=rf"pd_ilc\.{old} moved to {new_name}"):
-        module = importlib.import_module(f"pd_ilc.{old}")
-    new = importlib.import_module(new_name)
-    public = [n for n in getattr(new, "__all__", dir(new)) if not n.startswith("_")]
-    assert public
-    for name in public:
-        assert getattr(module, name) is getattr(new, name), name
-
-
-def test_old_module_paths_keep_the_names_that_moved_a_layer_up():
-    for old in ("paper", "sweep"):
-        sys.modules.pop(f"pd_ilc.{old}", None)
-    with pytest.warns(DeprecationWarning):
-        paper = importlib.import_module("pd_ilc.paper")
-        sweep = importlib.import_module("pd_ilc.sweep")
-    from pd_ilc.results import pivot, run_sweep
-    from pd_ilc.runs import run_paper
-    from pd_ilc.spec import paper_case
-
-    assert paper.run_paper is run_paper and paper.paper_case is paper_case
-    assert sweep.run_sweep is run_sweep and sweep.pivot is pivot
-
-
-@pytest.mark.parametrize(
-    ("old", "new"), [("Experiment", pd_ilc.LearningRun), ("load_case", pd_ilc.resolve_experiment)]
-)
-def test_renamed_top_level_names_warn_and_resolve(old, new):
-    with pytest.warns(DeprecationWarning, match=rf"pd_ilc\.{old} is now .*{new.__name__}"):
-        assert getattr(pd_ilc, old) is new
-
-
 def test_unknown_top_level_name_is_an_attribute_error():
     with pytest.raises(AttributeError, match="has no attribute 'no_such_thing'"):
         pd_ilc.no_such_thing  # noqa: B018
@@ -126,7 +90,7 @@ def test_a_run_spec_holds_what_run_ilc_takes():
 
 
 def test_an_experiment_holds_the_settings_its_runs_share():
-    from pd_ilc.spec import Experiment
+    from pd_ilc.config import Experiment
 
     per_run = {"law", "name", "law_spec", "label"}
     # session: a real arm's limits, read by IlcSession only (a simulated run has none).

@@ -246,7 +246,7 @@ def table1_text(table: Mapping[str, Mapping[str, float]], *, compact: bool = Fal
     Returns:
         The lines, starting with a blank line and the title.
     """
-    from ..spec.paper import PAPER_TABLE1
+    from ..config.paper import PAPER_TABLE1
 
     rows = [(key, label, table[key], PAPER_TABLE1[key]) for key, label in TABLE1_METHODS.items()]
     if compact:

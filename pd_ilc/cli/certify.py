@@ -44,10 +44,10 @@ def add(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Certify the cases, print one table per case."""
     from ..analysis.certificate import certify
+    from ..config.paper import resolve_experiment
     from ..errors import ConfigError
     from ..results import write_file
     from ..runs.runner import run_specs
-    from ..spec.paper import resolve_experiment
 
     exp = resolve_experiment(args.experiment)
     duration = exp.duration if args.duration is None else args.duration

@@ -39,8 +39,8 @@ def add(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Evaluate eq. 10 for the case, print the margins and the verdict."""
     from ..analysis.conditions import check_conditions
+    from ..config.paper import resolve_experiment
     from ..results import write_file
-    from ..spec.paper import resolve_experiment
 
     case = resolve_experiment(args.experiment)
     report = check_conditions(

@@ -57,8 +57,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the comparison, print its table (and Table 1's pair), write ``--out``."""
     from dataclasses import replace
 
+    from ..config.paper import resolve_experiment
     from ..runs.compare import compare, standard_scenarios
-    from ..spec.paper import resolve_experiment
 
     case = resolve_experiment(args.experiment)
     if args.trials is not None:

@@ -129,9 +129,9 @@ def learn(args: argparse.Namespace) -> int:
 
 def _figures(folder: Path, experiment: Any, case: str, history: Any) -> None:
     """The figures ``pd-ilc run`` draws, into the complete session's folder (its manifest)."""
+    from ..config.experiment import ExperimentResult
     from ..plots import save_experiment_figures
     from ..results import add_files
-    from ..spec.experiment import ExperimentResult
 
     result = ExperimentResult(experiment, {case: history})
     paths = add_files(folder, lambda d: save_experiment_figures(result, d))

@@ -44,9 +44,9 @@ def add(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the paper case, print its trials and Table 1, and write ``--out``."""
+    from ..config.paper import paper_case
     from ..runs.experiments import run_paper
     from ..sim.integrators import default_integrator
-    from ..spec.paper import paper_case
 
     case = paper_case(args.variant, n_trials=args.trials, dt=args.dt)
     print(

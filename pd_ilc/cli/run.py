@@ -37,8 +37,8 @@ def add(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the experiment (crash-safe into ``--out``), print its trials."""
+    from ..config.experiment import load_experiment
     from ..runs.experiments import run_experiment
-    from ..spec.experiment import load_experiment
 
     exp = load_experiment(args.experiment)
     print(

@@ -49,8 +49,8 @@ def add(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sweep into ``--out``, add its figures, print the final errors."""
+    from ..config.sweep import load_sweep
     from ..results import run_sweep
-    from ..spec.sweep import load_sweep
 
     if args.scheduler and args.backend != "dask":
         print("pd-ilc sweep: error: --scheduler needs --backend dask", file=sys.stderr)

@@ -18,9 +18,9 @@ from .tracking import plot_convergence, plot_final_tracking, plot_tracking
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+    from ..config.experiment import ExperimentResult
+    from ..config.paper import PaperResult
     from ..runs.compare import Comparison
-    from ..spec.experiment import ExperimentResult
-    from ..spec.paper import PaperResult
 
 
 def _pyplot() -> Any:

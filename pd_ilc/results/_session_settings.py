@@ -72,8 +72,8 @@ def read_session_table(path: str | Path) -> dict[str, Any]:
     Raises:
         ConfigError: an unknown key or a value of the wrong type (its line named).
     """
-    from ..spec._tables import build_session
-    from ..spec.toml import read_toml_document
+    from ..config._tables import build_session
+    from ..config.toml import read_toml_document
 
     _, doc, reader = read_toml_document(path, "experiment")
     return build_session(reader, doc.get("session", {}))

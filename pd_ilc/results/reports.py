@@ -56,7 +56,7 @@ def write_histories(
 def write_paper(
     result: Any, out: str | Path, *, figures: FileProducer | None = None
 ) -> list[Path]:
-    """Write a :class:`~pd_ilc.spec.paper.PaperResult` into ``out``; return the figures' paths.
+    """Write a :class:`~pd_ilc.config.paper.PaperResult` into ``out``; return the figures' paths.
 
     Args:
         result: the paper run (``switched`` and ``fixed`` histories, ``summary()``).

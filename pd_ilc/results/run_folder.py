@@ -27,7 +27,7 @@ def experiment_fingerprint(experiment: Any) -> dict[str, Any]:
     """What a resumed run must share with the one that started: the inputs, by checksum.
 
     Args:
-        experiment: a :class:`~pd_ilc.spec.experiment.Experiment`.
+        experiment: a :class:`~pd_ilc.config.experiment.Experiment`.
     """
     source = Path(experiment.source) if experiment.source else None
     digest = sha256_file(source) if source is not None and source.is_file() else None
@@ -64,14 +64,14 @@ def run_stored(
     (:func:`finish_run`), which adds the figures first.
 
     Args:
-        experiment: a :class:`~pd_ilc.spec.experiment.Experiment`.
+        experiment: a :class:`~pd_ilc.config.experiment.Experiment`.
         out: the result folder.
         resume: continue the run in ``out`` from its last complete trial (a fresh run if
             ``out`` holds none yet); without it, ``out`` must not hold a run.
         progress: optional factory case name -> per-trial callback (trials run now only).
 
     Returns:
-        The store and the :class:`~pd_ilc.spec.experiment.ExperimentResult`.
+        The store and the :class:`~pd_ilc.config.experiment.ExperimentResult`.
 
     Raises:
         ConfigError: ``out`` holds a run and ``resume`` is False, or the run there has other
@@ -79,7 +79,7 @@ def run_stored(
         HistoryFormatError: a file in ``out`` is damaged (named).
         DivergenceError: a trial diverged (the trials before it are on disk).
     """
-    from ..spec.experiment import ExperimentResult
+    from ..config.experiment import ExperimentResult
 
     folder = Path(out)
     fingerprint = experiment_fingerprint(experiment)
@@ -126,7 +126,7 @@ def store_case(
     """Run one case from ``done`` on, writing each trial, then save its History.
 
     The case runs through :func:`pd_ilc.runs.runner.run_specs` (its
-    :meth:`~pd_ilc.spec.experiment.Experiment.run_of`), resumed from ``done``.
+    :meth:`~pd_ilc.config.experiment.Experiment.run_of`), resumed from ``done``.
     """
     name = case.name
     shown = None if progress is None else progress(name)
@@ -153,7 +153,7 @@ def finish_run(
 
     Args:
         writer: the folder :func:`run_stored` returned.
-        result: the :class:`~pd_ilc.spec.experiment.ExperimentResult` it returned.
+        result: the :class:`~pd_ilc.config.experiment.ExperimentResult` it returned.
         figures: ``figures(folder)`` writes the figures into ``folder`` and returns their
             paths (e.g. ``lambda d: save_experiment_figures(result, d)``).
 

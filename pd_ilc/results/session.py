@@ -128,7 +128,7 @@ class IlcSession:
             ConfigError: ``folder`` holds a result, the experiment or the case is bad,
                 or command 0 is beyond the limits (nothing is written then).
         """
-        from ..spec.experiment import load_experiment
+        from ..config.experiment import load_experiment
 
         source = Path(experiment).resolve()
         exp = load_experiment(source)
@@ -176,7 +176,7 @@ class IlcSession:
                 experiment file changed or is gone (its copy is in the folder).
             HistoryFormatError: a file of the folder is missing or altered.
         """
-        from ..spec.experiment import load_experiment
+        from ..config.experiment import load_experiment
 
         store = ResultWriter.open(folder)
         session = None

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .._files import package_version
+from ..config.sweep import Point, Sweep, load_sweep
 from ..errors import ConfigError, HistoryFormatError
 from ..runs.sweep import (
     FORMAT_VERSION,
@@ -27,7 +28,6 @@ from ..runs.sweep import (
     SweepProgressCallback,
     _require,
 )
-from ..spec.sweep import Point, Sweep, load_sweep
 from .folder import MANIFEST
 from .tables import sweep_table
 from .writer import ResultWriter

@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..config.sweep import NUMERIC_PARAMETERS, Sweep
 from ..errors import ConfigError, HistoryFormatError
 from ..runs.sweep import _require
-from ..spec.sweep import NUMERIC_PARAMETERS, Sweep
 
 if TYPE_CHECKING:
     import pandas as pd

@@ -1,8 +1,8 @@
 """Comparison and robustness study: several learning laws over several scenarios.
 
-An :class:`~pd_ilc.spec.experiment.Experiment` gives the robot, the task, the nominal
+An :class:`~pd_ilc.config.experiment.Experiment` gives the robot, the task, the nominal
 disturbance, the trials and the base gains Kp0, Kd0 (:meth:`Experiment.base_law
-<pd_ilc.spec.experiment.Experiment.base_law>`); :func:`resolve_experiment` reads
+<pd_ilc.config.experiment.Experiment.base_law>`); :func:`resolve_experiment` reads
 ``"paper"`` or an experiment file. A :class:`~pd_ilc.runs.scenarios.Scenario` says what
 changes in the runs; :func:`~pd_ilc.runs.scenarios.standard_scenarios` builds the study's
 six. :func:`compare` runs every law (an object, or a name of the law registry
@@ -21,28 +21,18 @@ from __future__ import annotations
 
 import csv
 import io
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_gain_matrix, frozen
+from ..config.experiment import Experiment
 from ..errors import ConfigError, DivergenceError
 from ..ilc.history import History, TrialRecord
-from ..ilc.laws import ALL_LAWS, LAWS, LearningLaw, Schedule, paper_schedule
-from ..model.disturbance import Disturbance
-from ..model.robot import RobotModel
-from ..model.trajectory import Trajectory
-from ..sim import Integrator
-from ..sim.integrators import default_integrator
-from ..spec.experiment import Case as ExperimentCase
-from ..spec.experiment import Experiment
-from ..spec.paper import resolve_experiment
-from ..spec.run_spec import LawSpec
+from ..ilc.laws import ALL_LAWS, LAWS, LearningLaw
 from .runner import RunSpecOutcome, run_specs
 from .scenarios import (
     SCENARIO_NAMES,
@@ -50,7 +40,6 @@ from .scenarios import (
     ScaledDisturbance,
     Scenario,
     standard_scenarios,
-    with_last_link_payload,
 )
 
 #: Progress callback of :func:`compare`: (scenario, law, trial, n_trials, record).
@@ -391,62 +380,6 @@ def compare(
         n_trials=run_case.n_trials,
         outcomes=outcomes,
         metadata=metadata,
-    )
-
-
-# -- old names (pd-ilc 0.1), kept one release ------------------------------------------
-def load_case(source: str | Path, *, variant: str = "paper") -> Experiment:
-    """Deprecated: use :func:`pd_ilc.spec.paper.resolve_experiment` (same arguments)."""
-    _deprecated("load_case", "pd_ilc.spec.paper.resolve_experiment")
-    return resolve_experiment(source, variant=variant)
-
-
-def make_law(name: str, case: Experiment) -> LearningLaw:
-    """Deprecated: use :func:`named_law` (same arguments)."""
-    _deprecated("make_law", "pd_ilc.runs.compare.named_law")
-    return named_law(name, case)
-
-
-def with_payload(robot: RobotModel, mass: float, lever: ArrayLike | None = None) -> RobotModel:
-    """Deprecated: use :func:`pd_ilc.runs.scenarios.with_last_link_payload`."""
-    _deprecated("with_payload", "pd_ilc.runs.scenarios.with_last_link_payload")
-    return with_last_link_payload(robot, mass, lever)
-
-
-def Case(  # noqa: N802 - the old class name, now a function building an Experiment
-    name: str,
-    robot: RobotModel,
-    trajectory: Trajectory,
-    disturbance: Disturbance | None,
-    kp0: ArrayLike,
-    kd0: ArrayLike,
-    n_trials: int = 6,
-    duration: float = 5.0,
-    dt: float = 1e-3,
-    schedule: Schedule | Sequence[float] = paper_schedule,
-    integrator: Integrator | None = None,
-) -> Experiment:
-    """Deprecated: an :class:`~pd_ilc.spec.experiment.Experiment` with one switched case."""
-    _deprecated("Case", "pd_ilc.spec.experiment.Experiment")
-    spec = LawSpec("switched", kp0=kp0, kd0=kd0, schedule=schedule)
-    return Experiment(
-        name=name,
-        robot=robot,
-        trajectory=trajectory,
-        cases=(ExperimentCase(name="switched", law=spec.build(), law_spec=spec),),
-        n_trials=n_trials,
-        duration=duration,
-        dt=dt,
-        disturbance=disturbance,
-        integrator=default_integrator() if integrator is None else integrator,
-    )
-
-
-def _deprecated(old: str, new: str) -> None:
-    warnings.warn(
-        f"pd_ilc.runs.compare.{old} is deprecated; use {new} (it goes in pd-ilc 0.3)",
-        DeprecationWarning,
-        stacklevel=3,
     )
 
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from ..config.experiment import Experiment, ExperimentResult, load_experiment
+from ..config.paper import PaperCase, PaperResult, paper_case
+from ..config.run_spec import RunSpec
 from ..ilc.history import TrialRecord
 from ..ilc.loop import ProgressCallback
 from ..sim import Integrator
-from ..spec.experiment import Experiment, ExperimentResult, load_experiment
-from ..spec.paper import PaperCase, PaperResult, paper_case
-from ..spec.run_spec import RunSpec
 from .runner import run_specs
 
 
@@ -61,7 +61,7 @@ def run_paper(
     them), which gives the same histories as two :func:`~pd_ilc.ilc.loop.run_ilc` calls.
 
     Args:
-        case: the case; default :func:`pd_ilc.spec.paper.paper_case` ().
+        case: the case; default :func:`pd_ilc.config.paper.paper_case` ().
         integrator: simulator settings; default the experiment file's.
         progress: per-trial callback of the switched run.
         progress_fixed: per-trial callback of the fixed run.

@@ -1,8 +1,8 @@
 """The one runner: learning runs, stepped as one batch where they are compatible.
 
-:func:`run_specs` takes :class:`~pd_ilc.spec.run_spec.RunSpec` values (an experiment's
+:func:`run_specs` takes :class:`~pd_ilc.config.run_spec.RunSpec` values (an experiment's
 cases, the paper case, a comparison's laws, a sweep's points, a resumed result folder),
-groups those with equal :attr:`~pd_ilc.spec.run_spec.RunSpec.batch_key` and runs each group
+groups those with equal :attr:`~pd_ilc.config.run_spec.RunSpec.batch_key` and runs each group
 with one call of the learning loop, :func:`pd_ilc.ilc.loop.learn` (a run alone is a batch
 of one). It is the only place that decides which runs share a batch; the results do not
 depend on that choice (each member is stepped with the arithmetic it gets alone).
@@ -16,10 +16,10 @@ from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from functools import partial
 
+from ..config.run_spec import RunProgress, RunSpec
 from ..errors import ConfigError, DivergenceError
 from ..ilc.history import History, TrialRecord
 from ..ilc.loop import learn
-from ..spec.run_spec import RunProgress, RunSpec
 
 #: The runner's per-trial collector: (spec index, trial, n_trials, record).
 _Collect = Callable[[int, int, int, TrialRecord], None]

@@ -2,7 +2,7 @@
 
 A :class:`Scenario` says what the runs of one scenario see (disturbance, initial state,
 plant, measurement noise, integrator) and turns an experiment and a law into the
-:class:`~pd_ilc.spec.run_spec.RunSpec` of that law in that scenario
+:class:`~pd_ilc.config.run_spec.RunSpec` of that law in that scenario
 (:meth:`Scenario.run_spec`, the one place a comparison builds its runs);
 :func:`standard_scenarios` builds the robustness study's six.
 """
@@ -18,6 +18,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray
+from ..config.experiment import Experiment
+from ..config.run_spec import RunSpec
 from ..errors import ConfigError
 from ..ilc.laws import LearningLaw
 from ..ilc.loop import PlantSchedule
@@ -33,8 +35,6 @@ from ..model.plant_changes import with_payload
 from ..model.robot import RobotModel
 from ..model.trajectory import sample
 from ..sim import Integrator, Rodas3
-from ..spec.experiment import Experiment
-from ..spec.run_spec import RunSpec
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """Sweep backends: a sweep's points run in this process, a process pool, or on Dask.
 
-A sweep (:mod:`pd_ilc.spec.sweep`: the file, its points, each point's
-:class:`~pd_ilc.spec.run_spec.RunSpec`) runs here: :class:`SweepBackend` runs points and
+A sweep (:mod:`pd_ilc.config.sweep`: the file, its points, each point's
+:class:`~pd_ilc.config.run_spec.RunSpec`) runs here: :class:`SweepBackend` runs points and
 yields their results (JSON-able dicts, one per point) without writing anything;
 :func:`pd_ilc.results.run_sweep` stores them in a result folder and returns the table.
 Backends: ``"batched"`` (in this process), ``"processes"`` (a local process pool) and
@@ -24,10 +24,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from .._validation import positive_int
+from ..config.run_spec import RunSpec
+from ..config.sweep import Point, Sweep, base_experiment, point_run
 from ..errors import ConfigError
 from ..ilc.history import TrialRecord
-from ..spec.run_spec import RunSpec
-from ..spec.sweep import Point, Sweep, base_experiment, point_run
 from .runner import run_specs
 
 BACKENDS = ("batched", "processes", "dask")
@@ -126,7 +126,7 @@ def _init_worker(sweep: Sweep, parent: int | None = None) -> None:
 def run_points(sweep: Sweep, points: Sequence[Point]) -> list[dict[str, Any]]:
     """Run a chunk of points; one JSON-able result per point, in order (every backend's task).
 
-    Each point becomes its run (:func:`pd_ilc.spec.sweep.point_run`) and the runner steps
+    Each point becomes its run (:func:`pd_ilc.config.sweep.point_run`) and the runner steps
     compatible runs as one batch, each with the arithmetic it gets alone, so the results
     do not depend on how the points were chunked. Errors (``Exception``) are caught per
     point (a bad parameter, a divergence: a failed result); KeyboardInterrupt is not.

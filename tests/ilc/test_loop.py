@@ -199,17 +199,6 @@ def test_entry_points_keep_their_keywords_in_step():
     )
 
 
-def test_experiment_is_the_old_name_of_learning_run():
-    import importlib
-    import sys
-
-    sys.modules.pop("pd_ilc.batch", None)
-    with pytest.warns(DeprecationWarning, match="pd_ilc.batch moved to pd_ilc.ilc.loop"):
-        batch = importlib.import_module("pd_ilc.batch")
-    assert batch.Experiment is LearningRun
-    assert batch.simulate_batch is pd_ilc.simulate_batch
-
-
 # -- run_ilc_batch: several runs, raising (what pd-ilc 0.1's batch did) ------------------
 PYTHON = pd_ilc.Rodas3(backend="python")
 

@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 
 import pd_ilc
+from pd_ilc.config.experiment import load_experiment
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.laws import ALL_LAWS, MODEL_LAWS
 from pd_ilc.ilc.loop import run_ilc
 from pd_ilc.model.noise import GaussianNoise
 from pd_ilc.results import load_results, read_trials
 from pd_ilc.results.session import IlcSession, read_session_table
-from pd_ilc.spec.experiment import load_experiment
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "examples" / "external_robot.py"
@@ -304,7 +304,7 @@ def test_the_experiment_files_session_table_sets_the_limits(experiment_file, tmp
     """[session] is part of the experiment file: loaded (and checked) with it, used by the
     session, and accepted (ignored) by `pd-ilc run`."""
     from pd_ilc.cli.main import main
-    from pd_ilc.spec.experiment import load_experiment
+    from pd_ilc.config.experiment import load_experiment
 
     path = tmp_path / "with_session.toml"
     path.write_text(

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from pd_ilc._files import atomic_write, check_case_name
+from pd_ilc.config.experiment import load_experiment
 from pd_ilc.errors import ConfigError, HistoryFormatError
 from pd_ilc.ilc.history import History
 from pd_ilc.results import (
@@ -25,7 +26,6 @@ from pd_ilc.results import (
     run_stored,
 )
 from pd_ilc.runs import run_experiment
-from pd_ilc.spec.experiment import load_experiment
 
 # The paper arm with everything that could make a resumed run differ if it were not
 # seeded per trial: a random (non-repeatable) disturbance and measurement noise.

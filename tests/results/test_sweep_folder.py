@@ -7,9 +7,9 @@ import textwrap
 
 import pytest
 
+from pd_ilc.config.sweep import load_sweep
 from pd_ilc.errors import ConfigError
 from pd_ilc.results import MANIFEST, ResultFolder, ResultWriter, read_table, run_sweep
-from pd_ilc.spec.sweep import load_sweep
 
 SWEEP = """\
 name = "two"

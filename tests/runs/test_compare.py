@@ -10,6 +10,7 @@ import pytest
 from _laws import BlowupLaw
 
 import pd_ilc
+from pd_ilc.config.paper import PAPER_TABLE1, resolve_experiment
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.laws import FixedPDLaw
 from pd_ilc.runs.compare import (
@@ -22,7 +23,6 @@ from pd_ilc.runs.compare import (
     standard_scenarios,
 )
 from pd_ilc.runs.scenarios import with_last_link_payload
-from pd_ilc.spec.paper import PAPER_TABLE1, resolve_experiment
 
 
 @pytest.fixture(scope="module")

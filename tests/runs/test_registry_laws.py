@@ -10,6 +10,9 @@ import numpy as np
 import pytest
 
 import pd_ilc
+from pd_ilc.config.experiment import load_experiment
+from pd_ilc.config.paper import resolve_experiment
+from pd_ilc.config.sweep import load_sweep
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.laws import (
     ALL_LAWS,
@@ -28,9 +31,6 @@ from pd_ilc.runs import sweep as sw
 from pd_ilc.runs.compare import compare
 from pd_ilc.runs.experiments import run_experiment
 from pd_ilc.runs.scenarios import Scenario
-from pd_ilc.spec.experiment import load_experiment
-from pd_ilc.spec.paper import resolve_experiment
-from pd_ilc.spec.sweep import load_sweep
 
 K, D = 120.0, 60.0  # base gains Kp0, Kd0 [N m/rad, N m s/rad]
 

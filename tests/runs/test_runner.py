@@ -7,13 +7,13 @@ import pytest
 from _laws import BlowupLaw
 
 import pd_ilc
+from pd_ilc.config.run_spec import RunSpec
 from pd_ilc.errors import ConfigError, DivergenceError
 from pd_ilc.ilc.laws import FixedPDLaw, PTypeILCLaw, SwitchedPDLaw
 from pd_ilc.model.disturbance import RandomDisturbance
 from pd_ilc.model.noise import GaussianNoise
 from pd_ilc.runs.runner import run_specs
 from pd_ilc.runs.scenarios import PayloadChange, with_last_link_payload
-from pd_ilc.spec.run_spec import RunSpec
 
 TRAJECTORY = pd_ilc.paper_trajectory()
 

@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from pd_ilc.config.paper import resolve_experiment
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.laws import FixedPDLaw
 from pd_ilc.model.disturbance import NoDisturbance, SumDisturbance
@@ -17,7 +18,6 @@ from pd_ilc.runs.scenarios import (
     standard_scenarios,
     with_last_link_payload,
 )
-from pd_ilc.spec.paper import resolve_experiment
 
 
 def test_payload_adds_mass_and_gravity_torque(paper_robot):

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from pd_ilc.cli.main import main
+from pd_ilc.config.experiment import bundled_experiment, load_experiment
+from pd_ilc.config.sweep import load_sweep
 from pd_ilc.results import run_sweep
 from pd_ilc.runs import compare, run_experiment, standard_scenarios
 from pd_ilc.sim.mujoco import MujocoPlant
-from pd_ilc.spec.experiment import bundled_experiment, load_experiment
-from pd_ilc.spec.sweep import load_sweep
 
 ROOT = Path(__file__).parents[2]
 AGREE = 0.02  # the bound on the relative difference of max |e| per trial

@@ -16,10 +16,10 @@ import pytest
 import pd_ilc
 from pd_ilc import results as rs
 from pd_ilc.cli.main import main
+from pd_ilc.config.sweep import Sweep, load_sweep, loaded_experiments
 from pd_ilc.errors import ConfigError, HistoryFormatError
 from pd_ilc.model.plant_changes import PayloadSchedule
 from pd_ilc.runs import sweep as sw
-from pd_ilc.spec.sweep import Sweep, load_sweep, loaded_experiments
 
 # 2 x 2 x 2 = 8 points, 3 trials of 0.5 s: a payload from trial 1 (runs alone), a
 # disturbance so large that the integrator gives up (a failing point), fixed vs switched.

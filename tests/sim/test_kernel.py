@@ -14,10 +14,10 @@ import pytest
 from _arms import continuous_paper_urdf
 
 import pd_ilc
+from pd_ilc.config.paper import paper_case
 from pd_ilc.errors import DivergenceError
 from pd_ilc.model.trajectory import SumOfSines
 from pd_ilc.sim import integrators
-from pd_ilc.spec.paper import paper_case
 
 TRAJ = pd_ilc.paper_trajectory()
 DIST = pd_ilc.PaperDisturbance()

@@ -18,6 +18,8 @@ import numpy as np
 import pytest
 from _arms import chain_urdf, continuous_paper_urdf, smooth_motion
 
+from pd_ilc.config.experiment import load_experiment
+from pd_ilc.config.paper import paper_case
 from pd_ilc.errors import ConfigError, DivergenceError, RobotModelError
 from pd_ilc.ilc.gains import default_gains
 from pd_ilc.ilc.plant import Plant
@@ -26,8 +28,6 @@ from pd_ilc.model.robot import load_robot
 from pd_ilc.model.trajectory import sample
 from pd_ilc.sim import Rodas3, TrialResult, prepare_trial, simulate_trial, time_grid
 from pd_ilc.sim.mujoco import DEFAULT_SUBSTEPS, MujocoPlant, compile_robot
-from pd_ilc.spec.experiment import load_experiment
-from pd_ilc.spec.paper import paper_case
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 AGREE = 1e-6  # relative agreement of the engines (module docstring)

@@ -8,7 +8,7 @@ import pytest
 from _browser import launch
 
 import pd_ilc
-from pd_ilc.spec.paper import paper_case
+from pd_ilc.config.paper import paper_case
 
 
 @pytest.fixture(scope="module")

@@ -88,8 +88,8 @@ def test_bad_weights_name_the_fix() -> None:
 
 
 def test_registry_and_experiment_files_name_the_model_based_laws(tmp_path) -> None:
+    from pd_ilc.config.experiment import load_experiment
     from pd_ilc.ilc.laws import ALL_LAWS, MODEL_LAWS, GradientLaw, make_law
-    from pd_ilc.spec.experiment import load_experiment
 
     assert list(MODEL_LAWS) == ["norm-optimal", "gradient"]
     assert set(MODEL_LAWS) <= set(ALL_LAWS)

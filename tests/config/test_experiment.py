@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from pd_ilc.cli.main import main
+from pd_ilc.config.experiment import bundled_experiment, load_experiment
 from pd_ilc.errors import ConfigError, RobotFileNotFoundError
 from pd_ilc.ilc.history import History
 from pd_ilc.runs import run_experiment
 from pd_ilc.sim import Rodas3
 from pd_ilc.sim.integrators import default_integrator
-from pd_ilc.spec.experiment import bundled_experiment, load_experiment
 
 SMALL = """\
 name = "small"

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
+from pd_ilc.config.experiment import load_experiment
 from pd_ilc.errors import ConfigError
 from pd_ilc.sim.mujoco import MujocoPlant
-from pd_ilc.spec.experiment import load_experiment
 
 BASE = """\
 name = "engine"

@@ -206,7 +206,7 @@ class Experiment:
     session: dict[str, Any] = field(default_factory=dict)
 
     def runs(self) -> tuple[RunSpec, ...]:
-        """One :class:`~pd_ilc.spec.run_spec.RunSpec` per case, in order."""
+        """One :class:`~pd_ilc.config.run_spec.RunSpec` per case, in order."""
         return tuple(self.run_of(case) for case in self.cases)
 
     def run_of(self, case: Case | str) -> RunSpec:
@@ -439,7 +439,7 @@ def bundled_experiment(name: str) -> Path:
     from importlib import resources
 
     path = Path(
-        str(resources.files("pd_ilc.spec").joinpath("experiments").joinpath(f"{name}.toml"))
+        str(resources.files("pd_ilc.config").joinpath("experiments").joinpath(f"{name}.toml"))
     )
     if not path.is_file():
         raise ConfigError(f"no bundled experiment named {name!r}", name="name", value=name)

@@ -2,7 +2,7 @@
 
 A case names a law (:data:`pd_ilc.ilc.laws.ALL_LAWS`), its base gains (default: from the
 arm's inertia along qd), its schedule and, for the model-based laws, their options; it
-becomes a :class:`Case`, whose :class:`~pd_ilc.spec.run_spec.LawSpec` lets a comparison or
+becomes a :class:`Case`, whose :class:`~pd_ilc.config.run_spec.LawSpec` lets a comparison or
 a sweep build any other law on the same gains.
 """
 

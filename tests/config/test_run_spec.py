@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import pd_ilc
+from pd_ilc.config.experiment import bundled_experiment, load_experiment
+from pd_ilc.config.run_spec import LawSpec, RunSpec
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.laws import FixedPDLaw, SwitchedPDLaw, paper_schedule
 from pd_ilc.model.noise import GaussianNoise
-from pd_ilc.spec.experiment import bundled_experiment, load_experiment
-from pd_ilc.spec.run_spec import LawSpec, RunSpec
 
 TRAJECTORY = pd_ilc.paper_trajectory()
 

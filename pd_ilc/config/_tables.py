@@ -1,7 +1,7 @@
 """An experiment file's tables built into model objects: robot, trajectory, disturbance, plant.
 
-Each builder takes the :class:`~pd_ilc.spec.toml.TomlReader` of the file (for errors that
-name the key and its line) and the table as parsed; :mod:`pd_ilc.spec.experiment`
+Each builder takes the :class:`~pd_ilc.config.toml.TomlReader` of the file (for errors that
+name the key and its line) and the table as parsed; :mod:`pd_ilc.config.experiment`
 documents the keys.
 """
 

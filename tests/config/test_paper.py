@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pd_ilc.spec.paper import PAPER_TABLE1, paper_case
+from pd_ilc.config.paper import PAPER_TABLE1, paper_case
 
 
 def test_max_error_decreases_strictly_over_trials_0_to_3(paper_result):

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pd_ilc.config import sweep as sw
 from pd_ilc.errors import ConfigError
-from pd_ilc.spec import sweep as sw
 
 ROOT = Path(__file__).resolve().parents[2]
 

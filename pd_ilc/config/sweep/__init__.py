@@ -48,8 +48,8 @@ joint's q0), ``seed`` (of the random disturbance and noise) and ``robot`` (a key
 point runs, so a bad value (a negative mass) is a failed row, not a failed sweep.
 
 :func:`load_sweep` reads and checks a file into a :class:`Sweep` (plain data, sent to
-workers as is); :meth:`Sweep.points` expands it; :func:`~pd_ilc.spec.sweep.points.point_run`
-turns a point into the :class:`~pd_ilc.spec.run_spec.RunSpec` it runs.
+workers as is); :meth:`Sweep.points` expands it; :func:`~pd_ilc.config.sweep.points.point_run`
+turns a point into the :class:`~pd_ilc.config.run_spec.RunSpec` it runs.
 """
 
 from .description import (

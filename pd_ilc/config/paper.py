@@ -4,7 +4,7 @@ Wang, Dong, Wang (2018), Section 5: the 2-link arm, qd = [sin 3t, cos 3t], tf = 
 Ta = [0.3 sin t, 0.1 (1 - e^-t)], Kp0 = Kd0 = diag(210, 210), beta(j) = 2 j with
 beta(0) = 1, six trials j = 0..5, started on the desired trajectory. The "traditional
 method" it compares against is PD-type ILC with the fixed gains Kp0, Kd0. All of it is
-written once, in the bundled experiment ``pd_ilc/spec/experiments/paper.toml``;
+written once, in the bundled experiment ``pd_ilc/config/experiments/paper.toml``;
 :func:`paper_case` reads it (and applies a variant or an override), and
 :func:`pd_ilc.runs.experiments.run_paper` runs its two cases.
 """
@@ -135,7 +135,7 @@ def resolve_experiment(source: str | Path, *, variant: str = "paper") -> Experim
 
     Args:
         source: ``"paper"`` (the reference case, :func:`paper_case` (variant)), or the path
-            of an experiment file (:func:`pd_ilc.spec.experiment.load_experiment`).
+            of an experiment file (:func:`pd_ilc.config.experiment.load_experiment`).
         variant: for ``"paper"``: ``"paper"`` (printed values) or ``"textbook"``.
 
     Raises:

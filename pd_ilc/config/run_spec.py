@@ -1,6 +1,6 @@
 """One learning run, described: the one description every front door builds its runs from.
 
-An experiment file's cases (:meth:`pd_ilc.spec.experiment.Experiment.runs`), the paper case,
+An experiment file's cases (:meth:`pd_ilc.config.experiment.Experiment.runs`), the paper case,
 a comparison's laws in a scenario and a sweep's points all become :class:`RunSpec` values;
 :func:`pd_ilc.runs.runner.run_specs` runs them (compatible ones as one batch). A
 :class:`LawSpec` is a law of the registry (:mod:`pd_ilc.ilc.laws.registry`) by name with

@@ -76,7 +76,7 @@ def load_sweep(path: str | Path, *, max_points: int | None = None) -> Sweep:
     """Read and check a sweep file, and load its base experiments once to check them.
 
     The points are counted before any is built: more than ``max_points`` (else the file's
-    ``[run] max_points``, else :data:`~pd_ilc.spec.sweep.description.MAX_POINTS`) is
+    ``[run] max_points``, else :data:`~pd_ilc.config.sweep.description.MAX_POINTS`) is
     refused.
 
     Raises:
