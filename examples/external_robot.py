@@ -11,7 +11,7 @@ robot's logger would: rows at ``--rate`` Hz (default 500) with timestamp jitter 
         --out log0.csv
     pd-ilc learn session/ --record log0.csv        # writes commands/trial_0001.*
 
-The simulated arm is pd-ilc's plant (:class:`pd_ilc.ilc.plant.SimulatedPlant`: Pinocchio's
+The simulated arm is pd-ilc's plant (:class:`pd_ilc.sim.plant.SimulatedPlant`: Pinocchio's
 ABA stepped by RODAS3) or, with ``--engine mujoco``, the same URDF in MuJoCo
 (:class:`pd_ilc.sim.mujoco.MujocoPlant`, RK4), on the robot named by ``--robot``; it knows
 nothing of the experiment. Between the command's grid times the desired motion is the
@@ -29,11 +29,11 @@ from typing import Any
 
 import numpy as np
 
-from pd_ilc.ilc.plant import SimulatedPlant
-from pd_ilc.ilc.recorded import log_csv, resample_log
 from pd_ilc.model.robot import RobotModel, load_robot
-from pd_ilc.results.commands import Command, read_command
+from pd_ilc.session.commands import Command, read_command
+from pd_ilc.session.recorded import log_csv, resample_log
 from pd_ilc.sim import Rodas3, TrialResult, prepare_trial
+from pd_ilc.sim.plant import SimulatedPlant
 
 RATE = 500.0  # [Hz] the logger's rate
 JITTER = 2e-4  # [s] timestamp jitter, uniform in +-JITTER

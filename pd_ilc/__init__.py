@@ -15,6 +15,8 @@ The package reads as its data flow; each layer imports only the layers listed be
 - :mod:`pd_ilc.config`: what to run, read from TOML files: experiments, sweeps, the paper case.
 - :mod:`pd_ilc.runs`: running specs: comparisons of laws over scenarios, sweeps.
 - :mod:`pd_ilc.results`: result folders (crash-safe, resumable) and their tables.
+- :mod:`pd_ilc.session`: learning on a real arm through files (commands, logs, the
+  session folder).
 - :mod:`pd_ilc.plots`, :mod:`pd_ilc.viewer`: figures (matplotlib) and the 3-D playback
   (meshcat), both reading results.
 - :mod:`pd_ilc.cli`: the ``pd-ilc`` command.
@@ -48,10 +50,8 @@ from .ilc import (
     LearningRun,
     LiftedModel,
     NormOptimalLaw,
-    Plant,
     PTypeILCLaw,
     QFilteredPDLaw,
-    SimulatedPlant,
     SwitchedPDLaw,
     TrialGains,
     TrialMetrics,
@@ -78,7 +78,7 @@ from .model import (
     paper_trajectory,
     sample,
 )
-from .results import IlcSession, load_results, run_stored
+from .results import load_results, run_stored
 from .runs import (
     Comparison,
     Scenario,
@@ -88,12 +88,15 @@ from .runs import (
     run_specs,
     standard_scenarios,
 )
+from .session import IlcSession
 from .sim import (
     Bdf,
     Dopri5,
     Integrator,
+    Plant,
     Rodas3,
     Rodas4P2,
+    SimulatedPlant,
     TrialResult,
     TrialSpec,
     simulate_batch,

@@ -1667,7 +1667,7 @@ SESSION_TOML = ROBOT_TOML + (
 
 
 def _session(tmp_path: Path, text: str = SESSION_TOML, **options):
-    from pd_ilc.results.session import IlcSession
+    from pd_ilc.session import IlcSession
 
     tmp_path.mkdir(parents=True, exist_ok=True)
     (tmp_path / "exp.toml").write_text(text)
@@ -1685,7 +1685,7 @@ def _log_rows(session, *, rate=500.0, jitter=2e-4, tau=1.0, seed=0, duration=Non
 
 
 def _write_log(session, path: Path, rows=None, *, trial=None, command=None, edit=None) -> Path:
-    from pd_ilc.ilc.recorded import log_csv
+    from pd_ilc.session.recorded import log_csv
 
     pending = session.command
     t, q, dq, tau = _log_rows(session) if rows is None else rows
@@ -1989,7 +1989,7 @@ def test_command_torque_rate(session, tmp_path):
 
 def test_command_clip(tmp_path):
     text = SESSION_TOML + "[session]\nclip = true\n"
-    from pd_ilc.results.session import read_session_table
+    from pd_ilc.session import read_session_table
 
     (tmp_path / "t.toml").write_text(text)
     assert read_session_table(tmp_path / "t.toml") == {"clip": True}
@@ -2005,7 +2005,7 @@ def test_command_clip(tmp_path):
 
 
 def test_command_altered(session):
-    from pd_ilc.results.commands import read_command
+    from pd_ilc.session.commands import read_command
 
     path = session.command_file("csv")
     text = path.read_text().splitlines()
@@ -2031,7 +2031,7 @@ def test_session_no_torque_limit(tmp_path):
 
 
 def test_session_experiment_changed(tmp_path):
-    from pd_ilc.results.session import IlcSession
+    from pd_ilc.session import IlcSession
 
     _session(tmp_path).close()
     (tmp_path / "exp.toml").write_text(SESSION_TOML.replace("trials = 3", "trials = 4"))
@@ -2042,7 +2042,7 @@ def test_session_experiment_changed(tmp_path):
 
 
 def test_session_locked(session):
-    from pd_ilc.results.session import IlcSession
+    from pd_ilc.session import IlcSession
 
     with pytest.raises(ConfigError, match=r"is already open in this process; close\(\) it"):
         IlcSession.open(session.folder)

@@ -21,6 +21,7 @@ LAYERS = (
     "config",
     "runs",
     "results",
+    "session",
     "plots",
     "viewer",
     "cli",

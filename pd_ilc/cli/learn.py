@@ -48,7 +48,7 @@ def add(sub: Any) -> None:
 
 def learn(args: argparse.Namespace) -> int:
     """Start, record into, or show a session."""
-    from ..results.session import IlcSession
+    from ..session import IlcSession
 
     target: Path = args.target
     if target.is_dir():

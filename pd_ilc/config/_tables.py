@@ -294,7 +294,7 @@ def _mujoco_plant(
     return plant
 
 
-#: ``[session]``: a real arm's limits, read by :class:`pd_ilc.results.session.IlcSession`.
+#: ``[session]``: a real arm's limits, read by :class:`pd_ilc.session.IlcSession`.
 SESSION_KEYS: dict[str, tuple[type, ...]] = {
     "max_torque_rate": (int, float, list),
     "clip": (bool,),

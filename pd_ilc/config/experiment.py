@@ -185,7 +185,7 @@ class Experiment:
         description: free text.
         session: the ``[session]`` table (a real arm's limits: ``max_torque_rate``
             [N m/s], ``clip``, ``max_gap_steps``), checked; used only by
-            :class:`pd_ilc.results.session.IlcSession`.
+            :class:`pd_ilc.session.IlcSession`.
     """
 
     name: str

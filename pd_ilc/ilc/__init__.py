@@ -7,8 +7,6 @@ In the order a learning run flows through them:
 - :mod:`~pd_ilc.ilc.lifted`: the lifted model G of a trial (forward and adjoint sweeps),
   which the model-based laws (norm-optimal, gradient) learn from.
 - :mod:`~pd_ilc.ilc.gains`: base gains Kp0, Kd0 from the robot and the trajectory.
-- :mod:`~pd_ilc.ilc.plant`: what runs a trial (:class:`Plant`): pd-ilc's simulator
-  (:class:`SimulatedPlant`) or another engine.
 - :mod:`~pd_ilc.ilc.loop`: the one learning loop, :func:`learn` over
   :class:`LearningRun` members (:func:`run_ilc` = one run, :func:`run_ilc_batch` = all,
   raising).
@@ -48,13 +46,11 @@ from .lifted import LiftedModel, lift, lift_desired, lift_trial
 from .loop import (
     LearningOutcome,
     LearningRun,
-    PlantSchedule,
     ProgressCallback,
     learn,
     run_ilc,
     run_ilc_batch,
 )
-from .plant import Plant, SimulatedPlant, as_plant
 
 __all__ = [
     "ALL_LAWS",
@@ -77,18 +73,14 @@ __all__ = [
     "ModelBasedLaw",
     "NormOptimalLaw",
     "PTypeILCLaw",
-    "Plant",
-    "PlantSchedule",
     "ProgressCallback",
     "QFilteredPDLaw",
     "Schedule",
     "ScheduleLike",
-    "SimulatedPlant",
     "SwitchedPDLaw",
     "TrialGains",
     "TrialMetrics",
     "TrialRecord",
-    "as_plant",
     "default_gains",
     "doubling_schedule",
     "learn",

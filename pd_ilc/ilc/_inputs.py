@@ -1,13 +1,12 @@
 """What the learning loop checks of its inputs, and the provenance it records.
 
-Internal to :mod:`pd_ilc.ilc.loop` (which re-exports :func:`describe` and
-:data:`PlantSchedule`).
+Internal to :mod:`pd_ilc.ilc.loop` (which re-exports :func:`describe`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -20,13 +19,9 @@ from ..model.noise import MeasurementNoise
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from ..sim import Integrator
+from ..sim.plant import Plant, PlantSchedule, SimulatedPlant
 from .history import TrialRecord
 from .laws import LearningLaw
-from .plant import Plant, SimulatedPlant, as_plant
-
-#: The plant of each trial: one for all, or a function of the trial index. A bare robot
-#: model is pd-ilc's simulator on it (:class:`~pd_ilc.ilc.plant.SimulatedPlant`).
-PlantSchedule = RobotModel | Plant | Callable[[int], RobotModel | Plant]
 
 
 def describe(obj: object) -> dict[str, Any] | str:
@@ -133,38 +128,3 @@ def resumed_records(
                 value=j,
             )
     return records
-
-
-def plant_schedule(robot: RobotModel, plant: PlantSchedule | None) -> Callable[[int], Plant]:
-    """Normalise the plant argument to a checked function of the trial index."""
-    if plant is None:
-        nominal = SimulatedPlant(robot)
-        return lambda j: nominal
-    if isinstance(plant, (RobotModel, Plant)):
-        fixed = as_plant(plant)
-        schedule: Callable[[int], object] = lambda j: fixed  # noqa: E731
-    elif callable(plant):
-        schedule = plant
-    else:
-        raise ConfigError(
-            f"plant must be a RobotModel, a Plant or a function of the trial index, got "
-            f"{plant!r:.80}",
-            name="plant",
-            value=plant,
-        )
-    wrapped: dict[int, SimulatedPlant] = {}  # one plant per robot model: trials batch by it
-
-    def checked(j: int) -> Plant:
-        model = schedule(j)
-        if isinstance(model, RobotModel):
-            model = wrapped.setdefault(id(model), SimulatedPlant(model))
-        if not isinstance(model, Plant) or model.robot.nv != robot.nv:
-            raise ConfigError(
-                f"the plant of trial {j} must be a RobotModel or a Plant with {robot.nv} "
-                f"degrees of freedom like the nominal robot, got {model!r:.80}",
-                name="plant",
-                value=model,
-            )
-        return model
-
-    return checked

@@ -35,22 +35,15 @@ from ..sim import (
     time_grid,
 )
 from ..sim.integrators import as_integrator
-from ._inputs import (
-    PlantSchedule,
-    describe,
-    plant_schedule,
-    resumed_records,
-    run_metadata,
-)
+from ..sim.plant import Plant, PlantSchedule, plant_schedule, run_on_plants
+from ._inputs import describe, resumed_records, run_metadata
 from .history import History, TrialRecord
 from .laws import LearningLaw, TrialGains
 from .laws.base import check_law
-from .plant import Plant, run_on_plants
 
 __all__ = [
     "LearningOutcome",
     "LearningRun",
-    "PlantSchedule",
     "ProgressCallback",
     "describe",
     "learn",
@@ -80,7 +73,7 @@ class LearningRun:
         torque_limit: (nv,) saturation of the applied torque [N m].
         plant: what runs the trials when it is not pd-ilc's simulator on the nominal
             robot: a RobotModel (a model error, a payload), another engine
-            (:class:`~pd_ilc.ilc.plant.Plant`, e.g.
+            (:class:`~pd_ilc.sim.plant.Plant`, e.g.
             :class:`~pd_ilc.sim.mujoco.MujocoPlant`), or a function of the trial index
             giving either (a payload that changes between trials), with the nominal
             robot's degrees of freedom.

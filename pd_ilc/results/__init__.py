@@ -5,17 +5,12 @@
 - :mod:`~pd_ilc.results.run_folder` (``pd-ilc run``), :mod:`~pd_ilc.results.reports`
   (``paper``, ``compare``), :mod:`~pd_ilc.results.sweep_folder` (``sweep``): each command's
   folder, through the writer.
-- :mod:`~pd_ilc.results.session`: :class:`IlcSession` (``pd-ilc learn``), learning on a
-  real arm through files: :mod:`~pd_ilc.results.commands` writes each trial's command
-  (checked against the hardware limits), the robot's log is stored as a trial.
 - :mod:`~pd_ilc.results.tables`: the sweep table and its views.
 """
 
-from .commands import Command, read_command
 from .folder import MANIFEST, CaseState, ResultFolder, load_results, read_trials
 from .reports import write_comparison, write_histories, write_paper
 from .run_folder import experiment_fingerprint, finish_run, run_stored, store_case
-from .session import IlcSession
 from .sweep_folder import run_sweep
 from .tables import RUN_COLUMNS, final_rows, pivot, read_table, sweep_table
 from .writer import FileProducer, ResultWriter, add_files, write_file
@@ -24,9 +19,7 @@ __all__ = [
     "MANIFEST",
     "RUN_COLUMNS",
     "CaseState",
-    "Command",
     "FileProducer",
-    "IlcSession",
     "ResultFolder",
     "ResultWriter",
     "add_files",
@@ -35,7 +28,6 @@ __all__ = [
     "finish_run",
     "load_results",
     "pivot",
-    "read_command",
     "read_table",
     "read_trials",
     "run_stored",

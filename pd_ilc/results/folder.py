@@ -31,7 +31,7 @@ MANIFEST = "manifest.json"
 FORMAT = "pd-ilc-results"
 FORMAT_VERSION = 1
 #: What wrote a folder (the manifest's ``kind``; folders of pd-ilc 0.1 are runs; a
-#: ``"session"`` is :class:`pd_ilc.results.session.IlcSession`'s, trials recorded on a robot).
+#: ``"session"`` is :class:`pd_ilc.session.IlcSession`'s, trials recorded on a robot).
 KINDS = ("run", "paper", "compare", "sweep", "session")
 
 _F = TypeVar("_F", bound="ResultFolder")

@@ -13,6 +13,8 @@ The modules, in the order a trial flows through them:
   (used by the tests and where the kernel did not build).
 - :mod:`~pd_ilc.sim.trial`: :func:`run_prepared` (either backend) and
   :func:`simulate_trial`; :mod:`~pd_ilc.sim.batch`: :func:`simulate_batch` of B members.
+- :mod:`~pd_ilc.sim.plant`: what runs the trials of a learning run (:class:`Plant`):
+  pd-ilc's simulator (:class:`SimulatedPlant`) or another engine.
 - :mod:`~pd_ilc.sim.mujoco`: :class:`~pd_ilc.sim.mujoco.MujocoPlant`, the same prepared
   trials in MuJoCo (a second engine; ``pd-ilc[mujoco]``, imported when first used).
 """
@@ -20,6 +22,7 @@ The modules, in the order a trial flows through them:
 from .batch import TrialSpec, simulate_batch, stack_results
 from .integrators import Bdf, Dopri5, Integrator, Rodas3, Rodas4P2
 from .native import native_available
+from .plant import Plant, PlantSchedule, SimulatedPlant, as_plant, plant_schedule, run_on_plants
 from .prepare import PreparedTrial, prepare_trial
 from .result import TrialResult, check_grid, time_grid
 from .trial import run_prepared, simulate_trial
@@ -28,14 +31,20 @@ __all__ = [
     "Bdf",
     "Dopri5",
     "Integrator",
+    "Plant",
+    "PlantSchedule",
     "PreparedTrial",
     "Rodas3",
     "Rodas4P2",
+    "SimulatedPlant",
     "TrialResult",
     "TrialSpec",
+    "as_plant",
     "check_grid",
     "native_available",
+    "plant_schedule",
     "prepare_trial",
+    "run_on_plants",
     "run_prepared",
     "simulate_batch",
     "simulate_trial",

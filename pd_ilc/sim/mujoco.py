@@ -317,7 +317,7 @@ class _Control:
 class MujocoPlant:
     """The robot's URDF in MuJoCo, stepped by MuJoCo's integrator: a second engine.
 
-    Satisfies :class:`pd_ilc.ilc.plant.Plant`. With RK4 the difference to the exact trial
+    Satisfies :class:`pd_ilc.sim.plant.Plant`. With RK4 the difference to the exact trial
     falls as ``h**4`` (``h = dt / substeps``). Measured with the default 4 substeps of a
     1 ms grid against RODAS3 at rtol 1e-9 to 1e-11: max |e| agrees to 1e-9 relative and q
     to 5e-8 of max |e| on the paper arm at gains 210 and 2100 and on the UR5 at its default

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from pd_ilc.cli.main import main
-from pd_ilc.ilc.recorded import log_csv
 from pd_ilc.results import read_trials
-from pd_ilc.results.commands import read_command
+from pd_ilc.session.commands import read_command
+from pd_ilc.session.recorded import log_csv
 
 EXPERIMENT = """name = "learn-cli"
 [robot]

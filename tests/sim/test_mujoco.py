@@ -22,12 +22,12 @@ from pd_ilc.config.experiment import load_experiment
 from pd_ilc.config.paper import paper_case
 from pd_ilc.errors import ConfigError, DivergenceError, RobotModelError
 from pd_ilc.ilc.gains import default_gains
-from pd_ilc.ilc.plant import Plant
 from pd_ilc.model.plant_changes import with_payload
 from pd_ilc.model.robot import load_robot
 from pd_ilc.model.trajectory import sample
 from pd_ilc.sim import Rodas3, TrialResult, prepare_trial, simulate_trial, time_grid
 from pd_ilc.sim.mujoco import DEFAULT_SUBSTEPS, MujocoPlant, compile_robot
+from pd_ilc.sim.plant import Plant
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 AGREE = 1e-6  # relative agreement of the engines (module docstring)

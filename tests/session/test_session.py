@@ -23,7 +23,7 @@ from pd_ilc.ilc.laws import ALL_LAWS, MODEL_LAWS
 from pd_ilc.ilc.loop import run_ilc
 from pd_ilc.model.noise import GaussianNoise
 from pd_ilc.results import load_results, read_trials
-from pd_ilc.results.session import IlcSession, read_session_table
+from pd_ilc.session import IlcSession, read_session_table
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "examples" / "external_robot.py"

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pd_ilc.errors import ConfigError
-from pd_ilc.results.commands import (
+from pd_ilc.session.commands import (
     Command,
     check_feedforward,
     command_csv,

@@ -1,7 +1,7 @@
 """Learning on a real arm through files: :class:`IlcSession` (``pd-ilc learn``).
 
-pd-ilc writes trial j's command (:mod:`pd_ilc.results.commands`); the user runs it on the
-robot and logs it (:mod:`pd_ilc.ilc.recorded`); the session reads the log, stores trial j
+pd-ilc writes trial j's command (:mod:`pd_ilc.session.commands`); the user runs it on the
+robot and logs it (:mod:`pd_ilc.session.recorded`); the session reads the log, stores trial j
 like any trial of ``pd-ilc run`` and writes trial j+1's command::
 
     session = IlcSession.start("arm.toml", "session/")   # writes commands/trial_0000.*
@@ -49,15 +49,15 @@ from numpy.typing import ArrayLike
 from ..errors import ConfigError
 from ..ilc._inputs import run_metadata
 from ..ilc.history import History, TrialRecord
-from ..ilc.recorded import TrialLog, log_from_arrays, read_log, recorded_trial
 from ..model.trajectory import sample
+from ..results.folder import MANIFEST
+from ..results.run_folder import experiment_fingerprint
+from ..results.writer import ResultWriter
 from ..sim import TrialResult, time_grid
-from ._session_settings import SessionSettings, read_session_table, session_settings
 from .commands import Command, check_feedforward, command_csv, command_npz
 from .commands import read_command as read_command_file
-from .folder import MANIFEST
-from .run_folder import experiment_fingerprint
-from .writer import ResultWriter
+from .recorded import TrialLog, log_from_arrays, read_log, recorded_trial
+from .settings import SessionSettings, read_session_table, session_settings
 
 KIND = "session"
 # (st_dev, st_ino) of the session folders open in this process: the folder lock is
@@ -291,7 +291,7 @@ class IlcSession:
             The stored trial.
 
         Raises:
-            ConfigError: a bad log (see :mod:`pd_ilc.ilc.recorded`) or a next command
+            ConfigError: a bad log (see :mod:`pd_ilc.session.recorded`) or a next command
                 beyond the limits; nothing is written then.
         """
         return self._store_trial(log_from_arrays(t, q, dq, tau, self.experiment.robot.nv))

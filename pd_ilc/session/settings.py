@@ -1,6 +1,6 @@
 """A session's hardware limits and log tolerance: :class:`SessionSettings`, ``[session]``.
 
-Internal to :mod:`pd_ilc.results.session`, which documents the ``[session]`` table and
+Internal to :mod:`pd_ilc.session`, which documents the ``[session]`` table and
 re-exports these.
 """
 
@@ -16,9 +16,9 @@ from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, frozen
 from ..errors import ConfigError
-from ..ilc.recorded import MAX_GAP_STEPS
 from ..model.limits import effort_torque_limit
 from .commands import default_torque_rate
+from .recorded import MAX_GAP_STEPS
 
 
 @dataclass(frozen=True)

@@ -11,9 +11,9 @@ import pytest
 import pd_ilc
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.loop import LearningRun, learn, run_ilc
-from pd_ilc.ilc.plant import Plant, SimulatedPlant, as_plant
 from pd_ilc.model.plant_changes import scale_inertias
 from pd_ilc.sim import run_prepared
+from pd_ilc.sim.plant import Plant, SimulatedPlant, as_plant
 
 TRAJ = pd_ilc.paper_trajectory()
 KW = {"n_trials": 3, "duration": 0.3, "disturbance": pd_ilc.PaperDisturbance()}

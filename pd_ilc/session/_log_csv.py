@@ -1,6 +1,6 @@
 """A trial's log as a CSV file or as arrays: :class:`TrialLog`, read and written.
 
-Internal to :mod:`pd_ilc.ilc.recorded`, which documents the format and re-exports these.
+Internal to :mod:`pd_ilc.session.recorded`, which documents the format and re-exports these.
 """
 
 from __future__ import annotations

@@ -12,19 +12,22 @@ the result folders, resume, comparisons and sweeps take any plant:
 - :class:`pd_ilc.sim.mujoco.MujocoPlant`: the same URDF in MuJoCo, a second engine.
 
 A real arm is not a plant of the loop (its trials happen outside the process, between two
-commands); :class:`pd_ilc.results.session.IlcSession` learns on it through files.
+commands); :class:`pd_ilc.session.IlcSession` learns on it through files.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 from .._validation import FloatArray
 from ..errors import ConfigError, DivergenceError
 from ..model.robot import RobotModel
-from ..sim import Integrator, PreparedTrial, TrialResult, run_prepared
+from .integrators import Integrator
+from .prepare import PreparedTrial
+from .result import TrialResult
+from .trial import run_prepared
 
 
 @runtime_checkable
@@ -113,7 +116,7 @@ def as_plant(value: object) -> Plant:
         return value
     raise ConfigError(
         f"a plant must be a RobotModel or have robot, run(grid, trials, settings, threads) "
-        f"and describe() (pd_ilc.ilc.plant.Plant), got {value!r:.80}",
+        f"and describe() (pd_ilc.sim.plant.Plant), got {value!r:.80}",
         name="plant",
         value=value,
     )
@@ -152,4 +155,51 @@ def run_on_plants(
     return [o for o in outcomes if o is not None]
 
 
-__all__ = ["Plant", "SimulatedPlant", "as_plant", "run_on_plants"]
+#: The plant of each trial: one for all, or a function of the trial index. A bare robot
+#: model is pd-ilc's simulator on it (:class:`SimulatedPlant`).
+PlantSchedule = RobotModel | Plant | Callable[[int], RobotModel | Plant]
+
+
+def plant_schedule(robot: RobotModel, plant: PlantSchedule | None) -> Callable[[int], Plant]:
+    """Normalise the plant argument to a checked function of the trial index."""
+    if plant is None:
+        nominal = SimulatedPlant(robot)
+        return lambda j: nominal
+    if isinstance(plant, (RobotModel, Plant)):
+        fixed = as_plant(plant)
+        schedule: Callable[[int], object] = lambda j: fixed  # noqa: E731
+    elif callable(plant):
+        schedule = plant
+    else:
+        raise ConfigError(
+            f"plant must be a RobotModel, a Plant or a function of the trial index, got "
+            f"{plant!r:.80}",
+            name="plant",
+            value=plant,
+        )
+    wrapped: dict[int, SimulatedPlant] = {}  # one plant per robot model: trials batch by it
+
+    def checked(j: int) -> Plant:
+        model = schedule(j)
+        if isinstance(model, RobotModel):
+            model = wrapped.setdefault(id(model), SimulatedPlant(model))
+        if not isinstance(model, Plant) or model.robot.nv != robot.nv:
+            raise ConfigError(
+                f"the plant of trial {j} must be a RobotModel or a Plant with {robot.nv} "
+                f"degrees of freedom like the nominal robot, got {model!r:.80}",
+                name="plant",
+                value=model,
+            )
+        return model
+
+    return checked
+
+
+__all__ = [
+    "Plant",
+    "PlantSchedule",
+    "SimulatedPlant",
+    "as_plant",
+    "plant_schedule",
+    "run_on_plants",
+]

@@ -1,6 +1,6 @@
 """A trial recorded on a real arm: its log read, checked and resampled onto the time grid.
 
-A session (:class:`pd_ilc.results.session.IlcSession`) writes trial j's command; the robot
+A session (:class:`pd_ilc.session.IlcSession`) writes trial j's command; the robot
 runs it and logs it. The log is a CSV file::
 
     # pd-ilc log                       (free comment lines are allowed)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pd_ilc.errors import ConfigError
-from pd_ilc.ilc.recorded import (
+from pd_ilc.session.recorded import (
     DEGREES_MIN_ERROR,
     check_units,
     log_csv,

@@ -1,0 +1,34 @@
+"""session: learning on a real arm through files (``pd-ilc learn``).
+
+A real arm is not a plant of the learning loop: its trials happen outside the process,
+between two commands. The workflow, in the order a round flows through it:
+
+- :mod:`~pd_ilc.session.commands`: trial j's command (desired motion, gains,
+  feedforward), checked against the hardware limits, as NPZ and CSV files with a checksum.
+- :mod:`~pd_ilc.session.recorded`: the robot's log of the trial (a CSV file or arrays)
+  read onto the experiment's grid as a :class:`~pd_ilc.sim.TrialResult`.
+- :mod:`~pd_ilc.session.settings`: the hardware limits and log tolerances of the
+  experiment's ``[session]`` table.
+- :mod:`~pd_ilc.session.session`: :class:`IlcSession`, the session folder (a result folder
+  of kind ``"session"``) that stores each recorded trial and writes the next command.
+"""
+
+from .commands import Command, read_command
+from .recorded import TrialLog, log_csv, read_log, recorded_trial, resample_log
+from .session import IlcSession, command_path
+from .settings import SessionSettings, read_session_table, session_settings
+
+__all__ = [
+    "Command",
+    "IlcSession",
+    "SessionSettings",
+    "TrialLog",
+    "command_path",
+    "log_csv",
+    "read_command",
+    "read_log",
+    "read_session_table",
+    "recorded_trial",
+    "resample_log",
+    "session_settings",
+]
