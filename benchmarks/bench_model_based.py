@@ -70,7 +70,7 @@ def _cases(duration: float) -> dict[str, dict]:
             kp0=base.kp0,
             kd0=base.kd0,
             disturbance=None,
-            torque_limit=ur5.torque_limit,
+            torque_limit=ur5.settings.torque_limit,
             duration=duration,
         ),
     }

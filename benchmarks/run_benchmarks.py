@@ -26,7 +26,7 @@ import numpy as np
 from _common import gains_for, median_time, rk4_trial, robot_named, smooth_trajectory, write_report
 
 import pd_ilc
-from pd_ilc.sim import TrialSpec, simulate_batch
+from pd_ilc.sim import TrialSettings, TrialSpec, simulate_batch
 
 ROBOTS = ("paper", "ur5", "panda", "chain30")
 
@@ -130,7 +130,10 @@ def main(argv: list[str] | None = None) -> int:
 
         single_nat = median_time(lambda: single(native), reps)
         single_py = median_time(lambda: single(python), reps)
-        specs = [TrialSpec(kp=gain * (1 + 0.01 * i), kd=gain, disturbance=dist) for i in range(nb)]
+        specs = [
+            TrialSpec(kp=gain * (1 + 0.01 * i), kd=gain, settings=TrialSettings(disturbance=dist))
+            for i in range(nb)
+        ]
 
         def batch(settings, threads, robot=robot, traj=traj, specs=specs):
             return simulate_batch(
@@ -245,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     robot, traj, gain, dist = _case("paper")
     grow: dict = {"batch": {}, "duration": {}, "joints": {}}
     for b in (1, 4, 16, nb):
-        specs = [TrialSpec(kp=gain, kd=gain, disturbance=dist)] * b
+        specs = [TrialSpec(kp=gain, kd=gain, settings=TrialSettings(disturbance=dist))] * b
         tb = (
             median_time(
                 lambda s=specs: simulate_batch(robot, traj, s, t=t, integrator=python), reps

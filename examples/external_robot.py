@@ -32,7 +32,7 @@ import numpy as np
 from pd_ilc.model.robot import RobotModel, load_robot
 from pd_ilc.session.commands import Command, read_command
 from pd_ilc.session.recorded import log_csv, resample_log
-from pd_ilc.sim import Rodas3, TrialResult, prepare_trial
+from pd_ilc.sim import Rodas3, TrialResult, TrialSettings, prepare_trial
 from pd_ilc.sim.plant import SimulatedPlant
 
 RATE = 500.0  # [Hz] the logger's rate
@@ -123,9 +123,11 @@ def run_command(
         kp=command.kp,
         kd=command.kd,
         feedforward=feedforward,
-        initial_state=(command.q0, command.dq0),
-        torque_limit=command.torque_limit,
-        measurement_noise=noise,
+        settings=TrialSettings(
+            initial_state=(command.q0, command.dq0),
+            torque_limit=command.torque_limit,
+            measurement_noise=noise,
+        ),
     )
     (result,) = plant(robot, engine).run(grid, [trial], Rodas3(rtol=1e-8, atol=1e-10), 1)
     if not isinstance(result, TrialResult):

@@ -1086,8 +1086,9 @@ def test_plant_urdf_no_temporary_folder(tmp_path, monkeypatch):
     monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     good = ROBOT_TOML + "[plant]\nurdf = { masses = { link2 = 6.0 } }\n"
     exp = experiment(tmp_path, good)()
-    assert exp.plant.model.inertias[2].mass == pytest.approx(6.0)
-    assert exp.plant.urdf_path == exp.robot.urdf_path  # viewers draw the original geometry
+    assert exp.settings.plant.model.inertias[2].mass == pytest.approx(6.0)
+    # viewers draw the original geometry
+    assert exp.settings.plant.urdf_path == exp.robot.urdf_path
     bad = ROBOT_TOML + "[plant]\nurdf = { masses = { link2 = -6.0 } }\n"
     with pytest.raises(PdIlcError, match=r"link2"):
         experiment(tmp_path, bad)()
@@ -1677,7 +1678,7 @@ def _session(tmp_path: Path, text: str = SESSION_TOML, **options):
 def _log_rows(session, *, rate=500.0, jitter=2e-4, tau=1.0, seed=0, duration=None):
     """A plausible log of the pending trial: (t, q, dq, tau) at ``rate`` with jitter."""
     rng = np.random.default_rng(seed)
-    end = session.experiment.duration if duration is None else duration
+    end = session.experiment.settings.duration if duration is None else duration
     n = round(end * rate) + 1
     t = np.clip(np.arange(n) / rate + rng.uniform(-jitter, jitter, n), 0.0, end)
     q, dq, _ = paper_trajectory().evaluate(t)

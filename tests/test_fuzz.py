@@ -442,7 +442,7 @@ def test_fuzz_front_doors(tmp_path, record_property, capsys):
             pytest.fail(f"urdf input {k} loaded, but {wrong}\n--- input ---\n{text}")
         cheap = (
             door == "experiment"
-            and loaded.n_trials * loaded.duration / loaded.dt * len(loaded.cases) <= 200
+            and loaded.settings.n_trials * loaded.settings.n_samples * len(loaded.cases) <= 200
         )
         if cheap and tried["run"] < N_RUNS:
             tried["run"] += 1

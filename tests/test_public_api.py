@@ -86,7 +86,7 @@ def test_a_run_spec_holds_what_run_ilc_takes():
     """RunSpec is run_ilc's arguments as data: the same names, less the per-call hooks
     (progress, resume_from) and plus where it came from (law_spec, label)."""
     assert _fields(pd_ilc.RunSpec) == (
-        _parameters(pd_ilc.run_ilc) - {"progress", "resume_from"}
+        _parameters(pd_ilc.run_ilc) - {"progress", "resume_from", "keys"}
     ) | {"law_spec", "label"}
 
 

@@ -50,11 +50,11 @@ def run(args: argparse.Namespace) -> int:
     from ..runs.runner import run_specs
 
     exp = resolve_experiment(args.experiment)
-    duration = exp.duration if args.duration is None else args.duration
+    duration = exp.settings.duration if args.duration is None else args.duration
     names = [c.name for c in exp.cases] if not args.case else list(args.case)
     print(
         f"pd-ilc {__version__}: certificate of {exp.name!r} along qd, "
-        f"{exp.n_trials} trials of {duration:g} s at dt = {exp.dt:g} s"
+        f"{exp.settings.n_trials} trials of {duration:g} s at dt = {exp.settings.dt:g} s"
     )
     report: dict[str, Any] = {}
     certified: dict[str, Any] = {}
@@ -66,9 +66,9 @@ def run(args: argparse.Namespace) -> int:
                 exp.robot,
                 exp.trajectory,
                 spec.law,
-                n_trials=exp.n_trials,
+                n_trials=exp.settings.n_trials,
                 duration=duration,
-                dt=exp.dt,
+                dt=exp.settings.dt,
                 history=history,
                 iterations=args.iterations,
             )

@@ -48,12 +48,13 @@ def run(args: argparse.Namespace) -> int:
         case.trajectory,
         kp0=case.base_law().kp0,
         kd0=case.base_law().kd0,
-        duration=case.duration,
-        dt=case.dt if args.dt is None else args.dt,
+        duration=case.settings.duration,
+        dt=case.settings.dt if args.dt is None else args.dt,
         verdict_reading=args.reading,
     )
     print(
-        f"pd-ilc {__version__}: eq. 10 for {case.name!r} along qd on [0, {case.duration:g}] s "
+        f"pd-ilc {__version__}: eq. 10 for {case.name!r} along qd on "
+        f"[0, {case.settings.duration:g}] s "
         f"({report.t.size} samples), K = {report.k:g}"
     )
     print(f"{'reading':<8} {'lp_min':>10} {'lr_min':>10} {'coupling':>12} {'ok':>5} {'min s':>8}")

@@ -55,16 +55,14 @@ def add(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the comparison, print its table (and Table 1's pair), write ``--out``."""
-    from dataclasses import replace
-
     from ..config.paper import resolve_experiment
     from ..runs.compare import compare, standard_scenarios
 
     case = resolve_experiment(args.experiment)
     if args.trials is not None:
-        case = replace(case, n_trials=args.trials)
+        case = case.replace(n_trials=args.trials)
     scenarios = standard_scenarios(case, args.scenarios, seed=args.seed)
-    n_trials = case.n_trials
+    n_trials = case.settings.n_trials
     print(
         f"pd-ilc {__version__}: compare on {case.name!r}: {len(args.laws)} laws x "
         f"{len(scenarios)} scenarios x {n_trials} trials",

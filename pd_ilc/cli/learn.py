@@ -100,15 +100,15 @@ def learn(args: argparse.Namespace) -> int:
         exp = session.experiment
         print(
             f"session of experiment {exp.name!r}, case {session.case!r}: robot "
-            f"{exp.robot.name} ({exp.robot.nv} joints), {exp.n_trials} trials of "
-            f"{exp.duration:g} s, dt = {exp.dt:g} s, in {args.out}"
+            f"{exp.robot.name} ({exp.robot.nv} joints), {exp.settings.n_trials} trials of "
+            f"{exp.settings.duration:g} s, dt = {exp.settings.dt:g} s, in {args.out}"
         )
         ignored = [
             f"[{name}]"
             for name, value in (
-                ("disturbance", exp.disturbance),
-                ("noise", exp.measurement_noise),
-                ("plant", exp.plant),
+                ("disturbance", exp.settings.disturbance),
+                ("noise", exp.settings.measurement_noise),
+                ("plant", exp.settings.plant),
             )
             if value is not None
         ]

@@ -44,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"pd-ilc {__version__}: experiment {exp.name!r} ({args.experiment}), robot "
         f"{exp.robot.name} ({exp.robot.nv} joints), {len(exp.cases)} case(s) of "
-        f"{exp.n_trials} trials of {exp.duration:g} s, dt = {exp.dt:g} s",
+        f"{exp.settings.n_trials} trials of {exp.settings.duration:g} s, "
+        f"dt = {exp.settings.dt:g} s",
         flush=True,
     )
     if args.out is None:

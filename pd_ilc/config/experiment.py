@@ -87,12 +87,12 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..ilc.history import History
-from ..model.disturbance import Disturbance, check_resolved
+from ..model.disturbance import check_resolved
 from ..model.limits import check_trajectory_limits, effort_torque_limit
 from ..model.noise import GaussianNoise
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from ..sim import Integrator, Rodas3, time_grid
+from ..sim import RUN_KEYS, Rodas3, RunSettings, time_grid
 from ..sim.integrators import METHODS, default_integrator
 from ..sim.prepare import check_initial_state
 from ._tables import (
@@ -172,15 +172,9 @@ class Experiment:
         robot: the nominal robot.
         trajectory: the desired motion.
         cases: the learning runs, in file order.
-        n_trials: trials per case.
-        duration: trial length [s].
-        dt: output grid step [s].
-        integrator: the integrator settings.
-        disturbance: Ta, or None.
-        measurement_noise: noise, or None.
-        plant: the simulated plant (a robot or trial -> robot), or None (nominal).
-        torque_limit: (nv,) saturation [N m], or None.
-        initial_state: (q0, dq0) or None (on the trajectory).
+        settings: the ``[run]`` table and the trials' conditions (``[disturbance]``,
+            ``[noise]``, ``[plant]``, the torque limit and initial state), shared by every
+            case (:class:`~pd_ilc.sim.settings.RunSettings`).
         source: the TOML file.
         description: free text.
         session: the ``[session]`` table (a real arm's limits: ``max_torque_rate``
@@ -192,18 +186,21 @@ class Experiment:
     robot: RobotModel
     trajectory: Trajectory
     cases: tuple[Case, ...]
-    n_trials: int = 6
-    duration: float = 5.0
-    dt: float = 1e-3
-    integrator: Integrator = field(default_factory=default_integrator)
-    disturbance: Disturbance | None = None
-    measurement_noise: GaussianNoise | None = None
-    plant: Any = None
-    torque_limit: Any = None
-    initial_state: tuple[Any, Any] | None = None
+    settings: RunSettings = field(default_factory=RunSettings)
     source: str = ""
     description: str = ""
     session: dict[str, Any] = field(default_factory=dict)
+
+    def replace(self, **changes: Any) -> Experiment:
+        """A copy with some fields changed; settings' keys change its settings.
+
+        ``experiment.replace(n_trials=3)`` is the experiment with three trials.
+        """
+        own = {k: v for k, v in changes.items() if k not in RUN_KEYS}
+        keys = {k: v for k, v in changes.items() if k in RUN_KEYS}
+        if keys:
+            own["settings"] = self.settings.replace(**keys)
+        return dataclasses.replace(self, **own)
 
     def runs(self) -> tuple[RunSpec, ...]:
         """One :class:`~pd_ilc.config.run_spec.RunSpec` per case, in order."""
@@ -229,15 +226,7 @@ class Experiment:
             trajectory=self.trajectory,
             law=case.law,
             name=case.name,
-            n_trials=self.n_trials,
-            duration=self.duration,
-            dt=self.dt,
-            integrator=self.integrator,
-            disturbance=self.disturbance,
-            measurement_noise=self.measurement_noise,
-            plant=self.plant,
-            torque_limit=self.torque_limit,
-            initial_state=self.initial_state,
+            settings=self.settings,
             law_spec=case.law_spec,
         )
 
@@ -419,15 +408,17 @@ def load_experiment(path: str | Path) -> Experiment:
         robot=robot,
         trajectory=trajectory,
         cases=cases,
-        n_trials=n_trials,
-        duration=duration,
-        dt=dt,
-        integrator=integrator,
-        disturbance=disturbance,
-        measurement_noise=noise,
-        plant=plant,
-        torque_limit=torque_limit,
-        initial_state=initial_state,
+        settings=RunSettings(
+            n_trials=n_trials,
+            duration=duration,
+            dt=dt,
+            integrator=integrator,
+            disturbance=disturbance,
+            measurement_noise=noise,
+            plant=plant,
+            torque_limit=torque_limit,
+            initial_state=initial_state,
+        ),
         source=str(file),
         description=str(doc.get("description", "")),
         session=build_session(reader, doc.get("session", {})),

@@ -59,8 +59,8 @@ class PaperCase:
     @property
     def disturbance(self) -> Disturbance:
         """The paper's Ta with amplitude a."""
-        assert self.experiment.disturbance is not None  # paper.toml has one
-        return self.experiment.disturbance
+        assert self.experiment.settings.disturbance is not None  # paper.toml has one
+        return self.experiment.settings.disturbance
 
     @property
     def gain(self) -> float:
@@ -70,17 +70,17 @@ class PaperCase:
     @property
     def n_trials(self) -> int:
         """Number of trials (6: j = 0..5)."""
-        return self.experiment.n_trials
+        return self.experiment.settings.n_trials
 
     @property
     def duration(self) -> float:
         """Trial length [s] (5 s)."""
-        return self.experiment.duration
+        return self.experiment.settings.duration
 
     @property
     def dt(self) -> float:
         """Output grid step [s]."""
-        return self.experiment.dt
+        return self.experiment.settings.dt
 
     def switched_law(self) -> LearningLaw:
         """The paper's law: beta(0) = 1, beta(j) = 2 j."""
@@ -124,10 +124,10 @@ def paper_case(
         changes["name"] = f"paper-{variant}"
     if amplitude != 1.0:
         changes["disturbance"] = dataclasses.replace(
-            experiment.disturbance,  # type: ignore[type-var]
+            experiment.settings.disturbance,  # type: ignore[type-var]
             amplitude=amplitude,
         )
-    return PaperCase(experiment=dataclasses.replace(experiment, **changes), variant=variant)
+    return PaperCase(experiment=experiment.replace(**changes), variant=variant)
 
 
 def resolve_experiment(source: str | Path, *, variant: str = "paper") -> Experiment:

@@ -21,13 +21,10 @@ from numpy.typing import ArrayLike
 from ..errors import ConfigError
 from ..ilc.history import TrialRecord
 from ..ilc.laws import ALL_LAWS, MODEL_LAWS, Q_CUTOFF, LearningLaw, ScheduleLike, make_law
-from ..ilc.loop import LearningRun, PlantSchedule, ProgressCallback
-from ..model.disturbance import Disturbance
-from ..model.noise import MeasurementNoise
+from ..ilc.loop import LearningRun, ProgressCallback
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from ..sim import Integrator
-from ..sim.integrators import default_integrator
+from ..sim.settings import RUN_KEYS, RunSettings
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,19 +106,12 @@ class RunSpec:
 
     Attributes:
         robot: the nominal robot (the controller's model; the simulated one unless
-            ``plant`` says otherwise).
+            ``settings.plant`` says otherwise).
         trajectory: the desired motion qd(t), repeated in every trial.
         law: the learning law.
         name: the run's name (the history's case name); default the law's name.
-        n_trials: trials j = 0 .. n_trials - 1.
-        duration: trial length [s].
-        dt: output grid step [s].
-        integrator: simulator settings.
-        disturbance: Ta(t) (with ``for_trial``: a new realisation per trial), or None.
-        measurement_noise: noise on what the controller measures, or None.
-        plant: the simulated robot (one, or a function of the trial index), or None.
-        torque_limit: (nv,) saturation [N m], or None.
-        initial_state: (q0, dq0), each (nv,), or None (on the trajectory).
+        settings: trials, grid, integrator and trial conditions
+            (:class:`~pd_ilc.sim.settings.RunSettings`); default its defaults.
         law_spec: the registry law and base gains ``law`` was built from, or None.
         label: free text that travels with the run (a comparison's scenario).
     """
@@ -130,33 +120,30 @@ class RunSpec:
     trajectory: Trajectory
     law: LearningLaw
     name: str = ""
-    n_trials: int = 6
-    duration: float = 5.0
-    dt: float = 1e-3
-    integrator: Integrator = field(default_factory=default_integrator)
-    disturbance: Disturbance | None = None
-    measurement_noise: MeasurementNoise | None = None
-    plant: PlantSchedule | None = None
-    torque_limit: Any = None
-    initial_state: tuple[Any, Any] | None = None
+    settings: RunSettings = field(default_factory=RunSettings)
     law_spec: LawSpec | None = None
     label: str = ""
 
     def __post_init__(self) -> None:
         if not self.name:
             object.__setattr__(self, "name", self.law.name)
-        if int(self.n_trials) != self.n_trials or self.n_trials < 1:
+        if not isinstance(self.settings, RunSettings):
             raise ConfigError(
-                f"n_trials must be a positive integer, got {self.n_trials!r}",
-                name="n_trials",
-                value=self.n_trials,
+                f"RunSpec.settings must be a RunSettings, got {self.settings!r:.80}",
+                name="settings",
+                value=self.settings,
             )
-        if self.integrator is None:
-            object.__setattr__(self, "integrator", default_integrator())
 
     def replace(self, **changes: Any) -> RunSpec:
-        """A copy with some fields changed (``dataclasses.replace``)."""
-        return dataclasses.replace(self, **changes)
+        """A copy with some fields changed; settings' keys change its settings.
+
+        ``spec.replace(law=..., n_trials=3)`` changes the law and the settings' trials.
+        """
+        own = {k: v for k, v in changes.items() if k not in RUN_KEYS}
+        keys = {k: v for k, v in changes.items() if k in RUN_KEYS}
+        if keys:
+            own["settings"] = self.settings.replace(**keys)
+        return dataclasses.replace(self, **own)
 
     @property
     def batch_key(self) -> Hashable:
@@ -166,13 +153,14 @@ class RunSpec:
         and the integrator (the same objects); each member keeps its own law, disturbance,
         noise, torque limit, initial state, plant and resume point.
         """
+        s = self.settings
         return (
             id(self.robot),
             id(self.trajectory),
-            int(self.n_trials),
-            float(self.duration),
-            float(self.dt),
-            self.integrator,
+            int(s.n_trials),
+            float(s.duration),
+            float(s.dt),
+            s.integrator,
         )
 
     def member(
@@ -184,16 +172,13 @@ class RunSpec:
         """This run as a member of the learning loop (:func:`pd_ilc.ilc.loop.learn`).
 
         The shared settings (robot, trajectory, grid, trials, integrator) go to ``learn``
-        itself; every other setting is the member's own.
+        itself (:attr:`~pd_ilc.sim.settings.RunSettings.shared`); the trial conditions are
+        the member's own.
         """
         return LearningRun(
             law=self.law,
             name=self.name,
-            disturbance=self.disturbance,
-            initial_state=self.initial_state,
-            measurement_noise=self.measurement_noise,
-            torque_limit=self.torque_limit,
-            plant=self.plant,
+            settings=self.settings.conditions,
             resume_from=tuple(resume_from),
             progress=progress,
         )

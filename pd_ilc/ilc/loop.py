@@ -20,32 +20,29 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import FloatArray, frozen, positive_float, positive_int
+from .._validation import FloatArray, positive_int
 from ..errors import ConfigError, DivergenceError
-from ..model.disturbance import Disturbance, NoDisturbance, for_trial
-from ..model.noise import MeasurementNoise
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory, TrajectorySamples, sample
 from ..sim import (
-    Integrator,
     PreparedTrial,
+    RunSettings,
     TrialResult,
+    TrialSettings,
     check_grid,
     prepare_trial,
-    time_grid,
 )
-from ..sim.integrators import as_integrator
-from ..sim.plant import Plant, PlantSchedule, plant_schedule, run_on_plants
-from ._inputs import describe, resumed_records, run_metadata
+from ..sim.plant import Plant, plant_schedule, run_on_plants
 from .history import History, TrialRecord
-from .laws import LearningLaw, TrialGains
+from .laws import LearningLaw
 from .laws.base import check_law
+from .provenance import run_metadata
+from .step import TrialInputs, trial_inputs
 
 __all__ = [
     "LearningOutcome",
     "LearningRun",
     "ProgressCallback",
-    "describe",
     "learn",
     "run_ilc",
     "run_ilc_batch",
@@ -57,26 +54,15 @@ ProgressCallback = Callable[[int, int, TrialRecord], None]
 
 @dataclass(frozen=True)
 class LearningRun:
-    """One learning run of a batch: a law and what differs from the batch's shared settings.
-
-    Fields left at None take the value given to :func:`learn` for all runs.
+    """One learning run of a batch: a law and what differs from the batch's settings.
 
     Attributes:
         law: the learning law (gains per trial, feedforward from the previous trial).
         name: case name in the history; default the law's name.
-        disturbance: Ta(t); one with a ``for_trial(j)`` method (e.g.
-            :class:`~pd_ilc.model.disturbance.RandomDisturbance`) acts with its own
-            realisation in each trial (non-repeatable), any other is the same in every trial.
-        initial_state: (q0, dq0), each (nv,), the same in every trial; default on the
-            trajectory (the paper's assumption 2).
-        measurement_noise: noise on the q, q' the controller sees, per trial.
-        torque_limit: (nv,) saturation of the applied torque [N m].
-        plant: what runs the trials when it is not pd-ilc's simulator on the nominal
-            robot: a RobotModel (a model error, a payload), another engine
-            (:class:`~pd_ilc.sim.plant.Plant`, e.g.
-            :class:`~pd_ilc.sim.mujoco.MujocoPlant`), or a function of the trial index
-            giving either (a payload that changes between trials), with the nominal
-            robot's degrees of freedom.
+        settings: this run's own trial conditions
+            (:class:`~pd_ilc.sim.settings.TrialSettings`: disturbance, initial state,
+            measurement noise, torque limit, plant); a field left at None takes the value
+            of the settings given to :func:`learn` for all runs.
         resume_from: trials 0 .. k-1 of an earlier, interrupted run with the same settings
             (e.g. read back by :mod:`pd_ilc.results`): kept as they are, and the run
             continues at trial k, fed by trial k-1. Every random part is seeded per trial,
@@ -87,16 +73,18 @@ class LearningRun:
 
     law: LearningLaw
     name: str | None = None
-    disturbance: Disturbance | None = None
-    initial_state: tuple[Any, Any] | None = None
-    measurement_noise: MeasurementNoise | None = None
-    torque_limit: Any = None
-    plant: PlantSchedule | None = None
+    settings: TrialSettings | None = None
     resume_from: Sequence[TrialRecord] = ()
     progress: ProgressCallback | None = None
 
     def __post_init__(self) -> None:
         check_law(self.law)
+        if self.settings is not None and not isinstance(self.settings, TrialSettings):
+            raise ConfigError(
+                f"LearningRun.settings must be a TrialSettings, got {self.settings!r:.80}",
+                name="settings",
+                value=self.settings,
+            )
         object.__setattr__(self, "resume_from", tuple(self.resume_from))
 
 
@@ -119,41 +107,27 @@ def learn(
     robot: RobotModel,
     trajectory: Trajectory,
     runs: Sequence[LearningRun],
+    settings: RunSettings | None = None,
     *,
-    n_trials: int = 6,
-    duration: float = 5.0,
-    dt: float = 1e-3,
-    disturbance: Disturbance | None = None,
-    initial_state: tuple[Any, Any] | None = None,
-    integrator: Integrator | None = None,
-    measurement_noise: MeasurementNoise | None = None,
-    torque_limit: Any = None,
-    plant: PlantSchedule | None = None,
     num_threads: int = 1,
     stop_at_divergence: bool = False,
+    **keys: Any,
 ) -> list[LearningOutcome]:
     """Run ``n_trials`` trials of every learning run, trial j of all runs together.
 
     Args:
-        robot: the nominal robot (the plant unless a run or ``plant`` says otherwise).
+        robot: the nominal robot (the plant unless a run's settings say otherwise).
         trajectory: the desired motion qd(t), repeated in every trial of every run.
         runs: the learning runs (:class:`LearningRun`), at least one.
-        n_trials: number of trials J; trials are j = 0 .. J-1 (the paper's six: 0..5).
-        duration: trial length tf [s].
-        dt: output grid step [s] (the feedforward is stored and replayed on it).
-        disturbance: Ta(t) of the runs that do not set their own; default none.
-        initial_state: (q0, dq0) of the runs that do not set their own.
-        integrator: simulator settings; default
-            :func:`~pd_ilc.sim.integrators.default_integrator` () (Rodas4P2 in C++).
-        measurement_noise: noise of the runs that do not set their own.
-        torque_limit: (nv,) saturation [N m] of the runs that do not set their own.
-        plant: the plant of the runs that do not set their own (see
-            :attr:`LearningRun.plant`); default ``robot``.
+        settings: the runs' settings (:class:`~pd_ilc.sim.settings.RunSettings`: trials,
+            duration, dt, integrator, and the trial conditions of the runs that do not set
+            their own); default its defaults (6 trials of 5 s on a 1 ms grid, Rodas4P2).
         num_threads: threads of the C++ kernel or of Pinocchio's batched ABA (the results
             do not depend on it).
         stop_at_divergence: stop every run at the first trial in which one diverges (the
             runs keep the trials before it; fail fast, as :func:`run_ilc_batch` does);
             default False: only the diverging run stops.
+        **keys: settings as keywords (e.g. ``n_trials=3``), over ``settings``.
 
     Returns:
         One :class:`LearningOutcome` per run, in order.
@@ -161,15 +135,14 @@ def learn(
     Raises:
         ConfigError: bad settings (the message names them).
     """
+    shared = RunSettings.build(settings, **keys)
     if not runs:
         raise ConfigError("runs is empty; give at least one LearningRun", name="runs", value=0)
-    n_trials = positive_int(n_trials, "n_trials")
     threads = positive_int(num_threads, "num_threads")
-    positive_float(duration, "duration")
-    t = time_grid(duration, dt)
+    n_trials = shared.n_trials
+    t = shared.grid
     grid = check_grid(t)
     nv = robot.nv
-    settings = as_integrator(integrator)
     members = []
     for i, run in enumerate(runs):
         if not isinstance(run, LearningRun):
@@ -177,17 +150,13 @@ def learn(
                 f"runs[{i}] must be a LearningRun, got {run!r:.80}", name="runs", value=i
             )
         run.law.check(n_trials, nv)
-        own_plant = run.plant if run.plant is not None else plant
+        own = shared.with_conditions(run.settings)
         members.append(
             _Member(
                 name=run.name or run.law.name,
                 law=run.law,
-                disturbance=_pick(_pick(run.disturbance, disturbance), NoDisturbance(nv)),
-                initial_state=_pick(run.initial_state, initial_state),
-                measurement_noise=_pick(run.measurement_noise, measurement_noise),
-                torque_limit=_pick(run.torque_limit, torque_limit),
-                plant=own_plant,
-                plant_of=plant_schedule(robot, own_plant),
+                settings=own,
+                plant_of=plant_schedule(robot, own.plant),
                 progress=run.progress,
                 records=resumed_records(run.resume_from, n_trials, t, nv),
             )
@@ -200,12 +169,12 @@ def learn(
             continue
         trials = [_prepare(m, j, trajectory, reference, grid, nv) for m in active]
         outcomes = run_on_plants(
-            [(tr.plant, tr.prepared) for tr in trials], grid, settings, threads
+            [(tr.plant, tr.prepared) for tr in trials], grid, shared.integrator, threads
         )
         failed = [isinstance(o, DivergenceError) for o in outcomes]
         for trial, outcome in zip(trials, outcomes, strict=True):
             if isinstance(outcome, DivergenceError):
-                trial.member.error = _trial_error(j, trial.gains.beta, outcome)
+                trial.member.error = _trial_error(j, trial.inputs.gains.beta, outcome)
         if stop_at_divergence and any(failed):
             break
         for trial, outcome in zip(trials, outcomes, strict=True):
@@ -220,20 +189,7 @@ def learn(
                 qd=reference.q,
                 dqd=reference.dq,
                 joint_names=robot.joint_names,
-                metadata=run_metadata(
-                    robot,
-                    trajectory,
-                    m.law,
-                    settings,
-                    dt=dt,
-                    duration=duration,
-                    n_trials=n_trials,
-                    disturbance=m.disturbance,
-                    plant=m.plant,
-                    measurement_noise=m.measurement_noise,
-                    torque_limit=m.torque_limit,
-                    initial_state=m.initial_state,
-                ),
+                metadata=run_metadata(robot, trajectory, m.law, m.settings),
             ),
             error=m.error,
         )
@@ -245,42 +201,29 @@ def run_ilc(
     robot: RobotModel,
     trajectory: Trajectory,
     law: LearningLaw,
+    settings: RunSettings | None = None,
     *,
-    n_trials: int = 6,
-    duration: float = 5.0,
-    dt: float = 1e-3,
-    disturbance: Disturbance | None = None,
-    initial_state: tuple[Any, Any] | None = None,
-    integrator: Integrator | None = None,
     name: str | None = None,
     progress: ProgressCallback | None = None,
-    plant: PlantSchedule | None = None,
-    measurement_noise: MeasurementNoise | None = None,
-    torque_limit: Any = None,
     resume_from: Sequence[TrialRecord] = (),
+    **keys: Any,
 ) -> History:
     """Run ``n_trials`` trials of ``law`` and return the history: :func:`learn` of one run.
 
     Args:
-        robot: the plant.
+        robot: the plant (unless the settings name another).
         trajectory: the desired motion qd(t), repeated in every trial.
         law: the learning law (gains per trial, feedforward from the previous trial).
-        n_trials: number of trials J; trials are j = 0 .. J-1 (the paper's six: 0..5).
-        duration: trial length tf [s].
-        dt: output grid step [s] (the feedforward is stored and replayed on it).
-        disturbance: Ta(t); default none (see :attr:`LearningRun.disturbance`).
-        initial_state: (q0, dq0) each (nv,), the same in every trial; default on the
-            trajectory (the paper's assumption 2).
-        integrator: simulator settings; default
-            :func:`~pd_ilc.sim.integrators.default_integrator` () (Rodas4P2 in C++).
+        settings: the run's settings (:class:`~pd_ilc.sim.settings.RunSettings`:
+            ``n_trials``, ``duration`` [s], ``dt`` [s], ``integrator``, ``disturbance``,
+            ``initial_state``, ``torque_limit`` [N m], ``measurement_noise``, ``plant``);
+            default its defaults (6 trials of 5 s on a 1 ms grid, Rodas4P2).
         name: case name in the history; default the law's name.
         progress: optional callback after each trial.
-        plant: the simulated robot when it differs from ``robot`` (see
-            :attr:`LearningRun.plant`).
-        measurement_noise: noise on the q, q' the controller sees, per trial.
-        torque_limit: (nv,) saturation of the applied torque [N m]; default none.
         resume_from: trials 0 .. k-1 of an interrupted run (see
             :attr:`LearningRun.resume_from`).
+        **keys: settings as keywords (e.g. ``n_trials=3, torque_limit=robot.effort_limit``),
+            over ``settings``.
 
     Returns:
         The :class:`~pd_ilc.ilc.history.History` of all trials.
@@ -289,26 +232,9 @@ def run_ilc(
         ConfigError: bad settings (the message names them).
         DivergenceError: a trial diverged; ``.trial`` says which.
     """
-    run = LearningRun(
-        law=law,
-        name=name,
-        disturbance=disturbance,
-        initial_state=initial_state,
-        measurement_noise=measurement_noise,
-        torque_limit=torque_limit,
-        plant=plant,
-        resume_from=resume_from,
-        progress=progress,
-    )
-    (outcome,) = learn(
-        robot,
-        trajectory,
-        [run],
-        n_trials=n_trials,
-        duration=duration,
-        dt=dt,
-        integrator=integrator,
-    )
+    shared = RunSettings.build(settings, **keys)
+    run = LearningRun(law=law, name=name, resume_from=resume_from, progress=progress)
+    (outcome,) = learn(robot, trajectory, [run], shared)
     if outcome.error is not None:
         raise outcome.error
     return outcome.history
@@ -318,16 +244,10 @@ def run_ilc_batch(
     robot: RobotModel,
     trajectory: Trajectory,
     laws: Sequence[LearningLaw | LearningRun],
+    settings: RunSettings | None = None,
     *,
-    n_trials: int = 6,
-    duration: float = 5.0,
-    dt: float = 1e-3,
-    disturbance: Disturbance | None = None,
-    initial_state: tuple[Any, Any] | None = None,
-    integrator: Integrator | None = None,
-    measurement_noise: MeasurementNoise | None = None,
-    torque_limit: Any = None,
     num_threads: int = 1,
+    **keys: Any,
 ) -> list[History]:
     """Run several learning runs on one robot together; raise if one diverges.
 
@@ -338,16 +258,9 @@ def run_ilc_batch(
         robot: the plant (of the runs that do not set their own).
         trajectory: the desired motion, the same for all.
         laws: one learning law, or a :class:`LearningRun`, per run.
-        n_trials: trials per run (j = 0 .. n_trials - 1).
-        duration: trial length [s].
-        dt: output grid step [s].
-        disturbance: shared Ta(t) for runs that do not set their own.
-        initial_state: shared (q0, dq0) for runs that do not set their own.
-        integrator: simulator settings; default
-            :func:`~pd_ilc.sim.integrators.default_integrator` () (Rodas4P2 in C++).
-        measurement_noise: shared measurement noise.
-        torque_limit: shared (nv,) saturation [N m].
+        settings: the runs' settings (see :func:`learn`).
         num_threads: threads of the C++ kernel or of Pinocchio's batched ABA.
+        **keys: settings as keywords, over ``settings``.
 
     Returns:
         One :class:`~pd_ilc.ilc.history.History` per run, in order.
@@ -358,23 +271,12 @@ def run_ilc_batch(
             in order at that trial); ``.trial`` is the trial index and the message names
             the run.
     """
+    shared = RunSettings.build(settings, **keys)
     if not laws:
         raise ConfigError("laws is empty; give at least one law", name="laws", value=0)
     runs = [law if isinstance(law, LearningRun) else LearningRun(law=law) for law in laws]
     outcomes = learn(
-        robot,
-        trajectory,
-        runs,
-        n_trials=n_trials,
-        duration=duration,
-        dt=dt,
-        disturbance=disturbance,
-        initial_state=initial_state,
-        integrator=integrator,
-        measurement_noise=measurement_noise,
-        torque_limit=torque_limit,
-        num_threads=num_threads,
-        stop_at_divergence=True,
+        robot, trajectory, runs, shared, num_threads=num_threads, stop_at_divergence=True
     )
     for e, outcome in enumerate(outcomes):
         if outcome.error is not None:
@@ -396,11 +298,7 @@ class _Member:
 
     name: str
     law: LearningLaw
-    disturbance: Disturbance
-    initial_state: tuple[Any, Any] | None
-    measurement_noise: MeasurementNoise | None
-    torque_limit: Any
-    plant: PlantSchedule | None
+    settings: RunSettings
     plant_of: Callable[[int], Plant]
     progress: ProgressCallback | None
     records: list[TrialRecord]
@@ -417,14 +315,9 @@ class _Trial:
     """Trial j of one member, prepared for the simulator."""
 
     member: _Member
-    gains: TrialGains
-    feedforward: FloatArray
+    inputs: TrialInputs
     plant: Plant
     prepared: PreparedTrial
-
-
-def _pick(own: Any, shared: Any) -> Any:
-    return own if own is not None else shared
 
 
 def _prepare(
@@ -439,25 +332,20 @@ def _prepare(
 
     ``reference`` is the trajectory sampled on the grid, once per run.
     """
-    t = reference.t
-    gains = member.law.gains(j, nv)
-    feedforward = member.law.feedforward(j, member.previous, t.size, nv)
-    noise = member.measurement_noise
+    inputs = trial_inputs(member.law, j, member.previous, reference.t.size, nv)
     plant = member.plant_of(j)
     prepared = prepare_trial(
         plant.robot,
         trajectory,
         grid,
-        kp=gains.kp,
-        kd=gains.kd,
-        feedforward=feedforward,
-        disturbance=for_trial(member.disturbance, j),
-        initial_state=member.initial_state,
-        torque_limit=member.torque_limit,
-        measurement_noise=None if noise is None else noise.sample(j, t, nv),
+        kp=inputs.gains.kp,
+        kd=inputs.gains.kd,
+        feedforward=inputs.feedforward,
+        settings=member.settings,
+        trial=j,
         reference=reference,
     )
-    return _Trial(member, gains, feedforward, plant, prepared)
+    return _Trial(member, inputs, plant, prepared)
 
 
 def _trial_error(j: int, beta: float, outcome: DivergenceError) -> DivergenceError:
@@ -474,14 +362,44 @@ def _trial_error(j: int, beta: float, outcome: DivergenceError) -> DivergenceErr
 
 def _record(trial: _Trial, j: int, result: TrialResult, n_trials: int) -> None:
     """Append trial j to its member's records and report it."""
-    record = TrialRecord(
-        index=j,
-        beta=trial.gains.beta,
-        kp=trial.gains.kp,
-        kd=trial.gains.kd,
-        feedforward=frozen(np.array(trial.feedforward)),
-        result=result,
-    )
+    record = trial.inputs.record(result)
     trial.member.records.append(record)
     if trial.member.progress is not None:
         trial.member.progress(j, n_trials, record)
+
+
+def resumed_records(
+    resume_from: Sequence[TrialRecord], n_trials: int, t: FloatArray, nv: int
+) -> list[TrialRecord]:
+    """Check the trials a run resumes from: indices 0 .. k-1, this run's grid and joints."""
+    records = list(resume_from)
+    if len(records) > n_trials:
+        raise ConfigError(
+            f"resume_from holds {len(records)} trials but the run has only {n_trials}",
+            name="resume_from",
+            value=len(records),
+        )
+    for j, record in enumerate(records):
+        if not isinstance(record, TrialRecord) or record.index != j:
+            raise ConfigError(
+                f"resume_from[{j}] must be the TrialRecord of trial {j}, got {record!r:.80}",
+                name="resume_from",
+                value=j,
+            )
+        grid = record.result.t
+        if grid.shape != t.shape or not np.array_equal(grid, t):
+            raise ConfigError(
+                f"trial {j} of resume_from has another time grid ({grid.size} samples) than "
+                f"this run ({t.size} samples of dt over the duration); resume with the "
+                "run's own duration and dt",
+                name="resume_from",
+                value=j,
+            )
+        if record.result.torque.shape != (t.size, nv):
+            raise ConfigError(
+                f"trial {j} of resume_from has torques of shape {record.result.torque.shape}, "
+                f"expected {(t.size, nv)} for this robot",
+                name="resume_from",
+                value=j,
+            )
+    return records

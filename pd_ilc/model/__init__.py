@@ -20,7 +20,7 @@ from .limits import (
     effort_torque_limit,
     trajectory_limit_violations,
 )
-from .noise import GaussianNoise, MeasurementNoise
+from .noise import GaussianNoise, MeasurementNoise, SampledNoise
 from .plant_changes import (
     PayloadSchedule,
     edit_urdf,
@@ -55,6 +55,7 @@ __all__ = [
     "Quintic",
     "RandomDisturbance",
     "RobotModel",
+    "SampledNoise",
     "SplineTrajectory",
     "SumDisturbance",
     "SumOfSines",

@@ -11,8 +11,9 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .._validation import FloatArray
+from .._validation import FloatArray, as_float_array, frozen
 from ..errors import ConfigError
 
 
@@ -63,6 +64,30 @@ class GaussianNoise:
         rng = np.random.default_rng(np.random.SeedSequence([int(self.seed), int(trial)]))
         shape = (np.size(t), nv)
         return self.q_std * rng.standard_normal(shape), self.dq_std * rng.standard_normal(shape)
+
+
+@dataclass(frozen=True, eq=False)
+class SampledNoise:
+    """Given noise samples, the same in every trial (e.g. recorded from a sensor).
+
+    The arrays are checked against the grid where a trial is prepared (their shape must be
+    (n_steps, nv), their values finite).
+
+    Args:
+        q_noise: (n_steps, nv) noise on q [rad].
+        dq_noise: (n_steps, nv) noise on q' [rad/s].
+    """
+
+    q_noise: ArrayLike
+    dq_noise: ArrayLike
+
+    def __post_init__(self) -> None:
+        for name in ("q_noise", "dq_noise"):  # copies: never the caller's arrays
+            object.__setattr__(self, name, frozen(as_float_array(getattr(self, name), name)))
+
+    def sample(self, trial: int, t: FloatArray, nv: int) -> tuple[FloatArray, FloatArray]:
+        """The given samples, whatever the trial (checked by the caller)."""
+        return np.asarray(self.q_noise), np.asarray(self.dq_noise)
 
 
 def _is_number(value: object) -> bool:

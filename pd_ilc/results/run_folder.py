@@ -39,10 +39,10 @@ def experiment_fingerprint(experiment: Any) -> dict[str, Any]:
         "pd_ilc_version": package_version(),
         "robot": experiment.robot.name,
         "nv": experiment.robot.nv,
-        "n_trials": experiment.n_trials,
-        "duration": experiment.duration,
-        "dt": experiment.dt,
-        "integrator": experiment.integrator.describe(),
+        "n_trials": experiment.settings.n_trials,
+        "duration": experiment.settings.duration,
+        "dt": experiment.settings.dt,
+        "integrator": experiment.settings.integrator.describe(),
         "cases": {c.name: c.law.describe() for c in experiment.cases},
     }
 
@@ -83,7 +83,7 @@ def run_stored(
 
     folder = Path(out)
     fingerprint = experiment_fingerprint(experiment)
-    cases = {check_case_name(c.name): experiment.n_trials for c in experiment.cases}
+    cases = {check_case_name(c.name): experiment.settings.n_trials for c in experiment.cases}
     new_folder = not folder.exists()
     if resume and (folder / MANIFEST).exists():
         store = ResultWriter.open(folder)

@@ -347,10 +347,9 @@ def compare(
             name="scenarios",
             value=scen_names,
         )
-    run_case = replace(
-        case,
-        n_trials=case.n_trials if n_trials is None else n_trials,
-        duration=case.duration if duration is None else duration,
+    run_case = case.replace(
+        n_trials=case.settings.n_trials if n_trials is None else n_trials,
+        duration=case.settings.duration if duration is None else duration,
     )
     pairs = [(scenario, law) for scenario in chosen for law in built]
     specs = [scenario.run_spec(run_case, law) for scenario, law in pairs]
@@ -363,21 +362,21 @@ def compare(
     done = run_specs(specs, progress=report, failures=(DivergenceError,))
     outcomes = {
         (scenario.name, law.name): _outcome(
-            scenario.name, law.name, run_case.n_trials, result, keep_histories
+            scenario.name, law.name, run_case.settings.n_trials, result, keep_histories
         )
         for (scenario, law), result in zip(pairs, done, strict=True)
     }
     metadata = {
         "robot": {"name": case.robot.name, "source": case.robot.source, "nv": case.robot.nv},
-        "duration": run_case.duration,
-        "dt": run_case.dt,
+        "duration": run_case.settings.duration,
+        "dt": run_case.settings.dt,
         "laws": {law.name: law.describe() for law in built},
     }
     return Comparison(
         case=case.name,
         laws=tuple(names),
         scenarios=chosen,
-        n_trials=run_case.n_trials,
+        n_trials=run_case.settings.n_trials,
         outcomes=outcomes,
         metadata=metadata,
     )

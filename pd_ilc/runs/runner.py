@@ -143,10 +143,7 @@ def _learn(
         first.robot,
         first.trajectory,
         [specs[i].member(resume_from=resumed[i], progress=partial(collect, i)) for i in members],
-        n_trials=first.n_trials,
-        duration=first.duration,
-        dt=first.dt,
-        integrator=first.integrator,
+        first.settings.shared,
         num_threads=threads,
     )
     share = (time.perf_counter() - start) / len(members)

@@ -22,7 +22,6 @@ from ..config.experiment import Experiment
 from ..config.run_spec import RunSpec
 from ..errors import ConfigError
 from ..ilc.laws import LearningLaw
-from ..ilc.loop import PlantSchedule
 from ..model.disturbance import (
     Disturbance,
     NoDisturbance,
@@ -35,6 +34,7 @@ from ..model.plant_changes import with_payload
 from ..model.robot import RobotModel
 from ..model.trajectory import sample
 from ..sim import Integrator, Rodas3
+from ..sim.plant import PlantSchedule
 
 
 @dataclass(frozen=True)
@@ -140,12 +140,12 @@ class Scenario:
         """What this scenario sets of a run of ``experiment`` (the rest is the file's)."""
         disturbance = self.disturbance
         if disturbance is None:
-            disturbance = experiment.disturbance or NoDisturbance(experiment.robot.nv)
-        integrator = self.integrator if self.integrator is not None else experiment.integrator
+            disturbance = experiment.settings.disturbance or NoDisturbance(experiment.robot.nv)
+        integrator = self.integrator or experiment.settings.integrator
         return {
             "disturbance": disturbance,
             "initial_state": self.initial_state,
-            "plant": self.plant if self.plant is not None else experiment.plant,
+            "plant": self.plant if self.plant is not None else experiment.settings.plant,
             "measurement_noise": self.measurement_noise,
             "integrator": integrator,
         }
@@ -163,11 +163,8 @@ class Scenario:
             trajectory=experiment.trajectory,
             law=law,
             name=f"{law.name} / {self.name}",
-            n_trials=experiment.n_trials,
-            duration=experiment.duration,
-            dt=experiment.dt,
+            settings=experiment.settings.shared.replace(**self._settings(experiment)),
             label=self.name,
-            **self._settings(experiment),
         )
 
     def run_options(self, experiment: Experiment) -> dict[str, Any]:
@@ -214,8 +211,8 @@ def standard_scenarios(
       tolerance, so this scenario integrates with ``noise_integrator`` (default
       rtol 1e-4, atol 1e-6; on the paper's case its errors agree with rtol 1e-6 to
       about 1e-5 rad, far below the noise itself).
-    - ``payload``: from trial ``experiment.n_trials // 2`` on, a point mass of ``payload_fraction``
-      times the last body's mass sits at its centre of mass.
+    - ``payload``: from trial ``n_trials // 2`` on, a point mass of ``payload_fraction`` times
+      the last body's mass sits at its centre of mass.
 
     Args:
         experiment: the experiment (for nv, qd(0), the nominal disturbance and the robot).
@@ -244,7 +241,7 @@ def standard_scenarios(
         )
     robot = experiment.robot
     nv = robot.nv
-    nominal = experiment.disturbance if experiment.disturbance is not None else NoDisturbance(nv)
+    nominal = experiment.settings.disturbance or NoDisturbance(nv)
     out = []
     for name in chosen:
         if name == "repeatable":
@@ -294,7 +291,7 @@ def standard_scenarios(
             last_mass = float(robot.model.inertias[robot.model.njoints - 1].mass)
             mass = payload_fraction * last_mass
             loaded = with_last_link_payload(robot, mass)
-            from_trial = max(1, experiment.n_trials // 2)
+            from_trial = max(1, experiment.settings.n_trials // 2)
             out.append(
                 Scenario(
                     name,

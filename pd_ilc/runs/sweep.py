@@ -157,7 +157,7 @@ def run_points(sweep: Sweep, points: Sequence[Point]) -> list[dict[str, Any]]:
             point,
             case=spec.name,
             law=None if spec.law_spec is None else spec.law_spec.kind,
-            n_trials=spec.n_trials,
+            n_trials=spec.settings.n_trials,
             trials=[_trial_entry(r) for r in outcome.records],
             error=outcome.error,
             wall_time=outcome.wall_time,

@@ -46,9 +46,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..config.experiment import Experiment, load_experiment
 from ..errors import ConfigError
-from ..ilc._inputs import run_metadata
 from ..ilc.history import History, TrialRecord
+from ..ilc.laws import TrialGains
+from ..ilc.provenance import run_metadata
+from ..ilc.step import TrialInputs, trial_inputs
 from ..model.trajectory import sample
 from ..results.folder import MANIFEST
 from ..results.run_folder import experiment_fingerprint
@@ -79,7 +82,9 @@ class IlcSession:
     a ``with`` block, or of the process).
     """
 
-    def __init__(self, store: ResultWriter, experiment: Any, case: str, settings: SessionSettings):
+    def __init__(
+        self, store: ResultWriter, experiment: Experiment, case: str, settings: SessionSettings
+    ):
         st = os.stat(store.root)
         key = (st.st_dev, st.st_ino)
         if key in _OPEN:
@@ -96,7 +101,7 @@ class IlcSession:
         self.case = case
         self.settings = settings
         self.run = experiment.run_of(case)
-        self.t = time_grid(experiment.duration, experiment.dt)
+        self.t = time_grid(experiment.settings.duration, experiment.settings.dt)
         reference = sample(experiment.trajectory, self.t, nv=experiment.robot.nv)
         self.qd, self.dqd = reference.q, reference.dq
         self._records = list(store.trials(case))
@@ -128,8 +133,6 @@ class IlcSession:
             ConfigError: ``folder`` holds a result, the experiment or the case is bad,
                 or command 0 is beyond the limits (nothing is written then).
         """
-        from ..config.experiment import load_experiment
-
         source = Path(experiment).resolve()
         exp = load_experiment(source)
         name = exp.cases[0].name if case is None else exp.run_of(case).name
@@ -144,18 +147,18 @@ class IlcSession:
                 name="out",
                 value=str(root),
             )
-        exp.run_of(name).law.check(exp.n_trials, exp.robot.nv)
+        exp.run_of(name).law.check(exp.settings.n_trials, exp.robot.nv)
         fingerprint = _fingerprint(exp, source, name, settings)
         # Command 0 is computed (and checked) before anything is written.
         draft = cls.__new__(cls)
         draft.experiment, draft.case, draft.settings = exp, name, settings
         draft.run = exp.run_of(name)
-        draft.t = time_grid(exp.duration, exp.dt)
+        draft.t = time_grid(exp.settings.duration, exp.settings.dt)
         reference = sample(exp.trajectory, draft.t, nv=exp.robot.nv)
         draft.qd, draft.dqd = reference.q, reference.dq
         first = draft._command(0, None)
         store = ResultWriter.create(
-            root, fingerprint=fingerprint, cases={name: exp.n_trials}, kind=KIND
+            root, fingerprint=fingerprint, cases={name: exp.settings.n_trials}, kind=KIND
         )
         session = None
         try:
@@ -176,8 +179,6 @@ class IlcSession:
                 experiment file changed or is gone (its copy is in the folder).
             HistoryFormatError: a file of the folder is missing or altered.
         """
-        from ..config.experiment import load_experiment
-
         store = ResultWriter.open(folder)
         session = None
         try:
@@ -229,7 +230,7 @@ class IlcSession:
     @property
     def n_trials(self) -> int:
         """Trials the experiment asks for."""
-        return int(self.experiment.n_trials)
+        return int(self.experiment.settings.n_trials)
 
     @property
     def next_trial(self) -> int:
@@ -308,6 +309,11 @@ class IlcSession:
     def _store_trial(self, log: TrialLog) -> TrialRecord:
         command = self.command  # raises when complete
         j = command.trial
+        inputs = TrialInputs(
+            index=j,
+            gains=TrialGains(beta=command.beta, kp=command.kp, kd=command.kd),
+            feedforward=command.feedforward,
+        )
         result = recorded_trial(
             log,
             grid=self.t,
@@ -319,14 +325,7 @@ class IlcSession:
             feedforward=command.feedforward,
             max_gap_steps=self.settings.max_gap_steps,
         )
-        record = TrialRecord(
-            index=j,
-            beta=command.beta,
-            kp=command.kp,
-            kd=command.kd,
-            feedforward=command.feedforward,
-            result=result,
-        )
+        record = inputs.record(result)
         following = self._command(j + 1, result) if j + 1 < self.n_trials else None
         self._store.write_trial(self.case, record)
         self._records.append(record)
@@ -339,12 +338,11 @@ class IlcSession:
     # -- internals ----------------------------------------------------------------------
     def _command(self, j: int, previous: TrialResult | None) -> Command:
         """Trial j's command from the law and trial j-1, checked against the limits."""
-        nv, law = self.experiment.robot.nv, self.run.law
-        gains = law.gains(j, nv)
-        feedforward = law.feedforward(j, previous, self.t.size, nv)
+        inputs = trial_inputs(self.run.law, j, previous, self.t.size, self.experiment.robot.nv)
+        gains = inputs.gains
         s = self.settings
         safe, clipped = check_feedforward(
-            feedforward,
+            inputs.feedforward,
             self.t,
             self.experiment.robot.joint_names,
             torque_limit=s.torque_limit,
@@ -352,7 +350,7 @@ class IlcSession:
             clip=s.clip,
             trial=j,
         )
-        start = self.experiment.initial_state
+        start = self.experiment.settings.initial_state
         return Command(
             trial=j,
             t=self.t,
@@ -389,20 +387,11 @@ class IlcSession:
 
     def _history(self) -> History:
         exp = self.experiment
-        metadata = run_metadata(
-            exp.robot,
-            exp.trajectory,
-            self.run.law,
-            exp.integrator,
-            dt=exp.dt,
-            duration=exp.duration,
-            n_trials=exp.n_trials,
-            disturbance=None,  # type: ignore[arg-type]
-            plant=None,
-            measurement_noise=None,
-            torque_limit=self.settings.torque_limit,
-            initial_state=exp.initial_state,
+        # The trials ran on the robot: no simulated disturbance, noise or plant.
+        settings = exp.settings.shared.replace(
+            torque_limit=self.settings.torque_limit, initial_state=exp.settings.initial_state
         )
+        metadata = run_metadata(exp.robot, exp.trajectory, self.run.law, settings)
         metadata["plant"] = {"engine": "recorded", "session": str(self.folder)}
         metadata["integrator"] = "none: trials recorded on the robot"
         metadata["disturbance"] = "recorded"
@@ -423,7 +412,7 @@ class IlcSession:
 
 
 def _fingerprint(
-    experiment: Any, source: Path, case: str, settings: SessionSettings
+    experiment: Experiment, source: Path, case: str, settings: SessionSettings
 ) -> dict[str, Any]:
     return {
         **experiment_fingerprint(experiment),

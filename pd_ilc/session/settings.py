@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, frozen
+from ..config.experiment import Experiment
 from ..errors import ConfigError
 from ..model.limits import effort_torque_limit
 from .commands import default_torque_rate
@@ -80,7 +81,7 @@ def read_session_table(path: str | Path) -> dict[str, Any]:
 
 
 def session_settings(
-    experiment: Any,
+    experiment: Experiment,
     *,
     max_torque_rate: ArrayLike | None = None,
     clip: bool | None = None,
@@ -94,7 +95,7 @@ def session_settings(
     """
     table = dict(getattr(experiment, "session", {}))
     nv = experiment.robot.nv
-    limit = experiment.torque_limit
+    limit = experiment.settings.torque_limit
     if limit is None:
         try:
             limit = effort_torque_limit(experiment.robot)

@@ -3,6 +3,8 @@
 The modules, in the order a trial flows through them:
 
 - :mod:`~pd_ilc.sim.result`: :class:`TrialResult` and the time grid (the types below).
+- :mod:`~pd_ilc.sim.settings`: :class:`TrialSettings` and :class:`RunSettings`, what a
+  trial and a run take besides the law, declared once for every front door.
 - :mod:`~pd_ilc.sim.integrators`: the settings :class:`Rodas4P2` (the default),
   :class:`Rodas3`, :class:`Dopri5` and the methods' constants (the RODAS3 tableau, the
   sane range), defined once.
@@ -11,23 +13,28 @@ The modules, in the order a trial flows through them:
 - :mod:`~pd_ilc.sim.native`, :mod:`~pd_ilc.sim.kernel`: the C++ kernel (the
   implementation) and its glue; :mod:`~pd_ilc.sim.stepper`: its batched NumPy reference
   (used by the tests and where the kernel did not build).
-- :mod:`~pd_ilc.sim.trial`: :func:`run_prepared` (either backend) and
-  :func:`simulate_trial`; :mod:`~pd_ilc.sim.batch`: :func:`simulate_batch` of B members.
+- :mod:`~pd_ilc.sim.backend`: :func:`run_prepared` (either backend);
+  :mod:`~pd_ilc.sim.trial`: :func:`simulate_trial`; :mod:`~pd_ilc.sim.batch`:
+  :func:`simulate_batch` of B members.
 - :mod:`~pd_ilc.sim.plant`: what runs the trials of a learning run (:class:`Plant`):
   pd-ilc's simulator (:class:`SimulatedPlant`) or another engine.
 - :mod:`~pd_ilc.sim.mujoco`: :class:`~pd_ilc.sim.mujoco.MujocoPlant`, the same prepared
   trials in MuJoCo (a second engine; ``pd-ilc[mujoco]``, imported when first used).
 """
 
+from .backend import run_prepared
 from .batch import TrialSpec, simulate_batch, stack_results
 from .integrators import Bdf, Dopri5, Integrator, Rodas3, Rodas4P2
 from .native import native_available
 from .plant import Plant, PlantSchedule, SimulatedPlant, as_plant, plant_schedule, run_on_plants
 from .prepare import PreparedTrial, prepare_trial
 from .result import TrialResult, check_grid, time_grid
-from .trial import run_prepared, simulate_trial
+from .settings import RUN_KEYS, TRIAL_KEYS, RunSettings, TrialSettings
+from .trial import simulate_trial
 
 __all__ = [
+    "RUN_KEYS",
+    "TRIAL_KEYS",
     "Bdf",
     "Dopri5",
     "Integrator",
@@ -36,8 +43,10 @@ __all__ = [
     "PreparedTrial",
     "Rodas3",
     "Rodas4P2",
+    "RunSettings",
     "SimulatedPlant",
     "TrialResult",
+    "TrialSettings",
     "TrialSpec",
     "as_plant",
     "check_grid",

@@ -12,20 +12,20 @@ member.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, positive_int
 from ..errors import ConfigError, DivergenceError
-from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from .integrators import Integrator
+from .integrators import Integrator, as_integrator
+from .plant import SimulatedPlant, plant_schedule, run_on_plants
 from .prepare import prepare_trial
 from .result import TrialResult, check_grid
-from .trial import run_prepared
+from .settings import TrialSettings
 
 
 @dataclass(frozen=True)
@@ -36,19 +36,23 @@ class TrialSpec:
         kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
         kd: velocity gain, same forms [N m s/rad].
         feedforward: (n_steps, nv) torque on the grid [N m]; default zeros.
-        disturbance: Ta(t); default none.
-        initial_state: (q0, dq0), each (nv,); default on the trajectory.
-        torque_limit: (nv,) saturation [N m]; default none.
-        measurement_noise: (q_noise, dq_noise), each (n_steps, nv); default none.
+        settings: the member's conditions (disturbance, initial state, torque limit,
+            measurement noise, plant: :class:`~pd_ilc.sim.settings.TrialSettings`); default
+            none of them.
     """
 
     kp: ArrayLike
     kd: ArrayLike
     feedforward: ArrayLike | None = None
-    disturbance: Disturbance | None = None
-    initial_state: tuple[ArrayLike, ArrayLike] | None = None
-    torque_limit: ArrayLike | None = None
-    measurement_noise: tuple[ArrayLike, ArrayLike] | None = None
+    settings: TrialSettings = field(default_factory=TrialSettings)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.settings, TrialSettings):
+            raise ConfigError(
+                f"TrialSpec.settings must be a TrialSettings, got {self.settings!r:.80}",
+                name="settings",
+                value=self.settings,
+            )
 
 
 def simulate_batch(
@@ -63,7 +67,7 @@ def simulate_batch(
     """Simulate B independent trials of one robot on one grid, stepped together.
 
     Args:
-        robot: the plant.
+        robot: the plant (of the members whose settings name no plant of their own).
         trajectory: the desired motion qd(t), shared by all members.
         specs: one :class:`TrialSpec` per member.
         t: (n_steps,) output grid [s].
@@ -84,27 +88,29 @@ def simulate_batch(
         raise ConfigError("specs is empty; give at least one TrialSpec", name="specs", value=0)
     threads = positive_int(num_threads, "num_threads")
     grid = check_grid(t)
-    prepared = []
+    nominal = SimulatedPlant(robot)  # the members without a plant of their own: one batch
+    jobs = []
     for i, spec in enumerate(specs):
         if not isinstance(spec, TrialSpec):
             raise ConfigError(
                 f"specs[{i}] must be a TrialSpec, got {spec!r}", name="specs", value=spec
             )
-        prepared.append(
-            prepare_trial(
-                robot,
-                trajectory,
-                grid,
-                kp=spec.kp,
-                kd=spec.kd,
-                feedforward=spec.feedforward,
-                disturbance=spec.disturbance,
-                initial_state=spec.initial_state,
-                torque_limit=spec.torque_limit,
-                measurement_noise=spec.measurement_noise,
-            )
+        plant = (
+            nominal
+            if spec.settings.plant is None
+            else plant_schedule(robot, spec.settings.plant)(0)
         )
-    outcomes = run_prepared(robot, grid, prepared, integrator, threads)
+        prepared = prepare_trial(
+            plant.robot,
+            trajectory,
+            grid,
+            kp=spec.kp,
+            kd=spec.kd,
+            feedforward=spec.feedforward,
+            settings=spec.settings,
+        )
+        jobs.append((plant, prepared))
+    outcomes = run_on_plants(jobs, grid, as_integrator(integrator), threads)
     results = []
     for i, outcome in enumerate(outcomes):
         if isinstance(outcome, DivergenceError):

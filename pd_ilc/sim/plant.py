@@ -24,10 +24,10 @@ from typing import Any, Protocol, runtime_checkable
 from .._validation import FloatArray
 from ..errors import ConfigError, DivergenceError
 from ..model.robot import RobotModel
+from .backend import run_prepared
 from .integrators import Integrator
 from .prepare import PreparedTrial
 from .result import TrialResult
-from .trial import run_prepared
 
 
 @runtime_checkable

@@ -20,11 +20,12 @@ from .._validation import (
     frozen,
 )
 from ..errors import ConfigError, ShapeError
-from ..model.disturbance import Disturbance, NoDisturbance, check_disturbance, check_resolved
+from ..model.disturbance import NoDisturbance, check_disturbance, check_resolved, for_trial
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory, TrajectorySamples
 from .forcing import Forcing
 from .result import TrialResult
+from .settings import TrialSettings
 
 
 @dataclass(frozen=True)
@@ -58,18 +59,29 @@ def prepare_trial(
     kp: ArrayLike,
     kd: ArrayLike,
     feedforward: ArrayLike | None = None,
-    disturbance: Disturbance | None = None,
-    initial_state: tuple[ArrayLike, ArrayLike] | None = None,
-    torque_limit: ArrayLike | None = None,
-    measurement_noise: tuple[ArrayLike, ArrayLike] | None = None,
+    settings: TrialSettings | None = None,
+    trial: int | None = None,
     reference: TrajectorySamples | None = None,
 ) -> PreparedTrial:
     """Validate the inputs of one trial (``simulate_trial`` documents them).
 
-    ``reference`` is ``trajectory`` already sampled on ``grid``
-    (:func:`~pd_ilc.model.trajectory.sample`), for callers that run many trials of one
-    motion (the learning loop samples it once per run); sampled here when None.
+    Args:
+        robot: the plant's model (its nv and limits).
+        trajectory: the desired motion.
+        grid: (n_steps,) output grid [s], checked (:func:`~pd_ilc.sim.result.check_grid`).
+        kp: position gain [N m/rad], scalar, (nv,) or (nv, nv).
+        kd: velocity gain [N m s/rad], likewise.
+        feedforward: (n_steps, nv) [N m]; default zeros.
+        settings: the trial's conditions; default none of them.
+        trial: the index of this trial in a learning run: a disturbance with its own
+            realisation per trial acts with trial ``trial``'s, and the measurement noise is
+            trial ``trial``'s sample; None (a trial on its own): the disturbance as given,
+            the noise of trial 0.
+        reference: ``trajectory`` already sampled on ``grid``
+            (:func:`~pd_ilc.model.trajectory.sample`), for callers that run many trials of
+            one motion (the learning loop samples it once per run); sampled here when None.
     """
+    conditions = TrialSettings() if settings is None else settings
     nv = robot.nv
     Kp = as_gain_matrix(kp, nv, "kp", semidefinite=True)
     Kd = as_gain_matrix(kd, nv, "kd", semidefinite=True)
@@ -77,13 +89,17 @@ def prepare_trial(
     tff = _grid_input(feedforward, n, nv, "feedforward")
     tff = np.zeros((n, nv)) if tff is None else tff
     q_noise = dq_noise = None
-    if measurement_noise is not None:
-        q_noise = _grid_input(measurement_noise[0], n, nv, "q_noise")
-        dq_noise = _grid_input(measurement_noise[1], n, nv, "dq_noise")
+    if conditions.measurement_noise is not None:
+        noise = conditions.measurement_noise
+        samples = noise.sample(0 if trial is None else trial, grid, nv)
+        q_noise = _grid_input(samples[0], n, nv, "q_noise")
+        dq_noise = _grid_input(samples[1], n, nv, "dq_noise")
     limit = None
-    if torque_limit is not None:
+    if conditions.torque_limit is not None:
         limit = check_finite(
-            check_shape(as_float_array(torque_limit, "torque_limit"), (nv,), "torque_limit"),
+            check_shape(
+                as_float_array(conditions.torque_limit, "torque_limit"), (nv,), "torque_limit"
+            ),
             "torque_limit",
         )
         if np.any(limit <= 0):
@@ -92,6 +108,9 @@ def prepare_trial(
                 name="torque_limit",
                 value=limit,
             )
+    disturbance = conditions.disturbance
+    if disturbance is not None and trial is not None:
+        disturbance = for_trial(disturbance, trial)
     dist = check_disturbance(disturbance if disturbance is not None else NoDisturbance(nv), nv)
     if n > 1:
         check_resolved(dist, float(np.max(np.diff(grid))))
@@ -99,10 +118,10 @@ def prepare_trial(
     if q_noise is not None and dq_noise is not None:
         grid_torque -= q_noise @ Kp.T + dq_noise @ Kd.T
     forcing = Forcing(trajectory, dist, grid, grid_torque, Kp, Kd, reference)
-    if initial_state is None:
+    if conditions.initial_state is None:
         q0, v0 = forcing.qd[0].copy(), forcing.dqd[0].copy()
     else:
-        q0, v0 = check_initial_state(initial_state, nv)
+        q0, v0 = check_initial_state(conditions.initial_state, nv)
     return PreparedTrial(
         forcing=forcing,
         kp=Kp,

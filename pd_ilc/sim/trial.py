@@ -28,7 +28,7 @@ sampled); a grid interval whose error estimate exceeds the tolerance is halved,
 recursively. With ``Rodas3(max_stride=m)``, m > 1, a step may also span up to m grid
 intervals (C++ only).
 
-Two backends step prepared trials (:func:`run_prepared`): the C++ kernel
+Two backends step prepared trials (:func:`~pd_ilc.sim.backend.run_prepared`): the C++ kernel
 (``pd_ilc.sim._kernel`` on Pinocchio's C++ API, built at install time, see
 :mod:`pd_ilc.sim.kernel`; it alone does Rodas4P2, Dopri5 and ``max_stride > 1``) and the
 NumPy reference of RODAS3 (:mod:`pd_ilc.sim.stepper`, batched). ``Rodas3(backend=...)``
@@ -38,71 +38,19 @@ ran. Dopri5 is an explicit Dormand-Prince 5(4) for non-stiff loops (low gains).
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
-import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray
 from ..errors import DivergenceError
-from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from .integrators import Integrator, Rodas3, as_integrator, input_error
-from .kernel import run_native
-from .prepare import PreparedTrial, prepare_trial
+from .integrators import Integrator, as_integrator
+from .plant import plant_schedule
+from .prepare import prepare_trial
 from .result import TrialResult, check_grid
-from .stepper import run_reference
-
-
-def run_prepared(
-    robot: RobotModel,
-    grid: FloatArray,
-    trials: list[PreparedTrial],
-    integrator: Integrator | None = None,
-    num_threads: int = 1,
-) -> list[TrialResult | DivergenceError]:
-    """Step B prepared trials of one robot; one result or error per trial.
-
-    Every member is stepped with exactly the arithmetic it gets alone, so a batch
-    reproduces the one-by-one results: on the native backend each member runs alone through
-    the C++ kernel (``num_threads`` at a time); on the NumPy one all members are stepped
-    together (:func:`~pd_ilc.sim.stepper.run_reference`). A member that diverges stops, the
-    others go on.
-
-    Args:
-        robot: the plant.
-        grid: (n_steps,) output grid [s], the one the trials were prepared on.
-        trials: the B members (:func:`~pd_ilc.sim.prepare.prepare_trial`).
-        integrator: settings; default
-            :func:`~pd_ilc.sim.integrators.default_integrator` () (Rodas4P2 in C++).
-        num_threads: kernel threads, or threads of Pinocchio's batched ABA.
-
-    Returns:
-        One :class:`~pd_ilc.sim.result.TrialResult`, or the
-        :class:`~pd_ilc.errors.DivergenceError` that ended it, per member, in order.
-    """
-    settings = as_integrator(integrator)
-    outcomes: list[TrialResult | DivergenceError]
-    if settings.resolved_backend() == "native":
-        # Each member alone through the kernel (which releases the GIL while it steps).
-        threads = min(max(1, int(num_threads)), len(trials))
-        if threads == 1:
-            outcomes = [run_native(robot, grid, tr, settings) for tr in trials]
-        else:
-            with ThreadPoolExecutor(max_workers=threads) as pool:
-                outcomes = list(pool.map(lambda tr: run_native(robot, grid, tr, settings), trials))
-    else:
-        assert isinstance(settings, Rodas3)  # the NumPy reference is RODAS3 (Dopri5 is native)
-        outcomes = run_reference(robot, grid, trials, settings, num_threads)
-    # Which of control, integrator or input failed: an implausible disturbance is the input's.
-    effort = np.asarray(robot.model.effortLimit, dtype=np.float64)
-    return [
-        input_error(o, tr.forcing.ta, grid, effort, robot.joint_names)
-        if isinstance(o, DivergenceError)
-        else o
-        for o, tr in zip(outcomes, trials, strict=True)
-    ]
+from .settings import TrialSettings
 
 
 def simulate_trial(
@@ -113,11 +61,9 @@ def simulate_trial(
     kp: ArrayLike,
     kd: ArrayLike,
     feedforward: ArrayLike | None = None,
-    disturbance: Disturbance | None = None,
-    initial_state: tuple[ArrayLike, ArrayLike] | None = None,
     integrator: Integrator | None = None,
-    torque_limit: ArrayLike | None = None,
-    measurement_noise: tuple[ArrayLike, ArrayLike] | None = None,
+    settings: TrialSettings | None = None,
+    **conditions: Any,
 ) -> TrialResult:
     """Simulate one trial of the PD-feedback + feedforward closed loop.
 
@@ -129,15 +75,16 @@ def simulate_trial(
             symmetric positive semi-definite (zero switches the feedback off).
         kd: (nv, nv) velocity gain [N m s/rad], likewise.
         feedforward: (n_steps, nv) torque Tff on the grid [N m]; default zeros.
-        disturbance: Ta(t); default none.
-        initial_state: (q0, dq0), each (nv,); default on the trajectory (qd(0), qd'(0)).
         integrator: settings; default
             :func:`~pd_ilc.sim.integrators.default_integrator` () (Rodas4P2 in C++).
-        torque_limit: (nv,) symmetric saturation of the applied torque [N m], e.g. the
-            URDF's ``robot.effort_limit``; default none.
-        measurement_noise: (q_noise, dq_noise), each (n_steps, nv) [rad, rad/s], added to
-            what the controller measures (linearly interpolated between samples); the
-            recorded errors ``e``, ``de`` stay the true ones.
+        settings: the trial's conditions (:class:`~pd_ilc.sim.settings.TrialSettings`:
+            disturbance, initial state, torque limit, measurement noise, plant); default
+            none of them.
+        **conditions: the same conditions as keywords (they win over ``settings``), e.g.
+            ``torque_limit=robot.effort_limit`` or ``measurement_noise=(q_noise,
+            dq_noise)``, each (n_steps, nv) [rad, rad/s], added to what the controller
+            measures (linearly interpolated between samples; the recorded errors ``e``,
+            ``de`` stay the true ones).
 
     Returns:
         The recorded trial.
@@ -148,22 +95,15 @@ def simulate_trial(
             integrator could not meet its tolerance (``cause="integrator"``).
     """
     grid = check_grid(t)
+    chosen = TrialSettings.build(settings, **conditions)
+    plant = plant_schedule(robot, chosen.plant)(0)
     prepared = prepare_trial(
-        robot,
-        trajectory,
-        grid,
-        kp=kp,
-        kd=kd,
-        feedforward=feedforward,
-        disturbance=disturbance,
-        initial_state=initial_state,
-        torque_limit=torque_limit,
-        measurement_noise=measurement_noise,
+        plant.robot, trajectory, grid, kp=kp, kd=kd, feedforward=feedforward, settings=chosen
     )
-    outcome = run_prepared(robot, grid, [prepared], integrator)[0]
+    outcome = plant.run(grid, [prepared], as_integrator(integrator), 1)[0]
     if isinstance(outcome, DivergenceError):
         raise outcome
     return outcome
 
 
-# -- the machinery shared by single and batched trials (pd_ilc.sim.batch uses it) ----------
+__all__ = ["simulate_trial"]

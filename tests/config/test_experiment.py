@@ -123,16 +123,16 @@ def test_bad_files_name_the_key_and_line(tmp_path, change, error, message):
 def test_long_steps_from_the_file(tmp_path):
     """[run] max_stride reaches the integrator (and so its provenance)."""
     exp = load_experiment(_write(tmp_path, SMALL.replace("seed = 4", "seed = 4\nmax_stride = 16")))
-    assert exp.integrator.max_stride == 16
-    default = load_experiment(_write(tmp_path, SMALL)).integrator
+    assert exp.settings.integrator.max_stride == 16
+    default = load_experiment(_write(tmp_path, SMALL)).settings.integrator
     assert default == default_integrator()  # Rodas4P2 in free steps where the kernel is
     rodas3 = SMALL.replace("seed = 4", 'seed = 4\nmethod = "rodas3"')
-    assert load_experiment(_write(tmp_path, rodas3)).integrator == Rodas3()  # grid steps
+    assert load_experiment(_write(tmp_path, rodas3)).settings.integrator == Rodas3()  # grid steps
     explicit = load_experiment(
         _write(tmp_path, SMALL.replace("seed = 4", 'seed = 4\nmethod = "dopri5"'))
     )
-    assert explicit.integrator.describe()["method"] == "dopri5"
-    assert explicit.integrator.max_stride == 32
+    assert explicit.settings.integrator.describe()["method"] == "dopri5"
+    assert explicit.settings.integrator.max_stride == 32
 
 
 def test_missing_robot_and_invalid_toml(tmp_path, capsys):
@@ -151,4 +151,4 @@ def test_the_readme_example_parses(tmp_path):
     shutil.copy(example, copy)
     exp = load_experiment(copy)
     assert exp.robot.nv == 6 and exp.cases[0].name == "ur5"
-    np.testing.assert_array_equal(exp.torque_limit, [150, 150, 150, 28, 28, 28])
+    np.testing.assert_array_equal(exp.settings.torque_limit, [150, 150, 150, 28, 28, 28])

@@ -40,15 +40,15 @@ def _load(tmp_path: Path, plant: str):
 
 def test_engine_mujoco_gives_the_mujoco_plant(tmp_path):
     experiment = _load(tmp_path, 'engine = "mujoco"\nmujoco = { substeps = 3 }\n')
-    plant = experiment.plant
+    plant = experiment.settings.plant
     assert isinstance(plant, MujocoPlant) and plant.substeps == 3
     assert plant.robot is experiment.robot
     (run,) = experiment.runs()
-    assert run.plant is plant  # every case runs on it
+    assert run.settings.plant is plant  # every case runs on it
 
 
 def test_engine_pd_ilc_is_the_default(tmp_path):
-    assert _load(tmp_path, 'engine = "pd-ilc"\n').plant is None
+    assert _load(tmp_path, 'engine = "pd-ilc"\n').settings.plant is None
 
 
 @pytest.mark.parametrize(

@@ -11,6 +11,7 @@ from pd_ilc.config.run_spec import LawSpec, RunSpec
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.laws import FixedPDLaw, SwitchedPDLaw, paper_schedule
 from pd_ilc.model.noise import GaussianNoise
+from pd_ilc.sim import RunSettings
 
 TRAJECTORY = pd_ilc.paper_trajectory()
 
@@ -28,7 +29,7 @@ def test_law_spec_builds_the_registry_law():
     with pytest.raises(ConfigError, match=r"unknown law 'ilc'; choose from \['switched'"):
         LawSpec("ilc", kp0=1.0, kd0=1.0)
     with pytest.raises(ConfigError, match=r"n_trials must be a positive integer, got 0"):
-        RunSpec(pd_ilc.load_robot("paper"), TRAJECTORY, law, n_trials=0)
+        RunSpec(pd_ilc.load_robot("paper"), TRAJECTORY, law, settings=RunSettings(n_trials=0))
 
 
 def test_an_experiment_describes_one_run_per_case():
@@ -37,13 +38,13 @@ def test_an_experiment_describes_one_run_per_case():
     assert [r.name for r in runs] == ["switched", "fixed"]
     for run, case in zip(runs, exp.cases, strict=True):
         assert run.law is case.law and run.law_spec is case.law_spec
-        assert (run.robot, run.trajectory, run.disturbance) == (
+        assert (run.robot, run.trajectory, run.settings.disturbance) == (
             exp.robot,
             exp.trajectory,
-            exp.disturbance,
+            exp.settings.disturbance,
         )
-        assert (run.n_trials, run.duration, run.dt) == (6, 5.0, 1e-3)
-        assert run.integrator == exp.integrator
+        assert (run.settings.n_trials, run.settings.duration, run.settings.dt) == (6, 5.0, 1e-3)
+        assert run.settings.integrator == exp.settings.integrator
     assert len({r.batch_key for r in runs}) == 1
     assert exp.run_of("fixed").law is exp.cases[1].law
     with pytest.raises(ConfigError, match=r"experiment 'paper' has no case 'nope'; its cases"):
@@ -63,11 +64,10 @@ def test_a_run_becomes_one_member_of_the_loop(paper_robot):
         paper_robot,
         TRAJECTORY,
         FixedPDLaw(kp=1.0, kd=1.0),
-        measurement_noise=noise,
-        torque_limit=np.array([5.0, 5.0]),
+        settings=RunSettings(measurement_noise=noise, torque_limit=np.array([5.0, 5.0])),
     )
     member = spec.member(progress=print)
     assert member.name == "fixed" and member.law is spec.law
-    assert member.measurement_noise is noise and member.progress is print
-    np.testing.assert_array_equal(member.torque_limit, [5.0, 5.0])
-    assert member.resume_from == () and member.plant is None
+    assert member.settings.measurement_noise is noise and member.progress is print
+    np.testing.assert_array_equal(member.settings.torque_limit, [5.0, 5.0])
+    assert member.resume_from == () and member.settings.plant is None

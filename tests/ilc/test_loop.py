@@ -13,6 +13,7 @@ from pd_ilc.ilc.loop import LearningOutcome, LearningRun, learn, run_ilc, run_il
 from pd_ilc.model.disturbance import RandomDisturbance, SumDisturbance
 from pd_ilc.model.noise import GaussianNoise
 from pd_ilc.model.plant_changes import scale_inertias
+from pd_ilc.sim import RunSettings, TrialSettings
 
 TRAJ = pd_ilc.paper_trajectory()
 DIST = pd_ilc.PaperDisturbance()
@@ -56,7 +57,10 @@ def test_member_with_its_own_plant_equals_its_run_alone(paper_robot, heavy, back
     outcomes = learn(
         paper_robot,
         TRAJ,
-        [LearningRun(switched), LearningRun(fixed, plant=heavy, name="heavy")],
+        [
+            LearningRun(switched),
+            LearningRun(fixed, settings=TrialSettings(plant=heavy), name="heavy"),
+        ],
         **kw,
     )
     assert [o.error for o in outcomes] == [None, None]
@@ -79,7 +83,10 @@ def test_plant_schedule_per_trial_in_a_batch(paper_robot, heavy):
     law = pd_ilc.FixedPDLaw(kp=210.0, kd=210.0)
     schedule = lambda j: heavy if j >= 1 else paper_robot  # noqa: E731
     outcomes = learn(
-        paper_robot, TRAJ, [LearningRun(law), LearningRun(law, plant=schedule, name="b")], **KW
+        paper_robot,
+        TRAJ,
+        [LearningRun(law), LearningRun(law, settings=TrialSettings(plant=schedule), name="b")],
+        **KW,
     )
     alone = run_ilc(paper_robot, TRAJ, law, plant=schedule, name="b", **KW)
     _assert_identical(outcomes[1].history, alone)
@@ -99,7 +106,10 @@ def test_shared_plant_is_recorded(paper_robot, heavy):
 def test_resume_in_a_batch_equals_the_uninterrupted_run(paper_robot):
     noise = GaussianNoise(q_std=1e-4, dq_std=1e-3, seed=5)
     runs = [
-        LearningRun(pd_ilc.SwitchedPDLaw(kp0=210.0, kd0=210.0), measurement_noise=noise),
+        LearningRun(
+            pd_ilc.SwitchedPDLaw(kp0=210.0, kd0=210.0),
+            settings=TrialSettings(measurement_noise=noise),
+        ),
         LearningRun(pd_ilc.QFilteredPDLaw(kp=300.0, kd=300.0, cutoff=20.0)),
     ]
     full = learn(paper_robot, TRAJ, runs, **KW)
@@ -108,7 +118,9 @@ def test_resume_in_a_batch_equals_the_uninterrupted_run(paper_robot):
         TRAJ,
         [
             LearningRun(
-                runs[0].law, measurement_noise=noise, resume_from=full[0].history.trials[:2]
+                runs[0].law,
+                settings=TrialSettings(measurement_noise=noise),
+                resume_from=full[0].history.trials[:2],
             ),
             LearningRun(runs[1].law, resume_from=full[1].history.trials[:1]),
         ],
@@ -174,7 +186,12 @@ def test_bad_runs_name_the_value(paper_robot):
     with pytest.raises(
         ConfigError, match=r"the plant of trial 0 must be a RobotModel or a Plant with 2"
     ):
-        learn(paper_robot, TRAJ, [LearningRun(law, plant=lambda j: "ur5")], duration=0.05)
+        learn(
+            paper_robot,
+            TRAJ,
+            [LearningRun(law, settings=TrialSettings(plant=lambda j: "ur5"))],
+            duration=0.05,
+        )
     done = run_ilc(paper_robot, TRAJ, law, n_trials=2, duration=0.05).trials
     with pytest.raises(ConfigError, match="resume_from holds 2 trials but the run has only 1"):
         learn(paper_robot, TRAJ, [LearningRun(law, resume_from=done)], n_trials=1, duration=0.05)
@@ -182,21 +199,42 @@ def test_bad_runs_name_the_value(paper_robot):
         learn(paper_robot, TRAJ, [LearningRun(law, resume_from=done)], duration=0.1)
 
 
-def test_entry_points_keep_their_keywords_in_step():
-    """learn takes the shared settings of run_ilc_batch plus plant; LearningRun holds the
-    per-run settings of run_ilc (in the spirit of python-control's kwargs test)."""
+def test_the_settings_are_declared_once_and_every_front_door_takes_them(paper_robot):
+    """learn, run_ilc and run_ilc_batch take one RunSettings (its keys as keyword
+    conveniences, declared once as its fields); LearningRun holds a run's own conditions
+    as a TrialSettings (in the spirit of python-control's kwargs test)."""
+    import dataclasses
     import inspect
 
-    def keywords(f):
-        return {
-            p.name for p in inspect.signature(f).parameters.values() if p.kind is p.KEYWORD_ONLY
-        }
+    from pd_ilc.sim import RUN_KEYS, TRIAL_KEYS, RunSettings, TrialSettings
 
-    assert keywords(learn) == keywords(run_ilc_batch) | {"plant", "stop_at_divergence"}
-    run_fields = set(LearningRun.__dataclass_fields__) - {"law"}
-    assert (
-        keywords(run_ilc) == (keywords(learn) - {"num_threads", "stop_at_divergence"}) | run_fields
+    assert tuple(f.name for f in dataclasses.fields(RunSettings)) == RUN_KEYS
+    assert set(TRIAL_KEYS) < set(RUN_KEYS)
+    assert {"n_trials", "duration", "dt", "integrator"} == set(RUN_KEYS) - set(TRIAL_KEYS)
+    for door in (learn, run_ilc, run_ilc_batch):
+        params = inspect.signature(door).parameters
+        assert params["settings"].default is None
+        assert params["keys"].kind is inspect.Parameter.VAR_KEYWORD
+        assert not set(params) & set(RUN_KEYS), door.__name__  # no second declaration
+    assert {f.name for f in dataclasses.fields(LearningRun)} == {
+        "law",
+        "name",
+        "settings",
+        "resume_from",
+        "progress",
+    }
+    law = pd_ilc.FixedPDLaw(kp=210.0, kd=210.0)
+    limit = np.array([40.0, 15.0])
+    by_keys = run_ilc(paper_robot, TRAJ, law, n_trials=2, duration=0.2, torque_limit=limit)
+    by_object = run_ilc(
+        paper_robot, TRAJ, law, RunSettings(n_trials=2, duration=0.2, torque_limit=limit)
     )
+    _assert_same_history(by_keys, by_object)
+    member = LearningRun(law, settings=TrialSettings(torque_limit=limit))
+    (batch,) = learn(paper_robot, TRAJ, [member], n_trials=2, duration=0.2)
+    _assert_same_history(batch.history, by_keys)
+    with pytest.raises(ConfigError, match=r"unknown setting 'torque_limt' \(did you mean "):
+        run_ilc(paper_robot, TRAJ, law, torque_limt=limit)
 
 
 # -- run_ilc_batch: several runs, raising (what pd-ilc 0.1's batch did) ------------------
@@ -221,11 +259,14 @@ def test_run_ilc_batch_equals_run_ilc(paper_robot):
     rand = SumDisturbance((DIST, RandomDisturbance(std=1.0, bandwidth=4.0, seed=7, nv=2)))
     experiments = [
         LearningRun(law=pd_ilc.SwitchedPDLaw(kp0=210.0, kd0=210.0)),
-        LearningRun(law=pd_ilc.FixedPDLaw(kp=210.0, kd=210.0), initial_state=x0),
+        LearningRun(
+            law=pd_ilc.FixedPDLaw(kp=210.0, kd=210.0), settings=TrialSettings(initial_state=x0)
+        ),
         LearningRun(
             law=PTypeILCLaw(learning_gain=300.0, kp=300.0, kd=300.0),
-            disturbance=rand,
-            measurement_noise=GaussianNoise(q_std=1e-4, dq_std=1e-3, seed=5),
+            settings=TrialSettings(
+                disturbance=rand, measurement_noise=GaussianNoise(q_std=1e-4, dq_std=1e-3, seed=5)
+            ),
             name="p-noisy",
         ),
         pd_ilc.SwitchedPDLaw(kp0=100.0, kd0=150.0, schedule=[1.0, 3.0, 9.0], name="fast"),
@@ -240,11 +281,8 @@ def test_run_ilc_batch_equals_run_ilc(paper_robot):
                     paper_robot,
                     TRAJ,
                     ex.law,
+                    RunSettings(integrator=PYTHON, **kw).with_conditions(ex.settings),
                     name=ex.name,
-                    initial_state=ex.initial_state,
-                    measurement_noise=ex.measurement_noise,
-                    integrator=PYTHON,
-                    **{**kw, "disturbance": ex.disturbance or DIST},
                 )
             )
         else:

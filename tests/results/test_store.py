@@ -175,7 +175,7 @@ def test_resume_from_every_trial_is_bit_identical(short_run, tmp_path, k):
     partial = ResultWriter.create(
         killed,
         fingerprint=experiment_fingerprint(exp),
-        cases={c.name: exp.n_trials for c in exp.cases},
+        cases={c.name: exp.settings.n_trials for c in exp.cases},
     )
     for record in full.histories["switched"].trials[:k]:
         partial.write_trial("switched", record)
@@ -345,7 +345,7 @@ def test_resume_removes_the_temporary_file_of_a_killed_write(short_run, tmp_path
     killed = ResultWriter.create(
         tmp_path / "killed",
         fingerprint=experiment_fingerprint(exp),
-        cases={c.name: exp.n_trials for c in exp.cases},
+        cases={c.name: exp.settings.n_trials for c in exp.cases},
     )
     killed.write_trial("switched", full.histories["switched"].trials[0])
     # SIGKILL during the write of trial 1: its temporary file, never renamed, never listed.

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -49,7 +48,7 @@ def test_table1_ordering_matches_the_paper(table1_run):
 
 def test_a_scenario_batch_equals_its_laws_run_one_by_one(case):
     """compare steps the laws of a scenario as one batch: the same histories as run_ilc."""
-    short = replace(case, n_trials=2, duration=0.3)
+    short = case.replace(n_trials=2, duration=0.3)
     scenarios = standard_scenarios(short, ["initial-error", "measurement-noise"])
     res = compare(short, ["fixed", "switched", "p-type"], scenarios)
     for scenario in scenarios:
@@ -61,7 +60,7 @@ def test_a_scenario_batch_equals_its_laws_run_one_by_one(case):
                 named_law(name, short),
                 n_trials=2,
                 duration=0.3,
-                dt=short.dt,
+                dt=short.settings.dt,
                 name=f"{name} / {scenario.name}",
                 **options,
             )
@@ -78,9 +77,9 @@ def test_table1_equals_a_direct_run(case, table1_run):
         case.trajectory,
         FixedPDLaw(kp=case.base_law().kp0, kd=case.base_law().kd0),
         n_trials=2,
-        duration=case.duration,
-        dt=case.dt,
-        disturbance=case.disturbance,
+        duration=case.settings.duration,
+        dt=case.settings.dt,
+        disturbance=case.settings.disturbance,
     )
     m = h.trials[1].metrics
     assert table1_run.table1()["fixed"]["position_error"] == float(m.max_abs_error.max())
@@ -90,7 +89,7 @@ def test_table1_equals_a_direct_run(case, table1_run):
 @pytest.fixture(scope="module")
 def study(case) -> Comparison:
     """Every scenario, four laws, three short trials (0.5 s) on the paper's arm."""
-    short = replace(case, n_trials=3, duration=0.5)
+    short = case.replace(n_trials=3, duration=0.5)
     return compare(
         short, ["fixed", "pd-feedback", "p-type", "q-filtered"], standard_scenarios(short)
     )

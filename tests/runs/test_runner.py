@@ -14,6 +14,7 @@ from pd_ilc.model.disturbance import RandomDisturbance
 from pd_ilc.model.noise import GaussianNoise
 from pd_ilc.runs.runner import run_specs
 from pd_ilc.runs.scenarios import PayloadChange, with_last_link_payload
+from pd_ilc.sim import RunSettings
 
 TRAJECTORY = pd_ilc.paper_trajectory()
 
@@ -21,7 +22,12 @@ TRAJECTORY = pd_ilc.paper_trajectory()
 def _specs(robot: pd_ilc.RobotModel) -> list[RunSpec]:
     """Members that differ in all a batch lets them differ in."""
     loaded = with_last_link_payload(robot, 1.5)
-    base = RunSpec(robot, TRAJECTORY, SwitchedPDLaw(210.0, 210.0), n_trials=3, duration=0.3)
+    base = RunSpec(
+        robot,
+        TRAJECTORY,
+        SwitchedPDLaw(210.0, 210.0),
+        settings=RunSettings(n_trials=3, duration=0.3),
+    )
     return [
         base,
         base.replace(law=FixedPDLaw(kp=100.0, kd=50.0), disturbance=pd_ilc.PaperDisturbance(2.0)),
@@ -62,17 +68,19 @@ def test_a_batch_equals_its_members_alone(paper_robot):
             n_trials=3,
             duration=0.3,
             name=spec.name,
-            disturbance=spec.disturbance,
-            initial_state=spec.initial_state,
-            measurement_noise=spec.measurement_noise,
-            plant=spec.plant,
-            torque_limit=spec.torque_limit,
+            disturbance=spec.settings.disturbance,
+            initial_state=spec.settings.initial_state,
+            measurement_noise=spec.settings.measurement_noise,
+            plant=spec.settings.plant,
+            torque_limit=spec.settings.torque_limit,
         )
         _same(outcome.result(), direct)
 
 
 def test_runs_that_cannot_share_a_batch_get_their_own(paper_robot):
-    base = RunSpec(paper_robot, TRAJECTORY, FixedPDLaw(kp=100.0, kd=50.0), n_trials=2)
+    base = RunSpec(
+        paper_robot, TRAJECTORY, FixedPDLaw(kp=100.0, kd=50.0), settings=RunSettings(n_trials=2)
+    )
     keys = {
         base.batch_key,
         base.replace(duration=1.0).batch_key,
@@ -85,7 +93,9 @@ def test_runs_that_cannot_share_a_batch_get_their_own(paper_robot):
 
 
 def test_failures_are_outcomes_and_progress_reports_each_trial_once(paper_robot):
-    good = RunSpec(paper_robot, TRAJECTORY, FixedPDLaw(kp=100.0, kd=50.0), n_trials=3)
+    good = RunSpec(
+        paper_robot, TRAJECTORY, FixedPDLaw(kp=100.0, kd=50.0), settings=RunSettings(n_trials=3)
+    )
     good = good.replace(duration=0.2)
     bad = good.replace(law=BlowupLaw())
     seen: list[tuple[int, int]] = []
@@ -104,7 +114,9 @@ def test_failures_are_outcomes_and_progress_reports_each_trial_once(paper_robot)
 
 def test_a_bad_member_fails_alone_when_asked(paper_robot):
     """A batch that raises (not a divergence) runs again one by one: only that run fails."""
-    good = RunSpec(paper_robot, TRAJECTORY, FixedPDLaw(kp=100.0, kd=50.0), n_trials=2)
+    good = RunSpec(
+        paper_robot, TRAJECTORY, FixedPDLaw(kp=100.0, kd=50.0), settings=RunSettings(n_trials=2)
+    )
     good = good.replace(duration=0.2)
     bad = good.replace(law=SwitchedPDLaw(100.0, 50.0, schedule=[1.0, 0.5]))
     with pytest.raises(ConfigError, match=r"beta\(1\) = 0\.5"):
@@ -115,7 +127,9 @@ def test_a_bad_member_fails_alone_when_asked(paper_robot):
 
 
 def test_resume_continues_bit_for_bit(paper_robot):
-    spec = RunSpec(paper_robot, TRAJECTORY, SwitchedPDLaw(210.0, 210.0), n_trials=3)
+    spec = RunSpec(
+        paper_robot, TRAJECTORY, SwitchedPDLaw(210.0, 210.0), settings=RunSettings(n_trials=3)
+    )
     spec = spec.replace(duration=0.3, disturbance=pd_ilc.PaperDisturbance(1.0))
     full = run_specs([spec])[0].result()
     other = spec.replace(law=FixedPDLaw(kp=210.0, kd=210.0))

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -38,23 +36,26 @@ def test_a_scenario_sets_what_it_changes_and_keeps_the_rest():
     by_name = {s.name: s for s in standard_scenarios(exp, seed=3)}
     plain = by_name["repeatable"].run_spec(exp, law)
     assert plain.name == "fixed / repeatable" and plain.label == "repeatable"
-    assert plain.disturbance is exp.disturbance and plain.plant is None
-    assert (plain.n_trials, plain.duration, plain.dt) == (exp.n_trials, exp.duration, exp.dt)
-    assert plain.integrator == exp.integrator and plain.torque_limit is None
-    large = by_name["large-disturbance"].run_spec(exp, law)
+    mine, theirs = plain.settings, exp.settings
+    assert mine.disturbance is theirs.disturbance and mine.plant is None
+    assert (mine.n_trials, mine.duration, mine.dt) == (theirs.n_trials, theirs.duration, theirs.dt)
+    assert mine.integrator == theirs.integrator and mine.torque_limit is None
+    large = by_name["large-disturbance"].run_spec(exp, law).settings
     assert isinstance(large.disturbance, ScaledDisturbance) and large.disturbance.factor == 5.0
-    assert isinstance(by_name["random-disturbance"].run_spec(exp, law).disturbance, SumDisturbance)
-    noisy = by_name["measurement-noise"].run_spec(exp, law)
+    assert isinstance(
+        by_name["random-disturbance"].run_spec(exp, law).settings.disturbance, SumDisturbance
+    )
+    noisy = by_name["measurement-noise"].run_spec(exp, law).settings
     assert noisy.measurement_noise is not None and noisy.integrator.rtol == 1e-4
-    payload = by_name["payload"].run_spec(exp, law)
+    payload = by_name["payload"].run_spec(exp, law).settings
     assert isinstance(payload.plant, PayloadChange) and payload.plant.from_trial == 3
     assert payload.plant(2) is exp.robot and payload.plant(3).name == "paper+payload"
-    start = by_name["initial-error"].run_spec(exp, law)
+    start = by_name["initial-error"].run_spec(exp, law).settings
     assert start.initial_state is not None
     np.testing.assert_allclose(start.initial_state[0], [0.05, 1.05])
-    calm = Scenario("calm", "no disturbance").run_spec(replace(exp, disturbance=None), law)
+    calm = Scenario("calm", "no disturbance").run_spec(exp.replace(disturbance=None), law).settings
     assert isinstance(calm.disturbance, NoDisturbance)
-    assert by_name["repeatable"].run_options(exp)["disturbance"] is exp.disturbance
+    assert by_name["repeatable"].run_options(exp)["disturbance"] is exp.settings.disturbance
 
 
 def test_payload_mass_must_be_positive(paper_robot):

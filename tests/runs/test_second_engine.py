@@ -7,7 +7,6 @@ curves checks both. The issue asks for 2 % over trials 0-2; they agree far close
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 
@@ -39,9 +38,9 @@ def _per_trial(history) -> np.ndarray:
 
 def test_the_paper_case_learns_the_same_on_mujoco(tmp_path):
     paper = bundled_experiment("paper")
-    ours = dataclasses.replace(load_experiment(paper), n_trials=3)
-    theirs = dataclasses.replace(load_experiment(_on_mujoco(paper, tmp_path)), n_trials=3)
-    assert isinstance(theirs.plant, MujocoPlant)
+    ours = load_experiment(paper).replace(n_trials=3)
+    theirs = load_experiment(_on_mujoco(paper, tmp_path)).replace(n_trials=3)
+    assert isinstance(theirs.settings.plant, MujocoPlant)
     a, b = run_experiment(ours), run_experiment(theirs)
     for case in ("switched", "fixed"):
         e_ours, e_mujoco = _per_trial(a.histories[case]), _per_trial(b.histories[case])

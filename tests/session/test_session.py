@@ -106,8 +106,8 @@ def loop(experiment_file):
         law = exp.run_of(case).law
         options = {
             "n_trials": 6,
-            "duration": exp.duration,
-            "dt": exp.dt,
+            "duration": exp.settings.duration,
+            "dt": exp.settings.dt,
             "integrator": SCRIPT_INTEGRATOR,
         }
         clean = max_errors(run_ilc(exp.robot, exp.trajectory, law, **options))

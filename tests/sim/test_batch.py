@@ -13,7 +13,14 @@ from _same import assert_same_result
 import pd_ilc
 from pd_ilc.errors import ConfigError, DivergenceError
 from pd_ilc.model.disturbance import RandomDisturbance, SumDisturbance
-from pd_ilc.sim import TrialSpec, prepare_trial, simulate_batch, simulate_trial, stack_results
+from pd_ilc.sim import (
+    TrialSettings,
+    TrialSpec,
+    prepare_trial,
+    simulate_batch,
+    simulate_trial,
+    stack_results,
+)
 
 TRAJ = pd_ilc.paper_trajectory()
 DIST = pd_ilc.PaperDisturbance()
@@ -29,18 +36,26 @@ def _specs():
     noise = (1e-4 * rng.standard_normal((n, 2)), 1e-3 * rng.standard_normal((n, 2)))
     x0 = (np.array([0.05, 0.95]), np.array([3.0, 0.0]))
     return [
-        TrialSpec(kp=210.0, kd=210.0, disturbance=DIST),
+        TrialSpec(kp=210.0, kd=210.0, settings=TrialSettings(disturbance=DIST)),
         TrialSpec(kp=[400.0, 300.0], kd=[250.0, 200.0], feedforward=ff),
-        TrialSpec(kp=6720.0, kd=6720.0, disturbance=DIST, initial_state=x0),
+        TrialSpec(
+            kp=6720.0, kd=6720.0, settings=TrialSettings(disturbance=DIST, initial_state=x0)
+        ),
         TrialSpec(
             kp=840.0,
             kd=840.0,
-            disturbance=SumDisturbance(
-                (DIST, RandomDisturbance(std=2.0, bandwidth=5.0, seed=1, nv=2))
+            settings=TrialSettings(
+                disturbance=SumDisturbance(
+                    (DIST, RandomDisturbance(std=2.0, bandwidth=5.0, seed=1, nv=2))
+                )
             ),
         ),
-        TrialSpec(kp=210.0, kd=210.0, torque_limit=[40.0, 15.0], initial_state=x0),
-        TrialSpec(kp=420.0, kd=420.0, measurement_noise=noise, feedforward=ff),
+        TrialSpec(
+            kp=210.0, kd=210.0, settings=TrialSettings(torque_limit=[40.0, 15.0], initial_state=x0)
+        ),
+        TrialSpec(
+            kp=420.0, kd=420.0, settings=TrialSettings(measurement_noise=noise), feedforward=ff
+        ),
     ]
 
 
@@ -59,10 +74,10 @@ def _single(robot, spec, grid=GRID, integrator=PYTHON):
         kp=spec.kp,
         kd=spec.kd,
         feedforward=spec.feedforward,
-        disturbance=spec.disturbance,
-        initial_state=spec.initial_state,
-        torque_limit=spec.torque_limit,
-        measurement_noise=spec.measurement_noise,
+        disturbance=spec.settings.disturbance,
+        initial_state=spec.settings.initial_state,
+        torque_limit=spec.settings.torque_limit,
+        measurement_noise=spec.settings.measurement_noise,
         integrator=integrator,
     )
 
@@ -108,7 +123,7 @@ def test_tight_tolerance_halving_in_batch(paper_robot):
     specs = [
         _specs()[0],
         _specs()[3],
-        TrialSpec(kp=[400.0, 300.0], kd=[250.0, 200.0], disturbance=DIST),
+        TrialSpec(kp=[400.0, 300.0], kd=[250.0, 200.0], settings=TrialSettings(disturbance=DIST)),
     ]
     batch = simulate_batch(paper_robot, TRAJ, specs, t=grid, integrator=tight)
     singles = [_single(paper_robot, s, grid, tight) for s in specs]
@@ -160,8 +175,13 @@ def _keywords(function) -> set[str]:
 
 def test_a_trial_takes_the_same_inputs_alone_prepared_and_in_a_batch():
     """TrialSpec's fields, prepare_trial's keywords and simulate_trial's (less the grid and
-    the integrator settings, which a batch shares) stay in step. (prepare_trial also takes
-    the trajectory already sampled on the grid: the motion's, not a trial's input.)"""
+    the integrator settings, which a batch shares) are the same: gains, feedforward and one
+    settings object. (prepare_trial also takes the trajectory already sampled on the grid
+    and the trial's index in a run; simulate_trial the settings' keys as keywords.)"""
     fields = {f.name for f in dataclasses.fields(TrialSpec)}
-    assert _keywords(prepare_trial) - {"reference"} == fields
+    assert fields == {"kp", "kd", "feedforward", "settings"}
+    assert _keywords(prepare_trial) - {"reference", "trial"} == fields
     assert _keywords(simulate_trial) - {"t", "integrator"} == fields
+    assert inspect.signature(simulate_trial).parameters["conditions"].kind is (
+        inspect.Parameter.VAR_KEYWORD
+    )

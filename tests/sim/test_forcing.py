@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import pd_ilc
-from pd_ilc.sim import prepare
+from pd_ilc.sim import TrialSettings, prepare
 
 TRAJ = pd_ilc.paper_trajectory()
 DIST = pd_ilc.PaperDisturbance()
@@ -20,7 +20,7 @@ def _halving_forcing(robot, t):
         t,
         kp=[210.0, 300.0],
         kd=250.0,
-        disturbance=DIST,
+        settings=TrialSettings(disturbance=DIST),
         feedforward=np.outer(np.sin(40 * t), [1.0, -2.0]),
     ).forcing
 
@@ -71,7 +71,7 @@ def test_a_reference_sampled_once_gives_the_forcing_sampled_per_trial(paper_robo
     from pd_ilc.model.trajectory import sample
 
     t = pd_ilc.time_grid(0.05, 1e-3)
-    kw = {"kp": 210.0, "kd": 210.0, "disturbance": DIST}
+    kw = {"kp": 210.0, "kd": 210.0, "settings": TrialSettings(disturbance=DIST)}
     own = prepare.prepare_trial(paper_robot, TRAJ, t, **kw).forcing
     shared = prepare.prepare_trial(
         paper_robot, TRAJ, t, reference=sample(TRAJ, t, nv=2), **kw

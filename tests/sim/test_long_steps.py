@@ -21,6 +21,7 @@ from _arms import chain_urdf
 import pd_ilc
 from pd_ilc import sim
 from pd_ilc.errors import ConfigError, DivergenceError
+from pd_ilc.sim import TrialSettings
 
 pytestmark = pytest.mark.skipif(
     not sim.native_available(), reason="the C++ kernel pd_ilc.sim._kernel is not built"
@@ -252,7 +253,10 @@ def test_a_batch_with_long_steps_equals_its_members_alone(method):
     robot = pd_ilc.load_robot("paper")
     settings = method(1e-5)
     specs = [
-        pd_ilc.TrialSpec(kp=210.0 * (1 + 0.5 * i), kd=210.0, disturbance=DIST) for i in range(4)
+        pd_ilc.TrialSpec(
+            kp=210.0 * (1 + 0.5 * i), kd=210.0, settings=TrialSettings(disturbance=DIST)
+        )
+        for i in range(4)
     ]
     alone = [
         pd_ilc.simulate_trial(

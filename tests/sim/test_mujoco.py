@@ -25,7 +25,7 @@ from pd_ilc.ilc.gains import default_gains
 from pd_ilc.model.plant_changes import with_payload
 from pd_ilc.model.robot import load_robot
 from pd_ilc.model.trajectory import sample
-from pd_ilc.sim import Rodas3, TrialResult, prepare_trial, simulate_trial, time_grid
+from pd_ilc.sim import Rodas3, TrialResult, TrialSettings, prepare_trial, simulate_trial, time_grid
 from pd_ilc.sim.mujoco import DEFAULT_SUBSTEPS, MujocoPlant, compile_robot
 from pd_ilc.sim.plant import Plant
 
@@ -49,12 +49,25 @@ def _feedforward(robot, trajectory, grid, share):
     return share * robot.inverse_dynamics_trajectory(ref.q, ref.dq, ref.ddq)
 
 
+def _prepare(robot, trajectory, grid, *, kp, kd, feedforward=None, **conditions):
+    """prepare_trial of simulate_trial's keywords (the conditions as TrialSettings)."""
+    return prepare_trial(
+        robot,
+        trajectory,
+        grid,
+        kp=kp,
+        kd=kd,
+        feedforward=feedforward,
+        settings=TrialSettings(**conditions),
+    )
+
+
 def _both(robot, trajectory, grid, *, substeps=DEFAULT_SUBSTEPS, rtol=1e-9, **inputs):
     """(pd-ilc's trial at a tight RODAS3, MuJoCo's trial) of the same inputs."""
     ref = simulate_trial(
         robot, trajectory, t=grid, integrator=Rodas3(rtol=rtol, atol=rtol * 1e-2), **inputs
     )
-    prepared = prepare_trial(robot, trajectory, grid, **inputs)
+    prepared = _prepare(robot, trajectory, grid, **inputs)
     (outcome,) = MujocoPlant(robot, substeps=substeps).run(grid, [prepared])
     assert isinstance(outcome, TrialResult), outcome
     return ref, outcome
@@ -190,7 +203,7 @@ def test_rk4_converges_to_pd_ilc_at_fourth_order(paper, ur5, arm):
     ref = simulate_trial(
         robot, trajectory, t=grid, integrator=Rodas3(rtol=1e-11, atol=1e-13), **inputs
     )
-    prepared = prepare_trial(robot, trajectory, grid, **inputs)
+    prepared = _prepare(robot, trajectory, grid, **inputs)
     diff = []
     for substeps in (1, 2, 4):
         (got,) = MujocoPlant(robot, substeps=substeps).run(grid, [prepared])
@@ -345,7 +358,7 @@ def test_euler_is_first_order(paper):
     ref = simulate_trial(
         paper.robot, paper.trajectory, t=grid, integrator=Rodas3(rtol=1e-9), **inputs
     )
-    prepared = prepare_trial(paper.robot, paper.trajectory, grid, **inputs)
+    prepared = _prepare(paper.robot, paper.trajectory, grid, **inputs)
     diff = []
     for substeps in (4, 8):
         (got,) = MujocoPlant(paper.robot, substeps, "Euler").run(grid, [prepared])
@@ -364,7 +377,7 @@ def test_exogenous_matches_the_forcing(paper):
         kp=210.0,
         kd=21.0,
         feedforward=ff,
-        disturbance=paper.disturbance,
+        settings=TrialSettings(disturbance=paper.disturbance),
     )
     forcing = tr.forcing
     c, ta = forcing.exogenous(grid)

@@ -12,7 +12,7 @@ import pd_ilc
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.loop import LearningRun, learn, run_ilc
 from pd_ilc.model.plant_changes import scale_inertias
-from pd_ilc.sim import run_prepared
+from pd_ilc.sim import TrialSettings, run_prepared
 from pd_ilc.sim.plant import Plant, SimulatedPlant, as_plant
 
 TRAJ = pd_ilc.paper_trajectory()
@@ -64,7 +64,10 @@ def test_the_loop_runs_any_plant_and_records_its_description(paper_robot):
 def test_members_on_one_plant_are_one_batch(paper_robot):
     calls: list[int] = []
     other = _Heavier(paper_robot, calls)
-    runs = [LearningRun(LAW, name="a", plant=other), LearningRun(LAW, name="b", plant=other)]
+    runs = [
+        LearningRun(LAW, name="a", settings=TrialSettings(plant=other)),
+        LearningRun(LAW, name="b", settings=TrialSettings(plant=other)),
+    ]
     outcomes = learn(paper_robot, TRAJ, runs, **KW)
     assert calls == [2, 2, 2]
     np.testing.assert_array_equal(

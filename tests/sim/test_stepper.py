@@ -11,7 +11,7 @@ import pytest
 from _arms import continuous_paper_urdf
 
 import pd_ilc
-from pd_ilc.sim import TrialSpec, simulate_batch
+from pd_ilc.sim import TrialSettings, TrialSpec, simulate_batch
 
 TRAJ = pd_ilc.paper_trajectory()
 DIST = pd_ilc.PaperDisturbance()
@@ -82,7 +82,9 @@ def test_converges_as_the_tolerance_shrinks_on_the_batched_path(paper_robot, ref
     """Through simulate_batch (stacked arithmetic): error against the reference falls with
     rtol and stays within 100 rtol (global error of a local-error control)."""
     t = pd_ilc.time_grid(0.3, 1e-3)
-    spec = TrialSpec(kp=2100.0, kd=2100.0, disturbance=DIST, initial_state=X0)
+    spec = TrialSpec(
+        kp=2100.0, kd=2100.0, settings=TrialSettings(disturbance=DIST, initial_state=X0)
+    )
     errors = []
     for rtol in (1e-4, 1e-6, 1e-8):
         integ = pd_ilc.Rodas3(rtol=rtol, atol=rtol * 1e-2)
@@ -98,7 +100,7 @@ def test_third_order_in_the_step_on_the_batched_path(paper_robot, reference_2100
     errors = []
     for dt in (4e-3, 2e-3, 1e-3):
         grid = pd_ilc.time_grid(0.3, dt)
-        spec = TrialSpec(kp=210.0, kd=210.0, disturbance=DIST)
+        spec = TrialSpec(kp=210.0, kd=210.0, settings=TrialSettings(disturbance=DIST))
         res = simulate_batch(
             paper_robot, TRAJ, [spec, spec], t=grid, integrator=pd_ilc.Rodas3(rtol=1e6, atol=1e6)
         )
@@ -123,11 +125,14 @@ def test_continuous_joints_batch_equals_single(tmp_path):
     robot = pd_ilc.load_robot(continuous_paper_urdf(tmp_path / "continuous.urdf"))
     assert robot.nq == 4 and robot.nv == 2
     t = pd_ilc.time_grid(0.2, 1e-3)
-    specs = [TrialSpec(kp=210.0, kd=210.0, disturbance=DIST), TrialSpec(kp=840.0, kd=840.0)]
+    specs = [
+        TrialSpec(kp=210.0, kd=210.0, settings=TrialSettings(disturbance=DIST)),
+        TrialSpec(kp=840.0, kd=840.0),
+    ]
     batch = simulate_batch(robot, TRAJ, specs, t=t)
     for spec, b in zip(specs, batch, strict=True):
         single = pd_ilc.simulate_trial(
-            robot, TRAJ, t=t, kp=spec.kp, kd=spec.kd, disturbance=spec.disturbance
+            robot, TRAJ, t=t, kp=spec.kp, kd=spec.kd, disturbance=spec.settings.disturbance
         )
         np.testing.assert_allclose(_state(b), _state(single), rtol=0, atol=1e-12)
     # the same physics as the revolute arm
@@ -147,11 +152,17 @@ def _members(grid):
         1e-3 * rng.standard_normal((grid.size, 2)),
     )
     return [
-        TrialSpec(kp=210.0, kd=210.0, disturbance=DIST),
-        TrialSpec(kp=6720.0, kd=6720.0, disturbance=DIST, initial_state=X0),
+        TrialSpec(kp=210.0, kd=210.0, settings=TrialSettings(disturbance=DIST)),
+        TrialSpec(
+            kp=6720.0, kd=6720.0, settings=TrialSettings(disturbance=DIST, initial_state=X0)
+        ),
         TrialSpec(kp=[400.0, 300.0], kd=[250.0, 200.0], feedforward=ff),
-        TrialSpec(kp=210.0, kd=210.0, torque_limit=[40.0, 15.0], initial_state=X0),
-        TrialSpec(kp=420.0, kd=420.0, measurement_noise=noise, feedforward=ff),
+        TrialSpec(
+            kp=210.0, kd=210.0, settings=TrialSettings(torque_limit=[40.0, 15.0], initial_state=X0)
+        ),
+        TrialSpec(
+            kp=420.0, kd=420.0, settings=TrialSettings(measurement_noise=noise), feedforward=ff
+        ),
     ]
 
 
@@ -188,8 +199,8 @@ def test_simulate_trial_is_a_batch_of_one(paper_robot):
         t=grid,
         kp=spec.kp,
         kd=spec.kd,
-        disturbance=spec.disturbance,
-        initial_state=spec.initial_state,
+        disturbance=spec.settings.disturbance,
+        initial_state=spec.settings.initial_state,
         integrator=python,
     )
     np.testing.assert_array_equal(_state(member), _state(alone))

@@ -46,8 +46,8 @@ def point_run(sweep: Sweep, point: Point) -> RunSpec:
     scale = _positive("gain_scale", p.get("gain_scale", 1.0), strict=True)
     law_spec = _law_of(base_spec.scaled(scale), p)
     law = law_spec.build(case_name)
-    n_trials = sweep.trials if sweep.trials is not None else exp.n_trials
-    duration = sweep.duration if sweep.duration is not None else exp.duration
+    n_trials = sweep.trials if sweep.trials is not None else exp.settings.n_trials
+    duration = sweep.duration if sweep.duration is not None else exp.settings.duration
     law.check(n_trials, exp.robot.nv)
     robot = exp.robot
     return RunSpec(
@@ -55,19 +55,18 @@ def point_run(sweep: Sweep, point: Point) -> RunSpec:
         trajectory=exp.trajectory,
         law=law,
         name=case_name,
-        n_trials=n_trials,
-        duration=duration,
-        dt=exp.dt,
         # The experiment's own integrator, as `pd-ilc run` uses it: both backends give the
         # same bits batched or alone (the kernel runs each member alone; the NumPy stepper
         # steps each member with the arithmetic it gets alone), so tables do not depend on
         # chunking or the sweep backend.
-        integrator=exp.integrator,
-        disturbance=_disturbance_of(exp.disturbance, p),
-        measurement_noise=_noise_of(exp.measurement_noise, p),
-        plant=_plant_of(sweep, base, exp, p),
-        torque_limit=exp.torque_limit,
-        initial_state=_initial_state_of(exp, p),
+        settings=exp.settings.replace(
+            n_trials=n_trials,
+            duration=duration,
+            disturbance=_disturbance_of(exp.settings.disturbance, p),
+            measurement_noise=_noise_of(exp.settings.measurement_noise, p),
+            plant=_plant_of(sweep, base, exp, p),
+            initial_state=_initial_state_of(exp, p),
+        ),
         law_spec=law_spec,
     )
 
@@ -136,7 +135,7 @@ def _noise_of(noise: MeasurementNoise | None, p: dict[str, Any]) -> MeasurementN
 
 
 def _initial_state_of(exp: Experiment, p: dict[str, Any]) -> tuple[Any, Any] | None:
-    initial_state = exp.initial_state
+    initial_state = exp.settings.initial_state
     if "initial_error" in p:
         offset = _finite("initial_error", p, " [rad]")
         if initial_state is None:
@@ -149,7 +148,7 @@ def _initial_state_of(exp: Experiment, p: dict[str, Any]) -> tuple[Any, Any] | N
 
 
 def _plant_of(sweep: Sweep, base: BaseFile, exp: Experiment, p: dict[str, Any]) -> Any:
-    plant = exp.plant
+    plant = exp.settings.plant
     mass = _positive("payload_mass", float(p.get("payload_mass", 0.0)), strict=False)
     if mass == 0.0:
         return plant

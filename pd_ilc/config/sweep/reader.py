@@ -336,10 +336,10 @@ def _check_against_bases(reader: TomlReader, sweep: Sweep) -> None:
         )
     for base in sweep.bases:
         exp = base_experiment(base)
-        n_trials = sweep.trials if sweep.trials is not None else exp.n_trials
-        duration = sweep.duration if sweep.duration is not None else exp.duration
+        n_trials = sweep.trials if sweep.trials is not None else exp.settings.n_trials
+        duration = sweep.duration if sweep.duration is not None else exp.settings.duration
         try:  # each point is one run: the same bound as an experiment file's
-            check_run_size(n_trials, round(duration / exp.dt) + 1, exp.robot.nv)
+            check_run_size(n_trials, round(duration / exp.settings.dt) + 1, exp.robot.nv)
         except ConfigError as exc:
             key = "trials" if sweep.trials is not None else "duration"  # the base passed
             raise reader.error(("run",), key, f"each point: {exc}", n_trials) from None
@@ -349,7 +349,7 @@ def _check_against_bases(reader: TomlReader, sweep: Sweep) -> None:
                 raise reader.error(
                     ("parameters",), "case", f"base {base.key!r} has no case {value!r}: {cases}"
                 )
-        if "disturbance_amplitude" in varied and exp.disturbance is None:
+        if "disturbance_amplitude" in varied and exp.settings.disturbance is None:
             raise reader.error(
                 ("parameters",),
                 "disturbance_amplitude",

@@ -1,0 +1,91 @@
+"""What a history records of the run that made it: :func:`run_metadata`.
+
+The learning loop and the session on a real arm (:mod:`pd_ilc.session`) write it into every
+:class:`~pd_ilc.ilc.history.History`; result folders fingerprint their runs with it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from .._files import package_version
+from ..model.disturbance import NoDisturbance
+from ..model.robot import RobotModel
+from ..model.trajectory import Trajectory
+from ..sim.plant import Plant, PlantSchedule, SimulatedPlant
+from ..sim.settings import RunSettings, describe_settings
+from .laws import LearningLaw
+
+
+def describe(obj: object) -> dict[str, Any] | str:
+    """A JSON-able description of a trajectory or disturbance (dataclass fields or repr)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        out: dict[str, Any] = {"type": type(obj).__name__}
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            if isinstance(value, np.ndarray):
+                out[f.name] = value.tolist()
+            elif isinstance(value, (int, float, str, bool)) or value is None:
+                out[f.name] = value
+            else:
+                out[f.name] = repr(value)
+        return out
+    return repr(obj)
+
+
+def _robot_entry(robot: RobotModel) -> dict[str, Any]:
+    """What a history records of its robot: enough to load and draw it again."""
+    entry: dict[str, Any] = {"name": robot.name, "source": robot.source, "nv": robot.nv}
+    if robot.locked_joints:  # the viewer draws them there (joint coordinates [rad or m])
+        entry["locked"] = {name: list(values) for name, values in robot.locked_joints}
+    return entry
+
+
+def run_metadata(
+    robot: RobotModel,
+    trajectory: Trajectory,
+    law: LearningLaw,
+    settings: RunSettings,
+) -> dict[str, Any]:
+    """Provenance of one learning run's history (JSON-able; ``plant`` None is nominal).
+
+    Args:
+        robot: the nominal robot.
+        trajectory: the desired motion.
+        law: the run's law.
+        settings: the run's settings, its own trial conditions resolved against the batch's
+            (a disturbance of None is recorded as none acting).
+    """
+    disturbance = settings.disturbance
+    noise = settings.measurement_noise
+    return {
+        "robot": _robot_entry(robot),
+        "law": law.describe(),
+        "integrator": settings.integrator.describe(),
+        "dt": settings.dt,
+        "duration": settings.duration,
+        "n_trials": settings.n_trials,
+        "trajectory": describe(trajectory),
+        "disturbance": describe(NoDisturbance(robot.nv) if disturbance is None else disturbance),
+        "plant": _plant_entry(settings.plant),
+        "measurement_noise": None if noise is None else describe(noise),
+        **describe_settings(settings),
+        "pd_ilc_version": package_version(),
+    }
+
+
+def _plant_entry(plant: PlantSchedule | None) -> dict[str, Any] | str:
+    """What a history records of its plant: "nominal", a model's or an engine's description."""
+    if plant is None:
+        return "nominal"
+    if isinstance(plant, SimulatedPlant):
+        return describe(plant.robot)
+    if not isinstance(plant, RobotModel) and isinstance(plant, Plant):
+        return plant.describe()
+    return describe(plant)
+
+
+__all__ = ["describe", "run_metadata"]

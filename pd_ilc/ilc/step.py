@@ -1,0 +1,65 @@
+"""One learning step: what the law gives trial j, and the record of the trial it ran.
+
+Before trial j the law gives its gains and feedforward from trial j-1
+(:func:`trial_inputs`); once trial j has run, on pd-ilc's plant, another engine or a real
+arm, its result and those inputs are its :class:`~pd_ilc.ilc.history.TrialRecord`
+(:meth:`TrialInputs.record`). The learning loop (:mod:`pd_ilc.ilc.loop`) and the session on
+a real arm (:mod:`pd_ilc.session`) both learn through these two steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import FloatArray, frozen
+from ..sim import TrialResult
+from .history import TrialRecord
+from .laws import LearningLaw, TrialGains
+
+
+@dataclass(frozen=True)
+class TrialInputs:
+    """What the law gives trial ``index``.
+
+    Attributes:
+        index: the trial j.
+        gains: beta(j) and the feedback gains Kp, Kd of trial j.
+        feedforward: (n_steps, nv) feedforward torque on the grid [N m], read-only.
+    """
+
+    index: int
+    gains: TrialGains
+    feedforward: FloatArray
+
+    def record(self, result: TrialResult) -> TrialRecord:
+        """Trial j's record: these inputs and what the trial recorded."""
+        return TrialRecord(
+            index=self.index,
+            beta=self.gains.beta,
+            kp=self.gains.kp,
+            kd=self.gains.kd,
+            feedforward=self.feedforward,
+            result=result,
+        )
+
+
+def trial_inputs(
+    law: LearningLaw, j: int, previous: TrialResult | None, n_steps: int, nv: int
+) -> TrialInputs:
+    """The gains and feedforward of trial j, from the law and trial j-1.
+
+    Args:
+        law: the learning law.
+        j: the trial index.
+        previous: trial j-1's result (None before trial 0).
+        n_steps: samples of the grid.
+        nv: joints.
+    """
+    gains = law.gains(j, nv)
+    feedforward = law.feedforward(j, previous, n_steps, nv)
+    return TrialInputs(index=j, gains=gains, feedforward=frozen(np.array(feedforward)))
+
+
+__all__ = ["TrialInputs", "trial_inputs"]

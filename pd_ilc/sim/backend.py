@@ -1,0 +1,74 @@
+"""Stepping prepared trials on either backend: :func:`run_prepared`.
+
+The C++ kernel (:mod:`pd_ilc.sim.kernel`) or the batched NumPy reference of RODAS3
+(:mod:`pd_ilc.sim.stepper`), chosen by the integrator settings
+(``Rodas3(backend=...)``); :mod:`pd_ilc.sim.trial` documents the methods.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from .._validation import FloatArray
+from ..errors import DivergenceError
+from ..model.robot import RobotModel
+from .integrators import Integrator, Rodas3, as_integrator, input_error
+from .kernel import run_native
+from .prepare import PreparedTrial
+from .result import TrialResult
+from .stepper import run_reference
+
+
+def run_prepared(
+    robot: RobotModel,
+    grid: FloatArray,
+    trials: list[PreparedTrial],
+    integrator: Integrator | None = None,
+    num_threads: int = 1,
+) -> list[TrialResult | DivergenceError]:
+    """Step B prepared trials of one robot; one result or error per trial.
+
+    Every member is stepped with exactly the arithmetic it gets alone, so a batch
+    reproduces the one-by-one results: on the native backend each member runs alone through
+    the C++ kernel (``num_threads`` at a time); on the NumPy one all members are stepped
+    together (:func:`~pd_ilc.sim.stepper.run_reference`). A member that diverges stops, the
+    others go on.
+
+    Args:
+        robot: the plant.
+        grid: (n_steps,) output grid [s], the one the trials were prepared on.
+        trials: the B members (:func:`~pd_ilc.sim.prepare.prepare_trial`).
+        integrator: settings; default
+            :func:`~pd_ilc.sim.integrators.default_integrator` () (Rodas4P2 in C++).
+        num_threads: kernel threads, or threads of Pinocchio's batched ABA.
+
+    Returns:
+        One :class:`~pd_ilc.sim.result.TrialResult`, or the
+        :class:`~pd_ilc.errors.DivergenceError` that ended it, per member, in order.
+    """
+    settings = as_integrator(integrator)
+    outcomes: list[TrialResult | DivergenceError]
+    if settings.resolved_backend() == "native":
+        # Each member alone through the kernel (which releases the GIL while it steps).
+        threads = min(max(1, int(num_threads)), len(trials))
+        if threads == 1:
+            outcomes = [run_native(robot, grid, tr, settings) for tr in trials]
+        else:
+            with ThreadPoolExecutor(max_workers=threads) as pool:
+                outcomes = list(pool.map(lambda tr: run_native(robot, grid, tr, settings), trials))
+    else:
+        assert isinstance(settings, Rodas3)  # the NumPy reference is RODAS3 (Dopri5 is native)
+        outcomes = run_reference(robot, grid, trials, settings, num_threads)
+    # Which of control, integrator or input failed: an implausible disturbance is the input's.
+    effort = np.asarray(robot.model.effortLimit, dtype=np.float64)
+    return [
+        input_error(o, tr.forcing.ta, grid, effort, robot.joint_names)
+        if isinstance(o, DivergenceError)
+        else o
+        for o, tr in zip(outcomes, trials, strict=True)
+    ]
+
+
+__all__ = ["run_prepared"]
