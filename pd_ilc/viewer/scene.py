@@ -179,7 +179,10 @@ def show_history(
             },
             fps=playback.fps,
         )
-        scene[name].set_transform(series[0])
+        # At rest the node holds the pose the animation ends on: meshcat replays a stored
+        # scene (static page, late browser) animation first, so a transform that arrives
+        # after a short animation has ended would otherwise leave the link behind.
+        scene[name].set_transform(series[-1])
 
     all_points = [robot.end_effector_path(history.qd)]
     if opts.paths:
