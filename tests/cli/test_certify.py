@@ -4,30 +4,19 @@ from __future__ import annotations
 
 import json
 
+from _toml import PAPER_TRAJECTORY, ROBOT, case_table, experiment_text, run_table, table
+
 from pd_ilc.cli.main import main
 
-EXPERIMENT = """\
-name = "cert"
-[robot]
-source = "paper"
-[trajectory]
-type = "paper"
-[run]
-trials = 3
-duration = 0.3
-[disturbance]
-paper = { amplitude = 1.0 }
-[[case]]
-name = "switched"
-law = "switched"
-kp0 = 210.0
-kd0 = 210.0
-[[case]]
-name = "qf"
-law = "pd-feedback"
-kp0 = 210.0
-kd0 = 210.0
-"""
+EXPERIMENT = experiment_text(
+    "cert",
+    ROBOT,
+    PAPER_TRAJECTORY,
+    run_table(trials=3, duration=0.3),
+    table("disturbance", paper={"amplitude": 1.0}),
+    case_table("switched", law="switched"),
+    case_table("qf", law="pd-feedback"),
+)
 
 
 def test_certify_prints_json_and_plot(tmp_path, capsys) -> None:

@@ -7,23 +7,19 @@ import re
 
 import numpy as np
 import pytest
+from _toml import PAPER_TRAJECTORY, ROBOT, experiment_text, run_table
 
 from pd_ilc.cli.main import main
 from pd_ilc.results import read_trials
 from pd_ilc.session.commands import read_command
 from pd_ilc.session.recorded import log_csv
 
-EXPERIMENT = """name = "learn-cli"
-[robot]
-source = "paper"
-[trajectory]
-type = "paper"
-[run]
-trials = 2
-duration = 0.2
-dt = 0.002
-torque_limit = [300.0, 100.0]
-"""
+EXPERIMENT = experiment_text(
+    "learn-cli",
+    ROBOT,
+    PAPER_TRAJECTORY,
+    run_table(trials=2, duration=0.2, dt=0.002, torque_limit=[300.0, 100.0]),
+)
 
 
 @pytest.fixture

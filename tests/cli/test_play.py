@@ -4,28 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from _toml import MINIMUM_JERK, ROBOT, case_table, experiment_text, run_table
+
 from pd_ilc.cli.main import main
 
-ONE_CASE = """\
-name = "one"
-
-[robot]
-source = "paper"
-
-[trajectory]
-type = "minimum_jerk"
-start = [0.0, 0.5]
-end = [0.5, 0.0]
-
-[run]
-trials = 2
-duration = 0.2
-
-[[case]]
-name = "only"
-kp0 = 210.0
-kd0 = 210.0
-"""
+ONE_CASE = experiment_text(
+    "one", ROBOT, MINIMUM_JERK, run_table(trials=2, duration=0.2), case_table("only"), spaced=True
+)
 
 
 def _run_folder(tmp_path: Path) -> Path:

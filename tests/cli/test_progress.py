@@ -5,29 +5,19 @@ from __future__ import annotations
 import re
 
 import pytest
+from _toml import PAPER_TRAJECTORY, ROBOT, case_table, experiment_text, run_table
 
 from pd_ilc.cli import _progress
 from pd_ilc.cli.main import main
 
-SMALL = """\
-name = "small"
-[robot]
-source = "paper"
-[trajectory]
-type = "paper"
-[run]
-trials = 3
-duration = 0.3
-[[case]]
-name = "switched"
-kp0 = 210.0
-kd0 = 210.0
-[[case]]
-name = "fixed"
-law = "fixed"
-kp0 = 210.0
-kd0 = 210.0
-"""
+SMALL = experiment_text(
+    "small",
+    ROBOT,
+    PAPER_TRAJECTORY,
+    run_table(trials=3, duration=0.3),
+    case_table("switched"),
+    case_table("fixed", law="fixed"),
+)
 
 
 @pytest.fixture

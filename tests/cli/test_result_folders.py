@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _toml import PAPER_TRAJECTORY, ROBOT, case_table, experiment_text, run_table
 
 import pd_ilc.cli._format as fmt
 from pd_ilc._files import sha256_file
@@ -17,22 +18,13 @@ from pd_ilc.cli.main import main
 from pd_ilc.ilc.history import History
 from pd_ilc.results import MANIFEST, ResultFolder, load_results, read_table
 
-EXPERIMENT = """\
-name = "tiny-run"
-[robot]
-source = "paper"
-[trajectory]
-type = "paper"
-[run]
-trials = 2
-duration = 0.3
-dt = 0.001
-[[case]]
-name = "switched"
-law = "switched"
-kp0 = 210.0
-kd0 = 210.0
-"""
+EXPERIMENT = experiment_text(
+    "tiny-run",
+    ROBOT,
+    PAPER_TRAJECTORY,
+    run_table(trials=2, duration=0.3, dt=0.001),
+    case_table("switched", law="switched"),
+)
 
 SWEEP = """\
 name = "tiny"

@@ -7,37 +7,20 @@ import json
 from pathlib import Path
 
 import numpy as np
+from _toml import ROBOT, SATURATING_MOVE, case_table, experiment_text, run_table
 
 import pd_ilc
 from pd_ilc.cli.main import main
 
-EXPERIMENT = """\
-name = "sat"
-
-[robot]
-source = "paper"
-
-[trajectory]
-type = "minimum_jerk"
-start = [0.0, 0.5]
-end = [1.5, -1.0]
-motion_time = 0.5
-
-[run]
-trials = 2
-duration = 0.5
-torque_limit = [{limit1}, 2000.0]
-
-[[case]]
-name = "switched"
-kp0 = 210.0
-kd0 = 210.0
-"""
-
 
 def _write(tmp_path: Path, limit1: float) -> Path:
+    """The saturating move with joint 1's torque limited to ``limit1`` [N m]."""
+    limits = run_table(trials=2, duration=0.5, torque_limit=[limit1, 2000.0])
+    text = experiment_text(
+        "sat", ROBOT, SATURATING_MOVE, limits, case_table("switched"), spaced=True
+    )
     path = tmp_path / "sat.toml"
-    path.write_text(EXPERIMENT.format(limit1=limit1), encoding="utf-8")
+    path.write_text(text, encoding="utf-8")
     return path
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _toml import MINIMUM_JERK, ROBOT, case_table, experiment_text, run_table, table
 
 from pd_ilc.cli.main import main
 from pd_ilc.config.experiment import bundled_experiment, load_experiment
@@ -17,37 +18,17 @@ from pd_ilc.runs import run_experiment
 from pd_ilc.sim import Rodas3
 from pd_ilc.sim.integrators import default_integrator
 
-SMALL = """\
-name = "small"
-
-[robot]
-source = "paper"
-
-[trajectory]
-type = "minimum_jerk"
-start = [0.0, 0.5]
-end = [0.5, 0.0]
-
-[run]
-trials = 3
-duration = 0.5
-seed = 4
-
-[[case]]
-name = "switched"
-kp0 = 210.0
-kd0 = 210.0
-
-[[case]]
-name = "default-fixed"
-law = "fixed"
-
-[disturbance]
-random = { std = 1.0, bandwidth = 2.0 }
-
-[plant]
-payload = { frame = "tool", mass = 1.0 }
-"""
+SMALL = experiment_text(
+    "small",
+    ROBOT,
+    MINIMUM_JERK,
+    run_table(trials=3, duration=0.5, seed=4),
+    case_table("switched"),
+    case_table("default-fixed", law="fixed", kp0=None, kd0=None),
+    table("disturbance", random={"std": 1.0, "bandwidth": 2.0}),
+    table("plant", payload={"frame": "tool", "mass": 1.0}),
+    spaced=True,
+)
 
 
 def _write(tmp_path: Path, text: str, name: str = "exp.toml") -> Path:

@@ -5,31 +5,20 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from _toml import MINIMUM_JERK, ROBOT, case_table, experiment_text, run_table
 
 from pd_ilc.config.experiment import load_experiment
 from pd_ilc.errors import ConfigError
 from pd_ilc.sim.mujoco import MujocoPlant
 
-BASE = """\
-name = "engine"
-
-[robot]
-source = "paper"
-
-[trajectory]
-type = "minimum_jerk"
-start = [0.0, 0.5]
-end = [0.5, 0.0]
-
-[run]
-trials = 2
-duration = 0.2
-
-[[case]]
-name = "switched"
-kp0 = 210.0
-kd0 = 210.0
-"""
+BASE = experiment_text(
+    "engine",
+    ROBOT,
+    MINIMUM_JERK,
+    run_table(trials=2, duration=0.2),
+    case_table("switched"),
+    spaced=True,
+)
 
 
 def _load(tmp_path: Path, plant: str):

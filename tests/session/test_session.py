@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _toml import PAPER_TRAJECTORY, ROBOT, case_table, experiment_text, run_table
 
 import pd_ilc
 from pd_ilc.config.experiment import load_experiment
@@ -32,26 +33,14 @@ CASES = ("switched", "norm-optimal")
 # the in-process loops below use it too, so that the round trip is compared with the same
 # plant simulation and differs only by what goes through the files.
 SCRIPT_INTEGRATOR = pd_ilc.Rodas3(rtol=1e-8, atol=1e-10)
-EXPERIMENT = """name = "round-trip"
-[robot]
-source = "paper"
-[trajectory]
-type = "paper"
-[run]
-trials = 6
-duration = 1.0
-dt = 0.002
-[[case]]
-name = "switched"
-law = "switched"
-kp0 = 210.0
-kd0 = 210.0
-[[case]]
-name = "norm-optimal"
-law = "norm-optimal"
-kp0 = 210.0
-kd0 = 210.0
-"""
+EXPERIMENT = experiment_text(
+    "round-trip",
+    ROBOT,
+    PAPER_TRAJECTORY,
+    run_table(trials=6, duration=1.0, dt=0.002),
+    case_table("switched", law="switched"),
+    case_table("norm-optimal", law="norm-optimal"),
+)
 
 
 @pytest.fixture(scope="module")
