@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _toml import PAPER_TRAJECTORY, SATURATING_MOVE, case_table, experiment_text, run_table
+from _toml import ROBOT as ROBOT_TOML
 
 import pd_ilc
 from pd_ilc.config.experiment import load_experiment
@@ -43,12 +45,34 @@ ROOT = Path(__file__).resolve().parents[1]
 TABLE = ROOT / "docs" / "bad_input.md"
 PAPER_URDF = bundled_urdf_path("paper").read_text(encoding="utf-8")
 T = time_grid(0.2, 1e-3)
-ROBOT_TOML = '[robot]\nsource = "paper"\n'
+#: An experiment with a [plant] table left open for the engine rows to fill.
+ENGINE_TOML = (
+    ROBOT_TOML
+    + PAPER_TRAJECTORY
+    + run_table(trials=2, duration=0.2)
+    + case_table("switched")
+    + "[plant]\n"
+)
+#: The columns of a table of refusals: a call of (tmp_path, robot), the error and its message.
+ROW = ("call", "error", "message")
 
 
 @pytest.fixture(scope="module")
 def robot():
     return load_robot("paper")
+
+
+@pytest.fixture
+def refused(tmp_path, robot):
+    """Check a row: its call raises the error, a PdIlcError, with its message (match=)."""
+
+    def check(call: Callable, error: type[Exception], message: str) -> Exception:
+        with pytest.raises(error, match=message) as info:
+            call(tmp_path, robot)
+        assert isinstance(info.value, PdIlcError)
+        return info.value
+
+    return check
 
 
 def urdf(tmp_path: Path, text: str, name: str = "arm.urdf") -> Path:
@@ -341,6 +365,28 @@ def _cases() -> list[tuple[str, Callable, type[Exception], str]]:
             r"it must be a plain file name",
         ),
         (
+            "file-duration-inf",
+            experiment_call(ROBOT_TOML + "[run]\nduration = inf\n"),
+            ConfigError,
+            r"line 4: 'run\.duration': must be a finite positive number \[s\], got inf",
+        ),
+        (
+            "plant-engine-unknown",
+            experiment_call(ENGINE_TOML + 'engine = "bullet"\n'),
+            ConfigError,
+            r"line 13: 'plant\.engine': must be one of \['pd-ilc', 'mujoco'\]",
+        ),
+        (
+            "plant-engine-edits",
+            experiment_call(
+                ENGINE_TOML + 'engine = "mujoco"\npayload = { frame = "tool", mass = 1.0 }\n'
+            ),
+            ConfigError,
+            r"'plant\.payload': cannot be combined with engine = \"mujoco\": MuJoCo compiles "
+            r"the URDF file as it is, and this edits the model in Python; edit the URDF itself, "
+            r"or use engine = \"pd-ilc\"",
+        ),
+        (
             "divergence-integrator",
             lambda p, r: trial(
                 r, kp=1e9, kd=1e9, integrator=Rodas3(rtol=1e-12, atol=1e-14, max_halvings=0)
@@ -359,13 +405,9 @@ def experiment_call(text: str) -> Callable:
 CASES = _cases()
 
 
-@pytest.mark.parametrize(
-    ("call", "error", "message"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
-)
-def test_row(call, error, message, tmp_path, robot):
-    with pytest.raises(error, match=message) as info:
-        call(tmp_path, robot)
-    assert isinstance(info.value, PdIlcError)
+@pytest.mark.parametrize(ROW, [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_row(call, error, message, refused):
+    refused(call, error, message)
 
 
 # -- rows that need more than one call ------------------------------------------------------
@@ -396,15 +438,25 @@ def test_urdf_continuous_joints(tmp_path):
     np.testing.assert_allclose(result.q, reference.q, atol=1e-6)
 
 
-def test_schedule_in_file(tmp_path):
-    bad = experiment(
-        tmp_path, ROBOT_TOML + "[run]\ntrials = 3\n[[case]]\nschedule = [1, 0.5, 2]\n"
-    )
-    with pytest.raises(ConfigError, match=r"line 6: 'case\.schedule': beta\(1\) = 0\.5 but"):
-        bad()
-    words = experiment(tmp_path, ROBOT_TOML + '[[case]]\nschedule = ["a", 2]\n')
-    with pytest.raises(ConfigError, match=r"'case\.schedule': expected an array of numbers"):
-        words()
+@pytest.mark.parametrize(
+    ROW,
+    [
+        pytest.param(
+            experiment_call(ROBOT_TOML + "[run]\ntrials = 3\n[[case]]\nschedule = [1, 0.5, 2]\n"),
+            ConfigError,
+            r"line 6: 'case\.schedule': beta\(1\) = 0\.5 but",
+            id="values",
+        ),
+        pytest.param(
+            experiment_call(ROBOT_TOML + '[[case]]\nschedule = ["a", 2]\n'),
+            ConfigError,
+            r"'case\.schedule': expected an array of numbers",
+            id="words",
+        ),
+    ],
+)
+def test_schedule_in_file(call, error, message, refused):
+    refused(call, error, message)
 
 
 def test_trajectory_not_finite():
@@ -457,40 +509,75 @@ def test_nan_settings():
         PaperDisturbance(amplitude="big")  # type: ignore[arg-type]
 
 
-def test_integrator_settings(tmp_path):
-    with pytest.raises(
-        ConfigError, match=r"max_stride must be an integer in \[1, 100000\], got 0"
-    ):
-        Rodas3(max_stride=0)
-    with pytest.raises(ConfigError, match=r"max_stride = 8 needs the C\+\+ kernel"):
-        Rodas3(max_stride=8, backend="python")
-    with pytest.raises(ConfigError, match=r"Dopri5 runs in the C\+\+ kernel only"):
-        Dopri5(backend="python")
-    with pytest.raises(ConfigError, match=r"Rodas4P2 runs in the C\+\+ kernel only"):
-        pd_ilc.Rodas4P2(backend="python")
-    path = tmp_path / "e.toml"
-    path.write_text(
-        'name = "e"\n[robot]\nsource = "paper"\n[trajectory]\ntype = "paper"\n'
-        '[run]\ntrials = 1\nduration = 0.1\nmethod = "euler"\n',
-        encoding="utf-8",
-    )
-    with pytest.raises(
-        ConfigError,
-        match=(
-            r"line 9: 'run\.method': must be one of 'rodas4p2', 'rodas3', 'dopri5', 'bdf', "
-            r"got 'euler'"
+@pytest.mark.parametrize(
+    ROW,
+    [
+        pytest.param(
+            lambda p, r: Rodas3(max_stride=0),
+            ConfigError,
+            r"max_stride must be an integer in \[1, 100000\], got 0",
+            id="max-stride",
         ),
-    ):
-        load_experiment(path)
+        pytest.param(
+            lambda p, r: Rodas3(max_stride=8, backend="python"),
+            ConfigError,
+            r"max_stride = 8 needs the C\+\+ kernel",
+            id="stride-python",
+        ),
+        pytest.param(
+            lambda p, r: Dopri5(backend="python"),
+            ConfigError,
+            r"Dopri5 runs in the C\+\+ kernel only",
+            id="dopri5-python",
+        ),
+        pytest.param(
+            lambda p, r: pd_ilc.Rodas4P2(backend="python"),
+            ConfigError,
+            r"Rodas4P2 runs in the C\+\+ kernel only",
+            id="rodas4p2-python",
+        ),
+        pytest.param(
+            experiment_call(
+                experiment_text(
+                    "e",
+                    ROBOT_TOML,
+                    PAPER_TRAJECTORY,
+                    run_table(trials=1, duration=0.1, method="euler"),
+                )
+            ),
+            ConfigError,
+            r"line 9: 'run\.method': must be one of 'rodas4p2', 'rodas3', 'dopri5', 'bdf', "
+            r"got 'euler'",
+            id="file",
+        ),
+    ],
+)
+def test_integrator_settings(call, error, message, refused):
+    refused(call, error, message)
 
 
-def test_nan_in_file(tmp_path):
-    with pytest.raises(ConfigError, match=r"line 4: 'run\.duration': must be positive, got nan"):
-        experiment(tmp_path, ROBOT_TOML + "[run]\nduration = nan\n")()
-    with pytest.raises(ConfigError, match=r"line 4: 'case\.kp0': kp0 holds a non-finite value"):
-        experiment(tmp_path, ROBOT_TOML + "[[case]]\nkp0 = inf\nkd0 = 1.0\n")()
-    with pytest.raises(ConfigError, match=r"'run\.initial_state\.q0': expected 2 finite"):
-        experiment(tmp_path, ROBOT_TOML + "[run]\ninitial_state = { q0 = [nan, 0.0] }\n")()
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        pytest.param(
+            "[run]\nduration = nan\n",
+            r"line 4: 'run\.duration': must be positive, got nan",
+            id="duration",
+        ),
+        pytest.param(
+            "[[case]]\nkp0 = inf\nkd0 = 1.0\n",
+            r"line 4: 'case\.kp0': kp0 holds a non-finite value",
+            id="gain",
+        ),
+        pytest.param(
+            "[run]\ninitial_state = { q0 = [nan, 0.0] }\n",
+            r"'run\.initial_state\.q0': expected 2 finite",
+            id="initial-state",
+        ),
+    ],
+)
+def test_nan_in_file(text, message, refused):
+    refused(experiment_call(ROBOT_TOML + text), ConfigError, message)
 
 
 def test_file_not_utf8(tmp_path):
@@ -500,32 +587,77 @@ def test_file_not_utf8(tmp_path):
         load_experiment(path)
 
 
-def test_file_absurd_size(tmp_path):
-    with pytest.raises(ConfigError, match=r"'run\.trials': must be at most 100000"):
-        experiment(tmp_path, ROBOT_TOML + "[run]\ntrials = 10000000000000000000\n")()
-    with pytest.raises(ConfigError, match=r"'run\.dt': duration / dt = 5e\+09 samples per trial"):
-        experiment(tmp_path, ROBOT_TOML + "[run]\nduration = 5.0\ndt = 1e-9\n")()
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        pytest.param(
+            "[run]\ntrials = 10000000000000000000\n",
+            r"'run\.trials': must be at most 100000",
+            id="trials",
+        ),
+        pytest.param(
+            "[run]\nduration = 5.0\ndt = 1e-9\n",
+            r"'run\.dt': duration / dt = 5e\+09 samples per trial",
+            id="samples",
+        ),
+    ],
+)
+def test_file_absurd_size(text, message, refused):
+    refused(experiment_call(ROBOT_TOML + text), ConfigError, message)
 
 
-def test_seed_negative(tmp_path):
-    with pytest.raises(ConfigError, match=r"line 4: 'run\.seed': must be an integer >= 0, got -1"):
-        experiment(tmp_path, ROBOT_TOML + "[run]\nseed = -1\n")()
-    with pytest.raises(ConfigError, match=r"seed must be an integer >= 0 .*got -1"):
-        GaussianNoise(q_std=0.1, dq_std=0.1, seed=-1)
-    with pytest.raises(ConfigError, match=r"seed must be an integer >= 0 .*got -2"):
-        RandomDisturbance(std=1.0, bandwidth=1.0, seed=-2, nv=2)
+@pytest.mark.parametrize(
+    ROW,
+    [
+        pytest.param(
+            experiment_call(ROBOT_TOML + "[run]\nseed = -1\n"),
+            ConfigError,
+            r"line 4: 'run\.seed': must be an integer >= 0, got -1",
+            id="file",
+        ),
+        pytest.param(
+            lambda p, r: GaussianNoise(q_std=0.1, dq_std=0.1, seed=-1),
+            ConfigError,
+            r"seed must be an integer >= 0 .*got -1",
+            id="noise",
+        ),
+        pytest.param(
+            lambda p, r: RandomDisturbance(std=1.0, bandwidth=1.0, seed=-2, nv=2),
+            ConfigError,
+            r"seed must be an integer >= 0 .*got -2",
+            id="disturbance",
+        ),
+    ],
+)
+def test_seed_negative(call, error, message, refused):
+    refused(call, error, message)
 
 
-def test_file_code_is_data(tmp_path):
-    marker = tmp_path / "PWNED"
-    code = f"__import__('os').system('touch {marker}')"
-    load = experiment(tmp_path, f'[robot]\nsource = "{code}"\nname_is_code = 1\n')
-    with pytest.raises(ConfigError, match=r"'robot\.name_is_code': unknown key"):
-        load()
-    load = experiment(tmp_path, f'name = "{code}"\n[robot]\nsource = "{code}"\n')
-    with pytest.raises(RobotFileNotFoundError, match=r"line 3: 'robot\.source': URDF file"):
-        load()
-    assert not marker.exists()
+def _code(folder: Path) -> str:
+    """Python that would create ``folder / "PWNED"``, were it ever evaluated."""
+    return f"__import__('os').system('touch {folder / 'PWNED'}')"
+
+
+@pytest.mark.parametrize(
+    ROW,
+    [
+        pytest.param(
+            lambda p, r: experiment(p, f'[robot]\nsource = "{_code(p)}"\nname_is_code = 1\n')(),
+            ConfigError,
+            r"'robot\.name_is_code': unknown key",
+            id="key",
+        ),
+        pytest.param(
+            lambda p, r: experiment(p, f'name = "{_code(p)}"\n[robot]\nsource = "{_code(p)}"\n')(),
+            RobotFileNotFoundError,
+            r"line 3: 'robot\.source': URDF file",
+            id="values",
+        ),
+    ],
+)
+def test_file_code_is_data(call, error, message, refused, tmp_path):
+    refused(call, error, message)
+    assert not (tmp_path / "PWNED").exists()
 
 
 def test_divergence_control(robot):
@@ -1009,53 +1141,100 @@ def test_api_gains_at_construction():
 
 
 # -- validate at load, not in trial 0 (issue 16, class 4) -----------------------------------
-def test_load_random_above_nyquist(tmp_path, robot):
-    text = ROBOT_TOML + "[disturbance]\nrandom = { std = 0.5, bandwidth = 1000.0, seed = 2 }\n"
-    with pytest.raises(
-        ConfigError,
-        match=r"'disturbance\.random\.bandwidth': the random disturbance's bandwidth 1000 Hz "
-        r"is not below the grid's Nyquist frequency 500 Hz \(dt = 0\.001 s\).*lower the "
-        r"bandwidth below 500 Hz",
-    ):
-        experiment(tmp_path, text)()
-    noisy = RandomDisturbance(std=0.5, bandwidth=1e4, seed=0, nv=2)
-    with pytest.raises(ConfigError, match=r"bandwidth 10000 Hz is not below .* Nyquist"):
-        trial(robot, disturbance=noisy)  # before the integrator runs
+#: A disturbance above the 1 kHz grid's Nyquist frequency: built fine, refused by a trial.
+ABOVE_NYQUIST = RandomDisturbance(std=0.5, bandwidth=1e4, seed=0, nv=2)
 
 
-def test_load_absurd_gains(tmp_path):
-    with pytest.raises(
-        ConfigError,
-        match=r"line 4: 'case\.kp0': kp0 has a gain of 1e\+12, above the 1e\+07 \[N m/rad or "
-        r"N m s/rad\] pd-ilc accepts",
-    ):
-        experiment(tmp_path, ROBOT_TOML + "[[case]]\nkp0 = 1e12\nkd0 = 210.0\n")()
-    with pytest.raises(ConfigError, match=r"kd has a gain of 1e\+12, above the 1e\+07"):
-        FixedPDLaw(210.0, 1e12)
+@pytest.mark.parametrize(
+    ROW,
+    [
+        pytest.param(
+            experiment_call(
+                ROBOT_TOML
+                + "[disturbance]\nrandom = { std = 0.5, bandwidth = 1000.0, seed = 2 }\n"
+            ),
+            ConfigError,
+            r"'disturbance\.random\.bandwidth': the random disturbance's bandwidth 1000 Hz "
+            r"is not below the grid's Nyquist frequency 500 Hz \(dt = 0\.001 s\).*lower the "
+            r"bandwidth below 500 Hz",
+            id="file",
+        ),
+        pytest.param(
+            lambda p, r: trial(r, disturbance=ABOVE_NYQUIST),  # before the integrator runs
+            ConfigError,
+            r"bandwidth 10000 Hz is not below .* Nyquist",
+            id="api",
+        ),
+    ],
+)
+def test_load_random_above_nyquist(call, error, message, refused):
+    refused(call, error, message)
 
 
-def test_load_initial_state_range(tmp_path, robot):
-    with pytest.raises(
-        ConfigError,
-        match=r"line 4: 'run\.initial_state\.q0': q0 = \[1000000\.0, 0\.0\] is out of range: "
-        r"pd-ilc accepts \|q0\| <= 1000 \[rad or m\]",
-    ):
-        experiment(tmp_path, ROBOT_TOML + "[run]\ninitial_state = { q0 = [1e6, 0.0] }\n")()
-    with pytest.raises(
-        ConfigError, match=r"dq0 = \[0\.0, 100000\.0\] is out of range: .*<= 1000 \[rad/s"
-    ):
-        trial(robot, initial_state=([0.0, 0.0], [0.0, 1e5]))
+@pytest.mark.parametrize(
+    ROW,
+    [
+        pytest.param(
+            experiment_call(ROBOT_TOML + "[[case]]\nkp0 = 1e12\nkd0 = 210.0\n"),
+            ConfigError,
+            r"line 4: 'case\.kp0': kp0 has a gain of 1e\+12, above the 1e\+07 \[N m/rad or "
+            r"N m s/rad\] pd-ilc accepts",
+            id="file",
+        ),
+        pytest.param(
+            lambda p, r: FixedPDLaw(210.0, 1e12),
+            ConfigError,
+            r"kd has a gain of 1e\+12, above the 1e\+07",
+            id="api",
+        ),
+    ],
+)
+def test_load_absurd_gains(call, error, message, refused):
+    refused(call, error, message)
 
 
-def test_load_rtol(tmp_path):
-    with pytest.raises(
-        ConfigError,
-        match=r"line 4: 'run\.rtol': rtol = 1e-30 is below 8\.9e-16 \(4 machine epsilons of "
-        r"float64\)",
-    ):
-        experiment(tmp_path, ROBOT_TOML + "[run]\nrtol = 1e-30\n")()
-    with pytest.raises(ConfigError, match=r"rtol = 1e-30 is below 8\.9e-16"):
-        Rodas3(rtol=1e-30)
+@pytest.mark.parametrize(
+    ROW,
+    [
+        pytest.param(
+            experiment_call(ROBOT_TOML + "[run]\ninitial_state = { q0 = [1e6, 0.0] }\n"),
+            ConfigError,
+            r"line 4: 'run\.initial_state\.q0': q0 = \[1000000\.0, 0\.0\] is out of range: "
+            r"pd-ilc accepts \|q0\| <= 1000 \[rad or m\]",
+            id="file",
+        ),
+        pytest.param(
+            lambda p, r: trial(r, initial_state=([0.0, 0.0], [0.0, 1e5])),
+            ConfigError,
+            r"dq0 = \[0\.0, 100000\.0\] is out of range: .*<= 1000 \[rad/s",
+            id="api",
+        ),
+    ],
+)
+def test_load_initial_state_range(call, error, message, refused):
+    refused(call, error, message)
+
+
+@pytest.mark.parametrize(
+    ROW,
+    [
+        pytest.param(
+            experiment_call(ROBOT_TOML + "[run]\nrtol = 1e-30\n"),
+            ConfigError,
+            r"line 4: 'run\.rtol': rtol = 1e-30 is below 8\.9e-16 \(4 machine epsilons of "
+            r"float64\)",
+            id="file",
+        ),
+        pytest.param(
+            lambda p, r: Rodas3(rtol=1e-30),
+            ConfigError,
+            r"rtol = 1e-30 is below 8\.9e-16",
+            id="api",
+        ),
+    ],
+)
+def test_load_rtol(call, error, message, refused):
+    refused(call, error, message)
 
 
 # -- messages (issue 16, class 7) -----------------------------------------------------------
@@ -1070,15 +1249,7 @@ def test_file_bom(tmp_path):
         load_experiment(path)
 
 
-def test_file_duration_inf(tmp_path):
-    with pytest.raises(
-        ConfigError,
-        match=r"line 4: 'run\.duration': must be a finite positive number \[s\], got inf",
-    ):
-        experiment(tmp_path, ROBOT_TOML + "[run]\nduration = inf\n")()
-
-
-def test_plant_urdf_no_temporary_folder(tmp_path, monkeypatch):
+def test_plant_urdf_no_temporary_folder(tmp_path, monkeypatch, refused):
     import tempfile
 
     scratch = tmp_path / "tmp"
@@ -1089,8 +1260,7 @@ def test_plant_urdf_no_temporary_folder(tmp_path, monkeypatch):
     assert exp.plant.model.inertias[2].mass == pytest.approx(6.0)
     assert exp.plant.urdf_path == exp.robot.urdf_path  # viewers draw the original geometry
     bad = ROBOT_TOML + "[plant]\nurdf = { masses = { link2 = -6.0 } }\n"
-    with pytest.raises(PdIlcError, match=r"link2"):
-        experiment(tmp_path, bad)()
+    refused(experiment_call(bad), PdIlcError, r"link2")
     assert list(scratch.iterdir()) == []  # nothing left behind, loaded or refused
 
 
@@ -1270,13 +1440,9 @@ def _api_corpus() -> list[tuple[str, Callable, type[Exception], str]]:
 API_CORPUS = _api_corpus()
 
 
-@pytest.mark.parametrize(
-    ("call", "error", "message"), [c[1:] for c in API_CORPUS], ids=[c[0] for c in API_CORPUS]
-)
-def test_corpus_api(call, error, message, robot):
-    with pytest.raises(error, match=message) as info:
-        call(robot)
-    assert isinstance(info.value, PdIlcError)
+@pytest.mark.parametrize(ROW, [c[1:] for c in API_CORPUS], ids=[c[0] for c in API_CORPUS])
+def test_corpus_api(call, error, message, refused):
+    refused(lambda p, r: call(r), error, message)
 
 
 # -- output paths (--out, --json, --plot, export-html's page): refused before anything runs ---
@@ -2050,41 +2216,17 @@ def test_session_locked(session):
 
 # -- engines: [plant] engine and pd_ilc.MujocoPlant ----------------------------------------
 
-ENGINE_TOML = (
-    ROBOT_TOML + '[trajectory]\ntype = "paper"\n[run]\ntrials = 2\nduration = 0.2\n'
-    '[[case]]\nname = "switched"\nkp0 = 210.0\nkd0 = 210.0\n[plant]\n'
-)
 
-
-def test_plant_engine_unknown(tmp_path):
-    with pytest.raises(
-        ConfigError, match=r"line 13: 'plant\.engine': must be one of \['pd-ilc', 'mujoco'\]"
-    ):
-        experiment(tmp_path, ENGINE_TOML + 'engine = "bullet"\n')()
-
-
-def test_plant_engine_edits(tmp_path):
-    with pytest.raises(
-        ConfigError,
-        match=r"'plant\.payload': cannot be combined with engine = \"mujoco\": MuJoCo compiles "
-        r"the URDF file as it is, and this edits the model in Python; edit the URDF itself, "
-        r"or use engine = \"pd-ilc\"",
-    ):
-        experiment(
-            tmp_path, ENGINE_TOML + 'engine = "mujoco"\npayload = { frame = "tool", mass = 1.0 }\n'
-        )()
-
-
-def test_mujoco_missing(tmp_path, robot, monkeypatch):
+def test_mujoco_missing(refused, monkeypatch):
     import sys
 
     monkeypatch.setitem(sys.modules, "mujoco", None)
-    with pytest.raises(
+    refused(
+        experiment_call(ENGINE_TOML + 'engine = "mujoco"\n'),
         ConfigError,
-        match=r"'plant\.engine': the MuJoCo plant needs the mujoco package, which is not "
+        r"'plant\.engine': the MuJoCo plant needs the mujoco package, which is not "
         r"installed: pip install \"pd-ilc\[mujoco\]\"",
-    ):
-        experiment(tmp_path, ENGINE_TOML + 'engine = "mujoco"\n')()
+    )
 
 
 def test_mujoco_edited_plant(robot):
@@ -2097,13 +2239,31 @@ def test_mujoco_edited_plant(robot):
         _ = pd_ilc.MujocoPlant(heavy).compiled
 
 
-def test_mujoco_settings(tmp_path, robot):
-    with pytest.raises(ConfigError, match=r"integrator must be one of MuJoCo's"):
-        pd_ilc.MujocoPlant(robot, integrator="rk4")
-    with pytest.raises(ConfigError, match=r"substeps must be a positive integer"):
-        pd_ilc.MujocoPlant(robot, substeps=0)
-    with pytest.raises(ConfigError, match=r"'plant\.mujoco\.substeps': .*substeps must be"):
-        experiment(tmp_path, ENGINE_TOML + 'engine = "mujoco"\nmujoco = { substeps = 0 }\n')()
+@pytest.mark.parametrize(
+    ROW,
+    [
+        pytest.param(
+            lambda p, r: pd_ilc.MujocoPlant(r, integrator="rk4"),
+            ConfigError,
+            r"integrator must be one of MuJoCo's",
+            id="integrator",
+        ),
+        pytest.param(
+            lambda p, r: pd_ilc.MujocoPlant(r, substeps=0),
+            ConfigError,
+            r"substeps must be a positive integer",
+            id="substeps",
+        ),
+        pytest.param(
+            experiment_call(ENGINE_TOML + 'engine = "mujoco"\nmujoco = { substeps = 0 }\n'),
+            ConfigError,
+            r"'plant\.mujoco\.substeps': .*substeps must be",
+            id="file",
+        ),
+    ],
+)
+def test_mujoco_settings(call, error, message, refused):
+    refused(call, error, message)
 
 
 def test_mujoco_grid(robot):
@@ -2118,11 +2278,9 @@ def test_torque_limit_saturated(tmp_path, capsys):
     from pd_ilc.cli.main import main
 
     path = tmp_path / "sat.toml"
+    limits = run_table(trials=2, duration=0.5, torque_limit=[5.0, 2000.0])
     path.write_text(
-        ROBOT_TOML + '[trajectory]\ntype = "minimum_jerk"\nstart = [0.0, 0.5]\n'
-        "end = [1.5, -1.0]\nmotion_time = 0.5\n[run]\ntrials = 2\nduration = 0.5\n"
-        'torque_limit = [5.0, 2000.0]\n[[case]]\nname = "switched"\nkp0 = 210.0\nkd0 = 210.0\n',
-        encoding="utf-8",
+        ROBOT_TOML + SATURATING_MOVE + limits + case_table("switched"), encoding="utf-8"
     )
     assert main(["run", str(path), "--no-figures"]) == 0  # valid: it runs, and says so
     assert re.search(
