@@ -1701,6 +1701,7 @@ def test_results_locked_in_process(tmp_path):
     assert sorted(p.name for p in (tmp_path / "f").iterdir()) == ["manifest.json"]  # no file
 
 
+@pytest.mark.slow
 def test_sweep_workers_die_with_parent(tmp_path):
     """Killing a --backend processes sweep (SIGKILL or SIGTERM) leaves no worker behind."""
     import signal

@@ -402,6 +402,7 @@ def _run_cli(path: Path, out: Path | None) -> int:
 
 
 @pytest.mark.fuzz
+@pytest.mark.slow
 def test_fuzz_front_doors(tmp_path, record_property, capsys):
     rng = random.Random(SEED)
     folder = tmp_path / "fuzz"

@@ -14,6 +14,7 @@ def test_the_notebooks_are_there():
     assert {"a_paper_section5", "b_ur5_payload", "c_analysis", "d_mujoco_second_engine"} <= names
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_executes(path: Path, tmp_path: Path):
     import nbformat

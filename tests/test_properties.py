@@ -224,6 +224,7 @@ def test_learning_update_is_linear_in_the_error(law, x, y, seed, noise):
     assert np.array_equal(law.feedforward(0, None, n, nv), np.zeros((n, nv)))
 
 
+@pytest.mark.slow
 @settings(FAST, max_examples=6)
 @given(
     kp=st.floats(10.0, 2000.0),

@@ -215,6 +215,7 @@ def _assert_same_history(a, b):
         assert_same_result(ra.result, rb.result, tol=1e-12)
 
 
+@pytest.mark.slow
 def test_run_ilc_batch_equals_run_ilc(paper_robot):
     """Laws, schedules, non-repeatable disturbances, noise seeds and initial errors differ."""
     x0 = (np.array([0.02, 1.01]), np.array([3.0, 0.1]))

@@ -40,6 +40,7 @@ def _assert_agree(a, b, tol=1e-10):
     assert a.max_error_ratio == pytest.approx(b.max_error_ratio, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_paper_case_six_trials_agree():
     """The paper's switched-gain run (6 trials of 5 s, gains up to 6720) through run_ilc."""
     case = paper_case()

@@ -182,6 +182,7 @@ def _light_chain(tmp_path):
     return trial
 
 
+@pytest.mark.slow
 def test_a_light_chains_learned_feedforward_is_crossed_in_long_steps(tmp_path):
     """The light chain replays trial 0's torque. What a step does not see of it (its kinks,
     and what lies between the stages) moves a stiff joint only as far as its loop lets it
@@ -203,6 +204,7 @@ def test_a_light_chains_learned_feedforward_is_crossed_in_long_steps(tmp_path):
     assert steps[0] < (LIGHT_T.size - 1) / 2, steps
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("joint", [0, 7], ids=["heavy", "light"])
 def test_a_spike_on_a_light_chain_is_not_skipped(tmp_path, joint):
     """The closed-loop bound is smaller than the open-loop one, so check that it still sees

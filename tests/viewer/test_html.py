@@ -17,6 +17,8 @@ from pd_ilc.viewer.robot import robot_for_history
 from pd_ilc.viewer.scene import _camera_position, show_history
 from pd_ilc.viewer.server import MeshcatServer
 
+pytestmark = pytest.mark.slow  # each test renders pages in headless Chromium
+
 
 @pytest.fixture(scope="module")
 def ur5_history() -> pd_ilc.History:

@@ -20,6 +20,8 @@ from pd_ilc.cli.main import main
 from pd_ilc.viewer import export_html, learning_page, load_visual_robot, notebook_html
 from pd_ilc.viewer.robot import robot_for_history
 
+pytestmark = pytest.mark.slow  # each test drives pages in headless Chromium
+
 VIEWPORT = {"width": 1000, "height": 520}
 ARM_JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 FINGERS = {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}
