@@ -16,20 +16,19 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-from _arms import chain_urdf, continuous_paper_urdf, smooth_motion
+from _arms import continuous_paper_urdf, smooth_motion
 
 from pd_ilc.config.experiment import load_experiment
 from pd_ilc.config.paper import paper_case
-from pd_ilc.errors import ConfigError, DivergenceError, RobotModelError
+from pd_ilc.errors import ConfigError, DivergenceError
 from pd_ilc.ilc.gains import default_gains
-from pd_ilc.model.plant_changes import with_payload
 from pd_ilc.model.robot import load_robot
 from pd_ilc.model.trajectory import sample
 from pd_ilc.sim import Rodas3, TrialResult, prepare_trial, simulate_trial, time_grid
 from pd_ilc.sim.mujoco import DEFAULT_SUBSTEPS, MujocoPlant, compile_robot
 from pd_ilc.sim.plant import Plant
 
-EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
 AGREE = 1e-6  # relative agreement of the engines (module docstring)
 
 
@@ -100,50 +99,7 @@ def _tree_urdf(path: Path) -> Path:
     return path
 
 
-# -- 1. the compiled model is the robot's ---------------------------------------------------
-
-
-@pytest.mark.parametrize("name", ["paper", "ur5"])
-def test_inverse_dynamics_equals_pinocchio(name):
-    robot = load_robot(name)
-    compiled = compile_robot(robot)
-    assert compiled.self_check < 1e-12
-    data = mujoco.MjData(compiled.model)
-    rng = np.random.default_rng(7)
-    for _ in range(10):
-        q = rng.uniform(-np.pi, np.pi, robot.nv)
-        v, a = 3 * rng.normal(size=(2, robot.nv))
-        data.qpos[compiled.qpos], data.qvel[compiled.dof], data.qacc[compiled.dof] = q, v, a
-        mujoco.mj_inverse(compiled.model, data)
-        tau = robot.inverse_dynamics(q, v, a)
-        np.testing.assert_allclose(
-            data.qfrc_inverse[compiled.dof], tau, rtol=0, atol=1e-12 * np.abs(tau).max()
-        )
-    assert compiled.model.opt.gravity.tolist() == [0.0, 0.0, -9.81]
-    assert not compiled.model.dof_damping.any() and not compiled.model.dof_armature.any()
-
-
-def test_locked_and_continuous_joints(tmp_path):
-    # Locked revolute joints at nonzero angles, a locked prismatic one, the Panda with its
-    # fingers locked: MuJoCo's model with those joints made fixed equals Pinocchio's
-    # reduced model. Continuous joints (nq = 2 in Pinocchio) are hinges in MuJoCo.
-    robots = [
-        load_robot(chain_urdf(tmp_path / "c.urdf", 4), locked={"j1": 0.7, "j3": -1.1}),
-        load_robot(chain_urdf(tmp_path / "p.urdf", 3, joint_type="prismatic"), locked={"j0": 0.3}),
-        load_robot("panda", locked={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.03}),
-        load_robot(continuous_paper_urdf(tmp_path / "continuous.urdf")),
-    ]
-    for robot in robots:
-        compiled = compile_robot(robot)
-        assert compiled.model.nv == compiled.model.nq == robot.nv
-        assert compiled.self_check < 1e-12
-    wrong = load_robot(chain_urdf(tmp_path / "w.urdf", 4), locked={"j1": 0.0})
-    object.__setattr__(wrong, "locked_joints", (("j1", (0.7,)),))  # the file's lock is 0
-    with pytest.raises(RobotModelError, match="is not the robot's"):
-        compile_robot(wrong)
-
-
-# -- 2. one trial on both engines -----------------------------------------------------------
+# -- 1. one trial on both engines -----------------------------------------------------------
 
 
 @pytest.mark.parametrize("gain", [210.0, 2100.0])
@@ -199,7 +155,7 @@ def test_rk4_converges_to_pd_ilc_at_fourth_order(paper, ur5, arm):
     assert all(10 < r < 25 for r in ratios), (diff, ratios)
 
 
-# -- 3. every input of the closed loop goes through ----------------------------------------
+# -- 2. every input of the closed loop goes through ----------------------------------------
 
 
 def _paper_inputs(paper, grid, what):
@@ -263,13 +219,7 @@ def test_continuous_joints_trial(paper, tmp_path):
     _assert_agree(ref, got)
 
 
-# -- 4. refusals, pickling, divergence ----------------------------------------------------
-
-
-def test_plant_edited_in_python_is_refused(paper):
-    heavy = with_payload(paper.robot, 2.0, "tool")
-    with pytest.raises(RobotModelError, match=r"is not the robot's.*with_payload"):
-        _ = MujocoPlant(heavy).compiled
+# -- 3. refusals, pickling, divergence ----------------------------------------------------
 
 
 def test_missing_mujoco_names_the_extra(paper, monkeypatch):

@@ -1,16 +1,4 @@
-"""A second, independent engine: the robot's URDF compiled into MuJoCo (:class:`MujocoPlant`).
-
-The URDF file behind a :class:`~pd_ilc.model.robot.RobotModel` is compiled into MuJoCo
-(the optional extra ``pd-ilc[mujoco]``, the official ``mujoco`` package) as the same rigid
-bodies pd-ilc's simulator steps: every ``<visual>`` and ``<collision>`` element is removed
-(MuJoCo cannot read Collada meshes, and contacts play no part), so is ``<dynamics>``
-(Pinocchio's ABA ignores damping and friction), ``<mimic>`` too; contacts, joint limits and
-all constraints are disabled, there is no armature, and gravity is Pinocchio's. A joint the
-robot locks becomes a fixed joint at its locked value (its origin turned or moved along its
-axis). At compile time MuJoCo's inverse dynamics (``mj_inverse``) is compared with
-Pinocchio's RNEA at seeded random states, so a plant edited in Python (a payload, scaled
-inertias), which is not in the URDF file, is refused instead of silently simulated as the
-file.
+"""Prepared trials stepped in MuJoCo under pd-ilc's closed loop (:class:`MujocoPlant`).
 
 The closed loop is pd-ilc's (:class:`~pd_ilc.sim.prepare.PreparedTrial`): the applied
 torque ``tau = clip(c(t) - Kp q - Kd q', -limit, limit)``, ``c = Kp qd + Kd qd' + g`` with
@@ -27,24 +15,21 @@ one after the other and is not thread-safe; ``run`` restores the previous callba
 
 from __future__ import annotations
 
-import math
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from .._validation import FloatArray, positive_int
-from ..errors import ConfigError, DivergenceError, RobotModelError
-from ..model.robot import RobotModel
-from ..model.urdf_sources import read_urdf_xml
-from . import integrators
-from .prepare import PreparedTrial, trial_result
-from .result import TrialResult, check_grid
+from ..._validation import FloatArray, positive_int
+from ...errors import ConfigError, DivergenceError
+from ...model.robot import RobotModel
+from .. import integrators
+from ..prepare import PreparedTrial, trial_result
+from ..result import TrialResult, check_grid
+from .model import CompiledRobot, compile_robot, import_mujoco
+from .urdf import mujoco_urdf
 
 #: MuJoCo's integrators by the names :class:`MujocoPlant` accepts.
 INTEGRATORS = {
@@ -55,215 +40,11 @@ INTEGRATORS = {
 }
 #: MuJoCo steps per grid interval by default (RK4; see :class:`MujocoPlant`).
 DEFAULT_SUBSTEPS = 4
-#: Largest relative difference of mj_inverse and pin.rnea the compile-time check accepts.
-SELF_CHECK_RTOL = 1e-8
 #: Largest relative spread of a grid's steps accepted as uniform.
 UNIFORM_RTOL = 1e-6
 # Grid intervals whose half-step inputs are precomputed at once (bounds the memory).
 _BLOCK = 256
-# Off: contacts, limits, every constraint, passive forces, and the reset to qpos0 after a
-# bad state (reported as a divergence instead).
-_DISABLED = "CONTACT CONSTRAINT LIMIT EQUALITY FRICTIONLOSS SPRING DAMPER AUTORESET"
 _WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC", "mjWARN_INERTIA")
-_INSTALL_HINT = 'pip install "pd-ilc[mujoco]"'
-
-
-def import_mujoco() -> Any:
-    """The ``mujoco`` module, imported on first use.
-
-    Raises:
-        ConfigError: it is not installed (the message gives the install command).
-    """
-    try:
-        import mujoco
-    except ImportError as exc:
-        raise ConfigError(
-            f"the MuJoCo plant needs the mujoco package, which is not installed: "
-            f"{_INSTALL_HINT} (or pip install mujoco)",
-            name="mujoco",
-            value=None,
-        ) from exc
-    return mujoco
-
-
-def mujoco_urdf(robot: RobotModel) -> str:
-    """The robot's URDF as MuJoCo compiles it (the module docstring says what changes).
-
-    Raises:
-        RobotModelError: the robot has no URDF file, or locks a joint that is not
-            revolute, continuous or prismatic.
-    """
-    if robot.urdf_path is None:
-        raise RobotModelError(
-            f"robot {robot.name!r} has no URDF file (urdf_path is None); the MuJoCo plant "
-            "compiles the URDF file, so load the robot with load_robot(path)",
-            source=robot.source,
-        )
-    root, _ = read_urdf_xml(Path(robot.urdf_path))
-    for parent in root.iter():
-        for child in list(parent):
-            if child.tag in ("visual", "collision", "dynamics", "mimic"):
-                parent.remove(child)
-    joints = {j.get("name"): j for j in root.iter("joint") if j.get("type") is not None}
-    for name, values in robot.locked_joints:
-        if name not in joints:
-            raise RobotModelError(
-                f"robot {robot.name!r} locks joint {name!r}, which its URDF {robot.urdf_path} "
-                "no longer has; load the robot again from the file",
-                source=robot.source,
-            )
-        _fix_joint(joints[name], values, robot.source)
-    for old in root.findall("mujoco"):
-        root.remove(old)
-    compiler = ET.SubElement(ET.SubElement(root, "mujoco"), "compiler")
-    compiler.set("discardvisual", "true")
-    compiler.set("fusestatic", "false")
-    return ET.tostring(root, encoding="unicode")
-
-
-def _floats(text: str | None, default: tuple[float, float, float]) -> FloatArray:
-    return np.array([float(x) for x in text.split()] if text else default, dtype=np.float64)
-
-
-def _fix_joint(joint: ET.Element, values: tuple[float, ...], source: str) -> None:
-    """Make a locked joint fixed at ``values``: its origin turned/moved along its axis."""
-    kind = joint.get("type")
-    if kind not in ("revolute", "continuous", "prismatic") or len(values) != 1:
-        raise RobotModelError(
-            f"locked joint {joint.get('name')!r} of {source} is of type {kind!r}: the MuJoCo "
-            "plant fixes locked revolute, continuous and prismatic joints only; make it "
-            "'fixed' in the URDF at the pose it is locked at",
-            source=source,
-        )
-    axis_el = joint.find("axis")
-    axis = _floats(None if axis_el is None else axis_el.get("xyz"), (1.0, 0.0, 0.0))
-    axis = axis / np.linalg.norm(axis)
-    origin = joint.find("origin")
-    if origin is None:
-        origin = ET.SubElement(joint, "origin")
-    xyz = _floats(origin.get("xyz"), (0.0, 0.0, 0.0))
-    rotation = np.asarray(pin.rpy.rpyToMatrix(_floats(origin.get("rpy"), (0.0, 0.0, 0.0))))
-    if kind == "prismatic":
-        xyz = xyz + rotation @ (axis * values[0])
-    else:
-        rotation = rotation @ np.asarray(pin.exp3(axis * values[0]))
-    rpy = np.asarray(pin.rpy.matrixToRpy(rotation))
-    origin.set("xyz", " ".join(repr(float(x)) for x in xyz))
-    origin.set("rpy", " ".join(repr(float(x)) for x in rpy))
-    joint.set("type", "fixed")
-    for tag in ("axis", "limit", "calibration", "safety_controller"):
-        for child in joint.findall(tag):
-            joint.remove(child)
-
-
-@dataclass(frozen=True)
-class CompiledRobot:
-    """The robot in MuJoCo, and where pd-ilc's joints are in it.
-
-    Attributes:
-        model: the ``mujoco.MjModel``.
-        qpos: (nv,) index into qpos of each of pd-ilc's joints, in pd-ilc's order.
-        dof: (nv,) index into qvel / qfrc of each.
-        identity: the two orders are the same (then whole arrays are used).
-        self_check: the largest relative difference of mj_inverse and pin.rnea found.
-    """
-
-    model: Any
-    qpos: np.ndarray
-    dof: np.ndarray
-    identity: bool
-    self_check: float
-
-
-def compile_robot(robot: RobotModel) -> CompiledRobot:
-    """The robot's URDF compiled into MuJoCo, its joints mapped by name, and checked.
-
-    Raises:
-        ConfigError: mujoco is not installed.
-        RobotModelError: MuJoCo cannot compile the URDF, its joints are not the robot's,
-            or its inverse dynamics differs from Pinocchio's (the message names the joint).
-    """
-    mujoco = import_mujoco()
-    previous = mujoco.get_mjcb_control()
-    mujoco.set_mjcb_control(None)  # someone else's callback has no business here
-    try:
-        return _compile(mujoco, robot)
-    finally:
-        mujoco.set_mjcb_control(previous)
-
-
-def _compile(mujoco: Any, robot: RobotModel) -> CompiledRobot:
-    try:
-        model = mujoco.MjModel.from_xml_string(mujoco_urdf(robot))
-    except ValueError as exc:
-        raise RobotModelError(
-            f"MuJoCo cannot compile the URDF {robot.urdf_path} of {robot.name!r}: {exc}",
-            source=robot.source,
-        ) from exc
-    for flag in _DISABLED.split():
-        model.opt.disableflags |= int(getattr(mujoco.mjtDisableBit, f"mjDSBL_{flag}"))
-    model.opt.gravity[:] = np.asarray(robot.model.gravity.linear, dtype=np.float64)
-    model.dof_armature[:] = 0.0
-    model.dof_damping[:] = 0.0
-    names = robot.joint_names
-    found = [str(model.joint(i).name) for i in range(model.njnt)]
-    if model.nv != robot.nv or sorted(found) != sorted(names):
-        raise RobotModelError(
-            f"MuJoCo compiled the URDF of {robot.name!r} with joints {found} "
-            f"(nv = {model.nv}), but the robot controls {list(names)}; the MuJoCo plant "
-            "needs the same joints",
-            source=robot.source,
-        )
-    ids = [found.index(n) for n in names]
-    kinds = {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}
-    bad = [n for n, i in zip(names, ids, strict=True) if int(model.jnt_type[i]) not in kinds]
-    if bad:
-        raise RobotModelError(
-            f"joints {bad} of {robot.name!r} are not hinges or slides in MuJoCo",
-            source=robot.source,
-        )
-    qpos = np.array([model.jnt_qposadr[i] for i in ids], dtype=np.intp)
-    dof = np.array([model.jnt_dofadr[i] for i in ids], dtype=np.intp)
-    identity = bool((qpos == np.arange(robot.nv)).all() and (dof == qpos).all())
-    compiled = CompiledRobot(model, qpos, dof, identity, 0.0)
-    worst = _self_check(mujoco, robot, compiled)
-    return CompiledRobot(model, qpos, dof, identity, worst)
-
-
-def _self_check(mujoco: Any, robot: RobotModel, compiled: CompiledRobot) -> float:
-    """mj_inverse against pin.rnea at seeded random (q, q', q''); the largest difference."""
-    model = compiled.model
-    data = mujoco.MjData(model)
-    rng = np.random.default_rng(20261216)
-    worst, where = 0.0, (0, 0, 0.0, 0.0)
-    for sample in range(5):
-        q = rng.uniform(-math.pi, math.pi, robot.nv)
-        v, a = rng.normal(size=(2, robot.nv))
-        data.qpos[compiled.qpos] = q
-        data.qvel[compiled.dof] = v
-        data.qacc[compiled.dof] = a
-        mujoco.mj_inverse(model, data)
-        mine = np.array(data.qfrc_inverse[compiled.dof])
-        theirs = robot.inverse_dynamics(q, v, a)
-        diff = np.abs(mine - theirs)
-        rel = float(diff.max() / max(float(np.abs(theirs).max()), 1e-300))
-        if not rel <= worst:
-            worst = rel
-            j = int(np.argmax(diff))
-            where = (sample, j, float(mine[j]), float(theirs[j]))
-    if not worst <= SELF_CHECK_RTOL:
-        sample, j, mine_j, theirs_j = where
-        raise RobotModelError(
-            f"the MuJoCo model of {robot.name!r} is not the robot's: at random state {sample} "
-            f"the inverse dynamics of joint {robot.joint_names[j]!r} is {mine_j:.10g} N m in "
-            f"MuJoCo and {theirs_j:.10g} N m in Pinocchio (relative difference {worst:.3g}, "
-            f"accepted {SELF_CHECK_RTOL:g}). The MuJoCo plant compiles the URDF file "
-            f"{robot.urdf_path}; a robot edited in Python (with_payload, scale_inertias, ...) "
-            "is not in that file: write the edited model to a URDF and load it, or use "
-            "pd-ilc's own simulator for it",
-            source=robot.source,
-        )
-    return worst
 
 
 class _Control:
@@ -486,12 +267,4 @@ class MujocoPlant:
         }
 
 
-__all__ = [
-    "DEFAULT_SUBSTEPS",
-    "INTEGRATORS",
-    "CompiledRobot",
-    "MujocoPlant",
-    "compile_robot",
-    "import_mujoco",
-    "mujoco_urdf",
-]
+__all__ = ["DEFAULT_SUBSTEPS", "INTEGRATORS", "UNIFORM_RTOL", "MujocoPlant"]

@@ -1,0 +1,159 @@
+"""The robot compiled into MuJoCo and checked against Pinocchio (:func:`compile_robot`).
+
+The rewritten URDF (:func:`~pd_ilc.sim.mujoco.urdf.mujoco_urdf`) is compiled with
+contacts, joint limits and all constraints disabled, no armature and no damping, and
+Pinocchio's gravity; pd-ilc's joints are found in it by name. Then MuJoCo's inverse
+dynamics (``mj_inverse``) is compared with Pinocchio's RNEA at seeded random states, so a
+plant edited in Python (a payload, scaled inertias), which is not in the URDF file, is
+refused instead of silently simulated as the file.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ...errors import ConfigError, RobotModelError
+from ...model.robot import RobotModel
+from .urdf import mujoco_urdf
+
+#: Largest relative difference of mj_inverse and pin.rnea the compile-time check accepts.
+SELF_CHECK_RTOL = 1e-8
+# Off: contacts, limits, every constraint, passive forces, and the reset to qpos0 after a
+# bad state (reported as a divergence instead).
+_DISABLED = "CONTACT CONSTRAINT LIMIT EQUALITY FRICTIONLOSS SPRING DAMPER AUTORESET"
+_INSTALL_HINT = 'pip install "pd-ilc[mujoco]"'
+
+
+def import_mujoco() -> Any:
+    """The ``mujoco`` module, imported on first use.
+
+    Raises:
+        ConfigError: it is not installed (the message gives the install command).
+    """
+    try:
+        import mujoco
+    except ImportError as exc:
+        raise ConfigError(
+            f"the MuJoCo plant needs the mujoco package, which is not installed: "
+            f"{_INSTALL_HINT} (or pip install mujoco)",
+            name="mujoco",
+            value=None,
+        ) from exc
+    return mujoco
+
+
+@dataclass(frozen=True)
+class CompiledRobot:
+    """The robot in MuJoCo, and where pd-ilc's joints are in it.
+
+    Attributes:
+        model: the ``mujoco.MjModel``.
+        qpos: (nv,) index into qpos of each of pd-ilc's joints, in pd-ilc's order.
+        dof: (nv,) index into qvel / qfrc of each.
+        identity: the two orders are the same (then whole arrays are used).
+        self_check: the largest relative difference of mj_inverse and pin.rnea found.
+    """
+
+    model: Any
+    qpos: np.ndarray
+    dof: np.ndarray
+    identity: bool
+    self_check: float
+
+
+def compile_robot(robot: RobotModel) -> CompiledRobot:
+    """The robot's URDF compiled into MuJoCo, its joints mapped by name, and checked.
+
+    Raises:
+        ConfigError: mujoco is not installed.
+        RobotModelError: MuJoCo cannot compile the URDF, its joints are not the robot's,
+            or its inverse dynamics differs from Pinocchio's (the message names the joint).
+    """
+    mujoco = import_mujoco()
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(None)  # someone else's callback has no business here
+    try:
+        return _compile(mujoco, robot)
+    finally:
+        mujoco.set_mjcb_control(previous)
+
+
+def _compile(mujoco: Any, robot: RobotModel) -> CompiledRobot:
+    try:
+        model = mujoco.MjModel.from_xml_string(mujoco_urdf(robot))
+    except ValueError as exc:
+        raise RobotModelError(
+            f"MuJoCo cannot compile the URDF {robot.urdf_path} of {robot.name!r}: {exc}",
+            source=robot.source,
+        ) from exc
+    for flag in _DISABLED.split():
+        model.opt.disableflags |= int(getattr(mujoco.mjtDisableBit, f"mjDSBL_{flag}"))
+    model.opt.gravity[:] = np.asarray(robot.model.gravity.linear, dtype=np.float64)
+    model.dof_armature[:] = 0.0
+    model.dof_damping[:] = 0.0
+    names = robot.joint_names
+    found = [str(model.joint(i).name) for i in range(model.njnt)]
+    if model.nv != robot.nv or sorted(found) != sorted(names):
+        raise RobotModelError(
+            f"MuJoCo compiled the URDF of {robot.name!r} with joints {found} "
+            f"(nv = {model.nv}), but the robot controls {list(names)}; the MuJoCo plant "
+            "needs the same joints",
+            source=robot.source,
+        )
+    ids = [found.index(n) for n in names]
+    kinds = {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}
+    bad = [n for n, i in zip(names, ids, strict=True) if int(model.jnt_type[i]) not in kinds]
+    if bad:
+        raise RobotModelError(
+            f"joints {bad} of {robot.name!r} are not hinges or slides in MuJoCo",
+            source=robot.source,
+        )
+    qpos = np.array([model.jnt_qposadr[i] for i in ids], dtype=np.intp)
+    dof = np.array([model.jnt_dofadr[i] for i in ids], dtype=np.intp)
+    identity = bool((qpos == np.arange(robot.nv)).all() and (dof == qpos).all())
+    compiled = CompiledRobot(model, qpos, dof, identity, 0.0)
+    worst = _self_check(mujoco, robot, compiled)
+    return CompiledRobot(model, qpos, dof, identity, worst)
+
+
+def _self_check(mujoco: Any, robot: RobotModel, compiled: CompiledRobot) -> float:
+    """mj_inverse against pin.rnea at seeded random (q, q', q''); the largest difference."""
+    model = compiled.model
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(20261216)
+    worst, where = 0.0, (0, 0, 0.0, 0.0)
+    for sample in range(5):
+        q = rng.uniform(-math.pi, math.pi, robot.nv)
+        v, a = rng.normal(size=(2, robot.nv))
+        data.qpos[compiled.qpos] = q
+        data.qvel[compiled.dof] = v
+        data.qacc[compiled.dof] = a
+        mujoco.mj_inverse(model, data)
+        mine = np.array(data.qfrc_inverse[compiled.dof])
+        theirs = robot.inverse_dynamics(q, v, a)
+        diff = np.abs(mine - theirs)
+        rel = float(diff.max() / max(float(np.abs(theirs).max()), 1e-300))
+        if not rel <= worst:
+            worst = rel
+            j = int(np.argmax(diff))
+            where = (sample, j, float(mine[j]), float(theirs[j]))
+    if not worst <= SELF_CHECK_RTOL:
+        sample, j, mine_j, theirs_j = where
+        raise RobotModelError(
+            f"the MuJoCo model of {robot.name!r} is not the robot's: at random state {sample} "
+            f"the inverse dynamics of joint {robot.joint_names[j]!r} is {mine_j:.10g} N m in "
+            f"MuJoCo and {theirs_j:.10g} N m in Pinocchio (relative difference {worst:.3g}, "
+            f"accepted {SELF_CHECK_RTOL:g}). The MuJoCo plant compiles the URDF file "
+            f"{robot.urdf_path}; a robot edited in Python (with_payload, scale_inertias, ...) "
+            "is not in that file: write the edited model to a URDF and load it, or use "
+            "pd-ilc's own simulator for it",
+            source=robot.source,
+        )
+    return worst
+
+
+__all__ = ["SELF_CHECK_RTOL", "CompiledRobot", "compile_robot", "import_mujoco"]
