@@ -35,9 +35,9 @@
 // loaded libpinocchio_default.so, which the module needs by soname.
 //
 // The RODAS3 coefficients and the sane range (past which the closed loop has run away) are
-// defined once, in Python (pd_ilc/sim/integrators.py: RODAS3, SANE_RANGE), and arrive with
-// every run as dicts; they are not copied here. Rodas4P2 and Dopri5 run here only, so their
-// tableaus are here.
+// defined once, in Python (pd_ilc/sim/integrators.py: RODAS3; pd_ilc/sim/divergence.py:
+// SANE_RANGE), and arrive with every run as dicts; they are not copied here. Rodas4P2 and
+// Dopri5 run here only, so their tableaus are here.
 
 #include "dynamics.hpp"
 #include "lifted.hpp"
@@ -95,7 +95,7 @@ struct Rodas3Tableau {
   }
 };
 
-// Past these the closed loop has run away (pd_ilc.sim.integrators.SaneRange, given per run).
+// Past these the closed loop has run away (pd_ilc.sim.divergence.SaneRange, given per run).
 struct SaneRange {
   double max_velocity, max_error;  // [rad/s or m/s], [rad or m]
 

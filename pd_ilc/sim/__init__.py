@@ -4,8 +4,9 @@ The modules, in the order a trial flows through them:
 
 - :mod:`~pd_ilc.sim.result`: :class:`TrialResult` and the time grid (the types below).
 - :mod:`~pd_ilc.sim.integrators`: the settings :class:`Rodas4P2` (the default),
-  :class:`Rodas3`, :class:`Dopri5` and the methods' constants (the RODAS3 tableau, the
-  sane range), defined once.
+  :class:`Rodas3`, :class:`Dopri5` and the RODAS3 tableau, defined once.
+- :mod:`~pd_ilc.sim.divergence`: what a failed trial is blamed on (the control past the
+  sane range, the integrator, or the input), the same for every backend.
 - :mod:`~pd_ilc.sim.forcing`: the time-only part of the closed loop.
 - :mod:`~pd_ilc.sim.prepare`: one trial's inputs validated (:func:`prepare_trial`).
 - :mod:`~pd_ilc.sim.native`, :mod:`~pd_ilc.sim.kernel`: the C++ kernel (the

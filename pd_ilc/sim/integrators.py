@@ -1,9 +1,9 @@
 """Integrator settings (:class:`Rodas4P2`, the default; :class:`Rodas3`, :class:`Dopri5`).
 
-The RODAS3 tableau (:data:`RODAS3`) and the sane range of the closed loop
-(:data:`SANE_RANGE`) are defined here once: the NumPy reference stepper reads them, and the
-C++ kernel receives them with every run (it holds no copy). Dopri5 runs in the kernel
-only, so its tableau lives there.
+The RODAS3 tableau (:data:`RODAS3`) is defined here once: the NumPy reference stepper reads
+it, and the C++ kernel receives it with every run (it holds no copy). Dopri5 runs in the
+kernel only, so its tableau lives there. What a failed trial is blamed on (the sane range,
+the integrator, the input) is :mod:`pd_ilc.sim.divergence`'s.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import FloatArray, positive_float
-from ..errors import ConfigError, DivergenceError
+from .._validation import positive_float
+from ..errors import ConfigError
 from .native import native_available, unavailable_reason
 
 
@@ -50,23 +50,8 @@ class Rodas3Tableau:
     gamma2: float = 1.5
 
 
-@dataclass(frozen=True)
-class SaneRange:
-    """Past these bounds the closed loop has run away (no arm moves like that).
-
-    Attributes:
-        max_velocity: bound on |q'| [rad/s or m/s].
-        max_error: bound on |qd - q| [rad or m].
-    """
-
-    max_velocity: float = 1e4
-    max_error: float = 1e3
-
-
 #: The RODAS3 coefficients, for the NumPy stepper and (passed per run) the C++ kernel.
 RODAS3 = Rodas3Tableau()
-#: The sane range, checked on the grid by both backends.
-SANE_RANGE = SaneRange()
 
 _BACKENDS = ("auto", "native", "python")
 
@@ -404,80 +389,3 @@ def as_integrator(value: object) -> Integrator:
         name="integrator",
         value=value,
     )
-
-
-def control_error(time: float, err: FloatArray, vel: FloatArray) -> DivergenceError:
-    """The closed loop left the sane range at ``time`` (errors |e|, |q'| there (nv,))."""
-    return DivergenceError(
-        f"the closed loop diverged at t = {time:.4g} s "
-        f"(|e| max {err.max():.3g}, |q'| max {vel.max():.3g}) while the "
-        "integrator met its tolerance: the control ran away; lower the gains or the "
-        "schedule, or check the feedforward and disturbance",
-        cause="control",
-        time=time,
-    )
-
-
-def integrator_error(settings: Integrator, t0: float, h: float) -> DivergenceError:
-    """The integrator could not meet its tolerance on [t0, t0 + h] at the deepest halving."""
-    return DivergenceError(
-        f"the integrator cannot meet rtol = {settings.rtol:g}, atol = {settings.atol:g} at "
-        f"t = {t0:.4g} s even with steps of {h:.3g} s: the integrator failed, "
-        "not the control; loosen the tolerance, raise max_halvings, or use a finer "
-        "output grid dt",
-        cause="integrator",
-        time=float(t0),
-    )
-
-
-#: A disturbance above this many times a joint's URDF effort limit is beyond what any
-#: motor or environment of that arm applies: a trial that fails under it blames the input.
-INPUT_FACTOR = 10.0
-
-
-def input_error(
-    failure: DivergenceError,
-    ta: FloatArray,
-    t: FloatArray,
-    effort: FloatArray,
-    joint_names: tuple[str, ...],
-) -> DivergenceError:
-    """``failure`` blamed on the input when the disturbance was implausible before it.
-
-    Args:
-        failure: what the integrator or the sane-range check reported.
-        ta: (n_steps, nv) the disturbance on the grid [N m].
-        t: (n_steps,) the grid [s].
-        effort: (nv,) the URDF effort limits [N m] (0 or inf: unknown, not checked).
-        joint_names: (nv,) the joints' names, for the message.
-
-    Returns:
-        ``failure`` itself, or a DivergenceError with cause ``"input"`` naming the
-        disturbance's size, its time and the joint's effort limit.
-    """
-    known = np.isfinite(effort) & (effort > 0)
-    # Up to the end of the grid interval it failed in (the inputs it was stepping through).
-    upto = np.arange(t.size) <= np.searchsorted(t, failure.time)
-    if not known.any() or not upto.any():
-        return failure
-    ratio = np.abs(ta[upto][:, known]) / effort[known]
-    if not ratio.max() > INPUT_FACTOR:
-        return failure
-    k, m = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
-    joint = int(np.flatnonzero(known)[m])
-    what = {
-        "integrator": "the integrator could not meet its tolerance",
-        "control": "the closed loop left the sane range",
-    }.get(failure.cause, failure.cause)
-    error = DivergenceError(
-        f"the disturbance reaches |Ta| = {abs(ta[k, joint]):.3g} N m on joint "
-        f"{joint_names[joint]!r} at t = {t[k]:.4g} s, {ratio[k, m]:.3g} times its effort limit "
-        f"({effort[joint]:g} N m), and the trial failed at t = {failure.time:.4g} s ({what}): "
-        "the input is to blame, not the integrator or the control; check the "
-        "disturbance's amplitude and units",
-        cause="input",
-        time=failure.time,
-        trial=failure.trial,
-    )
-    error.__cause__ = failure
-    return error

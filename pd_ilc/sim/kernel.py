@@ -2,9 +2,9 @@
 
 The kernel runs RODAS3 (the arithmetic of the NumPy reference, :mod:`pd_ilc.sim.stepper`),
 Rodas4P2 and Dopri5 (whose tableaus it holds). It receives the grid forcing, the gains, the
-settings and, with every run, the method's constants from :mod:`pd_ilc.sim.integrators`
-(``RODAS3``, ``SANE_RANGE``, read when the run starts), so the C++ code holds no copy of
-them. The model goes over as arrays
+settings and, with every run, the method's constants (``RODAS3`` from
+:mod:`pd_ilc.sim.integrators`, ``SANE_RANGE`` from :mod:`pd_ilc.sim.divergence`, read when
+the run starts), so the C++ code holds no copy of them. The model goes over as arrays
 (:func:`model_arrays`; the kernel rebuilds it with ``Model::addJoint``), and one kernel per
 model is cached, keyed by those arrays.
 """
@@ -21,8 +21,9 @@ import pinocchio as pin
 from .._validation import FloatArray
 from ..errors import DivergenceError, PdIlcError
 from ..model.robot import SUPPORTED_JOINTS, RobotModel
-from . import integrators
-from .integrators import Bdf, Dopri5, Integrator, Rodas4P2, control_error, integrator_error
+from . import divergence, integrators
+from .divergence import control_error, integrator_error
+from .integrators import Bdf, Dopri5, Integrator, Rodas4P2
 from .native import kernel_module
 from .prepare import PreparedTrial, trial_result
 from .result import TrialResult
@@ -168,7 +169,7 @@ def run_native(
             int(settings.max_stride),
             _method(module, settings),
             dataclasses.asdict(integrators.RODAS3),
-            dataclasses.asdict(integrators.SANE_RANGE),
+            dataclasses.asdict(divergence.SANE_RANGE),
             midpoint,
             midpoints,
         )

@@ -18,9 +18,10 @@ import pinocchio as pin
 from .._validation import FloatArray
 from ..errors import DivergenceError
 from ..model.robot import RobotModel
-from . import integrators
+from . import divergence, integrators
+from .divergence import control_error, integrator_error
 from .forcing import Point
-from .integrators import Rodas3, control_error, integrator_error
+from .integrators import Rodas3
 from .prepare import PreparedTrial, trial_result
 from .result import TrialResult
 
@@ -321,7 +322,7 @@ def run_reference(
     n = grid.size
     b = len(trials)
     stepper = Stepper(robot, trials, settings, num_threads)
-    sane_range = integrators.SANE_RANGE  # read when the run starts, as the kernel does
+    sane_range = divergence.SANE_RANGE  # read when the run starts, as the kernel does
     states = np.empty((n, b, 2 * nv))
     states[0] = np.stack([tr.y0 for tr in trials])
     qd = np.stack([tr.forcing.qd for tr in trials], axis=1)  # (n, b, nv)

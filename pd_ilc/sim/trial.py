@@ -48,7 +48,8 @@ from ..errors import DivergenceError
 from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from .integrators import Integrator, Rodas3, as_integrator, input_error
+from .divergence import input_error
+from .integrators import Integrator, Rodas3, as_integrator
 from .kernel import run_native
 from .prepare import PreparedTrial, prepare_trial
 from .result import TrialResult, check_grid

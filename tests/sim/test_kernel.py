@@ -17,7 +17,7 @@ import pd_ilc
 from pd_ilc.config.paper import paper_case
 from pd_ilc.errors import DivergenceError
 from pd_ilc.model.trajectory import SumOfSines
-from pd_ilc.sim import integrators
+from pd_ilc.sim import divergence, integrators
 
 TRAJ = pd_ilc.paper_trajectory()
 DIST = pd_ilc.PaperDisturbance()
@@ -287,7 +287,7 @@ def test_threads_give_the_serial_results(paper_robot):
 
 @pytest.mark.parametrize("bound", ["max_error", "max_velocity"])
 def test_the_kernel_checks_the_sane_range_python_gives_it(paper_robot, monkeypatch, bound):
-    """Lowering a bound of integrators.SANE_RANGE moves where both backends stop the trial
+    """Lowering a bound of divergence.SANE_RANGE moves where both backends stop the trial
     to the first grid time past the new bound (the kernel holds no copy of it)."""
     t = pd_ilc.time_grid(0.5, 1e-3)
     ramp = np.outer(t, [400.0, -200.0])  # a feedforward that drives the arm off qd
@@ -296,8 +296,8 @@ def test_the_kernel_checks_the_sane_range_python_gives_it(paper_robot, monkeypat
     series = {"max_error": lambda r: np.abs(r.e), "max_velocity": lambda r: np.abs(r.dq)}
     peak = series[bound](native).max(axis=1)  # (n_steps,); grid point 0 is not checked
     limit = 0.5 * float(peak[1] + peak.max())  # crossed well inside the trial
-    lowered = dataclasses.replace(integrators.SANE_RANGE, **{bound: limit})
-    monkeypatch.setattr(integrators, "SANE_RANGE", lowered)
+    lowered = dataclasses.replace(divergence.SANE_RANGE, **{bound: limit})
+    monkeypatch.setattr(divergence, "SANE_RANGE", lowered)
     errors = _errors(
         lambda b: pd_ilc.simulate_trial(
             paper_robot, TRAJ, t=t, integrator=pd_ilc.Rodas3(backend=b), **kw

@@ -25,7 +25,7 @@ import numpy as np
 from ..._validation import FloatArray, positive_int
 from ...errors import ConfigError, DivergenceError
 from ...model.robot import RobotModel
-from .. import integrators
+from .. import divergence
 from ..prepare import PreparedTrial, trial_result
 from ..result import TrialResult, check_grid
 from .model import CompiledRobot, compile_robot, import_mujoco
@@ -218,7 +218,7 @@ class MujocoPlant:
         states = np.empty((n, 2 * nv))
         states[0] = tr.y0
         qsel, dsel = compiled.qpos, compiled.dof
-        sane = integrators.SANE_RANGE
+        sane = divergence.SANE_RANGE
         warnings = [(w, int(getattr(mujoco.mjtWarning, w))) for w in _WARNINGS]
         for k0 in range(0, n - 1, _BLOCK):
             k1 = min(k0 + _BLOCK, n - 1)
