@@ -27,7 +27,7 @@ import numpy as np
 from .._validation import FloatArray
 from ..ilc.history import History
 from ._meshcat import import_meshcat, pack_command, viewer_javascript
-from ._page_assets import PAGE_CSS, PAGE_JS
+from ._page_assets import page_asset
 from .playback import PlaybackOptions, trial_colour
 from .robot import VisualRobot, compact_geometry, geometry_corners, robot_for_history
 from .scene import (
@@ -288,7 +288,7 @@ def _render(history: History, data: dict[str, Any]) -> str:
     title = html.escape(f"pd-ilc: {history.name}")
     return (
         '<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n'
-        f"<title>{title}</title>\n<style>{PAGE_CSS}</style>\n</head>\n<body>\n"
+        f"<title>{title}</title>\n<style>\n{page_asset('page.css')}</style>\n</head>\n<body>\n"
         '<div id="pd-ilc-app">\n<div id="meshcat-pane"></div>\n<div id="pd-ilc-panel">\n'
         f'<div id="pd-ilc-title">{html.escape(history.name)}</div>\n'
         '<div id="pd-ilc-hud"></div>\n<div id="pd-ilc-controls">\n'
@@ -302,5 +302,5 @@ def _render(history: History, data: dict[str, Any]) -> str:
         "</div>\n</div>\n"
         f"<script>{viewer_javascript()}</script>\n"
         f'<script id="pd-ilc-data" type="application/json">{payload}</script>\n'
-        f"<script>{PAGE_JS}</script>\n</body>\n</html>\n"
+        f"<script>\n{page_asset('page.js')}</script>\n</body>\n</html>\n"
     )
