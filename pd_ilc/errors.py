@@ -83,5 +83,18 @@ class HistoryFormatError(PdIlcError, ValueError):
     """A saved history is truncated, tampered with, or of an unknown format."""
 
 
+class MissingDependencyError(PdIlcError, ImportError):
+    """An optional dependency is not installed; the message names the extra that installs it.
+
+    Attributes:
+        name: the module that could not be imported (as :class:`ImportError`'s).
+        extra: the pd-ilc extra that installs it (``pip install "pd-ilc[<extra>]"``).
+    """
+
+    def __init__(self, message: str, *, name: str, extra: str) -> None:
+        super().__init__(message, name=name)
+        self.extra = extra
+
+
 class ViewerError(PdIlcError, RuntimeError):
     """The meshcat viewer could not do its job (its server did not start, or is gone)."""

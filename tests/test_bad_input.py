@@ -5,6 +5,7 @@ from __future__ import annotations
 import ast
 import json
 import re
+import sys
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -2081,8 +2082,8 @@ def test_mujoco_missing(tmp_path, robot, monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)
     with pytest.raises(
         ConfigError,
-        match=r"'plant\.engine': the MuJoCo plant needs the mujoco package, which is not "
-        r"installed: pip install \"pd-ilc\[mujoco\]\"",
+        match=r"'plant\.engine': the Python package 'mujoco', needed by the MuJoCo plant, is "
+        r"not installed: pip install \"pd-ilc\[mujoco\]\"",
     ):
         experiment(tmp_path, ENGINE_TOML + 'engine = "mujoco"\n')()
 
@@ -2144,6 +2145,28 @@ def test_sweep_all_failed(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "Traceback" not in err
     assert re.search(r"pd-ilc sweep: error: all 1 points failed \(the first: ConfigError", err)
+
+
+@pytest.mark.parametrize(
+    ("module", "options"), [("pandas", []), ("distributed", ["--backend", "dask"])]
+)
+def test_sweep_extra_missing(tmp_path, capsys, monkeypatch, module, options):
+    from pd_ilc.cli.main import main
+
+    path = tmp_path / "s.toml"
+    path.write_text(
+        'base = "paper"\n[run]\ntrials = 2\nduration = 0.2\n[parameters]\ngain_scale = [1.0]\n',
+        encoding="utf-8",
+    )
+    monkeypatch.setitem(sys.modules, module, None)
+    out = tmp_path / "o"
+    assert main(["sweep", str(path), "--out", str(out), "--no-figures", *options]) == 2
+    needed_by = "sweeps" if module == "pandas" else "the dask sweep backend"
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"pd-ilc sweep: error: the Python package {module!r}, needed by {needed_by}, is not "
+        f'installed: pip install "pd-ilc[sweep]" (or pip install {module})'
+    )
+    assert not list(out.glob("points/*.json"))  # refused before any point ran
 
 
 def test_export_html_no_case(tmp_path, capsys):

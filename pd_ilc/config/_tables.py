@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, RobotFileNotFoundError, RobotModelError
+from ..errors import ConfigError, MissingDependencyError, RobotFileNotFoundError, RobotModelError
 from ..model.disturbance import (
     Disturbance,
     PaperDisturbance,
@@ -286,7 +286,7 @@ def _mujoco_plant(
     try:
         plant = MujocoPlant(robot, **options)
         plant.compiled  # noqa: B018 - compiled and checked against Pinocchio now, not in trial 0
-    except (ConfigError, RobotModelError) as exc:
+    except (ConfigError, MissingDependencyError, RobotModelError) as exc:
         setting = getattr(exc, "name", None)
         if isinstance(setting, str) and setting in options:  # a key of the mujoco table
             raise reader.error(where, setting, str(exc), options[setting]) from exc

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from .._files import atomic_write
+from .._optional import optional_import
 from .._validation import FloatArray, frozen
 from ..errors import HistoryFormatError
 from ..sim import TrialResult
@@ -175,9 +176,9 @@ class History:
 
         Raises:
             KeyError: an unknown quantity.
-            ImportError: pandas is not installed (``pip install pandas``).
+            MissingDependencyError: pandas is not installed (``pip install "pd-ilc[sweep]"``).
         """
-        pd = _pandas()
+        pd = optional_import("pandas", "History.to_dataframe()")
         unknown = [x for x in quantities if x not in QUANTITIES]
         if unknown:
             raise KeyError(f"unknown quantities {unknown}; choose from {list(QUANTITIES)}")
@@ -209,9 +210,9 @@ class History:
         one row per trial and joint.
 
         Raises:
-            ImportError: pandas is not installed (``pip install pandas``).
+            MissingDependencyError: pandas is not installed (``pip install "pd-ilc[sweep]"``).
         """
-        pd = _pandas()
+        pd = optional_import("pandas", "History.metrics_frame()")
         nv = self.nv
         columns: dict[str, Any] = {
             "trial": np.repeat(np.arange(self.n_trials), nv),
@@ -394,7 +395,7 @@ def arrays_from_dataframe(frame: Any) -> dict[str, FloatArray]:
     Raises:
         ValueError: the table is not complete (a trial, time or joint is missing a value).
     """
-    pd = _pandas()
+    pd = optional_import("pandas", "arrays_from_dataframe()")
     joints = (
         list(frame["joint"].cat.categories)
         if isinstance(frame["joint"].dtype, pd.CategoricalDtype)
@@ -415,15 +416,3 @@ def arrays_from_dataframe(frame: Any) -> dict[str, FloatArray]:
             )
         out[str(quantity)] = frozen(table.to_numpy().reshape(trials.size, t.size, len(joints)))
     return out
-
-
-def _pandas() -> Any:
-    """pandas, imported on first use (``import pd_ilc`` does not load it)."""
-    try:
-        import pandas
-    except ImportError as exc:  # pragma: no cover - pandas comes with pd-ilc[sweep]
-        raise ImportError(
-            "History.to_dataframe() and metrics_frame() need pandas: "
-            "pip install pandas (or pd-ilc[sweep])"
-        ) from exc
-    return pandas

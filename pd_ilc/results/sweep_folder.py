@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .._files import package_version
+from .._optional import optional_import
 from ..config.sweep import Point, Sweep, load_sweep
 from ..errors import ConfigError, HistoryFormatError
 from ..runs.sweep import (
@@ -26,7 +27,6 @@ from ..runs.sweep import (
     SweepBackend,
     SweepProgress,
     SweepProgressCallback,
-    _require,
 )
 from .folder import MANIFEST
 from .tables import sweep_table
@@ -188,11 +188,13 @@ def run_sweep(
         progress: called after each finished chunk with a :class:`SweepProgress`.
 
     Raises:
-        ConfigError: a bad backend or setting, ``out`` holds another sweep (or this one
-            without ``resume``), a missing optional dependency (with the install hint).
+        ConfigError: a bad backend or setting, or ``out`` holds another sweep (or this one
+            without ``resume``).
+        MissingDependencyError: pandas (or, for the dask backend, distributed) is not
+            installed; the message names the extra.
         HistoryFormatError: a point file in ``out`` is unreadable or altered.
     """
-    _require("pandas")
+    optional_import("pandas", "sweeps")  # for the table at the end: refused now, not then
     spec = sweep if isinstance(sweep, Sweep) else load_sweep(sweep)
     runner = SweepBackend(
         backend, client=client, scheduler=scheduler, workers=workers, chunk_size=chunk_size

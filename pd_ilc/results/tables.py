@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._optional import optional_import
 from ..config.sweep import NUMERIC_PARAMETERS, Sweep
 from ..errors import ConfigError, HistoryFormatError
-from ..runs.sweep import _require
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -42,7 +42,7 @@ def sweep_table(sweep: Sweep, results: Iterable[Mapping[str, Any]]) -> pd.DataFr
     equally) and ``host`` (``hostname:pid`` of the worker). A failed point keeps the rows of
     the trials it completed and has one row for the trial that failed, with NaN metrics.
     """
-    pd = _require("pandas")
+    pd = optional_import("pandas", "sweep tables")
     items = sorted(results, key=lambda r: int(r["point"]))
     nv = max((len(t["max_abs_error"]) for r in items for t in r["trials"]), default=0)
     names = sweep.parameter_names
@@ -161,8 +161,9 @@ def read_table(out: str | Path) -> pd.DataFrame:
 
     Raises:
         HistoryFormatError: there is no table (the sweep did not finish: resume it).
+        MissingDependencyError: pandas is not installed (the message names the extra).
     """
-    pd = _require("pandas")
+    pd = optional_import("pandas", "sweep tables")
     path = Path(out) / "results.parquet"
     if not path.is_file():
         raise HistoryFormatError(

@@ -23,6 +23,7 @@ from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from .._optional import optional_import
 from .._validation import positive_int
 from ..config.run_spec import RunSpec
 from ..config.sweep import Point, Sweep, base_experiment, point_run
@@ -34,21 +35,6 @@ BACKENDS = ("batched", "processes", "dask")
 POINT_FORMAT = "pd-ilc-sweep-point"
 SWEEP_FORMAT = "pd-ilc-sweep"
 FORMAT_VERSION = 1
-_INSTALL_HINT = 'install the sweep extra: python -m pip install "pd-ilc[sweep]"'
-
-
-def _require(module: str) -> Any:
-    """Import an optional dependency of sweeps, or raise ConfigError with the install hint."""
-    import importlib
-
-    try:
-        return importlib.import_module(module)
-    except ImportError as exc:
-        raise ConfigError(
-            f"sweeps need the Python package {module!r}, which is not installed; {_INSTALL_HINT}",
-            name="module",
-            value=module,
-        ) from exc
 
 
 def _host() -> str:
@@ -234,7 +220,7 @@ def _processes(
 def _dask(
     sweep: Sweep, chunks: list[list[Point]], client: Any, scheduler: str | None, workers: int
 ) -> Generator[list[dict[str, Any]], None, None]:
-    distributed = _require("distributed")
+    distributed = optional_import("distributed", "the dask sweep backend")
     own = client is None
     cluster = None
     if own and scheduler:

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 import pytest
 
 import pd_ilc
-from pd_ilc.errors import HistoryFormatError
+from pd_ilc.errors import HistoryFormatError, MissingDependencyError
 from pd_ilc.model.noise import GaussianNoise
 
 
@@ -127,3 +128,14 @@ def test_metrics_frame_has_one_row_per_trial_and_joint(history):
     wide = frame.pivot(index="trial", columns="joint", values="max_abs_error")
     np.testing.assert_array_equal(wide.to_numpy(), history.metric("max_abs_error"))
     np.testing.assert_array_equal(frame.groupby("trial")["beta"].first(), history.beta)
+
+
+def test_the_frames_without_pandas_name_the_extra(history, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pandas", None)
+    for method in ("to_dataframe", "metrics_frame"):
+        with pytest.raises(
+            MissingDependencyError,
+            match=rf"'pandas', needed by History\.{method}\(\), is not installed: "
+            r'pip install "pd-ilc\[sweep\]"',
+        ):
+            getattr(history, method)()

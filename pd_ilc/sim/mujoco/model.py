@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from ...errors import ConfigError, RobotModelError
+from ..._optional import optional_import
+from ...errors import RobotModelError
 from ...model.robot import RobotModel
 from .urdf import mujoco_urdf
 
@@ -25,25 +26,15 @@ SELF_CHECK_RTOL = 1e-8
 # Off: contacts, limits, every constraint, passive forces, and the reset to qpos0 after a
 # bad state (reported as a divergence instead).
 _DISABLED = "CONTACT CONSTRAINT LIMIT EQUALITY FRICTIONLOSS SPRING DAMPER AUTORESET"
-_INSTALL_HINT = 'pip install "pd-ilc[mujoco]"'
 
 
 def import_mujoco() -> Any:
     """The ``mujoco`` module, imported on first use.
 
     Raises:
-        ConfigError: it is not installed (the message gives the install command).
+        MissingDependencyError: it is not installed (the message names the extra).
     """
-    try:
-        import mujoco
-    except ImportError as exc:
-        raise ConfigError(
-            f"the MuJoCo plant needs the mujoco package, which is not installed: "
-            f"{_INSTALL_HINT} (or pip install mujoco)",
-            name="mujoco",
-            value=None,
-        ) from exc
-    return mujoco
+    return optional_import("mujoco", "the MuJoCo plant")
 
 
 @dataclass(frozen=True)
@@ -69,7 +60,7 @@ def compile_robot(robot: RobotModel) -> CompiledRobot:
     """The robot's URDF compiled into MuJoCo, its joints mapped by name, and checked.
 
     Raises:
-        ConfigError: mujoco is not installed.
+        MissingDependencyError: mujoco is not installed.
         RobotModelError: MuJoCo cannot compile the URDF, its joints are not the robot's,
             or its inverse dynamics differs from Pinocchio's (the message names the joint).
     """

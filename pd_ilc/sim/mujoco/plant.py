@@ -165,7 +165,8 @@ class MujocoPlant:
             it; the others go on.
 
         Raises:
-            ConfigError: the grid is not uniform, or mujoco is not installed.
+            ConfigError: the grid is not uniform.
+            MissingDependencyError: mujoco is not installed.
             RobotModelError: the URDF does not compile or does not match the robot.
         """
         mujoco = import_mujoco()

@@ -10,10 +10,16 @@ import mujoco
 import numpy as np
 import pytest
 
-from pd_ilc.errors import ConfigError, RobotModelError
+from pd_ilc.errors import MissingDependencyError, RobotModelError
 from pd_ilc.model.plant_changes import with_payload
 from pd_ilc.model.robot import load_robot
+from pd_ilc.sim import time_grid
 from pd_ilc.sim.mujoco import MujocoPlant, compile_robot
+
+MISSING = (
+    r"the Python package 'mujoco', needed by the MuJoCo plant, is not installed: "
+    r'pip install "pd-ilc\[mujoco\]" \(or pip install mujoco\)'
+)
 
 
 @pytest.mark.parametrize("name", ["paper", "ur5"])
@@ -43,6 +49,15 @@ def test_plant_edited_in_python_is_refused(paper_robot):
 
 
 def test_missing_mujoco_names_the_extra(paper_robot, monkeypatch):
+    # every use of mujoco (compile, run, describe) imports it here, on first use
     monkeypatch.setitem(sys.modules, "mujoco", None)
-    with pytest.raises(ConfigError, match=r'pip install "pd-ilc\[mujoco\]"'):
-        compile_robot(paper_robot)
+    plant = MujocoPlant(paper_robot)
+    calls = {
+        "compile": lambda: compile_robot(paper_robot),
+        "run": lambda: plant.run(time_grid(0.1, 1e-3), []),
+        "describe": plant.describe,
+    }
+    for name, call in calls.items():
+        with pytest.raises(MissingDependencyError, match=MISSING) as info:
+            call()
+        assert info.value.name == "mujoco" and info.value.extra == "mujoco", name

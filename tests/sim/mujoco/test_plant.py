@@ -10,7 +10,6 @@ joint mapped to another) moves the error by percent.
 from __future__ import annotations
 
 import pickle
-import sys
 from pathlib import Path
 
 import mujoco
@@ -220,16 +219,6 @@ def test_continuous_joints_trial(paper, tmp_path):
 
 
 # -- 3. refusals, pickling, divergence ----------------------------------------------------
-
-
-def test_missing_mujoco_names_the_extra(paper, monkeypatch):
-    monkeypatch.setitem(sys.modules, "mujoco", None)
-    plant = MujocoPlant(paper.robot)
-    grid = time_grid(0.1, 1e-3)
-    with pytest.raises(ConfigError, match=r'pip install "pd-ilc\[mujoco\]"'):
-        plant.run(grid, [])
-    with pytest.raises(ConfigError, match=r'pip install "pd-ilc\[mujoco\]"'):
-        plant.describe()
 
 
 def test_bad_settings_are_refused(paper):
