@@ -3,11 +3,13 @@ across layers (python-control's kwargs_test idea)."""
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import importlib
 import inspect
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -67,6 +69,46 @@ def test_importing_pd_ilc_loads_no_plotting_viewer_or_table_library():
     code = f"import sys, pd_ilc; print(sorted(m for m in {heavy!r} if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+#: Private names one layer still takes from another, to go with the run-settings rework.
+_PRIVATE_ACROSS_LAYERS = {
+    ("pd_ilc.session.session", "pd_ilc.ilc._inputs.run_metadata"),
+    ("pd_ilc.session.settings", "pd_ilc.config._tables.build_session"),
+}
+
+
+def _imported_names(path: Path, module: str) -> list[str]:
+    """The full names ``module`` (the file ``path``) imports from pd_ilc."""
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    names = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom):
+            base = package.split(".")[: len(package.split(".")) - node.level + 1]
+            origin = ".".join([*base, node.module or ""]) if node.level else node.module or ""
+            names += [f"{origin.rstrip('.')}.{alias.name}" for alias in node.names]
+        elif isinstance(node, ast.Import):
+            names += [alias.name for alias in node.names]
+    return [n for n in names if n.startswith("pd_ilc.")]
+
+
+def test_no_layer_imports_another_layers_private_names():
+    """What a layer gives the layers above it is public; its ``_`` names are its own.
+
+    (``pd_ilc._files``, ``_optional``, ``_validation`` and ``_version`` are the bottom's
+    internals, there for every layer.)
+    """
+    root = Path(pd_ilc.__file__).parent
+    found = set()
+    for path in sorted(root.rglob("*.py")):
+        module = ".".join(("pd_ilc", *path.relative_to(root).with_suffix("").parts))
+        module = module.removesuffix(".__init__")
+        for name in _imported_names(path, module):
+            parts = name.split(".")
+            private = any(p.startswith("_") and not p.startswith("__") for p in parts[2:])
+            if private and parts[1] != module.split(".")[1] and not parts[1].startswith("_"):
+                found.add((module, name))
+    assert found - _PRIVATE_ACROSS_LAYERS == set()
 
 
 def test_unknown_top_level_name_is_an_attribute_error():
