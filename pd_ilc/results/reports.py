@@ -10,19 +10,21 @@ into the same folder replaces the previous result of the same kind.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from .._files import package_version
+from ..config.paper import PaperResult
 from ..ilc.history import History
+from ..runs.compare import Comparison
 from .writer import FileProducer, ResultWriter
 
 
 def write_histories(
     out: str | Path,
     histories: Sequence[History],
-    summary: Any,
+    summary: Mapping[str, Any],
     *,
     kind: str,
     figures: FileProducer | None = None,
@@ -54,7 +56,7 @@ def write_histories(
 
 
 def write_paper(
-    result: Any, out: str | Path, *, figures: FileProducer | None = None
+    result: PaperResult, out: str | Path, *, figures: FileProducer | None = None
 ) -> list[Path]:
     """Write a :class:`~pd_ilc.config.paper.PaperResult` into ``out``; return the figures' paths.
 
@@ -74,7 +76,7 @@ def write_paper(
 
 
 def write_comparison(
-    result: Any, out: str | Path, *, figures: FileProducer | None = None
+    result: Comparison, out: str | Path, *, figures: FileProducer | None = None
 ) -> list[Path]:
     """Write a :class:`~pd_ilc.runs.compare.Comparison`'s tables into ``out``.
 

@@ -16,6 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from .._files import check_case_name, package_version, sha256_file
+from ..config.cases import Case
+from ..config.experiment import Experiment, ExperimentResult
 from ..ilc.history import History, TrialRecord
 from ..ilc.loop import ProgressCallback
 from ..runs.runner import run_specs
@@ -23,11 +25,11 @@ from .folder import MANIFEST
 from .writer import FileProducer, ResultWriter
 
 
-def experiment_fingerprint(experiment: Any) -> dict[str, Any]:
+def experiment_fingerprint(experiment: Experiment) -> dict[str, Any]:
     """What a resumed run must share with the one that started: the inputs, by checksum.
 
     Args:
-        experiment: a :class:`~pd_ilc.config.experiment.Experiment`.
+        experiment: the experiment (:class:`~pd_ilc.config.experiment.Experiment`).
     """
     source = Path(experiment.source) if experiment.source else None
     digest = sha256_file(source) if source is not None and source.is_file() else None
@@ -51,12 +53,12 @@ StoredProgress = Callable[[str], ProgressCallback | None]
 
 
 def run_stored(
-    experiment: Any,
+    experiment: Experiment,
     out: str | Path,
     *,
     resume: bool = False,
     progress: StoredProgress | None = None,
-) -> tuple[ResultWriter, Any]:
+) -> tuple[ResultWriter, ExperimentResult]:
     """Run an experiment into a crash-safe result folder, or resume a killed run there.
 
     Each case's trials are written as they complete; a complete case is saved as its
@@ -79,8 +81,6 @@ def run_stored(
         HistoryFormatError: a file in ``out`` is damaged (named).
         DivergenceError: a trial diverged (the trials before it are on disk).
     """
-    from ..config.experiment import ExperimentResult
-
     folder = Path(out)
     fingerprint = experiment_fingerprint(experiment)
     cases = {check_case_name(c.name): experiment.n_trials for c in experiment.cases}
@@ -118,8 +118,8 @@ def _remove_empty_run(folder: Path, *, remove_folder: bool) -> None:
 
 def store_case(
     store: ResultWriter,
-    experiment: Any,
-    case: Any,
+    experiment: Experiment,
+    case: Case,
     done: Sequence[TrialRecord],
     progress: StoredProgress | None,
 ) -> History:
@@ -147,7 +147,7 @@ def store_case(
 
 
 def finish_run(
-    writer: ResultWriter, result: Any, *, figures: FileProducer | None = None
+    writer: ResultWriter, result: ExperimentResult, *, figures: FileProducer | None = None
 ) -> list[Path]:
     """Add a finished run's figures and its ``summary.json``; mark the folder complete.
 
