@@ -222,6 +222,8 @@ def test_continuous_joints_trial(paper, tmp_path):
 
 
 def test_bad_settings_are_refused(paper):
+    with pytest.raises(ConfigError, match="MujocoPlant needs a RobotModel, got 'paper'"):
+        MujocoPlant("paper")
     with pytest.raises(ConfigError, match="integrator must be one of MuJoCo's"):
         MujocoPlant(paper.robot, integrator="rk4")
     with pytest.raises(ConfigError, match="substeps must be a positive integer"):
