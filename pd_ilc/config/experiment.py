@@ -425,6 +425,16 @@ def load_experiment(path: str | Path) -> Experiment:
     )
 
 
+def read_session_table(path: str | Path) -> dict[str, Any]:
+    """The ``[session]`` table of an experiment file, keys and types checked ({} if none).
+
+    Raises:
+        ConfigError: an unknown key or a value of the wrong type (its line named).
+    """
+    _, doc, reader = read_toml_document(path, "experiment")
+    return build_session(reader, doc.get("session", {}))
+
+
 def bundled_experiment(name: str) -> Path:
     """Path of an experiment shipped with pd-ilc (``"paper"``)."""
     from importlib import resources
@@ -443,4 +453,5 @@ __all__ = [
     "ExperimentResult",
     "bundled_experiment",
     "load_experiment",
+    "read_session_table",
 ]

@@ -13,10 +13,11 @@ between two commands. The workflow, in the order a round flows through it:
   of kind ``"session"``) that stores each recorded trial and writes the next command.
 """
 
+from ..config.experiment import read_session_table
 from .commands import Command, read_command
 from .recorded import TrialLog, log_csv, read_log, recorded_trial, resample_log
 from .session import IlcSession, command_path
-from .settings import SessionSettings, read_session_table, session_settings
+from .settings import SessionSettings, session_settings
 
 __all__ = [
     "Command",

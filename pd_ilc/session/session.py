@@ -27,7 +27,7 @@ The session learns with the case's law (any law of the registry, the model-based
 on the experiment's grid and trajectory; the experiment's ``[disturbance]``, ``[noise]``
 and ``[plant]`` describe simulations and are not used. The hardware limits: the
 experiment's ``[run] torque_limit`` (else the URDF's effort limits) and a ``[session]``
-table (:func:`read_session_table`)::
+table (:func:`~pd_ilc.config.experiment.read_session_table`)::
 
     [session]
     max_torque_rate = 30000.0   # |d tff/dt| bound [N m/s], a number or one per joint;
@@ -60,7 +60,7 @@ from ..sim import TrialResult, time_grid
 from .commands import Command, check_feedforward, command_csv, command_npz
 from .commands import read_command as read_command_file
 from .recorded import TrialLog, log_from_arrays, read_log, recorded_trial
-from .settings import SessionSettings, read_session_table, session_settings
+from .settings import SessionSettings, session_settings
 
 KIND = "session"
 # (st_dev, st_ino) of the session folders open in this process: the folder lock is
@@ -425,6 +425,5 @@ __all__ = [
     "IlcSession",
     "SessionSettings",
     "command_path",
-    "read_session_table",
     "session_settings",
 ]

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -67,19 +66,6 @@ class SessionSettings:
         }
 
 
-def read_session_table(path: str | Path) -> dict[str, Any]:
-    """The ``[session]`` table of an experiment file, keys and types checked ({} if none).
-
-    Raises:
-        ConfigError: an unknown key or a value of the wrong type (its line named).
-    """
-    from ..config._tables import build_session
-    from ..config.toml import read_toml_document
-
-    _, doc, reader = read_toml_document(path, "experiment")
-    return build_session(reader, doc.get("session", {}))
-
-
 def session_settings(
     experiment: Experiment,
     *,
@@ -126,4 +112,4 @@ def session_settings(
     )
 
 
-__all__ = ["SessionSettings", "read_session_table", "session_settings"]
+__all__ = ["SessionSettings", "session_settings"]

@@ -14,7 +14,8 @@ import numpy as np
 from .._validation import FloatArray
 from ..errors import DivergenceError
 from ..model.robot import RobotModel
-from .integrators import Integrator, Rodas3, as_integrator, input_error
+from .divergence import input_error
+from .integrators import Integrator, Rodas3, as_integrator
 from .kernel import run_native
 from .prepare import PreparedTrial
 from .result import TrialResult
