@@ -34,7 +34,8 @@ from pd_ilc._validation import as_gain_matrix
 from pd_ilc.analysis.certificate import learning_operator, map_norm_and_radius
 from pd_ilc.config.experiment import load_experiment
 from pd_ilc.ilc import learn, lifted, make_law
-from pd_ilc.ilc.laws.norm_optimal import norm_optimal_step, norm_optimal_update, stacked_error
+from pd_ilc.ilc.laws.model_based import stacked_error
+from pd_ilc.ilc.laws.norm_optimal import norm_optimal_step, norm_optimal_update
 from pd_ilc.ilc.lifted import lift_desired, lift_trial
 from pd_ilc.ilc.loop import LearningRun
 

@@ -915,7 +915,7 @@ def test_api_plain_function_disturbance(robot):
 
 
 def test_api_schedule_name():
-    from pd_ilc.ilc.laws.registry import SCHEDULES
+    from pd_ilc.ilc.laws.schedules import SCHEDULES
 
     for name, schedule in SCHEDULES.items():
         assert SwitchedPDLaw(210.0, 210.0, schedule=name).schedule is schedule
@@ -994,16 +994,16 @@ def test_api_bool_and_string_numbers(robot):
 
 
 def test_api_gains_at_construction():
-    from pd_ilc.ilc.laws import FeedbackOnlyLaw, PTypeILCLaw, QFilteredPDLaw
+    from pd_ilc.ilc.laws import PDFeedbackLaw, PTypeLaw, QFilteredPDLaw
 
     with pytest.raises(ConfigError, match=r"kp0 must be positive definite.*-1"):
         SwitchedPDLaw(-1.0, 210.0)  # no check(), no run_ilc: refused when built
     with pytest.raises(NonFiniteError, match=r"kd holds a non-finite value nan"):
         FixedPDLaw(210.0, np.nan)
     with pytest.raises(ConfigError, match=r"kp must be symmetric"):
-        FeedbackOnlyLaw([[1.0, 2.0], [0.0, 1.0]], 1.0)
+        PDFeedbackLaw([[1.0, 2.0], [0.0, 1.0]], 1.0)
     with pytest.raises(ConfigError, match=r"learning_gain must be positive definite"):
-        PTypeILCLaw(learning_gain=0.0)
+        PTypeLaw(learning_gain=0.0)
     with pytest.raises(ConfigError, match=r"cutoff must be a positive frequency \[Hz\], got '5'"):
         QFilteredPDLaw(210.0, 210.0, cutoff="5")  # type: ignore[arg-type]
 
@@ -1161,7 +1161,7 @@ def test_corpus_invalid_robot(text, message, tmp_path, capfd):
 
 def _api_corpus() -> list[tuple[str, Callable, type[Exception], str]]:
     """(id, call(robot), error, regex): bad Python API calls, each a PdIlcError."""
-    from pd_ilc.ilc.laws import DTypeILCLaw, FeedbackOnlyLaw, PTypeILCLaw, QFilteredPDLaw
+    from pd_ilc.ilc.laws import DTypeLaw, PDFeedbackLaw, PTypeLaw, QFilteredPDLaw
 
     traj = paper_trajectory()
     law = SwitchedPDLaw(210.0, 210.0)
@@ -1221,9 +1221,9 @@ def _api_corpus() -> list[tuple[str, Callable, type[Exception], str]]:
         (lambda v: SwitchedPDLaw(v, 210.0), "switched-kp0"),
         (lambda v: SwitchedPDLaw(210.0, v), "switched-kd0"),
         (lambda v: FixedPDLaw(v, 210.0), "fixed-kp"),
-        (lambda v: FeedbackOnlyLaw(210.0, v), "feedback-kd"),
-        (lambda v: PTypeILCLaw(learning_gain=v), "p-type-L"),
-        (lambda v: DTypeILCLaw(learning_gain=v), "d-type-L"),
+        (lambda v: PDFeedbackLaw(210.0, v), "feedback-kd"),
+        (lambda v: PTypeLaw(learning_gain=v), "p-type-L"),
+        (lambda v: DTypeLaw(learning_gain=v), "d-type-L"),
         (lambda v: QFilteredPDLaw(v, 210.0, cutoff=5.0), "q-filtered-kp"),
     ):
         for value in (True, "210", -1.0, float("nan"), 1e12, [[1.0, 2.0], [0.0, 1.0]], [[[1.0]]]):

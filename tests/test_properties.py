@@ -20,9 +20,9 @@ import pd_ilc
 from pd_ilc.errors import PdIlcError
 from pd_ilc.ilc.history import History, TrialRecord
 from pd_ilc.ilc.laws import (
-    DTypeILCLaw,
+    DTypeLaw,
     FixedPDLaw,
-    PTypeILCLaw,
+    PTypeLaw,
     QFilteredPDLaw,
     SwitchedPDLaw,
     doubling_schedule,
@@ -197,8 +197,8 @@ def _combine(a: TrialResult, b: TrialResult, x: float, y: float) -> TrialResult:
 LAWS = [
     SwitchedPDLaw(210.0, [150.0, 90.0]),
     FixedPDLaw([[200.0, 10.0], [10.0, 100.0]], 50.0),
-    PTypeILCLaw(learning_gain=[40.0, 25.0], kp=5.0, kd=1.0),
-    DTypeILCLaw(learning_gain=[[8.0, 1.0], [1.0, 3.0]]),
+    PTypeLaw(learning_gain=[40.0, 25.0], kp=5.0, kd=1.0),
+    DTypeLaw(learning_gain=[[8.0, 1.0], [1.0, 3.0]]),
     QFilteredPDLaw(kp=210.0, kd=210.0, cutoff=8.0),
 ]
 
@@ -233,7 +233,7 @@ def test_learning_update_is_linear_in_the_error(law, x, y, seed, noise):
 def test_batched_runs_equal_serial_runs(robot, kp, kd, seed):
     from pd_ilc.ilc.loop import run_ilc_batch
 
-    laws = [SwitchedPDLaw(kp, kd), FixedPDLaw(kd, kp), PTypeILCLaw(learning_gain=kp, kd=kd)]
+    laws = [SwitchedPDLaw(kp, kd), FixedPDLaw(kd, kp), PTypeLaw(learning_gain=kp, kd=kd)]
     common = {
         "n_trials": 2,
         "duration": DURATION,

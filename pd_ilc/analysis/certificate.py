@@ -47,12 +47,12 @@ from .._validation import FloatArray, as_gain_matrix
 from ..errors import ConfigError, PdIlcError
 from ..ilc.history import History
 from ..ilc.laws import (
-    DTypeILCLaw,
+    DTypeLaw,
     FixedPDLaw,
     GradientLaw,
     LearningLaw,
     NormOptimalLaw,
-    PTypeILCLaw,
+    PTypeLaw,
     QFilteredPDLaw,
     SwitchedPDLaw,
 )
@@ -180,10 +180,10 @@ def learning_operator(law: LearningLaw, trial: int, model: LiftedModel, nv: int)
             retain=lambda u: law.filter(u, dt),
             retain_adjoint=lambda u: law.filter_transpose(u, dt),
         )
-    if isinstance(law, PTypeILCLaw | DTypeILCLaw):
+    if isinstance(law, PTypeLaw | DTypeLaw):
         gain = as_gain_matrix(law.learning_gain, nv, "learning_gain")
         zero = np.zeros((nv, nv))
-        blocks = [gain, zero] if isinstance(law, PTypeILCLaw) else [zero, gain]
+        blocks = [gain, zero] if isinstance(law, PTypeLaw) else [zero, gain]
         return _samplewise(np.concatenate(blocks, axis=1))
     if isinstance(law, NormOptimalLaw):
         q, r = law.q_diag(nv), np.broadcast_to(np.asarray(law.r, dtype=float), (nv,))
@@ -422,7 +422,7 @@ def certify(
             offset = None
             if learn.retain is not None:  # (Q - I) u_j
                 g = law.gains(j, nv)
-                u_j = previous_feedforward(rec.result, g.kp, g.kd, t.size, nv)
+                u_j = previous_feedforward(rec.result, g, t.size, nv)
                 offset = learn.retain(u_j) - u_j
                 filter_norm = float(np.abs(model_next.apply(offset)[:, :nv]).max())
             pred, switch = predict_next_error(model_next, learn, step, err, offset)

@@ -19,13 +19,14 @@ from ._format import (
 
 def add(sub: Any) -> None:
     """Add the ``compare`` subcommand to ``sub``."""
-    from ..runs.compare import DEFAULT_LAWS, LAW_NAMES, SCENARIO_NAMES
+    from ..ilc.laws import LAWS
+    from ..runs.compare import DEFAULT_LAWS, SCENARIO_NAMES
 
     p = sub.add_parser(
         "compare",
         help="run several learning laws over several scenarios (robustness study)",
         description="Laws: "
-        + "; ".join(f"{k}: {v}" for k, v in LAW_NAMES.items())
+        + "; ".join(f"{k}: {info.description}" for k, info in LAWS.items())
         + ". Scenarios: "
         + ", ".join(SCENARIO_NAMES)
         + ".",

@@ -1,6 +1,6 @@
 """The cases of an experiment file: ``[[case]]`` tables, each a named law of the registry.
 
-A case names a law (:data:`pd_ilc.ilc.laws.ALL_LAWS`), its base gains (default: from the
+A case names a law (:data:`pd_ilc.ilc.laws.LAWS`), its base gains (default: from the
 arm's inertia along qd), its schedule and, for the model-based laws, their options; it
 becomes a :class:`Case`, whose :class:`~pd_ilc.config.run_spec.LawSpec` lets a comparison or
 a sweep build any other law on the same gains.
@@ -16,7 +16,7 @@ import numpy as np
 from .._files import check_case_name
 from ..errors import ConfigError
 from ..ilc.gains import resolve_gains
-from ..ilc.laws import ALL_LAWS, MODEL_LAWS, MODEL_OPTIONS, Q_CUTOFF, SCHEDULES, LearningLaw
+from ..ilc.laws import LAWS, Q_CUTOFF, SCHEDULES, LearningLaw
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from .run_spec import LawSpec
@@ -95,16 +95,16 @@ def build_cases(
         except ConfigError as exc:
             raise reader.error(where, "name", str(exc), name) from exc
         kind = entry.get("law", "switched")
-        if kind not in ALL_LAWS:
+        if kind not in LAWS:
             raise reader.error(
-                where, "law", f"must be one of {', '.join(map(repr, ALL_LAWS))}; got {kind!r}"
+                where, "law", f"must be one of {', '.join(map(repr, LAWS))}; got {kind!r}"
             )
         try:
             gains = resolve_gains(robot, trajectory, duration, entry.get("kp0"), entry.get("kd0"))
         except ConfigError as exc:
             raise reader.error(where, exc.name or "kp0", str(exc), exc.value) from exc
         schedule = _read_schedule(reader, entry, kind)
-        if "q_cutoff" in entry and not kind.startswith("q-"):
+        if "q_cutoff" in entry and not LAWS[kind].takes_q_cutoff:
             raise reader.error(where, "q_cutoff", f"the {kind} law has no Q filter")
         law_spec = LawSpec(
             kind=kind,
@@ -121,7 +121,7 @@ def build_cases(
         try:
             law.check(n_trials, robot.nv)
         except ConfigError as exc:
-            key = exc.name if kind in MODEL_LAWS and exc.name else "schedule"
+            key = exc.name if LAWS[kind].model_based and exc.name else "schedule"
             raise reader.error(where, key, str(exc), exc.value) from exc
         cases.append(Case(name=name, law=law, law_spec=law_spec))
     return tuple(cases)
@@ -130,7 +130,7 @@ def build_cases(
 def _read_schedule(reader: TomlReader, entry: dict[str, Any], kind: str) -> Any:
     """A case's schedule: a name of the registry or a list of numbers; None when absent."""
     where = ("case",)
-    if not ALL_LAWS[kind].takes_schedule:
+    if not LAWS[kind].takes_schedule:
         if "schedule" in entry:
             raise reader.error(where, "schedule", f"the {kind} law has no schedule (beta = 1)")
         return None
@@ -162,7 +162,7 @@ def _model_options(
     torque_limit: Any,
 ) -> dict[str, Any]:
     """The LawSpec fields of the arm and of a model-based law's options."""
-    allowed = MODEL_OPTIONS.get(kind, ())
+    allowed = LAWS[kind].options
     for key in ("linearize", "q_position", "q_velocity", "r", "gamma", "model_iterations"):
         if key in entry and key not in allowed:
             raise reader.error(
@@ -171,7 +171,7 @@ def _model_options(
     # Every case carries the arm, so that a comparison or a sweep can build a model-based
     # law from it.
     fields: dict[str, Any] = {"robot": robot, "trajectory": trajectory}
-    if kind in MODEL_LAWS:
+    if LAWS[kind].model_based:
         options = {key: entry[key] for key in allowed if key in entry}
         if torque_limit is not None:
             options["torque_limit"] = torque_limit

@@ -45,7 +45,7 @@ is optional)::
     kp0 = 210.0                         # scalar, vector or matrix; omit both for the
     kd0 = 210.0                         # default gains (pd_ilc.ilc.gains.default_gains)
     q_cutoff = 10.0                     # [Hz] the Q filter (q-filtered, q-switched)
-    # law = "norm-optimal" | "gradient" (pd_ilc.ilc.laws.MODEL_LAWS) learn from the lifted
+    # law = "norm-optimal" | "gradient" (the model-based laws of LAWS) learn from the lifted
     # model of [robot] along qd or the last trial, with fixed gains kp0, kd0 and:
     linearize = "trial"                 # or "desired"
     q_position = 1.0                    # error weights per joint [1/rad^2], scalar or list

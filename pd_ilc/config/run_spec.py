@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import ConfigError
 from ..ilc.history import TrialRecord
-from ..ilc.laws import ALL_LAWS, MODEL_LAWS, Q_CUTOFF, LearningLaw, ScheduleLike, make_law
+from ..ilc.laws import LAWS, Q_CUTOFF, LearningLaw, ScheduleLike, make_law
 from ..ilc.loop import LearningRun, PlantSchedule, ProgressCallback
 from ..model.disturbance import Disturbance
 from ..model.noise import MeasurementNoise
@@ -42,7 +42,7 @@ class LawSpec:
             None: the law's default (the paper's for a switching law).
         q_cutoff: cut-off of the Q filter [Hz] (``"q-filtered"``, ``"q-switched"``).
         options: keyword arguments of a model-based law (``"norm-optimal"``,
-            ``"gradient"``: weights, ``linearize``, ...; :data:`pd_ilc.ilc.laws.MODEL_OPTIONS`).
+            ``"gradient"``: weights, ``linearize``, ...; :attr:`pd_ilc.ilc.laws.LawInfo.options`).
         robot: the arm a model-based law learns from (None for the other laws).
         trajectory: qd(t) of a model-based law.
     """
@@ -57,9 +57,9 @@ class LawSpec:
     trajectory: Trajectory | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in ALL_LAWS:
+        if self.kind not in LAWS:
             raise ConfigError(
-                f"unknown law {self.kind!r}; choose from {list(ALL_LAWS)}",
+                f"unknown law {self.kind!r}; choose from {list(LAWS)}",
                 name="law",
                 value=self.kind,
             )
@@ -67,12 +67,12 @@ class LawSpec:
     @property
     def takes_schedule(self) -> bool:
         """Whether the law switches its gains with a schedule beta(j)."""
-        return ALL_LAWS[self.kind].takes_schedule
+        return LAWS[self.kind].takes_schedule
 
     def build(self, name: str | None = None) -> LearningLaw:
         """The law (:func:`pd_ilc.ilc.laws.make_law`), labelled ``name`` (default its kind)."""
         model: dict[str, Any] = {}
-        if self.kind in MODEL_LAWS:
+        if LAWS[self.kind].model_based:
             model = {"robot": self.robot, "trajectory": self.trajectory, "options": self.options}
         return make_law(
             self.kind,
@@ -89,8 +89,8 @@ class LawSpec:
 
         A model-based law's options are kept only for a law of the same kind.
         """
-        known = kind in ALL_LAWS
-        schedule = self.schedule if known and ALL_LAWS[kind].takes_schedule else None
+        known = kind in LAWS
+        schedule = self.schedule if known and LAWS[kind].takes_schedule else None
         options = self.options if kind == self.kind else {}
         return dataclasses.replace(self, kind=kind, schedule=schedule, options=options)
 

@@ -2,8 +2,8 @@
 
 In the order a learning run flows through them:
 
-- :mod:`~pd_ilc.ilc.laws`: the :class:`LearningLaw` protocol, one file per law family, and
-  the registry of every law and schedule by name (:data:`LAWS`, :func:`make_law`).
+- :mod:`~pd_ilc.ilc.laws`: the :class:`LearningLaw` protocol, one file per law family, the
+  gain schedules, and the one table of every law by name (:data:`LAWS`, :func:`make_law`).
 - :mod:`~pd_ilc.ilc.lifted`: the lifted model G of a trial (forward and adjoint sweeps),
   which the model-based laws (norm-optimal, gradient) learn from.
 - :mod:`~pd_ilc.ilc.gains`: base gains Kp0, Kd0 from the robot and the trajectory.
@@ -17,22 +17,20 @@ In the order a learning run flows through them:
 from .gains import BaseGains, default_gains, resolve_gains, user_gains
 from .history import History, TrialMetrics, TrialRecord
 from .laws import (
-    ALL_LAWS,
     LAWS,
-    MODEL_LAWS,
-    MODEL_OPTIONS,
     Q_CUTOFF,
     SCHEDULES,
-    DTypeILCLaw,
-    FeedbackOnlyLaw,
+    DTypeLaw,
     FixedPDLaw,
     GradientLaw,
     LawInfo,
     LearningLaw,
     ModelBasedLaw,
     NormOptimalLaw,
-    PTypeILCLaw,
+    PDFeedbackLaw,
+    PTypeLaw,
     QFilteredPDLaw,
+    QSwitchedPDLaw,
     Schedule,
     ScheduleLike,
     SwitchedPDLaw,
@@ -53,15 +51,11 @@ from .loop import (
 )
 
 __all__ = [
-    "ALL_LAWS",
     "LAWS",
-    "MODEL_LAWS",
-    "MODEL_OPTIONS",
     "Q_CUTOFF",
     "SCHEDULES",
     "BaseGains",
-    "DTypeILCLaw",
-    "FeedbackOnlyLaw",
+    "DTypeLaw",
     "FixedPDLaw",
     "GradientLaw",
     "History",
@@ -72,9 +66,11 @@ __all__ = [
     "LiftedModel",
     "ModelBasedLaw",
     "NormOptimalLaw",
-    "PTypeILCLaw",
+    "PDFeedbackLaw",
+    "PTypeLaw",
     "ProgressCallback",
     "QFilteredPDLaw",
+    "QSwitchedPDLaw",
     "Schedule",
     "ScheduleLike",
     "SwitchedPDLaw",

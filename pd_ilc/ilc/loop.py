@@ -39,7 +39,7 @@ from ..sim.plant import Plant, PlantSchedule, plant_schedule, run_on_plants
 from ._inputs import describe, resumed_records, run_metadata
 from .history import History, TrialRecord
 from .laws import LearningLaw, TrialGains
-from .laws.base import check_law
+from .laws.registry import check_law
 
 __all__ = [
     "LearningOutcome",

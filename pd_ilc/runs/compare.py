@@ -32,7 +32,7 @@ from .._validation import FloatArray, as_gain_matrix, frozen
 from ..config.experiment import Experiment
 from ..errors import ConfigError, DivergenceError
 from ..ilc.history import History, TrialRecord
-from ..ilc.laws import ALL_LAWS, LAWS, LearningLaw
+from ..ilc.laws import LAWS, LearningLaw
 from .runner import RunSpecOutcome, run_specs
 from .scenarios import (
     SCENARIO_NAMES,
@@ -47,12 +47,9 @@ CompareProgress = Callable[[str, str, int, int, TrialRecord], None]
 
 METRICS = ("position_error", "velocity_error", "rms_error")
 _UNITS = {"position_error": "rad", "velocity_error": "rad/s", "rms_error": "rad"}
-#: The registry's laws and their descriptions (what ``pd-ilc compare --laws`` lists).
-#: Every law a comparison can name (the registry's, model-based ones included).
-LAW_NAMES: dict[str, str] = {name: info.description for name, info in ALL_LAWS.items()}
-#: The laws ``pd-ilc compare`` runs by default: all but the model-based ones, which cost
-#: a lifted model per trial.
-DEFAULT_LAWS: tuple[str, ...] = tuple(LAWS)
+#: The laws ``pd-ilc compare`` runs by default: those of :data:`pd_ilc.ilc.laws.LAWS` but
+#: the model-based ones, which cost a lifted model per trial (a comparison can name any).
+DEFAULT_LAWS: tuple[str, ...] = tuple(k for k, info in LAWS.items() if not info.model_based)
 
 
 def named_law(name: str, experiment: Experiment) -> LearningLaw:
@@ -385,7 +382,6 @@ def compare(
 
 __all__ = [
     "DEFAULT_LAWS",
-    "LAW_NAMES",
     "METRICS",
     "SCENARIO_NAMES",
     "CompareProgress",

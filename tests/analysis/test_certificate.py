@@ -14,12 +14,12 @@ from pd_ilc.analysis.certificate import (
 )
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc import (
-    DTypeILCLaw,
-    FeedbackOnlyLaw,
+    DTypeLaw,
     FixedPDLaw,
     GradientLaw,
     NormOptimalLaw,
-    PTypeILCLaw,
+    PDFeedbackLaw,
+    PTypeLaw,
     QFilteredPDLaw,
     SwitchedPDLaw,
     run_ilc,
@@ -35,8 +35,8 @@ def _laws():
     return [
         FixedPDLaw(210.0, 210.0),
         FixedPDLaw(2100.0, 2100.0),
-        PTypeILCLaw(learning_gain=2000.0, kp=210.0, kd=210.0),
-        DTypeILCLaw(learning_gain=210.0, kp=210.0, kd=210.0),
+        PTypeLaw(learning_gain=2000.0, kp=210.0, kd=210.0),
+        DTypeLaw(learning_gain=210.0, kp=210.0, kd=210.0),
         NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, linearize="desired", r=1e-10),
         GradientLaw(ROBOT, TRAJ, 210.0, 210.0, linearize="desired", gamma=3e5),
     ]
@@ -93,7 +93,7 @@ def test_predicted_next_error_matches_the_simulation(law) -> None:
 def test_laws_not_linear_in_the_error_are_refused() -> None:
     kw = dict(n_trials=3, duration=0.05, dt=1e-3)
     with pytest.raises(ConfigError, match="does not update its feedforward linearly"):
-        certify(ROBOT, TRAJ, FeedbackOnlyLaw(210.0, 210.0), **kw)
+        certify(ROBOT, TRAJ, PDFeedbackLaw(210.0, 210.0), **kw)
     with pytest.raises(ConfigError, match="give it a fixed gamma"):
         certify(ROBOT, TRAJ, GradientLaw(ROBOT, TRAJ, 210.0, 210.0), **kw)
     with pytest.raises(ConfigError, match="at least 2 trials"):

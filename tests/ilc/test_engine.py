@@ -63,7 +63,7 @@ def test_progress_and_provenance(short_run):
     assert calls == [(0, 3, 0), (1, 3, 1), (2, 3, 2)]
     meta = hist.metadata
     assert meta["robot"]["name"] == "paper"
-    assert meta["law"]["law"] == "switched-pd-ilc"
+    assert meta["law"]["law"] == "switched"
     native = pd_ilc.sim.native_available()  # the default: Rodas4P2 in C++, else RODAS3
     assert meta["integrator"] == {
         "method": "rodas4p2" if native else "rodas3",

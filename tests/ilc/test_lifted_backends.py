@@ -14,7 +14,8 @@ from _arms import continuous_paper_urdf
 import pd_ilc
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.gains import default_gains
-from pd_ilc.ilc.laws.norm_optimal import norm_optimal_step, stacked_error
+from pd_ilc.ilc.laws.model_based import stacked_error
+from pd_ilc.ilc.laws.norm_optimal import norm_optimal_step
 from pd_ilc.ilc.lifted import LiftedModel, lift, lift_desired, lift_trial, resolve_backend
 from pd_ilc.model.trajectory import sample
 from pd_ilc.sim import native_available

@@ -8,7 +8,7 @@ from _same import assert_same_result
 
 import pd_ilc
 from pd_ilc.errors import ConfigError, DivergenceError
-from pd_ilc.ilc.laws import PTypeILCLaw
+from pd_ilc.ilc.laws import PTypeLaw
 from pd_ilc.ilc.loop import LearningOutcome, LearningRun, learn, run_ilc, run_ilc_batch
 from pd_ilc.model.disturbance import RandomDisturbance, SumDisturbance
 from pd_ilc.model.noise import GaussianNoise
@@ -223,7 +223,7 @@ def test_run_ilc_batch_equals_run_ilc(paper_robot):
         LearningRun(law=pd_ilc.SwitchedPDLaw(kp0=210.0, kd0=210.0)),
         LearningRun(law=pd_ilc.FixedPDLaw(kp=210.0, kd=210.0), initial_state=x0),
         LearningRun(
-            law=PTypeILCLaw(learning_gain=300.0, kp=300.0, kd=300.0),
+            law=PTypeLaw(learning_gain=300.0, kp=300.0, kd=300.0),
             disturbance=rand,
             measurement_noise=GaussianNoise(q_std=1e-4, dq_std=1e-3, seed=5),
             name="p-noisy",

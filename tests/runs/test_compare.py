@@ -12,9 +12,9 @@ from _laws import BlowupLaw
 import pd_ilc
 from pd_ilc.config.paper import PAPER_TABLE1, resolve_experiment
 from pd_ilc.errors import ConfigError
-from pd_ilc.ilc.laws import FixedPDLaw
+from pd_ilc.ilc.laws import LAWS, FixedPDLaw
 from pd_ilc.runs.compare import (
-    LAW_NAMES,
+    DEFAULT_LAWS,
     SCENARIO_NAMES,
     Comparison,
     Scenario,
@@ -183,10 +183,16 @@ def test_divergence_is_a_result_not_a_crash(case):
 
 
 def test_every_named_law_builds(case):
-    for name in LAW_NAMES:
+    for name in LAWS:
         law = named_law(name, case)
         law.check(6, 2)
         assert law.name == name
+
+
+def test_the_default_laws_are_those_without_a_model():
+    """Every law but the two that cost a lifted model per trial, in the table's order."""
+    assert DEFAULT_LAWS == tuple(k for k in LAWS if k not in ("norm-optimal", "gradient"))
+    assert len(DEFAULT_LAWS) == 7 and "q-switched" in DEFAULT_LAWS
 
 
 def test_errors_name_the_problem(case):

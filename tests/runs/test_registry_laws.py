@@ -15,15 +15,16 @@ from pd_ilc.config.paper import resolve_experiment
 from pd_ilc.config.sweep import load_sweep
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.laws import (
-    ALL_LAWS,
-    DTypeILCLaw,
-    FeedbackOnlyLaw,
+    LAWS,
+    DTypeLaw,
     FixedPDLaw,
     GradientLaw,
     LearningLaw,
     NormOptimalLaw,
-    PTypeILCLaw,
+    PDFeedbackLaw,
+    PTypeLaw,
     QFilteredPDLaw,
+    QSwitchedPDLaw,
     SwitchedPDLaw,
     paper_schedule,
 )
@@ -42,20 +43,18 @@ def by_hand(kind: str, kp: float = K, kd: float = D) -> LearningLaw:
     return {
         "switched": lambda: SwitchedPDLaw(kp0=kp, kd0=kd, schedule=paper_schedule),
         "fixed": lambda: FixedPDLaw(kp=kp, kd=kd),
-        "pd-feedback": lambda: FeedbackOnlyLaw(kp=kp, kd=kd),
-        "p-type": lambda: PTypeILCLaw(learning_gain=kp, kp=kp, kd=kd),
-        "d-type": lambda: DTypeILCLaw(learning_gain=kd, kp=kp, kd=kd),
+        "pd-feedback": lambda: PDFeedbackLaw(kp=kp, kd=kd),
+        "p-type": lambda: PTypeLaw(learning_gain=kp, kp=kp, kd=kd),
+        "d-type": lambda: DTypeLaw(learning_gain=kd, kp=kp, kd=kd),
         "q-filtered": lambda: QFilteredPDLaw(kp=kp, kd=kd, cutoff=10.0),
-        "q-switched": lambda: QFilteredPDLaw(
-            kp=kp, kd=kd, cutoff=10.0, schedule=paper_schedule, name="q-switched"
-        ),
+        "q-switched": lambda: QSwitchedPDLaw(kp=kp, kd=kd, cutoff=10.0, schedule=paper_schedule),
         "norm-optimal": lambda: NormOptimalLaw(kp=kp, kd=kd, **arm),
         "gradient": lambda: GradientLaw(kp=kp, kd=kd, **arm),
     }[kind]()
 
 
 def test_the_table_covers_the_registry():
-    assert {by_hand(kind).name for kind in ALL_LAWS} == set(ALL_LAWS)
+    assert {by_hand(kind).name for kind in LAWS} == set(LAWS)
 
 
 def _assert_same(a: pd_ilc.History, b: pd_ilc.History) -> None:
@@ -68,7 +67,7 @@ def _assert_same(a: pd_ilc.History, b: pd_ilc.History) -> None:
 
 def _experiment(folder: Path) -> Path:
     cases = "".join(
-        f'[[case]]\nname = "{kind}"\nlaw = "{kind}"\nkp0 = {K}\nkd0 = {D}\n' for kind in ALL_LAWS
+        f'[[case]]\nname = "{kind}"\nlaw = "{kind}"\nkp0 = {K}\nkd0 = {D}\n' for kind in LAWS
     )
     path = folder / "laws.toml"
     path.write_text(
@@ -94,7 +93,7 @@ def _experiment(folder: Path) -> Path:
 
 def test_every_law_in_an_experiment_file(tmp_path, paper_robot):
     result = run_experiment(_experiment(tmp_path))
-    assert list(result.histories) == list(ALL_LAWS)
+    assert list(result.histories) == list(LAWS)
     for kind, history in result.histories.items():
         alone = pd_ilc.run_ilc(
             paper_robot,
@@ -128,7 +127,7 @@ def test_case_keys_are_checked_per_law(tmp_path):
 
 
 def test_every_law_in_a_sweep(tmp_path, paper_robot):
-    names = ", ".join(f'"{kind}"' for kind in ALL_LAWS)
+    names = ", ".join(f'"{kind}"' for kind in LAWS)
     path = tmp_path / "sweep.toml"
     path.write_text(
         f'base = "paper"\n[run]\ntrials = 2\nduration = 0.3\n[parameters]\nlaw = [{names}]\n',
@@ -173,9 +172,9 @@ def test_a_bad_law_in_a_sweep_names_it(tmp_path):
 def test_every_law_in_a_comparison(paper_robot):
     experiment = resolve_experiment("paper")
     res = compare(
-        experiment, list(ALL_LAWS), [Scenario("repeatable", "test")], n_trials=2, duration=0.3
+        experiment, list(LAWS), [Scenario("repeatable", "test")], n_trials=2, duration=0.3
     )
-    for kind in ALL_LAWS:
+    for kind in LAWS:
         alone = pd_ilc.run_ilc(
             paper_robot,
             pd_ilc.paper_trajectory(),

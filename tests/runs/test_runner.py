@@ -9,7 +9,7 @@ from _laws import BlowupLaw
 import pd_ilc
 from pd_ilc.config.run_spec import RunSpec
 from pd_ilc.errors import ConfigError, DivergenceError
-from pd_ilc.ilc.laws import FixedPDLaw, PTypeILCLaw, SwitchedPDLaw
+from pd_ilc.ilc.laws import FixedPDLaw, PTypeLaw, SwitchedPDLaw
 from pd_ilc.model.disturbance import RandomDisturbance
 from pd_ilc.model.noise import GaussianNoise
 from pd_ilc.runs.runner import run_specs
@@ -26,7 +26,7 @@ def _specs(robot: pd_ilc.RobotModel) -> list[RunSpec]:
         base,
         base.replace(law=FixedPDLaw(kp=100.0, kd=50.0), disturbance=pd_ilc.PaperDisturbance(2.0)),
         base.replace(
-            law=PTypeILCLaw(learning_gain=80.0, kp=80.0, kd=40.0),
+            law=PTypeLaw(learning_gain=80.0, kp=80.0, kd=40.0),
             disturbance=RandomDisturbance(std=0.5, bandwidth=3.0, seed=3, nv=2),
             measurement_noise=GaussianNoise(q_std=1e-4, dq_std=1e-3, seed=1),
         ),

@@ -19,7 +19,7 @@ import pytest
 import pd_ilc
 from pd_ilc.config.experiment import load_experiment
 from pd_ilc.errors import ConfigError
-from pd_ilc.ilc.laws import ALL_LAWS, MODEL_LAWS
+from pd_ilc.ilc.laws import LAWS
 from pd_ilc.ilc.loop import run_ilc
 from pd_ilc.model.noise import GaussianNoise
 from pd_ilc.results import load_results, read_trials
@@ -159,7 +159,7 @@ def test_noise_free_round_trip_equals_the_loop(
     np.testing.assert_allclose(max_errors(records), loop[case][0], rtol=1e-5, atol=1e-8)
 
 
-@pytest.mark.parametrize("law", list(ALL_LAWS))
+@pytest.mark.parametrize("law", list(LAWS))
 def test_every_law_of_the_registry(law, robot_script, arm, tmp_path):
     """Each law through files (no noise, no jitter) gives the in-process loop's trials."""
     path = tmp_path / "exp.toml"
@@ -188,7 +188,7 @@ def test_every_law_of_the_registry(law, robot_script, arm, tmp_path):
     for ours, theirs in zip(records, history.trials, strict=True):
         # The integrators' tolerances (1e-9 rad) times the gains; a model-based law inverts
         # its lifted model (r = 1e-12) and amplifies them further.
-        share = 1e-3 if law in MODEL_LAWS else 1e-5
+        share = 1e-3 if LAWS[law].model_based else 1e-5
         scale = float(np.abs(theirs.feedforward).max())
         np.testing.assert_allclose(ours.feedforward, theirs.feedforward, atol=share * scale)
         assert ours.beta == theirs.beta

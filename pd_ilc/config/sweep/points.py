@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import ConfigError
-from ...ilc.laws import ALL_LAWS, SCHEDULES
+from ...ilc.laws import LAWS, SCHEDULES
 from ...model.disturbance import Disturbance, PaperDisturbance, RandomDisturbance, SumDisturbance
 from ...model.noise import GaussianNoise, MeasurementNoise
 from ...model.plant_changes import PayloadSchedule, with_payload
@@ -85,7 +85,7 @@ def _law_of(spec: LawSpec, p: dict[str, Any]) -> LawSpec:
     if isinstance(schedule, str) and schedule == "fixed":
         if "law" not in p:
             kind = "fixed" if kind in ("fixed", "switched") else kind
-        if ALL_LAWS.get(kind, ALL_LAWS["fixed"]).takes_schedule:
+        if LAWS.get(kind, LAWS["fixed"]).takes_schedule:
             raise ConfigError(
                 f"schedule 'fixed' (beta = 1) and law {kind!r} (which switches its gains) "
                 "contradict each other; use law = 'fixed', or another schedule",
@@ -102,8 +102,8 @@ def _law_of(spec: LawSpec, p: dict[str, Any]) -> LawSpec:
         )
     if "law" not in p and kind == "fixed":
         kind = "switched"
-    if kind in ALL_LAWS and not ALL_LAWS[kind].takes_schedule:
-        switching = ", ".join(k for k, info in ALL_LAWS.items() if info.takes_schedule)
+    if kind in LAWS and not LAWS[kind].takes_schedule:
+        switching = ", ".join(k for k, info in LAWS.items() if info.takes_schedule)
         raise ConfigError(
             f"the {kind} law has no schedule (beta = 1); vary the schedule with a law that "
             f"switches its gains ({switching})",

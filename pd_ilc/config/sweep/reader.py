@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import ConfigError
-from ...ilc.laws import ALL_LAWS
+from ...ilc.laws import LAWS
 from ..experiment import bundled_experiment, check_run_size
 from ..toml import TomlReader, is_number, read_toml_document
 from .description import (
@@ -217,8 +217,8 @@ def _check_value(reader: TomlReader, where: tuple[str, ...], name: str, value: A
             name, "strings or lists of numbers" if name == "schedule" else "numbers"
         )
         raise reader.error(where, name, f"expected {expected}, got {value!r}", value)
-    if name == "law" and value not in ALL_LAWS:
-        raise reader.error(where, name, f"must be one of {list(ALL_LAWS)}, got {value!r}", value)
+    if name == "law" and value not in LAWS:
+        raise reader.error(where, name, f"must be one of {list(LAWS)}, got {value!r}", value)
 
 
 def _read_grid(

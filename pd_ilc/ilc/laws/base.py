@@ -1,37 +1,24 @@
-"""What every learning law is: the :class:`LearningLaw` protocol, its gains, schedules.
+"""What every learning law is: the :class:`LearningLaw` protocol and its gains.
 
 The learning loop asks a law, before trial j, for the feedback gains of that trial
 (:meth:`LearningLaw.gains`) and for the feedforward torque to replay
 (:meth:`LearningLaw.feedforward`, from the previous trial's record), so a new law plugs in
 without touching the loop or the simulator. The helpers below are shared by the law
-families (:mod:`.pd`, :mod:`.offline`, :mod:`.qfilter`).
+families (:mod:`.pd`, :mod:`.offline`, :mod:`.qfilter`, :mod:`.model_based`); the gain
+schedules are :mod:`.schedules`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..._validation import FloatArray, as_float_array, as_gain_matrix
+from ..._validation import FloatArray, as_float_array, as_gain_matrix, frozen
 from ...errors import ConfigError
 from ...sim import TrialResult
-
-#: beta(j): the gain scale of trial j, a function of the trial index.
-Schedule = Callable[[int], float]
-
-
-def paper_schedule(trial: int) -> float:
-    """The paper's beta: beta(0) = 1, beta(j) = 2 j for j >= 1 (gains x1, 2, 4, 6, 8, 10)."""
-    return 1.0 if trial == 0 else 2.0 * trial
-
-
-def doubling_schedule(trial: int) -> float:
-    """beta(j) = 2**j, the reading of ``2j`` as a power (gains x1, 2, 4, 8, 16, 32)."""
-    return float(2**trial)
 
 
 @dataclass(frozen=True)
@@ -77,21 +64,6 @@ class LearningLaw(Protocol):
         ...
 
 
-def check_law(law: object, name: str = "law") -> None:
-    """Raise ConfigError unless ``law`` is a :class:`LearningLaw` (None, a name, ... are not)."""
-    if isinstance(law, LearningLaw) and not isinstance(law, type):
-        return
-    from .registry import LAWS  # the registry imports the laws
-
-    raise ConfigError(
-        f"{name} must be a learning law, e.g. SwitchedPDLaw(kp0=210.0, kd0=210.0) or "
-        f"make_law('switched', kp0=210.0, kd0=210.0) (laws: {list(LAWS)}), got {law!r:.80} "
-        f"({type(law).__name__})",
-        name=name,
-        value=law,
-    )
-
-
 # -- gains --------------------------------------------------------------------------------
 
 #: Largest gain eigenvalue a law accepts [N m/rad, N m s/rad, or N/m, N s/m]. The stiffest
@@ -133,76 +105,37 @@ def check_gain(value: ArrayLike, name: str, *, semidefinite: bool = False) -> No
         )
 
 
-# -- schedules ----------------------------------------------------------------------------
+def trial_gains(
+    kp: ArrayLike,
+    kd: ArrayLike,
+    nv: int,
+    beta: float = 1.0,
+    *,
+    names: tuple[str, str] = ("kp", "kd"),
+    semidefinite: bool = False,
+) -> TrialGains:
+    """The gains beta Kp and beta Kd, as checked (nv, nv) read-only matrices.
 
-
-def check_schedule_type(schedule: object) -> Schedule | tuple[float, ...]:
-    """A schedule as a law stores it: a named one's function, the callable, or floats.
-
-    Accepts what experiment files accept (see
-    :func:`~pd_ilc.ilc.laws.registry.resolve_schedule`): a name (``"paper"``,
-    ``"doubling"``), one number per trial (a sequence or a 1-D array), or a function of
-    the trial index.
-
-    Raises:
-        ConfigError: an unknown name (listing the names), a sequence of non-numbers, or
-            another kind of value.
-    """
-    from .registry import SCHEDULES, resolve_schedule  # the registry imports the laws
-
-    if isinstance(schedule, np.ndarray) and schedule.ndim == 1:
-        schedule = schedule.tolist()
-    if isinstance(schedule, (str, Sequence)) or callable(schedule):
-        return resolve_schedule(schedule)
-    raise ConfigError(
-        f"schedule must be a callable of the trial index or a sequence, got {schedule!r}; "
-        f"or a name of {list(SCHEDULES)}",
-        name="schedule",
-        value=schedule,
-    )
-
-
-def schedule_values(schedule: Schedule | Sequence[float], n_trials: int) -> list[float]:
-    """beta(0), ..., beta(n_trials - 1) of a callable or a sequence (one per trial).
+    Args:
+        kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
+        kd: velocity gain, same forms [N m s/rad].
+        nv: joints of the run.
+        beta: the scale of this trial (1 for a law without a schedule).
+        names: the gains' names in error messages (``("kp0", "kd0")`` for base gains).
+        semidefinite: accept zero gains (no feedback).
 
     Raises:
-        ConfigError: the sequence is shorter than ``n_trials``, or a value is no number.
+        ConfigError (ShapeError): a gain of the wrong shape, not symmetric, or not
+            positive definite (semi-definite with ``semidefinite``).
     """
-    values = []
-    for j in range(n_trials):
-        try:
-            value = float(schedule[j]) if isinstance(schedule, Sequence) else float(schedule(j))
-        except IndexError as exc:
-            assert isinstance(schedule, Sequence)
-            raise ConfigError(
-                f"the gain schedule has {len(schedule)} entries but {n_trials} trials were asked "
-                "for; give one beta per trial",
-                name="schedule",
-                value=list(schedule),
-            ) from exc
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(
-                f"the gain schedule gave a non-number for trial {j}: {exc}",
-                name="schedule",
-                value=j,
-            ) from exc
-        values.append(value)
-    return values
+    kp_matrix = as_gain_matrix(kp, nv, names[0], semidefinite=semidefinite)
+    kd_matrix = as_gain_matrix(kd, nv, names[1], semidefinite=semidefinite)
+    return TrialGains(kp=frozen(kp_matrix * beta), kd=frozen(kd_matrix * beta), beta=beta)
 
 
-def check_positive_beta(trial: int, beta: float) -> None:
-    """Raise :class:`~pd_ilc.errors.ConfigError` unless beta(trial) is finite and > 0."""
-    if not np.isfinite(beta) or beta <= 0:
-        raise ConfigError(
-            f"beta({trial}) = {beta} must be finite and positive", name="schedule", value=beta
-        )
-
-
-def describe_schedule(schedule: Schedule | Sequence[float]) -> list[float] | str:
-    """JSON-able form of a schedule: its values, or the function's name."""
-    if isinstance(schedule, Sequence):
-        return list(schedule)
-    return getattr(schedule, "__name__", repr(schedule))
+def listed(value: ArrayLike) -> Any:
+    """A gain or weight as JSON-able floats (a number, or nested lists), for ``describe``."""
+    return np.asarray(value, dtype=float).tolist()
 
 
 # -- what the laws read from the previous trial --------------------------------------------
@@ -230,13 +163,22 @@ def measured_errors(previous: TrialResult) -> tuple[FloatArray, FloatArray]:
 
 
 def previous_feedforward(
-    previous: TrialResult, kp: FloatArray, kd: FloatArray, n_steps: int, nv: int
+    previous: TrialResult, gains: TrialGains, n_steps: int, nv: int
 ) -> FloatArray:
     """Tff^{j-1} recovered from the record: T^{j-1} - Kp e_m^{j-1} - Kd e_m'^{j-1}.
 
     Exact (to rounding) for fixed gains; when the torque saturated it is the feedforward
     the actuator effectively delivered (the learned signal cannot wind up).
+
+    Args:
+        previous: the record of trial j-1.
+        gains: the feedback gains trial j-1 ran with.
+        n_steps: samples of the time grid.
+        nv: joints.
+
+    Returns:
+        (n_steps, nv) [N m].
     """
     torque = replay_previous_torque(previous, n_steps, nv)
     e, de = measured_errors(previous)
-    return torque - e @ kp.T - de @ kd.T
+    return torque - e @ gains.kp.T - de @ gains.kd.T

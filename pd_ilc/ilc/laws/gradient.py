@@ -10,7 +10,7 @@ model (:mod:`pd_ilc.ilc.lifted`), computed by one adjoint sweep. The step ``gamm
   monotonically for ``0 < gamma < 2 / ||Q^(1/2) G||^2``.
 
 The weights, gains, linearisation and torque limit are those of
-:class:`~pd_ilc.ilc.laws.norm_optimal.ModelBasedLaw`.
+:class:`~pd_ilc.ilc.laws.model_based.ModelBasedLaw`.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 from ..._validation import FloatArray
 from ...errors import ConfigError
 from ..lifted import LiftedModel
-from .norm_optimal import ModelBasedLaw
+from .model_based import ModelBasedLaw
 
 
 def gradient_step(
@@ -52,18 +52,21 @@ def gradient_step(
 
 @dataclass(frozen=True, eq=False)
 class GradientLaw(ModelBasedLaw):
-    """Gradient ILC: ``u_{j+1} = u_j + gamma G^T Q e_j`` through the adjoint sweep.
+    """Gradient ILC, ``u_{j+1} = u_j + gamma G^T Q e_j``; named ``"gradient"`` in the registry.
 
-    Takes the arguments of :class:`~pd_ilc.ilc.laws.norm_optimal.ModelBasedLaw`, and:
+    G^T Q e_j is one adjoint sweep of the lifted model.
+
+    Takes the arguments of :class:`~pd_ilc.ilc.laws.model_based.ModelBasedLaw`, and:
 
     Args:
         gamma: ``"exact"`` (the line search of the lifted model, default) or a fixed
             step > 0.
     """
 
+    kind: ClassVar[str] = "gradient"
+
     gamma: float | str = "exact"
-    name: str = "gradient"
-    _law: ClassVar[str] = "gradient-ilc"
+    name: str = kind
 
     def __post_init__(self) -> None:
         super().__post_init__()

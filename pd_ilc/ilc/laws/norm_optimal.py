@@ -17,81 +17,25 @@ sample and joint); the simulator saturates the applied torque anyway.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..._validation import (
-    FloatArray,
-    as_float_array,
-    as_gain_matrix,
-    check_finite,
-    positive_int,
-)
-from ...errors import ConfigError, ShapeError
+from ..._validation import FloatArray
+from ...errors import ShapeError
 from ...model.robot import RobotModel
-from ...model.trajectory import Trajectory
-from ...sim import TrialResult, simulate_trial
+from ...sim import TrialResult
 from ..lifted import (
     LiftedModel,
     LiftInputs,
     lift_and_solve,
-    lift_desired,
-    lift_trial,
     native_norm_optimal,
     resolve_backend,
 )
-from .base import TrialGains, check_gain, measured_errors, previous_feedforward
-
-#: The linearisations a model-based law offers.
-LINEARIZATIONS = ("desired", "trial")
-
-
-def diagonal_weight(value: ArrayLike, nv: int, name: str, *, positive: bool) -> FloatArray:
-    """A per-joint weight (scalar or (nv,)) as a checked (nv,) array.
-
-    Raises:
-        ShapeError: neither a scalar nor (nv,).
-        ConfigError: negative, or zero where ``positive``, or not finite.
-    """
-    arr = check_finite(as_float_array(value, name), name)
-    if arr.ndim == 0:
-        arr = np.full(nv, float(arr))
-    if arr.shape != (nv,):
-        raise ShapeError(
-            f"{name} must be a scalar or one weight per joint ({nv}), got shape {arr.shape}",
-            name=name,
-            value=arr.shape,
-        )
-    bad = arr <= 0 if positive else arr < 0
-    if np.any(bad):
-        kind = "positive" if positive else "non-negative"
-        raise ConfigError(
-            f"{name} must be {kind} for every joint, got {arr.tolist()}; give {kind} weights",
-            name=name,
-            value=arr,
-        )
-    return arr.copy()
-
-
-def _check_weight(value: ArrayLike, name: str, *, positive: bool) -> None:
-    """A weight when the law is built (nv unknown): a scalar or a vector of them."""
-    arr = check_finite(as_float_array(value, name), name)
-    if arr.ndim > 1:
-        raise ShapeError(
-            f"{name} must be a scalar or one weight per joint, got shape {arr.shape}",
-            name=name,
-            value=arr.shape,
-        )
-    diagonal_weight(arr, max(arr.size, 1) if arr.ndim else 1, name, positive=positive)
-
-
-def stacked_error(previous: TrialResult) -> FloatArray:
-    """(n_steps, 2 nv) the measured (e, e') of a recorded trial [rad, rad/s]."""
-    e, de = measured_errors(previous)
-    return np.concatenate([e, de], axis=1)
+from .base import listed
+from .model_based import ModelBasedLaw, check_weight, diagonal_weight
 
 
 def _checked_error(error: ArrayLike, n: int, nv: int) -> FloatArray:
@@ -228,214 +172,26 @@ def norm_optimal_update(
 
 
 @dataclass(frozen=True, eq=False)
-class ModelBasedLaw:
-    """The shared part of the laws that learn from the lifted model (fixed PD gains).
-
-    Args:
-        robot: the model of the plant (may differ from the simulated plant).
-        trajectory: qd(t), as the run tracks it.
-        kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
-        kd: velocity gain, same forms [N m s/rad].
-        q_position: weight of the position error per joint, scalar or (nv,) [1/rad^2], >= 0.
-        q_velocity: weight of the velocity error per joint [s^2/rad^2], >= 0.
-        linearize: ``"desired"`` (G along qd, built once) or ``"trial"`` (G along the
-            previous trial's motion, rebuilt every trial).
-        torque_limit: (nv,) [N m]: the feedforward is clipped to it (and saturated joints
-            of the previous trial are modelled as such); default none.
-        model_iterations: updates per trial. 1: one step on the lifted model. k > 1: k - 1
-            more steps, each on the model simulated with the last candidate feedforward
-            (the error predicted as ``e_j + e_model(u) - e_model(u_j)``, re-linearised
-            along the model's motion): Newton's method on the model, which removes the
-            nonlinearity of the first, large update (costs 2 model trials and one lifted
-            model per extra step; the model starts on qd and has no disturbance).
-        name: label in results.
-    """
-
-    robot: RobotModel
-    trajectory: Trajectory
-    kp: ArrayLike
-    kd: ArrayLike
-    q_position: ArrayLike = 1.0
-    q_velocity: ArrayLike = 1e-2
-    linearize: str = "trial"
-    torque_limit: ArrayLike | None = None
-    model_iterations: int = 1
-    name: str = "model-based"
-    _cache: dict[tuple[int, float, float], LiftedModel] = field(
-        default_factory=dict, init=False, repr=False
-    )
-    _law: ClassVar[str] = ""
-
-    def __post_init__(self) -> None:
-        check_gain(self.kp, "kp")
-        check_gain(self.kd, "kd")
-        for value, name in ((self.q_position, "q_position"), (self.q_velocity, "q_velocity")):
-            _check_weight(value, name, positive=False)
-        positive_int(self.model_iterations, "model_iterations")
-        if self.linearize not in LINEARIZATIONS:
-            raise ConfigError(
-                f"linearize must be one of {list(LINEARIZATIONS)}, got {self.linearize!r}",
-                name="linearize",
-                value=self.linearize,
-            )
-
-    def q_diag(self, nv: int) -> FloatArray:
-        """(2 nv,) the error weights per sample: position then velocity.
-
-        Raises:
-            ConfigError: a weight is negative, or all are zero.
-        """
-        qp = diagonal_weight(self.q_position, nv, "q_position", positive=False)
-        qv = diagonal_weight(self.q_velocity, nv, "q_velocity", positive=False)
-        q = np.concatenate([qp, qv])
-        if not np.any(q > 0):
-            raise ConfigError(
-                "q_position and q_velocity are all zero, so no error is weighted; give a "
-                "positive q_position",
-                name="q_position",
-                value=q.tolist(),
-            )
-        return q
-
-    def check(self, n_trials: int, nv: int) -> None:
-        """Validate the gains, weights and limit for ``nv`` joints.
-
-        Raises:
-            ConfigError: a gain is not positive definite, a weight is out of range, or the
-                model robot does not have ``nv`` joints.
-        """
-        if self.robot.nv != nv:
-            raise ShapeError(
-                f"the law's model robot has {self.robot.nv} joints but the run has {nv}; "
-                "give the law the robot of the run",
-                name="robot",
-                value=self.robot.nv,
-            )
-        as_gain_matrix(self.kp, nv, "kp")
-        as_gain_matrix(self.kd, nv, "kd")
-        self.q_diag(nv)
-        positive_int(self.model_iterations, "model_iterations")
-        self._check_step(nv)
-        self._limit(nv)
-
-    def _check_step(self, nv: int) -> None:
-        """Validate the law's own step settings (subclasses)."""
-
-    def _limit(self, nv: int) -> FloatArray | None:
-        if self.torque_limit is None:
-            return None
-        return diagonal_weight(self.torque_limit, nv, "torque_limit", positive=True)
-
-    def gains(self, trial: int, nv: int) -> TrialGains:
-        """The same gains in every trial (beta = 1)."""
-        return TrialGains(
-            kp=as_gain_matrix(self.kp, nv, "kp"), kd=as_gain_matrix(self.kd, nv, "kd"), beta=1.0
-        )
-
-    def model(self, previous: TrialResult) -> LiftedModel:
-        """The lifted model G of the next trial (along qd, or along ``previous``)."""
-        if self.linearize == "trial":
-            return self.model_along(previous)
-        g = self.gains(0, self.robot.nv)
-        t = np.asarray(previous.t)
-        key = (t.size, float(t[0]), float(t[-1]))
-        if key not in self._cache:
-            self._cache[key] = lift_desired(self.robot, self.trajectory, t, kp=g.kp, kd=g.kd)
-        return self._cache[key]
-
-    def step(self, model: LiftedModel, error: FloatArray, nv: int) -> FloatArray:
-        """The feedforward change (n_steps, nv) [N m] from the error (subclasses)."""
-        raise NotImplementedError
-
-    def feedforward(
-        self, trial: int, previous: TrialResult | None, n_steps: int, nv: int
-    ) -> FloatArray:
-        """u_{j+1} = u_j + step(e_j), projected on the torque limit (zeros before trial 1)."""
-        if previous is None:
-            return np.zeros((n_steps, nv))
-        g = self.gains(trial - 1, nv)
-        u_j = previous_feedforward(previous, g.kp, g.kd, n_steps, nv)
-        e_j = stacked_error(previous)
-        if self.linearize == "trial":
-            change = self.step_along(previous, e_j, nv)
-        else:
-            change = self.step(self.model(previous), e_j, nv)
-        u = self._project(u_j + change, nv)
-        if self.model_iterations > 1:
-            base = self._simulate(previous, u_j)
-            for _ in range(self.model_iterations - 1):
-                trial_u = self._simulate(previous, u)
-                predicted = e_j + stacked_error(trial_u) - stacked_error(base)
-                u = self._project(u + self.step_along(trial_u, predicted, nv), nv)
-        return u
-
-    def model_along(self, along: TrialResult) -> LiftedModel:
-        """The lifted model G along the motion of the trial ``along``."""
-        g = self.gains(0, self.robot.nv)
-        return lift_trial(self.robot, along, kp=g.kp, kd=g.kd, torque_limit=self.torque_limit)
-
-    def step_along(self, along: TrialResult, error: FloatArray, nv: int) -> FloatArray:
-        """:meth:`step` on :meth:`model_along` (the norm-optimal law: in one pass)."""
-        return self.step(self.model_along(along), error, nv)
-
-    def _project(self, u: FloatArray, nv: int) -> FloatArray:
-        limit = self._limit(nv)
-        return u if limit is None else np.clip(u, -limit, limit)
-
-    def _simulate(self, previous: TrialResult, u: FloatArray) -> TrialResult:
-        """The model's trial under feedforward u (on qd at t = 0, no disturbance)."""
-        g = self.gains(0, self.robot.nv)
-        return simulate_trial(
-            self.robot,
-            self.trajectory,
-            t=np.asarray(previous.t),
-            kp=g.kp,
-            kd=g.kd,
-            feedforward=u,
-            torque_limit=self.torque_limit,
-        )
-
-    def _weights(self) -> dict[str, Any]:
-        return {
-            "q_position": np.asarray(self.q_position, dtype=float).tolist(),
-            "q_velocity": np.asarray(self.q_velocity, dtype=float).tolist(),
-        }
-
-    def describe(self) -> dict[str, Any]:
-        """JSON-able description."""
-        return {
-            "law": self._law,
-            "name": self.name,
-            "model": self.robot.name,
-            "kp": np.asarray(self.kp, dtype=float).tolist(),
-            "kd": np.asarray(self.kd, dtype=float).tolist(),
-            **self._weights(),
-            "linearize": self.linearize,
-            "model_iterations": int(self.model_iterations),
-            "torque_limit": None
-            if self.torque_limit is None
-            else np.asarray(self.torque_limit, dtype=float).tolist(),
-        }
-
-
-@dataclass(frozen=True, eq=False)
 class NormOptimalLaw(ModelBasedLaw):
-    """Norm-optimal ILC: ``u_{j+1} = u_j + (G^T Q G + R)^-1 G^T Q e_j`` (by Riccati).
+    """Norm-optimal ILC; named ``"norm-optimal"`` in the registry.
 
-    Takes the arguments of :class:`ModelBasedLaw`, and:
+    ``u_{j+1} = u_j + (G^T Q G + R)^-1 G^T Q e_j``, by the Riccati recursion.
+
+    Takes the arguments of :class:`~pd_ilc.ilc.laws.model_based.ModelBasedLaw`, and:
 
     Args:
         r: weight of the feedforward change per joint, scalar or (nv,) [1/(N m)^2], > 0;
             smaller learns faster (R -> 0 inverts G), larger is more cautious.
     """
 
+    kind: ClassVar[str] = "norm-optimal"
+
     r: ArrayLike = 1e-12
-    name: str = "norm-optimal"
-    _law: ClassVar[str] = "norm-optimal-ilc"
+    name: str = kind
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _check_weight(self.r, "r", positive=True)
+        check_weight(self.r, "r", positive=True)
 
     def _check_step(self, nv: int) -> None:
         diagonal_weight(self.r, nv, "r", positive=True)
@@ -457,4 +213,4 @@ class NormOptimalLaw(ModelBasedLaw):
         )[1]
 
     def _weights(self) -> dict[str, Any]:
-        return {**super()._weights(), "r": np.asarray(self.r, dtype=float).tolist()}
+        return {**super()._weights(), "r": listed(self.r)}

@@ -10,30 +10,38 @@ trial j-1, measured (e_m = qd - (q + n_q)) when the run has measurement noise:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ..._validation import FloatArray, as_gain_matrix
 from ...sim import TrialResult
-from .base import TrialGains, check_gain, measured_errors, previous_feedforward
+from .base import (
+    TrialGains,
+    check_gain,
+    listed,
+    measured_errors,
+    previous_feedforward,
+    trial_gains,
+)
 
 
 @dataclass(frozen=True)
-class _OfflineILCLaw:
+class _OfflineLaw:
     """Shared part of the previous-trial (offline) P- and D-type updates.
 
-    Subclasses set ``_kind`` (the ``"law"`` entry of :meth:`describe`) and define
-    ``_learning_signal`` (the s^{j-1} of the update).
+    Subclasses set ``kind`` (their registry name: the default ``name`` and the ``"law"``
+    of :meth:`describe`), give ``name`` its default and define ``_learning_signal`` (the
+    s^{j-1} of the update).
     """
+
+    kind: ClassVar[str]
 
     learning_gain: ArrayLike
     kp: ArrayLike = 0.0
     kd: ArrayLike = 0.0
-    name: str = "offline-ilc"
-
-    _kind = "offline"
+    name: str = ""
 
     def __post_init__(self) -> None:
         check_gain(self.learning_gain, "learning_gain")
@@ -43,16 +51,11 @@ class _OfflineILCLaw:
     def check(self, n_trials: int, nv: int) -> None:
         """Validate L (positive definite) and Kp, Kd (positive semi-definite)."""
         as_gain_matrix(self.learning_gain, nv, "learning_gain")
-        as_gain_matrix(self.kp, nv, "kp", semidefinite=True)
-        as_gain_matrix(self.kd, nv, "kd", semidefinite=True)
+        self.gains(0, nv)
 
     def gains(self, trial: int, nv: int) -> TrialGains:
         """The same feedback gains in every trial (beta = 1; zero: no feedback)."""
-        return TrialGains(
-            kp=as_gain_matrix(self.kp, nv, "kp", semidefinite=True),
-            kd=as_gain_matrix(self.kd, nv, "kd", semidefinite=True),
-            beta=1.0,
-        )
+        return trial_gains(self.kp, self.kd, nv, semidefinite=True)
 
     def _learning_signal(self, previous: TrialResult) -> FloatArray:
         raise NotImplementedError
@@ -64,25 +67,23 @@ class _OfflineILCLaw:
         if previous is None:
             return np.zeros((n_steps, nv))
         gain = as_gain_matrix(self.learning_gain, nv, "learning_gain")
-        kp = as_gain_matrix(self.kp, nv, "kp", semidefinite=True)
-        kd = as_gain_matrix(self.kd, nv, "kd", semidefinite=True)
-        before = previous_feedforward(previous, kp, kd, n_steps, nv)
+        before = previous_feedforward(previous, self.gains(trial - 1, nv), n_steps, nv)
         return before + self._learning_signal(previous) @ gain.T
 
     def describe(self) -> dict[str, Any]:
         """JSON-able description."""
         return {
-            "law": self._kind,
+            "law": self.kind,
             "name": self.name,
-            "learning_gain": np.asarray(self.learning_gain, dtype=float).tolist(),
-            "kp": np.asarray(self.kp, dtype=float).tolist(),
-            "kd": np.asarray(self.kd, dtype=float).tolist(),
+            "learning_gain": listed(self.learning_gain),
+            "kp": listed(self.kp),
+            "kd": listed(self.kd),
         }
 
 
 @dataclass(frozen=True)
-class PTypeILCLaw(_OfflineILCLaw):
-    """P-type (Arimoto) ILC on the previous trial's error, with PD feedback.
+class PTypeLaw(_OfflineLaw):
+    """P-type (Arimoto) ILC on the previous trial's error; named ``"p-type"`` in the registry.
 
     ``Tff^j = Tff^{j-1} + L e^{j-1}``, ``Tff^0 = 0``, applied as
     ``T^j = Kp e^j + Kd e'^j + Tff^j``. The learning is offline: it uses the whole error
@@ -96,16 +97,16 @@ class PTypeILCLaw(_OfflineILCLaw):
         name: label in results.
     """
 
-    name: str = "p-type"
-    _kind = "p-type-ilc"
+    kind: ClassVar[str] = "p-type"
+    name: str = kind
 
     def _learning_signal(self, previous: TrialResult) -> FloatArray:
         return measured_errors(previous)[0]
 
 
 @dataclass(frozen=True)
-class DTypeILCLaw(_OfflineILCLaw):
-    """D-type ILC on the previous trial's velocity error, with PD feedback.
+class DTypeLaw(_OfflineLaw):
+    """D-type ILC on the previous trial's velocity error; named ``"d-type"`` in the registry.
 
     ``Tff^j = Tff^{j-1} + L e'^{j-1}``, ``Tff^0 = 0``, applied as
     ``T^j = Kp e^j + Kd e'^j + Tff^j`` (Arimoto's original D-type update, offline; with
@@ -118,8 +119,8 @@ class DTypeILCLaw(_OfflineILCLaw):
         name: label in results.
     """
 
-    name: str = "d-type"
-    _kind = "d-type-ilc"
+    kind: ClassVar[str] = "d-type"
+    name: str = kind
 
     def _learning_signal(self, previous: TrialResult) -> FloatArray:
         return measured_errors(previous)[1]

@@ -1,4 +1,4 @@
-"""PD-type laws: the paper's switched law, its fixed-gain baseline, and feedback only.
+"""PD-type laws: the paper's switched law, its fixed-gain baseline, and PD feedback alone.
 
 The paper's law (eqs. 2-3):
 
@@ -15,44 +15,45 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..._validation import FloatArray, as_gain_matrix, frozen
+from ..._validation import FloatArray
 from ...errors import ConfigError
 from ...sim import TrialResult
-from .base import (
+from .base import TrialGains, check_gain, listed, replay_previous_torque, trial_gains
+from .schedules import (
     Schedule,
-    TrialGains,
-    check_gain,
     check_positive_beta,
-    check_schedule_type,
     describe_schedule,
     paper_schedule,
-    replay_previous_torque,
+    resolve_schedule,
     schedule_values,
 )
 
 
 @dataclass(frozen=True)
 class SwitchedPDLaw:
-    """The paper's PD-type ILC with gain switching.
+    """The paper's PD-type ILC with gain switching; named ``"switched"`` in the registry.
 
     Args:
         kp0: base position gain Kp0: scalar, (nv,) diagonal or (nv, nv) [N m/rad].
         kd0: base velocity gain Kd0, same forms [N m s/rad].
-        schedule: beta(j), a callable of the trial index or a sequence (one per trial);
-            default :func:`~pd_ilc.ilc.laws.paper_schedule`. The paper's convergence proof
-            needs beta(j) > 1 and increasing for j >= 1; :meth:`check` enforces it.
+        schedule: beta(j): a name of :data:`~pd_ilc.ilc.laws.SCHEDULES`, a callable of the
+            trial index or a sequence (one per trial); default
+            :func:`~pd_ilc.ilc.laws.paper_schedule`. The paper's convergence proof needs
+            beta(j) > 1 and increasing for j >= 1; :meth:`check` enforces it.
         name: label in results.
     """
+
+    kind: ClassVar[str] = "switched"
 
     kp0: ArrayLike
     kd0: ArrayLike
     schedule: Schedule | Sequence[float] = field(default=paper_schedule)
-    name: str = "switched"
+    name: str = kind
 
     def __post_init__(self) -> None:
         check_gain(self.kp0, "kp0")
         check_gain(self.kd0, "kd0")
-        object.__setattr__(self, "schedule", check_schedule_type(self.schedule))
+        object.__setattr__(self, "schedule", resolve_schedule(self.schedule))
 
     def betas(self, n_trials: int) -> list[float]:
         """beta(0), ..., beta(n_trials - 1)."""
@@ -65,8 +66,7 @@ class SwitchedPDLaw:
             ConfigError: a gain is not positive definite, or beta is not finite and
                 positive, or (for j >= 1) beta(j) <= 1 or beta(j) <= beta(j - 1).
         """
-        as_gain_matrix(self.kp0, nv, "kp0")
-        as_gain_matrix(self.kd0, nv, "kd0")
+        trial_gains(self.kp0, self.kd0, nv, names=("kp0", "kd0"))
         betas = self.betas(n_trials)
         for j, beta in enumerate(betas):
             check_positive_beta(j, beta)
@@ -89,9 +89,7 @@ class SwitchedPDLaw:
     def gains(self, trial: int, nv: int) -> TrialGains:
         """beta(trial) Kp0 and beta(trial) Kd0."""
         beta = self.betas(trial + 1)[trial]
-        kp = as_gain_matrix(self.kp0, nv, "kp0") * beta
-        kd = as_gain_matrix(self.kd0, nv, "kd0") * beta
-        return TrialGains(kp=frozen(kp), kd=frozen(kd), beta=beta)
+        return trial_gains(self.kp0, self.kd0, nv, beta, names=("kp0", "kd0"))
 
     def feedforward(
         self, trial: int, previous: TrialResult | None, n_steps: int, nv: int
@@ -102,10 +100,10 @@ class SwitchedPDLaw:
     def describe(self) -> dict[str, Any]:
         """JSON-able description."""
         return {
-            "law": "switched-pd-ilc",
+            "law": self.kind,
             "name": self.name,
-            "kp0": np.asarray(self.kp0, dtype=float).tolist(),
-            "kd0": np.asarray(self.kd0, dtype=float).tolist(),
+            "kp0": listed(self.kp0),
+            "kd0": listed(self.kd0),
             "schedule": describe_schedule(self.schedule),
         }
 
@@ -114,19 +112,15 @@ class SwitchedPDLaw:
 class _ConstantGainLaw:
     """Shared part of the laws whose feedback gains are the same in every trial (beta = 1).
 
-    Subclasses set ``_law`` (the ``"law"`` entry of :meth:`describe`) and define
-    ``feedforward``.
-
-    Args:
-        kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
-        kd: velocity gain, same forms [N m s/rad].
-        name: label in results.
+    Subclasses set ``kind`` (their registry name: the default ``name`` and the ``"law"``
+    of :meth:`describe`), give ``name`` its default and define ``feedforward``.
     """
+
+    kind: ClassVar[str]
 
     kp: ArrayLike
     kd: ArrayLike
-    name: str = "fixed"
-    _law: ClassVar[str] = ""
+    name: str
 
     def __post_init__(self) -> None:
         check_gain(self.kp, "kp")
@@ -134,30 +128,23 @@ class _ConstantGainLaw:
 
     def check(self, n_trials: int, nv: int) -> None:
         """Validate the gains (symmetric positive definite)."""
-        as_gain_matrix(self.kp, nv, "kp")
-        as_gain_matrix(self.kd, nv, "kd")
+        trial_gains(self.kp, self.kd, nv)
 
     def gains(self, trial: int, nv: int) -> TrialGains:
         """The same gains in every trial (beta = 1)."""
-        return TrialGains(
-            kp=as_gain_matrix(self.kp, nv, "kp"), kd=as_gain_matrix(self.kd, nv, "kd"), beta=1.0
-        )
+        return trial_gains(self.kp, self.kd, nv)
 
     def describe(self) -> dict[str, Any]:
         """JSON-able description."""
-        return {
-            "law": self._law,
-            "name": self.name,
-            "kp": np.asarray(self.kp, dtype=float).tolist(),
-            "kd": np.asarray(self.kd, dtype=float).tolist(),
-        }
+        return {"law": self.kind, "name": self.name, "kp": listed(self.kp), "kd": listed(self.kd)}
 
 
 @dataclass(frozen=True)
 class FixedPDLaw(_ConstantGainLaw):
-    """Conventional PD-type ILC with fixed gains (the paper's "traditional method").
+    """Conventional PD-type ILC with fixed gains; named ``"fixed"`` in the registry.
 
-    ``T^j = Kp e^j + Kd e'^j + T^{j-1}``, i.e. the paper's law with beta = 1 in every trial.
+    ``T^j = Kp e^j + Kd e'^j + T^{j-1}``, i.e. the paper's law with beta = 1 in every trial
+    (the paper's "traditional method").
 
     Args:
         kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
@@ -165,8 +152,8 @@ class FixedPDLaw(_ConstantGainLaw):
         name: label in results.
     """
 
-    name: str = "fixed"
-    _law: ClassVar[str] = "fixed-pd-ilc"
+    kind: ClassVar[str] = "fixed"
+    name: str = kind
 
     def feedforward(
         self, trial: int, previous: TrialResult | None, n_steps: int, nv: int
@@ -176,11 +163,12 @@ class FixedPDLaw(_ConstantGainLaw):
 
 
 @dataclass(frozen=True)
-class FeedbackOnlyLaw(_ConstantGainLaw):
-    """PD feedback without learning: ``T^j = Kp e^j + Kd e'^j`` and ``Tff^j = 0`` always.
+class PDFeedbackLaw(_ConstantGainLaw):
+    """PD feedback without learning; named ``"pd-feedback"`` in the registry.
 
-    The reference point of every comparison: what the feedback alone achieves, the same in
-    every trial for a repeatable plant.
+    ``T^j = Kp e^j + Kd e'^j`` and ``Tff^j = 0`` always: the reference point of every
+    comparison, what the feedback alone achieves (the same in every trial for a
+    repeatable plant).
 
     Args:
         kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
@@ -188,8 +176,8 @@ class FeedbackOnlyLaw(_ConstantGainLaw):
         name: label in results.
     """
 
-    name: str = "pd-feedback"
-    _law: ClassVar[str] = "pd-feedback"
+    kind: ClassVar[str] = "pd-feedback"
+    name: str = kind
 
     def feedforward(
         self, trial: int, previous: TrialResult | None, n_steps: int, nv: int

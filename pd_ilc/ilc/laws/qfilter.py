@@ -1,61 +1,59 @@
-"""PD-type ILC with a zero-phase low-pass Q filter on the learned torque."""
+"""PD-type ILC with a zero-phase low-pass Q filter on the learned torque.
+
+:class:`QFilteredPDLaw` keeps its gains, :class:`QSwitchedPDLaw` switches them as the
+paper's law does.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from numbers import Integral, Real
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..._validation import FloatArray, as_gain_matrix, frozen
+from ..._validation import FloatArray
 from ...errors import ConfigError
 from ...sim import TrialResult
-from .base import (
+from .base import TrialGains, check_gain, listed, replay_previous_torque, trial_gains
+from .schedules import (
     Schedule,
-    TrialGains,
-    check_gain,
     check_positive_beta,
-    check_schedule_type,
     describe_schedule,
-    replay_previous_torque,
+    paper_schedule,
+    resolve_schedule,
     schedule_values,
 )
 
 
-def _constant_schedule(trial: int) -> float:
-    """beta(j) = 1."""
-    return 1.0
-
-
 @dataclass(frozen=True)
 class QFilteredPDLaw:
-    """PD-type ILC with a zero-phase low-pass Q filter on the learned torque.
+    """PD-type ILC with a zero-phase low-pass Q filter; named ``"q-filtered"`` in the registry.
 
-    ``T^j = beta(j) (Kp e^j + Kd e'^j) + Q[T^{j-1}]``, ``T^{-1} = 0``, where Q is a
-    Butterworth low-pass of order ``order`` and cut-off ``cutoff`` applied forwards and
-    backwards (``scipy.signal.filtfilt``: zero phase, squared magnitude response). Q keeps
+    ``T^j = Kp e^j + Kd e'^j + Q[T^{j-1}]``, ``T^{-1} = 0``, where Q is a Butterworth
+    low-pass of order ``order`` and cut-off ``cutoff`` applied forwards and backwards
+    (``scipy.signal.filtfilt``: zero phase, squared magnitude response). Q keeps
     high-frequency content (measurement noise, non-repeatable disturbances) from
     accumulating trial after trial, the standard remedy, at the price of not learning
-    what lies above the cut-off. With ``schedule`` the gains switch like the paper's law.
+    what lies above the cut-off. :class:`QSwitchedPDLaw` switches the gains too.
 
     Args:
         kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
         kd: velocity gain, same forms [N m s/rad].
         cutoff: cut-off frequency of Q [Hz], below the grid's Nyquist frequency.
         order: Butterworth order (the filtfilt response has twice this order).
-        schedule: beta(j), a callable or a sequence; default 1 in every trial.
         name: label in results.
     """
+
+    kind: ClassVar[str] = "q-filtered"
 
     kp: ArrayLike
     kd: ArrayLike
     cutoff: float
     order: int = 4
-    schedule: Schedule | Sequence[float] = field(default=_constant_schedule)
-    name: str = "q-filtered"
+    name: str = kind
 
     def __post_init__(self) -> None:
         check_gain(self.kp, "kp")
@@ -77,23 +75,14 @@ class QFilteredPDLaw:
                 name="order",
                 value=self.order,
             )
-        object.__setattr__(self, "schedule", check_schedule_type(self.schedule))
 
     def check(self, n_trials: int, nv: int) -> None:
-        """Validate the gains and that beta(j) is finite and positive."""
-        as_gain_matrix(self.kp, nv, "kp")
-        as_gain_matrix(self.kd, nv, "kd")
-        for j, beta in enumerate(schedule_values(self.schedule, n_trials)):
-            check_positive_beta(j, beta)
+        """Validate the gains (symmetric positive definite)."""
+        trial_gains(self.kp, self.kd, nv)
 
     def gains(self, trial: int, nv: int) -> TrialGains:
-        """beta(trial) Kp and beta(trial) Kd."""
-        beta = schedule_values(self.schedule, trial + 1)[trial]
-        return TrialGains(
-            kp=frozen(as_gain_matrix(self.kp, nv, "kp") * beta),
-            kd=frozen(as_gain_matrix(self.kd, nv, "kd") * beta),
-            beta=beta,
-        )
+        """The same gains in every trial (beta = 1)."""
+        return trial_gains(self.kp, self.kd, nv)
 
     def _coefficients(self, dt: float, n_steps: int) -> tuple[FloatArray, FloatArray, int]:
         """(b, a, padlen) of the Butterworth filter on a grid of ``n_steps`` samples.
@@ -185,11 +174,54 @@ class QFilteredPDLaw:
     def describe(self) -> dict[str, Any]:
         """JSON-able description."""
         return {
-            "law": "q-filtered-pd-ilc",
+            "law": self.kind,
             "name": self.name,
-            "kp": np.asarray(self.kp, dtype=float).tolist(),
-            "kd": np.asarray(self.kd, dtype=float).tolist(),
+            "kp": listed(self.kp),
+            "kd": listed(self.kd),
             "cutoff": float(self.cutoff),
             "order": int(self.order),
-            "schedule": describe_schedule(self.schedule),
         }
+
+
+@dataclass(frozen=True)
+class QSwitchedPDLaw(QFilteredPDLaw):
+    """The paper's switched PD-ILC with a Q filter; named ``"q-switched"`` in the registry.
+
+    The filter of :class:`QFilteredPDLaw` with the gains of the paper's law:
+    ``T^j = beta(j) (Kp e^j + Kd e'^j) + Q[T^{j-1}]``, ``T^{-1} = 0``.
+
+    Args:
+        kp: position gain: scalar, (nv,) or (nv, nv) [N m/rad].
+        kd: velocity gain, same forms [N m s/rad].
+        cutoff: cut-off frequency of Q [Hz], below the grid's Nyquist frequency.
+        order: Butterworth order (the filtfilt response has twice this order).
+        name: label in results.
+        schedule: beta(j): a name of :data:`~pd_ilc.ilc.laws.SCHEDULES`, a callable of the
+            trial index or a sequence (one per trial); default
+            :func:`~pd_ilc.ilc.laws.paper_schedule`. Each beta(j) must be finite and
+            positive.
+    """
+
+    kind: ClassVar[str] = "q-switched"
+
+    name: str = kind
+    schedule: Schedule | Sequence[float] = field(default=paper_schedule)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "schedule", resolve_schedule(self.schedule))
+
+    def check(self, n_trials: int, nv: int) -> None:
+        """Validate the gains and that beta(j) is finite and positive."""
+        super().check(n_trials, nv)
+        for j, beta in enumerate(schedule_values(self.schedule, n_trials)):
+            check_positive_beta(j, beta)
+
+    def gains(self, trial: int, nv: int) -> TrialGains:
+        """beta(trial) Kp and beta(trial) Kd."""
+        beta = schedule_values(self.schedule, trial + 1)[trial]
+        return trial_gains(self.kp, self.kd, nv, beta)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able description."""
+        return {**super().describe(), "schedule": describe_schedule(self.schedule)}

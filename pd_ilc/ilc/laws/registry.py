@@ -1,114 +1,177 @@
-"""Every learning law and gain schedule by name: the one registry of pd-ilc.
+"""Every learning law by name: the one table of pd-ilc's laws, :data:`LAWS`.
 
-Experiment files, comparisons and sweeps name laws and schedules with these strings, and
-build them with :func:`make_law` from the base gains Kp0, Kd0:
+Experiment files, comparisons, sweeps and sessions name laws with these strings, and
+build them with :func:`make_law` from the base gains Kp0, Kd0. A law's name is its class's
+``kind``: the key of :data:`LAWS`, the law's default ``name`` and the ``"law"`` of its
+``describe()``. Its class is that name in CamelCase followed by ``Law``, with ``PD``
+before ``Law`` for the four laws that learn the paper's way, the whole torque of the
+previous trial (``q-switched`` -> :class:`QSwitchedPDLaw`, ``p-type`` -> :class:`PTypeLaw`):
 
 - ``switched``: :class:`~.pd.SwitchedPDLaw` (kp0, kd0, schedule; default the paper's);
 - ``fixed``: :class:`~.pd.FixedPDLaw` (kp = kp0, kd = kd0);
-- ``pd-feedback``: :class:`~.pd.FeedbackOnlyLaw` (kp = kp0, kd = kd0);
-- ``p-type``: :class:`~.offline.PTypeILCLaw` (L = kp0, kp = kp0, kd = kd0);
-- ``d-type``: :class:`~.offline.DTypeILCLaw` (L = kd0, kp = kp0, kd = kd0);
-- ``q-filtered``: :class:`~.qfilter.QFilteredPDLaw` (kp0, kd0, cut-off ``q_cutoff``,
-  beta = 1);
-- ``q-switched``: :class:`~.qfilter.QFilteredPDLaw` (kp0, kd0, cut-off, schedule; default
-  the paper's).
-
-The laws that learn from the lifted model of the arm (:data:`MODEL_LAWS`) are built by the
-same :func:`make_law`, given the ``robot`` and ``trajectory`` and their ``options``
-(:data:`MODEL_OPTIONS`):
-
+- ``pd-feedback``: :class:`~.pd.PDFeedbackLaw` (kp = kp0, kd = kd0);
+- ``p-type``: :class:`~.offline.PTypeLaw` (L = kp0, kp = kp0, kd = kd0);
+- ``d-type``: :class:`~.offline.DTypeLaw` (L = kd0, kp = kp0, kd = kd0);
+- ``q-filtered``: :class:`~.qfilter.QFilteredPDLaw` (kp0, kd0, cut-off ``q_cutoff``);
+- ``q-switched``: :class:`~.qfilter.QSwitchedPDLaw` (kp0, kd0, cut-off, schedule; default
+  the paper's);
 - ``norm-optimal``: :class:`~.norm_optimal.NormOptimalLaw` (kp = kp0, kd = kd0);
 - ``gradient``: :class:`~.gradient.GradientLaw` (kp = kp0, kd = kd0).
+
+The last two learn from the lifted model of the arm (:attr:`LawInfo.model_based`):
+:func:`make_law` builds them given the ``robot``, the ``trajectory`` and their
+``options`` (:attr:`LawInfo.options`). The gain schedules are :mod:`.schedules`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+import inspect
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from numbers import Real
 from types import MappingProxyType
-from typing import Any
+from typing import Any, ClassVar, Protocol, cast
 
 from numpy.typing import ArrayLike
 
 from ...errors import ConfigError
 from ...model.robot import RobotModel
 from ...model.trajectory import Trajectory
-from .base import LearningLaw, Schedule, doubling_schedule, paper_schedule
+from .base import LearningLaw
 from .gradient import GradientLaw
+from .model_based import ModelBasedLaw
 from .norm_optimal import NormOptimalLaw
-from .offline import DTypeILCLaw, PTypeILCLaw
-from .pd import FeedbackOnlyLaw, FixedPDLaw, SwitchedPDLaw
-from .qfilter import QFilteredPDLaw
+from .offline import DTypeLaw, PTypeLaw
+from .pd import FixedPDLaw, PDFeedbackLaw, SwitchedPDLaw
+from .qfilter import QFilteredPDLaw, QSwitchedPDLaw
+from .schedules import ScheduleLike
 
 #: Cut-off [Hz] of the Q filter of the "q-filtered" and "q-switched" laws.
 Q_CUTOFF = 10.0
 
-#: Gain schedules by name (an experiment file's ``schedule = "paper"``).
-SCHEDULES: Mapping[str, Schedule] = MappingProxyType(
-    {"paper": paper_schedule, "doubling": doubling_schedule}
-)
+#: How the base gains Kp0, Kd0 become a law class's gain arguments.
+BaseGainMap = Callable[[ArrayLike, ArrayLike], dict[str, ArrayLike]]
 
-#: What :func:`resolve_schedule` accepts: a name of :data:`SCHEDULES`, one beta per trial,
-#: or a function of the trial index.
-ScheduleLike = str | Sequence[float] | Schedule
+
+def _base(kp0: ArrayLike, kd0: ArrayLike) -> dict[str, ArrayLike]:
+    """The switched law scales the base gains themselves."""
+    return {"kp0": kp0, "kd0": kd0}
+
+
+def _feedback(kp0: ArrayLike, kd0: ArrayLike) -> dict[str, ArrayLike]:
+    """PD feedback Kp = Kp0, Kd = Kd0."""
+    return {"kp": kp0, "kd": kd0}
+
+
+def _p_type(kp0: ArrayLike, kd0: ArrayLike) -> dict[str, ArrayLike]:
+    """L = Kp0 on e and PD feedback Kp0, Kd0: with D-type, the fixed law's update."""
+    return {"learning_gain": kp0, "kp": kp0, "kd": kd0}
+
+
+def _d_type(kp0: ArrayLike, kd0: ArrayLike) -> dict[str, ArrayLike]:
+    """L = Kd0 on e' and PD feedback Kp0, Kd0."""
+    return {"learning_gain": kd0, "kp": kp0, "kd": kd0}
+
+
+class _NamedLaw(LearningLaw, Protocol):
+    """A law of the table: a learning law whose class names it."""
+
+    kind: ClassVar[str]
 
 
 @dataclass(frozen=True)
 class LawInfo:
-    """One entry of :data:`LAWS`.
+    """One law of :data:`LAWS`: what it is and how :func:`make_law` builds it.
 
     Attributes:
         description: one line for listings (``pd-ilc compare --help``, reports).
-        takes_schedule: whether the law switches its gains with a schedule beta(j).
+        law_class: the class :func:`make_law` builds; its ``kind`` is the law's name.
+        base_gains: how the base gains Kp0, Kd0 become the class's gain arguments.
+        options: the keyword arguments of ``law_class`` that :func:`make_law` passes on
+            from its ``options`` (the model-based laws' weights, ``linearize``, ...).
+
+    What the law takes besides is read from its class: :attr:`takes_schedule`,
+    :attr:`takes_q_cutoff`, :attr:`model_based`.
+
+    Raises:
+        ConfigError: an option that is no argument of the class.
     """
 
     description: str
-    takes_schedule: bool
+    law_class: type[_NamedLaw]
+    base_gains: BaseGainMap
+    options: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.options) - set(self._arguments()))
+        if unknown:
+            raise ConfigError(
+                f"options {unknown} are no arguments of {self.law_class.__name__}; list its "
+                "keyword arguments only",
+                name="options",
+                value=unknown,
+            )
+
+    def _arguments(self) -> tuple[str, ...]:
+        return tuple(inspect.signature(self.law_class).parameters)
+
+    @property
+    def kind(self) -> str:
+        """The law's name (the class's ``kind``)."""
+        return self.law_class.kind
+
+    @property
+    def takes_schedule(self) -> bool:
+        """Whether the law switches its gains with a schedule beta(j) (it has a ``schedule``)."""
+        return "schedule" in self._arguments()
+
+    @property
+    def model_based(self) -> bool:
+        """Whether the law learns from the lifted model (it needs the robot and qd)."""
+        return issubclass(self.law_class, ModelBasedLaw)
+
+    @property
+    def takes_q_cutoff(self) -> bool:
+        """Whether the law has a Q filter, whose cut-off :func:`make_law` sets."""
+        return issubclass(self.law_class, QFilteredPDLaw)
 
 
-#: Every law by name, in the order listings show them.
-LAWS: Mapping[str, LawInfo] = MappingProxyType(
-    {
-        "switched": LawInfo(
-            "the paper's PD-ILC with gain switching: beta(j) Kp0, beta(j) Kd0", True
-        ),
-        "fixed": LawInfo(
-            "PD-ILC with fixed gains Kp0, Kd0 (the paper's 'traditional method')", False
-        ),
-        "pd-feedback": LawInfo("PD feedback Kp0, Kd0 without learning", False),
-        "p-type": LawInfo(
-            "P-type ILC, Tff^j = Tff^{j-1} + Kp0 e^{j-1}, with PD feedback Kp0, Kd0", False
-        ),
-        "d-type": LawInfo(
-            "D-type ILC, Tff^j = Tff^{j-1} + Kd0 e'^{j-1}, with PD feedback Kp0, Kd0", False
-        ),
-        "q-filtered": LawInfo(
-            f"fixed-gain PD-ILC with a {Q_CUTOFF:g} Hz zero-phase Q filter", False
-        ),
-        "q-switched": LawInfo(
-            f"the paper's switched PD-ILC with a {Q_CUTOFF:g} Hz zero-phase Q filter", True
-        ),
-    }
-)
-
-
-#: The laws that learn from the lifted model (they need the robot and the trajectory).
-MODEL_LAWS: Mapping[str, LawInfo] = MappingProxyType(
-    {
-        "norm-optimal": LawInfo(
-            "norm-optimal ILC on the lifted model (Riccati), PD feedback Kp0, Kd0", False
-        ),
-        "gradient": LawInfo(
-            "gradient ILC, Tff^j = Tff^{j-1} + gamma G^T Q e^{j-1}, PD feedback Kp0, Kd0", False
-        ),
-    }
-)
-
-#: The options each model-based law takes (keyword arguments of its class).
-MODEL_OPTIONS: Mapping[str, tuple[str, ...]] = MappingProxyType(
-    {
-        "norm-optimal": (
+_TABLE = (
+    LawInfo(
+        "the paper's PD-ILC with gain switching: beta(j) Kp0, beta(j) Kd0",
+        SwitchedPDLaw,
+        _base,
+    ),
+    LawInfo(
+        "PD-ILC with fixed gains Kp0, Kd0 (the paper's 'traditional method')",
+        FixedPDLaw,
+        _feedback,
+    ),
+    LawInfo("PD feedback Kp0, Kd0 without learning", PDFeedbackLaw, _feedback),
+    LawInfo(
+        "P-type ILC, Tff^j = Tff^{j-1} + Kp0 e^{j-1}, with PD feedback Kp0, Kd0",
+        PTypeLaw,
+        _p_type,
+    ),
+    LawInfo(
+        "D-type ILC, Tff^j = Tff^{j-1} + Kd0 e'^{j-1}, with PD feedback Kp0, Kd0",
+        DTypeLaw,
+        _d_type,
+    ),
+    LawInfo(
+        f"fixed-gain PD-ILC with a {Q_CUTOFF:g} Hz zero-phase Q filter",
+        QFilteredPDLaw,
+        _feedback,
+    ),
+    LawInfo(
+        f"the paper's switched PD-ILC with a {Q_CUTOFF:g} Hz zero-phase Q filter",
+        QSwitchedPDLaw,
+        _feedback,
+    ),
+    LawInfo(
+        "norm-optimal ILC on the lifted model (Riccati), PD feedback Kp0, Kd0",
+        NormOptimalLaw,
+        _feedback,
+        options=(
             "q_position",
             "q_velocity",
             "r",
@@ -116,7 +179,12 @@ MODEL_OPTIONS: Mapping[str, tuple[str, ...]] = MappingProxyType(
             "torque_limit",
             "model_iterations",
         ),
-        "gradient": (
+    ),
+    LawInfo(
+        "gradient ILC, Tff^j = Tff^{j-1} + gamma G^T Q e^{j-1}, PD feedback Kp0, Kd0",
+        GradientLaw,
+        _feedback,
+        options=(
             "q_position",
             "q_velocity",
             "gamma",
@@ -124,54 +192,24 @@ MODEL_OPTIONS: Mapping[str, tuple[str, ...]] = MappingProxyType(
             "torque_limit",
             "model_iterations",
         ),
-    }
+    ),
 )
 
-#: Every law make_law builds: :data:`LAWS` then :data:`MODEL_LAWS`.
-ALL_LAWS: Mapping[str, LawInfo] = MappingProxyType({**LAWS, **MODEL_LAWS})
+#: Every law by name, in the order listings show them (the name is the class's ``kind``).
+LAWS: Mapping[str, LawInfo] = MappingProxyType({info.kind: info for info in _TABLE})
 
 
-def resolve_schedule(value: ScheduleLike) -> Schedule | tuple[float, ...]:
-    """A gain schedule from its name, its values or a function.
-
-    Args:
-        value: a name of :data:`SCHEDULES` (``"paper"``, ``"doubling"``), a sequence of
-            numbers beta(0), beta(1), ... (one per trial), or a function of the trial
-            index returning beta(j).
-
-    Returns:
-        The function (a named one from :data:`SCHEDULES`, or ``value`` itself) or the
-        values as a tuple of floats.
+def _law_info(kind: str) -> LawInfo:
+    """The entry of :data:`LAWS` named ``kind``.
 
     Raises:
-        ConfigError: an unknown name (the message lists the names), a sequence holding
-            something else than numbers, or another kind of value.
+        ConfigError: an unknown name (the message lists the names).
     """
-    if isinstance(value, str):
-        if value not in SCHEDULES:
-            raise ConfigError(
-                f"unknown schedule {value!r}; choose from {list(SCHEDULES)} or give one "
-                "beta per trial (a list of numbers)",
-                name="schedule",
-                value=value,
-            )
-        return SCHEDULES[value]
-    if isinstance(value, Sequence):
-        if not all(isinstance(b, Real) and not isinstance(b, bool) for b in value):
-            raise ConfigError(
-                f"expected a list of numbers beta(0), beta(1), ..., got {list(value)!r}",
-                name="schedule",
-                value=value,
-            )
-        return tuple(float(b) for b in value)
-    if callable(value):
-        return value
-    raise ConfigError(
-        f"schedule must be one of {list(SCHEDULES)}, a list of numbers or a function of the "
-        f"trial index, got {value!r}",
-        name="schedule",
-        value=value,
-    )
+    if kind not in LAWS:
+        raise ConfigError(
+            f"unknown law {kind!r}; choose from {list(LAWS)}", name="law", value=kind
+        )
+    return LAWS[kind]
 
 
 def make_law(
@@ -186,96 +224,90 @@ def make_law(
     trajectory: Trajectory | None = None,
     options: Mapping[str, Any] | None = None,
 ) -> LearningLaw:
-    """Build the law named ``kind`` (see :data:`LAWS`) from the base gains.
+    """Build the law named ``kind`` from the base gains.
 
     Args:
-        kind: a name of :data:`LAWS`.
+        kind: a name of :data:`LAWS` (any of them, model-based ones included).
         kp0: base position gain Kp0: scalar, (nv,) or (nv, nv) [N m/rad].
         kd0: base velocity gain Kd0, same forms [N m s/rad].
-        schedule: beta(j) of a law that switches its gains (as :func:`resolve_schedule`
-            takes it); default the paper's. Only for laws with ``takes_schedule``.
+        schedule: beta(j) of a law that switches its gains (as
+            :func:`~.schedules.resolve_schedule` takes it); default the paper's. Only for
+            laws with ``takes_schedule``.
         name: label in results; default the law's own (its ``kind``).
-        q_cutoff: cut-off of the Q filter [Hz] (``"q-filtered"``, ``"q-switched"``).
-        robot: the model of the arm (laws of :data:`MODEL_LAWS` only).
-        trajectory: qd(t) (laws of :data:`MODEL_LAWS` only).
-        options: keyword arguments of a model-based law (:data:`MODEL_OPTIONS`).
+        q_cutoff: cut-off of the Q filter [Hz] (laws with ``takes_q_cutoff``; the others
+            ignore it).
+        robot: the model of the arm (model-based laws only).
+        trajectory: qd(t) (model-based laws only).
+        options: keyword arguments of a law's class, among its :attr:`LawInfo.options`.
 
     Returns:
         The law, as its class builds it (``check`` it against the run's trials).
 
     Raises:
         ConfigError: an unknown ``kind`` (the message lists the names), a schedule given
-            to a law without one, or a bad schedule or cut-off.
+            to a law without one, an option the law does not take, a model-based law
+            without the robot or qd, or a bad schedule or cut-off.
     """
-    if kind in MODEL_LAWS:
-        return _model_law(kind, kp0, kd0, schedule, name, robot, trajectory, options)
-    if options:
-        raise ConfigError(
-            f"the {kind} law takes no options, got {sorted(options)}; options are for "
-            f"{list(MODEL_LAWS)}",
-            name="options",
-            value=dict(options),
-        )
-    if kind not in LAWS:
-        raise ConfigError(
-            f"unknown law {kind!r}; choose from {list(ALL_LAWS)}", name="law", value=kind
-        )
-    if schedule is not None and not LAWS[kind].takes_schedule:
-        switching = [k for k, info in LAWS.items() if info.takes_schedule]
-        raise ConfigError(
-            f"the {kind} law has no schedule (beta = 1); leave the schedule out, or use one "
-            f"of {switching}",
-            name="schedule",
-            value=schedule,
-        )
-    beta = paper_schedule if schedule is None else resolve_schedule(schedule)
-    named: dict[str, Any] = {} if name is None else {"name": name}
-    makers: dict[str, Callable[[], LearningLaw]] = {
-        "switched": lambda: SwitchedPDLaw(kp0=kp0, kd0=kd0, schedule=beta, **named),
-        "fixed": lambda: FixedPDLaw(kp=kp0, kd=kd0, **named),
-        "pd-feedback": lambda: FeedbackOnlyLaw(kp=kp0, kd=kd0, **named),
-        "p-type": lambda: PTypeILCLaw(learning_gain=kp0, kp=kp0, kd=kd0, **named),
-        "d-type": lambda: DTypeILCLaw(learning_gain=kd0, kp=kp0, kd=kd0, **named),
-        "q-filtered": lambda: QFilteredPDLaw(kp=kp0, kd=kd0, cutoff=q_cutoff, **named),
-        "q-switched": lambda: QFilteredPDLaw(
-            kp=kp0, kd=kd0, cutoff=q_cutoff, schedule=beta, name=name or "q-switched"
-        ),
-    }
-    return makers[kind]()
-
-
-def _model_law(
-    kind: str,
-    kp0: ArrayLike,
-    kd0: ArrayLike,
-    schedule: ScheduleLike | None,
-    name: str | None,
-    robot: RobotModel | None,
-    trajectory: Trajectory | None,
-    options: Mapping[str, Any] | None,
-) -> LearningLaw:
-    """A law of :data:`MODEL_LAWS` (see :func:`make_law`)."""
+    info = _law_info(kind)
+    arguments: dict[str, Any] = {**info.base_gains(kp0, kd0), **_options(info, options)}
     if schedule is not None:
+        if not info.takes_schedule:
+            switching = [k for k, other in LAWS.items() if other.takes_schedule]
+            raise ConfigError(
+                f"the {kind} law has no schedule (beta = 1); leave the schedule out, or use "
+                f"one of {switching}",
+                name="schedule",
+                value=schedule,
+            )
+        arguments["schedule"] = schedule
+    if info.takes_q_cutoff:
+        arguments["cutoff"] = q_cutoff
+    if info.model_based:
+        if robot is None or trajectory is None:
+            raise ConfigError(
+                f"the {kind} law learns from a model of the arm: give make_law robot= and "
+                "trajectory=",
+                name="robot",
+                value=None,
+            )
+        arguments.update(robot=robot, trajectory=trajectory)
+    if name is not None:
+        arguments["name"] = name
+    return cast(Callable[..., LearningLaw], info.law_class)(**arguments)
+
+
+def _options(info: LawInfo, options: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``options`` checked against the law's (see :func:`make_law`)."""
+    given = dict(options or {})
+    unknown = sorted(set(given) - set(info.options))
+    if unknown and not info.options:
+        with_options = [k for k, other in LAWS.items() if other.options]
         raise ConfigError(
-            f"the {kind} law has no schedule (fixed gains); leave the schedule out",
-            name="schedule",
-            value=schedule,
+            f"the {info.kind} law takes no options, got {sorted(given)}; options are for "
+            f"{with_options}",
+            name="options",
+            value=given,
         )
-    if robot is None or trajectory is None:
-        raise ConfigError(
-            f"the {kind} law learns from a model of the arm: give make_law robot= and trajectory=",
-            name="robot",
-            value=None,
-        )
-    opts = dict(options or {})
-    unknown = sorted(set(opts) - set(MODEL_OPTIONS[kind]))
     if unknown:
         raise ConfigError(
-            f"unknown option(s) {unknown} of the {kind} law; it takes {list(MODEL_OPTIONS[kind])}",
+            f"unknown option(s) {unknown} of the {info.kind} law; it takes {list(info.options)}",
             name="options",
             value=unknown,
         )
-    if name is not None:
-        opts["name"] = name
-    cls = NormOptimalLaw if kind == "norm-optimal" else GradientLaw
-    return cls(robot=robot, trajectory=trajectory, kp=kp0, kd=kd0, **opts)
+    return given
+
+
+def check_law(law: object, name: str = "law") -> None:
+    """Raise ConfigError unless ``law`` is a :class:`~.base.LearningLaw`.
+
+    None, a name, a class, ... are not; the message names the laws of :data:`LAWS`.
+    """
+    if isinstance(law, LearningLaw) and not isinstance(law, type):
+        return
+    raise ConfigError(
+        f"{name} must be a learning law, e.g. SwitchedPDLaw(kp0=210.0, kd0=210.0) or "
+        f"make_law('switched', kp0=210.0, kd0=210.0) (laws: {list(LAWS)}), got {law!r:.80} "
+        f"({type(law).__name__})",
+        name=name,
+        value=law,
+    )

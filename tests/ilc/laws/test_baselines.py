@@ -8,7 +8,7 @@ from scipy.signal import butter, filtfilt, freqz
 
 import pd_ilc
 from pd_ilc.errors import ConfigError
-from pd_ilc.ilc.laws import DTypeILCLaw, FeedbackOnlyLaw, PTypeILCLaw, QFilteredPDLaw
+from pd_ilc.ilc.laws import DTypeLaw, PDFeedbackLaw, PTypeLaw, QFilteredPDLaw, QSwitchedPDLaw
 from pd_ilc.sim import TrialResult
 
 NV = 2
@@ -44,7 +44,7 @@ def _record(n: int = 7, *, noise: bool = False, seed: int = 3) -> tuple[TrialRes
 
 
 def test_feedback_only_never_learns():
-    law = FeedbackOnlyLaw(kp=KP, kd=KD)
+    law = PDFeedbackLaw(kp=KP, kd=KD)
     rec, _ = _record()
     law.check(4, NV)
     np.testing.assert_array_equal(law.feedforward(1, rec, 7, NV), np.zeros((7, NV)))
@@ -57,7 +57,7 @@ def test_feedback_only_never_learns():
 
 @pytest.mark.parametrize("noise", [False, True])
 def test_p_type_update(noise):
-    law = PTypeILCLaw(learning_gain=L, kp=KP, kd=KD)
+    law = PTypeLaw(learning_gain=L, kp=KP, kd=KD)
     rec, ff = _record(noise=noise)
     np.testing.assert_array_equal(law.feedforward(0, None, 7, NV), np.zeros((7, NV)))
     got = law.feedforward(1, rec, 7, NV)
@@ -67,7 +67,7 @@ def test_p_type_update(noise):
 
 @pytest.mark.parametrize("noise", [False, True])
 def test_d_type_update(noise):
-    law = DTypeILCLaw(learning_gain=L, kp=KP, kd=KD)
+    law = DTypeLaw(learning_gain=L, kp=KP, kd=KD)
     rec, ff = _record(noise=noise)
     got = law.feedforward(1, rec, 7, NV)
     de_m = rec.de - (rec.dq_noise if noise else 0.0)
@@ -75,7 +75,7 @@ def test_d_type_update(noise):
 
 
 def test_offline_laws_default_to_no_feedback():
-    law = PTypeILCLaw(learning_gain=2.0)
+    law = PTypeLaw(learning_gain=2.0)
     g = law.gains(0, NV)
     np.testing.assert_array_equal(g.kp, np.zeros((NV, NV)))
     np.testing.assert_array_equal(g.kd, np.zeros((NV, NV)))
@@ -115,14 +115,26 @@ def test_q_filter_is_zero_phase_low_pass():
 
 
 def test_q_switched_gains_follow_the_schedule():
-    law = QFilteredPDLaw(kp=KP, kd=KD, cutoff=5.0, schedule=pd_ilc.paper_schedule)
+    law = QSwitchedPDLaw(kp=KP, kd=KD, cutoff=5.0)
+    assert law.schedule is pd_ilc.paper_schedule
     assert law.gains(0, NV).beta == 1.0
     np.testing.assert_array_equal(law.gains(3, NV).kp, 6.0 * KP)
+    np.testing.assert_array_equal(law.gains(3, NV).kd, 6.0 * KD)
+    doubling = QSwitchedPDLaw(kp=KP, kd=KD, cutoff=5.0, schedule="doubling")
+    np.testing.assert_array_equal(doubling.gains(3, NV).kp, 8.0 * KP)
+    assert law.describe()["schedule"] == "paper_schedule"
+    fixed = QFilteredPDLaw(kp=KP, kd=KD, cutoff=5.0)
+    assert fixed.gains(3, NV).beta == 1.0 and "schedule" not in fixed.describe()
+    # the same filter: the learned torque of both laws is Q[T^{j-1}]
+    rec, _ = _record(n=64)
+    np.testing.assert_array_equal(
+        law.feedforward(1, rec, 64, NV), fixed.feedforward(1, rec, 64, NV)
+    )
 
 
 def test_first_update_through_the_engine(paper_robot):
     """In a real run, trial 1 replays exactly L e^0 (P-type, no feedback)."""
-    law = PTypeILCLaw(learning_gain=50.0)
+    law = PTypeLaw(learning_gain=50.0)
     h = pd_ilc.run_ilc(
         paper_robot, pd_ilc.paper_trajectory(), law, n_trials=2, duration=0.3, dt=1e-3
     )
@@ -139,8 +151,8 @@ def test_errors_name_the_value():
     with pytest.raises(ConfigError, match="below the Nyquist frequency 500 Hz"):
         law.filter(np.zeros((100, 2)), 1e-3)
     with pytest.raises(ConfigError, match="learning_gain must be positive definite"):
-        PTypeILCLaw(learning_gain=0.0).check(2, NV)
+        PTypeLaw(learning_gain=0.0).check(2, NV)
     with pytest.raises(ConfigError, match="kp must be positive semi-definite"):
-        DTypeILCLaw(learning_gain=1.0, kp=-1.0).check(2, NV)
+        DTypeLaw(learning_gain=1.0, kp=-1.0).check(2, NV)
     with pytest.raises(ConfigError, match=r"beta\(1\) = -1.0 must be finite and positive"):
-        QFilteredPDLaw(kp=1.0, kd=1.0, cutoff=1.0, schedule=[1.0, -1.0]).check(2, NV)
+        QSwitchedPDLaw(kp=1.0, kd=1.0, cutoff=1.0, schedule=[1.0, -1.0]).check(2, NV)

@@ -89,10 +89,12 @@ def test_bad_weights_name_the_fix() -> None:
 
 def test_registry_and_experiment_files_name_the_model_based_laws(tmp_path) -> None:
     from pd_ilc.config.experiment import load_experiment
-    from pd_ilc.ilc.laws import ALL_LAWS, MODEL_LAWS, GradientLaw, make_law
+    from pd_ilc.ilc.laws import LAWS, GradientLaw, make_law
 
-    assert list(MODEL_LAWS) == ["norm-optimal", "gradient"]
-    assert set(MODEL_LAWS) <= set(ALL_LAWS)
+    assert [kind for kind, info in LAWS.items() if info.model_based] == [
+        "norm-optimal",
+        "gradient",
+    ]
     law = make_law(
         "norm-optimal",
         kp0=210.0,

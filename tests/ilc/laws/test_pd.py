@@ -1,4 +1,4 @@
-"""laws/pd.py: the paper's switched law and the fixed-gain baseline; schedules, gains."""
+"""laws/pd.py: the paper's switched law, the fixed-gain baseline, their gains."""
 
 from __future__ import annotations
 
@@ -23,11 +23,6 @@ def _result(torque):
         n_steps_taken=n,
         max_error_ratio=0.0,
     )
-
-
-def test_paper_schedule_is_2j_with_beta0_1():
-    assert [pd_ilc.paper_schedule(j) for j in range(6)] == [1.0, 2.0, 4.0, 6.0, 8.0, 10.0]
-    assert [pd_ilc.doubling_schedule(j) for j in range(6)] == [1.0, 2.0, 4.0, 8.0, 16.0, 32.0]
 
 
 def test_switched_gains_scale_the_base_gains():
@@ -95,6 +90,8 @@ def test_non_positive_definite_base_gains_are_refused():
 
 def test_schedule_of_the_wrong_kind():
     with pytest.raises(
-        ConfigError, match=r"schedule must be a callable of the trial index or a sequence, got 3"
+        ConfigError,
+        match=r"schedule must be one of \['paper', 'doubling'\], a list of numbers or a "
+        r"function of the trial index, got 3",
     ):
         pd_ilc.SwitchedPDLaw(kp0=1.0, kd0=1.0, schedule=3)  # type: ignore[arg-type]

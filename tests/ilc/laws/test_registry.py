@@ -1,30 +1,38 @@
-"""The law registry: every law and schedule by name, built as each front door built it."""
+"""laws/registry.py: the one table of every law, one name per law, built as its class."""
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 import pytest
 
+import pd_ilc
+import pd_ilc.ilc.laws as laws
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.laws import (
     LAWS,
     Q_CUTOFF,
-    SCHEDULES,
-    DTypeILCLaw,
-    FeedbackOnlyLaw,
+    DTypeLaw,
     FixedPDLaw,
+    GradientLaw,
     LearningLaw,
-    PTypeILCLaw,
+    ModelBasedLaw,
+    NormOptimalLaw,
+    PDFeedbackLaw,
+    PTypeLaw,
     QFilteredPDLaw,
+    QSwitchedPDLaw,
     SwitchedPDLaw,
     doubling_schedule,
     make_law,
     paper_schedule,
-    resolve_schedule,
 )
 
 KP = np.diag([210.0, 180.0])
 KD = np.diag([150.0, 120.0])
+ROBOT = pd_ilc.load_robot("paper")
+ARM = {"robot": ROBOT, "trajectory": pd_ilc.paper_trajectory()}
 
 
 def _same(a: LearningLaw, b: LearningLaw) -> None:
@@ -33,31 +41,72 @@ def _same(a: LearningLaw, b: LearningLaw) -> None:
     assert a.describe() == b.describe()
 
 
-def _expected(kind: str) -> LearningLaw:
-    """What compare.make_law built from a case with base gains KP, KD and the paper's
-    schedule (the switched laws) before the registry."""
+def _by_hand(kind: str) -> LearningLaw:
+    """The law ``kind`` on base gains KP, KD, built from its class."""
     return {
-        "switched": SwitchedPDLaw(kp0=KP, kd0=KD, schedule=paper_schedule),
-        "fixed": FixedPDLaw(kp=KP, kd=KD),
-        "pd-feedback": FeedbackOnlyLaw(kp=KP, kd=KD),
-        "p-type": PTypeILCLaw(learning_gain=KP, kp=KP, kd=KD),
-        "d-type": DTypeILCLaw(learning_gain=KD, kp=KP, kd=KD),
-        "q-filtered": QFilteredPDLaw(kp=KP, kd=KD, cutoff=Q_CUTOFF),
-        "q-switched": QFilteredPDLaw(
-            kp=KP, kd=KD, cutoff=Q_CUTOFF, schedule=paper_schedule, name="q-switched"
+        "switched": lambda: SwitchedPDLaw(kp0=KP, kd0=KD, schedule=paper_schedule),
+        "fixed": lambda: FixedPDLaw(kp=KP, kd=KD),
+        "pd-feedback": lambda: PDFeedbackLaw(kp=KP, kd=KD),
+        "p-type": lambda: PTypeLaw(learning_gain=KP, kp=KP, kd=KD),
+        "d-type": lambda: DTypeLaw(learning_gain=KD, kp=KP, kd=KD),
+        "q-filtered": lambda: QFilteredPDLaw(kp=KP, kd=KD, cutoff=Q_CUTOFF),
+        "q-switched": lambda: QSwitchedPDLaw(
+            kp=KP, kd=KD, cutoff=Q_CUTOFF, schedule=paper_schedule
         ),
-    }[kind]
+        "norm-optimal": lambda: NormOptimalLaw(kp=KP, kd=KD, **ARM),
+        "gradient": lambda: GradientLaw(kp=KP, kd=KD, **ARM),
+    }[kind]()
+
+
+def _make(kind: str, **kw) -> LearningLaw:
+    return make_law(kind, kp0=KP, kd0=KD, **(ARM if LAWS[kind].model_based else {}), **kw)
 
 
 @pytest.mark.parametrize("kind", list(LAWS))
-def test_every_law_is_built_as_before(kind):
-    _same(make_law(kind, kp0=KP, kd0=KD), _expected(kind))
-    law = make_law(kind, kp0=KP, kd0=KD, name="mine")
+def test_every_law_is_built_as_its_class(kind):
+    _same(_make(kind), _by_hand(kind))
+    law = _make(kind, name="mine")
     assert law.name == "mine" and law.describe()["name"] == "mine"
+    assert law.describe()["law"] == kind  # a label does not rename the law
     law.check(6, 2)
 
 
-def test_the_registry_lists_seven_laws_with_descriptions():
+@pytest.mark.parametrize("kind", list(LAWS))
+def test_one_name_per_law(kind):
+    """The key, the class's kind, the default name and describe()["law"] are one string."""
+    info = LAWS[kind]
+    law = _make(kind)
+    assert info.kind == kind
+    assert info.law_class.kind == kind
+    assert type(law) is info.law_class
+    assert law.name == kind
+    assert law.describe()["law"] == kind
+
+
+def _camel(kind: str) -> str:
+    return "".join(
+        part.upper() if len(part) <= 2 else part.capitalize() for part in kind.split("-")
+    )
+
+
+def test_the_table_has_every_law_class_and_its_names_follow_one_convention():
+    exported = {
+        getattr(laws, name)
+        for name in laws.__all__
+        if isinstance(getattr(laws, name), type) and name.endswith("Law")
+    }
+    bases = {LearningLaw, ModelBasedLaw}
+    assert {info.law_class for info in LAWS.values()} == exported - bases
+    assert len(LAWS) == 9
+    # the class is the name in CamelCase + Law, + PD for the laws that learn T^{j-1}
+    pd_ilc_laws = {"switched", "fixed", "q-filtered", "q-switched"}
+    for kind, info in LAWS.items():
+        suffix = "PDLaw" if kind in pd_ilc_laws else "Law"
+        assert info.law_class.__name__ == _camel(kind) + suffix
+        assert getattr(pd_ilc, info.law_class.__name__) is info.law_class
+
+
+def test_the_table_says_what_each_law_takes():
     assert list(LAWS) == [
         "switched",
         "fixed",
@@ -66,14 +115,26 @@ def test_the_registry_lists_seven_laws_with_descriptions():
         "d-type",
         "q-filtered",
         "q-switched",
+        "norm-optimal",
+        "gradient",
     ]
     assert [k for k, info in LAWS.items() if info.takes_schedule] == ["switched", "q-switched"]
+    assert [k for k, info in LAWS.items() if info.model_based] == ["norm-optimal", "gradient"]
+    assert [k for k, info in LAWS.items() if info.takes_q_cutoff] == ["q-filtered", "q-switched"]
     assert all(info.description for info in LAWS.values())
     assert "10 Hz" in LAWS["q-filtered"].description
+    # the options are keyword arguments of the class; only the model-based laws have some
+    for kind, info in LAWS.items():
+        assert bool(info.options) == info.model_based
+        fields = info.law_class.__dataclass_fields__  # type: ignore[attr-defined]
+        assert all(fields[option].init for option in info.options), kind
+    assert "r" in LAWS["norm-optimal"].options and "gamma" in LAWS["gradient"].options
+    with pytest.raises(TypeError):
+        LAWS["fixed"] = LAWS["switched"]  # type: ignore[index]
 
 
 def test_experiment_file_laws_are_built_as_before():
-    """spec.experiment built the switched law with the file's schedule and case name."""
+    """An experiment file's switched law: the file's schedule and the case name."""
     for raw, schedule in (("paper", paper_schedule), ("doubling", doubling_schedule)):
         law = make_law("switched", kp0=210.0, kd0=210.0, schedule=raw, name="case0")
         _same(law, SwitchedPDLaw(kp0=210.0, kd0=210.0, schedule=schedule, name="case0"))
@@ -88,34 +149,36 @@ def test_experiment_file_laws_are_built_as_before():
 
 def test_q_switched_takes_the_schedule_and_cutoff():
     law = make_law("q-switched", kp0=KP, kd0=KD, schedule="doubling", q_cutoff=5.0)
-    assert isinstance(law, QFilteredPDLaw)
+    assert isinstance(law, QSwitchedPDLaw)
     assert law.schedule is doubling_schedule and law.cutoff == 5.0 and law.name == "q-switched"
-
-
-def test_resolve_schedule():
-    assert dict(SCHEDULES) == {"paper": paper_schedule, "doubling": doubling_schedule}
-    assert resolve_schedule("paper") is paper_schedule
-    assert resolve_schedule([1, 2.5]) == (1.0, 2.5)
-    assert resolve_schedule(list(np.array([1, 2]))) == (1.0, 2.0)
-    assert resolve_schedule(doubling_schedule) is doubling_schedule
-    with pytest.raises(ConfigError, match=r"unknown schedule 'linear'; choose from \['paper'"):
-        resolve_schedule("linear")
-    with pytest.raises(ConfigError, match=r"expected a list of numbers beta\(0\)"):
-        resolve_schedule([1.0, "2"])  # type: ignore[list-item]
-    with pytest.raises(ConfigError, match=r"expected a list of numbers"):
-        resolve_schedule([1.0, True])
-    with pytest.raises(ConfigError, match=r"schedule must be one of \['paper', 'doubling'\]"):
-        resolve_schedule(3.0)  # type: ignore[arg-type]
+    fixed = make_law("fixed", kp0=KP, kd0=KD, q_cutoff=5.0)  # a law without Q ignores it
+    _same(fixed, FixedPDLaw(kp=KP, kd=KD))
 
 
 def test_bad_names_list_the_choices():
     with pytest.raises(ConfigError, match=r"unknown law 'ptype'; choose from \['switched'") as e:
         make_law("ptype", kp0=1.0, kd0=1.0)
     assert e.value.name == "law" and e.value.value == "ptype"
-    with pytest.raises(
-        ConfigError, match=r"the fixed law has no schedule .* \['switched', 'q-switched'\]"
-    ) as e:
+    assert "'gradient'" in str(e.value)  # every law, model-based ones included
+    switching = re.escape("['switched', 'q-switched']")
+    with pytest.raises(ConfigError, match=rf"the fixed law has no schedule .* {switching}") as e:
         make_law("fixed", kp0=1.0, kd0=1.0, schedule="paper")
     assert e.value.name == "schedule"
+    with pytest.raises(ConfigError, match=rf"the gradient law has no schedule .* {switching}"):
+        make_law("gradient", kp0=1.0, kd0=1.0, schedule="paper", **ARM)
     with pytest.raises(ConfigError, match="unknown schedule"):
         make_law("switched", kp0=1.0, kd0=1.0, schedule="fast")
+
+
+def test_a_non_law_is_refused_with_the_names():
+    laws.check_law(FixedPDLaw(kp=1.0, kd=1.0))
+    for bad in (None, "switched", FixedPDLaw):
+        with pytest.raises(
+            ConfigError, match=r"law must be a learning law, e\.g\. SwitchedPDLaw.*'gradient'\]"
+        ):
+            laws.check_law(bad)
+
+
+def test_an_entry_takes_only_options_its_class_has():
+    with pytest.raises(ConfigError, match=r"options \['r'\] are no arguments of FixedPDLaw"):
+        laws.LawInfo("fixed", FixedPDLaw, lambda kp0, kd0: {"kp": kp0, "kd": kd0}, options=("r",))
