@@ -191,7 +191,7 @@ def test_every_named_law_builds(case):
 
 def test_the_default_laws_are_those_without_a_model():
     """Every law but the two that cost a lifted model per trial, in the table's order."""
-    assert DEFAULT_LAWS == tuple(k for k in LAWS if k not in ("norm-optimal", "gradient"))
+    assert tuple(k for k in LAWS if k not in ("norm-optimal", "gradient")) == DEFAULT_LAWS
     assert len(DEFAULT_LAWS) == 7 and "q-switched" in DEFAULT_LAWS
 
 
