@@ -35,7 +35,7 @@ from ..sim import (
 from ..sim.plant import Plant, plant_schedule, run_on_plants
 from .history import History, TrialRecord
 from .laws import LearningLaw
-from .laws.base import check_law
+from .laws.registry import check_law
 from .provenance import run_metadata
 from .step import TrialInputs, trial_inputs
 
