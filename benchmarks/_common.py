@@ -2,25 +2,24 @@
 
 from __future__ import annotations
 
-import json
 import statistics
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from _report import write_report
 
 import pd_ilc
 
-
-def write_report(path: Path | None, report: dict) -> None:
-    """Write a benchmark's report as JSON to ``path`` (its folder made), if one is given."""
-    if path is None:
-        return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(report, indent=2))
-    print(f"\nwrote {path}")
+__all__ = [
+    "gains_for",
+    "median_time",
+    "rk4_trial",
+    "robot_named",
+    "smooth_trajectory",
+    "write_report",
+]
 
 
 def median_time(fn: Callable[[], object], repeats: int) -> float:

@@ -46,7 +46,6 @@ most the default's); the state error (q and q') is reported beside it.
 from __future__ import annotations
 
 import argparse
-import platform
 import time
 from pathlib import Path
 
@@ -252,7 +251,6 @@ def main(argv: list[str] | None = None) -> int:
     report: dict = {
         "duration_s": d,
         "repeats": reps,
-        "machine": platform.platform(),
         "generator": "benchmarks/_common.py _chain(n)",
         "default": DEFAULT.describe(),
         "chains": {},

@@ -10,15 +10,15 @@ Targets: ``pd-ilc paper --out DIR`` <= 3 s, ``pd-ilc run examples/ur5.toml --out
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from _report import write_report
 
 ROOT = Path(__file__).parents[1]
 COMMANDS = {
@@ -53,9 +53,7 @@ def main(argv: list[str] | None = None) -> int:
         times = [_time(words) for _ in range(args.repeats)]
         results[label] = round(statistics.median(times), 2)
         print(f"{results[label]:6.2f} s  {label}  (runs: {', '.join(f'{t:.2f}' for t in times)})")
-    if args.out is not None:
-        payload = {"machine": platform.platform(), "repeats": args.repeats, "seconds": results}
-        args.out.write_text(json.dumps(payload, indent=2) + "\n", encoding="utf-8")
+    write_report(args.out, {"repeats": args.repeats, "seconds": results})
     return 0
 
 

@@ -14,8 +14,6 @@ downloads the wheels).
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import re
 import shutil
 import subprocess
@@ -23,6 +21,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from _report import write_report
 
 ROOT = Path(__file__).parents[1]
 
@@ -62,14 +62,12 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"fresh install: {wall:.0f} s wall, peak memory {peak_mb:.0f} MB, C++ kernel {native}"
         )
-        if args.out is not None:
-            payload = {
-                "machine": platform.platform(),
-                "wall_seconds": round(wall, 1),
-                "peak_memory_mb": round(peak_mb),
-                "native_kernel": native,
-            }
-            args.out.write_text(json.dumps(payload, indent=2) + "\n", encoding="utf-8")
+        payload = {
+            "wall_seconds": round(wall, 1),
+            "peak_memory_mb": round(peak_mb),
+            "native_kernel": native,
+        }
+        write_report(args.out, payload)
     finally:
         if args.keep:
             print(f"kept {folder / 'venv'}")

@@ -22,12 +22,10 @@ Prints the tables; ``--out`` writes them as JSON.
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 from pathlib import Path
 
 import numpy as np
-from _common import gains_for, median_time, robot_named, smooth_trajectory
+from _common import gains_for, median_time, robot_named, smooth_trajectory, write_report
 
 import pd_ilc
 from pd_ilc._validation import as_gain_matrix
@@ -152,7 +150,7 @@ def main() -> None:
     parser.add_argument("--joints", nargs="*", default=["paper", "ur5", "panda", "chain30"])
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
-    report: dict = {"platform": platform.platform(), "target_rad": TARGET, "trials": {}}
+    report: dict = {"target_rad": TARGET, "trials": {}}
     cases = _cases(args.duration)
     for name, case in cases.items():
         rows = trials_to_target(case, args.trials)
@@ -190,9 +188,7 @@ def main() -> None:
             f"simulate {c['simulate_s']:.3f} s"
         )
     report["growth"] = growth
-    if args.out is not None:
-        args.out.write_text(json.dumps(report, indent=2), encoding="utf-8")
-        print(f"wrote {args.out}")
+    write_report(args.out, report)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ steps and the largest q error against RODAS3 at rtol 1e-10 on the grid, for the 
 from __future__ import annotations
 
 import argparse
-import platform
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +39,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     t = pd_ilc.time_grid(args.duration, 1e-3)
     report: dict = {"duration_s": args.duration, "repeats": args.repeats, "robots": {}}
-    report["machine"] = platform.platform()
     rng = np.random.default_rng(0)
     for name in ("paper", "ur5"):
         robot = robot_named(name)

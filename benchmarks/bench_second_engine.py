@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
+from _report import write_report
 
 import pd_ilc
 from pd_ilc.config.experiment import bundled_experiment, load_experiment
@@ -77,14 +76,8 @@ def main(argv: list[str] | None = None) -> int:
             f"  time per trial: pd-ilc {s_ours:.3f} s, MuJoCo {s_mujoco:.3f} s "
             f"({s_mujoco / s_ours:.1f}x)"
         )
-    if args.out is not None:
-        payload = {
-            "machine": platform.platform(),
-            "mujoco_substeps": args.substeps,
-            "mujoco_integrator": "RK4",
-            "rows": rows,
-        }
-        args.out.write_text(json.dumps(payload, indent=2) + "\n", encoding="utf-8")
+    payload = {"mujoco_substeps": args.substeps, "mujoco_integrator": "RK4", "rows": rows}
+    write_report(args.out, payload)
     return 0
 
 

@@ -28,7 +28,6 @@ Prints the table and the ratios; ``--out`` writes them as JSON.
 from __future__ import annotations
 
 import argparse
-import platform
 from pathlib import Path
 
 import numpy as np
@@ -66,7 +65,6 @@ def main(argv: list[str] | None = None) -> int:
     if not native:
         print("the C++ kernel pd_ilc.sim._kernel is not built: timing the NumPy trial only")
     report: dict = {"duration_s": args.duration, "repeats": args.repeats, "robots": {}}
-    report["machine"] = platform.platform()
     for name in ("paper", "paper-2100", "ur5"):
         robot, traj, gain, dist = case(name)
 

@@ -19,7 +19,6 @@ how time grows with batch size, trial length and joints.
 from __future__ import annotations
 
 import argparse
-import platform
 from pathlib import Path
 
 import numpy as np
@@ -99,7 +98,6 @@ def main(argv: list[str] | None = None) -> int:
         "repeats": reps,
         "batch": nb,
         "threads": args.threads,
-        "machine": platform.platform(),
         "robots": {},
     }
     header = (

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import json
 import statistics
 import sys
 import time
@@ -29,6 +28,7 @@ import tracemalloc
 from pathlib import Path
 
 import numpy as np
+from _report import write_report
 
 import pd_ilc
 from pd_ilc.ilc.laws import QFilteredPDLaw
@@ -271,9 +271,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     errors = main_run["max_abs_error"]
     print(f"  max|e|: trial 0 {errors[0]:.3e} rad, trial {args.trials - 1} {errors[-1]:.3e} rad")
-    if args.json is not None:
-        args.json.write_text(json.dumps(report, indent=2))
-        print(f"wrote {args.json}")
+    write_report(args.json, report)
     return 0
 
 

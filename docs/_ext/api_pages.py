@@ -1,0 +1,208 @@
+"""The API reference, generated at build time: one page per public module of pd_ilc.
+
+Each page documents the names of the module's ``__all__`` (or, without one, the public
+classes and functions defined in it) that live there; a name that a module only
+re-exports is listed with a link to the module that defines it, so that every object is
+described once. Private modules (``_name``) get no page: a public name defined in one is
+described by the deepest public module that exports it. Renaming or moving a module needs
+no edit here: the pages are written from the package tree on every build.
+
+The order of the layers is the import-linter contract's in ``pyproject.toml`` (its layers
+are listed from the top, so the data flow is that list reversed).
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import inspect
+import pkgutil
+import sys
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[2]
+OUT = Path(__file__).resolve().parents[1] / "reference" / "api"
+
+
+def layers() -> list[str]:
+    """The package's layers in data-flow order (bottom first), from the import contract."""
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    for contract in config["tool"]["importlinter"]["contracts"]:
+        if contract["type"] == "layers":
+            order: list[str] = []
+            for entry in reversed(contract["layers"]):
+                order.extend(part.strip() for part in entry.split("|"))
+            return order
+    raise RuntimeError("pyproject.toml declares no layers contract")
+
+
+def is_private(name: str) -> bool:
+    """Whether a dotted module name has a private part (``pd_ilc.sim._kernel``)."""
+    return any(part.startswith("_") for part in name.split(".")[1:])
+
+
+def public_modules() -> list[str]:
+    """Every public module of pd_ilc, in layer order, each package before its modules."""
+    import pd_ilc
+
+    found = ["pd_ilc"]
+    for info in pkgutil.walk_packages(pd_ilc.__path__, "pd_ilc."):
+        if not is_private(info.name):
+            found.append(info.name)
+    order = layers()
+
+    def key(name: str) -> tuple[int, str]:
+        top = ".".join(name.split(".")[:2])
+        rank = order.index(top) if top in order else -1 if name == "pd_ilc" else len(order)
+        return (rank, name)
+
+    return sorted(found, key=key)
+
+
+def _defined_names(module: ModuleType) -> set[str]:
+    """Names a module assigns at its top level (its own data, as opposed to imports)."""
+    try:
+        source = inspect.getsource(module)
+    except (OSError, TypeError):
+        return set()
+    names: set[str] = set()
+    for node in ast.parse(source).body:
+        targets: list[ast.expr] = []
+        if isinstance(node, ast.Assign):
+            targets = list(node.targets)
+        elif isinstance(node, ast.AnnAssign):
+            targets = [node.target]
+        elif isinstance(node, ast.TypeAlias if sys.version_info >= (3, 12) else ()):  # type: ignore[arg-type]
+            targets = [node.name]  # type: ignore[attr-defined]
+        for target in targets:
+            if isinstance(target, ast.Name):
+                names.add(target.id)
+    return names
+
+
+def _is_code(obj: Any) -> bool:
+    return inspect.isclass(obj) or inspect.isfunction(obj)
+
+
+@dataclass
+class ModulePage:
+    """What one module's page shows."""
+
+    name: str
+    module: ModuleType
+    members: list[str] = field(default_factory=list)  # described here
+    elsewhere: list[tuple[str, str]] = field(default_factory=list)  # (name, home module)
+    children: list[str] = field(default_factory=list)  # submodules, for a package
+
+
+def exported(module: ModuleType) -> list[str]:
+    """The names a module offers: its ``__all__``, else its own public classes/functions."""
+    names = getattr(module, "__all__", None)
+    if names is not None:
+        return [n for n in names if n != "__version__"]
+    return [
+        n
+        for n, obj in vars(module).items()
+        if not n.startswith("_") and _is_code(obj) and obj.__module__ == module.__name__
+    ]
+
+
+def plan() -> dict[str, ModulePage]:
+    """The pages to write, with every public name given one home."""
+    pages = {
+        name: ModulePage(name, importlib.import_module(name)) for name in public_modules()
+    }
+    defined = {name: _defined_names(page.module) for name, page in pages.items()}
+
+    def home(owner: str, attr: str) -> str:
+        obj = getattr(pages[owner].module, attr)
+        candidates = [
+            m for m, p in pages.items() if attr in exported(p.module) and getattr(p.module, attr, None) is obj
+        ]
+        if _is_code(obj):
+            where = obj.__module__
+            if where in pages:
+                return where
+        else:
+            for m in candidates:
+                if attr in defined[m]:
+                    return m
+        # defined in a private module (or not a class/function of ours): the deepest
+        # public module that exports it, the package only when nothing closer does
+        return max(candidates, key=lambda m: (m.count("."), m))
+
+    for name, page in pages.items():
+        for attr in exported(page.module):
+            where = home(name, attr)
+            if where == name:
+                page.members.append(attr)
+            else:
+                page.elsewhere.append((attr, where))
+        prefix = name + "."
+        page.children = [
+            m for m in pages if m.startswith(prefix) and "." not in m[len(prefix) :]
+        ]
+    return pages
+
+
+def _summary(obj: Any) -> str:
+    doc = inspect.getdoc(obj) or ""
+    first = doc.strip().split("\n\n")[0].replace("\n", " ")
+    return first.replace("|", "\\|")
+
+
+def render(page: ModulePage) -> str:
+    """The reStructuredText of one module's page."""
+    title = f"``{page.name}``"
+    lines = [title, "=" * len(title), ""]
+    lines += [f".. automodule:: {page.name}"]
+    if page.members:
+        lines += [f"   :members: {', '.join(page.members)}"]
+    lines += [""]
+    if page.children:
+        lines += [".. rubric:: Modules", "", ".. toctree::", "   :maxdepth: 1", ""]
+        lines += [f"   {child}" for child in page.children]
+        lines += [""]
+    if page.elsewhere:
+        lines += [".. rubric:: Also importable from here", ""]
+        lines += [".. list-table::", "   :header-rows: 0", "   :widths: 30 70", ""]
+        for attr, where in page.elsewhere:
+            obj = getattr(page.module, attr)
+            role = "py:obj"
+            lines += [
+                f"   * - :{role}:`{attr} <{where}.{attr}>`",
+                f"     - {_summary(obj) if _is_code(obj) else f'see :py:mod:`{where}`'}",
+            ]
+        lines += [""]
+    return "\n".join(lines)
+
+
+def write_pages(out: Path = OUT) -> list[str]:
+    """Write every page (only those whose text changed, so rebuilds stay incremental)."""
+    out.mkdir(parents=True, exist_ok=True)
+    pages = plan()
+    wanted = set()
+    for name, page in pages.items():
+        path = out / f"{name}.rst"
+        wanted.add(path.name)
+        text = render(page)
+        if not path.exists() or path.read_text(encoding="utf-8") != text:
+            path.write_text(text, encoding="utf-8")
+    for stale in out.glob("*.rst"):
+        if stale.name not in wanted:
+            stale.unlink()
+    return list(pages)
+
+
+def _on_builder_inited(app: Any) -> None:
+    write_pages()
+
+
+def setup(app: Any) -> dict[str, Any]:
+    """Sphinx extension entry point."""
+    app.connect("builder-inited", _on_builder_inited)
+    return {"parallel_read_safe": True, "parallel_write_safe": True}
