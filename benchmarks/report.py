@@ -1,0 +1,474 @@
+"""The benchmark reports (``benchmarks/*.json``) as Markdown tables.
+
+``python benchmarks/report.py`` prints every table; the documentation's benchmark page
+calls :func:`section` for each report at build time, so that its tables are the JSON's
+numbers and never copied by hand. A report that lacks its ``command``, ``machine`` or
+``date`` (written before the benchmarks recorded them) says "not recorded" there.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+
+
+@dataclass(frozen=True)
+class Table:
+    """One table: a caption, the column names and the rows (already formatted)."""
+
+    caption: str
+    header: Sequence[str]
+    rows: Sequence[Sequence[str]]
+    align: str = ""  # per column "l" or "r"; default: first left, the rest right
+
+    def markdown(self) -> str:
+        """The table in (GitHub-flavoured) Markdown, its caption in bold above it."""
+        align = self.align or "l" + "r" * (len(self.header) - 1)
+        rule = ["---:" if a == "r" else "---" for a in align]
+        lines = [f"**{self.caption}**", ""] if self.caption else []
+        lines.append("| " + " | ".join(self.header) + " |")
+        lines.append("| " + " | ".join(rule) + " |")
+        lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in self.rows]
+        return "\n".join(lines)
+
+
+def _cell(text: str) -> str:
+    return str(text).replace("|", "\\|")
+
+
+def num(x: float | None, digits: int = 2) -> str:
+    """A number in ``digits`` significant figures (``inf``, ``-`` for none)."""
+    if x is None:
+        return "-"
+    x = float(x)
+    if math.isinf(x):
+        return "inf"
+    if math.isnan(x):
+        return "nan"
+    if x == 0:
+        return "0"
+    if 1e-3 <= abs(x) < 1e5:
+        decimals = max(digits - 1 - math.floor(math.log10(abs(x))), 0)
+        return f"{x:.{decimals}f}"
+    return f"{x:.{digits - 1}e}"
+
+
+def ms(seconds: float | None) -> str:
+    """Seconds as milliseconds, one decimal."""
+    return "-" if seconds is None else f"{1e3 * float(seconds):.1f}"
+
+
+def load(name: str, folder: Path = HERE) -> dict[str, Any]:
+    """The report ``folder/name`` as a dict."""
+    return json.loads((folder / name).read_text(encoding="utf-8"))
+
+
+def provenance(report: dict[str, Any]) -> str:
+    """What was run, where and when, in one Markdown paragraph."""
+
+    def field(key: str) -> str:
+        value = report.get(key)
+        if key == "machine" and not value:
+            value = report.get("platform")  # the older reports' name for it
+        return "not recorded" if value in (None, "") else str(value)
+
+    command = report.get("command")
+    cmd = f"`{command}`" if command else "not recorded"
+    return f"Command: {cmd}. Machine: {field('machine')}. Date: {field('date')}."
+
+
+# -- one function per report: its tables -------------------------------------------------
+
+
+def trial_tables(report: dict[str, Any]) -> list[Table]:
+    """``bench_trial.py``: one 5 s trial per integrator setting, against the RK4 loop."""
+    labels = {
+        "paper": "paper arm, gains 210",
+        "paper-2100": "paper arm, gains 2100",
+        "ur5": "UR5",
+    }
+    tables = []
+    for key, robot in report["robots"].items():
+        rows = [
+            [
+                f"plain Python RK4 over pin.aba, dt {robot['rk4_dt']:g} s",
+                ms(robot["rk4_seconds"]),
+                num(robot["rk4_error"]),
+                "-",
+                "1",
+            ]
+        ]
+        for entry in robot["pd_ilc"]:
+            rows.append(
+                [
+                    entry["setting"],
+                    ms(entry["seconds"]),
+                    num(entry["error"]),
+                    str(entry.get("steps", "-")),
+                    num(entry["rk4_over_this"], 3),
+                ]
+            )
+        tables.append(
+            Table(
+                f"{labels.get(key, key)} ({robot['nv']} joints)",
+                ["setting", "time [ms]", "max state error", "steps", "RK4 time / this"],
+                rows,
+            )
+        )
+    return tables
+
+
+def noise_tables(report: dict[str, Any]) -> list[Table]:
+    """``bench_noise.py``: trials with measurement noise (a kink at every grid point)."""
+    rows = [
+        [robot, e["setting"], ms(e["seconds"]), str(e["steps"]), num(e["q_error"])]
+        for robot, entries in report["robots"].items()
+        for e in entries
+    ]
+    return [
+        Table(
+            "",
+            ["robot", "setting", "time [ms]", "steps", "max q error [rad]"],
+            rows,
+            align="llrrr",
+        )
+    ]
+
+
+def suite_tables(report: dict[str, Any]) -> list[Table]:
+    """``run_benchmarks.py``: backends, batches and growth on four robots."""
+    batch = report.get("batch", "B")
+    rows = []
+    for name, r in report["robots"].items():
+        rows.append(
+            [
+                name,
+                str(r["nv"]),
+                ms(r["single_s"]),
+                ms(r["single_python_s"]),
+                ms(r["single_long_steps_s"]),
+                ms(r["batched_python_per_trial_s"]),
+                ms(r["batched_native_per_trial_s"]),
+                ms(r["rk4_1ms_s"]),
+                num(r["rk4_1ms_error"]),
+                num(r["long_steps_error"]),
+            ]
+        )
+    main = Table(
+        f"time per trial [ms] ({report['duration_s']:g} s trials; batches of {batch})",
+        [
+            "robot",
+            "nv",
+            "C++",
+            "NumPy",
+            "long steps",
+            "NumPy batch",
+            "C++ batch",
+            "RK4 1 ms",
+            "RK4 error",
+            "long-step error",
+        ],
+        rows,
+    )
+    eq_rows = []
+    for gain, e in report.get("equal_accuracy_paper", {}).items():
+        eq_rows.append(
+            [
+                f"{float(gain):g}",
+                f"{ms(e['rk4_s'])} (dt {e['rk4_dt']:g} s)",
+                num(e["rk4_error"]),
+                f"{ms(e['rodas3_s'])} ({e['rodas3_steps']} steps)",
+                num(e["rodas3_error"]),
+                num(e["rk4_over_rodas3"], 3),
+            ]
+        )
+    equal = Table(
+        "paper arm at equal accuracy: RK4 at the largest stable step against RODAS3",
+        ["gain", "RK4 [ms]", "RK4 error", "RODAS3 [ms]", "RODAS3 error", "RK4 / RODAS3"],
+        eq_rows,
+    )
+    growth = report.get("growth", {})
+    grow_rows = []
+    for what, unit in (("batch", "trials"), ("duration", "s"), ("joints", "joints")):
+        for size, seconds in growth.get(what, {}).items():
+            grow_rows.append([what, f"{float(size):g} {unit}", ms(seconds)])
+    grows = Table("growth: time per trial", ["varied", "size", "time [ms]"], grow_rows, "llr")
+    return [t for t in (main, equal, grows) if t.rows]
+
+
+def chain_tables(report: dict[str, Any]) -> list[Table]:
+    """``bench_chains.py``: chains of N joints, the default against RK4 and BDF."""
+    first, second, third = [], [], []
+    for name, c in report["chains"].items():
+        d = c["default"]
+        rk4 = c.get("rk4_equal_accuracy") or {}
+        grid = c.get("rodas3_grid") or {}
+        first.append(
+            [
+                name.removeprefix("chain"),
+                num(c["stiffness_per_s"]),
+                ms(d["seconds"]),
+                str(d["n_steps_taken"]),
+                num(1e6 * d["seconds_per_step"], 3),
+                num(d["q_error"]),
+                f"{ms(grid.get('seconds'))} ({grid.get('steps', '-')})",
+                num(rk4.get("dt")),
+                ms(rk4.get("seconds")),
+                num(rk4.get("default_over_rk4")),
+                num(c["tracking_error_rad"]),
+                num(c["max_real_eigenvalue_per_s"]),
+            ]
+        )
+        u = c.get("under_default_gains")
+        if u:
+            ff = u.get("learned_feedforward") or {}
+            second.append(
+                [
+                    name.removeprefix("chain"),
+                    f"{num(u['kd_min'], 3)} to {num(u['kd_max'], 4)}",
+                    num(u["stiffness_per_s"]),
+                    num(u["max_real_eigenvalue_per_s"]),
+                    num(u["tracking_error_rad"]),
+                    ms(u["seconds"]),
+                    str(u["n_steps_taken"]),
+                    num(u["q_error"]),
+                    ms(ff.get("seconds")),
+                    str(ff.get("n_steps_taken", "-")),
+                    num(ff.get("q_error")),
+                ]
+            )
+        for gains, source in (("benchmark", c), ("default", u or {})):
+            for method, key in (("SciPy BDF", "scipy_bdf"), ("Bdf (C++)", "kernel_bdf")):
+                for entry in source.get(key, []):
+                    third.append(
+                        [
+                            name.removeprefix("chain"),
+                            gains,
+                            f"{method}, rtol {entry['rtol']:g}",
+                            ms(entry["seconds"]),
+                            str(entry["n_steps_taken"]),
+                            num(entry["q_error"]),
+                        ]
+                    )
+    return [
+        Table(
+            "the benchmark's gains (Kp = Kd = 100 diag M(0), at least 5)",
+            [
+                "joints",
+                "max abs eigenvalue [1/s]",
+                "default [ms]",
+                "steps",
+                "per step [us]",
+                "default error",
+                "RODAS3 grid [ms] (steps)",
+                "RK4 stable dt [s]",
+                "RK4 [ms]",
+                "default / RK4",
+                "max abs(qd - q) [rad]",
+                "largest Re eigenvalue [1/s]",
+            ],
+            first,
+        ),
+        Table(
+            "pd-ilc's default gains: the first trial, and a trial replaying a feedforward",
+            [
+                "joints",
+                "Kd [N m s/rad]",
+                "max abs eigenvalue [1/s]",
+                "largest Re eigenvalue [1/s]",
+                "max abs(qd - q) [rad]",
+                "default [ms]",
+                "steps",
+                "error",
+                "with feedforward [ms]",
+                "steps",
+                "error",
+            ],
+            second,
+        ),
+        Table(
+            "multistep methods on the first trials",
+            ["joints", "gains", "method", "time [ms]", "steps", "max q error [rad]"],
+            third,
+            align="lllrrr",
+        ),
+    ]
+
+
+def model_based_tables(report: dict[str, Any]) -> list[Table]:
+    """``bench_model_based.py``: trials to a target error, and the cost of an update."""
+    target = report.get("target_rad", 1e-5)
+    tables = []
+    for robot, laws in report["trials"].items():
+        n = max(len(v["max_abs_error"]) for v in laws.values())
+        shown = [j for j in range(min(n, 4))]
+        rows = []
+        for law, v in laws.items():
+            errors = v["max_abs_error"]
+            at = v.get("first_trial_at_target")
+            rows.append(
+                [law]
+                + [num(errors[j]) if j < len(errors) else "-" for j in shown]
+                + [str(at) if at is not None else f"not in {len(errors)}"]
+            )
+        tables.append(
+            Table(
+                f"{robot}: max abs(e) [rad] per trial",
+                ["law"] + [f"trial {j}" for j in shown] + [f"first trial <= {target:g}"],
+                rows,
+            )
+        )
+    costs = report.get("ur5_costs")
+    if costs:
+        sim = costs["simulate_s"]
+        rows = [
+            ["simulated trial", ms(sim), "1"],
+            [
+                f"norm-optimal update ({costs.get('lift_threads', 1)} threads)",
+                ms(costs["norm_optimal_update_s"]),
+                num(costs["norm_optimal_update_s"] / sim),
+            ],
+            [
+                "norm-optimal update (1 thread)",
+                ms(costs["norm_optimal_update_1_thread_s"]),
+                num(costs["norm_optimal_update_1_thread_s"] / sim),
+            ],
+            [
+                "certificate of one trial pair",
+                ms(costs["certificate_pair_s"]),
+                num(costs["certificate_pair_s"] / sim),
+            ],
+        ]
+        tables.append(Table("UR5, 5 s trials: cost", ["step", "time [ms]", "trials' worth"], rows))
+    growth = report.get("growth", {})
+    rows = []
+    for what in ("duration", "joints"):
+        for size, g in growth.get(what, {}).items():
+            label = (
+                f"{float(size):g} s" if what == "duration" else f"{size} ({g.get('nv')} joints)"
+            )
+            rows.append(
+                [
+                    what,
+                    label,
+                    ms(g["simulate_s"]),
+                    ms(g["norm_optimal_update_s"]),
+                    ms(g["certificate_pair_s"]),
+                ]
+            )
+    if rows:
+        tables.append(
+            Table(
+                "growth with the horizon (UR5) and with the joints (1 s)",
+                ["varied", "size", "trial [ms]", "update [ms]", "certificate pair [ms]"],
+                rows,
+                align="llrrr",
+            )
+        )
+    return tables
+
+
+def second_engine_tables(report: dict[str, Any]) -> list[Table]:
+    """``bench_second_engine.py``: the same experiments on pd-ilc and on MuJoCo."""
+    rows = []
+    for r in report["rows"]:
+        a, b = r["max_abs_error_pd_ilc"], r["max_abs_error_mujoco"]
+        shown = [j for j in (0, 1, 2, 5) if j < len(a)]
+        label = f"{r['experiment']} ({r['case']})"
+        rows.append(
+            [
+                f"{label}, pd-ilc",
+                *(num(a[j], 4) for j in shown),
+                "",
+                ms(r["seconds_per_trial_pd_ilc"]),
+            ]
+        )
+        rows.append(
+            [
+                f"{label}, MuJoCo",
+                *(num(b[j], 4) for j in shown),
+                num(max(r["relative_difference"]), 2),
+                ms(r["seconds_per_trial_mujoco"]),
+            ]
+        )
+    substeps = report.get("mujoco_substeps")
+    return [
+        Table(
+            f"max abs(e) [rad] per trial; MuJoCo's RK4 with {substeps} substeps per grid step",
+            [
+                "experiment (law), engine",
+                "trial 0",
+                "trial 1",
+                "trial 2",
+                "trial 5",
+                "largest relative difference",
+                "time per trial [ms]",
+            ],
+            rows,
+        )
+    ]
+
+
+def command_tables(report: dict[str, Any]) -> list[Table]:
+    """``bench_commands.py``: the first commands, as new processes."""
+    rows = [[f"`{cmd}`", f"{s:.2f}"] for cmd, s in report["seconds"].items()]
+    return [Table(f"median of {report.get('repeats', '?')}", ["command", "wall time [s]"], rows)]
+
+
+def install_tables(report: dict[str, Any]) -> list[Table]:
+    """``bench_install.py``: a fresh ``pip install .`` (the C++ kernel compiled)."""
+    rows = [
+        ["wall time", f"{report['wall_seconds']:g} s"],
+        ["compiler's peak memory", f"{report['peak_memory_mb']:g} MB"],
+        ["C++ kernel built", "yes" if report.get("native_kernel") else "no"],
+    ]
+    return [Table("", ["measure", "value"], rows, align="lr")]
+
+
+@dataclass(frozen=True)
+class Report:
+    """One benchmark: its JSON file, the script that writes it and its tables."""
+
+    file: str
+    script: str
+    tables: Callable[[dict[str, Any]], list[Table]]
+
+
+REPORTS = {
+    "trial": Report("trial_results.json", "bench_trial.py", trial_tables),
+    "noise": Report("noise_results.json", "bench_noise.py", noise_tables),
+    "suite": Report("results.json", "run_benchmarks.py", suite_tables),
+    "chains": Report("chains_results.json", "bench_chains.py", chain_tables),
+    "model_based": Report("model_based_results.json", "bench_model_based.py", model_based_tables),
+    "second_engine": Report(
+        "second_engine_results.json", "bench_second_engine.py", second_engine_tables
+    ),
+    "commands": Report("commands_results.json", "bench_commands.py", command_tables),
+    "install": Report("install_results.json", "bench_install.py", install_tables),
+}
+
+
+def section(key: str, folder: Path = HERE) -> str:
+    """A report's tables and provenance, as Markdown."""
+    report = REPORTS[key]
+    data = load(report.file, folder)
+    parts = [provenance(data) + f" File: `benchmarks/{report.file}`."]
+    parts += [table.markdown() for table in report.tables(data)]
+    return "\n\n".join(parts)
+
+
+def main() -> int:
+    """Print every report's tables."""
+    for key, report in REPORTS.items():
+        print(f"## {report.script}\n\n{section(key)}\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
