@@ -1,4 +1,4 @@
-"""Sphinx configuration of pd-ilc's documentation (``sphinx-build -W -b html docs docs/_build/html``).
+"""Sphinx configuration of pd-ilc's documentation (``sphinx-build -W -b html docs OUT``).
 
 Everything is built offline: no intersphinx, no link checks, math drawn by matplotlib,
 the tutorials executed by myst-nb (with a cache under ``docs/_build``). The API reference,
@@ -28,7 +28,7 @@ import pd_ilc  # noqa: E402
 
 project = "pd-ilc"
 author = "pd-ilc contributors"
-copyright = "pd-ilc contributors"  # noqa: A001
+copyright = "pd-ilc contributors"
 release = pd_ilc.__version__
 version = release
 
@@ -37,10 +37,9 @@ extensions = [
     "sphinx.ext.napoleon",
     "sphinx.ext.viewcode",
     "myst_nb",
-    "sphinxarg.ext",
     "api_pages",
+    "cli_page",
     "docstring_text",
-    "benchmark_tables",
     "mathtext_svg",
     "notebook_pages",
 ]
@@ -77,6 +76,7 @@ nb_execution_timeout = 120  # [s] per cell; the whole of each page is held to 30
 nb_execution_raise_on_error = True
 nb_execution_show_tb = True
 nb_merge_streams = True
+nb_render_markdown_format = "myst"  # Markdown outputs (the benchmark tables) as MyST
 nb_output_stderr = "remove-warn"
 pd_ilc_max_page_runtime = 30.0  # [s] per executed page (notebook_pages)
 
@@ -88,3 +88,4 @@ html_css_files = ["pd_ilc.css"]
 html_math_renderer = "mathtext_svg"
 html_show_sourcelink = False
 html_theme_options = {"navigation_with_keys": True}
+smartquotes = False  # "--out" stays two hyphens, quotes stay straight

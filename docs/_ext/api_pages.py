@@ -18,11 +18,17 @@ import importlib
 import inspect
 import pkgutil
 import sys
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 from typing import Any
+
+from sphinx.util.docutils import SphinxDirective
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # Python 3.10
+    import tomli as tomllib
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = Path(__file__).resolve().parents[1] / "reference" / "api"
@@ -76,8 +82,6 @@ def _defined_names(module: ModuleType) -> set[str]:
             targets = list(node.targets)
         elif isinstance(node, ast.AnnAssign):
             targets = [node.target]
-        elif isinstance(node, ast.TypeAlias if sys.version_info >= (3, 12) else ()):  # type: ignore[arg-type]
-            targets = [node.name]  # type: ignore[attr-defined]
         for target in targets:
             if isinstance(target, ast.Name):
                 names.add(target.id)
@@ -113,15 +117,15 @@ def exported(module: ModuleType) -> list[str]:
 
 def plan() -> dict[str, ModulePage]:
     """The pages to write, with every public name given one home."""
-    pages = {
-        name: ModulePage(name, importlib.import_module(name)) for name in public_modules()
-    }
+    pages = {name: ModulePage(name, importlib.import_module(name)) for name in public_modules()}
     defined = {name: _defined_names(page.module) for name, page in pages.items()}
 
     def home(owner: str, attr: str) -> str:
         obj = getattr(pages[owner].module, attr)
         candidates = [
-            m for m, p in pages.items() if attr in exported(p.module) and getattr(p.module, attr, None) is obj
+            m
+            for m, p in pages.items()
+            if attr in exported(p.module) and getattr(p.module, attr, None) is obj
         ]
         if _is_code(obj):
             where = obj.__module__
@@ -142,10 +146,11 @@ def plan() -> dict[str, ModulePage]:
                 page.members.append(attr)
             else:
                 page.elsewhere.append((attr, where))
-        prefix = name + "."
-        page.children = [
-            m for m in pages if m.startswith(prefix) and "." not in m[len(prefix) :]
-        ]
+        if name != "pd_ilc":  # the layers' map (the index page) lists the root's children
+            prefix = name + "."
+            page.children = [
+                m for m in pages if m.startswith(prefix) and "." not in m[len(prefix) :]
+            ]
     return pages
 
 
@@ -181,21 +186,99 @@ def render(page: ModulePage) -> str:
     return "\n".join(lines)
 
 
+def render_index(pages: dict[str, ModulePage]) -> str:
+    """The map of the layers: each layer's summary and modules, in data-flow order."""
+    title = "The API, layer by layer"
+    lines = [title, "=" * len(title), ""]
+    lines += [
+        "The folders of ``pd_ilc`` are layers, listed here in the order data flows through",
+        "them: each imports only the layers above it in this table (an import-linter",
+        "contract in ``pyproject.toml`` says so, and the tests check it). Most names are",
+        "also importable from the layer's package, and the ones most used from ``pd_ilc``",
+        "itself.",
+        "",
+        ".. list-table::",
+        "   :header-rows: 1",
+        "   :widths: 18 42 40",
+        "",
+        "   * - layer",
+        "     - what it holds",
+        "     - modules",
+    ]
+    layer_names = [m for m in layers() if m in pages]
+    for layer in layer_names:
+        page = pages[layer]
+        summary = _summary(page.module) or "-"
+        children = page.children
+        mods = ", ".join(f":py:mod:`~{c}`" for c in children) or "-"
+        lines += [f"   * - :py:mod:`{layer}`", f"     - {summary}", f"     - {mods}"]
+    lines += ["", ".. toctree::", "   :maxdepth: 1", "   :caption: Modules", ""]
+    lines += ["   pd_ilc"] + [f"   {layer}" for layer in layer_names]
+    return "\n".join(lines) + "\n"
+
+
+def _write(path: Path, text: str) -> None:
+    if not path.exists() or path.read_text(encoding="utf-8") != text:
+        path.write_text(text, encoding="utf-8")
+
+
 def write_pages(out: Path = OUT) -> list[str]:
     """Write every page (only those whose text changed, so rebuilds stay incremental)."""
     out.mkdir(parents=True, exist_ok=True)
     pages = plan()
-    wanted = set()
+    wanted = {"index.rst"}
+    _write(out / "index.rst", render_index(pages))
     for name, page in pages.items():
         path = out / f"{name}.rst"
         wanted.add(path.name)
-        text = render(page)
-        if not path.exists() or path.read_text(encoding="utf-8") != text:
-            path.write_text(text, encoding="utf-8")
+        _write(path, render(page))
     for stale in out.glob("*.rst"):
         if stale.name not in wanted:
             stale.unlink()
     return list(pages)
+
+
+def error_table() -> str:
+    """The error classes of :mod:`pd_ilc.errors` as a list-table: class, bases, summary."""
+    from pd_ilc import errors
+
+    classes = [
+        obj
+        for obj in vars(errors).values()
+        if inspect.isclass(obj)
+        and issubclass(obj, errors.PdIlcError)
+        and obj.__module__ == errors.__name__
+    ]
+    lines = [
+        ".. list-table::",
+        "   :header-rows: 1",
+        "   :widths: 25 30 45",
+        "",
+        "   * - class",
+        "     - derives from",
+        "     - raised for",
+    ]
+    for cls in classes:
+        bases = ", ".join(
+            f":py:class:`~{b.__module__}.{b.__qualname__}`"
+            if b.__module__ == errors.__name__
+            else f"``{b.__qualname__}``"
+            for b in cls.__bases__
+        )
+        lines += [
+            f"   * - :py:class:`~pd_ilc.errors.{cls.__qualname__}`",
+            f"     - {bases}",
+            f"     - {_summary(cls)}",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+class ErrorTable(SphinxDirective):
+    """``.. pd-ilc-errors::``: the table of :func:`error_table`."""
+
+    def run(self) -> list[Any]:
+        """The table's nodes."""
+        return self.parse_text_to_nodes(error_table())
 
 
 def _on_builder_inited(app: Any) -> None:
@@ -205,4 +288,5 @@ def _on_builder_inited(app: Any) -> None:
 def setup(app: Any) -> dict[str, Any]:
     """Sphinx extension entry point."""
     app.connect("builder-inited", _on_builder_inited)
+    app.add_directive("pd-ilc-errors", ErrorTable)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -15,7 +15,7 @@ _LITERAL = re.compile(r"(``.+?``|(?::[\w:.+-]+:)?`[^`]+`_{0,2})")
 
 
 def escape_bars(line: str) -> str:
-    """``line`` with each ``|`` outside literals escaped (``\\|``)."""
+    r"""``line`` with each ``|`` outside literals escaped (``\\|``)."""
     parts = _LITERAL.split(line)
     return "".join(
         part if i % 2 else re.sub(r"(?<!\\)\|", r"\\|", part) for i, part in enumerate(parts)

@@ -1,4 +1,4 @@
-"""Math without a network: each formula drawn by matplotlib's mathtext as inline SVG.
+r"""Math without a network: each formula drawn by matplotlib's mathtext as inline SVG.
 
 Sphinx's default math renderer loads MathJax from a CDN when the page is viewed, so pages
 opened offline (or in the CI's browser check, which cuts the network) would show raw TeX.
@@ -16,11 +16,14 @@ import re
 from typing import Any
 
 from docutils import nodes
+from sphinx.util import logging
+
+LOG = logging.getLogger(__name__)
 
 FONT_SIZE = 12.0  # [pt]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def svg(tex: str, fontsize: float = FONT_SIZE) -> str:
     """The SVG markup of one formula (mathtext, glyphs as paths: no font needed)."""
     import matplotlib
@@ -49,10 +52,25 @@ def _lines(tex: str) -> list[str]:
     return [p.strip() for p in parts if p.strip()]
 
 
+def _drawn(tex: str, node: nodes.Node, fontsize: float = FONT_SIZE) -> str:
+    """The formula's SVG, or (with a warning naming it) its TeX when mathtext cannot read it."""
+    try:
+        return svg(tex, fontsize)
+    except ValueError as exc:
+        LOG.warning(
+            "mathtext cannot draw %r (%s); keep to its subset of TeX",
+            tex,
+            str(exc).strip().splitlines()[-1],
+            location=node,
+        )
+        return f"<code>{_escape(tex)}</code>"
+
+
 def _inline(self: Any, node: nodes.Node) -> None:
-    tex = node.astext()
+    tex = " ".join(node.astext().split())  # a formula may be wrapped over lines
     self.body.append(
-        f'<span class="math mathtext" role="math" aria-label="{_escape(tex)}">{svg(tex)}</span>'
+        f'<span class="math mathtext" role="math" aria-label="{_escape(tex)}">'
+        f"{_drawn(tex, node)}</span>"
     )
     raise nodes.SkipNode
 
@@ -63,7 +81,7 @@ def _block(self: Any, node: nodes.Node) -> None:
     if node.get("number"):
         self.body.append(f'<span class="eqno">({node["number"]})</span>')
     for line in _lines(tex):
-        self.body.append(f'<p class="mathtext-line">{svg(line, FONT_SIZE * 1.15)}</p>')
+        self.body.append(f'<p class="mathtext-line">{_drawn(line, node, FONT_SIZE * 1.15)}</p>')
     self.body.append("</div>")
     raise nodes.SkipNode
 

@@ -1,3 +1,0 @@
-"""placeholder"""
-def setup(app):
-    return {}
