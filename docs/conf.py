@@ -21,7 +21,6 @@ os.environ["PYTHONPATH"] = os.pathsep.join(
     [str(HERE.parent), *filter(None, [os.environ.get("PYTHONPATH")])]
 )
 
-os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("PD_ILC_PROGRESS", "none")  # no progress lines in executed cells
 
 import pd_ilc  # noqa: E402
