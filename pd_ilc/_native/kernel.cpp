@@ -30,7 +30,7 @@
 // Pinocchio is behind dynamics.hpp (RobotModel, Dynamics; no Pinocchio header here): the
 // model, rebuilt from the arrays Python sends (pd_ilc.sim.kernel.model_arrays), and the
 // calls (ABA, its derivatives, M^-1, integrate) are in dynamics.cpp, a translation unit of
-// its own, so that neither compile holds both Pinocchio and pybind11 (issue 15: each stays
+// its own, so that neither compile holds both Pinocchio and pybind11 (each then stays
 // under 1 GB). Load the module after `import pinocchio`: the Python package has already
 // loaded libpinocchio_default.so, which the module needs by soname.
 //

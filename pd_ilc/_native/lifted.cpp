@@ -1,5 +1,5 @@
 // The lifted model of one trial and the norm-optimal Riccati recursion (lifted.hpp): the
-// arithmetic of pd_ilc.ilc.lifted and pd_ilc.ilc.laws.norm_optimal in C++ (issue 13: the
+// arithmetic of pd_ilc.ilc.lifted and pd_ilc.ilc.laws.norm_optimal in C++ (because the
 // NumPy reference costs about 10 simulated trials per update on a UR5, this about 1.5).
 //
 // Discretisation (pd_ilc.ilc.lifted): over grid interval k the augmented state

@@ -19,7 +19,7 @@ to first order; ``K`` is the feedback [Kp, Kd] per sample. The Q-filtered laws r
 
 affine also with fixed gains: the filter keeps part of u* (its high frequencies) from being
 learned; the term ``G_{j+1} (I - Q) u_j`` is reported as ``filter_norm``. Where the gains switch
-(``K_{j+1} != K_j``) the error map seen from e_j is affine in the sense of issue 13: the
+(``K_{j+1} != K_j``) the error map seen from e_j is affine, not linear, in e_j: the
 part ``-G_{j+1} (K_{j+1} - K_j) e_j`` (the response of the new loop to the old
 feedforward) is reported as ``switch_norm``. The map A_j acts on the feedforward samples
 k = 1 .. N-1: the sample at t = 0 is left out, because no law corrects it (e_0 = 0 by the

@@ -24,7 +24,7 @@ What this module computes, and how to read it:
   ``"proof"`` (``+2 F/K``). Every report names the reading its verdict uses.
 - **Sufficient, first order.** These are *sufficient* conditions, derived from a *first
   order* (Taylor) linearisation along qd: failing them does not mean the law diverges
-  (the paper's own example fails them, see the README), and passing them guarantees
+  (the paper's own example fails them, see the docs' explanation), and passing them guarantees
   convergence only as far as the linearisation holds (small errors, exact repetition).
 
 The smallest scale: with K fixed, lp and lr are nondecreasing in s when Kd0 is replaced

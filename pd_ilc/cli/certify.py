@@ -1,4 +1,4 @@
-"""``pd-ilc certify``: the convergence certificate of an experiment's laws (issue 13)."""
+"""``pd-ilc certify``: the convergence certificate of an experiment's laws (lifted model)."""
 
 from __future__ import annotations
 

@@ -311,7 +311,7 @@ class Bdf(FreeSteps):
     and an LU) is refreshed only when Newton's iterations stop converging, the LU when the
     step size or the order changes. Having no internal stages, it keeps its order on the
     stiff components of long chains, where the one-step :class:`Rodas4P2` takes ever
-    shorter steps (see the README's **N joints**). The error estimate is the order's
+    shorter steps (see the benchmarks' chains of N joints). The error estimate is the order's
     (max norm over the state, as for every method here); the grid states come from the
     polynomial of the backward differences. What a step does not see of the replayed
     feedforward (its deviation from the secant over the step) is bounded through the
