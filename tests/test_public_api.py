@@ -142,3 +142,18 @@ def test_a_learning_run_member_holds_the_per_run_settings_of_run_spec():
     assert _fields(pd_ilc.LearningRun) - {"resume_from", "progress"} == (
         _fields(pd_ilc.RunSpec) - shared - about
     )
+
+
+def test_no_import_cycle_even_through_imports_inside_functions():
+    """The modules of pd_ilc import each other without a cycle: every import counts, those
+    inside functions and under TYPE_CHECKING too (grimp, import-linter's graph)."""
+    import grimp
+
+    graph = grimp.build_graph("pd_ilc")
+    cycles = [
+        (module, other)
+        for module in sorted(graph.modules)
+        for other in graph.find_modules_directly_imported_by(module)
+        if other.startswith("pd_ilc") and graph.chain_exists(other, module)
+    ]
+    assert cycles == []

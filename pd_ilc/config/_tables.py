@@ -31,6 +31,7 @@ from ..model.trajectory import (
     minimum_jerk,
     paper_trajectory,
 )
+from ..sim.mujoco import MujocoPlant  # mujoco itself is imported when one compiles
 from .toml import ARRAY, NUMBER, TomlReader
 
 ROBOT_KEYS: dict[str, tuple[type, ...]] = {
@@ -281,8 +282,6 @@ def _mujoco_plant(
                 "it is, and this edits the model in Python; edit the URDF itself, or use "
                 'engine = "pd-ilc"',
             )
-    from ..sim.mujoco import MujocoPlant  # only with the engine: mujoco is an extra
-
     try:
         plant = MujocoPlant(robot, **options)
         plant.compiled  # noqa: B018 - compiled and checked against Pinocchio now, not in trial 0

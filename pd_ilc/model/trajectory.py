@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_float_array, check_finite, check_shape, frozen
-from ..errors import ConfigError, ShapeError
+from ..errors import ConfigError, NonFiniteError, ShapeError
 from ._time import as_time
 from .csv_trajectory import load_csv_trajectory
 from .splines import Quintic, SplineTrajectory, derivative_jumps, minimum_jerk
@@ -219,8 +219,6 @@ def sample(trajectory: Trajectory, t: FloatArray, nv: int | None = None) -> Traj
 
 
 def _non_finite(name: str, time: float, joint: int, value: float) -> ConfigError:
-    from ..errors import NonFiniteError
-
     return NonFiniteError(
         f"the desired trajectory {name} is {value} at t = {time:g} s, joint {joint}; "
         "a trajectory must be finite (and three times differentiable) on the whole horizon",

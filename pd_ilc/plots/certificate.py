@@ -6,6 +6,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .figure_sets import _pyplot
+
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
@@ -53,8 +55,6 @@ def plot_certificate(
 
 def save_certificate_figure(certificates: Mapping[str, Certificate], path: str | Path) -> Path:
     """Write :func:`plot_certificate` of ``certificates`` as a PNG file; return its path."""
-    from .figure_sets import _pyplot
-
     plt = _pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.0))
     plot_certificate(certificates, axes=axes)

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ._style import axes_for
+from .figure_sets import _pyplot
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -101,8 +102,6 @@ def plot_conditions(
 
 def save_conditions_figure(report: ConditionReport, path: str | Path) -> Path:
     """Write :func:`plot_conditions` of ``report`` (margins over time) as a PNG file."""
-    from .figure_sets import _pyplot
-
     plt = _pyplot()
     fig = plt.figure(figsize=(11.5, 6.5))
     plot_conditions(report, axes=fig.subplots(2, 1, sharex=True))

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..results.tables import pivot
 from ._style import law_style
 
 if TYPE_CHECKING:
@@ -71,8 +72,6 @@ def plot_sweep_heatmap(
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
 
-    from ..results.tables import pivot
-
     xs, ys, values = pivot(table, x, y, metric=metric, where=where)
     if ax is None:
         _, ax = plt.subplots(figsize=(5.5, 4.2))
@@ -124,8 +123,6 @@ def plot_sweep_lines(
     """
     import matplotlib.pyplot as plt
 
-    from ..results.tables import pivot
-
     if ax is None:
         _, ax = plt.subplots(figsize=(6, 4))
     groups = [None] if by is None else sorted(table[by].dropna().unique().tolist())
@@ -175,8 +172,6 @@ def plot_sweep_side_by_side(
     """
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
-
-    from ..results.tables import pivot
 
     groups = sorted(table[by].dropna().unique().tolist())
     if axes is None:

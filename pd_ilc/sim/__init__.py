@@ -10,7 +10,8 @@ The modules, in the order a trial flows through them:
 - :mod:`~pd_ilc.sim.divergence`: what a failed trial is blamed on (the control past the
   sane range, the integrator, or the input), the same for every backend.
 - :mod:`~pd_ilc.sim.forcing`: the time-only part of the closed loop.
-- :mod:`~pd_ilc.sim.prepare`: one trial's inputs validated (:func:`prepare_trial`).
+- :mod:`~pd_ilc.sim.prepare`: one trial's inputs validated (:func:`prepare_trial`) into
+  a :class:`PreparedTrial` (:mod:`~pd_ilc.sim.prepared`), what the backends step.
 - :mod:`~pd_ilc.sim.native`, :mod:`~pd_ilc.sim.kernel`: the C++ kernel (the
   implementation) and its glue; :mod:`~pd_ilc.sim.stepper`: its batched NumPy reference
   (used by the tests and where the kernel did not build).
@@ -28,7 +29,8 @@ from .batch import TrialSpec, simulate_batch, stack_results
 from .integrators import Bdf, Dopri5, Integrator, Rodas3, Rodas4P2
 from .native import native_available
 from .plant import Plant, PlantSchedule, SimulatedPlant, as_plant, plant_schedule, run_on_plants
-from .prepare import PreparedTrial, prepare_trial
+from .prepare import prepare_trial
+from .prepared import PreparedTrial
 from .result import TrialResult, check_grid, time_grid
 from .settings import RUN_KEYS, TRIAL_KEYS, RunSettings, TrialSettings
 from .trial import simulate_trial

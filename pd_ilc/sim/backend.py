@@ -17,7 +17,7 @@ from ..model.robot import RobotModel
 from .divergence import input_error
 from .integrators import Integrator, Rodas3, as_integrator
 from .kernel import run_native
-from .prepare import PreparedTrial
+from .prepared import PreparedTrial
 from .result import TrialResult
 from .stepper import run_reference
 

@@ -25,7 +25,7 @@ from . import divergence, integrators
 from .divergence import control_error, integrator_error
 from .integrators import Bdf, Dopri5, Integrator, Rodas4P2
 from .native import kernel_module
-from .prepare import PreparedTrial, trial_result
+from .prepared import PreparedTrial, trial_result
 from .result import TrialResult
 
 _KERNELS: dict[str, Any] = {}  # sha1 of the model's arrays -> pd_ilc.sim._kernel.Kernel

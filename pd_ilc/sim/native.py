@@ -7,6 +7,7 @@ The extension is built at install time (``setup.py``) and is optional: without i
 from __future__ import annotations
 
 import functools
+import importlib
 from types import ModuleType
 from typing import Any
 
@@ -19,7 +20,8 @@ def kernel_module() -> tuple[ModuleType | None, str]:
     try:
         # After `import pinocchio` (above): the extension needs the libpinocchio_default the
         # Python package has loaded, by soname.
-        from . import _kernel  # type: ignore[attr-defined]
+        # The extension is a leaf: imported by its name, not through the package object.
+        _kernel = importlib.import_module(f"{__package__}._kernel")
     except ImportError as e:
         return None, str(e)
     reason = version_mismatch(_kernel, pin.__version__)

@@ -26,7 +26,7 @@ from ..errors import ConfigError, DivergenceError
 from ..model.robot import RobotModel
 from .backend import run_prepared
 from .integrators import Integrator
-from .prepare import PreparedTrial
+from .prepared import PreparedTrial
 from .result import TrialResult
 
 

@@ -1,12 +1,9 @@
 """One trial's inputs, validated and sampled on the grid: :func:`prepare_trial`.
 
-Both backends step a :class:`PreparedTrial` and record what they stepped with
-:func:`trial_result`.
+It gives the :class:`~pd_ilc.sim.prepared.PreparedTrial` that both backends step.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -17,38 +14,14 @@ from .._validation import (
     as_gain_matrix,
     check_finite,
     check_shape,
-    frozen,
 )
 from ..errors import ConfigError, ShapeError
 from ..model.disturbance import NoDisturbance, check_disturbance, check_resolved, for_trial
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory, TrajectorySamples
 from .forcing import Forcing
-from .result import TrialResult
+from .prepared import PreparedTrial
 from .settings import TrialSettings
-
-
-@dataclass(frozen=True)
-class PreparedTrial:
-    """One trial's inputs, validated and sampled on the grid (internal to pd-ilc).
-
-    Attributes:
-        forcing: the time-only part of the closed loop.
-        kp: (nv, nv) [N m/rad].
-        kd: (nv, nv) [N m s/rad].
-        limit: (nv,) torque saturation [N m], or None.
-        y0: (2 nv,) initial state (q0, q0') [rad, rad/s].
-        q_noise: (n_steps, nv) [rad] or None.
-        dq_noise: (n_steps, nv) [rad/s] or None.
-    """
-
-    forcing: Forcing
-    kp: FloatArray
-    kd: FloatArray
-    limit: FloatArray | None
-    y0: FloatArray
-    q_noise: FloatArray | None
-    dq_noise: FloatArray | None
 
 
 def prepare_trial(
@@ -178,28 +151,3 @@ def _grid_input(value: ArrayLike | None, n: int, nv: int, name: str) -> FloatArr
     if value is None:
         return None
     return check_finite(check_shape(as_float_array(value, name), (n, nv), name), name)
-
-
-def trial_result(
-    grid: FloatArray, tr: PreparedTrial, states: FloatArray, steps: int, max_ratio: float
-) -> TrialResult:
-    """The recorded trial from its states (n_steps, 2 nv) on the grid."""
-    nv = tr.kp.shape[0]
-    f = tr.forcing
-    q = np.ascontiguousarray(states[:, :nv])
-    dq = np.ascontiguousarray(states[:, nv:])
-    torque = f.c - q @ tr.kp.T - dq @ tr.kd.T
-    if tr.limit is not None:
-        torque = np.clip(torque, -tr.limit, tr.limit)
-    return TrialResult(
-        t=frozen(grid.copy()),
-        q=frozen(q),
-        dq=frozen(dq),
-        e=frozen(f.qd - q),
-        de=frozen(f.dqd - dq),
-        torque=frozen(torque),
-        n_steps_taken=steps,
-        max_error_ratio=max_ratio,
-        q_noise=None if tr.q_noise is None else frozen(tr.q_noise),
-        dq_noise=None if tr.dq_noise is None else frozen(tr.dq_noise),
-    )

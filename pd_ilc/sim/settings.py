@@ -20,7 +20,7 @@ import dataclasses
 import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -29,10 +29,8 @@ from ..errors import ConfigError
 from ..model.disturbance import Disturbance
 from ..model.noise import MeasurementNoise, SampledNoise
 from .integrators import Integrator, as_integrator
+from .plant import PlantSchedule
 from .result import time_grid
-
-if TYPE_CHECKING:  # the plant module runs trials, which take these settings
-    from .plant import PlantSchedule
 
 _Settings = TypeVar("_Settings", bound="TrialSettings")
 

@@ -22,7 +22,7 @@ from . import divergence, integrators
 from .divergence import control_error, integrator_error
 from .forcing import Point
 from .integrators import Rodas3
-from .prepare import PreparedTrial, trial_result
+from .prepared import PreparedTrial, trial_result
 from .result import TrialResult
 
 

@@ -1,6 +1,6 @@
 """Prepared trials stepped in MuJoCo under pd-ilc's closed loop (:class:`MujocoPlant`).
 
-The closed loop is pd-ilc's (:class:`~pd_ilc.sim.prepare.PreparedTrial`): the applied
+The closed loop is pd-ilc's (:class:`~pd_ilc.sim.prepared.PreparedTrial`): the applied
 torque ``tau = clip(c(t) - Kp q - Kd q', -limit, limit)``, ``c = Kp qd + Kd qd' + g`` with
 ``g`` (feedforward and measurement noise) linearly interpolated on the grid, and the
 dynamics see ``tau - Ta(t)``. It is applied in MuJoCo's control callback, which MuJoCo calls
@@ -26,7 +26,7 @@ from ..._validation import FloatArray, positive_int
 from ...errors import ConfigError, DivergenceError
 from ...model.robot import RobotModel
 from .. import divergence
-from ..prepare import PreparedTrial, trial_result
+from ..prepared import PreparedTrial, trial_result
 from ..result import TrialResult, check_grid
 from .model import CompiledRobot, compile_robot, import_mujoco
 from .urdf import mujoco_urdf
