@@ -34,13 +34,15 @@ def add(sub: Any) -> None:
         type=positive_float,
         default=None,
         help="bound on |d tff/dt| [N m/s] (default [session] max_torque_rate, else each "
-        "joint's full range, 2 x its torque limit, in 10 ms)",
+        "joint's full range, 2 x its torque limit, in 10 ms); with --record, a change of the "
+        "session's bound from the next command on (recorded in the folder)",
     )
     p.add_argument(
         "--clip",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
         default=None,
-        help="clip commands to the limits instead of refusing them (default [session] clip)",
+        help="clip commands to the limits instead of refusing them (default [session] clip); "
+        "with --record, a change of the session's setting from the next command on",
     )
     add_no_figures(p)
     p.set_defaults(func=learn)
@@ -59,10 +61,25 @@ def learn(args: argparse.Namespace) -> int:
                 name="out",
                 value=str(target),
             )
+        asked = [
+            flag
+            for flag, value in (("--clip", args.clip), ("--max-torque-rate", args.max_torque_rate))
+            if value is not None
+        ]
+        if asked and args.record is None:
+            raise ConfigError(
+                f"{' and '.join(asked)} change a session's settings from the next command on, "
+                "and the pending command is already written: give them with the log of the "
+                f"pending trial (pd-ilc learn {target} --record LOG.csv {' '.join(asked)} ...)",
+                name=asked[0].lstrip("-").replace("-", "_"),
+                value=str(target),
+            )
         finished = None
         with IlcSession.open(target) as session:
             if args.record is not None:
-                record = session.record_log(args.record)
+                record = session.record_log(
+                    args.record, clip=args.clip, max_torque_rate=args.max_torque_rate
+                )
                 worst = float(record.metrics.max_abs_error.max())
                 print(
                     f"trial {record.index}: max|e| = {worst:.4g} rad (per joint "
@@ -148,6 +165,12 @@ def _status(session: Any) -> None:
     """Where the session is, and what to do next."""
     done = session.next_trial
     print(f"{done} of {session.n_trials} trials recorded in {session.folder}")
+    for change in session.changes:
+        what = ", ".join(
+            f"{k} = {_vector(v) if isinstance(v, list) else str(v).lower()}"
+            for k, v in change.changes.items()
+        )
+        print(f"settings changed from trial {change.from_trial} on: {what}")
     if done:
         errors = [float(r.metrics.max_abs_error.max()) for r in session.history.trials]
         print("max|e| per trial [rad]: " + ", ".join(f"{e:.3g}" for e in errors))

@@ -38,8 +38,12 @@ table (:func:`~pd_ilc.config.experiment.read_session_table`)::
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import os
 import weakref
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -99,7 +103,8 @@ class IlcSession:
         self._store = store
         self.experiment = experiment
         self.case = case
-        self.settings = settings
+        self.initial_settings = settings
+        self._changes = _stored_changes(store)
         self.run = experiment.run_of(case)
         self.t = time_grid(experiment.settings.duration, experiment.settings.dt)
         reference = sample(experiment.trajectory, self.t, nv=experiment.robot.nv)
@@ -151,7 +156,8 @@ class IlcSession:
         fingerprint = _fingerprint(exp, source, name, settings)
         # Command 0 is computed (and checked) before anything is written.
         draft = cls.__new__(cls)
-        draft.experiment, draft.case, draft.settings = exp, name, settings
+        draft.experiment, draft.case = exp, name
+        draft.initial_settings, draft._changes = settings, []
         draft.run = exp.run_of(name)
         draft.t = time_grid(exp.settings.duration, exp.settings.dt)
         reference = sample(exp.trajectory, draft.t, nv=exp.robot.nv)
@@ -223,6 +229,28 @@ class IlcSession:
 
     # -- state --------------------------------------------------------------------------
     @property
+    def settings(self) -> SessionSettings:
+        """The settings the next command is checked with (the changes up to it applied)."""
+        return self.settings_for(self.next_trial + 1)
+
+    def settings_for(self, trial: int) -> SessionSettings:
+        """The settings trial ``trial``'s command was (or is) checked with.
+
+        The session's initial settings, with each recorded change
+        (:attr:`changes`) from its first trial on.
+        """
+        settings = self.initial_settings
+        for change in self._changes:
+            if change.from_trial <= trial:
+                settings = change.apply(settings)
+        return settings
+
+    @property
+    def changes(self) -> tuple[SettingsChange, ...]:
+        """The recorded changes of the session's settings, in order."""
+        return tuple(self._changes)
+
+    @property
     def folder(self) -> Path:
         """The session folder."""
         return self._store.root
@@ -279,7 +307,16 @@ class IlcSession:
         return read_command_file(self.command_file("npz"))
 
     # -- recording ----------------------------------------------------------------------
-    def record(self, t: ArrayLike, q: ArrayLike, dq: ArrayLike, tau: ArrayLike) -> TrialRecord:
+    def record(
+        self,
+        t: ArrayLike,
+        q: ArrayLike,
+        dq: ArrayLike,
+        tau: ArrayLike,
+        *,
+        clip: bool | None = None,
+        max_torque_rate: ArrayLike | None = None,
+    ) -> TrialRecord:
         """Store the pending trial from arrays, then write the next command.
 
         Args:
@@ -287,28 +324,46 @@ class IlcSession:
             q: (m, nv) joint angles [rad], the robot's joint order.
             dq: (m, nv) joint speeds [rad/s].
             tau: (m, nv) the applied torque [N m].
+            clip: change the session's ``clip`` from the next command on (recorded in the
+                folder, checksummed, shown by ``pd-ilc learn DIR``); None: keep it.
+            max_torque_rate: change the |d tff/dt| bound [N m/s] (a number or one per
+                joint) from the next command on, likewise; None: keep it.
 
         Returns:
             The stored trial.
 
         Raises:
-            ConfigError: a bad log (see :mod:`pd_ilc.session.recorded`) or a next command
-                beyond the limits; nothing is written then.
+            ConfigError: a bad log (see :mod:`pd_ilc.session.recorded`), a bad setting, or
+                a next command beyond the limits; nothing is written then.
         """
-        return self._store_trial(log_from_arrays(t, q, dq, tau, self.experiment.robot.nv))
+        log = log_from_arrays(t, q, dq, tau, self.experiment.robot.nv)
+        return self._store_trial(log, clip=clip, max_torque_rate=max_torque_rate)
 
-    def record_log(self, path: str | Path) -> TrialRecord:
+    def record_log(
+        self,
+        path: str | Path,
+        *,
+        clip: bool | None = None,
+        max_torque_rate: ArrayLike | None = None,
+    ) -> TrialRecord:
         """Store the pending trial from a log file, then write the next command.
 
-        Raises:
-            ConfigError: a bad log (the message names the line or column and the fix) or a
-                next command beyond the limits; nothing is written then.
-        """
-        return self._store_trial(read_log(path, self.experiment.robot.joint_names))
+        ``clip`` and ``max_torque_rate`` change the session's settings from the next command
+        on, as in :meth:`record`.
 
-    def _store_trial(self, log: TrialLog) -> TrialRecord:
+        Raises:
+            ConfigError: a bad log (the message names the line or column and the fix), a bad
+                setting, or a next command beyond the limits; nothing is written then.
+        """
+        log = read_log(path, self.experiment.robot.joint_names)
+        return self._store_trial(log, clip=clip, max_torque_rate=max_torque_rate)
+
+    def _store_trial(
+        self, log: TrialLog, *, clip: bool | None, max_torque_rate: ArrayLike | None
+    ) -> TrialRecord:
         command = self.command  # raises when complete
         j = command.trial
+        change = self._change(j + 1, clip=clip, max_torque_rate=max_torque_rate)
         inputs = TrialInputs(
             index=j,
             gains=TrialGains(beta=command.beta, kp=command.kp, kd=command.kd),
@@ -323,10 +378,16 @@ class IlcSession:
             trial=j,
             command=command.sha256,
             feedforward=command.feedforward,
-            max_gap_steps=self.settings.max_gap_steps,
+            max_gap_steps=self.settings_for(j).max_gap_steps,
         )
         record = inputs.record(result)
-        following = self._command(j + 1, result) if j + 1 < self.n_trials else None
+        following = None
+        if j + 1 < self.n_trials:
+            settings = self.settings_for(j + 1) if change is None else change.apply(self.settings)
+            following = self._command(j + 1, result, settings)
+        if change is not None:  # before the trial: a repair writes the command with it
+            self._store.write_json(change.path, change.describe())
+            self._changes.append(change)
         self._store.write_trial(self.case, record)
         self._records.append(record)
         if following is not None:
@@ -336,11 +397,40 @@ class IlcSession:
         return record
 
     # -- internals ----------------------------------------------------------------------
-    def _command(self, j: int, previous: TrialResult | None) -> Command:
+    def _change(
+        self, from_trial: int, *, clip: bool | None, max_torque_rate: ArrayLike | None
+    ) -> SettingsChange | None:
+        """The change of settings asked for from ``from_trial`` on, checked; None if none."""
+        changes: dict[str, Any] = {}
+        current = self.settings
+        if clip is not None and bool(clip) != current.clip:
+            changes["clip"] = bool(clip)
+        if max_torque_rate is not None:
+            nv = self.experiment.robot.nv
+            rate = np.broadcast_to(np.asarray(max_torque_rate, dtype=np.float64), (nv,))
+            if not np.array_equal(rate, current.max_torque_rate):
+                changes["max_torque_rate"] = rate.tolist()
+        if not changes:
+            return None
+        if from_trial >= self.n_trials:
+            raise ConfigError(
+                f"the session's settings cannot change after its last trial: trial "
+                f"{from_trial - 1} is the last of {self.n_trials}; record it without "
+                f"{', '.join(changes)}",
+                name=next(iter(changes)),
+                value=from_trial,
+            )
+        change = SettingsChange(from_trial=from_trial, changes=changes)
+        change.apply(current)  # checked (SessionSettings validates) before anything is written
+        return change
+
+    def _command(
+        self, j: int, previous: TrialResult | None, settings: SessionSettings | None = None
+    ) -> Command:
         """Trial j's command from the law and trial j-1, checked against the limits."""
         inputs = trial_inputs(self.run.law, j, previous, self.t.size, self.experiment.robot.nv)
         gains = inputs.gains
-        s = self.settings
+        s = self.settings_for(j) if settings is None else settings
         safe, clipped = check_feedforward(
             inputs.feedforward,
             self.t,
@@ -389,13 +479,16 @@ class IlcSession:
         exp = self.experiment
         # The trials ran on the robot: no simulated disturbance, noise or plant.
         settings = exp.settings.shared.replace(
-            torque_limit=self.settings.torque_limit, initial_state=exp.settings.initial_state
+            torque_limit=self.initial_settings.torque_limit,
+            initial_state=exp.settings.initial_state,
         )
         metadata = run_metadata(exp.robot, exp.trajectory, self.run.law, settings)
         metadata["plant"] = {"engine": "recorded", "session": str(self.folder)}
         metadata["integrator"] = "none: trials recorded on the robot"
         metadata["disturbance"] = "recorded"
-        metadata["session"] = self.settings.describe()
+        metadata["session"] = self.initial_settings.describe()
+        if self._changes:
+            metadata["session"]["changes"] = [c.describe() for c in self._changes]
         return History(
             name=self.case,
             trials=tuple(self._records),
@@ -411,6 +504,46 @@ class IlcSession:
         self._store.finish({"cases": {self.case: history.summary()}})
 
 
+@dataclass(frozen=True)
+class SettingsChange:
+    """A change of a session's settings, from one trial's command on.
+
+    Attributes:
+        from_trial: the first trial whose command is checked with the change.
+        changes: the settings changed (``clip``, ``max_torque_rate`` [N m/s] per joint) and
+            their new values.
+    """
+
+    from_trial: int
+    changes: Mapping[str, Any]
+
+    @property
+    def path(self) -> str:
+        """Where the session folder keeps it (listed and checksummed in its manifest)."""
+        return f"{CHANGES_FOLDER}/from_trial_{self.from_trial:04d}.json"
+
+    def apply(self, settings: SessionSettings) -> SessionSettings:
+        """``settings`` with this change (checked by :class:`SessionSettings`)."""
+        return dataclasses.replace(settings, **self.changes)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able: the trial and the changes."""
+        return {"from_trial": self.from_trial, "changes": dict(self.changes)}
+
+
+#: The folder of a session's setting changes (one JSON file per change).
+CHANGES_FOLDER = "settings"
+
+
+def _stored_changes(store: ResultWriter) -> list[SettingsChange]:
+    """The changes a session folder holds, in the order of their first trial."""
+    changes = []
+    for rel in sorted(r for r in store.files if r.startswith(f"{CHANGES_FOLDER}/")):
+        entry = json.loads((store.root / rel).read_text(encoding="utf-8"))
+        changes.append(SettingsChange(int(entry["from_trial"]), dict(entry["changes"])))
+    return changes
+
+
 def _fingerprint(
     experiment: Experiment, source: Path, case: str, settings: SessionSettings
 ) -> dict[str, Any]:
@@ -421,9 +554,11 @@ def _fingerprint(
 
 
 __all__ = [
+    "CHANGES_FOLDER",
     "KIND",
     "IlcSession",
     "SessionSettings",
+    "SettingsChange",
     "command_path",
     "session_settings",
 ]

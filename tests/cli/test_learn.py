@@ -86,6 +86,11 @@ def test_record_stores_the_trial_and_writes_the_next_command(started, tmp_path, 
         (["{exp}", "--out", "{tmp}/new", "--record", "{log}"], r"--record goes with a session"),
         (["{tmp}/nothing"], r"is neither an experiment file nor a session folder"),
         (["{exp}", "--out", "{tmp}/other", "--case", "nope"], r"has no case 'nope'"),
+        (
+            ["{out}", "--clip"],
+            r"--clip change a session's settings from the next command on, and the pending "
+            r"command is already written: give them with the log of the pending trial",
+        ),
     ],
 )
 def test_errors_are_one_line_exit_2(started, tmp_path, capsys, words, message):
@@ -145,3 +150,43 @@ def test_no_figures_leaves_the_complete_session_without_pngs(started, tmp_path, 
         log = good_log(out, tmp_path / f"log{j}.csv", j)
         assert main(["learn", str(out), "--record", str(log), "--no-figures"]) == 0
     assert not list(out.glob("*.png")) and "figures:" not in capsys.readouterr().out
+
+
+def test_a_session_stopped_by_a_limit_goes_on_with_a_recorded_change(started, tmp_path, capsys):
+    """--max-torque-rate or --clip with --record: a change of the session's settings from
+    the next command on, stored (checksummed) in the folder and shown by `pd-ilc learn DIR`."""
+    from pd_ilc.errors import HistoryFormatError
+    from pd_ilc.session import IlcSession
+
+    _, out, _ = started
+    log = good_log(out, tmp_path / "log0.csv", 0)
+    command = read_command(out / "commands" / "trial_0000.npz")
+    # A torque step of 150 N m in one 2 ms step: 75 000 N m/s over the default 60 000.
+    tau = np.column_stack([np.where(command.t > 0.1, 150.0, 0.0), np.zeros(command.t.size)])
+    text = log_csv(
+        command.t,
+        command.qd - 1e-3,
+        command.dqd,
+        tau,
+        command.joint_names,
+        trial=0,
+        command=command.sha256,
+    )
+    log.write_text(text)
+    assert main(["learn", str(out), "--record", str(log)]) == 2
+    assert "beyond the bound 60000 N m/s" in capsys.readouterr().err
+    argv = ["learn", str(out), "--record", str(log), "--max-torque-rate", "1e5"]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "settings changed from trial 1 on: max_torque_rate = 1e+05, 1e+05" in printed
+    following = read_command(out / "commands" / "trial_0001.npz")
+    np.testing.assert_array_equal(following.max_torque_rate, [1e5, 1e5])
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert "settings/from_trial_0001.json" in manifest["files"]
+    with IlcSession.open(out) as session:  # the change is part of the folder
+        np.testing.assert_array_equal(session.settings.max_torque_rate, [1e5, 1e5])
+        np.testing.assert_array_equal(session.settings_for(0).max_torque_rate, [6e4, 2e4])
+    change = out / "settings" / "from_trial_0001.json"
+    change.write_text(change.read_text().replace("100000.0", "1000000.0"))
+    with pytest.raises(HistoryFormatError, match=r"from_trial_0001\.json"):
+        IlcSession.open(out)

@@ -318,6 +318,19 @@ def test_a_command_over_the_limit_is_refused_and_nothing_written(experiment_file
     with pytest.raises(ConfigError, match=r"trial 1's feedforward on joint 'joint1' changes at"):
         session.record(t, q, dq, tau)
     assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
+    # A change asked with a log that is refused is not stored either.
+    with pytest.raises(ConfigError, match=r"trial 1's feedforward on joint 'joint1' changes at"):
+        session.record(t, q, dq, tau, max_torque_rate=2.0)
+    with pytest.raises(ConfigError, match=r"max_torque_rate must be positive and finite"):
+        session.record(t, q, dq, tau, max_torque_rate=-1.0)
+    assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
+    # ... and one the next command meets is: the session goes on, clipping from trial 1 on.
+    session.record(t, q, dq, tau, clip=True)
+    assert "rate-limited to 1 N m/s" in session.command.clipped
+    assert [c.describe() for c in session.changes] == [
+        {"from_trial": 1, "changes": {"clip": True}}
+    ]
+    assert session.settings.clip and not session.settings_for(0).clip
     session.close()
     clipped = IlcSession.start(experiment_file, tmp_path / "clip", max_torque_rate=1.0, clip=True)
     clipped.record(t, q, dq, tau)
