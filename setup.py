@@ -1,12 +1,13 @@
 """Build of pd-ilc's one C++ extension, ``pd_ilc.sim._kernel`` (everything else: pyproject.toml).
 
-The extension is the RODAS3 and Dopri5 step loops of one trial on Pinocchio's C++ API and
-the lifted model of a trial, in three translation units: ``pd_ilc/_native/kernel.cpp``
-(pybind11 and the step loops), ``pd_ilc/_native/dynamics.cpp`` (everything that includes
-Pinocchio, behind ``dynamics.hpp``) and ``pd_ilc/_native/lifted.cpp`` (Eigen only, behind
-``lifted.hpp``), so that no compile holds both Pinocchio and pybind11 (each peaks under
+The extension is the step loops of one trial (RODAS3, Rodas4P2, Dopri5, BDF) on Pinocchio's
+C++ API and the lifted model of a trial, in four translation units under
+``pd_ilc/_native/`` (SOURCES below): ``bindings.cpp`` (pybind11), ``dynamics.cpp``
+(everything that includes Pinocchio, behind ``dynamics.hpp``), ``lifted.cpp`` (Eigen only,
+behind ``lifted.hpp``) and ``trial.cpp`` (the step loops, Eigen only, behind
+``trial.hpp``), so that no compile holds both Pinocchio and pybind11 (each peaks under
 1 GB; as one file they took 1.45 GB). They compile one after the other, so the build's
-peak memory is the largest of the three; ``PD_ILC_BUILD_JOBS=2`` compiles two at once
+peak memory is the largest of them; ``PD_ILC_BUILD_JOBS=2`` compiles two at once
 (faster, but the peaks add up). The extension compiles against the headers of the ``pin``
 and ``cmeel-eigen`` wheels in the build environment (``[build-system] requires``), found
 under their ``cmeel.prefix``, and links ``libpinocchio_default`` by soname, without an
@@ -32,6 +33,10 @@ import warnings
 from pathlib import Path
 
 from setuptools import Extension, setup
+
+# The translation units (pd_ilc/_native/NAME.cpp), in the order they compile.
+SOURCES = ("bindings", "dynamics", "lifted", "trial")
+HEADERS = ("dynamics", "lifted", "trial")
 
 DEFINES = [
     ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),
@@ -84,7 +89,7 @@ def _extensions() -> list[Extension]:
         return []
     from pybind11.setup_helpers import ParallelCompile
 
-    # PD_ILC_BUILD_JOBS=2: the two sources at once (default 1: one after the other).
+    # PD_ILC_BUILD_JOBS=2: two sources at once (default 1: one after the other).
     ParallelCompile("PD_ILC_BUILD_JOBS", default=1).install()
     prefixes = _cmeel_prefixes()
     pin = _first(prefixes, "include/pinocchio/multibody.hpp")
@@ -102,12 +107,8 @@ def _extensions() -> list[Extension]:
     return [
         Extension(
             "pd_ilc.sim._kernel",
-            sources=[
-                "pd_ilc/_native/kernel.cpp",
-                "pd_ilc/_native/dynamics.cpp",
-                "pd_ilc/_native/lifted.cpp",
-            ],
-            depends=["pd_ilc/_native/dynamics.hpp", "pd_ilc/_native/lifted.hpp"],
+            sources=[f"pd_ilc/_native/{name}.cpp" for name in SOURCES],
+            depends=[f"pd_ilc/_native/{name}.hpp" for name in HEADERS],
             include_dirs=[
                 pybind11.get_include(),
                 str(pin / "include"),

@@ -1,8 +1,8 @@
-// The Pinocchio half of pd-ilc's C++ kernel (pd_ilc.sim._kernel; the other half, pybind11
-// and the step loops, is kernel.cpp): the model rebuilt from its arrays and the dynamics
-// algorithms a trial calls, behind the opaque handles of dynamics.hpp. It is the only file
-// that includes Pinocchio, kernel.cpp the only one that includes pybind11, so neither
-// compile holds both (measured, g++ -O2: Pinocchio's headers and these calls ~0.63 GB,
+// The Pinocchio part of pd-ilc's C++ kernel (pd_ilc.sim._kernel; the step loops are on
+// trial.hpp, the pybind11 bindings in bindings.cpp): the model rebuilt from its arrays and
+// the dynamics algorithms a trial calls, behind the opaque handles of dynamics.hpp. It is the
+// only file that includes Pinocchio, bindings.cpp the only one that includes pybind11, so
+// no compile holds both (measured, g++ -O2: Pinocchio's headers and these calls ~0.63 GB,
 // pybind11/numpy.h ~0.37 GB).
 //
 // The model arrives as arrays (pd_ilc.sim.kernel.model_arrays: each joint's type, axis,

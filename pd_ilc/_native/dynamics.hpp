@@ -1,7 +1,8 @@
 // The robot dynamics of pd-ilc's C++ kernel (pd_ilc/_native/dynamics.cpp), behind opaque
-// handles: this header includes neither Pinocchio nor pybind11, so kernel.cpp (pybind11 and
-// the step loops) and dynamics.cpp (Pinocchio) compile as two translation units, each with
-// a fraction of the memory the two together would take.
+// handles: this header includes neither Pinocchio nor pybind11, so the step loops (trial.hpp
+// and the methods), the lifted model (lifted.cpp), the bindings (bindings.cpp, pybind11) and
+// dynamics.cpp (Pinocchio) compile as separate translation units, each with a fraction of
+// the memory Pinocchio and pybind11 together would take.
 //
 // RobotModel is built once (per pd_ilc.sim._kernel.Kernel) and only read afterwards, so
 // the threads running trials on one Kernel share it; each Dynamics (one per trial) owns its

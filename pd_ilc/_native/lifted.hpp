@@ -1,7 +1,7 @@
 // The lifted model of one trial in C++ (pd_ilc/_native/lifted.cpp): the arithmetic of the
 // NumPy reference pd_ilc.ilc.lifted (lift, LiftedModel.apply / adjoint) and
 // pd_ilc.ilc.laws.norm_optimal.norm_optimal_step, on Eigen and the Dynamics of
-// dynamics.hpp. Neither Pinocchio nor pybind11 is included: kernel.cpp binds these.
+// dynamics.hpp. Neither Pinocchio nor pybind11 is included: bindings.cpp binds these.
 //
 // Arrays are C order (row-major), sizes checked by the caller; s = 2 nv.
 

@@ -1,16 +1,13 @@
-// The C++ kernel of pd-ilc (the module pd_ilc.sim._kernel): the RODAS3, Rodas4P2,
-// Dormand-Prince 5(4) and BDF step loops of ONE trial, and the bindings of the lifted model
-// (lifted.hpp: Kernel.lift, lifted_apply, lifted_adjoint, norm_optimal).
+// The step loops of ONE trial in pd-ilc's C++ kernel (trial.hpp): RODAS3, Rodas4P2,
+// Dormand-Prince 5(4) and BDF.
 //
 // RODAS3: the formulas of the NumPy reference pd_ilc.sim.stepper.Stepper (step, _interval),
 // on Pinocchio's C++ API: the exact Jacobian from computeABADerivatives plus the PD gains
 // (zero rows for saturated joints), the 2n x 2n inverse W^-1 of (I/(h g) - J) built once
 // per step from the n x n Schur complement, four stages, the embedded error estimate K4,
 // and recursive halving of a grid interval whose error exceeds the tolerance. The forcing
-// on the grid is precomputed in Python; the forcing at the midpoints of the first six
-// halving depths comes from tables asked from Python per block of kBlock grid intervals, at
-// the first halving to that depth in the block, and deeper from a per-point Python callback
-// (the only times the GIL is taken).
+// on the grid is precomputed in Python; the forcing at the midpoints of halved intervals
+// comes from Midpoints (bindings.cpp: from Python).
 //
 // With max_stride > 1 a step may also span up to max_stride grid intervals (Trial::stride):
 // the step size follows the error estimate, the grid points inside a step come from cubic
@@ -27,93 +24,19 @@
 // linearisation and W^-1. Bdf (Trial::run_bdf) is SciPy's variable-order NDF on the same
 // linearisation, with the feedforward it does not see bounded the same way.
 //
-// Pinocchio is behind dynamics.hpp (RobotModel, Dynamics; no Pinocchio header here): the
-// model, rebuilt from the arrays Python sends (pd_ilc.sim.kernel.model_arrays), and the
-// calls (ABA, its derivatives, M^-1, integrate) are in dynamics.cpp, a translation unit of
-// its own, so that neither compile holds both Pinocchio and pybind11 (issue 15: each stays
-// under 1 GB). Load the module after `import pinocchio`: the Python package has already
-// loaded libpinocchio_default.so, which the module needs by soname.
-//
-// The RODAS3 coefficients and the sane range (past which the closed loop has run away) are
-// defined once, in Python (pd_ilc/sim/integrators.py: RODAS3, SANE_RANGE), and arrive with
-// every run as dicts; they are not copied here. Rodas4P2 and Dopri5 run here only, so their
-// tableaus are here.
+// Eigen only: Pinocchio is behind dynamics.hpp, pybind11 in bindings.cpp. Rodas4P2 and
+// Dopri5 run here only, so their tableaus are here.
 
-#include "dynamics.hpp"
-#include "lifted.hpp"
-
-#include <Eigen/LU>
-
-#include <pybind11/numpy.h>
-#include <pybind11/pybind11.h>
+#include "trial.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <string>
 #include <vector>
 
-namespace py = pybind11;
+namespace pd_ilc {
 
 namespace {
-
-using Vec = Eigen::VectorXd;
-using Mat = Eigen::MatrixXd;
-using pd_ilc::Dynamics;
-using pd_ilc::RobotModel;
-using RowMap = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
-using CArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
-
-// The value of `name` in a dict given by Python; a ValueError naming it if it is missing.
-double entry(const py::dict& d, const char* name, const char* what) {
-  if (!d.contains(name)) {
-    throw py::value_error(std::string(what) + " has no entry '" + name + "'");
-  }
-  return d[name].cast<double>();
-}
-
-void check_size(const py::dict& d, std::size_t n, const char* what) {
-  if (d.size() != n) {
-    throw py::value_error(std::string(what) + " must have " + std::to_string(n) +
-                          " entries, got " + std::to_string(d.size()));
-  }
-}
-
-// RODAS3 coefficients (pd_ilc.sim.integrators.Rodas3Tableau, given per run):
-// (I/(h gamma) - J) K_i = f(y + sum A_ij K_j) + sum C_ij/h K_j + h gamma_i f_t,
-// y3 = y0 + a31 K1, y4 = y3 + K3, y1 = y4 + K4.
-struct Rodas3Tableau {
-  double gamma, a31, c21, c31, c32, c41, c42, c43, gamma1, gamma2;
-
-  static Rodas3Tableau from(const py::dict& d) {
-    const char* what = "the RODAS3 tableau";
-    check_size(d, 10, what);
-    return {entry(d, "gamma", what), entry(d, "a31", what), entry(d, "c21", what),
-            entry(d, "c31", what),   entry(d, "c32", what), entry(d, "c41", what),
-            entry(d, "c42", what),   entry(d, "c43", what), entry(d, "gamma1", what),
-            entry(d, "gamma2", what)};
-  }
-};
-
-// Past these the closed loop has run away (pd_ilc.sim.integrators.SaneRange, given per run).
-struct SaneRange {
-  double max_velocity, max_error;  // [rad/s or m/s], [rad or m]
-
-  static SaneRange from(const py::dict& d) {
-    const char* what = "the sane range";
-    check_size(d, 2, what);
-    return {entry(d, "max_velocity", what), entry(d, "max_error", what)};
-  }
-};
-
-// Halving depths whose midpoints are asked from Python as tables (2**(d-1) points per grid
-// interval at depth d, kBlock intervals per table); deeper midpoints are rare and asked
-// point by point.
-constexpr int kTableDepths = 6;
-constexpr Eigen::Index kBlock = 64;
-
-enum Status { kOk = 0, kControl = 1, kIntegrator = 2 };
-enum Method { kRodas3 = 0, kDopri5 = 1, kRodas4P2 = 2, kBdf = 3 };
 
 // Dormand-Prince 5(4) (Hairer, Norsett & Wanner, Solving ODEs I, II.5): nodes, the
 // weights of the order-5 solution (= the last row, FSAL) and of its error (order 5 - 4).
@@ -164,52 +87,34 @@ constexpr int kBdfMaxOrder = 5;
 constexpr int kNewtonMaxIter = 4;
 constexpr double kBdfKappa[6] = {0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0};
 
-// The exogenous inputs at one time: c, dc/dt [N m, N m/s]; Ta, dTa/dt.
-struct Point {
-  Vec c, dc, ta, dta;
-};
-
-RowMap rows(const CArray& a, py::ssize_t r, py::ssize_t c, const char* name) {
-  if (a.ndim() != 2 || a.shape(0) != r || a.shape(1) != c) {
-    throw py::value_error(std::string(name) + " has the wrong shape");
-  }
-  return RowMap(a.data(), r, c);
-}
-
 class Trial {
  public:
-  Trial(const RobotModel& model, const CArray& grid, const CArray& c, const CArray& ta,
-        const CArray& dta, const CArray& dc0, const CArray& dcs, const CArray& g,
-        const CArray& qd, const CArray& k, const CArray& limit, const CArray& y0, double rtol,
-        double atol, int max_halvings, int max_stride, int method, const Rodas3Tableau& tableau,
-        const SaneRange& sane_range, py::object midpoint, py::object midpoints)
+  Trial(const RobotModel& model, const TrialInputs& in, const TrialSettings& settings,
+        Midpoints& midpoints)
       : dyn_(model),
         n_(model.nv()),
-        steps_(grid.size()),
-        grid_(grid.data()),
-        c_(rows(c, steps_, n_, "c")),
-        ta_(rows(ta, steps_, n_, "ta")),
-        dta_(rows(dta, steps_, n_, "dta")),
-        dc0_(rows(dc0, steps_ - 1, n_, "dc0")),
-        dcs_(rows(dcs, steps_, n_, "dcs")),
-        g_(rows(g, steps_, n_, "g")),
-        qd_(rows(qd, steps_, n_, "qd")),
-        k_(rows(k, n_, 2 * n_, "k")),
-        has_limit_(limit.size() > 0),
-        rtol_(rtol),
-        atol_(atol),
-        max_halvings_(max_halvings),
-        max_stride_(std::max(1, max_stride)),
-        method_(method),
-        tab_(tableau),
-        sane_range_(sane_range),
-        midpoint_(std::move(midpoint)),
-        midpoints_(std::move(midpoints)),
+        steps_(in.steps),
+        grid_(in.grid),
+        c_(in.c, steps_, n_),
+        ta_(in.ta, steps_, n_),
+        dta_(in.dta, steps_, n_),
+        dc0_(in.dc0, steps_ - 1, n_),
+        dcs_(in.dcs, steps_, n_),
+        g_(in.g, steps_, n_),
+        qd_(in.qd, steps_, n_),
+        k_(in.k, n_, 2 * n_),
+        has_limit_(in.limit != nullptr),
+        rtol_(settings.rtol),
+        atol_(settings.atol),
+        max_halvings_(settings.max_halvings),
+        max_stride_(std::max(1, settings.max_stride)),
+        method_(settings.method),
+        tab_(settings.tableau),
+        sane_range_(settings.sane_range),
+        midpoints_(midpoints),
         eye_(Mat::Identity(n_, n_)) {
-    if (y0.size() != 2 * n_) throw py::value_error("y0 has the wrong size");
-    if (has_limit_ && limit.size() != n_) throw py::value_error("limit has the wrong size");
-    y0_ = Eigen::Map<const Vec>(y0.data(), 2 * n_);
-    if (has_limit_) limit_ = Eigen::Map<const Vec>(limit.data(), n_);
+    y0_ = Eigen::Map<const Vec>(in.y0, 2 * n_);
+    if (has_limit_) limit_ = Eigen::Map<const Vec>(in.limit, n_);
     const Eigen::Index m = 2 * n_;
     winv_.resize(m, m);
     rhs_.resize(n_, m);
@@ -222,7 +127,6 @@ class Trial {
     top_.resize(n_, m);
     lu_ = Eigen::PartialPivLU<Mat>(n_);
     minv_.resize(n_, n_);
-    for (auto& tables : tables_) tables.resize((steps_ - 2) / kBlock + 1);
     for (Vec* x : {&u0_, &dc_, &w_, &dev_}) x->resize(n_);
     for (Vec* x : {&f0_, &ft_, &r_, &k1_, &k2_, &k3_, &k4_, &y3_, &y4_}) x->resize(m);
     ft_.resize(n_);
@@ -1059,48 +963,6 @@ class Trial {
     return kOk;
   }
 
-  Point midpoint(double time, Eigen::Index k, double fraction, int depth) {
-    if (depth <= kTableDepths) {
-      // From the table of this depth's midpoints in k's block, asked at first use.
-      Table& table = tables_[depth - 1][k / kBlock];
-      const Eigen::Index m = Eigen::Index(1) << (depth - 1);
-      const Eigen::Index start = (k / kBlock) * kBlock;
-      if (!table.asked) {
-        table.asked = true;
-        const Eigen::Index stop = std::min(start + kBlock, steps_ - 1);
-        py::gil_scoped_acquire gil;
-        py::object parts = midpoints_(depth, start, stop);
-        if (!parts.is_none()) {
-          py::tuple tuple = parts;
-          for (int i = 0; i < 4; ++i) {
-            table.part.push_back(py::cast<CArray>(tuple[i]));
-            if (table.part[i].size() != (stop - start) * m * n_) {
-              throw py::value_error("the midpoint table has the wrong size");
-            }
-          }
-          table.ok = true;
-        }
-      }
-      if (table.ok) {
-        // fraction = (2 j + 1) / 2**depth exactly, for sub-interval j.
-        const auto j = static_cast<Eigen::Index>(std::floor(fraction * double(m)));
-        const Eigen::Index offset = ((k - start) * m + j) * n_;
-        auto row = [&](int i) {
-          return Vec(Eigen::Map<const Vec>(table.part[i].data() + offset, n_));
-        };
-        return Point{row(0), row(1), row(2), row(3)};
-      }
-    }
-    py::gil_scoped_acquire gil;
-    py::tuple p = midpoint_(time, k, fraction);
-    auto vec = [this](const py::handle& h) {
-      const CArray a = py::cast<CArray>(h);
-      if (a.size() != n_) throw py::value_error("the midpoint forcing has the wrong size");
-      return Vec(Eigen::Map<const Vec>(a.data(), n_));
-    };
-    return Point{vec(p[0]), vec(p[1]), vec(p[2]), vec(p[3])};
-  }
-
   // Advance over [t0, t0 + h] as two halves of size h / 2 (as Stepper._interval).
   Vec interval(Eigen::Index k, double t0, double h, const Vec& y0, const Point& p0,
                const Point& p1, double frac0, double frac1, int depth) {
@@ -1112,7 +974,7 @@ class Trial {
     }
     const double frac_mid = 0.5 * (frac0 + frac1);
     const double tm = t0 + 0.5 * h;
-    const Point pm = midpoint(tm, k, frac_mid, depth);
+    const Point pm = midpoints_.at(tm, k, frac_mid, depth);
     const Vec y_mid = sub(k, t0, 0.5 * h, y0, p0, pm, frac0, frac_mid, depth);
     return sub(k, tm, 0.5 * h, y_mid, pm, p1, frac_mid, frac1, depth);
   }
@@ -1141,17 +1003,10 @@ class Trial {
   const double rtol_, atol_;
   const int max_halvings_;
   const int max_stride_;
-  const int method_;  // kRodas3, kDopri5 or kRodas4P2
+  const int method_;  // kRodas3, kDopri5, kRodas4P2 or kBdf
   const Rodas3Tableau tab_;
   const SaneRange sane_range_;
-  py::object midpoint_, midpoints_;
-  struct Table {
-    bool asked = false, ok = false;
-    // c, dc, ta, dta: (intervals in the block, 2**(depth-1), nv); empty until asked (an
-    // empty vector holds no Python object, so the tables cost nothing where no halving is)
-    std::vector<CArray> part;
-  };
-  std::vector<Table> tables_[kTableDepths];  // per depth, per block of kBlock intervals
+  Midpoints& midpoints_;
   Vec v_, tau_;
   const Mat eye_;
   Mat winv_, rhs_, keff_, mk_, s_, top_, minv_, damping_;
@@ -1171,214 +1026,14 @@ class Trial {
   double fail_t0_ = 0.0, fail_h_ = 0.0;
 };
 
-using LongArray = py::array_t<long, py::array::c_style | py::array::forcecast>;
-
-// The model's arrays (pd_ilc::ModelArrays: their layout) after checking their sizes; the
-// pointers are valid while the arrays are.
-pd_ilc::ModelArrays model_arrays(const LongArray& types, const LongArray& parents,
-                                 const CArray& axes, const CArray& placements,
-                                 const CArray& inertias, const CArray& gravity,
-                                 const CArray& armature) {
-  const py::ssize_t n = types.size();
-  if (parents.size() != n || axes.size() != 3 * n || placements.size() != 12 * n ||
-      inertias.size() != 13 * n || gravity.size() != 6) {
-    throw py::value_error("model arrays of inconsistent sizes");
-  }
-  return {static_cast<long>(n), types.data(),     parents.data(), axes.data(),
-          placements.data(),    inertias.data(),  gravity.data(), armature.data(),
-          static_cast<long>(armature.size())};
-}
-
-// A robot model rebuilt once from its arrays; runs trials.
-class Kernel {
- public:
-  Kernel(const LongArray& types, const LongArray& parents, const CArray& axes,
-         const CArray& placements, const CArray& inertias, const CArray& gravity,
-         const CArray& armature)
-      : model_(model_arrays(types, parents, axes, placements, inertias, gravity, armature)) {}
-
-  int nq() const { return model_.nq(); }
-  int nv() const { return model_.nv(); }
-
-  void check_lift(const CArray& t, const CArray& q, const CArray& dq, const CArray& ddq,
-                  const CArray& kp, const CArray& kd, const CArray& free) const {
-    const py::ssize_t n = t.size(), nv = model_.nv();
-    if (t.ndim() != 1 || n < 2) throw py::value_error("t must be 1-D with >= 2 times");
-    for (const CArray* a : {&q, &dq, &ddq, &free}) {
-      if (a->size() != n * nv) throw py::value_error("q, dq, ddq and free must be (n, nv)");
-    }
-    if (kp.size() != nv * nv || kd.size() != nv * nv) {
-      throw py::value_error("kp and kd must be (nv, nv)");
-    }
-  }
-
-  // The lifted model (pd_ilc.ilc.lifted.lift): (phi, gam0, gam1) of every grid interval.
-  py::tuple lift(const CArray& t, const CArray& q, const CArray& dq, const CArray& ddq,
-                 const CArray& kp, const CArray& kd, const CArray& free, int threads) const {
-    const py::ssize_t n = t.size(), nv = model_.nv(), s = 2 * nv;
-    check_lift(t, q, dq, ddq, kp, kd, free);
-    CArray phi({n - 1, s, s}), gam0({n - 1, s, nv}), gam1({n - 1, s, nv});
-    double *p = phi.mutable_data(), *g0 = gam0.mutable_data(), *g1 = gam1.mutable_data();
-    {
-      py::gil_scoped_release release;
-      pd_ilc::lift(model_, static_cast<long>(n), t.data(), q.data(), dq.data(), ddq.data(),
-                   kp.data(), kd.data(), free.data(), p, g0, g1, threads);
-    }
-    return py::make_tuple(phi, gam0, gam1);
-  }
-
-  // lift, then norm_optimal on it, pipelined (lifted.hpp): (phi, gam0, gam1, du).
-  py::tuple lift_norm_optimal(const CArray& t, const CArray& q, const CArray& dq,
-                              const CArray& ddq, const CArray& kp, const CArray& kd,
-                              const CArray& free, const CArray& lin, const CArray& w,
-                              int threads) const {
-    const py::ssize_t n = t.size(), nv = model_.nv(), s = 2 * nv;
-    check_lift(t, q, dq, ddq, kp, kd, free);
-    if (lin.size() != n * 3 * nv || w.size() != 3 * nv) {
-      throw py::value_error("lin must be (n, 3 nv) and w (3 nv,)");
-    }
-    CArray phi({n - 1, s, s}), gam0({n - 1, s, nv}), gam1({n - 1, s, nv}), du({n, nv});
-    double *p = phi.mutable_data(), *g0 = gam0.mutable_data(), *g1 = gam1.mutable_data();
-    double* d = du.mutable_data();
-    {
-      py::gil_scoped_release release;
-      pd_ilc::lift_norm_optimal(model_, static_cast<long>(n), t.data(), q.data(), dq.data(),
-                                ddq.data(), kp.data(), kd.data(), free.data(), lin.data(),
-                                w.data(), p, g0, g1, d, threads);
-    }
-    return py::make_tuple(phi, gam0, gam1, du);
-  }
-
-  py::tuple run(const CArray& grid, const CArray& c, const CArray& ta, const CArray& dta,
-                const CArray& dc0, const CArray& dcs, const CArray& g, const CArray& qd,
-                const CArray& k, const CArray& limit, const CArray& y0, double rtol,
-                double atol, int max_halvings, int max_stride, int method,
-                const py::dict& tableau, const py::dict& sane_range, py::object midpoint,
-                py::object midpoints) const {
-    const py::ssize_t n = grid.size();
-    if (grid.ndim() != 1 || n < 2) throw py::value_error("grid must be 1-D with >= 2 times");
-    if (method != kRodas3 && method != kDopri5 && method != kRodas4P2 && method != kBdf) {
-      throw py::value_error("unknown method");
-    }
-    Trial trial(model_, grid, c, ta, dta, dc0, dcs, g, qd, k, limit, y0, rtol, atol,
-                max_halvings, max_stride, method, Rodas3Tableau::from(tableau),
-                SaneRange::from(sane_range), std::move(midpoint), std::move(midpoints));
-    CArray states({n, static_cast<py::ssize_t>(2 * model_.nv())});
-    double* out = states.mutable_data();
-    int status;
-    {
-      py::gil_scoped_release release;
-      status = trial.run(out);
-    }
-    return py::make_tuple(states, status, trial.n_steps_taken(), trial.max_ratio(),
-                          trial.fail_index(), trial.fail_t0(), trial.fail_h());
-  }
-
- private:
-  const RobotModel model_;  // read-only: shared by the trials that run concurrently
-};
-
-// The sizes (n, nv) of a lifted model's arrays, checked against each other.
-std::pair<long, long> lifted_sizes(const CArray& phi, const CArray& gam0, const CArray& gam1) {
-  if (phi.ndim() != 3 || gam0.ndim() != 3 || gam1.ndim() != 3 || phi.shape(1) != phi.shape(2) ||
-      phi.shape(1) % 2 != 0) {
-    throw py::value_error("phi must be (n - 1, 2 nv, 2 nv), gam0 and gam1 (n - 1, 2 nv, nv)");
-  }
-  const long n = static_cast<long>(phi.shape(0)) + 1, nv = static_cast<long>(phi.shape(1)) / 2;
-  for (const CArray* g : {&gam0, &gam1}) {
-    if (g->shape(0) != n - 1 || g->shape(1) != 2 * nv || g->shape(2) != nv) {
-      throw py::value_error("gam0 and gam1 must be (n - 1, 2 nv, nv)");
-    }
-  }
-  return {n, nv};
-}
-
-// G v (LiftedModel.apply): u (n, nv, m) -> (n, 2 nv, m).
-CArray lifted_apply(const CArray& phi, const CArray& gam0, const CArray& gam1, const CArray& u) {
-  const auto [n, nv] = lifted_sizes(phi, gam0, gam1);
-  if (u.ndim() != 3 || u.shape(0) != n || u.shape(1) != nv) {
-    throw py::value_error("u must be (n, nv, m)");
-  }
-  const long m = static_cast<long>(u.shape(2));
-  CArray out({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(2 * nv),
-              static_cast<py::ssize_t>(m)});
-  double* o = out.mutable_data();
-  {
-    py::gil_scoped_release release;
-    pd_ilc::lifted_apply(n, nv, m, phi.data(), gam0.data(), gam1.data(), u.data(), o);
-  }
-  return out;
-}
-
-// G^T w (LiftedModel.adjoint): w (n, 2 nv, m) -> (n, nv, m).
-CArray lifted_adjoint(const CArray& phi, const CArray& gam0, const CArray& gam1,
-                      const CArray& w) {
-  const auto [n, nv] = lifted_sizes(phi, gam0, gam1);
-  if (w.ndim() != 3 || w.shape(0) != n || w.shape(1) != 2 * nv) {
-    throw py::value_error("w must be (n, 2 nv, m)");
-  }
-  const long m = static_cast<long>(w.shape(2));
-  CArray out({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(nv),
-              static_cast<py::ssize_t>(m)});
-  double* o = out.mutable_data();
-  {
-    py::gil_scoped_release release;
-    pd_ilc::lifted_adjoint(n, nv, m, phi.data(), gam0.data(), gam1.data(), w.data(), o);
-  }
-  return out;
-}
-
-// The norm-optimal step's Riccati recursion (norm_optimal_step): lin (n, 3 nv), w (3 nv).
-CArray norm_optimal(const CArray& phi, const CArray& gam0, const CArray& gam1, const CArray& lin,
-                    const CArray& w) {
-  const auto [n, nv] = lifted_sizes(phi, gam0, gam1);
-  if (lin.size() != n * 3 * nv || w.size() != 3 * nv) {
-    throw py::value_error("lin must be (n, 3 nv) and w (3 nv,)");
-  }
-  CArray du({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(nv)});
-  double* d = du.mutable_data();
-  {
-    py::gil_scoped_release release;
-    pd_ilc::norm_optimal(n, nv, phi.data(), gam0.data(), gam1.data(), lin.data(), w.data(), d);
-  }
-  return du;
-}
-
 }  // namespace
 
-PYBIND11_MODULE(_kernel, m) {
-  m.doc() = "RODAS3 and Dopri5 step loops of one pd-ilc trial on Pinocchio's C++ API (internal).";
-  py::class_<Kernel>(m, "Kernel")
-      .def(py::init<const LongArray&, const LongArray&, const CArray&, const CArray&,
-                    const CArray&, const CArray&, const CArray&>(),
-           py::arg("types"), py::arg("parents"), py::arg("axes"), py::arg("placements"),
-           py::arg("inertias"), py::arg("gravity"), py::arg("armature"))
-      .def_property_readonly("nq", &Kernel::nq)
-      .def_property_readonly("nv", &Kernel::nv)
-      .def("run", &Kernel::run, py::arg("grid"), py::arg("c"), py::arg("ta"), py::arg("dta"),
-           py::arg("dc0"), py::arg("dcs"), py::arg("g"), py::arg("qd"), py::arg("k"),
-           py::arg("limit"), py::arg("y0"), py::arg("rtol"), py::arg("atol"),
-           py::arg("max_halvings"), py::arg("max_stride"), py::arg("method"),
-           py::arg("tableau"), py::arg("sane_range"), py::arg("midpoint"), py::arg("midpoints"))
-      .def("lift", &Kernel::lift, py::arg("t"), py::arg("q"), py::arg("dq"), py::arg("ddq"),
-           py::arg("kp"), py::arg("kd"), py::arg("free"), py::arg("threads"))
-      .def("lift_norm_optimal", &Kernel::lift_norm_optimal, py::arg("t"), py::arg("q"),
-           py::arg("dq"), py::arg("ddq"), py::arg("kp"), py::arg("kd"), py::arg("free"),
-           py::arg("lin"), py::arg("w"), py::arg("threads"));
-  m.def("lifted_apply", &lifted_apply, py::arg("phi"), py::arg("gam0"), py::arg("gam1"),
-        py::arg("u"));
-  m.def("lifted_adjoint", &lifted_adjoint, py::arg("phi"), py::arg("gam0"), py::arg("gam1"),
-        py::arg("w"));
-  m.def("norm_optimal", &norm_optimal, py::arg("phi"), py::arg("gam0"), py::arg("gam1"),
-        py::arg("lin"), py::arg("w"));
-  // The Pinocchio the module was compiled against; pd_ilc.sim.native refuses to use the
-  // module with another one (the libraries are shared with the Python package at run time).
-  m.attr("PINOCCHIO_VERSION") = pd_ilc::pinocchio_version();
-  m.attr("STATUS_OK") = static_cast<int>(kOk);
-  m.attr("STATUS_CONTROL") = static_cast<int>(kControl);
-  m.attr("STATUS_INTEGRATOR") = static_cast<int>(kIntegrator);
-  m.attr("METHOD_RODAS3") = static_cast<int>(kRodas3);
-  m.attr("METHOD_DOPRI5") = static_cast<int>(kDopri5);
-  m.attr("METHOD_RODAS4P2") = static_cast<int>(kRodas4P2);
-  m.attr("METHOD_BDF") = static_cast<int>(kBdf);
+TrialOutcome run_trial(const RobotModel& model, const TrialInputs& inputs,
+                       const TrialSettings& settings, Midpoints& midpoints, double* states) {
+  Trial trial(model, inputs, settings, midpoints);
+  const int status = trial.run(states);
+  return {status,          trial.n_steps_taken(), trial.max_ratio(),
+          trial.fail_index(), trial.fail_t0(),    trial.fail_h()};
 }
+
+}  // namespace pd_ilc
