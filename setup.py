@@ -1,13 +1,16 @@
 """Build of pd-ilc's one C++ extension, ``pd_ilc.sim._kernel`` (everything else: pyproject.toml).
 
 The extension is the step loops of one trial (RODAS3, Rodas4P2, Dopri5, BDF) on Pinocchio's
-C++ API and the lifted model of a trial, in four translation units under
-``pd_ilc/_native/`` (SOURCES below): ``bindings.cpp`` (pybind11), ``dynamics.cpp``
-(everything that includes Pinocchio, behind ``dynamics.hpp``), ``lifted.cpp`` (Eigen only,
-behind ``lifted.hpp``) and ``trial.cpp`` (the step loops, Eigen only, behind
-``trial.hpp``), so that no compile holds both Pinocchio and pybind11 (each peaks under
-1 GB; as one file they took 1.45 GB). They compile one after the other, so the build's
-peak memory is the largest of them; ``PD_ILC_BUILD_JOBS=2`` compiles two at once
+C++ API and the lifted model of a trial, in translation units by concern under
+``pd_ilc/_native/`` (SOURCES below): ``bindings.cpp`` (pybind11: the module's Python
+interface), ``dynamics.cpp`` (everything that includes Pinocchio, behind ``dynamics.hpp``),
+``lifted.cpp`` (the lifted model, behind ``lifted.hpp``), ``trial.cpp`` (the skeleton every
+method shares, ``trial.hpp``), ``free_steps.cpp`` (the driver of the free-step methods,
+``free_steps.hpp``), ``rosenbrock.cpp`` (RODAS3 and Rodas4P2), ``dopri5.cpp`` and
+``bdf.cpp``; all but the first two are Eigen only. No compile holds both Pinocchio and
+pybind11 (each peaks under 1 GB; as one file they took 1.45 GB). They compile one after
+the other, so the build's peak memory is the largest of them (about 0.85 GB, for
+``lifted.cpp`` and ``dynamics.cpp``); ``PD_ILC_BUILD_JOBS=2`` compiles two at once
 (faster, but the peaks add up). The extension compiles against the headers of the ``pin``
 and ``cmeel-eigen`` wheels in the build environment (``[build-system] requires``), found
 under their ``cmeel.prefix``, and links ``libpinocchio_default`` by soname, without an
@@ -35,8 +38,17 @@ from pathlib import Path
 from setuptools import Extension, setup
 
 # The translation units (pd_ilc/_native/NAME.cpp), in the order they compile.
-SOURCES = ("bindings", "dynamics", "lifted", "trial")
-HEADERS = ("dynamics", "lifted", "trial")
+SOURCES = (
+    "bindings",
+    "dynamics",
+    "lifted",
+    "trial",
+    "free_steps",
+    "rosenbrock",
+    "dopri5",
+    "bdf",
+)
+HEADERS = ("dynamics", "lifted", "trial", "free_steps")
 
 DEFINES = [
     ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),
