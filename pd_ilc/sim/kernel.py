@@ -1,12 +1,15 @@
 """The glue to the C++ kernel: one prepared trial stepped by ``pd_ilc.sim._kernel``.
 
-The kernel runs RODAS3 (the arithmetic of the NumPy reference, :mod:`pd_ilc.sim.stepper`),
-Rodas4P2 and Dopri5 (whose tableaus it holds). It receives the grid forcing, the gains, the
-settings and, with every run, the method's constants from :mod:`pd_ilc.sim.integrators`
-(``RODAS3``, ``SANE_RANGE``, read when the run starts), so the C++ code holds no copy of
-them. The model goes over as arrays
-(:func:`model_arrays`; the kernel rebuilds it with ``Model::addJoint``), and one kernel per
-model is cached, keyed by those arrays.
+The kernel runs RODAS3 (the arithmetic of the NumPy reference, :mod:`pd_ilc.sim.stepper`)
+and Rodas4P2, Dopri5 and BDF (whose coefficients it holds). Its sources, in
+``pd_ilc/_native/``: the trial's skeleton that the methods share (``trial.cpp``), a file
+per method family (``rosenbrock.cpp``; ``dopri5.cpp``, with Rodas4P2 on the free-step
+driver ``free_steps.cpp``; ``bdf.cpp``) and the bindings (``bindings.cpp``). It receives
+the grid forcing, the gains, the settings and, with every run, the method's constants from
+:mod:`pd_ilc.sim.integrators` (``RODAS3``, ``SANE_RANGE``, read when the run starts), so
+the C++ code holds no copy of them. The model goes over as arrays (:func:`model_arrays`;
+the kernel rebuilds it with ``Model::addJoint``), and one kernel per model is cached,
+keyed by those arrays.
 """
 
 from __future__ import annotations
@@ -125,7 +128,8 @@ def run_native(
         grid: (n_steps,) output grid [s].
         tr: the trial's inputs.
         settings: :class:`~pd_ilc.sim.integrators.Rodas3`,
-            :class:`~pd_ilc.sim.integrators.Rodas4P2` or :class:`~pd_ilc.sim.integrators.Dopri5`.
+            :class:`~pd_ilc.sim.integrators.Rodas4P2`, :class:`~pd_ilc.sim.integrators.Dopri5`
+            or :class:`~pd_ilc.sim.integrators.Bdf`.
 
     Returns:
         The recorded trial, or the :class:`~pd_ilc.errors.DivergenceError` that ended it.
