@@ -1,22 +1,48 @@
-"""Files pd-ilc writes: atomic writes, checksums, canonical JSON, safe case names.
+"""Files pd-ilc writes: atomic writes, write faults, checksums, canonical JSON, case names.
 
 Every result pd-ilc writes goes through :func:`atomic_write`, so a reader (or a crash) sees
-either the old file or the whole new one, never a part.
+either the old file or the whole new one, never a part. Every write (results, sessions,
+sweeps, figures, pages) runs inside :func:`storage_faults`, which turns the faults of the
+place it writes to (a full disk, a file-size limit, a quota, a read-only or forbidden
+folder) into a :class:`~pd_ilc.errors.StorageError` that names the file, the bytes it
+needed where known, and the way on (:func:`way_on`: ``--resume`` for a result folder,
+reopening a session).
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import hashlib
+import io
 import json
 import os
 import re
+import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextvars import ContextVar
 from pathlib import Path
 from typing import IO, Any
 
 from ._version import __version__
-from .errors import ConfigError
+from .errors import ConfigError, StorageError
+
+#: The write faults reported as StorageError: errno -> (what happened, what to do first).
+STORAGE_FAULTS: dict[int, tuple[str, str]] = {
+    errno.ENOSPC: ("the disk is full", "free space there"),
+    errno.EDQUOT: ("the disk quota is used up", "free space or raise the quota"),
+    errno.EFBIG: (
+        "the file would exceed this process's file-size limit",
+        "raise the limit (ulimit -f unlimited)",
+    ),
+    errno.EROFS: ("its file system is read-only", "remount it read-write"),
+    errno.EACCES: ("this user may not write there", "give this user write permission there"),
+    errno.EPERM: ("this user may not write there", "give this user write permission there"),
+}
+
+# What to do once a write fault is fixed, set by the writer of a result folder or session.
+_WAY_ON: ContextVar[str | None] = ContextVar("pd_ilc_way_on", default=None)
 
 #: Kernel file systems (not storage): an output path under one is refused.
 _VIRTUAL_ROOTS = (Path("/proc"), Path("/sys"), Path("/dev"))
@@ -34,31 +60,208 @@ RESERVED_CASE_NAMES = {
 }
 
 
-def atomic_write(path: Path, write: Callable[[IO[Any]], object], *, binary: bool) -> None:
+@contextlib.contextmanager
+def way_on(text: str | None) -> Iterator[None]:
+    """Within the block, a :class:`StorageError` says ``text`` is the way on (``--resume``)."""
+    token = _WAY_ON.set(text)
+    try:
+        yield
+    finally:
+        _WAY_ON.reset(token)
+
+
+@contextlib.contextmanager
+def storage_faults(path: str | os.PathLike[str], *, needed: int | None = None) -> Iterator[None]:
+    """Turn the write faults of :data:`STORAGE_FAULTS` raised in the block into StorageError.
+
+    Args:
+        path: the file (or folder) the block writes.
+        needed: the bytes the file needs, where known.
+
+    Raises:
+        StorageError: the block raised an OSError of :data:`STORAGE_FAULTS`; the message
+            names the file, the bytes it needed (and those free there, for a full disk),
+            what to do, and the way on (:func:`way_on`, else "write it again").
+    """
+    try:
+        yield
+    except StorageError:
+        raise
+    except OSError as exc:
+        if exc.errno not in STORAGE_FAULTS:
+            raise
+        raise storage_error(exc, Path(os.fspath(path)), needed) from exc
+
+
+def storage_error(exc: OSError, path: Path, needed: int | None = None) -> StorageError:
+    """The StorageError of a write fault ``exc`` (an errno of :data:`STORAGE_FAULTS`)."""
+    code = int(exc.errno or 0)
+    what, fix = STORAGE_FAULTS[code]
+    target = path  # the file meant, not the temporary one the fault may name
+    amount = ""
+    room = code in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)  # the size matters to these
+    if needed is not None and room:
+        amount = f"; it needs {_size(needed)}"
+    if code == errno.EFBIG:
+        limit = _file_size_limit()
+        if limit is not None:
+            what += f" of {_size(limit)}"
+    if code in (errno.ENOSPC, errno.EDQUOT):
+        free = _free_bytes(target)
+        if free is not None:
+            amount += f"{', ' if amount else '; '}{_size(free)} free there"
+    way = _WAY_ON.get() or "write it again"
+    reason = exc.strerror or os.strerror(code)
+    message = f"cannot write {target} ({reason}): {what}{amount}; {fix}, then {way}"
+    return StorageError(message, errno=code, path=str(target), needed=needed, way_on=way)
+
+
+def relocated(error: StorageError, written: Path, meant: Path) -> StorageError:
+    """``error`` naming ``meant`` where it names ``written`` (a temporary file or folder)."""
+    old, new = str(written), str(meant)
+    path = None if error.path is None else error.path.replace(old, new)
+    return StorageError(
+        str(error).replace(old, new),
+        errno=error.errno,
+        path=path,
+        needed=error.needed,
+        way_on=error.way_on,
+    )
+
+
+def _size(n: int) -> str:
+    """``n`` bytes for a message: "1234 bytes", "9.2 MB (9168832 bytes)"."""
+    if n < 10_000:
+        return f"{n} bytes"
+    for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            return f"{n / scale:.1f} {unit} ({n} bytes)"
+    return f"{n} bytes"  # pragma: no cover - n >= 10000 has a unit
+
+
+def _file_size_limit() -> int | None:
+    """This process's file-size limit (RLIMIT_FSIZE) [bytes], or None (none, or unknown)."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - Windows
+        return None
+    soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+    return None if soft == resource.RLIM_INFINITY else int(soft)
+
+
+def _free_bytes(path: Path) -> int | None:
+    """Bytes free for this user on the file system of ``path`` (None: not known)."""
+    folder = path if path.is_dir() else path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        return int(shutil.disk_usage(folder).free)
+    except OSError:
+        return None
+
+
+def make_folder(folder: str | os.PathLike[str]) -> Path:
+    """Create ``folder`` and its parents if needed (write faults: :class:`StorageError`)."""
+    path = Path(os.fspath(folder))
+    with storage_faults(path):
+        path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def atomic_write(
+    path: Path,
+    write: Callable[[IO[Any]], object],
+    *,
+    binary: bool,
+    needed: int | None = None,
+) -> None:
     """Write ``path`` through a temporary file in its folder: fsync, then rename over it.
+
+    A write fault (:data:`STORAGE_FAULTS`) removes the temporary file and raises
+    :class:`StorageError`; ``path`` is then as it was.
 
     Args:
         path: the file to write.
         write: ``write(f)`` writes the content to the open file object ``f``.
         binary: open the temporary file in binary mode (else UTF-8 text).
+        needed: the bytes the content takes, where known (for the message of a fault).
+
+    Raises:
+        StorageError: a write fault; the message names ``path``, the bytes the content
+            needs (measured by writing it again to a sink that keeps nothing, where not
+            given) and the way on.
     """
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        os.fchmod(fd, 0o644)  # mkstemp makes 0600; results are ordinary files
-        with os.fdopen(fd, "wb" if binary else "w", encoding=None if binary else "utf-8") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    fsync_folder(path.parent)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            os.fchmod(fd, 0o644)  # mkstemp makes 0600; results are ordinary files
+            mode, encoding = ("wb", None) if binary else ("w", "utf-8")
+            with os.fdopen(fd, mode, encoding=encoding) as f:
+                write(f)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        fsync_folder(path.parent)
+    except OSError as exc:
+        if isinstance(exc, StorageError) or exc.errno not in STORAGE_FAULTS:
+            raise
+        size = needed if needed is not None else _measure(write, binary=binary)
+        raise storage_error(exc, path, size) from exc
+
+
+class _Sink(io.RawIOBase):
+    """A seekable binary file that keeps nothing, only how large it would be [bytes]."""
+
+    def __init__(self) -> None:
+        self.position = 0
+        self.size = 0
+
+    def writable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return True
+
+    def write(self, data: Any) -> int:
+        n = memoryview(data).nbytes
+        self.position += n
+        self.size = max(self.size, self.position)
+        return n
+
+    def seek(self, offset: int, whence: int = io.SEEK_SET) -> int:
+        base = {io.SEEK_SET: 0, io.SEEK_CUR: self.position, io.SEEK_END: self.size}[whence]
+        self.position = base + offset
+        return self.position
+
+    def tell(self) -> int:
+        return self.position
+
+
+def _measure(write: Callable[[IO[Any]], object], *, binary: bool) -> int | None:
+    """The bytes ``write`` writes (into a :class:`_Sink`), or None if it cannot be measured."""
+    sink = _Sink()
+    try:
+        raw = io.BufferedWriter(sink)
+        f: IO[Any] = raw if binary else io.TextIOWrapper(raw, encoding="utf-8")
+        write(f)
+        f.flush()
+    except Exception:
+        return None
+    return sink.size
 
 
 def atomic_write_text(path: Path, text: str) -> None:
     """:func:`atomic_write` of a UTF-8 text."""
-    atomic_write(path, lambda f: f.write(text), binary=False)
+    data = text.encode("utf-8")
+    atomic_write(path, lambda f: f.write(data), binary=True, needed=len(data))
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """:func:`atomic_write` of bytes."""
+    atomic_write(path, lambda f: f.write(data), binary=True, needed=len(data))
 
 
 def fsync_folder(folder: Path) -> None:
@@ -195,9 +398,10 @@ def check_output_path(path: str | os.PathLike[str], *, folder: bool, what: str) 
     try:
         fd, probe = tempfile.mkstemp(dir=parent, prefix=".pd-ilc-probe.", suffix=".tmp")
     except OSError as exc:
+        fix = STORAGE_FAULTS[exc.errno][1] + " or " if exc.errno in STORAGE_FAULTS else ""
         raise ConfigError(
-            f"{what} {text!r}: cannot write in {str(parent)!r} ({exc.strerror}); choose a "
-            f"{kind} where you can write",
+            f"{what} {text!r}: cannot write in {str(parent)!r} ({exc.strerror}); {fix}choose "
+            f"a {kind} where you can write",
             name=what,
             value=text,
         ) from None

@@ -85,3 +85,49 @@ class HistoryFormatError(PdIlcError, ValueError):
 
 class ViewerError(PdIlcError, RuntimeError):
     """The meshcat viewer could not do its job (its server did not start, or is gone)."""
+
+
+class StorageError(PdIlcError, OSError):
+    """A file could not be written: no room, a size limit, a quota, or no write permission.
+
+    The disk is full, the file would exceed the process's file-size limit (``ulimit -f``)
+    or the user's quota, or the place is read-only or not writable. Raised by every write
+    pd-ilc makes (:func:`pd_ilc._files.storage_faults`). What was written before stays
+    valid: a result folder or a session can be continued once there is room (the message
+    says how).
+
+    Attributes:
+        errno: the operating system's error number (``errno.ENOSPC``, ``errno.EFBIG``, ...).
+        path: the file (or folder) that was being written.
+        needed: the bytes the file needed, or None where that is not known.
+        way_on: what to do once the cause is fixed (``--resume``, reopening the session).
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        errno: int | None = None,
+        path: str | None = None,
+        needed: int | None = None,
+        way_on: str | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.errno = errno
+        self.filename = path
+        self.path = path
+        self.needed = needed
+        self.way_on = way_on
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        options = {"errno": self.errno, "path": self.path, "needed": self.needed}
+        return (_rebuild_storage_error, (str(self), options, self.way_on))
+
+
+def _rebuild_storage_error(
+    message: str, options: dict[str, Any], way_on: str | None
+) -> StorageError:
+    return StorageError(message, way_on=way_on, **options)

@@ -1403,7 +1403,8 @@ def test_out_read_only(tmp_path):
         assert "Traceback" not in proc.stderr
         assert re.fullmatch(
             r"pd-ilc paper: error: --out '.*/ro/sub': cannot write in '.*/ro' \(Permission "
-            r"denied\); choose a folder where you can write\n",
+            r"denied\); give this user write permission there or choose a folder where you can "
+            r"write\n",
             proc.stderr,
         ), proc.stderr
         assert list((base / "ro").iterdir()) == []
@@ -2157,3 +2158,245 @@ def test_export_html_no_case(tmp_path, capsys):
         f"pd-ilc export-html: error: {out} has no case 'nope'; its cases: switched, fixed; "
         "choose one with --case\n"
     )
+
+
+# -- write faults: a full disk, a file-size limit, a read-only folder (StorageError) -------
+UR5 = ROOT / "examples" / "ur5.toml"
+_SHORT_RUN = ROBOT_TOML + (
+    '[trajectory]\ntype = "paper"\n[run]\ntrials = 3\nduration = 0.2\n'
+    '[[case]]\nname = "switched"\nlaw = "switched"\n'
+)
+
+
+@pytest.fixture(scope="module")
+def ur5_uninterrupted():
+    from pd_ilc.runs import run_experiment
+
+    return run_experiment(load_experiment(UR5)).histories
+
+
+def _file_size_limit(limit: int) -> Callable[[], None]:
+    """A subprocess's set-up: at most ``limit`` bytes per file, and EFBIG instead of SIGXFSZ."""
+    import resource
+    import signal
+
+    def setup() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # the write fails; the process lives
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return setup
+
+
+def _pd_ilc(*words: str, **options):
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "pd_ilc.cli", *words]
+    return subprocess.run(command, capture_output=True, text=True, timeout=600, **options)
+
+
+def _assert_resumable(out: Path) -> None:
+    """The folder a write fault stopped: its manifest verifies, no temporary is in sight."""
+    from pd_ilc.results import ResultWriter
+
+    ResultWriter.open(out).release()  # every listed file is verified
+    assert not list(out.rglob(".*.tmp"))
+
+
+def test_storage_file_size_limit(tmp_path, ur5_uninterrupted):
+    """``ulimit -f``: the history exceeds it; the message names it; --resume completes."""
+    from pd_ilc.results import load_results
+    from tests.results.test_store import assert_histories_identical
+
+    out = tmp_path / "out"
+    words = ("run", str(UR5), "--out", str(out), "--no-figures")
+    proc = _pd_ilc(*words, preexec_fn=_file_size_limit(4_000_000))
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout
+    assert re.fullmatch(
+        r"pd-ilc run: error: cannot write .*/out/ur5\.npz \(File too large\): the file would "
+        r"exceed this process's file-size limit of 4\.0 MB \(4000000 bytes\); it needs "
+        r"9\.\d MB \(\d+ bytes\); raise the limit \(ulimit -f unlimited\), then continue with "
+        r"`pd-ilc run EXPERIMENT\.toml --out .*/out --resume` \(run_stored\(\.\.\., "
+        r"resume=True\)\): the folder keeps every complete trial",
+        proc.stderr.strip().splitlines()[-1],
+    ), proc.stderr
+    _assert_resumable(out)
+    resumed = _pd_ilc(*words, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert_histories_identical(load_results(out)["ur5"], ur5_uninterrupted["ur5"])
+
+
+# A three-trial run writes 13 files (manifest updates included): a full disk at each.
+@pytest.mark.parametrize("whole", range(13))
+def test_storage_disk_full(tmp_path, monkeypatch, capsys, whole):
+    """ENOSPC at any write of a run: the error names the file; --resume completes it."""
+    from pd_ilc.cli.main import main
+    from pd_ilc.results import load_results
+    from pd_ilc.runs import run_experiment
+    from tests._faults import fill_disk_after
+    from tests.results.test_store import assert_histories_identical
+
+    path, out = tmp_path / "exp.toml", tmp_path / "out"
+    path.write_text(_SHORT_RUN)
+    with monkeypatch.context() as m:
+        fill_disk_after(m, files=whole)
+        assert main(["run", str(path), "--out", str(out), "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert re.search(
+        r"^pd-ilc run: error: cannot write .*/out/\S+ \(No space left on device\): the disk is "
+        r"full; it needs [^;]*bytes\)?, .* free there; free space there, then continue with "
+        r"`pd-ilc run EXPERIMENT.toml --out .*/out --resume`",
+        err,
+        re.M,
+    ), err
+    if (out / "manifest.json").exists():
+        _assert_resumable(out)
+    assert main(["run", str(path), "--out", str(out), "--no-figures", "--resume"]) == 0
+    uninterrupted = run_experiment(load_experiment(path)).histories["switched"]
+    assert_histories_identical(load_results(out)["switched"], uninterrupted)
+
+
+@pytest.fixture
+def tmpfs(tmp_path):
+    """A small tmpfs mounted in ``tmp_path`` (skipped where this process may not mount)."""
+    import shutil
+    import subprocess
+
+    mount = tmp_path / "mnt"
+    mount.mkdir()
+    if shutil.which("mount") is None:
+        pytest.skip("no mount command: a full or read-only file system cannot be made here")
+    made = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mount)],
+        capture_output=True,
+        text=True,
+    )
+    if made.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({made.stderr.strip() or 'not permitted'})")
+
+    def remount(options: str) -> None:
+        subprocess.run(["mount", "-o", f"remount,{options}", str(mount)], check=True)
+
+    try:
+        yield mount, remount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], check=False)
+
+
+def test_storage_read_only(tmpfs, ur5_uninterrupted):
+    """A real full disk (2 MiB tmpfs), then read-only: --resume refused by name, then completes."""
+    from pd_ilc.errors import StorageError
+    from pd_ilc.results import load_results, read_trials, run_stored
+    from tests.results.test_store import assert_histories_identical
+
+    mount, remount = tmpfs
+    out = mount / "out"
+    words = ("run", str(UR5), "--out", str(out), "--no-figures")
+    full = _pd_ilc(*words)
+    assert full.returncode == 2, full.stderr
+    assert "Traceback" not in full.stderr
+    assert re.search(
+        r"error: cannot write .*/out/trials/ur5/trial_0001\.npz \(No space left on device\): "
+        r"the disk is full; it needs 1\.5 MB \(\d+ bytes\), .* free there; free space there, "
+        r"then continue with `pd-ilc run",
+        full.stderr,
+    ), full.stderr
+    assert [r.index for r in read_trials(out, "ur5")] == [0]
+    remount("ro")
+    refused = _pd_ilc(*words, "--resume")  # --out is probed before anything runs
+    assert refused.returncode == 2, refused.stderr
+    assert re.fullmatch(
+        r"pd-ilc run: error: --out '.*/out': cannot write in '.*/out' \(Read-only file "
+        r"system\); remount it read-write or choose a folder where you can write\n",
+        refused.stderr,
+    ), refused.stderr
+    with pytest.raises(StorageError) as info:  # the library, at the write itself
+        run_stored(load_experiment(UR5), out, resume=True)
+    assert re.fullmatch(
+        r"cannot write .*/out/trials/ur5/trial_0001\.npz \(Read-only file system\): its "
+        r"file system is read-only; remount it read-write, then continue with `pd-ilc run "
+        r"EXPERIMENT\.toml --out .*/out --resume` \(run_stored\(\.\.\., resume=True\)\): "
+        r"the folder keeps every complete trial",
+        str(info.value),
+    ), str(info.value)
+    assert [r.index for r in read_trials(out, "ur5")] == [0]
+    remount("rw,size=64m")
+    resumed = _pd_ilc(*words, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert_histories_identical(load_results(out)["ur5"], ur5_uninterrupted["ur5"])
+
+
+def test_storage_every_writer(tmp_path, monkeypatch):
+    """Sessions, sweeps, figures, pages and History.save: a full disk is a StorageError."""
+    from pd_ilc.errors import StorageError
+    from pd_ilc.results import finish_run, run_stored, run_sweep
+    from pd_ilc.session import IlcSession
+    from tests._faults import fill_disk_after
+
+    # A session: the log is not stored; reopening the session, it is recorded again.
+    session = _session(tmp_path / "s")
+    log = _write_log(session, tmp_path / "log.csv")
+    with monkeypatch.context() as m, pytest.raises(StorageError) as info:
+        fill_disk_after(m, files=2)  # the trial and the manifest: the next command fails
+        session.record_log(log)
+    session.close()
+    assert re.search(
+        r"cannot write .*/session/commands/trial_0001\.npz \(No space left on device\).*; "
+        r"free space there, then continue with `pd-ilc learn .*/session` \(IlcSession\.open\): "
+        r"the session keeps every stored trial and writes the pending command",
+        str(info.value),
+    ), str(info.value)
+    with IlcSession.open(tmp_path / "s" / "session") as again:
+        assert again.next_trial == 1 and again.command.trial == 1  # the command written now
+        again.record_log(_write_log(again, tmp_path / "log1.csv"))
+        assert again.next_trial == 2
+
+    # A sweep: the finished points are kept; --resume runs the rest.
+    sweep = _sweep_file(
+        tmp_path, "[run]\ntrials = 2\nduration = 0.1\n[parameters]\ngain_scale = [1.0, 1.5]\n"
+    )
+    out = tmp_path / "sweep"
+    with monkeypatch.context() as m, pytest.raises(StorageError) as info:
+        fill_disk_after(m, files=3)  # manifest, sweep.json, manifest; the first point fails
+        run_sweep(sweep, out)
+    assert re.search(
+        r"cannot write .*/sweep/points/000000\.json .*; free space there, then continue with "
+        r"`pd-ilc sweep SWEEP\.toml --out .*/sweep --resume`: the folder keeps every finished "
+        r"point",
+        str(info.value),
+    ), str(info.value)
+    table = run_sweep(sweep, out, resume=True)
+    assert table["max_abs_error"].tolist() == run_sweep(sweep)["max_abs_error"].tolist()
+
+    # Figures: named as they are called in the folder (not the hidden one they are made in).
+    path = tmp_path / "exp.toml"
+    path.write_text(_SHORT_RUN)
+    store, result = run_stored(load_experiment(path), tmp_path / "run")
+    from pd_ilc.plots import save_experiment_figures
+
+    with monkeypatch.context() as m, pytest.raises(StorageError) as info:
+        fill_disk_after(m)
+        finish_run(store, result, figures=lambda d: save_experiment_figures(result, d))
+    assert re.match(
+        rf"cannot write {re.escape(str((tmp_path / 'run').resolve()))}/switched_\w+\.png "
+        r"\(No space left on device\)",
+        str(info.value),
+    ), str(info.value)
+    assert not list((tmp_path / "run").glob("*.png")) and not list(tmp_path.rglob(".files.*"))
+    history = result.histories["switched"]
+
+    # A learning page and a history saved by hand.
+    from pd_ilc.viewer import export_html
+
+    for write, target in (
+        (lambda: export_html(history, tmp_path / "page.html"), tmp_path / "page.html"),
+        (lambda: history.save(tmp_path / "h" / "switched"), tmp_path / "h" / "switched.npz"),
+    ):
+        with monkeypatch.context() as m, pytest.raises(StorageError) as info:
+            fill_disk_after(m)
+            write()
+        assert str(info.value).startswith(f"cannot write {target} (No space left on device)")
+        assert str(info.value).endswith("; free space there, then write it again")
+        assert not target.exists()

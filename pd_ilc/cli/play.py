@@ -96,13 +96,15 @@ def play(args: argparse.Namespace) -> int:
     """Serve the history in meshcat until Ctrl-C."""
     import tempfile
 
+    from .._files import storage_faults
     from ..viewer import export_html as write_html
     from ..viewer import serve_history
 
     history, robot, options = _playback(args)
     page = args.page
     if page is None:
-        page = Path(tempfile.mkdtemp(prefix="pd_ilc_play_")) / f"{history.name}.html"
+        with storage_faults(tempfile.gettempdir()):
+            page = Path(tempfile.mkdtemp(prefix="pd_ilc_play_")) / f"{history.name}.html"
     write_html(history, page, robot, options)
     print(f"learning page (no server needed): {page.resolve().as_uri()}", flush=True)
     with serve_history(history, robot, options, log_path=args.log) as (server, info):

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .._files import atomic_write
+from .._files import atomic_write, atomic_write_text, make_folder
 from .._validation import FloatArray, frozen
 from ..errors import HistoryFormatError
 from ..sim import TrialResult
@@ -264,7 +264,7 @@ class History:
     def save(self, stem: str | Path) -> tuple[Path, Path]:
         """Write ``<stem>.npz`` and ``<stem>.json`` (each atomically); return both paths."""
         stem = Path(stem)
-        stem.parent.mkdir(parents=True, exist_ok=True)
+        make_folder(stem.parent)
         arrays: dict[str, np.ndarray] = {"t": self.t, "qd": self.qd, "dqd": self.dqd}
         for s in _SERIES:
             arrays[s] = np.stack([getattr(tr.result, s) for tr in self.trials])
@@ -288,7 +288,7 @@ class History:
         npz_path = stem.with_suffix(".npz")
         json_path = stem.with_suffix(".json")
         atomic_write(npz_path, lambda f: np.savez(f, allow_pickle=False, **arrays), binary=True)
-        atomic_write(json_path, lambda f: f.write(json.dumps(meta, indent=2)), binary=False)
+        atomic_write_text(json_path, json.dumps(meta, indent=2))
         return npz_path, json_path
 
     @classmethod

@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from .._files import make_folder, storage_faults
 from .._validation import as_float_array, check_finite, check_shape
 from ..errors import ConfigError, RobotFileNotFoundError, RobotModelError
 from ..model.robot import RobotModel, load_robot
@@ -217,8 +218,9 @@ def edit_urdf(
             inertial.mass = inertial.mass * scale
             inertial.inertia = np.asarray(inertial.inertia) * scale
     dst = Path(destination)
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    urdf.write_xml_file(str(dst))
+    make_folder(dst.parent)
+    with storage_faults(dst):
+        urdf.write_xml_file(str(dst))
     return dst
 
 

@@ -6,6 +6,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .._files import storage_faults
+
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
@@ -59,6 +61,7 @@ def save_certificate_figure(certificates: Mapping[str, Certificate], path: str |
     fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.0))
     plot_certificate(certificates, axes=axes)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with storage_faults(path):
+        fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._files import storage_faults
 from ._style import axes_for
 
 if TYPE_CHECKING:
@@ -107,6 +108,7 @@ def save_conditions_figure(report: ConditionReport, path: str | Path) -> Path:
     fig = plt.figure(figsize=(11.5, 6.5))
     plot_conditions(report, axes=fig.subplots(2, 1, sharex=True))
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with storage_faults(path):
+        fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)

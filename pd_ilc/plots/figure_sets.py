@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .._files import make_folder, storage_faults
 from .comparison import plot_comparison, plot_comparison_grid
 from .sweep import plot_sweep_heatmap, plot_sweep_lines, plot_sweep_side_by_side
 from .tracking import plot_convergence, plot_final_tracking, plot_tracking
@@ -40,7 +41,8 @@ def _write(figures: Sequence[tuple[str, Figure]], out: Path, dpi: int) -> list[P
     for file_name, fig in figures:
         fig.tight_layout()
         path = out / file_name
-        fig.savefig(path, dpi=dpi)
+        with storage_faults(path):
+            fig.savefig(path, dpi=dpi)
         plt.close(fig)
         paths.append(path)
     return paths
@@ -54,7 +56,7 @@ def save_paper_figures(result: PaperResult, out_dir: str | Path) -> list[Path]:
     """
     plt = _pyplot()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     sw = result.switched
     figures: list[tuple[str, Figure]] = []
 
@@ -98,7 +100,7 @@ def save_experiment_figures(result: ExperimentResult, out_dir: str | Path) -> li
     """
     plt = _pyplot()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     figures: list[tuple[str, Figure]] = []
     for name, hist in result.histories.items():
         nv = hist.nv
@@ -141,12 +143,13 @@ def save_comparison_figures(comparison: Comparison, out_dir: str | Path) -> list
     """
     plt = _pyplot()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     paths = []
     plot_comparison_grid(comparison)
     fig = plt.gcf()
     path = out / "comparison_grid.png"
-    fig.savefig(path, dpi=110)
+    with storage_faults(path):
+        fig.savefig(path, dpi=110)
     plt.close(fig)
     paths.append(path)
     for scenario in comparison.scenario_names:
@@ -156,7 +159,8 @@ def save_comparison_figures(comparison: Comparison, out_dir: str | Path) -> list
         plot_comparison(comparison, scenario, metric="velocity_error", ax=ax2, legend=False)
         fig.tight_layout()
         path = out / f"comparison_{scenario}.png"
-        fig.savefig(path, dpi=110)
+        with storage_faults(path):
+            fig.savefig(path, dpi=110)
         plt.close(fig)
         paths.append(path)
     return paths
@@ -178,7 +182,7 @@ def save_sweep_figures(
     """
     plt = _pyplot()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     paths = []
     for metric, stem in (
         ("max_abs_error", "final_error"),
@@ -192,7 +196,8 @@ def save_sweep_figures(
         else:
             fig = plot_sweep_lines(table, x, by=by, metric=metric)[0].figure
         path = out / f"{name}_{stem}.png"
-        fig.savefig(path, dpi=110, bbox_inches="tight")
+        with storage_faults(path):
+            fig.savefig(path, dpi=110, bbox_inches="tight")
         plt.close(fig)
         paths.append(path)
     return paths

@@ -110,7 +110,8 @@ def run_stored(
 
 def _remove_empty_run(folder: Path, *, remove_folder: bool) -> None:
     """Remove the manifest of a run that wrote nothing (and the folder, if it made it)."""
-    (folder / MANIFEST).unlink(missing_ok=True)
+    with contextlib.suppress(OSError):  # a read-only folder: the error that ended the run tells
+        (folder / MANIFEST).unlink(missing_ok=True)
     if remove_folder:
         with contextlib.suppress(OSError):  # not empty: something else is in it
             folder.rmdir()

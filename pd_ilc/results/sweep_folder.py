@@ -16,7 +16,7 @@ from collections.abc import Generator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .._files import package_version
+from .._files import make_folder, package_version
 from ..config.sweep import Point, Sweep, load_sweep
 from ..errors import ConfigError, HistoryFormatError
 from ..runs.sweep import (
@@ -94,7 +94,8 @@ class _Folder:
                 "sweep_file": sweep.text,
             }
             self.writer.write_json("sweep.json", body)
-        (root / "points").mkdir(parents=True, exist_ok=True)
+        with self.writer.writing():
+            make_folder(root / "points")
 
     @staticmethod
     def _recorded(root: Path, head: Path, has_manifest: bool) -> Any:

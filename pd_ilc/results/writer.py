@@ -9,6 +9,11 @@ a file that was being written is a hidden temporary (``.<name>.*.tmp``), never a
 under its own name, and :meth:`ResultWriter.remove_temporaries` deletes it on resume.
 Figures and other files made by code above this layer go through
 :meth:`ResultWriter.write_files`: made in a hidden temporary folder, then renamed in place.
+
+A write that fails for want of room, of a file-size limit or of permission (a
+:class:`~pd_ilc.errors.StorageError`, :func:`pd_ilc._files.storage_faults`) therefore
+leaves a valid folder too, and its message gives the way on for the folder's kind
+(:data:`WAY_ON`: ``--resume`` for a run or a sweep, ``pd-ilc learn DIR`` for a session).
 """
 
 from __future__ import annotations
@@ -26,13 +31,18 @@ import numpy as np
 
 from .._files import (
     atomic_write,
+    atomic_write_text,
     check_case_name,
     check_output_path,
     fsync_folder,
+    make_folder,
     package_version,
+    relocated,
     sha256_file,
+    storage_faults,
+    way_on,
 )
-from ..errors import ConfigError
+from ..errors import ConfigError, StorageError
 from ..ilc.history import History, TrialRecord
 from .folder import FORMAT, FORMAT_VERSION, KINDS, MANIFEST, ResultFolder, manifest_checksum
 from .lock import FolderHold
@@ -42,6 +52,19 @@ _W = TypeVar("_W", bound="ResultWriter")
 
 #: ``produce(folder)`` writes files into ``folder`` and returns their paths (e.g. figures).
 FileProducer = Callable[[Path], Iterable["str | Path"]]
+
+#: What to do after a write fault (a full disk, a size limit), by the folder's kind.
+WAY_ON = {
+    "run": "continue with `pd-ilc run EXPERIMENT.toml --out {root} --resume` "
+    "(run_stored(..., resume=True)): the folder keeps every complete trial",
+    "sweep": "continue with `pd-ilc sweep SWEEP.toml --out {root} --resume`: the folder keeps "
+    "every finished point",
+    "paper": "run `pd-ilc paper --out {root}` again (it replaces the folder)",
+    "compare": "run the comparison again with --out {root} (it replaces the folder)",
+    "session": "continue with `pd-ilc learn {root}` (IlcSession.open): the session keeps "
+    "every stored trial and writes the pending command; a log that was not stored is "
+    "recorded again with --record",
+}
 
 
 class ResultWriter(ResultFolder):
@@ -92,7 +115,7 @@ class ResultWriter(ResultFolder):
         names = dict(cases or {})
         for name in names:
             check_case_name(name)
-        folder.mkdir(parents=True, exist_ok=True)
+        make_folder(folder)
         hold = FolderHold(folder)  # refused while another process writes there
         try:
             cls._check_replaceable(folder, kind, replace)
@@ -114,7 +137,11 @@ class ResultWriter(ResultFolder):
         }
         writer = cls(folder, manifest)
         writer._hold = hold
-        writer._write_manifest()
+        try:
+            writer._write_manifest()
+        except BaseException:
+            hold.release()
+            raise
         return writer
 
     @classmethod
@@ -207,7 +234,8 @@ class ResultWriter(ResultFolder):
                 shutil.rmtree(path, ignore_errors=True)
                 removed.append(path)
             elif path.is_file():
-                path.unlink(missing_ok=True)
+                with self.writing(), storage_faults(path):
+                    path.unlink(missing_ok=True)
                 removed.append(path)
         return removed
 
@@ -239,7 +267,8 @@ class ResultWriter(ResultFolder):
         name = check_case_name(history.name)
         state = self.case(name)
         self._unlist([f"{name}.npz", f"{name}.json"])
-        npz, js = history.save(self.root / name)
+        with self.writing():
+            npz, js = history.save(self.root / name)
         for path in (npz, js):
             self._add(path.name)
         trial_files = [trial_path(name, j) for j in range(state.trials_complete)]
@@ -249,11 +278,12 @@ class ResultWriter(ResultFolder):
         case["trials_complete"] = history.n_trials
         case["complete"] = True
         self._write_manifest()
-        for rel in trial_files:
-            (self.root / rel).unlink(missing_ok=True)
-        for folder in (self.root / "trials" / name, self.root / "trials"):
-            if folder.is_dir() and not any(folder.iterdir()):
-                folder.rmdir()
+        with self.writing(), storage_faults(self.root / "trials"):
+            for rel in trial_files:
+                (self.root / rel).unlink(missing_ok=True)
+            for folder in (self.root / "trials" / name, self.root / "trials"):
+                if folder.is_dir() and not any(folder.iterdir()):
+                    folder.rmdir()
 
     def write_text(self, rel: str, text: str, *, listed: bool = True) -> Path:
         """Write a UTF-8 text file in the folder atomically and (by default) list it.
@@ -265,7 +295,8 @@ class ResultWriter(ResultFolder):
                 come in numbers (a sweep's point files), so the manifest is not rewritten
                 for each.
         """
-        path = self._write(rel, lambda f: f.write(text), binary=False)
+        data = text.encode("utf-8")
+        path = self._write(rel, lambda f: f.write(data), binary=True, needed=len(data))
         if listed:
             self._add(rel)
             self._write_manifest()
@@ -277,7 +308,7 @@ class ResultWriter(ResultFolder):
 
     def write_bytes(self, rel: str, data: bytes) -> Path:
         """Write a binary file in the folder atomically and list it."""
-        path = self._write(rel, lambda f: f.write(data), binary=True)
+        path = self._write(rel, lambda f: f.write(data), binary=True, needed=len(data))
         self._add(rel)
         self._write_manifest()
         return path
@@ -296,8 +327,12 @@ class ResultWriter(ResultFolder):
             ConfigError: ``produce`` returned a path outside its folder.
         """
         # Absolute, so that the paths produce() returns are the same from any working folder.
-        with _staging(self.root.resolve()) as staging:
-            made = [Path(p) for p in produce(staging)]
+        with self.writing(), _staging(self.root.resolve()) as staging:
+            try:
+                with storage_faults(self.root):
+                    made = [Path(p) for p in produce(staging)]
+            except StorageError as exc:  # name the file as it is called in the folder
+                raise relocated(exc, staging, self.root.resolve()) from exc.__cause__
             rels = []
             for path in made:
                 full = (path if path.is_absolute() else staging / path).resolve()
@@ -365,12 +400,25 @@ class ResultWriter(ResultFolder):
         return path
 
     # -- the manifest ------------------------------------------------------------------------
-    def _write(self, rel: str, write: Callable[[Any], object], *, binary: bool) -> Path:
+    def writing(self) -> contextlib.AbstractContextManager[None]:
+        """A block whose write faults (StorageError) give this folder's way on (:data:`WAY_ON`)."""
+        text = WAY_ON.get(self.kind, "write the folder {root} again")
+        return way_on(text.format(root=self.root))
+
+    def _write(
+        self,
+        rel: str,
+        write: Callable[[Any], object],
+        *,
+        binary: bool,
+        needed: int | None = None,
+    ) -> Path:
         """Atomically write ``rel``; a listed file is first taken off the manifest."""
         path = self._resolve(rel)
         self._unlist([rel])
-        path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(path, write, binary=binary)
+        with self.writing():
+            make_folder(path.parent)
+            atomic_write(path, write, binary=binary, needed=needed)
         return path
 
     def _unlist(self, rels: Iterable[str]) -> None:
@@ -390,14 +438,16 @@ class ResultWriter(ResultFolder):
         self._manifest.pop("manifest_sha256", None)
         self._manifest["manifest_sha256"] = manifest_checksum(self._manifest)
         text = json.dumps(self._manifest, indent=2)
-        atomic_write(self.root / MANIFEST, lambda f: f.write(text), binary=False)
+        with self.writing():
+            atomic_write_text(self.root / MANIFEST, text)
 
 
 @contextlib.contextmanager
 def _staging(folder: Path) -> Iterator[Path]:
     """A hidden temporary folder in ``folder`` (``.files.*.tmp``), removed afterwards."""
-    folder.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=folder, prefix=".files.", suffix=".tmp"))
+    make_folder(folder)
+    with storage_faults(folder):
+        staging = Path(tempfile.mkdtemp(dir=folder, prefix=".files.", suffix=".tmp"))
     try:
         yield staging
     finally:
@@ -406,10 +456,11 @@ def _staging(folder: Path) -> Iterator[Path]:
 
 def _move(source: Path, target: Path) -> Path:
     """Make ``source`` durable, then rename it to ``target`` (atomic on one file system)."""
-    with open(source, "rb") as f:
-        os.fsync(f.fileno())
-    target.parent.mkdir(parents=True, exist_ok=True)
-    os.replace(source, target)
+    with storage_faults(target, needed=source.stat().st_size):
+        with open(source, "rb") as f:
+            os.fsync(f.fileno())
+        make_folder(target.parent)
+        os.replace(source, target)
     fsync_folder(target.parent)
     return target
 
@@ -431,7 +482,11 @@ def write_file(path: str | Path, produce: Callable[[Path], object]) -> Path:
     target = check_output_path(path, folder=False, what="the output file")
     with _staging(target.parent) as staging:
         tmp = staging / target.name
-        produce(tmp)
+        try:
+            with storage_faults(target):
+                produce(tmp)
+        except StorageError as exc:
+            raise relocated(exc, tmp, target) from exc.__cause__
         return _move(tmp, target)
 
 

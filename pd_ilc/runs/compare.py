@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from .._files import atomic_write_text
 from .._validation import FloatArray, as_gain_matrix, frozen
 from ..config.experiment import Experiment
 from ..errors import ConfigError, DivergenceError
@@ -206,7 +207,7 @@ class Comparison:
         writer.writerows(rows)
         text = buffer.getvalue()
         if path is not None:
-            Path(path).write_text(text, encoding="utf-8")
+            atomic_write_text(Path(path), text)
         return text
 
     def to_markdown(self, trials: Sequence[int] | None = None) -> str:

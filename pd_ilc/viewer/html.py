@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from .._files import atomic_write_text, make_folder
 from ..errors import ConfigError
 from ..ilc.history import History
 from .page import learning_page
@@ -55,8 +56,8 @@ def export_html(
             value=str(path),
         )
     html, _ = learning_page(history, robot, options)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(html, encoding="utf-8")
+    make_folder(path.parent)
+    atomic_write_text(path, html)
     return path
 
 

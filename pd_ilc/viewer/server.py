@@ -22,6 +22,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from .._files import make_folder, storage_faults
 from .._validation import positive_float
 from ..errors import ViewerError
 from ..ilc.history import History
@@ -86,10 +87,11 @@ class MeshcatServer:
         if self.process is not None:
             raise ViewerError("this meshcat server is already running")
         if self.log_path is None:
-            fd, name = tempfile.mkstemp(prefix="pd_ilc_meshcat_", suffix=".log")
+            with storage_faults(tempfile.gettempdir()):
+                fd, name = tempfile.mkstemp(prefix="pd_ilc_meshcat_", suffix=".log")
             os.close(fd)
             self.log_path = Path(name)
-        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        make_folder(self.log_path.parent)
         cmd = [
             sys.executable,
             "-m",
@@ -98,7 +100,9 @@ class MeshcatServer:
             "--parent-pid",
             str(os.getpid()),
         ]
-        with open(self.log_path, "wb") as log:
+        with storage_faults(self.log_path):
+            log = open(self.log_path, "wb")  # noqa: SIM115 - closed below, once started
+        with log:
             self.process = subprocess.Popen(
                 cmd,
                 stdin=subprocess.DEVNULL,

@@ -65,10 +65,10 @@ def test_a_replaced_file_is_unlisted_before_it_is_rewritten(tmp_path, monkeypatc
     seen = []
     real = w.atomic_write
 
-    def spy(path, write, *, binary):
+    def spy(path, write, **options):
         if path.name == "t.csv":
             seen.append(json.loads((out / MANIFEST).read_text()))
-        real(path, write, binary=binary)
+        real(path, write, **options)
 
     monkeypatch.setattr(w, "atomic_write", spy)
     writer.write_text("t.csv", "new\n")
@@ -136,14 +136,14 @@ from pd_ilc.results import ResultWriter
 writer = ResultWriter.open({out!r})
 real = w.atomic_write
 
-def killed(path, write, *, binary):
+def killed(path, write, **options):
     if path.name != "summary.json":
-        return real(path, write, binary=binary)
+        return real(path, write, **options)
     def half(f):
         f.write("{{\\"half\\": ")
         f.flush()
         os.kill(os.getpid(), signal.SIGKILL)
-    real(path, half, binary=binary)
+    real(path, half, binary=False)
 
 w.atomic_write = killed
 writer.finish({{"new": True}})

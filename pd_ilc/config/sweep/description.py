@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..._files import canonical_json
+from ..._files import atomic_write_text, canonical_json, storage_faults
 from ...errors import ConfigError
 from ..experiment import Experiment, load_experiment
 
@@ -246,9 +246,10 @@ def base_experiment(base: BaseFile) -> Experiment:
         path = Path(base.path)
         same = path.is_file() and hashlib.sha256(path.read_bytes()).hexdigest() == base.sha256
         if not same:  # a worker on another machine: use the text the sweep carried
-            folder = Path(tempfile.mkdtemp(prefix="pd-ilc-sweep-"))
+            with storage_faults(tempfile.gettempdir()):
+                folder = Path(tempfile.mkdtemp(prefix="pd-ilc-sweep-"))
             path = folder / Path(base.path).name
-            path.write_text(base.text, encoding="utf-8")
+            atomic_write_text(path, base.text)
         exp = load_experiment(path)
         _MODELS[key] = exp
     return exp
