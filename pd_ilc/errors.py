@@ -28,6 +28,56 @@ class ConfigError(PdIlcError, ValueError):
         self.value = value
 
 
+class ArgumentTypeError(ConfigError, TypeError):
+    """An argument is of the wrong type: None, a string, a function ... where a robot goes.
+
+    A :class:`ConfigError` too (so also a ``ValueError``): code that catches ConfigError
+    for a bad argument keeps working, and ``except TypeError`` catches it as Python's own.
+
+    Attributes:
+        name: the argument.
+        value: what came.
+        expected: what the argument takes, as the message says it.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        name: str | None = None,
+        value: Any = None,
+        expected: str | None = None,
+    ) -> None:
+        super().__init__(message, name=name, value=value)
+        self.expected = expected
+
+
+class UnknownNameError(PdIlcError, KeyError):
+    """A name that is none of the known ones (a metric, a case, ...).
+
+    Attributes:
+        name: the argument.
+        value: the name that came.
+        choices: the known names.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        name: str | None = None,
+        value: Any = None,
+        choices: tuple[str, ...] = (),
+    ) -> None:
+        super().__init__(message)
+        self.name = name
+        self.value = value
+        self.choices = tuple(choices)
+
+    def __str__(self) -> str:  # KeyError's own shows the repr of its argument
+        return str(self.args[0])
+
+
 class ShapeError(ConfigError):
     """An array has the wrong shape for the robot or the time grid."""
 

@@ -2400,3 +2400,104 @@ def test_storage_every_writer(tmp_path, monkeypatch):
         assert str(info.value).startswith(f"cannot write {target} (No space left on device)")
         assert str(info.value).endswith("; free space there, then write it again")
         assert not target.exists()
+
+
+# -- wrong types at the public entry points (tests/test_wrong_types.py drives them all) ----
+def test_api_wrong_type(robot):
+    """None, a string, a function where a robot, trajectory, law, plant or path goes."""
+    from pd_ilc.errors import ArgumentTypeError
+    from pd_ilc.ilc.loop import run_ilc
+
+    law, trajectory = SwitchedPDLaw(210.0, 210.0), paper_trajectory()
+    calls = [
+        (
+            lambda: run_ilc(None, trajectory, law),
+            r"^robot must be a RobotModel, e\.g\. pd_ilc\.load_robot\('paper'\), got None "
+            r"\(NoneType\)$",
+        ),
+        (
+            lambda: run_ilc(robot, "paper", law),
+            r"^trajectory must be a trajectory \(with \.nv and \.evaluate\(t\)\), e\.g\. "
+            r"pd_ilc\.paper_trajectory\(\) .*, got 'paper' \(str\)$",
+        ),
+        (
+            lambda: run_ilc(robot, paper_trajectory, law),
+            r"^trajectory must be .*, got the function paper_trajectory$",
+        ),
+        (
+            lambda: run_ilc(robot, trajectory, SwitchedPDLaw),
+            r"^law must be a learning law, .*, got the class SwitchedPDLaw \(an instance is "
+            r"needed: SwitchedPDLaw\(\.\.\.\)\)$",
+        ),
+        (
+            lambda: run_ilc(robot, trajectory, law, plant="ur5"),
+            r"^plant must be a RobotModel, a Plant or a function of the trial index",
+        ),
+        (
+            lambda: pd_ilc.load_experiment(None),
+            r"^path must be a path \(a str or a pathlib\.Path\), e\.g\. 'results/run1', got "
+            r"None \(NoneType\)$",
+        ),
+        (
+            lambda: pd_ilc.simulate_batch(robot, trajectory, [object()], t=T),
+            r"^specs\[0\] must be a TrialSpec, got <object object at .*> \(object\)$",
+        ),
+    ]
+    for call, message in calls:
+        with pytest.raises(ArgumentTypeError, match=message) as info:
+            call()
+        assert isinstance(info.value, TypeError) and isinstance(info.value, ConfigError)
+
+
+def test_api_unknown_metric(robot):
+    from pd_ilc.errors import UnknownNameError
+
+    history = pd_ilc.run_ilc(
+        robot, paper_trajectory(), SwitchedPDLaw(210.0, 210.0), n_trials=1, duration=0.05
+    )
+    with pytest.raises(
+        UnknownNameError,
+        match=r"^unknown metric 'max_error' \(did you mean 'max_abs_error'\?\); choose from "
+        r"\['max_abs_error', 'max_abs_velocity_error', 'rms_error'\]$",
+    ) as info:
+        history.metric("max_error")
+    assert isinstance(info.value, KeyError) and info.value.choices[0] == "max_abs_error"
+
+
+def test_api_history_folder(tmp_path):
+    """``History.load(".")`` (or a result folder): the stem to give, and load_results."""
+    from pd_ilc.ilc.history import History
+
+    with pytest.raises(ConfigError, match=r"^History\.load\('\.'\): '\.' is a folder"):
+        History.load(".")
+    (tmp_path / "manifest.json").write_text("{}")
+    with pytest.raises(
+        ConfigError,
+        match=r"give the stem, e\.g\. '.*/switched'; '.*' is a result folder: "
+        r"read it with load_results\('.*'\)$",
+    ):
+        History.load(tmp_path)
+
+
+def test_api_scale_not_a_number(robot, tmp_path, capsys):
+    """A string where a factor goes: in scale_inertias, and in a file's [plant] scale."""
+    from pd_ilc.cli.main import main
+    from pd_ilc.errors import ArgumentTypeError
+    from pd_ilc.model.plant_changes import scale_inertias
+
+    with pytest.raises(
+        ArgumentTypeError,
+        match=r"^the scale of joint 'joint1''s body must be a number, got 'x' \(str\)$",
+    ):
+        scale_inertias(robot, "x")
+    path = tmp_path / "exp.toml"
+    path.write_text(_SHORT_RUN + '[plant]\nscale = { joint1 = "x" }\n')
+    assert main(["run", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert re.search(
+        r"^pd-ilc run: error: .*exp\.toml, line 12: 'plant\.scale\.joint1': expected a number "
+        r"\(a factor > 0\), got 'x'$",
+        err,
+        re.M,
+    ), err

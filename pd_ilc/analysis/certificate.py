@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._validation import FloatArray, as_gain_matrix
+from .._validation import FloatArray, as_gain_matrix, check_arguments
 from ..errors import ConfigError, PdIlcError
 from ..ilc.history import History
 from ..ilc.laws import (
@@ -390,6 +390,9 @@ def certify(
     Raises:
         ConfigError: the law is not linear in the error, or n_trials < 2.
     """
+    check_arguments(
+        robot=robot, trajectory=trajectory, law=law, n_trials=n_trials, duration=duration, dt=dt
+    )
     if n_trials < 2:
         raise ConfigError(
             f"a certificate needs at least 2 trials (one pair), got {n_trials}",

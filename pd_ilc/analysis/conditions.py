@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_gain_matrix, frozen, positive_float
+from .._validation import FloatArray, as_gain_matrix, check_arguments, frozen, positive_float
 from ..analysis.linearize import Linearization, linearize
 from ..errors import ConfigError
 from ..model.robot import RobotModel
@@ -374,6 +374,7 @@ def evaluate_conditions(
     Returns:
         The report (see :class:`ConditionReport`).
     """
+    check_arguments(linearization=lin)
     _check_reading(verdict_reading)
     kd = as_gain_matrix(kd0, lin.nv, "kd0")
     kk = positive_float(k, "K")
@@ -411,6 +412,7 @@ def check_conditions(
     Returns:
         The report.
     """
+    check_arguments(robot=robot, trajectory=trajectory, duration=duration, dt=dt)
     k = gain_ratio(kp0, kd0, robot.nv)
     lin = linearize(robot, trajectory, time_grid(duration, dt))
     return evaluate_conditions(lin, kd0, k, verdict_reading=verdict_reading)

@@ -230,7 +230,16 @@ def build_plant(reader: TomlReader, table: dict[str, Any], robot: RobotModel) ->
             package_dirs=plant.package_dirs,
         )
     if "scale" in table:
-        plant = scale_inertias(plant, table["scale"])
+        scale = table["scale"]
+        for joint, factor in scale.items() if isinstance(scale, dict) else ():
+            if isinstance(factor, bool) or not isinstance(factor, (int, float)):
+                raise reader.error(
+                    ("plant", "scale"), joint, f"expected a number (a factor > 0), got {factor!r}"
+                )
+        try:
+            plant = scale_inertias(plant, scale)
+        except (ConfigError, RobotModelError) as exc:
+            raise reader.error(("plant",), "scale", str(exc), scale) from None
     if "payload" in table:
         sub = dict(table["payload"])
         where = ("plant", "payload")

@@ -85,6 +85,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validation import check_paths
 from ..errors import ConfigError
 from ..ilc.history import History
 from ..model.disturbance import Disturbance, check_resolved
@@ -283,6 +284,7 @@ def load_experiment(path: str | Path) -> Experiment:
         RobotFileNotFoundError: the robot does not exist.
         RobotModelError: the robot cannot be driven (e.g. a floating base).
     """
+    check_paths(path=path)
     file, doc, reader = read_toml_document(path, "experiment")
     reader.check(doc, _TOP_KEYS, ())
     name = str(doc.get("name", file.stem))

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .._validation import check_paths
 from ..errors import ConfigError
 from ..ilc.history import History
 from ..ilc.laws import LearningLaw
@@ -141,6 +142,7 @@ def resolve_experiment(source: str | Path, *, variant: str = "paper") -> Experim
     Raises:
         ConfigError: the file is invalid (the message names the key and its line).
     """
+    check_paths(source=source)
     if str(source) == "paper":
         return paper_case(variant).experiment
     return load_experiment(Path(source))

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._validation import check_arguments
 from ..errors import ConfigError
 from ..ilc.history import TrialRecord
 from ..ilc.laws import ALL_LAWS, MODEL_LAWS, Q_CUTOFF, LearningLaw, ScheduleLike, make_law
@@ -143,6 +144,13 @@ class RunSpec:
     label: str = ""
 
     def __post_init__(self) -> None:
+        check_arguments(
+            robot=self.robot,
+            trajectory=self.trajectory,
+            law=self.law,
+            n_trials=self.n_trials,
+            plant=self.plant,
+        )
         if not self.name:
             object.__setattr__(self, "name", self.law.name)
         if int(self.n_trials) != self.n_trials or self.n_trials < 1:

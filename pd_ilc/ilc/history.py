@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 
 from .._files import atomic_write, atomic_write_text, make_folder
-from .._validation import FloatArray, frozen
-from ..errors import HistoryFormatError
+from .._validation import FloatArray, check_argument, check_name, check_paths, frozen
+from ..errors import ConfigError, HistoryFormatError
 from ..sim import TrialResult
 
 FORMAT = "pd-ilc-history"
@@ -67,7 +67,7 @@ class TrialRecord:
     metrics: TrialMetrics = field(init=False)
 
     def __post_init__(self) -> None:
-        r = self.result
+        r = check_argument(self.result, "result")
         metrics = TrialMetrics(
             max_abs_error=frozen(np.abs(r.e).max(axis=0)),
             max_abs_velocity_error=frozen(np.abs(r.de).max(axis=0)),
@@ -227,10 +227,7 @@ class History:
 
     def metric(self, name: str) -> FloatArray:
         """A metric over trials, (n_trials, nv); name as in :class:`TrialMetrics`."""
-        if name not in TrialMetrics.__dataclass_fields__:
-            raise KeyError(
-                f"unknown metric {name!r}; choose from {list(TrialMetrics.__dataclass_fields__)}"
-            )
+        check_name(name, TrialMetrics.__dataclass_fields__, "name", what="metric")
         return np.stack([getattr(tr.metrics, name) for tr in self.trials])
 
     @cached_property
@@ -262,8 +259,13 @@ class History:
 
     # -- persistence -----------------------------------------------------------------
     def save(self, stem: str | Path) -> tuple[Path, Path]:
-        """Write ``<stem>.npz`` and ``<stem>.json`` (each atomically); return both paths."""
-        stem = Path(stem)
+        """Write ``<stem>.npz`` and ``<stem>.json`` (each atomically); return both paths.
+
+        Raises:
+            ConfigError: ``stem`` names a folder (``"."``, ``"results/"``), not a file stem.
+            StorageError: a write fault (a full disk, ...); nothing is left half written.
+        """
+        stem = _history_stem(stem, "save")
         make_folder(stem.parent)
         arrays: dict[str, np.ndarray] = {"t": self.t, "qd": self.qd, "dqd": self.dqd}
         for s in _SERIES:
@@ -296,9 +298,10 @@ class History:
         """Read a history written by :meth:`save`.
 
         Raises:
+            ConfigError: ``stem`` names a folder (``"."``, a result folder), not a history.
             HistoryFormatError: a file is missing, truncated, or not a pd-ilc history.
         """
-        stem = Path(stem)
+        stem = _history_stem(stem, "load")
         if stem.suffix in (".npz", ".json"):
             stem = stem.with_suffix("")
         json_path, npz_path = stem.with_suffix(".json"), stem.with_suffix(".npz")
@@ -427,3 +430,24 @@ def _pandas() -> Any:
             "pip install pandas (or pd-ilc[sweep])"
         ) from exc
     return pandas
+
+
+def _history_stem(stem: str | Path, action: str) -> Path:
+    """``stem`` as the path of a history's files without their suffix (not a folder)."""
+    check_paths(stem=stem)
+    path = Path(stem)
+    named = path.name not in ("", ".", "..")
+    if named and not (path.is_dir() and not path.with_suffix(".json").exists()):
+        return path
+    hint = (
+        f"; {str(stem)!r} is a result folder: read it with load_results({str(stem)!r})"
+        if (path / "manifest.json").is_file()
+        else ""
+    )
+    raise ConfigError(
+        f"History.{action}({str(stem)!r}): {str(stem)!r} is a folder, but a history is two "
+        f"files <stem>.npz and <stem>.json; give the stem, e.g. {str(path / 'switched')!r}"
+        f"{hint}",
+        name="stem",
+        value=str(stem),
+    )

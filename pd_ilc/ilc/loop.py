@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import FloatArray, frozen, positive_float, positive_int
+from .._validation import FloatArray, check_arguments, frozen, positive_float, positive_int
 from ..errors import ConfigError, DivergenceError
 from ..model.disturbance import Disturbance, NoDisturbance, for_trial
 from ..model.noise import MeasurementNoise
@@ -96,6 +96,7 @@ class LearningRun:
     progress: ProgressCallback | None = None
 
     def __post_init__(self) -> None:
+        check_arguments(law=self.law, plant=self.plant, resume_from=self.resume_from)
         check_law(self.law)
         object.__setattr__(self, "resume_from", tuple(self.resume_from))
 
@@ -161,6 +162,9 @@ def learn(
     Raises:
         ConfigError: bad settings (the message names them).
     """
+    check_arguments(
+        robot=robot, trajectory=trajectory, runs=runs, plant=plant, integrator=integrator
+    )
     if not runs:
         raise ConfigError("runs is empty; give at least one LearningRun", name="runs", value=0)
     n_trials = positive_int(n_trials, "n_trials")
@@ -289,6 +293,7 @@ def run_ilc(
         ConfigError: bad settings (the message names them).
         DivergenceError: a trial diverged; ``.trial`` says which.
     """
+    check_arguments(robot=robot, trajectory=trajectory)
     run = LearningRun(
         law=law,
         name=name,
@@ -358,6 +363,7 @@ def run_ilc_batch(
             in order at that trial); ``.trial`` is the trial index and the message names
             the run.
     """
+    check_arguments(robot=robot, trajectory=trajectory, laws=laws)
     if not laws:
         raise ConfigError("laws is empty; give at least one law", name="laws", value=0)
     runs = [law if isinstance(law, LearningRun) else LearningRun(law=law) for law in laws]

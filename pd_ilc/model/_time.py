@@ -10,7 +10,7 @@ from .._validation import FloatArray, as_float_array, check_finite, check_shape
 
 def as_time(t: ArrayLike) -> FloatArray:
     """A finite (n_t,) float time vector [s] (a scalar becomes one time)."""
-    time = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    time = np.atleast_1d(as_float_array(t, "t"))
     check_shape(time, (None,), "t")
     check_finite(time, "t")
     return time

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, check_shape
-from ..errors import ConfigError, ShapeError
+from ..errors import ArgumentTypeError, ConfigError, ShapeError
 
 
 @runtime_checkable
@@ -235,14 +235,14 @@ def for_trial(disturbance: Disturbance, trial: int) -> Disturbance:
 
 
 def check_disturbance(disturbance: object, nv: int) -> Disturbance:
-    """``disturbance`` if it is a :class:`Disturbance` of ``nv`` joints, else ConfigError.
+    """``disturbance`` if it is a :class:`Disturbance` of ``nv`` joints, else raise.
 
     Raises:
-        ConfigError: a plain function (the message says to wrap it in
+        ArgumentTypeError: a plain function (the message says to wrap it in
             :class:`CallableDisturbance`) or another kind of value.
         ShapeError: another number of joints than the robot's.
     """
-    if not isinstance(disturbance, Disturbance):
+    if not isinstance(disturbance, Disturbance) or isinstance(disturbance, type):
         hint = (
             f"wrap the function: disturbance=CallableDisturbance(f, nv={nv}) (f(t: (n_t,)) -> "
             f"(n_t, {nv}) [N m])"
@@ -250,11 +250,12 @@ def check_disturbance(disturbance: object, nv: int) -> Disturbance:
             else "give a PaperDisturbance, RandomDisturbance, CallableDisturbance(f, nv), ... "
             "or None"
         )
-        raise ConfigError(
+        raise ArgumentTypeError(
             f"disturbance must be a Disturbance (with .nv and .evaluate(t)), got "
             f"{disturbance!r:.80} ({type(disturbance).__name__}); {hint}",
             name="disturbance",
             value=disturbance,
+            expected="a Disturbance",
         )
     if disturbance.nv != nv:
         raise ShapeError(

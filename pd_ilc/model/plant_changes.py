@@ -20,12 +20,21 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .._files import make_folder, storage_faults
-from .._validation import as_float_array, check_finite, check_shape
+from .._validation import (
+    as_float_array,
+    check_argument,
+    check_arguments,
+    check_finite,
+    check_shape,
+    real_number,
+    whole_number,
+)
 from ..errors import ConfigError, RobotFileNotFoundError, RobotModelError
 from ..model.robot import RobotModel, load_robot
 
 
 def _frame_id(robot: RobotModel, frame: str) -> int:
+    check_argument(frame, "frame")
     if not robot.model.existFrame(frame):
         bodies = [f.name for f in robot.model.frames if f.type == pin.FrameType.BODY]
         raise RobotModelError(
@@ -79,7 +88,8 @@ def with_payload(
         RobotModelError: no such frame (the message lists the body frames).
         ConfigError: a negative or non-finite mass, a bad offset or inertia.
     """
-    if not np.isfinite(mass) or mass < 0:
+    check_argument(robot, "robot")
+    if not np.isfinite(real_number(mass, "payload mass")) or mass < 0:
         raise ConfigError(
             f"payload mass must be finite and >= 0 [kg], got {mass!r}", name="mass", value=mass
         )
@@ -111,9 +121,11 @@ def scale_inertias(
         name: name of the new model; default ``"<name>*scaled"``.
 
     Raises:
+        ArgumentTypeError: a factor that is not a number (a string, None, ...).
         ConfigError: a factor is not finite and > 0.
         RobotModelError: an unknown joint name.
     """
+    check_argument(robot, "robot")
     model = robot.model.copy()
     names = list(robot.joint_names)
     if isinstance(factor, Mapping):
@@ -127,6 +139,7 @@ def scale_inertias(
     else:
         factors = dict.fromkeys(names, factor)
     for joint_name, value in factors.items():
+        real_number(value, f"the scale of joint {joint_name!r}'s body")
         if not np.isfinite(value) or value <= 0:
             raise ConfigError(
                 f"the scale of joint {joint_name!r}'s body must be finite and > 0, got {value!r}",
@@ -272,17 +285,14 @@ class PayloadSchedule:
     _plants: dict[int, RobotModel] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        check_arguments(robot=self.robot, frame=self.frame, changes=self.changes)
         items = []
         for trial, mass in dict(self.changes).items():
-            if int(trial) != trial or trial < 0:
-                raise ConfigError(
-                    f"payload schedule trials must be integers >= 0, got {trial!r}",
-                    name="changes",
-                    value=trial,
-                )
-            items.append((int(trial), float(mass)))
+            first = whole_number(trial, "a payload schedule's trial", what="an integer >= 0")
+            items.append((first, real_number(mass, f"the payload mass of trial {first}")))
         object.__setattr__(self, "changes", dict(sorted(items)))
-        object.__setattr__(self, "offset", tuple(float(x) for x in self.offset))
+        lever = check_finite(as_float_array(self.offset, "offset"), "offset")
+        object.__setattr__(self, "offset", tuple(check_shape(lever, (3,), "offset").tolist()))
         _frame_id(self.robot, self.frame)
         plants = {
             trial: with_payload(self.robot, mass, self.frame, offset=self.offset)

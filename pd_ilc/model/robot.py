@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .._validation import FloatArray, frozen
+from .._validation import FloatArray, as_float_array, check_argument, frozen
 from ..errors import RobotModelError
 from .urdf_checks import (
     captured_c_stderr,
@@ -100,6 +100,7 @@ class RobotModel:
     _neutral: FloatArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        check_argument(self.model, "model")
         if self.model.nv == 0:
             raise RobotModelError(
                 f"robot {self.name!r} has no degree of freedom to control", source=self.source
@@ -124,9 +125,11 @@ class RobotModel:
                     source=self.source,
                 )
         check_model_physics(self.model, self.source)
-        object.__setattr__(self, "package_dirs", tuple(str(d) for d in self.package_dirs))
+        dirs = self.package_dirs
+        check_argument(dirs, "package_dirs")
+        object.__setattr__(self, "package_dirs", tuple(str(d) for d in dirs))
         if self.reference_configuration is not None:
-            ref = np.array(self.reference_configuration, dtype=np.float64)
+            ref = as_float_array(self.reference_configuration, "reference_configuration")
             object.__setattr__(self, "reference_configuration", frozen(ref))
         object.__setattr__(self, "data", self.model.createData())
         object.__setattr__(self, "_identity_config", self.model.nq == self.model.nv)

@@ -13,7 +13,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_float_array, check_finite, check_shape, frozen
+from .._validation import (
+    FloatArray,
+    as_float_array,
+    check_finite,
+    check_shape,
+    frozen,
+    real_number,
+)
 from ..errors import ConfigError
 from ._time import as_time, joint_vector
 
@@ -53,6 +60,8 @@ class Quintic:
         start = joint_vector(self.start, "start")
         nv = start.size
         end = joint_vector(self.end, "end", nv)
+        real_number(self.duration, "duration")
+        real_number(self.t_start, "t_start")
         if not np.isfinite(self.duration) or self.duration <= 0:
             raise ConfigError(
                 f"duration must be a positive time [s], got {self.duration!r}",
@@ -178,7 +187,12 @@ class SplineTrajectory:
                 name="times",
                 value=times,
             )
-        if int(self.degree) != self.degree or not 4 <= self.degree <= _MAX_SPLINE_DEGREE:
+        real_number(self.degree, "degree")
+        if (
+            not np.isfinite(self.degree)
+            or int(self.degree) != self.degree
+            or not 4 <= self.degree <= _MAX_SPLINE_DEGREE
+        ):
             raise ConfigError(
                 f"degree must be an integer >= 4 so that qd is three times continuously "
                 f"differentiable (the paper's assumption 1), and at most {_MAX_SPLINE_DEGREE}, "

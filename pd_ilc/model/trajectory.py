@@ -20,7 +20,15 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_float_array, check_finite, check_shape, frozen
+from .._validation import (
+    FloatArray,
+    as_float_array,
+    check_argument,
+    check_finite,
+    check_shape,
+    frozen,
+    positive_int,
+)
 from ..errors import ConfigError, ShapeError
 from ._time import as_time
 from .csv_trajectory import load_csv_trajectory
@@ -142,10 +150,7 @@ class AnalyticTrajectory:
                     name=name,
                     value=getattr(self, name),
                 )
-        if int(self.nv) != self.nv or self.nv < 1:
-            raise ConfigError(
-                f"nv must be a positive integer, got {self.nv!r}", name="nv", value=self.nv
-            )
+        positive_int(self.nv, "nv")
 
     def evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Position, velocity and acceleration at ``t: (n_t,)``, each (n_t, nv)."""
@@ -195,6 +200,7 @@ def sample(trajectory: Trajectory, t: FloatArray, nv: int | None = None) -> Traj
         ShapeError: the trajectory does not have nv joints.
         NonFiniteError: it is NaN or infinite somewhere (the message names the time).
     """
+    check_argument(trajectory, "trajectory")
     time = as_time(t)
     if nv is not None and trajectory.nv != nv:
         raise ShapeError(

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from .._files import sha256_file, sha256_json
+from .._validation import check_paths
 from ..errors import HistoryFormatError
 from ..ilc.history import History, TrialRecord
 from .trial_files import read_trial, trial_path
@@ -287,6 +288,7 @@ def load_results(root: str | Path) -> dict[str, History]:
         HistoryFormatError: the folder is not a result folder, a file is missing,
             truncated or altered (named), or the run is incomplete (resume it first).
     """
+    check_paths(root=root)
     folder = ResultFolder.open(root)
     return {c.name: folder.history(c.name) for c in folder.cases()}
 

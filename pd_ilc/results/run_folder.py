@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .._files import check_case_name, package_version, sha256_file
+from .._validation import check_arguments, check_paths
 from ..ilc.history import History, TrialRecord
 from ..ilc.loop import ProgressCallback
 from ..runs.runner import run_specs
@@ -81,6 +82,8 @@ def run_stored(
     """
     from ..config.experiment import ExperimentResult
 
+    check_arguments(experiment=experiment)
+    check_paths(out=out)
     folder = Path(out)
     fingerprint = experiment_fingerprint(experiment)
     cases = {check_case_name(c.name): experiment.n_trials for c in experiment.cases}

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from .._files import atomic_write_text
-from .._validation import FloatArray, as_gain_matrix, frozen
+from .._validation import FloatArray, as_gain_matrix, check_argument, check_arguments, frozen
 from ..config.experiment import Experiment
 from ..errors import ConfigError, DivergenceError
 from ..ilc.history import History, TrialRecord
@@ -334,6 +334,8 @@ def compare(
     Raises:
         ConfigError: a bad law, scenario or setting (the message names it).
     """
+    check_argument(case, "experiment", "case")
+    check_arguments(law_names=laws, scenarios=scenarios)
     built = [named_law(x, case) if isinstance(x, str) else x for x in laws]
     names = [law.name for law in built]
     if not built or len(set(names)) != len(names):

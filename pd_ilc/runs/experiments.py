@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from .._validation import check_arguments
 from ..config.experiment import Experiment, ExperimentResult, load_experiment
 from ..config.paper import PaperCase, PaperResult, paper_case
 from ..config.run_spec import RunSpec
@@ -37,6 +38,7 @@ def run_experiment(
     Raises:
         DivergenceError: a case diverged (as :func:`pd_ilc.ilc.loop.run_ilc` says it).
     """
+    check_arguments(experiment_source=experiment)
     exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment)
     specs = exp.runs()
     callbacks = [None if progress is None else progress(s.name) for s in specs]
@@ -66,6 +68,7 @@ def run_paper(
         progress: per-trial callback of the switched run.
         progress_fixed: per-trial callback of the fixed run.
     """
+    check_arguments(paper_case=case, integrator=integrator)
     case = case if case is not None else paper_case()
     specs: list[RunSpec] = [case.run("switched"), case.run("fixed")]
     if integrator is not None:

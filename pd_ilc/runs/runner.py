@@ -16,6 +16,7 @@ from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from functools import partial
 
+from .._validation import check_arguments
 from ..config.run_spec import RunProgress, RunSpec
 from ..errors import ConfigError, DivergenceError
 from ..ilc.history import History, TrialRecord
@@ -93,6 +94,7 @@ def run_specs(
         ConfigError: ``resume`` does not have one entry per spec.
         Exception: a run's error that is not one of ``failures``.
     """
+    check_arguments(run_specs=specs)
     if resume is not None and len(resume) != len(specs):
         raise ConfigError(
             f"resume has {len(resume)} entries for {len(specs)} runs; give one per run "

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray
+from .._validation import FloatArray, check_arguments
 from ..config.experiment import Experiment
 from ..config.run_spec import RunSpec
 from ..errors import ConfigError
@@ -234,6 +234,7 @@ def standard_scenarios(
     Raises:
         ConfigError: an unknown scenario name (the message lists them).
     """
+    check_arguments(experiment=experiment, names=names)
     chosen = list(SCENARIO_NAMES) if names is None else list(names)
     unknown = [n for n in chosen if n not in SCENARIO_NAMES]
     if unknown:

@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._validation import check_paths
 from ..errors import ConfigError
 from ..ilc._inputs import run_metadata
 from ..ilc.history import History, TrialRecord
@@ -128,6 +129,7 @@ class IlcSession:
             ConfigError: ``folder`` holds a result, the experiment or the case is bad,
                 or command 0 is beyond the limits (nothing is written then).
         """
+        check_paths(experiment=experiment, folder=folder)
         from ..config.experiment import load_experiment
 
         source = Path(experiment).resolve()
@@ -176,6 +178,7 @@ class IlcSession:
                 experiment file changed or is gone (its copy is in the folder).
             HistoryFormatError: a file of the folder is missing or altered.
         """
+        check_paths(folder=folder)
         from ..config.experiment import load_experiment
 
         store = ResultWriter.open(folder)

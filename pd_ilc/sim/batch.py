@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, positive_int
+from .._validation import FloatArray, check_arguments, positive_int
 from ..errors import ConfigError, DivergenceError
 from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel
@@ -80,6 +80,7 @@ def simulate_batch(
         DivergenceError: a member diverged; ``.trial`` is the member's index (the first one
             that failed, in order).
     """
+    check_arguments(robot=robot, trajectory=trajectory, trial_specs=specs)
     if not specs:
         raise ConfigError("specs is empty; give at least one TrialSpec", name="specs", value=0)
     threads = positive_int(num_threads, "num_threads")

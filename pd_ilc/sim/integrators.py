@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import FloatArray, positive_float
+from .._validation import FloatArray, check_argument, positive_float, whole_number
 from ..errors import ConfigError, DivergenceError
 from .native import native_available, unavailable_reason
 
@@ -99,7 +99,8 @@ class Integrator:
                 name="rtol",
                 value=self.rtol,
             )
-        if int(self.max_halvings) != self.max_halvings or not 0 <= self.max_halvings <= 30:
+        halvings = whole_number(self.max_halvings, "max_halvings", what="an integer in [0, 30]")
+        if halvings > 30:
             raise ConfigError(
                 f"max_halvings must be an integer in [0, 30], got {self.max_halvings!r}",
                 name="max_halvings",
@@ -111,11 +112,10 @@ class Integrator:
                 name="backend",
                 value=self.backend,
             )
-        if (
-            isinstance(self.max_stride, bool)
-            or int(self.max_stride) != self.max_stride
-            or not 1 <= self.max_stride <= 100_000
-        ):
+        stride = whole_number(
+            self.max_stride, "max_stride", minimum=1, what="an integer in [1, 100000]"
+        )
+        if stride > 100_000:
             raise ConfigError(
                 f"max_stride must be an integer in [1, 100000], got {self.max_stride!r}",
                 name="max_stride",
@@ -397,6 +397,7 @@ def as_integrator(value: object) -> Integrator:
         return value
     if isinstance(value, str) and value.lower() in METHODS:
         return METHODS[value.lower()]()
+    check_argument(value, "integrator")  # anything but a string: ArgumentTypeError
     raise ConfigError(
         "integrator must be Rodas4P2(...), Rodas3(...), Dopri5(...), Bdf(...) or one of their "
         f"names {list(METHODS)}, got {value!r} ({type(value).__name__}); e.g. "

@@ -38,8 +38,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .._validation import FloatArray, positive_int
-from ..errors import ConfigError, DivergenceError, RobotModelError
+from .._validation import FloatArray, check_argument, positive_int, shown
+from ..errors import ArgumentTypeError, ConfigError, DivergenceError, RobotModelError
 from ..model.robot import RobotModel
 from ..model.urdf_sources import read_urdf_xml
 from . import integrators
@@ -337,13 +337,16 @@ class MujocoPlant:
     integrator: str = "RK4"
 
     def __post_init__(self) -> None:
-        if not isinstance(self.robot, RobotModel):
-            raise ConfigError(
-                f"MujocoPlant needs a RobotModel, got {self.robot!r:.80}",
-                name="robot",
-                value=self.robot,
-            )
+        check_argument(self.robot, "robot")
         object.__setattr__(self, "substeps", positive_int(self.substeps, "substeps"))
+        if not isinstance(self.integrator, str):
+            raise ArgumentTypeError(
+                f"integrator must be one of MuJoCo's {list(INTEGRATORS)}, got "
+                f"{shown(self.integrator)}",
+                name="integrator",
+                value=self.integrator,
+                expected=f"one of {list(INTEGRATORS)}",
+            )
         if self.integrator not in INTEGRATORS:
             raise ConfigError(
                 f"integrator must be one of MuJoCo's {list(INTEGRATORS)}, got {self.integrator!r}",

@@ -21,8 +21,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
-from .._validation import FloatArray
-from ..errors import ConfigError, DivergenceError
+from .._validation import FloatArray, check_argument
+from ..errors import ArgumentTypeError, ConfigError, DivergenceError
 from ..model.robot import RobotModel
 from .integrators import Integrator
 from .prepare import PreparedTrial
@@ -82,12 +82,7 @@ class SimulatedPlant:
     robot: RobotModel
 
     def __post_init__(self) -> None:
-        if not isinstance(self.robot, RobotModel):
-            raise ConfigError(
-                f"SimulatedPlant needs a RobotModel, got {self.robot!r:.80}",
-                name="robot",
-                value=self.robot,
-            )
+        check_argument(self.robot, "robot")
 
     def run(
         self,
@@ -108,13 +103,13 @@ def as_plant(value: object) -> Plant:
     """A plant from a :class:`Plant` or a bare robot model (pd-ilc's simulator on it).
 
     Raises:
-        ConfigError: ``value`` is neither.
+        ArgumentTypeError: ``value`` is neither.
     """
     if isinstance(value, RobotModel):
         return SimulatedPlant(value)
     if isinstance(value, Plant):
         return value
-    raise ConfigError(
+    raise ArgumentTypeError(
         f"a plant must be a RobotModel or have robot, run(grid, trials, settings, threads) "
         f"and describe() (pd_ilc.sim.plant.Plant), got {value!r:.80}",
         name="plant",
@@ -165,18 +160,12 @@ def plant_schedule(robot: RobotModel, plant: PlantSchedule | None) -> Callable[[
     if plant is None:
         nominal = SimulatedPlant(robot)
         return lambda j: nominal
+    check_argument(plant, "plant")
     if isinstance(plant, (RobotModel, Plant)):
         fixed = as_plant(plant)
         schedule: Callable[[int], object] = lambda j: fixed  # noqa: E731
-    elif callable(plant):
-        schedule = plant
     else:
-        raise ConfigError(
-            f"plant must be a RobotModel, a Plant or a function of the trial index, got "
-            f"{plant!r:.80}",
-            name="plant",
-            value=plant,
-        )
+        schedule = plant
     wrapped: dict[int, SimulatedPlant] = {}  # one plant per robot model: trials batch by it
 
     def checked(j: int) -> Plant:

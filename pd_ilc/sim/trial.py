@@ -43,7 +43,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray
+from .._validation import FloatArray, check_arguments
 from ..errors import DivergenceError
 from ..model.disturbance import Disturbance
 from ..model.robot import RobotModel
@@ -147,6 +147,7 @@ def simulate_trial(
         DivergenceError: the state left the sane range (``cause="control"``) or the
             integrator could not meet its tolerance (``cause="integrator"``).
     """
+    check_arguments(robot=robot, trajectory=trajectory)
     grid = check_grid(t)
     prepared = prepare_trial(
         robot,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import pd_ilc
-from pd_ilc.errors import ConfigError
+from pd_ilc.errors import ArgumentTypeError, ConfigError
 from pd_ilc.ilc.loop import LearningRun, learn, run_ilc
 from pd_ilc.model.plant_changes import scale_inertias
 from pd_ilc.sim import run_prepared
@@ -85,7 +85,11 @@ def test_a_plant_schedule_may_mix_models_and_plants(paper_robot):
 def test_a_bad_plant_is_named(paper_robot):
     with pytest.raises(ConfigError, match=r"a plant must be a RobotModel or have robot, run"):
         as_plant("ur5")
-    with pytest.raises(ConfigError, match="SimulatedPlant needs a RobotModel"):
+    with pytest.raises(
+        ArgumentTypeError,
+        match=r"^robot must be a RobotModel, e\.g\. pd_ilc\.load_robot\('paper'\), got 'ur5' "
+        r"\(str\)$",
+    ):
         SimulatedPlant("ur5")  # type: ignore[arg-type]
 
     @dataclass(frozen=True)

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._validation import check_paths
 from ...errors import ConfigError
 from ...ilc.laws import ALL_LAWS
 from ..experiment import bundled_experiment, check_run_size
@@ -85,6 +86,7 @@ def load_sweep(path: str | Path, *, max_points: int | None = None) -> Sweep:
             and its line).
         RobotFileNotFoundError, RobotModelError: a base experiment's robot cannot be loaded.
     """
+    check_paths(path=path)
     file, doc, reader = read_toml_document(path, "sweep")
     text = reader.text
     reader.check(doc, _TOP_KEYS, ())

@@ -16,7 +16,13 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..._validation import FloatArray, as_float_array, as_gain_matrix
+from ..._validation import (
+    FloatArray,
+    as_float_array,
+    as_gain_matrix,
+    check_argument,
+    whole_number,
+)
 from ...errors import ConfigError
 from ...sim import TrialResult
 
@@ -26,12 +32,13 @@ Schedule = Callable[[int], float]
 
 def paper_schedule(trial: int) -> float:
     """The paper's beta: beta(0) = 1, beta(j) = 2 j for j >= 1 (gains x1, 2, 4, 6, 8, 10)."""
+    trial = whole_number(trial, "trial")
     return 1.0 if trial == 0 else 2.0 * trial
 
 
 def doubling_schedule(trial: int) -> float:
     """beta(j) = 2**j, the reading of ``2j`` as a power (gains x1, 2, 4, 8, 16, 32)."""
-    return float(2**trial)
+    return float(2 ** whole_number(trial, "trial"))
 
 
 @dataclass(frozen=True)
@@ -78,18 +85,8 @@ class LearningLaw(Protocol):
 
 
 def check_law(law: object, name: str = "law") -> None:
-    """Raise ConfigError unless ``law`` is a :class:`LearningLaw` (None, a name, ... are not)."""
-    if isinstance(law, LearningLaw) and not isinstance(law, type):
-        return
-    from .registry import LAWS  # the registry imports the laws
-
-    raise ConfigError(
-        f"{name} must be a learning law, e.g. SwitchedPDLaw(kp0=210.0, kd0=210.0) or "
-        f"make_law('switched', kp0=210.0, kd0=210.0) (laws: {list(LAWS)}), got {law!r:.80} "
-        f"({type(law).__name__})",
-        name=name,
-        value=law,
-    )
+    """Raise ArgumentTypeError unless ``law`` is a :class:`LearningLaw` (None, a name, ...)."""
+    check_argument(law, "law", name)
 
 
 # -- gains --------------------------------------------------------------------------------

@@ -20,8 +20,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..._validation import FloatArray
-from ...errors import ConfigError
+from ..._validation import FloatArray, shown
+from ...errors import ArgumentTypeError, ConfigError
 from ..lifted import LiftedModel
 from .norm_optimal import ModelBasedLaw
 
@@ -79,7 +79,14 @@ class GradientLaw(ModelBasedLaw):
                     value=rule,
                 )
             return
-        if isinstance(rule, bool) or not np.isfinite(rule) or rule <= 0:
+        if isinstance(rule, bool) or not isinstance(rule, (int, float, np.number)):
+            raise ArgumentTypeError(
+                f"gamma must be 'exact' or a positive number, got {shown(rule)}",
+                name="gamma",
+                value=rule,
+                expected="'exact' or a positive number",
+            )
+        if not np.isfinite(rule) or rule <= 0:
             raise ConfigError(
                 f"gamma must be 'exact' or a positive number, got {rule!r}",
                 name="gamma",

@@ -31,6 +31,7 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
+from ..._validation import check_arguments
 from ...errors import ConfigError
 from ...model.robot import RobotModel
 from ...model.trajectory import Trajectory
@@ -206,7 +207,9 @@ def make_law(
     Raises:
         ConfigError: an unknown ``kind`` (the message lists the names), a schedule given
             to a law without one, or a bad schedule or cut-off.
+        ArgumentTypeError: ``kind`` is not a string.
     """
+    check_arguments(law_name=kind)
     if kind in MODEL_LAWS:
         return _model_law(kind, kp0, kd0, schedule, name, robot, trajectory, options)
     if options:
