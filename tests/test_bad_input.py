@@ -2501,3 +2501,44 @@ def test_api_scale_not_a_number(robot, tmp_path, capsys):
         err,
         re.M,
     ), err
+
+
+# -- plant changes scheduled for a trial the run never reaches ------------------------------
+def test_schedule_after_last_trial(robot, tmp_path):
+    from pd_ilc.config.sweep import load_sweep
+    from pd_ilc.model.plant_changes import PayloadSchedule
+
+    path = tmp_path / "exp.toml"
+    path.write_text(
+        _SHORT_RUN + '[plant]\nschedule = { frame = "tool", changes = [{ trial = 99, '
+        "mass = 2.0 }] }\n"
+    )
+    with pytest.raises(
+        ConfigError,
+        match=r"exp\.toml, line 12: 'plant\.schedule\.changes': a change at trial 99, but the "
+        r"run has 3 trials \(\[run\] trials = 3: 0 \.\. 2\), so it would never happen; "
+        r"schedule it within 0 \.\. 2, or run more trials$",
+    ):
+        load_experiment(path)
+    with pytest.raises(
+        ConfigError,
+        match=r"^the payload schedule changes the plant at trial 99, but the run has 6 trials "
+        r"\(0 \.\. 5\)",
+    ):
+        pd_ilc.run_ilc(
+            robot,
+            paper_trajectory(),
+            SwitchedPDLaw(210.0, 210.0),
+            plant=PayloadSchedule(robot, "tool", {99: 2.0}),
+        )
+    sweep = _sweep_file(
+        tmp_path,
+        '[run]\ntrials = 4\n[payload]\nframe = "tool"\nfrom_trial = 4\n'
+        "[parameters]\npayload_mass = [1.0]\n",
+    )
+    with pytest.raises(
+        ConfigError,
+        match=r"line 6: 'payload\.from_trial': trial 4, but each point of base 'base' runs 4 "
+        r"trials \(0 \.\. 3\), so the payload would never be carried; use from_trial <= 3",
+    ):
+        load_sweep(sweep)

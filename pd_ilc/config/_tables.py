@@ -202,8 +202,14 @@ def build_disturbance(
     return parts[0] if len(parts) == 1 else SumDisturbance(parts=tuple(parts))
 
 
-def build_plant(reader: TomlReader, table: dict[str, Any], robot: RobotModel) -> Any:
-    """[plant]: the simulated robot, a trial -> robot schedule, or None (the nominal one)."""
+def build_plant(
+    reader: TomlReader, table: dict[str, Any], robot: RobotModel, n_trials: int
+) -> Any:
+    """[plant]: the simulated robot, a trial -> robot schedule, or None (the nominal one).
+
+    ``n_trials`` is the run's ([run] trials): a change scheduled after its last trial is
+    refused, with the line of the schedule.
+    """
     reader.check(table, PLANT_KEYS, ("plant",))
     engine = table.pop("engine", "pd-ilc")
     options = dict(table.pop("mujoco", {}))
@@ -265,6 +271,15 @@ def build_plant(reader: TomlReader, table: dict[str, Any], robot: RobotModel) ->
             ):
                 raise reader.error(
                     where, "changes", f"each change is {{ trial = j, mass = m }}, got {change!r}"
+                )
+            if not 0 <= change["trial"] < n_trials:
+                raise reader.error(
+                    where,
+                    "changes",
+                    f"a change at trial {change['trial']}, but the run has {n_trials} trials "
+                    f"([run] trials = {n_trials}: 0 .. {n_trials - 1}), so it would never "
+                    f"happen; schedule it within 0 .. {n_trials - 1}, or run more trials",
+                    change["trial"],
                 )
             changes[int(change["trial"])] = float(change["mass"])
         if "frame" not in sub:

@@ -415,7 +415,7 @@ def load_experiment(path: str | Path) -> Experiment:
             dq_std=float(table.get("dq_std", 0.0)),
             seed=int(table.get("seed", seed + 1)),
         )
-    plant = build_plant(reader, dict(doc.get("plant", {})), robot)
+    plant = build_plant(reader, dict(doc.get("plant", {})), robot, n_trials)
     return Experiment(
         name=name,
         robot=robot,

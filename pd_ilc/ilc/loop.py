@@ -35,7 +35,7 @@ from ..sim import (
     time_grid,
 )
 from ..sim.integrators import as_integrator
-from ..sim.plant import Plant, PlantSchedule, plant_schedule, run_on_plants
+from ..sim.plant import Plant, PlantSchedule, check_schedules, plant_schedule, run_on_plants
 from ._inputs import describe, resumed_records, run_metadata
 from .history import History, TrialRecord
 from .laws import LearningLaw, TrialGains
@@ -165,6 +165,7 @@ def learn(
     check_arguments(
         robot=robot, trajectory=trajectory, runs=runs, plant=plant, integrator=integrator
     )
+    check_schedules(n_trials, plant, *(run.plant for run in runs))
     if not runs:
         raise ConfigError("runs is empty; give at least one LearningRun", name="runs", value=0)
     n_trials = positive_int(n_trials, "n_trials")

@@ -316,6 +316,22 @@ class PayloadSchedule:
                 chosen = plant
         return chosen
 
+    def check_trials(self, n_trials: int) -> None:
+        """Raise ConfigError if a change is scheduled for a trial a run of ``n_trials`` lacks.
+
+        A change at trial 99 of a run of 6 would never happen: the run would be the nominal
+        one and say nothing of the payload.
+        """
+        late = [trial for trial in self.changes if trial >= n_trials]
+        if late:
+            raise ConfigError(
+                f"the payload schedule changes the plant at trial {late[0]}, but the run has "
+                f"{n_trials} trials (0 .. {n_trials - 1}): that change would never happen; "
+                f"schedule it within 0 .. {n_trials - 1}, or run more trials",
+                name="changes",
+                value=late[0],
+            )
+
     def describe(self) -> dict[str, object]:
         """JSON-able description."""
         return {

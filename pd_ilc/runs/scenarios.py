@@ -104,6 +104,17 @@ class PayloadChange:
         """The plant of ``trial``."""
         return self.loaded if trial >= self.from_trial else self.nominal
 
+    def check_trials(self, n_trials: int) -> None:
+        """Raise ConfigError if the change comes after the last trial of ``n_trials``."""
+        if self.from_trial >= n_trials:
+            raise ConfigError(
+                f"the payload change comes at trial {self.from_trial}, but the run has "
+                f"{n_trials} trials (0 .. {n_trials - 1}): it would never happen; change it "
+                f"within 0 .. {n_trials - 1}, or run more trials",
+                name="from_trial",
+                value=self.from_trial,
+            )
+
     def __repr__(self) -> str:
         return (
             f"PayloadChange({self.nominal.name!r} -> {self.loaded.name!r} "

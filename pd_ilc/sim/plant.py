@@ -21,7 +21,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
-from .._validation import FloatArray, check_argument
+from .._validation import FloatArray, check_argument, positive_int
 from ..errors import ArgumentTypeError, ConfigError, DivergenceError
 from ..model.robot import RobotModel
 from .integrators import Integrator
@@ -184,11 +184,33 @@ def plant_schedule(robot: RobotModel, plant: PlantSchedule | None) -> Callable[[
     return checked
 
 
+def check_schedules(n_trials: int, *plants: PlantSchedule | None) -> None:
+    """Raise ConfigError if a plant schedule changes the plant after the run's last trial.
+
+    A schedule that knows the trials it changes the plant at says so with a method
+    ``check_trials(n_trials)`` (:class:`~pd_ilc.model.plant_changes.PayloadSchedule` has
+    one); any other plant, or a plain function of the trial index, is taken as it is.
+
+    Args:
+        n_trials: trials of the run (j = 0 .. n_trials - 1).
+        plants: the plants of the run's members (None: the nominal robot).
+
+    Raises:
+        ConfigError: a change at a trial >= n_trials (the trial and the run's length named).
+    """
+    n = positive_int(n_trials, "n_trials")
+    for plant in plants:
+        check = getattr(plant, "check_trials", None)
+        if callable(check) and not isinstance(plant, type):
+            check(n)
+
+
 __all__ = [
     "Plant",
     "PlantSchedule",
     "SimulatedPlant",
     "as_plant",
+    "check_schedules",
     "plant_schedule",
     "run_on_plants",
 ]

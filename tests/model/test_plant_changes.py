@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 import pd_ilc
-from pd_ilc.errors import RobotModelError
+from pd_ilc.errors import ConfigError, RobotModelError
 from pd_ilc.model.plant_changes import (
     PayloadSchedule,
     edit_urdf,
@@ -67,3 +67,16 @@ def test_payload_change_between_trials_jumps_the_error_and_is_learned_away():
     worst = history.metric("max_abs_error").max(axis=1)
     assert worst[3] > 3 * worst[2]  # the payload arrives in trial 3
     assert worst[6] < worst[3] / 5  # and is learned away
+
+
+def test_a_payload_scheduled_after_the_last_trial_is_refused():
+    schedule = PayloadSchedule(pd_ilc.load_robot("paper"), "tool", {2: 1.0, 99: 3.0})
+    schedule.check_trials(100)
+    with pytest.raises(
+        ConfigError,
+        match=r"^the payload schedule changes the plant at trial 99, but the run has 6 trials "
+        r"\(0 \.\. 5\): that change would never happen; schedule it within 0 \.\. 5, or run "
+        r"more trials$",
+    ) as info:
+        schedule.check_trials(6)
+    assert (info.value.name, info.value.value) == ("changes", 99)

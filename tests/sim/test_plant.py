@@ -99,3 +99,19 @@ def test_a_bad_plant_is_named(paper_robot):
 
     with pytest.raises(ConfigError, match=r"returned 0 outcomes for 1 trials"):
         run_ilc(paper_robot, TRAJ, LAW, plant=_Lossy(paper_robot, []), **KW)
+
+
+def test_a_plant_change_after_the_last_trial_is_refused_before_any_trial(paper_robot):
+    from pd_ilc.model.plant_changes import PayloadSchedule
+    from pd_ilc.sim.plant import check_schedules
+
+    late = PayloadSchedule(paper_robot, "tool", {99: 2.0})
+    check_schedules(100, None, paper_robot, lambda j: paper_robot, late)  # all within
+    match = r"changes the plant at trial 99, but the run has 3 trials \(0 \.\. 2\)"
+    with pytest.raises(ConfigError, match=match):
+        run_ilc(paper_robot, TRAJ, LAW, plant=late, **KW)
+    calls: list[Any] = []
+    member = LearningRun(LAW, plant=late, progress=lambda *record: calls.append(record))
+    with pytest.raises(ConfigError, match=match):  # a member's own plant, in learn
+        learn(paper_robot, TRAJ, [member], **KW)
+    assert calls == []  # refused before trial 0

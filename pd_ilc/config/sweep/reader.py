@@ -340,6 +340,15 @@ def _check_against_bases(reader: TomlReader, sweep: Sweep) -> None:
         exp = base_experiment(base)
         n_trials = sweep.trials if sweep.trials is not None else exp.n_trials
         duration = sweep.duration if sweep.duration is not None else exp.duration
+        if sweep.payload is not None and sweep.payload.from_trial >= n_trials:
+            raise reader.error(
+                ("payload",),
+                "from_trial",
+                f"trial {sweep.payload.from_trial}, but each point of base {base.key!r} runs "
+                f"{n_trials} trials (0 .. {n_trials - 1}), so the payload would never be "
+                f"carried; use from_trial <= {n_trials - 1}, or run more trials",
+                sweep.payload.from_trial,
+            )
         try:  # each point is one run: the same bound as an experiment file's
             check_run_size(n_trials, round(duration / exp.dt) + 1, exp.robot.nv)
         except ConfigError as exc:
