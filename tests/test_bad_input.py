@@ -1932,6 +1932,64 @@ def test_log_unreadable(session, tmp_path):
     )
 
 
+def test_log_as_other_tools_write_it(session, tmp_path):
+    """A UTF-8 byte-order mark (spreadsheets) and CRLF line endings: read as the plain log."""
+    from pd_ilc.session.recorded import read_log
+
+    plain = _write_log(session, tmp_path / "plain.csv")
+    text = plain.read_text()
+    path = tmp_path / "excel.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + text.replace("\n", "\r\n").encode("utf-8"))
+    names = session.experiment.robot.joint_names
+    a, b = read_log(plain, names), read_log(path, names)
+    assert (a.trial, a.command, a.lines) == (b.trial, b.command, b.lines)
+    for name in ("t", "q", "dq", "tau"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert session.record_log(path).index == 0
+
+
+def test_log_long_line(session, tmp_path):
+    log = _write_log(session, tmp_path / "log.csv")
+    lines = log.read_text().splitlines()
+    lines[7] = lines[7] + "," + "1.0," * 1_000_000  # megabytes on one line
+    log.write_text("\n".join(lines) + "\n")
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"log\.csv, line 8: a line of 4,000,\d{3} characters, longer than the 65,536 a log row "
+        r"takes \(t and q, dq, tau of each joint\); is this a log\?",
+    )
+
+
+def test_log_binary(session, tmp_path):
+    png = tmp_path / "log.csv"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR" + bytes(range(256)))
+    _refused(
+        session,
+        png,
+        ConfigError,
+        r"log\.csv, line 1: byte 0x89 is not UTF-8 text; a log is a CSV text file \(is this a "
+        r"binary file",
+    )
+    nul = tmp_path / "nul.csv"
+    nul.write_bytes(b"# pd-ilc log\n# trial = 0\nt,q\x00\n")
+    _refused(session, nul, ConfigError, r"nul\.csv, line 3: a NUL byte; .* a binary file")
+
+
+def test_log_empty(session, tmp_path):
+    for content in (b"", b"\n\r\n  \n"):
+        empty = tmp_path / "empty.csv"
+        empty.write_bytes(content)
+        _refused(
+            session,
+            empty,
+            ConfigError,
+            rf"empty\.csv, line 1: the log is empty \({len(content)} bytes\); a log holds the "
+            r"command's '# trial = j'",
+        )
+
+
 def test_log_arrays(session):
     t, q, dq, tau = _log_rows(session)
     bad = q.copy()

@@ -6,14 +6,14 @@ Internal to :mod:`pd_ilc.session.recorded`, which documents the format and re-ex
 from __future__ import annotations
 
 import csv
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, frozen
+from .._validation import FloatArray, check_paths, frozen
 from ..errors import ConfigError
 
 #: The quantities of a log, their column prefixes and units.
@@ -82,22 +82,21 @@ def read_log(path: str | Path, joint_names: Sequence[str]) -> TrialLog:
         path: the CSV file.
         joint_names: the robot's joints; the log's columns are taken in this order.
 
+    The file is UTF-8 text, with or without a byte-order mark (spreadsheet programs add
+    one), with LF or CRLF line endings.
+
     Raises:
-        ConfigError: unreadable file, a bad header, a missing, extra or misnamed column,
-            a row of the wrong length, a non-numeric or non-finite cell (line and column
-            named).
+        ConfigError: unreadable file, an empty or binary file (not UTF-8 text, or a NUL
+            byte), a line longer than :data:`MAX_LINE` characters, a bad header, a missing,
+            extra or misnamed column, a row of the wrong length, a non-numeric or
+            non-finite cell (line and column named).
     """
+    check_paths(path=path)
     file = Path(path)
-    try:
-        text = file.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = getattr(exc, "strerror", None) or str(exc)
-        raise ConfigError(
-            f"cannot read the log {file}: {reason}", name="log", value=str(file)
-        ) from None
+    text = _log_text(file)
     headers: dict[str, tuple[int, str]] = {}
     rows: list[tuple[int, list[str]]] = []
-    for number, row in enumerate(csv.reader(text.splitlines()), start=1):
+    for number, row in _csv_rows(text, file):
         if not row or not "".join(row).strip():
             continue
         first = row[0].strip()
@@ -200,6 +199,74 @@ def log_from_arrays(
 
 
 # -- parsing ------------------------------------------------------------------------------
+
+#: Longest line of a log [characters]: a row holds 1 + 3 nv numbers of at most ~25
+#: characters, so a longer line is no log row (a file of another kind, or a lost newline).
+MAX_LINE = 65_536
+
+
+def _log_text(file: Path) -> str:
+    """The log's text: UTF-8 (a byte-order mark dropped), checked to be a text file."""
+    try:
+        data = file.read_bytes()
+    except OSError as exc:
+        raise ConfigError(
+            f"cannot read the log {file}: {exc.strerror}", name="log", value=str(file)
+        ) from None
+    if not data.strip():
+        raise ConfigError(
+            f"{file}, line 1: the log is empty ({len(data)} bytes); a log holds the command's "
+            "'# trial = j' and '# command = ...' lines, a header and one row per sample: log "
+            "the trial again",
+            name="log",
+            value=str(file),
+        )
+    try:
+        text = data.decode("utf-8-sig")  # spreadsheet programs write a byte-order mark
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise ConfigError(
+            f"{file}, line {line}: byte 0x{data[exc.start]:02x} is not UTF-8 text; a log is "
+            "a CSV text file (is this a binary file, or text in another encoding? save it "
+            "as UTF-8)",
+            name="log",
+            value=line,
+        ) from None
+    nul = text.find("\0")
+    if nul >= 0:
+        line = text.count("\n", 0, nul) + 1
+        raise ConfigError(
+            f"{file}, line {line}: a NUL byte; a log is a CSV text file, this looks like a "
+            "binary file",
+            name="log",
+            value=line,
+        )
+    return text
+
+
+def _csv_rows(text: str, file: Path) -> Iterator[tuple[int, list[str]]]:
+    """The CSV rows of ``text`` with their line numbers; an over-long line is refused."""
+    lines = text.split("\n")  # LF or CRLF (the CR is dropped below); no other breaks
+    for number, line in enumerate(lines, start=1):
+        if len(line) > MAX_LINE:
+            raise ConfigError(
+                f"{file}, line {number}: a line of {len(line):,} characters, longer than the "
+                f"{MAX_LINE:,} a log row takes (t and q, dq, tau of each joint); is this a "
+                "log? (a lost line break, or a file of another kind)",
+                name="log",
+                value=number,
+            )
+    reader = csv.reader(line.removesuffix("\r") for line in lines)
+    try:
+        for row in reader:
+            yield reader.line_num, row
+    except csv.Error as exc:
+        raise ConfigError(
+            f"{file}, line {reader.line_num}: not a CSV row ({exc}); a log holds numbers "
+            "separated by commas",
+            name="log",
+            value=reader.line_num,
+        ) from None
 
 
 def _column_order(header: list[str], joint_names: Sequence[str], where: str) -> list[int]:

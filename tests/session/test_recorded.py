@@ -112,3 +112,21 @@ def test_degrees_rule_has_no_false_alarm_on_a_joint_at_rest():
     with pytest.raises(ConfigError, match=r"column q_joint1 looks like degrees"):
         check_units(np.degrees(big), np.zeros_like(big), big, np.zeros_like(big), NAMES)
     assert np.degrees(0.5) - 0.5 > DEGREES_MIN_ERROR
+
+
+@pytest.mark.parametrize(
+    ("bom", "newline"),
+    [(True, "\n"), (False, "\r\n"), (True, "\r\n")],
+    ids=["bom", "crlf", "both"],
+)
+def test_a_log_with_a_byte_order_mark_or_crlf_reads_as_the_plain_one(tmp_path, bom, newline):
+    t = np.linspace(0.0, 0.1, 11)
+    q = np.column_stack([np.sin(t), np.cos(t)])
+    text = log_csv(t, q, 2 * q, 3 * q, ["a", "b"], trial=2, command="c0ffee")
+    plain, other = tmp_path / "plain.csv", tmp_path / "other.csv"
+    plain.write_text(text)
+    other.write_bytes((b"\xef\xbb\xbf" if bom else b"") + text.replace("\n", newline).encode())
+    a, b = read_log(plain, ["a", "b"]), read_log(other, ["a", "b"])
+    assert (b.trial, b.command, b.lines) == (a.trial, a.command, a.lines) == (2, "c0ffee", b.lines)
+    for name in ("t", "q", "dq", "tau"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
