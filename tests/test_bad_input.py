@@ -2600,3 +2600,137 @@ def test_schedule_after_last_trial(robot, tmp_path):
         r"trials \(0 \.\. 3\), so the payload would never be carried; use from_trial <= 3",
     ):
         load_sweep(sweep)
+
+
+# -- pd-ilc run and pd-ilc learn under every fault above: an error line, no traceback ------
+_FAULT_WRAPPER = """\
+import errno, os, sys
+import pytest
+from tests._faults import fill_disk_after
+fault = sys.argv[1]
+patch = pytest.MonkeyPatch()
+if fault.startswith("files:"):
+    fill_disk_after(patch, files=int(fault[6:]))
+elif fault == "savefig":
+    import matplotlib.figure
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    patch.setattr(matplotlib.figure.Figure, "savefig", full)
+from pd_ilc.cli.main import main
+raise SystemExit(main(sys.argv[2:]))
+"""
+
+
+def _cli_faults() -> list[tuple[str, str, int, str]]:
+    """(id, fault, exit status, the error's regex); the words are built in the test."""
+    return [
+        ("run-file-size-limit", "limit", 2, r"\(File too large\): the file would exceed"),
+        ("run-disk-full", "files:3", 2, r"\(No space left on device\): the disk is full"),
+        ("run-disk-full-figures", "savefig", 2, r"switched_\w+\.png \(No space left on device\)"),
+        ("run-no-permission", "setpriv", 2, r"cannot write in .* \(Permission denied\)"),
+        ("run-experiment-unreadable", "setpriv", 2, r"cannot read experiment file .*: Permission"),
+        ("run-experiment-folder", "", 2, r"cannot read experiment file .*: Is a directory"),
+        ("run-plant-scale-string", "", 2, r"'plant\.scale\.joint1': expected a number"),
+        ("run-schedule-late", "", 2, r"a change at trial 99, but the run has 3 trials"),
+        ("learn-start-disk-full", "files:0", 2, r"manifest\.json \(No space left on device\)"),
+        ("learn-record-disk-full", "files:1", 2, r"\(No space left on device\).*pd-ilc learn "),
+        ("learn-record-long-line", "", 2, r"a line of [\d,]+ characters, longer than"),
+        ("learn-record-binary", "", 2, r"line 1: byte 0x89 is not UTF-8 text"),
+        ("learn-record-empty", "", 2, r"line 1: the log is empty \(0 bytes\)"),
+        ("learn-record-missing", "", 2, r"cannot read the log .*: No such file or directory"),
+        ("learn-record-folder", "", 2, r"cannot read the log .*: Is a directory"),
+        ("learn-record-bom-crlf", "", 0, r"^$"),
+    ]
+
+
+@pytest.mark.parametrize(
+    ("fault", "status", "message"),
+    [c[1:] for c in _cli_faults()],
+    ids=[c[0] for c in _cli_faults()],
+)
+def test_cli_no_traceback(request, tmp_path_factory, fault, status, message):
+    """Each fault, through the real command line: exit status 2 and one error line."""
+    import shutil
+    import tempfile
+
+    if fault != "setpriv":
+        cwd = tmp_path_factory.mktemp("cli")
+        _cli_under_fault(request.node.callspec.id, cwd, fault, status, message)
+        return
+    # A folder outside pytest's 0700 ones: the process without capabilities must reach it.
+    base = Path(tempfile.mkdtemp(prefix="pd-ilc-faults-"))
+    try:
+        base.chmod(0o755)
+        _cli_under_fault(request.node.callspec.id, base, fault, status, message)
+    finally:
+        shutil.rmtree(base)
+
+
+def _cli_under_fault(case: str, tmp_path: Path, fault: str, status: int, message: str) -> None:
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    (tmp_path / "exp.toml").write_text(_SHORT_RUN)
+    words: list[str] = ["run", str(tmp_path / "exp.toml"), "--out", str(tmp_path / "out")]
+    if case == "run-no-permission":
+        (tmp_path / "ro").mkdir(mode=0o555)
+        words[3] = str(tmp_path / "ro" / "out")
+    elif case == "run-experiment-unreadable":
+        (tmp_path / "exp.toml").chmod(0)
+    elif case == "run-experiment-folder":
+        words[1] = str(tmp_path)
+    elif case == "run-plant-scale-string":
+        (tmp_path / "exp.toml").write_text(_SHORT_RUN + '[plant]\nscale = { joint1 = "x" }\n')
+    elif case == "run-schedule-late":
+        (tmp_path / "exp.toml").write_text(
+            _SHORT_RUN + '[plant]\nschedule = { frame = "tool", changes = [{ trial = 99, '
+            "mass = 1.0 }] }\n"
+        )
+    elif case.startswith("learn-"):
+        (tmp_path / "exp.toml").write_text(SESSION_TOML)
+        words = ["learn", str(tmp_path / "exp.toml"), "--out", str(tmp_path / "session")]
+        if case.startswith("learn-record"):
+            with _session(tmp_path) as session:
+                log = _write_log(session, tmp_path / "log.csv")
+            text = log.read_text()
+            if case == "learn-record-long-line":
+                log.write_text(text + "1.0," * 500_000 + "\n")
+            elif case == "learn-record-binary":
+                log.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))
+            elif case == "learn-record-empty":
+                log.write_bytes(b"")
+            elif case == "learn-record-missing":
+                log.unlink()
+            elif case == "learn-record-folder":
+                log.unlink()
+                log.mkdir()
+            elif case == "learn-record-bom-crlf":
+                log.write_bytes(b"\xef\xbb\xbf" + text.replace("\n", "\r\n").encode())
+            words = ["learn", str(tmp_path / "session"), "--record", str(log), "--no-figures"]
+    command = [sys.executable, "-c", _FAULT_WRAPPER, fault, *words]
+    options: dict = {}
+    if fault == "limit":
+        options["preexec_fn"] = _file_size_limit(10_000)  # below a trial file's 24 kB
+    if fault == "setpriv" and os.geteuid() == 0:  # root without capabilities obeys modes
+        if shutil.which("setpriv") is None:
+            pytest.skip("as root this case needs setpriv to drop the override of modes")
+        command = ["setpriv", "--bounding-set=-all", "--inh-caps=-all", "--", *command]
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+    }
+    env["MPLBACKEND"] = "Agg"
+    proc = subprocess.run(
+        command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, **options
+    )
+    assert "Traceback" not in proc.stdout + proc.stderr, proc.stderr
+    assert proc.returncode == status, proc.stderr
+    errors = [line for line in proc.stderr.splitlines() if "error:" in line]
+    if status == 0:
+        assert errors == [], proc.stderr
+        return
+    assert len(errors) == 1, proc.stderr
+    assert re.match(r"^pd-ilc (run|learn): error: ", errors[0]), errors[0]
+    assert re.search(message, errors[0]), errors[0]

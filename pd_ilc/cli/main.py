@@ -70,6 +70,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except OSError as exc:  # the environment (a device, a limit), not the input: no traceback
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"pd-ilc {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(
+            f"pd-ilc {args.command}: error: out of memory; use fewer trials, a coarser dt or "
+            "a shorter duration",
+            file=sys.stderr,
+        )
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

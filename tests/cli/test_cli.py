@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -94,3 +95,25 @@ def test_a_reader_that_goes_away_is_no_traceback():
     _, err = proc.communicate(timeout=120)
     assert "Traceback" not in err and "BrokenPipeError" not in err, err
     assert proc.returncode == 0
+
+
+@pytest.mark.parametrize(
+    ("error", "message"),
+    [
+        (OSError(5, "Input/output error", "/dev/sdz"), r"Input/output error \(/dev/sdz\)"),
+        (MemoryError(), r"out of memory; use fewer trials, a coarser dt or a shorter duration"),
+    ],
+    ids=["os-error", "memory-error"],
+)
+def test_an_environment_fault_is_one_error_line(monkeypatch, capsys, error, message):
+    """A fault of the machine (not pd-ilc's own kind) is still no traceback: exit 2."""
+    from pd_ilc.cli import run as run_command
+
+    def fail(args):
+        raise error
+
+    monkeypatch.setattr(run_command, "run", fail)  # main() builds its parser on each call
+    assert main(["run", "exp.toml"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pd-ilc run: error: ") and err.count("\n") == 1, err
+    assert re.search(message, err), err
