@@ -28,6 +28,56 @@ class ConfigError(PdIlcError, ValueError):
         self.value = value
 
 
+class ArgumentTypeError(ConfigError, TypeError):
+    """An argument is of the wrong type: None, a string, a function ... where a robot goes.
+
+    A :class:`ConfigError` too (so also a ``ValueError``): code that catches ConfigError
+    for a bad argument keeps working, and ``except TypeError`` catches it as Python's own.
+
+    Attributes:
+        name: the argument.
+        value: what came.
+        expected: what the argument takes, as the message says it.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        name: str | None = None,
+        value: Any = None,
+        expected: str | None = None,
+    ) -> None:
+        super().__init__(message, name=name, value=value)
+        self.expected = expected
+
+
+class UnknownNameError(PdIlcError, KeyError):
+    """A name that is none of the known ones (a metric, a case, ...).
+
+    Attributes:
+        name: the argument.
+        value: the name that came.
+        choices: the known names.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        name: str | None = None,
+        value: Any = None,
+        choices: tuple[str, ...] = (),
+    ) -> None:
+        super().__init__(message)
+        self.name = name
+        self.value = value
+        self.choices = tuple(choices)
+
+    def __str__(self) -> str:  # KeyError's own shows the repr of its argument
+        return str(self.args[0])
+
+
 class ShapeError(ConfigError):
     """An array has the wrong shape for the robot or the time grid."""
 
@@ -98,3 +148,49 @@ class MissingDependencyError(PdIlcError, ImportError):
 
 class ViewerError(PdIlcError, RuntimeError):
     """The meshcat viewer could not do its job (its server did not start, or is gone)."""
+
+
+class StorageError(PdIlcError, OSError):
+    """A file could not be written: no room, a size limit, a quota, or no write permission.
+
+    The disk is full, the file would exceed the process's file-size limit (``ulimit -f``)
+    or the user's quota, or the place is read-only or not writable. Raised by every write
+    pd-ilc makes (:func:`pd_ilc._files.storage_faults`). What was written before stays
+    valid: a result folder or a session can be continued once there is room (the message
+    says how).
+
+    Attributes:
+        errno: the operating system's error number (``errno.ENOSPC``, ``errno.EFBIG``, ...).
+        path: the file (or folder) that was being written.
+        needed: the bytes the file needed, or None where that is not known.
+        way_on: what to do once the cause is fixed (``--resume``, reopening the session).
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        errno: int | None = None,
+        path: str | None = None,
+        needed: int | None = None,
+        way_on: str | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.errno = errno
+        self.filename = path
+        self.path = path
+        self.needed = needed
+        self.way_on = way_on
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        options = {"errno": self.errno, "path": self.path, "needed": self.needed}
+        return (_rebuild_storage_error, (str(self), options, self.way_on))
+
+
+def _rebuild_storage_error(
+    message: str, options: dict[str, Any], way_on: str | None
+) -> StorageError:
+    return StorageError(message, way_on=way_on, **options)

@@ -1571,7 +1571,8 @@ def test_out_read_only(tmp_path):
         assert "Traceback" not in proc.stderr
         assert re.fullmatch(
             r"pd-ilc paper: error: --out '.*/ro/sub': cannot write in '.*/ro' \(Permission "
-            r"denied\); choose a folder where you can write\n",
+            r"denied\); give this user write permission there or choose a folder where you can "
+            r"write\n",
             proc.stderr,
         ), proc.stderr
         assert list((base / "ro").iterdir()) == []
@@ -2100,6 +2101,64 @@ def test_log_unreadable(session, tmp_path):
     )
 
 
+def test_log_as_other_tools_write_it(session, tmp_path):
+    """A UTF-8 byte-order mark (spreadsheets) and CRLF line endings: read as the plain log."""
+    from pd_ilc.session.recorded import read_log
+
+    plain = _write_log(session, tmp_path / "plain.csv")
+    text = plain.read_text()
+    path = tmp_path / "excel.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + text.replace("\n", "\r\n").encode("utf-8"))
+    names = session.experiment.robot.joint_names
+    a, b = read_log(plain, names), read_log(path, names)
+    assert (a.trial, a.command, a.lines) == (b.trial, b.command, b.lines)
+    for name in ("t", "q", "dq", "tau"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert session.record_log(path).index == 0
+
+
+def test_log_long_line(session, tmp_path):
+    log = _write_log(session, tmp_path / "log.csv")
+    lines = log.read_text().splitlines()
+    lines[7] = lines[7] + "," + "1.0," * 1_000_000  # megabytes on one line
+    log.write_text("\n".join(lines) + "\n")
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"log\.csv, line 8: a line of 4,000,\d{3} characters, longer than the 65,536 a log row "
+        r"takes \(t and q, dq, tau of each joint\); is this a log\?",
+    )
+
+
+def test_log_binary(session, tmp_path):
+    png = tmp_path / "log.csv"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR" + bytes(range(256)))
+    _refused(
+        session,
+        png,
+        ConfigError,
+        r"log\.csv, line 1: byte 0x89 is not UTF-8 text; a log is a CSV text file \(is this a "
+        r"binary file",
+    )
+    nul = tmp_path / "nul.csv"
+    nul.write_bytes(b"# pd-ilc log\n# trial = 0\nt,q\x00\n")
+    _refused(session, nul, ConfigError, r"nul\.csv, line 3: a NUL byte; .* a binary file")
+
+
+def test_log_empty(session, tmp_path):
+    for content in (b"", b"\n\r\n  \n"):
+        empty = tmp_path / "empty.csv"
+        empty.write_bytes(content)
+        _refused(
+            session,
+            empty,
+            ConfigError,
+            rf"empty\.csv, line 1: the log is empty \({len(content)} bytes\); a log holds the "
+            r"command's '# trial = j'",
+        )
+
+
 def test_log_arrays(session):
     t, q, dq, tau = _log_rows(session)
     bad = q.copy()
@@ -2340,3 +2399,521 @@ def test_export_html_no_case(tmp_path, capsys):
         f"pd-ilc export-html: error: {out} has no case 'nope'; its cases: switched, fixed; "
         "choose one with --case\n"
     )
+
+
+# -- write faults: a full disk, a file-size limit, a read-only folder (StorageError) -------
+UR5 = ROOT / "examples" / "ur5.toml"
+_SHORT_RUN = ROBOT_TOML + (
+    '[trajectory]\ntype = "paper"\n[run]\ntrials = 3\nduration = 0.2\n'
+    '[[case]]\nname = "switched"\nlaw = "switched"\n'
+)
+
+
+@pytest.fixture(scope="module")
+def ur5_uninterrupted():
+    from pd_ilc.runs import run_experiment
+
+    return run_experiment(load_experiment(UR5)).histories
+
+
+def _file_size_limit(limit: int) -> Callable[[], None]:
+    """A subprocess's set-up: at most ``limit`` bytes per file, and EFBIG instead of SIGXFSZ."""
+    import resource
+    import signal
+
+    def setup() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # the write fails; the process lives
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return setup
+
+
+def _pd_ilc(*words: str, **options):
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "pd_ilc.cli", *words]
+    return subprocess.run(command, capture_output=True, text=True, timeout=600, **options)
+
+
+def _assert_resumable(out: Path) -> None:
+    """The folder a write fault stopped: its manifest verifies, no temporary is in sight."""
+    from pd_ilc.results import ResultWriter
+
+    ResultWriter.open(out).release()  # every listed file is verified
+    assert not list(out.rglob(".*.tmp"))
+
+
+def test_storage_file_size_limit(tmp_path, ur5_uninterrupted):
+    """``ulimit -f``: the history exceeds it; the message names it; --resume completes."""
+    from pd_ilc.results import load_results
+    from tests.results.test_store import assert_histories_identical
+
+    out = tmp_path / "out"
+    words = ("run", str(UR5), "--out", str(out), "--no-figures")
+    proc = _pd_ilc(*words, preexec_fn=_file_size_limit(4_000_000))
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout
+    assert re.fullmatch(
+        r"pd-ilc run: error: cannot write .*/out/ur5\.npz \(File too large\): the file would "
+        r"exceed this process's file-size limit of 4\.0 MB \(4000000 bytes\); it needs "
+        r"9\.\d MB \(\d+ bytes\); raise the limit \(ulimit -f unlimited\), then continue with "
+        r"`pd-ilc run EXPERIMENT\.toml --out .*/out --resume` \(run_stored\(\.\.\., "
+        r"resume=True\)\): the folder keeps every complete trial",
+        proc.stderr.strip().splitlines()[-1],
+    ), proc.stderr
+    _assert_resumable(out)
+    resumed = _pd_ilc(*words, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert_histories_identical(load_results(out)["ur5"], ur5_uninterrupted["ur5"])
+
+
+# A three-trial run writes 13 files (manifest updates included): a full disk at each.
+@pytest.mark.parametrize("whole", range(13))
+def test_storage_disk_full(tmp_path, monkeypatch, capsys, whole):
+    """ENOSPC at any write of a run: the error names the file; --resume completes it."""
+    from pd_ilc.cli.main import main
+    from pd_ilc.results import load_results
+    from pd_ilc.runs import run_experiment
+    from tests._faults import fill_disk_after
+    from tests.results.test_store import assert_histories_identical
+
+    path, out = tmp_path / "exp.toml", tmp_path / "out"
+    path.write_text(_SHORT_RUN)
+    with monkeypatch.context() as m:
+        fill_disk_after(m, files=whole)
+        assert main(["run", str(path), "--out", str(out), "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert re.search(
+        r"^pd-ilc run: error: cannot write .*/out/\S+ \(No space left on device\): the disk is "
+        r"full; it needs [^;]*bytes\)?, .* free there; free space there, then continue with "
+        r"`pd-ilc run EXPERIMENT.toml --out .*/out --resume`",
+        err,
+        re.M,
+    ), err
+    if (out / "manifest.json").exists():
+        _assert_resumable(out)
+    assert main(["run", str(path), "--out", str(out), "--no-figures", "--resume"]) == 0
+    uninterrupted = run_experiment(load_experiment(path)).histories["switched"]
+    assert_histories_identical(load_results(out)["switched"], uninterrupted)
+
+
+@pytest.fixture
+def tmpfs(tmp_path):
+    """A small tmpfs mounted in ``tmp_path`` (skipped where this process may not mount)."""
+    import shutil
+    import subprocess
+
+    mount = tmp_path / "mnt"
+    mount.mkdir()
+    if shutil.which("mount") is None:
+        pytest.skip("no mount command: a full or read-only file system cannot be made here")
+    made = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mount)],
+        capture_output=True,
+        text=True,
+    )
+    if made.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({made.stderr.strip() or 'not permitted'})")
+
+    def remount(options: str) -> None:
+        subprocess.run(["mount", "-o", f"remount,{options}", str(mount)], check=True)
+
+    try:
+        yield mount, remount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], check=False)
+
+
+def test_storage_read_only(tmpfs, ur5_uninterrupted):
+    """A real full disk (2 MiB tmpfs), then read-only: --resume refused by name, then completes."""
+    from pd_ilc.errors import StorageError
+    from pd_ilc.results import load_results, read_trials, run_stored
+    from tests.results.test_store import assert_histories_identical
+
+    mount, remount = tmpfs
+    out = mount / "out"
+    words = ("run", str(UR5), "--out", str(out), "--no-figures")
+    full = _pd_ilc(*words)
+    assert full.returncode == 2, full.stderr
+    assert "Traceback" not in full.stderr
+    assert re.search(
+        r"error: cannot write .*/out/trials/ur5/trial_0001\.npz \(No space left on device\): "
+        r"the disk is full; it needs 1\.5 MB \(\d+ bytes\), .* free there; free space there, "
+        r"then continue with `pd-ilc run",
+        full.stderr,
+    ), full.stderr
+    assert [r.index for r in read_trials(out, "ur5")] == [0]
+    remount("ro")
+    refused = _pd_ilc(*words, "--resume")  # --out is probed before anything runs
+    assert refused.returncode == 2, refused.stderr
+    assert re.fullmatch(
+        r"pd-ilc run: error: --out '.*/out': cannot write in '.*/out' \(Read-only file "
+        r"system\); remount it read-write or choose a folder where you can write\n",
+        refused.stderr,
+    ), refused.stderr
+    with pytest.raises(StorageError) as info:  # the library, at the write itself
+        run_stored(load_experiment(UR5), out, resume=True)
+    assert re.fullmatch(
+        r"cannot write .*/out/trials/ur5/trial_0001\.npz \(Read-only file system\): its "
+        r"file system is read-only; remount it read-write, then continue with `pd-ilc run "
+        r"EXPERIMENT\.toml --out .*/out --resume` \(run_stored\(\.\.\., resume=True\)\): "
+        r"the folder keeps every complete trial",
+        str(info.value),
+    ), str(info.value)
+    assert [r.index for r in read_trials(out, "ur5")] == [0]
+    remount("rw,size=64m")
+    resumed = _pd_ilc(*words, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert_histories_identical(load_results(out)["ur5"], ur5_uninterrupted["ur5"])
+
+
+def test_storage_every_writer(tmp_path, monkeypatch):
+    """Sessions, sweeps, figures, pages and History.save: a full disk is a StorageError."""
+    from pd_ilc.errors import StorageError
+    from pd_ilc.results import finish_run, run_stored, run_sweep
+    from pd_ilc.session import IlcSession
+    from tests._faults import fill_disk_after
+
+    # A session: the log is not stored; reopening the session, it is recorded again.
+    session = _session(tmp_path / "s")
+    log = _write_log(session, tmp_path / "log.csv")
+    with monkeypatch.context() as m, pytest.raises(StorageError) as info:
+        fill_disk_after(m, files=2)  # the trial and the manifest: the next command fails
+        session.record_log(log)
+    session.close()
+    assert re.search(
+        r"cannot write .*/session/commands/trial_0001\.npz \(No space left on device\).*; "
+        r"free space there, then continue with `pd-ilc learn .*/session` \(IlcSession\.open\): "
+        r"the session keeps every stored trial and writes the pending command",
+        str(info.value),
+    ), str(info.value)
+    with IlcSession.open(tmp_path / "s" / "session") as again:
+        assert again.next_trial == 1 and again.command.trial == 1  # the command written now
+        again.record_log(_write_log(again, tmp_path / "log1.csv"))
+        assert again.next_trial == 2
+
+    # A sweep: the finished points are kept; --resume runs the rest.
+    sweep = _sweep_file(
+        tmp_path, "[run]\ntrials = 2\nduration = 0.1\n[parameters]\ngain_scale = [1.0, 1.5]\n"
+    )
+    out = tmp_path / "sweep"
+    with monkeypatch.context() as m, pytest.raises(StorageError) as info:
+        fill_disk_after(m, files=3)  # manifest, sweep.json, manifest; the first point fails
+        run_sweep(sweep, out)
+    assert re.search(
+        r"cannot write .*/sweep/points/000000\.json .*; free space there, then continue with "
+        r"`pd-ilc sweep SWEEP\.toml --out .*/sweep --resume`: the folder keeps every finished "
+        r"point",
+        str(info.value),
+    ), str(info.value)
+    table = run_sweep(sweep, out, resume=True)
+    assert table["max_abs_error"].tolist() == run_sweep(sweep)["max_abs_error"].tolist()
+
+    # Figures: named as they are called in the folder (not the hidden one they are made in).
+    path = tmp_path / "exp.toml"
+    path.write_text(_SHORT_RUN)
+    store, result = run_stored(load_experiment(path), tmp_path / "run")
+    from pd_ilc.plots import save_experiment_figures
+
+    with monkeypatch.context() as m, pytest.raises(StorageError) as info:
+        fill_disk_after(m)
+        finish_run(store, result, figures=lambda d: save_experiment_figures(result, d))
+    assert re.match(
+        rf"cannot write {re.escape(str((tmp_path / 'run').resolve()))}/switched_\w+\.png "
+        r"\(No space left on device\)",
+        str(info.value),
+    ), str(info.value)
+    assert not list((tmp_path / "run").glob("*.png")) and not list(tmp_path.rglob(".files.*"))
+    history = result.histories["switched"]
+
+    # A learning page and a history saved by hand.
+    from pd_ilc.viewer import export_html
+
+    for write, target in (
+        (lambda: export_html(history, tmp_path / "page.html"), tmp_path / "page.html"),
+        (lambda: history.save(tmp_path / "h" / "switched"), tmp_path / "h" / "switched.npz"),
+    ):
+        with monkeypatch.context() as m, pytest.raises(StorageError) as info:
+            fill_disk_after(m)
+            write()
+        assert str(info.value).startswith(f"cannot write {target} (No space left on device)")
+        assert str(info.value).endswith("; free space there, then write it again")
+        assert not target.exists()
+
+
+# -- wrong types at the public entry points (tests/test_wrong_types.py drives them all) ----
+def test_api_wrong_type(robot):
+    """None, a string, a function where a robot, trajectory, law, plant or path goes."""
+    from pd_ilc.errors import ArgumentTypeError
+    from pd_ilc.ilc.loop import run_ilc
+
+    law, trajectory = SwitchedPDLaw(210.0, 210.0), paper_trajectory()
+    calls = [
+        (
+            lambda: run_ilc(None, trajectory, law),
+            r"^robot must be a RobotModel, e\.g\. pd_ilc\.load_robot\('paper'\), got None "
+            r"\(NoneType\)$",
+        ),
+        (
+            lambda: run_ilc(robot, "paper", law),
+            r"^trajectory must be a trajectory \(with \.nv and \.evaluate\(t\)\), e\.g\. "
+            r"pd_ilc\.paper_trajectory\(\) .*, got 'paper' \(str\)$",
+        ),
+        (
+            lambda: run_ilc(robot, paper_trajectory, law),
+            r"^trajectory must be .*, got the function paper_trajectory$",
+        ),
+        (
+            lambda: run_ilc(robot, trajectory, SwitchedPDLaw),
+            r"^law must be a learning law, .*, got the class SwitchedPDLaw \(an instance is "
+            r"needed: SwitchedPDLaw\(\.\.\.\)\)$",
+        ),
+        (
+            lambda: run_ilc(robot, trajectory, law, plant="ur5"),
+            r"^plant must be a RobotModel, a Plant or a function of the trial index",
+        ),
+        (
+            lambda: pd_ilc.load_experiment(None),
+            r"^path must be a path \(a str or a pathlib\.Path\), e\.g\. 'results/run1', got "
+            r"None \(NoneType\)$",
+        ),
+        (
+            lambda: pd_ilc.simulate_batch(robot, trajectory, [object()], t=T),
+            r"^specs\[0\] must be a TrialSpec, got <object object at .*> \(object\)$",
+        ),
+    ]
+    for call, message in calls:
+        with pytest.raises(ArgumentTypeError, match=message) as info:
+            call()
+        assert isinstance(info.value, TypeError) and isinstance(info.value, ConfigError)
+
+
+def test_api_unknown_metric(robot):
+    from pd_ilc.errors import UnknownNameError
+
+    history = pd_ilc.run_ilc(
+        robot, paper_trajectory(), SwitchedPDLaw(210.0, 210.0), n_trials=1, duration=0.05
+    )
+    with pytest.raises(
+        UnknownNameError,
+        match=r"^unknown metric 'max_error' \(did you mean 'max_abs_error'\?\); choose from "
+        r"\['max_abs_error', 'max_abs_velocity_error', 'rms_error'\]$",
+    ) as info:
+        history.metric("max_error")
+    assert isinstance(info.value, KeyError) and info.value.choices[0] == "max_abs_error"
+
+
+def test_api_history_folder(tmp_path):
+    """``History.load(".")`` (or a result folder): the stem to give, and load_results."""
+    from pd_ilc.ilc.history import History
+
+    with pytest.raises(ConfigError, match=r"^History\.load\('\.'\): '\.' is a folder"):
+        History.load(".")
+    (tmp_path / "manifest.json").write_text("{}")
+    with pytest.raises(
+        ConfigError,
+        match=r"give the stem, e\.g\. '.*/switched'; '.*' is a result folder: "
+        r"read it with load_results\('.*'\)$",
+    ):
+        History.load(tmp_path)
+
+
+def test_api_scale_not_a_number(robot, tmp_path, capsys):
+    """A string where a factor goes: in scale_inertias, and in a file's [plant] scale."""
+    from pd_ilc.cli.main import main
+    from pd_ilc.errors import ArgumentTypeError
+    from pd_ilc.model.plant_changes import scale_inertias
+
+    with pytest.raises(
+        ArgumentTypeError,
+        match=r"^the scale of joint 'joint1''s body must be a number, got 'x' \(str\)$",
+    ):
+        scale_inertias(robot, "x")
+    path = tmp_path / "exp.toml"
+    path.write_text(_SHORT_RUN + '[plant]\nscale = { joint1 = "x" }\n')
+    assert main(["run", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert re.search(
+        r"^pd-ilc run: error: .*exp\.toml, line 12: 'plant\.scale\.joint1': expected a number "
+        r"\(a factor > 0\), got 'x'$",
+        err,
+        re.M,
+    ), err
+
+
+# -- plant changes scheduled for a trial the run never reaches ------------------------------
+def test_schedule_after_last_trial(robot, tmp_path):
+    from pd_ilc.config.sweep import load_sweep
+    from pd_ilc.model.plant_changes import PayloadSchedule
+
+    path = tmp_path / "exp.toml"
+    path.write_text(
+        _SHORT_RUN + '[plant]\nschedule = { frame = "tool", changes = [{ trial = 99, '
+        "mass = 2.0 }] }\n"
+    )
+    with pytest.raises(
+        ConfigError,
+        match=r"exp\.toml, line 12: 'plant\.schedule\.changes': a change at trial 99, but the "
+        r"run has 3 trials \(\[run\] trials = 3: 0 \.\. 2\), so it would never happen; "
+        r"schedule it within 0 \.\. 2, or run more trials$",
+    ):
+        load_experiment(path)
+    with pytest.raises(
+        ConfigError,
+        match=r"^the payload schedule changes the plant at trial 99, but the run has 6 trials "
+        r"\(0 \.\. 5\)",
+    ):
+        pd_ilc.run_ilc(
+            robot,
+            paper_trajectory(),
+            SwitchedPDLaw(210.0, 210.0),
+            plant=PayloadSchedule(robot, "tool", {99: 2.0}),
+        )
+    sweep = _sweep_file(
+        tmp_path,
+        '[run]\ntrials = 4\n[payload]\nframe = "tool"\nfrom_trial = 4\n'
+        "[parameters]\npayload_mass = [1.0]\n",
+    )
+    with pytest.raises(
+        ConfigError,
+        match=r"line 6: 'payload\.from_trial': trial 4, but each point of base 'base' runs 4 "
+        r"trials \(0 \.\. 3\), so the payload would never be carried; use from_trial <= 3",
+    ):
+        load_sweep(sweep)
+
+
+# -- pd-ilc run and pd-ilc learn under every fault above: an error line, no traceback ------
+_FAULT_WRAPPER = """\
+import errno, os, sys
+import pytest
+from tests._faults import fill_disk_after
+fault = sys.argv[1]
+patch = pytest.MonkeyPatch()
+if fault.startswith("files:"):
+    fill_disk_after(patch, files=int(fault[6:]))
+elif fault == "savefig":
+    import matplotlib.figure
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    patch.setattr(matplotlib.figure.Figure, "savefig", full)
+from pd_ilc.cli.main import main
+raise SystemExit(main(sys.argv[2:]))
+"""
+
+
+def _cli_faults() -> list[tuple[str, str, int, str]]:
+    """(id, fault, exit status, the error's regex); the words are built in the test."""
+    return [
+        ("run-file-size-limit", "limit", 2, r"\(File too large\): the file would exceed"),
+        ("run-disk-full", "files:3", 2, r"\(No space left on device\): the disk is full"),
+        ("run-disk-full-figures", "savefig", 2, r"switched_\w+\.png \(No space left on device\)"),
+        ("run-no-permission", "setpriv", 2, r"cannot write in .* \(Permission denied\)"),
+        ("run-experiment-unreadable", "setpriv", 2, r"cannot read experiment file .*: Permission"),
+        ("run-experiment-folder", "", 2, r"cannot read experiment file .*: Is a directory"),
+        ("run-plant-scale-string", "", 2, r"'plant\.scale\.joint1': expected a number"),
+        ("run-schedule-late", "", 2, r"a change at trial 99, but the run has 3 trials"),
+        ("learn-start-disk-full", "files:0", 2, r"manifest\.json \(No space left on device\)"),
+        ("learn-record-disk-full", "files:1", 2, r"\(No space left on device\).*pd-ilc learn "),
+        ("learn-record-long-line", "", 2, r"a line of [\d,]+ characters, longer than"),
+        ("learn-record-binary", "", 2, r"line 1: byte 0x89 is not UTF-8 text"),
+        ("learn-record-empty", "", 2, r"line 1: the log is empty \(0 bytes\)"),
+        ("learn-record-missing", "", 2, r"cannot read the log .*: No such file or directory"),
+        ("learn-record-folder", "", 2, r"cannot read the log .*: Is a directory"),
+        ("learn-record-bom-crlf", "", 0, r"^$"),
+    ]
+
+
+@pytest.mark.parametrize(
+    ("fault", "status", "message"),
+    [c[1:] for c in _cli_faults()],
+    ids=[c[0] for c in _cli_faults()],
+)
+def test_cli_no_traceback(request, tmp_path_factory, fault, status, message):
+    """Each fault, through the real command line: exit status 2 and one error line."""
+    import shutil
+    import tempfile
+
+    if fault != "setpriv":
+        cwd = tmp_path_factory.mktemp("cli")
+        _cli_under_fault(request.node.callspec.id, cwd, fault, status, message)
+        return
+    # A folder outside pytest's 0700 ones: the process without capabilities must reach it.
+    base = Path(tempfile.mkdtemp(prefix="pd-ilc-faults-"))
+    try:
+        base.chmod(0o755)
+        _cli_under_fault(request.node.callspec.id, base, fault, status, message)
+    finally:
+        shutil.rmtree(base)
+
+
+def _cli_under_fault(case: str, tmp_path: Path, fault: str, status: int, message: str) -> None:
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    (tmp_path / "exp.toml").write_text(_SHORT_RUN)
+    words: list[str] = ["run", str(tmp_path / "exp.toml"), "--out", str(tmp_path / "out")]
+    if case == "run-no-permission":
+        (tmp_path / "ro").mkdir(mode=0o555)
+        words[3] = str(tmp_path / "ro" / "out")
+    elif case == "run-experiment-unreadable":
+        (tmp_path / "exp.toml").chmod(0)
+    elif case == "run-experiment-folder":
+        words[1] = str(tmp_path)
+    elif case == "run-plant-scale-string":
+        (tmp_path / "exp.toml").write_text(_SHORT_RUN + '[plant]\nscale = { joint1 = "x" }\n')
+    elif case == "run-schedule-late":
+        (tmp_path / "exp.toml").write_text(
+            _SHORT_RUN + '[plant]\nschedule = { frame = "tool", changes = [{ trial = 99, '
+            "mass = 1.0 }] }\n"
+        )
+    elif case.startswith("learn-"):
+        (tmp_path / "exp.toml").write_text(SESSION_TOML)
+        words = ["learn", str(tmp_path / "exp.toml"), "--out", str(tmp_path / "session")]
+        if case.startswith("learn-record"):
+            with _session(tmp_path) as session:
+                log = _write_log(session, tmp_path / "log.csv")
+            text = log.read_text()
+            if case == "learn-record-long-line":
+                log.write_text(text + "1.0," * 500_000 + "\n")
+            elif case == "learn-record-binary":
+                log.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))
+            elif case == "learn-record-empty":
+                log.write_bytes(b"")
+            elif case == "learn-record-missing":
+                log.unlink()
+            elif case == "learn-record-folder":
+                log.unlink()
+                log.mkdir()
+            elif case == "learn-record-bom-crlf":
+                log.write_bytes(b"\xef\xbb\xbf" + text.replace("\n", "\r\n").encode())
+            words = ["learn", str(tmp_path / "session"), "--record", str(log), "--no-figures"]
+    command = [sys.executable, "-c", _FAULT_WRAPPER, fault, *words]
+    options: dict = {}
+    if fault == "limit":
+        options["preexec_fn"] = _file_size_limit(10_000)  # below a trial file's 24 kB
+    if fault == "setpriv" and os.geteuid() == 0:  # root without capabilities obeys modes
+        if shutil.which("setpriv") is None:
+            pytest.skip("as root this case needs setpriv to drop the override of modes")
+        command = ["setpriv", "--bounding-set=-all", "--inh-caps=-all", "--", *command]
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+    }
+    env["MPLBACKEND"] = "Agg"
+    proc = subprocess.run(
+        command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, **options
+    )
+    assert "Traceback" not in proc.stdout + proc.stderr, proc.stderr
+    assert proc.returncode == status, proc.stderr
+    errors = [line for line in proc.stderr.splitlines() if "error:" in line]
+    if status == 0:
+        assert errors == [], proc.stderr
+        return
+    assert len(errors) == 1, proc.stderr
+    assert re.match(r"^pd-ilc (run|learn): error: ", errors[0]), errors[0]
+    assert re.search(message, errors[0]), errors[0]

@@ -85,6 +85,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validation import check_paths
 from ..errors import ConfigError
 from ..ilc.history import History
 from ..model.disturbance import check_resolved
@@ -272,6 +273,7 @@ def load_experiment(path: str | Path) -> Experiment:
         RobotFileNotFoundError: the robot does not exist.
         RobotModelError: the robot cannot be driven (e.g. a floating base).
     """
+    check_paths(path=path)
     file, doc, reader = read_toml_document(path, "experiment")
     reader.check(doc, _TOP_KEYS, ())
     name = str(doc.get("name", file.stem))
@@ -402,7 +404,7 @@ def load_experiment(path: str | Path) -> Experiment:
             dq_std=float(table.get("dq_std", 0.0)),
             seed=int(table.get("seed", seed + 1)),
         )
-    plant = build_plant(reader, dict(doc.get("plant", {})), robot)
+    plant = build_plant(reader, dict(doc.get("plant", {})), robot, n_trials)
     return Experiment(
         name=name,
         robot=robot,

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._validation import check_arguments
 from ..errors import ConfigError
 from ..ilc.history import TrialRecord
 from ..ilc.laws import LAWS, Q_CUTOFF, LearningLaw, ScheduleLike, make_law
@@ -125,14 +126,14 @@ class RunSpec:
     label: str = ""
 
     def __post_init__(self) -> None:
+        check_arguments(
+            robot=self.robot,
+            trajectory=self.trajectory,
+            law=self.law,
+            run_settings=self.settings,
+        )
         if not self.name:
             object.__setattr__(self, "name", self.law.name)
-        if not isinstance(self.settings, RunSettings):
-            raise ConfigError(
-                f"RunSpec.settings must be a RunSettings, got {self.settings!r:.80}",
-                name="settings",
-                value=self.settings,
-            )
 
     def replace(self, **changes: Any) -> RunSpec:
         """A copy with some fields changed; settings' keys change its settings.

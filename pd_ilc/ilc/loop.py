@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import FloatArray, positive_int
+from .._validation import FloatArray, check_arguments, positive_int
 from ..errors import ConfigError, DivergenceError
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory, TrajectorySamples, sample
@@ -32,10 +32,9 @@ from ..sim import (
     check_grid,
     prepare_trial,
 )
-from ..sim.plant import Plant, plant_schedule, run_on_plants
+from ..sim.plant import Plant, check_schedules, plant_schedule, run_on_plants
 from .history import History, TrialRecord
 from .laws import LearningLaw
-from .laws.registry import check_law
 from .provenance import run_metadata
 from .step import TrialInputs, trial_inputs
 
@@ -78,13 +77,7 @@ class LearningRun:
     progress: ProgressCallback | None = None
 
     def __post_init__(self) -> None:
-        check_law(self.law)
-        if self.settings is not None and not isinstance(self.settings, TrialSettings):
-            raise ConfigError(
-                f"LearningRun.settings must be a TrialSettings, got {self.settings!r:.80}",
-                name="settings",
-                value=self.settings,
-            )
+        check_arguments(law=self.law, resume_from=self.resume_from, trial_settings=self.settings)
         object.__setattr__(self, "resume_from", tuple(self.resume_from))
 
 
@@ -136,6 +129,10 @@ def learn(
         ConfigError: bad settings (the message names them).
     """
     shared = RunSettings.build(settings, **keys)
+    check_arguments(robot=robot, trajectory=trajectory, runs=runs)
+    check_schedules(
+        shared.n_trials, shared.plant, *(run.settings.plant for run in runs if run.settings)
+    )
     if not runs:
         raise ConfigError("runs is empty; give at least one LearningRun", name="runs", value=0)
     threads = positive_int(num_threads, "num_threads")
@@ -233,6 +230,7 @@ def run_ilc(
         DivergenceError: a trial diverged; ``.trial`` says which.
     """
     shared = RunSettings.build(settings, **keys)
+    check_arguments(robot=robot, trajectory=trajectory)
     run = LearningRun(law=law, name=name, resume_from=resume_from, progress=progress)
     (outcome,) = learn(robot, trajectory, [run], shared)
     if outcome.error is not None:
@@ -272,6 +270,7 @@ def run_ilc_batch(
             the run.
     """
     shared = RunSettings.build(settings, **keys)
+    check_arguments(robot=robot, trajectory=trajectory, laws=laws)
     if not laws:
         raise ConfigError("laws is empty; give at least one law", name="laws", value=0)
     runs = [law if isinstance(law, LearningRun) else LearningRun(law=law) for law in laws]

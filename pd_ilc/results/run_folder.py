@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .._files import check_case_name, package_version, sha256_file
+from .._validation import check_arguments, check_paths
 from ..config.cases import Case
 from ..config.experiment import Experiment, ExperimentResult
 from ..ilc.history import History, TrialRecord
@@ -81,6 +82,8 @@ def run_stored(
         HistoryFormatError: a file in ``out`` is damaged (named).
         DivergenceError: a trial diverged (the trials before it are on disk).
     """
+    check_arguments(experiment=experiment)
+    check_paths(out=out)
     folder = Path(out)
     fingerprint = experiment_fingerprint(experiment)
     cases = {check_case_name(c.name): experiment.settings.n_trials for c in experiment.cases}
@@ -110,7 +113,8 @@ def run_stored(
 
 def _remove_empty_run(folder: Path, *, remove_folder: bool) -> None:
     """Remove the manifest of a run that wrote nothing (and the folder, if it made it)."""
-    (folder / MANIFEST).unlink(missing_ok=True)
+    with contextlib.suppress(OSError):  # a read-only folder: the error that ended the run tells
+        (folder / MANIFEST).unlink(missing_ok=True)
     if remove_folder:
         with contextlib.suppress(OSError):  # not empty: something else is in it
             folder.rmdir()

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray
+from .._validation import FloatArray, check_arguments
 from ..config.experiment import Experiment
 from ..config.run_spec import RunSpec
 from ..errors import ConfigError
@@ -103,6 +103,17 @@ class PayloadChange:
     def __call__(self, trial: int) -> RobotModel:
         """The plant of ``trial``."""
         return self.loaded if trial >= self.from_trial else self.nominal
+
+    def check_trials(self, n_trials: int) -> None:
+        """Raise ConfigError if the change comes after the last trial of ``n_trials``."""
+        if self.from_trial >= n_trials:
+            raise ConfigError(
+                f"the payload change comes at trial {self.from_trial}, but the run has "
+                f"{n_trials} trials (0 .. {n_trials - 1}): it would never happen; change it "
+                f"within 0 .. {n_trials - 1}, or run more trials",
+                name="from_trial",
+                value=self.from_trial,
+            )
 
     def __repr__(self) -> str:
         return (
@@ -231,6 +242,7 @@ def standard_scenarios(
     Raises:
         ConfigError: an unknown scenario name (the message lists them).
     """
+    check_arguments(experiment=experiment, names=names)
     chosen = list(SCENARIO_NAMES) if names is None else list(names)
     unknown = [n for n in chosen if n not in SCENARIO_NAMES]
     if unknown:

@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._validation import check_paths
 from ..config.experiment import Experiment, load_experiment
 from ..errors import ConfigError
 from ..ilc.history import History, TrialRecord
@@ -138,6 +139,7 @@ class IlcSession:
             ConfigError: ``folder`` holds a result, the experiment or the case is bad,
                 or command 0 is beyond the limits (nothing is written then).
         """
+        check_paths(experiment=experiment, folder=folder)
         source = Path(experiment).resolve()
         exp = load_experiment(source)
         name = exp.cases[0].name if case is None else exp.run_of(case).name
@@ -185,6 +187,7 @@ class IlcSession:
                 experiment file changed or is gone (its copy is in the folder).
             HistoryFormatError: a file of the folder is missing or altered.
         """
+        check_paths(folder=folder)
         store = ResultWriter.open(folder)
         session = None
         try:

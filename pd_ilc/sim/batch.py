@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, positive_int
+from .._validation import FloatArray, check_argument, check_arguments, positive_int
 from ..errors import ConfigError, DivergenceError
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
@@ -47,12 +47,9 @@ class TrialSpec:
     settings: TrialSettings = field(default_factory=TrialSettings)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.settings, TrialSettings):
-            raise ConfigError(
-                f"TrialSpec.settings must be a TrialSettings, got {self.settings!r:.80}",
-                name="settings",
-                value=self.settings,
-            )
+        check_argument(self.settings, "trial_settings")
+        if self.settings is None:
+            object.__setattr__(self, "settings", TrialSettings())
 
 
 def simulate_batch(
@@ -84,6 +81,7 @@ def simulate_batch(
         DivergenceError: a member diverged; ``.trial`` is the member's index (the first one
             that failed, in order).
     """
+    check_arguments(robot=robot, trajectory=trajectory, trial_specs=specs)
     if not specs:
         raise ConfigError("specs is empty; give at least one TrialSpec", name="specs", value=0)
     threads = positive_int(num_threads, "num_threads")

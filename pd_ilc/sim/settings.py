@@ -24,7 +24,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .._validation import FloatArray, as_float_array, frozen, positive_int
+from .._validation import FloatArray, as_float_array, check_argument, frozen, positive_int
 from ..errors import ConfigError
 from ..model.disturbance import Disturbance
 from ..model.noise import MeasurementNoise, SampledNoise
@@ -84,6 +84,7 @@ class TrialSettings:
                 frozen(as_float_array(x, n)) for x, n in zip(start, ("q0", "dq0"), strict=True)
             )
             object.__setattr__(self, "initial_state", pair)
+        check_argument(self.plant, "plant")
         noise = self.measurement_noise
         if isinstance(noise, (tuple, list)):
             if len(noise) != 2:
@@ -128,12 +129,7 @@ class TrialSettings:
             )
         if settings is None:
             return cls(**keys) if keys else cls()
-        if not isinstance(settings, TrialSettings):
-            raise ConfigError(
-                f"settings must be a {cls.__name__}, got {settings!r:.80}",
-                name="settings",
-                value=settings,
-            )
+        check_argument(settings, "trial_settings")
         if type(settings) is cls and not keys:
             return settings
         base = {n: getattr(settings, n) for n in names if hasattr(settings, n)}

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._validation import check_paths
 from ...errors import ConfigError
 from ...ilc.laws import LAWS
 from ..experiment import bundled_experiment, check_run_size
@@ -85,6 +86,7 @@ def load_sweep(path: str | Path, *, max_points: int | None = None) -> Sweep:
             and its line).
         RobotFileNotFoundError, RobotModelError: a base experiment's robot cannot be loaded.
     """
+    check_paths(path=path)
     file, doc, reader = read_toml_document(path, "sweep")
     text = reader.text
     reader.check(doc, _TOP_KEYS, ())
@@ -338,6 +340,15 @@ def _check_against_bases(reader: TomlReader, sweep: Sweep) -> None:
         exp = base_experiment(base)
         n_trials = sweep.trials if sweep.trials is not None else exp.settings.n_trials
         duration = sweep.duration if sweep.duration is not None else exp.settings.duration
+        if sweep.payload is not None and sweep.payload.from_trial >= n_trials:
+            raise reader.error(
+                ("payload",),
+                "from_trial",
+                f"trial {sweep.payload.from_trial}, but each point of base {base.key!r} runs "
+                f"{n_trials} trials (0 .. {n_trials - 1}), so the payload would never be "
+                f"carried; use from_trial <= {n_trials - 1}, or run more trials",
+                sweep.payload.from_trial,
+            )
         try:  # each point is one run: the same bound as an experiment file's
             check_run_size(n_trials, round(duration / exp.settings.dt) + 1, exp.robot.nv)
         except ConfigError as exc:

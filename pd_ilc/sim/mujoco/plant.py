@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from ..._validation import FloatArray, positive_int
-from ...errors import ConfigError, DivergenceError
+from ..._validation import FloatArray, check_argument, positive_int, shown
+from ...errors import ArgumentTypeError, ConfigError, DivergenceError
 from ...model.robot import RobotModel
 from .. import divergence
 from ..prepared import PreparedTrial, trial_result
@@ -118,13 +118,16 @@ class MujocoPlant:
     integrator: str = "RK4"
 
     def __post_init__(self) -> None:
-        if not isinstance(self.robot, RobotModel):
-            raise ConfigError(
-                f"MujocoPlant needs a RobotModel, got {self.robot!r:.80}",
-                name="robot",
-                value=self.robot,
-            )
+        check_argument(self.robot, "robot")
         object.__setattr__(self, "substeps", positive_int(self.substeps, "substeps"))
+        if not isinstance(self.integrator, str):
+            raise ArgumentTypeError(
+                f"integrator must be one of MuJoCo's {list(INTEGRATORS)}, got "
+                f"{shown(self.integrator)}",
+                name="integrator",
+                value=self.integrator,
+                expected=f"one of {list(INTEGRATORS)}",
+            )
         if self.integrator not in INTEGRATORS:
             raise ConfigError(
                 f"integrator must be one of MuJoCo's {list(INTEGRATORS)}, got {self.integrator!r}",
