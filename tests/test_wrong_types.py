@@ -91,7 +91,7 @@ def entries(tmp_path_factory) -> dict[str, tuple[Callable[..., Any], dict[str, A
     session = IlcSession.start(folder / "session.toml", folder / "session")
     session.close()
     zeros = lambda time: np.zeros((np.size(time), 2))  # noqa: E731
-    spec = pd_ilc.RunSpec(robot, trajectory, law, **run)
+    spec = pd_ilc.RunSpec(robot, trajectory, law, settings=pd_ilc.RunSettings(**run))
     small_case = dataclasses.replace(paper_case(), experiment=experiment)
     out = {
         "AnalyticTrajectory": (zeros, zeros, zeros, 2),
@@ -101,9 +101,9 @@ def entries(tmp_path_factory) -> dict[str, tuple[Callable[..., Any], dict[str, A
         "Comparison": _fields(comparison),
         "ConditionReport": _fields(report),
         "ConfigError": None,
-        "DTypeILCLaw": {"learning_gain": 1.0},
+        "DTypeLaw": {"learning_gain": 1.0},
         "Dopri5": (),
-        "FeedbackOnlyLaw": {"kp": 210.0, "kd": 210.0},
+        "PDFeedbackLaw": {"kp": 210.0, "kd": 210.0},
         "FixedPDLaw": {"kp": 210.0, "kd": 210.0},
         "GradientLaw": {"robot": robot, "trajectory": trajectory, "kp": 210.0, "kd": 210.0},
         "History": _fields(history),
@@ -115,13 +115,21 @@ def entries(tmp_path_factory) -> dict[str, tuple[Callable[..., Any], dict[str, A
         "MujocoPlant": {"robot": robot},
         "NoDisturbance": {"nv": 2},
         "NormOptimalLaw": {"robot": robot, "trajectory": trajectory, "kp": 210.0, "kd": 210.0},
-        "PTypeILCLaw": {"learning_gain": 1.0},
+        "PTypeLaw": {"learning_gain": 1.0},
         "PaperDisturbance": (),
         "QFilteredPDLaw": {"kp": 210.0, "kd": 210.0, "cutoff": 5.0},
+        "QSwitchedPDLaw": {"kp": 210.0, "kd": 210.0, "cutoff": 5.0},
         "RobotModel": _fields(robot),
         "Rodas3": (),
         "Rodas4P2": (),
-        "RunSpec": {"robot": robot, "trajectory": trajectory, "law": law, **run},
+        "RunSpec": {
+            "robot": robot,
+            "trajectory": trajectory,
+            "law": law,
+            "settings": pd_ilc.RunSettings(**run),
+        },
+        "RunSettings": {"n_trials": 2, "duration": 0.05},
+        "TrialSettings": {},
         "Scenario": {"name": "s", "description": "d"},
         "SimulatedPlant": {"robot": robot},
         "SplineTrajectory": {"times": [0.0, 1.0], "waypoints": [[0.0, 0.0], [1.0, 1.0]]},

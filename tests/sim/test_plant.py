@@ -114,7 +114,9 @@ def test_a_plant_change_after_the_last_trial_is_refused_before_any_trial(paper_r
     with pytest.raises(ConfigError, match=match):
         run_ilc(paper_robot, TRAJ, LAW, plant=late, **KW)
     calls: list[Any] = []
-    member = LearningRun(LAW, plant=late, progress=lambda *record: calls.append(record))
+    member = LearningRun(
+        LAW, settings=TrialSettings(plant=late), progress=lambda *record: calls.append(record)
+    )
     with pytest.raises(ConfigError, match=match):  # a member's own plant, in learn
         learn(paper_robot, TRAJ, [member], **KW)
     assert calls == []  # refused before trial 0

@@ -33,8 +33,8 @@ from typing import Any, ClassVar, Protocol, cast
 
 from numpy.typing import ArrayLike
 
-from ..._validation import check_argument, check_arguments
-from ...errors import ConfigError
+from ..._validation import check_arguments, shown
+from ...errors import ArgumentTypeError, ConfigError
 from ...model.robot import RobotModel
 from ...model.trajectory import Trajectory
 from .base import LearningLaw
@@ -302,6 +302,14 @@ def _options(info: LawInfo, options: Mapping[str, Any] | None) -> dict[str, Any]
 def check_law(law: object, name: str = "law") -> None:
     """Raise ArgumentTypeError unless ``law`` is a :class:`~.base.LearningLaw`.
 
-    None, a name, a class, ... are not; the message names what is expected.
+    None, a name, a class, ... are not; the message names the laws of :data:`LAWS`.
     """
-    check_argument(law, "law", name)
+    if isinstance(law, LearningLaw) and not isinstance(law, type):
+        return
+    expected = (
+        "a learning law, e.g. SwitchedPDLaw(kp0=210.0, kd0=210.0) or "
+        f"make_law('switched', kp0=210.0, kd0=210.0) (laws: {list(LAWS)})"
+    )
+    raise ArgumentTypeError(
+        f"{name} must be {expected}, got {shown(law)}", name=name, value=law, expected=expected
+    )

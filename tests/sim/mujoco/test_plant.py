@@ -235,7 +235,7 @@ def test_continuous_joints_trial(paper, tmp_path):
 
 
 def test_bad_settings_are_refused(paper):
-    with pytest.raises(ConfigError, match="MujocoPlant needs a RobotModel, got 'paper'"):
+    with pytest.raises(ConfigError, match=r"robot must be a RobotModel, .* got 'paper' \(str\)"):
         MujocoPlant("paper")
     with pytest.raises(ConfigError, match="integrator must be one of MuJoCo's"):
         MujocoPlant(paper.robot, integrator="rk4")
