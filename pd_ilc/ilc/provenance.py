@@ -61,6 +61,11 @@ def run_metadata(
     """
     disturbance = settings.disturbance
     noise = settings.measurement_noise
+    # Only when set: runs without a controller keep the provenance (and the result
+    # folders' fingerprints) they had before controllers existed.
+    controller = (
+        {} if settings.controller is None else {"controller": settings.controller.describe()}
+    )
     return {
         "robot": _robot_entry(robot),
         "law": law.describe(),
@@ -73,6 +78,7 @@ def run_metadata(
         "plant": _plant_entry(settings.plant),
         "measurement_noise": None if noise is None else describe(noise),
         **describe_settings(settings),
+        **controller,
         "pd_ilc_version": package_version(),
     }
 

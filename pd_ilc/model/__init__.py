@@ -3,6 +3,7 @@
 Everything here is data and pure functions over it; Pinocchio supplies the dynamics.
 """
 
+from .controller import JointController
 from .csv_trajectory import load_csv_trajectory
 from .disturbance import (
     CallableDisturbance,
@@ -46,6 +47,7 @@ __all__ = [
     "CallableDisturbance",
     "Disturbance",
     "GaussianNoise",
+    "JointController",
     "LimitViolation",
     "LimitWarning",
     "MeasurementNoise",

@@ -26,6 +26,7 @@ import numpy as np
 
 from .._validation import FloatArray, as_float_array, frozen, positive_int
 from ..errors import ConfigError
+from ..model.controller import JointController
 from ..model.disturbance import Disturbance
 from ..model.noise import MeasurementNoise, SampledNoise
 from .integrators import Integrator, as_integrator
@@ -61,6 +62,9 @@ class TrialSettings:
             another engine (:class:`~pd_ilc.sim.plant.Plant`, e.g.
             :class:`~pd_ilc.sim.mujoco.MujocoPlant`), or a function of the trial index
             giving either, with the nominal robot's degrees of freedom.
+        controller: the arm's own joint controller
+            (:class:`~pd_ilc.model.controller.JointController`: its rate, hold and delay);
+            None, or ``hold = "continuous"``, is the continuous PD.
     """
 
     disturbance: Disturbance | None = None
@@ -69,8 +73,16 @@ class TrialSettings:
     torque_limit: FloatArray | None = None
     measurement_noise: MeasurementNoise | None = None  # or a pair of arrays, see above
     plant: PlantSchedule | None = None
+    controller: JointController | None = None
 
     def __post_init__(self) -> None:
+        if self.controller is not None and not isinstance(self.controller, JointController):
+            raise ConfigError(
+                "controller must be a JointController (e.g. JointController(1000.0, "
+                f'"zoh", 1)) or None, got {self.controller!r:.80}',
+                name="controller",
+                value=self.controller,
+            )
         # Shapes need the robot's nv and are checked where a trial is prepared
         # (pd_ilc.sim.prepare); here what needs no robot, and copies of the caller's arrays.
         if self.torque_limit is not None:
