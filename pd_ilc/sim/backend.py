@@ -2,7 +2,8 @@
 
 The C++ kernel (:mod:`pd_ilc.sim.kernel`) or the batched NumPy reference of RODAS3
 (:mod:`pd_ilc.sim.stepper`), chosen by the integrator settings
-(``Rodas3(backend=...)``); :mod:`pd_ilc.sim.trial` documents the methods.
+(``Rodas3(backend=...)``); :mod:`pd_ilc.sim.trial` documents the methods. Trials under
+the arm's sampled controller go to :mod:`pd_ilc.sim.sampled`.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from .integrators import Integrator, Rodas3, as_integrator
 from .kernel import run_native
 from .prepared import PreparedTrial
 from .result import TrialResult
+from .sampled import run_sampled
 from .stepper import run_reference
 
 
@@ -34,8 +36,10 @@ def run_prepared(
     Every member is stepped with exactly the arithmetic it gets alone, so a batch
     reproduces the one-by-one results: on the native backend each member runs alone through
     the C++ kernel (``num_threads`` at a time); on the NumPy one all members are stepped
-    together (:func:`~pd_ilc.sim.stepper.run_reference`). A member that diverges stops, the
-    others go on.
+    together (:func:`~pd_ilc.sim.stepper.run_reference`). A member with the arm's sampled
+    controller (``hold = "zoh"``) is stepped alone by
+    :func:`~pd_ilc.sim.sampled.run_sampled`, whichever backend. A member that diverges
+    stops, the others go on.
 
     Args:
         robot: the plant.
@@ -50,26 +54,47 @@ def run_prepared(
         :class:`~pd_ilc.errors.DivergenceError` that ended it, per member, in order.
     """
     settings = as_integrator(integrator)
-    outcomes: list[TrialResult | DivergenceError]
+    # The arm's sampled controller is stepped on the NumPy side (pd_ilc.sim.sampled), each
+    # member alone; the continuous members as below, together.
+    outcome: dict[int, TrialResult | DivergenceError] = {
+        i: run_sampled(robot, grid, tr, settings)
+        for i, tr in enumerate(trials)
+        if tr.controller is not None
+    }
+    rest = [i for i in range(len(trials)) if i not in outcome]
+    if rest:
+        stepped = _run_continuous(robot, grid, [trials[i] for i in rest], settings, num_threads)
+        outcome.update(zip(rest, stepped, strict=True))
+    return [_blamed(outcome[i], tr, grid, robot) for i, tr in enumerate(trials)]
+
+
+def _run_continuous(
+    robot: RobotModel,
+    grid: FloatArray,
+    trials: list[PreparedTrial],
+    settings: Integrator,
+    num_threads: int,
+) -> list[TrialResult | DivergenceError]:
+    """The members under the continuous PD, through the chosen backend."""
     if settings.resolved_backend() == "native":
         # Each member alone through the kernel (which releases the GIL while it steps).
         threads = min(max(1, int(num_threads)), len(trials))
         if threads == 1:
-            outcomes = [run_native(robot, grid, tr, settings) for tr in trials]
-        else:
-            with ThreadPoolExecutor(max_workers=threads) as pool:
-                outcomes = list(pool.map(lambda tr: run_native(robot, grid, tr, settings), trials))
-    else:
-        assert isinstance(settings, Rodas3)  # the NumPy reference is RODAS3 (Dopri5 is native)
-        outcomes = run_reference(robot, grid, trials, settings, num_threads)
-    # Which of control, integrator or input failed: an implausible disturbance is the input's.
+            return [run_native(robot, grid, tr, settings) for tr in trials]
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            return list(pool.map(lambda tr: run_native(robot, grid, tr, settings), trials))
+    assert isinstance(settings, Rodas3)  # the NumPy reference is RODAS3 (Dopri5 is native)
+    return run_reference(robot, grid, trials, settings, num_threads)
+
+
+def _blamed(
+    outcome: TrialResult | DivergenceError, tr: PreparedTrial, grid: FloatArray, robot: RobotModel
+) -> TrialResult | DivergenceError:
+    """Which of control, integrator or input failed: an implausible disturbance is the input's."""
+    if not isinstance(outcome, DivergenceError):
+        return outcome
     effort = np.asarray(robot.model.effortLimit, dtype=np.float64)
-    return [
-        input_error(o, tr.forcing.ta, grid, effort, robot.joint_names)
-        if isinstance(o, DivergenceError)
-        else o
-        for o, tr in zip(outcomes, trials, strict=True)
-    ]
+    return input_error(outcome, tr.forcing.ta, grid, effort, robot.joint_names)
 
 
 __all__ = ["run_prepared"]

@@ -21,6 +21,7 @@ from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory, TrajectorySamples
 from .forcing import Forcing
 from .prepared import PreparedTrial
+from .sampled import grid_step
 from .settings import TrialSettings
 
 
@@ -95,6 +96,11 @@ def prepare_trial(
         q0, v0 = forcing.qd[0].copy(), forcing.dqd[0].copy()
     else:
         q0, v0 = check_initial_state(conditions.initial_state, nv)
+    controller = conditions.controller
+    if controller is not None and not controller.sampled:
+        controller = None  # hold = "continuous" is the continuous PD
+    if controller is not None:
+        controller.check_grid(grid_step(grid))  # refused before any trial runs
     return PreparedTrial(
         forcing=forcing,
         kp=Kp,
@@ -103,6 +109,7 @@ def prepare_trial(
         y0=np.concatenate([q0, v0]),
         q_noise=q_noise,
         dq_noise=dq_noise,
+        controller=controller,
     )
 
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import FloatArray, frozen
+from ..model.controller import JointController
 from .forcing import Forcing
 from .result import TrialResult
 
@@ -27,6 +28,8 @@ class PreparedTrial:
         y0: (2 nv,) initial state (q0, q0') [rad, rad/s].
         q_noise: (n_steps, nv) [rad] or None.
         dq_noise: (n_steps, nv) [rad/s] or None.
+        controller: the arm's sampled controller (``hold = "zoh"``), stepped by
+            :func:`~pd_ilc.sim.sampled.run_sampled`; None: the continuous PD.
     """
 
     forcing: Forcing
@@ -36,6 +39,7 @@ class PreparedTrial:
     y0: FloatArray
     q_noise: FloatArray | None
     dq_noise: FloatArray | None
+    controller: JointController | None = None
 
 
 def trial_result(

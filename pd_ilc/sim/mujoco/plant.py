@@ -165,10 +165,21 @@ class MujocoPlant:
             it; the others go on.
 
         Raises:
-            ConfigError: the grid is not uniform.
+            ConfigError: the grid is not uniform, or a trial has a sampled controller
+                (``hold = "zoh"``), which the MuJoCo plant does not step yet.
             MissingDependencyError: mujoco is not installed.
             RobotModelError: the URDF does not compile or does not match the robot.
         """
+        for tr in trials:
+            if tr.controller is not None:
+                raise ConfigError(
+                    "the MuJoCo plant does not step a sampled controller yet (hold = 'zoh', "
+                    f"{tr.controller.frequency:g} Hz): it runs the continuous PD only; drop "
+                    "the [controller] table (or use hold = 'continuous'), or run the trials "
+                    "on pd-ilc's own plant",
+                    name="controller",
+                    value=tr.controller,
+                )
         mujoco = import_mujoco()
         grid = check_grid(grid)
         steps = np.diff(grid)

@@ -1,0 +1,207 @@
+"""The arm's sampled controller in the simulator (pd_ilc.sim.sampled)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import pd_ilc
+from pd_ilc.errors import ConfigError
+from pd_ilc.ilc.gains import default_gains
+from pd_ilc.model.controller import JointController
+from pd_ilc.model.trajectory import sample
+from pd_ilc.sim import TrialSettings
+
+# Tight enough that the solver's own error is far below the 1e-9 the test asserts.
+TIGHT = pd_ilc.Rodas3(rtol=1e-12, atol=1e-13)
+UR5_TRAJ = pd_ilc.SumOfSines(
+    amplitudes=[[0.4]] * 6,
+    frequencies=[[2 * np.pi / 5]] * 6,
+    phases=[[0.0], [0.6283], [1.2566], [1.8850], [2.5133], [3.1416]],
+    offsets=[0.0, -1.2, 1.5, -1.5, -1.57, 0.0],
+)
+
+
+def plain_zoh_loop(
+    robot, trajectory, grid, kp, kd, tff, *, ticks, delay, disturbance=None, noise=None, limit=None
+):
+    """RK4 at tick/16 over pin.aba with a zero-order hold and a delay line.
+
+    At each tick (every ``ticks`` grid steps) the PD reads the state (plus the noise
+    sample of that grid point); the torque read ``delay`` ticks earlier acts, held over the
+    tick; before the first reading comes through, tick 0's torque acts.
+    """
+    model, data = robot.model, robot.model.createData()
+    ref = sample(trajectory, grid, nv=robot.nv)
+    nv, n = robot.nv, grid.size
+    dt = grid[1] - grid[0]
+    sub = 16 // ticks  # RK4 steps per grid step: 16 per tick
+    h = dt / sub
+
+    def acc(t, q, v, tau):
+        ta = np.zeros(nv) if disturbance is None else disturbance.evaluate(np.array([t]))[0]
+        return pin.aba(model, data, q, v, tau - ta)
+
+    q, v = ref.q[0].copy(), ref.dq[0].copy()
+    qs, vs, applied, line = np.empty((n, nv)), np.empty((n, nv)), np.empty((n, nv)), []
+    for k in range(n):
+        qs[k], vs[k] = q, v
+        if k % ticks == 0:
+            qm = q if noise is None else q + noise[0][k]
+            vm = v if noise is None else v + noise[1][k]
+            tau = kp @ (ref.q[k] - qm) + kd @ (ref.dq[k] - vm) + tff[k]
+            if limit is not None:
+                tau = np.clip(tau, -limit, limit)
+            line.append(tau)
+            held = line[max(len(line) - 1 - delay, 0)]
+        applied[k] = held
+        if k == n - 1:
+            break
+        for i in range(sub):
+            t = grid[k] + i * h
+            k1v, k1a = v, acc(t, q, v, held)
+            k2v = v + 0.5 * h * k1a
+            k2a = acc(t + 0.5 * h, q + 0.5 * h * k1v, k2v, held)
+            k3v = v + 0.5 * h * k2a
+            k3a = acc(t + 0.5 * h, q + 0.5 * h * k2v, k3v, held)
+            k4v = v + h * k3a
+            k4a = acc(t + h, q + h * k3v, k4v, held)
+            q = q + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+            v = v + h / 6 * (k1a + 2 * k2a + 2 * k3a + k4a)
+    return qs, vs, applied
+
+
+def _assert_matches(result, qs, vs, applied):
+    assert np.max(np.abs(result.q - qs)) < 1e-9
+    assert np.max(np.abs(result.dq - vs)) < 1e-9
+    # The torque is the gains times the state: relative to its size.
+    assert np.max(np.abs(result.torque - applied)) < 1e-9 * max(1.0, np.abs(applied).max())
+
+
+@pytest.mark.parametrize("delay", [0, 1, 2])
+def test_paper_arm_matches_a_plain_zoh_loop(paper_robot, delay):
+    grid = pd_ilc.time_grid(0.3, 1e-3)
+    traj, dist = pd_ilc.paper_trajectory(), pd_ilc.PaperDisturbance()
+    kp, kd = np.diag([210.0, 210.0]), np.diag([210.0, 210.0])
+    tff = 5.0 * np.sin(np.outer(grid, [7.0, 11.0]))  # a feedforward that varies per tick
+    controller = JointController(1000.0, "zoh", delay)
+    result = pd_ilc.simulate_trial(
+        paper_robot, traj, t=grid, kp=kp, kd=kd, feedforward=tff, integrator=TIGHT,
+        disturbance=dist, controller=controller,
+    )  # fmt: skip
+    qs, vs, applied = plain_zoh_loop(
+        paper_robot, traj, grid, kp, kd, tff, ticks=1, delay=delay, disturbance=dist
+    )
+    _assert_matches(result, qs, vs, applied)
+    # The hold is the robot's, not the continuous PD's: they differ well above 1e-9.
+    continuous = pd_ilc.simulate_trial(
+        paper_robot, traj, t=grid, kp=kp, kd=kd, feedforward=tff, integrator=TIGHT,
+        disturbance=dist,
+    )  # fmt: skip
+    assert np.max(np.abs(continuous.q - result.q)) > 1e-7
+
+
+@pytest.mark.parametrize("delay", [0, 1, 2])
+def test_ur5_matches_a_plain_zoh_loop(delay):
+    robot = pd_ilc.load_robot("ur5")
+    grid = pd_ilc.time_grid(0.2, 1e-3)
+    gains = default_gains(robot, UR5_TRAJ, 5.0)
+    kp, kd = np.asarray(gains.kp0), np.asarray(gains.kd0)
+    tff = np.zeros((grid.size, robot.nv))
+    result = pd_ilc.simulate_trial(
+        robot, UR5_TRAJ, t=grid, kp=kp, kd=kd, feedforward=tff, integrator=TIGHT,
+        controller=JointController(1000.0, "zoh", delay),
+    )  # fmt: skip
+    qs, vs, applied = plain_zoh_loop(robot, UR5_TRAJ, grid, kp, kd, tff, ticks=1, delay=delay)
+    _assert_matches(result, qs, vs, applied)
+
+
+def test_noise_limit_and_a_period_of_two_grid_steps(paper_robot):
+    # 500 Hz on a 1 ms grid: a tick every second grid point, the noise read at the ticks.
+    grid = pd_ilc.time_grid(0.2, 1e-3)
+    traj = pd_ilc.paper_trajectory()
+    rng = np.random.default_rng(3)
+    shape = (grid.size, 2)
+    noise = (1e-3 * rng.standard_normal(shape), 1e-2 * rng.standard_normal(shape))
+    kp, kd = np.diag([300.0, 200.0]), np.diag([100.0, 80.0])
+    tff = np.zeros((grid.size, 2))
+    limit = np.array([3.0, 2.0])  # saturates at the start
+    result = pd_ilc.simulate_trial(
+        paper_robot, traj, t=grid, kp=kp, kd=kd, integrator=TIGHT, measurement_noise=noise,
+        torque_limit=limit, controller=JointController(500.0, "zoh", 1),
+    )  # fmt: skip
+    qs, vs, applied = plain_zoh_loop(
+        paper_robot, traj, grid, kp, kd, tff, ticks=2, delay=1, noise=noise, limit=limit
+    )
+    _assert_matches(result, qs, vs, applied)
+    assert np.all(result.torque[1::2] == result.torque[0:-1:2])  # held over both steps
+    assert np.any(np.abs(result.torque) == limit)
+
+
+def test_a_continuous_controller_is_the_continuous_pd_bit_for_bit(paper_robot):
+    grid = pd_ilc.time_grid(0.2, 1e-3)
+    kw = {"t": grid, "kp": 210.0, "kd": 210.0, "disturbance": pd_ilc.PaperDisturbance()}
+    none = pd_ilc.simulate_trial(paper_robot, pd_ilc.paper_trajectory(), **kw)
+    held = pd_ilc.simulate_trial(
+        paper_robot,
+        pd_ilc.paper_trajectory(),
+        controller=JointController(1000.0, "continuous"),
+        **kw,
+    )
+    for name in ("q", "dq", "torque"):
+        assert np.array_equal(getattr(none, name), getattr(held, name))
+
+
+def test_a_period_off_the_grid_is_refused(paper_robot):
+    with pytest.raises(ConfigError, match=r"frequency = 300 Hz .* not a whole multiple of the"):
+        pd_ilc.simulate_trial(
+            paper_robot,
+            pd_ilc.paper_trajectory(),
+            t=pd_ilc.time_grid(0.1, 1e-3),
+            kp=1.0,
+            kd=1.0,
+            controller=JointController(300.0),
+        )
+
+
+def test_the_mujoco_plant_refuses_a_sampled_controller(paper_robot):
+    from pd_ilc.sim.mujoco import MujocoPlant
+    from pd_ilc.sim.prepare import prepare_trial
+
+    grid = pd_ilc.time_grid(0.01, 1e-3)
+    prepared = prepare_trial(
+        paper_robot,
+        pd_ilc.paper_trajectory(),
+        grid,
+        kp=1.0,
+        kd=1.0,
+        settings=TrialSettings(controller=JointController(1000.0)),
+    )
+    with pytest.raises(ConfigError, match=r"MuJoCo plant does not step a sampled controller"):
+        MujocoPlant(paper_robot).run(grid, [prepared])
+
+
+def test_a_learning_run_through_the_sampled_loop_learns(paper_robot):
+    # Without delay: with one tick of it, the paper's beta = 4 (Kd = 840) makes this arm's
+    # sampled loop unstable in trial 2 (max |e| 1.3 rad), which the lifted model will say.
+    controller = JointController(1000.0, "zoh", 0)
+    history = pd_ilc.run_ilc(
+        paper_robot,
+        pd_ilc.paper_trajectory(),
+        pd_ilc.SwitchedPDLaw(kp0=210.0, kd0=210.0),
+        n_trials=3,
+        duration=0.5,
+        controller=controller,
+    )
+    errors = [np.abs(tr.result.e).max() for tr in history.trials]
+    assert errors[2] < 0.1 * errors[0] and errors[2] < errors[1] < errors[0]
+    assert history.metadata["controller"] == {"frequency": 1000.0, "hold": "zoh", "delay": 0}
+
+
+def test_no_controller_keeps_the_metadata_as_it_was(paper_robot):
+    history = pd_ilc.run_ilc(
+        paper_robot, pd_ilc.paper_trajectory(), pd_ilc.FixedPDLaw(kp=10.0, kd=10.0),
+        n_trials=1, duration=0.05,
+    )  # fmt: skip
+    assert "controller" not in history.metadata
