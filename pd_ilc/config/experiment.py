@@ -70,6 +70,11 @@ is optional)::
     schedule = { frame = "tool0", changes = [{ trial = 3, mass = 2.0 }] }
     urdf = { masses = { link = 2.0 }, mass_scale = { link = 1.2 } }
 
+    [controller]                        # the arm's joint loop (none: the continuous PD)
+    frequency = 1000.0                  # its rate [Hz]; the period a whole multiple of dt
+    hold = "zoh"                        # the tick's torque held until the next, or "continuous"
+    delay = 1                           # whole ticks between the reading and the torque
+
     [session]                           # on a real arm (pd-ilc learn), checked per command
     max_torque_rate = 30000.0           # |d tff/dt| bound [N m/s] (or one per joint)
     clip = false                        # clip a command to the limits instead of refusing
@@ -87,6 +92,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..ilc.history import History
+from ..model.controller import JointController
 from ..model.disturbance import check_resolved
 from ..model.limits import check_trajectory_limits, effort_torque_limit
 from ..model.noise import GaussianNoise
@@ -104,7 +110,7 @@ from ._tables import (
 )
 from .cases import Case, build_cases
 from .run_spec import LawSpec, RunSpec
-from .toml import ARRAY, NUMBER, read_toml_document, read_vector
+from .toml import ARRAY, NUMBER, TomlReader, read_toml_document, read_vector
 
 _TOP_KEYS = {
     "name": (str,),
@@ -117,6 +123,7 @@ _TOP_KEYS = {
     "noise": (dict,),
     "plant": (dict,),
     "session": (dict,),
+    "controller": (dict,),
 }
 _RUN_KEYS = {
     "trials": (int,),
@@ -132,6 +139,8 @@ _RUN_KEYS = {
     "initial_state": (dict,),
 }
 _NOISE_KEYS = {"q_std": NUMBER, "dq_std": NUMBER, "seed": (int,)}
+# delay as a number: a fractional one is refused by JointController, with the fix.
+_CONTROLLER_KEYS = {"frequency": NUMBER, "hold": (str,), "delay": NUMBER}
 # Sizes past which a file is a mistake, not an experiment (memory and time would run out).
 _MAX_TRIALS = 100_000
 _MAX_SAMPLES = 10_000_000
@@ -260,6 +269,29 @@ class ExperimentResult:
     def summary(self) -> dict[str, Any]:
         """``summary.json``: ``{"cases": {name: history.summary(), ...}}``."""
         return {"cases": {name: h.summary() for name, h in self.histories.items()}}
+
+
+def _read_controller(reader: TomlReader, doc: dict[str, Any], dt: float) -> JointController | None:
+    """The ``[controller]`` table (the arm's joint controller), checked against ``dt``."""
+    if "controller" not in doc:
+        return None
+    table = dict(doc["controller"])
+    reader.check(table, _CONTROLLER_KEYS, ("controller",))
+    try:
+        controller = JointController(
+            frequency=table.get("frequency"),
+            hold=table.get("hold", "zoh"),
+            delay=table.get("delay", 0),
+        )
+    except ConfigError as exc:
+        key = exc.name if exc.name in _CONTROLLER_KEYS else "frequency"
+        raise reader.error(("controller",), key, str(exc), exc.value) from exc
+    if controller.sampled:
+        try:
+            controller.check_grid(dt)
+        except ConfigError as exc:
+            raise reader.error(("controller",), "frequency", str(exc), exc.value) from exc
+    return controller
 
 
 def load_experiment(path: str | Path) -> Experiment:
@@ -403,6 +435,7 @@ def load_experiment(path: str | Path) -> Experiment:
             seed=int(table.get("seed", seed + 1)),
         )
     plant = build_plant(reader, dict(doc.get("plant", {})), robot)
+    controller = _read_controller(reader, doc, dt)
     return Experiment(
         name=name,
         robot=robot,
@@ -418,6 +451,7 @@ def load_experiment(path: str | Path) -> Experiment:
             plant=plant,
             torque_limit=torque_limit,
             initial_state=initial_state,
+            controller=controller,
         ),
         source=str(file),
         description=str(doc.get("description", "")),
