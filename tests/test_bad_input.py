@@ -29,6 +29,7 @@ from pd_ilc.errors import (
 )
 from pd_ilc.ilc.laws import FixedPDLaw, SwitchedPDLaw
 from pd_ilc.ilc.lifted import lift
+from pd_ilc.model.controller import JointController
 from pd_ilc.model.disturbance import CallableDisturbance, PaperDisturbance, RandomDisturbance
 from pd_ilc.model.limits import LimitWarning, check_trajectory_limits
 from pd_ilc.model.noise import GaussianNoise
@@ -799,6 +800,118 @@ def test_cli_exit_status(tmp_path, capsys):
     assert re.search(r"^pd-ilc run: error: .*'run\.trails': unknown key", err, re.M)
     assert "Traceback" not in err
     assert not (tmp_path / "out").exists()  # nothing written for a file that does not load
+
+
+# -- the arm's controller ([controller], JointController) -----------------------------------
+CONTROLLER_TOML = ROBOT_TOML + PAPER_TRAJECTORY + run_table(trials=2, duration=0.2, dt=0.001)
+
+
+def controller_file(tmp_path: Path, table: str) -> Path:
+    path = tmp_path / "exp.toml"
+    path.write_text(
+        CONTROLLER_TOML + case_table("switched") + "[controller]\n" + table, encoding="utf-8"
+    )
+    return path
+
+
+def refused_file(tmp_path: Path, table: str, message: str, capsys) -> None:
+    """The file is refused at load with ``message``, and ``pd-ilc run`` writes nothing."""
+    from pd_ilc.cli.main import main
+
+    path = controller_file(tmp_path, table)
+    with pytest.raises(ConfigError, match=message):
+        load_experiment(path)
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert re.search(message, capsys.readouterr().err)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        pytest.param(
+            "frequency = -1000.0\n",
+            r"line \d+: 'controller\.frequency': controller frequency = -1000\.0 Hz must be "
+            r"positive and finite; give the controller's rate in Hz",
+            id="negative",
+        ),
+        pytest.param(
+            "frequency = 0\n", r"'controller\.frequency': .*= 0 Hz must be positive", id="zero"
+        ),
+        pytest.param(
+            "frequency = inf\n", r"'controller\.frequency': .*= inf Hz must be", id="inf"
+        ),
+        pytest.param(
+            'hold = "zoh"\n', r"'controller\.frequency': controller frequency is missing", id="none"
+        ),
+    ],
+)
+def test_controller_frequency(table, message, tmp_path, capsys):
+    refused_file(tmp_path, table, message, capsys)
+
+
+def test_controller_frequency_api(robot):
+    with pytest.raises(ConfigError, match=r"frequency = nan Hz must be positive and finite"):
+        JointController(float("nan"))
+    with pytest.raises(ConfigError, match=r"frequency = '1k' is not a number"):
+        JointController("1k")  # type: ignore[arg-type]
+
+
+def test_controller_period(tmp_path, capsys, robot):
+    refused_file(
+        tmp_path,
+        "frequency = 300.0\n",
+        r"line \d+: 'controller\.frequency': controller frequency = 300 Hz has a period of "
+        r"0\.00333333 s, not a whole multiple of the grid step dt = 0\.001 s; choose dt",
+        capsys,
+    )
+    with pytest.raises(ConfigError, match=r"300 Hz .* not a whole multiple"):
+        pd_ilc.run_ilc(
+            robot,
+            paper_trajectory(),
+            FixedPDLaw(kp=1.0, kd=1.0),
+            n_trials=1,
+            duration=0.1,
+            controller=JointController(300.0),
+        )
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        pytest.param(
+            "frequency = 1000.0\ndelay = -1\n",
+            r"'controller\.delay': controller delay = -1 must be a whole number of ticks >= 0",
+            id="negative",
+        ),
+        pytest.param(
+            "frequency = 1000.0\ndelay = 1.5\n",
+            r"'controller\.delay': controller delay = 1\.5 must be a whole number of ticks",
+            id="fraction",
+        ),
+    ],
+)
+def test_controller_delay(table, message, tmp_path, capsys):
+    refused_file(tmp_path, table, message, capsys)
+
+
+def test_controller_hold(tmp_path, capsys):
+    refused_file(
+        tmp_path,
+        'frequency = 1000.0\nhold = "zho"\n',
+        r"'controller\.hold': controller hold = 'zho' is not a hold; use one of 'zoh', "
+        r"'continuous'",
+        capsys,
+    )
+    with pytest.raises(ConfigError, match=r"hold = 'ZOH' is not a hold"):
+        JointController(1000.0, "ZOH")
+
+
+def test_controller_mujoco(robot):
+    from pd_ilc.sim.mujoco import MujocoPlant
+
+    with pytest.raises(ConfigError, match=r"the MuJoCo plant does not step a sampled controller"):
+        trial(robot, plant=MujocoPlant(robot), controller=JointController(1000.0))
 
 
 # -- the table and the tests agree; the package is safe by default -------------------------
