@@ -842,7 +842,9 @@ def refused_file(tmp_path: Path, table: str, message: str, capsys) -> None:
             "frequency = inf\n", r"'controller\.frequency': .*= inf Hz must be", id="inf"
         ),
         pytest.param(
-            'hold = "zoh"\n', r"'controller\.frequency': controller frequency is missing", id="none"
+            'hold = "zoh"\n',
+            r"'controller\.frequency': controller frequency is missing",
+            id="none",
         ),
     ],
 )

@@ -34,6 +34,9 @@ def experiment_fingerprint(experiment: Experiment) -> dict[str, Any]:
     source = Path(experiment.source) if experiment.source else None
     digest = sha256_file(source) if source is not None and source.is_file() else None
     urdf = Path(experiment.robot.urdf_path) if experiment.robot.urdf_path else None
+    controller = experiment.settings.controller
+    # Only when set, so that folders of runs without one keep the fingerprint they had.
+    own = {} if controller is None else {"controller": controller.describe()}
     return {
         "name": experiment.name,
         "experiment_sha256": digest,
@@ -46,6 +49,7 @@ def experiment_fingerprint(experiment: Experiment) -> dict[str, Any]:
         "dt": experiment.settings.dt,
         "integrator": experiment.settings.integrator.describe(),
         "cases": {c.name: c.law.describe() for c in experiment.cases},
+        **own,
     }
 
 

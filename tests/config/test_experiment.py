@@ -133,3 +133,31 @@ def test_the_readme_example_parses(tmp_path):
     exp = load_experiment(copy)
     assert exp.robot.nv == 6 and exp.cases[0].name == "ur5"
     np.testing.assert_array_equal(exp.settings.torque_limit, [150, 150, 150, 28, 28, 28])
+
+
+def test_controller_table_reaches_the_runs(tmp_path):
+    """[controller] is the settings' controller; the history and the folder record it."""
+    from pd_ilc.model.controller import JointController
+
+    text = experiment_text(
+        "held",
+        ROBOT,
+        MINIMUM_JERK,
+        run_table(trials=2, duration=0.2, dt=0.0005),
+        case_table("switched"),
+        table("controller", frequency=1000.0, hold="zoh", delay=1),
+    )
+    exp = load_experiment(_write(tmp_path, text))
+    assert exp.settings.controller == JointController(1000.0, "zoh", 1)
+    out = tmp_path / "out"
+    assert main(["run", str(_write(tmp_path, text)), "--out", str(out)]) == 0
+    history = History.load(out / "switched")
+    assert history.metadata["controller"] == {"frequency": 1000.0, "hold": "zoh", "delay": 1}
+    # 1 kHz on a 0.5 ms grid: each tick's torque acts over two grid steps.
+    torque = history.trials[0].result.torque
+    assert np.array_equal(torque[1:-1:2], torque[0:-2:2])
+    assert not np.array_equal(torque[1:-1:2], torque[2::2])
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["fingerprint"]["controller"]["delay"] == 1
+    plain = load_experiment(_write(tmp_path, text.split("[controller]")[0]))
+    assert plain.settings.controller is None
