@@ -14,7 +14,8 @@ The modules, in the order a trial flows through them:
   a :class:`PreparedTrial` (:mod:`~pd_ilc.sim.prepared`), what the backends step.
 - :mod:`~pd_ilc.sim.native`, :mod:`~pd_ilc.sim.kernel`: the C++ kernel (the
   implementation) and its glue; :mod:`~pd_ilc.sim.stepper`: its batched NumPy reference
-  (used by the tests and where the kernel did not build).
+  (used by the tests and where the kernel did not build); :mod:`~pd_ilc.sim.sampled`:
+  the arm's sampled controller (a zero-order hold and a delay line), on the NumPy side.
 - :mod:`~pd_ilc.sim.backend`: :func:`run_prepared` (either backend);
   :mod:`~pd_ilc.sim.trial`: :func:`simulate_trial`; :mod:`~pd_ilc.sim.batch`:
   :func:`simulate_batch` of B members.

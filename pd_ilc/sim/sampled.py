@@ -14,8 +14,9 @@ controller had been holding the start of the motion before the trial began.
 Between ticks the torque is constant and the loop open, so each grid interval is
 integrated as ``q'' = ABA(q, q', tau - Ta(t))`` (the disturbance evaluated in time within
 the interval) by SciPy's explicit Dormand-Prince 8(5,3) (``solve_ivp(method="DOP853")``),
-with the integrator settings' ``rtol`` and ``atol``: a smooth, non-stiff segment, where an
-explicit method with error control suits. The C++ kernel does not step sampled trials yet.
+with the integrator settings' ``rtol`` and ``atol`` (the method they name, e.g. Rodas4P2,
+steps the continuous PD only): a smooth, non-stiff segment, where an explicit method with
+error control suits. The C++ kernel does not step sampled trials yet.
 
 The recorded :attr:`~pd_ilc.sim.result.TrialResult.torque` row k is the torque that acts
 over [t_k, t_k+1) (the last row: the one that would act from the last grid point on), what
