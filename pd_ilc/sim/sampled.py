@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import solve_ivp
 
 from .._validation import FloatArray, frozen
 from ..errors import ConfigError, DivergenceError
@@ -73,6 +72,9 @@ def run_sampled(
         The recorded trial, or the :class:`~pd_ilc.errors.DivergenceError` that ended it
         (the state left the sane range, or the integrator failed).
     """
+    # scipy.integrate loads scipy.sparse: here, so that importing pd_ilc stays light.
+    from scipy.integrate import solve_ivp
+
     controller = tr.controller
     if controller is None or not controller.sampled:
         raise ConfigError(
