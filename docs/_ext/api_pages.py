@@ -34,16 +34,41 @@ ROOT = Path(__file__).resolve().parents[2]
 OUT = Path(__file__).resolve().parents[1] / "reference" / "api"
 
 
-def layers() -> list[str]:
-    """The package's layers in data-flow order (bottom first), from the import contract."""
+def _layer_contracts() -> list[dict[str, Any]]:
     config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
-    for contract in config["tool"]["importlinter"]["contracts"]:
-        if contract["type"] == "layers":
-            order: list[str] = []
-            for entry in reversed(contract["layers"]):
-                order.extend(part.strip() for part in entry.split("|"))
-            return order
-    raise RuntimeError("pyproject.toml declares no layers contract")
+    return [c for c in config["tool"]["importlinter"]["contracts"] if c["type"] == "layers"]
+
+
+def _split(entry: str) -> list[str]:
+    return [part.strip() for part in entry.split("|")]
+
+
+def layer_groups() -> list[list[str]]:
+    """The package's layers in data-flow order (bottom first), from the import contract.
+
+    Each layer is a group of folders that import none of each other (``a | b`` in the
+    contract). The contract of the package's own folders is the layers contract without
+    ``containers``; the others order the modules inside one package (:func:`inner_layers`).
+    """
+    for contract in _layer_contracts():
+        if not contract.get("containers"):
+            return [_split(entry) for entry in reversed(contract["layers"])]
+    raise RuntimeError("pyproject.toml declares no layers contract of the package's folders")
+
+
+def layers() -> list[str]:
+    """The folders of :func:`layer_groups`, one after the other (bottom first)."""
+    return [name for group in layer_groups() for name in group]
+
+
+def inner_layers() -> list[tuple[str, list[list[str]]]]:
+    """The layers inside packages: (package, its layers from the bottom, each a group)."""
+    found = []
+    for contract in _layer_contracts():
+        for container in contract.get("containers", []):
+            groups = [_split(entry) for entry in reversed(contract["layers"])]
+            found.append((container, groups))
+    return found
 
 
 def is_private(name: str) -> bool:
@@ -212,6 +237,20 @@ def render_index(pages: dict[str, ModulePage]) -> str:
         children = page.children
         mods = ", ".join(f":py:mod:`~{c}`" for c in children) or "-"
         lines += [f"   * - :py:mod:`{layer}`", f"     - {summary}", f"     - {mods}"]
+    for group in layer_groups():
+        shown = [m for m in group if m in pages]
+        if len(shown) > 1:
+            names = ", ".join(f":py:mod:`{m}`" for m in shown[:-1]) + f" and :py:mod:`{shown[-1]}`"
+            lines += ["", f"{names} are one layer: none of them imports another."]
+    for package, groups in inner_layers():
+        steps = " -> ".join(
+            " | ".join(f":py:mod:`~{package}.{m}`" for m in group) for group in groups
+        )
+        lines += [
+            "",
+            f"Inside :py:mod:`{package}` the modules are layered too, by a contract of their",
+            f"own (each imports only those before it): {steps}.",
+        ]
     lines += ["", ".. toctree::", "   :maxdepth: 1", "   :caption: Modules", ""]
     lines += ["   pd_ilc"] + [f"   {layer}" for layer in layer_names]
     return "\n".join(lines) + "\n"
