@@ -3,6 +3,8 @@
 - The README's two set-up commands are the documented ones, and ``.ci/run`` runs the test
   command verbatim.
 - The README's library example runs verbatim (in a fresh folder, as a new process).
+- Every dotted ``pd_ilc.`` name the pages give exists, and the law table of the
+  explanation lists every law of ``pd_ilc.LAWS`` with its class.
 - Every ``pd-ilc`` command line in a bash block of the README or the docs parses with the
   command's own parser, and every TOML block is valid TOML.
 - No page cites a tracker item, speaks in the first person, or describes a measurement as
@@ -12,6 +14,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import re
@@ -152,6 +155,52 @@ def test_every_toml_block_is_valid_toml():
             tomllib.loads(block)  # raises with the line on a bad block
             count += 1
     assert count >= 4
+
+
+def _dotted_names() -> list[tuple[str, str]]:
+    """Every ``pd_ilc.a.b`` the pages and notebooks write (code, roles, prose)."""
+    files = [*_pages(), *sorted((ROOT / "notebooks").glob("*.ipynb"))]
+    return sorted(
+        {
+            (page.relative_to(ROOT).as_posix(), name)
+            for page in files
+            for name in re.findall(r"(?<![\w/])pd_ilc(?:\.\w+)+", page.read_text())
+        }
+    )
+
+
+def _resolve(name: str) -> object:
+    """The module, or the module's attribute, a dotted name stands for."""
+    parts = name.split(".")
+    for split in range(len(parts), 0, -1):
+        try:
+            found: object = importlib.import_module(".".join(parts[:split]))
+        except ImportError:
+            continue
+        for attr in parts[split:]:
+            found = getattr(found, attr)
+        return found
+    raise ImportError(name)
+
+
+def test_every_dotted_name_the_pages_give_exists():
+    names = _dotted_names()
+    assert len(names) >= 50
+    missing = []
+    for page, name in names:
+        try:
+            _resolve(name)
+        except (ImportError, AttributeError) as exc:
+            missing.append(f"{page}: {name} ({exc})")
+    assert not missing, "names the pages give that the code does not have:\n" + "\n".join(missing)
+
+
+def test_the_law_table_lists_every_law_with_its_class():
+    import pd_ilc
+
+    text = (ROOT / "docs" / "explanation" / "law.md").read_text(encoding="utf-8")
+    rows = re.findall(r"^\| `([\w-]+)` \| `(\w+)` \|", text, flags=re.M)
+    assert rows == [(name, info.law_class.__name__) for name, info in pd_ilc.LAWS.items()]
 
 
 # Words a page for users does not use: tracker items, the first person, diaries.
