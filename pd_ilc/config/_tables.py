@@ -31,36 +31,188 @@ from ..model.trajectory import (
     minimum_jerk,
     paper_trajectory,
 )
+from .keys import Key, lookup
 from .toml import ARRAY, NUMBER, TomlReader
 
-ROBOT_KEYS: dict[str, tuple[type, ...]] = {
-    "source": (str,),
-    "gravity": NUMBER,
-    "joints": ARRAY,
-    "locked": (dict,),
-    "fixed_base": (bool,),
+#: ``[robot]``: the nominal robot.
+ROBOT_KEYS: dict[str, Key] = {
+    "source": Key(
+        (str,),
+        'a bundled name ("paper"), an example-robot-data name ("ur5") or a URDF path',
+        default_text="required",
+    ),
+    "gravity": Key(
+        NUMBER, "the magnitude of gravity, along -z", "m/s^2", default_text="Pinocchio's, 9.81"
+    ),
+    "joints": Key(ARRAY, "the controlled joints, by name", default_text="every joint not locked"),
+    "locked": Key(
+        (dict,), "joints fixed at a value: { name = value }", "rad or m", default_text="none"
+    ),
+    "fixed_base": Key(
+        (bool,),
+        "fix the free-flyer root that an example-robot-data loader adds",
+        default=False,
+    ),
+}
+#: ``[trajectory] type``: which desired motion (the keys of each: :data:`TRAJECTORY_KEYS`).
+TRAJECTORY_TYPE = Key(
+    (str,),
+    'the kind of motion: "paper", "sum_of_sines", "minimum_jerk", "spline" or "csv"',
+    default_text='"paper" for a 2-joint robot, else required',
+)
+#: The trajectory types, each in one line (their keys: :data:`TRAJECTORY_KEYS`).
+TRAJECTORY_TYPES: dict[str, str] = {
+    "paper": "the paper's qd = [sin 3t, cos 3t] (2 joints); no keys",
+    "sum_of_sines": "qd_i(t) = offset_i + sum_k amplitude_ik sin(frequency_ik t + phase_ik)",
+    "minimum_jerk": "a minimum-jerk (quintic) move from one pose to another",
+    "spline": "a spline through waypoints",
+    "csv": "a spline through the rows of a CSV file",
 }
 #: The trajectory types and the keys of each.
-TRAJECTORY_KEYS: dict[str, dict[str, tuple[type, ...]]] = {
+TRAJECTORY_KEYS: dict[str, dict[str, Key]] = {
     "paper": {},
     "sum_of_sines": {
-        "amplitudes": ARRAY,
-        "frequencies": ARRAY,
-        "phases": ARRAY,
-        "offsets": ARRAY,
+        "amplitudes": Key(
+            ARRAY, "(nv, n_terms) amplitudes, a row per joint", "rad or m", default_text="required"
+        ),
+        "frequencies": Key(
+            ARRAY, "(nv, n_terms) angular frequencies", "rad/s", default_text="required"
+        ),
+        "phases": Key(ARRAY, "(nv, n_terms) phases", "rad", default_text="zeros"),
+        "offsets": Key(ARRAY, "(nv,) offsets, one per joint", "rad or m", default_text="zeros"),
     },
-    "minimum_jerk": {"start": ARRAY, "end": ARRAY, "motion_time": NUMBER, "t_start": NUMBER},
-    "spline": {"times": ARRAY, "waypoints": ARRAY, "degree": (int,), "boundary": (str,)},
-    "csv": {"path": (str,), "degree": (int,), "boundary": (str,)},
+    "minimum_jerk": {
+        "start": Key(
+            ARRAY, "(nv,) the pose the motion starts from", "rad or m", default_text="required"
+        ),
+        "end": Key(ARRAY, "(nv,) the pose it ends in", "rad or m", default_text="required"),
+        "motion_time": Key(
+            NUMBER,
+            "how long the motion takes (it must cover the trial)",
+            "s",
+            default_text="[run] duration",
+        ),
+        "t_start": Key(
+            NUMBER, "when the motion starts (it must cover the trial)", "s", default=0.0
+        ),
+    },
+    "spline": {
+        "times": Key(
+            ARRAY, "the times of the waypoints, increasing", "s", default_text="required"
+        ),
+        "waypoints": Key(
+            ARRAY, "(n_points, nv) the poses at those times", "rad or m", default_text="required"
+        ),
+        "degree": Key(
+            (int,), "the spline's degree (4 or more; odd degrees are standard)", default=5
+        ),
+        "boundary": Key(
+            (str,), 'the end conditions: "clamped" (at rest) or "natural"', default="clamped"
+        ),
+    },
+    "csv": {
+        "path": Key(
+            (str,),
+            "a CSV file (relative to the experiment file): t and a column per joint",
+            default_text="required",
+        ),
+        "degree": Key((int,), "the degree of the spline through its rows (4 or more)", default=5),
+        "boundary": Key(
+            (str,), 'the end conditions: "clamped" (at rest) or "natural"', default="clamped"
+        ),
+    },
 }
-DISTURBANCE_KEYS: dict[str, tuple[type, ...]] = {"paper": (dict,), "random": (dict,)}
-PLANT_KEYS: dict[str, tuple[type, ...]] = {
-    "engine": (str,),
-    "mujoco": (dict,),
-    "scale": (int, float, dict),
-    "payload": (dict,),
-    "schedule": (dict,),
-    "urdf": (dict,),
+#: ``[disturbance]``: the disturbance Ta(t), the sum of the tables given.
+DISTURBANCE_KEYS: dict[str, Key] = {
+    "paper": Key(
+        (dict,), "the paper's Ta (2 joints), scaled: { amplitude = a }", default_text="none"
+    ),
+    "random": Key(
+        (dict,),
+        "a band-limited random torque, new in every trial: { std, bandwidth, seed }",
+        default_text="none",
+    ),
+}
+#: ``[disturbance] paper = { ... }``.
+PAPER_DISTURBANCE_KEYS: dict[str, Key] = {
+    "amplitude": Key(NUMBER, "a factor on Ta = [0.3 sin t, 0.1 (1 - e^-t)]", default=1.0),
+}
+#: ``[disturbance] random = { ... }``.
+RANDOM_DISTURBANCE_KEYS: dict[str, Key] = {
+    "std": Key(
+        (int, float, list),
+        "its standard deviation, one for all joints or one per joint",
+        "N m",
+        default=0.0,
+    ),
+    "bandwidth": Key(
+        NUMBER, "its highest frequency (below the grid's Nyquist frequency)", "Hz", default=5.0
+    ),
+    "seed": Key(
+        (int,),
+        "its seed (each trial's realisation is seeded with it and j)",
+        default_text="[run] seed",
+    ),
+}
+#: ``[plant]``: what runs the trials, when it is not pd-ilc's simulator on the robot.
+PLANT_KEYS: dict[str, Key] = {
+    "engine": Key(
+        (str,), 'the simulator: "pd-ilc" or "mujoco" (pd-ilc[mujoco])', default="pd-ilc"
+    ),
+    "mujoco": Key(
+        (dict,),
+        'MuJoCo\'s settings (engine = "mujoco"): { substeps, integrator }',
+        default_text="its defaults",
+    ),
+    "scale": Key(
+        (int, float, dict),
+        "a factor on the link masses and inertias, or { joint = factor } per moved link",
+        default_text="none",
+    ),
+    "payload": Key(
+        (dict,), "a mass carried in every trial: { frame, mass, offset }", default_text="none"
+    ),
+    "schedule": Key(
+        (dict,),
+        "a mass that changes from trial to trial: { frame, changes, offset }",
+        default_text="none",
+    ),
+    "urdf": Key((dict,), "edits of the URDF itself: { masses, mass_scale }", default_text="none"),
+}
+#: ``[plant] mujoco = { ... }``: the arguments of :class:`~pd_ilc.sim.mujoco.MujocoPlant`.
+MUJOCO_KEYS: dict[str, Key] = {
+    "substeps": Key((int,), "MuJoCo steps per grid interval (timestep dt / substeps)", default=4),
+    "integrator": Key(
+        (str,), 'MuJoCo\'s integrator: "RK4", "Euler", "implicit" or "implicitfast"', default="RK4"
+    ),
+}
+#: ``[plant] urdf = { ... }``: edits of the URDF (:func:`~pd_ilc.model.plant_changes.edit_urdf`).
+URDF_EDIT_KEYS: dict[str, Key] = {
+    "masses": Key((dict,), "new link masses: { link = mass }", "kg", default_text="none"),
+    "mass_scale": Key(
+        (dict,), "factors on link masses and inertias: { link = factor }", default_text="none"
+    ),
+}
+#: ``[plant] payload = { ... }``: a point mass at a frame, in every trial.
+PAYLOAD_KEYS: dict[str, Key] = {
+    "frame": Key(
+        (str,), "the frame that carries it (a link or joint name)", default_text="required"
+    ),
+    "mass": Key(NUMBER, "its mass", "kg", default_text="required"),
+    "offset": Key(ARRAY, "its centre of mass in the frame", "m", default=(0.0, 0.0, 0.0)),
+}
+#: ``[plant] schedule = { ... }``: a point mass that changes from trial to trial.
+PAYLOAD_SCHEDULE_KEYS: dict[str, Key] = {
+    "frame": Key(
+        (str,), "the frame that carries it (a link or joint name)", default_text="required"
+    ),
+    "changes": Key(
+        ARRAY,
+        "from which trial on which mass: [{ trial = j, mass = m }, ...]",
+        "kg",
+        default_text="none",
+    ),
+    "offset": Key(ARRAY, "its centre of mass in the frame", "m", default=(0.0, 0.0, 0.0)),
 }
 
 #: What may run the trials: pd-ilc's own simulator, or MuJoCo (``pd-ilc[mujoco]``).
@@ -94,7 +246,7 @@ def build_robot(reader: TomlReader, raw: Any) -> RobotModel:
             gravity=table.get("gravity"),
             joints=joints,
             locked=locked,
-            fixed_base=bool(table.get("fixed_base", False)),
+            fixed_base=bool(lookup(table, ROBOT_KEYS, "fixed_base")),
         )
     except RobotFileNotFoundError as exc:
         line = reader.line_of(("robot",), "source")
@@ -108,16 +260,17 @@ def build_trajectory(
 ) -> Trajectory:
     """[trajectory]: qd(t) of its ``type`` (default ``"paper"`` for a 2-joint robot)."""
     where = ("trajectory",)
-    kind = table.pop("type", "paper" if robot.nv == 2 else None)
+    kind = table.pop("type", "paper" if robot.nv == 2 else None)  # TRAJECTORY_TYPE
     if kind is None:
         raise reader.error((), "trajectory", "missing [trajectory] table with a type")
     if not isinstance(kind, str) or kind not in TRAJECTORY_KEYS:
         raise reader.error(
             where, "type", f"must be one of {sorted(TRAJECTORY_KEYS)}, got {kind!r}"
         )
-    reader.check(table, TRAJECTORY_KEYS[kind], where)
+    keys = TRAJECTORY_KEYS[kind]
+    reader.check(table, keys, where)
     if kind == "minimum_jerk":
-        begin = float(table.get("t_start", 0.0))
+        begin = float(lookup(table, keys, "t_start"))
         end = begin + float(table.get("motion_time", duration))
         if begin > 0.0 or end < duration:
             key = "t_start" if begin > 0.0 else "motion_time"
@@ -146,21 +299,21 @@ def build_trajectory(
                 table.get("start", []),
                 table.get("end", []),
                 float(table.get("motion_time", duration)),
-                float(table.get("t_start", 0.0)),
+                float(lookup(table, keys, "t_start")),
             )
         if kind == "spline":
             return SplineTrajectory(
                 times=table.get("times", []),
                 waypoints=table.get("waypoints", []),
-                degree=int(table.get("degree", 5)),
-                boundary=str(table.get("boundary", "clamped")),
+                degree=int(lookup(table, keys, "degree")),
+                boundary=str(lookup(table, keys, "boundary")),
             )
         path = reader.local_path(where, "path", str(table.get("path", "")))
         return load_csv_trajectory(
             path,
             joint_names=robot.joint_names,
-            degree=int(table.get("degree", 5)),
-            boundary=str(table.get("boundary", "clamped")),
+            degree=int(lookup(table, keys, "degree")),
+            boundary=str(lookup(table, keys, "boundary")),
         )
     except ConfigError as exc:
         key = exc.name if exc.name in table else "type"
@@ -175,21 +328,24 @@ def build_disturbance(
     parts: list[Disturbance] = []
     if "paper" in table:
         sub = dict(table["paper"])
-        reader.check(sub, {"amplitude": NUMBER}, ("disturbance", "paper"))
+        keys = PAPER_DISTURBANCE_KEYS
+        reader.check(sub, keys, ("disturbance", "paper"))
         try:
-            parts.append(PaperDisturbance(amplitude=float(sub.get("amplitude", 1.0)), nv=robot.nv))
+            amplitude = float(lookup(sub, keys, "amplitude"))
+            parts.append(PaperDisturbance(amplitude=amplitude, nv=robot.nv))
         except ConfigError as exc:
             raise reader.error(("disturbance",), "paper", str(exc), exc.value) from exc
     if "random" in table:
         sub = dict(table["random"])
         where = ("disturbance", "random")
-        reader.check(sub, {"std": (int, float, list), "bandwidth": NUMBER, "seed": (int,)}, where)
-        std = sub.get("std", 0.0)
+        keys = RANDOM_DISTURBANCE_KEYS
+        reader.check(sub, keys, where)
+        std = lookup(sub, keys, "std")
         try:
             parts.append(
                 RandomDisturbance(
                     std=tuple(std) if isinstance(std, list) else float(std),
-                    bandwidth=float(sub.get("bandwidth", 5.0)),
+                    bandwidth=float(lookup(sub, keys, "bandwidth")),
                     seed=int(sub.get("seed", seed)),
                     nv=robot.nv,
                 )
@@ -205,7 +361,7 @@ def build_disturbance(
 def build_plant(reader: TomlReader, table: dict[str, Any], robot: RobotModel) -> Any:
     """[plant]: the simulated robot, a trial -> robot schedule, or None (the nominal one)."""
     reader.check(table, PLANT_KEYS, ("plant",))
-    engine = table.pop("engine", "pd-ilc")
+    engine = table.pop("engine", PLANT_KEYS["engine"].default)
     options = dict(table.pop("mujoco", {}))
     if engine not in ENGINES:
         raise reader.error(("plant",), "engine", f"must be one of {list(ENGINES)}", engine)
@@ -218,7 +374,7 @@ def build_plant(reader: TomlReader, table: dict[str, Any], robot: RobotModel) ->
     plant = robot
     if "urdf" in table:
         sub = dict(table["urdf"])
-        reader.check(sub, {"masses": (dict,), "mass_scale": (dict,)}, ("plant", "urdf"))
+        reader.check(sub, URDF_EDIT_KEYS, ("plant", "urdf"))
         with tempfile.TemporaryDirectory(prefix="pd-ilc-urdf-") as folder:
             edited = load_edited_robot(plant, Path(folder) / "plant.urdf", **sub)
         # The model is in memory, the edited file gone with its folder (also when loading
@@ -234,16 +390,15 @@ def build_plant(reader: TomlReader, table: dict[str, Any], robot: RobotModel) ->
     if "payload" in table:
         sub = dict(table["payload"])
         where = ("plant", "payload")
-        reader.check(sub, {"frame": (str,), "mass": NUMBER, "offset": ARRAY}, where)
+        reader.check(sub, PAYLOAD_KEYS, where)
         if "frame" not in sub or "mass" not in sub:
             raise reader.error(("plant",), "payload", "needs frame and mass")
-        plant = with_payload(
-            plant, float(sub["mass"]), sub["frame"], offset=sub.get("offset", (0.0, 0.0, 0.0))
-        )
+        offset = lookup(sub, PAYLOAD_KEYS, "offset")
+        plant = with_payload(plant, float(sub["mass"]), sub["frame"], offset=offset)
     if "schedule" in table:
         sub = dict(table["schedule"])
         where = ("plant", "schedule")
-        reader.check(sub, {"frame": (str,), "changes": ARRAY, "offset": ARRAY}, where)
+        reader.check(sub, PAYLOAD_SCHEDULE_KEYS, where)
         changes: dict[int, float] = {}
         for change in sub.get("changes", []):
             if (
@@ -260,9 +415,8 @@ def build_plant(reader: TomlReader, table: dict[str, Any], robot: RobotModel) ->
             changes[int(change["trial"])] = float(change["mass"])
         if "frame" not in sub:
             raise reader.error(("plant",), "schedule", "needs a frame")
-        return PayloadSchedule(
-            plant, sub["frame"], changes, offset=tuple(sub.get("offset", (0.0, 0.0, 0.0)))
-        )
+        offset = tuple(lookup(sub, PAYLOAD_SCHEDULE_KEYS, "offset"))
+        return PayloadSchedule(plant, sub["frame"], changes, offset=offset)
     return plant
 
 
@@ -271,7 +425,7 @@ def _mujoco_plant(
 ) -> Any:
     """[plant] engine = "mujoco": the robot's URDF compiled into MuJoCo, a second engine."""
     where = ("plant", "mujoco")
-    reader.check(options, {"substeps": (int,), "integrator": (str,)}, where)
+    reader.check(options, MUJOCO_KEYS, where)
     for key in _MODEL_EDITS:
         if key in edits:
             raise reader.error(
@@ -295,10 +449,20 @@ def _mujoco_plant(
 
 
 #: ``[session]``: a real arm's limits, read by :class:`pd_ilc.session.IlcSession`.
-SESSION_KEYS: dict[str, tuple[type, ...]] = {
-    "max_torque_rate": (int, float, list),
-    "clip": (bool,),
-    "max_gap_steps": (int, float),
+SESSION_KEYS: dict[str, Key] = {
+    "max_torque_rate": Key(
+        (int, float, list),
+        "the bound on |d tff/dt|, one for all joints or one per joint",
+        "N m/s",
+        default_text="each joint's full range (twice its limit) in 10 ms",
+    ),
+    "clip": Key((bool,), "clip a command to the limits instead of refusing it", default=False),
+    "max_gap_steps": Key(
+        (int, float),
+        "the longest gap in a log that is interpolated over",
+        "grid steps",
+        default=3.0,
+    ),
 }
 
 

@@ -8,6 +8,7 @@ a sweep build any other law on the same gains.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,23 +20,83 @@ from ..ilc.gains import resolve_gains
 from ..ilc.laws import LAWS, Q_CUTOFF, SCHEDULES, LearningLaw
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
+from .keys import Key, lookup
 from .run_spec import LawSpec
 from .toml import NUMBER, TomlReader, is_number
 
-#: The keys of a [[case]] table and their TOML types.
-CASE_KEYS = {
-    "name": (str,),
-    "law": (str,),
-    "schedule": (str, list),
-    "kp0": (int, float, list),
-    "kd0": (int, float, list),
-    "q_cutoff": NUMBER,
-    "linearize": (str,),
-    "q_position": (int, float, list),
-    "q_velocity": (int, float, list),
-    "r": (int, float, list),
-    "gamma": (int, float, str),
-    "model_iterations": (int,),
+
+def _option_default(name: str) -> Any:
+    """The default of a model-based law's option, read from the law's class."""
+    for info in LAWS.values():
+        parameter = inspect.signature(info.law_class).parameters.get(name)
+        if info.model_based and parameter is not None:
+            return parameter.default
+    raise KeyError(name)
+
+
+_MODEL_LAWS = "norm-optimal and gradient"
+
+#: The keys of a [[case]] table.
+CASE_KEYS: dict[str, Key] = {
+    "name": Key(
+        (str,),
+        'the case\'s name, its key in results ("summary.json" "cases")',
+        default_text="the experiment's name for a single case, else case0, case1, ...",
+    ),
+    "law": Key((str,), "the law, a name of pd_ilc.LAWS", default="switched"),
+    "schedule": Key(
+        (str, list),
+        'the gain schedule: "paper", "doubling" or [beta(0), beta(1), ...] (switched, q-switched)',
+        default="paper",
+    ),
+    "kp0": Key(
+        (int, float, list),
+        "the base proportional gain: a number, one per joint or a matrix",
+        "N m/rad",
+        default_text="from the arm's inertia along qd (pd_ilc.ilc.gains.default_gains)",
+    ),
+    "kd0": Key(
+        (int, float, list),
+        "the base derivative gain: a number, one per joint or a matrix",
+        "N m s/rad",
+        default_text="from the arm's inertia along qd, with kp0 = 5 kd0 [1/s]",
+    ),
+    "q_cutoff": Key(
+        NUMBER, "the cut-off of the Q filter (q-filtered, q-switched)", "Hz", default=Q_CUTOFF
+    ),
+    "linearize": Key(
+        (str,),
+        f'the lifted model along "trial" (the last one) or "desired" (qd) ({_MODEL_LAWS})',
+        default=_option_default("linearize"),
+    ),
+    "q_position": Key(
+        (int, float, list),
+        f"the weight of the position error, one or one per joint ({_MODEL_LAWS})",
+        "1/rad^2",
+        default=_option_default("q_position"),
+    ),
+    "q_velocity": Key(
+        (int, float, list),
+        f"the weight of the velocity error, one or one per joint ({_MODEL_LAWS})",
+        "s^2/rad^2",
+        default=_option_default("q_velocity"),
+    ),
+    "r": Key(
+        (int, float, list),
+        "the weight of the change of the feedforward (norm-optimal)",
+        "1/(N m)^2",
+        default=_option_default("r"),
+    ),
+    "gamma": Key(
+        (int, float, str),
+        'the step: "exact" (a line search) or a number (gradient)',
+        default=_option_default("gamma"),
+    ),
+    "model_iterations": Key(
+        (int,),
+        f"Newton steps on the model per trial ({_MODEL_LAWS})",
+        default=_option_default("model_iterations"),
+    ),
 }
 
 
@@ -94,7 +155,7 @@ def build_cases(
             check_case_name(name)
         except ConfigError as exc:
             raise reader.error(where, "name", str(exc), name) from exc
-        kind = entry.get("law", "switched")
+        kind = lookup(entry, CASE_KEYS, "law")
         if kind not in LAWS:
             raise reader.error(
                 where, "law", f"must be one of {', '.join(map(repr, LAWS))}; got {kind!r}"
@@ -134,7 +195,7 @@ def _read_schedule(reader: TomlReader, entry: dict[str, Any], kind: str) -> Any:
         if "schedule" in entry:
             raise reader.error(where, "schedule", f"the {kind} law has no schedule (beta = 1)")
         return None
-    raw = entry.get("schedule", "paper")
+    raw = lookup(entry, CASE_KEYS, "schedule")
     if isinstance(raw, str):
         if raw not in SCHEDULES:
             raise reader.error(

@@ -3,8 +3,9 @@
 An experiment file is data (read with ``tomllib``, nothing is evaluated). Every key is
 checked: an unknown key or a value of the wrong type is a :class:`~pd_ilc.errors.ConfigError`
 whose message names the key and its line. File paths in it (a URDF, a CSV) are relative to
-the TOML file's folder and must stay inside it. The layout (every table but ``[robot]``
-is optional)::
+the TOML file's folder and must stay inside it. Each key is declared once, with its
+unit and default, beside the code that reads it (:data:`pd_ilc.config.layout.EXPERIMENT_TABLES`
+lists them all). The layout (every table but ``[robot]`` is optional)::
 
     name = "ur5-demo"                   # the experiment's name
     description = "free text"
@@ -18,7 +19,7 @@ is optional)::
 
     [trajectory]                        # type = "sum_of_sines" | "minimum_jerk" | "spline"
     type = "sum_of_sines"               #        | "csv" | "paper"
-    amplitudes = [[0.4], ...]           # per type: see _TRAJECTORY_KEYS
+    amplitudes = [[0.4], ...]           # per type: see config.layout
 
     [run]
     trials = 6
@@ -103,35 +104,81 @@ from ._tables import (
     build_trajectory,
 )
 from .cases import Case, build_cases
+from .keys import Key, lookup
 from .run_spec import LawSpec, RunSpec
 from .toml import ARRAY, NUMBER, read_toml_document, read_vector
 
-_TOP_KEYS = {
-    "name": (str,),
-    "description": (str,),
-    "robot": (dict,),
-    "trajectory": (dict,),
-    "run": (dict,),
-    "case": (list,),
-    "disturbance": (dict,),
-    "noise": (dict,),
-    "plant": (dict,),
-    "session": (dict,),
+_TOP_KEYS: dict[str, Key] = {
+    "name": Key((str,), "the experiment's name", default_text="the file's name without .toml"),
+    "description": Key((str,), "free text", default=""),
+    "robot": Key((dict,), "the robot: [robot]", default_text="required"),
+    "trajectory": Key((dict,), "the desired motion qd(t): [trajectory]", default_text="see type"),
+    "run": Key(
+        (dict,),
+        "the trials, their grid and the integrator: [run]",
+        default_text="its keys' defaults",
+    ),
+    "case": Key(
+        (list,), "the learning runs, one [[case]] table each", default_text="one switched case"
+    ),
+    "disturbance": Key(
+        (dict,), "the disturbance torque Ta(t): [disturbance]", default_text="none"
+    ),
+    "noise": Key((dict,), "measurement noise on q and q': [noise]", default_text="none"),
+    "plant": Key(
+        (dict,), "what runs the trials, if not the robot itself: [plant]", default_text="the robot"
+    ),
+    "session": Key((dict,), "a real arm's limits (pd-ilc learn): [session]", default_text="none"),
 }
-_RUN_KEYS = {
-    "trials": (int,),
-    "duration": NUMBER,
-    "dt": NUMBER,
-    "rtol": NUMBER,
-    "atol": NUMBER,
-    "method": (str,),
-    "max_stride": (int,),
-    "seed": (int,),
-    "limits": (str,),
-    "torque_limit": (str, list),
-    "initial_state": (dict,),
+_RUN_KEYS: dict[str, Key] = {
+    "trials": Key((int,), "trials per case, j = 0 .. trials - 1", default=RunSettings.n_trials),
+    "duration": Key(NUMBER, "the length of a trial", "s", default=RunSettings.duration),
+    "dt": Key(
+        NUMBER,
+        "the step of the output grid (duration is a whole multiple)",
+        "s",
+        default=RunSettings.dt,
+    ),
+    "rtol": Key(NUMBER, "the integrator's relative tolerance", default=1e-6),
+    "atol": Key(NUMBER, "the integrator's absolute tolerance", "rad, rad/s", default=1e-8),
+    "method": Key(
+        (str,),
+        f"the integrator: {', '.join(map(repr, METHODS))}",
+        default_text='"rodas4p2" (C++), "rodas3" without the kernel',
+    ),
+    "max_stride": Key(
+        (int,), "the grid intervals one integrator step may span", default_text="32; 1 for rodas3"
+    ),
+    "seed": Key((int,), "the seed of random disturbances and noise", default=0),
+    "limits": Key(
+        (str,),
+        'the desired motion beyond the URDF\'s limits: "error", "warn" or "ignore"',
+        default="error",
+    ),
+    "torque_limit": Key(
+        (str, list),
+        'the saturation of the applied torque, one per joint, or "urdf" (its efforts)',
+        "N m",
+        default_text="none",
+    ),
+    "initial_state": Key(
+        (dict,), "where every trial starts: { q0, dq0 }", default_text="on the trajectory"
+    ),
 }
-_NOISE_KEYS = {"q_std": NUMBER, "dq_std": NUMBER, "seed": (int,)}
+#: ``[run] initial_state = { ... }``.
+_INITIAL_STATE_KEYS: dict[str, Key] = {
+    "q0": Key(ARRAY, "the initial position, one per joint", "rad or m", default_text="required"),
+    "dq0": Key(ARRAY, "the initial velocity, one per joint", "rad/s or m/s", default_text="zeros"),
+}
+_NOISE_KEYS: dict[str, Key] = {
+    "q_std": Key(NUMBER, "the standard deviation of the noise on q", "rad", default=0.0),
+    "dq_std": Key(NUMBER, "the standard deviation of the noise on q'", "rad/s", default=0.0),
+    "seed": Key(
+        (int,),
+        "its seed (each trial's noise is seeded with it and j)",
+        default_text="[run] seed + 1",
+    ),
+}
 # Sizes past which a file is a mistake, not an experiment (memory and time would run out).
 _MAX_TRIALS = 100_000
 _MAX_SAMPLES = 10_000_000
@@ -285,10 +332,10 @@ def load_experiment(path: str | Path) -> Experiment:
     robot = build_robot(reader, doc["robot"])
     run = dict(doc.get("run", {}))
     reader.check(run, _RUN_KEYS, ("run",))
-    n_trials = int(run.get("trials", 6))
-    duration = float(run.get("duration", 5.0))
-    dt = float(run.get("dt", 1e-3))
-    seed = int(run.get("seed", 0))
+    n_trials = int(lookup(run, _RUN_KEYS, "trials"))
+    duration = float(lookup(run, _RUN_KEYS, "duration"))
+    dt = float(lookup(run, _RUN_KEYS, "dt"))
+    seed = int(lookup(run, _RUN_KEYS, "seed"))
     for key, value in (("trials", n_trials), ("duration", duration), ("dt", dt)):
         if not value > 0:
             raise reader.error(("run",), key, f"must be positive, got {value!r}", value)
@@ -315,7 +362,8 @@ def load_experiment(path: str | Path) -> Experiment:
         raise reader.error(("run",), "trials", str(exc), n_trials) from None
     try:
         t = time_grid(duration, dt)
-        rtol, atol = float(run.get("rtol", 1e-6)), float(run.get("atol", 1e-8))
+        rtol = float(lookup(run, _RUN_KEYS, "rtol"))
+        atol = float(lookup(run, _RUN_KEYS, "atol"))
         method = run.get("method")
         if method is not None and method not in METHODS:
             raise ConfigError(
@@ -334,7 +382,7 @@ def load_experiment(path: str | Path) -> Experiment:
     except ConfigError as exc:
         raise reader.error(("run",), exc.name or "dt", str(exc), exc.value) from exc
     trajectory = build_trajectory(reader, dict(doc.get("trajectory", {})), robot, duration)
-    limits = str(run.get("limits", "error"))
+    limits = str(lookup(run, _RUN_KEYS, "limits"))
     if limits not in ("error", "warn", "ignore"):
         raise reader.error(("run",), "limits", f"must be error, warn or ignore, got {limits!r}")
     check_trajectory_limits(robot, trajectory, t, on_violation=limits)
@@ -359,7 +407,7 @@ def load_experiment(path: str | Path) -> Experiment:
     initial_state = None
     if "initial_state" in run:
         init = dict(run["initial_state"])
-        reader.check(init, {"q0": ARRAY, "dq0": ARRAY}, ("run", "initial_state"))
+        reader.check(init, _INITIAL_STATE_KEYS, ("run", "initial_state"))
         initial_state = (
             read_vector(reader, ("run", "initial_state"), "q0", init.get("q0"), robot.nv),
             read_vector(
@@ -398,8 +446,8 @@ def load_experiment(path: str | Path) -> Experiment:
         table = dict(doc["noise"])
         reader.check(table, _NOISE_KEYS, ("noise",))
         noise = GaussianNoise(
-            q_std=float(table.get("q_std", 0.0)),
-            dq_std=float(table.get("dq_std", 0.0)),
+            q_std=float(lookup(table, _NOISE_KEYS, "q_std")),
+            dq_std=float(lookup(table, _NOISE_KEYS, "dq_std")),
             seed=int(table.get("seed", seed + 1)),
         )
     plant = build_plant(reader, dict(doc.get("plant", {})), robot)

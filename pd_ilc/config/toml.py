@@ -1,9 +1,10 @@
 """Reading TOML files (experiments, sweeps): keys and types checked, errors name the line.
 
 :func:`read_toml_document` reads a UTF-8 file; the :class:`TomlReader` it returns checks a
-table's keys and value types against an allowed set (:meth:`TomlReader.check`) and turns a
-problem into a :class:`~pd_ilc.errors.ConfigError` whose message names the file, the line
-and the dotted key (:meth:`TomlReader.error`). Nothing in a file is evaluated.
+table's keys and value types against the table's declared keys
+(:class:`~pd_ilc.config.keys.Key`, :meth:`TomlReader.check`) and turns a problem into a
+:class:`~pd_ilc.errors.ConfigError` whose message names the file, the line and the dotted
+key (:meth:`TomlReader.error`). Nothing in a file is evaluated.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from .keys import Key
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -74,10 +76,10 @@ class TomlReader:
     def check(
         self,
         table: Mapping[str, Any],
-        allowed: Mapping[str, tuple[type, ...]],
+        allowed: Mapping[str, Key],
         where: tuple[str, ...],
     ) -> None:
-        """Unknown keys and wrong types are errors naming the key and its line."""
+        """Unknown keys and wrong types (not a type of the key's) are errors naming the line."""
         for key, value in table.items():
             if key not in allowed:
                 raise self.error(
@@ -86,7 +88,7 @@ class TomlReader:
                     f"unknown key; allowed here: {sorted(allowed)}",
                     value,
                 )
-            types = allowed[key]
+            types = allowed[key].types
             ok = isinstance(value, types) and not (isinstance(value, bool) and bool not in types)
             if not ok:
                 names = " or ".join(type_name(t) for t in types)

@@ -1,7 +1,8 @@
 """Sweep files: many runs from one base experiment, and the points they expand to.
 
 A sweep file (TOML, read like an experiment file: every key checked, errors name the key and
-its line) names a base experiment and the parameters to vary::
+its line; every key with its unit and default: :data:`pd_ilc.config.layout.SWEEP_TABLES`)
+names a base experiment and the parameters to vary::
 
     name = "paper_robustness"
     description = "free text"

@@ -16,19 +16,51 @@ import numpy as np
 from ..._files import canonical_json
 from ...errors import ConfigError
 from ..experiment import Experiment, load_experiment
+from ..keys import Key
 
-PARAMETERS: dict[str, str] = {
-    "gain_scale": "factor on the case's Kp0 and Kd0 (> 0)",
-    "schedule": '"fixed" (beta = 1), "paper", "doubling", or a list beta(0), beta(1), ...',
-    "case": "a case of the base experiment (default: its first)",
-    "law": "a law of the registry (pd_ilc.ilc.laws.LAWS) on the case's gains (default its own)",
-    "payload_mass": "payload [kg] at [payload] frame, from [payload] from_trial on",
-    "disturbance_amplitude": "factor on the base experiment's disturbance",
-    "noise_q_std": "measurement noise on q [rad]",
-    "noise_dq_std": "measurement noise on q' [rad/s]",
-    "initial_error": "offset [rad] added to every joint's initial position",
-    "seed": "seed of the random disturbance and of the noise",
-    "robot": "a key of the base table (which base experiment)",
+_NUMBER = (int, float)
+
+#: The parameters a sweep varies (``[parameters]``, ``[random]``): the type of a value,
+#: what it sets and its unit. Absent, a parameter is the base experiment's.
+PARAMETERS: dict[str, Key] = {
+    "gain_scale": Key(_NUMBER, "factor on the case's Kp0 and Kd0 (> 0)", default=1.0),
+    "schedule": Key(
+        (str, list),
+        '"fixed" (beta = 1), "paper", "doubling", or a list beta(0), beta(1), ...',
+        default_text="the case's",
+    ),
+    "case": Key(
+        (str,), "a case of the base experiment (default: its first)", default_text="the first"
+    ),
+    "law": Key(
+        (str,),
+        "a law of the registry (pd_ilc.ilc.laws.LAWS) on the case's gains (default its own)",
+        default_text="the case's",
+    ),
+    "payload_mass": Key(
+        _NUMBER,
+        "payload [kg] at [payload] frame, from [payload] from_trial on",
+        "kg",
+        default_text="none",
+    ),
+    "disturbance_amplitude": Key(
+        _NUMBER, "factor on the base experiment's disturbance", default=1.0
+    ),
+    "noise_q_std": Key(_NUMBER, "measurement noise on q [rad]", "rad", default_text="the base's"),
+    "noise_dq_std": Key(
+        _NUMBER, "measurement noise on q' [rad/s]", "rad/s", default_text="the base's"
+    ),
+    "initial_error": Key(
+        _NUMBER, "offset [rad] added to every joint's initial position", "rad", default=0.0
+    ),
+    "seed": Key(
+        (int,), "seed of the random disturbance and of the noise", default_text="the base's"
+    ),
+    "robot": Key(
+        (str,),
+        "a key of the base table (which base experiment)",
+        default_text="the only base",
+    ),
 }
 #: The parameters whose values are numbers (a range may give them).
 NUMERIC_PARAMETERS = {

@@ -15,6 +15,7 @@ from ...model.plant_changes import PayloadSchedule, with_payload
 from ...model.robot import RobotModel
 from ...model.trajectory import sample
 from ..experiment import Experiment
+from ..keys import lookup
 from ..run_spec import LawSpec, RunSpec
 from .description import PARAMETERS, BaseFile, PayloadSpec, Point, Sweep, base_experiment
 
@@ -43,7 +44,7 @@ def point_run(sweep: Sweep, point: Point) -> RunSpec:
     base_spec = exp.cases[names.index(case_name)].law_spec
     if base_spec is None:  # pragma: no cover - experiment files build every case by name
         raise ConfigError(f"cannot sweep case {case_name!r}", name="case", value=case_name)
-    scale = _positive("gain_scale", p.get("gain_scale", 1.0), strict=True)
+    scale = _positive("gain_scale", lookup(p, PARAMETERS, "gain_scale"), strict=True)
     law_spec = _law_of(base_spec.scaled(scale), p)
     law = law_spec.build(case_name)
     n_trials = sweep.trials if sweep.trials is not None else exp.settings.n_trials
@@ -203,7 +204,7 @@ def _positive(name: str, value: float, *, strict: bool) -> float:
     if not ok:
         raise ConfigError(
             f"parameter {name} = {value!r} must be finite and {'>' if strict else '>='} 0; "
-            f"fix it in the sweep file ({PARAMETERS[name]})",
+            f"fix it in the sweep file ({PARAMETERS[name].description})",
             name=name,
             value=value,
         )

@@ -11,6 +11,7 @@ import numpy as np
 from ...errors import ConfigError
 from ...ilc.laws import LAWS
 from ..experiment import bundled_experiment, check_run_size
+from ..keys import Key, lookup
 from ..toml import TomlReader, is_number, read_toml_document
 from .description import (
     MAX_POINTS,
@@ -24,43 +25,72 @@ from .description import (
     check_point_count,
 )
 
-_VALUE_TYPES: dict[str, tuple[type, ...]] = {
-    **{name: (int, float) for name in NUMERIC_PARAMETERS},
-    "schedule": (str, list),
-    "case": (str,),
-    "law": (str,),
-    "seed": (int,),
-    "robot": (str,),
+_TOP_KEYS: dict[str, Key] = {
+    "name": Key((str,), "the sweep's name", default_text="the file's name without .toml"),
+    "description": Key((str,), "free text", default=""),
+    "base": Key(
+        (str, dict),
+        "the base experiment: a bundled name, a .toml beside this file, or a table of them "
+        "for the parameter robot",
+        default_text="required",
+    ),
+    "tolerance": Key(
+        (int, float),
+        "the max |e| that counts as reached (trials_to_tolerance)",
+        "rad",
+        default=0.01,
+    ),
+    "run": Key((dict,), "overrides of the base experiment's [run]", default_text="none"),
+    "payload": Key((dict,), "where payload_mass goes: [payload]", default_text="none"),
+    "parameters": Key(
+        (dict,), "the grid, the Cartesian product of these values", default_text="none"
+    ),
+    "random": Key((dict,), "random samples, crossed with the grid", default_text="none"),
+    "figure": Key((dict,), "what pd-ilc sweep plots", default_text="see [figure]"),
 }
-_TOP_KEYS: dict[str, tuple[type, ...]] = {
-    "name": (str,),
-    "description": (str,),
-    "base": (str, dict),
-    "tolerance": (int, float),
-    "run": (dict,),
-    "payload": (dict,),
-    "parameters": (dict,),
-    "random": (dict,),
-    "figure": (dict,),
+_RUN_KEYS: dict[str, Key] = {
+    "trials": Key((int,), "trials per point", default_text="the base's"),
+    "duration": Key((int, float), "the length of a trial", "s", default_text="the base's"),
+    "max_points": Key((int,), "the most points the sweep may have", default=MAX_POINTS),
 }
-_RUN_KEYS: dict[str, tuple[type, ...]] = {
-    "trials": (int,),
-    "duration": (int, float),
-    "max_points": (int,),
+_PAYLOAD_KEYS: dict[str, Key] = {
+    "frame": Key(
+        (str,), "the frame that carries it (a link or joint name)", default_text="required"
+    ),
+    "from_trial": Key((int,), "the first trial that carries it (0: every trial)", default=0),
+    "offset": Key((list,), "its centre of mass in the frame", "m", default=(0.0, 0.0, 0.0)),
 }
-_PAYLOAD_KEYS: dict[str, tuple[type, ...]] = {
-    "frame": (str,),
-    "from_trial": (int,),
-    "offset": (list,),
+_GRID_KEYS: dict[str, Key] = {
+    "start": Key((int, float), "the first value", default_text="required"),
+    "stop": Key((int, float), "the last value", default_text="required"),
+    "num": Key((int,), "the number of values", default_text="required"),
+    "log": Key((bool,), "spaced evenly on a log scale (geomspace), not linearly", default=False),
 }
-_GRID_KEYS: dict[str, tuple[type, ...]] = {
-    "start": (int, float),
-    "stop": (int, float),
-    "num": (int,),
-    "log": (bool,),
+_RANDOM_KEYS: dict[str, Key] = {
+    "samples": Key(
+        (int,), "random samples per grid point", default_text="required with a parameter"
+    ),
+    "seed": Key((int,), "the seed of the samples", default=0),
 }
-_RANDOM_KINDS = ("uniform", "log_uniform", "integers", "choice")
-_FIGURE_KEYS: dict[str, tuple[type, ...]] = {"x": (str,), "y": (str,), "by": (str,)}
+#: ``[random] NAME = { kind = [...] }``: how a parameter is drawn (one kind per parameter).
+_RANDOM_SPEC_KEYS: dict[str, Key] = {
+    "uniform": Key(
+        (list,), "[low, high]: uniform between them (numeric parameters)", default_text="-"
+    ),
+    "log_uniform": Key(
+        (list,), "[low, high], low > 0: uniform in log (numeric parameters)", default_text="-"
+    ),
+    "integers": Key(
+        (list,), "[low, high]: an integer in low .. high - 1 (seed only)", default_text="-"
+    ),
+    "choice": Key((list,), "[value, ...]: one of the values", default_text="-"),
+}
+_RANDOM_KINDS = tuple(_RANDOM_SPEC_KEYS)
+_FIGURE_KEYS: dict[str, Key] = {
+    "x": Key((str,), "the parameter on the x axis", default_text="the first numeric parameter"),
+    "y": Key((str,), "the parameter on the y axis", default_text="the second numeric parameter"),
+    "by": Key((str,), "the parameter of the panels", default_text="schedule or case, if varied"),
+}
 
 
 def _normalise(name: str, value: Any) -> Any:
@@ -107,10 +137,10 @@ def load_sweep(path: str | Path, *, max_points: int | None = None) -> Sweep:
         reader.check(table, _PAYLOAD_KEYS, ("payload",))
         if "frame" not in table:
             raise reader.error((), "payload", 'needs a frame, e.g. frame = "tool0"')
-        offset = table.get("offset", [0.0, 0.0, 0.0])
+        offset = lookup(table, _PAYLOAD_KEYS, "offset")
         if len(offset) != 3 or not all(is_number(x) for x in offset):
             raise reader.error(("payload",), "offset", f"expected 3 numbers [m], got {offset!r}")
-        from_trial = int(table.get("from_trial", 0))
+        from_trial = int(lookup(table, _PAYLOAD_KEYS, "from_trial"))
         if from_trial < 0:
             raise reader.error(("payload",), "from_trial", f"must be >= 0, got {from_trial}")
         payload = PayloadSpec(
@@ -126,7 +156,7 @@ def load_sweep(path: str | Path, *, max_points: int | None = None) -> Sweep:
             name="max_points",
             value=max_points,
         )
-    limit = int(max_points or run.get("max_points", MAX_POINTS))
+    limit = int(max_points or lookup(run, _RUN_KEYS, "max_points"))
     grid = _read_grid(reader, dict(doc.get("parameters", {})), limit)
     randoms, samples, seed = _read_random(reader, dict(doc.get("random", {})))
     try:
@@ -140,7 +170,7 @@ def load_sweep(path: str | Path, *, max_points: int | None = None) -> Sweep:
         raise reader.error(
             ("random",), duplicated[0], "is varied both in [parameters] and in [random]"
         )
-    tolerance = float(doc.get("tolerance", 0.01))
+    tolerance = float(lookup(doc, _TOP_KEYS, "tolerance"))
     if not tolerance > 0:
         raise reader.error((), "tolerance", f"must be a positive error [rad], got {tolerance!r}")
     figure_table = dict(doc.get("figure", {}))
@@ -201,7 +231,7 @@ def _read_bases(reader: TomlReader, raw: Any) -> tuple[BaseFile, ...]:
 
 
 def _check_value(reader: TomlReader, where: tuple[str, ...], name: str, value: Any) -> None:
-    types = _VALUE_TYPES[name]
+    types = PARAMETERS[name].types
     ok = isinstance(value, types) and not isinstance(value, bool)
     if ok and isinstance(value, list):
         ok = bool(value) and all(is_number(b) for b in value)
@@ -247,7 +277,7 @@ def _read_grid(
                     "have unless asked; allow more with --max-points N (pd-ilc sweep) or "
                     "max_points = N in [run]",
                 )
-            if spec.get("log", False):
+            if lookup(spec, _GRID_KEYS, "log"):
                 if not (spec["start"] > 0 and spec["stop"] > 0):
                     raise reader.error(where, "start", "a log range needs start, stop > 0")
                 array = np.geomspace(spec["start"], spec["stop"], spec["num"])
@@ -270,7 +300,7 @@ def _read_random(
     reader: TomlReader, table: dict[str, Any]
 ) -> tuple[tuple[RandomSpec, ...], int, int]:
     samples = table.pop("samples", None)
-    seed = table.pop("seed", 0)
+    seed = table.pop("seed", _RANDOM_KEYS["seed"].default)
     for key, value in (("samples", samples), ("seed", seed)):
         if value is not None and (not isinstance(value, int) or isinstance(value, bool)):
             raise reader.error(("random",), key, f"expected an integer, got {value!r}", value)
@@ -289,7 +319,7 @@ def _read_random(
                 ("random",), name, f"expected one of {{ {' | '.join(_RANDOM_KINDS)} = [...] }}"
             )
         ((kind, args),) = spec.items()
-        reader.check(spec, dict.fromkeys(_RANDOM_KINDS, (list,)), where)
+        reader.check(spec, _RANDOM_SPEC_KEYS, where)
         if kind == "choice":
             if not args:
                 raise reader.error(where, kind, "the list of choices is empty")
