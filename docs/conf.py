@@ -2,8 +2,8 @@
 
 Everything is built offline: no intersphinx, no link checks, math drawn by matplotlib,
 the tutorials executed by myst-nb (with a cache under ``docs/_build``). The API reference,
-the CLI reference and the benchmark tables are generated from the code and the JSON
-files on every build (``docs/_ext``).
+the CLI reference, the keys of experiment and sweep files and the benchmark tables are
+generated from the code and the JSON files on every build (``docs/_ext``).
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ extensions = [
     "api_pages",
     "cli_page",
     "docstring_text",
+    "file_keys",
     "mathtext_svg",
     "notebook_pages",
 ]

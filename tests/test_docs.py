@@ -5,6 +5,7 @@
 - The README's library example runs verbatim (in a fresh folder, as a new process).
 - Every dotted ``pd_ilc.`` name the pages give exists, and the law table of the
   explanation lists every law of ``pd_ilc.LAWS`` with its class.
+- The reference of the files' keys renders every key of every table the readers check.
 - Every ``pd-ilc`` command line in a bash block of the README or the docs parses with the
   command's own parser, and every TOML block is valid TOML.
 - No page cites a tracker item, speaks in the first person, or describes a measurement as
@@ -201,6 +202,44 @@ def test_the_law_table_lists_every_law_with_its_class():
     text = (ROOT / "docs" / "explanation" / "law.md").read_text(encoding="utf-8")
     rows = re.findall(r"^\| `([\w-]+)` \| `(\w+)` \|", text, flags=re.M)
     assert rows == [(name, info.law_class.__name__) for name, info in pd_ilc.LAWS.items()]
+
+
+def _extension(name: str):
+    sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(str(ROOT / "docs" / "_ext"))
+
+
+@pytest.mark.parametrize("kind", ["experiment", "sweep"])
+def test_the_file_keys_page_renders_every_key_with_its_default(kind):
+    file_keys = _extension("file_keys")
+    tables = file_keys.tables(kind)
+    assert len(tables) >= 8
+    for table in tables:
+        text = file_keys.render_table(table.keys)
+        for name, key in table.keys.items():
+            (row,) = [r for r in text.split("   * - ")[1:] if r.startswith(f"``{name}``")]
+            assert file_keys.type_text(key.types) in row
+            assert file_keys.default_text(key) in row, (table.name, name)
+    page = (ROOT / "docs" / "reference" / "file_keys.md").read_text(encoding="utf-8")
+    assert f".. pd-ilc-file-keys:: {kind}" in page
+
+
+def test_the_file_keys_page_writes_types_and_defaults_as_toml():
+    file_keys = _extension("file_keys")
+    assert file_keys.type_text((int, float, list)) == "number or array"
+    assert file_keys.type_text((int,)) == "integer"
+    assert [file_keys.toml_text(v) for v in (True, "rk4", (0.0, 1.5), 1e-6, 6)] == [
+        "true",
+        '"rk4"',
+        "[0.0, 1.5]",
+        "1e-06",
+        "6",
+    ]
+    with pytest.raises(ValueError, match="takes experiment or sweep, got 'case'"):
+        file_keys.tables("case")
 
 
 # Words a page for users does not use: tracker items, the first person, diaries.

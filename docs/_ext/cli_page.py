@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import argparse
 import re
+from pathlib import Path
 from typing import Any
 
 from docutils import nodes
 from sphinx.util.docutils import SphinxDirective
+
+CLI = Path(__file__).resolve().parents[2] / "pd_ilc" / "cli"
 
 
 def _escape(text: str) -> str:
@@ -89,6 +92,10 @@ class CliReference(SphinxDirective):
     def run(self) -> list[nodes.Node]:
         """The sections' nodes."""
         from pd_ilc.cli.main import build_parser
+
+        # The page's text is the parser's: read it again when a command changes.
+        for path in sorted(CLI.glob("*.py")):
+            self.env.note_dependency(str(path))
 
         parser = build_parser()
         out: list[nodes.Node] = list(self.parse_text_to_nodes(render(parser, "pd-ilc")))

@@ -62,8 +62,9 @@ TRAJECTORY_TYPE = Key(
 )
 #: The trajectory types, each in one line (their keys: :data:`TRAJECTORY_KEYS`).
 TRAJECTORY_TYPES: dict[str, str] = {
-    "paper": "the paper's qd = [sin 3t, cos 3t] (2 joints); no keys",
-    "sum_of_sines": "qd_i(t) = offset_i + sum_k amplitude_ik sin(frequency_ik t + phase_ik)",
+    "paper": "the paper's qd = [sin 3t, cos 3t] (2 joints)",
+    "sum_of_sines": "sines per joint, "
+    "qd_i(t) = offset_i + sum_k amplitude_ik sin(frequency_ik t + phase_ik)",
     "minimum_jerk": "a minimum-jerk (quintic) move from one pose to another",
     "spline": "a spline through waypoints",
     "csv": "a spline through the rows of a CSV file",

@@ -143,7 +143,7 @@ _RUN_KEYS: dict[str, Key] = {
     "atol": Key(NUMBER, "the integrator's absolute tolerance", "rad, rad/s", default=1e-8),
     "method": Key(
         (str,),
-        f"the integrator: {', '.join(map(repr, METHODS))}",
+        "the integrator: " + ", ".join(f'"{method}"' for method in METHODS),
         default_text='"rodas4p2" (C++), "rodas3" without the kernel',
     ),
     "max_stride": Key(
