@@ -155,10 +155,14 @@ RANDOM_DISTURBANCE_KEYS: dict[str, Key] = {
         default_text="[run] seed",
     ),
 }
+#: What may run the trials: pd-ilc's own simulator, or MuJoCo (``pd-ilc[mujoco]``).
+ENGINES = ("pd-ilc", "mujoco")
 #: ``[plant]``: what runs the trials, when it is not pd-ilc's simulator on the robot.
 PLANT_KEYS: dict[str, Key] = {
     "engine": Key(
-        (str,), 'the simulator: "pd-ilc" or "mujoco" (pd-ilc[mujoco])', default="pd-ilc"
+        (str,),
+        "the simulator: " + " or ".join(f'"{e}"' for e in ENGINES) + " (mujoco: pd-ilc[mujoco])",
+        default=ENGINES[0],
     ),
     "mujoco": Key(
         (dict,),
@@ -216,8 +220,6 @@ PAYLOAD_SCHEDULE_KEYS: dict[str, Key] = {
     "offset": Key(ARRAY, "its centre of mass in the frame", "m", default=(0.0, 0.0, 0.0)),
 }
 
-#: What may run the trials: pd-ilc's own simulator, or MuJoCo (``pd-ilc[mujoco]``).
-ENGINES = ("pd-ilc", "mujoco")
 _MODEL_EDITS = ("scale", "payload", "schedule", "urdf")
 
 

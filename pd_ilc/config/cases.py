@@ -9,6 +9,7 @@ a sweep build any other law on the same gains.
 from __future__ import annotations
 
 import inspect
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,8 +17,8 @@ import numpy as np
 
 from .._files import check_case_name
 from ..errors import ConfigError
-from ..ilc.gains import resolve_gains
-from ..ilc.laws import LAWS, Q_CUTOFF, SCHEDULES, LearningLaw
+from ..ilc.gains import DEFAULT_RATIO, resolve_gains
+from ..ilc.laws import LAWS, Q_CUTOFF, SCHEDULES, LawInfo, LearningLaw
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from .keys import Key, lookup
@@ -34,7 +35,15 @@ def _option_default(name: str) -> Any:
     raise KeyError(name)
 
 
-_MODEL_LAWS = "norm-optimal and gradient"
+def _laws(has: Callable[[LawInfo], bool]) -> str:
+    """The names of the laws of the table that ``has``, for a key's description."""
+    return ", ".join(name for name, info in LAWS.items() if has(info))
+
+
+def _takers(option: str) -> str:
+    """The laws that take a model-based option, for its description."""
+    return _laws(lambda info: option in info.options)
+
 
 #: The keys of a [[case]] table.
 CASE_KEYS: dict[str, Key] = {
@@ -46,7 +55,9 @@ CASE_KEYS: dict[str, Key] = {
     "law": Key((str,), "the law, a name of pd_ilc.LAWS", default="switched"),
     "schedule": Key(
         (str, list),
-        'the gain schedule: "paper", "doubling" or [beta(0), beta(1), ...] (switched, q-switched)',
+        "the gain schedule: "
+        + ", ".join(f'"{name}"' for name in SCHEDULES)
+        + f" or [beta(0), beta(1), ...] ({_laws(lambda info: info.takes_schedule)})",
         default="paper",
     ),
     "kp0": Key(
@@ -59,42 +70,46 @@ CASE_KEYS: dict[str, Key] = {
         (int, float, list),
         "the base derivative gain: a number, one per joint or a matrix",
         "N m s/rad",
-        default_text="from the arm's inertia along qd, with kp0 = 5 kd0 [1/s]",
+        default_text=f"from the arm's inertia along qd, with kp0 = {DEFAULT_RATIO:g} kd0 [1/s]",
     ),
     "q_cutoff": Key(
-        NUMBER, "the cut-off of the Q filter (q-filtered, q-switched)", "Hz", default=Q_CUTOFF
+        NUMBER,
+        f"the cut-off of the Q filter ({_laws(lambda info: info.takes_q_cutoff)})",
+        "Hz",
+        default=Q_CUTOFF,
     ),
     "linearize": Key(
         (str,),
-        f'the lifted model along "trial" (the last one) or "desired" (qd) ({_MODEL_LAWS})',
+        'the lifted model along "trial" (the last one) or "desired" (qd) '
+        f"({_takers('linearize')})",
         default=_option_default("linearize"),
     ),
     "q_position": Key(
         (int, float, list),
-        f"the weight of the position error, one or one per joint ({_MODEL_LAWS})",
+        f"the weight of the position error, one or one per joint ({_takers('q_position')})",
         "1/rad^2",
         default=_option_default("q_position"),
     ),
     "q_velocity": Key(
         (int, float, list),
-        f"the weight of the velocity error, one or one per joint ({_MODEL_LAWS})",
+        f"the weight of the velocity error, one or one per joint ({_takers('q_velocity')})",
         "s^2/rad^2",
         default=_option_default("q_velocity"),
     ),
     "r": Key(
         (int, float, list),
-        "the weight of the change of the feedforward (norm-optimal)",
+        f"the weight of the change of the feedforward ({_takers('r')})",
         "1/(N m)^2",
         default=_option_default("r"),
     ),
     "gamma": Key(
         (int, float, str),
-        'the step: "exact" (a line search) or a number (gradient)',
+        f'the step: "exact" (a line search) or a number ({_takers("gamma")})',
         default=_option_default("gamma"),
     ),
     "model_iterations": Key(
         (int,),
-        f"Newton steps on the model per trial ({_MODEL_LAWS})",
+        f"Newton steps on the model per trial ({_takers('model_iterations')})",
         default=_option_default("model_iterations"),
     ),
 }
