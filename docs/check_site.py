@@ -4,10 +4,11 @@ Run after ``sphinx-build ... docs docs/_build/html`` (``.ci/run`` does)::
 
     python docs/check_site.py [docs/_build/html]
 
-It loads the index and one tutorial from ``file://`` with the network cut (every request
-that is not for a file of the site is recorded and aborted), and checks that each page
-shows its title and text, that the tutorial shows its executed outputs and a figure drawn
-at build time, that the formulas of the explanation are drawn, and that no page logs a
+It loads the index, one tutorial, the keys of the files and an explanation from ``file://``
+with the network cut (every request that is not for a file of the site is recorded and
+aborted), and checks that each page shows its title and text, that the tutorial shows its
+executed outputs and a figure drawn at build time, that the generated tables of keys are
+there, that the formulas of the explanation are drawn, and that no page logs a
 JavaScript error or asks for anything outside the site. Debian's Chromium, through
 playwright, never a browser download (the flags are those of ``tests/_browser.py``).
 Exits 1 with what is missing.
@@ -55,6 +56,11 @@ CHECKS = (
         "The paper's case",
         ("Table 1", "gain switching", "max |e| per trial", "switched"),
         images=2,
+    ),
+    PageCheck(
+        "reference/file_keys.html",
+        "Experiment and sweep files: every key",
+        ("[run]", "torque_limit", "N m", "[[case]]", "Top level of a sweep file", "max_points"),
     ),
     PageCheck(
         "explanation/law.html",
