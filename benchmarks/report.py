@@ -431,6 +431,66 @@ def install_tables(report: dict[str, Any]) -> list[Table]:
     return [Table("", ["measure", "value"], rows, align="lr")]
 
 
+def soak_tables(report: dict[str, Any]) -> list[Table]:
+    """``soak.py``: long runs and their memory, kills resumed bit for bit."""
+    parts = report["parts"]
+    rows = []
+    for key, label in (("paper", "paper case, RSS"), ("paper_tracemalloc", "paper case, traced")):
+        part = parts.get(key)
+        if part:
+            growth = part["growth"]
+            rows.append(
+                [
+                    f"{label}, {part['trials']} trials",
+                    f"{growth['growth_bytes_per_trial'] / 1e3:.1f}",
+                    f"{growth['record_bytes_per_trial'] / 1e3:.1f}",
+                    f"{growth['excess_bytes_per_trial'] / 1e3:+.1f}",
+                ]
+            )
+    ur5 = parts.get("ur5")
+    if ur5:
+        for key, label in (("rss", "RSS"), ("tracemalloc", "traced")):
+            growth = ur5.get(key)
+            if growth:
+                rows.append(
+                    [
+                        f"UR5, {label}, {growth.get('trials', ur5['trials'])} trials",
+                        f"{growth['growth_bytes_per_trial'] / 1e3:.1f}",
+                        f"{growth['record_bytes_per_trial'] / 1e3:.1f}",
+                        f"{growth['excess_bytes_per_trial'] / 1e3:+.1f}",
+                    ]
+                )
+    tables = [
+        Table(
+            "memory per trial [kB]: growth, the trial record the history keeps, the excess",
+            ["run", "growth", "record", "excess"],
+            rows,
+        )
+    ]
+    other = []
+    kills = parts.get("kills")
+    if kills:
+        other.append(
+            [
+                f"{kills['kills']} kills at random moments, each resumed",
+                f"{kills['resumed_equal_bit_for_bit']} equal to the uninterrupted run bit for bit",
+            ]
+        )
+    sweep = parts.get("sweep")
+    if sweep:
+        other.append(
+            [
+                f"a {sweep['points']:,}-point sweep ({sweep['wall_time_s']:.0f} s, "
+                f"{sweep['failed_points']} failed)",
+                f"RSS {sweep['rss_growth_bytes_per_point'] / 1e3:+.1f} kB per point (a point "
+                f"file is {sweep['point_file_bytes'] / 1e3:.1f} kB)",
+            ]
+        )
+    if other:
+        tables.append(Table("", ["run", "result"], other, align="ll"))
+    return tables
+
+
 @dataclass(frozen=True)
 class Report:
     """One benchmark: its JSON file, the script that writes it and its tables."""
@@ -451,6 +511,7 @@ REPORTS = {
     ),
     "commands": Report("commands_results.json", "bench_commands.py", command_tables),
     "install": Report("install_results.json", "bench_install.py", install_tables),
+    "soak": Report("soak_results.json", "soak.py", soak_tables),
 }
 
 
