@@ -214,7 +214,7 @@ def _extension(name: str):
 
 @pytest.mark.parametrize("kind", ["experiment", "sweep"])
 def test_the_file_keys_page_renders_every_key_with_its_default(kind):
-    file_keys = _extension("file_keys")
+    file_keys = _extension("file_keys_text")
     tables = file_keys.tables(kind)
     assert len(tables) >= 8
     for table in tables:
@@ -228,7 +228,7 @@ def test_the_file_keys_page_renders_every_key_with_its_default(kind):
 
 
 def test_the_file_keys_page_writes_types_and_defaults_as_toml():
-    file_keys = _extension("file_keys")
+    file_keys = _extension("file_keys_text")
     assert file_keys.type_text((int, float, list)) == "number or array"
     assert file_keys.type_text((int,)) == "integer"
     assert [file_keys.toml_text(v) for v in (True, "rk4", (0.0, 1.5), 1e-6, 6)] == [
