@@ -1,4 +1,4 @@
-"""Files pd-ilc writes: atomic writes, checksums, canonical JSON, safe case names.
+"""Files pd-ilc writes: atomic writes, checksums, canonical JSON, format stamps, case names.
 
 Every result pd-ilc writes goes through :func:`atomic_write`, so a reader (or a crash) sees
 either the old file or the whole new one, never a part.
@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from ._version import __version__
-from .errors import ConfigError
+from .errors import ConfigError, HistoryFormatError
 
 #: Kernel file systems (not storage): an output path under one is refused.
 _VIRTUAL_ROOTS = (Path("/proc"), Path("/sys"), Path("/dev"))
@@ -92,6 +92,28 @@ def canonical_json(obj: Any) -> bytes:
 def sha256_json(obj: Any) -> str:
     """SHA-256 of :func:`canonical_json` of ``obj``, as hex."""
     return hashlib.sha256(canonical_json(obj)).hexdigest()
+
+
+def check_format(document: Any, path: Path, what: str, format_name: str, version: int) -> None:
+    """Raise unless ``document`` (a parsed JSON file) is stamped ``format_name``, ``version``.
+
+    Args:
+        document: the parsed JSON.
+        path: its file, for the message.
+        what: what such a file is, for the message (``"history"``, ``"result manifest"``).
+        format_name: the expected ``"format"`` (e.g. ``"pd-ilc-history"``).
+        version: the ``"format_version"`` this pd-ilc reads.
+
+    Raises:
+        HistoryFormatError: another format, or another version of it.
+    """
+    if not isinstance(document, dict) or document.get("format") != format_name:
+        raise HistoryFormatError(f"{path} is not a pd-ilc {what} (no format {format_name!r})")
+    if document.get("format_version") != version:
+        raise HistoryFormatError(
+            f"{path} has format version {document.get('format_version')!r}; this pd-ilc "
+            f"reads version {version}"
+        )
 
 
 def check_case_name(name: str) -> str:

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .._files import atomic_write
+from .._files import atomic_write, check_format
 from .._optional import optional_import
 from .._validation import FloatArray, frozen
 from ..errors import HistoryFormatError
@@ -311,13 +311,7 @@ class History:
             raise HistoryFormatError(
                 f"history metadata {json_path} is not valid JSON: {exc}"
             ) from exc
-        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-            raise HistoryFormatError(f"{json_path} is not a pd-ilc history (no format {FORMAT!r})")
-        if meta.get("format_version") != FORMAT_VERSION:
-            raise HistoryFormatError(
-                f"{json_path} has format version {meta.get('format_version')!r}; this pd-ilc "
-                f"reads version {FORMAT_VERSION}"
-            )
+        check_format(meta, json_path, "history", FORMAT, FORMAT_VERSION)
         try:
             # Open the file ourselves: np.load leaks its handle when the archive is broken.
             with open(npz_path, "rb") as fh, np.load(fh, allow_pickle=False) as npz:

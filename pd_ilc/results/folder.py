@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
-from .._files import sha256_file, sha256_json
+from .._files import check_format, sha256_file, sha256_json
 from ..errors import HistoryFormatError
 from ..ilc.history import History, TrialRecord
 from .trial_files import read_trial, trial_path
@@ -242,13 +242,7 @@ def manifest_checksum(manifest: Mapping[str, Any]) -> str:
 
 def _check_manifest(manifest: Any, path: Path) -> None:
     """Raise HistoryFormatError unless ``manifest`` is a well-formed, unaltered manifest."""
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
-        raise HistoryFormatError(f"{path} is not a pd-ilc result manifest (no format {FORMAT!r})")
-    if manifest.get("format_version") != FORMAT_VERSION:
-        raise HistoryFormatError(
-            f"{path} has format version {manifest.get('format_version')!r}; this pd-ilc reads "
-            f"version {FORMAT_VERSION}"
-        )
+    check_format(manifest, path, "result manifest", FORMAT, FORMAT_VERSION)
     if manifest.get("manifest_sha256") != manifest_checksum(manifest):
         raise HistoryFormatError(
             f"{path} does not match its own checksum (manifest_sha256): it was edited or "
