@@ -1,8 +1,9 @@
-"""What the commands share: argparse types, progress lines, the trial table and Table 1."""
+"""What the commands share: argparse types, report files, progress lines, the tables."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -90,6 +91,24 @@ def add_no_figures(parser: argparse.ArgumentParser) -> None:
         action="store_false",
         help="write the data only (no PNG figures: faster)",
     )
+
+
+def write_report(
+    args: argparse.Namespace, report: Any, save_figure: Callable[[Path], object]
+) -> None:
+    """Write ``--json`` (``report`` as JSON) and ``--plot`` (``save_figure(path)``) if given.
+
+    Each file is written atomically (:func:`pd_ilc.results.write_file`) and its path printed.
+    """
+    from ..results import write_file
+
+    if args.json is not None:
+        text = json.dumps(report, indent=2)
+        write_file(args.json, lambda path: path.write_text(text, encoding="utf-8"))
+        print(f"wrote {args.json}")
+    if args.plot is not None:
+        write_file(args.plot, save_figure)
+        print(f"wrote {args.plot}")
 
 
 # -- progress and tables ----------------------------------------------------------------------

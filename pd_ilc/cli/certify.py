@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
+from pathlib import Path
 from typing import Any
 
 from .._version import __version__
-from ._format import output_file, positive_float
+from ._format import output_file, positive_float, write_report
 
 
 def add(sub: Any) -> None:
@@ -46,7 +46,6 @@ def run(args: argparse.Namespace) -> int:
     from ..analysis.certificate import certify
     from ..config.paper import resolve_experiment
     from ..errors import ConfigError
-    from ..results import write_file
     from ..runs.runner import run_specs
 
     exp = resolve_experiment(args.experiment)
@@ -96,13 +95,11 @@ def run(args: argparse.Namespace) -> int:
             print(f"warning: {warning}")
         report[name] = {"certified": True, **cert.to_dict()}
         certified[name] = cert
-    if args.json is not None:
-        text = json.dumps(report, indent=2)
-        write_file(args.json, lambda path: path.write_text(text, encoding="utf-8"))
-        print(f"wrote {args.json}")
-    if args.plot is not None:
+
+    def save_figure(path: Path) -> None:
         from ..plots import save_certificate_figure
 
-        write_file(args.plot, lambda path: save_certificate_figure(certified, path))
-        print(f"wrote {args.plot}")
+        save_certificate_figure(certified, path)
+
+    write_report(args, report, save_figure)
     return 0

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
+from pathlib import Path
 from typing import Any
 
 from .._version import __version__
-from ._format import output_file, positive_float
+from ._format import output_file, positive_float, write_report
 
 
 def add(sub: Any) -> None:
@@ -40,7 +40,6 @@ def run(args: argparse.Namespace) -> int:
     """Evaluate eq. 10 for the case, print the margins and the verdict."""
     from ..analysis.conditions import check_conditions
     from ..config.paper import resolve_experiment
-    from ..results import write_file
 
     case = resolve_experiment(args.experiment)
     report = check_conditions(
@@ -72,13 +71,11 @@ def run(args: argparse.Namespace) -> int:
     verdict = "satisfied" if report.satisfied else "NOT satisfied"
     print(f"verdict ({report.verdict_reading}): {verdict}")
     print(f"note: {report.note}")
-    if args.json is not None:
-        text = json.dumps(report.summary(), indent=2)
-        write_file(args.json, lambda path: path.write_text(text, encoding="utf-8"))
-        print(f"wrote {args.json}")
-    if args.plot is not None:
+
+    def save_figure(path: Path) -> None:
         from ..plots import save_conditions_figure
 
-        write_file(args.plot, lambda path: save_conditions_figure(report, path))
-        print(f"wrote {args.plot}")
+        save_conditions_figure(report, path)
+
+    write_report(args, report.summary(), save_figure)
     return 0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import json
 import re
 
 import numpy as np
@@ -9,7 +11,7 @@ import pytest
 from _arms import chain_urdf, smooth_motion
 
 import pd_ilc
-from pd_ilc.cli._format import TABLE_WIDTH, Progress, trial_line, trial_table
+from pd_ilc.cli._format import TABLE_WIDTH, Progress, trial_line, trial_table, write_report
 
 
 @pytest.fixture(scope="module")
@@ -59,3 +61,22 @@ def test_time_left_after_resume_counts_only_the_trials_run_now(paper_history, ca
     progress(2, 10, paper_history.trials[2])
     left = float(re.search(r"~\s*([\d.]+) s left", capsys.readouterr().err).group(1))
     assert left == pytest.approx(70.0, rel=0.01)
+
+
+def test_write_report_writes_json_and_figure_where_asked_and_says_where(tmp_path, capsys):
+    drawn = []
+
+    def save_figure(path):
+        drawn.append(path.name)
+        path.write_bytes(b"png")
+
+    args = argparse.Namespace(json=tmp_path / "r.json", plot=tmp_path / "f.png")
+    write_report(args, {"a": [1.5, 2]}, save_figure)
+    assert json.loads((tmp_path / "r.json").read_text()) == {"a": [1.5, 2]}
+    assert (tmp_path / "f.png").read_bytes() == b"png" and drawn == ["f.png"]
+    assert capsys.readouterr().out.split("\n")[:2] == [
+        f"wrote {tmp_path / 'r.json'}",
+        f"wrote {tmp_path / 'f.png'}",
+    ]
+    write_report(argparse.Namespace(json=None, plot=None), {"b": 1}, save_figure)
+    assert drawn == ["f.png"] and capsys.readouterr().out == ""
