@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
@@ -97,6 +98,15 @@ def as_gain_matrix(
             value=matrix,
         )
     return frozen(np.array(matrix, dtype=np.float64))
+
+
+def check_one_of(value: Any, choices: Iterable[Any], name: str) -> None:
+    """Raise ConfigError unless ``value`` is one of ``choices`` (the message lists them)."""
+    allowed = list(choices)
+    if value not in allowed:
+        raise ConfigError(
+            f"{name} must be one of {allowed}, got {value!r}", name=name, value=value
+        )
 
 
 def positive_float(value: Any, name: str) -> float:

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
 
-from pd_ilc._validation import positive_int
+from pd_ilc._validation import check_one_of, positive_int
 from pd_ilc.errors import ConfigError
 
 
@@ -22,3 +23,17 @@ def test_positive_int_rejects_the_rest_by_name(value):
     with pytest.raises(ConfigError, match=r"n_trials must be a positive integer, got") as info:
         positive_int(value, "n_trials")
     assert info.value.name == "n_trials"
+
+
+def test_check_one_of_accepts_a_choice():
+    check_one_of("trial", ("desired", "trial"), "linearize")
+
+
+@pytest.mark.parametrize("value", ["Trial", None, ["trial"], 1])
+def test_check_one_of_lists_the_choices_and_names_the_value(value):
+    with pytest.raises(
+        ConfigError,
+        match=rf"^linearize must be one of \['desired', 'trial'\], got {re.escape(repr(value))}$",
+    ) as info:
+        check_one_of(value, ("desired", "trial"), "linearize")
+    assert info.value.name == "linearize" and info.value.value == value

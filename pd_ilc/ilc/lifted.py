@@ -50,6 +50,7 @@ from .._validation import (
     as_float_array,
     as_gain_matrix,
     check_finite,
+    check_one_of,
     check_shape,
     frozen,
 )
@@ -109,12 +110,7 @@ def resolve_backend(backend: str) -> str:
     """
     if backend == "auto":
         return "native" if native_available() else "python"
-    if backend not in BACKENDS:
-        raise ConfigError(
-            f"backend must be one of ['auto', 'native', 'python'], got {backend!r}",
-            name="backend",
-            value=backend,
-        )
+    check_one_of(backend, ("auto", *BACKENDS), "backend")
     if backend == "native":
         _module()
     return backend
@@ -147,12 +143,7 @@ class LiftedModel:
     backend: str = "python"
 
     def __post_init__(self) -> None:
-        if self.backend not in BACKENDS:
-            raise ConfigError(
-                f"backend must be one of {list(BACKENDS)}, got {self.backend!r}",
-                name="backend",
-                value=self.backend,
-            )
+        check_one_of(self.backend, BACKENDS, "backend")
 
     @property
     def runs_native(self) -> bool:

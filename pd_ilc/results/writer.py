@@ -32,6 +32,7 @@ from .._files import (
     package_version,
     sha256_file,
 )
+from .._validation import check_one_of
 from ..errors import ConfigError
 from ..ilc.history import History, TrialRecord
 from .folder import FORMAT, FORMAT_VERSION, KINDS, MANIFEST, ResultFolder, manifest_checksum
@@ -84,10 +85,7 @@ class ResultWriter(ResultFolder):
                 folder) or, with ``replace``, a result of another kind; a bad kind; a case
                 name that is not a plain file name.
         """
-        if kind not in KINDS:
-            raise ConfigError(
-                f"kind must be one of {list(KINDS)}, got {kind!r}", name="kind", value=kind
-            )
+        check_one_of(kind, KINDS, "kind")
         folder = check_output_path(root, folder=True, what="the result folder")
         names = dict(cases or {})
         for name in names:

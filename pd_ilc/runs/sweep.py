@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .._optional import optional_import
-from .._validation import positive_int
+from .._validation import check_one_of, positive_int
 from ..config.run_spec import RunSpec
 from ..config.sweep import Point, Sweep, base_experiment, point_run
 from ..errors import ConfigError
@@ -290,12 +290,7 @@ class SweepBackend:
     chunk_size: int | None = None
 
     def __post_init__(self) -> None:
-        if self.name not in BACKENDS:
-            raise ConfigError(
-                f"backend must be one of {list(BACKENDS)}, got {self.name!r}",
-                name="backend",
-                value=self.name,
-            )
+        check_one_of(self.name, BACKENDS, "backend")
         for name in ("workers", "chunk_size"):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, positive_int(getattr(self, name), name))

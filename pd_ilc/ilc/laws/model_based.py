@@ -15,7 +15,13 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..._validation import FloatArray, as_float_array, check_finite, positive_int
+from ..._validation import (
+    FloatArray,
+    as_float_array,
+    check_finite,
+    check_one_of,
+    positive_int,
+)
 from ...errors import ConfigError, ShapeError
 from ...model.robot import RobotModel
 from ...model.trajectory import Trajectory
@@ -128,12 +134,7 @@ class ModelBasedLaw:
         for value, name in ((self.q_position, "q_position"), (self.q_velocity, "q_velocity")):
             check_weight(value, name, positive=False)
         positive_int(self.model_iterations, "model_iterations")
-        if self.linearize not in LINEARIZATIONS:
-            raise ConfigError(
-                f"linearize must be one of {list(LINEARIZATIONS)}, got {self.linearize!r}",
-                name="linearize",
-                value=self.linearize,
-            )
+        check_one_of(self.linearize, LINEARIZATIONS, "linearize")
 
     def q_diag(self, nv: int) -> FloatArray:
         """(2 nv,) the error weights per sample: position then velocity.
