@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import ConfigError
 from ..ilc.history import TrialRecord
-from ..ilc.laws import LAWS, Q_CUTOFF, LearningLaw, ScheduleLike, make_law
+from ..ilc.laws import LAWS, Q_CUTOFF, LearningLaw, ScheduleLike, law_info, make_law
 from ..ilc.loop import LearningRun, ProgressCallback
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
@@ -54,12 +54,7 @@ class LawSpec:
     trajectory: Trajectory | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in LAWS:
-            raise ConfigError(
-                f"unknown law {self.kind!r}; choose from {list(LAWS)}",
-                name="law",
-                value=self.kind,
-            )
+        law_info(self.kind)
 
     @property
     def takes_schedule(self) -> bool:

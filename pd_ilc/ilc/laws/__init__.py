@@ -21,7 +21,7 @@ from .norm_optimal import NormOptimalLaw
 from .offline import DTypeLaw, PTypeLaw
 from .pd import FixedPDLaw, PDFeedbackLaw, SwitchedPDLaw
 from .qfilter import QFilteredPDLaw, QSwitchedPDLaw
-from .registry import LAWS, Q_CUTOFF, LawInfo, check_law, make_law
+from .registry import LAWS, Q_CUTOFF, LawInfo, check_law, law_info, make_law
 from .schedules import (
     SCHEDULES,
     Schedule,
@@ -52,6 +52,7 @@ __all__ = [
     "TrialGains",
     "check_law",
     "doubling_schedule",
+    "law_info",
     "make_law",
     "paper_schedule",
     "resolve_schedule",

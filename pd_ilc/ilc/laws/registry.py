@@ -199,7 +199,7 @@ _TABLE = (
 LAWS: Mapping[str, LawInfo] = MappingProxyType({info.kind: info for info in _TABLE})
 
 
-def _law_info(kind: str) -> LawInfo:
+def law_info(kind: str) -> LawInfo:
     """The entry of :data:`LAWS` named ``kind``.
 
     Raises:
@@ -248,7 +248,7 @@ def make_law(
             to a law without one, an option the law does not take, a model-based law
             without the robot or qd, or a bad schedule or cut-off.
     """
-    info = _law_info(kind)
+    info = law_info(kind)
     arguments: dict[str, Any] = {**info.base_gains(kp0, kd0), **_options(info, options)}
     if schedule is not None:
         if not info.takes_schedule:

@@ -25,6 +25,7 @@ from pd_ilc.ilc.laws import (
     QSwitchedPDLaw,
     SwitchedPDLaw,
     doubling_schedule,
+    law_info,
     make_law,
     paper_schedule,
 )
@@ -160,6 +161,9 @@ def test_bad_names_list_the_choices():
         make_law("ptype", kp0=1.0, kd0=1.0)
     assert e.value.name == "law" and e.value.value == "ptype"
     assert "'gradient'" in str(e.value)  # every law, model-based ones included
+    with pytest.raises(ConfigError, match=r"unknown law 'ptype'; choose from \['switched'"):
+        law_info("ptype")
+    assert law_info("p-type") is LAWS["p-type"]
     switching = re.escape("['switched', 'q-switched']")
     with pytest.raises(ConfigError, match=rf"the fixed law has no schedule .* {switching}") as e:
         make_law("fixed", kp0=1.0, kd0=1.0, schedule="paper")
