@@ -71,6 +71,16 @@ class Plant(Protocol):
         ...
 
 
+def check_plant_robot(plant: object, robot: object) -> None:
+    """Raise ConfigError unless a plant's ``robot`` is a RobotModel (naming the plant's class)."""
+    if not isinstance(robot, RobotModel):
+        raise ConfigError(
+            f"{type(plant).__name__} needs a RobotModel, got {robot!r:.80}",
+            name="robot",
+            value=robot,
+        )
+
+
 @dataclass(frozen=True)
 class SimulatedPlant:
     """pd-ilc's own simulator on a robot model (the default plant).
@@ -82,12 +92,7 @@ class SimulatedPlant:
     robot: RobotModel
 
     def __post_init__(self) -> None:
-        if not isinstance(self.robot, RobotModel):
-            raise ConfigError(
-                f"SimulatedPlant needs a RobotModel, got {self.robot!r:.80}",
-                name="robot",
-                value=self.robot,
-            )
+        check_plant_robot(self, self.robot)
 
     def run(
         self,
@@ -200,6 +205,7 @@ __all__ = [
     "PlantSchedule",
     "SimulatedPlant",
     "as_plant",
+    "check_plant_robot",
     "plant_schedule",
     "run_on_plants",
 ]

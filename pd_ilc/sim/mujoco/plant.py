@@ -26,6 +26,7 @@ from ..._validation import FloatArray, positive_int
 from ...errors import ConfigError, DivergenceError
 from ...model.robot import RobotModel
 from .. import divergence
+from ..plant import check_plant_robot
 from ..prepared import PreparedTrial, trial_result
 from ..result import TrialResult, check_grid
 from .model import CompiledRobot, compile_robot, import_mujoco
@@ -118,12 +119,7 @@ class MujocoPlant:
     integrator: str = "RK4"
 
     def __post_init__(self) -> None:
-        if not isinstance(self.robot, RobotModel):
-            raise ConfigError(
-                f"MujocoPlant needs a RobotModel, got {self.robot!r:.80}",
-                name="robot",
-                value=self.robot,
-            )
+        check_plant_robot(self, self.robot)
         object.__setattr__(self, "substeps", positive_int(self.substeps, "substeps"))
         if self.integrator not in INTEGRATORS:
             raise ConfigError(
