@@ -109,6 +109,16 @@ def check_one_of(value: Any, choices: Iterable[Any], name: str) -> None:
         )
 
 
+def check_seed(value: Any, name: str) -> None:
+    """Raise ConfigError unless ``value`` is an integer >= 0 (an entry of a SeedSequence)."""
+    if isinstance(value, bool) or int(value) != value or value < 0:
+        raise ConfigError(
+            f"{name} must be an integer >= 0 (NumPy's SeedSequence), got {value!r}",
+            name=name,
+            value=value,
+        )
+
+
 def positive_float(value: Any, name: str) -> float:
     """Return ``value`` as a float if it is finite and > 0, else raise ConfigError.
 

@@ -8,7 +8,7 @@ import re
 import numpy as np
 import pytest
 
-from pd_ilc._validation import check_one_of, positive_int
+from pd_ilc._validation import check_one_of, check_seed, positive_int
 from pd_ilc.errors import ConfigError
 
 
@@ -37,3 +37,18 @@ def test_check_one_of_lists_the_choices_and_names_the_value(value):
     ) as info:
         check_one_of(value, ("desired", "trial"), "linearize")
     assert info.value.name == "linearize" and info.value.value == value
+
+
+@pytest.mark.parametrize("value", [0, 7, 3.0, np.int64(2)])
+def test_check_seed_accepts_whole_numbers_from_zero(value):
+    check_seed(value, "seed")
+
+
+@pytest.mark.parametrize("value", [-1, 2.5, True, False])
+def test_check_seed_refuses_the_rest_by_name(value):
+    with pytest.raises(
+        ConfigError,
+        match=rf"^trial must be an integer >= 0 \(NumPy's SeedSequence\), got {value!r}$",
+    ) as info:
+        check_seed(value, "trial")
+    assert info.value.name == "trial" and info.value.value is value

@@ -15,7 +15,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, check_shape
+from .._validation import FloatArray, check_seed, check_shape
 from ..errors import ConfigError, ShapeError
 
 
@@ -151,14 +151,8 @@ class RandomDisturbance:
                 name="bandwidth",
                 value=self.bandwidth,
             )
-        for name in ("seed", "trial"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or int(value) != value or value < 0:
-                raise ConfigError(
-                    f"{name} must be an integer >= 0 (NumPy's SeedSequence), got {value!r}",
-                    name=name,
-                    value=value,
-                )
+        check_seed(self.seed, "seed")
+        check_seed(self.trial, "trial")
         if self.n_components < 1:
             raise ConfigError(
                 f"n_components must be >= 1, got {self.n_components!r}",

@@ -13,7 +13,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_float_array, frozen
+from .._validation import FloatArray, as_float_array, check_seed, frozen
 from ..errors import ConfigError
 
 
@@ -44,12 +44,7 @@ class GaussianNoise:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
-            raise ConfigError(
-                f"seed must be an integer >= 0 (NumPy's SeedSequence), got {self.seed!r}",
-                name="seed",
-                value=self.seed,
-            )
+        check_seed(self.seed, "seed")
         for name in ("q_std", "dq_std"):
             value = getattr(self, name)
             if not _is_number(value) or not np.isfinite(value) or value < 0:
