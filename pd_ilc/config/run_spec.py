@@ -18,13 +18,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import ConfigError
 from ..ilc.history import TrialRecord
 from ..ilc.laws import LAWS, Q_CUTOFF, LearningLaw, ScheduleLike, law_info, make_law
 from ..ilc.loop import LearningRun, ProgressCallback
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from ..sim.settings import RUN_KEYS, RunSettings
+from ..sim.settings import RUN_KEYS, RunSettings, check_settings
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,12 +121,7 @@ class RunSpec:
     def __post_init__(self) -> None:
         if not self.name:
             object.__setattr__(self, "name", self.law.name)
-        if not isinstance(self.settings, RunSettings):
-            raise ConfigError(
-                f"RunSpec.settings must be a RunSettings, got {self.settings!r:.80}",
-                name="settings",
-                value=self.settings,
-            )
+        check_settings(self.settings, RunSettings, "RunSpec.settings")
 
     def replace(self, **changes: Any) -> RunSpec:
         """A copy with some fields changed; settings' keys change its settings.

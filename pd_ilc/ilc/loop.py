@@ -33,6 +33,7 @@ from ..sim import (
     prepare_trial,
 )
 from ..sim.plant import Plant, plant_schedule, run_on_plants
+from ..sim.settings import check_settings
 from .history import History, TrialRecord
 from .laws import LearningLaw
 from .laws.registry import check_law
@@ -79,12 +80,8 @@ class LearningRun:
 
     def __post_init__(self) -> None:
         check_law(self.law)
-        if self.settings is not None and not isinstance(self.settings, TrialSettings):
-            raise ConfigError(
-                f"LearningRun.settings must be a TrialSettings, got {self.settings!r:.80}",
-                name="settings",
-                value=self.settings,
-            )
+        if self.settings is not None:
+            check_settings(self.settings, TrialSettings, "LearningRun.settings")
         object.__setattr__(self, "resume_from", tuple(self.resume_from))
 
 

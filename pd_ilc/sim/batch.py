@@ -25,7 +25,7 @@ from .integrators import Integrator, as_integrator
 from .plant import SimulatedPlant, plant_schedule, run_on_plants
 from .prepare import prepare_trial
 from .result import TrialResult, check_grid
-from .settings import TrialSettings
+from .settings import TrialSettings, check_settings
 
 
 @dataclass(frozen=True)
@@ -47,12 +47,7 @@ class TrialSpec:
     settings: TrialSettings = field(default_factory=TrialSettings)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.settings, TrialSettings):
-            raise ConfigError(
-                f"TrialSpec.settings must be a TrialSettings, got {self.settings!r:.80}",
-                name="settings",
-                value=self.settings,
-            )
+        check_settings(self.settings, TrialSettings, "TrialSpec.settings")
 
 
 def simulate_batch(

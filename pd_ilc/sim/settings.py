@@ -232,4 +232,27 @@ def describe_settings(settings: TrialSettings) -> Mapping[str, Any]:
     }
 
 
-__all__ = ["RUN_KEYS", "TRIAL_KEYS", "RunSettings", "TrialSettings", "describe_settings"]
+def check_settings(settings: object, cls: type[TrialSettings], owner: str) -> None:
+    """Raise ConfigError unless ``settings`` is a ``cls``.
+
+    Args:
+        settings: the value given.
+        cls: :class:`TrialSettings` or :class:`RunSettings`.
+        owner: where it was given, for the message (``"RunSpec.settings"``).
+    """
+    if not isinstance(settings, cls):
+        raise ConfigError(
+            f"{owner} must be a {cls.__name__}, got {settings!r:.80}",
+            name="settings",
+            value=settings,
+        )
+
+
+__all__ = [
+    "RUN_KEYS",
+    "TRIAL_KEYS",
+    "RunSettings",
+    "TrialSettings",
+    "check_settings",
+    "describe_settings",
+]
