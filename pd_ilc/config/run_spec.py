@@ -18,12 +18,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._validation import check_arguments
 from ..ilc.history import TrialRecord
 from ..ilc.laws import LAWS, Q_CUTOFF, LearningLaw, ScheduleLike, law_info, make_law
 from ..ilc.loop import LearningRun, ProgressCallback
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
-from ..sim.settings import RUN_KEYS, RunSettings, check_settings
+from ..sim.settings import RUN_KEYS, RunSettings
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,9 +120,14 @@ class RunSpec:
     label: str = ""
 
     def __post_init__(self) -> None:
+        check_arguments(
+            robot=self.robot,
+            trajectory=self.trajectory,
+            law=self.law,
+            run_settings=self.settings,
+        )
         if not self.name:
             object.__setattr__(self, "name", self.law.name)
-        check_settings(self.settings, RunSettings, "RunSpec.settings")
 
     def replace(self, **changes: Any) -> RunSpec:
         """A copy with some fields changed; settings' keys change its settings.

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .._files import check_case_name, package_version, sha256_file
+from .._validation import check_arguments, check_paths
 from ..config.cases import Case
 from ..config.experiment import Experiment, ExperimentResult
 from ..ilc.history import History, TrialRecord
@@ -34,6 +35,9 @@ def experiment_fingerprint(experiment: Experiment) -> dict[str, Any]:
     source = Path(experiment.source) if experiment.source else None
     digest = sha256_file(source) if source is not None and source.is_file() else None
     urdf = Path(experiment.robot.urdf_path) if experiment.robot.urdf_path else None
+    controller = experiment.settings.controller
+    # Only when set, so that folders of runs without one keep the fingerprint they had.
+    own = {} if controller is None else {"controller": controller.describe()}
     return {
         "name": experiment.name,
         "experiment_sha256": digest,
@@ -46,6 +50,7 @@ def experiment_fingerprint(experiment: Experiment) -> dict[str, Any]:
         "dt": experiment.settings.dt,
         "integrator": experiment.settings.integrator.describe(),
         "cases": {c.name: c.law.describe() for c in experiment.cases},
+        **own,
     }
 
 
@@ -81,6 +86,8 @@ def run_stored(
         HistoryFormatError: a file in ``out`` is damaged (named).
         DivergenceError: a trial diverged (the trials before it are on disk).
     """
+    check_arguments(experiment=experiment)
+    check_paths(out=out)
     folder = Path(out)
     fingerprint = experiment_fingerprint(experiment)
     cases = {check_case_name(c.name): experiment.settings.n_trials for c in experiment.cases}
@@ -110,7 +117,8 @@ def run_stored(
 
 def _remove_empty_run(folder: Path, *, remove_folder: bool) -> None:
     """Remove the manifest of a run that wrote nothing (and the folder, if it made it)."""
-    (folder / MANIFEST).unlink(missing_ok=True)
+    with contextlib.suppress(OSError):  # a read-only folder: the error that ended the run tells
+        (folder / MANIFEST).unlink(missing_ok=True)
     if remove_folder:
         with contextlib.suppress(OSError):  # not empty: something else is in it
             folder.rmdir()

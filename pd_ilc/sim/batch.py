@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, positive_int
+from .._validation import FloatArray, check_argument, check_arguments, positive_int
 from ..errors import ConfigError, DivergenceError
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
@@ -25,7 +25,7 @@ from .integrators import Integrator, as_integrator
 from .plant import SimulatedPlant, plant_schedule, run_on_plants
 from .prepare import prepare_trial
 from .result import TrialResult, check_grid
-from .settings import TrialSettings, check_settings
+from .settings import TrialSettings
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,9 @@ class TrialSpec:
     settings: TrialSettings = field(default_factory=TrialSettings)
 
     def __post_init__(self) -> None:
-        check_settings(self.settings, TrialSettings, "TrialSpec.settings")
+        check_argument(self.settings, "trial_settings")
+        if self.settings is None:
+            object.__setattr__(self, "settings", TrialSettings())
 
 
 def simulate_batch(
@@ -79,6 +81,7 @@ def simulate_batch(
         DivergenceError: a member diverged; ``.trial`` is the member's index (the first one
             that failed, in order).
     """
+    check_arguments(robot=robot, trajectory=trajectory, trial_specs=specs)
     if not specs:
         raise ConfigError("specs is empty; give at least one TrialSpec", name="specs", value=0)
     threads = positive_int(num_threads, "num_threads")

@@ -24,8 +24,9 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .._validation import FloatArray, as_float_array, frozen, positive_int
+from .._validation import FloatArray, as_float_array, check_argument, frozen, positive_int
 from ..errors import ConfigError
+from ..model.controller import JointController
 from ..model.disturbance import Disturbance
 from ..model.noise import MeasurementNoise, SampledNoise
 from .integrators import Integrator, as_integrator
@@ -61,6 +62,9 @@ class TrialSettings:
             another engine (:class:`~pd_ilc.sim.plant.Plant`, e.g.
             :class:`~pd_ilc.sim.mujoco.MujocoPlant`), or a function of the trial index
             giving either, with the nominal robot's degrees of freedom.
+        controller: the arm's own joint controller
+            (:class:`~pd_ilc.model.controller.JointController`: its rate, hold and delay);
+            None, or ``hold = "continuous"``, is the continuous PD.
     """
 
     disturbance: Disturbance | None = None
@@ -69,8 +73,16 @@ class TrialSettings:
     torque_limit: FloatArray | None = None
     measurement_noise: MeasurementNoise | None = None  # or a pair of arrays, see above
     plant: PlantSchedule | None = None
+    controller: JointController | None = None
 
     def __post_init__(self) -> None:
+        if self.controller is not None and not isinstance(self.controller, JointController):
+            raise ConfigError(
+                "controller must be a JointController (e.g. JointController(1000.0, "
+                f'"zoh", 1)) or None, got {self.controller!r:.80}',
+                name="controller",
+                value=self.controller,
+            )
         # Shapes need the robot's nv and are checked where a trial is prepared
         # (pd_ilc.sim.prepare); here what needs no robot, and copies of the caller's arrays.
         if self.torque_limit is not None:
@@ -84,6 +96,7 @@ class TrialSettings:
                 frozen(as_float_array(x, n)) for x, n in zip(start, ("q0", "dq0"), strict=True)
             )
             object.__setattr__(self, "initial_state", pair)
+        check_argument(self.plant, "plant")
         noise = self.measurement_noise
         if isinstance(noise, (tuple, list)):
             if len(noise) != 2:
@@ -128,12 +141,7 @@ class TrialSettings:
             )
         if settings is None:
             return cls(**keys) if keys else cls()
-        if not isinstance(settings, TrialSettings):
-            raise ConfigError(
-                f"settings must be a {cls.__name__}, got {settings!r:.80}",
-                name="settings",
-                value=settings,
-            )
+        check_argument(settings, "trial_settings")
         if type(settings) is cls and not keys:
             return settings
         base = {n: getattr(settings, n) for n in names if hasattr(settings, n)}
@@ -232,27 +240,4 @@ def describe_settings(settings: TrialSettings) -> Mapping[str, Any]:
     }
 
 
-def check_settings(settings: object, cls: type[TrialSettings], owner: str) -> None:
-    """Raise ConfigError unless ``settings`` is a ``cls``.
-
-    Args:
-        settings: the value given.
-        cls: :class:`TrialSettings` or :class:`RunSettings`.
-        owner: where it was given, for the message (``"RunSpec.settings"``).
-    """
-    if not isinstance(settings, cls):
-        raise ConfigError(
-            f"{owner} must be a {cls.__name__}, got {settings!r:.80}",
-            name="settings",
-            value=settings,
-        )
-
-
-__all__ = [
-    "RUN_KEYS",
-    "TRIAL_KEYS",
-    "RunSettings",
-    "TrialSettings",
-    "check_settings",
-    "describe_settings",
-]
+__all__ = ["RUN_KEYS", "TRIAL_KEYS", "RunSettings", "TrialSettings", "describe_settings"]

@@ -42,7 +42,7 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray
+from .._validation import FloatArray, check_arguments
 from ..errors import DivergenceError
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
@@ -94,6 +94,7 @@ def simulate_trial(
         DivergenceError: the state left the sane range (``cause="control"``) or the
             integrator could not meet its tolerance (``cause="integrator"``).
     """
+    check_arguments(robot=robot, trajectory=trajectory)
     grid = check_grid(t)
     chosen = TrialSettings.build(settings, **conditions)
     plant = plant_schedule(robot, chosen.plant)(0)

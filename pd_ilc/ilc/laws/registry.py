@@ -33,7 +33,8 @@ from typing import Any, ClassVar, Protocol, cast
 
 from numpy.typing import ArrayLike
 
-from ...errors import ConfigError
+from ..._validation import check_arguments, shown
+from ...errors import ArgumentTypeError, ConfigError
 from ...model.robot import RobotModel
 from ...model.trajectory import Trajectory
 from .base import LearningLaw
@@ -248,6 +249,7 @@ def make_law(
             to a law without one, an option the law does not take, a model-based law
             without the robot or qd, or a bad schedule or cut-off.
     """
+    check_arguments(law_name=kind)
     info = law_info(kind)
     arguments: dict[str, Any] = {**info.base_gains(kp0, kd0), **_options(info, options)}
     if schedule is not None:
@@ -298,16 +300,16 @@ def _options(info: LawInfo, options: Mapping[str, Any] | None) -> dict[str, Any]
 
 
 def check_law(law: object, name: str = "law") -> None:
-    """Raise ConfigError unless ``law`` is a :class:`~.base.LearningLaw`.
+    """Raise ArgumentTypeError unless ``law`` is a :class:`~.base.LearningLaw`.
 
     None, a name, a class, ... are not; the message names the laws of :data:`LAWS`.
     """
     if isinstance(law, LearningLaw) and not isinstance(law, type):
         return
-    raise ConfigError(
-        f"{name} must be a learning law, e.g. SwitchedPDLaw(kp0=210.0, kd0=210.0) or "
-        f"make_law('switched', kp0=210.0, kd0=210.0) (laws: {list(LAWS)}), got {law!r:.80} "
-        f"({type(law).__name__})",
-        name=name,
-        value=law,
+    expected = (
+        "a learning law, e.g. SwitchedPDLaw(kp0=210.0, kd0=210.0) or "
+        f"make_law('switched', kp0=210.0, kd0=210.0) (laws: {list(LAWS)})"
+    )
+    raise ArgumentTypeError(
+        f"{name} must be {expected}, got {shown(law)}", name=name, value=law, expected=expected
     )

@@ -14,6 +14,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from ..._validation import whole_number
 from ...errors import ConfigError
 
 #: beta(j): the gain scale of trial j, a function of the trial index.
@@ -22,12 +23,13 @@ Schedule = Callable[[int], float]
 
 def paper_schedule(trial: int) -> float:
     """The paper's beta: beta(0) = 1, beta(j) = 2 j for j >= 1 (gains x1, 2, 4, 6, 8, 10)."""
+    trial = whole_number(trial, "trial")
     return 1.0 if trial == 0 else 2.0 * trial
 
 
 def doubling_schedule(trial: int) -> float:
     """beta(j) = 2**j, the reading of ``2j`` as a power (gains x1, 2, 4, 8, 16, 32)."""
-    return float(2**trial)
+    return float(2 ** whole_number(trial, "trial"))
 
 
 #: Gain schedules by name (an experiment file's ``schedule = "paper"``).

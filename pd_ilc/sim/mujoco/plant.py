@@ -22,11 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from ..._validation import FloatArray, positive_int
-from ...errors import ConfigError, DivergenceError
+from ..._validation import FloatArray, check_argument, positive_int, shown
+from ...errors import ArgumentTypeError, ConfigError, DivergenceError
 from ...model.robot import RobotModel
 from .. import divergence
-from ..plant import check_plant_robot
 from ..prepared import PreparedTrial, trial_result
 from ..result import TrialResult, check_grid
 from .model import CompiledRobot, compile_robot, import_mujoco
@@ -119,8 +118,16 @@ class MujocoPlant:
     integrator: str = "RK4"
 
     def __post_init__(self) -> None:
-        check_plant_robot(self, self.robot)
+        check_argument(self.robot, "robot")
         object.__setattr__(self, "substeps", positive_int(self.substeps, "substeps"))
+        if not isinstance(self.integrator, str):
+            raise ArgumentTypeError(
+                f"integrator must be one of MuJoCo's {list(INTEGRATORS)}, got "
+                f"{shown(self.integrator)}",
+                name="integrator",
+                value=self.integrator,
+                expected=f"one of {list(INTEGRATORS)}",
+            )
         if self.integrator not in INTEGRATORS:
             raise ConfigError(
                 f"integrator must be one of MuJoCo's {list(INTEGRATORS)}, got {self.integrator!r}",
@@ -161,10 +168,21 @@ class MujocoPlant:
             it; the others go on.
 
         Raises:
-            ConfigError: the grid is not uniform.
+            ConfigError: the grid is not uniform, or a trial has a sampled controller
+                (``hold = "zoh"``), which the MuJoCo plant does not step yet.
             MissingDependencyError: mujoco is not installed.
             RobotModelError: the URDF does not compile or does not match the robot.
         """
+        for tr in trials:
+            if tr.controller is not None:
+                raise ConfigError(
+                    "the MuJoCo plant does not step a sampled controller yet (hold = 'zoh', "
+                    f"{tr.controller.frequency:g} Hz): it runs the continuous PD only; drop "
+                    "the [controller] table (or use hold = 'continuous'), or run the trials "
+                    "on pd-ilc's own plant",
+                    name="controller",
+                    value=tr.controller,
+                )
         mujoco = import_mujoco()
         grid = check_grid(grid)
         steps = np.diff(grid)
