@@ -17,7 +17,7 @@ import math
 import os
 import sys
 import types
-from collections.abc import Callable, Collection, Mapping
+from collections.abc import Callable, Collection, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -179,6 +179,25 @@ def whole_number(value: Any, name: str, *, minimum: int = 0, what: str | None = 
     if not whole or value < minimum:
         raise ConfigError(f"{name} must be {expected}, got {value!r}", name=name, value=value)
     return int(value)
+
+
+def check_one_of(value: Any, choices: Iterable[Any], name: str) -> None:
+    """Raise ConfigError unless ``value`` is one of ``choices`` (the message lists them)."""
+    allowed = list(choices)
+    if value not in allowed:
+        raise ConfigError(
+            f"{name} must be one of {allowed}, got {value!r}", name=name, value=value
+        )
+
+
+def check_seed(value: Any, name: str) -> int:
+    """Return ``value`` as an int if it is an integer >= 0 (an entry of a SeedSequence).
+
+    Raises:
+        ArgumentTypeError: not a number.
+        ConfigError: a number that is not whole, or negative.
+    """
+    return whole_number(value, name, what="an integer >= 0 (NumPy's SeedSequence)")
 
 
 # -- types at the public entry points -------------------------------------------------------

@@ -1,4 +1,4 @@
-"""pd_ilc._files: atomic writes under write faults (StorageError), and what the message says."""
+"""pd_ilc._files: atomic writes under write faults (StorageError), and format stamps."""
 
 from __future__ import annotations
 
@@ -16,11 +16,12 @@ from pd_ilc._files import (
     STORAGE_FAULTS,
     atomic_write,
     atomic_write_text,
+    check_format,
     make_folder,
     storage_faults,
     way_on,
 )
-from pd_ilc.errors import PdIlcError, StorageError
+from pd_ilc.errors import HistoryFormatError, PdIlcError, StorageError
 from tests._faults import fill_disk_after
 
 
@@ -184,3 +185,28 @@ def test_the_scan_sees_a_raw_write():
         "        fig.savefig(path)\n"
     )
     assert [line for line, _ in _raw_writes(ast.parse(source))] == [2, 3, 4]
+
+
+_STAMP = {"format": "pd-ilc-history", "format_version": 1}
+
+
+def test_check_format_accepts_its_stamp():
+    check_format(dict(_STAMP), Path("run.json"), "history", "pd-ilc-history", 1)
+
+
+@pytest.mark.parametrize("document", [[], None, {"format": "pd-ilc-results"}, {}])
+def test_check_format_names_the_file_and_the_format(document):
+    with pytest.raises(
+        HistoryFormatError,
+        match=r"^run\.json is not a pd-ilc history \(no format 'pd-ilc-history'\)$",
+    ):
+        check_format(document, Path("run.json"), "history", "pd-ilc-history", 1)
+
+
+def test_check_format_names_the_version_it_reads():
+    document = {**_STAMP, "format_version": 2}
+    with pytest.raises(
+        HistoryFormatError,
+        match=r"^manifest\.json has format version 2; this pd-ilc reads version 1$",
+    ):
+        check_format(document, Path("manifest.json"), "result manifest", "pd-ilc-history", 1)

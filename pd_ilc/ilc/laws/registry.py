@@ -200,7 +200,7 @@ _TABLE = (
 LAWS: Mapping[str, LawInfo] = MappingProxyType({info.kind: info for info in _TABLE})
 
 
-def _law_info(kind: str) -> LawInfo:
+def law_info(kind: str) -> LawInfo:
     """The entry of :data:`LAWS` named ``kind``.
 
     Raises:
@@ -250,7 +250,7 @@ def make_law(
             without the robot or qd, or a bad schedule or cut-off.
     """
     check_arguments(law_name=kind)
-    info = _law_info(kind)
+    info = law_info(kind)
     arguments: dict[str, Any] = {**info.base_gains(kp0, kd0), **_options(info, options)}
     if schedule is not None:
         if not info.takes_schedule:
