@@ -43,16 +43,28 @@ class PreparedTrial:
 
 
 def trial_result(
-    grid: FloatArray, tr: PreparedTrial, states: FloatArray, steps: int, max_ratio: float
+    grid: FloatArray,
+    tr: PreparedTrial,
+    states: FloatArray,
+    steps: int,
+    max_ratio: float,
+    applied: FloatArray | None = None,
 ) -> TrialResult:
-    """The recorded trial from its states (n_steps, 2 nv) on the grid."""
+    """The recorded trial from its states (n_steps, 2 nv) on the grid.
+
+    ``applied``: (n_steps, nv) the torque that acted [N m], where it is not the continuous
+    PD's at the grid points (a sampled controller's held torque); None: computed here.
+    """
     nv = tr.kp.shape[0]
     f = tr.forcing
     q = np.ascontiguousarray(states[:, :nv])
     dq = np.ascontiguousarray(states[:, nv:])
-    torque = f.c - q @ tr.kp.T - dq @ tr.kd.T
-    if tr.limit is not None:
-        torque = np.clip(torque, -tr.limit, tr.limit)
+    if applied is None:
+        torque = f.c - q @ tr.kp.T - dq @ tr.kd.T
+        if tr.limit is not None:
+            torque = np.clip(torque, -tr.limit, tr.limit)
+    else:
+        torque = applied
     return TrialResult(
         t=frozen(grid.copy()),
         q=frozen(q),

@@ -28,14 +28,14 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .._validation import FloatArray, frozen
+from .._validation import FloatArray
 from ..errors import ConfigError, DivergenceError
 from ..model.disturbance import NoDisturbance
 from ..model.robot import RobotModel
 from . import divergence
 from .divergence import control_error, integrator_error
 from .integrators import Integrator
-from .prepared import PreparedTrial
+from .prepared import PreparedTrial, trial_result
 from .result import TrialResult
 
 
@@ -136,22 +136,9 @@ def run_sampled(
             return control_error(float(grid[k + 1]), err, vel)
         states[k + 1] = y1
 
-    q = np.ascontiguousarray(states[:, :nv])
-    dq = np.ascontiguousarray(states[:, nv:])
-    return TrialResult(
-        t=frozen(grid.copy()),
-        q=frozen(q),
-        dq=frozen(dq),
-        e=frozen(f.qd - q),
-        de=frozen(f.dqd - dq),
-        torque=frozen(applied),
-        n_steps_taken=n_steps,
-        # solve_ivp accepts a step only when its error estimate is within the tolerance and
-        # does not report the ratio: 1 is its bound.
-        max_error_ratio=1.0,
-        q_noise=None if tr.q_noise is None else frozen(tr.q_noise),
-        dq_noise=None if tr.dq_noise is None else frozen(tr.dq_noise),
-    )
+    # solve_ivp accepts a step only when its error estimate is within the tolerance and does
+    # not report the ratio: 1 is its bound.
+    return trial_result(grid, tr, states, n_steps, 1.0, applied=applied)
 
 
 __all__ = ["grid_step", "run_sampled"]
