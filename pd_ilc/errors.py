@@ -129,6 +129,20 @@ class DivergenceError(PdIlcError, ArithmeticError):
         self.trial = trial
 
 
+class UnstableGainsError(ConfigError):
+    """Gains whose sampled joint loop fails the frozen-time stability check.
+
+    Attributes:
+        scale: the largest factor (< 1) on the gains that passes, or 0 when none was found.
+        radius: the largest spectral radius of the loop with the gains as given.
+    """
+
+    def __init__(self, message: str, *, scale: float, radius: float) -> None:
+        super().__init__(message, name="kp0", value=radius)
+        self.scale = scale
+        self.radius = radius
+
+
 class HistoryFormatError(PdIlcError, ValueError):
     """A saved history is truncated, tampered with, or of an unknown format."""
 

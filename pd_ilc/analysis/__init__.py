@@ -1,6 +1,8 @@
 """What the model says about learning: the linearisation along qd and the paper's conditions.
 
 Both come from Pinocchio's analytic algorithms at (qd, qd', qd''); nothing here simulates.
+The sampled stability check (:mod:`.sampled_stability`) asks the robot's sampled joint
+loop, linearised along qd, for a spectral radius below 1.
 The convergence certificate (:mod:`.certificate`) bounds any law linear in the error
 through the lifted model of a trial (:mod:`pd_ilc.ilc.lifted`).
 """
@@ -16,6 +18,13 @@ from .conditions import (
     min_scale,
 )
 from .linearize import Linearization, linearize
+from .sampled_stability import (
+    SampledLoop,
+    SampledStability,
+    sampled_loop,
+    sampled_stability,
+    stable_beta,
+)
 
 __all__ = [
     "Certificate",
@@ -23,6 +32,8 @@ __all__ = [
     "Linearization",
     "Margins",
     "PairCertificate",
+    "SampledLoop",
+    "SampledStability",
     "certify",
     "check_conditions",
     "evaluate_conditions",
@@ -30,4 +41,7 @@ __all__ = [
     "linearize",
     "margins",
     "min_scale",
+    "sampled_loop",
+    "sampled_stability",
+    "stable_beta",
 ]
