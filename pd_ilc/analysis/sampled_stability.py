@@ -304,8 +304,9 @@ def sampled_stability(
     return loop.check(kp, kd, min_decay=min_decay)
 
 
-def _largest_passing(loop: SampledLoop, kp0: FloatArray, kd0: FloatArray, lo: float, hi: float,
-                     min_decay: float) -> float:
+def _largest_passing(
+    loop: SampledLoop, kp0: FloatArray, kd0: FloatArray, lo: float, hi: float, min_decay: float
+) -> float:
     """Bisection between a passing ``lo`` and a failing ``hi`` (relative BETA_TOLERANCE)."""
     while hi - lo > BETA_TOLERANCE * lo:
         mid = 0.5 * (lo + hi)

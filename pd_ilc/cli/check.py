@@ -36,6 +36,29 @@ def add(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
+def _sampled_range(case: Any, controller: Any) -> dict[str, Any]:
+    """Print the range of beta the sampled joint loop passes the stability check with."""
+    from ..analysis.sampled_stability import sampled_loop, stable_beta
+    from ..errors import UnstableGainsError
+
+    law = case.base_law()
+    loop = sampled_loop(case.robot, case.trajectory, controller, case.settings.duration)
+    where = f"{controller.frequency:g} Hz, hold {controller.hold}, delay {controller.delay}"
+    try:
+        beta = stable_beta(loop, law.kp0, law.kd0)
+    except UnstableGainsError as exc:
+        print(f"sampled loop ({where}): NOT stable at beta = 1: {exc}")
+        return {"stable_beta": None, "scale": exc.scale, "radius": exc.radius}
+    top = "any" if beta == float("inf") else f"{beta:.4g}"
+    check = loop.check(law.kp0, law.kd0)
+    print(
+        f"sampled loop ({where}): stable for beta in [1, {top}] (spectral radius below "
+        f"{check.bound:.6g} at {loop.t.size} points along qd; a frozen-time check, "
+        "necessary along the motion, not a proof for the time-varying loop)"
+    )
+    return {"stable_beta": None if beta == float("inf") else beta, "bound": check.bound}
+
+
 def run(args: argparse.Namespace) -> int:
     """Evaluate eq. 10 for the case, print the margins and the verdict."""
     from ..analysis.conditions import check_conditions
@@ -72,8 +95,12 @@ def run(args: argparse.Namespace) -> int:
     verdict = "satisfied" if report.satisfied else "NOT satisfied"
     print(f"verdict ({report.verdict_reading}): {verdict}")
     print(f"note: {report.note}")
+    summary = report.summary()
+    controller = case.settings.controller
+    if controller is not None and controller.sampled:
+        summary["sampled_loop"] = _sampled_range(case, controller)
     if args.json is not None:
-        text = json.dumps(report.summary(), indent=2)
+        text = json.dumps(summary, indent=2)
         write_file(args.json, lambda path: path.write_text(text, encoding="utf-8"))
         print(f"wrote {args.json}")
     if args.plot is not None:

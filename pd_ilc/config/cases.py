@@ -19,6 +19,8 @@ from .._files import check_case_name
 from ..errors import ConfigError
 from ..ilc.gains import DEFAULT_RATIO, resolve_gains
 from ..ilc.laws import LAWS, Q_CUTOFF, SCHEDULES, LawInfo, LearningLaw
+from ..ilc.laws.schedules import check_beta_max
+from ..model.controller import JointController
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from .keys import Key, lookup
@@ -59,6 +61,13 @@ CASE_KEYS: dict[str, Key] = {
         + ", ".join(f'"{name}"' for name in SCHEDULES)
         + f" or [beta(0), beta(1), ...] ({_laws(lambda info: info.takes_schedule)})",
         default="paper",
+    ),
+    "beta_max": Key(
+        (int, float, str),
+        'the cap of the schedule, a number or "stable" (the largest beta the sampled '
+        "[controller] loop passes the stability check with) "
+        f"({_laws(lambda info: info.takes_schedule)})",
+        default_text="none: the schedule is not capped",
     ),
     "kp0": Key(
         (int, float, list),
@@ -140,6 +149,7 @@ def build_cases(
     default_name: str,
     n_trials: int = 1,
     torque_limit: Any = None,
+    controller: JointController | None = None,
 ) -> tuple[Case, ...]:
     """The cases of an experiment's ``[[case]]`` tables, checked key by key, in file order.
 
@@ -152,6 +162,7 @@ def build_cases(
         default_name: the name of a single unnamed case.
         n_trials: trials per case (a schedule must cover them).
         torque_limit: (nv,) saturation [N m] a model-based law respects, or None.
+        controller: the arm's joint controller (``beta_max = "stable"`` checks its loop).
 
     Raises:
         ConfigError: a bad key, law, schedule, gain or option (named with its line).
@@ -182,11 +193,15 @@ def build_cases(
         schedule = _read_schedule(reader, entry, kind)
         if "q_cutoff" in entry and not LAWS[kind].takes_q_cutoff:
             raise reader.error(where, "q_cutoff", f"the {kind} law has no Q filter")
+        beta_max = _read_beta_max(
+            reader, entry, kind, (robot, trajectory, duration, controller), gains
+        )
         law_spec = LawSpec(
             kind=kind,
             kp0=_scalar_if_isotropic(gains.kp0),
             kd0=_scalar_if_isotropic(gains.kd0),
             schedule=schedule,
+            beta_max=beta_max,
             q_cutoff=float(entry["q_cutoff"]) if "q_cutoff" in entry else Q_CUTOFF,
             **_model_options(reader, entry, kind, robot, trajectory, torque_limit),
         )
@@ -197,7 +212,8 @@ def build_cases(
         try:
             law.check(n_trials, robot.nv)
         except ConfigError as exc:
-            key = exc.name if LAWS[kind].model_based and exc.name else "schedule"
+            own_key = LAWS[kind].model_based or exc.name == "beta_max"
+            key = exc.name if own_key and exc.name else "schedule"
             raise reader.error(where, key, str(exc), exc.value) from exc
         cases.append(Case(name=name, law=law, law_spec=law_spec))
     return tuple(cases)
@@ -227,6 +243,67 @@ def _read_schedule(reader: TomlReader, entry: dict[str, Any], kind: str) -> Any:
             raw,
         )
     return [float(b) for b in raw]
+
+
+def _read_beta_max(
+    reader: TomlReader,
+    entry: dict[str, Any],
+    kind: str,
+    arm: tuple[RobotModel, Trajectory, float, JointController | None],
+    gains: Any,
+) -> float | None:
+    """A case's cap of the schedule: a number, ``"stable"`` resolved, or None when absent.
+
+    ``"stable"`` is the largest beta whose gains pass the sampled stability check
+    (:func:`pd_ilc.analysis.stable_beta`) with the experiment's controller; infinity (no
+    cap) when every beta up to the search limit passes.
+    """
+    where = ("case",)
+    if "beta_max" not in entry:
+        return None
+    raw = entry["beta_max"]
+    if not LAWS[kind].takes_schedule:
+        raise reader.error(where, "beta_max", f"the {kind} law has no schedule to cap", raw)
+    if isinstance(raw, str):
+        if raw != "stable":
+            raise reader.error(
+                where,
+                "beta_max",
+                f'must be a number or "stable", got {raw!r}',
+                raw,
+            )
+        return _stable_cap(reader, arm, gains)
+    try:
+        return check_beta_max(raw)
+    except ConfigError as exc:
+        raise reader.error(where, "beta_max", str(exc), raw) from exc
+
+
+def _stable_cap(
+    reader: TomlReader,
+    arm: tuple[RobotModel, Trajectory, float, JointController | None],
+    gains: Any,
+) -> float | None:
+    """``beta_max = "stable"``: the largest stable beta of the controller's loop."""
+    from ..analysis.sampled_stability import sampled_loop, stable_beta
+    from ..errors import UnstableGainsError
+
+    robot, trajectory, duration, controller = arm
+    if controller is None or not controller.sampled:
+        raise reader.error(
+            ("case",),
+            "beta_max",
+            'beta_max = "stable" needs the arm\'s sampled joint controller: add a '
+            '[controller] table (e.g. frequency = 1000.0, hold = "zoh", delay = 0), or give '
+            "beta_max a number",
+            "stable",
+        )
+    loop = sampled_loop(robot, trajectory, controller, duration)
+    try:
+        beta = stable_beta(loop, gains.kp0, gains.kd0)
+    except UnstableGainsError as exc:
+        raise reader.error(("case",), "beta_max", str(exc), "stable") from exc
+    return None if beta == float("inf") else beta
 
 
 def _model_options(

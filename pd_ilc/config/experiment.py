@@ -477,6 +477,7 @@ def load_experiment(path: str | Path) -> Experiment:
         except ConfigError as exc:
             key = exc.name if exc.name in ("q0", "dq0") else "q0"
             raise reader.error(("run", "initial_state"), key, str(exc), exc.value) from exc
+    controller = _read_controller(reader, doc, dt)
     cases = build_cases(
         reader,
         doc.get("case", []),
@@ -486,6 +487,7 @@ def load_experiment(path: str | Path) -> Experiment:
         name,
         n_trials=n_trials,
         torque_limit=torque_limit,
+        controller=controller,
     )
     disturbance = build_disturbance(reader, dict(doc.get("disturbance", {})), robot, seed)
     if disturbance is not None:
@@ -505,7 +507,6 @@ def load_experiment(path: str | Path) -> Experiment:
             seed=int(table.get("seed", seed + 1)),
         )
     plant = build_plant(reader, dict(doc.get("plant", {})), robot, n_trials)
-    controller = _read_controller(reader, doc, dt)
     return Experiment(
         name=name,
         robot=robot,

@@ -39,6 +39,8 @@ class LawSpec:
         schedule: beta(j) of a law that switches its gains (a name, values or a function);
             None: the law's default (the paper's for a switching law).
         q_cutoff: cut-off of the Q filter [Hz] (``"q-filtered"``, ``"q-switched"``).
+        beta_max: the cap of the schedule (a number; an experiment's ``"stable"`` is
+            resolved to one where the case is built); None: no cap.
         options: keyword arguments of a model-based law (``"norm-optimal"``,
             ``"gradient"``: weights, ``linearize``, ...; :attr:`pd_ilc.ilc.laws.LawInfo.options`).
         robot: the arm a model-based law learns from (None for the other laws).
@@ -50,6 +52,7 @@ class LawSpec:
     kd0: ArrayLike
     schedule: ScheduleLike | None = None
     q_cutoff: float = Q_CUTOFF
+    beta_max: float | None = None
     options: Mapping[str, Any] = field(default_factory=dict)
     robot: RobotModel | None = None
     trajectory: Trajectory | None = None
@@ -77,6 +80,7 @@ class LawSpec:
             kp0=self.kp0,
             kd0=self.kd0,
             schedule=self.schedule if self.takes_schedule else None,
+            beta_max=self.beta_max if self.takes_schedule else None,
             name=name,
             q_cutoff=self.q_cutoff,
             **model,

@@ -4,6 +4,10 @@ The paper's law (eqs. 2-3):
 
     T^j(t) = Kp^j e^j(t) + Kd^j e'^j(t) + T^{j-1}(t),   T^{-1} = 0,
     Kp^j = beta(j) Kp0,   Kd^j = beta(j) Kd0,   beta(j+1) > beta(j),  beta(j) > 1 (j >= 1).
+
+A capped schedule (``beta_max``) increases until the cap and then stays there: from the
+first trial at the cap on, the law is the fixed-gain law with beta_max Kp0, beta_max Kd0
+(the paper's proof assumes increasing gains; the cap keeps a sampled arm's loop stable).
 """
 
 from __future__ import annotations
@@ -21,11 +25,12 @@ from ...sim import TrialResult
 from .base import TrialGains, check_gain, listed, replay_previous_torque, trial_gains
 from .schedules import (
     Schedule,
+    capped_values,
+    check_beta_max,
     check_positive_beta,
     describe_schedule,
     paper_schedule,
     resolve_schedule,
-    schedule_values,
 )
 
 
@@ -41,6 +46,9 @@ class SwitchedPDLaw:
             :func:`~pd_ilc.ilc.laws.paper_schedule`. The paper's convergence proof needs
             beta(j) > 1 and increasing for j >= 1; :meth:`check` enforces it.
         name: label in results.
+        beta_max: the cap of beta(j) (> 1), or None: beta(j) = min(schedule(j), beta_max),
+            increasing until the cap and then constant (e.g. the largest beta the sampled
+            loop stays stable with, :func:`pd_ilc.analysis.stable_beta`).
     """
 
     kind: ClassVar[str] = "switched"
@@ -49,24 +57,38 @@ class SwitchedPDLaw:
     kd0: ArrayLike
     schedule: Schedule | Sequence[float] = field(default=paper_schedule)
     name: str = kind
+    beta_max: float | None = None
 
     def __post_init__(self) -> None:
         check_gain(self.kp0, "kp0")
         check_gain(self.kd0, "kd0")
         object.__setattr__(self, "schedule", resolve_schedule(self.schedule))
+        object.__setattr__(self, "beta_max", check_beta_max(self.beta_max))
 
     def betas(self, n_trials: int) -> list[float]:
-        """beta(0), ..., beta(n_trials - 1)."""
-        return schedule_values(self.schedule, n_trials)
+        """beta(0), ..., beta(n_trials - 1), capped at ``beta_max``."""
+        return capped_values(self.schedule, n_trials, self.beta_max)
 
     def check(self, n_trials: int, nv: int) -> None:
         """Validate the gains and the schedule against the paper's assumptions.
 
+        With a cap, the schedule must increase until it reaches ``beta_max`` and then stay
+        there.
+
         Raises:
             ConfigError: a gain is not positive definite, or beta is not finite and
-                positive, or (for j >= 1) beta(j) <= 1 or beta(j) <= beta(j - 1).
+                positive, or beta_max <= 1, or (for j >= 1) beta(j) <= 1 or
+                beta(j) <= beta(j - 1) below the cap.
         """
         trial_gains(self.kp0, self.kd0, nv, names=("kp0", "kd0"))
+        if self.beta_max is not None and self.beta_max <= 1.0 and n_trials > 1:
+            raise ConfigError(
+                f"beta_max = {self.beta_max:g} but the paper's law needs beta(j) > 1 after "
+                "the first trial; cap the schedule above 1, or use FixedPDLaw with "
+                f"{self.beta_max:g} Kp0, {self.beta_max:g} Kd0 for constant gains",
+                name="beta_max",
+                value=self.beta_max,
+            )
         betas = self.betas(n_trials)
         for j, beta in enumerate(betas):
             check_positive_beta(j, beta)
@@ -78,10 +100,16 @@ class SwitchedPDLaw:
                     name="schedule",
                     value=beta,
                 )
-            if j >= 1 and beta <= betas[j - 1]:
+            at_cap = beta == self.beta_max == betas[j - 1] if j >= 1 else False
+            if j >= 1 and beta <= betas[j - 1] and not at_cap:
+                capped = (
+                    ""
+                    if self.beta_max is None
+                    else f" until it reaches beta_max = {self.beta_max:g} and then stay there"
+                )
                 raise ConfigError(
-                    f"the schedule must increase (the paper needs beta(j+1) > beta(j)), but "
-                    f"beta({j - 1}) = {betas[j - 1]} and beta({j}) = {beta}",
+                    f"the schedule must increase{capped} (the paper needs beta(j+1) > "
+                    f"beta(j)), but beta({j - 1}) = {betas[j - 1]} and beta({j}) = {beta}",
                     name="schedule",
                     value=betas[: j + 1],
                 )
@@ -105,6 +133,7 @@ class SwitchedPDLaw:
             "kp0": listed(self.kp0),
             "kd0": listed(self.kd0),
             "schedule": describe_schedule(self.schedule),
+            **({} if self.beta_max is None else {"beta_max": self.beta_max}),
         }
 
 

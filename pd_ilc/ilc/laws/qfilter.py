@@ -20,11 +20,12 @@ from ...sim import TrialResult
 from .base import TrialGains, check_gain, listed, replay_previous_torque, trial_gains
 from .schedules import (
     Schedule,
+    capped_values,
+    check_beta_max,
     check_positive_beta,
     describe_schedule,
     paper_schedule,
     resolve_schedule,
-    schedule_values,
 )
 
 
@@ -200,28 +201,42 @@ class QSwitchedPDLaw(QFilteredPDLaw):
             trial index or a sequence (one per trial); default
             :func:`~pd_ilc.ilc.laws.paper_schedule`. Each beta(j) must be finite and
             positive.
+        beta_max: the cap of beta(j), or None: beta(j) = min(schedule(j), beta_max), so
+            the schedule increases until the cap and then stays there (e.g. the largest
+            beta the sampled loop stays stable with, :func:`pd_ilc.analysis.stable_beta`).
     """
 
     kind: ClassVar[str] = "q-switched"
 
     name: str = kind
     schedule: Schedule | Sequence[float] = field(default=paper_schedule)
+    beta_max: float | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
         object.__setattr__(self, "schedule", resolve_schedule(self.schedule))
+        object.__setattr__(self, "beta_max", check_beta_max(self.beta_max))
+
+    def betas(self, n_trials: int) -> list[float]:
+        """beta(0), ..., beta(n_trials - 1), capped at ``beta_max``."""
+        return capped_values(self.schedule, n_trials, self.beta_max)
 
     def check(self, n_trials: int, nv: int) -> None:
-        """Validate the gains and that beta(j) is finite and positive."""
+        """Validate the gains and that beta(j) is finite and positive.
+
+        The schedule need not increase here; with a cap it is min(schedule(j), beta_max):
+        it follows the schedule until the cap and then stays there.
+        """
         super().check(n_trials, nv)
-        for j, beta in enumerate(schedule_values(self.schedule, n_trials)):
+        for j, beta in enumerate(self.betas(n_trials)):
             check_positive_beta(j, beta)
 
     def gains(self, trial: int, nv: int) -> TrialGains:
         """beta(trial) Kp and beta(trial) Kd."""
-        beta = schedule_values(self.schedule, trial + 1)[trial]
+        beta = self.betas(trial + 1)[trial]
         return trial_gains(self.kp, self.kd, nv, beta)
 
     def describe(self) -> dict[str, Any]:
         """JSON-able description."""
-        return {**super().describe(), "schedule": describe_schedule(self.schedule)}
+        capped = {} if self.beta_max is None else {"beta_max": self.beta_max}
+        return {**super().describe(), "schedule": describe_schedule(self.schedule), **capped}

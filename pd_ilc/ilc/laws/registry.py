@@ -219,6 +219,7 @@ def make_law(
     kp0: ArrayLike,
     kd0: ArrayLike,
     schedule: ScheduleLike | None = None,
+    beta_max: float | None = None,
     name: str | None = None,
     q_cutoff: float = Q_CUTOFF,
     robot: RobotModel | None = None,
@@ -234,6 +235,8 @@ def make_law(
         schedule: beta(j) of a law that switches its gains (as
             :func:`~.schedules.resolve_schedule` takes it); default the paper's. Only for
             laws with ``takes_schedule``.
+        beta_max: the cap of that schedule (it increases until the cap, then stays);
+            None: no cap. Only for laws with ``takes_schedule``.
         name: label in results; default the law's own (its ``kind``).
         q_cutoff: cut-off of the Q filter [Hz] (laws with ``takes_q_cutoff``; the others
             ignore it).
@@ -245,8 +248,8 @@ def make_law(
         The law, as its class builds it (``check`` it against the run's trials).
 
     Raises:
-        ConfigError: an unknown ``kind`` (the message lists the names), a schedule given
-            to a law without one, an option the law does not take, a model-based law
+        ConfigError: an unknown ``kind`` (the message lists the names), a schedule or
+            beta_max given to a law without one, an option the law does not take, a model-based law
             without the robot or qd, or a bad schedule or cut-off.
     """
     check_arguments(law_name=kind)
@@ -262,6 +265,16 @@ def make_law(
                 value=schedule,
             )
         arguments["schedule"] = schedule
+    if beta_max is not None:
+        if not info.takes_schedule:
+            switching = [k for k, other in LAWS.items() if other.takes_schedule]
+            raise ConfigError(
+                f"the {kind} law has no schedule to cap (beta = 1); leave beta_max out, or "
+                f"use one of {switching}",
+                name="beta_max",
+                value=beta_max,
+            )
+        arguments["beta_max"] = beta_max
     if info.takes_q_cutoff:
         arguments["cutoff"] = q_cutoff
     if info.model_based:

@@ -8,6 +8,7 @@ the functions of :data:`SCHEDULES` (``schedule = "paper"``).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from numbers import Real
 from types import MappingProxyType
@@ -121,6 +122,42 @@ def check_positive_beta(trial: int, beta: float) -> None:
         raise ConfigError(
             f"beta({trial}) = {beta} must be finite and positive", name="schedule", value=beta
         )
+
+
+def check_beta_max(value: object) -> float | None:
+    """A schedule's cap beta_max, checked: None (no cap) or a finite number > 0.
+
+    Raises:
+        ConfigError: a non-number (a string, a boolean), zero, a negative or a non-finite
+            number.
+    """
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ConfigError(
+            f"beta_max = {value!r} is not a number; give the largest gain scale the schedule "
+            "may reach, e.g. beta_max = 4.0",
+            name="beta_max",
+            value=value,
+        )
+    if not math.isfinite(value) or value <= 0:
+        raise ConfigError(
+            f"beta_max = {value!r} must be a finite number > 0 (the largest gain scale the "
+            "schedule may reach), e.g. beta_max = 4.0",
+            name="beta_max",
+            value=value,
+        )
+    return float(value)
+
+
+def capped_values(
+    schedule: Schedule | Sequence[float], n_trials: int, beta_max: float | None
+) -> list[float]:
+    """beta(0), ..., beta(n_trials - 1), each at most ``beta_max`` (None: no cap)."""
+    values = schedule_values(schedule, n_trials)
+    if beta_max is None:
+        return values
+    return [min(beta, beta_max) for beta in values]
 
 
 def describe_schedule(schedule: Schedule | Sequence[float]) -> list[float] | str:
