@@ -916,6 +916,76 @@ def test_controller_mujoco(robot):
         trial(robot, plant=MujocoPlant(robot), controller=JointController(1000.0))
 
 
+# -- a capped schedule (beta_max) -----------------------------------------------------------
+def capped_file(
+    tmp_path: Path, beta_max: object, controller: str = "frequency = 1000.0\n"
+) -> Path:
+    path = tmp_path / "exp.toml"
+    text = CONTROLLER_TOML + case_table("capped", "switched", beta_max=beta_max)
+    path.write_text(text + ("[controller]\n" + controller if controller else ""), "utf-8")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("beta_max", "message"),
+    [
+        pytest.param(
+            -1.0,
+            r"line \d+: 'case\.beta_max': beta_max = -1\.0 must be a finite number > 0",
+            id="negative",
+        ),
+        pytest.param(0, r"'case\.beta_max': beta_max = 0 must be a finite number > 0", id="zero"),
+        pytest.param(
+            "stabel", r"'case\.beta_max': must be a number or \"stable\", got 'stabel'", id="typo"
+        ),
+        pytest.param(
+            1.0,
+            r"'case\.beta_max': beta_max = 1 but the paper's law needs beta\(j\) > 1 after the "
+            r"first trial; cap the schedule above 1",
+            id="one",
+        ),
+    ],
+)
+def test_beta_max_value(beta_max, message, tmp_path):
+    with pytest.raises(ConfigError, match=message):
+        load_experiment(capped_file(tmp_path, beta_max))
+
+
+def test_beta_max_api():
+    for value, message in [
+        (-2.0, r"beta_max = -2\.0 must be a finite number > 0"),
+        (float("inf"), r"beta_max = inf must be a finite number > 0"),
+        (True, r"beta_max = True is not a number"),
+        ("4", r"beta_max = '4' is not a number"),
+        ("stable", r'beta_max = "stable" is resolved where a run is built from an experiment'),
+    ]:
+        with pytest.raises(ConfigError, match=message):
+            SwitchedPDLaw(1.0, 1.0, beta_max=value)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match=r"the fixed law has no schedule to cap"):
+        pd_ilc.make_law("fixed", kp0=1.0, kd0=1.0, beta_max=2.0)
+
+
+def test_beta_max_stable_without_controller(tmp_path):
+    with pytest.raises(
+        ConfigError,
+        match=r"'case\.beta_max': beta_max = \"stable\" needs the arm's sampled joint "
+        r"controller: add a \[controller\] table",
+    ):
+        load_experiment(capped_file(tmp_path, "stable", controller=""))
+
+
+def test_beta_max_stable_none(tmp_path):
+    # 210 on the paper's arm at 100 Hz: unstable at beta = 1, stable at 2/3 of it
+    path = capped_file(tmp_path, "stable", "frequency = 100.0\n")
+    with pytest.raises(
+        ConfigError,
+        match=r"'case\.beta_max': no beta >= 1 keeps the sampled loop stable \(100 Hz, delay 0 "
+        r"ticks\): at beta = 1 its spectral radius reaches .* lower Kp0 and Kd0 by a factor "
+        r"of 1\.48 \(to 0\.677 times theirs\) or less",
+    ):
+        load_experiment(path)
+
+
 # -- the table and the tests agree; the package is safe by default -------------------------
 def test_every_table_row_has_a_test():
     rows = set(re.findall(r"^\| `([a-z0-9-]+)` \|", TABLE.read_text(encoding="utf-8"), re.M))

@@ -341,7 +341,7 @@ def stable_beta(
     Raises:
         UnstableGainsError: beta = 1 already fails; the message says by which factor to
             lower Kp0 and Kd0 (its ``scale`` attribute: the largest passing scale < 1, or
-            0 when none does down to 1e-4).
+            0 when none of 1/2, 1/4, ... down to 1e-4 passes).
     """
     nv = loop.nv
     kp = as_gain_matrix(kp0, nv, "kp0")
@@ -359,7 +359,11 @@ def stable_beta(
             )
         else:
             scale = 0.0
-            advice = "no scale of Kp0 and Kd0 down to 1e-4 passes either; check the arm and qd"
+            advice = (
+                "Kp0 and Kd0 scaled by 1/2, 1/4, ... down to 1e-4 fail too, so lowering the "
+                "gains alone does not help; check the controller's rate and delay, the arm "
+                "and qd"
+            )
         c = loop.controller
         raise UnstableGainsError(
             f"no beta >= 1 keeps the sampled loop stable ({c.frequency:g} Hz, delay "

@@ -1,4 +1,8 @@
-"""``pd-ilc check``: the paper's sufficient gain conditions (eq. 10) along qd."""
+"""``pd-ilc check``: the paper's sufficient gain conditions (eq. 10) along qd.
+
+With a sampled ``[controller]`` it also reports the range of beta whose gains beta Kp0,
+beta Kd0 keep the sampled joint loop stable (:mod:`pd_ilc.analysis.sampled_stability`).
+"""
 
 from __future__ import annotations
 
@@ -17,7 +21,9 @@ def add(sub: Any) -> None:
         help="evaluate the paper's sufficient gain conditions (eq. 10) along qd",
         description="Evaluate eq. 10 (sufficient, first-order conditions) for Kd0 and "
         "K = Kp0/Kd0 along the desired trajectory, under both readings of the sign of F/K, "
-        "and the smallest scale s such that s Kd0 satisfies them.",
+        "and the smallest scale s such that s Kd0 satisfies them. With a sampled [controller], "
+        "also the range of beta whose gains keep the sampled joint loop stable (a frozen-time "
+        "check along qd).",
     )
     p.add_argument("experiment", help="an experiment TOML file, or 'paper'")
     p.add_argument("--json", type=output_file("--json"), help="write the report as JSON here")

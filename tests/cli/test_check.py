@@ -20,3 +20,44 @@ def test_check_paper_prints_the_verdict_and_writes_json_and_png(tmp_path, capsys
     assert eq10["min_scale"] == pytest.approx(1.389, abs=1e-3)
     assert report["satisfied"] is False
     assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+UR5_CONTROLLER = """
+name = "ur5-sampled"
+[robot]
+source = "ur5"
+[trajectory]
+type = "sum_of_sines"
+amplitudes = [[0.4], [0.4], [0.4], [0.4], [0.4], [0.4]]
+frequencies = [[1.2566], [1.2566], [1.2566], [1.2566], [1.2566], [1.2566]]
+phases = [[0.0], [0.6283], [1.2566], [1.8850], [2.5133], [3.1416]]
+offsets = [0.0, -1.2, 1.5, -1.5, -1.57, 0.0]
+[run]
+trials = 3
+duration = 5.0
+dt = 0.001
+[controller]
+frequency = {frequency}
+delay = {delay}
+"""
+
+
+def test_check_reports_the_stable_beta_range_of_the_sampled_loop(tmp_path, capsys):
+    path = tmp_path / "ur5.toml"
+    path.write_text(UR5_CONTROLLER.format(frequency=1000.0, delay=0), encoding="utf-8")
+    out_json = tmp_path / "c.json"
+    assert main(["check", str(path), "--json", str(out_json)]) == 0
+    text = capsys.readouterr().out
+    assert "sampled loop (1000 Hz, hold zoh, delay 0): stable for beta in [1, 3.9" in text
+    assert "a frozen-time check" in text
+    summary = json.loads(out_json.read_text(encoding="utf-8"))["sampled_loop"]
+    assert 3.9 < summary["stable_beta"] < 4.0
+
+
+def test_check_says_when_no_beta_is_stable(tmp_path, capsys):
+    path = tmp_path / "ur5.toml"
+    path.write_text(UR5_CONTROLLER.format(frequency=500.0, delay=1), encoding="utf-8")
+    assert main(["check", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "sampled loop (500 Hz, hold zoh, delay 1): NOT stable at beta = 1" in text
+    assert "lower Kp0 and Kd0 by a factor of 1.0" in text

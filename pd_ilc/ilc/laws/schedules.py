@@ -133,6 +133,14 @@ def check_beta_max(value: object) -> float | None:
     """
     if value is None:
         return None
+    if value == "stable":
+        raise ConfigError(
+            'beta_max = "stable" is resolved where a run is built from an experiment file '
+            "with a [controller]; give a law the number itself (pd_ilc.analysis.stable_beta "
+            "computes it)",
+            name="beta_max",
+            value=value,
+        )
     if isinstance(value, bool) or not isinstance(value, Real):
         raise ConfigError(
             f"beta_max = {value!r} is not a number; give the largest gain scale the schedule "
