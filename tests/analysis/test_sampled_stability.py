@@ -238,3 +238,20 @@ def test_a_capped_schedule_rises_to_the_cap_and_stays():
         pd_ilc.SwitchedPDLaw(1.0, 1.0, schedule=[1.0, 3.0, 2.0], beta_max=5.0).check(3, 2)
     with pytest.raises(ConfigError, match=r"the fixed law has no schedule to cap"):
         pd_ilc.make_law("fixed", kp0=1.0, kd0=1.0, beta_max=3.0)
+
+
+def test_at_500_hz_the_cap_needs_the_q_filter_across_trials(ur5, gains50):
+    # The cap keeps each trial's frozen loops stable, not the learning across trials: the
+    # unfiltered replay of the last torque grows from trial 3 on at 500 Hz, the q-switched
+    # law's 10 Hz filter keeps it down.
+    controller = JointController(500.0, "zoh", 0)
+    beta = stable_beta(sampled_loop(ur5, NEAR_ZERO, controller, 0.3), gains50, gains50)
+    assert 2.0 < beta < 2.5
+    switched = _learn(ur5, pd_ilc.SwitchedPDLaw(gains50, gains50, beta_max=beta), controller, 8)
+    filtered = _learn(
+        ur5, pd_ilc.QSwitchedPDLaw(gains50, gains50, cutoff=10.0, beta_max=beta), controller, 8
+    )
+    assert _run_away(filtered, ur5) is None
+    assert np.abs(filtered.e).max(axis=(1, 2))[-1] < 2e-3
+    assert _run_away(switched, ur5) is not None
+    assert np.abs(switched.e[:3]).max() < 0.11  # the first three trials, before it grows
