@@ -1,4 +1,8 @@
-"""``pd-ilc check``: the paper's sufficient gain conditions (eq. 10) along qd."""
+"""``pd-ilc check``: the paper's sufficient gain conditions (eq. 10) along qd.
+
+With a sampled ``[controller]`` it also reports the range of beta whose gains beta Kp0,
+beta Kd0 keep the sampled joint loop stable (:mod:`pd_ilc.analysis.sampled_stability`).
+"""
 
 from __future__ import annotations
 
@@ -17,7 +21,9 @@ def add(sub: Any) -> None:
         help="evaluate the paper's sufficient gain conditions (eq. 10) along qd",
         description="Evaluate eq. 10 (sufficient, first-order conditions) for Kd0 and "
         "K = Kp0/Kd0 along the desired trajectory, under both readings of the sign of F/K, "
-        "and the smallest scale s such that s Kd0 satisfies them.",
+        "and the smallest scale s such that s Kd0 satisfies them. With a sampled [controller], "
+        "also the range of beta whose gains keep the sampled joint loop stable (a frozen-time "
+        "check along qd).",
     )
     p.add_argument("experiment", help="an experiment TOML file, or 'paper'")
     p.add_argument("--json", type=output_file("--json"), help="write the report as JSON here")
@@ -34,6 +40,29 @@ def add(sub: Any) -> None:
         "--dt", type=positive_float, help="evaluation grid step [s] (default the experiment's)"
     )
     p.set_defaults(func=run)
+
+
+def _sampled_range(case: Any, controller: Any) -> dict[str, Any]:
+    """Print the range of beta the sampled joint loop passes the stability check with."""
+    from ..analysis.sampled_stability import sampled_loop, stable_beta
+    from ..errors import UnstableGainsError
+
+    law = case.base_law()
+    loop = sampled_loop(case.robot, case.trajectory, controller, case.settings.duration)
+    where = f"{controller.frequency:g} Hz, hold {controller.hold}, delay {controller.delay}"
+    try:
+        beta = stable_beta(loop, law.kp0, law.kd0)
+    except UnstableGainsError as exc:
+        print(f"sampled loop ({where}): NOT stable at beta = 1: {exc}")
+        return {"stable_beta": None, "scale": exc.scale, "radius": exc.radius}
+    top = "any" if beta == float("inf") else f"{beta:.4g}"
+    check = loop.check(law.kp0, law.kd0)
+    print(
+        f"sampled loop ({where}): stable for beta in [1, {top}] (spectral radius below "
+        f"{check.bound:.6g} at {loop.t.size} points along qd; a frozen-time check, "
+        "necessary along the motion, not a proof for the time-varying loop)"
+    )
+    return {"stable_beta": None if beta == float("inf") else beta, "bound": check.bound}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -71,11 +100,15 @@ def run(args: argparse.Namespace) -> int:
     verdict = "satisfied" if report.satisfied else "NOT satisfied"
     print(f"verdict ({report.verdict_reading}): {verdict}")
     print(f"note: {report.note}")
+    summary = report.summary()
+    controller = case.settings.controller
+    if controller is not None and controller.sampled:
+        summary["sampled_loop"] = _sampled_range(case, controller)
 
     def save_figure(path: Path) -> None:
         from ..plots import save_conditions_figure
 
         save_conditions_figure(report, path)
 
-    write_report(args, report.summary(), save_figure)
+    write_report(args, summary, save_figure)
     return 0
