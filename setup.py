@@ -1,13 +1,14 @@
 """Build of pd-ilc's one C++ extension, ``pd_ilc.sim._kernel`` (everything else: pyproject.toml).
 
-The extension is the step loops of one trial (RODAS3, Rodas4P2, Dopri5, BDF) on Pinocchio's
-C++ API and the lifted model of a trial, in translation units by concern under
-``pd_ilc/_native/`` (SOURCES below): ``bindings.cpp`` (pybind11: the module's Python
-interface), ``dynamics.cpp`` (everything that includes Pinocchio, behind ``dynamics.hpp``),
-``lifted.cpp`` (the lifted model, behind ``lifted.hpp``), ``trial.cpp`` (the skeleton every
-method shares, ``trial.hpp``), ``free_steps.cpp`` (the driver of the free-step methods,
-``free_steps.hpp``), ``rosenbrock.cpp`` (RODAS3 and Rodas4P2), ``dopri5.cpp`` and
-``bdf.cpp``; all but the first two are Eigen only. No compile holds both Pinocchio and
+The extension is the step loops of one trial (RODAS3, Rodas4P2, Dopri5, BDF; the arm's
+sampled loop) on Pinocchio's C++ API and the lifted model of a trial, in translation units
+by concern under ``pd_ilc/_native/`` (SOURCES below): ``bindings.cpp`` (pybind11: the
+module's Python interface), ``dynamics.cpp`` (everything that includes Pinocchio, behind
+``dynamics.hpp``), ``lifted.cpp`` (the lifted model, behind ``lifted.hpp``), ``trial.cpp``
+(the skeleton every method shares, ``trial.hpp``), ``free_steps.cpp`` (the driver of the
+free-step methods, ``free_steps.hpp``), ``rosenbrock.cpp`` (RODAS3 and Rodas4P2),
+``dopri5.cpp`` (its tableau in ``dopri5.hpp``), ``bdf.cpp`` and ``sampled.cpp`` (the arm's
+sampled joint loop, ``sampled.hpp``); all but the first two are Eigen only. No compile holds both Pinocchio and
 pybind11 (each peaks under 1 GB; as one file they took 1.45 GB). They compile one after
 the other, so the build's peak memory is the largest of them (about 0.85 GB, for
 ``lifted.cpp`` and ``dynamics.cpp``); ``PD_ILC_BUILD_JOBS=2`` compiles two at once
@@ -47,8 +48,9 @@ SOURCES = (
     "rosenbrock",
     "dopri5",
     "bdf",
+    "sampled",
 )
-HEADERS = ("dynamics", "lifted", "trial", "free_steps")
+HEADERS = ("dynamics", "lifted", "trial", "free_steps", "dopri5", "sampled")
 
 DEFINES = [
     ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),

@@ -1,6 +1,7 @@
 // The pybind11 bindings of pd-ilc's C++ kernel, the module pd_ilc.sim._kernel: the Kernel
 // (a robot model rebuilt once from the arrays Python sends, pd_ilc.sim.kernel.model_arrays)
-// with Kernel.run (one trial: trial.hpp) and the lifted model (lifted.hpp: Kernel.lift,
+// with Kernel.run (one trial: trial.hpp), Kernel.run_sampled (one trial under the arm's
+// sampled controller: sampled.hpp) and the lifted model (lifted.hpp: Kernel.lift,
 // Kernel.lift_norm_optimal, lifted_apply, lifted_adjoint, norm_optimal). Here the arrays
 // and dicts from Python are checked and handed over as pointers, the GIL is released while
 // C++ runs, and the forcing at RODAS3's sub-grid midpoints is asked from Python.
@@ -16,6 +17,7 @@
 
 #include "dynamics.hpp"
 #include "lifted.hpp"
+#include "sampled.hpp"
 #include "trial.hpp"
 
 #include <pybind11/numpy.h>
@@ -223,6 +225,50 @@ class Kernel {
     return py::make_tuple(phi, gam0, gam1, du);
   }
 
+  // One trial under the arm's sampled controller (period grid steps per tick, delay
+  // ticks): (states, torque, status, steps, max_ratio, fail_index, fail_t0, fail_h).
+  py::tuple run_sampled(const CArray& grid, const CArray& c, const CArray& ta,
+                        const CArray& dta, const CArray& qd, const CArray& k,
+                        const CArray& limit, const CArray& y0, double rtol, double atol,
+                        int max_halvings, long period, long delay,
+                        const py::dict& sane_range) const {
+    const py::ssize_t n = grid.size(), nv = model_.nv();
+    if (grid.ndim() != 1 || n < 2) throw py::value_error("grid must be 1-D with >= 2 times");
+    if (period < 1) throw py::value_error("period must be >= 1 grid steps");
+    if (delay < 0) throw py::value_error("delay must be >= 0 ticks");
+    const pd_ilc::TrialSettings settings{rtol,         atol, max_halvings, 1, pd_ilc::kDopri5,
+                                         {},           sane_range_of(sane_range)};
+    // The sampled loop reads c, Ta and its rate, qd (the sane range) and the gains only.
+    pd_ilc::TrialInputs inputs{n,
+                               grid.data(),
+                               rows(c, n, nv, "c"),
+                               rows(ta, n, nv, "ta"),
+                               rows(dta, n, nv, "dta"),
+                               nullptr,
+                               nullptr,
+                               nullptr,
+                               rows(qd, n, nv, "qd"),
+                               rows(k, nv, 2 * nv, "k"),
+                               nullptr,
+                               y0.data()};
+    if (y0.size() != 2 * nv) throw py::value_error("y0 has the wrong size");
+    if (limit.size() > 0) {
+      if (limit.size() != nv) throw py::value_error("limit has the wrong size");
+      inputs.limit = limit.data();
+    }
+    CArray states({n, 2 * nv}), torque({n, nv});
+    double* out = states.mutable_data();
+    double* applied = torque.mutable_data();
+    pd_ilc::TrialOutcome outcome;
+    {
+      py::gil_scoped_release release;
+      outcome = pd_ilc::run_sampled_trial(model_, inputs, settings, {period, delay}, out, applied);
+    }
+    return py::make_tuple(states, torque, outcome.status, outcome.n_steps_taken,
+                          outcome.max_ratio, outcome.fail_index, outcome.fail_t0,
+                          outcome.fail_h);
+  }
+
   py::tuple run(const CArray& grid, const CArray& c, const CArray& ta, const CArray& dta,
                 const CArray& dc0, const CArray& dcs, const CArray& g, const CArray& qd,
                 const CArray& k, const CArray& limit, const CArray& y0, double rtol,
@@ -345,8 +391,8 @@ CArray norm_optimal(const CArray& phi, const CArray& gam0, const CArray& gam1, c
 
 PYBIND11_MODULE(_kernel, m) {
   m.doc() =
-      "The RODAS3, Rodas4P2, Dopri5 and BDF step loops of one pd-ilc trial and its lifted model, "
-      "on Pinocchio's C++ API (internal).";
+      "The RODAS3, Rodas4P2, Dopri5 and BDF step loops of one pd-ilc trial, its sampled loop "
+      "and its lifted model, on Pinocchio's C++ API (internal).";
   py::class_<Kernel>(m, "Kernel")
       .def(py::init<const LongArray&, const LongArray&, const CArray&, const CArray&,
                     const CArray&, const CArray&, const CArray&>(),
@@ -359,6 +405,10 @@ PYBIND11_MODULE(_kernel, m) {
            py::arg("limit"), py::arg("y0"), py::arg("rtol"), py::arg("atol"),
            py::arg("max_halvings"), py::arg("max_stride"), py::arg("method"),
            py::arg("tableau"), py::arg("sane_range"), py::arg("midpoint"), py::arg("midpoints"))
+      .def("run_sampled", &Kernel::run_sampled, py::arg("grid"), py::arg("c"), py::arg("ta"),
+           py::arg("dta"), py::arg("qd"), py::arg("k"), py::arg("limit"), py::arg("y0"),
+           py::arg("rtol"), py::arg("atol"), py::arg("max_halvings"), py::arg("period"),
+           py::arg("delay"), py::arg("sane_range"))
       .def("lift", &Kernel::lift, py::arg("t"), py::arg("q"), py::arg("dq"), py::arg("ddq"),
            py::arg("kp"), py::arg("kd"), py::arg("free"), py::arg("threads"))
       .def("lift_norm_optimal", &Kernel::lift_norm_optimal, py::arg("t"), py::arg("q"),

@@ -3,7 +3,9 @@
 The C++ kernel (:mod:`pd_ilc.sim.kernel`) or the batched NumPy reference of RODAS3
 (:mod:`pd_ilc.sim.stepper`), chosen by the integrator settings
 (``Rodas3(backend=...)``); :mod:`pd_ilc.sim.trial` documents the methods. Trials under
-the arm's sampled controller go to :mod:`pd_ilc.sim.sampled`.
+the arm's sampled controller go to the kernel's sampled loop
+(:func:`~pd_ilc.sim.kernel.run_native_sampled`) or its NumPy reference
+(:mod:`pd_ilc.sim.sampled`), chosen the same way.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from ..errors import DivergenceError
 from ..model.robot import RobotModel
 from .divergence import input_error
 from .integrators import Integrator, Rodas3, as_integrator
-from .kernel import run_native
+from .kernel import run_native, run_native_sampled
 from .prepared import PreparedTrial
 from .result import TrialResult
 from .sampled import run_sampled
@@ -37,8 +39,9 @@ def run_prepared(
     reproduces the one-by-one results: on the native backend each member runs alone through
     the C++ kernel (``num_threads`` at a time); on the NumPy one all members are stepped
     together (:func:`~pd_ilc.sim.stepper.run_reference`). A member with the arm's sampled
-    controller (``hold = "zoh"``) is stepped alone by
-    :func:`~pd_ilc.sim.sampled.run_sampled`, whichever backend. A member that diverges
+    controller (``hold = "zoh"``) is stepped alone, by
+    :func:`~pd_ilc.sim.kernel.run_native_sampled` on the native backend, by
+    :func:`~pd_ilc.sim.sampled.run_sampled` on the NumPy one. A member that diverges
     stops, the others go on.
 
     Args:
@@ -54,13 +57,14 @@ def run_prepared(
         :class:`~pd_ilc.errors.DivergenceError` that ended it, per member, in order.
     """
     settings = as_integrator(integrator)
-    # The arm's sampled controller is stepped on the NumPy side (pd_ilc.sim.sampled), each
-    # member alone; the continuous members as below, together.
-    outcome: dict[int, TrialResult | DivergenceError] = {
-        i: run_sampled(robot, grid, tr, settings)
-        for i, tr in enumerate(trials)
-        if tr.controller is not None
-    }
+    # The members under the arm's sampled controller, each alone; the continuous members as
+    # below, together.
+    outcome: dict[int, TrialResult | DivergenceError] = {}
+    held = [i for i, tr in enumerate(trials) if tr.controller is not None]
+    if held:
+        native = settings.resolved_backend() == "native"
+        step = run_native_sampled if native else run_sampled
+        outcome.update((i, step(robot, grid, trials[i], settings)) for i in held)
     rest = [i for i in range(len(trials)) if i not in outcome]
     if rest:
         stepped = _run_continuous(robot, grid, [trials[i] for i in rest], settings, num_threads)

@@ -4,7 +4,8 @@ The kernel runs RODAS3 (the arithmetic of the NumPy reference, :mod:`pd_ilc.sim.
 and Rodas4P2, Dopri5 and BDF (whose coefficients it holds). Its sources, in
 ``pd_ilc/_native/``: the trial's skeleton that the methods share (``trial.cpp``), a file
 per method family (``rosenbrock.cpp``; ``dopri5.cpp``, with Rodas4P2 on the free-step
-driver ``free_steps.cpp``; ``bdf.cpp``) and the bindings (``bindings.cpp``). It receives
+driver ``free_steps.cpp``; ``bdf.cpp``), the arm's sampled joint loop (``sampled.cpp``,
+:func:`run_native_sampled`) and the bindings (``bindings.cpp``). It receives
 the grid forcing, the gains, the settings and, with every run, the method's constants
 (``RODAS3`` from :mod:`pd_ilc.sim.integrators`, ``SANE_RANGE`` from
 :mod:`pd_ilc.sim.divergence`, read when the run starts), so the C++ code holds no copy of
@@ -21,8 +22,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .._validation import FloatArray
-from ..errors import DivergenceError, PdIlcError
+from .._validation import FloatArray, frozen
+from ..errors import ConfigError, DivergenceError, PdIlcError
 from ..model.robot import SUPPORTED_JOINTS, RobotModel
 from . import divergence, integrators
 from .divergence import control_error, integrator_error
@@ -30,6 +31,7 @@ from .integrators import Bdf, Dopri5, Integrator, Rodas4P2
 from .native import kernel_module
 from .prepared import PreparedTrial, trial_result
 from .result import TrialResult
+from .sampled import grid_step
 
 _KERNELS: dict[str, Any] = {}  # sha1 of the model's arrays -> pd_ilc.sim._kernel.Kernel
 _MAX_KERNELS = 16
@@ -183,3 +185,74 @@ def run_native(
     if status == module.STATUS_INTEGRATOR:
         return integrator_error(settings, t0, h)
     return trial_result(grid, tr, states, int(steps), float(max_ratio))
+
+
+def run_native_sampled(
+    robot: RobotModel, grid: FloatArray, tr: PreparedTrial, settings: Integrator
+) -> TrialResult | DivergenceError:
+    """One prepared trial under its sampled controller, stepped by the C++ kernel.
+
+    The semantics of :func:`~pd_ilc.sim.sampled.run_sampled` (the NumPy reference): the PD
+    read at each tick with that grid point's measurement noise, saturated, acting ``delay``
+    ticks later and held over the tick (tick 0's torque until the first reading comes
+    through); each grid interval integrated by Dormand-Prince 5(4) with the settings'
+    ``rtol`` and ``atol`` (whatever method they name), the disturbance by cubic Hermite in
+    time from its grid values and rates.
+
+    Args:
+        robot: the plant.
+        grid: (n_steps,) uniform output grid [s], the one the trial was prepared on.
+        tr: the trial, with a ``hold = "zoh"`` controller.
+        settings: the integrator settings (``rtol``, ``atol``, ``max_halvings``).
+
+    Returns:
+        The recorded trial (its torque row k: the torque acting over [t_k, t_k+1)), or the
+        :class:`~pd_ilc.errors.DivergenceError` that ended it.
+    """
+    controller = tr.controller
+    if controller is None or not controller.sampled:
+        raise ConfigError(
+            "run_native_sampled steps trials with a hold = 'zoh' controller only",
+            name="controller",
+            value=controller,
+        )
+    m = controller.check_grid(grid_step(grid))
+    module = _module()
+    f = tr.forcing
+    nv = robot.nv
+    with np.errstate(over="ignore", invalid="ignore"):
+        states, torque, status, steps, max_ratio, index, t0, h = kernel(robot).run_sampled(
+            grid,
+            f.c,
+            f.ta,
+            f.dta,
+            f.qd,
+            np.concatenate([tr.kp, tr.kd], axis=1),
+            np.empty(0) if tr.limit is None else tr.limit,
+            tr.y0,
+            float(settings.rtol),
+            float(settings.atol),
+            int(settings.max_halvings),
+            m,
+            controller.delay,
+            dataclasses.asdict(divergence.SANE_RANGE),
+        )
+    if status == module.STATUS_CONTROL:
+        y = states[index]
+        return control_error(float(grid[index]), np.abs(f.qd[index] - y[:nv]), np.abs(y[nv:]))
+    if status == module.STATUS_INTEGRATOR:
+        return integrator_error(settings, t0, h)
+    q = np.ascontiguousarray(states[:, :nv])
+    dq = np.ascontiguousarray(states[:, nv:])
+    return TrialResult(
+        t=frozen(grid.copy()),
+        q=frozen(q),
+        dq=frozen(dq),
+        e=frozen(f.qd - q),
+        de=frozen(f.dqd - dq),
+        torque=frozen(torque),
+        n_steps_taken=int(steps),
+        max_error_ratio=float(max_ratio),
+        q_noise=None if tr.q_noise is None else frozen(tr.q_noise),
+        dq_noise=None if tr.dq_noise is None else frozen(tr.dq_noise),
+    )
