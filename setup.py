@@ -8,11 +8,11 @@ module's Python interface), ``dynamics.cpp`` (everything that includes Pinocchio
 (the skeleton every method shares, ``trial.hpp``), ``free_steps.cpp`` (the driver of the
 free-step methods, ``free_steps.hpp``), ``rosenbrock.cpp`` (RODAS3 and Rodas4P2),
 ``dopri5.cpp`` (its tableau in ``dopri5.hpp``), ``bdf.cpp`` and ``sampled.cpp`` (the arm's
-sampled joint loop, ``sampled.hpp``); all but the first two are Eigen only. No compile holds both Pinocchio and
-pybind11 (each peaks under 1 GB; as one file they took 1.45 GB). They compile one after
-the other, so the build's peak memory is the largest of them (about 0.85 GB, for
-``lifted.cpp`` and ``dynamics.cpp``); ``PD_ILC_BUILD_JOBS=2`` compiles two at once
-(faster, but the peaks add up). The extension compiles against the headers of the ``pin``
+sampled joint loop, ``sampled.hpp``); all but the first two are Eigen only. No compile holds
+both Pinocchio and pybind11 (each peaks under 1 GB; as one file they took 1.45 GB). They
+compile one after the other, so the build's peak memory is the largest of them (about
+0.85 GB, for ``lifted.cpp`` and ``dynamics.cpp``); ``PD_ILC_BUILD_JOBS=2`` compiles two at
+once (faster, but the peaks add up). The extension compiles against the headers of the ``pin``
 and ``cmeel-eigen`` wheels in the build environment (``[build-system] requires``), found
 under their ``cmeel.prefix``, and links ``libpinocchio_default`` by soname, without an
 rpath into the (temporary) build environment: at run time pd-ilc imports ``pinocchio``

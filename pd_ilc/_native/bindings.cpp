@@ -226,9 +226,10 @@ class Kernel {
   }
 
   // One trial under the arm's sampled controller (period grid steps per tick, delay
-  // ticks): (states, torque, status, steps, max_ratio, fail_index, fail_t0, fail_h).
+  // ticks; ta_nodes (n - 1, kTaNodes, nv), or empty without a disturbance: sampled.hpp):
+  // (states, torque, status, steps, max_ratio, fail_index, fail_t0, fail_h).
   py::tuple run_sampled(const CArray& grid, const CArray& c, const CArray& ta,
-                        const CArray& dta, const CArray& qd, const CArray& k,
+                        const CArray& ta_nodes, const CArray& qd, const CArray& k,
                         const CArray& limit, const CArray& y0, double rtol, double atol,
                         int max_halvings, long period, long delay,
                         const py::dict& sane_range) const {
@@ -238,12 +239,12 @@ class Kernel {
     if (delay < 0) throw py::value_error("delay must be >= 0 ticks");
     const pd_ilc::TrialSettings settings{rtol,         atol, max_halvings, 1, pd_ilc::kDopri5,
                                          {},           sane_range_of(sane_range)};
-    // The sampled loop reads c, Ta and its rate, qd (the sane range) and the gains only.
+    // The sampled loop reads c, Ta, qd (the sane range) and the gains only.
     pd_ilc::TrialInputs inputs{n,
                                grid.data(),
                                rows(c, n, nv, "c"),
                                rows(ta, n, nv, "ta"),
-                               rows(dta, n, nv, "dta"),
+                               nullptr,
                                nullptr,
                                nullptr,
                                nullptr,
@@ -256,13 +257,21 @@ class Kernel {
       if (limit.size() != nv) throw py::value_error("limit has the wrong size");
       inputs.limit = limit.data();
     }
+    const double* nodes = nullptr;
+    if (ta_nodes.size() > 0) {
+      if (ta_nodes.size() != (n - 1) * pd_ilc::kTaNodes * nv) {
+        throw py::value_error("ta_nodes has the wrong size");
+      }
+      nodes = ta_nodes.data();
+    }
     CArray states({n, 2 * nv}), torque({n, nv});
     double* out = states.mutable_data();
     double* applied = torque.mutable_data();
     pd_ilc::TrialOutcome outcome;
     {
       py::gil_scoped_release release;
-      outcome = pd_ilc::run_sampled_trial(model_, inputs, settings, {period, delay}, out, applied);
+      outcome = pd_ilc::run_sampled_trial(model_, inputs, settings, {period, delay}, nodes, out,
+                                          applied);
     }
     return py::make_tuple(states, torque, outcome.status, outcome.n_steps_taken,
                           outcome.max_ratio, outcome.fail_index, outcome.fail_t0,
@@ -406,7 +415,7 @@ PYBIND11_MODULE(_kernel, m) {
            py::arg("max_halvings"), py::arg("max_stride"), py::arg("method"),
            py::arg("tableau"), py::arg("sane_range"), py::arg("midpoint"), py::arg("midpoints"))
       .def("run_sampled", &Kernel::run_sampled, py::arg("grid"), py::arg("c"), py::arg("ta"),
-           py::arg("dta"), py::arg("qd"), py::arg("k"), py::arg("limit"), py::arg("y0"),
+           py::arg("ta_nodes"), py::arg("qd"), py::arg("k"), py::arg("limit"), py::arg("y0"),
            py::arg("rtol"), py::arg("atol"), py::arg("max_halvings"), py::arg("period"),
            py::arg("delay"), py::arg("sane_range"))
       .def("lift", &Kernel::lift, py::arg("t"), py::arg("q"), py::arg("dq"), py::arg("ddq"),
@@ -430,4 +439,7 @@ PYBIND11_MODULE(_kernel, m) {
   m.attr("METHOD_DOPRI5") = static_cast<int>(pd_ilc::kDopri5);
   m.attr("METHOD_RODAS4P2") = static_cast<int>(pd_ilc::kRodas4P2);
   m.attr("METHOD_BDF") = static_cast<int>(pd_ilc::kBdf);
+  // The fractions of a grid interval at which run_sampled takes Ta (ta_nodes).
+  m.attr("SAMPLED_TA_NODES") = py::make_tuple(pd_ilc::dopri5::kC[1], pd_ilc::dopri5::kC[2],
+                                              pd_ilc::dopri5::kC[3], pd_ilc::dopri5::kC[4]);
 }

@@ -5,14 +5,14 @@
 // Kp n_q - Kd n_q'): tau_i = sat(c_k - [Kp | Kd] y_k). tau_i acts `delay` ticks later,
 // held over the whole tick; before the first reading has come through the delay line
 // (i < delay) tick 0's torque acts. Between ticks the loop is open and smooth, so each grid
-// interval is integrated as q'' = ABA(q, q', tau - Ta(t)), Ta by cubic Hermite in time
-// from its grid values and rates, by Dormand-Prince 5(4) (dopri5.hpp) with error control:
+// interval is integrated as q'' = ABA(q, q', tau - Ta(t)) by Dormand-Prince 5(4)
+// (dopri5.hpp) with error control, Ta evaluated in time: exactly at the stages of a step
+// over the whole interval (given at its nodes), by the polynomial through those values
+// at the stages of shorter steps;
 // the step sizes carry over from one interval to the next, and f at a step's end is the
 // next step's start (FSAL) within a tick, where the torque does not change.
 
 #include "sampled.hpp"
-
-#include "dopri5.hpp"
 
 #include <vector>
 
@@ -27,15 +27,20 @@ using dopri5::kE;
 // How much a step may grow after an accepted one (the controller's upper bound).
 constexpr double kGrow = 5.0;
 
+// The fractions of a grid interval where Ta is known: its ends and the stage nodes.
+constexpr double kNode[kTaNodes + 2] = {0.0, kC[1], kC[2], kC[3], kC[4], 1.0};
+
 class SampledTrial final : public Trial {
  public:
   SampledTrial(const RobotModel& model, const TrialInputs& inputs, const TrialSettings& settings,
-               const SampledLoop& loop, double* states, double* torque)
+               const SampledLoop& loop, const double* ta_nodes, double* states,
+               double* torque)
       : Trial(model, inputs, settings, states),
         period_(loop.period),
         delay_(loop.delay),
         torque_(torque, steps_, n_),
-        has_ta_(!ta_.isZero(0.0) || !dta_.isZero(0.0)),
+        has_ta_(ta_nodes != nullptr),
+        ta_nodes_(ta_nodes, has_ta_ ? (steps_ - 1) * kTaNodes : 0, n_),
         line_(static_cast<std::size_t>(loop.delay) + 1, Vec::Zero(n_)) {
     const Eigen::Index m = 2 * n_;
     for (Vec* x : {&y_, &y1_, &f0_open_, &f1_, &ys_, &err_}) x->resize(m);
@@ -71,13 +76,24 @@ class SampledTrial final : public Trial {
     held_ = i < delay_ ? first_ : line_[static_cast<std::size_t>((i + 1) % (delay_ + 1))];
   }
 
-  // The disturbance at time t of grid interval k, by cubic Hermite (as the skeleton's
-  // forcing_at), into ta_t_.
+  // The disturbance at time t of grid interval k into ta_t_: the Lagrange polynomial
+  // through its values at the interval's nodes kNode (exact at them, up to rounding).
   void ta_at(double t, Eigen::Index k) {
-    const double hk = grid_[k + 1] - grid_[k];
-    const Hermite b((t - grid_[k]) / hk, hk);
-    ta_t_ = b.h00 * ta_.row(k).transpose() + b.h10 * dta_.row(k).transpose() +
-            b.h01 * ta_.row(k + 1).transpose() + b.h11 * dta_.row(k + 1).transpose();
+    const double s = (t - grid_[k]) / (grid_[k + 1] - grid_[k]);
+    ta_t_.setZero();
+    for (int j = 0; j < kTaNodes + 2; ++j) {
+      double w = 1.0;
+      for (int i = 0; i < kTaNodes + 2; ++i) {
+        if (i != j) w *= (s - kNode[i]) / (kNode[j] - kNode[i]);
+      }
+      if (j == 0) {
+        ta_t_ += w * ta_.row(k).transpose();
+      } else if (j == kTaNodes + 1) {
+        ta_t_ += w * ta_.row(k + 1).transpose();
+      } else {
+        ta_t_ += w * ta_nodes_.row(k * kTaNodes + j - 1).transpose();
+      }
+    }
   }
 
   // f(t, y) of the open loop under the held torque, within grid interval k.
@@ -146,7 +162,8 @@ class SampledTrial final : public Trial {
 
   const Eigen::Index period_, delay_;
   Eigen::Map<RowMat> torque_;  // (steps, nv): the torque acting over each grid interval
-  const bool has_ta_;          // whether the disturbance is anywhere non-zero
+  const bool has_ta_;          // whether there is a disturbance
+  RowMap ta_nodes_;            // ((steps - 1) kTaNodes, nv): Ta at the stage nodes
   std::vector<Vec> line_;      // the delay line: the readings of the last delay + 1 ticks
   Vec held_, first_, ta_t_, torque_t_;
   Vec y_, y1_, f0_open_, f1_, ys_, err_;
@@ -157,8 +174,8 @@ class SampledTrial final : public Trial {
 
 TrialOutcome run_sampled_trial(const RobotModel& model, const TrialInputs& inputs,
                                const TrialSettings& settings, const SampledLoop& loop,
-                               double* states, double* torque) {
-  SampledTrial trial(model, inputs, settings, loop, states, torque);
+                               const double* ta_nodes, double* states, double* torque) {
+  SampledTrial trial(model, inputs, settings, loop, ta_nodes, states, torque);
   return trial.run();
 }
 

@@ -24,6 +24,7 @@ import pinocchio as pin
 
 from .._validation import FloatArray, frozen
 from ..errors import ConfigError, DivergenceError, PdIlcError
+from ..model.disturbance import NoDisturbance
 from ..model.robot import SUPPORTED_JOINTS, RobotModel
 from . import divergence, integrators
 from .divergence import control_error, integrator_error
@@ -196,8 +197,10 @@ def run_native_sampled(
     read at each tick with that grid point's measurement noise, saturated, acting ``delay``
     ticks later and held over the tick (tick 0's torque until the first reading comes
     through); each grid interval integrated by Dormand-Prince 5(4) with the settings'
-    ``rtol`` and ``atol`` (whatever method they name), the disturbance by cubic Hermite in
-    time from its grid values and rates.
+    ``rtol`` and ``atol`` (whatever method they name). The disturbance is evaluated here at
+    the method's four stage nodes inside each grid interval: a step over the whole interval
+    sees it exactly, a shorter one through the polynomial of degree 5 through those values
+    and the interval's ends.
 
     Args:
         robot: the plant.
@@ -220,12 +223,18 @@ def run_native_sampled(
     module = _module()
     f = tr.forcing
     nv = robot.nv
+    ta_nodes = np.empty(0)
+    if not isinstance(f.disturbance, NoDisturbance):
+        # Ta at the kernel's stage nodes inside each grid interval, formed as it forms them.
+        fractions = np.asarray(module.SAMPLED_TA_NODES)
+        times = grid[:-1, None] + fractions[None, :] * np.diff(grid)[:, None]
+        ta_nodes = f.exogenous(times.ravel())[1].reshape(grid.size - 1, fractions.size, nv)
     with np.errstate(over="ignore", invalid="ignore"):
         states, torque, status, steps, max_ratio, index, t0, h = kernel(robot).run_sampled(
             grid,
             f.c,
             f.ta,
-            f.dta,
+            ta_nodes,
             f.qd,
             np.concatenate([tr.kp, tr.kd], axis=1),
             np.empty(0) if tr.limit is None else tr.limit,

@@ -16,7 +16,9 @@ integrated as ``q'' = ABA(q, q', tau - Ta(t))`` (the disturbance evaluated in ti
 the interval) by SciPy's explicit Dormand-Prince 8(5,3) (``solve_ivp(method="DOP853")``),
 with the integrator settings' ``rtol`` and ``atol`` (the method they name, e.g. Rodas4P2,
 steps the continuous PD only): a smooth, non-stiff segment, where an explicit method with
-error control suits. The C++ kernel does not step sampled trials yet.
+error control suits. On the native backend the C++ kernel steps sampled trials instead
+(:func:`~pd_ilc.sim.kernel.run_native_sampled`, with Dormand-Prince 5(4)); this function
+is its reference and the fallback where the kernel is missing.
 
 The recorded :attr:`~pd_ilc.sim.result.TrialResult.torque` row k is the torque that acts
 over [t_k, t_k+1) (the last row: the one that would act from the last grid point on), what
