@@ -223,7 +223,7 @@ def run_native_sampled(
     module = _module()
     f = tr.forcing
     nv = robot.nv
-    ta_nodes = np.empty(0)
+    ta_nodes: FloatArray = np.empty(0)
     if not isinstance(f.disturbance, NoDisturbance):
         # Ta at the kernel's stage nodes inside each grid interval, formed as it forms them.
         fractions = np.asarray(module.SAMPLED_TA_NODES)

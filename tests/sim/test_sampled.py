@@ -7,11 +7,11 @@ import pinocchio as pin
 import pytest
 
 import pd_ilc
+from pd_ilc import sim
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.gains import default_gains
 from pd_ilc.model.controller import JointController
 from pd_ilc.model.trajectory import sample
-from pd_ilc import sim
 from pd_ilc.sim import TrialSettings
 from pd_ilc.sim.prepare import prepare_trial
 from pd_ilc.sim.sampled import run_sampled
@@ -156,7 +156,8 @@ def _native_and_reference(robot, trajectory, grid, kp, kd, tff, settings, integr
     from pd_ilc.sim.kernel import run_native_sampled
 
     tr = prepare_trial(robot, trajectory, grid, kp=kp, kd=kd, feedforward=tff, settings=settings)
-    return run_native_sampled(robot, grid, tr, integrator), run_sampled(robot, grid, tr, integrator)
+    native = run_native_sampled(robot, grid, tr, integrator)
+    return native, run_sampled(robot, grid, tr, integrator)
 
 
 def _assert_same(native, reference):
