@@ -29,7 +29,8 @@ class PreparedTrial:
         q_noise: (n_steps, nv) [rad] or None.
         dq_noise: (n_steps, nv) [rad/s] or None.
         controller: the arm's sampled controller (``hold = "zoh"``), stepped by
-            :func:`~pd_ilc.sim.sampled.run_sampled`; None: the continuous PD.
+            :func:`~pd_ilc.sim.kernel.run_native_sampled` (or its NumPy reference
+            :func:`~pd_ilc.sim.sampled.run_sampled`); None: the continuous PD.
     """
 
     forcing: Forcing
