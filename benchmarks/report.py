@@ -431,6 +431,35 @@ def install_tables(report: dict[str, Any]) -> list[Table]:
     return [Table("", ["measure", "value"], rows, align="lr")]
 
 
+def sampled_tables(report: dict[str, Any]) -> list[Table]:
+    """``bench_sampled.py``: a sampled (zero-order-hold) trial against a plain RK4 loop."""
+    c = report["controller"]
+    rows = [
+        [
+            f"plain RK4 loop, tick/{report['rk4_loop']['substeps_per_tick']}",
+            ms(report["rk4_loop"]["seconds"]),
+            num(report["rk4_loop"]["max_q_error_rad"]),
+        ],
+        ["NumPy reference (DOP853)", ms(report["numpy_reference"]["seconds"]), "-"],
+    ]
+    for entry in report["kernel_ladder"]:
+        rows.append(
+            [
+                f"C++ kernel, rtol {entry['rtol']:g} ({entry['steps']} steps)",
+                ms(entry["seconds"]),
+                num(entry["max_q_error_rad"]),
+            ]
+        )
+    rows.append(["continuous PD, the default", ms(report["continuous_default"]["seconds"]), "-"])
+    caption = (
+        f"{report['robot']}, {report['duration_s']:g} s at {c['frequency']:g} Hz, hold "
+        f"{c['hold']}, delay {c['delay']}: RK4 time / C++ time "
+        f"{report['speedup_over_rk4_loop']:.1f}, C++ time / continuous default "
+        f"{report['ratio_to_continuous_default']:.1f}"
+    )
+    return [Table(caption, ["trial", "time [ms]", "max q error [rad]"], rows)]
+
+
 def soak_tables(report: dict[str, Any]) -> list[Table]:
     """``soak.py``: long runs and their memory, kills resumed bit for bit."""
     parts = report["parts"]
@@ -511,6 +540,7 @@ REPORTS = {
     ),
     "commands": Report("commands_results.json", "bench_commands.py", command_tables),
     "install": Report("install_results.json", "bench_install.py", install_tables),
+    "sampled": Report("sampled_results.json", "bench_sampled.py", sampled_tables),
     "soak": Report("soak_results.json", "soak.py", soak_tables),
 }
 
