@@ -88,8 +88,8 @@ def _imported_names(path: Path, module: str) -> list[str]:
 def test_no_layer_imports_another_layers_private_names():
     """What a layer gives the layers above it is public; its ``_`` names are its own.
 
-    (``pd_ilc._files``, ``_optional``, ``_validation`` and ``_version`` are the bottom's
-    internals, there for every layer.)
+    (``pd_ilc._arguments``, ``_files``, ``_optional``, ``_validation`` and ``_version`` are
+    the bottom's internals, there for every layer.)
     """
     root = Path(pd_ilc.__file__).parent
     found = set()

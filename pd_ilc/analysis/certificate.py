@@ -43,7 +43,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._validation import FloatArray, as_gain_matrix, check_arguments
+from .._arguments import check_arguments
+from .._validation import FloatArray, as_gain_matrix
 from ..errors import ConfigError, PdIlcError
 from ..ilc.history import History
 from ..ilc.laws import (

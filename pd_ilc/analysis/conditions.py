@@ -41,7 +41,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_gain_matrix, check_arguments, frozen, positive_float
+from .._arguments import check_arguments
+from .._validation import FloatArray, as_gain_matrix, frozen, positive_float
 from ..analysis.linearize import Linearization, linearize
 from ..errors import ConfigError
 from ..model.robot import RobotModel

@@ -91,7 +91,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import check_paths
+from .._arguments import check_paths
 from ..errors import ConfigError
 from ..ilc.history import History
 from ..model.controller import JointController

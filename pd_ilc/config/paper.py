@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .._validation import check_paths
+from .._arguments import check_paths
 from ..errors import ConfigError
 from ..ilc.history import History
 from ..ilc.laws import LearningLaw

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import check_arguments
+from .._arguments import check_arguments
 from ..ilc.history import TrialRecord
 from ..ilc.laws import LAWS, Q_CUTOFF, LearningLaw, ScheduleLike, law_info, make_law
 from ..ilc.loop import LearningRun, ProgressCallback

@@ -17,9 +17,10 @@ from typing import Any
 
 import numpy as np
 
+from .._arguments import check_argument, check_name, check_paths
 from .._files import atomic_write, atomic_write_text, check_format, make_folder
 from .._optional import optional_import
-from .._validation import FloatArray, check_argument, check_name, check_paths, frozen
+from .._validation import FloatArray, frozen
 from ..errors import ConfigError, HistoryFormatError
 from ..sim import TrialResult
 

@@ -20,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import FloatArray, check_arguments, positive_int
+from .._arguments import check_arguments
+from .._validation import FloatArray, positive_int
 from ..errors import ConfigError, DivergenceError
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory, TrajectorySamples, sample

@@ -19,16 +19,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from .._arguments import check_argument, check_arguments
 from .._files import make_folder, storage_faults
-from .._validation import (
-    as_float_array,
-    check_argument,
-    check_arguments,
-    check_finite,
-    check_shape,
-    real_number,
-    whole_number,
-)
+from .._validation import as_float_array, check_finite, check_shape, real_number, whole_number
 from ..errors import ConfigError, RobotFileNotFoundError, RobotModelError
 from ..model.robot import RobotModel, load_robot
 

@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .._validation import FloatArray, as_float_array, check_argument, frozen
+from .._arguments import check_argument
+from .._validation import FloatArray, as_float_array, frozen
 from ..errors import RobotModelError
 from .urdf_checks import (
     captured_c_stderr,

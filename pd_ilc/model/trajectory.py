@@ -20,10 +20,10 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._arguments import check_argument
 from .._validation import (
     FloatArray,
     as_float_array,
-    check_argument,
     check_finite,
     check_shape,
     frozen,

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
+from .._arguments import check_paths
 from .._files import check_format, sha256_file, sha256_json
-from .._validation import check_paths
 from ..errors import HistoryFormatError
 from ..ilc.history import History, TrialRecord
 from .trial_files import read_trial, trial_path

@@ -15,8 +15,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from .._arguments import check_arguments, check_paths
 from .._files import check_case_name, package_version, sha256_file
-from .._validation import check_arguments, check_paths
 from ..config.cases import Case
 from ..config.experiment import Experiment, ExperimentResult
 from ..ilc.history import History, TrialRecord

@@ -28,8 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from .._arguments import check_argument, check_arguments
 from .._files import atomic_write_text
-from .._validation import FloatArray, as_gain_matrix, check_argument, check_arguments, frozen
+from .._validation import FloatArray, as_gain_matrix, frozen
 from ..config.experiment import Experiment
 from ..errors import ConfigError, DivergenceError
 from ..ilc.history import History, TrialRecord

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from .._validation import check_arguments
+from .._arguments import check_arguments
 from ..config.experiment import Experiment, ExperimentResult, load_experiment
 from ..config.paper import PaperCase, PaperResult, paper_case
 from ..config.run_spec import RunSpec

@@ -16,7 +16,7 @@ from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from functools import partial
 
-from .._validation import check_arguments
+from .._arguments import check_arguments
 from ..config.run_spec import RunProgress, RunSpec
 from ..errors import ConfigError, DivergenceError
 from ..ilc.history import History, TrialRecord

@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, check_arguments
+from .._arguments import check_arguments
+from .._validation import FloatArray
 from ..config.experiment import Experiment
 from ..config.run_spec import RunSpec
 from ..errors import ConfigError

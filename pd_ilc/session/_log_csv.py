@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, check_paths, frozen
+from .._arguments import check_paths
+from .._validation import FloatArray, frozen
 from ..errors import ConfigError
 
 #: The quantities of a log, their column prefixes and units.

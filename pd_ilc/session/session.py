@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import check_paths
+from .._arguments import check_paths
 from ..config.experiment import Experiment, load_experiment
 from ..errors import ConfigError
 from ..ilc.history import History, TrialRecord

@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, check_argument, check_arguments, positive_int
+from .._arguments import check_argument, check_arguments
+from .._validation import FloatArray, positive_int
 from ..errors import ConfigError, DivergenceError
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import check_argument, positive_float, whole_number
+from .._arguments import check_argument
+from .._validation import positive_float, whole_number
 from ..errors import ConfigError
 from .native import native_available, unavailable_reason
 

@@ -21,7 +21,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
-from .._validation import FloatArray, check_argument, positive_int
+from .._arguments import check_argument
+from .._validation import FloatArray, positive_int
 from ..errors import ArgumentTypeError, ConfigError, DivergenceError
 from ..model.robot import RobotModel
 from .backend import run_prepared

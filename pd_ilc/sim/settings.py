@@ -24,7 +24,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .._validation import FloatArray, as_float_array, check_argument, frozen, positive_int
+from .._arguments import check_argument
+from .._validation import FloatArray, as_float_array, frozen, positive_int
 from ..errors import ConfigError
 from ..model.controller import JointController
 from ..model.disturbance import Disturbance

@@ -42,7 +42,8 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, check_arguments
+from .._arguments import check_arguments
+from .._validation import FloatArray
 from ..errors import DivergenceError
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ..._validation import check_paths
+from ..._arguments import check_paths
 from ...errors import ConfigError
 from ...ilc.laws import LAWS
 from ..experiment import bundled_experiment, check_run_size

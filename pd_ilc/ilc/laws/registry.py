@@ -33,7 +33,8 @@ from typing import Any, ClassVar, Protocol, cast
 
 from numpy.typing import ArrayLike
 
-from ..._validation import check_arguments, shown
+from ..._arguments import check_arguments
+from ..._validation import shown
 from ...errors import ArgumentTypeError, ConfigError
 from ...model.robot import RobotModel
 from ...model.trajectory import Trajectory

@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from ..._validation import FloatArray, check_argument, positive_int, shown
+from ..._arguments import check_argument
+from ..._validation import FloatArray, positive_int, shown
 from ...errors import ArgumentTypeError, ConfigError, DivergenceError
 from ...model.robot import RobotModel
 from .. import divergence
