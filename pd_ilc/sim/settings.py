@@ -43,7 +43,8 @@ class TrialSettings:
 
     Every field may be None: no disturbance, the start on the trajectory, no saturation,
     exact measurements, pd-ilc's simulator on the nominal robot. In a batch of learning
-    runs, a run's own field that is None takes the batch's (:meth:`over`).
+    runs, a run's own field that is None takes the batch's
+    (:meth:`RunSettings.with_conditions`).
 
     Attributes:
         disturbance: Ta(t) [N m]; one with a ``for_trial(j)`` method (e.g.
@@ -147,15 +148,6 @@ class TrialSettings:
             return settings
         base = {n: getattr(settings, n) for n in names if hasattr(settings, n)}
         return cls(**{**base, **keys})
-
-    def over(self: _Settings, shared: TrialSettings) -> _Settings:
-        """These settings, with each field that is None taken from ``shared``."""
-        changes = {
-            n: getattr(shared, n)
-            for n in TRIAL_KEYS
-            if getattr(self, n) is None and getattr(shared, n) is not None
-        }
-        return dataclasses.replace(self, **changes) if changes else self
 
     def replace(self: _Settings, **changes: Any) -> _Settings:
         """A copy with some fields changed (``dataclasses.replace``, keys checked)."""
