@@ -10,8 +10,8 @@ aborted), and checks that each page shows its title and text, that the tutorial 
 executed outputs and a figure drawn at build time, that the generated tables of keys are
 there, that the formulas of the explanation are drawn, and that no page logs a
 JavaScript error or asks for anything outside the site. Debian's Chromium, through
-playwright, never a browser download (the flags are those of ``tests/_browser.py``).
-Exits 1 with what is missing.
+playwright, never a browser download (the flags are ``tests/_chromium.py``'s, shared with
+the viewer tests). Exits 1 with what is missing.
 """
 
 from __future__ import annotations
@@ -20,17 +20,9 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+# One list of the flags, shared with the viewer tests (tests/_chromium.py, no pytest needed).
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from _chromium import CHROMIUM, CHROMIUM_ARGS
 
 
 @dataclass(frozen=True)

@@ -10,18 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+from _chromium import CHROMIUM, CHROMIUM_ARGS
 
 
 def launch() -> Iterator[Any]:

@@ -256,26 +256,20 @@ def make_law(
     check_arguments(law_name=kind)
     info = law_info(kind)
     arguments: dict[str, Any] = {**info.base_gains(kp0, kd0), **_options(info, options)}
-    if schedule is not None:
+    for key, value, what in (
+        ("schedule", schedule, "schedule (beta = 1); leave the schedule out"),
+        ("beta_max", beta_max, "schedule to cap (beta = 1); leave beta_max out"),
+    ):
+        if value is None:
+            continue
         if not info.takes_schedule:
             switching = [k for k, other in LAWS.items() if other.takes_schedule]
             raise ConfigError(
-                f"the {kind} law has no schedule (beta = 1); leave the schedule out, or use "
-                f"one of {switching}",
-                name="schedule",
-                value=schedule,
+                f"the {kind} law has no {what}, or use one of {switching}",
+                name=key,
+                value=value,
             )
-        arguments["schedule"] = schedule
-    if beta_max is not None:
-        if not info.takes_schedule:
-            switching = [k for k, other in LAWS.items() if other.takes_schedule]
-            raise ConfigError(
-                f"the {kind} law has no schedule to cap (beta = 1); leave beta_max out, or "
-                f"use one of {switching}",
-                name="beta_max",
-                value=beta_max,
-            )
-        arguments["beta_max"] = beta_max
+        arguments[key] = value
     if info.takes_q_cutoff:
         arguments["cutoff"] = q_cutoff
     if info.model_based:
