@@ -128,7 +128,7 @@ def test_a_run_spec_holds_what_run_ilc_takes():
 def test_an_experiment_holds_the_settings_its_runs_share():
     from pd_ilc.config import Experiment
 
-    per_run = {"law", "name", "law_spec", "label"}
+    per_run = {"law", "name", "law_spec", "label", "initial_feedforward"}
     # session: a real arm's limits, read by IlcSession only (a simulated run has none).
     about_the_file = {"name", "cases", "source", "description", "session"}
     assert _fields(Experiment) - about_the_file == _fields(pd_ilc.RunSpec) - per_run

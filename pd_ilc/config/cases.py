@@ -18,6 +18,7 @@ import numpy as np
 from .._files import check_case_name
 from ..errors import ConfigError
 from ..ilc.gains import DEFAULT_RATIO, resolve_gains
+from ..ilc.initial import INITIAL_FEEDFORWARDS
 from ..ilc.laws import LAWS, Q_CUTOFF, SCHEDULES, LawInfo, LearningLaw
 from ..ilc.laws.schedules import check_beta_max
 from ..model.controller import JointController
@@ -68,6 +69,12 @@ CASE_KEYS: dict[str, Key] = {
         "[controller] loop passes the stability check with) "
         f"({_laws(lambda info: info.takes_schedule)})",
         default_text="none: the schedule is not capped",
+    ),
+    "initial_feedforward": Key(
+        (str,),
+        'what trial 0\'s feedforward starts from: "zero" (the paper\'s) or "inverse-dynamics" '
+        "(RNEA of the robot along qd: the PD and the learning correct what the model misses)",
+        default="zero",
     ),
     "kp0": Key(
         (int, float, list),
@@ -133,11 +140,14 @@ class Case:
         law: the learning law.
         law_spec: the registry law and base gains ``law`` was built from (None for a law
             given as an object).
+        initial_feedforward: what trial 0's feedforward starts from: ``"zero"`` or
+            ``"inverse-dynamics"`` (:mod:`pd_ilc.ilc.initial`).
     """
 
     name: str
     law: LearningLaw
     law_spec: LawSpec | None = None
+    initial_feedforward: str = "zero"
 
 
 def build_cases(
@@ -215,7 +225,14 @@ def build_cases(
             own_key = LAWS[kind].model_based or exc.name == "beta_max"
             key = exc.name if own_key and exc.name else "schedule"
             raise reader.error(where, key, str(exc), exc.value) from exc
-        cases.append(Case(name=name, law=law, law_spec=law_spec))
+        initial = lookup(entry, CASE_KEYS, "initial_feedforward")
+        if initial not in INITIAL_FEEDFORWARDS:
+            raise reader.error(
+                where,
+                "initial_feedforward",
+                f"must be one of {', '.join(map(repr, INITIAL_FEEDFORWARDS))}, got {initial!r}",
+            )
+        cases.append(Case(name=name, law=law, law_spec=law_spec, initial_feedforward=initial))
     return tuple(cases)
 
 

@@ -305,6 +305,7 @@ class Experiment:
             name=case.name,
             settings=self.settings,
             law_spec=case.law_spec,
+            initial_feedforward=case.initial_feedforward,
         )
 
     def base_law(self) -> LawSpec:

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 
 from .._arguments import check_arguments
 from ..ilc.history import TrialRecord
+from ..ilc.initial import InitialFeedforward
 from ..ilc.laws import LAWS, Q_CUTOFF, LearningLaw, ScheduleLike, law_info, make_law
 from ..ilc.loop import LearningRun, ProgressCallback
 from ..model.robot import RobotModel
@@ -113,6 +114,8 @@ class RunSpec:
             (:class:`~pd_ilc.sim.settings.RunSettings`); default its defaults.
         law_spec: the registry law and base gains ``law`` was built from, or None.
         label: free text that travels with the run (a comparison's scenario).
+        initial_feedforward: what trial 0's feedforward starts from
+            (:attr:`pd_ilc.ilc.loop.LearningRun.initial_feedforward`); default zero.
     """
 
     robot: RobotModel
@@ -122,6 +125,7 @@ class RunSpec:
     settings: RunSettings = field(default_factory=RunSettings)
     law_spec: LawSpec | None = None
     label: str = ""
+    initial_feedforward: InitialFeedforward = None
 
     def __post_init__(self) -> None:
         check_arguments(
@@ -180,6 +184,7 @@ class RunSpec:
             settings=self.settings.conditions,
             resume_from=tuple(resume_from),
             progress=progress,
+            initial_feedforward=self.initial_feedforward,
         )
 
 

@@ -35,6 +35,7 @@ from ..sim import (
 )
 from ..sim.plant import Plant, check_schedules, plant_schedule, run_on_plants
 from .history import History, TrialRecord
+from .initial import InitialFeedforward, initial_feedforward
 from .laws import LearningLaw
 from .provenance import run_metadata
 from .step import TrialInputs, trial_inputs
@@ -69,6 +70,10 @@ class LearningRun:
             so the result equals the uninterrupted run bit for bit.
         progress: callback after each trial of this run (for progress bars; the loop
             itself never prints).
+        initial_feedforward: what trial 0's feedforward starts from
+            (:func:`pd_ilc.ilc.initial.initial_feedforward`): None or ``"zero"`` (the
+            paper's), ``"inverse-dynamics"`` (RNEA of the nominal robot along qd), or the
+            (n_steps, nv) samples [N m].
     """
 
     law: LearningLaw
@@ -76,6 +81,7 @@ class LearningRun:
     settings: TrialSettings | None = None
     resume_from: Sequence[TrialRecord] = ()
     progress: ProgressCallback | None = None
+    initial_feedforward: InitialFeedforward = None
 
     def __post_init__(self) -> None:
         check_arguments(law=self.law, resume_from=self.resume_from, trial_settings=self.settings)
@@ -141,6 +147,7 @@ def learn(
     t = shared.grid
     grid = check_grid(t)
     nv = robot.nv
+    reference = sample(trajectory, t, nv=nv)
     members = []
     for i, run in enumerate(runs):
         if not isinstance(run, LearningRun):
@@ -157,9 +164,10 @@ def learn(
                 plant_of=plant_schedule(robot, own.plant),
                 progress=run.progress,
                 records=resumed_records(run.resume_from, n_trials, t, nv),
+                initial=initial_feedforward(run.initial_feedforward, robot, reference),
+                initial_kind=run.initial_feedforward,
             )
         )
-    reference = sample(trajectory, t, nv=nv)
 
     for j in range(n_trials):
         active = [m for m in members if m.error is None and len(m.records) == j]
@@ -187,7 +195,9 @@ def learn(
                 qd=reference.q,
                 dqd=reference.dq,
                 joint_names=robot.joint_names,
-                metadata=run_metadata(robot, trajectory, m.law, m.settings),
+                metadata=run_metadata(
+                    robot, trajectory, m.law, m.settings, initial=m.initial_kind
+                ),
             ),
             error=m.error,
         )
@@ -204,6 +214,7 @@ def run_ilc(
     name: str | None = None,
     progress: ProgressCallback | None = None,
     resume_from: Sequence[TrialRecord] = (),
+    initial_feedforward: InitialFeedforward = None,
     **keys: Any,
 ) -> History:
     """Run ``n_trials`` trials of ``law`` and return the history: :func:`learn` of one run.
@@ -220,6 +231,8 @@ def run_ilc(
         progress: optional callback after each trial.
         resume_from: trials 0 .. k-1 of an interrupted run (see
             :attr:`LearningRun.resume_from`).
+        initial_feedforward: what trial 0's feedforward starts from (see
+            :attr:`LearningRun.initial_feedforward`); default zero.
         **keys: settings as keywords (e.g. ``n_trials=3, torque_limit=robot.effort_limit``),
             over ``settings``.
 
@@ -232,7 +245,13 @@ def run_ilc(
     """
     shared = RunSettings.build(settings, **keys)
     check_arguments(robot=robot, trajectory=trajectory)
-    run = LearningRun(law=law, name=name, resume_from=resume_from, progress=progress)
+    run = LearningRun(
+        law=law,
+        name=name,
+        resume_from=resume_from,
+        progress=progress,
+        initial_feedforward=initial_feedforward,
+    )
     (outcome,) = learn(robot, trajectory, [run], shared)
     if outcome.error is not None:
         raise outcome.error
@@ -302,6 +321,8 @@ class _Member:
     plant_of: Callable[[int], Plant]
     progress: ProgressCallback | None
     records: list[TrialRecord]
+    initial: FloatArray | None = None
+    initial_kind: InitialFeedforward = None
     error: DivergenceError | None = None
 
     @property
@@ -332,7 +353,9 @@ def _prepare(
 
     ``reference`` is the trajectory sampled on the grid, once per run.
     """
-    inputs = trial_inputs(member.law, j, member.previous, reference.t.size, nv)
+    inputs = trial_inputs(
+        member.law, j, member.previous, reference.t.size, nv, initial=member.initial
+    )
     plant = member.plant_of(j)
     prepared = prepare_trial(
         plant.robot,

@@ -17,6 +17,7 @@ from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from ..sim.plant import Plant, PlantSchedule, SimulatedPlant
 from ..sim.settings import RunSettings, describe_settings
+from .initial import InitialFeedforward, describe_initial
 from .laws import LearningLaw
 
 
@@ -49,6 +50,8 @@ def run_metadata(
     trajectory: Trajectory,
     law: LearningLaw,
     settings: RunSettings,
+    *,
+    initial: InitialFeedforward = None,
 ) -> dict[str, Any]:
     """Provenance of one learning run's history (JSON-able; ``plant`` None is nominal).
 
@@ -58,6 +61,8 @@ def run_metadata(
         law: the run's law.
         settings: the run's settings, its own trial conditions resolved against the batch's
             (a disturbance of None is recorded as none acting).
+        initial: what trial 0's feedforward started from (:mod:`pd_ilc.ilc.initial`);
+            recorded only when it is not zero.
     """
     disturbance = settings.disturbance
     noise = settings.measurement_noise
@@ -79,6 +84,7 @@ def run_metadata(
         "measurement_noise": None if noise is None else describe(noise),
         **describe_settings(settings),
         **controller,
+        **describe_initial(initial),
         "pd_ilc_version": package_version(),
     }
 

@@ -46,7 +46,12 @@ class TrialInputs:
 
 
 def trial_inputs(
-    law: LearningLaw, j: int, previous: TrialResult | None, n_steps: int, nv: int
+    law: LearningLaw,
+    j: int,
+    previous: TrialResult | None,
+    n_steps: int,
+    nv: int,
+    initial: FloatArray | None = None,
 ) -> TrialInputs:
     """The gains and feedforward of trial j, from the law and trial j-1.
 
@@ -56,9 +61,14 @@ def trial_inputs(
         previous: trial j-1's result (None before trial 0).
         n_steps: samples of the grid.
         nv: joints.
+        initial: (n_steps, nv) what trial 0's feedforward starts from [N m]
+            (:mod:`pd_ilc.ilc.initial`), added to the law's own; later trials carry it
+            through the record. None: the law's alone (zero for every law of the registry).
     """
     gains = law.gains(j, nv)
     feedforward = law.feedforward(j, previous, n_steps, nv)
+    if previous is None and initial is not None:
+        feedforward = feedforward + initial
     return TrialInputs(index=j, gains=gains, feedforward=frozen(np.array(feedforward)))
 
 

@@ -161,3 +161,24 @@ def test_controller_table_reaches_the_runs(tmp_path):
     assert manifest["fingerprint"]["controller"]["delay"] == 1
     plain = load_experiment(_write(tmp_path, text.split("[controller]")[0]))
     assert plain.settings.controller is None
+
+
+def test_initial_feedforward_of_a_case(tmp_path):
+    """A case's ``initial_feedforward`` reaches its run; a misspelt kind names the line."""
+    text = experiment_text(
+        "model-start",
+        ROBOT,
+        MINIMUM_JERK,
+        run_table(trials=2, duration=0.3),
+        case_table("model", initial_feedforward="inverse-dynamics"),
+        case_table("zero"),
+    )
+    exp = load_experiment(_write(tmp_path, text))
+    result = run_experiment(exp)
+    model, zero = result.histories["model"], result.histories["zero"]
+    assert model.metadata["initial_feedforward"] == "inverse-dynamics"
+    assert "initial_feedforward" not in zero.metadata
+    assert np.abs(model.trials[0].result.e).max() < 1e-2 * np.abs(zero.trials[0].result.e).max()
+    bad = text.replace('"inverse-dynamics"', '"rnea"')
+    with pytest.raises(ConfigError, match=r"line \d+: 'case\.initial_feedforward'.*'zero'"):
+        load_experiment(_write(tmp_path, bad))

@@ -222,6 +222,7 @@ def test_the_settings_are_declared_once_and_every_front_door_takes_them(paper_ro
         "settings",
         "resume_from",
         "progress",
+        "initial_feedforward",  # a learning input (trial 0's Tff), not a trial condition
     }
     law = pd_ilc.FixedPDLaw(kp=210.0, kd=210.0)
     limit = np.array([40.0, 15.0])
