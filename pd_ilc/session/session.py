@@ -54,6 +54,7 @@ from .._arguments import check_paths
 from ..config.experiment import Experiment, load_experiment
 from ..errors import ConfigError
 from ..ilc.history import History, TrialRecord
+from ..ilc.initial import initial_feedforward
 from ..ilc.laws import TrialGains
 from ..ilc.provenance import run_metadata
 from ..ilc.step import TrialInputs, trial_inputs
@@ -102,15 +103,28 @@ class IlcSession:
         _OPEN.add(key)
         self._closed = weakref.finalize(self, _OPEN.discard, key)
         self._store = store
+        self._bind(experiment, case, settings, _stored_changes(store))
+        self._records = list(store.trials(case))
+
+    def _bind(
+        self,
+        experiment: Experiment,
+        case: str,
+        settings: SessionSettings,
+        changes: list[SettingsChange],
+    ) -> None:
+        """What the commands are computed from: the experiment's run of ``case``."""
         self.experiment = experiment
         self.case = case
         self.initial_settings = settings
-        self._changes = _stored_changes(store)
+        self._changes = changes
         self.run = experiment.run_of(case)
         self.t = time_grid(experiment.settings.duration, experiment.settings.dt)
         reference = sample(experiment.trajectory, self.t, nv=experiment.robot.nv)
         self.qd, self.dqd = reference.q, reference.dq
-        self._records = list(store.trials(case))
+        self._initial = initial_feedforward(
+            self.run.initial_feedforward, experiment.robot, reference
+        )
 
     # -- building -----------------------------------------------------------------------
     @classmethod
@@ -158,12 +172,7 @@ class IlcSession:
         fingerprint = _fingerprint(exp, source, name, settings)
         # Command 0 is computed (and checked) before anything is written.
         draft = cls.__new__(cls)
-        draft.experiment, draft.case = exp, name
-        draft.initial_settings, draft._changes = settings, []
-        draft.run = exp.run_of(name)
-        draft.t = time_grid(exp.settings.duration, exp.settings.dt)
-        reference = sample(exp.trajectory, draft.t, nv=exp.robot.nv)
-        draft.qd, draft.dqd = reference.q, reference.dq
+        draft._bind(exp, name, settings, [])
         first = draft._command(0, None)
         store = ResultWriter.create(
             root, fingerprint=fingerprint, cases={name: exp.settings.n_trials}, kind=KIND
@@ -431,7 +440,8 @@ class IlcSession:
         self, j: int, previous: TrialResult | None, settings: SessionSettings | None = None
     ) -> Command:
         """Trial j's command from the law and trial j-1, checked against the limits."""
-        inputs = trial_inputs(self.run.law, j, previous, self.t.size, self.experiment.robot.nv)
+        nv = self.experiment.robot.nv
+        inputs = trial_inputs(self.run.law, j, previous, self.t.size, nv, initial=self._initial)
         gains = inputs.gains
         s = self.settings_for(j) if settings is None else settings
         safe, clipped = check_feedforward(
@@ -485,7 +495,9 @@ class IlcSession:
             torque_limit=self.initial_settings.torque_limit,
             initial_state=exp.settings.initial_state,
         )
-        metadata = run_metadata(exp.robot, exp.trajectory, self.run.law, settings)
+        metadata = run_metadata(
+            exp.robot, exp.trajectory, self.run.law, settings, initial=self.run.initial_feedforward
+        )
         metadata["plant"] = {"engine": "recorded", "session": str(self.folder)}
         metadata["integrator"] = "none: trials recorded on the robot"
         metadata["disturbance"] = "recorded"

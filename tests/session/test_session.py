@@ -337,3 +337,23 @@ def test_a_command_over_the_limit_is_refused_and_nothing_written(experiment_file
     assert "rate-limited to 1 N m/s" in clipped.command.clipped
     assert np.abs(np.diff(clipped.command.feedforward, axis=0)).max() <= 1.0 * 2e-3 + 1e-12
     clipped.close()
+
+
+def test_a_case_that_starts_from_the_model_sends_its_inverse_dynamics(tmp_path):
+    from pd_ilc.ilc.initial import inverse_dynamics
+    from pd_ilc.model.trajectory import sample
+
+    text = experiment_text(
+        "model-start",
+        ROBOT,
+        PAPER_TRAJECTORY,
+        run_table(trials=2, duration=0.5, dt=0.002),
+        case_table("model", law="switched", initial_feedforward="inverse-dynamics"),
+    )
+    path = tmp_path / "exp.toml"
+    path.write_text(text)
+    with IlcSession.start(path, tmp_path / "s") as session:
+        command = session.command
+        exp = load_experiment(path)
+        ref = sample(exp.trajectory, command.t, nv=2)
+        np.testing.assert_array_equal(command.feedforward, inverse_dynamics(exp.robot, ref))
