@@ -22,6 +22,7 @@ from .._files import atomic_write, atomic_write_text, check_format, make_folder
 from .._optional import optional_import
 from .._validation import FloatArray, frozen
 from ..errors import ConfigError, HistoryFormatError
+from ..model.controller import JointController
 from ..sim import TrialResult
 
 FORMAT = "pd-ilc-history"
@@ -354,6 +355,11 @@ class History:
     def _from_arrays(cls, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> History:
         """Build the history from its parsed metadata and arrays (any error: inconsistent)."""
         t = frozen(arrays["t"])
+        # The sampled controller the trials ran under is the run's (its metadata's).
+        entry = meta["metadata"].get("controller")
+        controller = None
+        if entry is not None and entry.get("hold") == "zoh":
+            controller = JointController(**entry)
         trials = []
         for j in range(arrays["beta"].shape[0]):
             result = TrialResult(
@@ -362,6 +368,7 @@ class History:
                 n_steps_taken=int(arrays["n_steps_taken"][j]),
                 max_error_ratio=float(arrays["max_error_ratio"][j]),
                 **{s: frozen(arrays[s][j].copy()) for s in _NOISE if s in arrays},
+                controller=controller,
             )
             trials.append(
                 TrialRecord(

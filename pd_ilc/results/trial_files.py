@@ -2,21 +2,23 @@
 
 A trial file holds the series of the trial's :class:`~pd_ilc.sim.simulate.TrialResult`
 (``t``, ``q``, ``dq``, ``e``, ``de``, ``torque`` and, with measurement noise, ``q_noise``,
-``dq_noise``), the trial's ``kp``, ``kd`` and ``feedforward``, and its scalars (``index``,
-``beta``, ``n_steps_taken``, ``max_error_ratio``). Arrays are read with
-``allow_pickle=False``.
+``dq_noise``; under a sampled controller, ``controller``, its JSON), the trial's ``kp``,
+``kd`` and ``feedforward``, and its scalars (``index``, ``beta``, ``n_steps_taken``,
+``max_error_ratio``). Arrays are read with ``allow_pickle=False``.
 """
 
 from __future__ import annotations
 
+import json
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from .._validation import frozen
-from ..errors import HistoryFormatError
+from ..errors import ConfigError, HistoryFormatError
 from ..ilc.history import TrialRecord
+from ..model.controller import JointController
 from ..sim import TrialResult
 
 _TRIAL_SERIES = ("t", "q", "dq", "e", "de", "torque", "feedforward", "kp", "kd")
@@ -50,6 +52,8 @@ def trial_arrays(record: TrialRecord) -> dict[str, np.ndarray]:
         value = getattr(r, name)
         if value is not None:
             arrays[name] = value
+    if r.controller is not None:  # a unicode scalar: read back without pickle
+        arrays["controller"] = np.array(json.dumps(r.controller.describe()))
     return arrays
 
 
@@ -77,6 +81,7 @@ def read_trial(path: Path, index: int) -> TrialRecord:
         n_steps_taken=int(arrays["n_steps_taken"]),
         max_error_ratio=float(arrays["max_error_ratio"]),
         **{k: frozen(arrays[k]) for k in _TRIAL_OPTIONAL if k in arrays},
+        controller=_controller(arrays, path),
     )
     return TrialRecord(
         index=index,
@@ -86,6 +91,16 @@ def read_trial(path: Path, index: int) -> TrialRecord:
         feedforward=frozen(arrays["feedforward"]),
         result=result,
     )
+
+
+def _controller(arrays: dict[str, np.ndarray], path: Path) -> JointController | None:
+    """The sampled controller a trial file records, or None (the continuous PD)."""
+    if "controller" not in arrays:
+        return None
+    try:
+        return JointController(**json.loads(str(arrays["controller"])))
+    except (ValueError, TypeError, ConfigError) as exc:
+        raise HistoryFormatError(f"trial file {path} has a bad controller: {exc}") from exc
 
 
 __all__ = ["read_trial", "trial_arrays", "trial_path"]

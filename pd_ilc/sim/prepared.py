@@ -77,6 +77,7 @@ def trial_result(
         max_error_ratio=max_ratio,
         q_noise=None if tr.q_noise is None else frozen(tr.q_noise),
         dq_noise=None if tr.dq_noise is None else frozen(tr.dq_noise),
+        controller=tr.controller if tr.controller is not None and tr.controller.sampled else None,
     )
 
 

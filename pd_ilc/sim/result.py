@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_float_array, check_finite, check_shape, positive_float
 from ..errors import ConfigError
+from ..model.controller import JointController
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,11 @@ class TrialResult:
         max_error_ratio: largest accepted local error estimate over its tolerance (<= 1).
         q_noise: (n_steps, nv) measurement noise on q the controller saw [rad], or None.
         dq_noise: (n_steps, nv) measurement noise on q' [rad/s], or None.
+        controller: the arm's sampled controller the trial ran under (a ``hold = "zoh"``
+            :class:`~pd_ilc.model.controller.JointController`), or None for the continuous
+            PD. With it, ``torque`` row k is the torque read ``delay`` ticks before and
+            held, so the feedforward it delivered is recovered by shifting (see
+            :func:`pd_ilc.ilc.laws.base.previous_feedforward`).
     """
 
     t: FloatArray
@@ -44,6 +50,7 @@ class TrialResult:
     max_error_ratio: float
     q_noise: FloatArray | None = None
     dq_noise: FloatArray | None = None
+    controller: JointController | None = None
 
     @property
     def e_measured(self) -> FloatArray:

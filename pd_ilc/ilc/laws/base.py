@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 from ..._validation import FloatArray, as_float_array, as_gain_matrix, frozen
 from ...errors import ConfigError
 from ...sim import TrialResult
+from ...sim.sampled import grid_step
 
 
 @dataclass(frozen=True)
@@ -170,6 +171,13 @@ def previous_feedforward(
     Exact (to rounding) for fixed gains; when the torque saturated it is the feedforward
     the actuator effectively delivered (the learned signal cannot wind up).
 
+    Under a sampled controller (``previous.controller``, period m grid steps, ``delay`` d
+    ticks) the torque read at tick i (grid point i m) acts from grid point (i + d) m, so
+    the feedforward of tick i is ``T[(i + d) m] - Kp e_m[i m] - Kd e_m'[i m]``, and the
+    samples between ticks (which a zero-order hold never applies) hold their tick's value.
+    The last d ticks' torques act after the trial's end: their feedforward, which no
+    sample of the trial responds to, holds the last one recovered.
+
     Args:
         previous: the record of trial j-1.
         gains: the feedback gains trial j-1 ran with.
@@ -181,4 +189,18 @@ def previous_feedforward(
     """
     torque = replay_previous_torque(previous, n_steps, nv)
     e, de = measured_errors(previous)
-    return torque - e @ gains.kp.T - de @ gains.kd.T
+    feedback = e @ gains.kp.T + de @ gains.kd.T
+    controller = previous.controller
+    if controller is None:
+        return torque - feedback
+    m = controller.check_grid(grid_step(np.asarray(previous.t)))
+    if controller.delay * m >= n_steps:  # no reading acted within the trial
+        return torque - feedback
+    ticks = np.arange(0, n_steps, m)
+    acted = ticks + controller.delay * m
+    seen = acted < n_steps
+    per_tick = torque[acted[seen]] - feedback[ticks[seen]]
+    # ticks whose torque acts after the trial: hold the last feedforward recovered
+    per_tick = np.concatenate([per_tick, np.repeat(per_tick[-1:], (~seen).sum(), axis=0)])
+    recovered: FloatArray = per_tick[np.arange(n_steps) // m]
+    return recovered
