@@ -174,6 +174,11 @@ KINDS: dict[str, _Kind] = {
         ("pinocchio.Model",),
         "a pinocchio.Model (pd_ilc.load_robot builds the RobotModel around one)",
     ),
+    "friction": _Kind(
+        ("pd_ilc.model.friction.JointFriction",),
+        "a JointFriction (e.g. JointFriction(viscous=[0.8] * nv, coulomb=[0.5] * nv)), or None",
+        none=True,
+    ),
     "package_dirs": _Kind(
         ("os.PathLike",),
         "a list of folders (str or pathlib.Path) that package:// mesh paths resolve in",

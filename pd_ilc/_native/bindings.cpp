@@ -154,27 +154,41 @@ using LongArray = py::array_t<long, py::array::c_style | py::array::forcecast>;
 pd_ilc::ModelArrays model_arrays(const LongArray& types, const LongArray& parents,
                                  const CArray& axes, const CArray& placements,
                                  const CArray& inertias, const CArray& gravity,
-                                 const CArray& armature) {
+                                 const CArray& armature, const CArray& viscous,
+                                 const CArray& coulomb, double velocity_scale) {
   const py::ssize_t n = types.size();
   if (parents.size() != n || axes.size() != 3 * n || placements.size() != 12 * n ||
-      inertias.size() != 13 * n || gravity.size() != 6) {
+      inertias.size() != 13 * n || gravity.size() != 6 || viscous.size() != coulomb.size()) {
     throw py::value_error("model arrays of inconsistent sizes");
   }
-  return {static_cast<long>(n), types.data(),     parents.data(), axes.data(),
-          placements.data(),    inertias.data(),  gravity.data(), armature.data(),
-          static_cast<long>(armature.size())};
+  return {static_cast<long>(n),
+          types.data(),
+          parents.data(),
+          axes.data(),
+          placements.data(),
+          inertias.data(),
+          gravity.data(),
+          armature.data(),
+          static_cast<long>(armature.size()),
+          viscous.data(),
+          coulomb.data(),
+          static_cast<long>(viscous.size()),
+          velocity_scale};
 }
 
-// A robot model rebuilt once from its arrays; runs trials.
+// A robot model rebuilt once from its arrays (with its joint friction, if any); runs trials.
 class Kernel {
  public:
   Kernel(const LongArray& types, const LongArray& parents, const CArray& axes,
          const CArray& placements, const CArray& inertias, const CArray& gravity,
-         const CArray& armature)
-      : model_(model_arrays(types, parents, axes, placements, inertias, gravity, armature)) {}
+         const CArray& armature, const CArray& viscous, const CArray& coulomb,
+         double velocity_scale)
+      : model_(model_arrays(types, parents, axes, placements, inertias, gravity, armature,
+                            viscous, coulomb, velocity_scale)) {}
 
   int nq() const { return model_.nq(); }
   int nv() const { return model_.nv(); }
+  bool has_friction() const { return model_.has_friction(); }
 
   void check_lift(const CArray& t, const CArray& q, const CArray& dq, const CArray& ddq,
                   const CArray& kp, const CArray& kd, const CArray& free) const {
@@ -404,11 +418,14 @@ PYBIND11_MODULE(_kernel, m) {
       "and its lifted model, on Pinocchio's C++ API (internal).";
   py::class_<Kernel>(m, "Kernel")
       .def(py::init<const LongArray&, const LongArray&, const CArray&, const CArray&,
-                    const CArray&, const CArray&, const CArray&>(),
+                    const CArray&, const CArray&, const CArray&, const CArray&, const CArray&,
+                    double>(),
            py::arg("types"), py::arg("parents"), py::arg("axes"), py::arg("placements"),
-           py::arg("inertias"), py::arg("gravity"), py::arg("armature"))
+           py::arg("inertias"), py::arg("gravity"), py::arg("armature"), py::arg("viscous"),
+           py::arg("coulomb"), py::arg("velocity_scale"))
       .def_property_readonly("nq", &Kernel::nq)
       .def_property_readonly("nv", &Kernel::nv)
+      .def_property_readonly("has_friction", &Kernel::has_friction)
       .def("run", &Kernel::run, py::arg("grid"), py::arg("c"), py::arg("ta"), py::arg("dta"),
            py::arg("dc0"), py::arg("dcs"), py::arg("g"), py::arg("qd"), py::arg("k"),
            py::arg("limit"), py::arg("y0"), py::arg("rtol"), py::arg("atol"),

@@ -6,7 +6,7 @@
 // pybind11/numpy.h ~0.37 GB).
 //
 // The model arrives as arrays (pd_ilc.sim.kernel.model_arrays: each joint's type, axis,
-// parent and placement, each body's inertia, gravity, armature) and is rebuilt here with
+// parent and placement, each body's inertia, gravity, armature; the joint friction) and is rebuilt here with
 // Model::addJoint, so the module depends neither on Pinocchio's Python bindings nor on its
 // serialization (whose headers and boost_serialization would double the build's memory).
 // Load the module after `import pinocchio`: the Python package has already loaded
@@ -22,6 +22,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 namespace pd_ilc {
 
@@ -86,40 +87,93 @@ pinocchio::Model build_model(const ModelArrays& arrays) {
   return model;
 }
 
+
+// The joint friction of ModelArrays (empty vectors: none).
+struct Friction {
+  Vec viscous, coulomb;
+  double velocity_scale = 1.0;
+
+  bool any() const { return viscous.size() > 0; }
+
+  // tau_f(v) = -(b v + c tanh(v / v_s)) [N m] into out.
+  void torque(const Vec& v, Vec& out) const {
+    out = -(viscous.array() * v.array() + coulomb.array() * (v.array() / velocity_scale).tanh())
+               .matrix();
+  }
+
+  // -dtau_f/dv = b + c / v_s (1 - tanh^2(v / v_s)) [N m s/rad] into out (1 - tanh^2 rather
+  // than 1 / cosh^2, which overflows for fast joints).
+  void damping(const Vec& v, Vec& out) const {
+    const Eigen::ArrayXd t = (v.array() / velocity_scale).tanh();
+    out = (viscous.array() + coulomb.array() / velocity_scale * (1.0 - t * t)).matrix();
+  }
+};
+
+Friction build_friction(const ModelArrays& arrays, long nv) {
+  Friction friction;
+  if (arrays.friction_size == 0) return friction;
+  if (arrays.friction_size != nv) throw std::invalid_argument("friction has the wrong size");
+  if (!(arrays.velocity_scale > 0.0)) {
+    throw std::invalid_argument("friction's velocity scale must be > 0");
+  }
+  friction.viscous = Eigen::Map<const Vec>(arrays.viscous, nv);
+  friction.coulomb = Eigen::Map<const Vec>(arrays.coulomb, nv);
+  friction.velocity_scale = arrays.velocity_scale;
+  return friction;
+}
+
 }  // namespace
 
 const char* pinocchio_version() { return PINOCCHIO_VERSION; }
 
 struct RobotModel::Impl {
   pinocchio::Model model;
+  Friction friction;
 };
 
-RobotModel::RobotModel(const ModelArrays& arrays)
-    : impl_(std::make_unique<const Impl>(Impl{build_model(arrays)})) {}
+RobotModel::RobotModel(const ModelArrays& arrays) {
+  pinocchio::Model model = build_model(arrays);
+  Friction friction = build_friction(arrays, model.nv);
+  impl_ = std::make_unique<const Impl>(Impl{std::move(model), std::move(friction)});
+}
 
 RobotModel::~RobotModel() = default;
 
 int RobotModel::nq() const { return impl_->model.nq; }
 int RobotModel::nv() const { return impl_->model.nv; }
+bool RobotModel::has_friction() const { return impl_->friction.any(); }
 
 struct Dynamics::Impl {
-  explicit Impl(const pinocchio::Model& m)
+  Impl(const pinocchio::Model& m, const Friction& f)
       : model(m),
+        friction(f),
         data(m),
         identity(m.nq == m.nv),
         neutral(pinocchio::neutral(m)),
         q(m.nq),
-        zero(Vec::Zero(m.nv)) {}
+        zero(Vec::Zero(m.nv)),
+        tau(m.nv),
+        tau_f(m.nv),
+        damping(m.nv) {}
+
+  // tau + tau_f(v) in `tau` (the friction's torque in tau_f).
+  const Vec& with_friction(const Vec& v, const Vec& tau_in) {
+    friction.torque(v, tau_f);
+    tau = tau_in + tau_f;
+    return tau;
+  }
 
   const pinocchio::Model& model;  // shared, read-only
+  const Friction& friction;       // shared, read-only
   pinocchio::Data data;           // this trial's
   const bool identity;
   Vec neutral;
   Vec q, theta, zero;
+  Vec tau, tau_f, damping;  // the friction's work vectors
 };
 
 Dynamics::Dynamics(const RobotModel& model)
-    : impl_(std::make_unique<Impl>(model.impl_->model)),
+    : impl_(std::make_unique<Impl>(model.impl_->model, model.impl_->friction)),
       ddq_(&impl_->data.ddq),
       ddq_dq_(&impl_->data.ddq_dq),
       ddq_dv_(&impl_->data.ddq_dv),
@@ -142,21 +196,36 @@ const Vec& Dynamics::config(const Eigen::Ref<const Vec>& theta) {
 }
 
 void Dynamics::aba(const Vec& q, const Vec& v, const Vec& tau) {
-  pinocchio::aba(impl_->model, impl_->data, CRef(q), CRef(v), CRef(tau));
+  Impl& d = *impl_;
+  const Vec& net = d.friction.any() ? d.with_friction(v, tau) : tau;
+  pinocchio::aba(d.model, d.data, CRef(q), CRef(v), CRef(net));
 }
 
 void Dynamics::aba_derivatives(const Vec& q, const Vec& v, const Vec& tau) {
-  pinocchio::Data& data = impl_->data;
-  pinocchio::computeABADerivatives(impl_->model, data, CRef(q), CRef(v), CRef(tau));
+  Impl& d = *impl_;
+  pinocchio::Data& data = d.data;
+  const bool friction = d.friction.any();
+  const Vec& net = friction ? d.with_friction(v, tau) : tau;
+  pinocchio::computeABADerivatives(d.model, data, CRef(q), CRef(v), CRef(net));
   data.Minv.triangularView<Eigen::StrictlyLower>() =
       data.Minv.transpose().triangularView<Eigen::StrictlyLower>();
+  if (friction) {
+    // d ddq / dv = dABA/dv + M^-1 dtau_f/dv = dABA/dv - M^-1 diag(damping).
+    d.friction.damping(v, d.damping);
+    data.ddq_dv.noalias() -= data.Minv * d.damping.asDiagonal();
+  }
 }
 
 void Dynamics::rnea_derivatives(const Vec& q, const Vec& v, const Vec& a) {
-  pinocchio::Data& data = impl_->data;
-  pinocchio::computeRNEADerivatives(impl_->model, data, CRef(q), CRef(v), CRef(a));
+  Impl& d = *impl_;
+  pinocchio::Data& data = d.data;
+  pinocchio::computeRNEADerivatives(d.model, data, CRef(q), CRef(v), CRef(a));
   data.M.triangularView<Eigen::StrictlyLower>() =
       data.M.transpose().triangularView<Eigen::StrictlyLower>();
+  if (d.friction.any()) {
+    d.friction.damping(v, d.damping);
+    data.dtau_dv.diagonal() += d.damping;
+  }
 }
 
 void Dynamics::minverse(const Vec& q) {

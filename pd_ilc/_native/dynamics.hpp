@@ -22,7 +22,9 @@ const char* pinocchio_version();
 // caller: per joint i (1-based in the model, row i - 1 here) its type code (JointCode in
 // dynamics.cpp), parent, axis (3), placement (rotation row-major 9, translation 3) and its
 // body's inertia (mass, lever 3, rotational inertia at the centre of mass row-major 9);
-// gravity (linear 3, angular 3) and armature (armature_size, which must be nv).
+// gravity (linear 3, angular 3) and armature (armature_size, which must be nv); the joint
+// friction (pd_ilc.model.friction.JointFriction): viscous and coulomb (friction_size each,
+// nv, or 0 for none) and the velocity scale of the smoothed Coulomb part.
 struct ModelArrays {
   long n_joints;
   const long* types;
@@ -33,10 +35,15 @@ struct ModelArrays {
   const double* gravity;
   const double* armature;
   long armature_size;
+  const double* viscous;
+  const double* coulomb;
+  long friction_size;
+  double velocity_scale;
 };
 
 // A pinocchio::Model rebuilt from its arrays (std::invalid_argument, a ValueError in
-// Python, for an unknown joint code or a wrong armature size). Read-only once built.
+// Python, for an unknown joint code or a wrong armature or friction size), with the joint
+// friction if it has one. Read-only once built.
 class RobotModel {
  public:
   explicit RobotModel(const ModelArrays& arrays);
@@ -46,6 +53,7 @@ class RobotModel {
 
   int nq() const;
   int nv() const;
+  bool has_friction() const;
 
  private:
   friend class Dynamics;
@@ -56,6 +64,11 @@ class RobotModel {
 // One trial's dynamics on a shared RobotModel (which must outlive it): its own
 // pinocchio::Data. The results are read through the accessors, which refer to the Data's
 // members (valid until the next call).
+//
+// With joint friction, tau_f(v) = -(b v + c tanh(v / v_s)) acts beside the torque: aba and
+// aba_derivatives step with tau + tau_f(v) (and ddq_dv gains -M^-1 diag(d(v)), d = -dtau_f/dv,
+// the damping), rnea_derivatives' dtau_dv gains diag(d(v)) (the inverse dynamics
+// RNEA - tau_f). Without friction every call is Pinocchio's alone.
 class Dynamics {
  public:
   using Vec = Eigen::VectorXd;
@@ -70,15 +83,17 @@ class Dynamics {
   // else integrate(neutral, theta). The reference is valid until the next call.
   const Vec& config(const Eigen::Ref<const Vec>& theta);
 
-  // pinocchio::aba (LOCAL convention): ddq().
+  // pinocchio::aba (LOCAL convention) at tau + tau_f(v): ddq().
   void aba(const Vec& q, const Vec& v, const Vec& tau);
 
-  // pinocchio::computeABADerivatives: ddq(), ddq_dq(), ddq_dv() and minv(), which is made
-  // symmetric (Pinocchio fills its upper triangle).
+  // pinocchio::computeABADerivatives at tau + tau_f(v): ddq(), ddq_dq(), ddq_dv() (with the
+  // friction's term) and minv(), which is made symmetric (Pinocchio fills its upper
+  // triangle).
   void aba_derivatives(const Vec& q, const Vec& v, const Vec& tau);
 
-  // pinocchio::computeRNEADerivatives at (q, v, a): dtau_dq(), dtau_dv() and mass(), which
-  // is made symmetric (Pinocchio fills its upper triangle).
+  // pinocchio::computeRNEADerivatives at (q, v, a): dtau_dq(), dtau_dv() (with the
+  // friction's damping) and mass(), which is made symmetric (Pinocchio fills its upper
+  // triangle).
   void rnea_derivatives(const Vec& q, const Vec& v, const Vec& a);
 
   // M^-1 at q: pinocchio::aba (WORLD convention, v = tau = 0) then computeMinverse(model,

@@ -14,6 +14,7 @@ from .disturbance import (
     SumDisturbance,
     for_trial,
 )
+from .friction import JointFriction
 from .limits import (
     LimitViolation,
     LimitWarning,
@@ -27,6 +28,7 @@ from .plant_changes import (
     edit_urdf,
     load_edited_robot,
     scale_inertias,
+    with_friction,
     with_payload,
 )
 from .robot import RobotModel, load_robot
@@ -48,6 +50,7 @@ __all__ = [
     "Disturbance",
     "GaussianNoise",
     "JointController",
+    "JointFriction",
     "LimitViolation",
     "LimitWarning",
     "MeasurementNoise",
@@ -79,5 +82,6 @@ __all__ = [
     "sample",
     "scale_inertias",
     "trajectory_limit_violations",
+    "with_friction",
     "with_payload",
 ]

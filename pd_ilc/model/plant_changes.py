@@ -1,4 +1,4 @@
-"""Plants that differ from the nominal model: payloads, scaled links, edited URDFs.
+"""Plants that differ from the nominal model: payloads, scaled links, friction, edited URDFs.
 
 The learning law only knows the nominal robot (its gains may be chosen from it); the
 simulated plant may differ, which is the model error ILC is meant to absorb. Each function
@@ -23,6 +23,7 @@ from .._arguments import check_argument, check_arguments
 from .._files import make_folder, storage_faults
 from .._validation import as_float_array, check_finite, check_shape, real_number, whole_number
 from ..errors import ConfigError, RobotFileNotFoundError, RobotModelError
+from ..model.friction import JointFriction
 from ..model.robot import RobotModel, load_robot
 
 
@@ -100,6 +101,25 @@ def with_payload(
         )
     model.inertias[joint] = model.inertias[joint] + placed.placement.act(payload)
     return dataclasses.replace(robot, model=model, name=f"{robot.name}+{mass:g}kg@{frame}")
+
+
+def with_friction(robot: RobotModel, friction: JointFriction | None) -> RobotModel:
+    """The robot with other joint friction (its rigid bodies unchanged).
+
+    A plant whose friction the law's model does not know (``with_friction(robot, f)`` as
+    ``run_ilc``'s ``plant=``), or a model with identified friction.
+
+    Args:
+        robot: the nominal robot (not modified).
+        friction: the new friction, one value per joint; None: none.
+
+    Raises:
+        ArgumentTypeError: ``friction`` is not a JointFriction or None.
+        ConfigError: it does not have one value per joint.
+    """
+    check_argument(robot, "robot")
+    check_argument(friction, "friction")
+    return dataclasses.replace(robot, friction=friction)
 
 
 def scale_inertias(
@@ -252,6 +272,7 @@ def load_edited_robot(robot: RobotModel, destination: str | Path, **edits: objec
         joints=list(robot.joint_names) if locked else None,
         locked=locked or None,
         package_dirs=list(robot.package_dirs),
+        friction=robot.friction,
     )
     return dataclasses.replace(edited, name=f"{robot.name}(edited)")
 

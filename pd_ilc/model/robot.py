@@ -12,6 +12,11 @@ the tangent space and never differences of configurations.
 
 The URDF file behind a name or path is found by :mod:`pd_ilc.model.urdf_sources` (whose
 public names are importable from here too).
+
+Joint friction (:class:`~pd_ilc.model.friction.JointFriction`) is part of the model when
+:attr:`RobotModel.friction` is set: the dynamics here, the simulators, the lifted model and
+the linearisation all add its torque ``tau_f(q')`` to the joint torque. Without it (None,
+the default) the dynamics are the URDF's rigid bodies alone.
 """
 
 from __future__ import annotations
@@ -27,7 +32,8 @@ import pinocchio as pin
 
 from .._arguments import check_argument
 from .._validation import FloatArray, as_float_array, frozen
-from ..errors import RobotModelError
+from ..errors import ConfigError, RobotModelError
+from .friction import JointFriction
 from .urdf_checks import (
     captured_c_stderr,
     check_model_physics,
@@ -86,6 +92,8 @@ class RobotModel:
         full_model: the Pinocchio model of the whole URDF when joints are locked, else None.
         reference_configuration: (full_model.nq,) configuration of ``full_model`` that
             holds the locked joints' values, else None.
+        friction: the joints' friction, added to the torque in every dynamics computation;
+            None: none (the URDF's rigid bodies alone).
     """
 
     model: pin.Model
@@ -96,6 +104,7 @@ class RobotModel:
     locked_joints: tuple[tuple[str, tuple[float, ...]], ...] = ()
     full_model: pin.Model | None = field(default=None, repr=False)
     reference_configuration: FloatArray | None = field(default=None, repr=False)
+    friction: JointFriction | None = None
     data: pin.Data = field(init=False, repr=False)
     _identity_config: bool = field(init=False, repr=False)
     _neutral: FloatArray = field(init=False, repr=False)
@@ -129,6 +138,16 @@ class RobotModel:
         dirs = self.package_dirs
         check_argument(dirs, "package_dirs")
         object.__setattr__(self, "package_dirs", tuple(str(d) for d in dirs))
+        if self.friction is not None:
+            check_argument(self.friction, "friction")
+            if self.friction.nv != self.model.nv:
+                raise ConfigError(
+                    f"robot {self.name!r} has {self.model.nv} joints but the friction gives "
+                    f"{self.friction.nv} values of each; give one viscous and one coulomb "
+                    "value per controlled joint",
+                    name="friction",
+                    value=self.friction.nv,
+                )
         if self.reference_configuration is not None:
             ref = as_float_array(self.reference_configuration, "reference_configuration")
             object.__setattr__(self, "reference_configuration", frozen(ref))
@@ -228,18 +247,29 @@ class RobotModel:
         q = self.configuration(theta)
         return np.array(pin.computeGeneralizedGravity(self.model, self.data, q))
 
+    def friction_torque(self, dtheta: FloatArray) -> FloatArray:
+        """The friction torque tau_f(q') [N m], shape of ``dtheta``; zeros without friction."""
+        if self.friction is None:
+            return np.zeros_like(np.asarray(dtheta, dtype=np.float64))
+        return self.friction.torque(dtheta)
+
     def inverse_dynamics(
         self, theta: FloatArray, dtheta: FloatArray, ddtheta: FloatArray
     ) -> FloatArray:
-        """RNEA: the torque D q'' + C q' + G [N m], (nv,)."""
+        """RNEA: the torque D q'' + C q' + G - tau_f(q') [N m], (nv,)."""
         q = self.configuration(theta)
-        return np.array(pin.rnea(self.model, self.data, q, dtheta, ddtheta))
+        tau = np.array(pin.rnea(self.model, self.data, q, dtheta, ddtheta))
+        if self.friction is not None:
+            tau -= self.friction.torque(dtheta)
+        return tau
 
     def forward_dynamics(
         self, theta: FloatArray, dtheta: FloatArray, tau: FloatArray
     ) -> FloatArray:
-        """ABA: the acceleration q'' [rad/s^2] for torque tau [N m], (nv,)."""
+        """ABA: the acceleration q'' [rad/s^2] for torque tau [N m] (plus tau_f), (nv,)."""
         q = self.configuration(theta)
+        if self.friction is not None:
+            tau = np.asarray(tau, dtype=np.float64) + self.friction.torque(dtheta)
         return np.array(pin.aba(self.model, self.data, q, dtheta, tau))
 
     def inverse_dynamics_trajectory(
@@ -353,6 +383,7 @@ def load_robot(
     locked: Mapping[str, float | Sequence[float]] | None = None,
     fixed_base: bool = False,
     package_dirs: Sequence[str | Path] | None = None,
+    friction: JointFriction | str | None = None,
 ) -> RobotModel:
     """Load a fixed-base robot from a URDF path, a bundled name or an example-robot-data name.
 
@@ -371,6 +402,12 @@ def load_robot(
             ``so100``) raise RobotModelError unless this is True; then the base is bolted to
             the world, as the URDF itself describes it.
         package_dirs: extra folders for ``package://`` paths (searched first).
+        friction: the joints' friction: a :class:`~pd_ilc.model.friction.JointFriction`
+            (one value per controlled joint), ``"urdf"`` for the URDF's ``<dynamics
+            damping friction>`` of the controlled joints (viscous [N m s/rad] and Coulomb
+            [N m], smoothed with the default velocity scale), or None (default) for none;
+            the URDF's values are taken only when asked, so that a URDF with small values
+            does not change the dynamics unasked.
 
     Returns:
         The robot.
@@ -380,7 +417,16 @@ def load_robot(
         RobotModelError: the file is not a valid URDF, the base floats, a joint name is
             unknown, or a controlled joint is of a type pd-ilc cannot drive (the message
             names the joint and the fix).
+        ConfigError: ``friction`` is neither a JointFriction, ``"urdf"`` nor None, or does
+            not have one value per controlled joint.
     """
+    if friction is not None and not isinstance(friction, JointFriction) and friction != "urdf":
+        raise ConfigError(
+            f"friction must be a JointFriction, 'urdf' (the URDF's <dynamics damping "
+            f"friction>) or None, got {friction!r}",
+            name="friction",
+            value=friction,
+        )
     if not isinstance(source, (str, os.PathLike)):
         raise RobotModelError(
             f"load_robot needs a robot: a URDF path, a bundled name {sorted(BUNDLED_ROBOTS)} or "
@@ -436,6 +482,8 @@ def load_robot(
     else:
         model = full
     dirs = tuple(str(Path(d)) for d in (package_dirs or ())) + resolved.package_dirs
+    if friction == "urdf":
+        friction = JointFriction(np.array(model.damping), np.array(model.friction))
     return RobotModel(
         model=model,
         name=resolved.name or robot_name,
@@ -445,4 +493,5 @@ def load_robot(
         locked_joints=values,
         full_model=full if lock_ids else None,
         reference_configuration=reference if lock_ids else None,
+        friction=friction if isinstance(friction, JointFriction) else None,
     )

@@ -10,7 +10,9 @@ the grid forcing, the gains, the settings and, with every run, the method's cons
 (``RODAS3`` from :mod:`pd_ilc.sim.integrators`, ``SANE_RANGE`` from
 :mod:`pd_ilc.sim.divergence`, read when the run starts), so the C++ code holds no copy of
 them. The model goes over as arrays (:func:`model_arrays`; the kernel rebuilds it with
-``Model::addJoint``), and one kernel per model is cached, keyed by those arrays.
+``Model::addJoint``) with the robot's joint friction (:func:`friction_arrays`, which the
+kernel adds to the torque of every ABA and to the Jacobians), and one kernel per model is
+cached, keyed by those arrays.
 """
 
 from __future__ import annotations
@@ -95,9 +97,22 @@ def _module() -> Any:
     return module
 
 
+def friction_arrays(robot: RobotModel) -> dict[str, Any]:
+    """The robot's joint friction as the kernel takes it: ``viscous``, ``coulomb`` ((nv,)
+    each, empty without friction) and ``velocity_scale`` [rad/s]."""
+    friction = robot.friction
+    if friction is None:
+        return {"viscous": np.empty(0), "coulomb": np.empty(0), "velocity_scale": 1.0}
+    return {
+        "viscous": np.array(friction.viscous),
+        "coulomb": np.array(friction.coulomb),
+        "velocity_scale": np.array(friction.velocity_scale),
+    }
+
+
 def kernel(robot: RobotModel) -> Any:
-    """The C++ kernel of the robot's model, cached by the model's arrays."""
-    arrays = model_arrays(robot.model)
+    """The C++ kernel of the robot's model and friction, cached by their arrays."""
+    arrays = {**model_arrays(robot.model), **friction_arrays(robot)}
     digest = hashlib.sha1()
     for name in sorted(arrays):
         digest.update(name.encode())
@@ -107,6 +122,7 @@ def kernel(robot: RobotModel) -> Any:
     if cached is None:
         if len(_KERNELS) >= _MAX_KERNELS:
             _KERNELS.pop(next(iter(_KERNELS)))
+        arrays["velocity_scale"] = float(arrays["velocity_scale"])
         cached = _KERNELS[key] = _module().Kernel(**arrays)
     return cached
 

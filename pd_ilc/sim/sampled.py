@@ -12,8 +12,8 @@ through the delay line (ticks i < delay), the torque of tick 0's reading acts, a
 controller had been holding the start of the motion before the trial began.
 
 Between ticks the torque is constant and the loop open, so each grid interval is
-integrated as ``q'' = ABA(q, q', tau - Ta(t))`` (the disturbance evaluated in time within
-the interval) by SciPy's explicit Dormand-Prince 8(5,3) (``solve_ivp(method="DOP853")``),
+integrated as ``q'' = ABA(q, q', tau - Ta(t) + tau_f(q'))`` (the disturbance evaluated in
+time within the interval, tau_f the robot's joint friction if it has any) by SciPy's explicit Dormand-Prince 8(5,3) (``solve_ivp(method="DOP853")``),
 with the integrator settings' ``rtol`` and ``atol`` (the method they name, e.g. Rodas4P2,
 steps the continuous PD only): a smooth, non-stiff segment, where an explicit method with
 error control suits. On the native backend the C++ kernel steps sampled trials instead
@@ -89,6 +89,7 @@ def run_sampled(
     nv = tr.kp.shape[0]
     n = grid.size
     model, data = robot.model, robot.model.createData()
+    friction = robot.friction
     ta_free = isinstance(f.disturbance, NoDisturbance)
     sane = divergence.SANE_RANGE
 
@@ -102,6 +103,8 @@ def run_sampled(
     def rhs(time: float, y: FloatArray, tau: FloatArray) -> FloatArray:
         torque = tau if ta_free else tau - f.exogenous(np.array([time]))[1][0]
         q, v = y[:nv], y[nv:]
+        if friction is not None:
+            torque = torque + friction.torque(v)
         a = pin.aba(model, data, robot.configuration(q), v, torque)
         return np.concatenate([v, a])
 

@@ -71,6 +71,7 @@ class Stepper:
         num_threads: int,
     ) -> None:
         self.robot = robot
+        self.friction = robot.friction
         self.model = robot.model
         self.data = robot.model.createData()
         self.threads = max(1, int(num_threads))
@@ -110,7 +111,7 @@ class Stepper:
         return np.asfortranarray(np.stack([self.robot.configuration(x) for x in theta], 1))
 
     def _rhs(self, y: FloatArray, c: FloatArray, ta: FloatArray, par: _Members) -> FloatArray:
-        """f(y) = (q', ABA(q, q', sat(c - Kp q - Kd q') - Ta)), (m, 2 nv)."""
+        """f(y) = (q', ABA(q, q', sat(c - Kp q - Kd q') - Ta + tau_f(q'))), (m, 2 nv)."""
         n = self.nv
         tau = c - _mv(par.k, y)
         if par.limit is not None:
@@ -118,8 +119,11 @@ class Stepper:
         out = np.empty_like(y)
         out[:, :n] = y[:, n:]
         acc = np.empty((y.shape[0], n))
+        net = tau - ta
+        if self.friction is not None:
+            net += self.friction.torque(y[:, n:])
         pin.abaInParallel(
-            self.threads, self.pool, self._configs(y[:, :n]), y[:, n:].T, (tau - ta).T, acc.T
+            self.threads, self.pool, self._configs(y[:, :n]), y[:, n:].T, net.T, acc.T
         )
         out[:, n:] = acc
         return out
@@ -127,9 +131,16 @@ class Stepper:
     def _jacobian_parts(
         self, y0: FloatArray, arg: FloatArray
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """dABA/dq, dABA/dq', M^-1 (each (m, nv, nv)) and f(y0) (m, 2 nv)."""
+        """dABA/dq, dABA/dq', M^-1 (each (m, nv, nv)) and f(y0) (m, 2 nv).
+
+        With friction, ``arg`` gets tau_f(q') and dABA/dq' its term -M^-1 diag(damping(q')).
+        """
         n = self.nv
         m = y0.shape[0]
+        damping = None
+        if self.friction is not None:
+            arg = arg + self.friction.torque(y0[:, n:])
+            damping = self.friction.damping(y0[:, n:])
         dq = np.empty((m, n, n))
         dv = np.empty((m, n, n))
         minv = np.empty((m, n, n))
@@ -142,6 +153,11 @@ class Stepper:
             dq[i] = a_q
             dv[i] = a_v
             minv[i] = m_inv
+            if damping is not None:
+                # Pinocchio fills the upper triangle of M^-1 (before version 3): symmetrise.
+                full = np.triu(m_inv) + np.triu(m_inv, 1).T
+                minv[i] = full
+                dv[i] -= full * damping[i]
             f0[i, n:] = data.ddq
         return dq, dv, minv, f0
 
