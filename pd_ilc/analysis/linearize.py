@@ -15,6 +15,11 @@ skew-symmetric), ``C + C1 = d(RNEA)/dq'`` and ``F = d(RNEA)/dq`` from
 ``computeRNEADerivatives``, ``H = rnea``. So C1 is ``d(RNEA)/dq' - C``; note that C1, like
 C, depends on the choice of the Coriolis factorisation (their sum does not).
 
+With joint friction (:attr:`~pd_ilc.model.robot.RobotModel.friction`) the left side gains
+``-tau_f(q')``: H is the inverse dynamics ``RNEA - tau_f(qd')`` and C1 gains the friction's
+damping ``diag(-dtau_f/dq')`` at qd' (viscous plus the smoothed Coulomb slope), which the
+conditions (:mod:`pd_ilc.analysis.conditions`) then see.
+
 The condition lr of eq. 10 also needs ``C1'(t) = dC1/dt`` along qd. It is obtained by
 differentiation in time: a central difference of C1 evaluated (analytically) at
 ``t +- time_step`` on the trajectory itself (error O(time_step^2)), not from the grid.
@@ -46,9 +51,10 @@ class Linearization:
         t: (n_t,) times [s].
         D: (n_t, nv, nv) inertia D(qd) [kg m^2], symmetric.
         C: (n_t, nv, nv) Coriolis matrix C(qd, qd') [kg m^2/s].
-        C1: (n_t, nv, nv) dC/dq' qd' + dG/dq' at qd [kg m^2/s].
+        C1: (n_t, nv, nv) dC/dq' qd' + dG/dq' at qd [kg m^2/s] (plus the friction's
+            damping, if the robot has friction).
         F: (n_t, nv, nv) d(RNEA)/dq at (qd, qd', qd'') [N m/rad].
-        H: (n_t, nv) inverse dynamics of qd [N m].
+        H: (n_t, nv) inverse dynamics of qd [N m] (friction included).
         C1_dot: (n_t, nv, nv) C1'(t), the time derivative of C1 along qd [kg m^2/s^2].
         time_step: the central-difference step used for C1_dot [s].
     """
@@ -95,6 +101,9 @@ def _pointwise(
         C[k] = pin.computeCoriolisMatrix(model, data, config, dq[k])
         C1[k] = np.asarray(dtau_dv) - C[k]
         H[k] = pin.rnea(model, data, config, dq[k], ddq[k])
+    if robot.friction is not None:
+        C1 += robot.friction.damping(dq)[:, None, :] * np.eye(nv)
+        H -= robot.friction.torque(dq)
     return D, C, C1, F, H
 
 

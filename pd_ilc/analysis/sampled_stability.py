@@ -7,7 +7,8 @@ qd, the arm is ``x' = A x + B u`` on x = [dq, dq'] (deviations from qd), with
 
     A = [[0, I], [dq''/dq, dq''/dq']],   B = [0; M^-1]
 
-from Pinocchio's ``computeABADerivatives``. Over one tick the hold makes this exact:
+from Pinocchio's ``computeABADerivatives`` (with joint friction, dq''/dq' gains
+``-M^-1 diag(damping(qd'))``). Over one tick the hold makes this exact:
 ``expm([[A, B], [0, 0]] h) = [[Phi, Gamma], [0, I]]`` and ``x_{i+1} = Phi x_i + Gamma
 u_{i-d}``, the torque read d ticks earlier (the controller's ``delay``). The PD closes
 the loop with ``u_i = -K x_i``, ``K = [Kp, Kd]``; with a delay, the d torques still in the
@@ -263,11 +264,15 @@ def sampled_loop(
         q = robot.configuration(ref.q[k])
         tau = pin.rnea(model, data, q, ref.dq[k], ref.ddq[k])
         ddq_dq, ddq_dv, minv = pin.computeABADerivatives(model, data, q, ref.dq[k], tau)
-        block[nv : 2 * nv, :nv] = ddq_dq
-        block[nv : 2 * nv, nv : 2 * nv] = ddq_dv
         # Pinocchio may fill only the upper triangle of M^-1.
         m = np.asarray(minv)
-        block[nv : 2 * nv, 2 * nv :] = np.triu(m) + np.triu(m, 1).T
+        m = np.triu(m) + np.triu(m, 1).T
+        block[nv : 2 * nv, :nv] = ddq_dq
+        block[nv : 2 * nv, nv : 2 * nv] = ddq_dv
+        if robot.friction is not None:
+            # The applied torque is rnea - tau_f, so ABA sees rnea; tau_f(q') damps q'.
+            block[nv : 2 * nv, nv : 2 * nv] -= m * robot.friction.damping(ref.dq[k])
+        block[nv : 2 * nv, 2 * nv :] = m
         discrete = expm(block * h)
         phi[k] = discrete[: 2 * nv, : 2 * nv]
         gamma[k] = discrete[: 2 * nv, 2 * nv :]

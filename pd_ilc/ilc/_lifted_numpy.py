@@ -78,6 +78,9 @@ def _continuous(
         mass[k] = np.triu(m) + np.triu(m, 1).T  # Pinocchio 2 filled the upper triangle only
         rhs[k, :, :nv] = dtau_dq
         rhs[k, :, nv : 2 * nv] = dtau_dv
+    if robot.friction is not None:
+        # The inverse dynamics RNEA - tau_f(q'): d/dq' gains diag(damping(q')).
+        rhs[:, :, nv : 2 * nv] += robot.friction.damping(dq)[:, None, :] * np.eye(nv)
     rhs[:, :, 2 * nv :] = free[:, :, None] * np.eye(nv)
     sol = np.linalg.solve(mass, rhs)  # M^-1 [dRNEA/dq | dRNEA/dq' | F], one batched solve
     minv_f = sol[:, :, 2 * nv :]

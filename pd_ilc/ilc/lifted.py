@@ -10,7 +10,9 @@ one, or the last trial's), the deviation ``dx = (dq, dq')`` obeys
 
 with ``a_q = dABA/dq``, ``a_v = dABA/dq'`` from Pinocchio's analytic derivatives
 (``computeRNEADerivatives`` at (q, q', q''): ``a_q = -M^-1 dRNEA/dq``, ``a_v = -M^-1
-dRNEA/dq'``) and ``F`` = diag(1 where the torque is not saturated, 0 where it is).
+dRNEA/dq'``) and ``F`` = diag(1 where the torque is not saturated, 0 where it is). With
+joint friction (:attr:`~pd_ilc.model.robot.RobotModel.friction`) the inverse dynamics is
+``RNEA - tau_f(q')``, so ``a_v`` gains ``-M^-1 diag(damping(q'))`` (both backends).
 
 **Discretisation**, exact in the linear interpolation of ``u``: over grid interval k the
 augmented state ``z = (dx, du_k, du_{k+1} - du_k)`` obeys ``z' = A~(t) z`` with

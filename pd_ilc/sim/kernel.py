@@ -98,8 +98,11 @@ def _module() -> Any:
 
 
 def friction_arrays(robot: RobotModel) -> dict[str, Any]:
-    """The robot's joint friction as the kernel takes it: ``viscous``, ``coulomb`` ((nv,)
-    each, empty without friction) and ``velocity_scale`` [rad/s]."""
+    """The robot's joint friction as the kernel takes it.
+
+    ``viscous`` [N m s/rad] and ``coulomb`` [N m], (nv,) each (empty without friction),
+    and ``velocity_scale`` [rad/s].
+    """
     friction = robot.friction
     if friction is None:
         return {"viscous": np.empty(0), "coulomb": np.empty(0), "velocity_scale": 1.0}

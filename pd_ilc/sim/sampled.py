@@ -13,10 +13,11 @@ controller had been holding the start of the motion before the trial began.
 
 Between ticks the torque is constant and the loop open, so each grid interval is
 integrated as ``q'' = ABA(q, q', tau - Ta(t) + tau_f(q'))`` (the disturbance evaluated in
-time within the interval, tau_f the robot's joint friction if it has any) by SciPy's explicit Dormand-Prince 8(5,3) (``solve_ivp(method="DOP853")``),
-with the integrator settings' ``rtol`` and ``atol`` (the method they name, e.g. Rodas4P2,
-steps the continuous PD only): a smooth, non-stiff segment, where an explicit method with
-error control suits. On the native backend the C++ kernel steps sampled trials instead
+time within the interval, tau_f the robot's joint friction if it has any) by SciPy's
+explicit Dormand-Prince 8(5,3) (``solve_ivp(method="DOP853")``), with the integrator
+settings' ``rtol`` and ``atol`` (the method they name, e.g. Rodas4P2, steps the continuous
+PD only): a smooth, non-stiff segment, where an explicit method with error control suits.
+On the native backend the C++ kernel steps sampled trials instead
 (:func:`~pd_ilc.sim.kernel.run_native_sampled`, with Dormand-Prince 5(4)); this function
 is its reference and the fallback where the kernel is missing.
 

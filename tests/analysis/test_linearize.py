@@ -178,3 +178,28 @@ def test_rejects_bad_inputs(paper_robot, ur5):
         linearize(ur5, pd_ilc.paper_trajectory(), np.linspace(0, 1, 3))
     with pytest.raises(ConfigError, match="time_step must be a finite positive number"):
         linearize(paper_robot, pd_ilc.paper_trajectory(), np.linspace(0, 1, 3), time_step=0.0)
+
+
+def test_friction_is_in_the_linearisation(paper_robot):
+    """With joint friction, C + C1 and H are those of the inverse dynamics RNEA - tau_f:
+    C1 gains the friction's damping at qd', H its torque; D and F do not change."""
+    from pd_ilc.model.friction import JointFriction
+    from pd_ilc.model.plant_changes import with_friction
+
+    friction = JointFriction([0.8, 0.5], [0.5, 0.3], 0.5)
+    robot = with_friction(paper_robot, friction)
+    traj = pd_ilc.paper_trajectory()
+    t = np.linspace(0.0, 2.0, 5)
+    lin, rigid = linearize(robot, traj, t), linearize(paper_robot, traj, t)
+    qd, dqd, ddqd = traj.evaluate(t)
+    for k in range(t.size):
+        q, v, a = qd[k], dqd[k], ddqd[k]
+        cc1_fd = _fd_jacobian(lambda x, q=q, a=a: robot.inverse_dynamics(q, x, a), v, 1e-6)
+        assert _rel(lin.C[k] + lin.C1[k], cc1_fd) < 1e-6
+        np.testing.assert_allclose(
+            lin.C1[k] - rigid.C1[k], np.diag(friction.damping(v)), rtol=1e-12, atol=1e-12
+        )
+        np.testing.assert_allclose(lin.H[k], robot.inverse_dynamics(q, v, a), rtol=1e-12)
+    np.testing.assert_array_equal(lin.D, rigid.D)
+    np.testing.assert_array_equal(lin.F, rigid.F)
+    assert np.abs(lin.C1_dot - rigid.C1_dot).max() > 1e-3  # the damping varies along qd'

@@ -255,3 +255,40 @@ def test_at_500_hz_the_cap_needs_the_q_filter_across_trials(ur5, gains50):
     assert np.abs(filtered.e).max(axis=(1, 2))[-1] < 2e-3
     assert _run_away(switched, ur5) is not None
     assert np.abs(switched.e[:3]).max() < 0.11  # the first three trials, before it grows
+
+
+def test_friction_damps_the_frozen_loop(ur5, gains50):
+    """With joint friction, the frozen loop's A has dq''/dq' = d ABA(q, q', rnea - tau_f)/dq'
+    (finite differences of the robot's forward dynamics)."""
+    from pd_ilc.model.friction import JointFriction
+    from pd_ilc.model.plant_changes import with_friction
+
+    friction = JointFriction([0.8] * 6, [0.5] * 6, 0.1)
+    robot = with_friction(ur5, friction)
+    controller = JointController(500.0, "zoh", 0)
+    loop = sampled_loop(robot, BENT, controller, 5.0, n_points=1)
+    ref = sample(BENT, np.array([0.0]), nv=6)
+    tau = robot.inverse_dynamics(ref.q[0], ref.dq[0], ref.ddq[0])
+    h = 1e-6
+    cols = []
+    for i in range(6):
+        dv = np.zeros(6)
+        dv[i] = h
+        plus = robot.forward_dynamics(ref.q[0], ref.dq[0] + dv, tau)
+        minus = robot.forward_dynamics(ref.q[0], ref.dq[0] - dv, tau)
+        cols.append((plus - minus) / (2 * h))
+    ddq_dv = np.stack(cols, axis=1)
+    model, data = ur5.model, ur5.model.createData()
+    q = ur5.configuration(ref.q[0])
+    rigid_tau = pin.rnea(model, data, q, ref.dq[0], ref.ddq[0])
+    ddq_dq, _, minv = pin.computeABADerivatives(model, data, q, ref.dq[0], rigid_tau)
+    minv = np.triu(minv) + np.triu(minv, 1).T
+    a = np.block([[np.zeros((6, 6)), np.eye(6)], [ddq_dq, ddq_dv]])
+    big = np.zeros((18, 18))
+    big[:12, :12] = a
+    big[:12, 12:] = np.vstack([np.zeros((6, 6)), minv])
+    e = scipy.linalg.expm(big * controller.period)
+    np.testing.assert_allclose(loop.phi[0], e[:12, :12], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(loop.gamma[0], e[:12, 12:], rtol=0, atol=1e-12)
+    rigid = sampled_loop(ur5, BENT, controller, 5.0, n_points=1)
+    assert np.abs(rigid.phi[0] - loop.phi[0]).max() > 1e-4
