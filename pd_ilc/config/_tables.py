@@ -21,7 +21,14 @@ from ..model.disturbance import (
     RandomDisturbance,
     SumDisturbance,
 )
-from ..model.plant_changes import PayloadSchedule, load_edited_robot, scale_inertias, with_payload
+from ..model.friction import VELOCITY_SCALE, JointFriction
+from ..model.plant_changes import (
+    PayloadSchedule,
+    load_edited_robot,
+    scale_inertias,
+    with_friction,
+    with_payload,
+)
 from ..model.robot import RobotModel, load_robot
 from ..model.trajectory import (
     SplineTrajectory,
@@ -33,7 +40,7 @@ from ..model.trajectory import (
 )
 from ..sim.mujoco import MujocoPlant  # mujoco itself is imported when one compiles
 from .keys import Key, lookup
-from .toml import ARRAY, NUMBER, TomlReader
+from .toml import ARRAY, NUMBER, TomlReader, read_vector
 
 #: ``[robot]``: the nominal robot.
 ROBOT_KEYS: dict[str, Key] = {
@@ -53,6 +60,33 @@ ROBOT_KEYS: dict[str, Key] = {
         (bool,),
         "fix the free-flyer root that an example-robot-data loader adds",
         default=False,
+    ),
+    "friction": Key(
+        (dict, str),
+        'joint friction: { viscous, coulomb, velocity_scale }, or "urdf" for its <dynamics>',
+        default_text="none",
+    ),
+}
+#: ``[robot] friction = { ... }`` (and ``[plant] friction``): viscous and smoothed Coulomb
+#: friction per joint (:class:`~pd_ilc.model.friction.JointFriction`).
+FRICTION_KEYS: dict[str, Key] = {
+    "viscous": Key(
+        (int, float, list),
+        "viscous coefficients b >= 0, one for all joints or one per joint",
+        "N m s/rad",
+        default=0.0,
+    ),
+    "coulomb": Key(
+        (int, float, list),
+        "Coulomb levels c >= 0, one for all joints or one per joint",
+        "N m",
+        default=0.0,
+    ),
+    "velocity_scale": Key(
+        NUMBER,
+        "the velocity v_s > 0 that smooths the Coulomb part, c tanh(q' / v_s)",
+        "rad/s",
+        default=VELOCITY_SCALE,
     ),
 }
 #: ``[trajectory] type``: which desired motion (the keys of each: :data:`TRAJECTORY_KEYS`).
@@ -184,6 +218,11 @@ PLANT_KEYS: dict[str, Key] = {
         default_text="none",
     ),
     "urdf": Key((dict,), "edits of the URDF itself: { masses, mass_scale }", default_text="none"),
+    "friction": Key(
+        (dict, str),
+        'the plant\'s joint friction: { viscous, coulomb, velocity_scale }, "urdf" or "none"',
+        default_text="the robot's",
+    ),
 }
 #: ``[plant] mujoco = { ... }``: the arguments of :class:`~pd_ilc.sim.mujoco.MujocoPlant`.
 MUJOCO_KEYS: dict[str, Key] = {
@@ -224,6 +263,49 @@ PAYLOAD_SCHEDULE_KEYS: dict[str, Key] = {
 _MODEL_EDITS = ("scale", "payload", "schedule", "urdf")
 
 
+def build_friction(
+    reader: TomlReader, where: tuple[str, ...], raw: Any, robot: RobotModel
+) -> JointFriction | None:
+    """``friction`` of ``where`` ([robot] or [plant]) for ``robot``'s joints.
+
+    A table ``{ viscous, coulomb, velocity_scale }`` (a number is one value for every
+    joint), ``"urdf"`` (the URDF's ``<dynamics damping friction>`` of the controlled
+    joints) or, for the plant, ``"none"``.
+    """
+    words = ("urdf", "none") if where == ("plant",) else ("urdf",)
+    if isinstance(raw, str):
+        if raw not in words:
+            choices = " or ".join(f'"{w}"' for w in words)
+            raise reader.error(
+                where,
+                "friction",
+                f"must be a table {{ viscous = [...], coulomb = [...], velocity_scale = "
+                f"{VELOCITY_SCALE} }} or {choices}, got {raw!r}",
+                raw,
+            )
+        if raw == "none":
+            return None
+        return JointFriction(np.array(robot.model.damping), np.array(robot.model.friction))
+    table = dict(raw)
+    inner = (*where, "friction")
+    reader.check(table, FRICTION_KEYS, inner)
+    values = {}
+    for key in ("viscous", "coulomb"):
+        value = lookup(table, FRICTION_KEYS, key)
+        if isinstance(value, list):
+            values[key] = read_vector(reader, inner, key, value, robot.nv)
+        else:
+            values[key] = np.full(robot.nv, float(value))
+    scale = lookup(table, FRICTION_KEYS, "velocity_scale")
+    try:
+        return JointFriction(values["viscous"], values["coulomb"], float(scale))
+    except ConfigError as exc:
+        key = exc.name if exc.name in FRICTION_KEYS else "viscous"
+        raise reader.error(
+            inner, key, f"{exc}", table.get(key, FRICTION_KEYS[key].default)
+        ) from exc
+
+
 def build_robot(reader: TomlReader, raw: Any) -> RobotModel:
     """[robot]: the nominal robot (a URDF path is relative to the file and stays inside)."""
     table = dict(raw)
@@ -245,7 +327,7 @@ def build_robot(reader: TomlReader, raw: Any) -> RobotModel:
         )
     locked = table.get("locked")
     try:
-        return load_robot(
+        robot = load_robot(
             source,
             gravity=table.get("gravity"),
             joints=joints,
@@ -257,6 +339,9 @@ def build_robot(reader: TomlReader, raw: Any) -> RobotModel:
         raise RobotFileNotFoundError(
             f"{reader.path}, line {line}: 'robot.source': {exc}", source=exc.source
         ) from exc
+    if "friction" in table:
+        robot = with_friction(robot, build_friction(reader, ("robot",), table["friction"], robot))
+    return robot
 
 
 def build_trajectory(
@@ -382,6 +467,8 @@ def build_plant(
     if not table:
         return None
     plant = robot
+    if "friction" in table:
+        plant = with_friction(plant, build_friction(reader, ("plant",), table["friction"], robot))
     if "urdf" in table:
         sub = dict(table["urdf"])
         reader.check(sub, URDF_EDIT_KEYS, ("plant", "urdf"))
@@ -463,6 +550,8 @@ def _mujoco_plant(
                 "it is, and this edits the model in Python; edit the URDF itself, or use "
                 'engine = "pd-ilc"',
             )
+    if "friction" in edits:  # MuJoCo's own joint damping and frictionloss (sim.mujoco.model)
+        robot = with_friction(robot, build_friction(reader, ("plant",), edits["friction"], robot))
     try:
         plant = MujocoPlant(robot, **options)
         plant.compiled  # noqa: B018 - compiled and checked against Pinocchio now, not in trial 0

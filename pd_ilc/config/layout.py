@@ -12,6 +12,7 @@ from __future__ import annotations
 from . import experiment
 from ._tables import (
     DISTURBANCE_KEYS,
+    FRICTION_KEYS,
     MUJOCO_KEYS,
     PAPER_DISTURBANCE_KEYS,
     PAYLOAD_KEYS,
@@ -36,6 +37,11 @@ from .sweep.description import PARAMETERS
 EXPERIMENT_TABLES: tuple[FileTable, ...] = (
     FileTable("", "the file's top level: its name and its tables", experiment._TOP_KEYS),
     FileTable("[robot]", "the nominal robot", ROBOT_KEYS),
+    FileTable(
+        "[robot] friction = { ... }",
+        "viscous and smoothed Coulomb friction of each joint (also [plant] friction)",
+        FRICTION_KEYS,
+    ),
     FileTable("[trajectory]", "the desired motion qd(t), of a type", {"type": TRAJECTORY_TYPE}),
     *(
         FileTable(f'[trajectory] type = "{kind}"', TRAJECTORY_TYPES[kind], keys)

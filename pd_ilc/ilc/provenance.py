@@ -41,6 +41,18 @@ def _robot_entry(robot: RobotModel) -> dict[str, Any]:
     entry: dict[str, Any] = {"name": robot.name, "source": robot.source, "nv": robot.nv}
     if robot.locked_joints:  # the viewer draws them there (joint coordinates [rad or m])
         entry["locked"] = {name: list(values) for name, values in robot.locked_joints}
+    return _with_friction(entry, robot)
+
+
+def _with_friction(entry: dict[str, Any], robot: RobotModel | None) -> dict[str, Any]:
+    """``entry`` with the robot's friction, recorded only when set.
+
+    Runs without friction keep the provenance (and the result folders' fingerprints) they
+    had before friction existed.
+    """
+    entry.pop("friction", None)
+    if robot is not None and robot.friction is not None:
+        entry["friction"] = robot.friction.describe()
     return entry
 
 
@@ -88,10 +100,16 @@ def _plant_entry(plant: PlantSchedule | None) -> dict[str, Any] | str:
     if plant is None:
         return "nominal"
     if isinstance(plant, SimulatedPlant):
-        return describe(plant.robot)
+        return _described(plant.robot, plant.robot)
     if not isinstance(plant, RobotModel) and isinstance(plant, Plant):
-        return plant.describe()
-    return describe(plant)
+        return _with_friction(plant.describe(), plant.robot)
+    robot = plant if isinstance(plant, RobotModel) else getattr(plant, "robot", None)
+    return _described(plant, robot if isinstance(robot, RobotModel) else None)
+
+
+def _described(obj: object, robot: RobotModel | None) -> dict[str, Any] | str:
+    entry = describe(obj)
+    return entry if isinstance(entry, str) else _with_friction(entry, robot)
 
 
 __all__ = ["describe", "run_metadata"]

@@ -104,7 +104,8 @@ class RobotModel:
     locked_joints: tuple[tuple[str, tuple[float, ...]], ...] = ()
     full_model: pin.Model | None = field(default=None, repr=False)
     reference_configuration: FloatArray | None = field(default=None, repr=False)
-    friction: JointFriction | None = None
+    # Out of the repr: the provenance records it only when set (pd_ilc.ilc.provenance).
+    friction: JointFriction | None = field(default=None, repr=False)
     data: pin.Data = field(init=False, repr=False)
     _identity_config: bool = field(init=False, repr=False)
     _neutral: FloatArray = field(init=False, repr=False)

@@ -6,6 +6,13 @@ Pinocchio's gravity; pd-ilc's joints are found in it by name. Then MuJoCo's inve
 dynamics (``mj_inverse``) is compared with Pinocchio's RNEA at seeded random states, so a
 plant edited in Python (a payload, scaled inertias), which is not in the URDF file, is
 refused instead of silently simulated as the file.
+
+The robot's joint friction (:attr:`~pd_ilc.model.robot.RobotModel.friction`) is added after
+that check, as MuJoCo models it: the viscous part as each joint's ``damping`` (the same
+torque, ``-b q'``), the Coulomb part as its ``frictionloss``, a soft constraint solved with
+the rest of the dynamics (``solreffriction`` and ``solimpfriction`` at MuJoCo's defaults),
+not pd-ilc's smoothed ``c tanh(q' / v_s)``. Only passive damping and this friction are
+switched back on; contacts, limits and equality constraints stay off.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import numpy as np
 
 from ..._optional import optional_import
 from ...errors import RobotModelError
+from ...model.friction import JointFriction
 from ...model.robot import RobotModel
 from .urdf import mujoco_urdf
 
@@ -108,7 +116,21 @@ def _compile(mujoco: Any, robot: RobotModel) -> CompiledRobot:
     identity = bool((qpos == np.arange(robot.nv)).all() and (dof == qpos).all())
     compiled = CompiledRobot(model, qpos, dof, identity, 0.0)
     worst = _self_check(mujoco, robot, compiled)
+    if robot.friction is not None:
+        _add_friction(mujoco, model, dof, robot.friction)
     return CompiledRobot(model, qpos, dof, identity, worst)
+
+
+def _add_friction(mujoco: Any, model: Any, dof: np.ndarray, friction: JointFriction) -> None:
+    """The joints' viscous friction as MuJoCo's damping, the Coulomb part as frictionloss."""
+    model.dof_damping[dof] = friction.viscous
+    model.dof_frictionloss[dof] = friction.coulomb
+    bits = mujoco.mjtDisableBit
+    model.opt.disableflags &= ~int(bits.mjDSBL_DAMPER)
+    if np.any(friction.coulomb > 0.0):
+        # frictionloss is a constraint: the constraint solver runs, for it alone.
+        model.opt.disableflags &= ~int(bits.mjDSBL_FRICTIONLOSS)
+        model.opt.disableflags &= ~int(bits.mjDSBL_CONSTRAINT)
 
 
 def _self_check(mujoco: Any, robot: RobotModel, compiled: CompiledRobot) -> float:
@@ -125,7 +147,8 @@ def _self_check(mujoco: Any, robot: RobotModel, compiled: CompiledRobot) -> floa
         data.qacc[compiled.dof] = a
         mujoco.mj_inverse(model, data)
         mine = np.array(data.qfrc_inverse[compiled.dof])
-        theirs = robot.inverse_dynamics(q, v, a)
+        # The rigid bodies alone: MuJoCo's friction is added after this check.
+        theirs = robot.inverse_dynamics(q, v, a) + robot.friction_torque(v)
         diff = np.abs(mine - theirs)
         rel = float(diff.max() / max(float(np.abs(theirs).max()), 1e-300))
         if not rel <= worst:
