@@ -31,6 +31,7 @@ from pd_ilc.ilc.laws import FixedPDLaw, SwitchedPDLaw
 from pd_ilc.ilc.lifted import lift
 from pd_ilc.model.controller import JointController
 from pd_ilc.model.disturbance import CallableDisturbance, PaperDisturbance, RandomDisturbance
+from pd_ilc.model.friction import JointFriction
 from pd_ilc.model.limits import LimitWarning, check_trajectory_limits
 from pd_ilc.model.noise import GaussianNoise
 from pd_ilc.model.robot import bundled_urdf_path, load_robot
@@ -172,6 +173,25 @@ def _cases() -> list[tuple[str, Callable, type[Exception], str]]:
             lambda p, r: load_robot("paper", gravity=float("nan")),
             RobotModelError,
             r"gravity must be a finite magnitude >= 0 \[m/s\^2\], got nan",
+        ),
+        (
+            "robot-friction-negative",
+            experiment_call(
+                ROBOT_TOML
+                + "friction = { viscous = [0.8, -0.5] }\n"
+                + PAPER_TRAJECTORY
+                + run_table(trials=2, duration=0.2)
+                + case_table("switched")
+            ),
+            ConfigError,
+            r"line \d+: 'robot\.friction\.viscous': friction viscous\[1\] = -0\.5 is negative; "
+            r"friction dissipates energy, so give values >= 0",
+        ),
+        (
+            "robot-friction-non-finite",
+            lambda p, r: JointFriction([0.8, float("nan")], [0.0, 0.0]),
+            ConfigError,
+            r"viscous holds a non-finite value nan",
         ),
         (
             "shape-gain",

@@ -22,6 +22,9 @@ What this module computes, and how to read it:
   text: eq. 10 reads ``-2 F/K`` in lr, the proof's quadratic form w prints ``+2 F/K``.
   Both are computed: reading ``"eq10"`` (``-2 F/K``, the default verdict) and
   ``"proof"`` (``+2 F/K``). Every report names the reading its verdict uses.
+- **Joint friction.** A robot with friction (:attr:`~pd_ilc.model.robot.RobotModel.friction`)
+  has its damping in C1 (and C1'), so it enters lp, lr and the coupling as a damping of
+  the error dynamics would.
 - **Sufficient, first order.** These are *sufficient* conditions, derived from a *first
   order* (Taylor) linearisation along qd: failing them does not mean the law diverges
   (the paper's own example fails them, see the docs' explanation), and passing them guarantees

@@ -203,3 +203,21 @@ def test_friction_is_in_the_linearisation(paper_robot):
     np.testing.assert_array_equal(lin.D, rigid.D)
     np.testing.assert_array_equal(lin.F, rigid.F)
     assert np.abs(lin.C1_dot - rigid.C1_dot).max() > 1e-3  # the damping varies along qd'
+
+
+def test_friction_damping_raises_the_paper_condition_lp(paper_robot):
+    """lp = l_min(Kd0 + 2 C1 - 2 K D): the friction's damping in C1 raises it by at least
+    twice the smallest damping along qd (Weyl's inequality)."""
+    from pd_ilc.analysis.conditions import margins
+    from pd_ilc.model.friction import JointFriction
+    from pd_ilc.model.plant_changes import with_friction
+
+    friction = JointFriction([0.8, 0.5], [0.5, 0.3], 0.5)
+    robot = with_friction(paper_robot, friction)
+    traj = pd_ilc.paper_trajectory()
+    t = np.linspace(0.0, 2.0, 41)
+    kd0 = 210.0 * np.eye(2)
+    rough = margins(linearize(robot, traj, t), kd0, 1.0)
+    rigid = margins(linearize(paper_robot, traj, t), kd0, 1.0)
+    least = 2.0 * friction.damping(traj.evaluate(t)[1]).min(axis=1)
+    assert np.all(rough.lp - rigid.lp >= least - 1e-9)

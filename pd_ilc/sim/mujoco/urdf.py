@@ -2,7 +2,9 @@
 
 MuJoCo compiles the same rigid bodies pd-ilc's simulator steps: every ``<visual>`` and
 ``<collision>`` element is removed (MuJoCo cannot read Collada meshes, and contacts play no
-part), so is ``<dynamics>`` (Pinocchio's ABA ignores damping and friction), ``<mimic>`` too.
+part), so is ``<dynamics>`` (Pinocchio's ABA ignores damping and friction; the robot's own
+joint friction, if it has one, is added to the compiled model by
+:mod:`pd_ilc.sim.mujoco.model`), ``<mimic>`` too.
 A joint the robot locks becomes a fixed joint at its locked value (its origin turned or
 moved along its axis). A ``<mujoco><compiler>`` element keeps every body (no static bodies
 fused) and discards what is left of the visuals.
