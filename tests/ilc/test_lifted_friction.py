@@ -66,3 +66,20 @@ def test_both_lifts_agree_with_friction(probed):
     for name in ("phi", "gam0", "gam1"):
         a, b = getattr(native, name), getattr(python, name)
         assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max(), name
+
+
+def test_norm_optimal_learns_faster_with_the_plants_friction_in_its_model(paper_robot):
+    """On a plant with friction the URDF lacks, the law whose lifted model has the friction
+    falls further in two trials (measured 1.5e-7 rad against 2.7e-6 rad)."""
+    from pd_ilc.ilc.laws import make_law
+
+    friction = JointFriction([0.8, 0.5], [0.5, 0.3])
+    plant = with_friction(paper_robot, friction)
+    traj = pd_ilc.paper_trajectory()
+    errors = {}
+    for name, model in (("urdf", paper_robot), ("friction", plant)):
+        law = make_law("norm-optimal", kp0=210.0, kd0=210.0, robot=model, trajectory=traj)
+        history = pd_ilc.run_ilc(model, traj, law, n_trials=3, duration=1.0, plant=plant)
+        errors[name] = history.metric("max_abs_error").max(axis=1)
+    assert errors["friction"][0] == errors["urdf"][0]  # the same first trial
+    assert errors["friction"][2] < errors["urdf"][2] / 5
