@@ -38,10 +38,8 @@ def inverse_dynamics(robot: RobotModel, reference: TrajectorySamples) -> FloatAr
     dynamics (Pinocchio's RNEA) and, where the model has joint friction, the torque that
     overcomes it.
     """
+    # RobotModel.inverse_dynamics includes the model's friction when it has some.
     torque = robot.inverse_dynamics_trajectory(reference.q, reference.dq, reference.ddq)
-    friction = getattr(robot, "friction", None)
-    if friction is not None:
-        torque = torque - friction.torque(reference.dq)
     return frozen(np.ascontiguousarray(torque, dtype=np.float64))
 
 
