@@ -54,3 +54,34 @@ def continuous_paper_urdf(path: Path) -> Path:
     text = bundled_urdf_path("paper").read_text().replace('type="revolute"', 'type="continuous"')
     path.write_text(text)
     return path
+
+
+def tree_urdf(path: Path) -> Path:
+    """A branched arm whose joints MuJoCo orders differently from Pinocchio."""
+
+    def link(name):
+        return (
+            f'<link name="{name}"><inertial><origin xyz="0.02 0 0.05"/><mass value="1"/>'
+            '<inertia ixx="2e-3" iyy="1e-3" izz="1.5e-3" ixy="0" ixz="0" iyz="0"/>'
+            "</inertial></link>"
+        )
+
+    def joint(name, parent, child, axis, xyz):
+        return (
+            f'<joint name="{name}" type="revolute"><parent link="{parent}"/>'
+            f'<child link="{child}"/><origin xyz="{xyz}" rpy="0.1 0.2 0.3"/>'
+            f'<axis xyz="{axis}"/><limit lower="-3" upper="3" effort="5" velocity="10"/>'
+            "</joint>"
+        )
+
+    parts = [
+        '<robot name="tree"><link name="base"/>',
+        *(link(n) for n in ("root", "left", "left2", "right")),
+        joint("z_right", "root", "right", "1 0 0", "0 0.1 0"),
+        joint("y_left", "root", "left", "0 0 1", "0 -0.1 0"),
+        joint("x_root", "base", "root", "0 1 0", "0 0 0.1"),
+        joint("w_left2", "left", "left2", "0 1 0", "0 0 0.1"),
+        "</robot>",
+    ]
+    path.write_text("\n".join(parts), encoding="utf-8")
+    return path

@@ -2,7 +2,9 @@
 
 The rewritten URDF (:func:`~pd_ilc.sim.mujoco.urdf.mujoco_urdf`) is compiled with
 contacts, joint limits and all constraints disabled, no armature and no damping, and
-Pinocchio's gravity; pd-ilc's joints are found in it by name. Then MuJoCo's inverse
+Pinocchio's gravity; pd-ilc's joints are found in it by name, and each gets a motor
+actuator (gear 1, in pd-ilc's joint order, ``ctrl`` unlimited until a trial sets its torque
+limit), through which a sampled controller's held torque acts (``data.ctrl``). Then MuJoCo's inverse
 dynamics (``mj_inverse``) is compared with Pinocchio's RNEA at seeded random states, so a
 plant edited in Python (a payload, scaled inertias), which is not in the URDF file, is
 refused instead of silently simulated as the file.
@@ -41,6 +43,9 @@ def import_mujoco() -> Any:
 class CompiledRobot:
     """The robot in MuJoCo, and where pd-ilc's joints are in it.
 
+    Actuator i is a motor on pd-ilc's joint i (gear 1): ``data.ctrl[i]`` is its torque
+    [N m].
+
     Attributes:
         model: the ``mujoco.MjModel``.
         qpos: (nv,) index into qpos of each of pd-ilc's joints, in pd-ilc's order.
@@ -75,7 +80,9 @@ def compile_robot(robot: RobotModel) -> CompiledRobot:
 
 def _compile(mujoco: Any, robot: RobotModel) -> CompiledRobot:
     try:
-        model = mujoco.MjModel.from_xml_string(mujoco_urdf(robot))
+        spec = mujoco.MjSpec.from_string(mujoco_urdf(robot))
+        _add_motors(mujoco, spec, robot.joint_names)
+        model = spec.compile()
     except ValueError as exc:
         raise RobotModelError(
             f"MuJoCo cannot compile the URDF {robot.urdf_path} of {robot.name!r}: {exc}",
@@ -88,7 +95,7 @@ def _compile(mujoco: Any, robot: RobotModel) -> CompiledRobot:
     model.dof_damping[:] = 0.0
     names = robot.joint_names
     found = [str(model.joint(i).name) for i in range(model.njnt)]
-    if model.nv != robot.nv or sorted(found) != sorted(names):
+    if model.nv != robot.nv or sorted(found) != sorted(names) or model.nu != robot.nv:
         raise RobotModelError(
             f"MuJoCo compiled the URDF of {robot.name!r} with joints {found} "
             f"(nv = {model.nv}), but the robot controls {list(names)}; the MuJoCo plant "
@@ -109,6 +116,21 @@ def _compile(mujoco: Any, robot: RobotModel) -> CompiledRobot:
     compiled = CompiledRobot(model, qpos, dof, identity, 0.0)
     worst = _self_check(mujoco, robot, compiled)
     return CompiledRobot(model, qpos, dof, identity, worst)
+
+
+def _add_motors(mujoco: Any, spec: Any, names: tuple[str, ...]) -> None:
+    """A motor actuator (gear 1, ctrl unlimited) on each of pd-ilc's joints, in its order."""
+    present = {str(j.name) for j in spec.joints}
+    for name in names:
+        if name not in present:
+            continue  # the check after compiling names the joints that differ
+        motor = spec.add_actuator()
+        motor.name = name
+        motor.target = name
+        motor.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        motor.gear[0] = 1.0
+        motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        motor.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
 
 
 def _self_check(mujoco: Any, robot: RobotModel, compiled: CompiledRobot) -> float:

@@ -9,6 +9,7 @@ import sys
 import mujoco
 import numpy as np
 import pytest
+from _arms import tree_urdf
 
 from pd_ilc.errors import MissingDependencyError, RobotModelError
 from pd_ilc.model.plant_changes import with_payload
@@ -40,6 +41,26 @@ def test_inverse_dynamics_equals_pinocchio(name):
         )
     assert compiled.model.opt.gravity.tolist() == [0.0, 0.0, -9.81]
     assert not compiled.model.dof_damping.any() and not compiled.model.dof_armature.any()
+
+
+def test_each_joint_has_a_motor_in_pd_ilcs_order(tmp_path):
+    # Actuator i drives pd-ilc's joint i with gear 1 and no limit (a trial sets its own),
+    # also on a branched arm whose joints MuJoCo orders differently.
+    for robot in (load_robot("ur5"), load_robot(tree_urdf(tmp_path / "tree.urdf"))):
+        model = compile_robot(robot).model
+        assert model.nu == robot.nv
+        names = [model.joint(int(j)).name for j in model.actuator_trnid[:, 0]]
+        assert names == list(robot.joint_names)
+        assert (model.actuator_trntype == int(mujoco.mjtTrn.mjTRN_JOINT)).all()
+        assert (model.actuator_gear[:, 0] == 1.0).all() and not model.actuator_gear[:, 1:].any()
+        assert (model.actuator_gainprm[:, 0] == 1.0).all() and not model.actuator_biasprm.any()
+        assert not model.actuator_ctrllimited.any() and not model.actuator_forcelimited.any()
+        # ctrl acts as a joint torque: qfrc_actuator is ctrl, in the plant's dof order
+        data = mujoco.MjData(model)
+        data.ctrl[:] = np.arange(1.0, robot.nv + 1)
+        mujoco.mj_forward(model, data)
+        compiled = compile_robot(robot)
+        np.testing.assert_array_equal(data.qfrc_actuator[compiled.dof], data.ctrl)
 
 
 def test_plant_edited_in_python_is_refused(paper_robot):

@@ -15,7 +15,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-from _arms import continuous_paper_urdf, smooth_motion
+from _arms import continuous_paper_urdf, smooth_motion, tree_urdf
 
 from pd_ilc.config.experiment import load_experiment
 from pd_ilc.config.paper import paper_case
@@ -78,37 +78,6 @@ def _assert_agree(ref, got, tol=AGREE, dq_tol=AGREE):
     assert abs(np.abs(got.de).max() - rate) <= tol * rate
     np.testing.assert_allclose(got.q, ref.q, rtol=0, atol=tol * scale)
     np.testing.assert_allclose(got.dq, ref.dq, rtol=0, atol=dq_tol * rate)
-
-
-def _tree_urdf(path: Path) -> Path:
-    """A branched arm whose joints MuJoCo orders differently from Pinocchio."""
-
-    def link(name):
-        return (
-            f'<link name="{name}"><inertial><origin xyz="0.02 0 0.05"/><mass value="1"/>'
-            '<inertia ixx="2e-3" iyy="1e-3" izz="1.5e-3" ixy="0" ixz="0" iyz="0"/>'
-            "</inertial></link>"
-        )
-
-    def joint(name, parent, child, axis, xyz):
-        return (
-            f'<joint name="{name}" type="revolute"><parent link="{parent}"/>'
-            f'<child link="{child}"/><origin xyz="{xyz}" rpy="0.1 0.2 0.3"/>'
-            f'<axis xyz="{axis}"/><limit lower="-3" upper="3" effort="5" velocity="10"/>'
-            "</joint>"
-        )
-
-    parts = [
-        '<robot name="tree"><link name="base"/>',
-        *(link(n) for n in ("root", "left", "left2", "right")),
-        joint("z_right", "root", "right", "1 0 0", "0 0.1 0"),
-        joint("y_left", "root", "left", "0 0 1", "0 -0.1 0"),
-        joint("x_root", "base", "root", "0 1 0", "0 0 0.1"),
-        joint("w_left2", "left", "left2", "0 1 0", "0 0 0.1"),
-        "</robot>",
-    ]
-    path.write_text("\n".join(parts), encoding="utf-8")
-    return path
 
 
 # -- 1. one trial on both engines -----------------------------------------------------------
@@ -199,7 +168,7 @@ def test_inputs_go_through(paper, what):
 def test_joints_are_mapped_by_name(tmp_path):
     # A branched arm MuJoCo orders [x_root, z_right, y_left, w_left2], Pinocchio
     # [x_root, y_left, w_left2, z_right] (the callback indexes qpos, qvel, qfrc by joint).
-    robot = load_robot(_tree_urdf(tmp_path / "tree.urdf"))
+    robot = load_robot(tree_urdf(tmp_path / "tree.urdf"))
     compiled = compile_robot(robot)
     assert not compiled.identity
     grid = time_grid(0.5, 1e-3)
