@@ -912,8 +912,12 @@ def test_controller_hold(tmp_path, capsys):
 def test_controller_mujoco(robot):
     from pd_ilc.sim.mujoco import MujocoPlant
 
-    with pytest.raises(ConfigError, match=r"the MuJoCo plant does not step a sampled controller"):
-        trial(robot, plant=MujocoPlant(robot), controller=JointController(1000.0))
+    with pytest.raises(
+        ConfigError,
+        match=r"controller frequency = 300 Hz has a period of 0\.00333333 s, not a whole "
+        r"multiple of the grid step dt = 0\.001 s",
+    ):
+        trial(robot, plant=MujocoPlant(robot), controller=JointController(300.0))
 
 
 # -- a capped schedule (beta_max) -----------------------------------------------------------

@@ -261,23 +261,6 @@ def test_a_period_off_the_grid_is_refused(paper_robot):
         )
 
 
-def test_the_mujoco_plant_refuses_a_sampled_controller(paper_robot):
-    from pd_ilc.sim.mujoco import MujocoPlant
-    from pd_ilc.sim.prepare import prepare_trial
-
-    grid = pd_ilc.time_grid(0.01, 1e-3)
-    prepared = prepare_trial(
-        paper_robot,
-        pd_ilc.paper_trajectory(),
-        grid,
-        kp=1.0,
-        kd=1.0,
-        settings=TrialSettings(controller=JointController(1000.0)),
-    )
-    with pytest.raises(ConfigError, match=r"MuJoCo plant does not step a sampled controller"):
-        MujocoPlant(paper_robot).run(grid, [prepared])
-
-
 def test_a_learning_run_through_the_sampled_loop_learns(paper_robot):
     # Without delay: with one tick of it, the paper's beta = 4 (Kd = 840) makes this arm's
     # sampled loop unstable in trial 2 (max |e| 1.3 rad), which the lifted model will say.

@@ -1,13 +1,15 @@
 """The robot compiled into MuJoCo and checked against Pinocchio (:func:`compile_robot`).
 
 The rewritten URDF (:func:`~pd_ilc.sim.mujoco.urdf.mujoco_urdf`) is compiled with
-contacts, joint limits and all constraints disabled, no armature and no damping, and
-Pinocchio's gravity; pd-ilc's joints are found in it by name, and each gets a motor
-actuator (gear 1, in pd-ilc's joint order, ``ctrl`` unlimited until a trial sets its torque
-limit), through which a sampled controller's held torque acts (``data.ctrl``). Then MuJoCo's inverse
-dynamics (``mj_inverse``) is compared with Pinocchio's RNEA at seeded random states, so a
-plant edited in Python (a payload, scaled inertias), which is not in the URDF file, is
-refused instead of silently simulated as the file.
+contacts, joint limits and all constraints disabled, no armature and no damping,
+Pinocchio's gravity, and no clip of actuator force at the URDF's effort limits (the trial's
+torque limit saturates the controller). pd-ilc's joints are found in it by name, and each
+gets a motor actuator (gear 1, in pd-ilc's joint order, ``ctrl`` unlimited until a trial
+sets its torque limit), through which a sampled controller's held torque acts
+(``data.ctrl``). Then MuJoCo's inverse dynamics (``mj_inverse``) is compared with
+Pinocchio's RNEA at seeded random states, so a plant edited in Python (a payload, scaled
+inertias), which is not in the URDF file, is refused instead of silently simulated as the
+file.
 """
 
 from __future__ import annotations
@@ -93,6 +95,9 @@ def _compile(mujoco: Any, robot: RobotModel) -> CompiledRobot:
     model.opt.gravity[:] = np.asarray(robot.model.gravity.linear, dtype=np.float64)
     model.dof_armature[:] = 0.0
     model.dof_damping[:] = 0.0
+    # MuJoCo makes a URDF joint's effort limit its actuatorfrcrange, a silent clip of the
+    # motors' torque: the trial's own torque limit saturates the controller instead.
+    model.jnt_actfrclimited[:] = 0
     names = robot.joint_names
     found = [str(model.joint(i).name) for i in range(model.njnt)]
     if model.nv != robot.nv or sorted(found) != sorted(names) or model.nu != robot.nv:

@@ -1,13 +1,27 @@
 """Prepared trials stepped in MuJoCo under pd-ilc's closed loop (:class:`MujocoPlant`).
 
-The closed loop is pd-ilc's (:class:`~pd_ilc.sim.prepared.PreparedTrial`): the applied
-torque ``tau = clip(c(t) - Kp q - Kd q', -limit, limit)``, ``c = Kp qd + Kd qd' + g`` with
-``g`` (feedforward and measurement noise) linearly interpolated on the grid, and the
-dynamics see ``tau - Ta(t)``. It is applied in MuJoCo's control callback, which MuJoCo calls
-at every stage of its integrator (RK4: at t, t + h/2, t + h/2, t + h with that stage's
-state), so RK4 integrates the continuous closed loop, not a zero-order hold. ``c`` and
-``Ta`` are precomputed on the half steps. MuJoCo's integrators step with a fixed step
-``h = dt / substeps``; there is no error estimate (``max_error_ratio`` is 0.0).
+The closed loop is pd-ilc's (:class:`~pd_ilc.sim.prepared.PreparedTrial`), in one of two
+forms:
+
+- **The continuous PD** (no controller): the applied torque
+  ``tau = clip(c(t) - Kp q - Kd q', -limit, limit)``, ``c = Kp qd + Kd qd' + g`` with ``g``
+  (feedforward and measurement noise) linearly interpolated on the grid, and the dynamics
+  see ``tau - Ta(t)``. It is applied in MuJoCo's control callback, which MuJoCo calls at
+  every stage of its integrator (RK4: at t, t + h/2, t + h/2, t + h with that stage's
+  state), so RK4 integrates the continuous closed loop, not a zero-order hold. ``c`` and
+  ``Ta`` are precomputed on the half steps.
+- **The arm's sampled controller** (``hold = "zoh"``): the semantics of
+  :mod:`pd_ilc.sim.sampled`. At each tick (grid index k = i m) the PD reads the state with
+  that grid point's noise, ``tau_i = sat(c_k - Kp q_k - Kd q'_k)``; ``tau_i`` acts
+  ``delay`` ticks later (tick 0's torque until the first reading has come through the
+  delay line) and is written once per tick to ``data.ctrl`` of the motor actuators (gear 1,
+  ``ctrlrange`` the trial's torque limit), which hold it over the tick. No Python runs
+  between ticks; a disturbance, which varies within a tick, is the one input still applied
+  at every stage (``qfrc_applied = -Ta(t)`` from the control callback), so a trial with one
+  runs slower. The recorded torque row k is the torque acting over [t_k, t_k+1).
+
+MuJoCo's integrators step with a fixed step ``h = dt / substeps``; there is no error
+estimate (``max_error_ratio`` is 0.0).
 
 The callback is global to the process (``mujoco.set_mjcb_control``): a plant runs its trials
 one after the other and is not thread-safe; ``run`` restores the previous callback.
@@ -15,7 +29,7 @@ one after the other and is not thread-safe; ``run`` restores the previous callba
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -25,6 +39,7 @@ import numpy as np
 from ..._arguments import check_argument
 from ..._validation import FloatArray, positive_int, shown
 from ...errors import ArgumentTypeError, ConfigError, DivergenceError
+from ...model.disturbance import NoDisturbance
 from ...model.robot import RobotModel
 from .. import divergence
 from ..prepared import PreparedTrial, trial_result
@@ -52,11 +67,19 @@ class _Control:
     """The trial's PD law plus feedforward as MuJoCo's control callback (at every stage).
 
     ``callback`` is a closure over ``data``'s arrays (per stage: two copies, a product, a
-    clip); ``load`` hands it the inputs of the next block of half steps.
+    clip); ``load`` hands it the inputs of the next block of half steps. With ``held`` (a
+    sampled controller, whose torque is in ``data.ctrl``) it applies the disturbance only;
+    ``callback`` is None when there is none.
     """
 
     def __init__(
-        self, tr: PreparedTrial, compiled: CompiledRobot, data: Any, t0: float, half: float
+        self,
+        tr: PreparedTrial,
+        compiled: CompiledRobot,
+        data: Any,
+        t0: float,
+        half: float,
+        held: bool = False,
     ) -> None:
         nv, limit = tr.kp.shape[0], tr.limit
         gains = np.hstack([tr.kp, tr.kd])  # tau = c - [Kp Kd] (q, q')
@@ -91,8 +114,54 @@ class _Control:
             minimum(maximum(tau, low, out=tau), high, out=tau)
             force[dsel] = tau - ta[i]
 
+        def disturbance(model: Any, d: Any) -> None:
+            i = int((d.time - t0) * inv_half + 0.5) - base
+            force[dsel] = -ta[i]
+
         self.load = load
-        self.callback = free if compiled.identity and limit is None else general
+        self.callback: Callable[[Any, Any], None] | None
+        if held:
+            quiet = isinstance(tr.forcing.disturbance, NoDisturbance)
+            self.callback = None if quiet else disturbance
+        else:
+            self.callback = free if compiled.identity and limit is None else general
+
+
+class _Ticks:
+    """The arm's sampled controller: ``data.ctrl`` written at each tick.
+
+    The semantics of :func:`~pd_ilc.sim.sampled.run_sampled`: at tick i (grid point
+    k = i m, m the period in grid steps) the PD reads ``y`` = (q, q') there, the noise and
+    the feedforward being in ``c[k]``; the reading ``delay`` ticks old (tick 0's before the
+    delay line has filled) is written to ``data.ctrl``, which MuJoCo holds until the next
+    write. :meth:`applied` row k is the torque acting over [t_k, t_k+1).
+    """
+
+    def __init__(self, tr: PreparedTrial, data: Any, dt: float) -> None:
+        controller = tr.controller
+        assert controller is not None
+        self.m, self.delay = controller.check_grid(dt), controller.delay
+        nv, n = tr.kp.shape[0], tr.forcing.c.shape[0]
+        self.c = tr.forcing.c
+        self.gains = np.hstack([tr.kp, tr.kd])  # tau = c - [Kp Kd] (q, q')
+        self.bounds = None if tr.limit is None else (-tr.limit, tr.limit)
+        self.ctrl = data.ctrl
+        self.readings = np.empty(((n - 1) // self.m + 1, nv))  # the delay line, every tick
+
+    def __call__(self, k: int, y: FloatArray) -> None:
+        """Read at grid point ``k`` (a tick) and write the torque that acts from it on."""
+        i = k // self.m
+        tau = self.readings[i]
+        np.subtract(self.c[k], self.gains @ y, out=tau)
+        if self.bounds is not None:
+            low, high = self.bounds
+            np.minimum(np.maximum(tau, low, out=tau), high, out=tau)
+        self.ctrl[:] = self.readings[max(i - self.delay, 0)]
+
+    def applied(self, n: int) -> FloatArray:
+        """(n, nv) the torque acting over [t_k, t_k+1) at each of ``n`` grid points."""
+        tick = np.arange(n) // self.m
+        return self.readings[np.maximum(tick - self.delay, 0)]
 
 
 @dataclass(frozen=True)
@@ -106,7 +175,16 @@ class MujocoPlant:
     gains; one substep (h = 1 ms) is unstable on the paper arm at 2100. ``"Euler"``,
     ``"implicitfast"`` and ``"implicit"`` are first order here: MuJoCo's implicit
     integrators treat only actuator and damping forces implicitly, and the PD law enters as
-    an applied force. Not thread-safe: the control and warning callbacks are global.
+    an applied force.
+
+    Under a sampled controller (``hold = "zoh"``) the loop is open between ticks and RK4
+    integrates a smooth, non-stiff segment: against pd-ilc's sampled plant (Dormand-Prince
+    at rtol 1e-12) q agrees to 1e-10 of max |e| on the paper arm and 3e-11 on the UR5 at
+    one substep of 1 ms, 16x closer per halving, and to the engines' round-off (about
+    5e-13) at the default four. One substep is then as accurate as pd-ilc's own sampled
+    trial at its default tolerance, and about 4x faster than four.
+
+    Not thread-safe: the control and warning callbacks are global.
 
     Attributes:
         robot: the robot; its URDF file (``robot.urdf_path``) is what MuJoCo compiles.
@@ -169,21 +247,11 @@ class MujocoPlant:
             it; the others go on.
 
         Raises:
-            ConfigError: the grid is not uniform, or a trial has a sampled controller
-                (``hold = "zoh"``), which the MuJoCo plant does not step yet.
+            ConfigError: the grid is not uniform, or a trial's sampled controller has a
+                period that is not a whole multiple of its step.
             MissingDependencyError: mujoco is not installed.
             RobotModelError: the URDF does not compile or does not match the robot.
         """
-        for tr in trials:
-            if tr.controller is not None:
-                raise ConfigError(
-                    "the MuJoCo plant does not step a sampled controller yet (hold = 'zoh', "
-                    f"{tr.controller.frequency:g} Hz): it runs the continuous PD only; drop "
-                    "the [controller] table (or use hold = 'continuous'), or run the trials "
-                    "on pd-ilc's own plant",
-                    name="controller",
-                    value=tr.controller,
-                )
         mujoco = import_mujoco()
         grid = check_grid(grid)
         steps = np.diff(grid)
@@ -196,6 +264,9 @@ class MujocoPlant:
                 name="grid",
                 value=grid,
             )
+        for tr in trials:
+            if tr.controller is not None:
+                tr.controller.check_grid(dt)  # refused before any trial runs
         compiled = self.compiled
         compiled.model.opt.timestep = dt / self.substeps
         compiled.model.opt.integrator = int(
@@ -222,29 +293,46 @@ class MujocoPlant:
         said: list[str],
     ) -> TrialResult | DivergenceError:
         compiled, s = self.compiled, self.substeps
+        model = compiled.model
         nv, n = self.robot.nv, grid.size
-        mujoco.mj_resetData(compiled.model, data)
+        mujoco.mj_resetData(model, data)
         said.clear()
         data.time = float(grid[0])
         data.qpos[compiled.qpos] = tr.y0[:nv]
         data.qvel[compiled.dof] = tr.y0[nv:]
         half = dt / (2 * s)
-        control = _Control(tr, compiled, data, float(grid[0]), half)
+        held = tr.controller is not None
+        if held:  # the motors saturate as the controller does (the reading is clipped too)
+            model.actuator_ctrllimited[:] = tr.limit is not None
+            if tr.limit is not None:
+                model.actuator_ctrlrange[:] = np.column_stack([-tr.limit, tr.limit])
+        control = _Control(tr, compiled, data, float(grid[0]), half, held=held)
         mujoco.set_mjcb_control(control.callback)
         states = np.empty((n, 2 * nv))
         states[0] = tr.y0
+        tick = _Ticks(tr, data, dt) if held else None
+        every = tick.m if tick is not None else 0
+        qpos, qvel = data.qpos, data.qvel
         qsel, dsel = compiled.qpos, compiled.dof
+        identity, join = compiled.identity, np.concatenate
         sane = divergence.SANE_RANGE
         warnings = [(w, int(getattr(mujoco.mjtWarning, w))) for w in _WARNINGS]
+        step = mujoco.mj_step
         for k0 in range(0, n - 1, _BLOCK):
             k1 = min(k0 + _BLOCK, n - 1)
-            j = np.arange(2 * s * k0, 2 * s * k1 + 1)
-            c, ta = tr.forcing.exogenous(grid[0] + j * half)
-            control.load(2 * s * k0, c, ta)
+            if control.callback is not None:
+                j = np.arange(2 * s * k0, 2 * s * k1 + 1)
+                c, ta = tr.forcing.exogenous(grid[0] + j * half)
+                control.load(2 * s * k0, c, ta)
             for k in range(k0, k1):
-                mujoco.mj_step(compiled.model, data, s)
-                states[k + 1, :nv] = data.qpos[qsel]
-                states[k + 1, nv:] = data.qvel[dsel]
+                if every and k % every == 0:
+                    tick(k, states[k])  # type: ignore[misc]
+                step(model, data, s)
+                if identity:
+                    join((qpos, qvel), out=states[k + 1])
+                else:
+                    states[k + 1, :nv] = qpos[qsel]
+                    states[k + 1, nv:] = qvel[dsel]
             block = states[k0 + 1 : k1 + 1]
             err = np.abs(tr.forcing.qd[k0 + 1 : k1 + 1] - block[:, :nv]).max(axis=1)
             vel = np.abs(block[:, nv:]).max(axis=1)
@@ -254,7 +342,11 @@ class MujocoPlant:
                 i = int(np.argmin(ok)) if not ok.all() else k1 - k0 - 1
                 why = f"{', '.join(warned)}: {said[0]}" if said else ", ".join(warned)
                 return self._divergence(float(grid[k0 + 1 + i]), err[i], vel[i], why, dt)
-        return trial_result(grid, tr, states, (n - 1) * s, 0.0)
+        if tick is None:
+            return trial_result(grid, tr, states, (n - 1) * s, 0.0)
+        if (n - 1) % every == 0:
+            tick(n - 1, states[n - 1])  # the torque that would act from the last point on
+        return trial_result(grid, tr, states, (n - 1) * s, 0.0, applied=tick.applied(n))
 
     def _divergence(
         self, time: float, err: float, vel: float, warned: str, dt: float

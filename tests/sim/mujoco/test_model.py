@@ -55,6 +55,7 @@ def test_each_joint_has_a_motor_in_pd_ilcs_order(tmp_path):
         assert (model.actuator_gear[:, 0] == 1.0).all() and not model.actuator_gear[:, 1:].any()
         assert (model.actuator_gainprm[:, 0] == 1.0).all() and not model.actuator_biasprm.any()
         assert not model.actuator_ctrllimited.any() and not model.actuator_forcelimited.any()
+        assert not model.jnt_actfrclimited.any()  # not the URDF's effort: the trial's limit
         # ctrl acts as a joint torque: qfrc_actuator is ctrl, in the plant's dof order
         data = mujoco.MjData(model)
         data.ctrl[:] = np.arange(1.0, robot.nv + 1)

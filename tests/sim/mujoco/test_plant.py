@@ -9,6 +9,7 @@ joint mapped to another) moves the error by percent.
 
 from __future__ import annotations
 
+import dataclasses
 import pickle
 from pathlib import Path
 
@@ -21,9 +22,18 @@ from pd_ilc.config.experiment import load_experiment
 from pd_ilc.config.paper import paper_case
 from pd_ilc.errors import ConfigError, DivergenceError
 from pd_ilc.ilc.gains import default_gains
+from pd_ilc.model.controller import JointController
 from pd_ilc.model.robot import load_robot
 from pd_ilc.model.trajectory import sample
-from pd_ilc.sim import Rodas3, TrialResult, TrialSettings, prepare_trial, simulate_trial, time_grid
+from pd_ilc.sim import (
+    Rodas3,
+    TrialResult,
+    TrialSettings,
+    prepare_trial,
+    run_prepared,
+    simulate_trial,
+    time_grid,
+)
 from pd_ilc.sim.mujoco import DEFAULT_SUBSTEPS, MujocoPlant, compile_robot
 from pd_ilc.sim.plant import Plant
 
@@ -299,3 +309,150 @@ def test_exogenous_matches_the_forcing(paper):
     point = forcing.at(time, k, fraction)
     np.testing.assert_allclose(c[0], point.c, rtol=1e-13)
     np.testing.assert_allclose(ta[0], point.ta, rtol=1e-13)
+
+
+# -- 4. the arm's sampled controller, its torque through data.ctrl ------------------------
+#
+# Between ticks the torque is held and the loop open: MuJoCo's RK4 integrates a smooth,
+# non-stiff segment, and its difference to pd-ilc's sampled plant (Dormand-Prince at rtol
+# 1e-12) falls as h**4, measured 1e-10 (paper arm) and 3e-11 (UR5) of max |e| at one
+# substep of 1 ms, 16x less per halving, down to the two engines' round-off (about 5e-13)
+# at the default four. SAMPLED_AGREE is twenty times that floor; a hold, a delay line or a
+# reading off by one tick moves the trial by 1e-4 of max |e| or more.
+SAMPLED_AGREE = 1e-11
+SAMPLED_TIGHT = Rodas3(rtol=1e-12, atol=1e-14)
+
+
+def _gains(case, arm):
+    if arm == "paper":
+        return 210.0, 210.0
+    gains = default_gains(case.robot, case.trajectory, 5.0)
+    return gains.kp0, gains.kd0
+
+
+def _sampled(case, arm, grid, controller, **conditions):
+    """(robot, prepared trial, pd-ilc's sampled trial at a tight tolerance)."""
+    robot, trajectory = case.robot, case.trajectory
+    kp, kd = _gains(case, arm)
+    ff = _feedforward(robot, trajectory, grid, 0.5)
+    prepared = _prepare(
+        robot, trajectory, grid, kp=kp, kd=kd, feedforward=ff, controller=controller,
+        **conditions,
+    )  # fmt: skip
+    (ref,) = run_prepared(robot, grid, [prepared], SAMPLED_TIGHT)
+    assert isinstance(ref, TrialResult), ref
+    return robot, prepared, ref
+
+
+def _assert_sampled_agree(ref, got, tol=SAMPLED_AGREE):
+    scale, rate = np.abs(ref.e).max(), np.abs(ref.de).max()
+    np.testing.assert_allclose(got.q, ref.q, rtol=0, atol=tol * scale)
+    np.testing.assert_allclose(got.dq, ref.dq, rtol=0, atol=tol * rate)
+    np.testing.assert_allclose(got.torque, ref.torque, rtol=0, atol=tol * np.abs(ref.torque).max())
+
+
+@pytest.mark.parametrize(
+    ("arm", "frequency", "delay"),
+    [("paper", 1000.0, 0), ("paper", 1000.0, 1), ("ur5", 1000.0, 0), ("ur5", 1000.0, 1),
+     ("paper", 500.0, 1)],
+)  # fmt: skip
+def test_sampled_trial_agrees_with_pd_ilcs_sampled_plant(paper, ur5, arm, frequency, delay):
+    case = paper if arm == "paper" else ur5
+    grid = time_grid(0.5, 1e-3)
+    controller = JointController(frequency, "zoh", delay)
+    robot, prepared, ref = _sampled(case, arm, grid, controller)
+    (got,) = MujocoPlant(robot).run(grid, [prepared])
+    assert isinstance(got, TrialResult), got
+    _assert_sampled_agree(ref, got)
+    assert got.max_error_ratio == 0.0 and got.n_steps_taken == 500 * DEFAULT_SUBSTEPS
+    # The torque recorded is the one held: constant over each tick, tick 0's until the
+    # first reading has come through the delay line.
+    m = controller.check_grid(1e-3)  # grid steps per tick
+    if m > 1:
+        np.testing.assert_array_equal(got.torque[1::m], got.torque[0:-1:m])
+    np.testing.assert_array_equal(got.torque[: delay * m + 1], got.torque[[0] * (delay * m + 1)])
+    # Not vacuous: the same gains as a continuous PD give another trial.
+    continuous = dataclasses.replace(prepared, controller=None)
+    (other,) = MujocoPlant(robot).run(grid, [continuous])
+    assert np.abs(other.q - ref.q).max() > 1e6 * SAMPLED_AGREE * np.abs(ref.e).max()
+
+
+@pytest.mark.parametrize("arm", ["paper", "ur5"])
+def test_sampled_rk4_converges_at_fourth_order(paper, ur5, arm):
+    case = paper if arm == "paper" else ur5
+    grid = time_grid(0.5, 1e-3)
+    robot, prepared, ref = _sampled(case, arm, grid, JointController(1000.0, "zoh", 1))
+    diff = []
+    for substeps in (1, 2):
+        (got,) = MujocoPlant(robot, substeps=substeps).run(grid, [prepared])
+        diff.append(np.abs(got.q - ref.q).max())
+    assert 10 < diff[0] / diff[1] < 25, diff
+    assert diff[0] < 1e-9 * np.abs(ref.e).max()  # one substep of a 1 ms tick already agrees
+
+
+@pytest.mark.parametrize("what", ["limit", "disturbance", "noise", "initial_state"])
+def test_sampled_inputs_go_through(paper, what):
+    grid = time_grid(0.5, 1e-3)
+    controller = JointController(1000.0, "zoh", 1)
+    inputs = _paper_inputs(paper, grid, what)
+    robot, prepared, ref = _sampled(paper, "paper", grid, controller, **inputs)
+    plant = MujocoPlant(robot)
+    (got,) = plant.run(grid, [prepared])
+    _assert_sampled_agree(ref, got)
+    _, _, plain = _sampled(paper, "paper", grid, controller)
+    moved = np.abs(got.q - plain.q).max() / np.abs(plain.e).max()
+    assert moved > 1e6 * SAMPLED_AGREE  # the input changed the trial
+    if what == "limit":
+        assert np.isclose(np.abs(got.torque).max(axis=0), [60.0, 20.0]).all()  # saturated
+        model = plant.compiled.model
+        np.testing.assert_array_equal(model.actuator_ctrlrange, [[-60.0, 60.0], [-20.0, 20.0]])
+        assert model.actuator_ctrllimited.all()
+
+
+def test_no_python_runs_between_ticks(paper, monkeypatch):
+    # Without a disturbance MuJoCo steps with no control callback at all; with one, the
+    # callback applies the disturbance (the PD torque is in data.ctrl either way).
+    grid = time_grid(0.2, 1e-3)
+    controller = JointController(1000.0, "zoh", 0)
+    quiet = prepare_trial(
+        paper.robot, paper.trajectory, grid, kp=210.0, kd=210.0,
+        settings=TrialSettings(controller=controller),
+    )  # fmt: skip
+    disturbed = prepare_trial(
+        paper.robot, paper.trajectory, grid, kp=210.0, kd=210.0,
+        settings=TrialSettings(controller=controller, disturbance=paper.disturbance),
+    )  # fmt: skip
+    plant = MujocoPlant(paper.robot)
+    _ = plant.compiled  # compiling sets (and restores) the callback too
+    set_to = []
+    real = mujoco.set_mjcb_control
+    monkeypatch.setattr(mujoco, "set_mjcb_control", lambda f: (set_to.append(f), real(f)))
+    plant.run(grid, [quiet, disturbed])
+    monkeypatch.undo()
+    assert len(set_to) == 3 and set_to[0] is None and callable(set_to[1])
+    assert set_to[2] is None  # the previous callback (none) is back
+
+
+def test_a_mixed_batch_equals_its_trials_alone(paper):
+    # Each trial sets the motors' ctrlrange (or none) and starts from a reset state, so a
+    # saturated sampled trial, a continuous one and an unsaturated sampled one, run
+    # together, are each what they are alone; a divergent one stops alone.
+    grid = time_grid(0.3, 1e-3)
+    robot, trajectory = paper.robot, paper.trajectory
+    controller = JointController(1000.0, "zoh", 1)
+    trials = [
+        _prepare(robot, trajectory, grid, kp=210.0, kd=210.0, controller=controller,
+                 torque_limit=[60.0, 20.0], initial_state=([0.3, 0.8], [0.0, 0.0])),
+        _prepare(robot, trajectory, grid, kp=210.0, kd=210.0),
+        _prepare(robot, trajectory, grid, kp=1e7, kd=1e7, controller=controller),
+        _prepare(robot, trajectory, grid, kp=210.0, kd=210.0, controller=controller,
+                 initial_state=([0.3, 0.8], [0.0, 0.0])),
+    ]  # fmt: skip
+    together = MujocoPlant(robot).run(grid, trials)
+    assert isinstance(together[2], DivergenceError) and together[2].cause == "control"
+    assert "diverged in MuJoCo" in str(together[2])
+    for k in (0, 1, 3):
+        (alone,) = MujocoPlant(robot).run(grid, [trials[k]])
+        np.testing.assert_array_equal(together[k].q, alone.q)
+        np.testing.assert_array_equal(together[k].torque, alone.torque)
+    assert np.abs(together[3].torque).max() > 60.0  # not clipped by the first trial's range
