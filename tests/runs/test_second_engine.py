@@ -11,6 +11,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from pd_ilc.cli.main import main
 from pd_ilc.config.experiment import bundled_experiment, load_experiment
@@ -28,6 +29,17 @@ def _on_mujoco(source: Path, tmp_path: Path) -> Path:
     path = tmp_path / f"{source.stem}_mujoco.toml"
     path.write_text(
         source.read_text(encoding="utf-8") + '\n[plant]\nengine = "mujoco"\n', encoding="utf-8"
+    )
+    return path
+
+
+def _held(source: Path, tmp_path: Path, delay: int) -> Path:
+    """A copy of an experiment file whose arm runs a 1 kHz zero-order-hold PD."""
+    path = tmp_path / f"{source.stem}_zoh{delay}.toml"
+    path.write_text(
+        source.read_text(encoding="utf-8")
+        + f'\n[controller]\nfrequency = 1000.0\nhold = "zoh"\ndelay = {delay}\n',
+        encoding="utf-8",
     )
     return path
 
@@ -107,3 +119,34 @@ def test_a_sweep_over_a_mujoco_experiment_runs_on_mujoco(tmp_path):
         rows[name] = table.sort_values(["point", "trial"]).max_abs_error.to_numpy()
     np.testing.assert_allclose(rows["mujoco"], rows["pd-ilc"], rtol=AGREE)
     assert not np.allclose(rows["mujoco"], rows["pd-ilc"], rtol=1e-14, atol=0)  # two engines
+
+
+# A trial on MuJoCo (RK4, four substeps) agrees with pd-ilc's sampled plant to 1e-11 of
+# max |e| (tests/sim/mujoco/test_plant.py); through a few trials of a converging law that
+# difference is carried from trial to trial, not amplified: ten times it, on the scale of
+# trial 0's error, bounds every trial's max |e|.
+HELD_AGREE = 1e-10
+
+
+@pytest.mark.parametrize(
+    ("example", "cases"), [("paper", ("switched", "fixed")), ("ur5", ("ur5",))]
+)
+def test_ilc_through_the_sampled_controller_learns_the_same_on_mujoco(tmp_path, example, cases):
+    # The paper case has a disturbance (applied at every RK4 stage), the UR5 none (no
+    # Python between the ticks); delay 0, where both laws converge on both arms.
+    source = bundled_experiment("paper") if example == "paper" else ROOT / "examples" / "ur5.toml"
+    held = _held(source, tmp_path, 0)
+    short = {"n_trials": 3, "duration": 2.0}
+    ours = load_experiment(held).replace(**short)
+    theirs = load_experiment(_on_mujoco(held, tmp_path)).replace(**short)
+    assert isinstance(theirs.settings.plant, MujocoPlant)
+    assert ours.settings.controller.sampled
+    a, b = run_experiment(ours), run_experiment(theirs)
+    continuous = run_experiment(load_experiment(source).replace(**short))
+    for case in cases:
+        e_ours, e_mujoco = _per_trial(a.histories[case]), _per_trial(b.histories[case])
+        np.testing.assert_allclose(e_mujoco, e_ours, rtol=0, atol=HELD_AGREE * e_ours[0])
+        assert e_mujoco[2] < e_mujoco[0] / 10  # it learns
+        # Not vacuous: the hold changes what is learnt by far more than the engines differ.
+        e_continuous = _per_trial(continuous.histories[case])
+        assert np.abs(e_continuous - e_ours)[1:].min() > 1e3 * HELD_AGREE * e_ours[0]
