@@ -398,7 +398,7 @@ def second_engine_tables(report: dict[str, Any]) -> list[Table]:
             ]
         )
     substeps = report.get("mujoco_substeps")
-    return [
+    tables = [
         Table(
             f"max abs(e) [rad] per trial; MuJoCo's RK4 with {substeps} substeps per grid step",
             [
@@ -413,6 +413,46 @@ def second_engine_tables(report: dict[str, Any]) -> list[Table]:
             rows,
         )
     ]
+    held = report.get("sampled_rows", [])
+    if held:
+        a = held[0]["max_abs_error_pd_ilc"]
+        shown = list(range(len(a)))
+        sampled = [
+            [
+                "pd-ilc",
+                *(num(a[j], 4) for j in shown),
+                "",
+                ms(held[0]["seconds_per_trial_pd_ilc"]),
+                "",
+            ]
+        ]
+        for r in held:
+            b = r["max_abs_error_mujoco"]
+            sampled.append(
+                [
+                    f"MuJoCo, {r['mujoco_substeps']} substep(s), data.ctrl",
+                    *(num(b[j], 4) for j in shown),
+                    num(max(r["relative_difference"]), 2),
+                    ms(r["seconds_per_trial_mujoco"]),
+                    f"{r['ratio']:.2f}",
+                ]
+            )
+        c = held[0]["controller"]
+        tables.append(
+            Table(
+                f"UR5 example under a {c['frequency']:g} Hz {c['hold']} PD (delay {c['delay']}): "
+                "max abs(e) [rad] per trial",
+                [
+                    "engine",
+                    *(f"trial {j}" for j in shown),
+                    "largest relative difference",
+                    "time per trial [ms]",
+                    "MuJoCo / pd-ilc",
+                ],
+                sampled,
+            )
+        )
+    return tables
 
 
 def command_tables(report: dict[str, Any]) -> list[Table]:
