@@ -1,6 +1,7 @@
 """MuJoCo as a second engine: the same experiments learn the same on both.
 
-MuJoCo (RK4, 4 steps per 1 ms grid step, the PD law applied at every stage) and pd-ilc's
+MuJoCo (RK4, 4 steps per 1 ms grid step, the PD law applied at every stage, or, under the
+arm's sampled controller, its held torque written to data.ctrl once per tick) and pd-ilc's
 own simulator (RODAS3 on Pinocchio's ABA) share only the URDF: agreement of the learning
 curves checks both. The issue asks for 2 % over trials 0-2; they agree far closer.
 """
