@@ -181,8 +181,8 @@ class MujocoPlant:
     integrates a smooth, non-stiff segment: against pd-ilc's sampled plant (Dormand-Prince
     at rtol 1e-12) q agrees to 1e-10 of max |e| on the paper arm and 3e-11 on the UR5 at
     one substep of 1 ms, 16x closer per halving, and to the engines' round-off (about
-    5e-13) at the default four. One substep is then as accurate as pd-ilc's own sampled
-    trial at its default tolerance, and about 4x faster than four.
+    5e-13) at the default four. One substep, about 4x faster than four, is then enough for
+    most uses.
 
     Not thread-safe: the control and warning callbacks are global.
 
