@@ -7,6 +7,7 @@ The learning loop and the session on a real arm (:mod:`pd_ilc.session`) write it
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from typing import Any
 
 import numpy as np
@@ -106,16 +107,32 @@ def _plant_entry(plant: PlantSchedule | None) -> dict[str, Any] | str:
     if plant is None:
         return "nominal"
     if isinstance(plant, SimulatedPlant):
-        return _described(plant.robot, plant.robot)
-    if not isinstance(plant, RobotModel) and isinstance(plant, Plant):
+        return _model_entry(plant.robot)
+    if isinstance(plant, RobotModel):
+        return _model_entry(plant)
+    if isinstance(plant, Plant):
         return _with_friction(plant.describe(), plant.robot)
-    robot = plant if isinstance(plant, RobotModel) else getattr(plant, "robot", None)
-    return _described(plant, robot if isinstance(robot, RobotModel) else None)
+    robot = getattr(plant, "robot", None)
+    entry = describe(plant)
+    if isinstance(entry, str):
+        return entry
+    return _with_friction(entry, robot if isinstance(robot, RobotModel) else None)
 
 
-def _described(obj: object, robot: RobotModel | None) -> dict[str, Any] | str:
-    entry = describe(obj)
-    return entry if isinstance(entry, str) else _with_friction(entry, robot)
+def _model_entry(robot: RobotModel) -> dict[str, Any]:
+    """A plant model: its robot entry and what sets it apart from the URDF (its inertias).
+
+    The link masses and a checksum of every body's ten inertial parameters tell an edited
+    plant (a payload, scaled inertias) from the nominal robot, and the same plant from run
+    to run (no object addresses).
+    """
+    params = np.concatenate([inertia.toDynamicParameters() for inertia in robot.model.inertias])
+    return {
+        "type": "RobotModel",
+        **_robot_entry(robot),
+        "masses": [float(inertia.mass) for inertia in robot.model.inertias[1:]],
+        "inertia_sha256": hashlib.sha256(np.ascontiguousarray(params).tobytes()).hexdigest(),
+    }
 
 
 __all__ = ["describe", "run_metadata"]
