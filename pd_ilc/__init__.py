@@ -26,6 +26,7 @@ from ._version import __version__
 from .analysis.certificate import Certificate, certify
 from .analysis.conditions import ConditionReport, check_conditions, evaluate_conditions
 from .analysis.linearize import Linearization
+from .analysis.robust import RobustCertificate, certify_robust
 from .config import RunSpec, load_experiment, load_sweep, resolve_experiment
 from .errors import (
     ConfigError,
@@ -67,8 +68,11 @@ from .model import (
     AnalyticTrajectory,
     CallableDisturbance,
     Disturbance,
+    MassScaleRange,
     NoDisturbance,
     PaperDisturbance,
+    ParameterSet,
+    PayloadRange,
     RobotModel,
     SplineTrajectory,
     SumOfSines,
@@ -131,6 +135,7 @@ __all__ = [
     "LearningRun",
     "LiftedModel",
     "Linearization",
+    "MassScaleRange",
     "MujocoPlant",
     "NoDisturbance",
     "NonFiniteError",
@@ -138,6 +143,8 @@ __all__ = [
     "PDFeedbackLaw",
     "PTypeLaw",
     "PaperDisturbance",
+    "ParameterSet",
+    "PayloadRange",
     "PdIlcError",
     "Plant",
     "QFilteredPDLaw",
@@ -145,6 +152,7 @@ __all__ = [
     "RobotFileNotFoundError",
     "RobotModel",
     "RobotModelError",
+    "RobustCertificate",
     "Rodas3",
     "Rodas4P2",
     "RunSettings",
@@ -164,6 +172,7 @@ __all__ = [
     "TrialSpec",
     "__version__",
     "certify",
+    "certify_robust",
     "check_conditions",
     "compare",
     "doubling_schedule",

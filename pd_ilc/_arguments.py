@@ -114,6 +114,7 @@ KINDS: dict[str, _Kind] = {
         label="experiment",
     ),
     "frame": _Kind((), "a frame name (a URDF link or joint name, e.g. 'tool0')", strings=True),
+    "link": _Kind((), "a link name (a URDF link, e.g. 'wrist_3_link')", strings=True),
     "changes": _Kind(
         ("collections.abc.Mapping",),
         "a mapping {first trial: payload mass [kg]}, e.g. {3: 2.0}",

@@ -87,6 +87,10 @@ def entries(tmp_path_factory) -> dict[str, tuple[Callable[..., Any], dict[str, A
     lifted = lift(robot, t, qd, dqd, ddq, kp=210.0, kd=210.0)
     comparison = pd_ilc.compare(experiment, ["switched"], n_trials=2)
     certificate = pd_ilc.certify(robot, trajectory, law, n_trials=2, duration=0.05, dt=1e-3)
+    box = pd_ilc.ParameterSet((pd_ilc.PayloadRange(frame="tool", low=0.0, high=1.0),))
+    robust = pd_ilc.certify_robust(
+        robot, trajectory, law, box, n_trials=2, duration=0.05, dt=1e-3, grid=2, refine=0
+    )
     report = pd_ilc.check_conditions(robot, trajectory, kp0=210.0, kd0=210.0, duration=0.05)
     session = IlcSession.start(folder / "session.toml", folder / "session")
     session.close()
@@ -141,6 +145,18 @@ def entries(tmp_path_factory) -> dict[str, tuple[Callable[..., Any], dict[str, A
         "TrialResult": _fields(record.result),
         "TrialSpec": {"kp": 210.0, "kd": 210.0},
         "certify": {"robot": robot, "trajectory": trajectory, "law": law, **run, "dt": 1e-3},
+        "certify_robust": {
+            "robot": robot,
+            "trajectory": trajectory,
+            "law": law,
+            "parameters": box,
+            **run,
+            "dt": 1e-3,
+        },
+        "MassScaleRange": {"link": "link2", "low": 0.5, "high": 1.0},
+        "ParameterSet": {"ranges": box.ranges},
+        "PayloadRange": {"frame": "tool", "low": 0.0, "high": 1.0},
+        "RobustCertificate": _fields(robust),
         "check_conditions": {
             "robot": robot,
             "trajectory": trajectory,

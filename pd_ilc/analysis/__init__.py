@@ -4,7 +4,8 @@ Both come from Pinocchio's analytic algorithms at (qd, qd', qd''); nothing here 
 The sampled stability check (:mod:`.sampled_stability`) asks the robot's sampled joint
 loop, linearised along qd, for a spectral radius below 1.
 The convergence certificate (:mod:`.certificate`) bounds any law linear in the error
-through the lifted model of a trial (:mod:`pd_ilc.ilc.lifted`).
+through the lifted model of a trial (:mod:`pd_ilc.ilc.lifted`); the robust certificate
+(:mod:`.robust`) takes its worst case over a box of plants while the law keeps its model.
 """
 
 from .certificate import Certificate, PairCertificate, certify
@@ -18,6 +19,7 @@ from .conditions import (
     min_scale,
 )
 from .linearize import Linearization, linearize
+from .robust import RobustCertificate, RobustPoint, certify_robust
 from .sampled_stability import (
     SampledLoop,
     SampledStability,
@@ -32,9 +34,12 @@ __all__ = [
     "Linearization",
     "Margins",
     "PairCertificate",
+    "RobustCertificate",
+    "RobustPoint",
     "SampledLoop",
     "SampledStability",
     "certify",
+    "certify_robust",
     "check_conditions",
     "evaluate_conditions",
     "gain_ratio",

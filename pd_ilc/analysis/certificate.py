@@ -316,7 +316,7 @@ def _radius_arnoldi(a: LinearOperator, iterations: int) -> tuple[float, int]:
 
 
 def map_norm_and_radius(
-    model: LiftedModel, learn: _Learning, *, iterations: int = ITERATIONS
+    model: LiftedModel, learn: _Learning, *, iterations: int = ITERATIONS, matched: bool = True
 ) -> tuple[float, float, int]:
     """(spectral radius, induced 2-norm, sweeps) of A = I - L G on samples 1 .. N-1.
 
@@ -325,6 +325,8 @@ def map_norm_and_radius(
     (from the diagonal blocks) for a law acting sample by sample, else the extreme Ritz
     values of A made symmetric: gradient ILC's A is symmetric, norm-optimal's
     ``(G^T Q G + R)^-1 R`` is similar to the symmetric ``R^1/2 (G^T Q G + R)^-1 R^1/2``.
+    With ``matched=False`` (L built from another model than ``model``'s plant, as in a
+    robust certificate) A is similar to no symmetric matrix, and the radius is ARPACK's.
     """
     a, at = _operator(model, learn)
     size = a.shape[0]
@@ -333,7 +335,7 @@ def map_norm_and_radius(
     sweeps = 4 * iterations
     if learn.samplewise is not None:
         radius = _radius_samplewise(model, learn.samplewise)
-    elif learn.retain is not None:
+    elif learn.retain is not None or not matched:
         radius, count = _radius_arnoldi(a, iterations)
         sweeps += count
     else:

@@ -22,6 +22,7 @@ from .limits import (
     trajectory_limit_violations,
 )
 from .noise import GaussianNoise, MeasurementNoise, SampledNoise
+from .parameter_set import MassScaleRange, ParameterRange, ParameterSet, PayloadRange
 from .plant_changes import (
     PayloadSchedule,
     edit_urdf,
@@ -50,9 +51,13 @@ __all__ = [
     "JointController",
     "LimitViolation",
     "LimitWarning",
+    "MassScaleRange",
     "MeasurementNoise",
     "NoDisturbance",
     "PaperDisturbance",
+    "ParameterRange",
+    "ParameterSet",
+    "PayloadRange",
     "PayloadSchedule",
     "Quintic",
     "RandomDisturbance",

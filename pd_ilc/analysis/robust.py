@@ -1,0 +1,396 @@
+"""A robust certificate: the worst trial-to-trial map of a law over a set of plants.
+
+The law keeps its model (the nominal robot, the one a model-based law learns from); the
+plant ranges over a box of parameters (:class:`~pd_ilc.model.parameter_set.ParameterSet`:
+payloads, scaled links). At a point theta of the box the missing feedforward obeys, to
+first order along qd,
+
+    d_{j+1} = A_j(theta) d_j,   A_j(theta) = R - L_j G_j(theta)
+
+with ``L_j`` built from the law's model as :func:`~.certificate.learning_operator` builds
+it (the PD-type laws' L does not depend on a model at all; norm-optimal and gradient ILC's
+does) and ``G_j(theta)`` the lifted model of the plant at theta (:mod:`pd_ilc.ilc.lifted`,
+through its forward and adjoint sweeps only). Its induced 2-norm and spectral radius come
+from :func:`~.certificate.map_norm_and_radius`, the radius by ARPACK wherever L and G come
+from different models (A is then similar to no symmetric matrix).
+
+**The worst case over the box** is searched on a grid: ``grid`` evenly spaced values per
+parameter (ends included, every trial pair with its own gains), then ``refine`` rounds that
+halve the spacing next to the point of the largest norm, along each parameter, for the
+trial pair that attained it. Nothing bounds the norm between grid points (a Lipschitz bound
+needs the second derivatives of the dynamics in the parameters, which is not derived
+here): the result is labelled ``"grid only"`` with its resolution, the spacing left on
+each side of the worst point.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._arguments import check_arguments
+from .._files import atomic_write_text, storage_faults
+from .._validation import whole_number
+from ..errors import ConfigError
+from ..ilc.laws import LearningLaw
+from ..ilc.laws.model_based import ModelBasedLaw
+from ..ilc.lifted import LiftedModel, lift_desired
+from ..model.parameter_set import ParameterSet
+from ..model.robot import RobotModel
+from ..model.trajectory import Trajectory
+from ..sim.result import time_grid
+from .certificate import ITERATIONS, learning_operator, map_norm_and_radius
+
+#: What bounds the norm between grid points: nothing yet.
+GRID_ONLY = "grid only"
+
+
+@dataclass(frozen=True)
+class RobustPoint:
+    """The map at one point of the parameter box.
+
+    Attributes:
+        values: one value per parameter (in the set's order and units).
+        norm: the largest induced 2-norm of A_j(theta) over the trial pairs evaluated here.
+        spectral_radius: the largest spectral radius over them.
+        trial: the pair j -> j+1 of that norm.
+        refined: whether a refinement round added the point (then only the worst pair
+            was evaluated at it).
+        products: forward plus adjoint sweeps spent here.
+    """
+
+    values: tuple[float, ...]
+    norm: float
+    spectral_radius: float
+    trial: int
+    refined: bool
+    products: int
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-able form."""
+        return {
+            "values": list(self.values),
+            "norm": self.norm,
+            "spectral_radius": self.spectral_radius,
+            "trial": self.trial,
+            "refined": self.refined,
+            "products": self.products,
+        }
+
+
+@dataclass(frozen=True)
+class RobustCertificate:
+    """The worst case of a law's trial-to-trial map over a box of plants.
+
+    Attributes:
+        law: the law's name.
+        n_steps: grid samples N of a trial.
+        parameters: the box.
+        points: every point evaluated, the grid's first, in order.
+        grid: values per parameter of the first grid.
+        refinements: refinement rounds run.
+        pairs: the trial pairs evaluated on the first grid (one per distinct gains).
+        bound: what bounds the norm between grid points (:data:`GRID_ONLY`).
+        warnings: plain-language findings.
+    """
+
+    law: str
+    n_steps: int
+    parameters: ParameterSet
+    points: tuple[RobustPoint, ...]
+    grid: tuple[int, ...]
+    refinements: int
+    pairs: tuple[int, ...]
+    bound: str = GRID_ONLY
+    warnings: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.points:
+            raise ConfigError("a robust certificate needs at least one point", name="points")
+
+    @property
+    def worst(self) -> RobustPoint:
+        """The point of the largest norm (the worst case found)."""
+        return max(self.points, key=lambda p: p.norm)
+
+    @property
+    def norm(self) -> float:
+        """The worst-case induced 2-norm over the points."""
+        return self.worst.norm
+
+    @property
+    def worst_radius(self) -> RobustPoint:
+        """The point of the largest spectral radius."""
+        return max(self.points, key=lambda p: p.spectral_radius)
+
+    @property
+    def spectral_radius(self) -> float:
+        """The worst-case spectral radius over the points."""
+        return self.worst_radius.spectral_radius
+
+    @property
+    def monotonic(self) -> bool:
+        """Every plant of the grid contracts ``||d||`` in every trial (norm < 1)."""
+        return self.norm < 1.0
+
+    @property
+    def convergent(self) -> bool:
+        """Every plant of the grid converges asymptotically (radius < 1)."""
+        return self.spectral_radius < 1.0
+
+    @property
+    def verdict(self) -> str:
+        """``"monotonic"``, ``"asymptotic"`` (radius < 1 <= norm) or ``"not convergent"``."""
+        if self.monotonic:
+            return "monotonic"
+        return "asymptotic" if self.convergent else "not convergent"
+
+    @property
+    def resolution(self) -> tuple[float, ...]:
+        """Per parameter, the largest gap to an evaluated neighbour of the worst point.
+
+        Along each parameter through the worst point (the others held): how far the grid
+        leaves unexplored on either side of it, in the parameter's unit.
+        """
+        worst = self.worst.values
+        out = []
+        for i in range(self.parameters.size):
+            line = sorted(
+                {
+                    p.values[i]
+                    for p in self.points
+                    if all(p.values[k] == worst[k] for k in range(len(worst)) if k != i)
+                }
+            )
+            at = line.index(worst[i])
+            gaps = [line[at] - line[at - 1]] if at > 0 else []
+            gaps += [line[at + 1] - line[at]] if at + 1 < len(line) else []
+            out.append(max(gaps) if gaps else 0.0)
+        return tuple(out)
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-able form."""
+        names = self.parameters.names
+        return {
+            "law": self.law,
+            "n_steps": self.n_steps,
+            "parameters": self.parameters.describe(),
+            "grid": list(self.grid),
+            "refinements": self.refinements,
+            "pairs": list(self.pairs),
+            "bound": self.bound,
+            "resolution": dict(zip(names, self.resolution, strict=True)),
+            "norm": self.norm,
+            "worst": dict(zip(names, self.worst.values, strict=True)),
+            "worst_trial": self.worst.trial,
+            "spectral_radius": self.spectral_radius,
+            "worst_radius": dict(zip(names, self.worst_radius.values, strict=True)),
+            "verdict": self.verdict,
+            "monotonic": self.monotonic,
+            "convergent": self.convergent,
+            "points": [p.to_dict() for p in self.points],
+            "warnings": list(self.warnings),
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write :meth:`to_dict` as a JSON file (atomically); return its path."""
+        target = Path(path)
+        with storage_faults(target):
+            atomic_write_text(target, json.dumps(self.to_dict(), indent=2) + "\n")
+        return target
+
+
+def _gain_key(law: LearningLaw, trial: int, nv: int) -> tuple[float, ...]:
+    g = law.gains(trial, nv)
+    return tuple(np.concatenate([g.kp.ravel(), g.kd.ravel()]))
+
+
+def _refined(
+    points: dict[tuple[float, ...], RobustPoint], worst: RobustPoint
+) -> list[tuple[float, ...]]:
+    """Midpoints between the worst point and its evaluated neighbours along each parameter."""
+    new: list[tuple[float, ...]] = []
+    w = worst.values
+    for i in range(len(w)):
+        line = sorted({v[i] for v in points if all(v[k] == w[k] for k in range(len(w)) if k != i)})
+        at = line.index(w[i])
+        for side in (at - 1, at + 1):
+            if 0 <= side < len(line):
+                mid = 0.5 * (line[side] + w[i])
+                if mid not in line:
+                    point = (*w[:i], mid, *w[i + 1 :])
+                    if point not in points and point not in new:
+                        new.append(point)
+    return new
+
+
+def certify_robust(
+    robot: RobotModel,
+    trajectory: Trajectory,
+    law: LearningLaw,
+    parameters: ParameterSet,
+    *,
+    n_trials: int,
+    duration: float,
+    dt: float,
+    grid: int | tuple[int, ...] = 5,
+    refine: int = 2,
+    iterations: int = ITERATIONS,
+    progress: Callable[[RobustPoint], None] | None = None,
+) -> RobustCertificate:
+    """The worst case of ``law``'s map A_j(theta) = R - L_j G_j(theta) over a box of plants.
+
+    Args:
+        robot: the nominal robot (what the law's model is, unless the law carries its own).
+        trajectory: qd(t).
+        law: a law whose update is linear in the error (:mod:`.certificate`).
+        parameters: the box of plant parameters (each plant is ``parameters.plant(robot,
+            theta)``).
+        n_trials: trials of the run (>= 2); the pairs j -> j+1 with distinct gains are
+            evaluated.
+        duration: trial length [s].
+        dt: grid step [s].
+        grid: values per parameter (>= 2, ends included): one number, or one per parameter.
+        refine: rounds that halve the spacing next to the worst point (>= 0).
+        iterations: Lanczos steps per operator (:func:`~.certificate.map_norm_and_radius`).
+        progress: called with each point once evaluated.
+
+    Returns:
+        The robust certificate (grid only: no bound between grid points).
+
+    Raises:
+        ConfigError: the law is not linear in the error, n_trials < 2, a bad grid or a bad
+            refine count.
+        RobotModelError: a range names a frame or link the robot lacks.
+    """
+    check_arguments(
+        robot=robot, trajectory=trajectory, law=law, n_trials=n_trials, duration=duration, dt=dt
+    )
+    if not isinstance(parameters, ParameterSet):
+        raise ConfigError(
+            f"parameters must be a ParameterSet (e.g. ParameterSet((PayloadRange(frame="
+            f"'tool0', low=0.0, high=3.0),))), got {type(parameters).__name__}",
+            name="parameters",
+            value=type(parameters).__name__,
+        )
+    if n_trials < 2:
+        raise ConfigError(
+            f"a certificate needs at least 2 trials (one pair), got {n_trials}",
+            name="n_trials",
+            value=n_trials,
+        )
+    rounds = whole_number(refine, "refine", what="a number of refinement rounds >= 0")
+    counts = parameters.counts(grid)
+    parameters.check(robot)
+    nv = robot.nv
+    law.check(n_trials, nv)
+    t = time_grid(duration, dt)
+    # The law's L comes from its own model; the PD-type laws' L needs none (only the grid).
+    model_robot = law.robot if isinstance(law, ModelBasedLaw) else robot
+    pairs: dict[tuple[float, ...], int] = {}
+    for j in range(n_trials - 1):
+        pairs.setdefault(_gain_key(law, j, nv), j)
+    learns = {}
+    for key, j in pairs.items():
+        g = law.gains(j, nv)
+        own = lift_desired(model_robot, trajectory, t, kp=g.kp, kd=g.kd)
+        learns[key] = learning_operator(law, j, own, nv)
+
+    def lifted(plant: RobotModel, j: int) -> LiftedModel:
+        g = law.gains(j, nv)
+        return lift_desired(plant, trajectory, t, kp=g.kp, kd=g.kd)
+
+    def evaluate(
+        values: tuple[float, ...], keys: list[tuple[float, ...]], refined: bool
+    ) -> RobustPoint:
+        plant = parameters.plant(robot, values)
+        best: tuple[float, float, int] | None = None
+        radius_max, products = 0.0, 0
+        for key in keys:
+            j = pairs[key]
+            radius, norm, sweeps = map_norm_and_radius(
+                lifted(plant, j), learns[key], iterations=iterations, matched=False
+            )
+            products += sweeps
+            radius_max = max(radius_max, radius)
+            if best is None or norm > best[0]:
+                best = (norm, radius, j)
+        assert best is not None
+        point = RobustPoint(
+            values=values,
+            norm=best[0],
+            spectral_radius=radius_max,
+            trial=best[2],
+            refined=refined,
+            products=products,
+        )
+        if progress is not None:
+            progress(point)
+        return point
+
+    evaluated: dict[tuple[float, ...], RobustPoint] = {}
+    for values in parameters.grid(counts):
+        evaluated[values] = evaluate(values, list(pairs), refined=False)
+    done = 0
+    for _ in range(rounds):
+        worst = max(evaluated.values(), key=lambda p: p.norm)
+        key = _gain_key(law, worst.trial, nv)
+        new = _refined(evaluated, worst)
+        if not new:
+            break
+        for values in new:
+            evaluated[values] = evaluate(values, [key], refined=True)
+        done += 1
+    cert = RobustCertificate(
+        law=law.name,
+        n_steps=int(t.size),
+        parameters=parameters,
+        points=tuple(evaluated.values()),
+        grid=counts,
+        refinements=done,
+        pairs=tuple(pairs.values()),
+    )
+    return _with_warnings(cert)
+
+
+def _with_warnings(cert: RobustCertificate) -> RobustCertificate:
+    warnings = []
+    low = [p for p in cert.points if p.norm < p.spectral_radius * (1.0 - 1e-9)]
+    if low:
+        warnings.append(
+            f"at {len(low)} of {len(cert.points)} points the norm's Lanczos estimate is below "
+            "the spectral radius (which no norm is): it has not converged; raise iterations"
+        )
+    worst, names, units = cert.worst, cert.parameters.names, cert.parameters.units
+    at = ", ".join(
+        f"{n} = {v:g} [{u}]" for n, v, u in zip(names, worst.values, units, strict=True)
+    )
+    if cert.verdict == "asymptotic":
+        warnings.append(
+            f"the norm reaches {cert.norm:.4g} >= 1 (at {at}, pair {worst.trial} -> "
+            f"{worst.trial + 1}) while every radius is < 1: convergence, but with transient "
+            "growth possible for those plants"
+        )
+    elif cert.verdict == "not convergent":
+        r = cert.worst_radius
+        at_r = ", ".join(f"{n} = {v:g}" for n, v in zip(names, r.values, strict=True))
+        warnings.append(
+            f"the spectral radius reaches {r.spectral_radius:.4g} >= 1 (at {at_r}): the law "
+            "does not converge for every plant of the range"
+        )
+    edges = [
+        f"{item.name} = {v:g} [{item.unit}]"
+        for item, v in zip(cert.parameters.ranges, worst.values, strict=True)
+        if v in (item.low, item.high)
+    ]
+    if edges:
+        warnings.append(
+            f"the largest norm is at the range's edge ({', '.join(edges)}): beyond the range "
+            "it may be larger still"
+        )
+    return dataclasses.replace(cert, warnings=tuple(warnings))
