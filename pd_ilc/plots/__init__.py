@@ -5,7 +5,8 @@ every ``save_*`` function writes one result's figure set as PNG files and return
 
 Modules: :mod:`.tracking` (tracking and convergence per trial), :mod:`.comparison` (laws
 compared per scenario), :mod:`.conditions` (the eq. 10 margins), :mod:`.certificate` (the
-convergence certificate per trial pair), :mod:`.sweep` (sweep heatmaps and lines),
+convergence certificate per trial pair), :mod:`.robust` (the robust certificate over its
+parameter box), :mod:`.sweep` (sweep heatmaps and lines),
 :mod:`.figure_sets` (the ``save_*`` functions, which only compose the others).
 """
 
@@ -18,6 +19,7 @@ from .figure_sets import (
     save_paper_figures,
     save_sweep_figures,
 )
+from .robust import plot_robust_certificate, save_robust_figure
 from .sweep import plot_sweep_heatmap, plot_sweep_lines, plot_sweep_side_by_side
 from .tracking import plot_convergence, plot_final_tracking, plot_tracking
 
@@ -28,6 +30,7 @@ __all__ = [
     "plot_conditions",
     "plot_convergence",
     "plot_final_tracking",
+    "plot_robust_certificate",
     "plot_sweep_heatmap",
     "plot_sweep_lines",
     "plot_sweep_side_by_side",
@@ -37,5 +40,6 @@ __all__ = [
     "save_conditions_figure",
     "save_experiment_figures",
     "save_paper_figures",
+    "save_robust_figure",
     "save_sweep_figures",
 ]
