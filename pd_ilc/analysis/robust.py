@@ -386,7 +386,7 @@ def _with_warnings(cert: RobustCertificate) -> RobustCertificate:
     edges = [
         f"{item.name} = {v:g} [{item.unit}]"
         for item, v in zip(cert.parameters.ranges, worst.values, strict=True)
-        if v in (item.low, item.high)
+        if v == item.high or (v == item.low and v != item.minimum)  # 0 kg: nothing beyond
     ]
     if edges:
         warnings.append(

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from .._version import __version__
+from . import certify_robust
 from ._format import output_file, positive_float, write_report
 
 
@@ -21,7 +22,8 @@ def add(sub: Any) -> None:
         "A_j = I - L_j G_j (Q (I - L_j G_j) for the Q-filtered laws), along qd: its "
         "spectral radius (< 1: asymptotic convergence) and induced 2-norm (< 1: monotonic). "
         "With --observe the case is simulated and each predicted next-trial error is shown "
-        "next to the observed one.",
+        "next to the observed one. With --payload or --mass-scale, the worst case over a "
+        "box of plants while the law keeps the experiment's robot as its model.",
     )
     p.add_argument("experiment", help="an experiment TOML file, or 'paper'")
     p.add_argument("--case", action="append", help="only this case (repeatable)")
@@ -38,11 +40,14 @@ def add(sub: Any) -> None:
     p.add_argument(
         "--plot", type=output_file("--plot"), help="write a PNG of radius, norm and errors here"
     )
+    certify_robust.add_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Certify the cases, print one table per case."""
+    if certify_robust.wanted(args):
+        return certify_robust.run(args)
     from ..analysis.certificate import certify
     from ..config.paper import resolve_experiment
     from ..errors import ConfigError

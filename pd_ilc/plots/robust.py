@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -83,11 +84,28 @@ def plot_robust_certificate(cert: RobustCertificate, ax: Axes | None = None) -> 
     return handles
 
 
-def save_robust_figure(cert: RobustCertificate, path: str | Path) -> Path:
-    """Write :func:`plot_robust_certificate` of ``cert`` as a PNG file; return its path."""
+def save_robust_figure(certificates: Mapping[str, RobustCertificate], path: str | Path) -> Path:
+    """Write :func:`plot_robust_certificate` of each case side by side as a PNG file.
+
+    A case over more than two parameters gets a blank panel that says so.
+
+    Args:
+        certificates: case name -> its robust certificate.
+        path: the PNG file to write.
+
+    Returns:
+        The path written.
+    """
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.5, 4.0))
-    plot_robust_certificate(cert, ax=ax)
+    count = max(len(certificates), 1)
+    fig, axes = plt.subplots(1, count, figsize=(6.5 * count, 4.0), squeeze=False)
+    for ax, (name, cert) in zip(axes[0], certificates.items(), strict=False):
+        if cert.parameters.size <= 2:
+            plot_robust_certificate(cert, ax=ax)
+            ax.set_title(f"{name}: worst norm {cert.norm:.4g}")
+        else:
+            ax.set_axis_off()
+            ax.set_title(f"{name}: {cert.parameters.size} parameters (no plot)")
     fig.tight_layout()
     with storage_faults(path):
         fig.savefig(path, dpi=110)

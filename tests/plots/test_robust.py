@@ -44,7 +44,7 @@ def test_two_parameters_colour_each_point_by_its_norm(paper_robot, tmp_path):
     np.testing.assert_allclose(
         scatter.get_array(), [p.norm for p in sorted(cert.points, key=lambda p: p.values)]
     )
-    path = save_robust_figure(cert, tmp_path / "robust.png")
+    path = save_robust_figure({"fixed": cert}, tmp_path / "robust.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -1,0 +1,89 @@
+"""``pd-ilc certify EXPERIMENT --payload ... --mass-scale ...``: the robust certificate."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+from _toml import PAPER_TRAJECTORY, ROBOT, case_table, experiment_text, run_table
+
+from pd_ilc.cli.main import main
+
+EXPERIMENT = experiment_text(
+    "robust",
+    ROBOT,
+    PAPER_TRAJECTORY,
+    run_table(trials=3, duration=0.05),
+    case_table("switched", law="switched"),
+    case_table("fixed", law="fixed"),
+    case_table("feedback", law="pd-feedback"),
+)
+
+
+@pytest.fixture
+def experiment(tmp_path):
+    path = tmp_path / "robust.toml"
+    path.write_text(EXPERIMENT, encoding="utf-8")
+    return path
+
+
+def test_a_payload_and_a_mass_scale_range_give_the_worst_case_json_and_plot(
+    experiment, tmp_path, capsys
+) -> None:
+    out_json, out_png = tmp_path / "r.json", tmp_path / "r.png"
+    argv = ["certify", str(experiment), "--payload", "tool:0:2", "--mass-scale", "link2:0.5:1"]
+    argv += ["--grid", "2", "--refine", "1", "--iterations", "8"]
+    assert main([*argv, "--json", str(out_json), "--plot", str(out_png)]) == 0
+    text = capsys.readouterr().out
+    assert "robust certificate of 'robust' along qd over payload:tool 0 .. 2 [kg]" in text
+    assert "mass-scale:link2 0.5 .. 1 [factor]" in text
+    assert "case 'feedback': not certified" in text
+    report = json.loads(out_json.read_text(encoding="utf-8"))
+    switched = report["switched"]
+    assert switched["certified"] is True and switched["bound"] == "grid only"
+    assert switched["pairs"] == [0, 1] and report["fixed"]["pairs"] == [0]
+    assert set(switched["worst"]) == {"payload:tool", "mass-scale:link2"}
+    norms = [p["norm"] for p in switched["points"]]
+    assert switched["norm"] == max(norms)
+    assert len(norms) > 4  # the 2 x 2 grid and the refined points
+    assert f"worst norm {switched['norm']:.6f}" in text
+    assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["--payload", "tool:3:1"], r"range of payload:tool is reversed: 3 \.\. 1"),
+        (["--payload", "tool:1:1"], r"range of payload:tool is empty"),
+        (["--payload", "tool:-1:2"], r"reaches -1 \[kg\], but a payload must be >= 0"),
+        (["--payload", "tool:2"], r"expected FRAME:MIN:MAX \[kg\], e.g. tool0:0:3"),
+        (["--payload", "tool:a:2"], r"MIN and MAX are numbers"),
+        (["--mass-scale", "link2:0:1"], r"a mass-scale must be > 0"),
+        (["--payload", "tool:0:1", "--grid", "1"], r"at least 2 values per parameter"),
+    ],
+)
+def test_bad_ranges_are_refused_while_parsing(experiment, capsys, options, message) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["certify", str(experiment), *options])
+    assert exc.value.code == 2
+    assert re.search(message, capsys.readouterr().err)
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["--payload", "gripper:0:1"], r"has no frame 'gripper'.*'tool'"),
+        (["--mass-scale", "hand:0.5:1"], r"has no frame 'hand'"),
+        (["--mass-scale", "base_link:0.5:1"], r"'base_link' is fixed to the world"),
+        (["--sigma", "2"], r"--sigma 2 needs an identification: give --identified DIR"),
+        (["--identified", "ident", "--sigma", "2"], r"needs an identification, which this"),
+        (["--payload", "tool:0:1", "--observe"], r"--observe simulates the experiment's own"),
+        (["--payload", "tool:0:1", "--refine", "-1"], r"--refine must be >= 0"),
+    ],
+)
+def test_bad_boxes_are_errors_that_name_the_fix(experiment, capsys, options, message) -> None:
+    assert main(["certify", str(experiment), *options]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pd-ilc certify: error: ")
+    assert re.search(message, err), err
