@@ -460,6 +460,64 @@ def sampled_tables(report: dict[str, Any]) -> list[Table]:
     return [Table(caption, ["trial", "time [ms]", "max q error [rad]"], rows)]
 
 
+def robust_tables(report: dict[str, Any]) -> list[Table]:
+    """``bench_robust.py``: the robust certificate over a payload range, in trials."""
+    trial = report["trial_s"]
+    low, high = report["payload_range_kg"]
+    rows = []
+    for law, r in report["payload_range"].items():
+        rows.append(
+            [
+                law,
+                f"{r['points']} x {r['pairs']}",
+                num(r["seconds"], 3),
+                num(r["trials_worth"], 3),
+                f"{r['norm']:.4f} at {r['worst'][0]:g} kg",
+                f"{r['spectral_radius']:.4f}",
+                r["verdict"],
+            ]
+        )
+    caption = (
+        f"{report['robot']}, {report['duration_s']:g} s trials, payload {low:g} .. {high:g} kg "
+        f"at tool0 (grid 5, 2 refinements): one simulated trial {ms(trial)} ms"
+    )
+    tables = [
+        Table(
+            caption,
+            [
+                "law",
+                "points x pairs",
+                "time [s]",
+                "trials' worth",
+                "worst norm",
+                "radius",
+                "verdict",
+            ],
+            rows,
+        )
+    ]
+    growth = []
+    for key, label in (("grid", "grid of {} (1 parameter)"), ("parameters", "{} parameters")):
+        for n, r in report["growth"][key].items():
+            growth.append(
+                [
+                    label.format(n),
+                    str(r["points"]),
+                    num(r["seconds"], 3),
+                    num(r["trials_worth"], 3),
+                    num(r["trials_worth"] / r["points"], 2),
+                ]
+            )
+    tables.append(
+        Table(
+            "growth, the fixed law, no refinement (parameters: grid of 3 each)",
+            ["box", "points", "time [s]", "trials' worth", "per point"],
+            growth,
+        )
+    )
+    return tables
+
+
 def soak_tables(report: dict[str, Any]) -> list[Table]:
     """``soak.py``: long runs and their memory, kills resumed bit for bit."""
     parts = report["parts"]
@@ -541,6 +599,7 @@ REPORTS = {
     "commands": Report("commands_results.json", "bench_commands.py", command_tables),
     "install": Report("install_results.json", "bench_install.py", install_tables),
     "sampled": Report("sampled_results.json", "bench_sampled.py", sampled_tables),
+    "robust": Report("robust_results.json", "bench_robust.py", robust_tables),
     "soak": Report("soak_results.json", "soak.py", soak_tables),
 }
 

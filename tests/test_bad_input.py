@@ -7,6 +7,7 @@ import json
 import re
 import sys
 import warnings
+from argparse import Namespace
 from collections.abc import Callable
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from _toml import PAPER_TRAJECTORY, SATURATING_MOVE, case_table, experiment_text
 from _toml import ROBOT as ROBOT_TOML
 
 import pd_ilc
+from pd_ilc.cli.certify_robust import parameter_set as robust_box
 from pd_ilc.config.experiment import load_experiment
 from pd_ilc.errors import (
     ConfigError,
@@ -33,6 +35,7 @@ from pd_ilc.model.controller import JointController
 from pd_ilc.model.disturbance import CallableDisturbance, PaperDisturbance, RandomDisturbance
 from pd_ilc.model.limits import LimitWarning, check_trajectory_limits
 from pd_ilc.model.noise import GaussianNoise
+from pd_ilc.model.parameter_set import ParameterSet, PayloadRange
 from pd_ilc.model.robot import bundled_urdf_path, load_robot
 from pd_ilc.model.trajectory import (
     AnalyticTrajectory,
@@ -387,6 +390,42 @@ def _cases() -> list[tuple[str, Callable, type[Exception], str]]:
             r"'plant\.payload': cannot be combined with engine = \"mujoco\": MuJoCo compiles "
             r"the URDF file as it is, and this edits the model in Python; edit the URDF itself, "
             r"or use engine = \"pd-ilc\"",
+        ),
+        (
+            "robust-range-reversed",
+            lambda p, r: PayloadRange(frame="tool0", low=3.0, high=1.0),
+            ConfigError,
+            r"the range of payload:tool0 is reversed: 3 \.\. 1 \[kg\]; give the lower end "
+            r"first \(1 \.\. 3\)",
+        ),
+        (
+            "robust-range-empty",
+            lambda p, r: PayloadRange(frame="tool0", low=2.0, high=2.0),
+            ConfigError,
+            r"the range of payload:tool0 is empty: 2 \.\. 2 \[kg\]; give a lower end below",
+        ),
+        (
+            "robust-negative-mass",
+            lambda p, r: PayloadRange(frame="tool0", low=-1.0, high=2.0),
+            ConfigError,
+            r"reaches -1 \[kg\], but a payload must be >= 0; start the range at a physical",
+        ),
+        (
+            "robust-unknown-frame",
+            lambda p, r: ParameterSet((PayloadRange(frame="gripper", low=0.0, high=1.0),)).check(
+                r
+            ),
+            RobotModelError,
+            r"robot paper has no frame 'gripper'; its body frames are \[.*'tool'\]",
+        ),
+        (
+            "robust-sigma-without-identification",
+            lambda p, r: robust_box(
+                Namespace(payload=None, mass_scale=None, identified=None, sigma=2.0, observe=False)
+            ),
+            ConfigError,
+            r"--sigma 2 needs an identification: give --identified DIR \(the folder of an "
+            r"identification\) with it, or a range with --payload or --mass-scale",
         ),
         (
             "divergence-integrator",

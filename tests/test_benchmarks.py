@@ -98,3 +98,22 @@ def test_bench_chains_reports_equal_accuracy(tmp_path):
             assert [b["rtol"] for b in bdf] == [1e-6, 1e-8]
             assert bdf[1]["q_error"] < bdf[0]["q_error"] < 1e-4
             assert bdf[1]["n_steps_taken"] > bdf[0]["n_steps_taken"] >= 1
+
+
+def test_bench_robust_reports_every_law_and_growth(tmp_path):
+    out = tmp_path / "robust.json"
+    printed = _run(
+        "bench_robust.py",
+        *("--repeats", "1", "--duration", "0.05", "--grids", "2", "3", "--parameters", "2"),
+        *("--out", str(out)),
+    )
+    report = json.loads(out.read_text())
+    assert report["trial_s"] > 0 and "one simulated trial" in printed
+    rows = report["payload_range"]
+    assert set(rows) == {"switched (the example's)", "fixed", "norm-optimal (qd)"}
+    assert rows["switched (the example's)"]["pairs"] == 5 and rows["fixed"]["pairs"] == 1
+    for row in rows.values():
+        assert row["points"] == 7 and row["trials_worth"] > 0  # grid 5, 2 refinements
+        assert row["verdict"] in {"monotonic", "asymptotic", "not convergent"}
+    assert [r["points"] for r in report["growth"]["grid"].values()] == [2, 3]
+    assert [r["points"] for r in report["growth"]["parameters"].values()] == [3, 9]
