@@ -21,6 +21,7 @@ Prints the tables; ``--out`` writes them as JSON.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -136,6 +137,9 @@ def main(argv: list[str] | None = None) -> int:
         "payload_range_kg": [PAYLOAD.low, PAYLOAD.high],
         "target_trials": TARGET_TRIALS,
         "trial_s": trial_s,
+        # NumPy's BLAS threads: on a loaded machine one thread spares the Lanczos steps'
+        # re-orthogonalisation the threads' hand-offs (several times faster there)
+        "openblas_num_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
         "payload_range": one_d,
         "growth": {"grid": by_grid, "parameters": by_parameters},
     }

@@ -30,6 +30,7 @@ import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -290,20 +291,25 @@ def certify_robust(
     nv = robot.nv
     law.check(n_trials, nv)
     t = time_grid(duration, dt)
-    # The law's L comes from its own model; the PD-type laws' L needs none (only the grid).
+    # The law's L comes from its own model; the PD-type laws' L needs none.
     model_robot = law.robot if isinstance(law, ModelBasedLaw) else robot
     pairs: dict[tuple[float, ...], int] = {}
     for j in range(n_trials - 1):
         pairs.setdefault(_gain_key(law, j, nv), j)
-    learns = {}
-    for key, j in pairs.items():
-        g = law.gains(j, nv)
-        own = lift_desired(model_robot, trajectory, t, kp=g.kp, kd=g.kd)
-        learns[key] = learning_operator(law, j, own, nv)
+    model_based = isinstance(law, ModelBasedLaw)
+    learns: dict[tuple[float, ...], Any] = {}
 
     def lifted(plant: RobotModel, j: int) -> LiftedModel:
         g = law.gains(j, nv)
         return lift_desired(plant, trajectory, t, kp=g.kp, kd=g.kd)
+
+    def learning(key: tuple[float, ...], plant_model: LiftedModel) -> Any:
+        # The PD-type laws' L takes only the grid from a model: the plant's serves.
+        if key not in learns:
+            j = pairs[key]
+            own = lifted(model_robot, j) if model_based else plant_model
+            learns[key] = learning_operator(law, j, own, nv)
+        return learns[key]
 
     def evaluate(
         values: tuple[float, ...], keys: list[tuple[float, ...]], refined: bool
@@ -313,8 +319,9 @@ def certify_robust(
         radius_max, products = 0.0, 0
         for key in keys:
             j = pairs[key]
+            model = lifted(plant, j)
             radius, norm, sweeps = map_norm_and_radius(
-                lifted(plant, j), learns[key], iterations=iterations, matched=False
+                model, learning(key, model), iterations=iterations, matched=False
             )
             products += sweeps
             radius_max = max(radius_max, radius)
