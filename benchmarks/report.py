@@ -479,7 +479,8 @@ def robust_tables(report: dict[str, Any]) -> list[Table]:
         )
     caption = (
         f"{report['robot']}, {report['duration_s']:g} s trials, payload {low:g} .. {high:g} kg "
-        f"at tool0 (grid 5, 2 refinements): one simulated trial {ms(trial)} ms"
+        f"at tool0 (grid 5, 2 refinements): one simulated trial {ms(trial)} ms; NumPy's BLAS "
+        f"threads: {report.get('openblas_num_threads', 'not recorded')}"
     )
     tables = [
         Table(
@@ -497,7 +498,7 @@ def robust_tables(report: dict[str, Any]) -> list[Table]:
         )
     ]
     growth = []
-    for key, label in (("grid", "grid of {} (1 parameter)"), ("parameters", "{} parameters")):
+    for key, label in (("grid", "grid of {} (1 parameter)"), ("parameters", "{} parameter(s)")):
         for n, r in report["growth"][key].items():
             growth.append(
                 [

@@ -292,14 +292,16 @@ def certify_robust(
     law.check(n_trials, nv)
     t = time_grid(duration, dt)
     # The law's L comes from its own model; the PD-type laws' L needs none.
+    model_based = isinstance(law, ModelBasedLaw)
     model_robot = law.robot if isinstance(law, ModelBasedLaw) else robot
     pairs: dict[tuple[float, ...], int] = {}
     for j in range(n_trials - 1):
         pairs.setdefault(_gain_key(law, j, nv), j)
-    model_based = isinstance(law, ModelBasedLaw)
     learns: dict[tuple[float, ...], Any] = {}
 
     def lifted(plant: RobotModel, j: int) -> LiftedModel:
+        # The one place a plant becomes its G: the certificate reads it only through
+        # LiftedModel.apply / adjoint (and the diagonal blocks of a sample-by-sample law).
         g = law.gains(j, nv)
         return lift_desired(plant, trajectory, t, kp=g.kp, kd=g.kd)
 
