@@ -23,6 +23,7 @@ from .limits import (
     trajectory_limit_violations,
 )
 from .noise import GaussianNoise, MeasurementNoise, SampledNoise
+from .parameter_set import MassScaleRange, ParameterRange, ParameterSet, PayloadRange
 from .plant_changes import (
     PayloadSchedule,
     edit_urdf,
@@ -53,9 +54,13 @@ __all__ = [
     "JointFriction",
     "LimitViolation",
     "LimitWarning",
+    "MassScaleRange",
     "MeasurementNoise",
     "NoDisturbance",
     "PaperDisturbance",
+    "ParameterRange",
+    "ParameterSet",
+    "PayloadRange",
     "PayloadSchedule",
     "Quintic",
     "RandomDisturbance",
