@@ -3006,7 +3006,8 @@ def _cli_faults() -> list[tuple[str, str, int, str]]:
         ("learn-record-binary", "", 2, r"line 1: byte 0x89 is not UTF-8 text"),
         ("learn-record-empty", "", 2, r"line 1: the log is empty \(0 bytes\)"),
         ("learn-record-missing", "", 2, r"cannot read the log .*: No such file or directory"),
-        ("learn-record-folder", "", 2, r"cannot read the log .*: Is a directory"),
+        # a folder is a ROS 2 bag (an empty one is not)
+        ("learn-record-folder", "", 2, r"is not a readable rosbag2 bag \(.*\); give the bag's"),
         ("learn-record-bom-crlf", "", 0, r"^$"),
     ]
 

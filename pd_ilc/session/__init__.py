@@ -7,6 +7,8 @@ between two commands. The workflow, in the order a round flows through it:
   feedforward), checked against the hardware limits, as NPZ and CSV files with a checksum.
 - :mod:`~pd_ilc.session.recorded`: the robot's log of the trial (a CSV file or arrays)
   read onto the experiment's grid as a :class:`~pd_ilc.sim.TrialResult`.
+- :mod:`~pd_ilc.session.alignment`: a ROS 2 bag's joint states (absolute time) as the
+  trial's log: which trial it is and when it started (``pd-ilc[ros]``).
 - :mod:`~pd_ilc.session.settings`: the hardware limits and log tolerances of the
   experiment's ``[session]`` table.
 - :mod:`~pd_ilc.session.session`: :class:`IlcSession`, the session folder (a result folder
@@ -14,18 +16,23 @@ between two commands. The workflow, in the order a round flows through it:
 """
 
 from ..config.experiment import read_session_table
+from .alignment import Alignment, BagOptions, bag_log, read_bag
 from .commands import Command, read_command
 from .recorded import TrialLog, log_csv, read_log, recorded_trial, resample_log
 from .session import IlcSession, command_path
 from .settings import SessionSettings, session_settings
 
 __all__ = [
+    "Alignment",
+    "BagOptions",
     "Command",
     "IlcSession",
     "SessionSettings",
     "TrialLog",
+    "bag_log",
     "command_path",
     "log_csv",
+    "read_bag",
     "read_command",
     "read_log",
     "read_session_table",

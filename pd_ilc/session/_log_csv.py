@@ -34,6 +34,8 @@ class TrialLog:
         command: the ``# command = <sha256>`` header, or None.
         lines: (m,) the file line of each row, or None (arrays: rows are "samples").
         source: the file, or "" for arrays.
+        stamps: (m,) a bag's stamp of each row [ns, the bag's clock], or None.
+        topic: a bag's topic the rows came from ("" for a file or arrays).
     """
 
     t: FloatArray
@@ -44,9 +46,14 @@ class TrialLog:
     command: str | None = None
     lines: tuple[int, ...] | None = None
     source: str = ""
+    stamps: tuple[int, ...] | None = None
+    topic: str = ""
 
     def where(self, k: int) -> str:
-        """Row ``k`` for a message: ``"log.csv, line 12"`` or ``"sample 10"``."""
+        """Row ``k`` for a message: ``"log.csv, line 12"``, ``"sample 10"`` or a bag's stamp."""
+        if self.stamps is not None:
+            seconds, ns = divmod(self.stamps[k], 10**9)
+            return f"{self.source}, topic {self.topic} at stamp {seconds}.{ns:09d} s"
         if self.lines is None:
             return f"sample {k}"
         return f"{self.source}, line {self.lines[k]}"

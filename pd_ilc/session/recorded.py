@@ -14,13 +14,19 @@ runs it and logs it. The log is a CSV file::
 ``dq_<joint>`` the speeds [rad/s], ``tau_<joint>`` the torque the drive APPLIED [N m] (the
 robot's PD plus the feedforward, after any saturation). Columns are taken by name, in any
 order; every joint of the robot needs its three columns, and no other column is allowed.
-The log may have any rate at or above the grid's, with timestamp jitter.
+The log may have any rate at or above the grid's, with timestamp jitter, or the rate of
+the robot's joint controller when the experiment's ``[controller]`` states one below the
+grid's (a 500 Hz arm on a 1 ms grid); gaps are then counted in the controller's ticks.
+A ROS 2 bag is read into the same log (:mod:`pd_ilc.session.alignment`).
 
 Resampling (:func:`resample_log`): q by cubic Hermite interpolation through the logged
 (q, q') pairs (error O(h^4) in the log step h, where linear interpolation of q would be
 O(h^2 q''): 4e-6 rad at 500 Hz for |q''| = 9 rad/s^2, as large as a learned trial's
 error), q' and the torque linearly (O(h^2); the torque is what the next trial replays and
-the learning laws read no derivative of it). The torque's feedforward part is known
+the learning laws read no derivative of it). For a log step h the errors are at most
+h^4/384 max|q''''| (q), h^2/8 max|q'''| (q') and h^2/8 max|d^2(tau - tff)/dt^2| (torque)
+(:func:`resampling_accuracy`): at 500 Hz (h = 2 ms, 4 ms across a lost sample) about
+4e-14 (7e-13) and 5e-7 (2e-6) times those derivatives. The torque's feedforward part is known
 exactly (the command's, linear between grid times): only the rest, the robot's feedback,
 is interpolated. A grid time up to :data:`EDGE_STEPS` grid steps
 outside the log (timestamp jitter at the ends) is extrapolated from the nearest interval.
@@ -39,6 +45,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, frozen
 from ..errors import ConfigError
@@ -71,6 +78,7 @@ def recorded_trial(
     command: str,
     feedforward: FloatArray | None = None,
     max_gap_steps: float = MAX_GAP_STEPS,
+    robot_rate: float | None = None,
 ) -> TrialResult:
     """The trial a log recorded, checked and resampled onto the grid.
 
@@ -84,7 +92,10 @@ def recorded_trial(
         command: the sha256 of the command it must have run.
         feedforward: (n, nv) the command's feedforward [N m] (see :func:`resample_log`),
             or None.
-        max_gap_steps: longest gap interpolated over [grid steps].
+        max_gap_steps: longest gap interpolated over [grid steps] (controller ticks, for a
+            controller slower than the grid).
+        robot_rate: the robot's controller rate [Hz] (a log at it is accepted when it is
+            below the grid's), or None.
 
     Returns:
         The :class:`~pd_ilc.sim.TrialResult` on the grid: q, q' and the applied torque
@@ -96,7 +107,7 @@ def recorded_trial(
             has a gap, is too slow or too short, or it is in degrees (named).
     """
     check_identity(log, trial, command)
-    check_times(log, grid, max_gap_steps)
+    check_times(log, grid, max_gap_steps, robot_rate)
     q, dq, tau = resample_log(log.t, log.q, log.dq, log.tau, grid, feedforward)
     check_units(q, dq, qd, dqd, joint_names, log.source or "the log")
     return TrialResult(
@@ -140,14 +151,32 @@ def check_identity(log: TrialLog, trial: int, command: str) -> None:
         )
 
 
-def check_times(log: TrialLog, grid: FloatArray, max_gap_steps: float = MAX_GAP_STEPS) -> None:
+def check_times(
+    log: TrialLog,
+    grid: FloatArray,
+    max_gap_steps: float = MAX_GAP_STEPS,
+    robot_rate: float | None = None,
+) -> None:
     """The log's time: increasing, no long gap, a rate at or above the grid's, the whole trial.
+
+    Args:
+        log: the log.
+        grid: (n,) the trial's grid [s].
+        max_gap_steps: the longest gap [log steps: the grid's, or the controller's ticks
+            when ``robot_rate`` is below the grid's].
+        robot_rate: the robot's controller rate [Hz], or None (the log must be at the
+            grid's rate or above).
 
     Raises:
         ConfigError: naming the rows (lines or samples), the times and the bound.
     """
     t = log.t
-    dt = float(np.median(np.diff(grid)))
+    grid_dt = float(np.median(np.diff(grid)))
+    # A controller slower than the grid logs at its own rate: that is the log's step.
+    dt = grid_dt if robot_rate is None else max(grid_dt, 1.0 / float(robot_rate))
+    step_text = f"dt = {dt * 1e3:.4g} ms" if dt == grid_dt else f"tick {dt * 1e3:.4g} ms"
+    whose = "the grid's" if dt == grid_dt else "the robot's controller's"
+    unit = "grid steps" if dt == grid_dt else "controller ticks"
     steps = np.diff(t)
     bad = np.flatnonzero(steps <= 0)
     if bad.size:
@@ -162,14 +191,14 @@ def check_times(log: TrialLog, grid: FloatArray, max_gap_steps: float = MAX_GAP_
         )
     median = float(np.median(steps))
     if median > RATE_SLACK * dt:
-        unit = ""
+        hint = ""
         if 0.1 * dt <= median / 1e3 <= RATE_SLACK * dt:
-            unit = " (is t in milliseconds? give it in seconds)"
+            hint = " (is t in milliseconds? give it in seconds)"
         raise ConfigError(
             f"{log.source or 'the log'} is sampled at {1 / median:.4g} Hz (median step "
-            f"{median * 1e3:.4g} ms), below the grid's {1 / dt:.4g} Hz (dt = {dt * 1e3:.4g} "
-            f"ms){unit}; log at {1 / dt:.4g} Hz or faster, or use a coarser dt in the "
-            "experiment",
+            f"{median * 1e3:.4g} ms), below {whose} {1 / dt:.4g} Hz ({step_text}){hint}; log "
+            f"at {1 / dt:.4g} Hz or faster, or use a coarser dt in the experiment (a "
+            "controller slower than the grid: state its rate, [controller] frequency)",
             name="t",
             value=median,
         )
@@ -178,8 +207,9 @@ def check_times(log: TrialLog, grid: FloatArray, max_gap_steps: float = MAX_GAP_
         k = int(gap[0])
         raise ConfigError(
             f"{log.where(k)} to {log.where(k + 1)}: a gap of {steps[k] * 1e3:.4g} ms (t = "
-            f"{t[k]:.6g} to {t[k + 1]:.6g} s), longer than {max_gap_steps:g} grid steps "
-            f"({max_gap_steps * dt * 1e3:.4g} ms); samples were lost: run the trial again",
+            f"{t[k]:.6g} to {t[k + 1]:.6g} s), longer than {max_gap_steps:g} {unit} "
+            f"({max_gap_steps * dt * 1e3:.4g} ms); samples were lost: run the trial again "
+            "(or allow longer gaps: [session] max_gap_steps)",
             name="t",
             value=float(steps[k]),
         )
@@ -241,6 +271,32 @@ def resample_log(
     return q_grid, dq_grid, tau_grid
 
 
+def resampling_accuracy(
+    step: float, d4q: ArrayLike, d3q: ArrayLike, d2feedback: ArrayLike = 0.0
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The largest errors of :func:`resample_log` for a log step ``step`` [s].
+
+    The cubic Hermite interpolant through (q, q') on an interval of length h is within
+    h^4/384 max|q''''| of q; linear interpolation within h^2/8 max|f''| of f (f = q' and the
+    torque's feedback part tau - tff).
+
+    Args:
+        step: the longest log step h [s] (twice the rate's step across a lost sample).
+        d4q: bound on |q''''| [rad/s^4] (a number or one per joint).
+        d3q: bound on |q'''| [rad/s^3].
+        d2feedback: bound on |d^2 (tau - tff)/dt^2| [N m/s^2].
+
+    Returns:
+        The bounds on the q [rad], q' [rad/s] and torque [N m] errors.
+    """
+    h = float(step)
+    return (
+        np.asarray(d4q, dtype=np.float64) * h**4 / 384.0,
+        np.asarray(d3q, dtype=np.float64) * h**2 / 8.0,
+        np.asarray(d2feedback, dtype=np.float64) * h**2 / 8.0,
+    )
+
+
 def check_units(
     q: FloatArray,
     dq: FloatArray,
@@ -292,4 +348,5 @@ __all__ = [
     "read_log",
     "recorded_trial",
     "resample_log",
+    "resampling_accuracy",
 ]

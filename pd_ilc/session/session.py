@@ -15,6 +15,7 @@ files, the OS lock) in the run-folder layout, plus the commands::
     DIR/manifest.json, DIR/experiment.toml           the inputs (a copy of the experiment)
     DIR/commands/trial_NNNN.{npz,csv}                 each trial's command
     DIR/trials/<case>/trial_NNNN.npz                  each recorded trial
+    DIR/logs/trial_NNNN.json                          a bag's topic, stamps and alignment
     DIR/<case>.{npz,json}, DIR/summary.json           once the last trial is recorded
 
 so :func:`~pd_ilc.results.read_trials`, :func:`~pd_ilc.results.load_results` and
@@ -62,6 +63,7 @@ from ..results.folder import MANIFEST
 from ..results.run_folder import experiment_fingerprint
 from ..results.writer import ResultWriter
 from ..sim import TrialResult, time_grid
+from .alignment import BagOptions, bag_log
 from .commands import Command, check_feedforward, command_csv, command_npz
 from .commands import read_command as read_command_file
 from .recorded import TrialLog, log_from_arrays, read_log, recorded_trial
@@ -348,21 +350,57 @@ class IlcSession:
         *,
         clip: bool | None = None,
         max_torque_rate: ArrayLike | None = None,
+        bag: BagOptions | None = None,
     ) -> TrialRecord:
-        """Store the pending trial from a log file, then write the next command.
+        """Store the pending trial from a log file or a ROS 2 bag, then write the next command.
 
         ``clip`` and ``max_torque_rate`` change the session's settings from the next command
-        on, as in :meth:`record`.
+        on, as in :meth:`record`. A folder ``path`` is a rosbag2 bag (MCAP or SQLite, read
+        with ``pd-ilc[ros]``; :mod:`pd_ilc.session.alignment`): its joint states, the trial
+        it names and its start (given, from the runner's start message, or fitted) are read
+        as ``bag`` says (default :class:`BagOptions`), and stored beside the trial
+        (:meth:`log_source`).
 
         Raises:
-            ConfigError: a bad log (the message names the line or column and the fix), a bad
-                setting, or a next command beyond the limits; nothing is written then.
+            ConfigError: a bad log (the message names the line, column, topic or stamp and
+                the fix), a bad setting, or a next command beyond the limits; nothing is
+                written then.
         """
-        log = read_log(path, self.experiment.robot.joint_names)
-        return self._store_trial(log, clip=clip, max_torque_rate=max_torque_rate)
+        names = self.experiment.robot.joint_names
+        if bag is None and not Path(path).is_dir():
+            log = read_log(path, names)
+            return self._store_trial(log, clip=clip, max_torque_rate=max_torque_rate)
+        command = self.command  # raises when complete
+        options = BagOptions() if bag is None else bag
+        log, alignment, states = bag_log(path, names, command, options)
+        source = {
+            "format": "rosbag2",
+            "bag": str(Path(path).resolve()),
+            "topic": options.topic,
+            "stamp": options.stamp,
+            "effort_topic": options.effort_topic,
+            "velocity": options.velocity,
+            "messages": int(states.stamps.size),
+            "dropped_stamps": states.dropped,
+            "alignment": alignment.describe(),
+        }
+        return self._store_trial(log, clip=clip, max_torque_rate=max_torque_rate, source=source)
+
+    def log_source(self, trial: int) -> dict[str, Any] | None:
+        """What trial ``trial``'s bag was read as (topic, stamps, alignment), or None (CSV)."""
+        rel = log_source_path(trial)
+        if rel not in self._store.files:
+            return None
+        data: dict[str, Any] = json.loads((self.folder / rel).read_text(encoding="utf-8"))
+        return data
 
     def _store_trial(
-        self, log: TrialLog, *, clip: bool | None, max_torque_rate: ArrayLike | None
+        self,
+        log: TrialLog,
+        *,
+        clip: bool | None,
+        max_torque_rate: ArrayLike | None,
+        source: dict[str, Any] | None = None,
     ) -> TrialRecord:
         command = self.command  # raises when complete
         j = command.trial
@@ -382,6 +420,7 @@ class IlcSession:
             command=command.sha256,
             feedforward=command.feedforward,
             max_gap_steps=self.settings_for(j).max_gap_steps,
+            robot_rate=self._robot_rate(),
         )
         record = inputs.record(result)
         following = None
@@ -391,6 +430,8 @@ class IlcSession:
         if change is not None:  # before the trial: a repair writes the command with it
             self._store.write_json(change.path, change.describe())
             self._changes.append(change)
+        if source is not None:  # before the trial: what the trial was read from
+            self._store.write_json(log_source_path(j), source)
         self._store.write_trial(self.case, record)
         self._records.append(record)
         if following is not None:
@@ -400,6 +441,13 @@ class IlcSession:
         return record
 
     # -- internals ----------------------------------------------------------------------
+    def _robot_rate(self) -> float | None:
+        """The rate [Hz] of the experiment's sampled controller, or None."""
+        controller = self.experiment.settings.controller
+        if controller is None or not controller.sampled:
+            return None
+        return controller.frequency
+
     def _change(
         self, from_trial: int, *, clip: bool | None, max_torque_rate: ArrayLike | None
     ) -> SettingsChange | None:
@@ -536,6 +584,13 @@ class SettingsChange:
 
 #: The folder of a session's setting changes (one JSON file per change).
 CHANGES_FOLDER = "settings"
+#: The folder of what each bag-recorded trial was read as (one JSON file per trial).
+LOGS_FOLDER = "logs"
+
+
+def log_source_path(trial: int) -> str:
+    """The folder-relative path of what trial ``trial``'s bag was read as."""
+    return f"{LOGS_FOLDER}/trial_{trial:04d}.json"
 
 
 def _stored_changes(store: ResultWriter) -> list[SettingsChange]:
@@ -559,9 +614,11 @@ def _fingerprint(
 __all__ = [
     "CHANGES_FOLDER",
     "KIND",
+    "LOGS_FOLDER",
     "IlcSession",
     "SessionSettings",
     "SettingsChange",
     "command_path",
+    "log_source_path",
     "session_settings",
 ]
