@@ -2,18 +2,57 @@
 
 - ``pd-ilc learn EXPERIMENT.toml --out DIR``: start; writes trial 0's command.
 - ``pd-ilc learn DIR --record LOG.csv``: store the trial the log recorded, write the next
-  command.
+  command; ``--record BAG/`` reads a ROS 2 bag (``pd-ilc[ros]``: ``--topic``, ``--stamp``,
+  ``--effort-topic``, ``--velocity``, ``--trial``/``--command``, ``--start``).
 - ``pd-ilc learn DIR``: where the session is.
 """
 
 from __future__ import annotations
 
 import argparse
+import decimal
+import re
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ._format import add_no_figures, output_folder, positive_float
+from ._format import add_no_figures, nonnegative_int, output_folder, positive_float
+
+#: The options that read a ROS 2 bag (``--record BAG/``): ``args`` name -> BagOptions field
+#: (``--command`` is stored as ``command_sha``: ``args.command`` is the subcommand's name).
+BAG_OPTIONS = {
+    "topic": "topic",
+    "stamp": "stamp",
+    "effort_topic": "effort_topic",
+    "velocity": "velocity",
+    "trial": "trial",
+    "command_sha": "command",
+    "start": "start",
+}
+
+
+def stamp_ns(text: str) -> int:
+    """A time in a bag's clock, in seconds (``1735035000.123456789``), as integer ns."""
+    try:
+        value = decimal.Decimal(text.strip())
+    except decimal.InvalidOperation:
+        value = decimal.Decimal("NaN")
+    if not value.is_finite():
+        raise argparse.ArgumentTypeError(
+            f"expected a time in seconds of the bag's clock (e.g. 1735035000.123456789), got "
+            f"{text!r}"
+        )
+    return int((value * 10**9).to_integral_value(decimal.ROUND_HALF_EVEN))
+
+
+def sha256_text(text: str) -> str:
+    """A command's sha256: 64 hexadecimal digits."""
+    if not re.fullmatch(r"[0-9a-f]{64}", text.strip().lower()):
+        raise argparse.ArgumentTypeError(
+            f"expected the command's sha256 (64 hexadecimal digits, its '# command = ...' "
+            f"line), got {text!r}"
+        )
+    return text.strip().lower()
 
 
 def add(sub: Any) -> None:
@@ -28,7 +67,52 @@ def add(sub: Any) -> None:
     p.add_argument("target", type=Path, help="an experiment file (.toml) or a session folder")
     p.add_argument("--out", type=output_folder(), help="the new session's folder")
     p.add_argument("--case", default=None, help="the experiment's case (default its first)")
-    p.add_argument("--record", type=Path, default=None, help="the log of the pending trial")
+    p.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        help="the log of the pending trial: a CSV file, or a ROS 2 bag's folder (pd-ilc[ros])",
+    )
+    bag = p.add_argument_group("ROS 2 bags (--record BAG/)")
+    bag.add_argument(
+        "--topic", default=None, help="the sensor_msgs/JointState topic (default /joint_states)"
+    )
+    bag.add_argument(
+        "--stamp",
+        choices=("header", "receive"),
+        default=None,
+        help="the messages' header stamps (default) or the bag's receive times",
+    )
+    bag.add_argument(
+        "--effort-topic",
+        default=None,
+        help="a JointState topic of the commanded effort, instead of --topic's effort",
+    )
+    bag.add_argument(
+        "--velocity",
+        choices=("logged", "positions"),
+        default=None,
+        help="the logged velocities (default), or differentiated from the positions",
+    )
+    bag.add_argument(
+        "--trial",
+        type=nonnegative_int,
+        default=None,
+        help="the trial the bag is of (when it holds no start message on /pd_ilc/command)",
+    )
+    bag.add_argument(
+        "--command",
+        dest="command_sha",
+        type=sha256_text,
+        default=None,
+        help="the sha256 of the command it ran (with --trial)",
+    )
+    bag.add_argument(
+        "--start",
+        type=stamp_ns,
+        default=None,
+        help="the trial's start [s, the bag's clock] (default the start message's, else fitted)",
+    )
     p.add_argument(
         "--max-torque-rate",
         type=positive_float,
@@ -74,12 +158,16 @@ def learn(args: argparse.Namespace) -> int:
                 name=asked[0].lstrip("-").replace("-", "_"),
                 value=str(target),
             )
+        options = _bag_options(args)
         finished = None
         with IlcSession.open(target) as session:
             if args.record is not None:
                 record = session.record_log(
-                    args.record, clip=args.clip, max_torque_rate=args.max_torque_rate
+                    args.record, clip=args.clip, max_torque_rate=args.max_torque_rate, bag=options
                 )
+                source = session.log_source(record.index)
+                if source is not None:
+                    print(_bag_summary(source))
                 worst = float(record.metrics.max_abs_error.max())
                 print(
                     f"trial {record.index}: max|e| = {worst:.4g} rad (per joint "
@@ -144,6 +232,53 @@ def learn(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bag_options(args: argparse.Namespace) -> Any:
+    """The bag options asked for (None: none), refused without a bag folder to read."""
+    from ..session import BagOptions
+
+    asked = {
+        field: getattr(args, name)
+        for name, field in BAG_OPTIONS.items()
+        if getattr(args, name) is not None
+    }
+    if not asked:
+        return None
+    flags = " ".join(f"--{name.replace('_', '-')}" for name in asked)
+    if args.record is None or not args.record.is_dir():
+        what = "no --record" if args.record is None else f"--record {args.record} (a file)"
+        raise ConfigError(
+            f"{flags} read a ROS 2 bag, but {what} was given; give the bag's folder "
+            f"(pd-ilc learn {args.target} --record BAG/ {flags} ...)",
+            name=next(iter(asked)),
+            value=str(args.record),
+        )
+    return BagOptions(**asked)
+
+
+def _bag_summary(source: dict[str, Any]) -> str:
+    """What a bag was read as: messages, lost stamps, the alignment."""
+    align = source["alignment"]
+    how = {"given": "as given (--start)", "message": "from the runner's start message"}
+    text = (
+        f"bag {source['bag']}: {source['messages']} stamps on {source['topic']} "
+        f"({source['stamp']} stamps"
+    )
+    if source["dropped_stamps"]:
+        text += f", {source['dropped_stamps']} incomplete left out"
+    text += f"); trial start at {align['start']} s "
+    if align["method"] == "fit":
+        scale = ", ".join(f"{x:.4g}" for x in align["effort_scale"])
+        text += (
+            f"fitted +-{align['uncertainty'] * 1e6:.3g} us (PD-law residual "
+            f"{align['torque_residual']:.3g} N m rms, effort scale {scale})"
+        )
+    else:
+        text += how[align["method"]]
+    if align["residual"] is not None:
+        text += f"; rms |q - qd| = {align['residual']:.3g} rad"
+    return text
+
+
 def _figures(folder: Path, experiment: Any, case: str, history: Any) -> None:
     """The figures ``pd-ilc run`` draws, into the complete session's folder (its manifest)."""
     from ..config.experiment import ExperimentResult
@@ -185,7 +320,8 @@ def _status(session: Any) -> None:
         f"  # trial = {done}\n  # command = {command.sha256}\n"
         "then the header t, q_<joint>..., dq_<joint>..., tau_<joint>... "
         f"({', '.join(command.joint_names)}); then\n"
-        f"  pd-ilc learn {session.folder} --record LOG.csv"
+        f"  pd-ilc learn {session.folder} --record LOG.csv\n"
+        "(or record a ROS 2 bag with both lines on /pd_ilc/command: --record BAG/)"
     )
 
 

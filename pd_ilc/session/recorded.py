@@ -129,6 +129,12 @@ def check_identity(log: TrialLog, trial: int, command: str) -> None:
         f"run trial {trial}'s command (its files hold '# trial = {trial}' and "
         f"'# command = {command}') and copy both lines into the log's header"
     )
+    if log.stamps is not None:  # a bag: the runner's start message, or --trial/--command
+        fix = (
+            f"run trial {trial}'s command (its files hold '# trial = {trial}' and "
+            f"'# command = {command}') and record the bag with the runner's start message, "
+            "or give the bag of that trial"
+        )
     if log.lines is not None and log.trial is None:
         raise ConfigError(f"{where} has no '# trial = j' line; {fix}", name="trial", value=None)
     if log.trial is not None and log.trial != trial:

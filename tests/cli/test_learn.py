@@ -190,3 +190,69 @@ def test_a_session_stopped_by_a_limit_goes_on_with_a_recorded_change(started, tm
     change.write_text(change.read_text().replace("100000.0", "1000000.0"))
     with pytest.raises(HistoryFormatError, match=r"from_trial_0001\.json"):
         IlcSession.open(out)
+
+
+def bag_of(out, folder, trial, *, start_message=True, epoch=1_750_000_000_123_456_789):
+    """A bag of the trial's motion (q = qd - 1e-3, the PD law's effort), absolute stamps."""
+    from _rosbag import write_bag
+
+    command = read_command(out / "commands" / f"trial_{trial:04d}.npz")
+    t = np.arange(-0.05, command.t[-1] + 0.05, 1e-3)
+    inside = np.clip(t, 0.0, command.t[-1])
+    qd = np.column_stack([np.interp(inside, command.t, c) for c in command.qd.T])
+    dqd = np.column_stack([np.interp(inside, command.t, c) for c in command.dqd.T])
+    q = qd - 1e-3
+    tau = (qd - q) @ command.kp.T
+    stamps = epoch + np.round(t * 1e9).astype(np.int64)
+    text = f"# trial = {trial}\n# command = {command.sha256}\n# start = {epoch}\n"
+    return write_bag(
+        folder,
+        command.joint_names,
+        stamps,
+        q,
+        dqd,
+        tau,
+        start=text if start_message else None,
+        start_at=epoch,
+    )
+
+
+def test_record_a_bag_prints_its_alignment(started, tmp_path, capsys):
+    _, out, _ = started
+    bag = bag_of(out, tmp_path / "bag0", 0)
+    assert main(["learn", str(out), "--record", str(bag), "--no-figures"]) == 0
+    text = capsys.readouterr().out
+    assert re.search(
+        r"bag .*bag0: 3\d\d stamps on /joint_states \(header stamps\); trial start at "
+        r"1750000000\.123456789 s from the runner's start message; rms \|q - qd\| = 0\.001 rad",
+        text,
+    ), text
+    assert "trial 0: max|e| = 0.001 rad" in text
+    bag = bag_of(out, tmp_path / "bag1", 1, start_message=False)
+    command = read_command(out / "commands" / "trial_0001.npz")
+    argv = ["learn", str(out), "--record", str(bag), "--trial", "1", "--command", command.sha256]
+    argv += ["--start", "1750000000.123456789", "--no-figures"]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "trial start at 1750000000.123456789 s as given (--start)" in text
+    assert "complete" in text
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--topic", "/joint_states"], r"--topic read a ROS 2 bag, but --record .*log\.csv \(a "),
+        (["--start", "soon"], r"argument --start: expected a time in seconds of the bag's clock"),
+        (["--command", "abc"], r"argument --command: expected the command's sha256"),
+    ],
+)
+def test_bag_options_need_a_bag(started, tmp_path, capsys, extra, message):
+    _, out, _ = started
+    log = good_log(out, tmp_path / "log.csv", 0)
+    code = 0
+    try:
+        code = main(["learn", str(out), "--record", str(log), *extra])
+    except SystemExit as exc:  # argparse refuses a bad value itself
+        code = int(exc.code or 0)
+    assert code == 2
+    assert re.search(message, capsys.readouterr().err)
