@@ -6,8 +6,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from _toml import PAPER_TRAJECTORY, ROBOT, case_table, experiment_text, run_table, table
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
+from scipy.interpolate import CubicHermiteSpline
 
 STORE = get_typestore(Stores.ROS2_HUMBLE)
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite": StoragePlugin.SQLITE3}
@@ -78,3 +80,54 @@ def write_bag(
                     writer.write(conn, int(received[k]), data)
                 number += 1
     return path
+
+
+# -- a session's trial as a ros2_control arm records it ------------------------------
+
+NAMES = ("joint1", "joint2")
+DURATION = 0.5  # [s]
+DT = 1e-3  # [s]
+JITTER = 2e-4  # [s]
+LAG = 3e-3  # [s] the arm follows qd this late (a PD's tracking lag)
+PRE, POST = 0.3, 0.2  # [s] recorded before and after the trial
+EFFORT_STD = 1e-3  # [N m] noise of the logged effort
+
+
+def experiment(tmp_path: Path, rate: float) -> Path:
+    tables = [
+        ROBOT,
+        PAPER_TRAJECTORY,
+        run_table(trials=3, duration=DURATION, dt=DT, torque_limit=[2000.0, 2000.0]),
+        case_table("pd", law="switched"),
+        table("session", max_torque_rate=1e7),
+    ]
+    if rate < 1 / DT:
+        tables.append(table("controller", frequency=rate, hold="zoh"))
+    path = tmp_path / f"arm_{rate:g}.toml"
+    path.write_text(experiment_text("bags", *tables))
+    return path
+
+
+def motion(command, rate, seed):
+    """Stamps [ns] (random epoch, jitter), and q, dq, tau of a lagging arm under the PD."""
+    rng = np.random.default_rng(seed)
+    start = int(rng.integers(1_600_000_000, 1_800_000_000)) * 10**9 + int(rng.integers(10**9))
+    nominal = np.arange(-PRE, DURATION + POST, 1.0 / rate)
+    t_rel = nominal + rng.uniform(-JITTER, JITTER, nominal.size)
+    stamps = start + np.round(t_rel * 1e9).astype(np.int64)
+    t = (stamps - start).astype(np.float64) * 1e-9  # the times a reader gets back
+    spline = CubicHermiteSpline(command.t, command.qd, command.dqd, axis=0)
+    inside = np.clip(t, 0.0, DURATION)
+    q = spline(np.clip(t - LAG, 0.0, DURATION))
+    dq = spline(np.clip(t - LAG, 0.0, DURATION), 1)
+    ff = np.column_stack(
+        [np.interp(inside, command.t, command.feedforward[:, i]) for i in range(2)]
+    )
+    tau = (spline(inside) - q) @ command.kp.T + (spline(inside, 1) - dq) @ command.kd.T + ff
+    tau += rng.normal(0.0, EFFORT_STD, tau.shape)  # the drive's effort reading
+    return start, stamps, t, q, dq, tau
+
+
+def start_text(command, start=None):
+    text = f"# trial = {command.trial}\n# command = {command.sha256}\n"
+    return text if start is None else text + f"# start = {start}\n"

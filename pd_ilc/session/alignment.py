@@ -56,7 +56,8 @@ from .commands import Command
 #: How the start was found.
 METHODS = ("given", "message", "fit")
 #: A fit is ambiguous when the position mismatch has a second, distinct minimum below this
-#: factor times the best one.
+#: factor times the best one (or times its rise over one log step, when that is larger: the
+#: mismatch's resolution).
 AMBIGUITY_RATIO = 4.0
 #: A fit needs the best position mismatch below this fraction of its median over the
 #: starts the bag allows (else the motion does not pin a start: the arm stood still).
@@ -240,16 +241,22 @@ def fit_start(states: JointStates, command: Command) -> Alignment:
             value=None,
         )
     rival = _rival(mismatch, best)
-    if rival is not None and mismatch[rival] < AMBIGUITY_RATIO * mismatch[best]:
-        starts = [stamp_text(origin + round(offsets[k] * 1e9)) for k in (best, rival)]
-        raise ConfigError(
-            f"{states.source}, topic {topic}: ambiguous fit: the positions match the command's "
-            f"motion from {starts[0]} s ({np.sqrt(mismatch[best]):.3g} rad rms) and from "
-            f"{starts[1]} s ({np.sqrt(mismatch[rival]):.3g} rad rms); {fix}",
-            name="start",
-            value=starts,
-        )
-    coarse = float(offsets[best])
+    # Minima compared between the sampled offsets (a valley narrower than a log step).
+    at_best, low_best = _vertex(mismatch, offsets, best)
+    if rival is not None:
+        at_rival, low_rival = _vertex(mismatch, offsets, rival)
+        # the best's value, or the mismatch's resolution: its rise over one log step
+        near = mismatch[max(best - 1, 0) : best + 2]
+        if low_rival < AMBIGUITY_RATIO * max(low_best, float(np.sort(near)[1] - near.min())):
+            starts = [stamp_text(origin + round(x * 1e9)) for x in (at_best, at_rival)]
+            raise ConfigError(
+                f"{states.source}, topic {topic}: ambiguous fit: the positions match the "
+                f"command's motion from {starts[0]} s ({np.sqrt(low_best):.3g} rad rms) and "
+                f"from {starts[1]} s ({np.sqrt(low_rival):.3g} rad rms); {fix}",
+                name="start",
+                value=starts,
+            )
+    coarse = at_best
     tau, sigma, law_rms, effort_rms, gain = _law_fit(states, t, command, coarse, lo, hi, step)
     if not law_rms <= LAW_TOLERANCE * effort_rms:
         start_q = stamp_text(origin + round(coarse * 1e9))
@@ -289,6 +296,20 @@ def _position_mismatch(
             total += (np.interp(times, t, q[:, i]) - np.tile(target[:, i], rows)) ** 2
         out[a : a + chunk] = total.reshape(-1, g.size).mean(axis=1) / q.shape[1]
     return out
+
+
+def _vertex(mismatch: FloatArray, offsets: FloatArray, k: int) -> tuple[float, float]:
+    """The parabola's vertex through the minimum ``k`` and its neighbours: (offset, value)."""
+    if k == 0 or k == mismatch.size - 1:
+        return float(offsets[k]), float(mismatch[k])
+    a, b, c = mismatch[k - 1], mismatch[k], mismatch[k + 1]
+    curvature = a - 2 * b + c
+    if curvature <= 0:
+        return float(offsets[k]), float(b)
+    shift = 0.5 * (a - c) / curvature  # [steps], within +-0.5 at a sampled minimum
+    value = b - 0.125 * (a - c) ** 2 / curvature
+    step = offsets[k + 1] - offsets[k]
+    return float(offsets[k] + shift * step), max(float(value), 0.0)
 
 
 def _rival(mismatch: FloatArray, best: int) -> int | None:
