@@ -73,6 +73,13 @@ def add(sub: Any) -> None:
         default=None,
         help="the log of the pending trial: a CSV file, or a ROS 2 bag's folder (pd-ilc[ros])",
     )
+    p.add_argument(
+        "--command-bag",
+        type=output_folder("--command-bag"),
+        default=None,
+        help="also write the pending command as a ROS 2 bag (a JointTrajectory for "
+        "ros2_control, the gains in its metadata) into this new folder (pd-ilc[ros])",
+    )
     bag = p.add_argument_group("ROS 2 bags (--record BAG/)")
     bag.add_argument(
         "--topic", default=None, help="the sensor_msgs/JointState topic (default /joint_states)"
@@ -177,6 +184,8 @@ def learn(args: argparse.Namespace) -> int:
                 if session.complete:
                     finished = (session.experiment, session.case, session.history)
             _status(session)
+            if args.command_bag is not None:
+                _write_command_bag(session, args.command_bag)
         if finished is not None and args.figures:  # the last trial: the run's figures
             _figures(target, *finished)
         return 0
@@ -230,6 +239,15 @@ def learn(args: argparse.Namespace) -> int:
         )
         _status(session)
     return 0
+
+
+def _write_command_bag(session: Any, folder: Path) -> None:
+    """The pending command as a JointTrajectory bag (refused once the session is complete)."""
+    from ..session import command_bag
+
+    command = session.command  # raises when complete
+    command_bag(command, folder)
+    print(f"trial {command.trial}'s command as a ROS 2 bag (JointTrajectory): {folder}")
 
 
 def _bag_options(args: argparse.Namespace) -> Any:

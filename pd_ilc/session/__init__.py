@@ -4,7 +4,8 @@ A real arm is not a plant of the learning loop: its trials happen outside the pr
 between two commands. The workflow, in the order a round flows through it:
 
 - :mod:`~pd_ilc.session.commands`: trial j's command (desired motion, gains,
-  feedforward), checked against the hardware limits, as NPZ and CSV files with a checksum.
+  feedforward), checked against the hardware limits, as NPZ and CSV files with a checksum
+  (and, with ``pd-ilc[ros]``, :func:`command_bag`: a JointTrajectory bag for ros2_control).
 - :mod:`~pd_ilc.session.recorded`: the robot's log of the trial (a CSV file or arrays)
   read onto the experiment's grid as a :class:`~pd_ilc.sim.TrialResult`.
 - :mod:`~pd_ilc.session.alignment`: a ROS 2 bag's joint states (absolute time) as the
@@ -16,6 +17,7 @@ between two commands. The workflow, in the order a round flows through it:
 """
 
 from ..config.experiment import read_session_table
+from ._command_ros import command_bag
 from .alignment import Alignment, BagOptions, bag_log, read_bag
 from .commands import Command, read_command
 from .recorded import TrialLog, log_csv, read_log, recorded_trial, resample_log
@@ -30,6 +32,7 @@ __all__ = [
     "SessionSettings",
     "TrialLog",
     "bag_log",
+    "command_bag",
     "command_path",
     "log_csv",
     "read_bag",

@@ -256,3 +256,13 @@ def test_bag_options_need_a_bag(started, tmp_path, capsys, extra, message):
         code = int(exc.code or 0)
     assert code == 2
     assert re.search(message, capsys.readouterr().err)
+
+
+def test_the_pending_command_as_a_bag(started, tmp_path, capsys):
+    _, out, _ = started
+    assert main(["learn", str(out), "--command-bag", str(tmp_path / "cmd0")]) == 0
+    assert f"trial 0's command as a ROS 2 bag (JointTrajectory): {tmp_path / 'cmd0'}" in (
+        capsys.readouterr().out
+    )
+    from_bag = read_command(tmp_path / "cmd0")
+    assert from_bag.sha256 == read_command(out / "commands" / "trial_0000.npz").sha256
