@@ -25,8 +25,9 @@ O(h^2 q''): 4e-6 rad at 500 Hz for |q''| = 9 rad/s^2, as large as a learned tria
 error), q' and the torque linearly (O(h^2); the torque is what the next trial replays and
 the learning laws read no derivative of it). For a log step h the errors are at most
 h^4/384 max|q''''| (q), h^2/8 max|q'''| (q') and h^2/8 max|d^2(tau - tff)/dt^2| (torque)
-(:func:`resampling_accuracy`): at 500 Hz (h = 2 ms, 4 ms across a lost sample) about
-4e-14 (7e-13) and 5e-7 (2e-6) times those derivatives. The torque's feedforward part is known
+(:func:`resampling_accuracy`): at 500 Hz (h = 2 ms; 4 ms across a lost sample) 4.2e-14
+(6.7e-13) and 5e-7 (2e-6) times those derivatives, 3.4e-12 rad (5.4e-11) and 1.4e-5 rad/s
+(5.4e-5) for sin 3t. The torque's feedforward part is known
 exactly (the command's, linear between grid times): only the rest, the robot's feedback,
 is interpolated. A grid time up to :data:`EDGE_STEPS` grid steps
 outside the log (timestamp jitter at the ends) is extrapolated from the nearest interval.

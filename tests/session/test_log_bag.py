@@ -64,10 +64,11 @@ def test_bag_gives_the_trial_of_the_csv(setup, storage, tmp_path):
     assert source["alignment"]["method"] == "message"
     assert source["alignment"]["start_ns"] == start  # exact to the stamp
     assert source["dropped_stamps"] == 1 and source["messages"] == stamps.size - 1
-    # the lost stamp doubles one log step: the resampling bound there (the motion is the
-    # paper's qd = sin/cos of 3 t and 3.5 t: |q''''| <= 3.5^4, |q'''| <= 3.5^3)
+    # the lost stamp doubles one log step: the bag's resampling error there plus the CSV's
+    # (the paper's qd = sin 3t, cos 3t: |q''''| = 81, |q'''| = 27)
     step = 2 * (1 / rate + 2 * JITTER)
-    bound_q, bound_dq, _ = resampling_accuracy(step, 3.5**4 * 1.2, 3.5**3 * 1.2)
+    wide, narrow = (resampling_accuracy(h, 3.0**4, 3.0**3) for h in (step, step / 2))
+    bound_q, bound_dq = wide[0] + narrow[0], wide[1] + narrow[1]
     ours, theirs = record.result, reference.result
     assert np.abs(ours.q - theirs.q).max() <= bound_q + 1e-15
     assert np.abs(ours.dq - theirs.dq).max() <= bound_dq
