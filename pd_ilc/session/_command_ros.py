@@ -25,8 +25,9 @@ from typing import Any
 
 import numpy as np
 
+from .._arguments import check_paths
 from .._optional import optional_import
-from ..errors import ConfigError
+from ..errors import ArgumentTypeError, ConfigError
 from .commands import COMMAND_FORMAT, Command
 
 #: The topic of the command's JointTrajectory.
@@ -57,6 +58,14 @@ def command_bag(command: Command, path: str | Path, *, storage: str = "mcap") ->
         ConfigError: ``path`` exists, or an unknown storage.
         MissingDependencyError: ``rosbags`` is not installed.
     """
+    check_paths(path=path)
+    if not isinstance(command, Command):
+        raise ArgumentTypeError(
+            f"command must be a pd_ilc.session.Command, got {type(command).__name__}",
+            name="command",
+            value=command,
+            expected="a Command",
+        )
     optional_import("rosbags", "writing commands as ROS 2 bags")
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore

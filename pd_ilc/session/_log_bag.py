@@ -16,6 +16,7 @@ the joint states' clock).
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +26,7 @@ import numpy as np
 
 from .._arguments import check_paths
 from .._optional import optional_import
-from .._validation import FloatArray, frozen
+from .._validation import FloatArray, frozen, shown, whole_number
 from ..errors import ConfigError
 from ._log_csv import TrialLog
 
@@ -86,9 +87,20 @@ class BagOptions:
                     value=value,
                 )
         if self.trial is not None:
-            object.__setattr__(self, "trial", int(self.trial))
+            object.__setattr__(self, "trial", whole_number(self.trial, "trial"))
         if self.start is not None:
-            object.__setattr__(self, "start", int(self.start))
+            what = "a whole number of ns in the bag's clock (>= 0)"
+            object.__setattr__(self, "start", whole_number(self.start, "start", what=what))
+        command = self.command
+        if command is not None and not (
+            isinstance(command, str) and re.fullmatch(r"[0-9a-f]{64}", command)
+        ):
+            raise ConfigError(
+                f"command = {shown(command)} is not a command's sha256 (64 hexadecimal digits, "
+                "the command file's '# command = ...' line)",
+                name="command",
+                value=command,
+            )
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ from numpy.typing import ArrayLike
 
 from .._arguments import check_paths
 from ..config.experiment import Experiment, load_experiment
-from ..errors import ConfigError
+from ..errors import ArgumentTypeError, ConfigError
 from ..ilc.history import History, TrialRecord
 from ..ilc.laws import TrialGains
 from ..ilc.provenance import run_metadata
@@ -366,6 +366,14 @@ class IlcSession:
                 the fix), a bad setting, or a next command beyond the limits; nothing is
                 written then.
         """
+        check_paths(path=path)
+        if bag is not None and not isinstance(bag, BagOptions):
+            raise ArgumentTypeError(
+                f"bag must be a pd_ilc.session.BagOptions or None, got {type(bag).__name__}",
+                name="bag",
+                value=bag,
+                expected="a BagOptions",
+            )
         names = self.experiment.robot.joint_names
         if bag is None and not Path(path).is_dir():
             log = read_log(path, names)

@@ -235,3 +235,28 @@ def test_empty_velocity_or_effort(pending, tmp_path):
     record = s.record_log(bag, bag=BagOptions(velocity="positions"))
     assert s.log_source(0)["velocity"] == "positions"
     assert record.metrics.max_abs_error.max() < 0.1
+
+
+def test_a_robot_rate_below_the_grids_needs_the_controller(pending, tmp_path):
+    """500 Hz on a 1 ms grid without [controller]: refused, naming the fix."""
+    s, command, _ = pending
+    start, stamps, _, q, dq, tau = motion(command, 500.0, seed=9)
+    bag = write_bag(tmp_path / "b", NAMES, stamps, q, dq, tau, start=start_text(command, start))
+    refused(
+        s,
+        bag,
+        r"b is sampled at (49|50)\d\.?\d* Hz .*below the grid's 1000 Hz \(dt = 1 ms\); log "
+        r"at 1000 Hz or faster, .*state its rate, \[controller\] frequency\)",
+    )
+
+
+def test_bag_options_are_checked(pending, tmp_path):
+    s, _, _ = pending
+    with pytest.raises(ConfigError, match=r"command = 'abc' \(str\) is not a command's sha256"):
+        BagOptions(command="abc")
+    with pytest.raises(ConfigError, match=r"trial must be an integer >= 0, got -1"):
+        BagOptions(trial=-1)
+    with pytest.raises(TypeError, match=r"start must be a whole number of ns in the bag's clock"):
+        BagOptions(start="now")
+    with pytest.raises(TypeError, match=r"bag must be a pd_ilc\.session\.BagOptions or None"):
+        s.record_log(tmp_path, bag={"topic": "/joint_states"})
