@@ -72,12 +72,12 @@ def write_bag(
         number = 0
         dropped = set(drop)
         for k, stamp in enumerate(stamps):
-            for half in halves:
+            for part, half in enumerate(halves):
                 if number not in dropped:
                     values = [a[k, half] if a.shape[1] else a[k, :0] for a in (q, dq, tau)]
                     msg = joint_state([names[i] for i in half], int(stamp), *values)
                     data = STORE.serialize_cdr(msg, "sensor_msgs/msg/JointState")
-                    writer.write(conn, int(received[k]), data)
+                    writer.write(conn, int(received[k]) + 50_000 * part, data)  # halves apart
                 number += 1
     return path
 

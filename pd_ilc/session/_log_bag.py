@@ -50,7 +50,8 @@ class BagOptions:
     Attributes:
         topic: the JointState topic of the robot's state.
         stamp: ``"header"`` (the messages' header stamps) or ``"receive"`` (the bag's
-            receive times).
+            receive times; the messages of one tick, merged by their header stamp, take
+            the first one's).
         effort_topic: a JointState topic whose effort is the commanded torque (taken
             instead of ``topic``'s effort, linear between its stamps), or None.
         velocity: ``"logged"``, or ``"positions"`` (the speeds differentiated from the
@@ -299,13 +300,18 @@ def _joint_states(
     topic = options.topic
     need_effort = options.effort_topic is None
     need_velocity = options.velocity == "logged"
-    rows: dict[int, np.ndarray] = {}  # stamp -> (3, nv): q, dq, tau (NaN: not seen yet)
+    rows: dict[int, np.ndarray] = {}  # tick -> (3, nv): q, dq, tau (NaN: not seen yet)
+    # A tick is its header stamp; its time is that stamp, or (--stamp receive) the first
+    # receive time of its messages (a tick split over messages is received piece by piece).
+    times: dict[int, int] = {}
     seen: set[str] = set()
     latest: int | None = None
     connections = [c for c in reader.connections if c.topic == topic]
     for connection, receive, raw in reader.messages(connections=connections):
         msg = store.deserialize_cdr(raw, connection.msgtype)
         stamp = _stamp(msg, receive, options.stamp)
+        header = _stamp(msg, receive, "header")
+        tick = header if header else stamp  # no header stamp: each message a tick of its own
         where = f"{folder}, topic {topic} at stamp {stamp_text(stamp)} s"
         names = list(msg.name)
         seen.update(names)
@@ -334,8 +340,8 @@ def _joint_states(
                 name=field,
                 value=stamp,
             )
-        if stamp not in rows:
-            if latest is not None and stamp < latest:
+        if tick not in rows:
+            if options.stamp == "header" and latest is not None and stamp < latest:
                 raise ConfigError(
                     f"{where}: the time goes back {(latest - stamp) * 1e-9:.6g} s from stamp "
                     f"{stamp_text(latest)} s (a clock jump, or two recordings in one bag); "
@@ -344,9 +350,10 @@ def _joint_states(
                     name="t",
                     value=stamp,
                 )
-            rows[stamp] = np.full((3, nv), np.nan)
+            rows[tick] = np.full((3, nv), np.nan)
+            times[tick] = stamp
             latest = stamp
-        row = rows[stamp]
+        row = rows[tick]
         for m, name in enumerate(names):
             i = index.get(name)
             if i is None:
@@ -377,8 +384,9 @@ def _joint_states(
             name="joint_names",
             value=sorted(seen),
         )
-    stamps = np.array(sorted(rows), dtype=np.int64)
-    table = np.stack([rows[int(s)] for s in stamps])  # (m, 3, nv)
+    ticks = sorted(rows, key=lambda k: times[k])
+    stamps = np.array([times[k] for k in ticks], dtype=np.int64)
+    table = np.stack([rows[k] for k in ticks])  # (m, 3, nv)
     bad = np.flatnonzero(~np.all(np.isfinite(table), axis=(1, 2)))
     complete = np.ones(stamps.size, dtype=bool)
     complete[bad] = False
@@ -390,6 +398,14 @@ def _joint_states(
                 name="position",
                 value=int(stamps[k]),
             )
+    if complete.sum() < 2:
+        raise ConfigError(
+            f"{folder}, topic {topic}: {int(complete.sum())} of {stamps.size} stamps hold all "
+            f"the robot's joints {list(joint_names)}; a tick's messages share one header "
+            "stamp (are the joints published with different stamps, or none?)",
+            name="topic",
+            value=topic,
+        )
     stamps, table = stamps[complete], table[complete]
     tau = table[:, 2].copy()
     if options.effort_topic is not None:

@@ -107,14 +107,14 @@ def test_given_start_and_receive_stamps(setup, tmp_path):
     with new_session(path, tmp_path / "bag") as s:
         command = s.command
         start, stamps, _, q, dq, tau = motion(command, rate, seed=3)
-        bag = write_bag(tmp_path / "b", NAMES, stamps, q, dq, tau, receive_delay=0)
+        bag = write_bag(tmp_path / "b", NAMES, stamps, q, dq, tau, receive_delay=0, split=True)
         options = BagOptions(trial=0, command=command.sha256, start=start, stamp="receive")
         record = s.record_log(bag, bag=options)
-        assert s.log_source(0)["alignment"] == {
-            **s.log_source(0)["alignment"],
-            "method": "given",
-            "start_ns": start,
-        }
+        source = s.log_source(0)
+    # a tick's two halves, received 50 us apart, are one stamp: the first one's time
+    assert source["messages"] == stamps.size and source["dropped_stamps"] == 0
+    assert source["alignment"]["method"] == "given"
+    assert source["alignment"]["start_ns"] == start
     assert record.metrics.max_abs_error.max() > 0
 
 
