@@ -275,26 +275,15 @@ def _bag_options(args: argparse.Namespace) -> Any:
 
 def _bag_summary(source: dict[str, Any]) -> str:
     """What a bag was read as: messages, lost stamps, the alignment."""
-    align = source["alignment"]
-    how = {"given": "as given (--start)", "message": "from the runner's start message"}
+    from ..session import Alignment
+
     text = (
         f"bag {source['bag']}: {source['messages']} stamps on {source['topic']} "
         f"({source['stamp']} stamps"
     )
     if source["dropped_stamps"]:
         text += f", {source['dropped_stamps']} incomplete left out"
-    text += f"); trial start at {align['start']} s "
-    if align["method"] == "fit":
-        scale = ", ".join(f"{x:.4g}" for x in align["effort_scale"])
-        text += (
-            f"fitted +-{align['uncertainty'] * 1e6:.3g} us (PD-law residual "
-            f"{align['torque_residual']:.3g} N m rms, effort scale {scale})"
-        )
-    else:
-        text += how[align["method"]]
-    if align["residual"] is not None:
-        text += f"; rms |q - qd| = {align['residual']:.3g} rad"
-    return text
+    return f"{text}); {Alignment.from_description(source['alignment']).summary()}"
 
 
 def _figures(folder: Path, experiment: Any, case: str, history: Any) -> None:

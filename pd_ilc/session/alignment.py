@@ -117,14 +117,28 @@ class Alignment:
             "effort_scale": None if self.effort_scale is None else list(self.effort_scale),
         }
 
+    @classmethod
+    def from_description(cls, data: dict[str, Any]) -> Alignment:
+        """The alignment :meth:`describe` gave (as stored beside a trial)."""
+        scale = data.get("effort_scale")
+        return cls(
+            start=int(data["start_ns"]),
+            method=str(data["method"]),
+            uncertainty=float(data["uncertainty"]),
+            residual=data.get("residual"),
+            torque_residual=data.get("torque_residual"),
+            effort_scale=None if scale is None else tuple(float(x) for x in scale),
+        )
+
     def summary(self) -> str:
         """One line for a terminal."""
         how = {"given": "as given", "message": "from the runner's start message", "fit": ""}
         text = f"trial start at {stamp_text(self.start)} s"
         if self.method == "fit":
+            scale = ", ".join(f"{x:.4g}" for x in self.effort_scale or ())
             text += (
-                f", fitted: +-{self.uncertainty * 1e6:.3g} us, residual "
-                f"{self.torque_residual:.3g} N m rms"
+                f" fitted +-{self.uncertainty * 1e6:.3g} us (PD-law residual "
+                f"{self.torque_residual:.3g} N m rms, effort scale {scale})"
             )
         else:
             text += f" {how[self.method]}"

@@ -234,7 +234,7 @@ def test_record_a_bag_prints_its_alignment(started, tmp_path, capsys):
     argv += ["--start", "1750000000.123456789", "--no-figures"]
     assert main(argv) == 0
     text = capsys.readouterr().out
-    assert "trial start at 1750000000.123456789 s as given (--start)" in text
+    assert "trial start at 1750000000.123456789 s as given; rms |q - qd|" in text
     assert "complete" in text
 
 

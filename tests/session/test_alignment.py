@@ -85,6 +85,12 @@ def test_alignment_is_checked_and_described():
         Alignment(0, "guess")
     text = Alignment(1_700_000_000_000_000_001, "given").summary()
     assert text == "trial start at 1700000000.000000001 s as given"
+    fit = Alignment(5 * 10**9, "fit", 2.5e-6, 1e-3, 0.02, (1.0, 0.98))
+    assert Alignment.from_description(fit.describe()) == fit
+    assert fit.summary() == (
+        "trial start at 5.000000000 s fitted +-2.5 us (PD-law residual 0.02 N m rms, effort "
+        "scale 1, 0.98); rms |q - qd| = 0.001 rad"
+    )
     with pytest.raises(ConfigError, match=r"stamp = 'bag' is not one of header, receive"):
         BagOptions(stamp="bag")
     with pytest.raises(ConfigError, match=r"topic = 'joint_states' is not a ROS topic"):

@@ -260,3 +260,14 @@ def test_bag_options_are_checked(pending, tmp_path):
         BagOptions(start="now")
     with pytest.raises(TypeError, match=r"bag must be a pd_ilc\.session\.BagOptions or None"):
         s.record_log(tmp_path, bag={"topic": "/joint_states"})
+
+
+def test_without_rosbags_the_message_names_the_extra(pending, tmp_path, monkeypatch):
+    import sys
+
+    from pd_ilc.errors import MissingDependencyError
+
+    s, _, _ = pending
+    monkeypatch.setitem(sys.modules, "rosbags", None)  # as if not installed
+    with pytest.raises(MissingDependencyError, match=r'pip install "pd-ilc\[ros\]"'):
+        s.record_log(tmp_path)
