@@ -33,7 +33,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from pd_ilc.model.robot import load_robot
-from pd_ilc.session.commands import Command, read_command
+from pd_ilc.session import Command, read_command
 
 STORE = get_typestore(Stores.ROS2_HUMBLE)
 STATE_TOPIC = "/joint_states"

@@ -17,9 +17,9 @@ between two commands. The workflow, in the order a round flows through it:
 """
 
 from ..config.experiment import read_session_table
-from ._command_ros import command_bag
+from ._command_ros import command_bag, read_command
 from .alignment import Alignment, BagOptions, bag_log, read_bag
-from .commands import Command, read_command
+from .commands import Command
 from .recorded import TrialLog, log_csv, read_log, recorded_trial, resample_log
 from .session import IlcSession, command_path
 from .settings import SessionSettings, session_settings

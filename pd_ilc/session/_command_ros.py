@@ -1,7 +1,8 @@
 """A trial's command as a ROS 2 bag for ros2_control: :func:`command_bag`, read back.
 
-Internal to :mod:`pd_ilc.session.commands` (whose :func:`read_command` reads a bag's
-folder through :func:`read_command_bag`); written and read with ``rosbags``
+Internal to :mod:`pd_ilc.session`, which re-exports :func:`command_bag` and
+:func:`read_command` (a command file, as :func:`pd_ilc.session.commands.read_command`
+reads it, or a command bag's folder); written and read with ``rosbags``
 (``pd-ilc[ros]``).
 
 The bag holds one ``trajectory_msgs/msg/JointTrajectory`` on :data:`TRAJECTORY_TOPIC`: the
@@ -29,6 +30,7 @@ from .._arguments import check_paths
 from .._optional import optional_import
 from ..errors import ArgumentTypeError, ConfigError
 from .commands import COMMAND_FORMAT, Command
+from .commands import read_command as read_command_file
 
 #: The topic of the command's JointTrajectory.
 TRAJECTORY_TOPIC = "/pd_ilc/trajectory"
@@ -145,6 +147,38 @@ def _custom_data(folder: Path) -> dict[str, str]:
     return dict(info.get("custom_data") or {})
 
 
+def read_command(path: str | Path) -> Command:
+    """Read a command (``.npz``, ``.csv``, or a command bag's folder); checksum verified.
+
+    Raises:
+        ConfigError: the file or bag cannot be read, is not a pd-ilc command, or does not
+            match its checksum (altered).
+    """
+    check_paths(path=path)
+    folder = Path(path)
+    if not folder.is_dir():
+        return read_command_file(folder)
+    try:
+        command, recorded = read_command_bag(folder)
+    except (ValueError, KeyError, TypeError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(
+            f"{folder} is not a readable pd-ilc command bag ({type(exc).__name__}: {exc}); "
+            "use the bag the session wrote",
+            name="command",
+            value=str(folder),
+        ) from None
+    if command.sha256 != recorded:
+        raise ConfigError(
+            f"{folder} does not match its checksum ({command.sha256[:16]}... != "
+            f"{recorded[:16]}...): it was altered; use the bag the session wrote",
+            name="command",
+            value=str(folder),
+        )
+    return command
+
+
 def read_command_bag(path: str | Path) -> tuple[Command, str]:
     """The command a bag holds and the sha256 it records (the caller compares them).
 
@@ -238,5 +272,6 @@ __all__ = [
     "TRAJECTORY_TYPE",
     "command_bag",
     "command_header",
+    "read_command",
     "read_command_bag",
 ]

@@ -263,7 +263,7 @@ def command_csv(command: Command) -> str:
 
 
 def read_command(path: str | Path) -> Command:
-    """Read a command file (``.npz``, ``.csv``, or a ROS 2 bag's folder) and verify its checksum.
+    """Read a command file (``.npz`` or ``.csv``) and verify its checksum.
 
     Raises:
         ConfigError: the file cannot be read, is not a pd-ilc command, or does not match
@@ -271,11 +271,7 @@ def read_command(path: str | Path) -> Command:
     """
     file = Path(path)
     try:
-        if file.is_dir():  # a ROS 2 bag's folder (pd_ilc.session._command_ros)
-            from ._command_ros import read_command_bag
-
-            command, recorded = read_command_bag(file)
-        elif file.suffix == ".npz":
+        if file.suffix == ".npz":
             command, recorded = _read_npz(file)
         else:
             command, recorded = _read_csv(file)

@@ -11,7 +11,7 @@ from _toml import PAPER_TRAJECTORY, ROBOT, experiment_text, run_table
 
 from pd_ilc.cli.main import main
 from pd_ilc.results import read_trials
-from pd_ilc.session.commands import read_command
+from pd_ilc.session import read_command
 from pd_ilc.session.recorded import log_csv
 
 EXPERIMENT = experiment_text(

@@ -12,9 +12,8 @@ from rosbags.typesys import Stores, get_typestore
 from ruamel.yaml import YAML
 
 from pd_ilc.errors import ConfigError
-from pd_ilc.session import IlcSession
+from pd_ilc.session import IlcSession, read_command
 from pd_ilc.session._command_ros import METADATA_KEY, TRAJECTORY_TOPIC, command_bag
-from pd_ilc.session.commands import read_command
 
 EXPERIMENT = experiment_text(
     "command-bag",
