@@ -103,6 +103,12 @@ def run_command(
             f"the command is for joints {list(command.joint_names)}, the robot has "
             f"{list(robot.joint_names)}"
         )
+    if command.controller is not None and command.controller.sampled:
+        raise SystemExit(
+            f"the command is for a sampled arm ({command.controller.frequency:g} Hz, "
+            'hold = "zoh"); this stand-in arm is simulated continuous: give the experiment '
+            '[controller] hold = "continuous" to try a session with it'
+        )
     rng = np.random.default_rng([seed, command.trial])
     grid = np.linspace(command.t[0], command.t[-1], (command.t.size - 1) * REFINE + 1)
     t_log = log_times(float(command.t[-1]), rate, jitter, rng)

@@ -129,18 +129,50 @@ class DivergenceError(PdIlcError, ArithmeticError):
         self.trial = trial
 
 
+class DivergedTrialError(DivergenceError):
+    """A trial logged on a real arm diverged: its error passed the bound, or it was cut short.
+
+    Attributes:
+        reason: ``"max_error"`` or ``"cut_short"``.
+        details: the JSON-able facts (:class:`pd_ilc.session.diverged.DivergedTrial`).
+    """
+
+    def __init__(
+        self, message: str, *, reason: str, time: float, trial: int, details: dict[str, object]
+    ) -> None:
+        super().__init__(message, cause="control", time=time, trial=trial)
+        self.reason = reason
+        self.details = details
+
+
 class UnstableGainsError(ConfigError):
     """Gains whose sampled joint loop fails the frozen-time stability check.
 
     Attributes:
         scale: the largest factor (< 1) on the gains that passes, or 0 when none was found.
         radius: the largest spectral radius of the loop with the gains as given.
+        trial: the trial whose gains failed, when known.
+        beta: that trial's gain scale beta(j), when known.
+        beta_max: the largest stable beta for the same base gains (0 when even beta = 1
+            fails), when known.
     """
 
-    def __init__(self, message: str, *, scale: float, radius: float) -> None:
+    def __init__(
+        self,
+        message: str,
+        *,
+        scale: float,
+        radius: float,
+        trial: int | None = None,
+        beta: float | None = None,
+        beta_max: float | None = None,
+    ) -> None:
         super().__init__(message, name="kp0", value=radius)
         self.scale = scale
         self.radius = radius
+        self.trial = trial
+        self.beta = beta
+        self.beta_max = beta_max
 
 
 class HistoryFormatError(PdIlcError, ValueError):

@@ -11,6 +11,9 @@ from collections.abc import Mapping, Sequence
 
 #: The paper's two-link arm, bundled with pd-ilc.
 ROBOT = '[robot]\nsource = "paper"\n'
+#: A joint controller treated as continuous on purpose: a session needs a [controller],
+#: and the stand-in arm of examples/external_robot.py is simulated continuous.
+CONTINUOUS = '[controller]\nhold = "continuous"\n'
 
 
 def toml_value(value: object) -> str:

@@ -2018,6 +2018,7 @@ def test_file_run_too_large(tmp_path):
 SESSION_TOML = ROBOT_TOML + (
     '[trajectory]\ntype = "paper"\n'
     "[run]\ntrials = 3\nduration = 0.2\ndt = 0.002\ntorque_limit = [300.0, 100.0]\n"
+    '[controller]\nhold = "continuous"\n'
 )
 
 

@@ -71,7 +71,10 @@ def entries(tmp_path_factory) -> dict[str, tuple[Callable[..., Any], dict[str, A
     (folder / "small.toml").write_text(EXPERIMENT)
     (folder / "sweep.toml").write_text(SWEEP)
     (folder / "session.toml").write_text(
-        EXPERIMENT.replace("dt = 0.001", "dt = 0.001\ntorque_limit = [300.0, 100.0]")
+        EXPERIMENT.replace(
+            "dt = 0.001",
+            'dt = 0.001\ntorque_limit = [300.0, 100.0]\n[controller]\nhold = "continuous"',
+        )
     )
     robot = pd_ilc.load_robot("paper")
     trajectory = pd_ilc.paper_trajectory()

@@ -28,6 +28,7 @@ it at one point means that the sampled loop diverges near that posture.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -381,12 +382,96 @@ def stable_beta(
     return _largest_passing(loop, kp, kd, hi / 2.0, hi, min_decay)
 
 
+class UnstableGainsWarning(UserWarning):
+    """A simulation runs a trial whose sampled loop fails the frozen-time check.
+
+    Simulating an unstable loop is legitimate (to see how it grows); the warning says which
+    trial, with the facts a refused session command names.
+    """
+
+
+def describe_mode(stability: SampledStability, joint_names: Sequence[str]) -> str:
+    """The growing mode's joints, largest first: ``"elbow_joint 1, shoulder_lift_joint 0.62"``.
+
+    Joints whose share of the mode's positions (largest 1) is below 0.1 are left out.
+    """
+    share = np.abs(stability.worst_mode)
+    order = [int(i) for i in np.argsort(-share, kind="stable") if share[i] >= 0.1]
+    return ", ".join(f"{joint_names[i]} {share[i]:.2g}" for i in order)
+
+
+def check_trial_gains(
+    loop: SampledLoop,
+    kp: ArrayLike,
+    kd: ArrayLike,
+    *,
+    trial: int,
+    beta: float,
+    joint_names: Sequence[str],
+    min_decay: float = DEFAULT_MIN_DECAY,
+) -> SampledStability:
+    """Trial ``trial``'s gains beta Kp0, beta Kd0 through :meth:`SampledLoop.check`.
+
+    Args:
+        loop: the arm's sampled open loop along qd (:func:`sampled_loop`).
+        kp: the trial's position gain (nv, nv) [N m/rad].
+        kd: its velocity gain [N m s/rad].
+        trial: the trial index (for the message).
+        beta: its gain scale; the base gains are kp / beta, kd / beta.
+        joint_names: (nv,) the joints (the growing mode is named by them).
+        min_decay: the slowest decay [1/s] a mode may have.
+
+    Returns:
+        The check (stable).
+
+    Raises:
+        UnstableGainsError: the loop fails the check; the message names the trial, beta,
+            the radius, the joint-space mode that grows and the largest stable beta for
+            the same base gains (its ``beta_max``), or how much to lower them when even
+            beta = 1 fails.
+    """
+    stability = loop.check(kp, kd, min_decay=min_decay)
+    if stability.stable:
+        return stability
+    base = float(beta) if beta > 0 else 1.0
+    kp0 = np.asarray(kp, dtype=np.float64) / base
+    kd0 = np.asarray(kd, dtype=np.float64) / base
+    try:
+        largest = stable_beta(loop, kp0, kd0, min_decay=min_decay)
+        advice = (
+            f"the largest stable beta for these base gains is {largest:.4g} (cap the schedule "
+            f'there: beta_max = "stable" or beta_max = {math.floor(largest * 100) / 100:g})'
+        )
+    except UnstableGainsError as exc:
+        largest = 0.0
+        advice = f"no beta >= 1 is stable for these base gains: {exc}"
+    c = loop.controller
+    raise UnstableGainsError(
+        f"trial {trial}'s gains (beta = {beta:g}) fail the sampled loop's stability check "
+        f"({c.frequency:g} Hz, zoh, a delay of {c.delay} tick{'' if c.delay == 1 else 's'}): "
+        "its spectral radius reaches "
+        f"{stability.max_radius:.6g} at t = {stability.worst_t:.3g} s, above the bound "
+        f"{stability.bound:.6g} (every mode decaying at {stability.min_decay:g} /s at least); "
+        f"the mode that grows moves {describe_mode(stability, joint_names)}; {advice}. "
+        "A frozen-time check: necessary along the motion, not a proof for the time-varying "
+        "loop",
+        scale=largest / base,
+        radius=stability.max_radius,
+        trial=trial,
+        beta=float(beta),
+        beta_max=largest,
+    )
+
+
 __all__ = [
     "BETA_TOLERANCE",
     "DEFAULT_MIN_DECAY",
     "DEFAULT_POINTS",
     "SampledLoop",
     "SampledStability",
+    "UnstableGainsWarning",
+    "check_trial_gains",
+    "describe_mode",
     "sampled_loop",
     "sampled_stability",
     "stable_beta",

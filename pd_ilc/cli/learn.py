@@ -4,6 +4,11 @@
 - ``pd-ilc learn DIR --record LOG.csv``: store the trial the log recorded, write the next
   command.
 - ``pd-ilc learn DIR``: where the session is.
+- ``pd-ilc learn DIR --beta-max B --gain-scale S``: after a diverged trial, change the
+  settings and write the trial's command again.
+
+A log that shows the arm diverging is stored as a diverged trial: the command prints why
+and what to change, and exits with status 1.
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from ..errors import ConfigError, DivergedTrialError
 from ._format import add_no_figures, output_folder, positive_float
 
 
@@ -44,6 +49,21 @@ def add(sub: Any) -> None:
         help="clip commands to the limits instead of refusing them (default [session] clip); "
         "with --record, a change of the session's setting from the next command on",
     )
+    p.add_argument(
+        "--beta-max",
+        type=positive_float,
+        default=None,
+        help="cap the gain scale beta the robot runs (the law's gains times min(beta, B) / "
+        "beta): with --record from the next command on; alone, after a diverged trial, from "
+        "that trial on (its command is written again)",
+    )
+    p.add_argument(
+        "--gain-scale",
+        type=positive_float,
+        default=None,
+        help="scale the gains the robot runs (after --beta-max); with --record or after a "
+        "diverged trial, as --beta-max",
+    )
     add_no_figures(p)
     p.set_defaults(func=learn)
 
@@ -63,10 +83,30 @@ def learn(args: argparse.Namespace) -> int:
             )
         asked = [
             flag
-            for flag, value in (("--clip", args.clip), ("--max-torque-rate", args.max_torque_rate))
+            for flag, value in (
+                ("--clip", args.clip),
+                ("--max-torque-rate", args.max_torque_rate),
+                ("--beta-max", args.beta_max),
+                ("--gain-scale", args.gain_scale),
+            )
             if value is not None
         ]
+        changes = {
+            "clip": args.clip,
+            "max_torque_rate": args.max_torque_rate,
+            "beta_max": args.beta_max,
+            "gain_scale": args.gain_scale,
+        }
         if asked and args.record is None:
+            with IlcSession.open(target) as session:
+                if session.stopped is not None:
+                    command = session.change(**changes)
+                    print(
+                        f"settings changed from trial {command.trial} on; its command is "
+                        f"written again (beta = {command.beta:g})"
+                    )
+                    _status(session)
+                    return 0
             raise ConfigError(
                 f"{' and '.join(asked)} change a session's settings from the next command on, "
                 "and the pending command is already written: give them with the log of the "
@@ -77,9 +117,12 @@ def learn(args: argparse.Namespace) -> int:
         finished = None
         with IlcSession.open(target) as session:
             if args.record is not None:
-                record = session.record_log(
-                    args.record, clip=args.clip, max_torque_rate=args.max_torque_rate
-                )
+                try:
+                    record = session.record_log(args.record, **changes)
+                except DivergedTrialError as exc:
+                    print(str(exc))
+                    _status(session)
+                    return 1
                 worst = float(record.metrics.max_abs_error.max())
                 print(
                     f"trial {record.index}: max|e| = {worst:.4g} rad (per joint "
@@ -176,6 +219,13 @@ def _status(session: Any) -> None:
         print("max|e| per trial [rad]: " + ", ".join(f"{e:.3g}" for e in errors))
     if session.complete:
         print(f"complete: the history is {session.folder / session.case}.npz")
+        return
+    stopped = session.stopped
+    if stopped is not None:
+        print(
+            f"stopped: {stopped['message']}; no command is written until the settings "
+            f"change: {stopped['advice']}"
+        )
         return
     command = session.command
     note = f" (clipped: {command.clipped})" if command.clipped else ""

@@ -489,6 +489,12 @@ SESSION_KEYS: dict[str, Key] = {
         "grid steps",
         default=3.0,
     ),
+    "max_error": Key(
+        (int, float, list),
+        "the |qd - q| past which a logged trial is stored as diverged, one or one per joint",
+        "rad",
+        default_text="a tenth of each joint's range (of one turn for a joint without limits)",
+    ),
 }
 
 
@@ -512,4 +518,17 @@ def build_session(reader: TomlReader, table: Any) -> dict[str, Any]:
                 table["max_torque_rate"],
             )
         out["max_torque_rate"] = values
+    if "max_error" in out:
+        try:
+            bound = np.asarray(out["max_error"], dtype=np.float64)
+        except (TypeError, ValueError):
+            bound = np.array([np.nan])
+        if not np.all(np.isfinite(bound)) or np.any(bound <= 0):
+            raise reader.error(
+                ("session",),
+                "max_error",
+                f"must be a positive number or one per joint [rad], got {table['max_error']!r}",
+                table["max_error"],
+            )
+        out["max_error"] = bound
     return out

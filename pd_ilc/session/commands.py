@@ -3,15 +3,22 @@
 Command j tells the robot what to run in trial j: the time grid ``t`` (n,) [s], the desired
 motion ``qd``, ``dqd`` on it (n, nv) [rad, rad/s] (the robot runs its PD on them), the
 trial's gains ``kp``, ``kd`` (nv, nv) [N m/rad, N m s/rad], the feedforward ``tff`` (n, nv)
-[N m] to add to the PD (replayed by linear interpolation between grid times), the start
-state ``q0``, ``dq0`` (nv,) and the joint names. Its ``sha256`` (:func:`command_sha256`)
-covers all of these and the trial index; a log must copy it (``# command = ...``), so a log
-of another command is refused. A session writes each command twice, in the same folder:
+[N m] to add to the PD, the start state ``q0``, ``dq0`` (nv,), the joint names and the arm's
+joint controller it was checked for (its rate, hold and delay,
+:class:`~pd_ilc.model.controller.JointController`). How the robot replays the feedforward
+follows from the controller (:func:`feedforward_hold`): a ``hold = "zoh"`` controller holds
+each tick's sample ``tff(t_i)`` until the next tick, as it holds its PD's torque; a command
+without a sampled controller (a continuous one, or a command written before commands stated
+it) replays it linearly between grid times. Its ``sha256`` (:func:`command_sha256`) covers
+all of these and the trial index; a log must copy it (``# command = ...``), so a log of
+another command is refused. A session writes each command twice, in the same folder:
 
 - ``commands/trial_0003.npz``: the arrays, and ``trial``, ``sha256``, ``joint_names``,
-  ``torque_limit``, ``max_torque_rate`` (read with ``allow_pickle=False``);
+  ``torque_limit``, ``max_torque_rate``, ``controller`` (JSON; read with
+  ``allow_pickle=False``);
 - ``commands/trial_0003.csv``: a commented header (``# pd-ilc command``,
-  ``# trial = 3``, ``# command = <sha256>``, the gains, limits and units as JSON) and the
+  ``# trial = 3``, ``# command = <sha256>``, the gains, limits, the controller, the
+  feedforward's hold and units as JSON) and the
   columns ``t, qd_<joint>..., dqd_<joint>..., tff_<joint>...`` (17 significant digits:
   the CSV gives back the NPZ's values bit for bit, and the same checksum).
 
@@ -38,12 +45,28 @@ from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, frozen
 from ..errors import ConfigError
+from ..model.controller import JointController
 
 COMMAND_FORMAT = "pd-ilc command"
 #: The default rate bound goes from zero to the full torque limit in this time [s].
 RATE_TIME = 0.01
 _ARRAYS = ("t", "qd", "dqd", "kp", "kd", "feedforward", "q0", "dq0")
 _LIMITS = ("torque_limit", "max_torque_rate")
+
+
+def feedforward_hold(controller: JointController | None) -> str:
+    """How the robot replays a command's feedforward between grid times, in words.
+
+    A sampled (``hold = "zoh"``) controller holds the feedforward's sample at each tick until
+    the next tick; without one (a continuous controller, or a command written before
+    commands stated their controller) it is linear between grid times.
+    """
+    if controller is not None and controller.sampled:
+        return (
+            f"zoh: each tick's sample tff(t_i) held until the next tick ({controller.frequency:g}"
+            f" Hz, acting {controller.delay} ticks after it is read, as the PD's torque)"
+        )
+    return "linear between grid times"
 
 
 def default_torque_rate(torque_limit: ArrayLike) -> FloatArray:
@@ -75,6 +98,8 @@ class Command:
         torque_limit: (nv,) the limits the feedforward was checked against [N m].
         max_torque_rate: (nv,) the bound on |d tff/dt| it was checked against [N m/s].
         clipped: what clipping changed ("" if nothing).
+        controller: the arm's joint controller the command was checked for (its rate, hold
+            and delay), or None (a command written before commands stated it: continuous).
         sha256: the checksum of the command (computed).
     """
 
@@ -92,6 +117,7 @@ class Command:
     torque_limit: FloatArray | None = None
     max_torque_rate: FloatArray | None = None
     clipped: str = ""
+    controller: JointController | None = None
     sha256: str = field(init=False)
 
     def __post_init__(self) -> None:
@@ -101,6 +127,13 @@ class Command:
                 object.__setattr__(self, name, frozen(np.array(value, dtype=np.float64)))
         object.__setattr__(self, "joint_names", tuple(str(n) for n in self.joint_names))
         object.__setattr__(self, "trial", int(self.trial))
+        if self.controller is not None and not isinstance(self.controller, JointController):
+            raise ConfigError(
+                "command controller must be a JointController (e.g. JointController(1000.0, "
+                f'"zoh", 1)) or None, got {self.controller!r:.80}',
+                name="controller",
+                value=self.controller,
+            )
         n, nv = self.t.size, len(self.joint_names)
         shapes: dict[str, tuple[int, ...]] = {"qd": (n, nv), "dqd": (n, nv), "kp": (nv, nv)}
         shapes.update({"feedforward": (n, nv), "kd": (nv, nv), "q0": (nv,), "dq0": (nv,)})
@@ -118,11 +151,23 @@ class Command:
         """Number of joints."""
         return len(self.joint_names)
 
+    @property
+    def feedforward_hold(self) -> str:
+        """How the robot replays the feedforward between grid times (:func:`feedforward_hold`)."""
+        return feedforward_hold(self.controller)
+
 
 def command_sha256(command: Command) -> str:
-    """SHA-256 of what the robot runs: trial index, joint names and the arrays (float64)."""
+    """SHA-256 of what the robot runs: trial index, joint names, controller and the arrays.
+
+    The controller and the feedforward's hold enter only when a controller is stated, so
+    that a command written before commands stated it keeps its checksum.
+    """
     digest = hashlib.sha256()
     digest.update(json.dumps([COMMAND_FORMAT, command.trial, list(command.joint_names)]).encode())
+    if command.controller is not None:
+        stated = [command.controller.describe(), command.feedforward_hold]
+        digest.update(json.dumps(["controller", *stated]).encode())
     for name in _ARRAYS:
         array = np.ascontiguousarray(getattr(command, name), dtype="<f8")
         digest.update(f"{name}{array.shape}".encode())
@@ -225,6 +270,8 @@ def command_npz(command: Command) -> bytes:
     arrays["joint_names"] = np.array(command.joint_names, dtype=np.str_)
     arrays["sha256"] = np.array(command.sha256, dtype=np.str_)
     arrays["clipped"] = np.array(command.clipped, dtype=np.str_)
+    if command.controller is not None:
+        arrays["controller"] = np.array(json.dumps(command.controller.describe()), dtype=np.str_)
     buffer = io.BytesIO()
     np.savez(buffer, allow_pickle=False, **arrays)
     return buffer.getvalue()
@@ -250,6 +297,12 @@ def command_csv(command: Command) -> str:
         f"# torque_limit = {js(command.torque_limit)}  [N m]",
         f"# max_torque_rate = {js(command.max_torque_rate)}  [N m/s]",
         f"# clipped = {json.dumps(command.clipped)}",
+        *(
+            []
+            if command.controller is None
+            else [f"# controller = {json.dumps(command.controller.describe())}"]
+        ),
+        f"# tff hold = {json.dumps(command.feedforward_hold)}",
         "# units: t [s], qd [rad], dqd [rad/s], tff [N m] (torque added to the PD)",
         "# log this trial with '# trial' and '# command' copied, then the header",
         "# t, q_<joint>..., dq_<joint>..., tau_<joint>... (the applied torque)",
@@ -312,8 +365,15 @@ def _read_npz(file: Path) -> tuple[Command, str]:
         torque_limit=a.get("torque_limit"),
         max_torque_rate=a.get("max_torque_rate"),
         clipped=str(a["clipped"]),
+        controller=_controller(str(a["controller"])) if "controller" in a else None,
     )
     return command, str(a["sha256"])
+
+
+def _controller(text: str) -> JointController:
+    """A command's controller from its JSON (``frequency``, ``hold``, ``delay``)."""
+    entry = json.loads(text)
+    return JointController(entry["frequency"], entry["hold"], entry["delay"])
 
 
 def _read_csv(file: Path) -> tuple[Command, str]:
@@ -359,6 +419,7 @@ def _read_csv(file: Path) -> tuple[Command, str]:
         torque_limit=array("torque_limit"),
         max_torque_rate=array("max_torque_rate"),
         clipped=str(json.loads(meta["clipped"])),
+        controller=_controller(meta["controller"]) if "controller" in meta else None,
     )
     return command, meta["command"]
 
@@ -372,5 +433,6 @@ __all__ = [
     "command_npz",
     "command_sha256",
     "default_torque_rate",
+    "feedforward_hold",
     "read_command",
 ]

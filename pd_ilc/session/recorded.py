@@ -30,7 +30,10 @@ line (or sample) or column and the fix: NaN or non-numeric cell; time not increa
 (duplicate or backwards); a gap longer than :data:`MAX_GAP_STEPS` grid steps; a rate below
 the grid's (median log step more than :data:`RATE_SLACK` x dt); a log that does not cover
 the trial; missing, extra or misnamed columns; degrees instead of radians
-(:func:`check_units`); a log of another trial or command.
+(:func:`check_units`); a log of another trial or command. Before the checks of its content,
+a log that shows the arm diverging (its error past ``max_error``, or cut short with the
+error growing: :mod:`pd_ilc.session.diverged`) raises
+:class:`~pd_ilc.errors.DivergedTrialError`: a result, not a bad log.
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ from .._validation import FloatArray, frozen
 from ..errors import ConfigError
 from ..sim import TrialResult
 from ._log_csv import TrialLog, log_columns, log_csv, log_from_arrays, read_log
+from .diverged import check_divergence
 
 #: Longest gap between two log rows [grid steps] that is interpolated over.
 MAX_GAP_STEPS = 3.0
@@ -71,6 +75,7 @@ def recorded_trial(
     command: str,
     feedforward: FloatArray | None = None,
     max_gap_steps: float = MAX_GAP_STEPS,
+    max_error: FloatArray | None = None,
 ) -> TrialResult:
     """The trial a log recorded, checked and resampled onto the grid.
 
@@ -85,6 +90,8 @@ def recorded_trial(
         feedforward: (n, nv) the command's feedforward [N m] (see :func:`resample_log`),
             or None.
         max_gap_steps: longest gap interpolated over [grid steps].
+        max_error: (nv,) the |qd - q| past which the trial counts as diverged (checked
+            first, :func:`~pd_ilc.session.diverged.check_divergence`), or None: not checked.
 
     Returns:
         The :class:`~pd_ilc.sim.TrialResult` on the grid: q, q' and the applied torque
@@ -94,8 +101,17 @@ def recorded_trial(
     Raises:
         ConfigError: the log is of another trial or command, its time is not increasing,
             has a gap, is too slow or too short, or it is in degrees (named).
+        DivergedTrialError: the log shows the arm diverging (its facts attached).
     """
     check_identity(log, trial, command)
+    if max_error is not None and np.all(np.diff(log.t) > 0):
+        edge = EDGE_STEPS * float(np.median(np.diff(grid)))
+        names = list(joint_names)
+        diverged = check_divergence(
+            log.t, log.q, grid, qd, names, trial=trial, max_error=max_error, edge=edge
+        )
+        if diverged is not None:
+            raise diverged.as_error()
     check_times(log, grid, max_gap_steps)
     q, dq, tau = resample_log(log.t, log.q, log.dq, log.tau, grid, feedforward)
     check_units(q, dq, qd, dqd, joint_names, log.source or "the log")

@@ -39,7 +39,9 @@ table (:func:`~pd_ilc.config.experiment.read_session_table`)::
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
+import math
 import os
 import weakref
 from collections.abc import Mapping
@@ -51,12 +53,20 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._arguments import check_paths
+from .._validation import FloatArray
+from ..analysis.sampled_stability import (
+    SampledLoop,
+    check_trial_gains,
+    sampled_loop,
+    stable_beta,
+)
 from ..config.experiment import Experiment, load_experiment
-from ..errors import ConfigError
+from ..errors import ConfigError, DivergedTrialError, UnstableGainsError
 from ..ilc.history import History, TrialRecord
 from ..ilc.laws import TrialGains
 from ..ilc.provenance import run_metadata
 from ..ilc.step import TrialInputs, trial_inputs
+from ..model.controller import JointController
 from ..model.trajectory import sample
 from ..results.folder import MANIFEST
 from ..results.run_folder import experiment_fingerprint
@@ -64,6 +74,7 @@ from ..results.writer import ResultWriter
 from ..sim import TrialResult, time_grid
 from .commands import Command, check_feedforward, command_csv, command_npz
 from .commands import read_command as read_command_file
+from .diverged import default_max_error
 from .recorded import TrialLog, log_from_arrays, read_log, recorded_trial
 from .settings import SessionSettings, session_settings
 
@@ -111,6 +122,8 @@ class IlcSession:
         reference = sample(experiment.trajectory, self.t, nv=experiment.robot.nv)
         self.qd, self.dqd = reference.q, reference.dq
         self._records = list(store.trials(case))
+        self._loop: SampledLoop | None = None
+        self._diverged = _stored_diverged(store)
 
     # -- building -----------------------------------------------------------------------
     @classmethod
@@ -142,6 +155,7 @@ class IlcSession:
         check_paths(experiment=experiment, folder=folder)
         source = Path(experiment).resolve()
         exp = load_experiment(source)
+        _check_controller(exp)
         name = exp.cases[0].name if case is None else exp.run_of(case).name
         settings = session_settings(
             exp, max_torque_rate=max_torque_rate, clip=clip, max_gap_steps=max_gap_steps
@@ -159,11 +173,12 @@ class IlcSession:
         # Command 0 is computed (and checked) before anything is written.
         draft = cls.__new__(cls)
         draft.experiment, draft.case = exp, name
-        draft.initial_settings, draft._changes = settings, []
+        draft.initial_settings, draft._changes, draft._diverged = settings, [], []
         draft.run = exp.run_of(name)
         draft.t = time_grid(exp.settings.duration, exp.settings.dt)
         reference = sample(exp.trajectory, draft.t, nv=exp.robot.nv)
         draft.qd, draft.dqd = reference.q, reference.dq
+        draft._loop = None
         first = draft._command(0, None)
         store = ResultWriter.create(
             root, fingerprint=fingerprint, cases={name: exp.settings.n_trials}, kind=KIND
@@ -204,11 +219,15 @@ class IlcSession:
                 )
             exp = load_experiment(source)
             case = str(info["case"])
+            bound = info.get("max_error")  # absent in a folder started before it existed
             settings = SessionSettings(
                 torque_limit=np.asarray(info["torque_limit"], dtype=np.float64),
                 max_torque_rate=np.asarray(info["max_torque_rate"], dtype=np.float64),
                 clip=bool(info["clip"]),
                 max_gap_steps=float(info["max_gap_steps"]),
+                max_error=None if bound is None else np.asarray(bound, dtype=np.float64),
+                beta_max=info.get("beta_max"),
+                gain_scale=float(info.get("gain_scale", 1.0)),
             )
             store.check_fingerprint(_fingerprint(exp, source, case, settings))
             store.remove_temporaries()
@@ -293,8 +312,10 @@ class IlcSession:
         """The pending command's file (``suffix`` csv or npz).
 
         Raises:
-            ConfigError: the session is complete (no command is pending).
+            ConfigError: the session is complete (no command is pending), or stopped by a
+                diverged trial (:attr:`stopped`: change its settings first).
         """
+        self._refuse_when_stopped()
         if self.complete:
             raise ConfigError(
                 f"the session in {self.folder} is complete ({self.n_trials} trials recorded); "
@@ -319,6 +340,8 @@ class IlcSession:
         *,
         clip: bool | None = None,
         max_torque_rate: ArrayLike | None = None,
+        beta_max: float | None = None,
+        gain_scale: float | None = None,
     ) -> TrialRecord:
         """Store the pending trial from arrays, then write the next command.
 
@@ -331,6 +354,9 @@ class IlcSession:
                 folder, checksummed, shown by ``pd-ilc learn DIR``); None: keep it.
             max_torque_rate: change the |d tff/dt| bound [N m/s] (a number or one per
                 joint) from the next command on, likewise; None: keep it.
+            beta_max: cap the gain scale beta the robot runs from the next command on
+                (the law's gains times min(beta, beta_max) / beta), likewise.
+            gain_scale: scale the gains the robot runs from the next command on, likewise.
 
         Returns:
             The stored trial.
@@ -338,9 +364,21 @@ class IlcSession:
         Raises:
             ConfigError: a bad log (see :mod:`pd_ilc.session.recorded`), a bad setting, or
                 a next command beyond the limits; nothing is written then.
+            UnstableGainsError: the next command's sampled loop fails the stability check
+                (nothing written: record the log again with ``beta_max`` or
+                ``gain_scale``).
+            DivergedTrialError: the log shows the arm diverging: the trial is stored as
+                diverged (:attr:`diverged`) and the session writes no command until the
+                settings change (:meth:`change`).
         """
         log = log_from_arrays(t, q, dq, tau, self.experiment.robot.nv)
-        return self._store_trial(log, clip=clip, max_torque_rate=max_torque_rate)
+        return self._store_trial(
+            log,
+            clip=clip,
+            max_torque_rate=max_torque_rate,
+            beta_max=beta_max,
+            gain_scale=gain_scale,
+        )
 
     def record_log(
         self,
@@ -348,49 +386,181 @@ class IlcSession:
         *,
         clip: bool | None = None,
         max_torque_rate: ArrayLike | None = None,
+        beta_max: float | None = None,
+        gain_scale: float | None = None,
     ) -> TrialRecord:
         """Store the pending trial from a log file, then write the next command.
 
-        ``clip`` and ``max_torque_rate`` change the session's settings from the next command
-        on, as in :meth:`record`.
+        ``clip``, ``max_torque_rate``, ``beta_max`` and ``gain_scale`` change the session's
+        settings from the next command on, as in :meth:`record`.
 
         Raises:
             ConfigError: a bad log (the message names the line or column and the fix), a bad
                 setting, or a next command beyond the limits; nothing is written then.
+            UnstableGainsError: the next command fails the stability check (as in
+                :meth:`record`).
+            DivergedTrialError: the log shows the arm diverging (as in :meth:`record`).
         """
         log = read_log(path, self.experiment.robot.joint_names)
-        return self._store_trial(log, clip=clip, max_torque_rate=max_torque_rate)
+        return self._store_trial(
+            log,
+            clip=clip,
+            max_torque_rate=max_torque_rate,
+            beta_max=beta_max,
+            gain_scale=gain_scale,
+        )
+
+    def change(
+        self,
+        *,
+        clip: bool | None = None,
+        max_torque_rate: ArrayLike | None = None,
+        beta_max: float | None = None,
+        gain_scale: float | None = None,
+    ) -> Command:
+        """Change the settings of a session stopped by a diverged trial; write its command.
+
+        The pending trial is run again with the new settings: its command is computed,
+        checked (the limits, the sampled loop's stability) and written over the one that
+        diverged (kept in the folder beside the diverged log).
+
+        Args:
+            clip: as in :meth:`record`.
+            max_torque_rate: as in :meth:`record` [N m/s].
+            beta_max: cap the gain scale beta the robot runs (a number > 0).
+            gain_scale: scale the gains the robot runs (a number > 0).
+
+        Returns:
+            The new command of the pending trial.
+
+        Raises:
+            ConfigError: the session is not stopped (a change then goes with the log of
+                the pending trial: :meth:`record`), nothing changes, or a bad setting or a
+                command beyond the limits (nothing is written then).
+            UnstableGainsError: the new command fails the stability check.
+        """
+        j = self.next_trial
+        if self.stopped is None:
+            raise ConfigError(
+                f"the session in {self.folder} is not stopped (trial {j}'s command is pending); "
+                "give a change of settings with the pending trial's log "
+                "(record_log(..., beta_max=...)), from the next command on",
+                name="change",
+                value=j,
+            )
+        change = self._change(
+            j, clip=clip, max_torque_rate=max_torque_rate, beta_max=beta_max, gain_scale=gain_scale
+        )
+        if change is None:
+            raise ConfigError(
+                f"trial {j} diverged and nothing was changed; change beta_max, gain_scale, "
+                "clip or max_torque_rate (the session's advice: "
+                f"{self.stopped['advice']})",
+                name="change",
+                value=j,
+            )
+        merged = self._merged(change)
+        previous = self._records[-1].result if self._records else None
+        before = [c for c in self._changes if c.from_trial != j]
+        settings = self.initial_settings
+        for c in [*before, merged]:
+            if c.from_trial <= j:
+                settings = c.apply(settings)
+        command = self._command(j, previous, settings)
+        self._store.write_json(merged.path, merged.describe())
+        self._changes = sorted([*before, merged], key=lambda c: c.from_trial)
+        self._write_command(command)
+        return command
+
+    def _merged(self, change: SettingsChange) -> SettingsChange:
+        """``change`` joined with a change recorded before from the same trial (one file)."""
+        for old in self._changes:
+            if old.from_trial == change.from_trial:
+                return SettingsChange(change.from_trial, {**old.changes, **change.changes})
+        return change
+
+    @property
+    def diverged(self) -> tuple[dict[str, Any], ...]:
+        """The trials stored as diverged, in order: their facts, settings and advice."""
+        return tuple(self._diverged)
+
+    @property
+    def stopped(self) -> dict[str, Any] | None:
+        """The divergence that stops the session, or None.
+
+        The last diverged trial stops the session while it is the pending trial and its
+        settings are still those it diverged with (:meth:`change` them).
+        """
+        if not self._diverged or self.complete:
+            return None
+        last = self._diverged[-1]
+        j = self.next_trial
+        if last["trial"] != j or self.settings_for(j).describe() != last["settings"]:
+            return None
+        return last
+
+    def _refuse_when_stopped(self) -> None:
+        stopped = self.stopped
+        if stopped is not None:
+            raise ConfigError(
+                f"the session in {self.folder} is stopped: {stopped['message']}; no command is "
+                f"written until the settings change: {stopped['advice']}",
+                name="change",
+                value=self.next_trial,
+            )
 
     def _store_trial(
-        self, log: TrialLog, *, clip: bool | None, max_torque_rate: ArrayLike | None
+        self,
+        log: TrialLog,
+        *,
+        clip: bool | None,
+        max_torque_rate: ArrayLike | None,
+        beta_max: float | None = None,
+        gain_scale: float | None = None,
     ) -> TrialRecord:
+        self._refuse_when_stopped()
         command = self.command  # raises when complete
         j = command.trial
-        change = self._change(j + 1, clip=clip, max_torque_rate=max_torque_rate)
+        change = self._change(
+            j + 1,
+            clip=clip,
+            max_torque_rate=max_torque_rate,
+            beta_max=beta_max,
+            gain_scale=gain_scale,
+        )
         inputs = TrialInputs(
             index=j,
             gains=TrialGains(beta=command.beta, kp=command.kp, kd=command.kd),
             feedforward=command.feedforward,
         )
-        result = recorded_trial(
-            log,
-            grid=self.t,
-            qd=self.qd,
-            dqd=self.dqd,
-            joint_names=self.experiment.robot.joint_names,
-            trial=j,
-            command=command.sha256,
-            feedforward=command.feedforward,
-            max_gap_steps=self.settings_for(j).max_gap_steps,
-        )
+        settings_j = self.settings_for(j)
+        try:
+            result = recorded_trial(
+                log,
+                grid=self.t,
+                qd=self.qd,
+                dqd=self.dqd,
+                joint_names=self.experiment.robot.joint_names,
+                trial=j,
+                command=command.sha256,
+                feedforward=command.feedforward,
+                max_gap_steps=settings_j.max_gap_steps,
+                max_error=self._max_error(settings_j),
+            )
+        except DivergedTrialError as exc:
+            raise self._store_diverged(log, command, exc) from None
         record = inputs.record(result)
         following = None
         if j + 1 < self.n_trials:
             settings = self.settings_for(j + 1) if change is None else change.apply(self.settings)
             following = self._command(j + 1, result, settings)
         if change is not None:  # before the trial: a repair writes the command with it
-            self._store.write_json(change.path, change.describe())
-            self._changes.append(change)
+            merged = self._merged(change)
+            self._store.write_json(merged.path, merged.describe())
+            self._changes = sorted(
+                [c for c in self._changes if c.from_trial != merged.from_trial] + [merged],
+                key=lambda c: c.from_trial,
+            )
         self._store.write_trial(self.case, record)
         self._records.append(record)
         if following is not None:
@@ -399,13 +569,88 @@ class IlcSession:
             self._finish()
         return record
 
+    def _max_error(self, settings: SessionSettings) -> FloatArray:
+        """The bound on |qd - q| of a log (the default in a folder that stated none)."""
+        if settings.max_error is not None:
+            return settings.max_error
+        return default_max_error(self.experiment.robot)
+
+    def _store_diverged(
+        self, log: TrialLog, command: Command, exc: DivergedTrialError
+    ) -> DivergedTrialError:
+        """Keep a diverged trial (its log, its command, why) and say what to change."""
+        j = command.trial
+        settings = self.settings_for(j)
+        advice = self._advice(command, settings)
+        n = sum(1 for d in self._diverged if d["trial"] == j)
+        stem = f"{DIVERGED_FOLDER}/trial_{j:04d}_{n}"
+        entry = {
+            **exc.details,
+            "attempt": n,
+            "command": command.sha256,
+            "beta": command.beta,
+            "settings": settings.describe(),
+            "advice": advice,
+            "log": f"{stem}.npz",
+            "command_file": f"{stem}_command.npz",
+        }
+        buffer = io.BytesIO()
+        np.savez(buffer, allow_pickle=False, t=log.t, q=log.q, dq=log.dq, tau=log.tau)
+        self._store.write_bytes(f"{stem}.npz", buffer.getvalue())
+        self._store.write_bytes(f"{stem}_command.npz", command_npz(command))
+        self._store.write_json(f"{stem}.json", entry)
+        self._diverged.append(entry)
+        return DivergedTrialError(
+            f"{exc}; the trial is stored as diverged ({self.folder / stem}.json) and no "
+            f"command is written until the settings change: {advice}",
+            reason=exc.reason,
+            time=exc.time,
+            trial=j,
+            details=entry,
+        )
+
+    def _advice(self, command: Command, settings: SessionSettings) -> str:
+        """What to change after a divergence with ``command``: cap beta, lower the gains."""
+        how = (
+            "session.change(beta_max=..., gain_scale=...) or pd-ilc learn "
+            f"{self.folder} --beta-max B --gain-scale S"
+        )
+        loop = self._sampled_loop()
+        beta = command.beta
+        if loop is not None:
+            try:
+                largest = stable_beta(loop, command.kp / beta, command.kd / beta)
+            except UnstableGainsError as exc:
+                return (
+                    f"lower the gains (gain_scale = {max(exc.scale, 1e-3) * 0.5:.3g} or less: "
+                    f"beta = 1 already fails the sampled loop's check), with {how}"
+                )
+            if largest < beta:
+                return (
+                    f"cap beta at {math.floor(largest * 100) / 100:g} or less (the sampled "
+                    f"loop's largest stable beta, {largest:.4g}; this trial ran beta = "
+                    f"{beta:g}), or lower the gains, with {how}"
+                )
+            return (
+                f"this trial's gains (beta = {beta:g}) pass the frozen-time check (its largest "
+                f"stable beta is {largest:.4g}), so lower the gains (e.g. gain_scale = 0.5) or "
+                f"cap beta below {beta:g}, and check the arm's controller settings, with {how}"
+            )
+        return f"cap beta below {beta:g} or lower the gains (e.g. gain_scale = 0.5), with {how}"
+
     # -- internals ----------------------------------------------------------------------
     def _change(
-        self, from_trial: int, *, clip: bool | None, max_torque_rate: ArrayLike | None
+        self,
+        from_trial: int,
+        *,
+        clip: bool | None,
+        max_torque_rate: ArrayLike | None,
+        beta_max: float | None = None,
+        gain_scale: float | None = None,
     ) -> SettingsChange | None:
         """The change of settings asked for from ``from_trial`` on, checked; None if none."""
         changes: dict[str, Any] = {}
-        current = self.settings
+        current = self.settings_for(from_trial)
         if clip is not None and bool(clip) != current.clip:
             changes["clip"] = bool(clip)
         if max_torque_rate is not None:
@@ -413,6 +658,10 @@ class IlcSession:
             rate = np.broadcast_to(np.asarray(max_torque_rate, dtype=np.float64), (nv,))
             if not np.array_equal(rate, current.max_torque_rate):
                 changes["max_torque_rate"] = rate.tolist()
+        if beta_max is not None and beta_max != current.beta_max:
+            changes["beta_max"] = beta_max
+        if gain_scale is not None and gain_scale != current.gain_scale:
+            changes["gain_scale"] = gain_scale
         if not changes:
             return None
         if from_trial >= self.n_trials:
@@ -427,13 +676,69 @@ class IlcSession:
         change.apply(current)  # checked (SessionSettings validates) before anything is written
         return change
 
+    @property
+    def controller(self) -> JointController | None:
+        """The arm's joint controller (the experiment's ``[controller]``; None: continuous)."""
+        return self.experiment.settings.controller
+
+    def _sampled_loop(self) -> SampledLoop | None:
+        """The arm's sampled open loop along qd (None without a sampled controller)."""
+        controller = self.controller
+        if controller is None or not controller.sampled:
+            return None
+        if self._loop is None:
+            exp = self.experiment
+            self._loop = sampled_loop(exp.robot, exp.trajectory, controller, exp.settings.duration)
+        return self._loop
+
+    def _check_gains(self, j: int, gains: TrialGains) -> None:
+        """Refuse trial j's gains when the sampled loop fails the stability check."""
+        loop = self._sampled_loop()
+        if loop is None:
+            return
+        try:
+            check_trial_gains(
+                loop,
+                gains.kp,
+                gains.kd,
+                trial=j,
+                beta=gains.beta,
+                joint_names=self.experiment.robot.joint_names,
+            )
+        except UnstableGainsError as exc:
+            cap = math.floor((exc.beta_max or 0.0) * 100) / 100
+            if j == 0 or not cap >= 1.0:
+                fix = (
+                    "lower kp0 and kd0 (or cap the schedule: beta_max) in the experiment's "
+                    "[[case]] and start a new session"
+                )
+            else:
+                fix = (
+                    f"record trial {j - 1}'s log again with a cap from trial {j} on "
+                    f"(record_log(LOG, beta_max={cap:g}), pd-ilc learn {self.folder} --record "
+                    f"LOG --beta-max {cap:g}) or lower gains (gain_scale)"
+                )
+            raise UnstableGainsError(
+                f"{exc}; nothing was written: {fix}",
+                scale=exc.scale,
+                radius=exc.radius,
+                trial=exc.trial,
+                beta=exc.beta,
+                beta_max=exc.beta_max,
+            ) from None
+
     def _command(
         self, j: int, previous: TrialResult | None, settings: SessionSettings | None = None
     ) -> Command:
         """Trial j's command from the law and trial j-1, checked against the limits."""
         inputs = trial_inputs(self.run.law, j, previous, self.t.size, self.experiment.robot.nv)
-        gains = inputs.gains
         s = self.settings_for(j) if settings is None else settings
+        gains = inputs.gains
+        factor = s.scaled(gains.beta)
+        if factor != 1.0:  # the session's cap and scale on the gains the robot runs
+            beta = gains.beta if s.beta_max is None else min(gains.beta, s.beta_max)
+            gains = TrialGains(kp=factor * gains.kp, kd=factor * gains.kd, beta=beta)
+        self._check_gains(j, gains)
         safe, clipped = check_feedforward(
             inputs.feedforward,
             self.t,
@@ -459,6 +764,7 @@ class IlcSession:
             torque_limit=s.torque_limit,
             max_torque_rate=s.max_torque_rate,
             clipped=clipped,
+            controller=self.controller,
         )
 
     def _write_command(self, command: Command) -> None:
@@ -474,7 +780,13 @@ class IlcSession:
             return
         j = self.next_trial
         files = self._store.files
-        if any(command_path(j, s) not in files for s in ("npz", "csv")):
+        stale = False  # a change after a divergence, killed before its command was written
+        written = all(command_path(j, s) in files for s in ("npz", "csv"))
+        last = self._diverged[-1] if self._diverged else None
+        if written and last is not None and last["trial"] == j and self.stopped is None:
+            on_disk = read_command_file(self.folder / command_path(j, "npz"))
+            stale = on_disk.sha256 == last["command"]
+        if stale or any(command_path(j, s) not in files for s in ("npz", "csv")):
             previous = self._records[-1].result if self._records else None
             self._write_command(self._command(j, previous))
 
@@ -536,6 +848,23 @@ class SettingsChange:
 
 #: The folder of a session's setting changes (one JSON file per change).
 CHANGES_FOLDER = "settings"
+#: The folder of a session's diverged trials: ``trial_NNNN_K.{json,npz}`` and
+#: ``trial_NNNN_K_command.npz`` (the K-th divergence of trial NNNN: why, the log, the
+#: command it ran).
+DIVERGED_FOLDER = "diverged"
+
+
+def _stored_diverged(store: ResultWriter) -> list[dict[str, Any]]:
+    """The diverged trials a session folder holds, in order."""
+    entries = []
+    for rel in store.files:
+        if rel.startswith(f"{DIVERGED_FOLDER}/") and rel.endswith(".json"):
+            entries.append(json.loads((store.root / rel).read_text(encoding="utf-8")))
+
+    def order(entry: dict[str, Any]) -> tuple[int, int]:
+        return int(entry["trial"]), int(entry["attempt"])
+
+    return sorted(entries, key=order)
 
 
 def _stored_changes(store: ResultWriter) -> list[SettingsChange]:
@@ -545,6 +874,21 @@ def _stored_changes(store: ResultWriter) -> list[SettingsChange]:
         entry = json.loads((store.root / rel).read_text(encoding="utf-8"))
         changes.append(SettingsChange(int(entry["from_trial"]), dict(entry["changes"])))
     return changes
+
+
+def _check_controller(experiment: Experiment) -> None:
+    """A session needs the arm's joint controller: a real arm is never continuous."""
+    if experiment.settings.controller is None:
+        raise ConfigError(
+            f"{experiment.source or 'the experiment'} has no [controller] table, and a real "
+            "arm runs its PD as a sampled controller: add the robot's, e.g. [controller] "
+            'frequency = 1000.0, hold = "zoh", delay = 1 (its rate [Hz], the torque held '
+            "between ticks, the ticks between a reading and its torque); the commands are "
+            "checked for it (the stability of the sampled loop) and state it. Only an arm "
+            'treated as continuous on purpose takes [controller] hold = "continuous"',
+            name="controller",
+            value=None,
+        )
 
 
 def _fingerprint(
@@ -558,6 +902,7 @@ def _fingerprint(
 
 __all__ = [
     "CHANGES_FOLDER",
+    "DIVERGED_FOLDER",
     "KIND",
     "IlcSession",
     "SessionSettings",

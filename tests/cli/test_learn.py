@@ -7,7 +7,7 @@ import re
 
 import numpy as np
 import pytest
-from _toml import PAPER_TRAJECTORY, ROBOT, experiment_text, run_table
+from _toml import CONTINUOUS, PAPER_TRAJECTORY, ROBOT, experiment_text, run_table
 
 from pd_ilc.cli.main import main
 from pd_ilc.results import read_trials
@@ -19,6 +19,7 @@ EXPERIMENT = experiment_text(
     ROBOT,
     PAPER_TRAJECTORY,
     run_table(trials=2, duration=0.2, dt=0.002, torque_limit=[300.0, 100.0]),
+    CONTINUOUS,
 )
 
 

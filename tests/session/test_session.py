@@ -8,14 +8,16 @@ spread that the same sensor noise causes in the in-process loop itself.
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
+import json
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from _toml import PAPER_TRAJECTORY, ROBOT, case_table, experiment_text, run_table
+from _toml import CONTINUOUS, PAPER_TRAJECTORY, ROBOT, case_table, experiment_text, run_table
 
 import pd_ilc
 from pd_ilc.config.experiment import load_experiment
@@ -38,6 +40,7 @@ EXPERIMENT = experiment_text(
     ROBOT,
     PAPER_TRAJECTORY,
     run_table(trials=6, duration=1.0, dt=0.002),
+    CONTINUOUS,
     case_table("switched", law="switched"),
     case_table("norm-optimal", law="norm-optimal"),
 )
@@ -337,3 +340,65 @@ def test_a_command_over_the_limit_is_refused_and_nothing_written(experiment_file
     assert "rate-limited to 1 N m/s" in clipped.command.clipped
     assert np.abs(np.diff(clipped.command.feedforward, axis=0)).max() <= 1.0 * 2e-3 + 1e-12
     clipped.close()
+
+
+def _sha256_before_controllers(command):
+    """A command's checksum as written before commands stated their controller."""
+    digest = hashlib.sha256()
+    digest.update(json.dumps(["pd-ilc command", command.trial, list(command.joint_names)]).encode())
+    for name in ("t", "qd", "dqd", "kp", "kd", "feedforward", "q0", "dq0"):
+        array = np.ascontiguousarray(getattr(command, name), dtype="<f8")
+        digest.update(f"{name}{array.shape}".encode())
+        digest.update(array.tobytes())
+    return digest.hexdigest()
+
+
+def test_a_folder_written_before_controllers_reads_as_continuous(
+    robot_script, arm, tmp_path, monkeypatch
+):
+    """A session folder as sessions wrote it before they asked for [controller]."""
+    from pd_ilc.session import session as session_module
+    from pd_ilc.session.commands import command_csv
+    from pd_ilc.session.settings import SessionSettings
+
+    path = tmp_path / "old.toml"
+    path.write_text(EXPERIMENT.replace(CONTINUOUS, "").replace("trials = 6", "trials = 3"))
+    folder = tmp_path / "session"
+
+    def old_describe(self):
+        return {
+            "torque_limit": self.torque_limit.tolist(),
+            "max_torque_rate": self.max_torque_rate.tolist(),
+            "clip": bool(self.clip),
+            "max_gap_steps": self.max_gap_steps,
+        }
+
+    def old_csv(command):
+        return "".join(
+            line
+            for line in command_csv(command).splitlines(keepends=True)
+            if not line.startswith("# tff hold")
+        )
+
+    with monkeypatch.context() as m:  # the writer as it was: no controller, no max_error
+        m.setattr(session_module, "_check_controller", lambda experiment: None)
+        m.setattr(SessionSettings, "describe", old_describe)
+        m.setattr(session_module, "command_csv", old_csv)
+        with IlcSession.start(path, folder, case="switched") as old:
+            run_rounds(old, robot_script, arm, 1)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert "max_error" not in manifest["fingerprint"]["session"]
+    assert "tff hold" not in (folder / "commands" / "trial_0001.csv").read_text()
+    with pytest.raises(ConfigError, match=r"has no \[controller\] table, and a real arm runs"):
+        IlcSession.start(path, tmp_path / "new")
+    with IlcSession.open(folder) as again:
+        assert again.controller is None
+        command = again.command
+        assert command.controller is None
+        assert command.feedforward_hold == "linear between grid times"
+        assert command.sha256 == _sha256_before_controllers(command)
+        run_rounds(again, robot_script, arm)
+        assert again.complete
+        assert "tff hold = \"linear between grid times\"" in (
+            folder / "commands" / "trial_0002.csv"
+        ).read_text()

@@ -1,0 +1,201 @@
+"""A trial that diverged on the real arm: recognised in its log, kept as a result.
+
+The simulator reports a run-away trial as a :class:`~pd_ilc.errors.DivergenceError`
+(cause ``"control"``: the closed loop left the sane range, :mod:`pd_ilc.sim.divergence`). A
+real arm's log shows it in two ways, and :func:`check_divergence` recognises both before
+any other check of the log's content, so that a diverged trial is never misread as a log
+in degrees or with its time in milliseconds:
+
+- the error grows past a bound the experiment states: max |qd - q| on a joint above
+  ``[session] max_error`` (default :func:`default_max_error`: :data:`MAX_ERROR_FRACTION` of
+  each joint's range);
+- the robot cut the trial short (a protective stop): the log ends more than
+  :data:`~pd_ilc.session.recorded.EDGE_STEPS` grid steps before the trial does, with the
+  error growing at its end (its largest value over the last :data:`GROWTH_WINDOW` of the
+  log is more than :data:`STOP_GROWTH` times its largest value before).
+
+A joint past the bound whose log reads as degrees (its angles within
+:data:`~pd_ilc.session.recorded.DEGREES_RATIO` of qd once multiplied by pi/180) while its
+error does not grow (its largest value over the last :data:`GROWTH_WINDOW` of the log at
+most :data:`GROWTH` times that over the first) is left to the units check: a log in
+degrees is off by the same factor from its start, a diverging arm starts on the motion and
+runs away.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._validation import FloatArray
+from ..errors import DivergedTrialError
+from ..model.robot import RobotModel
+
+#: The default ``[session] max_error``: this fraction of each joint's range [rad or m].
+MAX_ERROR_FRACTION = 0.1
+#: The range of a joint without finite limits (a continuous joint): one turn [rad].
+UNLIMITED_RANGE = 2.0 * math.pi
+#: The part of the log (a fraction of its rows) whose error is compared with the rest.
+GROWTH_WINDOW = 0.1
+#: A log's error grows when its largest value over the last window exceeds this many
+#: times its largest value over the first window.
+GROWTH = 10.0
+#: A log cut short ends on a growing error when its largest value over the last window
+#: exceeds this many times its largest value before that window.
+STOP_GROWTH = 2.0
+
+
+def default_max_error(robot: RobotModel) -> FloatArray:
+    """Each joint's default bound on |qd - q|: a tenth of its range, (nv,) [rad or m].
+
+    The range is upper - lower of the URDF's limits, :data:`UNLIMITED_RANGE` for a joint
+    without finite limits (0.63 rad then; 1.26 rad for a UR5's +-2 pi joints).
+    """
+    lower, upper = robot.position_limits
+    span = np.where(np.isfinite(upper - lower), upper - lower, UNLIMITED_RANGE)
+    return MAX_ERROR_FRACTION * np.asarray(span, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class DivergedTrial:
+    """Why a logged trial counts as diverged.
+
+    Attributes:
+        trial: the trial index.
+        reason: ``"max_error"`` (the error passed the bound) or ``"cut_short"`` (the robot
+            stopped the trial, the error growing).
+        time: when the error first passed the bound, or when the log ends [s].
+        joint: the joint named (the first past the bound, or the one of largest error).
+        error: its largest |qd - q| in the log [rad or m].
+        bound: the bound it passed (``max_error``), or the error before the last window
+            for a log cut short [rad or m].
+        message: what happened and what to change.
+    """
+
+    trial: int
+    reason: str
+    time: float
+    joint: str
+    error: float
+    bound: float
+    message: str
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able (the session folder keeps it beside the log)."""
+        return {
+            "trial": self.trial,
+            "reason": self.reason,
+            "time": self.time,
+            "joint": self.joint,
+            "error": self.error,
+            "bound": self.bound,
+            "message": self.message,
+        }
+
+    def as_error(self) -> DivergedTrialError:
+        """The divergence as the simulator reports one (cause ``"control"``), with the facts."""
+        return DivergedTrialError(
+            self.message,
+            reason=self.reason,
+            time=self.time,
+            trial=self.trial,
+            details=self.describe(),
+        )
+
+
+def _windows(values: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per joint: max over the first window, max over the last, max before the last."""
+    m = values.shape[0]
+    w = max(1, math.ceil(GROWTH_WINDOW * m))
+    before = values[: m - w].max(axis=0) if m > w else np.zeros(values.shape[1])
+    return values[:w].max(axis=0), values[m - w :].max(axis=0), before
+
+
+def check_divergence(
+    t: FloatArray,
+    q: FloatArray,
+    grid: FloatArray,
+    qd: FloatArray,
+    joint_names: Sequence[str],
+    *,
+    trial: int,
+    max_error: FloatArray,
+    edge: float,
+) -> DivergedTrial | None:
+    """The divergence a log shows, or None (see the module).
+
+    Args:
+        t: (m,) the log's increasing times [s].
+        q: (m, nv) its angles [rad or m].
+        grid: (n,) the trial's grid [s].
+        qd: (n, nv) the desired angles on it.
+        joint_names: (nv,) the joints.
+        trial: the trial index.
+        max_error: (nv,) the bound on |qd - q|.
+        edge: how much earlier than the trial the log may end [s] (timestamp jitter).
+    """
+    from .recorded import DEGREES_MIN_ERROR, DEGREES_RATIO
+
+    inside = t <= grid[-1] + edge
+    t, q = t[inside], q[inside]
+    if t.size < 2:
+        return None
+    desired = np.column_stack([np.interp(t, grid, qd[:, i]) for i in range(qd.shape[1])])
+    error = np.abs(desired - q)
+    first, last, before = _windows(error)
+    growing = last > GROWTH * np.maximum(first, np.finfo(float).tiny)
+    largest = error.max(axis=0)
+    converted = np.abs(q * (math.pi / 180.0) - desired).max(axis=0)
+    degrees = (largest > DEGREES_MIN_ERROR) & (converted < DEGREES_RATIO * largest)
+    over = (largest > max_error) & (growing | ~degrees)
+    if over.any():
+        k = int(np.argmax((error > max_error)[:, over].any(axis=1)))
+        i = int(np.flatnonzero(over & (error[k] > max_error))[0])
+        return DivergedTrial(
+            trial=trial,
+            reason="max_error",
+            time=float(t[k]),
+            joint=joint_names[i],
+            error=float(largest[i]),
+            bound=float(max_error[i]),
+            message=(
+                f"trial {trial} diverged on the arm: |qd - q| on joint {joint_names[i]!r} "
+                f"passed max_error = {max_error[i]:.4g} at t = {t[k]:.4g} s and reached "
+                f"{largest[i]:.4g}"
+            ),
+        )
+    stopped = t[-1] < grid[-1] - edge
+    growing_end = last > STOP_GROWTH * np.maximum(before, np.finfo(float).tiny)
+    if stopped and growing_end.any():
+        i = int(np.argmax(np.where(growing_end, last, -np.inf)))
+        return DivergedTrial(
+            trial=trial,
+            reason="cut_short",
+            time=float(t[-1]),
+            joint=joint_names[i],
+            error=float(last[i]),
+            bound=float(before[i]),
+            message=(
+                f"trial {trial} was cut short on the arm (a protective stop?): the log ends "
+                f"at t = {t[-1]:.4g} s of {grid[-1]:g} s with |qd - q| on joint "
+                f"{joint_names[i]!r} growing to {last[i]:.4g} (from at most {before[i]:.4g} "
+                "before)"
+            ),
+        )
+    return None
+
+
+__all__ = [
+    "GROWTH",
+    "GROWTH_WINDOW",
+    "MAX_ERROR_FRACTION",
+    "STOP_GROWTH",
+    "UNLIMITED_RANGE",
+    "DivergedTrial",
+    "check_divergence",
+    "default_max_error",
+]
