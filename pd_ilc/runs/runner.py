@@ -21,6 +21,7 @@ from ..config.run_spec import RunProgress, RunSpec
 from ..errors import ConfigError, DivergenceError
 from ..ilc.history import History, TrialRecord
 from ..ilc.loop import learn
+from .stability import warn_unstable_runs
 
 #: The runner's per-trial collector: (spec index, trial, n_trials, record).
 _Collect = Callable[[int, int, int, TrialRecord], None]
@@ -75,7 +76,10 @@ def run_specs(
     Specs with the same batch key run as one batch. A diverging run stops at its trial
     and the others go on. A batch that raises (an error of ``failures`` other than a
     divergence, e.g. a bad input found at trial j) is run again one by one, so that only
-    the failing run fails. Each trial of each run is reported to ``progress`` once.
+    the failing run fails. Each trial of each run is reported to ``progress`` once. A run
+    on a sampled arm whose gains fail the stability check runs, with one
+    :class:`~pd_ilc.analysis.sampled_stability.UnstableGainsWarning`
+    (:func:`~pd_ilc.runs.stability.warn_unstable_runs`).
 
     Args:
         specs: the runs.
@@ -103,6 +107,7 @@ def run_specs(
             value=len(resume),
         )
     resumed = [tuple(r) for r in resume] if resume is not None else [()] * len(specs)
+    warn_unstable_runs(specs)
     threads = default_threads() if num_threads is None else num_threads
     reported = [0] * len(specs)  # trials of each run already passed to `progress`
 

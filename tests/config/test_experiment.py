@@ -137,6 +137,7 @@ def test_the_readme_example_parses(tmp_path):
 
 def test_controller_table_reaches_the_runs(tmp_path):
     """[controller] is the settings' controller; the history and the folder record it."""
+    from pd_ilc.analysis.sampled_stability import UnstableGainsWarning
     from pd_ilc.model.controller import JointController
 
     text = experiment_text(
@@ -150,7 +151,9 @@ def test_controller_table_reaches_the_runs(tmp_path):
     exp = load_experiment(_write(tmp_path, text))
     assert exp.settings.controller == JointController(1000.0, "zoh", 1)
     out = tmp_path / "out"
-    assert main(["run", str(_write(tmp_path, text)), "--out", str(out)]) == 0
+    # Kp0 = Kd0 = 210 on the paper's arm: beta(1) = 2 fails the sampled loop's check.
+    with pytest.warns(UnstableGainsWarning, match=r"trial 1's gains \(beta = 2\) fail"):
+        assert main(["run", str(_write(tmp_path, text)), "--out", str(out)]) == 0
     history = History.load(out / "switched")
     assert history.metadata["controller"] == {"frequency": 1000.0, "hold": "zoh", "delay": 1}
     # 1 kHz on a 0.5 ms grid: each tick's torque acts over two grid steps.

@@ -345,7 +345,8 @@ def test_a_command_over_the_limit_is_refused_and_nothing_written(experiment_file
 def _sha256_before_controllers(command):
     """A command's checksum as written before commands stated their controller."""
     digest = hashlib.sha256()
-    digest.update(json.dumps(["pd-ilc command", command.trial, list(command.joint_names)]).encode())
+    header = ["pd-ilc command", command.trial, list(command.joint_names)]
+    digest.update(json.dumps(header).encode())
     for name in ("t", "qd", "dqd", "kp", "kd", "feedforward", "q0", "dq0"):
         array = np.ascontiguousarray(getattr(command, name), dtype="<f8")
         digest.update(f"{name}{array.shape}".encode())
@@ -399,6 +400,7 @@ def test_a_folder_written_before_controllers_reads_as_continuous(
         assert command.sha256 == _sha256_before_controllers(command)
         run_rounds(again, robot_script, arm)
         assert again.complete
-        assert "tff hold = \"linear between grid times\"" in (
-            folder / "commands" / "trial_0002.csv"
-        ).read_text()
+        assert (
+            'tff hold = "linear between grid times"'
+            in (folder / "commands" / "trial_0002.csv").read_text()
+        )
