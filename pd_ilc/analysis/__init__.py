@@ -19,10 +19,12 @@ from .conditions import (
 )
 from .linearize import Linearization, linearize
 from .sampled_stability import (
+    LoweredGainsWarning,
     SampledLoop,
     SampledStability,
     UnstableGainsWarning,
     check_trial_gains,
+    sampled_default_gains,
     sampled_loop,
     sampled_stability,
     stable_beta,
@@ -32,6 +34,7 @@ __all__ = [
     "Certificate",
     "ConditionReport",
     "Linearization",
+    "LoweredGainsWarning",
     "Margins",
     "PairCertificate",
     "SampledLoop",
@@ -45,6 +48,7 @@ __all__ = [
     "linearize",
     "margins",
     "min_scale",
+    "sampled_default_gains",
     "sampled_loop",
     "sampled_stability",
     "stable_beta",

@@ -73,7 +73,9 @@ CASE_KEYS: dict[str, Key] = {
         (int, float, list),
         "the base proportional gain: a number, one per joint or a matrix",
         "N m/rad",
-        default_text="from the arm's inertia along qd (pd_ilc.ilc.gains.default_gains)",
+        default_text="from the arm's inertia along qd (pd_ilc.ilc.gains.default_gains), "
+        "lowered where a sampled [controller] loop needs it "
+        "(pd_ilc.analysis.sampled_stability.sampled_default_gains)",
     ),
     "kd0": Key(
         (int, float, list),
@@ -187,7 +189,12 @@ def build_cases(
                 where, "law", f"must be one of {', '.join(map(repr, LAWS))}; got {kind!r}"
             )
         try:
-            gains = resolve_gains(robot, trajectory, duration, entry.get("kp0"), entry.get("kd0"))
+            if "kp0" in entry or "kd0" in entry or controller is None:
+                gains = resolve_gains(
+                    robot, trajectory, duration, entry.get("kp0"), entry.get("kd0")
+                )
+            else:  # the default gains, lowered where the sampled loop needs it
+                gains = _sampled_defaults(robot, trajectory, duration, controller)
         except ConfigError as exc:
             raise reader.error(where, exc.name or "kp0", str(exc), exc.value) from exc
         schedule = _read_schedule(reader, entry, kind)
@@ -217,6 +224,15 @@ def build_cases(
             raise reader.error(where, key, str(exc), exc.value) from exc
         cases.append(Case(name=name, law=law, law_spec=law_spec))
     return tuple(cases)
+
+
+def _sampled_defaults(
+    robot: RobotModel, trajectory: Trajectory, duration: float, controller: JointController
+) -> Any:
+    """The default gains for the controller (:func:`~pd_ilc.analysis.sampled_default_gains`)."""
+    from ..analysis.sampled_stability import sampled_default_gains
+
+    return sampled_default_gains(robot, trajectory, duration, controller)
 
 
 def _read_schedule(reader: TomlReader, entry: dict[str, Any], kind: str) -> Any:

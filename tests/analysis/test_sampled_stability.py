@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -36,6 +37,7 @@ BENT = pd_ilc.SumOfSines(
     offsets=[0.0, -1.2, 1.5, -1.5, -1.57, 0.0],
 )
 KHZ = JointController(1000.0, "zoh", 0)
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -255,3 +257,69 @@ def test_at_500_hz_the_cap_needs_the_q_filter_across_trials(ur5, gains50):
     assert np.abs(filtered.e).max(axis=(1, 2))[-1] < 2e-3
     assert _run_away(switched, ur5) is not None
     assert np.abs(switched.e[:3]).max() < 0.11  # the first three trials, before it grows
+
+
+# -- default gains that know the controller -----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def example():
+    return load_experiment(ROOT / "examples" / "ur5.toml")
+
+
+def test_default_gains_without_a_controller_or_when_they_pass_are_todays(example):
+    from pd_ilc.analysis.sampled_stability import sampled_default_gains
+
+    today = default_gains(example.robot, example.trajectory, 5.0)
+    for controller in (None, JointController(hold="continuous"), KHZ):  # 1 kHz passes at 1
+        gains = sampled_default_gains(example.robot, example.trajectory, 5.0, controller)
+        assert np.array_equal(gains.kp0, today.kp0) and np.array_equal(gains.kd0, today.kd0)
+        assert gains.how == today.how
+
+
+def test_default_gains_are_lowered_until_the_sampled_loop_passes(example):
+    from pd_ilc.analysis.sampled_stability import (
+        DEFAULT_GAINS_HEADROOM,
+        LoweredGainsWarning,
+        sampled_default_gains,
+    )
+
+    slow = JointController(500.0, "zoh", 1)
+    loop = sampled_loop(example.robot, example.trajectory, slow, 5.0)
+    today = default_gains(example.robot, example.trajectory, 5.0)
+    assert not loop.check(today.kp0, today.kd0).stable  # the inertia-based gains fail
+    with pytest.warns(LoweredGainsWarning, match=r"then times 0\.49\d*: at beta = 1 the sampled"):
+        gains = sampled_default_gains(example.robot, example.trajectory, 5.0, slow)
+    scale = gains.kd0[0, 0] / today.kd0[0, 0]
+    np.testing.assert_allclose(gains.kd0, scale * today.kd0, rtol=1e-15)
+    np.testing.assert_allclose(gains.kp0, scale * today.kp0, rtol=1e-15)  # K = Kp0/Kd0 kept
+    assert "(500 Hz, a delay of 1 tick) reached a spectral radius of 1.00" in gains.how
+    # They pass up to beta = 2 and no further: the largest lowering that does.
+    assert loop.check(
+        DEFAULT_GAINS_HEADROOM * gains.kp0, DEFAULT_GAINS_HEADROOM * gains.kd0
+    ).stable
+    beta = stable_beta(loop, gains.kp0, gains.kd0)
+    assert DEFAULT_GAINS_HEADROOM <= beta < DEFAULT_GAINS_HEADROOM * (1 + 2 * 1e-3)
+
+
+def test_an_experiments_default_gains_follow_its_controller(tmp_path):
+    from pd_ilc.analysis.sampled_stability import LoweredGainsWarning, sampled_default_gains
+
+    text = (ROOT / "examples" / "ur5.toml").read_text(encoding="utf-8")
+    path = tmp_path / "ur5.toml"
+    path.write_text(
+        text.replace('law = "switched"', 'law = "q-switched"')
+        + 'beta_max = "stable"\n[controller]\nfrequency = 500.0\ndelay = 1\n',
+        encoding="utf-8",
+    )
+    with pytest.warns(LoweredGainsWarning):
+        experiment = load_experiment(path)
+    with pytest.warns(LoweredGainsWarning):
+        expected = sampled_default_gains(
+            experiment.robot, experiment.trajectory, 5.0, JointController(500.0, "zoh", 1)
+        )
+    (case,) = experiment.cases
+    gains = case.law.gains(0, 6)  # trial 0: beta = 1, the base gains
+    np.testing.assert_array_equal(gains.kp, expected.kp0)
+    np.testing.assert_array_equal(gains.kd, expected.kd0)
+    assert case.law.beta_max == pytest.approx(2.0, rel=2e-3)  # room for beta(1) = 2
