@@ -80,6 +80,8 @@ lists them all). The layout (every table but ``[robot]`` is optional)::
     max_torque_rate = 30000.0           # |d tff/dt| bound [N m/s] (or one per joint)
     clip = false                        # clip a command to the limits instead of refusing
     max_gap_steps = 3                   # longest gap in a log, in grid steps
+    max_error = 0.5                     # [rad] a logged trial past it is diverged (or one
+                                        # per joint; default a tenth of each joint's range)
 """
 
 from __future__ import annotations
@@ -255,7 +257,7 @@ class Experiment:
         source: the TOML file.
         description: free text.
         session: the ``[session]`` table (a real arm's limits: ``max_torque_rate``
-            [N m/s], ``clip``, ``max_gap_steps``), checked; used only by
+            [N m/s], ``clip``, ``max_gap_steps``, ``max_error`` [rad]), checked; used only by
             :class:`pd_ilc.session.IlcSession`.
     """
 

@@ -7,6 +7,8 @@ between two commands. The workflow, in the order a round flows through it:
   feedforward), checked against the hardware limits, as NPZ and CSV files with a checksum.
 - :mod:`~pd_ilc.session.recorded`: the robot's log of the trial (a CSV file or arrays)
   read onto the experiment's grid as a :class:`~pd_ilc.sim.TrialResult`.
+- :mod:`~pd_ilc.session.diverged`: a log that shows the arm diverging (its error past
+  ``[session] max_error``, or cut short by a protective stop), kept as a result.
 - :mod:`~pd_ilc.session.settings`: the hardware limits and log tolerances of the
   experiment's ``[session]`` table.
 - :mod:`~pd_ilc.session.session`: :class:`IlcSession`, the session folder (a result folder

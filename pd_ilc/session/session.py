@@ -15,6 +15,9 @@ files, the OS lock) in the run-folder layout, plus the commands::
     DIR/manifest.json, DIR/experiment.toml           the inputs (a copy of the experiment)
     DIR/commands/trial_NNNN.{npz,csv}                 each trial's command
     DIR/trials/<case>/trial_NNNN.npz                  each recorded trial
+    DIR/settings/from_trial_NNNN.json                 each change of the settings
+    DIR/diverged/trial_NNNN_K.{json,npz}              a diverged trial: why, its log
+    DIR/diverged/trial_NNNN_K_command.npz             and the command it ran
     DIR/<case>.{npz,json}, DIR/summary.json           once the last trial is recorded
 
 so :func:`~pd_ilc.results.read_trials`, :func:`~pd_ilc.results.load_results` and
@@ -22,6 +25,17 @@ so :func:`~pd_ilc.results.read_trials`, :func:`~pd_ilc.results.load_results` and
 rounds (or inside one) loses nothing, and :meth:`IlcSession.open` finishes a round that a
 kill interrupted (the next command is a function of the stored trials). A bad log, or a next
 command beyond the hardware limits, is refused before anything is written.
+
+A session needs the arm's joint controller (the experiment's ``[controller]``: a real arm
+is never continuous; folders started before sessions asked for it stay readable, as
+continuous). Each command states it, and on a sampled arm its gains must pass the sampled
+loop's frozen-time stability check (:func:`~pd_ilc.analysis.sampled_stability.check_trial_gains`):
+a command that fails it is refused, naming the trial, beta, the mode that grows and the
+largest stable beta, and nothing is written. A log that shows the arm diverging
+(:mod:`pd_ilc.session.diverged`) is stored as a diverged trial and raises
+:class:`~pd_ilc.errors.DivergedTrialError` with what to change; the session then writes no
+command until its settings change (:meth:`IlcSession.change`: ``beta_max``,
+``gain_scale``, ``clip``, ``max_torque_rate``), and the same trial is run again.
 
 The session learns with the case's law (any law of the registry, the model-based ones too),
 on the experiment's grid and trajectory; the experiment's ``[disturbance]``, ``[noise]``
@@ -34,6 +48,9 @@ table (:func:`~pd_ilc.config.experiment.read_session_table`)::
                                 # default each joint's full range (2 x limit) in 10 ms
     clip = false                # true: clip a command to the limits (and record it)
     max_gap_steps = 3.0         # longest gap in a log interpolated over [grid steps]
+    max_error = 0.5             # |qd - q| bound [rad] past which a log is a diverged trial,
+                                # a number or one per joint; default a tenth of each
+                                # joint's range (of one turn for a joint without limits)
 """
 
 from __future__ import annotations
@@ -825,8 +842,8 @@ class SettingsChange:
 
     Attributes:
         from_trial: the first trial whose command is checked with the change.
-        changes: the settings changed (``clip``, ``max_torque_rate`` [N m/s] per joint) and
-            their new values.
+        changes: the settings changed (``clip``, ``max_torque_rate`` [N m/s] per joint,
+            ``beta_max``, ``gain_scale``) and their new values.
     """
 
     from_trial: int

@@ -55,9 +55,31 @@ def test_check_reports_the_stable_beta_range_of_the_sampled_loop(tmp_path, capsy
 
 
 def test_check_says_when_no_beta_is_stable(tmp_path, capsys):
+    from pd_ilc.config.experiment import load_experiment
+    from pd_ilc.ilc.gains import default_gains
+
+    # The inertia-based gains, given as the user's: at 500 Hz with a delay they fail.
+    plain = tmp_path / "plain.toml"
+    plain.write_text(UR5_CONTROLLER.split("[controller]")[0], encoding="utf-8")
+    experiment = load_experiment(plain)
+    gains = default_gains(experiment.robot, experiment.trajectory, 5.0)
+    case = (
+        f"[[case]]\nkp0 = {gains.kp0.diagonal().tolist()}\nkd0 = {gains.kd0.diagonal().tolist()}\n"
+    )
     path = tmp_path / "ur5.toml"
-    path.write_text(UR5_CONTROLLER.format(frequency=500.0, delay=1), encoding="utf-8")
+    path.write_text(UR5_CONTROLLER.format(frequency=500.0, delay=1) + case, encoding="utf-8")
     assert main(["check", str(path)]) == 0
     text = capsys.readouterr().out
     assert "sampled loop (500 Hz, hold zoh, delay 1): NOT stable at beta = 1" in text
     assert "lower Kp0 and Kd0 by a factor of 1.0" in text
+
+
+def test_check_of_the_default_gains_lowered_for_the_controller(tmp_path, capsys):
+    from pd_ilc.analysis.sampled_stability import LoweredGainsWarning
+
+    path = tmp_path / "ur5.toml"
+    path.write_text(UR5_CONTROLLER.format(frequency=500.0, delay=1), encoding="utf-8")
+    with pytest.warns(LoweredGainsWarning, match=r"then times 0\.49"):
+        assert main(["check", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "sampled loop (500 Hz, hold zoh, delay 1): stable for beta in [1, 2" in text

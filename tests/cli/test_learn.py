@@ -191,3 +191,36 @@ def test_a_session_stopped_by_a_limit_goes_on_with_a_recorded_change(started, tm
     change.write_text(change.read_text().replace("100000.0", "1000000.0"))
     with pytest.raises(HistoryFormatError, match=r"from_trial_0001\.json"):
         IlcSession.open(out)
+
+
+def test_a_diverged_log_stops_the_session_until_its_settings_change(started, tmp_path, capsys):
+    _, out, _ = started
+    command = read_command(out / "commands" / "trial_0000.npz")
+    t = command.t
+    q = command.qd + 1e-4 * np.exp(50.0 * t)[:, None]  # runs away: 2.2 rad at 0.2 s
+    log = tmp_path / "log0.csv"
+    log.write_text(
+        log_csv(
+            t,
+            q,
+            command.dqd,
+            np.ones_like(q),
+            command.joint_names,
+            trial=0,
+            command=command.sha256,
+        )
+    )
+    assert main(["learn", str(out), "--record", str(log)]) == 1
+    text = capsys.readouterr().out
+    assert text.startswith("trial 0 diverged on the arm: |qd - q| on joint 'joint1' passed")
+    assert "stopped: trial 0 diverged" in text and "--gain-scale" in text
+    assert (out / "diverged" / "trial_0000_0.json").is_file()
+    assert main(["learn", str(out)]) == 0
+    assert "stopped: trial 0 diverged" in capsys.readouterr().out
+    assert main(["learn", str(out), "--gain-scale", "0.5"]) == 0
+    text = capsys.readouterr().out
+    assert "settings changed from trial 0 on; its command is written again" in text
+    assert "settings changed from trial 0 on: gain_scale = 0.5" in text
+    again = read_command(out / "commands" / "trial_0000.npz")
+    np.testing.assert_allclose(again.kp, 0.5 * command.kp)
+    assert main(["learn", str(out), "--record", str(good_log(out, tmp_path / "l.csv", 0))]) == 0
