@@ -2444,6 +2444,70 @@ def test_session_no_torque_limit(tmp_path):
     assert not (tmp_path / "session").exists()
 
 
+def test_session_no_controller(tmp_path):
+    with pytest.raises(
+        ConfigError,
+        match=r"has no \[controller\] table, and a real arm runs its PD as a sampled controller: "
+        r'add the robot\'s, e\.g\. \[controller\] frequency = 1000\.0, hold = "zoh", delay = 1',
+    ) as info:
+        _session(tmp_path, SESSION_TOML.replace('[controller]\nhold = "continuous"\n', ""))
+    assert info.value.name == "controller"
+    assert not (tmp_path / "session").exists()
+
+
+def _diverging_log(session, tmp_path: Path) -> Path:
+    """A log that runs away from qd (2.2 rad at 0.2 s)."""
+    t, q, dq, tau = _log_rows(session, jitter=0.0)
+    q = q + 1e-4 * np.exp(50.0 * t)[:, None]
+    return _write_log(session, tmp_path / "log.csv", (t, q, dq, tau))
+
+
+def test_log_diverged(session, tmp_path):
+    from pd_ilc.errors import DivergedTrialError, DivergenceError
+
+    with pytest.raises(
+        DivergedTrialError,
+        match=r"trial 0 diverged on the arm: \|qd - q\| on joint 'joint1' passed max_error = "
+        r"1\.257 at t = .* no command is written until the settings change: lower the gains",
+    ) as info:
+        session.record_log(_diverging_log(session, tmp_path))
+    assert isinstance(info.value, DivergenceError) and info.value.cause == "control"
+    assert (session.folder / "diverged" / "trial_0000_0.json").is_file()
+    assert session.stopped["reason"] == "max_error"
+
+
+def test_log_session_stopped(session, tmp_path):
+    from pd_ilc.errors import DivergedTrialError
+
+    log = _diverging_log(session, tmp_path)
+    with pytest.raises(DivergedTrialError):
+        session.record_log(log)
+    for call in (lambda: session.record_log(log), session.command_file):
+        with pytest.raises(
+            ConfigError, match=r"is stopped: trial 0 diverged .* until the settings change"
+        ):
+            call()
+
+
+def test_command_unstable_gains(tmp_path):
+    from pd_ilc.errors import UnstableGainsError
+
+    # The paper's arm, Kp0 = Kd0 = 210 at 500 Hz with a tick of delay: beta(1) = 2 fails.
+    text = SESSION_TOML.replace('hold = "continuous"', "frequency = 500.0\ndelay = 1")
+    with _session(tmp_path, text + "[[case]]\nkp0 = 210.0\nkd0 = 210.0\n") as session:
+        t, q, dq, tau = _log_rows(session, jitter=0.0)
+        before = {p: p.read_bytes() for p in session.folder.rglob("*") if p.is_file()}
+        with pytest.raises(
+            UnstableGainsError,
+            match=r"trial 1's gains \(beta = 2\) fail the sampled loop's stability check "
+            r"\(500 Hz, zoh, a delay of 1 tick\): .* the mode that grows moves joint\d 1, .*; the "
+            r"largest stable beta for these base gains is 1\.6\d+ .* nothing was written: record "
+            r"trial 0's log again with a cap from trial 1 on \(record_log\(LOG, beta_max=1\.6",
+        ):
+            session.record(t, q, dq, tau)
+        assert {p: p.read_bytes() for p in session.folder.rglob("*") if p.is_file()} == before
+
+
 def test_session_experiment_changed(tmp_path):
     from pd_ilc.session import IlcSession
 

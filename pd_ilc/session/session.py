@@ -172,11 +172,11 @@ class IlcSession:
         check_paths(experiment=experiment, folder=folder)
         source = Path(experiment).resolve()
         exp = load_experiment(source)
-        _check_controller(exp)
         name = exp.cases[0].name if case is None else exp.run_of(case).name
         settings = session_settings(
             exp, max_torque_rate=max_torque_rate, clip=clip, max_gap_steps=max_gap_steps
         )
+        _check_controller(exp)
         root = Path(folder)
         if (root / MANIFEST).exists():
             raise ConfigError(
@@ -653,6 +653,8 @@ class IlcSession:
                 f"stable beta is {largest:.4g}), so lower the gains (e.g. gain_scale = 0.5) or "
                 f"cap beta below {beta:g}, and check the arm's controller settings, with {how}"
             )
+        if beta <= 1.0:
+            return f"lower the gains (e.g. gain_scale = 0.5), with {how}"
         return f"cap beta below {beta:g} or lower the gains (e.g. gain_scale = 0.5), with {how}"
 
     # -- internals ----------------------------------------------------------------------
