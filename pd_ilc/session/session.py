@@ -823,6 +823,9 @@ class IlcSession:
         metadata["session"] = self.initial_settings.describe()
         if self._changes:
             metadata["session"]["changes"] = [c.describe() for c in self._changes]
+        if self._diverged:  # the trials run again after a divergence, and why
+            keys = ("trial", "attempt", "reason", "time", "joint", "error", "bound", "beta")
+            metadata["session"]["diverged"] = [{k: d[k] for k in keys} for d in self._diverged]
         return History(
             name=self.case,
             trials=tuple(self._records),
