@@ -182,6 +182,8 @@ def test_a_diverged_log_is_stored_as_diverged_and_the_session_stops(tmp_path):
         assert again.command.sha256 == command.sha256
         assert round_trip(again) < 0.05
         assert again.next_trial == 2
+        (kept,) = again.history.metadata["session"]["diverged"]
+        assert (kept["trial"], kept["reason"], kept["beta"]) == (1, "max_error", 2.0)
 
 
 def test_a_protective_stop_is_a_diverged_trial(tmp_path):
