@@ -10,12 +10,12 @@ in degrees or with its time in milliseconds:
   ``[session] max_error`` (default :func:`default_max_error`: :data:`MAX_ERROR_FRACTION` of
   each joint's range);
 - the robot cut the trial short (a protective stop): the log ends more than
-  :data:`~pd_ilc.session.recorded.EDGE_STEPS` grid steps before the trial does, with the
+  ``EDGE_STEPS`` grid steps (:mod:`pd_ilc.session.recorded`) before the trial does, with the
   error growing at its end (its largest value over the last :data:`GROWTH_WINDOW` of the
   log is more than :data:`STOP_GROWTH` times its largest value before).
 
 A joint past the bound whose log reads as degrees (its angles within
-:data:`~pd_ilc.session.recorded.DEGREES_RATIO` of qd once multiplied by pi/180) while its
+``DEGREES_RATIO`` (:mod:`pd_ilc.session.recorded`) of qd once multiplied by pi/180) while its
 error does not grow (its largest value over the last :data:`GROWTH_WINDOW` of the log at
 most :data:`GROWTH` times that over the first) is left to the units check: a log in
 degrees is off by the same factor from its start, a diverging arm starts on the motion and
@@ -34,6 +34,7 @@ import numpy as np
 from .._validation import FloatArray
 from ..errors import DivergedTrialError
 from ..model.robot import RobotModel
+from ._units import DEGREES_MIN_ERROR, DEGREES_RATIO
 
 #: The default ``[session] max_error``: this fraction of each joint's range [rad or m].
 MAX_ERROR_FRACTION = 0.1
@@ -138,8 +139,6 @@ def check_divergence(
         max_error: (nv,) the bound on |qd - q|.
         edge: how much earlier than the trial the log may end [s] (timestamp jitter).
     """
-    from .recorded import DEGREES_MIN_ERROR, DEGREES_RATIO
-
     inside = t <= grid[-1] + edge
     t, q = t[inside], q[inside]
     if t.size < 2:

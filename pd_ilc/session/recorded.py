@@ -47,6 +47,7 @@ from .._validation import FloatArray, frozen
 from ..errors import ConfigError
 from ..sim import TrialResult
 from ._log_csv import TrialLog, log_columns, log_csv, log_from_arrays, read_log
+from ._units import DEGREES_MIN_ERROR, DEGREES_MIN_SPEED_ERROR, DEGREES_RATIO
 from .diverged import check_divergence
 
 #: Longest gap between two log rows [grid steps] that is interpolated over.
@@ -56,12 +57,6 @@ MAX_GAP_STEPS = 3.0
 RATE_SLACK = 1.05
 #: How far [grid steps] the log may start after 0 or end before the duration (jitter).
 EDGE_STEPS = 0.25
-#: Degrees instead of radians: a joint whose max |q - qd| exceeds this [rad] while
-#: max |q pi/180 - qd| is below :data:`DEGREES_RATIO` times it.
-DEGREES_MIN_ERROR = 0.5
-#: The same for the speeds [rad/s].
-DEGREES_MIN_SPEED_ERROR = 5.0
-DEGREES_RATIO = 0.2
 
 
 def recorded_trial(
