@@ -18,13 +18,12 @@ from .conditions import (
     min_scale,
 )
 from .linearize import Linearization, linearize
+from .sampled_gains import LoweredGainsWarning, sampled_default_gains
 from .sampled_stability import (
-    LoweredGainsWarning,
     SampledLoop,
     SampledStability,
     UnstableGainsWarning,
     check_trial_gains,
-    sampled_default_gains,
     sampled_loop,
     sampled_stability,
     stable_beta,

@@ -75,7 +75,7 @@ CASE_KEYS: dict[str, Key] = {
         "N m/rad",
         default_text="from the arm's inertia along qd (pd_ilc.ilc.gains.default_gains), "
         "lowered where a sampled [controller] loop needs it "
-        "(pd_ilc.analysis.sampled_stability.sampled_default_gains)",
+        "(pd_ilc.analysis.sampled_gains.sampled_default_gains)",
     ),
     "kd0": Key(
         (int, float, list),
@@ -230,7 +230,7 @@ def _sampled_defaults(
     robot: RobotModel, trajectory: Trajectory, duration: float, controller: JointController
 ) -> Any:
     """The default gains for the controller (:func:`~pd_ilc.analysis.sampled_default_gains`)."""
-    from ..analysis.sampled_stability import sampled_default_gains
+    from ..analysis.sampled_gains import sampled_default_gains
 
     return sampled_default_gains(robot, trajectory, duration, controller)
 

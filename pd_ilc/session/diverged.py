@@ -24,17 +24,24 @@ runs away.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .._validation import FloatArray
-from ..errors import DivergedTrialError
+from ..analysis.sampled_stability import SampledLoop, stable_beta
+from ..errors import DivergedTrialError, UnstableGainsError
 from ..model.robot import RobotModel
+from ..results.writer import ResultWriter
 from ._units import DEGREES_MIN_ERROR, DEGREES_RATIO
+
+if TYPE_CHECKING:
+    from .commands import Command
 
 #: The default ``[session] max_error``: this fraction of each joint's range [rad or m].
 MAX_ERROR_FRACTION = 0.1
@@ -188,7 +195,65 @@ def check_divergence(
     return None
 
 
+#: The folder of a session's diverged trials: ``trial_NNNN_K.{json,npz}`` and
+#: ``trial_NNNN_K_command.npz`` (the K-th divergence of trial NNNN: why, the log, the
+#: command it ran).
+DIVERGED_FOLDER = "diverged"
+
+
+def stored_diverged(store: ResultWriter) -> list[dict[str, Any]]:
+    """The diverged trials a session folder holds, in order."""
+    entries = []
+    for rel in store.files:
+        if rel.startswith(f"{DIVERGED_FOLDER}/") and rel.endswith(".json"):
+            entries.append(json.loads((store.root / rel).read_text(encoding="utf-8")))
+
+    def order(entry: dict[str, Any]) -> tuple[int, int]:
+        return int(entry["trial"]), int(entry["attempt"])
+
+    return sorted(entries, key=order)
+
+
+def divergence_advice(command: Command, loop: SampledLoop | None, folder: Path) -> str:
+    """What to change after a divergence with ``command``: cap beta, or lower the gains.
+
+    Args:
+        command: the command the trial ran.
+        loop: the arm's sampled open loop along qd (its largest stable beta is named), or
+            None for a continuous arm.
+        folder: the session folder (for the shell command).
+    """
+    how = (
+        "session.change(beta_max=..., gain_scale=...) or pd-ilc learn "
+        f"{folder} --beta-max B --gain-scale S"
+    )
+    beta = command.beta
+    if loop is not None:
+        try:
+            largest = stable_beta(loop, command.kp / beta, command.kd / beta)
+        except UnstableGainsError as exc:
+            return (
+                f"lower the gains (gain_scale = {max(exc.scale, 1e-3) * 0.5:.3g} or less: "
+                f"beta = 1 already fails the sampled loop's check), with {how}"
+            )
+        if largest < beta:
+            return (
+                f"cap beta at {math.floor(largest * 100) / 100:g} or less (the sampled "
+                f"loop's largest stable beta, {largest:.4g}; this trial ran beta = "
+                f"{beta:g}), or lower the gains, with {how}"
+            )
+        return (
+            f"this trial's gains (beta = {beta:g}) pass the frozen-time check (its largest "
+            f"stable beta is {largest:.4g}), so lower the gains (e.g. gain_scale = 0.5) or "
+            f"cap beta below {beta:g}, and check the arm's controller settings, with {how}"
+        )
+    if beta <= 1.0:
+        return f"lower the gains (e.g. gain_scale = 0.5), with {how}"
+    return f"cap beta below {beta:g} or lower the gains (e.g. gain_scale = 0.5), with {how}"
+
+
 __all__ = [
+    "DIVERGED_FOLDER",
     "GROWTH",
     "GROWTH_WINDOW",
     "MAX_ERROR_FRACTION",
@@ -197,4 +262,6 @@ __all__ = [
     "DivergedTrial",
     "check_divergence",
     "default_max_error",
+    "divergence_advice",
+    "stored_diverged",
 ]

@@ -55,14 +55,10 @@ table (:func:`~pd_ilc.config.experiment.read_session_table`)::
 
 from __future__ import annotations
 
-import dataclasses
 import io
-import json
 import math
 import os
 import weakref
-from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -75,7 +71,6 @@ from ..analysis.sampled_stability import (
     SampledLoop,
     check_trial_gains,
     sampled_loop,
-    stable_beta,
 )
 from ..config.experiment import Experiment, load_experiment
 from ..errors import ConfigError, DivergedTrialError, UnstableGainsError
@@ -89,9 +84,10 @@ from ..results.folder import MANIFEST
 from ..results.run_folder import experiment_fingerprint
 from ..results.writer import ResultWriter
 from ..sim import TrialResult, time_grid
+from .changes import CHANGES_FOLDER, SettingsChange, stored_changes
 from .commands import Command, check_feedforward, command_csv, command_npz
 from .commands import read_command as read_command_file
-from .diverged import default_max_error
+from .diverged import DIVERGED_FOLDER, default_max_error, divergence_advice, stored_diverged
 from .recorded import TrialLog, log_from_arrays, read_log, recorded_trial
 from .settings import SessionSettings, session_settings
 
@@ -133,14 +129,14 @@ class IlcSession:
         self.experiment = experiment
         self.case = case
         self.initial_settings = settings
-        self._changes = _stored_changes(store)
+        self._changes = stored_changes(store)
         self.run = experiment.run_of(case)
         self.t = time_grid(experiment.settings.duration, experiment.settings.dt)
         reference = sample(experiment.trajectory, self.t, nv=experiment.robot.nv)
         self.qd, self.dqd = reference.q, reference.dq
         self._records = list(store.trials(case))
         self._loop: SampledLoop | None = None
-        self._diverged = _stored_diverged(store)
+        self._diverged = stored_diverged(store)
 
     # -- building -----------------------------------------------------------------------
     @classmethod
@@ -598,7 +594,7 @@ class IlcSession:
         """Keep a diverged trial (its log, its command, why) and say what to change."""
         j = command.trial
         settings = self.settings_for(j)
-        advice = self._advice(command, settings)
+        advice = divergence_advice(command, self._sampled_loop(), self.folder)
         n = sum(1 for d in self._diverged if d["trial"] == j)
         stem = f"{DIVERGED_FOLDER}/trial_{j:04d}_{n}"
         entry = {
@@ -625,37 +621,6 @@ class IlcSession:
             trial=j,
             details=entry,
         )
-
-    def _advice(self, command: Command, settings: SessionSettings) -> str:
-        """What to change after a divergence with ``command``: cap beta, lower the gains."""
-        how = (
-            "session.change(beta_max=..., gain_scale=...) or pd-ilc learn "
-            f"{self.folder} --beta-max B --gain-scale S"
-        )
-        loop = self._sampled_loop()
-        beta = command.beta
-        if loop is not None:
-            try:
-                largest = stable_beta(loop, command.kp / beta, command.kd / beta)
-            except UnstableGainsError as exc:
-                return (
-                    f"lower the gains (gain_scale = {max(exc.scale, 1e-3) * 0.5:.3g} or less: "
-                    f"beta = 1 already fails the sampled loop's check), with {how}"
-                )
-            if largest < beta:
-                return (
-                    f"cap beta at {math.floor(largest * 100) / 100:g} or less (the sampled "
-                    f"loop's largest stable beta, {largest:.4g}; this trial ran beta = "
-                    f"{beta:g}), or lower the gains, with {how}"
-                )
-            return (
-                f"this trial's gains (beta = {beta:g}) pass the frozen-time check (its largest "
-                f"stable beta is {largest:.4g}), so lower the gains (e.g. gain_scale = 0.5) or "
-                f"cap beta below {beta:g}, and check the arm's controller settings, with {how}"
-            )
-        if beta <= 1.0:
-            return f"lower the gains (e.g. gain_scale = 0.5), with {how}"
-        return f"cap beta below {beta:g} or lower the gains (e.g. gain_scale = 0.5), with {how}"
 
     # -- internals ----------------------------------------------------------------------
     def _change(
@@ -839,63 +804,6 @@ class IlcSession:
         history = self._history()
         self._store.write_history(history)
         self._store.finish({"cases": {self.case: history.summary()}})
-
-
-@dataclass(frozen=True)
-class SettingsChange:
-    """A change of a session's settings, from one trial's command on.
-
-    Attributes:
-        from_trial: the first trial whose command is checked with the change.
-        changes: the settings changed (``clip``, ``max_torque_rate`` [N m/s] per joint,
-            ``beta_max``, ``gain_scale``) and their new values.
-    """
-
-    from_trial: int
-    changes: Mapping[str, Any]
-
-    @property
-    def path(self) -> str:
-        """Where the session folder keeps it (listed and checksummed in its manifest)."""
-        return f"{CHANGES_FOLDER}/from_trial_{self.from_trial:04d}.json"
-
-    def apply(self, settings: SessionSettings) -> SessionSettings:
-        """``settings`` with this change (checked by :class:`SessionSettings`)."""
-        return dataclasses.replace(settings, **self.changes)
-
-    def describe(self) -> dict[str, Any]:
-        """JSON-able: the trial and the changes."""
-        return {"from_trial": self.from_trial, "changes": dict(self.changes)}
-
-
-#: The folder of a session's setting changes (one JSON file per change).
-CHANGES_FOLDER = "settings"
-#: The folder of a session's diverged trials: ``trial_NNNN_K.{json,npz}`` and
-#: ``trial_NNNN_K_command.npz`` (the K-th divergence of trial NNNN: why, the log, the
-#: command it ran).
-DIVERGED_FOLDER = "diverged"
-
-
-def _stored_diverged(store: ResultWriter) -> list[dict[str, Any]]:
-    """The diverged trials a session folder holds, in order."""
-    entries = []
-    for rel in store.files:
-        if rel.startswith(f"{DIVERGED_FOLDER}/") and rel.endswith(".json"):
-            entries.append(json.loads((store.root / rel).read_text(encoding="utf-8")))
-
-    def order(entry: dict[str, Any]) -> tuple[int, int]:
-        return int(entry["trial"]), int(entry["attempt"])
-
-    return sorted(entries, key=order)
-
-
-def _stored_changes(store: ResultWriter) -> list[SettingsChange]:
-    """The changes a session folder holds, in the order of their first trial."""
-    changes = []
-    for rel in sorted(r for r in store.files if r.startswith(f"{CHANGES_FOLDER}/")):
-        entry = json.loads((store.root / rel).read_text(encoding="utf-8"))
-        changes.append(SettingsChange(int(entry["from_trial"]), dict(entry["changes"])))
-    return changes
 
 
 def _check_controller(experiment: Experiment) -> None:

@@ -268,7 +268,7 @@ def example():
 
 
 def test_default_gains_without_a_controller_or_when_they_pass_are_todays(example):
-    from pd_ilc.analysis.sampled_stability import sampled_default_gains
+    from pd_ilc.analysis.sampled_gains import sampled_default_gains
 
     today = default_gains(example.robot, example.trajectory, 5.0)
     for controller in (None, JointController(hold="continuous"), KHZ):  # 1 kHz passes at 1
@@ -278,7 +278,7 @@ def test_default_gains_without_a_controller_or_when_they_pass_are_todays(example
 
 
 def test_default_gains_are_lowered_until_the_sampled_loop_passes(example):
-    from pd_ilc.analysis.sampled_stability import (
+    from pd_ilc.analysis.sampled_gains import (
         DEFAULT_GAINS_HEADROOM,
         LoweredGainsWarning,
         sampled_default_gains,
@@ -303,7 +303,7 @@ def test_default_gains_are_lowered_until_the_sampled_loop_passes(example):
 
 
 def test_an_experiments_default_gains_follow_its_controller(tmp_path):
-    from pd_ilc.analysis.sampled_stability import LoweredGainsWarning, sampled_default_gains
+    from pd_ilc.analysis.sampled_gains import LoweredGainsWarning, sampled_default_gains
 
     text = (ROOT / "examples" / "ur5.toml").read_text(encoding="utf-8")
     path = tmp_path / "ur5.toml"

@@ -75,7 +75,7 @@ def test_check_says_when_no_beta_is_stable(tmp_path, capsys):
 
 
 def test_check_of_the_default_gains_lowered_for_the_controller(tmp_path, capsys):
-    from pd_ilc.analysis.sampled_stability import LoweredGainsWarning
+    from pd_ilc.analysis.sampled_gains import LoweredGainsWarning
 
     path = tmp_path / "ur5.toml"
     path.write_text(UR5_CONTROLLER.format(frequency=500.0, delay=1), encoding="utf-8")
