@@ -2,7 +2,8 @@
 
 Both come from Pinocchio's analytic algorithms at (qd, qd', qd''); nothing here simulates.
 The sampled stability check (:mod:`.sampled_stability`) asks the robot's sampled joint
-loop, linearised along qd, for a spectral radius below 1.
+loop, linearised along qd, for a spectral radius below 1; :mod:`.sampled_gains` lowers the
+default gains until that loop passes it.
 The convergence certificate (:mod:`.certificate`) bounds any law linear in the error
 through the lifted model of a trial (:mod:`pd_ilc.ilc.lifted`).
 """
