@@ -6,7 +6,15 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from _toml import PAPER_TRAJECTORY, ROBOT, case_table, experiment_text, run_table, table
+from _toml import (
+    CONTINUOUS,
+    PAPER_TRAJECTORY,
+    ROBOT,
+    case_table,
+    experiment_text,
+    run_table,
+    table,
+)
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from scipy.interpolate import CubicHermiteSpline
@@ -98,11 +106,17 @@ def experiment(tmp_path: Path, rate: float) -> Path:
         ROBOT,
         PAPER_TRAJECTORY,
         run_table(trials=3, duration=DURATION, dt=DT, torque_limit=[2000.0, 2000.0]),
-        case_table("pd", law="switched"),
         table("session", max_torque_rate=1e7),
     ]
+    # A session needs the arm's controller; the bags here are written, not simulated, so
+    # the arm at the grid's rate is taken as continuous on purpose.
     if rate < 1 / DT:
+        # the sampled loop holds the switched law's gains up to its stable beta
+        tables.append(case_table("pd", law="switched", beta_max="stable"))
         tables.append(table("controller", frequency=rate, hold="zoh"))
+    else:
+        tables.append(case_table("pd", law="switched"))
+        tables.append(CONTINUOUS)
     path = tmp_path / f"arm_{rate:g}.toml"
     path.write_text(experiment_text("bags", *tables))
     return path

@@ -29,6 +29,7 @@ import numpy as np
 from .._arguments import check_paths
 from .._optional import optional_import
 from ..errors import ArgumentTypeError, ConfigError
+from ..model.controller import JointController
 from .commands import COMMAND_FORMAT, Command
 from .commands import read_command as read_command_file
 
@@ -135,6 +136,9 @@ def _metadata(command: Command) -> dict[str, Any]:
         "torque_limit": listed(command.torque_limit),
         "max_torque_rate": listed(command.max_torque_rate),
         "clipped": command.clipped,
+        # the controller the command was checked for (its checksum covers it)
+        "controller": None if command.controller is None else command.controller.describe(),
+        "feedforward_hold": command.feedforward_hold,
     }
 
 
@@ -260,8 +264,16 @@ def read_command_bag(path: str | Path) -> tuple[Command, str]:
         torque_limit=array("torque_limit"),
         max_torque_rate=array("max_torque_rate"),
         clipped=str(meta["clipped"]),
+        controller=None
+        if meta.get("controller") is None
+        else JointController(**meta["controller"]),
     )
     return command, str(meta["sha256"])
+
+
+def _controller(entry: dict[str, Any] | None) -> JointController | None:
+    """The controller a command bag states (None: a command that states none)."""
+    return None if entry is None else JointController(**entry)
 
 
 __all__ = [

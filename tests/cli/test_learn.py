@@ -7,7 +7,7 @@ import re
 
 import numpy as np
 import pytest
-from _toml import PAPER_TRAJECTORY, ROBOT, experiment_text, run_table
+from _toml import CONTINUOUS, PAPER_TRAJECTORY, ROBOT, experiment_text, run_table
 
 from pd_ilc.cli.main import main
 from pd_ilc.results import read_trials
@@ -19,6 +19,7 @@ EXPERIMENT = experiment_text(
     ROBOT,
     PAPER_TRAJECTORY,
     run_table(trials=2, duration=0.2, dt=0.002, torque_limit=[300.0, 100.0]),
+    CONTINUOUS,
 )
 
 
@@ -266,3 +267,36 @@ def test_the_pending_command_as_a_bag(started, tmp_path, capsys):
     )
     from_bag = read_command(tmp_path / "cmd0")
     assert from_bag.sha256 == read_command(out / "commands" / "trial_0000.npz").sha256
+
+
+def test_a_diverged_log_stops_the_session_until_its_settings_change(started, tmp_path, capsys):
+    _, out, _ = started
+    command = read_command(out / "commands" / "trial_0000.npz")
+    t = command.t
+    q = command.qd + 1e-4 * np.exp(50.0 * t)[:, None]  # runs away: 2.2 rad at 0.2 s
+    log = tmp_path / "log0.csv"
+    log.write_text(
+        log_csv(
+            t,
+            q,
+            command.dqd,
+            np.ones_like(q),
+            command.joint_names,
+            trial=0,
+            command=command.sha256,
+        )
+    )
+    assert main(["learn", str(out), "--record", str(log)]) == 1
+    text = capsys.readouterr().out
+    assert text.startswith("trial 0 diverged on the arm: |qd - q| on joint 'joint1' passed")
+    assert "stopped: trial 0 diverged" in text and "--gain-scale" in text
+    assert (out / "diverged" / "trial_0000_0.json").is_file()
+    assert main(["learn", str(out)]) == 0
+    assert "stopped: trial 0 diverged" in capsys.readouterr().out
+    assert main(["learn", str(out), "--gain-scale", "0.5"]) == 0
+    text = capsys.readouterr().out
+    assert "settings changed from trial 0 on; its command is written again" in text
+    assert "settings changed from trial 0 on: gain_scale = 0.5" in text
+    again = read_command(out / "commands" / "trial_0000.npz")
+    np.testing.assert_allclose(again.kp, 0.5 * command.kp)
+    assert main(["learn", str(out), "--record", str(good_log(out, tmp_path / "l.csv", 0))]) == 0

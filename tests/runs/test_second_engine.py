@@ -9,11 +9,13 @@ curves checks both. The issue asks for 2 % over trials 0-2; they agree far close
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from pd_ilc.analysis import UnstableGainsWarning
 from pd_ilc.cli.main import main
 from pd_ilc.config.experiment import bundled_experiment, load_experiment
 from pd_ilc.config.sweep import load_sweep
@@ -142,7 +144,11 @@ def test_ilc_through_the_sampled_controller_learns_the_same_on_mujoco(tmp_path, 
     theirs = load_experiment(_on_mujoco(held, tmp_path)).replace(**short)
     assert isinstance(theirs.settings.plant, MujocoPlant)
     assert ours.settings.controller.sampled
-    a, b = run_experiment(ours), run_experiment(theirs)
+    # The paper schedule's beta = 4 (trial 2) fails the frozen-time check on the paper arm
+    # at 1 kHz: the runs warn and run it all the same, on both engines alike.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UnstableGainsWarning)
+        a, b = run_experiment(ours), run_experiment(theirs)
     continuous = run_experiment(load_experiment(source).replace(**short))
     for case in cases:
         e_ours, e_mujoco = _per_trial(a.histories[case]), _per_trial(b.histories[case])

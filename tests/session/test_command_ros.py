@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from _toml import PAPER_TRAJECTORY, ROBOT, case_table, experiment_text, run_table
+from _toml import CONTINUOUS, PAPER_TRAJECTORY, ROBOT, case_table, experiment_text, run_table
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 from ruamel.yaml import YAML
@@ -21,6 +21,7 @@ EXPERIMENT = experiment_text(
     PAPER_TRAJECTORY,
     run_table(trials=3, duration=0.3, dt=1e-3, torque_limit=[2000.0, 2000.0]),
     case_table("pd", law="switched"),
+    CONTINUOUS,
 )
 
 

@@ -13,7 +13,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _toml import PAPER_TRAJECTORY, ROBOT, case_table, experiment_text, run_table, table
+from _toml import (
+    CONTINUOUS,
+    PAPER_TRAJECTORY,
+    ROBOT,
+    case_table,
+    experiment_text,
+    run_table,
+    table,
+)
 
 from pd_ilc.cli.main import main
 from pd_ilc.model.robot import load_robot
@@ -29,9 +37,10 @@ EXPERIMENT = experiment_text(
     "ros-runner",
     ROBOT,
     PAPER_TRAJECTORY,
-    run_table(trials=2, duration=0.3, dt=1e-3, torque_limit=[2000.0, 2000.0]),
+    # the stand-in arm is continuous (examples/external_robot.py), logged at the grid's rate
+    run_table(trials=2, duration=0.3, dt=2e-3, torque_limit=[2000.0, 2000.0]),
     case_table("pd", law="switched"),
-    table("controller", frequency=500.0, hold="zoh"),
+    CONTINUOUS,
     table("session", max_torque_rate=1e7),
 )
 
