@@ -203,7 +203,7 @@ def build_cases(
             schedule=schedule,
             beta_max=beta_max,
             q_cutoff=float(entry["q_cutoff"]) if "q_cutoff" in entry else Q_CUTOFF,
-            **_model_options(reader, entry, kind, robot, trajectory, torque_limit),
+            **_model_options(reader, entry, kind, robot, trajectory, torque_limit, controller),
         )
         try:
             law = law_spec.build(name)
@@ -313,8 +313,13 @@ def _model_options(
     robot: RobotModel,
     trajectory: Trajectory,
     torque_limit: Any,
+    controller: JointController | None = None,
 ) -> dict[str, Any]:
-    """The LawSpec fields of the arm and of a model-based law's options."""
+    """The LawSpec fields of the arm and of a model-based law's options.
+
+    A model-based law is given the experiment's torque limit and its sampled joint
+    controller (it learns on the lifted model of the loop the arm runs).
+    """
     allowed = LAWS[kind].options
     for key in ("linearize", "q_position", "q_velocity", "r", "gamma", "model_iterations"):
         if key in entry and key not in allowed:
@@ -328,6 +333,8 @@ def _model_options(
         options = {key: entry[key] for key in allowed if key in entry}
         if torque_limit is not None:
             options["torque_limit"] = torque_limit
+        if controller is not None and controller.sampled:
+            options["controller"] = controller
         fields["options"] = options
     return fields
 

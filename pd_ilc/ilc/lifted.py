@@ -39,7 +39,7 @@ the kernel is tested against (1e-12), about 10x slower.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -55,12 +55,15 @@ from .._validation import (
     frozen,
 )
 from ..errors import ConfigError, RobotModelError, ShapeError
+from ..model.controller import JointController
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory, sample
 from ..sim.kernel import kernel
 from ..sim.native import kernel_module, native_available, unavailable_reason
 from ..sim.result import TrialResult, check_grid
+from ..sim.sampled import grid_step
 from ._lifted_numpy import lift_numpy
+from ._lifted_sampled import lift_sampled_numpy, trial_accelerations
 
 #: Largest G (rows x columns) that :meth:`LiftedModel.dense` forms.
 MAX_DENSE = 4_000_000
@@ -120,18 +123,26 @@ def resolve_backend(backend: str) -> str:
 class LiftedModel:
     """The discretised linearisation of one trial (all arrays read-only).
 
+    The state of the model has nz components, the motion (dq, dq') always first: nz = 2 nv
+    for the continuous PD, ``(3 + delay) nv`` for a sampled controller (the held torque
+    and the delay line follow, :mod:`pd_ilc.ilc._lifted_sampled`). :meth:`apply` and
+    :meth:`adjoint` speak of the motion only.
+
     Attributes:
         t: (n_steps,) the trial's grid [s].
-        phi: (n_steps - 1, 2 nv, 2 nv) state transition of each grid interval.
-        gam0: (n_steps - 1, 2 nv, nv) response to the feedforward at the interval's start
+        phi: (n_steps - 1, nz, nz) state transition of each grid interval.
+        gam0: (n_steps - 1, nz, nv) response to the feedforward at the interval's start
             [rad/(N m), rad/(N m s)].
-        gam1: (n_steps - 1, 2 nv, nv) response to the feedforward at its end.
+        gam1: (n_steps - 1, nz, nv) response to the feedforward at its end (zero for a
+            sampled controller, whose tick holds its torque).
         kp: (nv, nv) position gain of the trial [N m/rad].
         kd: (nv, nv) velocity gain [N m s/rad].
         backend: who runs the sweeps and the norm-optimal Riccati recursion on it:
             ``"native"`` (the C++ kernel, which also built the arrays) or ``"python"``
             (NumPy). A native model used where the kernel is not available (e.g. unpickled
             on another machine) runs them on NumPy (:attr:`runs_native`), equal to 1e-12.
+        controller: the sampled joint controller the model is of, or None (the continuous
+            PD).
     """
 
     t: FloatArray
@@ -141,6 +152,7 @@ class LiftedModel:
     kp: FloatArray
     kd: FloatArray
     backend: str = "python"
+    controller: JointController | None = None
 
     def __post_init__(self) -> None:
         check_one_of(self.backend, BACKENDS, "backend")
@@ -149,6 +161,28 @@ class LiftedModel:
     def runs_native(self) -> bool:
         """Whether the sweeps and the Riccati recursion run on the C++ kernel here."""
         return self.backend == "native" and native_available()
+
+    @property
+    def n_state(self) -> int:
+        """nz, the size of the model's state (>= 2 nv; the motion first)."""
+        return int(self.phi.shape[1])
+
+    @property
+    def reaching(self) -> FloatArray:
+        """(n_steps,) booleans: the feedforward samples that move the arm within the grid.
+
+        All of them for the continuous PD; under a sampled controller the tick samples
+        whose reading acts before the last grid point (the others are never read, or
+        their torque acts after the trial).
+        """
+        n = self.n_steps
+        if self.controller is None:
+            return frozen(np.ones(n, dtype=bool))
+        m = self.controller.check_grid(grid_step(self.t))
+        mask = np.zeros(n, dtype=bool)
+        ticks = np.arange(0, n, m)
+        mask[ticks[ticks + self.controller.delay * m <= n - 2]] = True
+        return frozen(mask)
 
     @property
     def n_steps(self) -> int:
@@ -188,12 +222,13 @@ class LiftedModel:
             out = _module().lifted_apply(self.phi, self.gam0, self.gam1, u)
             return out[:, :, 0] if single else out
         drive = np.matmul(self.gam0, u[:-1]) + np.matmul(self.gam1, u[1:])
-        out = np.zeros((self.n_steps, 2 * self.nv, u.shape[2]))
-        x = out[0]
+        s = 2 * self.nv
+        out = np.zeros((self.n_steps, s, u.shape[2]))
+        x = np.zeros((self.n_state, u.shape[2]))
         phi = self.phi
         for k in range(self.n_steps - 1):
             x = phi[k] @ x + drive[k]
-            out[k + 1] = x
+            out[k + 1] = x[:s]
         return out[:, :, 0] if single else out
 
     def adjoint(self, w: ArrayLike) -> FloatArray:
@@ -220,13 +255,14 @@ class LiftedModel:
         if self.runs_native:
             out = _module().lifted_adjoint(self.phi, self.gam0, self.gam1, arr)
             return out[:, :, 0] if single else out
-        n = self.n_steps
-        p = np.empty((n, 2 * self.nv, arr.shape[2]))  # p[k] = dJ/dx_k, k >= 1
-        lam = arr[n - 1].copy()
-        p[n - 1] = lam
+        n, s = self.n_steps, 2 * self.nv
+        p = np.zeros((n, self.n_state, arr.shape[2]))  # p[k] = dJ/dx_k, k >= 1
+        lam = p[n - 1]
+        lam[:s] = arr[n - 1]
         phi_t = np.swapaxes(self.phi, 1, 2)
         for k in range(n - 2, 0, -1):
-            lam = arr[k] + phi_t[k] @ lam
+            lam = phi_t[k] @ lam
+            lam[:s] += arr[k]
             p[k] = lam
         out = np.zeros((n, self.nv, arr.shape[2]))
         out[:-1] += np.matmul(np.swapaxes(self.gam0, 1, 2), p[1:])
@@ -265,6 +301,7 @@ def lift(
     kd: ArrayLike,
     saturated: ArrayLike | None = None,
     backend: str = "auto",
+    controller: JointController | None = None,
 ) -> LiftedModel:
     """The lifted model of a trial linearised along the motion (q, q', q'').
 
@@ -281,6 +318,12 @@ def lift(
         backend: ``"auto"`` (the C++ kernel when built), ``"native"`` or ``"python"``; the
             model keeps it for its sweeps. Both compute the same formulas (agreeing to
             about 1e-13 relative); the kernel is about 10x faster.
+        controller: the arm's joint controller; with ``hold = "zoh"`` the model of the
+            sampled loop (:mod:`pd_ilc.ilc._lifted_sampled`, on NumPy), whose ``ddq`` may
+            also be (n_steps - 1, 2, nv): the acceleration at the start and at the end of
+            each grid interval (it jumps at the ticks with the held torque), and whose
+            ``saturated`` row (i + delay) m marks tick i's reading. None, or
+            ``hold = "continuous"``: the continuous PD.
 
     Returns:
         Phi, Gam0, Gam1 of every grid interval.
@@ -292,8 +335,52 @@ def lift(
         RobotModelError: the dynamics along the motion are not finite, or a mass matrix
             is not positive definite (C++ kernel).
     """
+    if controller is not None and controller.sampled:
+        return _lift_sampled(robot, t, q, dq, ddq, kp, kd, saturated, controller, backend)
     inputs = LiftInputs.checked(robot, t, q, dq, ddq, kp=kp, kd=kd, saturated=saturated)
     return inputs.lift(robot, backend)
+
+
+def _lift_sampled(
+    robot: RobotModel,
+    t: ArrayLike,
+    q: ArrayLike,
+    dq: ArrayLike,
+    ddq: ArrayLike,
+    kp: ArrayLike,
+    kd: ArrayLike,
+    saturated: ArrayLike | None,
+    controller: JointController,
+    backend: str,
+) -> LiftedModel:
+    """:func:`lift` under a sampled controller (NumPy; ``backend`` only checked)."""
+    resolve_backend(backend)
+    grid = check_grid(t)
+    n, nv = grid.size, robot.nv
+    period = controller.check_grid(grid_step(grid))
+    acc = check_finite(as_float_array(ddq, "ddq"), "ddq")
+    if acc.shape == (n - 1, 2, nv):
+        acc0, acc1 = acc[:, 0], acc[:, 1]
+    else:
+        check_shape(acc, (n, nv), "ddq")
+        acc0, acc1 = acc[:-1], acc[1:]
+    inputs = LiftInputs.checked(
+        robot, grid, q, dq, np.zeros((n, nv)), kp=kp, kd=kd, saturated=saturated
+    )
+    phi, gam0, gam1 = lift_sampled_numpy(
+        robot,
+        inputs.t,
+        inputs.q,
+        inputs.dq,
+        np.ascontiguousarray(acc0),
+        np.ascontiguousarray(acc1),
+        inputs.kp,
+        inputs.kd,
+        inputs.free,
+        period,
+        controller.delay,
+    )
+    return replace(inputs.model(phi, gam0, gam1, "python"), controller=controller)
 
 
 @dataclass(frozen=True)
@@ -436,6 +523,7 @@ def lift_desired(
     kp: ArrayLike,
     kd: ArrayLike,
     backend: str = "auto",
+    controller: JointController | None = None,
 ) -> LiftedModel:
     """The lifted model linearised along the desired motion (qd, qd', qd'').
 
@@ -446,13 +534,17 @@ def lift_desired(
         kp: position gain [N m/rad].
         kd: velocity gain [N m s/rad].
         backend: as :func:`lift`.
+        controller: the arm's joint controller, as :func:`lift` (along qd the held loop
+            is linearised at qd'' at both ends of every interval).
 
     Returns:
         :func:`lift` along qd.
     """
     grid = check_grid(t)
     ref = sample(trajectory, grid, nv=robot.nv)
-    return lift(robot, grid, ref.q, ref.dq, ref.ddq, kp=kp, kd=kd, backend=backend)
+    return lift(
+        robot, grid, ref.q, ref.dq, ref.ddq, kp=kp, kd=kd, backend=backend, controller=controller
+    )
 
 
 def lift_trial(
@@ -463,12 +555,16 @@ def lift_trial(
     kd: ArrayLike,
     torque_limit: ArrayLike | None = None,
     backend: str = "auto",
+    controller: JointController | None = None,
 ) -> LiftedModel:
     """The lifted model linearised along a recorded trial's motion.
 
     The acceleration is the second-order finite difference of the recorded velocity
     (``numpy.gradient``, error O(dt^2)), so neither the disturbance nor the plant's exact
-    torque is needed.
+    torque is needed. Under a sampled controller, whose held torque makes the acceleration
+    jump at the ticks, it is the model's ``ABA`` under the recorded torque at both ends of
+    each interval, shifted by the interval's mean unexplained acceleration (what the
+    recorded velocity says the model misses: a disturbance, a model error).
 
     Args:
         robot: the arm (the model of the plant).
@@ -478,9 +574,27 @@ def lift_trial(
         torque_limit: (nv,) saturation [N m]: joints whose recorded torque is at the limit
             are modelled as saturated; default none.
         backend: as :func:`lift`.
+        controller: the arm's joint controller, as :func:`lift`.
 
     Returns:
         :func:`lift` along the trial.
     """
     inputs = LiftInputs.of_trial(robot, result, kp=kp, kd=kd, torque_limit=torque_limit)
-    return inputs.lift(robot, backend)
+    if controller is None or not controller.sampled:
+        return inputs.lift(robot, backend)
+    acc0, acc1 = trial_accelerations(
+        robot, inputs.t, inputs.q, inputs.dq, np.asarray(result.torque, dtype=np.float64)
+    )
+    saturated = None if torque_limit is None else inputs.free == 0.0
+    return lift(
+        robot,
+        inputs.t,
+        inputs.q,
+        inputs.dq,
+        np.stack([acc0, acc1], axis=1),
+        kp=inputs.kp,
+        kd=inputs.kd,
+        saturated=saturated,
+        backend=backend,
+        controller=controller,
+    )

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike
 
 from ..._validation import FloatArray, as_float_array, as_gain_matrix, frozen
 from ...errors import ConfigError
+from ...model.controller import JointController
 from ...sim import TrialResult
 
 
@@ -163,22 +164,43 @@ def measured_errors(previous: TrialResult) -> tuple[FloatArray, FloatArray]:
 
 
 def previous_feedforward(
-    previous: TrialResult, gains: TrialGains, n_steps: int, nv: int
+    previous: TrialResult,
+    gains: TrialGains,
+    n_steps: int,
+    nv: int,
+    controller: JointController | None = None,
 ) -> FloatArray:
     """Tff^{j-1} recovered from the record: T^{j-1} - Kp e_m^{j-1} - Kd e_m'^{j-1}.
 
     Exact (to rounding) for fixed gains; when the torque saturated it is the feedforward
     the actuator effectively delivered (the learned signal cannot wind up).
 
+    Under a sampled controller (``hold = "zoh"``, period m grid steps, ``delay`` d ticks)
+    tick i's reading is recorded where it acts, at row (i + d) m, so tick i's feedforward
+    is that torque minus the feedback of the error read at row i m. The samples between
+    ticks (never read) hold their tick's value; the last d ticks, whose torque acts after
+    the trial and is not recorded, keep the last recovered tick's.
+
     Args:
         previous: the record of trial j-1.
         gains: the feedback gains trial j-1 ran with.
         n_steps: samples of the time grid.
         nv: joints.
+        controller: the arm's joint controller, or None (the continuous PD).
 
     Returns:
         (n_steps, nv) [N m].
     """
     torque = replay_previous_torque(previous, n_steps, nv)
     e, de = measured_errors(previous)
-    return torque - e @ gains.kp.T - de @ gains.kd.T
+    if controller is None or not controller.sampled:
+        return torque - e @ gains.kp.T - de @ gains.kd.T
+    t = np.asarray(previous.t, dtype=np.float64)
+    m = controller.check_grid(float(t[1] - t[0]))
+    shift = controller.delay * m
+    ticks = np.arange(0, n_steps, m)
+    acting = np.minimum(ticks + shift, n_steps - 1)
+    known = ticks + shift <= n_steps - 1
+    tff = torque[acting] - e[ticks] @ gains.kp.T - de[ticks] @ gains.kd.T
+    tff[~known] = tff[known][-1] if known.any() else 0.0
+    return np.repeat(tff, m, axis=0)[:n_steps]

@@ -23,6 +23,7 @@ from ..._validation import (
     positive_int,
 )
 from ...errors import ConfigError, ShapeError
+from ...model.controller import JointController
 from ...model.robot import RobotModel
 from ...model.trajectory import Trajectory
 from ...sim import TrialResult, simulate_trial
@@ -103,6 +104,9 @@ class ModelBasedLaw:
             previous trial's motion, rebuilt every trial).
         torque_limit: (nv,) [N m]: the feedforward is clipped to it (and saturated joints
             of the previous trial are modelled as such); default none.
+        controller: the arm's joint controller: with ``hold = "zoh"`` the law learns on
+            the lifted model of the sampled loop and simulates it in its model iterations
+            (:class:`~pd_ilc.model.controller.JointController`); None: the continuous PD.
         model_iterations: updates per trial. 1: one step on the lifted model. k > 1: k - 1
             more steps, each on the model simulated with the last candidate feedforward
             (the error predicted as ``e_j + e_model(u) - e_model(u_j)``, re-linearised
@@ -124,6 +128,7 @@ class ModelBasedLaw:
     torque_limit: ArrayLike | None = None
     model_iterations: int = 1
     name: str = ""
+    controller: JointController | None = None
     _cache: dict[tuple[int, float, float], LiftedModel] = field(
         default_factory=dict, init=False, repr=False
     )
@@ -135,6 +140,13 @@ class ModelBasedLaw:
             check_weight(value, name, positive=False)
         positive_int(self.model_iterations, "model_iterations")
         check_one_of(self.linearize, LINEARIZATIONS, "linearize")
+        if self.controller is not None and not isinstance(self.controller, JointController):
+            raise ConfigError(
+                "controller must be a JointController (e.g. JointController(1000.0, "
+                f'"zoh", 1)) or None, got {self.controller!r:.80}',
+                name="controller",
+                value=self.controller,
+            )
 
     def q_diag(self, nv: int) -> FloatArray:
         """(2 nv,) the error weights per sample: position then velocity.
@@ -194,7 +206,9 @@ class ModelBasedLaw:
         t = np.asarray(previous.t)
         key = (t.size, float(t[0]), float(t[-1]))
         if key not in self._cache:
-            self._cache[key] = lift_desired(self.robot, self.trajectory, t, kp=g.kp, kd=g.kd)
+            self._cache[key] = lift_desired(
+                self.robot, self.trajectory, t, kp=g.kp, kd=g.kd, controller=self.controller
+            )
         return self._cache[key]
 
     def step(self, model: LiftedModel, error: FloatArray, nv: int) -> FloatArray:
@@ -207,7 +221,9 @@ class ModelBasedLaw:
         """u_{j+1} = u_j + step(e_j), projected on the torque limit (zeros before trial 1)."""
         if previous is None:
             return np.zeros((n_steps, nv))
-        u_j = previous_feedforward(previous, self.gains(trial - 1, nv), n_steps, nv)
+        u_j = previous_feedforward(
+            previous, self.gains(trial - 1, nv), n_steps, nv, self.controller
+        )
         e_j = stacked_error(previous)
         if self.linearize == "trial":
             change = self.step_along(previous, e_j, nv)
@@ -225,7 +241,14 @@ class ModelBasedLaw:
     def model_along(self, along: TrialResult) -> LiftedModel:
         """The lifted model G along the motion of the trial ``along``."""
         g = self.gains(0, self.robot.nv)
-        return lift_trial(self.robot, along, kp=g.kp, kd=g.kd, torque_limit=self.torque_limit)
+        return lift_trial(
+            self.robot,
+            along,
+            kp=g.kp,
+            kd=g.kd,
+            torque_limit=self.torque_limit,
+            controller=self.controller,
+        )
 
     def step_along(self, along: TrialResult, error: FloatArray, nv: int) -> FloatArray:
         """:meth:`step` on :meth:`model_along` (the norm-optimal law: in one pass)."""
@@ -246,6 +269,7 @@ class ModelBasedLaw:
             kd=g.kd,
             feedforward=u,
             torque_limit=self.torque_limit,
+            controller=self.controller,
         )
 
     def _weights(self) -> dict[str, Any]:
@@ -266,4 +290,5 @@ class ModelBasedLaw:
             "linearize": self.linearize,
             "model_iterations": int(self.model_iterations),
             "torque_limit": None if self.torque_limit is None else listed(self.torque_limit),
+            **({} if self.controller is None else {"controller": self.controller.describe()}),
         }

@@ -25,12 +25,14 @@ from numpy.typing import ArrayLike
 
 from ..._validation import FloatArray
 from ...errors import ShapeError
+from ...model.controller import JointController
 from ...model.robot import RobotModel
 from ...sim import TrialResult
 from ..lifted import (
     LiftedModel,
     LiftInputs,
     lift_and_solve,
+    lift_trial,
     native_norm_optimal,
     resolve_backend,
 )
@@ -64,6 +66,19 @@ def _lq_terms(
     return lin, np.concatenate([qd, np.asarray(r_diag, dtype=np.float64)])
 
 
+def _padded(
+    lin: FloatArray, weights: FloatArray, s: int, nv: int
+) -> tuple[FloatArray, FloatArray]:
+    """The LQ terms on the motion and du spread over a state of s >= 2 nv (zeros between)."""
+    full_lin = np.zeros((lin.shape[0], s + nv))
+    full_lin[:, : 2 * nv] = lin[:, : 2 * nv]
+    full_lin[:, s:] = lin[:, 2 * nv :]
+    full_w = np.zeros(s + nv)
+    full_w[: 2 * nv] = weights[: 2 * nv]
+    full_w[s:] = weights[2 * nv :]
+    return full_lin, full_w
+
+
 def norm_optimal_step(
     model: LiftedModel,
     error: ArrayLike,
@@ -76,7 +91,9 @@ def norm_optimal_step(
     The problem ``min_du sum_k (x_k - e_k)^T Q (x_k - e_k) + du_k^T R du_k`` with
     ``x_{k+1} = Phi_k x_k + Gam0_k du_k + Gam1_k du_{k+1}``, ``x_0 = 0`` is an LQ problem in
     the state ``z_k = (x_k, du_k)`` with input ``du_{k+1}``: its value function
-    ``z^T P_k z + 2 s_k^T z`` follows backwards, then the optimal inputs forwards.
+    ``z^T P_k z + 2 s_k^T z`` follows backwards, then the optimal inputs forwards. The
+    model's state x may be larger than the motion (a sampled controller's held torque and
+    delay line, :attr:`~pd_ilc.ilc.lifted.LiftedModel.n_state`); Q weighs the motion only.
 
     Args:
         model: the lifted model G of the next trial.
@@ -90,12 +107,14 @@ def norm_optimal_step(
         (n_steps, nv) the feedforward change du [N m].
     """
     n, nv = model.n_steps, model.nv
-    s = 2 * nv
+    s = model.n_state
     m = s + nv
     e = _checked_error(error, n, nv)
     lin, weights = _lq_terms(e, q_diag, r_diag, rhs)
     if model.runs_native:
         return native_norm_optimal(model, lin, weights)
+    if s > 2 * nv:  # the states past the motion (a held torque, a delay line) cost nothing
+        lin, weights = _padded(lin, weights, s, nv)
     w = np.diag(weights)
     gains = np.empty((n - 1, nv, m))
     offsets = np.empty((n - 1, nv))
@@ -138,6 +157,7 @@ def norm_optimal_update(
     kd: ArrayLike,
     torque_limit: ArrayLike | None = None,
     backend: str = "auto",
+    controller: JointController | None = None,
 ) -> tuple[LiftedModel, FloatArray]:
     """:func:`~pd_ilc.ilc.lifted.lift_trial` along ``along``, then :func:`norm_optimal_step`.
 
@@ -155,6 +175,9 @@ def norm_optimal_update(
         kd: its velocity gain [N m s/rad].
         torque_limit: (nv,) [N m], as :func:`~pd_ilc.ilc.lifted.lift_trial`.
         backend: ``"auto"``, ``"native"`` or ``"python"``.
+        controller: the arm's joint controller (a sampled one: its lifted model,
+            :func:`~pd_ilc.ilc.lifted.lift_trial`, then the recursion, one after the
+            other).
 
     Returns:
         The lifted model and the (n_steps, nv) feedforward change du [N m].
@@ -163,6 +186,17 @@ def norm_optimal_update(
         ShapeError: the error or the recorded motion has the wrong shape.
         ConfigError: a bad gain or backend.
     """
+    if controller is not None and controller.sampled:
+        model = lift_trial(
+            robot,
+            along,
+            kp=kp,
+            kd=kd,
+            torque_limit=torque_limit,
+            backend=backend,
+            controller=controller,
+        )
+        return model, norm_optimal_step(model, error, q_diag, r_diag)
     inputs = LiftInputs.of_trial(robot, along, kp=kp, kd=kd, torque_limit=torque_limit)
     if resolve_backend(backend) == "python":
         model = inputs.lift(robot, "python")
@@ -209,7 +243,15 @@ class NormOptimalLaw(ModelBasedLaw):
         limit = self.torque_limit
         q = self.q_diag(nv)
         return norm_optimal_update(
-            self.robot, along, error, q, r, kp=g.kp, kd=g.kd, torque_limit=limit
+            self.robot,
+            along,
+            error,
+            q,
+            r,
+            kp=g.kp,
+            kd=g.kd,
+            torque_limit=limit,
+            controller=self.controller,
         )[1]
 
     def _weights(self) -> dict[str, Any]:

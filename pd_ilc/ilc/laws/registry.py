@@ -180,6 +180,7 @@ _TABLE = (
             "linearize",
             "torque_limit",
             "model_iterations",
+            "controller",
         ),
     ),
     LawInfo(
@@ -193,6 +194,7 @@ _TABLE = (
             "linearize",
             "torque_limit",
             "model_iterations",
+            "controller",
         ),
     ),
 )
