@@ -17,6 +17,8 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import ArgumentTypeError, ConfigError, NonFiniteError, ShapeError
 
 FloatArray = NDArray[np.float64]
+#: Indices into an array (e.g. the samples an operator acts on).
+IndexArray = NDArray[np.intp]
 
 
 def frozen(array: FloatArray) -> FloatArray:

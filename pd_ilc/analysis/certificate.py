@@ -31,8 +31,18 @@ exact from the diagonal blocks for laws acting sample by sample, whose A_j is bl
 triangular; Lanczos for the norm-optimal and gradient laws, whose A_j is similar to a
 symmetric matrix; ARPACK for the Q-filtered laws), its induced 2-norm (monotonic
 convergence of ``||d||`` when < 1; Lanczos on ``A_j^T A_j`` through forward and adjoint
-sweeps), a transient-growth warning when the radius is < 1 but the norm is not, and, given
+sweeps), a transient-growth warning when the radius is < 1 but the norm is not, the band
+of frequencies where A_j's gain on sinusoids exceeds 1 (:mod:`.frequency_gain`) and, given
 a recorded history, the predicted ``max |e_{j+1}|`` next to the observed one.
+
+Under a sampled joint controller (``controller`` with ``hold = "zoh"``) every lifted model
+is that of the sampled loop (:mod:`pd_ilc.ilc._lifted_sampled`), and A_j acts on the
+feedforward samples that move the arm. A law that replays the recorded torque then
+replays ``S (u_j + K_j e_j)``, with S the shift of the torque recorded where it acts,
+``delay`` ticks after its reading (:mod:`._learning`): ``A_j = S (I - K_j G_j)``, under a
+Q filter ``Q S (I - K_j G_j)``. G being strictly causal under a hold, the unfiltered map
+is block triangular with radius 1 (no delay) or 0 (nilpotent, with a delay): the radius
+says little there, the norm and the band where the gain exceeds 1 say what the trials do.
 """
 
 from __future__ import annotations
@@ -44,32 +54,21 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._arguments import check_arguments
-from .._validation import FloatArray, as_gain_matrix
+from .._validation import FloatArray
 from ..errors import ConfigError, PdIlcError
 from ..ilc.history import History
-from ..ilc.laws import (
-    DTypeLaw,
-    FixedPDLaw,
-    GradientLaw,
-    LearningLaw,
-    NormOptimalLaw,
-    PTypeLaw,
-    QFilteredPDLaw,
-    SwitchedPDLaw,
-)
+from ..ilc.laws import LearningLaw
 from ..ilc.laws.base import previous_feedforward
-from ..ilc.laws.norm_optimal import norm_optimal_step
 from ..ilc.lifted import LiftedModel, lift_desired
+from ..model.controller import JointController
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from ..sim.result import time_grid
+from ._learning import _feedback, _Learning, active_samples, learning_operator
+from .frequency_gain import DEFAULT_FREQUENCIES, FrequencyGain, default_frequencies, frequency_gain
 
 if TYPE_CHECKING:
     from scipy.sparse.linalg import LinearOperator
-
-_LINEAR_LAWS = (
-    "switched, fixed, q-filtered, q-switched, p-type, d-type, norm-optimal, gradient (fixed gamma)"
-)
 
 
 @dataclass(frozen=True)
@@ -91,6 +90,10 @@ class PairCertificate:
             due to the gain switch (0 with fixed gains), or None.
         filter_norm: max |G_{j+1} (I - Q) u_j| [rad], the part of the prediction due to a
             Q filter's affine term (what it keeps from being learned), or None (no filter).
+        growth_band: [f_lo, f_hi] [Hz], the lowest and highest frequency where A_j's gain
+            on sinusoids exceeds 1 (:mod:`.frequency_gain`), or None (nowhere).
+        peak_frequency: the frequency of A_j's largest gain on sinusoids [Hz].
+        peak_gain: that gain.
     """
 
     trial: int
@@ -105,6 +108,9 @@ class PairCertificate:
     observed: float | None = None
     switch_norm: float | None = None
     filter_norm: float | None = None
+    growth_band: tuple[float, float] | None = None
+    peak_frequency: float | None = None
+    peak_gain: float | None = None
 
 
 @dataclass(frozen=True)
@@ -133,91 +139,6 @@ class Certificate:
         }
 
 
-@dataclass(frozen=True)
-class _Learning:
-    """L_j: the law's update u_{j+1} - u_j from e_j, with its transpose.
-
-    With ``retain`` (a Q filter) the update is ``u_{j+1} = R u_j + L e_j`` and the map
-    ``A = R - L G``, on all samples; without it R = I and A acts on samples 1 .. N-1.
-    """
-
-    apply: Callable[[FloatArray], FloatArray]  # (N, 2 nv) -> (N, nv)
-    adjoint: Callable[[FloatArray], FloatArray]  # (N, nv) -> (N, 2 nv)
-    samplewise: FloatArray | None  # (nv, 2 nv) per sample, when L acts sample by sample
-    symmetrizer: FloatArray | None = None  # D with D A D^-1 symmetric (samples 1 .. N-1)
-    retain: Callable[[FloatArray], FloatArray] | None = None  # R: (N, nv) -> (N, nv)
-    retain_adjoint: Callable[[FloatArray], FloatArray] | None = None  # R^T
-
-    @property
-    def first(self) -> int:
-        """The first feedforward sample the map acts on."""
-        return 1 if self.retain is None else 0
-
-
-def _samplewise(matrix: FloatArray) -> _Learning:
-    return _Learning(apply=lambda e: e @ matrix.T, adjoint=lambda v: v @ matrix, samplewise=matrix)
-
-
-def _feedback(law: LearningLaw, trial: int, nv: int) -> FloatArray:
-    g = law.gains(trial, nv)
-    return np.concatenate([g.kp, g.kd], axis=1)
-
-
-def learning_operator(law: LearningLaw, trial: int, model: LiftedModel, nv: int) -> _Learning:
-    """L_j of a law linear in the error (``model``: the G the law itself learns from).
-
-    Raises:
-        ConfigError: the law's update is not linear in the error (the message lists the
-            laws that are).
-    """
-    if isinstance(law, SwitchedPDLaw | FixedPDLaw):
-        return _samplewise(_feedback(law, trial, nv))
-    if isinstance(law, QFilteredPDLaw):
-        gain, dt = _feedback(law, trial, nv), float(model.t[1] - model.t[0])
-        return _Learning(
-            apply=lambda e: law.filter(e @ gain.T, dt),
-            adjoint=lambda v: law.filter_transpose(v, dt) @ gain,
-            samplewise=None,
-            retain=lambda u: law.filter(u, dt),
-            retain_adjoint=lambda u: law.filter_transpose(u, dt),
-        )
-    if isinstance(law, PTypeLaw | DTypeLaw):
-        gain = as_gain_matrix(law.learning_gain, nv, "learning_gain")
-        zero = np.zeros((nv, nv))
-        blocks = [gain, zero] if isinstance(law, PTypeLaw) else [zero, gain]
-        return _samplewise(np.concatenate(blocks, axis=1))
-    if isinstance(law, NormOptimalLaw):
-        q, r = law.q_diag(nv), np.broadcast_to(np.asarray(law.r, dtype=float), (nv,))
-        zeros = np.zeros((model.n_steps, 2 * nv))
-        return _Learning(
-            apply=lambda e: norm_optimal_step(model, e, q, r),
-            # L^T v = Q G (G^T Q G + R)^-1 v
-            adjoint=lambda v: q * model.apply(norm_optimal_step(model, zeros, q, r, rhs=v)),
-            samplewise=None,
-            symmetrizer=np.tile(np.sqrt(r), model.n_steps - 1),
-        )
-    if isinstance(law, GradientLaw) and not isinstance(law.gamma, str):
-        q, gamma = law.q_diag(nv), float(law.gamma)
-        return _Learning(
-            apply=lambda e: gamma * model.adjoint(q * e),
-            adjoint=lambda v: gamma * q * model.apply(v),
-            samplewise=None,
-        )
-    name = getattr(law, "name", type(law).__name__)
-    hint = (
-        "; give it a fixed gamma (its exact line search depends on the error nonlinearly)"
-        if isinstance(law, GradientLaw)
-        else ""
-    )
-    raise ConfigError(
-        f"law {name!r} ({type(law).__name__}) does not update its feedforward linearly in "
-        f"the error (u_j+1 = u_j + L e_j), so it has no certificate{hint}; certified laws: "
-        f"{_LINEAR_LAWS}",
-        name="law",
-        value=name,
-    )
-
-
 def _radius_samplewise(model: LiftedModel, matrix: FloatArray) -> float:
     """Exact radius of the block lower-triangular A = I - L G (blocks k >= 1)."""
     blocks = np.eye(model.nv)[None] - matrix[None] @ model.gam1  # I - L_kk G_kk, k >= 1
@@ -228,24 +149,29 @@ def _operator(model: LiftedModel, learn: _Learning) -> tuple[LinearOperator, Lin
     # scipy.sparse costs a quarter second to import: only when a certificate is asked for
     from scipy.sparse.linalg import LinearOperator
 
-    """A = R - L G and A^T on the feedforward samples k = first .. N-1 (R = I or Q)."""
-    n, nv, first = model.n_steps, model.nv, learn.first
-    size = (n - first) * nv
+    """A = R - L G and A^T on the feedforward samples k = first .. N-1 (R = I or Q).
+
+    Under a sampled controller only the samples that move the arm
+    (:attr:`~pd_ilc.ilc.lifted.LiftedModel.reaching`) count, unless a Q filter mixes them.
+    """
+    n, nv = model.n_steps, model.nv
+    rows = active_samples(model, learn)
+    size = rows.size * nv
     retain = learn.retain or (lambda v: v)
     retain_adjoint = learn.retain_adjoint or (lambda v: v)
 
     def embed(x: np.ndarray) -> FloatArray:
         full = np.zeros((n, nv))
-        full[first:] = np.asarray(x).reshape(n - first, nv)
+        full[rows] = np.asarray(x).reshape(rows.size, nv)
         return full
 
     def forward(x: np.ndarray) -> FloatArray:
         v = embed(x)
-        return (retain(v) - learn.apply(model.apply(v)))[first:].ravel()
+        return (retain(v) - learn.apply(model.apply(v)))[rows].ravel()
 
     def backward(x: np.ndarray) -> FloatArray:
         v = embed(x)
-        return (retain_adjoint(v) - model.adjoint(learn.adjoint(v)))[first:].ravel()
+        return (retain_adjoint(v) - model.adjoint(learn.adjoint(v)))[rows].ravel()
 
     a = LinearOperator((size, size), matvec=forward, rmatvec=backward, dtype=np.float64)
     at = LinearOperator((size, size), matvec=backward, rmatvec=forward, dtype=np.float64)
@@ -331,17 +257,49 @@ def map_norm_and_radius(
     gram = _lanczos(lambda x: at.matvec(a.matvec(x)), size, iterations)
     norm = float(np.sqrt(max(gram[-1], 0.0)))
     sweeps = 4 * iterations
-    if learn.samplewise is not None:
+    if learn.radius is not None:
+        radius = learn.radius
+    elif learn.samplewise is not None:
         radius = _radius_samplewise(model, learn.samplewise)
     elif learn.retain is not None:
         radius, count = _radius_arnoldi(a, iterations)
         sweeps += count
     else:
-        scale = np.ones(size) if learn.symmetrizer is None else learn.symmetrizer
+        sym = learn.symmetrizer
+        scale = np.ones(size) if sym is None else np.tile(sym, size // model.nv)
         ritz = _lanczos(lambda x: scale * a.matvec(x / scale), size, iterations)
         radius = float(np.abs(ritz).max())
         sweeps += 2 * iterations
     return radius, norm, sweeps
+
+
+def map_frequency_gain(
+    model: LiftedModel, learn: _Learning, count: int = DEFAULT_FREQUENCIES
+) -> FrequencyGain:
+    """A_j's gain on sinusoids per frequency (:func:`~.frequency_gain.frequency_gain`).
+
+    Up to the Nyquist rate of the controller's ticks under a sampled controller, of the
+    grid otherwise.
+    """
+    rows = active_samples(model, learn)
+    retain = learn.retain or (lambda v: v)
+    batched = learn.symmetrizer is not None  # norm-optimal: its Riccati step takes columns
+
+    def apply_map(v: FloatArray) -> FloatArray:
+        gv = model.apply(v)
+        if batched:
+            learned = learn.apply(gv)
+        else:
+            learned = np.stack([learn.apply(gv[:, :, c]) for c in range(v.shape[2])], axis=2)
+        kept = np.stack([retain(v[:, :, c]) for c in range(v.shape[2])], axis=2)
+        out = np.zeros_like(v)
+        out[rows] = (kept - learned)[rows]
+        return out
+
+    controller = model.controller
+    step = controller.period if controller is not None else float(model.t[1] - model.t[0])
+    frequencies = default_frequencies(model.t, 0.5 / step, count)
+    return frequency_gain(apply_map, model.t, rows, model.nv, frequencies)
 
 
 def predict_next_error(
@@ -371,6 +329,8 @@ def certify(
     dt: float,
     history: History | None = None,
     iterations: int = ITERATIONS,
+    controller: JointController | None = None,
+    frequencies: int = DEFAULT_FREQUENCIES,
 ) -> Certificate:
     """Certify ``law`` over trial pairs j -> j+1, j = 0 .. n_trials - 2, along qd.
 
@@ -384,6 +344,10 @@ def certify(
         history: a recorded run of ``law``: adds the predicted and observed next-trial
             errors.
         iterations: Lanczos steps per operator (see :func:`map_norm_and_radius`).
+        controller: the arm's joint controller: with ``hold = "zoh"`` the certificate is
+            of the sampled loop's lifted model (:func:`~pd_ilc.ilc.lifted.lift_desired`
+            with it); None: the continuous PD.
+        frequencies: frequencies of each map's gain on sinusoids (the growth band).
 
     Returns:
         The certificate.
@@ -409,8 +373,19 @@ def certify(
         g = law.gains(j, nv)
         key = tuple(np.concatenate([g.kp.ravel(), g.kd.ravel()]))
         if key not in models:
-            models[key] = lift_desired(robot, trajectory, t, kp=g.kp, kd=g.kd)
+            models[key] = lift_desired(
+                robot, trajectory, t, kp=g.kp, kd=g.kd, controller=controller
+            )
         return models[key]
+
+    spectra: dict[tuple[float, ...], FrequencyGain] = {}
+
+    def spectrum_of(j: int, model: LiftedModel, learn: _Learning) -> FrequencyGain:
+        g = law.gains(j, nv)
+        key = tuple(np.concatenate([g.kp.ravel(), g.kd.ravel()]))
+        if key not in spectra:
+            spectra[key] = map_frequency_gain(model, learn, frequencies)
+        return spectra[key]
 
     pairs: list[PairCertificate] = []
     warnings: list[str] = []
@@ -426,13 +401,14 @@ def certify(
             offset = None
             if learn.retain is not None:  # (Q - I) u_j
                 g = law.gains(j, nv)
-                u_j = previous_feedforward(rec.result, g, t.size, nv)
+                u_j = previous_feedforward(rec.result, g, t.size, nv, controller)
                 offset = learn.retain(u_j) - u_j
                 filter_norm = float(np.abs(model_next.apply(offset)[:, :nv]).max())
             pred, switch = predict_next_error(model_next, learn, step, err, offset)
             predicted = float(np.abs(pred[:, :nv]).max())
             observed = float(np.abs(nxt.result.e).max())
             switch_norm = float(np.abs(switch[:, :nv]).max())
+        spectrum = spectrum_of(j, model_j, learn)
         pair = PairCertificate(
             trial=j,
             beta=law.gains(j, nv).beta,
@@ -446,9 +422,19 @@ def certify(
             observed=observed,
             switch_norm=switch_norm,
             filter_norm=filter_norm,
+            growth_band=spectrum.band,
+            peak_frequency=spectrum.peak[0],
+            peak_gain=spectrum.peak[1],
         )
         pairs.append(pair)
-        if pair.transient_growth:
+        if pair.transient_growth and learn.radius == 0.0:
+            warnings.append(
+                f"trial {j} -> {j + 1}: the map is nilpotent (the replayed torque arrives a "
+                f"tick late: radius 0, reached only after as many trials as the trial has "
+                f"ticks) with norm {norm:.4g} >= 1: its norm and its gain on sinusoids say "
+                "how the trials that run behave"
+            )
+        elif pair.transient_growth:
             warnings.append(
                 f"trial {j} -> {j + 1}: spectral radius {radius:.4g} < 1 but norm {norm:.4g} "
                 ">= 1: it converges asymptotically, with transient growth possible"
@@ -457,6 +443,14 @@ def certify(
             warnings.append(
                 f"trial {j} -> {j + 1}: spectral radius {radius:.4g} >= 1: no asymptotic "
                 "convergence of the lifted model"
+            )
+        if spectrum.band is not None:
+            lo, hi = spectrum.band
+            warnings.append(
+                f"trial {j} -> {j + 1}: the map's gain on sinusoids exceeds 1 from {lo:.3g} "
+                f"to {hi:.3g} Hz (peak {spectrum.peak[1]:.4g} at {spectrum.peak[0]:.3g} Hz): "
+                f"the missing feedforward grows there; a Q filter with a cut-off below "
+                f"{lo:.3g} Hz stops it"
             )
     return Certificate(
         law=law.name, n_steps=int(t.size), pairs=tuple(pairs), warnings=tuple(warnings)

@@ -55,6 +55,12 @@ def run(args: argparse.Namespace) -> int:
         f"pd-ilc {__version__}: certificate of {exp.name!r} along qd, "
         f"{exp.settings.n_trials} trials of {duration:g} s at dt = {exp.settings.dt:g} s"
     )
+    controller = exp.settings.controller
+    if controller is not None and controller.sampled:
+        print(
+            f"on the lifted model of the sampled joint loop: {controller.frequency:g} Hz, "
+            f"zero-order hold, delay {controller.delay} tick(s)"
+        )
     report: dict[str, Any] = {}
     certified: dict[str, Any] = {}
     for name in names:
@@ -70,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
                 dt=exp.settings.dt,
                 history=history,
                 iterations=args.iterations,
+                controller=exp.settings.controller,
             )
         except ConfigError as exc:
             if exc.name != "law":
@@ -80,16 +87,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"\ncase {name!r} (law {cert.law}):")
         print(
             f"{'j->j+1':>7} {'beta':>11} {'radius':>10} {'norm':>10} {'monotonic':>9} "
-            f"{'predicted':>10} {'observed':>10} {'switch':>10}"
+            f"{'predicted':>10} {'observed':>10} {'switch':>10} {'gain > 1 [Hz]':>17}"
         )
         for p in cert.pairs:
             pred = "-" if p.predicted is None else f"{p.predicted:.3e}"
             obs = "-" if p.observed is None else f"{p.observed:.3e}"
             sw = "-" if p.switch_norm is None else f"{p.switch_norm:.3e}"
+            band = "-" if p.growth_band is None else "{:.3g}-{:.3g}".format(*p.growth_band)
             print(
                 f"{p.trial:>3}->{p.trial + 1:<3} {p.beta:>5g}->{p.beta_next:<5g} "
                 f"{p.spectral_radius:>10.6f} {p.norm:>10.6f} {'yes' if p.monotonic else 'no':>9} "
-                f"{pred:>10} {obs:>10} {sw:>10}"
+                f"{pred:>10} {obs:>10} {sw:>10} {band:>17}"
             )
         for warning in cert.warnings:
             print(f"warning: {warning}")

@@ -146,3 +146,47 @@ def test_q_filtered_prediction_matches_the_simulation(kind) -> None:
     # filtfilt's odd edge extension makes ||Q|| about 3 here: the map is no contraction.
     assert all(pair.norm > 1.0 and not pair.monotonic for pair in cert.pairs)
     assert cert.warnings
+
+
+def test_sampled_loop_certificate_finds_the_band_where_the_replay_grows() -> None:
+    from pd_ilc.ilc.gains import default_gains
+    from pd_ilc.model.controller import JointController
+    from pd_ilc.model.trajectory import SumOfSines
+
+    robot = pd_ilc.load_robot("ur5")
+    traj = SumOfSines(
+        amplitudes=np.full((6, 1), 0.4),
+        frequencies=np.full((6, 1), 2 * np.pi / 5.0),
+        phases=np.linspace(0.0, np.pi, 6)[:, None],
+        offsets=np.array([0.0, -1.2, 1.5, -1.5, -1.57, 0.0]),
+    )
+    gains = default_gains(robot, traj, 5.0)
+    controller = JointController(1000.0, "zoh", 1)
+    settings = dict(n_trials=3, duration=0.5, dt=1e-3, controller=controller)
+    replay = make_law("switched", kp0=gains.kp0, kd0=gains.kd0, schedule="paper", beta_max=2.0)
+    filtered = make_law("q-switched", kp0=gains.kp0, kd0=gains.kd0, schedule="paper", beta_max=2.0)
+    certificates = {}
+    for law in (replay, filtered):
+        history = run_ilc(robot, traj, law, **settings)
+        cert = certify(
+            robot,
+            traj,
+            law,
+            history=history,
+            n_trials=3,
+            duration=0.5,
+            dt=1e-3,
+            controller=controller,
+            frequencies=12,
+        )
+        for pair in cert.pairs:  # the sampled model predicts the sampled trials
+            assert abs(pair.predicted - pair.observed) <= 0.05 * pair.observed
+        certificates[law.name] = cert
+    switched = certificates[replay.name]
+    assert [p.spectral_radius for p in switched.pairs] == [0.0, 0.0]  # nilpotent: a tick late
+    low, high = switched.pairs[1].growth_band
+    assert 5.0 < low < 50.0 < 200.0 < high <= 500.0
+    assert switched.pairs[1].peak_gain > 2.0
+    assert any("exceeds 1 from" in w for w in switched.warnings)
+    assert all(p.growth_band is None for p in certificates[filtered.name].pairs)
+    assert certificates[filtered.name].to_dict()["pairs"][0]["growth_band"] is None

@@ -70,7 +70,7 @@ def _padded(
     lin: FloatArray, weights: FloatArray, s: int, nv: int
 ) -> tuple[FloatArray, FloatArray]:
     """The LQ terms on the motion and du spread over a state of s >= 2 nv (zeros between)."""
-    full_lin = np.zeros((lin.shape[0], s + nv))
+    full_lin = np.zeros((lin.shape[0], s + nv, *lin.shape[2:]))
     full_lin[:, : 2 * nv] = lin[:, : 2 * nv]
     full_lin[:, s:] = lin[:, 2 * nv :]
     full_w = np.zeros(s + nv)
@@ -97,27 +97,62 @@ def norm_optimal_step(
 
     Args:
         model: the lifted model G of the next trial.
-        error: (n_steps, 2 nv) the error (e, e') to remove [rad, rad/s].
+        error: (n_steps, 2 nv) the error (e, e') to remove [rad, rad/s], or (n_steps,
+            2 nv, c) for c of them (one backward pass on NumPy).
         q_diag: (2 nv,) weights of (e, e') per sample [1/rad^2, s^2/rad^2], >= 0.
         r_diag: (nv,) weights of the feedforward change [1/(N m)^2], > 0.
         rhs: (n_steps, nv) added to ``G^T Q e`` (then the result solves
-            ``(G^T Q G + R) du = G^T Q e + rhs``); default none.
+            ``(G^T Q G + R) du = G^T Q e + rhs``), or (n_steps, nv, c); default none.
 
     Returns:
-        (n_steps, nv) the feedforward change du [N m].
+        (n_steps, nv) the feedforward change du [N m] (or (n_steps, nv, c)).
     """
     n, nv = model.n_steps, model.nv
-    s = model.n_state
-    m = s + nv
+    arr = np.asarray(error, dtype=np.float64)
+    if arr.ndim == 3 and arr.shape[:2] == (n, 2 * nv):  # several errors at once
+        extra = None if rhs is None else np.asarray(rhs, dtype=np.float64)
+        if model.runs_native:
+            columns = [
+                norm_optimal_step(model, arr[:, :, c], q_diag, r_diag, _column(extra, c))
+                for c in range(arr.shape[2])
+            ]
+            return np.stack(columns, axis=2)
+        terms = [
+            _lq_terms(arr[:, :, c], q_diag, r_diag, _column(extra, c)) for c in range(arr.shape[2])
+        ]
+        lin = np.stack([term[0] for term in terms], axis=2)
+        return _riccati(model, lin, terms[0][1]) if terms else np.zeros((n, nv, 0))
     e = _checked_error(error, n, nv)
     lin, weights = _lq_terms(e, q_diag, r_diag, rhs)
     if model.runs_native:
         return native_norm_optimal(model, lin, weights)
+    return _riccati(model, lin[:, :, None], weights)[:, :, 0]
+
+
+def _column(arr: FloatArray | None, c: int) -> FloatArray | None:
+    return None if arr is None else arr[:, :, c]
+
+
+def _riccati(model: LiftedModel, lin: FloatArray, weights: FloatArray) -> FloatArray:
+    """The NumPy recursion of :func:`norm_optimal_step` for c problems at once.
+
+    Args:
+        model: the lifted model.
+        lin: (n_steps, 3 nv, c) the linear terms (one LQ problem per column).
+        weights: (3 nv,) the diagonal weights.
+
+    Returns:
+        (n_steps, nv, c) [N m].
+    """
+    n, nv = model.n_steps, model.nv
+    s = model.n_state
+    m = s + nv
     if s > 2 * nv:  # the states past the motion (a held torque, a delay line) cost nothing
         lin, weights = _padded(lin, weights, s, nv)
+    cols = lin.shape[2]
     w = np.diag(weights)
     gains = np.empty((n - 1, nv, m))
-    offsets = np.empty((n - 1, nv))
+    offsets = np.empty((n - 1, nv, cols))
     f = np.zeros((m, m))
     h = np.zeros((m, nv))
     h[s:] = np.eye(nv)
@@ -129,15 +164,15 @@ def norm_optimal_step(
         h[:s] = model.gam1[k]
         ph = p @ h
         hph = h.T @ ph
-        sol = np.linalg.solve(hph, np.concatenate([ph.T @ f, (h.T @ sv)[:, None]], axis=1))
-        gains[k], offsets[k] = sol[:, :m], sol[:, m]
+        sol = np.linalg.solve(hph, np.concatenate([ph.T @ f, h.T @ sv], axis=1))
+        gains[k], offsets[k] = sol[:, :m], sol[:, m:]
         fph = f.T @ ph
         p = w + f.T @ p @ f - fph @ gains[k]
         p = 0.5 * (p + p.T)
         sv = lin[k] + f.T @ sv - fph @ offsets[k]
-    du = np.empty((n, nv))
+    du = np.empty((n, nv, cols))
     du[0] = -np.linalg.solve(p[s:, s:], sv[s:])
-    z = np.zeros(m)
+    z = np.zeros((m, cols))
     z[s:] = du[0]
     for k in range(n - 1):
         du[k + 1] = -(gains[k] @ z) - offsets[k]
