@@ -4,7 +4,8 @@ The extension is the step loops of one trial (RODAS3, Rodas4P2, Dopri5, BDF; the
 sampled loop) on Pinocchio's C++ API and the lifted model of a trial, in translation units
 by concern under ``pd_ilc/_native/`` (SOURCES below): ``bindings.cpp`` (pybind11: the
 module's Python interface), ``dynamics.cpp`` (everything that includes Pinocchio, behind
-``dynamics.hpp``), ``lifted.cpp`` (the lifted model, behind ``lifted.hpp``), ``trial.cpp``
+``dynamics.hpp``), ``lifted.cpp`` (the lifted model, behind ``lifted.hpp``),
+``lifted_sampled.cpp`` (that of the sampled loop, ``lifted_sampled.hpp``), ``trial.cpp``
 (the skeleton every method shares, ``trial.hpp``), ``free_steps.cpp`` (the driver of the
 free-step methods, ``free_steps.hpp``), ``rosenbrock.cpp`` (RODAS3 and Rodas4P2),
 ``dopri5.cpp`` (its tableau in ``dopri5.hpp``), ``bdf.cpp`` and ``sampled.cpp`` (the arm's
@@ -43,6 +44,7 @@ SOURCES = (
     "bindings",
     "dynamics",
     "lifted",
+    "lifted_sampled",
     "trial",
     "free_steps",
     "rosenbrock",
@@ -50,7 +52,7 @@ SOURCES = (
     "bdf",
     "sampled",
 )
-HEADERS = ("dynamics", "lifted", "trial", "free_steps", "dopri5", "sampled")
+HEADERS = ("dynamics", "lifted", "lifted_sampled", "trial", "free_steps", "dopri5", "sampled")
 
 DEFINES = [
     ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),

@@ -460,6 +460,33 @@ def sampled_tables(report: dict[str, Any]) -> list[Table]:
     return [Table(caption, ["trial", "time [ms]", "max q error [rad]"], rows)]
 
 
+def sampled_lift_tables(report: dict[str, Any]) -> list[Table]:
+    """``bench_sampled_lift.py``: a norm-optimal update on the sampled loop's lifted model."""
+    c = report["controller"]
+    held, cont = report["sampled"], report["continuous"]
+    rows = [
+        [
+            f"{c['frequency']:g} Hz zoh, delay {c['delay']} (state {held['n_state']})",
+            ms(held["trial_seconds"]),
+            ms(held["lift_seconds"]),
+            ms(held["riccati_seconds"]),
+            ms(held["update_seconds"]),
+            f"{held['update_over_trial']:.2f}",
+        ],
+        [
+            f"continuous PD (state {cont['n_state']})",
+            ms(cont["trial_seconds"]),
+            "-",
+            "-",
+            ms(cont["update_seconds"]),
+            f"{cont['update_over_trial']:.2f}",
+        ],
+    ]
+    caption = f"{report['robot']}, {report['duration_s']:g} s: one norm-optimal update"
+    head = ["loop", "trial [ms]", "lift [ms]", "Riccati [ms]", "update [ms]", "update / trial"]
+    return [Table(caption, head, rows)]
+
+
 def soak_tables(report: dict[str, Any]) -> list[Table]:
     """``soak.py``: long runs and their memory, kills resumed bit for bit."""
     parts = report["parts"]
@@ -541,6 +568,9 @@ REPORTS = {
     "commands": Report("commands_results.json", "bench_commands.py", command_tables),
     "install": Report("install_results.json", "bench_install.py", install_tables),
     "sampled": Report("sampled_results.json", "bench_sampled.py", sampled_tables),
+    "sampled_lift": Report(
+        "sampled_lift_results.json", "bench_sampled_lift.py", sampled_lift_tables
+    ),
     "soak": Report("soak_results.json", "soak.py", soak_tables),
 }
 

@@ -98,3 +98,15 @@ def test_bench_chains_reports_equal_accuracy(tmp_path):
             assert [b["rtol"] for b in bdf] == [1e-6, 1e-8]
             assert bdf[1]["q_error"] < bdf[0]["q_error"] < 1e-4
             assert bdf[1]["n_steps_taken"] > bdf[0]["n_steps_taken"] >= 1
+
+
+def test_bench_sampled_lift_reports_the_update_and_the_trial(tmp_path):
+    out = tmp_path / "sampled_lift.json"
+    args = ("--repeats", "1", "--duration", "0.2", "--out", str(out))
+    printed = _run("bench_sampled_lift.py", *args)
+    report = json.loads(out.read_text())
+    assert "update / trial" in printed
+    assert report["sampled"]["n_state"] == 4 * 6 and report["continuous"]["n_state"] == 12
+    for row in (report["sampled"], report["continuous"]):
+        assert row["trial_seconds"] > 0 and row["update_seconds"] > 0
+        assert np.isfinite(row["update_max_abs_nm"]) and row["update_over_trial"] > 0

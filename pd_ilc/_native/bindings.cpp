@@ -17,6 +17,7 @@
 
 #include "dynamics.hpp"
 #include "lifted.hpp"
+#include "lifted_sampled.hpp"
 #include "sampled.hpp"
 #include "trial.hpp"
 
@@ -26,6 +27,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -225,6 +227,36 @@ class Kernel {
     return py::make_tuple(phi, gam0, gam1, du);
   }
 
+  // The lifted model of the sampled loop (pd_ilc.ilc._lifted_sampled): (phi, gam0, gam1),
+  // state size (3 + delay) nv; acc0, acc1 (n - 1, nv), free_ticks (n_ticks, nv).
+  py::tuple lift_sampled(const CArray& t, const CArray& q, const CArray& dq, const CArray& acc0,
+                         const CArray& acc1, const CArray& kp, const CArray& kd,
+                         const CArray& free_ticks, long period, long delay,
+                         int threads) const {
+    const py::ssize_t n = t.size(), nv = model_.nv(), nz = (3 + delay) * nv;
+    if (t.ndim() != 1 || n < 2) throw py::value_error("t must be 1-D with >= 2 times");
+    if (period < 1 || delay < 0) throw py::value_error("period must be >= 1, delay >= 0");
+    if (q.size() != n * nv || dq.size() != n * nv) throw py::value_error("q, dq must be (n, nv)");
+    if (acc0.size() != (n - 1) * nv || acc1.size() != (n - 1) * nv) {
+      throw py::value_error("acc0 and acc1 must be (n - 1, nv)");
+    }
+    if (kp.size() != nv * nv || kd.size() != nv * nv) {
+      throw py::value_error("kp and kd must be (nv, nv)");
+    }
+    if (free_ticks.size() != ((n + period - 1) / period) * nv) {
+      throw py::value_error("free_ticks must be (n_ticks, nv)");
+    }
+    CArray phi({n - 1, nz, nz}), gam0({n - 1, nz, nv}), gam1({n - 1, nz, nv});
+    double *p = phi.mutable_data(), *g0 = gam0.mutable_data(), *g1 = gam1.mutable_data();
+    {
+      py::gil_scoped_release release;
+      pd_ilc::lift_sampled(model_, static_cast<long>(n), t.data(), q.data(), dq.data(),
+                           acc0.data(), acc1.data(), kp.data(), kd.data(), free_ticks.data(),
+                           period, delay, p, g0, g1, threads);
+    }
+    return py::make_tuple(phi, gam0, gam1);
+  }
+
   // One trial under the arm's sampled controller (period grid steps per tick, delay
   // ticks; ta_nodes (n - 1, kTaNodes, nv), or empty without a disturbance: sampled.hpp):
   // (states, torque, status, steps, max_ratio, fail_index, fail_t0, fail_h).
@@ -330,44 +362,47 @@ class Kernel {
   const RobotModel model_;  // read-only: shared by the trials that run concurrently
 };
 
-// The sizes (n, nv) of a lifted model's arrays, checked against each other.
-std::pair<long, long> lifted_sizes(const CArray& phi, const CArray& gam0, const CArray& gam1) {
-  if (phi.ndim() != 3 || gam0.ndim() != 3 || gam1.ndim() != 3 || phi.shape(1) != phi.shape(2) ||
-      phi.shape(1) % 2 != 0) {
-    throw py::value_error("phi must be (n - 1, 2 nv, 2 nv), gam0 and gam1 (n - 1, 2 nv, nv)");
+// The sizes (n, nv, s) of a lifted model's arrays (state size s >= 2 nv), checked against
+// each other.
+std::tuple<long, long, long> lifted_sizes(const CArray& phi, const CArray& gam0,
+                                          const CArray& gam1) {
+  if (phi.ndim() != 3 || gam0.ndim() != 3 || gam1.ndim() != 3 || phi.shape(1) != phi.shape(2)) {
+    throw py::value_error("phi must be (n - 1, s, s), gam0 and gam1 (n - 1, s, nv)");
   }
-  const long n = static_cast<long>(phi.shape(0)) + 1, nv = static_cast<long>(phi.shape(1)) / 2;
+  const long n = static_cast<long>(phi.shape(0)) + 1, s = static_cast<long>(phi.shape(1));
+  const long nv = static_cast<long>(gam0.shape(2));
+  if (s < 2 * nv) throw py::value_error("the state size s must be >= 2 nv");
   for (const CArray* g : {&gam0, &gam1}) {
-    if (g->shape(0) != n - 1 || g->shape(1) != 2 * nv || g->shape(2) != nv) {
-      throw py::value_error("gam0 and gam1 must be (n - 1, 2 nv, nv)");
+    if (g->shape(0) != n - 1 || g->shape(1) != s || g->shape(2) != nv) {
+      throw py::value_error("gam0 and gam1 must be (n - 1, s, nv)");
     }
   }
-  return {n, nv};
+  return {n, nv, s};
 }
 
-// G v (LiftedModel.apply): u (n, nv, m) -> (n, 2 nv, m).
+// G v (LiftedModel.apply): u (n, nv, m) -> (n, s, m), the whole state.
 CArray lifted_apply(const CArray& phi, const CArray& gam0, const CArray& gam1, const CArray& u) {
-  const auto [n, nv] = lifted_sizes(phi, gam0, gam1);
+  const auto [n, nv, s] = lifted_sizes(phi, gam0, gam1);
   if (u.ndim() != 3 || u.shape(0) != n || u.shape(1) != nv) {
     throw py::value_error("u must be (n, nv, m)");
   }
   const long m = static_cast<long>(u.shape(2));
-  CArray out({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(2 * nv),
+  CArray out({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(s),
               static_cast<py::ssize_t>(m)});
   double* o = out.mutable_data();
   {
     py::gil_scoped_release release;
-    pd_ilc::lifted_apply(n, nv, m, phi.data(), gam0.data(), gam1.data(), u.data(), o);
+    pd_ilc::lifted_apply(n, nv, s, m, phi.data(), gam0.data(), gam1.data(), u.data(), o);
   }
   return out;
 }
 
-// G^T w (LiftedModel.adjoint): w (n, 2 nv, m) -> (n, nv, m).
+// G^T w (LiftedModel.adjoint): w (n, s, m) -> (n, nv, m).
 CArray lifted_adjoint(const CArray& phi, const CArray& gam0, const CArray& gam1,
                       const CArray& w) {
-  const auto [n, nv] = lifted_sizes(phi, gam0, gam1);
-  if (w.ndim() != 3 || w.shape(0) != n || w.shape(1) != 2 * nv) {
-    throw py::value_error("w must be (n, 2 nv, m)");
+  const auto [n, nv, s] = lifted_sizes(phi, gam0, gam1);
+  if (w.ndim() != 3 || w.shape(0) != n || w.shape(1) != s) {
+    throw py::value_error("w must be (n, s, m)");
   }
   const long m = static_cast<long>(w.shape(2));
   CArray out({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(nv),
@@ -375,7 +410,7 @@ CArray lifted_adjoint(const CArray& phi, const CArray& gam0, const CArray& gam1,
   double* o = out.mutable_data();
   {
     py::gil_scoped_release release;
-    pd_ilc::lifted_adjoint(n, nv, m, phi.data(), gam0.data(), gam1.data(), w.data(), o);
+    pd_ilc::lifted_adjoint(n, nv, s, m, phi.data(), gam0.data(), gam1.data(), w.data(), o);
   }
   return out;
 }
@@ -383,15 +418,16 @@ CArray lifted_adjoint(const CArray& phi, const CArray& gam0, const CArray& gam1,
 // The norm-optimal step's Riccati recursion (norm_optimal_step): lin (n, 3 nv), w (3 nv).
 CArray norm_optimal(const CArray& phi, const CArray& gam0, const CArray& gam1, const CArray& lin,
                     const CArray& w) {
-  const auto [n, nv] = lifted_sizes(phi, gam0, gam1);
-  if (lin.size() != n * 3 * nv || w.size() != 3 * nv) {
-    throw py::value_error("lin must be (n, 3 nv) and w (3 nv,)");
+  const auto [n, nv, s] = lifted_sizes(phi, gam0, gam1);
+  if (lin.size() != n * (s + nv) || w.size() != s + nv) {
+    throw py::value_error("lin must be (n, s + nv) and w (s + nv,)");
   }
   CArray du({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(nv)});
   double* d = du.mutable_data();
   {
     py::gil_scoped_release release;
-    pd_ilc::norm_optimal(n, nv, phi.data(), gam0.data(), gam1.data(), lin.data(), w.data(), d);
+    pd_ilc::norm_optimal(n, nv, s, phi.data(), gam0.data(), gam1.data(), lin.data(), w.data(),
+                         d);
   }
   return du;
 }
@@ -420,6 +456,9 @@ PYBIND11_MODULE(_kernel, m) {
            py::arg("delay"), py::arg("sane_range"))
       .def("lift", &Kernel::lift, py::arg("t"), py::arg("q"), py::arg("dq"), py::arg("ddq"),
            py::arg("kp"), py::arg("kd"), py::arg("free"), py::arg("threads"))
+      .def("lift_sampled", &Kernel::lift_sampled, py::arg("t"), py::arg("q"), py::arg("dq"),
+           py::arg("acc0"), py::arg("acc1"), py::arg("kp"), py::arg("kd"), py::arg("free_ticks"),
+           py::arg("period"), py::arg("delay"), py::arg("threads"))
       .def("lift_norm_optimal", &Kernel::lift_norm_optimal, py::arg("t"), py::arg("q"),
            py::arg("dq"), py::arg("ddq"), py::arg("kp"), py::arg("kd"), py::arg("free"),
            py::arg("lin"), py::arg("w"), py::arg("threads"));

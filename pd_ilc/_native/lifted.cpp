@@ -449,9 +449,8 @@ void lift(const RobotModel& model, long n, const double* t, const double* q, con
   Pipeline(model, n, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1, threads).join();
 }
 
-void lifted_apply(long n, long nv, long m, const double* phi, const double* gam0,
+void lifted_apply(long n, long nv, long s, long m, const double* phi, const double* gam0,
                   const double* gam1, const double* u, double* out) {
-  const long s = 2 * nv;
   MMap(out, s, m).setZero();
   RowMat x = RowMat::Zero(s, m);
   for (long k = 0; k + 1 < n; ++k) {
@@ -463,9 +462,8 @@ void lifted_apply(long n, long nv, long m, const double* phi, const double* gam0
   }
 }
 
-void lifted_adjoint(long n, long nv, long m, const double* phi, const double* gam0,
+void lifted_adjoint(long n, long nv, long s, long m, const double* phi, const double* gam0,
                     const double* gam1, const double* w, double* out) {
-  const long s = 2 * nv;
   MMap(out, n * nv, m).setZero();
   // lam = dJ/dx_k for k = n-1 .. 1
   RowMat lam = CMap(w + (n - 1) * s * m, s, m);
@@ -486,9 +484,9 @@ namespace {
 
 // The Riccati recursion of norm_optimal; wait(k) returns once interval k may be read.
 template <typename Wait>
-void riccati(long n, long nv, const double* phi, const double* gam0, const double* gam1,
+void riccati(long n, long nv, long s, const double* phi, const double* gam0, const double* gam1,
              const double* lin, const double* w, double* du, Wait&& wait) {
-  const long s = 2 * nv, m = s + nv;
+  const long m = s + nv;
   const Vec weight = VMap(w, m);
   // the feedback gains K_k (nv, m) and offsets k_k (nv) of every step, in one buffer each
   std::vector<double> gain_buf(static_cast<std::size_t>((n - 1) * nv * m));
@@ -546,9 +544,9 @@ void riccati(long n, long nv, const double* phi, const double* gam0, const doubl
 
 }  // namespace
 
-void norm_optimal(long n, long nv, const double* phi, const double* gam0, const double* gam1,
-                  const double* lin, const double* w, double* du) {
-  riccati(n, nv, phi, gam0, gam1, lin, w, du, [](long) {});
+void norm_optimal(long n, long nv, long s, const double* phi, const double* gam0,
+                  const double* gam1, const double* lin, const double* w, double* du) {
+  riccati(n, nv, s, phi, gam0, gam1, lin, w, du, [](long) {});
 }
 
 void lift_norm_optimal(const RobotModel& model, long n, const double* t, const double* q,
@@ -556,7 +554,8 @@ void lift_norm_optimal(const RobotModel& model, long n, const double* t, const d
                        const double* free, const double* lin, const double* w, double* phi,
                        double* gam0, double* gam1, double* du, int threads) {
   Pipeline pipeline(model, n, t, q, dq, ddq, kp, kd, free, phi, gam0, gam1, threads);
-  riccati(n, model.nv(), phi, gam0, gam1, lin, w, du, [&](long k) { pipeline.wait(k); });
+  riccati(n, model.nv(), 2 * model.nv(), phi, gam0, gam1, lin, w, du,
+          [&](long k) { pipeline.wait(k); });
   pipeline.join();
 }
 

@@ -1,4 +1,4 @@
-"""The NumPy arithmetic of the lifted model of the sampled joint loop (:mod:`pd_ilc.ilc.lifted`).
+"""The NumPy arithmetic of the sampled joint loop's lifted model (:mod:`pd_ilc.ilc.lifted`).
 
 Under a :class:`~pd_ilc.model.controller.JointController` with ``hold = "zoh"`` (period m
 grid steps, ``delay`` d ticks; :mod:`pd_ilc.sim.sampled`) the loop is open between ticks:
@@ -27,7 +27,9 @@ full, tick 0's torque acts, as in the simulator). Hence, over interval k,
 
 with ``Phi_k = E_k J_k``, ``Gam0_k = E_k U_k`` at a tick (J_k, U_k the reading's jump) and
 ``Phi_k = E_k``, ``Gam0_k = 0`` between ticks: the feedforward samples that are not tick
-samples have no effect (the controller never reads them).
+samples have no effect (the controller never reads them). The C++ kernel
+(``pd_ilc/_native/lifted_sampled.cpp``) computes the same formulas, interval by interval;
+tests hold the two together to 1e-12.
 """
 
 from __future__ import annotations

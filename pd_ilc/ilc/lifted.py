@@ -63,7 +63,7 @@ from ..sim.native import kernel_module, native_available, unavailable_reason
 from ..sim.result import TrialResult, check_grid
 from ..sim.sampled import grid_step
 from ._lifted_numpy import lift_numpy
-from ._lifted_sampled import lift_sampled_numpy, trial_accelerations
+from ._lifted_sampled import lift_sampled_numpy, tick_free, trial_accelerations
 
 #: Largest G (rows x columns) that :meth:`LiftedModel.dense` forms.
 MAX_DENSE = 4_000_000
@@ -94,8 +94,9 @@ def native_norm_optimal(model: LiftedModel, lin: FloatArray, weights: FloatArray
 
     Args:
         model: the lifted model.
-        lin: (n_steps, 3 nv) the linear term of the LQ cost per sample.
-        weights: (3 nv,) its diagonal weights (Q on (e, e'), then R).
+        lin: (n_steps, nz + nv) the linear term of the LQ cost per sample (nz the model's
+            :attr:`~LiftedModel.n_state`; zero on the states past the motion).
+        weights: (nz + nv,) its diagonal weights (Q on (e, e'), zeros, then R).
 
     Returns:
         (n_steps, nv) the feedforward change [N m]; see
@@ -220,6 +221,8 @@ class LiftedModel:
             u = u[:, :, None]
         if self.runs_native:
             out = _module().lifted_apply(self.phi, self.gam0, self.gam1, u)
+            if self.n_state > 2 * self.nv:  # the sweep returns the whole state
+                out = np.ascontiguousarray(out[:, : 2 * self.nv])
             return out[:, :, 0] if single else out
         drive = np.matmul(self.gam0, u[:-1]) + np.matmul(self.gam1, u[1:])
         s = 2 * self.nv
@@ -253,6 +256,10 @@ class LiftedModel:
         if single:
             arr = arr[:, :, None]
         if self.runs_native:
+            if self.n_state > 2 * self.nv:  # the sweep takes weights on the whole state
+                full = np.zeros((self.n_steps, self.n_state, arr.shape[2]))
+                full[:, : 2 * self.nv] = arr
+                arr = full
             out = _module().lifted_adjoint(self.phi, self.gam0, self.gam1, arr)
             return out[:, :, 0] if single else out
         n, s = self.n_steps, 2 * self.nv
@@ -319,7 +326,7 @@ def lift(
             model keeps it for its sweeps. Both compute the same formulas (agreeing to
             about 1e-13 relative); the kernel is about 10x faster.
         controller: the arm's joint controller; with ``hold = "zoh"`` the model of the
-            sampled loop (:mod:`pd_ilc.ilc._lifted_sampled`, on NumPy), whose ``ddq`` may
+            sampled loop (:mod:`pd_ilc.ilc._lifted_sampled`), whose ``ddq`` may
             also be (n_steps - 1, 2, nv): the acceleration at the start and at the end of
             each grid interval (it jumps at the ticks with the held torque), and whose
             ``saturated`` row (i + delay) m marks tick i's reading. None, or
@@ -353,8 +360,7 @@ def _lift_sampled(
     controller: JointController,
     backend: str,
 ) -> LiftedModel:
-    """:func:`lift` under a sampled controller (NumPy; ``backend`` only checked)."""
-    resolve_backend(backend)
+    """:func:`lift` under a sampled controller (the C++ kernel's lift_sampled, or NumPy)."""
     grid = check_grid(t)
     n, nv = grid.size, robot.nv
     period = controller.check_grid(grid_step(grid))
@@ -367,8 +373,7 @@ def _lift_sampled(
     inputs = LiftInputs.checked(
         robot, grid, q, dq, np.zeros((n, nv)), kp=kp, kd=kd, saturated=saturated
     )
-    phi, gam0, gam1 = lift_sampled_numpy(
-        robot,
+    arrays = (
         inputs.t,
         inputs.q,
         inputs.dq,
@@ -376,11 +381,22 @@ def _lift_sampled(
         np.ascontiguousarray(acc1),
         inputs.kp,
         inputs.kd,
-        inputs.free,
-        period,
-        controller.delay,
     )
-    return replace(inputs.model(phi, gam0, gam1, "python"), controller=controller)
+    if resolve_backend(backend) == "native":
+        free = np.ascontiguousarray(tick_free(inputs.free, period, controller.delay))
+        try:
+            phi, gam0, gam1 = kernel(robot).lift_sampled(
+                *arrays, free, period, controller.delay, LIFT_THREADS
+            )
+        except RuntimeError as exc:  # dynamics not finite, or a mass matrix not positive
+            raise RobotModelError(
+                f"{robot.name}: {exc}; check the inertias of its URDF", source=robot.name
+            ) from exc
+        used = "native"
+    else:
+        phi, gam0, gam1 = lift_sampled_numpy(robot, *arrays, inputs.free, period, controller.delay)
+        used = "python"
+    return replace(inputs.model(phi, gam0, gam1, used), controller=controller)
 
 
 @dataclass(frozen=True)

@@ -126,3 +126,28 @@ def test_norm_optimal_learns_the_ur5_through_a_delayed_1khz_loop(tmp_path: Path)
     errors = [float(np.abs(r.result.e).max()) for r in history.trials]
     assert errors[0] > 1e-2
     assert errors[2] <= 1e-6, errors
+
+
+@pytest.mark.skipif(not pd_ilc.sim.native_available(), reason="C++ kernel not built")
+@pytest.mark.parametrize(("frequency", "delay"), [(1000.0, 0), (1000.0, 1), (250.0, 2)])
+def test_the_kernel_lifts_the_sampled_loop_as_numpy(frequency: float, delay: int) -> None:
+    robot, traj, kp, kd, _ = _case("ur5")
+    t = np.linspace(0.0, 0.1, 101)
+    controller = JointController(frequency, "zoh", delay)
+    models = {
+        backend: lift_desired(robot, traj, t, kp=kp, kd=kd, controller=controller, backend=backend)
+        for backend in ("python", "native")
+    }
+    ref, native = models["python"], models["native"]
+    assert native.runs_native and native.n_state == ref.n_state
+    for name in ("phi", "gam0", "gam1"):
+        a, b = getattr(ref, name), getattr(native, name)
+        assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(a).max())
+    rng = np.random.default_rng(5)
+    v = rng.standard_normal((t.size, robot.nv))
+    w = rng.standard_normal((t.size, 2 * robot.nv))
+    np.testing.assert_allclose(native.apply(v), ref.apply(v), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(native.adjoint(w), ref.adjoint(w), rtol=1e-10, atol=1e-12)
+    q, r = np.concatenate([np.ones(6), 1e-2 * np.ones(6)]), np.full(6, 1e-8)
+    a, b = norm_optimal_step(ref, w, q, r), norm_optimal_step(native, w, q, r)
+    np.testing.assert_allclose(b, a, rtol=1e-7, atol=1e-9 * np.abs(a).max())

@@ -125,7 +125,9 @@ def norm_optimal_step(
     e = _checked_error(error, n, nv)
     lin, weights = _lq_terms(e, q_diag, r_diag, rhs)
     if model.runs_native:
-        return native_norm_optimal(model, lin, weights)
+        if model.n_state > 2 * nv:
+            lin, weights = _padded(lin, weights, model.n_state, nv)
+        return native_norm_optimal(model, np.ascontiguousarray(lin), weights)
     return _riccati(model, lin[:, :, None], weights)[:, :, 0]
 
 
