@@ -117,3 +117,15 @@ def test_bench_robust_reports_every_law_and_growth(tmp_path):
         assert row["verdict"] in {"monotonic", "asymptotic", "not convergent"}
     assert [r["points"] for r in report["growth"]["grid"].values()] == [2, 3]
     assert [r["points"] for r in report["growth"]["parameters"].values()] == [3, 9]
+
+
+def test_bench_sampled_lift_reports_the_update_and_the_trial(tmp_path):
+    out = tmp_path / "sampled_lift.json"
+    args = ("--repeats", "1", "--duration", "0.2", "--out", str(out))
+    printed = _run("bench_sampled_lift.py", *args)
+    report = json.loads(out.read_text())
+    assert "update / trial" in printed
+    assert report["sampled"]["n_state"] == 4 * 6 and report["continuous"]["n_state"] == 12
+    for row in (report["sampled"], report["continuous"]):
+        assert row["trial_seconds"] > 0 and row["update_seconds"] > 0
+        assert np.isfinite(row["update_max_abs_nm"]) and row["update_over_trial"] > 0

@@ -53,6 +53,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, frozen
 from ..errors import ConfigError
+from ..model.controller import JointController
 from ..sim import TrialResult
 from ._log_csv import TrialLog, log_columns, log_csv, log_from_arrays, read_log
 from ._units import DEGREES_MIN_ERROR, DEGREES_MIN_SPEED_ERROR, DEGREES_RATIO
@@ -78,7 +79,7 @@ def recorded_trial(
     command: str,
     feedforward: FloatArray | None = None,
     max_gap_steps: float = MAX_GAP_STEPS,
-    robot_rate: float | None = None,
+    controller: JointController | None = None,
     max_error: FloatArray | None = None,
 ) -> TrialResult:
     """The trial a log recorded, checked and resampled onto the grid.
@@ -95,8 +96,9 @@ def recorded_trial(
             or None.
         max_gap_steps: longest gap interpolated over [grid steps] (controller ticks, for a
             controller slower than the grid).
-        robot_rate: the robot's controller rate [Hz] (a log at it is accepted when it is
-            below the grid's), or None.
+        controller: the robot's joint controller: a sampled one's rate [Hz] is the rate a
+            log may have below the grid's, and the trial records it (the laws read its
+            torques where they were read); None or continuous: neither.
         max_error: (nv,) the |qd - q| past which the trial counts as diverged (checked
             first, :func:`~pd_ilc.session.diverged.check_divergence`), or None: not checked.
 
@@ -119,7 +121,8 @@ def recorded_trial(
         )
         if diverged is not None:
             raise diverged.as_error()
-    check_times(log, grid, max_gap_steps, robot_rate)
+    sampled = controller if controller is not None and controller.sampled else None
+    check_times(log, grid, max_gap_steps, None if sampled is None else sampled.frequency)
     q, dq, tau = resample_log(log.t, log.q, log.dq, log.tau, grid, feedforward)
     check_units(q, dq, qd, dqd, joint_names, log.source or "the log")
     return TrialResult(
@@ -131,6 +134,7 @@ def recorded_trial(
         torque=frozen(tau),
         n_steps_taken=int(log.t.size),
         max_error_ratio=0.0,
+        controller=sampled,
     )
 
 

@@ -611,7 +611,7 @@ class IlcSession:
                 feedforward=command.feedforward,
                 max_gap_steps=settings_j.max_gap_steps,
                 max_error=self._max_error(settings_j),
-                robot_rate=self._robot_rate(),
+                controller=self.experiment.settings.controller,
             )
         except DivergedTrialError as exc:
             raise self._store_diverged(log, command, exc) from None
@@ -678,13 +678,6 @@ class IlcSession:
         )
 
     # -- internals ----------------------------------------------------------------------
-    def _robot_rate(self) -> float | None:
-        """The rate [Hz] of the experiment's sampled controller, or None."""
-        controller = self.experiment.settings.controller
-        if controller is None or not controller.sampled:
-            return None
-        return controller.frequency
-
     def _change(
         self,
         from_trial: int,

@@ -16,8 +16,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..._validation import FloatArray, as_float_array, as_gain_matrix, frozen
+from ..._validation import FloatArray, IndexArray, as_float_array, as_gain_matrix, frozen
 from ...errors import ConfigError
+from ...model.controller import JointController
 from ...sim import TrialResult
 from ...sim.sampled import grid_step
 
@@ -143,7 +144,15 @@ def listed(value: ArrayLike) -> Any:
 
 
 def replay_previous_torque(previous: TrialResult | None, n_steps: int, nv: int) -> FloatArray:
-    """T^{j-1}: the whole torque the previous trial applied (zeros before the first)."""
+    """T^{j-1}: the whole torque the previous trial applied (zeros before the first).
+
+    Under a sampled controller (``previous.controller``) the torque is returned where it was
+    read, so that replayed as the next trial's feedforward it acts when it acted: the
+    torque read at tick i acts from grid point (i + d) m (period m grid steps, ``delay`` d
+    ticks), so row k of the result is ``T[(i + d) m]`` for the tick i of k (k // m), held
+    between ticks (a zero-order hold applies tick samples only). The last d ticks, whose
+    torque acts after the trial, hold the last one recorded.
+    """
     if previous is None:
         return np.zeros((n_steps, nv))
     if previous.torque.shape != (n_steps, nv):
@@ -153,7 +162,36 @@ def replay_previous_torque(previous: TrialResult | None, n_steps: int, nv: int) 
             name="feedforward",
             value=previous.torque.shape,
         )
-    return np.array(previous.torque)
+    torque = np.array(previous.torque)
+    rows = tick_rows(previous.controller, previous.t, n_steps)
+    return torque if rows is None else torque[rows[1]]
+
+
+def tick_rows(
+    controller: JointController | None, t: ArrayLike, n_steps: int
+) -> tuple[IndexArray, IndexArray] | None:
+    """Where each sample's tick was read, and where its torque acted (sampled loops).
+
+    Args:
+        controller: the trial's sampled controller, or None (the continuous PD).
+        t: (n_steps,) the trial's uniform grid [s].
+        n_steps: samples of the grid.
+
+    Returns:
+        None for the continuous PD; else (read, acted), each (n_steps,) grid indices: the
+        tick i of sample k (i = k // m, period m grid steps) is read at ``i m`` and its
+        torque acts at ``(i + d) m`` (``delay`` d ticks); ticks whose torque acts after
+        the trial take the last tick that acted within it.
+    """
+    if controller is None:
+        return None
+    m = controller.check_grid(grid_step(np.asarray(t, dtype=np.float64)))
+    shift = controller.delay * m
+    last = (n_steps - 1 - shift) // m  # the last tick whose torque acts within the trial
+    tick = np.minimum(np.arange(n_steps) // m, max(last, 0))
+    if last < 0:  # no reading acted within the trial: nothing to shift
+        return np.arange(n_steps), np.arange(n_steps)
+    return tick * m, tick * m + shift
 
 
 def measured_errors(previous: TrialResult) -> tuple[FloatArray, FloatArray]:
@@ -164,7 +202,10 @@ def measured_errors(previous: TrialResult) -> tuple[FloatArray, FloatArray]:
 
 
 def previous_feedforward(
-    previous: TrialResult, gains: TrialGains, n_steps: int, nv: int
+    previous: TrialResult,
+    gains: TrialGains,
+    n_steps: int,
+    nv: int,
 ) -> FloatArray:
     """Tff^{j-1} recovered from the record: T^{j-1} - Kp e_m^{j-1} - Kd e_m'^{j-1}.
 
@@ -189,18 +230,7 @@ def previous_feedforward(
     """
     torque = replay_previous_torque(previous, n_steps, nv)
     e, de = measured_errors(previous)
-    feedback = e @ gains.kp.T + de @ gains.kd.T
-    controller = previous.controller
-    if controller is None:
-        return torque - feedback
-    m = controller.check_grid(grid_step(np.asarray(previous.t)))
-    if controller.delay * m >= n_steps:  # no reading acted within the trial
-        return torque - feedback
-    ticks = np.arange(0, n_steps, m)
-    acted = ticks + controller.delay * m
-    seen = acted < n_steps
-    per_tick = torque[acted[seen]] - feedback[ticks[seen]]
-    # ticks whose torque acts after the trial: hold the last feedforward recovered
-    per_tick = np.concatenate([per_tick, np.repeat(per_tick[-1:], (~seen).sum(), axis=0)])
-    recovered: FloatArray = per_tick[np.arange(n_steps) // m]
-    return recovered
+    rows = tick_rows(previous.controller, previous.t, n_steps)
+    if rows is not None:  # the errors the replayed torques were read from
+        e, de = e[rows[0]], de[rows[0]]
+    return torque - e @ gains.kp.T - de @ gains.kd.T

@@ -25,12 +25,14 @@ from numpy.typing import ArrayLike
 
 from ..._validation import FloatArray
 from ...errors import ShapeError
+from ...model.controller import JointController
 from ...model.robot import RobotModel
 from ...sim import TrialResult
 from ..lifted import (
     LiftedModel,
     LiftInputs,
     lift_and_solve,
+    lift_trial,
     native_norm_optimal,
     resolve_backend,
 )
@@ -64,6 +66,19 @@ def _lq_terms(
     return lin, np.concatenate([qd, np.asarray(r_diag, dtype=np.float64)])
 
 
+def _padded(
+    lin: FloatArray, weights: FloatArray, s: int, nv: int
+) -> tuple[FloatArray, FloatArray]:
+    """The LQ terms on the motion and du spread over a state of s >= 2 nv (zeros between)."""
+    full_lin = np.zeros((lin.shape[0], s + nv, *lin.shape[2:]))
+    full_lin[:, : 2 * nv] = lin[:, : 2 * nv]
+    full_lin[:, s:] = lin[:, 2 * nv :]
+    full_w = np.zeros(s + nv)
+    full_w[: 2 * nv] = weights[: 2 * nv]
+    full_w[s:] = weights[2 * nv :]
+    return full_lin, full_w
+
+
 def norm_optimal_step(
     model: LiftedModel,
     error: ArrayLike,
@@ -76,29 +91,70 @@ def norm_optimal_step(
     The problem ``min_du sum_k (x_k - e_k)^T Q (x_k - e_k) + du_k^T R du_k`` with
     ``x_{k+1} = Phi_k x_k + Gam0_k du_k + Gam1_k du_{k+1}``, ``x_0 = 0`` is an LQ problem in
     the state ``z_k = (x_k, du_k)`` with input ``du_{k+1}``: its value function
-    ``z^T P_k z + 2 s_k^T z`` follows backwards, then the optimal inputs forwards.
+    ``z^T P_k z + 2 s_k^T z`` follows backwards, then the optimal inputs forwards. The
+    model's state x may be larger than the motion (a sampled controller's held torque and
+    delay line, :attr:`~pd_ilc.ilc.lifted.LiftedModel.n_state`); Q weighs the motion only.
 
     Args:
         model: the lifted model G of the next trial.
-        error: (n_steps, 2 nv) the error (e, e') to remove [rad, rad/s].
+        error: (n_steps, 2 nv) the error (e, e') to remove [rad, rad/s], or (n_steps,
+            2 nv, c) for c of them (one backward pass on NumPy).
         q_diag: (2 nv,) weights of (e, e') per sample [1/rad^2, s^2/rad^2], >= 0.
         r_diag: (nv,) weights of the feedforward change [1/(N m)^2], > 0.
         rhs: (n_steps, nv) added to ``G^T Q e`` (then the result solves
-            ``(G^T Q G + R) du = G^T Q e + rhs``); default none.
+            ``(G^T Q G + R) du = G^T Q e + rhs``), or (n_steps, nv, c); default none.
 
     Returns:
-        (n_steps, nv) the feedforward change du [N m].
+        (n_steps, nv) the feedforward change du [N m] (or (n_steps, nv, c)).
     """
     n, nv = model.n_steps, model.nv
-    s = 2 * nv
-    m = s + nv
+    arr = np.asarray(error, dtype=np.float64)
+    if arr.ndim == 3 and arr.shape[:2] == (n, 2 * nv):  # several errors at once
+        extra = None if rhs is None else np.asarray(rhs, dtype=np.float64)
+        if model.runs_native:
+            columns = [
+                norm_optimal_step(model, arr[:, :, c], q_diag, r_diag, _column(extra, c))
+                for c in range(arr.shape[2])
+            ]
+            return np.stack(columns, axis=2)
+        terms = [
+            _lq_terms(arr[:, :, c], q_diag, r_diag, _column(extra, c)) for c in range(arr.shape[2])
+        ]
+        lin = np.stack([term[0] for term in terms], axis=2)
+        return _riccati(model, lin, terms[0][1]) if terms else np.zeros((n, nv, 0))
     e = _checked_error(error, n, nv)
     lin, weights = _lq_terms(e, q_diag, r_diag, rhs)
     if model.runs_native:
-        return native_norm_optimal(model, lin, weights)
+        if model.n_state > 2 * nv:
+            lin, weights = _padded(lin, weights, model.n_state, nv)
+        return native_norm_optimal(model, np.ascontiguousarray(lin), weights)
+    return _riccati(model, lin[:, :, None], weights)[:, :, 0]
+
+
+def _column(arr: FloatArray | None, c: int) -> FloatArray | None:
+    return None if arr is None else arr[:, :, c]
+
+
+def _riccati(model: LiftedModel, lin: FloatArray, weights: FloatArray) -> FloatArray:
+    """The NumPy recursion of :func:`norm_optimal_step` for c problems at once.
+
+    Args:
+        model: the lifted model.
+        lin: (n_steps, 3 nv, c) the linear terms (one LQ problem per column).
+        weights: (3 nv,) the diagonal weights.
+
+    Returns:
+        (n_steps, nv, c) [N m].
+    """
+    n, nv = model.n_steps, model.nv
+    s = model.n_state
+    m = s + nv
+    if s > 2 * nv:  # the states past the motion (a held torque, a delay line) cost nothing
+        lin, weights = _padded(lin, weights, s, nv)
+    cols = lin.shape[2]
     w = np.diag(weights)
     gains = np.empty((n - 1, nv, m))
-    offsets = np.empty((n - 1, nv))
+    offsets = np.empty((n - 1, nv, cols))
     f = np.zeros((m, m))
     h = np.zeros((m, nv))
     h[s:] = np.eye(nv)
@@ -110,15 +166,15 @@ def norm_optimal_step(
         h[:s] = model.gam1[k]
         ph = p @ h
         hph = h.T @ ph
-        sol = np.linalg.solve(hph, np.concatenate([ph.T @ f, (h.T @ sv)[:, None]], axis=1))
-        gains[k], offsets[k] = sol[:, :m], sol[:, m]
+        sol = np.linalg.solve(hph, np.concatenate([ph.T @ f, h.T @ sv], axis=1))
+        gains[k], offsets[k] = sol[:, :m], sol[:, m:]
         fph = f.T @ ph
         p = w + f.T @ p @ f - fph @ gains[k]
         p = 0.5 * (p + p.T)
         sv = lin[k] + f.T @ sv - fph @ offsets[k]
-    du = np.empty((n, nv))
+    du = np.empty((n, nv, cols))
     du[0] = -np.linalg.solve(p[s:, s:], sv[s:])
-    z = np.zeros(m)
+    z = np.zeros((m, cols))
     z[s:] = du[0]
     for k in range(n - 1):
         du[k + 1] = -(gains[k] @ z) - offsets[k]
@@ -138,6 +194,7 @@ def norm_optimal_update(
     kd: ArrayLike,
     torque_limit: ArrayLike | None = None,
     backend: str = "auto",
+    controller: JointController | None = None,
 ) -> tuple[LiftedModel, FloatArray]:
     """:func:`~pd_ilc.ilc.lifted.lift_trial` along ``along``, then :func:`norm_optimal_step`.
 
@@ -155,6 +212,9 @@ def norm_optimal_update(
         kd: its velocity gain [N m s/rad].
         torque_limit: (nv,) [N m], as :func:`~pd_ilc.ilc.lifted.lift_trial`.
         backend: ``"auto"``, ``"native"`` or ``"python"``.
+        controller: the arm's joint controller (a sampled one: its lifted model,
+            :func:`~pd_ilc.ilc.lifted.lift_trial`, then the recursion, one after the
+            other).
 
     Returns:
         The lifted model and the (n_steps, nv) feedforward change du [N m].
@@ -163,6 +223,17 @@ def norm_optimal_update(
         ShapeError: the error or the recorded motion has the wrong shape.
         ConfigError: a bad gain or backend.
     """
+    if controller is not None and controller.sampled:
+        model = lift_trial(
+            robot,
+            along,
+            kp=kp,
+            kd=kd,
+            torque_limit=torque_limit,
+            backend=backend,
+            controller=controller,
+        )
+        return model, norm_optimal_step(model, error, q_diag, r_diag)
     inputs = LiftInputs.of_trial(robot, along, kp=kp, kd=kd, torque_limit=torque_limit)
     if resolve_backend(backend) == "python":
         model = inputs.lift(robot, "python")
@@ -209,7 +280,15 @@ class NormOptimalLaw(ModelBasedLaw):
         limit = self.torque_limit
         q = self.q_diag(nv)
         return norm_optimal_update(
-            self.robot, along, error, q, r, kp=g.kp, kd=g.kd, torque_limit=limit
+            self.robot,
+            along,
+            error,
+            q,
+            r,
+            kp=g.kp,
+            kd=g.kd,
+            torque_limit=limit,
+            controller=self.controller,
         )[1]
 
     def _weights(self) -> dict[str, Any]:
