@@ -143,6 +143,25 @@ class UnstableGainsError(ConfigError):
         self.radius = radius
 
 
+class IdentificationError(PdIlcError, ValueError):
+    """Recorded trials that cannot identify the parameters asked for.
+
+    A parameter set the motion cannot tell apart (rank-deficient), too few samples, a
+    trial that diverged, or an estimate no physical arm has (negative friction).
+
+    Attributes:
+        parameters: the parameters concerned (``"payload.m"``, ``"shoulder_pan_joint.viscous"``).
+        trial: the trial concerned (its position among the trials given), when one is.
+    """
+
+    def __init__(
+        self, message: str, *, parameters: tuple[str, ...] = (), trial: int | None = None
+    ) -> None:
+        super().__init__(message)
+        self.parameters = tuple(parameters)
+        self.trial = trial
+
+
 class HistoryFormatError(PdIlcError, ValueError):
     """A saved history is truncated, tampered with, or of an unknown format."""
 

@@ -1,0 +1,730 @@
+"""Identification from recorded trials: a payload, link bodies and joint friction.
+
+Every trial pd-ilc stores holds what identification needs: the joint angles q, speeds q'
+and the applied torque tau on the time grid. The rigid-body torque is linear in the
+inertial parameters (Pinocchio's joint-torque regressor Y(q, q', q''), ten columns per
+body) and the friction torque linear in its coefficients, so the torque the URDF misses is
+
+    tau - RNEA_urdf(q, q', q'') = Y_body(q, q', q'') d_pi + diag(q') b + diag(tanh(q'/v_s)) c
+
+with ``d_pi`` what the chosen bodies add to the URDF's (a payload's own ten parameters, a
+link body's change), ``b`` the viscous and ``c`` the Coulomb coefficients of
+:class:`~pd_ilc.model.friction.JointFriction` (the plant's friction torque is
+``-(b q' + c tanh(q'/v_s))``, which the motors overcome). :func:`identify` solves it by
+least squares, in four steps:
+
+1. **Differentiation.** q, q' and tau are smoothed, and q'' is the derivative of q', by one
+   Savitzky-Golay filter (cubic, :func:`scipy.signal.savgol_filter`): zero phase, so
+   nothing is delayed against the torque. Its window is the shortest whose -3 dB
+   bandwidth is at most ``bandwidth`` [Hz] (default :data:`DEFAULT_BANDWIDTH`); half a
+   window at each end of a trial is dropped (the filter's edges), and the samples are
+   decimated to twice the bandwidth (the Nyquist rate of what the filter lets through),
+   where the filtered noise is nearly uncorrelated, so that the residuals' variance gives
+   honest standard deviations. A torque recorded by a sampled controller (``hold =
+   "zoh"``: row k acts over [t_k, t_k+1)) is centred first, (tau_{k-1} + tau_k) / 2, the
+   torque's mean over [t_k - dt/2, t_k + dt/2]: without it the torque leads the motion by
+   half a step, a bias of tau' dt / 2 that correlates with q' (the viscous column).
+2. **Weighted least squares.** Rows are weighted per joint by the inverse RMS residual of
+   an ordinary fit (joints differ in noise by orders of magnitude); the covariance of the
+   estimate is sigma^2 (A^T W A)^-1, sigma^2 from the weighted residuals.
+3. **Physical consistency.** Each identified body (a payload; a link body with the URDF's
+   part) must have a positive definite pseudo-inertia (positive mass, positive definite
+   inertia, the triangle inequalities), and friction must be >= 0. A least-squares
+   estimate that is consistent is kept. Otherwise the fit is solved again over the
+   consistent set: each body in Pinocchio's log-Cholesky parameters
+   (:class:`pinocchio.LogCholeskyParameters`, consistent for every value) and friction
+   bounded at 0, minimising the same weighted residual (through the triangular factor
+   of the least-squares problem, so without revisiting the samples). A constrained fit
+   is chosen over a projection because the projection (nearest consistent parameters)
+   ignores which directions the data determine well; the constrained fit moves the
+   estimate along the poorly determined ones.
+4. **Report.** Per trial: the RMS torque residual per joint, the condition number of the
+   trial's regressor (columns scaled to unit norm) and the parameters its motion cannot
+   excite.
+
+Refused, before anything is stored (:class:`~pd_ilc.errors.IdentificationError`): a
+parameter set the trials cannot identify (rank-deficient; the message names the
+parameters and why), too few samples, a trial that diverged (non-finite values), an
+estimate of negative friction beyond its uncertainty; an unknown frame or link is a
+:class:`~pd_ilc.errors.RobotModelError`.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+from scipy.signal import freqz, savgol_coeffs, savgol_filter
+
+from .._arguments import check_argument
+from .._validation import FloatArray, check_one_of, positive_float
+from ..errors import ConfigError, IdentificationError, RobotModelError
+from ..model.friction import VELOCITY_SCALE, JointFriction
+from ..model.robot import RobotModel
+from ..sim.result import TrialResult
+from .history import TrialRecord
+from .identified import (
+    INERTIAL_NAMES,
+    FrictionEstimate,
+    Identification,
+    InertialEstimate,
+    TrialFit,
+    parameter_names,
+)
+
+#: Default -3 dB bandwidth of the differentiator [Hz]: well above a trial's motion and
+#: its PD loop (a few Hz), well below a 1 kHz grid's Nyquist frequency.
+DEFAULT_BANDWIDTH = 40.0
+#: The Savitzky-Golay filter's polynomial order (cubic: exact for the local jerk).
+POLYORDER = 3
+#: Singular values of the scaled regressor below this fraction of the largest: the
+#: parameter set is rank-deficient (the columns are dependent to rounding).
+RANK_TOLERANCE = 1e-8
+#: Below this fraction of the largest: directions a trial's motion barely excites.
+WEAK_EXCITATION = 1e-3
+#: A parameter counts as part of a weak or null direction when its component is above this.
+DIRECTION_SHARE = 0.1
+#: Equations (samples x joints) needed per identified parameter.
+EQUATIONS_PER_PARAMETER = 5
+#: An estimate of friction below -this many standard deviations is refused, not clipped.
+NEGATIVE_FRICTION_SIGMAS = 3.0
+#: How a recorded torque row is read: the torque at t_k, or held over [t_k, t_k+1).
+HOLDS = ("continuous", "zoh")
+
+
+@dataclass(frozen=True)
+class ParameterSet:
+    """Which parameters to identify.
+
+    Attributes:
+        payload: a frame carrying a payload the URDF lacks (its mass, centre of mass and
+            inertia: ten parameters), or None.
+        links: links (URDF link names, or the joints that move them) whose bodies' ten
+            parameters are identified (as changes from the URDF's).
+        friction: identify viscous and Coulomb friction per joint.
+        velocity_scale: the Coulomb part's regularisation velocity v_s [rad/s].
+    """
+
+    payload: str | None = None
+    links: tuple[str, ...] = ()
+    friction: bool = False
+    velocity_scale: float = VELOCITY_SCALE
+
+    def __post_init__(self) -> None:
+        if self.payload is not None and not isinstance(self.payload, str):
+            raise ConfigError(
+                f"payload must be a frame name or None, got {self.payload!r}",
+                name="payload",
+                value=self.payload,
+            )
+        if isinstance(self.links, str):
+            object.__setattr__(self, "links", (self.links,))
+        links = tuple(self.links)
+        if not all(isinstance(link, str) for link in links):
+            raise ConfigError(
+                f"links must be link names, got {list(links)!r}", name="links", value=links
+            )
+        if len(set(links)) != len(links):
+            raise ConfigError(
+                f"links {list(links)} names a link twice; name each once",
+                name="links",
+                value=links,
+            )
+        object.__setattr__(self, "links", links)
+        if not isinstance(self.friction, bool):
+            raise ConfigError(
+                f"friction must be True or False, got {self.friction!r}",
+                name="friction",
+                value=self.friction,
+            )
+        object.__setattr__(
+            self, "velocity_scale", positive_float(self.velocity_scale, "velocity_scale")
+        )
+        if self.payload is None and not links and not self.friction:
+            raise ConfigError(
+                "the parameter set is empty; choose a payload frame, links or friction "
+                "(e.g. ParameterSet(payload='tool0', friction=True))",
+                name="parameters",
+                value=None,
+            )
+
+
+@dataclass(frozen=True)
+class _Body:
+    """One identified body: its columns in the regressor and its URDF part."""
+
+    kind: str
+    name: str
+    joint: int
+    transform: FloatArray  # (10, 10): the body's parameters -> its joint body's
+    urdf: FloatArray  # (10,) the URDF's part (zero for a payload)
+
+
+def identify(
+    robot: RobotModel,
+    trials: TrialResult | TrialRecord | Sequence[TrialResult | TrialRecord],
+    parameters: ParameterSet,
+    *,
+    hold: str = "continuous",
+    bandwidth: float = DEFAULT_BANDWIDTH,
+) -> Identification:
+    """Identify a payload, link bodies and friction from recorded trials.
+
+    The q and q' used are what a logger has: the recorded ones plus the trial's
+    measurement noise where it holds one (``q_noise``, ``dq_noise``).
+
+    Args:
+        robot: the nominal robot (the URDF); the trials' joints.
+        trials: one trial or several (:class:`~pd_ilc.sim.result.TrialResult`, or
+            :class:`~pd_ilc.ilc.history.TrialRecord` whose index names it in the report),
+            each on a uniform grid.
+        parameters: what to identify.
+        hold: ``"continuous"`` (the torque row k is the torque at t_k: a logged torque, a
+            continuous PD) or ``"zoh"`` (row k acts over [t_k, t_k+1): a sampled
+            controller's, as pd-ilc's sampled loop records it).
+        bandwidth: the differentiator's -3 dB bandwidth [Hz].
+
+    Returns:
+        The :class:`~pd_ilc.ilc.identified.Identification`.
+
+    Raises:
+        RobotModelError: a frame or link the robot does not have (the message lists them).
+        IdentificationError: a rank-deficient set (the parameters named, and why), too
+            few samples, a diverged trial, negative friction beyond its uncertainty.
+        ConfigError: a bad hold or bandwidth, trials of another robot.
+    """
+    check_argument(robot, "robot")
+    check_one_of(hold, HOLDS, "hold")
+    bandwidth = positive_float(bandwidth, "bandwidth")
+    if not isinstance(parameters, ParameterSet):
+        raise ConfigError(
+            f"parameters must be a ParameterSet, got {parameters!r}",
+            name="parameters",
+            value=parameters,
+        )
+    records = _records(trials)
+    bodies = _bodies(robot, parameters)
+    names = _names(robot, bodies, parameters.friction)
+    data = robot.model.createData()
+    blocks = []
+    filters = []
+    for position, (index, result) in enumerate(records):
+        samples, differentiator = _samples(robot, result, position, hold, bandwidth)
+        filters.append(differentiator)
+        blocks.append((index, _equations(robot, data, samples, bodies, parameters)))
+    # Trials on different grids get different windows; the report gives the first's.
+    return _fit(robot, blocks, bodies, names, parameters, filters[0], hold)
+
+
+# -- inputs ---------------------------------------------------------------------------------
+
+
+def _records(
+    trials: TrialResult | TrialRecord | Sequence[TrialResult | TrialRecord],
+) -> list[tuple[int, TrialResult]]:
+    items = [trials] if isinstance(trials, (TrialResult, TrialRecord)) else list(trials)
+    if not items:
+        raise IdentificationError("no trial to identify from; give at least one trial")
+    out = []
+    for position, item in enumerate(items):
+        if isinstance(item, TrialRecord):
+            out.append((item.index, item.result))
+        elif isinstance(item, TrialResult):
+            out.append((position, item))
+        else:
+            raise ConfigError(
+                f"trial {position} is a {type(item).__name__}, not a TrialResult or a TrialRecord",
+                name="trials",
+                value=item,
+            )
+    return out
+
+
+def _joint_of(robot: RobotModel, name: str, what: str) -> int:
+    """The joint whose body a frame (or a joint name) belongs to."""
+    model = robot.model
+    if model.existFrame(name):
+        joint = int(model.frames[model.getFrameId(name)].parentJoint)
+    elif model.existJointName(name):
+        joint = int(model.getJointId(name))
+    else:
+        bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+        raise RobotModelError(
+            f"robot {robot.name} has no {what} {name!r}; its links (body frames) are "
+            f"{bodies}, its joints {list(robot.joint_names)}",
+            source=robot.source,
+        )
+    if joint == 0:
+        raise RobotModelError(
+            f"{what} {name!r} of robot {robot.name} is fixed to the world: it loads no joint, "
+            "so the trials cannot identify it; choose a frame on a moving link",
+            source=robot.source,
+        )
+    return joint
+
+
+def _bodies(robot: RobotModel, parameters: ParameterSet) -> list[_Body]:
+    model = robot.model
+    bodies = []
+    if parameters.payload is not None:
+        joint = _joint_of(robot, parameters.payload, "frame")
+        placement = model.frames[model.getFrameId(parameters.payload)].placement
+        bodies.append(
+            _Body("payload", parameters.payload, joint, placement_map(placement), np.zeros(10))
+        )
+    for link in parameters.links:
+        joint = _joint_of(robot, link, "link")
+        urdf = np.array(model.inertias[joint].toDynamicParameters())
+        bodies.append(_Body("link", link, joint, np.eye(10), urdf))
+    seen: dict[int, str] = {}
+    for body in bodies:
+        if body.joint in seen:
+            raise IdentificationError(
+                f"{seen[body.joint]} and {body.kind} {body.name!r} are on the same body (the "
+                f"one joint {model.names[body.joint]!r} moves): their parameters reach the "
+                "torques through the same ten regressor columns, so no motion can tell them "
+                "apart (rank-deficient); identify one of them",
+                parameters=tuple(parameter_names(body.name)),
+            )
+        seen[body.joint] = f"{body.kind} {body.name!r}"
+    return bodies
+
+
+def _names(robot: RobotModel, bodies: Sequence[_Body], friction: bool) -> list[str]:
+    names = []
+    for body in bodies:
+        names += parameter_names("payload" if body.kind == "payload" else body.name)
+    if friction:
+        names += [f"{j}.viscous" for j in robot.joint_names]
+        names += [f"{j}.coulomb" for j in robot.joint_names]
+    return names
+
+
+def placement_map(placement: pin.SE3) -> FloatArray:
+    """The (10, 10) matrix taking a body's parameters in a frame to its joint's frame.
+
+    Pinocchio's ``placement.act(inertia)`` as a linear map of the dynamic parameters
+    (mass, first moment, inertia about the origin): with R, p the frame's rotation and
+    origin in the joint frame, m' = m, h' = R h + m p and
+    I' = R I R^T + 2 (p . R h) 1 - R h p^T - p (R h)^T + m (|p|^2 1 - p p^T).
+    """
+    rotation, p = np.array(placement.rotation), np.array(placement.translation)
+    out = np.zeros((10, 10))
+    for k in range(10):
+        e = np.zeros(10)
+        e[k] = 1.0
+        m, h = e[0], e[1:4]
+        inertia = np.array([[e[4], e[5], e[7]], [e[5], e[6], e[8]], [e[7], e[8], e[9]]])
+        rh = rotation @ h
+        moved = (
+            rotation @ inertia @ rotation.T
+            + 2.0 * float(p @ rh) * np.eye(3)
+            - np.outer(rh, p)
+            - np.outer(p, rh)
+            + m * (float(p @ p) * np.eye(3) - np.outer(p, p))
+        )
+        out[:, k] = [m, *(rh + m * p), *moved[np.triu_indices(3)][[0, 1, 3, 2, 4, 5]]]
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def savgol_window(bandwidth: float, dt: float) -> tuple[int, float]:
+    """The shortest cubic Savitzky-Golay window whose -3 dB bandwidth is <= ``bandwidth``.
+
+    Args:
+        bandwidth: the largest bandwidth wanted [Hz].
+        dt: the grid step [s].
+
+    Returns:
+        (window [samples, odd], its -3 dB bandwidth [Hz]).
+
+    Raises:
+        ConfigError: the bandwidth is at or above the grid's Nyquist frequency, or so low
+            that the window would exceed 10^5 samples.
+    """
+    nyquist = 0.5 / dt
+    if bandwidth >= 0.5 * nyquist:
+        raise ConfigError(
+            f"bandwidth {bandwidth:g} Hz is not below half the grid's Nyquist frequency "
+            f"({nyquist:g} Hz at dt = {dt:g} s); choose a lower bandwidth",
+            name="bandwidth",
+            value=bandwidth,
+        )
+    for window in range(POLYORDER + 2 + (POLYORDER + 1) % 2, 100_001, 2):
+        freq, response = freqz(savgol_coeffs(window, POLYORDER), worN=4096, fs=1.0 / dt)
+        below = np.nonzero(np.abs(response) < 2.0**-0.5)[0]
+        cutoff = float(freq[below[0]]) if below.size else nyquist
+        if cutoff <= bandwidth:
+            return window, cutoff
+    raise ConfigError(  # pragma: no cover - 1e5 samples at any sane rate
+        f"bandwidth {bandwidth:g} Hz needs a window of more than 100000 samples at dt = "
+        f"{dt:g} s; choose a higher bandwidth",
+        name="bandwidth",
+        value=bandwidth,
+    )
+
+
+@dataclass(frozen=True)
+class _Samples:
+    """A trial's filtered signals at the samples the fit uses: each (n, nv)."""
+
+    q: FloatArray
+    dq: FloatArray
+    ddq: FloatArray
+    tau: FloatArray
+
+
+def _samples(
+    robot: RobotModel, result: TrialResult, position: int, hold: str, bandwidth: float
+) -> tuple[_Samples, tuple[int, float]]:
+    """Filter and differentiate one trial: its used samples, the window and its bandwidth."""
+    nv = robot.nv
+    t = np.asarray(result.t)
+    q = np.array(result.q) + (0.0 if result.q_noise is None else result.q_noise)
+    dq = np.array(result.dq) + (0.0 if result.dq_noise is None else result.dq_noise)
+    tau = np.array(result.torque)
+    if q.ndim != 2 or q.shape[1] != nv:
+        raise ConfigError(
+            f"trial {position} has {q.shape[-1]} joints, robot {robot.name} has {nv}; "
+            "identify with the robot the trials were recorded on",
+            name="trials",
+            value=q.shape,
+        )
+    for name, series in (("q", q), ("dq", dq), ("torque", tau)):
+        bad = ~np.isfinite(series)
+        if bad.any():
+            k, j = (int(i) for i in np.argwhere(bad)[0])
+            raise IdentificationError(
+                f"trial {position} diverged: its {name}[{k}, {j}] (joint "
+                f"{robot.joint_names[j]}) is {series[k, j]} at t = {t[k]:g} s; identify from "
+                "trials that completed",
+                trial=position,
+            )
+    steps = np.diff(t)
+    dt = float(steps.mean()) if steps.size else 0.0
+    window = savgol_window(bandwidth, dt) if dt > 0 else (0, 0.0)
+    if t.size < 2 * window[0] or dt <= 0:
+        raise IdentificationError(
+            f"trial {position} has {t.size} samples; the differentiator's window at "
+            f"{bandwidth:g} Hz is {window[0]} samples and identification needs at least "
+            f"two windows ({2 * window[0]}); give a longer trial or a higher bandwidth",
+            trial=position,
+        )
+    if np.max(np.abs(steps - dt)) > 1e-6 * dt:
+        raise ConfigError(
+            f"trial {position} is not on a uniform grid (steps {steps.min():g} to "
+            f"{steps.max():g} s); identification differentiates on a uniform grid",
+            name="trials",
+            value=position,
+        )
+    if hold == "zoh":  # the mean torque over [t_k - dt/2, t_k + dt/2]
+        tau[1:] = 0.5 * (tau[:-1] + tau[1:])
+    size = window[0]
+    smooth = functools.partial(savgol_filter, window_length=size, polyorder=POLYORDER, axis=0)
+    step = max(1, int(np.floor(1.0 / (2.0 * window[1] * dt))))
+    used = np.arange(size // 2 + 1, t.size - size // 2 - 1, step)
+    return (
+        _Samples(
+            q=smooth(q)[used],
+            dq=smooth(dq)[used],
+            ddq=smooth(dq, deriv=1, delta=dt)[used],
+            tau=smooth(tau)[used],
+        ),
+        window,
+    )
+
+
+def _equations(
+    robot: RobotModel,
+    data: pin.Data,
+    samples: _Samples,
+    bodies: Sequence[_Body],
+    parameters: ParameterSet,
+) -> tuple[FloatArray, FloatArray]:
+    """The rows A (n nv, p) and right-hand side b (n nv,) of one trial's samples."""
+    model, nv = robot.model, robot.nv
+    n = samples.q.shape[0]
+    n_params = 10 * len(bodies) + (2 * nv if parameters.friction else 0)
+    rows = np.zeros((n, nv, n_params))
+    rhs = np.zeros((n, nv))
+    for k in range(n):
+        config = robot.configuration(samples.q[k])
+        v, a = samples.dq[k], samples.ddq[k]
+        regressor = pin.computeJointTorqueRegressor(model, data, config, v, a)
+        for i, body in enumerate(bodies):
+            columns = regressor[:, 10 * (body.joint - 1) : 10 * body.joint]
+            rows[k, :, 10 * i : 10 * (i + 1)] = columns @ body.transform
+        rhs[k] = samples.tau[k] - pin.rnea(model, data, config, v, a)
+    if parameters.friction:
+        first = 10 * len(bodies)
+        diagonal = np.arange(nv)
+        rows[:, diagonal, first + diagonal] = samples.dq
+        rows[:, diagonal, first + nv + diagonal] = np.tanh(samples.dq / parameters.velocity_scale)
+    return rows.reshape(n * nv, n_params), rhs.reshape(n * nv)
+
+
+# -- the fit --------------------------------------------------------------------------------
+
+
+def _directions(matrix: FloatArray, names: Sequence[str], below: float) -> tuple[float, list[str]]:
+    """Condition number of ``matrix`` (columns scaled) and the parameters of weak directions."""
+    norms = np.linalg.norm(matrix, axis=0)
+    largest = float(norms.max()) if norms.size else 0.0
+    zero = norms <= RANK_TOLERANCE * largest
+    scaled = matrix / np.where(zero, 1.0, norms)
+    scaled[:, zero] = 0.0
+    _, singular, vt = np.linalg.svd(scaled, full_matrices=False)
+    condition = float(singular[0] / singular[-1]) if singular[-1] > 0 else float("inf")
+    weak = singular < below * singular[0]
+    involved = zero | np.any(np.abs(vt[weak]) > DIRECTION_SHARE, axis=0)
+    return condition, [name for name, hit in zip(names, involved, strict=True) if hit]
+
+
+def _rank_check(matrix: FloatArray, names: Sequence[str]) -> None:
+    norms = np.linalg.norm(matrix, axis=0)
+    silent = [n for n, norm in zip(names, norms, strict=True) if norm <= 1e-12 * norms.max()]
+    if silent:
+        raise IdentificationError(
+            f"the trials cannot identify {silent}: they do not act on any joint torque in "
+            "these trials (a body moved by few joints exposes only some of its parameters, "
+            "e.g. the first link of an arm turns about one fixed axis, so only its inertia "
+            "about that axis acts; a joint that never moves shows no friction); drop them "
+            "from the set, or record a motion that moves every joint",
+            parameters=tuple(silent),
+        )
+    _, dependent = _directions(matrix, names, RANK_TOLERANCE)
+    if dependent:
+        raise IdentificationError(
+            f"the trials cannot tell {dependent} apart: on these trials their regressor "
+            "columns are linearly dependent (rank-deficient), so only combinations of them "
+            "act on the torques (the arm's structure, or a motion that moves too few joints "
+            "or too little); drop some of them from the set, or record a richer motion",
+            parameters=tuple(dependent),
+        )
+
+
+def _weighted(
+    matrix: FloatArray, rhs: FloatArray, nv: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Weighted least squares: (estimate, covariance, per-row weights)."""
+    n_rows, n_params = matrix.shape
+    n = n_rows // nv
+    first, *_ = np.linalg.lstsq(matrix, rhs, rcond=None)
+    residual = (rhs - matrix @ first).reshape(n, nv)
+    dof = max(n - n_params / nv, 1.0)
+    sigma = np.sqrt((residual**2).sum(axis=0) / dof)
+    sigma = np.where(sigma > 0, sigma, max(float(sigma.max()), np.finfo(float).tiny))
+    weights = np.tile(1.0 / sigma, n)
+    a, b = matrix * weights[:, None], rhs * weights
+    estimate, *_ = np.linalg.lstsq(a, b, rcond=None)
+    r = b - a @ estimate
+    variance = float(r @ r) / max(n_rows - n_params, 1)
+    covariance: FloatArray = variance * np.linalg.inv(a.T @ a)
+    return np.asarray(estimate, np.float64), 0.5 * (covariance + covariance.T), weights
+
+
+def pseudo_inertia_eigenvalues(parameters: ArrayLike) -> FloatArray:
+    """(4,) eigenvalues of a body's pseudo-inertia (all > 0: physically consistent)."""
+    matrix = pin.PseudoInertia.FromDynamicParameters(np.asarray(parameters, float)).toMatrix()
+    return np.linalg.eigvalsh(0.5 * (matrix + matrix.T))
+
+
+def _log_cholesky(parameters: FloatArray) -> FloatArray:
+    """Log-Cholesky parameters of the nearest body with a positive definite pseudo-inertia."""
+    matrix = pin.PseudoInertia.FromDynamicParameters(np.asarray(parameters, float)).toMatrix()
+    values, vectors = np.linalg.eigh(0.5 * (matrix + matrix.T))
+    floor = 1e-6 * max(float(np.abs(values).max()), 1e-12)
+    matrix = (vectors * np.maximum(values, floor)) @ vectors.T
+    flip = np.eye(4)[::-1]
+    upper = flip @ np.linalg.cholesky(flip @ matrix @ flip) @ flip  # J = U U^T
+    scale = upper[3, 3]
+    u = upper / scale
+    return np.array(
+        [
+            np.log(scale),
+            np.log(u[0, 0]),
+            np.log(u[1, 1]),
+            np.log(u[2, 2]),
+            u[0, 1],
+            u[1, 2],
+            u[0, 2],
+            u[0, 3],
+            u[1, 3],
+            u[2, 3],
+        ]
+    )
+
+
+def _consistent(
+    estimate: FloatArray,
+    covariance: FloatArray,
+    bodies: Sequence[_Body],
+    friction: bool,
+    names: Sequence[str],
+) -> tuple[FloatArray, str]:
+    """The estimate itself if physically consistent, else the constrained fit's."""
+    std = np.sqrt(np.diag(covariance))
+    n_bodies = len(bodies)
+    if friction:
+        coefficients = estimate[10 * n_bodies :]
+        sigmas = std[10 * n_bodies :]
+        negative = coefficients < -NEGATIVE_FRICTION_SIGMAS * sigmas
+        if negative.any():
+            bad = [
+                f"{names[10 * n_bodies + i]} = {coefficients[i]:.4g} +- {sigmas[i]:.2g}"
+                for i in np.nonzero(negative)[0]
+            ]
+            raise IdentificationError(
+                f"the fit gives negative friction, {', '.join(bad)}: friction would feed "
+                "energy into the arm, so the model does not fit these trials (a torque "
+                "recorded with the wrong sign, another hold than the controller's, or a "
+                "payload or link missing from the set)",
+                parameters=tuple(names[10 * n_bodies + i] for i in np.nonzero(negative)[0]),
+            )
+    totals = [body.urdf + estimate[10 * i : 10 * (i + 1)] for i, body in enumerate(bodies)]
+    consistent = all(pseudo_inertia_eigenvalues(total).min() > 0 for total in totals)
+    if consistent and (not friction or np.all(estimate[10 * n_bodies :] >= 0)):
+        return estimate, "least squares"
+    from scipy.optimize import least_squares
+
+    # The weighted residual's square is |R (x - estimate)|^2 + const, with R^T R = A^T W A.
+    factor = np.linalg.cholesky(np.linalg.inv(covariance)).T
+    n_inertial = 10 * n_bodies
+
+    def unpack(theta: FloatArray) -> FloatArray:
+        parts = [
+            np.array(pin.LogCholeskyParameters(theta[10 * i : 10 * (i + 1)]).toDynamicParameters())
+            - body.urdf
+            for i, body in enumerate(bodies)
+        ]
+        return np.concatenate([*parts, theta[n_inertial:]])
+
+    def jacobian(theta: FloatArray) -> FloatArray:
+        blocks = [
+            np.array(pin.LogCholeskyParameters(theta[10 * i : 10 * (i + 1)]).calculateJacobian())
+            for i in range(n_bodies)
+        ]
+        inner = np.eye(theta.size)
+        for i, block in enumerate(blocks):
+            inner[10 * i : 10 * (i + 1), 10 * i : 10 * (i + 1)] = block
+        return factor @ inner
+
+    start = np.concatenate(
+        [_log_cholesky(total) for total in totals]
+        + ([np.maximum(estimate[n_inertial:], 0.0)] if friction else [])
+    )
+    lower = np.full(start.size, -np.inf)
+    lower[n_inertial:] = 0.0
+    solution = least_squares(
+        lambda theta: factor @ (unpack(theta) - estimate),
+        start,
+        jac=jacobian,
+        bounds=(lower, np.inf),
+        x_scale="jac",
+        # A body on the boundary (a point mass: a singular pseudo-inertia) is reached only
+        # as log-Cholesky parameters run to -inf: stop when the cost changes by 1e-4 of
+        # itself, far below one unit of chi-square.
+        ftol=1e-4,
+    )
+    return unpack(solution.x), "log-Cholesky"
+
+
+def _fit(
+    robot: RobotModel,
+    blocks: Sequence[tuple[int, tuple[FloatArray, FloatArray]]],
+    bodies: Sequence[_Body],
+    names: Sequence[str],
+    parameters: ParameterSet,
+    differentiator: tuple[int, float],
+    hold: str,
+) -> Identification:
+    window, achieved = differentiator
+    nv = robot.nv
+    matrix = np.vstack([rows for _, (rows, _) in blocks])
+    rhs = np.concatenate([b for _, (_, b) in blocks])
+    n_params = len(names)
+    if matrix.shape[0] < EQUATIONS_PER_PARAMETER * n_params:
+        raise IdentificationError(
+            f"too few samples: the trials give {matrix.shape[0] // nv} samples x {nv} joints "
+            f"= {matrix.shape[0]} equations for {n_params} parameters; identification needs "
+            f"at least {EQUATIONS_PER_PARAMETER} per parameter "
+            f"({EQUATIONS_PER_PARAMETER * n_params}); give longer or more trials, or fewer "
+            "parameters",
+            parameters=tuple(names),
+        )
+    _rank_check(matrix, names)
+    estimate, covariance, _ = _weighted(matrix, rhs, nv)
+    estimate, consistency = _consistent(estimate, covariance, bodies, parameters.friction, names)
+    std = np.sqrt(np.diag(covariance))
+    fits = []
+    for index, (rows, b) in blocks:
+        residual = (b - rows @ estimate).reshape(-1, nv)
+        condition, weak = _directions(rows, names, WEAK_EXCITATION)
+        fits.append(
+            TrialFit(
+                trial=index,
+                n_samples=residual.shape[0],
+                residual_rms=np.sqrt((residual**2).mean(axis=0)),
+                condition_number=condition,
+                poorly_excited=tuple(weak),
+            )
+        )
+    estimates = []
+    values = estimate.copy()
+    for i, body in enumerate(bodies):
+        part = slice(10 * i, 10 * (i + 1))
+        values[part] = body.urdf + estimate[part]
+        estimates.append(
+            InertialEstimate(
+                kind=body.kind,
+                name=body.name,
+                joint=str(robot.model.names[body.joint]),
+                parameters=values[part],
+                std=std[part],
+                urdf=body.urdf,
+            )
+        )
+    friction = None
+    if parameters.friction:
+        first = 10 * len(bodies)
+        friction = FrictionEstimate(
+            friction=JointFriction(
+                np.maximum(estimate[first : first + nv], 0.0),
+                np.maximum(estimate[first + nv :], 0.0),
+                parameters.velocity_scale,
+            ),
+            viscous_std=std[first : first + nv],
+            coulomb_std=std[first + nv :],
+        )
+    payload = next((e for e in estimates if e.kind == "payload"), None)
+    return Identification(
+        robot=robot.name,
+        joint_names=robot.joint_names,
+        parameter_names=tuple(names),
+        estimate=values,
+        covariance=covariance,
+        payload=payload,
+        links=tuple(e for e in estimates if e.kind == "link"),
+        friction=friction,
+        trials=tuple(fits),
+        bandwidth=achieved,
+        window=window,
+        hold=hold,
+        consistency=consistency,
+    )
+
+
+__all__ = [
+    "DEFAULT_BANDWIDTH",
+    "HOLDS",
+    "INERTIAL_NAMES",
+    "ParameterSet",
+    "identify",
+    "placement_map",
+    "pseudo_inertia_eigenvalues",
+    "savgol_window",
+]
