@@ -13,31 +13,37 @@ link body's change), ``b`` the viscous and ``c`` the Coulomb coefficients of
 ``-(b q' + c tanh(q'/v_s))``, which the motors overcome). :func:`identify` solves it by
 least squares, in four steps:
 
-1. **Differentiation.** q, q' and tau are smoothed, and q'' is the derivative of q', by one
-   Savitzky-Golay filter (cubic, :func:`scipy.signal.savgol_filter`): zero phase, so
-   nothing is delayed against the torque. Its window is the shortest whose -3 dB
-   bandwidth is at most ``bandwidth`` [Hz] (default :data:`DEFAULT_BANDWIDTH`); half a
-   window at each end of a trial is dropped (the filter's edges), and the samples are
-   decimated to twice the bandwidth (the Nyquist rate of what the filter lets through),
-   where the filtered noise is nearly uncorrelated, so that the residuals' variance gives
-   honest standard deviations. A torque recorded by a sampled controller (``hold =
-   "zoh"``: row k acts over [t_k, t_k+1)) is centred first, (tau_{k-1} + tau_k) / 2, the
-   torque's mean over [t_k - dt/2, t_k + dt/2]: without it the torque leads the motion by
-   half a step, a bias of tau' dt / 2 that correlates with q' (the viscous column).
-2. **Weighted least squares.** Rows are weighted per joint by the inverse RMS residual of
-   an ordinary fit (joints differ in noise by orders of magnitude); the covariance of the
-   estimate is sigma^2 (A^T W A)^-1, sigma^2 from the weighted residuals.
+1. **Differentiation.** One zero-phase filter G takes every signal: the cubic
+   Savitzky-Golay differentiator (:func:`scipy.signal.savgol_filter`, ``deriv=1``) applied
+   to the signal's integral. So q'' = G(q'), and the torque, q' and the Coulomb column
+   tanh(q'/v_s) pass through the same filter, which keeps the equations (linear in q'')
+   true after filtering; nothing is delayed against the torque. The window is the
+   shortest whose smoothing has a -3 dB bandwidth of at most ``bandwidth`` [Hz] (default
+   :data:`DEFAULT_BANDWIDTH`, the bandwidth reported). A torque recorded by a sampled
+   controller (``hold = "zoh"``: row k acts over [t_k, t_k+1)) is integrated as the
+   staircase it is, exactly; read as samples, it would lead the motion by half a step, a
+   bias of tau' dt / 2 that correlates with q' (the viscous column). The filters' edges
+   are dropped, and the samples decimated to twice the bandwidth (the Nyquist rate of
+   what the filter lets through).
+2. **Instrumental-variable least squares.** The differentiated noise of q' enters the
+   regressor and the torque residual together (through the arm's inertia), which biases
+   ordinary least squares; the instruments, the same regressor through a differentiator
+   :data:`INSTRUMENT_WINDOWS` times longer, are nearly free of it. The covariance of the
+   estimate is a sandwich (Newey-West) estimate over the residuals, which stay correlated
+   over the filter's memory.
 3. **Physical consistency.** Each identified body (a payload; a link body with the URDF's
    part) must have a positive definite pseudo-inertia (positive mass, positive definite
-   inertia, the triangle inequalities), and friction must be >= 0. A least-squares
-   estimate that is consistent is kept. Otherwise the fit is solved again over the
-   consistent set: each body in Pinocchio's log-Cholesky parameters
-   (:class:`pinocchio.LogCholeskyParameters`, consistent for every value) and friction
-   bounded at 0, minimising the same weighted residual (through the triangular factor
-   of the least-squares problem, so without revisiting the samples). A constrained fit
-   is chosen over a projection because the projection (nearest consistent parameters)
-   ignores which directions the data determine well; the constrained fit moves the
-   estimate along the poorly determined ones.
+   inertia, the triangle inequalities), and friction must be >= 0. An estimate that is
+   consistent is kept. Otherwise the fit is solved again over the consistent set: each
+   body in Pinocchio's log-Cholesky parameters (:class:`pinocchio.LogCholeskyParameters`,
+   consistent for every value) and friction bounded at 0, minimising the residual
+   (through the triangular factor of the least-squares problem, so without revisiting
+   the samples). A constrained fit is chosen over a projection because the projection
+   (the nearest consistent parameters) ignores which directions the data determine
+   well; the constrained fit moves the estimate along the poorly determined ones. A
+   small payload's rotational inertia is the usual case: it is barely excited, and its
+   estimate often falls just outside the consistent set. The standard deviations stay
+   those of the unconstrained estimate.
 4. **Report.** Per trial: the RMS torque residual per joint, the condition number of the
    trial's regressor (columns scaled to unit norm) and the parameters its motion cannot
    excite.
@@ -58,6 +64,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
+from scipy.integrate import cumulative_trapezoid
 from scipy.signal import freqz, savgol_coeffs, savgol_filter
 
 from .._arguments import check_argument
@@ -88,6 +95,8 @@ RANK_TOLERANCE = 1e-8
 WEAK_EXCITATION = 1e-3
 #: A parameter counts as part of a weak or null direction when its component is above this.
 DIRECTION_SHARE = 0.1
+#: The instruments' differentiator is this many times longer than the fit's.
+INSTRUMENT_WINDOWS = 4
 #: Equations (samples x joints) needed per identified parameter.
 EQUATIONS_PER_PARAMETER = 5
 #: An estimate of friction below -this many standard deviations is refused, not clipped.
@@ -213,9 +222,13 @@ def identify(
     blocks = []
     filters = []
     for position, (index, result) in enumerate(records):
-        samples, differentiator = _samples(robot, result, position, hold, bandwidth)
-        filters.append(differentiator)
-        blocks.append((index, _equations(robot, data, samples, bodies, parameters)))
+        samples, reference, differentiator, step = _samples(
+            robot, result, position, hold, bandwidth, parameters.velocity_scale
+        )
+        filters.append((*differentiator, step))
+        rows, rhs = _equations(robot, data, samples, bodies, parameters)
+        instruments, _ = _equations(robot, data, reference, bodies, parameters)
+        blocks.append(_Block(index, rows, rhs, instruments))
     # Trials on different grids get different windows; the report gives the first's.
     return _fit(robot, blocks, bodies, names, parameters, filters[0], hold)
 
@@ -376,12 +389,23 @@ class _Samples:
     dq: FloatArray
     ddq: FloatArray
     tau: FloatArray
+    tanh: FloatArray  # G(tanh(q'/v_s)), the Coulomb columns
 
 
 def _samples(
-    robot: RobotModel, result: TrialResult, position: int, hold: str, bandwidth: float
-) -> tuple[_Samples, tuple[int, float]]:
-    """Filter and differentiate one trial: its used samples, the window and its bandwidth."""
+    robot: RobotModel,
+    result: TrialResult,
+    position: int,
+    hold: str,
+    bandwidth: float,
+    velocity_scale: float,
+) -> tuple[_Samples, _Samples, tuple[int, float], int]:
+    """Filter and differentiate one trial.
+
+    Returns:
+        Its samples, those of its reference motion, the filter's window and bandwidth, and
+        the decimation step.
+    """
     nv = robot.nv
     t = np.asarray(result.t)
     q = np.array(result.q) + (0.0 if result.q_noise is None else result.q_noise)
@@ -407,11 +431,9 @@ def _samples(
     steps = np.diff(t)
     dt = float(steps.mean()) if steps.size else 0.0
     window = savgol_window(bandwidth, dt) if dt > 0 else (0, 0.0)
-    if t.size < 2 * window[0] or dt <= 0:
+    if t.size < 2 or dt <= 0:
         raise IdentificationError(
-            f"trial {position} has {t.size} samples; the differentiator's window at "
-            f"{bandwidth:g} Hz is {window[0]} samples and identification needs at least "
-            f"two windows ({2 * window[0]}); give a longer trial or a higher bandwidth",
+            f"trial {position} has {t.size} samples on its grid; give a recorded trial",
             trial=position,
         )
     if np.max(np.abs(steps - dt)) > 1e-6 * dt:
@@ -421,20 +443,50 @@ def _samples(
             name="trials",
             value=position,
         )
-    if hold == "zoh":  # the mean torque over [t_k - dt/2, t_k + dt/2]
-        tau[1:] = 0.5 * (tau[:-1] + tau[1:])
-    size = window[0]
-    smooth = functools.partial(savgol_filter, window_length=size, polyorder=POLYORDER, axis=0)
+    # Every signal goes through one filter G, the differentiator applied to the signal's
+    # integral: q'' = G(q') is the derivative of q', and G(tau) is the torque through the
+    # same filter, so that the equations, linear in q'', still hold after filtering.
+    if hold == "zoh":  # the integral of the held torque, exact at the ticks
+        torque_integral = np.vstack([np.zeros((1, nv)), np.cumsum(tau[:-1], axis=0) * dt])
+    else:
+        torque_integral = cumulative_trapezoid(tau, dx=dt, axis=0, initial=0.0)
+    # The instruments' differentiator: INSTRUMENT_WINDOWS times longer, so its q'' holds
+    # little of the differentiated noise (which grows with the bandwidth cubed).
+    wide = INSTRUMENT_WINDOWS * window[0] + (INSTRUMENT_WINDOWS + 1) % 2
+    if t.size < wide + 2 * window[0]:
+        raise IdentificationError(
+            f"trial {position} has {t.size} samples; at {bandwidth:g} Hz the "
+            f"differentiator's window is {window[0]} samples and its instruments' "
+            f"{wide}: identification needs at least {wide + 2 * window[0]}; give a longer "
+            "trial or a higher bandwidth",
+            trial=position,
+        )
     step = max(1, int(np.floor(1.0 / (2.0 * window[1] * dt))))
-    used = np.arange(size // 2 + 1, t.size - size // 2 - 1, step)
-    return (
-        _Samples(
-            q=smooth(q)[used],
-            dq=smooth(dq)[used],
-            ddq=smooth(dq, deriv=1, delta=dt)[used],
-            tau=smooth(tau)[used],
-        ),
-        window,
+    used = np.arange(wide // 2 + 1, t.size - wide // 2 - 1, step)
+
+    def signals(size: int) -> _Samples:
+        filtered = _filter(size, dt)
+        tanh = np.tanh(dq / velocity_scale)
+        return _Samples(
+            q=_smoother(size)(q)[used],
+            dq=filtered(cumulative_trapezoid(dq, dx=dt, axis=0, initial=0.0))[used],
+            ddq=filtered(dq)[used],
+            tau=filtered(torque_integral)[used],
+            tanh=filtered(cumulative_trapezoid(tanh, dx=dt, axis=0, initial=0.0))[used],
+        )
+
+    return signals(window[0]), signals(wide), window, step
+
+
+def _smoother(window: int) -> functools.partial[FloatArray]:
+    """The zero-phase Savitzky-Golay smoother of ``window`` samples along axis 0."""
+    return functools.partial(savgol_filter, window_length=window, polyorder=POLYORDER, axis=0)
+
+
+def _filter(window: int, dt: float) -> functools.partial[FloatArray]:
+    """G: the zero-phase Savitzky-Golay differentiator, applied to a signal's integral."""
+    return functools.partial(
+        savgol_filter, window_length=window, polyorder=POLYORDER, deriv=1, delta=dt, axis=0
     )
 
 
@@ -463,8 +515,20 @@ def _equations(
         first = 10 * len(bodies)
         diagonal = np.arange(nv)
         rows[:, diagonal, first + diagonal] = samples.dq
-        rows[:, diagonal, first + nv + diagonal] = np.tanh(samples.dq / parameters.velocity_scale)
+        # G(tanh(q'/v_s)), not tanh(G(q')/v_s): at a reversal the tanh is as fast as the
+        # filter, and the torque holds the former.
+        rows[:, diagonal, first + nv + diagonal] = samples.tanh
     return rows.reshape(n * nv, n_params), rhs.reshape(n * nv)
+
+
+@dataclass(frozen=True)
+class _Block:
+    """One trial's equations: rows A, right-hand side b, instruments Z (n nv rows each)."""
+
+    trial: int
+    rows: FloatArray
+    rhs: FloatArray
+    instruments: FloatArray
 
 
 # -- the fit --------------------------------------------------------------------------------
@@ -507,24 +571,58 @@ def _rank_check(matrix: FloatArray, names: Sequence[str]) -> None:
         )
 
 
-def _weighted(
-    matrix: FloatArray, rhs: FloatArray, nv: int
+def _instrumental(
+    blocks: Sequence[_Block], nv: int, lags: int
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Weighted least squares: (estimate, covariance, per-row weights)."""
+    """Instrumental-variable least squares: the estimate, its covariance, a metric.
+
+    The estimate is (Z^T A)^-1 Z^T b, with Z the rows of the same samples through a
+    differentiator :data:`INSTRUMENT_WINDOWS` times longer (the instruments: nearly free of
+    the differentiated noise). Ordinary least squares on A is biased by that noise, which
+    enters both A and b through q'' and is correlated between them through the arm's
+    inertia. The joints are not weighted by their residuals: such weights, estimated
+    from the same noise, biased the estimate by more than its standard deviation in
+    tests.
+
+    The covariance is the sandwich (Newey-West) estimate B^-1 S B^-T, B = Z^T A and S the
+    Bartlett-weighted sum of the scores' products up to ``lags`` samples apart within
+    each trial: the filtered residuals stay correlated over the filter's memory
+    (negatively, for a differentiator's noise), which sigma^2 B^-1 would ignore. On the
+    tests' noise it errs on the safe side, by about a factor of two.
+
+    Args:
+        blocks: the trials' equations (rows sample-major, nv per sample).
+        nv: joints per sample.
+        lags: the residuals' correlation length [samples].
+
+    Returns:
+        The estimate (p,), its covariance (p, p), and R (p, p) upper triangular with
+        R^T R = A^T A: |R (x - estimate)|^2 is how much worse x fits the data.
+    """
+    matrix = np.vstack([block.rows for block in blocks])
+    rhs = np.concatenate([block.rhs for block in blocks])
+    instruments = np.vstack([block.instruments for block in blocks])
     n_rows, n_params = matrix.shape
     n = n_rows // nv
-    first, *_ = np.linalg.lstsq(matrix, rhs, rcond=None)
-    residual = (rhs - matrix @ first).reshape(n, nv)
-    dof = max(n - n_params / nv, 1.0)
-    sigma = np.sqrt((residual**2).sum(axis=0) / dof)
-    sigma = np.where(sigma > 0, sigma, max(float(sigma.max()), np.finfo(float).tiny))
-    weights = np.tile(1.0 / sigma, n)
-    a, b = matrix * weights[:, None], rhs * weights
-    estimate, *_ = np.linalg.lstsq(a, b, rcond=None)
-    r = b - a @ estimate
-    variance = float(r @ r) / max(n_rows - n_params, 1)
-    covariance: FloatArray = variance * np.linalg.inv(a.T @ a)
-    return np.asarray(estimate, np.float64), 0.5 * (covariance + covariance.T), weights
+    bread = np.linalg.inv(instruments.T @ matrix)
+    estimate = bread @ (instruments.T @ rhs)
+    # The score of each sample (p,): its instruments times its residual.
+    residual = rhs - matrix @ estimate
+    scores = (residual[:, None] * instruments).reshape(n, nv, n_params).sum(axis=1)
+    meat = np.zeros((n_params, n_params))
+    start = 0
+    for block in blocks:
+        size = block.rows.shape[0] // nv
+        g = scores[start : start + size]
+        start += size
+        meat += g.T @ g
+        for lag in range(1, min(lags, size - 1) + 1):
+            cross = g[lag:].T @ g[:-lag]
+            meat += (1.0 - lag / (lags + 1)) * (cross + cross.T)
+    scale = n_rows / max(n_rows - n_params, 1)  # the small-sample correction of sigma^2
+    covariance: FloatArray = scale * bread @ meat @ bread.T
+    metric = np.linalg.cholesky(matrix.T @ matrix).T
+    return np.asarray(estimate, np.float64), 0.5 * (covariance + covariance.T), metric
 
 
 def pseudo_inertia_eigenvalues(parameters: ArrayLike) -> FloatArray:
@@ -562,6 +660,7 @@ def _log_cholesky(parameters: FloatArray) -> FloatArray:
 def _consistent(
     estimate: FloatArray,
     covariance: FloatArray,
+    factor: FloatArray,
     bodies: Sequence[_Body],
     friction: bool,
     names: Sequence[str],
@@ -591,8 +690,7 @@ def _consistent(
         return estimate, "least squares"
     from scipy.optimize import least_squares
 
-    # The weighted residual's square is |R (x - estimate)|^2 + const, with R^T R = A^T W A.
-    factor = np.linalg.cholesky(np.linalg.inv(covariance)).T
+    # The weighted residual's square is |R (x - estimate)|^2 + const, R^T R = A^T W A.
     n_inertial = 10 * n_bodies
 
     def unpack(theta: FloatArray) -> FloatArray:
@@ -617,13 +715,17 @@ def _consistent(
         [_log_cholesky(total) for total in totals]
         + ([np.maximum(estimate[n_inertial:], 0.0)] if friction else [])
     )
-    lower = np.full(start.size, -np.inf)
-    lower[n_inertial:] = 0.0
+    # Bounds on the log-Cholesky parameters only keep the trust region's trial steps from
+    # overflowing exp (e^-50 is far below any body's scale).
+    lower = np.full(start.size, -50.0)
+    upper = np.full(start.size, 50.0)
+    lower[n_inertial:], upper[n_inertial:] = 0.0, np.inf
+    start = np.clip(start, lower, upper)
     solution = least_squares(
         lambda theta: factor @ (unpack(theta) - estimate),
         start,
         jac=jacobian,
-        bounds=(lower, np.inf),
+        bounds=(lower, upper),
         x_scale="jac",
         # A body on the boundary (a point mass: a singular pseudo-inertia) is reached only
         # as log-Cholesky parameters run to -inf: stop when the cost changes by 1e-4 of
@@ -635,17 +737,16 @@ def _consistent(
 
 def _fit(
     robot: RobotModel,
-    blocks: Sequence[tuple[int, tuple[FloatArray, FloatArray]]],
+    blocks: Sequence[_Block],
     bodies: Sequence[_Body],
     names: Sequence[str],
     parameters: ParameterSet,
-    differentiator: tuple[int, float],
+    differentiator: tuple[int, float, int],
     hold: str,
 ) -> Identification:
-    window, achieved = differentiator
+    window, achieved, step = differentiator
     nv = robot.nv
-    matrix = np.vstack([rows for _, (rows, _) in blocks])
-    rhs = np.concatenate([b for _, (_, b) in blocks])
+    matrix = np.vstack([block.rows for block in blocks])
     n_params = len(names)
     if matrix.shape[0] < EQUATIONS_PER_PARAMETER * n_params:
         raise IdentificationError(
@@ -657,16 +758,19 @@ def _fit(
             parameters=tuple(names),
         )
     _rank_check(matrix, names)
-    estimate, covariance, _ = _weighted(matrix, rhs, nv)
-    estimate, consistency = _consistent(estimate, covariance, bodies, parameters.friction, names)
+    # The filter's memory in used samples.
+    estimate, covariance, metric = _instrumental(blocks, nv, int(np.ceil(window / step)))
+    estimate, consistency = _consistent(
+        estimate, covariance, metric, bodies, parameters.friction, names
+    )
     std = np.sqrt(np.diag(covariance))
     fits = []
-    for index, (rows, b) in blocks:
-        residual = (b - rows @ estimate).reshape(-1, nv)
-        condition, weak = _directions(rows, names, WEAK_EXCITATION)
+    for block in blocks:
+        residual = (block.rhs - block.rows @ estimate).reshape(-1, nv)
+        condition, weak = _directions(block.rows, names, WEAK_EXCITATION)
         fits.append(
             TrialFit(
-                trial=index,
+                trial=block.trial,
                 n_samples=residual.shape[0],
                 residual_rms=np.sqrt((residual**2).mean(axis=0)),
                 condition_number=condition,
