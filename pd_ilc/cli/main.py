@@ -1,10 +1,10 @@
 """The ``pd-ilc`` command line: the parser of every subcommand, and the entry point.
 
 Each subcommand is a module (:mod:`.paper`, :mod:`.run`, :mod:`.compare`, :mod:`.sweep`,
-:mod:`.check`, :mod:`.certify`, :mod:`.play` for ``play`` and ``export-html``) with
-``add(subparsers)`` and a command ``(args) -> int`` that parses, calls the library and
-prints; heavy imports happen inside the command that needs them. Shared printing and
-argparse types: :mod:`._format`.
+:mod:`.check`, :mod:`.certify`, :mod:`.play` for ``play`` and ``export-html``,
+:mod:`.learn`, :mod:`.identify`) with ``add(subparsers)`` and a command ``(args) -> int``
+that parses, calls the library and prints; heavy imports happen inside the command that
+needs them. Shared printing and argparse types: :mod:`._format`.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 from .._version import __version__
 from ..errors import PdIlcError
-from . import certify, check, compare, learn, paper, play, run, sweep
+from . import certify, check, compare, identify, learn, paper, play, run, sweep
 from ._format import OutputPathError
 
 _COMMANDS = [
@@ -28,6 +28,7 @@ _COMMANDS = [
     run.add,
     sweep.add,
     learn.add,
+    identify.add,
 ]
 
 

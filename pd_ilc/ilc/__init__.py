@@ -12,10 +12,15 @@ In the order a learning run flows through them:
   raising).
 - :mod:`~pd_ilc.ilc.history`: what a run recorded (:class:`History` of
   :class:`TrialRecord`) and its save/load.
+- :mod:`~pd_ilc.ilc.identification`: a payload, link bodies and joint friction identified
+  from recorded trials (:func:`identify`), as an :class:`Identification`
+  (:mod:`~pd_ilc.ilc.identified`).
 """
 
 from .gains import BaseGains, default_gains, resolve_gains, user_gains
 from .history import History, TrialMetrics, TrialRecord
+from .identification import ParameterSet, identify
+from .identified import Identification
 from .laws import (
     LAWS,
     Q_CUTOFF,
@@ -59,6 +64,7 @@ __all__ = [
     "FixedPDLaw",
     "GradientLaw",
     "History",
+    "Identification",
     "LawInfo",
     "LearningLaw",
     "LearningOutcome",
@@ -68,6 +74,7 @@ __all__ = [
     "NormOptimalLaw",
     "PDFeedbackLaw",
     "PTypeLaw",
+    "ParameterSet",
     "ProgressCallback",
     "QFilteredPDLaw",
     "QSwitchedPDLaw",
@@ -79,6 +86,7 @@ __all__ = [
     "TrialRecord",
     "default_gains",
     "doubling_schedule",
+    "identify",
     "learn",
     "lift",
     "lift_desired",

@@ -64,8 +64,6 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
-from scipy.integrate import cumulative_trapezoid
-from scipy.signal import freqz, savgol_coeffs, savgol_filter
 
 from .._arguments import check_argument
 from .._validation import FloatArray, check_one_of, positive_float
@@ -359,6 +357,8 @@ def savgol_window(bandwidth: float, dt: float) -> tuple[int, float]:
         ConfigError: the bandwidth is at or above the grid's Nyquist frequency, or so low
             that the window would exceed 10^5 samples.
     """
+    from scipy.signal import freqz, savgol_coeffs
+
     nyquist = 0.5 / dt
     if bandwidth >= 0.5 * nyquist:
         raise ConfigError(
@@ -443,6 +443,8 @@ def _samples(
             name="trials",
             value=position,
         )
+    from scipy.integrate import cumulative_trapezoid
+
     # Every signal goes through one filter G, the differentiator applied to the signal's
     # integral: q'' = G(q') is the derivative of q', and G(tau) is the torque through the
     # same filter, so that the equations, linear in q'', still hold after filtering.
@@ -480,11 +482,15 @@ def _samples(
 
 def _smoother(window: int) -> functools.partial[FloatArray]:
     """The zero-phase Savitzky-Golay smoother of ``window`` samples along axis 0."""
+    from scipy.signal import savgol_filter
+
     return functools.partial(savgol_filter, window_length=window, polyorder=POLYORDER, axis=0)
 
 
 def _filter(window: int, dt: float) -> functools.partial[FloatArray]:
     """G: the zero-phase Savitzky-Golay differentiator, applied to a signal's integral."""
+    from scipy.signal import savgol_filter
+
     return functools.partial(
         savgol_filter, window_length=window, polyorder=POLYORDER, deriv=1, delta=dt, axis=0
     )

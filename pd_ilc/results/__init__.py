@@ -6,9 +6,12 @@
   (``paper``, ``compare``), :mod:`~pd_ilc.results.sweep_folder` (``sweep``): each command's
   folder, through the writer.
 - :mod:`~pd_ilc.results.tables`: the sweep table and its views.
+- :mod:`~pd_ilc.results.identification`: identification from a folder's stored trials
+  (``pd-ilc identify``).
 """
 
 from .folder import MANIFEST, CaseState, ResultFolder, load_results, read_trials
+from .identification import identify_folder
 from .reports import write_comparison, write_histories, write_paper
 from .run_folder import experiment_fingerprint, finish_run, run_stored, store_case
 from .sweep_folder import run_sweep
@@ -26,6 +29,7 @@ __all__ = [
     "experiment_fingerprint",
     "final_rows",
     "finish_run",
+    "identify_folder",
     "load_results",
     "pivot",
     "read_table",
