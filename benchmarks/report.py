@@ -460,6 +460,20 @@ def sampled_tables(report: dict[str, Any]) -> list[Table]:
     return [Table(caption, ["trial", "time [ms]", "max q error [rad]"], rows)]
 
 
+def identification_tables(report: dict[str, Any]) -> list[Table]:
+    """``bench_identification.py``: identification from one trial against simulating one."""
+    rows = [
+        ["one simulated trial (simulate_trial, default)", ms(report["simulate_s"])],
+        ["identification of the tool and friction (22 parameters)", ms(report["identify_s"])],
+    ]
+    caption = (
+        f"UR5, {report['duration_s']:g} s at 1 kHz: identification / simulation "
+        f"{report['identify_over_simulate']:.2f} (target <= {report['target']:g}); the mass "
+        f"within {report['mass_error']:.2%}, the friction within {report['friction_error']:.2%}"
+    )
+    return [Table(caption, ["step", "time [ms]"], rows)]
+
+
 def soak_tables(report: dict[str, Any]) -> list[Table]:
     """``soak.py``: long runs and their memory, kills resumed bit for bit."""
     parts = report["parts"]
@@ -541,6 +555,9 @@ REPORTS = {
     "commands": Report("commands_results.json", "bench_commands.py", command_tables),
     "install": Report("install_results.json", "bench_install.py", install_tables),
     "sampled": Report("sampled_results.json", "bench_sampled.py", sampled_tables),
+    "identification": Report(
+        "identification_results.json", "bench_identification.py", identification_tables
+    ),
     "soak": Report("soak_results.json", "soak.py", soak_tables),
 }
 

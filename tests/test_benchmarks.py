@@ -98,3 +98,15 @@ def test_bench_chains_reports_equal_accuracy(tmp_path):
             assert [b["rtol"] for b in bdf] == [1e-6, 1e-8]
             assert bdf[1]["q_error"] < bdf[0]["q_error"] < 1e-4
             assert bdf[1]["n_steps_taken"] > bdf[0]["n_steps_taken"] >= 1
+
+
+def test_bench_identification_reports_times_and_accuracy(tmp_path):
+    out = tmp_path / "identification.json"
+    printed = _run(
+        "bench_identification.py", "--repeats", "1", "--duration", "1.0", "--out", str(out)
+    )
+    report = json.loads(out.read_text())
+    assert "identification / simulation" in printed
+    assert report["simulate_s"] > 0 and report["identify_s"] > 0
+    assert report["identify_over_simulate"] > 0 and report["target"] == 1.0
+    assert report["mass_error"] < 0.02 and report["friction_error"] < 0.05

@@ -63,10 +63,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from .._arguments import check_argument
-from .._validation import FloatArray, check_one_of, positive_float
+from .._validation import FloatArray, check_one_of, frozen, positive_float
 from ..errors import ConfigError, IdentificationError, RobotModelError
 from ..model.friction import VELOCITY_SCALE, JointFriction
 from ..model.robot import RobotModel
@@ -87,12 +87,16 @@ DEFAULT_BANDWIDTH = 40.0
 #: The Savitzky-Golay filter's polynomial order (cubic: exact for the local jerk).
 POLYORDER = 3
 #: Singular values of the scaled regressor below this fraction of the largest: the
-#: parameter set is rank-deficient (the columns are dependent to rounding).
-RANK_TOLERANCE = 1e-8
+#: parameter set is rank-deficient (a combination of the parameters would need a million
+#: times the torque of the best-determined one to show).
+RANK_TOLERANCE = 1e-6
 #: Below this fraction of the largest: directions a trial's motion barely excites.
 WEAK_EXCITATION = 1e-3
 #: A parameter counts as part of a weak or null direction when its component is above this.
 DIRECTION_SHARE = 0.1
+#: The thinnest body a consistent fit may return: the extent of its mass along each
+#: principal axis (the diagonal of its pseudo-inertia's Cholesky factor) [m].
+MIN_EXTENT = 1e-4
 #: The instruments' differentiator is this many times longer than the fit's.
 INSTRUMENT_WINDOWS = 4
 #: Equations (samples x joints) needed per identified parameter.
@@ -225,7 +229,7 @@ def identify(
         )
         filters.append((*differentiator, step))
         rows, rhs = _equations(robot, data, samples, bodies, parameters)
-        instruments, _ = _equations(robot, data, reference, bodies, parameters)
+        instruments, _ = _equations(robot, data, reference, bodies, parameters, with_rhs=False)
         blocks.append(_Block(index, rows, rhs, instruments))
     # Trials on different grids get different windows; the report gives the first's.
     return _fit(robot, blocks, bodies, names, parameters, filters[0], hold)
@@ -443,15 +447,13 @@ def _samples(
             name="trials",
             value=position,
         )
-    from scipy.integrate import cumulative_trapezoid
-
     # Every signal goes through one filter G, the differentiator applied to the signal's
     # integral: q'' = G(q') is the derivative of q', and G(tau) is the torque through the
     # same filter, so that the equations, linear in q'', still hold after filtering.
     if hold == "zoh":  # the integral of the held torque, exact at the ticks
         torque_integral = np.vstack([np.zeros((1, nv)), np.cumsum(tau[:-1], axis=0) * dt])
     else:
-        torque_integral = cumulative_trapezoid(tau, dx=dt, axis=0, initial=0.0)
+        torque_integral = _integral(tau, dt)
     # The instruments' differentiator: INSTRUMENT_WINDOWS times longer, so its q'' holds
     # little of the differentiated noise (which grows with the bandwidth cubed).
     wide = INSTRUMENT_WINDOWS * window[0] + (INSTRUMENT_WINDOWS + 1) % 2
@@ -465,35 +467,45 @@ def _samples(
         )
     step = max(1, int(np.floor(1.0 / (2.0 * window[1] * dt))))
     used = np.arange(wide // 2 + 1, t.size - wide // 2 - 1, step)
+    # What G takes, side by side: q' (for q''), and the integrals of q', tau, tanh(q'/v_s).
+    differentiated = np.hstack(
+        [dq, _integral(dq, dt), torque_integral, _integral(np.tanh(dq / velocity_scale), dt)]
+    )
 
     def signals(size: int) -> _Samples:
-        filtered = _filter(size, dt)
-        tanh = np.tanh(dq / velocity_scale)
-        return _Samples(
-            q=_smoother(size)(q)[used],
-            dq=filtered(cumulative_trapezoid(dq, dx=dt, axis=0, initial=0.0))[used],
-            ddq=filtered(dq)[used],
-            tau=filtered(torque_integral)[used],
-            tanh=filtered(cumulative_trapezoid(tanh, dx=dt, axis=0, initial=0.0))[used],
-        )
+        smooth, derivative = _savgol(size, dt)
+        ddq, speed, torque, tanh = np.split(_at(differentiated, derivative, used), 4, axis=1)
+        return _Samples(q=_at(q, smooth, used), dq=speed, ddq=ddq, tau=torque, tanh=tanh)
 
     return signals(window[0]), signals(wide), window, step
 
 
-def _smoother(window: int) -> functools.partial[FloatArray]:
-    """The zero-phase Savitzky-Golay smoother of ``window`` samples along axis 0."""
-    from scipy.signal import savgol_filter
+def _integral(x: FloatArray, dt: float) -> FloatArray:
+    """The cumulative trapezoid integral of ``x`` (n, nv) along time, from 0 [unit s]."""
+    steps = 0.5 * dt * (x[1:] + x[:-1])
+    return np.vstack([np.zeros((1, x.shape[1])), np.cumsum(steps, axis=0)])
 
-    return functools.partial(savgol_filter, window_length=window, polyorder=POLYORDER, axis=0)
+
+@functools.lru_cache(maxsize=16)
+def _savgol(window: int, dt: float) -> tuple[FloatArray, FloatArray]:
+    """The cubic Savitzky-Golay smoother and differentiator [1/s] of ``window`` samples."""
+    from scipy.signal import savgol_coeffs
+
+    smooth = savgol_coeffs(window, POLYORDER, use="dot")
+    derivative = savgol_coeffs(window, POLYORDER, deriv=1, delta=dt, use="dot")
+    return frozen(np.asarray(smooth)), frozen(np.asarray(derivative))
 
 
-def _filter(window: int, dt: float) -> functools.partial[FloatArray]:
-    """G: the zero-phase Savitzky-Golay differentiator, applied to a signal's integral."""
-    from scipy.signal import savgol_filter
+def _at(x: FloatArray, coefficients: FloatArray, used: NDArray[np.intp]) -> FloatArray:
+    """The filter ``coefficients`` applied to ``x`` (n, nv) at the samples ``used`` only.
 
-    return functools.partial(
-        savgol_filter, window_length=window, polyorder=POLYORDER, deriv=1, delta=dt, axis=0
-    )
+    Each used sample is at least half a window from either end, so no edge rule is needed;
+    filtering the samples the fit uses, not all, is what keeps identification fast.
+    """
+    half = coefficients.size // 2
+    windows = x[used[:, None] + np.arange(-half, half + 1)]  # (n_used, window, nv)
+    result: FloatArray = np.einsum("w,uwj->uj", coefficients, windows)
+    return result
 
 
 def _equations(
@@ -502,21 +514,31 @@ def _equations(
     samples: _Samples,
     bodies: Sequence[_Body],
     parameters: ParameterSet,
+    *,
+    with_rhs: bool = True,
 ) -> tuple[FloatArray, FloatArray]:
-    """The rows A (n nv, p) and right-hand side b (n nv,) of one trial's samples."""
+    """The rows A (n nv, p) and right-hand side b (n nv,) of one trial's samples.
+
+    Without ``with_rhs`` the right-hand side is left zero (the instruments need none).
+    """
     model, nv = robot.model, robot.nv
     n = samples.q.shape[0]
     n_params = 10 * len(bodies) + (2 * nv if parameters.friction else 0)
     rows = np.zeros((n, nv, n_params))
     rhs = np.zeros((n, nv))
+    columns = [slice(10 * (body.joint - 1), 10 * body.joint) for body in bodies]
+    joint_columns = np.zeros((n, nv, 10 * len(bodies)))
+    configs = samples.q if robot.nq == nv else [robot.configuration(q) for q in samples.q]
     for k in range(n):
-        config = robot.configuration(samples.q[k])
         v, a = samples.dq[k], samples.ddq[k]
-        regressor = pin.computeJointTorqueRegressor(model, data, config, v, a)
-        for i, body in enumerate(bodies):
-            columns = regressor[:, 10 * (body.joint - 1) : 10 * body.joint]
-            rows[k, :, 10 * i : 10 * (i + 1)] = columns @ body.transform
-        rhs[k] = samples.tau[k] - pin.rnea(model, data, config, v, a)
+        regressor = pin.computeJointTorqueRegressor(model, data, configs[k], v, a)
+        for i, part in enumerate(columns):
+            joint_columns[k, :, 10 * i : 10 * (i + 1)] = regressor[:, part]
+        if with_rhs:
+            rhs[k] = samples.tau[k] - pin.rnea(model, data, configs[k], v, a)
+    for i, body in enumerate(bodies):  # the joint body's parameters -> the chosen body's
+        part = slice(10 * i, 10 * (i + 1))
+        rows[:, :, part] = np.einsum("kjc,cb->kjb", joint_columns[:, :, part], body.transform)
     if parameters.friction:
         first = 10 * len(bodies)
         diagonal = np.arange(nv)
@@ -547,11 +569,25 @@ def _directions(matrix: FloatArray, names: Sequence[str], below: float) -> tuple
     zero = norms <= RANK_TOLERANCE * largest
     scaled = matrix / np.where(zero, 1.0, norms)
     scaled[:, zero] = 0.0
-    _, singular, vt = np.linalg.svd(scaled, full_matrices=False)
+    # From the small Gram matrix (p x p): its eigenvalues are the squared singular values,
+    # accurate to about 1e-16 of the largest, which RANK_TOLERANCE (squared) stays above.
+    values, vectors = np.linalg.eigh(_gram(scaled, scaled))  # ascending: the weak ones first
+    singular = np.sqrt(np.clip(values[::-1], 0.0, None))
     condition = float(singular[0] / singular[-1]) if singular[-1] > 0 else float("inf")
     weak = singular < below * singular[0]
-    involved = zero | np.any(np.abs(vt[weak]) > DIRECTION_SHARE, axis=0)
+    directions = vectors[:, : int(weak.sum())].T
+    involved = zero | np.any(np.abs(directions) > DIRECTION_SHARE, axis=0)
     return condition, [name for name, hit in zip(names, involved, strict=True) if hit]
+
+
+def _gram(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a^T b of two tall matrices (n, p), without BLAS.
+
+    These products are small (p of a few tens); a threaded BLAS spends more time waking
+    its threads than computing them, and far more on a loaded machine.
+    """
+    result: FloatArray = np.einsum("ni,nj->ij", a, b)
+    return result
 
 
 def _rank_check(matrix: FloatArray, names: Sequence[str]) -> None:
@@ -610,10 +646,10 @@ def _instrumental(
     instruments = np.vstack([block.instruments for block in blocks])
     n_rows, n_params = matrix.shape
     n = n_rows // nv
-    bread = np.linalg.inv(instruments.T @ matrix)
-    estimate = bread @ (instruments.T @ rhs)
+    bread = np.linalg.inv(_gram(instruments, matrix))
+    estimate = bread @ np.einsum("ni,n->i", instruments, rhs)
     # The score of each sample (p,): its instruments times its residual.
-    residual = rhs - matrix @ estimate
+    residual = rhs - np.einsum("ni,i->n", matrix, estimate)
     scores = (residual[:, None] * instruments).reshape(n, nv, n_params).sum(axis=1)
     meat = np.zeros((n_params, n_params))
     start = 0
@@ -621,13 +657,13 @@ def _instrumental(
         size = block.rows.shape[0] // nv
         g = scores[start : start + size]
         start += size
-        meat += g.T @ g
+        meat += _gram(g, g)
         for lag in range(1, min(lags, size - 1) + 1):
-            cross = g[lag:].T @ g[:-lag]
+            cross = _gram(g[lag:], g[:-lag])
             meat += (1.0 - lag / (lags + 1)) * (cross + cross.T)
     scale = n_rows / max(n_rows - n_params, 1)  # the small-sample correction of sigma^2
     covariance: FloatArray = scale * bread @ meat @ bread.T
-    metric = np.linalg.cholesky(matrix.T @ matrix).T
+    metric = np.linalg.cholesky(_gram(matrix, matrix)).T
     return np.asarray(estimate, np.float64), 0.5 * (covariance + covariance.T), metric
 
 
@@ -696,49 +732,112 @@ def _consistent(
         return estimate, "least squares"
     from scipy.optimize import least_squares
 
-    # The weighted residual's square is |R (x - estimate)|^2 + const, R^T R = A^T W A.
+    # The residual's square is |R (x - estimate)|^2 + const, R^T R = A^T A. For fixed
+    # inertial parameters the best friction is linear in them, so the fit over the bodies
+    # alone goes through the Schur complement of the friction block (10 parameters a body,
+    # not the whole set); friction follows. Only if it then came out negative is the whole
+    # set fitted with friction bounded at 0.
     n_inertial = 10 * n_bodies
+    hessian = factor.T @ factor
+    if friction:
+        coupling = np.linalg.solve(
+            hessian[n_inertial:, n_inertial:], hessian[n_inertial:, :n_inertial]
+        )
+        reduced = hessian[:n_inertial, :n_inertial] - hessian[:n_inertial, n_inertial:] @ coupling
+    else:
+        coupling = np.zeros((0, n_inertial))
+        reduced = hessian
+    reduced_factor = np.linalg.cholesky(0.5 * (reduced + reduced.T)).T
 
-    def unpack(theta: FloatArray) -> FloatArray:
-        parts = [
-            np.array(pin.LogCholeskyParameters(theta[10 * i : 10 * (i + 1)]).toDynamicParameters())
-            - body.urdf
-            for i, body in enumerate(bodies)
-        ]
-        return np.concatenate([*parts, theta[n_inertial:]])
+    lowest = np.tile(np.r_[-50.0, np.full(3, np.log(MIN_EXTENT)), np.full(6, -50.0)], n_bodies)
+
+    def bodies_of(theta: FloatArray) -> FloatArray:
+        # Clipped: a trial step must not overflow exp (e^50 is beyond any body's scale),
+        # and no body is thinner than MIN_EXTENT (strictly consistent, not on the edge).
+        theta = np.clip(theta, lowest, 50.0)
+        return np.concatenate(
+            [
+                np.array(
+                    pin.LogCholeskyParameters(theta[10 * i : 10 * (i + 1)]).toDynamicParameters()
+                )
+                - body.urdf
+                for i, body in enumerate(bodies)
+            ]
+        )
 
     def jacobian(theta: FloatArray) -> FloatArray:
-        blocks = [
-            np.array(pin.LogCholeskyParameters(theta[10 * i : 10 * (i + 1)]).calculateJacobian())
-            for i in range(n_bodies)
-        ]
-        inner = np.eye(theta.size)
-        for i, block in enumerate(blocks):
-            inner[10 * i : 10 * (i + 1), 10 * i : 10 * (i + 1)] = block
-        return factor @ inner
+        theta = np.clip(theta, lowest, 50.0)
+        inner = np.zeros((n_inertial, n_inertial))
+        for i in range(n_bodies):
+            part = slice(10 * i, 10 * (i + 1))
+            inner[part, part] = pin.LogCholeskyParameters(theta[part]).calculateJacobian()
+        return reduced_factor @ inner
 
-    start = np.concatenate(
-        [_log_cholesky(total) for total in totals]
-        + ([np.maximum(estimate[n_inertial:], 0.0)] if friction else [])
-    )
-    # Bounds on the log-Cholesky parameters only keep the trust region's trial steps from
-    # overflowing exp (e^-50 is far below any body's scale).
-    lower = np.full(start.size, -50.0)
-    upper = np.full(start.size, 50.0)
-    lower[n_inertial:], upper[n_inertial:] = 0.0, np.inf
-    start = np.clip(start, lower, upper)
+    target = estimate[:n_inertial]
     solution = least_squares(
-        lambda theta: factor @ (unpack(theta) - estimate),
-        start,
+        lambda theta: reduced_factor @ (bodies_of(theta) - target),
+        np.concatenate([_log_cholesky(total) for total in totals]),
         jac=jacobian,
-        bounds=(lower, upper),
-        x_scale="jac",
+        method="lm",
         # A body on the boundary (a point mass: a singular pseudo-inertia) is reached only
         # as log-Cholesky parameters run to -inf: stop when the cost changes by 1e-4 of
         # itself, far below one unit of chi-square.
         ftol=1e-4,
     )
-    return unpack(solution.x), "log-Cholesky"
+    inertial = bodies_of(solution.x)
+    solution.x = np.clip(solution.x, lowest, 50.0)
+    rest = estimate[n_inertial:] - coupling @ (inertial - target)
+    if not friction or np.all(rest >= 0):
+        return np.concatenate([inertial, rest]), "log-Cholesky"
+    return _bounded(estimate, factor, bodies, solution.x, np.maximum(rest, 0.0)), "log-Cholesky"
+
+
+def _bounded(
+    estimate: FloatArray,
+    factor: FloatArray,
+    bodies: Sequence[_Body],
+    theta: FloatArray,
+    friction: FloatArray,
+) -> FloatArray:
+    """The consistent fit of the whole set with friction bounded at 0 (from a start)."""
+    from scipy.optimize import least_squares
+
+    n_inertial = 10 * len(bodies)
+
+    def unpack(x: FloatArray) -> FloatArray:
+        parts = [
+            np.array(pin.LogCholeskyParameters(x[10 * i : 10 * (i + 1)]).toDynamicParameters())
+            - body.urdf
+            for i, body in enumerate(bodies)
+        ]
+        return np.concatenate([*parts, x[n_inertial:]])
+
+    def jacobian(x: FloatArray) -> FloatArray:
+        inner = np.eye(x.size)
+        for i in range(len(bodies)):
+            part = slice(10 * i, 10 * (i + 1))
+            inner[part, part] = pin.LogCholeskyParameters(x[part]).calculateJacobian()
+        return factor @ inner
+
+    # Bounds on the log-Cholesky parameters keep the trust region's trial steps from
+    # overflowing exp (e^-50 is far below any body's scale), and every body at least
+    # MIN_EXTENT thick.
+    lower = np.full(estimate.size, -50.0)
+    for i in range(len(bodies)):
+        lower[10 * i + 1 : 10 * i + 4] = np.log(MIN_EXTENT)
+    upper = np.full(estimate.size, 50.0)
+    lower[n_inertial:], upper[n_inertial:] = 0.0, np.inf
+    start = np.clip(np.concatenate([theta, friction]), lower, upper)
+    solution = least_squares(
+        lambda x: factor @ (unpack(x) - estimate),
+        start,
+        jac=jacobian,
+        bounds=(lower, upper),
+        x_scale="jac",
+        ftol=1e-4,
+    )
+    result: FloatArray = unpack(solution.x)
+    return result
 
 
 def _fit(
