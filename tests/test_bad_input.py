@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import dataclasses
 import json
 import re
 import sys
@@ -3102,3 +3103,102 @@ def _cli_under_fault(case: str, tmp_path: Path, fault: str, status: int, message
     assert len(errors) == 1, proc.stderr
     assert re.match(r"^pd-ilc (run|learn): error: ", errors[0]), errors[0]
     assert re.search(message, errors[0]), errors[0]
+
+
+# -- identification ---------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def recorded(robot):
+    """One 1 s trial of the paper's arm (its PD, no feedforward)."""
+    return simulate_trial(robot, paper_trajectory(), t=time_grid(1.0, 1e-3), kp=210.0, kd=210.0)
+
+
+def test_identify_unknown_frame(robot, recorded, refused):
+    from pd_ilc.ilc.identification import ParameterSet, identify
+
+    refused(
+        lambda p, r: identify(r, recorded, ParameterSet(payload="tool9")),
+        RobotModelError,
+        r"robot paper has no frame 'tool9'; its links \(body frames\) are .*'link2'.*its joints",
+    )
+
+
+def test_identify_rank_deficient(robot, recorded, refused):
+    from pd_ilc.errors import IdentificationError
+    from pd_ilc.ilc.identification import ParameterSet, identify
+
+    error = refused(
+        lambda p, r: identify(r, recorded, ParameterSet(links=("link1",))),
+        IdentificationError,
+        r"the trials cannot identify \['link1\.m', .*\]: they do not act on any joint torque",
+    )
+    assert "link1.Izz" in error.parameters and "link1.Iyy" not in error.parameters
+    refused(
+        lambda p, r: identify(r, recorded, ParameterSet(payload="tool", links=("link2",))),
+        IdentificationError,
+        r"payload 'tool' and link 'link2' are on the same body .*\(rank-deficient\)",
+    )
+
+
+def test_identify_too_few_samples(robot, recorded, refused):
+    from pd_ilc.errors import IdentificationError
+    from pd_ilc.ilc.identification import ParameterSet, identify
+
+    def cut(n):
+        fields = ("t", "q", "dq", "e", "de", "torque")
+        return dataclasses.replace(recorded, **{f: getattr(recorded, f)[:n] for f in fields})
+
+    refused(
+        lambda p, r: identify(r, cut(40), ParameterSet(friction=True)),
+        IdentificationError,
+        r"trial 0 has 40 samples; at 40 Hz the differentiator's window is 27 samples",
+    )
+    refused(
+        lambda p, r: identify(r, cut(250), ParameterSet(payload="tool", friction=True)),
+        IdentificationError,
+        r"too few samples: the trials give .* equations for 14 parameters",
+    )
+
+
+def test_identify_diverged_trial(robot, recorded, refused):
+    from pd_ilc.errors import IdentificationError
+    from pd_ilc.ilc.identification import ParameterSet, identify
+
+    q = np.array(recorded.q)
+    q[500, 1] = np.nan
+    refused(
+        lambda p, r: identify(r, dataclasses.replace(recorded, q=q), ParameterSet(friction=True)),
+        IdentificationError,
+        r"trial 0 diverged: its q\[500, 1\] \(joint joint2\) is nan at t = 0\.5 s",
+    )
+
+
+def test_identify_negative_friction(robot, recorded, refused):
+    from pd_ilc.errors import IdentificationError
+    from pd_ilc.ilc.identification import ParameterSet, identify
+    from pd_ilc.model.friction import JointFriction
+
+    friction = JointFriction(np.full(2, 0.8), np.full(2, 0.5))
+    wrong = dataclasses.replace(
+        recorded, torque=np.array(recorded.torque) + 2.0 * friction.torque(recorded.dq)
+    )
+    refused(
+        lambda p, r: identify(r, wrong, ParameterSet(friction=True)),
+        IdentificationError,
+        r"the fit gives negative friction, joint1\.viscous = -1\.6 \+- .*feed energy into",
+    )
+
+
+def test_identify_friction_values(refused):
+    from pd_ilc.ilc.identification import ParameterSet
+    from pd_ilc.model.friction import JointFriction
+
+    refused(
+        lambda p, r: JointFriction([-0.1, 0.0], [0.0, 0.0]),
+        ConfigError,
+        r"friction viscous\[0\] = -0\.1 is negative; friction dissipates energy",
+    )
+    refused(
+        lambda p, r: ParameterSet(friction=True, velocity_scale=float("inf")),
+        ConfigError,
+        r"velocity_scale must be a finite positive number",
+    )
