@@ -225,8 +225,8 @@ class Identification:
             (``"payload.m"``, ``"<link>.Izz"``, ``"<joint>.viscous"``, ...).
         estimate: (p,) the identified values (payload: its own; link: the whole body's;
             friction: the coefficients).
-        covariance: (p, p) their covariance, from the residuals of the weighted least
-            squares fit.
+        covariance: (p, p) their covariance, from the residuals of the least-squares fit
+            (:func:`~pd_ilc.ilc.identification.identify`).
         payload: the identified payload, or None.
         links: the identified link bodies.
         friction: the identified joint friction, or None.
