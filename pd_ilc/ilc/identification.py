@@ -57,20 +57,23 @@ estimate of negative friction beyond its uncertainty; an unknown frame or link i
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike, NDArray
 
 from .._arguments import check_argument
-from .._validation import FloatArray, check_one_of, frozen, positive_float
+from .._validation import FloatArray, check_one_of, positive_float
 from ..errors import ConfigError, IdentificationError, RobotModelError
 from ..model.friction import VELOCITY_SCALE, JointFriction
 from ..model.robot import RobotModel
 from ..sim.result import TrialResult
+from ._consistency import (
+    consistent,
+    pseudo_inertia_eigenvalues,
+)
+from ._differentiator import filter_at, integral, savgol, savgol_window
 from .history import TrialRecord
 from .identified import (
     INERTIAL_NAMES,
@@ -84,8 +87,6 @@ from .identified import (
 #: Default -3 dB bandwidth of the differentiator [Hz]: well above a trial's motion and
 #: its PD loop (a few Hz), well below a 1 kHz grid's Nyquist frequency.
 DEFAULT_BANDWIDTH = 40.0
-#: The Savitzky-Golay filter's polynomial order (cubic: exact for the local jerk).
-POLYORDER = 3
 #: Singular values of the scaled regressor below this fraction of the largest: the
 #: parameter set is rank-deficient (a combination of the parameters would need a million
 #: times the torque of the best-determined one to show).
@@ -94,15 +95,10 @@ RANK_TOLERANCE = 1e-6
 WEAK_EXCITATION = 1e-3
 #: A parameter counts as part of a weak or null direction when its component is above this.
 DIRECTION_SHARE = 0.1
-#: The thinnest body a consistent fit may return: the extent of its mass along each
-#: principal axis (the diagonal of its pseudo-inertia's Cholesky factor) [m].
-MIN_EXTENT = 1e-4
 #: The instruments' differentiator is this many times longer than the fit's.
 INSTRUMENT_WINDOWS = 4
 #: Equations (samples x joints) needed per identified parameter.
 EQUATIONS_PER_PARAMETER = 5
-#: An estimate of friction below -this many standard deviations is refused, not clipped.
-NEGATIVE_FRICTION_SIGMAS = 3.0
 #: How a recorded torque row is read: the torque at t_k, or held over [t_k, t_k+1).
 HOLDS = ("continuous", "zoh")
 
@@ -346,45 +342,6 @@ def placement_map(placement: pin.SE3) -> FloatArray:
     return out
 
 
-@functools.lru_cache(maxsize=64)
-def savgol_window(bandwidth: float, dt: float) -> tuple[int, float]:
-    """The shortest cubic Savitzky-Golay window whose -3 dB bandwidth is <= ``bandwidth``.
-
-    Args:
-        bandwidth: the largest bandwidth wanted [Hz].
-        dt: the grid step [s].
-
-    Returns:
-        (window [samples, odd], its -3 dB bandwidth [Hz]).
-
-    Raises:
-        ConfigError: the bandwidth is at or above the grid's Nyquist frequency, or so low
-            that the window would exceed 10^5 samples.
-    """
-    from scipy.signal import freqz, savgol_coeffs
-
-    nyquist = 0.5 / dt
-    if bandwidth >= 0.5 * nyquist:
-        raise ConfigError(
-            f"bandwidth {bandwidth:g} Hz is not below half the grid's Nyquist frequency "
-            f"({nyquist:g} Hz at dt = {dt:g} s); choose a lower bandwidth",
-            name="bandwidth",
-            value=bandwidth,
-        )
-    for window in range(POLYORDER + 2 + (POLYORDER + 1) % 2, 100_001, 2):
-        freq, response = freqz(savgol_coeffs(window, POLYORDER), worN=4096, fs=1.0 / dt)
-        below = np.nonzero(np.abs(response) < 2.0**-0.5)[0]
-        cutoff = float(freq[below[0]]) if below.size else nyquist
-        if cutoff <= bandwidth:
-            return window, cutoff
-    raise ConfigError(  # pragma: no cover - 1e5 samples at any sane rate
-        f"bandwidth {bandwidth:g} Hz needs a window of more than 100000 samples at dt = "
-        f"{dt:g} s; choose a higher bandwidth",
-        name="bandwidth",
-        value=bandwidth,
-    )
-
-
 @dataclass(frozen=True)
 class _Samples:
     """A trial's filtered signals at the samples the fit uses: each (n, nv)."""
@@ -453,7 +410,7 @@ def _samples(
     if hold == "zoh":  # the integral of the held torque, exact at the ticks
         torque_integral = np.vstack([np.zeros((1, nv)), np.cumsum(tau[:-1], axis=0) * dt])
     else:
-        torque_integral = _integral(tau, dt)
+        torque_integral = integral(tau, dt)
     # The instruments' differentiator: INSTRUMENT_WINDOWS times longer, so its q'' holds
     # little of the differentiated noise (which grows with the bandwidth cubed).
     wide = INSTRUMENT_WINDOWS * window[0] + (INSTRUMENT_WINDOWS + 1) % 2
@@ -469,43 +426,15 @@ def _samples(
     used = np.arange(wide // 2 + 1, t.size - wide // 2 - 1, step)
     # What G takes, side by side: q' (for q''), and the integrals of q', tau, tanh(q'/v_s).
     differentiated = np.hstack(
-        [dq, _integral(dq, dt), torque_integral, _integral(np.tanh(dq / velocity_scale), dt)]
+        [dq, integral(dq, dt), torque_integral, integral(np.tanh(dq / velocity_scale), dt)]
     )
 
     def signals(size: int) -> _Samples:
-        smooth, derivative = _savgol(size, dt)
-        ddq, speed, torque, tanh = np.split(_at(differentiated, derivative, used), 4, axis=1)
-        return _Samples(q=_at(q, smooth, used), dq=speed, ddq=ddq, tau=torque, tanh=tanh)
+        smooth, derivative = savgol(size, dt)
+        ddq, speed, torque, tanh = np.split(filter_at(differentiated, derivative, used), 4, axis=1)
+        return _Samples(q=filter_at(q, smooth, used), dq=speed, ddq=ddq, tau=torque, tanh=tanh)
 
     return signals(window[0]), signals(wide), window, step
-
-
-def _integral(x: FloatArray, dt: float) -> FloatArray:
-    """The cumulative trapezoid integral of ``x`` (n, nv) along time, from 0 [unit s]."""
-    steps = 0.5 * dt * (x[1:] + x[:-1])
-    return np.vstack([np.zeros((1, x.shape[1])), np.cumsum(steps, axis=0)])
-
-
-@functools.lru_cache(maxsize=16)
-def _savgol(window: int, dt: float) -> tuple[FloatArray, FloatArray]:
-    """The cubic Savitzky-Golay smoother and differentiator [1/s] of ``window`` samples."""
-    from scipy.signal import savgol_coeffs
-
-    smooth = savgol_coeffs(window, POLYORDER, use="dot")
-    derivative = savgol_coeffs(window, POLYORDER, deriv=1, delta=dt, use="dot")
-    return frozen(np.asarray(smooth)), frozen(np.asarray(derivative))
-
-
-def _at(x: FloatArray, coefficients: FloatArray, used: NDArray[np.intp]) -> FloatArray:
-    """The filter ``coefficients`` applied to ``x`` (n, nv) at the samples ``used`` only.
-
-    Each used sample is at least half a window from either end, so no edge rule is needed;
-    filtering the samples the fit uses, not all, is what keeps identification fast.
-    """
-    half = coefficients.size // 2
-    windows = x[used[:, None] + np.arange(-half, half + 1)]  # (n_used, window, nv)
-    result: FloatArray = np.einsum("w,uwj->uj", coefficients, windows)
-    return result
 
 
 def _equations(
@@ -529,13 +458,19 @@ def _equations(
     columns = [slice(10 * (body.joint - 1), 10 * body.joint) for body in bodies]
     joint_columns = np.zeros((n, nv, 10 * len(bodies)))
     configs = samples.q if robot.nq == nv else [robot.configuration(q) for q in samples.q]
+    # The URDF's torque is its regressor times its parameters, plus the rotors' armature
+    # (as pin.rnea has it): RNEA without a second pass over the tree.
+    urdf = np.concatenate(
+        [model.inertias[j].toDynamicParameters() for j in range(1, model.njoints)]
+    )
+    armature = np.asarray(model.armature)
     for k in range(n):
         v, a = samples.dq[k], samples.ddq[k]
         regressor = pin.computeJointTorqueRegressor(model, data, configs[k], v, a)
         for i, part in enumerate(columns):
             joint_columns[k, :, 10 * i : 10 * (i + 1)] = regressor[:, part]
         if with_rhs:
-            rhs[k] = samples.tau[k] - pin.rnea(model, data, configs[k], v, a)
+            rhs[k] = samples.tau[k] - regressor @ urdf - armature * a
     for i, body in enumerate(bodies):  # the joint body's parameters -> the chosen body's
         part = slice(10 * i, 10 * (i + 1))
         rows[:, :, part] = np.einsum("kjc,cb->kjb", joint_columns[:, :, part], body.transform)
@@ -562,8 +497,20 @@ class _Block:
 # -- the fit --------------------------------------------------------------------------------
 
 
-def _directions(matrix: FloatArray, names: Sequence[str], below: float) -> tuple[float, list[str]]:
-    """Condition number of ``matrix`` (columns scaled) and the parameters of weak directions."""
+def _directions(
+    matrix: FloatArray, names: Sequence[str], *below: float
+) -> tuple[float, list[list[str]]]:
+    """Condition number of ``matrix`` (columns scaled) and the parameters of weak directions.
+
+    Args:
+        matrix: (n, p) the rows.
+        names: the p parameters' names.
+        *below: thresholds on the singular values, relative to the largest.
+
+    Returns:
+        The condition number, and for each threshold the parameters with a share above
+        :data:`DIRECTION_SHARE` in a direction below it (or a zero column).
+    """
     norms = np.linalg.norm(matrix, axis=0)
     largest = float(norms.max()) if norms.size else 0.0
     zero = norms <= RANK_TOLERANCE * largest
@@ -574,10 +521,12 @@ def _directions(matrix: FloatArray, names: Sequence[str], below: float) -> tuple
     values, vectors = np.linalg.eigh(_gram(scaled, scaled))  # ascending: the weak ones first
     singular = np.sqrt(np.clip(values[::-1], 0.0, None))
     condition = float(singular[0] / singular[-1]) if singular[-1] > 0 else float("inf")
-    weak = singular < below * singular[0]
-    directions = vectors[:, : int(weak.sum())].T
-    involved = zero | np.any(np.abs(directions) > DIRECTION_SHARE, axis=0)
-    return condition, [name for name, hit in zip(names, involved, strict=True) if hit]
+    found = []
+    for threshold in below:
+        directions = vectors[:, : int((singular < threshold * singular[0]).sum())].T
+        involved = zero | np.any(np.abs(directions) > DIRECTION_SHARE, axis=0)
+        found.append([name for name, hit in zip(names, involved, strict=True) if hit])
+    return condition, found
 
 
 def _gram(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -590,7 +539,8 @@ def _gram(a: FloatArray, b: FloatArray) -> FloatArray:
     return result
 
 
-def _rank_check(matrix: FloatArray, names: Sequence[str]) -> None:
+def _rank_check(matrix: FloatArray, names: Sequence[str], dependent: Sequence[str]) -> None:
+    """Refuse parameters that act on no torque, or that act only in combinations."""
     norms = np.linalg.norm(matrix, axis=0)
     silent = [n for n, norm in zip(names, norms, strict=True) if norm <= 1e-12 * norms.max()]
     if silent:
@@ -602,7 +552,6 @@ def _rank_check(matrix: FloatArray, names: Sequence[str]) -> None:
             "from the set, or record a motion that moves every joint",
             parameters=tuple(silent),
         )
-    _, dependent = _directions(matrix, names, RANK_TOLERANCE)
     if dependent:
         raise IdentificationError(
             f"the trials cannot tell {dependent} apart: on these trials their regressor "
@@ -667,179 +616,6 @@ def _instrumental(
     return np.asarray(estimate, np.float64), 0.5 * (covariance + covariance.T), metric
 
 
-def pseudo_inertia_eigenvalues(parameters: ArrayLike) -> FloatArray:
-    """(4,) eigenvalues of a body's pseudo-inertia (all > 0: physically consistent)."""
-    matrix = pin.PseudoInertia.FromDynamicParameters(np.asarray(parameters, float)).toMatrix()
-    return np.linalg.eigvalsh(0.5 * (matrix + matrix.T))
-
-
-def _log_cholesky(parameters: FloatArray) -> FloatArray:
-    """Log-Cholesky parameters of the nearest body with a positive definite pseudo-inertia."""
-    matrix = pin.PseudoInertia.FromDynamicParameters(np.asarray(parameters, float)).toMatrix()
-    values, vectors = np.linalg.eigh(0.5 * (matrix + matrix.T))
-    floor = 1e-6 * max(float(np.abs(values).max()), 1e-12)
-    matrix = (vectors * np.maximum(values, floor)) @ vectors.T
-    flip = np.eye(4)[::-1]
-    upper = flip @ np.linalg.cholesky(flip @ matrix @ flip) @ flip  # J = U U^T
-    scale = upper[3, 3]
-    u = upper / scale
-    return np.array(
-        [
-            np.log(scale),
-            np.log(u[0, 0]),
-            np.log(u[1, 1]),
-            np.log(u[2, 2]),
-            u[0, 1],
-            u[1, 2],
-            u[0, 2],
-            u[0, 3],
-            u[1, 3],
-            u[2, 3],
-        ]
-    )
-
-
-def _consistent(
-    estimate: FloatArray,
-    covariance: FloatArray,
-    factor: FloatArray,
-    bodies: Sequence[_Body],
-    friction: bool,
-    names: Sequence[str],
-) -> tuple[FloatArray, str]:
-    """The estimate itself if physically consistent, else the constrained fit's."""
-    std = np.sqrt(np.diag(covariance))
-    n_bodies = len(bodies)
-    if friction:
-        coefficients = estimate[10 * n_bodies :]
-        sigmas = std[10 * n_bodies :]
-        negative = coefficients < -NEGATIVE_FRICTION_SIGMAS * sigmas
-        if negative.any():
-            bad = [
-                f"{names[10 * n_bodies + i]} = {coefficients[i]:.4g} +- {sigmas[i]:.2g}"
-                for i in np.nonzero(negative)[0]
-            ]
-            raise IdentificationError(
-                f"the fit gives negative friction, {', '.join(bad)}: friction would feed "
-                "energy into the arm, so the model does not fit these trials (a torque "
-                "recorded with the wrong sign, another hold than the controller's, or a "
-                "payload or link missing from the set)",
-                parameters=tuple(names[10 * n_bodies + i] for i in np.nonzero(negative)[0]),
-            )
-    totals = [body.urdf + estimate[10 * i : 10 * (i + 1)] for i, body in enumerate(bodies)]
-    consistent = all(pseudo_inertia_eigenvalues(total).min() > 0 for total in totals)
-    if consistent and (not friction or np.all(estimate[10 * n_bodies :] >= 0)):
-        return estimate, "least squares"
-    from scipy.optimize import least_squares
-
-    # The residual's square is |R (x - estimate)|^2 + const, R^T R = A^T A. For fixed
-    # inertial parameters the best friction is linear in them, so the fit over the bodies
-    # alone goes through the Schur complement of the friction block (10 parameters a body,
-    # not the whole set); friction follows. Only if it then came out negative is the whole
-    # set fitted with friction bounded at 0.
-    n_inertial = 10 * n_bodies
-    hessian = factor.T @ factor
-    if friction:
-        coupling = np.linalg.solve(
-            hessian[n_inertial:, n_inertial:], hessian[n_inertial:, :n_inertial]
-        )
-        reduced = hessian[:n_inertial, :n_inertial] - hessian[:n_inertial, n_inertial:] @ coupling
-    else:
-        coupling = np.zeros((0, n_inertial))
-        reduced = hessian
-    reduced_factor = np.linalg.cholesky(0.5 * (reduced + reduced.T)).T
-
-    lowest = np.tile(np.r_[-50.0, np.full(3, np.log(MIN_EXTENT)), np.full(6, -50.0)], n_bodies)
-
-    def bodies_of(theta: FloatArray) -> FloatArray:
-        # Clipped: a trial step must not overflow exp (e^50 is beyond any body's scale),
-        # and no body is thinner than MIN_EXTENT (strictly consistent, not on the edge).
-        theta = np.clip(theta, lowest, 50.0)
-        return np.concatenate(
-            [
-                np.array(
-                    pin.LogCholeskyParameters(theta[10 * i : 10 * (i + 1)]).toDynamicParameters()
-                )
-                - body.urdf
-                for i, body in enumerate(bodies)
-            ]
-        )
-
-    def jacobian(theta: FloatArray) -> FloatArray:
-        theta = np.clip(theta, lowest, 50.0)
-        inner = np.zeros((n_inertial, n_inertial))
-        for i in range(n_bodies):
-            part = slice(10 * i, 10 * (i + 1))
-            inner[part, part] = pin.LogCholeskyParameters(theta[part]).calculateJacobian()
-        return reduced_factor @ inner
-
-    target = estimate[:n_inertial]
-    solution = least_squares(
-        lambda theta: reduced_factor @ (bodies_of(theta) - target),
-        np.concatenate([_log_cholesky(total) for total in totals]),
-        jac=jacobian,
-        method="lm",
-        # A body on the boundary (a point mass: a singular pseudo-inertia) is reached only
-        # as log-Cholesky parameters run to -inf: stop when the cost changes by 1e-4 of
-        # itself, far below one unit of chi-square.
-        ftol=1e-4,
-    )
-    inertial = bodies_of(solution.x)
-    solution.x = np.clip(solution.x, lowest, 50.0)
-    rest = estimate[n_inertial:] - coupling @ (inertial - target)
-    if not friction or np.all(rest >= 0):
-        return np.concatenate([inertial, rest]), "log-Cholesky"
-    return _bounded(estimate, factor, bodies, solution.x, np.maximum(rest, 0.0)), "log-Cholesky"
-
-
-def _bounded(
-    estimate: FloatArray,
-    factor: FloatArray,
-    bodies: Sequence[_Body],
-    theta: FloatArray,
-    friction: FloatArray,
-) -> FloatArray:
-    """The consistent fit of the whole set with friction bounded at 0 (from a start)."""
-    from scipy.optimize import least_squares
-
-    n_inertial = 10 * len(bodies)
-
-    def unpack(x: FloatArray) -> FloatArray:
-        parts = [
-            np.array(pin.LogCholeskyParameters(x[10 * i : 10 * (i + 1)]).toDynamicParameters())
-            - body.urdf
-            for i, body in enumerate(bodies)
-        ]
-        return np.concatenate([*parts, x[n_inertial:]])
-
-    def jacobian(x: FloatArray) -> FloatArray:
-        inner = np.eye(x.size)
-        for i in range(len(bodies)):
-            part = slice(10 * i, 10 * (i + 1))
-            inner[part, part] = pin.LogCholeskyParameters(x[part]).calculateJacobian()
-        return factor @ inner
-
-    # Bounds on the log-Cholesky parameters keep the trust region's trial steps from
-    # overflowing exp (e^-50 is far below any body's scale), and every body at least
-    # MIN_EXTENT thick.
-    lower = np.full(estimate.size, -50.0)
-    for i in range(len(bodies)):
-        lower[10 * i + 1 : 10 * i + 4] = np.log(MIN_EXTENT)
-    upper = np.full(estimate.size, 50.0)
-    lower[n_inertial:], upper[n_inertial:] = 0.0, np.inf
-    start = np.clip(np.concatenate([theta, friction]), lower, upper)
-    solution = least_squares(
-        lambda x: factor @ (unpack(x) - estimate),
-        start,
-        jac=jacobian,
-        bounds=(lower, upper),
-        x_scale="jac",
-        ftol=1e-4,
-    )
-    result: FloatArray = unpack(solution.x)
-    return result
-
-
 def _fit(
     robot: RobotModel,
     blocks: Sequence[_Block],
@@ -862,17 +638,19 @@ def _fit(
             "parameters",
             parameters=tuple(names),
         )
-    _rank_check(matrix, names)
+    condition, (dependent, weak) = _directions(matrix, names, RANK_TOLERANCE, WEAK_EXCITATION)
+    _rank_check(matrix, names, dependent)
     # The filter's memory in used samples.
     estimate, covariance, metric = _instrumental(blocks, nv, int(np.ceil(window / step)))
-    estimate, consistency = _consistent(
-        estimate, covariance, metric, bodies, parameters.friction, names
+    estimate, consistency = consistent(
+        estimate, covariance, metric, [body.urdf for body in bodies], parameters.friction, names
     )
     std = np.sqrt(np.diag(covariance))
     fits = []
     for block in blocks:
         residual = (block.rhs - block.rows @ estimate).reshape(-1, nv)
-        condition, weak = _directions(block.rows, names, WEAK_EXCITATION)
+        if len(blocks) > 1:  # one trial's report is the whole fit's
+            condition, (weak,) = _directions(block.rows, names, WEAK_EXCITATION)
         fits.append(
             TrialFit(
                 trial=block.trial,
