@@ -586,6 +586,20 @@ def sampled_lift_tables(report: dict[str, Any]) -> list[Table]:
     return [Table(caption, head, rows)]
 
 
+def identification_tables(report: dict[str, Any]) -> list[Table]:
+    """``bench_identification.py``: identification from one trial against simulating one."""
+    rows = [
+        ["one simulated trial (simulate_trial, default)", ms(report["simulate_s"])],
+        ["identification of the tool and friction (22 parameters)", ms(report["identify_s"])],
+    ]
+    caption = (
+        f"UR5, {report['duration_s']:g} s at 1 kHz: identification / simulation "
+        f"{report['identify_over_simulate']:.2f} (target <= {report['target']:g}); the mass "
+        f"within {report['mass_error']:.2%}, the friction within {report['friction_error']:.2%}"
+    )
+    return [Table(caption, ["step", "time [ms]"], rows)]
+
+
 def soak_tables(report: dict[str, Any]) -> list[Table]:
     """``soak.py``: long runs and their memory, kills resumed bit for bit."""
     parts = report["parts"]
@@ -670,6 +684,9 @@ REPORTS = {
     "robust": Report("robust_results.json", "bench_robust.py", robust_tables),
     "sampled_lift": Report(
         "sampled_lift_results.json", "bench_sampled_lift.py", sampled_lift_tables
+    ),
+    "identification": Report(
+        "identification_results.json", "bench_identification.py", identification_tables
     ),
     "soak": Report("soak_results.json", "soak.py", soak_tables),
 }

@@ -129,3 +129,15 @@ def test_bench_sampled_lift_reports_the_update_and_the_trial(tmp_path):
     for row in (report["sampled"], report["continuous"]):
         assert row["trial_seconds"] > 0 and row["update_seconds"] > 0
         assert np.isfinite(row["update_max_abs_nm"]) and row["update_over_trial"] > 0
+
+
+def test_bench_identification_reports_times_and_accuracy(tmp_path):
+    out = tmp_path / "identification.json"
+    printed = _run(
+        "bench_identification.py", "--repeats", "1", "--duration", "1.0", "--out", str(out)
+    )
+    report = json.loads(out.read_text())
+    assert "identification / simulation" in printed
+    assert report["simulate_s"] > 0 and report["identify_s"] > 0
+    assert report["identify_over_simulate"] > 0 and report["target"] == 1.0
+    assert report["mass_error"] < 0.02 and report["friction_error"] < 0.05
