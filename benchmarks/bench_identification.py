@@ -33,7 +33,7 @@ from _common import median_time, write_report
 
 import pd_ilc
 from pd_ilc.ilc.gains import default_gains
-from pd_ilc.ilc.identification import ParameterSet, identify
+from pd_ilc.ilc.identification import IdentificationSet, identify
 from pd_ilc.model.friction import JointFriction
 from pd_ilc.model.plant_changes import with_payload
 from pd_ilc.sim.result import TrialResult
@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
         q_noise=1e-6 * rng.standard_normal(clean.q.shape),
         dq_noise=1e-4 * rng.standard_normal(clean.dq.shape),
     )
-    parameters = ParameterSet(payload="tool0", friction=True)
+    parameters = IdentificationSet(payload="tool0", friction=True)
 
     def fit():
         return identify(robot, trial, parameters, hold="zoh")

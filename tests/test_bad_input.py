@@ -30,6 +30,7 @@ from pd_ilc.errors import (
     RobotModelError,
     ShapeError,
 )
+from pd_ilc.ilc.identification import IdentificationSet
 from pd_ilc.ilc.laws import FixedPDLaw, SwitchedPDLaw
 from pd_ilc.ilc.lifted import lift
 from pd_ilc.model.controller import JointController
@@ -3242,10 +3243,10 @@ def recorded(robot):
 
 
 def test_identify_unknown_frame(robot, recorded, refused):
-    from pd_ilc.ilc.identification import ParameterSet, identify
+    from pd_ilc.ilc.identification import IdentificationSet, identify
 
     refused(
-        lambda p, r: identify(r, recorded, ParameterSet(payload="tool9")),
+        lambda p, r: identify(r, recorded, IdentificationSet(payload="tool9")),
         RobotModelError,
         r"robot paper has no frame 'tool9'; its links \(body frames\) are .*'link2'.*its joints",
     )
@@ -3253,16 +3254,16 @@ def test_identify_unknown_frame(robot, recorded, refused):
 
 def test_identify_rank_deficient(robot, recorded, refused):
     from pd_ilc.errors import IdentificationError
-    from pd_ilc.ilc.identification import ParameterSet, identify
+    from pd_ilc.ilc.identification import IdentificationSet, identify
 
     error = refused(
-        lambda p, r: identify(r, recorded, ParameterSet(links=("link1",))),
+        lambda p, r: identify(r, recorded, IdentificationSet(links=("link1",))),
         IdentificationError,
         r"the trials cannot identify \['link1\.m', .*\]: they do not act on any joint torque",
     )
     assert "link1.Izz" in error.parameters and "link1.Iyy" not in error.parameters
     refused(
-        lambda p, r: identify(r, recorded, ParameterSet(payload="tool", links=("link2",))),
+        lambda p, r: identify(r, recorded, IdentificationSet(payload="tool", links=("link2",))),
         IdentificationError,
         r"payload 'tool' and link 'link2' are on the same body .*\(rank-deficient\)",
     )
@@ -3270,19 +3271,19 @@ def test_identify_rank_deficient(robot, recorded, refused):
 
 def test_identify_too_few_samples(robot, recorded, refused):
     from pd_ilc.errors import IdentificationError
-    from pd_ilc.ilc.identification import ParameterSet, identify
+    from pd_ilc.ilc.identification import identify
 
     def cut(n):
         fields = ("t", "q", "dq", "e", "de", "torque")
         return dataclasses.replace(recorded, **{f: getattr(recorded, f)[:n] for f in fields})
 
     refused(
-        lambda p, r: identify(r, cut(40), ParameterSet(friction=True)),
+        lambda p, r: identify(r, cut(40), IdentificationSet(friction=True)),
         IdentificationError,
         r"trial 0 has 40 samples; at 40 Hz the differentiator's window is 27 samples",
     )
     refused(
-        lambda p, r: identify(r, cut(250), ParameterSet(payload="tool", friction=True)),
+        lambda p, r: identify(r, cut(250), IdentificationSet(payload="tool", friction=True)),
         IdentificationError,
         r"too few samples: the trials give .* equations for 14 parameters",
     )
@@ -3290,12 +3291,14 @@ def test_identify_too_few_samples(robot, recorded, refused):
 
 def test_identify_diverged_trial(robot, recorded, refused):
     from pd_ilc.errors import IdentificationError
-    from pd_ilc.ilc.identification import ParameterSet, identify
+    from pd_ilc.ilc.identification import identify
 
     q = np.array(recorded.q)
     q[500, 1] = np.nan
     refused(
-        lambda p, r: identify(r, dataclasses.replace(recorded, q=q), ParameterSet(friction=True)),
+        lambda p, r: identify(
+            r, dataclasses.replace(recorded, q=q), IdentificationSet(friction=True)
+        ),
         IdentificationError,
         r"trial 0 diverged: its q\[500, 1\] \(joint joint2\) is nan at t = 0\.5 s",
     )
@@ -3303,7 +3306,7 @@ def test_identify_diverged_trial(robot, recorded, refused):
 
 def test_identify_negative_friction(robot, recorded, refused):
     from pd_ilc.errors import IdentificationError
-    from pd_ilc.ilc.identification import ParameterSet, identify
+    from pd_ilc.ilc.identification import identify
     from pd_ilc.model.friction import JointFriction
 
     friction = JointFriction(np.full(2, 0.8), np.full(2, 0.5))
@@ -3311,14 +3314,14 @@ def test_identify_negative_friction(robot, recorded, refused):
         recorded, torque=np.array(recorded.torque) + 2.0 * friction.torque(recorded.dq)
     )
     refused(
-        lambda p, r: identify(r, wrong, ParameterSet(friction=True)),
+        lambda p, r: identify(r, wrong, IdentificationSet(friction=True)),
         IdentificationError,
         r"the fit gives negative friction, joint1\.viscous = -1\.6 \+- .*feed energy into",
     )
 
 
 def test_identify_friction_values(refused):
-    from pd_ilc.ilc.identification import ParameterSet
+    from pd_ilc.ilc.identification import IdentificationSet
     from pd_ilc.model.friction import JointFriction
 
     refused(
@@ -3327,7 +3330,7 @@ def test_identify_friction_values(refused):
         r"friction viscous\[0\] = -0\.1 is negative; friction dissipates energy",
     )
     refused(
-        lambda p, r: ParameterSet(friction=True, velocity_scale=float("inf")),
+        lambda p, r: IdentificationSet(friction=True, velocity_scale=float("inf")),
         ConfigError,
         r"velocity_scale must be a finite positive number",
     )

@@ -72,7 +72,7 @@ def add(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Identify, print the table and the fit report."""
     from ..errors import ConfigError
-    from ..ilc.identification import DEFAULT_BANDWIDTH, ParameterSet
+    from ..ilc.identification import DEFAULT_BANDWIDTH, IdentificationSet
     from ..model.friction import VELOCITY_SCALE
     from ..results.identification import identify_folder
 
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
             name="parameters",
             value=None,
         )
-    parameters = ParameterSet(
+    parameters = IdentificationSet(
         payload=args.payload,
         links=tuple(args.link),
         friction=bool(args.friction),

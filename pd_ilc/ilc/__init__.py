@@ -19,7 +19,7 @@ In the order a learning run flows through them:
 
 from .gains import BaseGains, default_gains, resolve_gains, user_gains
 from .history import History, TrialMetrics, TrialRecord
-from .identification import ParameterSet, identify
+from .identification import IdentificationSet, identify
 from .identified import Identification
 from .laws import (
     LAWS,
@@ -65,6 +65,7 @@ __all__ = [
     "GradientLaw",
     "History",
     "Identification",
+    "IdentificationSet",
     "LawInfo",
     "LearningLaw",
     "LearningOutcome",
@@ -74,7 +75,6 @@ __all__ = [
     "NormOptimalLaw",
     "PDFeedbackLaw",
     "PTypeLaw",
-    "ParameterSet",
     "ProgressCallback",
     "QFilteredPDLaw",
     "QSwitchedPDLaw",

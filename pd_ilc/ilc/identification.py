@@ -104,7 +104,7 @@ HOLDS = ("continuous", "zoh")
 
 
 @dataclass(frozen=True)
-class ParameterSet:
+class IdentificationSet:
     """Which parameters to identify.
 
     Attributes:
@@ -154,7 +154,7 @@ class ParameterSet:
         if self.payload is None and not links and not self.friction:
             raise ConfigError(
                 "the parameter set is empty; choose a payload frame, links or friction "
-                "(e.g. ParameterSet(payload='tool0', friction=True))",
+                "(e.g. IdentificationSet(payload='tool0', friction=True))",
                 name="parameters",
                 value=None,
             )
@@ -174,7 +174,7 @@ class _Body:
 def identify(
     robot: RobotModel,
     trials: TrialResult | TrialRecord | Sequence[TrialResult | TrialRecord],
-    parameters: ParameterSet,
+    parameters: IdentificationSet,
     *,
     hold: str = "continuous",
     bandwidth: float = DEFAULT_BANDWIDTH,
@@ -207,9 +207,9 @@ def identify(
     check_argument(robot, "robot")
     check_one_of(hold, HOLDS, "hold")
     bandwidth = positive_float(bandwidth, "bandwidth")
-    if not isinstance(parameters, ParameterSet):
+    if not isinstance(parameters, IdentificationSet):
         raise ConfigError(
-            f"parameters must be a ParameterSet, got {parameters!r}",
+            f"parameters must be a IdentificationSet, got {parameters!r}",
             name="parameters",
             value=parameters,
         )
@@ -278,7 +278,7 @@ def _joint_of(robot: RobotModel, name: str, what: str) -> int:
     return joint
 
 
-def _bodies(robot: RobotModel, parameters: ParameterSet) -> list[_Body]:
+def _bodies(robot: RobotModel, parameters: IdentificationSet) -> list[_Body]:
     model = robot.model
     bodies = []
     if parameters.payload is not None:
@@ -442,7 +442,7 @@ def _equations(
     data: pin.Data,
     samples: _Samples,
     bodies: Sequence[_Body],
-    parameters: ParameterSet,
+    parameters: IdentificationSet,
     *,
     with_rhs: bool = True,
 ) -> tuple[FloatArray, FloatArray]:
@@ -621,7 +621,7 @@ def _fit(
     blocks: Sequence[_Block],
     bodies: Sequence[_Body],
     names: Sequence[str],
-    parameters: ParameterSet,
+    parameters: IdentificationSet,
     differentiator: tuple[int, float, int],
     hold: str,
 ) -> Identification:
@@ -709,7 +709,7 @@ __all__ = [
     "DEFAULT_BANDWIDTH",
     "HOLDS",
     "INERTIAL_NAMES",
-    "ParameterSet",
+    "IdentificationSet",
     "identify",
     "placement_map",
     "pseudo_inertia_eigenvalues",

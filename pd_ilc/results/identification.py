@@ -22,7 +22,7 @@ from typing import Any
 from .._arguments import check_paths
 from ..config.experiment import load_experiment
 from ..errors import ConfigError
-from ..ilc.identification import DEFAULT_BANDWIDTH, ParameterSet, identify
+from ..ilc.identification import DEFAULT_BANDWIDTH, IdentificationSet, identify
 from ..ilc.identified import Identification
 from ..model.robot import RobotModel, load_robot
 from .folder import ResultFolder
@@ -30,7 +30,7 @@ from .folder import ResultFolder
 
 def identify_folder(
     folder: str | Path,
-    parameters: ParameterSet,
+    parameters: IdentificationSet,
     *,
     case: str | None = None,
     trials: Sequence[int] | None = None,

@@ -23,7 +23,7 @@ from _plants import (
 from pd_ilc.errors import ConfigError, IdentificationError, RobotModelError
 from pd_ilc.ilc.history import TrialRecord
 from pd_ilc.ilc.identification import (
-    ParameterSet,
+    IdentificationSet,
     identify,
     placement_map,
     pseudo_inertia_eigenvalues,
@@ -34,7 +34,7 @@ from pd_ilc.model.friction import JointFriction
 from pd_ilc.model.plant_changes import with_friction
 
 SEEDS = range(20)
-PAYLOAD_AND_FRICTION = ParameterSet(payload="tool0", friction=True)
+PAYLOAD_AND_FRICTION = IdentificationSet(payload="tool0", friction=True)
 
 
 @pytest.fixture(scope="module")
@@ -165,7 +165,9 @@ def test_link_identification_recovers_a_heavier_wrist(case):
     model.inertias[joint] = pin.Inertia(1.5 * body.mass, body.lever, 1.5 * body.inertia)
     plant = dataclasses.replace(robot, model=model)
     trial = sampled_trial(robot, plant, JointFriction.zero(6), trajectory, t, gains.kp0, gains.kd0)
-    ident = identify(robot, logged(trial, 0), ParameterSet(links=("wrist_3_link",)), hold="zoh")
+    ident = identify(
+        robot, logged(trial, 0), IdentificationSet(links=("wrist_3_link",)), hold="zoh"
+    )
     (link,) = ident.links
     assert link.joint == "wrist_3_joint"
     np.testing.assert_allclose(link.urdf, body.toDynamicParameters())
@@ -234,27 +236,27 @@ def test_trial_records_are_named_by_their_index(case, clean_trial):
 
 def test_unknown_frame_lists_the_links(case, clean_trial):
     with pytest.raises(RobotModelError, match=r"no frame 'tool9'.*wrist_3_link"):
-        identify(case[0], clean_trial, ParameterSet(payload="tool9"))
+        identify(case[0], clean_trial, IdentificationSet(payload="tool9"))
     with pytest.raises(RobotModelError, match="no link 'elbow'"):
-        identify(case[0], clean_trial, ParameterSet(links=("elbow",)))
+        identify(case[0], clean_trial, IdentificationSet(links=("elbow",)))
 
 
 def test_frame_fixed_to_the_world_is_refused(case, clean_trial):
     with pytest.raises(RobotModelError, match="fixed to the world"):
-        identify(case[0], clean_trial, ParameterSet(payload="base_link"))
+        identify(case[0], clean_trial, IdentificationSet(payload="base_link"))
 
 
 def test_rank_deficient_link_names_its_parameters(case, clean_trial):
     """The first link turns about a fixed z axis: only its Izz acts on the torques."""
     with pytest.raises(IdentificationError, match=r"shoulder_link\.m.*do not act") as info:
-        identify(case[0], clean_trial, ParameterSet(links=("shoulder_link",)))
+        identify(case[0], clean_trial, IdentificationSet(links=("shoulder_link",)))
     assert "shoulder_link.Izz" not in info.value.parameters
     assert "shoulder_link.Ixx" in info.value.parameters
 
 
 def test_payload_and_link_on_one_body_are_refused(case, clean_trial):
     with pytest.raises(IdentificationError, match=r"same body.*wrist_3_joint.*rank-deficient"):
-        identify(case[0], clean_trial, ParameterSet(payload="tool0", links=("wrist_3_link",)))
+        identify(case[0], clean_trial, IdentificationSet(payload="tool0", links=("wrist_3_link",)))
 
 
 def test_too_few_samples(case, clean_trial):
@@ -295,13 +297,13 @@ def test_negative_friction_is_refused(case):
 
 def test_bad_parameter_sets():
     with pytest.raises(ConfigError, match="parameter set is empty"):
-        ParameterSet()
+        IdentificationSet()
     with pytest.raises(ConfigError, match="velocity_scale must be a finite positive"):
-        ParameterSet(friction=True, velocity_scale=float("nan"))
+        IdentificationSet(friction=True, velocity_scale=float("nan"))
     with pytest.raises(ConfigError, match="velocity_scale must be a finite positive"):
-        ParameterSet(friction=True, velocity_scale=-0.01)
+        IdentificationSet(friction=True, velocity_scale=-0.01)
     with pytest.raises(ConfigError, match="names a link twice"):
-        ParameterSet(links=("a", "a"))
+        IdentificationSet(links=("a", "a"))
 
 
 def test_bad_hold_and_bandwidth(case, clean_trial):
