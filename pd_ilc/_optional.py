@@ -17,6 +17,7 @@ EXTRAS = {
     "mujoco": "mujoco",
     "pandas": "sweep",
     "distributed": "sweep",
+    "proxsuite": "qp",
 }
 
 

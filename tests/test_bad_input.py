@@ -2411,10 +2411,11 @@ def test_command_clip(tmp_path):
         tau = np.column_stack([np.full(rows[0].size, 10.0), np.full(rows[0].size, 150.0)])
         s.record(*rows[:3], tau)
         command = s.command
-        assert np.abs(command.feedforward[:, 1]).max() == 100.0
-        assert command.clipped == "101 samples of joint2 clipped to +-100 N m"
+        assert np.abs(command.feedforward[:, 1]).max() == pytest.approx(100.0, abs=1e-9)
+        assert command.clipped.startswith("joint2 projected by up to 50 N m")
+        assert "101 samples on the limit" in command.clipped
         csv_text = s.command_file("csv").read_text()
-        assert '# clipped = "101 samples of joint2 clipped to +-100 N m"' in csv_text
+        assert f"# clipped = {json.dumps(command.clipped)}" in csv_text
 
 
 def test_command_altered(session):

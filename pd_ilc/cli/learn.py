@@ -41,7 +41,8 @@ def add(sub: Any) -> None:
         "--clip",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="clip commands to the limits instead of refusing them (default [session] clip); "
+        help="project commands on the limits (the nearest feasible command) instead of "
+        "refusing them (default [session] clip); "
         "with --record, a change of the session's setting from the next command on",
     )
     add_no_figures(p)

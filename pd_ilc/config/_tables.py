@@ -482,7 +482,7 @@ SESSION_KEYS: dict[str, Key] = {
         "N m/s",
         default_text="each joint's full range (twice its limit) in 10 ms",
     ),
-    "clip": Key((bool,), "clip a command to the limits instead of refusing it", default=False),
+    "clip": Key((bool,), "project a command on the limits instead of refusing it", default=False),
     "max_gap_steps": Key(
         (int, float),
         "the longest gap in a log that is interpolated over",

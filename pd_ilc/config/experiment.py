@@ -78,7 +78,7 @@ lists them all). The layout (every table but ``[robot]`` is optional)::
 
     [session]                           # on a real arm (pd-ilc learn), checked per command
     max_torque_rate = 30000.0           # |d tff/dt| bound [N m/s] (or one per joint)
-    clip = false                        # clip a command to the limits instead of refusing
+    clip = false                        # project a command on the limits instead of refusing
     max_gap_steps = 3                   # longest gap in a log, in grid steps
 """
 

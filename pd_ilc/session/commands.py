@@ -18,8 +18,10 @@ of another command is refused. A session writes each command twice, in the same 
 Hardware safety (:func:`check_feedforward`), before a command is written: |tff| within the
 torque limits, and |d tff/dt| within a stated bound (default :func:`default_torque_rate`:
 the full effort range, -limit to +limit, in :data:`RATE_TIME` = 10 ms). A violation is
-refused, naming the joint, the time, the value and the limit, unless clipping was asked
-for.
+refused, naming the joint, the time, the value and the limit, unless the session projects
+commands (``[session] clip = true``): then the command is the nearest one (2-norm per
+joint) within both bounds (:func:`pd_ilc.ilc.feasible.project_command`; a sample clip
+would break the rate bound at a clipped edge), and the command records by how much.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, frozen
 from ..errors import ConfigError
+from ..ilc.feasible import project_command
 
 COMMAND_FORMAT = "pd-ilc command"
 #: The default rate bound goes from zero to the full torque limit in this time [s].
@@ -74,7 +77,7 @@ class Command:
         beta: the trial's gain scale (provenance).
         torque_limit: (nv,) the limits the feedforward was checked against [N m].
         max_torque_rate: (nv,) the bound on |d tff/dt| it was checked against [N m/s].
-        clipped: what clipping changed ("" if nothing).
+        clipped: what the projection on the limits changed ("" if nothing).
         sha256: the checksum of the command (computed).
     """
 
@@ -140,7 +143,7 @@ def check_feedforward(
     clip: bool = False,
     trial: int = 0,
 ) -> tuple[FloatArray, str]:
-    """Check a feedforward against the hardware's limits; clip it only if asked.
+    """Check a feedforward against the hardware's limits; project it on them only if asked.
 
     Args:
         feedforward: (n, nv) [N m].
@@ -148,11 +151,13 @@ def check_feedforward(
         joint_names: the joints (for messages).
         torque_limit: (nv,) |tff| <= torque_limit [N m].
         max_torque_rate: (nv,) |d tff/dt| <= max_torque_rate [N m/s] (between grid times).
-        clip: clip the magnitude, then limit the rate (a forward pass), instead of refusing.
+        clip: replace the feedforward by the nearest one (2-norm per joint) within both
+            bounds (:func:`~pd_ilc.ilc.feasible.project_command`) instead of refusing it.
         trial: the trial (for messages).
 
     Returns:
-        The feedforward (clipped, with ``clip``) and what clipping changed ("" if nothing).
+        The feedforward (projected, with ``clip``) and what the projection changed, joint
+        by joint ("" if nothing).
 
     Raises:
         ConfigError: a sample is beyond a limit and ``clip`` is False (the first one: its
@@ -161,48 +166,35 @@ def check_feedforward(
     u = np.array(feedforward, dtype=np.float64)
     limit = np.asarray(torque_limit, dtype=np.float64)
     rate = np.asarray(max_torque_rate, dtype=np.float64)
+    if clip:
+        projected = project_command(u, t, limit, rate, joint_names=joint_names)
+        return np.array(projected.command), projected.note(joint_names)
     dt = np.diff(t)
-    notes = []
     over = np.abs(u) > limit
     if over.any():
-        if not clip:
-            k, i = _first(over)
-            raise ConfigError(
-                f"trial {trial}'s feedforward on joint {joint_names[i]!r} is {u[k, i]:.6g} N m "
-                f"at t = {t[k]:.6g} s, beyond its torque limit {limit[i]:.6g} N m; nothing was "
-                "written. Lower the gains or raise [run] torque_limit, or let the session clip "
-                "it ([session] clip = true)",
-                name="torque_limit",
-                value=float(u[k, i]),
-            )
-        notes += [
-            f"{int(over[:, i].sum())} samples of {name} clipped to +-{limit[i]:.6g} N m"
-            for i, name in enumerate(joint_names)
-            if over[:, i].any()
-        ]
-        u = np.clip(u, -limit, limit)
+        k, i = _first(over)
+        raise ConfigError(
+            f"trial {trial}'s feedforward on joint {joint_names[i]!r} is {u[k, i]:.6g} N m "
+            f"at t = {t[k]:.6g} s, beyond its torque limit {limit[i]:.6g} N m; nothing was "
+            "written. Lower the gains or raise [run] torque_limit, or let the session project "
+            "it on the limits ([session] clip = true)",
+            name="torque_limit",
+            value=float(u[k, i]),
+        )
     speed = np.abs(np.diff(u, axis=0)) / dt[:, None]
     fast = speed > rate * (1 + 1e-12)
     if fast.any():
-        if not clip:
-            k, i = _first(fast)
-            raise ConfigError(
-                f"trial {trial}'s feedforward on joint {joint_names[i]!r} changes at "
-                f"{speed[k, i]:.6g} N m/s between t = {t[k]:.6g} and {t[k + 1]:.6g} s, beyond "
-                f"the bound {rate[i]:.6g} N m/s; nothing was written. Lower the gains, raise "
-                "[session] max_torque_rate, or let the session clip it ([session] clip = true)",
-                name="max_torque_rate",
-                value=float(speed[k, i]),
-            )
-        notes += [
-            f"{int(fast[:, i].sum())} steps of {name} rate-limited to {rate[i]:.6g} N m/s"
-            for i, name in enumerate(joint_names)
-            if fast[:, i].any()
-        ]
-        for k in range(1, u.shape[0]):
-            step = rate * dt[k - 1]
-            u[k] = u[k - 1] + np.clip(u[k] - u[k - 1], -step, step)
-    return u, "; ".join(notes)
+        k, i = _first(fast)
+        raise ConfigError(
+            f"trial {trial}'s feedforward on joint {joint_names[i]!r} changes at "
+            f"{speed[k, i]:.6g} N m/s between t = {t[k]:.6g} and {t[k + 1]:.6g} s, beyond "
+            f"the bound {rate[i]:.6g} N m/s; nothing was written. Lower the gains, raise "
+            "[session] max_torque_rate, or let the session project it on the limits "
+            "([session] clip = true)",
+            name="max_torque_rate",
+            value=float(speed[k, i]),
+        )
+    return u, ""
 
 
 def _first(mask: np.ndarray) -> tuple[int, int]:

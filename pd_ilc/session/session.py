@@ -32,7 +32,8 @@ table (:func:`~pd_ilc.config.experiment.read_session_table`)::
     [session]
     max_torque_rate = 30000.0   # |d tff/dt| bound [N m/s], a number or one per joint;
                                 # default each joint's full range (2 x limit) in 10 ms
-    clip = false                # true: clip a command to the limits (and record it)
+    clip = false                # true: project a command on the limits (and record by
+                                # how much) instead of refusing it
     max_gap_steps = 3.0         # longest gap in a log interpolated over [grid steps]
 """
 
@@ -132,7 +133,7 @@ class IlcSession:
             case: the experiment's case to learn with (default its first).
             max_torque_rate: bound on |d tff/dt| [N m/s] (default ``[session]``, else each
                 joint's full range, 2 x its torque limit, in 10 ms).
-            clip: clip commands to the limits (default ``[session] clip``, else False).
+            clip: project commands on the limits (default ``[session] clip``, else False).
             max_gap_steps: longest gap in a log [grid steps] (default 3).
 
         Raises:

@@ -28,7 +28,8 @@ class SessionSettings:
     Attributes:
         torque_limit: (nv,) |tff| bound [N m].
         max_torque_rate: (nv,) |d tff/dt| bound [N m/s].
-        clip: clip a command to the limits instead of refusing it.
+        clip: project a command on the limits (the nearest feasible one) instead of
+            refusing it.
         max_gap_steps: longest gap in a log interpolated over [grid steps].
     """
 

@@ -112,7 +112,7 @@ def test_rate_over_the_bound_is_refused():
         check_feedforward(ff, T, NAMES, torque_limit=[150, 28], max_torque_rate=[15000, 2800])
 
 
-def test_clip_keeps_both_limits_and_says_what_it_did():
+def test_clip_projects_on_both_limits_and_says_what_it_did():
     rng = np.random.default_rng(0)
     ff = rng.normal(0.0, 60.0, (T.size, 2))
     limit, rate = np.array([150.0, 28.0]), np.array([15000.0, 2800.0])
@@ -121,8 +121,14 @@ def test_clip_keeps_both_limits_and_says_what_it_did():
     )
     assert np.all(np.abs(out) <= limit)
     assert np.all(np.abs(np.diff(out, axis=0)) / np.diff(T)[:, None] <= rate * (1 + 1e-9))
-    assert "samples of elbow clipped to +-28 N m" in note
-    assert "rate-limited" in note
+    assert "elbow projected by up to" in note and "samples on the limit" in note
+    assert "steps on the rate bound" in note
+    # the nearest feasible command: no sample clip then rate pass comes closer
+    clipped = np.clip(ff, -limit, limit)
+    for k in range(1, T.size):
+        step = rate * (T[k] - T[k - 1])
+        clipped[k] = clipped[k - 1] + np.clip(clipped[k] - clipped[k - 1], -step, step)
+    assert np.all(np.sum((out - ff) ** 2, axis=0) < np.sum((clipped - ff) ** 2, axis=0))
     untouched, empty = check_feedforward(
         ff * 0.0, T, NAMES, torque_limit=limit, max_torque_rate=rate, clip=True
     )

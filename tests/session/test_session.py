@@ -324,9 +324,9 @@ def test_a_command_over_the_limit_is_refused_and_nothing_written(experiment_file
     with pytest.raises(ConfigError, match=r"max_torque_rate must be positive and finite"):
         session.record(t, q, dq, tau, max_torque_rate=-1.0)
     assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
-    # ... and one the next command meets is: the session goes on, clipping from trial 1 on.
+    # ... and one the next command meets is: the session goes on, projecting from trial 1 on.
     session.record(t, q, dq, tau, clip=True)
-    assert "rate-limited to 1 N m/s" in session.command.clipped
+    assert "steps on the rate bound" in session.command.clipped
     assert [c.describe() for c in session.changes] == [
         {"from_trial": 1, "changes": {"clip": True}}
     ]
@@ -334,6 +334,6 @@ def test_a_command_over_the_limit_is_refused_and_nothing_written(experiment_file
     session.close()
     clipped = IlcSession.start(experiment_file, tmp_path / "clip", max_torque_rate=1.0, clip=True)
     clipped.record(t, q, dq, tau)
-    assert "rate-limited to 1 N m/s" in clipped.command.clipped
+    assert "joint1 projected by up to" in clipped.command.clipped
     assert np.abs(np.diff(clipped.command.feedforward, axis=0)).max() <= 1.0 * 2e-3 + 1e-12
     clipped.close()
