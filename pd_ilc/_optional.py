@@ -17,7 +17,7 @@ EXTRAS = {
     "mujoco": "mujoco",
     "pandas": "sweep",
     "distributed": "sweep",
-    "proxsuite": "qp",
+    "clarabel": "qp",
 }
 
 

@@ -9,12 +9,11 @@ in the 2-norm that meets both,
     min_x ||x - u||^2   subject to   |x_k| <= limit,   |x_{k+1} - x_k| <= rate dt_k,
 
 a strictly convex QP with one variable per sample and a banded constraint matrix, solved
-by ProxQP's sparse backend (``proxsuite``, the ``qp`` extra). Measured on one 5000-sample
-joint: ProxQP 0.12 s with the constraints met to 1e-14, OSQP 0.10 s (met to 4e-9),
-Clarabel 0.045 s (its solution 6e-4 N m from the others at its tightest tolerances):
-ProxQP is chosen because a hardware check must accept its result exactly. The solver's
-last 1e-12 are removed by a final clip and forward rate pass (which moves the result by no
-more than the solver's tolerance). A command that already meets both bounds is returned
+by Clarabel (``clarabel``, the ``qp`` extra) and polished on its active set to the exact
+optimum there (:mod:`pd_ilc.ilc._qp`). Measured on one 5000-sample joint: Clarabel 0.045
+s, OSQP 0.10 s (bounds met to 4e-9), ProxQP (sparse) 0.12 s; after the polish the result
+meets the bounds to rounding, so a hardware check accepts it. A final clip and forward
+rate pass remove that rounding. A command that already meets both bounds is returned
 unchanged, without the solver.
 
 The command may be pinned at its ends (``start``, ``end``: e.g. the torque that holds the
@@ -31,17 +30,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sparse
 from numpy.typing import ArrayLike
-from scipy.sparse.linalg import spsolve
 
-from .._optional import optional_import
 from .._validation import FloatArray, as_float_array, check_finite, check_shape, frozen
 from ..errors import ConfigError
+from ._qp import solve_qp
 
 #: Relative tolerance of the bounds' tests (a value this close to a bound is on it).
 ON_BOUND = 1e-9
-
-#: ProxQP's absolute tolerance on the projection's optimality and constraints [N m].
-PROJECTION_EPS = 1e-10
 
 
 @dataclass(frozen=True)
@@ -172,7 +167,7 @@ def project_command(
     Raises:
         ConfigError (ShapeError, NonFiniteError): a bound that is not positive or not
             finite, a shape that does not match, or pins that leave no feasible command.
-        MissingDependencyError: ``proxsuite`` is not installed (``pip install
+        MissingDependencyError: ``clarabel`` is not installed (``pip install
             "pd-ilc[qp]"``) and the command needs projecting.
     """
     u = check_finite(as_float_array(feedforward, "feedforward"), "feedforward")
@@ -215,35 +210,33 @@ def project_command(
 def _project_joint(
     u: FloatArray, dt: FloatArray, limit: float, rate: float, pins: list[tuple[int, float]]
 ) -> FloatArray:
-    """One joint's projection by ProxQP (sparse), then exact feasibility."""
-    proxsuite = optional_import("proxsuite", "the projection of a command on the limits")
+    """One joint's projection by Clarabel, polished, then exactly feasible."""
     n = u.size
     diff = sparse.diags([-np.ones(n - 1), np.ones(n - 1)], [0, 1], shape=(n - 1, n))
-    # Scaled to O(1) so ProxQP's absolute tolerance is relative to the limit.
+    # Scaled to O(1) so the solver's tolerances are relative to the limit.
     c = sparse.vstack([sparse.eye(n), diff]).tocsc()
     upper = np.concatenate([np.ones(n), rate * dt / limit])
     lower = -upper
     for k, value in pins:
         lower[k] = upper[k] = value / limit
-    qp = proxsuite.proxqp.sparse.QP(n, 0, 2 * n - 1)
-    qp.settings.eps_abs = PROJECTION_EPS / limit
-    qp.settings.eps_rel = 0.0
-    qp.settings.verbose = False
-    # ProxQP's default infeasibility test (1e-4) calls narrow rate bands infeasible; the
-    # problem never is (x = 0 or the pins' ramp meets every bound).
-    qp.settings.eps_primal_inf = qp.settings.eps_dual_inf = 1e-15
-    qp.settings.max_iter = 100_000
-    qp.init(sparse.eye(n).tocsc(), -u / limit, None, None, c, lower, upper)
-    qp.solve()
-    status = str(qp.results.info.status)
-    if not status.endswith("SOLVED"):
+    res = solve_qp(
+        sparse.eye(n, format="csc"),
+        -u / limit,
+        None,
+        None,
+        c,
+        lower,
+        upper,
+        needed_by="the projection of a command on the limits",
+    )
+    if not res.solved:
         raise ConfigError(
-            f"ProxQP did not project the command ({status} after {qp.results.info.iter} "
+            f"Clarabel did not project the command ({res.status} after {res.iterations} "
             "iterations); check the bounds are not far below the command's scale",
             name="max_torque_rate",
             value=rate,
         )
-    x = _polished(np.asarray(qp.results.x), np.asarray(qp.results.z), u / limit, c, lower, upper)
+    x = res.x
     x = np.clip(x * limit, -limit, limit)
     for k, value in pins:
         x[k] = value
@@ -252,46 +245,6 @@ def _project_joint(
     for k in range(1, n):
         x[k] = x[k - 1] + np.clip(x[k] - x[k - 1], -steps[k - 1], steps[k - 1])
     return np.asarray(x)
-
-
-def _polished(
-    x: FloatArray,
-    z: FloatArray,
-    target: FloatArray,
-    c: sparse.csc_matrix,
-    lower: FloatArray,
-    upper: FloatArray,
-) -> FloatArray:
-    """The exact minimiser on ProxQP's active set, where it is feasible and optimal.
-
-    ProxQP's proximal iterations leave the solution about 1e-7 (relative) off the bounds
-    it touches; on its active set (the constraints with a non-zero multiplier) the
-    projection is an equality-constrained least-squares problem, solved exactly here
-    (OSQP's "polish"). Kept only where it meets every bound and its multipliers have the
-    active sides' signs; else ProxQP's solution stands.
-    """
-    active = np.abs(z) > 1e-9 * max(1.0, float(np.abs(z).max()))
-    if not active.any():
-        return x
-    rows = c[np.flatnonzero(active)]
-    side = np.where(z[active] > 0, upper[active], lower[active])
-    n, m = x.size, int(active.sum())
-    kkt = sparse.bmat([[sparse.eye(n), rows.T], [rows, -1e-14 * sparse.eye(m)]], format="csc")
-    try:
-        sol = spsolve(kkt, np.concatenate([target, side]))
-    except RuntimeError:  # a singular active set (two bounds pinning one stretch)
-        return x
-    polished, mult = sol[:n], sol[n:]
-    values = c @ polished
-    tol = 1e-12 * max(1.0, float(np.abs(upper).max()))
-    if (
-        np.all(np.isfinite(sol))
-        and np.all(values <= upper + tol)
-        and np.all(values >= lower - tol)
-        and np.all(mult * np.sign(z[active]) >= -1e-9 * max(1.0, float(np.abs(mult).max())))
-    ):
-        return np.asarray(polished)
-    return x
 
 
 __all__ = ["Projection", "feasible", "project_command"]

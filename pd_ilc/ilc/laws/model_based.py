@@ -213,14 +213,30 @@ class ModelBasedLaw:
             change = self.step_along(previous, e_j, nv)
         else:
             change = self.step(self.model(previous), e_j, nv)
-        u = self._project(u_j + change, nv)
+        u = self._feasible(trial, previous, e_j, u_j, change, nv)
         if self.model_iterations > 1:
             base = self._simulate(previous, u_j)
             for _ in range(self.model_iterations - 1):
                 trial_u = self._simulate(previous, u)
                 predicted = e_j + stacked_error(trial_u) - stacked_error(base)
-                u = self._project(u + self.step_along(trial_u, predicted, nv), nv)
+                change = self.step_along(trial_u, predicted, nv)
+                u = self._feasible(trial, trial_u, predicted, u, change, nv)
         return u
+
+    def _feasible(
+        self,
+        trial: int,
+        along: TrialResult,
+        error: FloatArray,
+        command: FloatArray,
+        change: FloatArray,
+        nv: int,
+    ) -> FloatArray:
+        """The next command from the unconstrained change: clipped to the torque limit.
+
+        Laws that keep the limits another way (constrained norm-optimal ILC) override it.
+        """
+        return self._project(command + change, nv)
 
     def model_along(self, along: TrialResult) -> LiftedModel:
         """The lifted model G along the motion of the trial ``along``."""

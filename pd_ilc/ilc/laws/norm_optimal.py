@@ -11,22 +11,27 @@ Newton-like update), e = (e, e') per sample and the weights diagonal per joint:
 ``||du||_R^2 = sum_k sum_i r_i du_ki^2``. The minimiser ``(G^T Q G + R)^-1 G^T Q e_j`` is
 computed without forming G, by the time-varying Riccati recursion of the equivalent
 LQ problem (:func:`norm_optimal_step`: a backward pass, then a forward pass, O(N nv^3)).
-With a torque limit the result is projected on the box ``|u| <= limit`` (clipped per
-sample and joint); the simulator saturates the applied torque anyway.
+With a torque limit the update keeps the limits (``constraints="hard"``, the default
+there): the unconstrained update where it keeps them (bit for bit), else the constrained
+optimum of the same problem on the lifted model, with the applied torque (as the model
+predicts it), the command and, with ``max_torque_rate``, their rates within the bounds
+(:mod:`pd_ilc.ilc.constrained`). ``constraints="clip"`` clips the unconstrained update
+per sample and joint instead (not the constrained optimum; it can break a rate bound).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..._validation import FloatArray
-from ...errors import ShapeError
+from ..._validation import FloatArray, check_one_of
+from ...errors import ConfigError, ShapeError
 from ...model.robot import RobotModel
 from ...sim import TrialResult
+from ..constrained import Limits, UpdateStatus, solve_constrained, violations
 from ..lifted import (
     LiftedModel,
     LiftInputs,
@@ -36,6 +41,9 @@ from ..lifted import (
 )
 from .base import listed
 from .model_based import ModelBasedLaw, check_weight, diagonal_weight
+
+#: How the norm-optimal law keeps a torque limit: the constrained optimum, or a clip.
+CONSTRAINTS = ("hard", "clip")
 
 
 def _checked_error(error: ArrayLike, n: int, nv: int) -> FloatArray:
@@ -175,29 +183,68 @@ def norm_optimal_update(
 class NormOptimalLaw(ModelBasedLaw):
     """Norm-optimal ILC; named ``"norm-optimal"`` in the registry.
 
-    ``u_{j+1} = u_j + (G^T Q G + R)^-1 G^T Q e_j``, by the Riccati recursion.
+    ``u_{j+1} = u_j + (G^T Q G + R)^-1 G^T Q e_j``, by the Riccati recursion; with a
+    torque limit, the same problem's optimum within the limits.
 
     Takes the arguments of :class:`~pd_ilc.ilc.laws.model_based.ModelBasedLaw`, and:
 
     Args:
         r: weight of the feedforward change per joint, scalar or (nv,) [1/(N m)^2], > 0;
             smaller learns faster (R -> 0 inverts G), larger is more cautious.
+        constraints: how a ``torque_limit`` is kept: ``"hard"`` (the default where a
+            limit is set: the applied torque the lifted model predicts, the command and,
+            with ``max_torque_rate``, their rates within the bounds, by a sparse QP solved
+            only when the unconstrained update would cross one) or ``"clip"`` (the
+            unconstrained update clipped per sample).
+        max_torque_rate: bound on the rate of the applied torque and of the command,
+            scalar or (nv,) [N m/s], with ``constraints="hard"``; default none.
     """
 
     kind: ClassVar[str] = "norm-optimal"
 
     r: ArrayLike = 1e-12
+    constraints: str | None = None
+    max_torque_rate: ArrayLike | None = None
     name: str = kind
+    _state: dict[str, Any] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         check_weight(self.r, "r", positive=True)
+        if self.constraints is not None:
+            check_one_of(self.constraints, CONSTRAINTS, "constraints")
+        if self.constraints == "hard" and self.torque_limit is None:
+            raise ConfigError(
+                'constraints = "hard" keeps a torque limit, but the law has none; give '
+                'torque_limit (in an experiment, [run] torque_limit) or drop "constraints"',
+                name="constraints",
+                value=self.constraints,
+            )
+        if self.max_torque_rate is not None:
+            if self.mode != "hard":
+                raise ConfigError(
+                    'max_torque_rate is kept only with constraints = "hard" (and a torque '
+                    "limit); give a torque_limit, or drop max_torque_rate",
+                    name="max_torque_rate",
+                    value=self.max_torque_rate,
+                )
+            check_weight(self.max_torque_rate, "max_torque_rate", positive=True)
+
+    @property
+    def mode(self) -> str | None:
+        """``"hard"``, ``"clip"``, or None (no torque limit)."""
+        if self.torque_limit is None:
+            return None
+        return "hard" if self.constraints is None else self.constraints
 
     def _check_step(self, nv: int) -> None:
         diagonal_weight(self.r, nv, "r", positive=True)
+        if self.max_torque_rate is not None:
+            diagonal_weight(self.max_torque_rate, nv, "max_torque_rate", positive=True)
 
     def step(self, model: LiftedModel, error: FloatArray, nv: int) -> FloatArray:
         """(G^T Q G + R)^-1 G^T Q e by the Riccati recursion."""
+        self._state["model"] = model
         return norm_optimal_step(
             model, error, self.q_diag(nv), diagonal_weight(self.r, nv, "r", positive=True)
         )
@@ -208,9 +255,64 @@ class NormOptimalLaw(ModelBasedLaw):
         r = diagonal_weight(self.r, nv, "r", positive=True)
         limit = self.torque_limit
         q = self.q_diag(nv)
-        return norm_optimal_update(
+        model, du = norm_optimal_update(
             self.robot, along, error, q, r, kp=g.kp, kd=g.kd, torque_limit=limit
-        )[1]
+        )
+        self._state["model"] = model
+        return du
+
+    def _feasible(
+        self,
+        trial: int,
+        along: TrialResult,
+        error: FloatArray,
+        command: FloatArray,
+        change: FloatArray,
+        nv: int,
+    ) -> FloatArray:
+        """The unconstrained update where it keeps the limits, else the constrained one."""
+        if self.mode != "hard":
+            return super()._feasible(trial, along, error, command, change, nv)
+        model: LiftedModel = self._state["model"]
+        limit = self._limit(nv)
+        assert limit is not None  # mode "hard" has a limit
+        rate = None
+        if self.max_torque_rate is not None:
+            rate = diagonal_weight(self.max_torque_rate, nv, "max_torque_rate", positive=True)
+        limits = Limits(limit, rate)
+        torque = np.asarray(along.torque, dtype=np.float64)
+        if not violations(model, torque, command, change, limits):
+            self._record(trial, UpdateStatus("riccati", True, 0, (0,) * nv, float("nan")))
+            return command + change
+        du, status, active = solve_constrained(
+            model,
+            error,
+            self.q_diag(nv),
+            diagonal_weight(self.r, nv, "r", positive=True),
+            torque=torque,
+            command=command,
+            limits=limits,
+            warm=self._state.get("active"),
+        )
+        self._state["active"] = active
+        self._record(trial, status)
+        # The solution meets the bounds to rounding (1e-12); the clip removes that.
+        return np.clip(command + du, -limit, limit)
+
+    def _record(self, trial: int, status: UpdateStatus) -> None:
+        statuses = self._state.setdefault("status", {})
+        # With model iterations, the trial's last update is the one it runs.
+        statuses[trial] = status
+
+    def update_status(self, trial: int) -> UpdateStatus | None:
+        """How trial ``trial``'s command was computed (None: no limit, or not computed)."""
+        status: UpdateStatus | None = self._state.get("status", {}).get(trial)
+        return status
 
     def _weights(self) -> dict[str, Any]:
-        return {**super()._weights(), "r": listed(self.r)}
+        described = {**super()._weights(), "r": listed(self.r)}
+        if self.mode is not None:
+            described["constraints"] = self.mode
+        if self.max_torque_rate is not None:
+            described["max_torque_rate"] = listed(self.max_torque_rate)
+        return described

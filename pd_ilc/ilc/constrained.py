@@ -1,0 +1,433 @@
+"""Constrained norm-optimal updates: the norm-optimal step as a sparse QP within the limits.
+
+The norm-optimal step (:func:`pd_ilc.ilc.laws.norm_optimal.norm_optimal_step`) minimises
+
+    J(du) = sum_k ||e_k - y_k||_Q^2 + ||du_k||_R^2,   y = G du
+
+on the lifted model (:class:`~pd_ilc.ilc.lifted.LiftedModel`). :func:`constrained_step`
+minimises the same J subject to the arm's limits, as the lifted model predicts them:
+
+- the **applied torque** ``tau_k + d tau_k`` within ``+-torque_limit``, where ``tau`` is the
+  last trial's applied torque and ``d tau_k = Tx_k x_k + Tu_k du_k`` its change
+  (:func:`torque_response`: for the continuous PD ``-Kp dq_k - Kd dq'_k + du_k``, the
+  torque that ``Kp e + Kd e' + u`` becomes when the motion moves by ``G du``);
+- its **rate**, ``|tau_{k+1} - tau_k| <= max_torque_rate (t_{k+1} - t_k)``;
+- the **command** ``u_k + du_k`` (the feedforward written to the arm) within the same
+  limit and rate.
+
+**Formulation.** Stage-wise and sparse: the variables are, per grid sample, the change
+``du_k`` (nv) and the model's state ``x_k`` (nz, whose first 2 nv components are the motion
+(dq, dq')), the dynamics ``x_{k+1} = Phi_k x_k + Gam0_k du_k + Gam1_k du_{k+1}``, ``x_0 =
+0`` are equality constraints, and the Hessian is diagonal (Q on the motion, R on du). Its
+size grows linearly with the horizon: N (nv + nz) variables, N nz equalities and at most
+4 N nv inequalities, never the dense (N nv)^2 matrix of G^T Q G.
+
+**Solver.** Clarabel (interior point, sparse), polished on its active set to the exact
+optimum there (:mod:`pd_ilc.ilc._qp`); warm-started by the previous update's active set,
+whose KKT system is solved first and kept when it is optimal. Measured
+(``benchmarks/bench_constrained.py``): Clarabel takes 10-20 iterations; ProxQP (sparse)
+hundreds on the same problem (R = 1e-6 against Q = 1), OSQP (ADMM) does not reach 1e-9
+in 50 000.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sparse
+from numpy.typing import ArrayLike
+
+from .._validation import FloatArray, as_float_array, check_finite, frozen
+from ..errors import ConfigError, ShapeError
+from ._qp import ACTIVE_SLACK, ActiveSet, solve_qp
+from .feasible import ON_BOUND
+from .lifted import LiftedModel
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The limits a constrained update keeps, per joint (arrays read-only).
+
+    Attributes:
+        torque_limit: (nv,) bound on the applied torque and on the command [N m].
+        max_torque_rate: (nv,) bound on their rates [N m/s], or None (no rate bound).
+    """
+
+    torque_limit: FloatArray
+    max_torque_rate: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("torque_limit", "max_torque_rate"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            arr = check_finite(as_float_array(value, name), name)
+            arr = np.atleast_1d(arr)
+            if arr.ndim != 1 or np.any(arr <= 0):
+                unit = "N m" if name == "torque_limit" else "N m/s"
+                raise ConfigError(
+                    f"{name} must be positive and finite for every joint [{unit}], got "
+                    f"{arr.tolist()}; give positive bounds",
+                    name=name,
+                    value=arr.tolist(),
+                )
+            object.__setattr__(self, name, frozen(arr))
+
+    def per_joint(self, nv: int) -> tuple[FloatArray, FloatArray | None]:
+        """(limit, rate) broadcast to (nv,) each."""
+        limit = np.broadcast_to(self.torque_limit, (nv,)).copy()
+        rate = None
+        if self.max_torque_rate is not None:
+            rate = np.broadcast_to(self.max_torque_rate, (nv,)).copy()
+        return limit, rate
+
+
+@dataclass(frozen=True)
+class UpdateStatus:
+    """How a constrained update was computed (JSON-able through :meth:`describe`).
+
+    Attributes:
+        solver: ``"riccati"`` (the unconstrained update met every limit), ``"clarabel"``
+            or ``"active-set"`` (the previous trial's active set gave the optimum).
+        converged: the QP solver reached its tolerance (True for Riccati).
+        iterations: the solver's iterations (0 for Riccati).
+        active: (nv,) constraints active at the solution per joint (applied torque,
+            its rate, command and its rate together).
+        objective: J of the update (``||e - G du||_Q^2 + ||du||_R^2``).
+        seconds: the solver's wall time [s].
+        polished: the solution was polished on the solver's active set (exact there).
+    """
+
+    solver: str
+    converged: bool
+    iterations: int
+    active: tuple[int, ...]
+    objective: float
+    seconds: float = 0.0
+    polished: bool = False
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able."""
+        return {
+            "solver": self.solver,
+            "converged": bool(self.converged),
+            "iterations": int(self.iterations),
+            "active_constraints": list(self.active),
+            "objective": float(self.objective),
+            "seconds": float(self.seconds),
+            "polished": bool(self.polished),
+        }
+
+
+def torque_response(model: LiftedModel) -> tuple[FloatArray, FloatArray]:
+    """The change of the applied torque with the model's state and the update, per sample.
+
+    ``d tau_k = Tx_k x_k + Tu_k du_k``. For the continuous PD (``tau = Kp e + Kd e' + u``
+    with e = qd - q) ``Tx_k = [-Kp, -Kd, 0]``, ``Tu_k = I``; a model whose controller holds
+    its torque gives its own rows here.
+
+    Returns:
+        (tx (n_steps, nv, nz), tu (n_steps, nv, nv)).
+    """
+    n, nv = model.n_steps, model.nv
+    nz = model.phi.shape[1]
+    row = np.zeros((nv, nz))
+    row[:, :nv] = -model.kp
+    row[:, nv : 2 * nv] = -model.kd
+    return np.broadcast_to(row, (n, nv, nz)), np.broadcast_to(np.eye(nv), (n, nv, nv))
+
+
+def predicted_torque(model: LiftedModel, torque: FloatArray, du: FloatArray) -> FloatArray:
+    """(n_steps, nv) the applied torque the model predicts after the update du [N m]."""
+    x = _states(model, du)
+    tx, tu = torque_response(model)
+    return torque + np.einsum("kij,kj->ki", tx, x) + np.einsum("kij,kj->ki", tu, du)
+
+
+def _states(model: LiftedModel, du: FloatArray) -> FloatArray:
+    """(n_steps, nz) the model's state under du (x_0 = 0)."""
+    n = model.n_steps
+    x = np.zeros((n, model.phi.shape[1]))
+    drive = np.einsum("kij,kj->ki", model.gam0, du[:-1]) + np.einsum(
+        "kij,kj->ki", model.gam1, du[1:]
+    )
+    for k in range(n - 1):
+        x[k + 1] = model.phi[k] @ x[k] + drive[k]
+    return x
+
+
+def objective(
+    model: LiftedModel, error: FloatArray, q_diag: FloatArray, r_diag: FloatArray, du: FloatArray
+) -> float:
+    """J(du) = sum_k ||e_k - y_k||_Q^2 + ||du_k||_R^2 on the model (y the first 2 nv rows)."""
+    y = _states(model, du)[:, : 2 * model.nv]
+    return float(np.sum(q_diag * (error - y) ** 2) + np.sum(r_diag * du**2))
+
+
+def violations(
+    model: LiftedModel,
+    torque: FloatArray,
+    command: FloatArray,
+    du: FloatArray,
+    limits: Limits,
+) -> bool:
+    """Whether the update du breaks a limit on the predicted torque or on the command."""
+    limit, rate = limits.per_joint(model.nv)
+    tau = predicted_torque(model, torque, du)
+    u = command + du
+    dt = np.diff(model.t)[:, None]
+    for signal in (tau, u):
+        if np.any(np.abs(signal) > limit * (1 + ON_BOUND)):
+            return True
+        if rate is not None and np.any(
+            np.abs(np.diff(signal, axis=0)) > rate * dt * (1 + ON_BOUND)
+        ):
+            return True
+    return False
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """The stage-wise QP as the solver takes it: min 1/2 w'Hw + g'w, Aw = b, l <= Cw <= u."""
+
+    h: sparse.csc_matrix
+    g: FloatArray
+    a: sparse.csc_matrix
+    b: FloatArray
+    c: sparse.csc_matrix
+    lower: FloatArray
+    upper: FloatArray
+    scale: FloatArray  # (nv,) torque units per joint: du_i = scale_i * w_du_i
+    nv: int
+    nz: int
+    n: int
+    joint_of_row: np.ndarray  # (n_in,) the joint each inequality row limits
+
+
+def build_problem(
+    model: LiftedModel,
+    error: FloatArray,
+    q_diag: FloatArray,
+    r_diag: FloatArray,
+    torque: FloatArray,
+    command: FloatArray,
+    limits: Limits,
+) -> _Problem:
+    """The constrained norm-optimal step as a sparse QP (see the module's docstring).
+
+    Variables per stage k, in order: ``du_k / scale`` (nv) then ``x_k`` (nz); torques are
+    scaled by the joints' limits so every bound is O(1).
+    """
+    n, nv = model.n_steps, model.nv
+    nz = model.phi.shape[1]
+    m = nv + nz
+    limit, rate = limits.per_joint(nv)
+    scale = limit
+    # Objective: R (scaled) on du, Q on the motion part of x; the linear term -Q e.
+    hdiag = np.zeros((n, m))
+    hdiag[:, :nv] = r_diag * scale**2
+    hdiag[:, nv : nv + 2 * nv] = q_diag
+    g = np.zeros((n, m))
+    g[:, nv : nv + 2 * nv] = -q_diag * error
+    h = sparse.diags(hdiag.reshape(-1), format="csc")
+    # Dynamics: x_0 = 0; x_{k+1} - Phi_k x_k - Gam0_k du_k - Gam1_k du_{k+1} = 0.
+    a = _dynamics(model, scale, n, nv, nz)
+    # Inequalities on the applied torque and on the command, each s = S w + s0 [N m],
+    # in units of the joint's limit: the box |s_k| <= 1, the rate |s_k+1 - s_k| <= r dt.
+    tx, tu = torque_response(model)
+    eye = np.broadcast_to(np.eye(nv), tu.shape)
+    per_row = np.tile(1.0 / limit, n)
+    diff = sparse.kron(
+        sparse.diags([-np.ones(n - 1), np.ones(n - 1)], [0, 1], shape=(n - 1, n)),
+        sparse.eye(nv),
+        format="csr",
+    )
+    rows, lower, upper, joints = [], [], [], []
+    for sx, su, s0 in ((tx, tu, torque), (np.zeros_like(tx), eye, command)):
+        cur = sparse.diags(per_row) @ _signal_rows(sx, su, scale, m)
+        level = (s0 / limit).reshape(-1)
+        rows.append(cur)
+        lower.append(-1.0 - level)
+        upper.append(1.0 - level)
+        joints.append(np.tile(np.arange(nv), n))
+        if rate is not None:
+            band = (rate * np.diff(model.t)[:, None] / limit).reshape(-1)
+            rows.append(diff @ cur)
+            lower.append(-band - diff @ level)
+            upper.append(band - diff @ level)
+            joints.append(np.tile(np.arange(nv), n - 1))
+    if np.array_equal(tu[0], np.eye(nv)):
+        # At t = 0 (x_0 = 0) the applied torque's row and the command's are the same row
+        # du_0: one row with both bounds keeps the active set non-degenerate.
+        box = 2 if rate is not None else 1
+        lower[0][:nv] = np.maximum(lower[0][:nv], lower[box][:nv])
+        upper[0][:nv] = np.minimum(upper[0][:nv], upper[box][:nv])
+        rows[box], lower[box], upper[box] = rows[box][nv:], lower[box][nv:], upper[box][nv:]
+        joints[box] = joints[box][nv:]
+    c = sparse.vstack(rows, format="csc")
+    return _Problem(
+        h=h,
+        g=g.reshape(-1),
+        a=a,
+        b=np.zeros(a.shape[0]),
+        c=c,
+        lower=np.concatenate(lower),
+        upper=np.concatenate(upper),
+        scale=scale,
+        nv=nv,
+        nz=nz,
+        n=n,
+        joint_of_row=np.concatenate(joints),
+    )
+
+
+def _signal_rows(sx: FloatArray, su: FloatArray, scale: FloatArray, m: int) -> sparse.csr_matrix:
+    """(n nv, n m) the map from the variables to ``Sx_k x_k + Su_k du_k`` per stage."""
+    n, nv = sx.shape[:2]
+    block = np.concatenate([su * scale[None, None, :], sx], axis=2)  # (n, nv, m)
+    k, i, j = np.meshgrid(np.arange(n), np.arange(nv), np.arange(m), indexing="ij")
+    return sparse.csr_matrix(
+        (block.reshape(-1), ((k * nv + i).reshape(-1), (k * m + j).reshape(-1))),
+        shape=(n * nv, n * m),
+    )
+
+
+def _dynamics(
+    model: LiftedModel, scale: FloatArray, n: int, nv: int, nz: int
+) -> sparse.csr_matrix:
+    m = nv + nz
+    eye = sparse.eye(nz, format="coo")
+    r0 = eye.row
+    c0 = nv + eye.col  # x_0 = 0
+    rows_list = [r0]
+    cols_list = [c0]
+    vals_list = [eye.data]
+    k = np.arange(n - 1)
+    base_row = nz + k * nz  # row block of interval k
+    ii, jj = np.meshgrid(np.arange(nz), np.arange(nz), indexing="ij")
+    # + x_{k+1}
+    rows_list.append((base_row[:, None] + np.arange(nz)).reshape(-1))
+    cols_list.append(((k + 1)[:, None] * m + nv + np.arange(nz)).reshape(-1))
+    vals_list.append(np.ones((n - 1) * nz))
+    # - Phi_k x_k
+    rows_list.append((base_row[:, None, None] + ii).reshape(-1))
+    cols_list.append((k[:, None, None] * m + nv + jj).reshape(-1))
+    vals_list.append(-model.phi.reshape(-1))
+    iu, ju = np.meshgrid(np.arange(nz), np.arange(nv), indexing="ij")
+    # - Gam0_k du_k - Gam1_k du_{k+1} (du scaled)
+    for offset, gam in ((0, model.gam0), (1, model.gam1)):
+        rows_list.append((base_row[:, None, None] + iu).reshape(-1))
+        cols_list.append(((k + offset)[:, None, None] * m + ju).reshape(-1))
+        vals_list.append(-(gam * scale[None, None, :]).reshape(-1))
+    return sparse.csr_matrix(
+        (np.concatenate(vals_list), (np.concatenate(rows_list), np.concatenate(cols_list))),
+        shape=(n * nz, n * m),
+    )
+
+
+def solve_constrained(
+    model: LiftedModel,
+    error: ArrayLike,
+    q_diag: ArrayLike,
+    r_diag: ArrayLike,
+    *,
+    torque: ArrayLike,
+    command: ArrayLike,
+    limits: Limits,
+    warm: ActiveSet | None = None,
+) -> tuple[FloatArray, UpdateStatus, ActiveSet]:
+    """The norm-optimal step within the limits, by Clarabel on the stage-wise QP.
+
+    Args:
+        model: the lifted model of the next trial (any state size nz >= 2 nv; the motion
+            is its first 2 nv components).
+        error: (n_steps, 2 nv) the error (e, e') to remove [rad, rad/s].
+        q_diag: (2 nv,) weights of (e, e') [1/rad^2, s^2/rad^2].
+        r_diag: (nv,) weights of the feedforward change [1/(N m)^2].
+        torque: (n_steps, nv) the applied torque of the trial the model is taken along
+            (the prediction's base) [N m].
+        command: (n_steps, nv) the feedforward u_j the step is added to [N m].
+        limits: the bounds to keep.
+        warm: the active set of the last update (tried first), or None.
+
+    Returns:
+        du (n_steps, nv) [N m], its status, and its active set (the next warm start).
+
+    Raises:
+        ConfigError: the limits leave no feasible update on the model (Clarabel calls the
+            QP infeasible).
+        MissingDependencyError: ``clarabel`` is not installed (``pip install
+            "pd-ilc[qp]"``).
+    """
+    n, nv = model.n_steps, model.nv
+    arrays = []
+    for value, name, cols in (
+        (error, "error", 2 * nv),
+        (torque, "torque", nv),
+        (command, "command", nv),
+    ):
+        arr = check_finite(as_float_array(value, name), name)
+        if arr.shape != (n, cols):
+            raise ShapeError(
+                f"{name} must have shape ({n}, {cols}), got {arr.shape}",
+                name=name,
+                value=arr.shape,
+            )
+        arrays.append(arr)
+    e, tau, u = arrays
+    qd = np.asarray(q_diag, dtype=np.float64)
+    rd = np.asarray(r_diag, dtype=np.float64)
+    problem = build_problem(model, e, qd, rd, tau, u, limits)
+    res = solve_qp(
+        problem.h,
+        problem.g,
+        problem.a,
+        problem.b,
+        problem.c,
+        problem.lower,
+        problem.upper,
+        needed_by="constrained norm-optimal ILC",
+        warm=warm,
+    )
+    if res.infeasible:
+        raise ConfigError(
+            f"no update keeps the applied torque and the command within the limits on the "
+            f"lifted model (Clarabel: {res.status}); raise the torque limit or the rate "
+            "bound, or lower the gains (the feedback alone needs more than the limit)",
+            name="torque_limit",
+            value=limits.torque_limit.tolist(),
+        )
+    w = res.x.reshape(n, nv + problem.nz)
+    du = w[:, :nv] * problem.scale
+    z = res.z
+    if res.polished:
+        active_rows = z != 0.0
+    else:  # an interior point: the rows within the solver's tolerance of a bound
+        values = problem.c @ res.x
+        slack = np.minimum(problem.upper - values, values - problem.lower)
+        active_rows = slack < ACTIVE_SLACK
+    active = np.bincount(problem.joint_of_row[active_rows], minlength=nv)
+    info = UpdateStatus(
+        solver="active-set" if res.iterations == 0 else "clarabel",
+        converged=res.solved,
+        iterations=res.iterations,
+        active=tuple(int(a) for a in active),
+        objective=objective(model, e, qd, rd, du),
+        seconds=res.seconds,
+        polished=res.polished,
+    )
+    return du, info, res.active
+
+
+__all__ = [
+    "Limits",
+    "UpdateStatus",
+    "build_problem",
+    "objective",
+    "predicted_torque",
+    "solve_constrained",
+    "torque_response",
+    "violations",
+]
