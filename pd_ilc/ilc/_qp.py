@@ -134,7 +134,7 @@ def solve_qp(
     eq = sparse.csr_matrix((0, h.shape[0])) if a is None else sparse.csr_matrix(a)
     beq = np.zeros(0) if b is None else np.asarray(b, dtype=np.float64)
     if warm is not None and warm.rows.size and int(warm.rows.max()) < c.shape[0]:
-        hot = _on_active_set(h, g, eq, beq, c, lower, upper, warm.rows, warm.upper)
+        hot = _on_active_set(h, g, eq, beq, c, lower, upper, warm.rows, warm.upper, steps=3)
         if hot is not None:
             return QpSolution(*hot, "WARM_ACTIVE_SET", 0, True, time.perf_counter() - start)
     clarabel = optional_import("clarabel", needed_by)

@@ -253,7 +253,9 @@ class NormOptimalLaw(ModelBasedLaw):
         """The lift along ``along`` and the step in one pass (:func:`norm_optimal_update`)."""
         g = self.gains(0, nv)
         r = diagonal_weight(self.r, nv, "r", positive=True)
-        limit = self.torque_limit
+        # With hard constraints the next trial's torque stays within the limit, so the
+        # model of that trial has no saturated samples (the last trial's may have had).
+        limit = None if self.mode == "hard" else self.torque_limit
         q = self.q_diag(nv)
         model, du = norm_optimal_update(
             self.robot, along, error, q, r, kp=g.kp, kd=g.kd, torque_limit=limit

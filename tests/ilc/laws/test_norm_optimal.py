@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -181,3 +182,126 @@ def test_model_iterations_remove_the_nonlinearity_of_the_first_update() -> None:
     assert law.describe()["model_iterations"] == 2
     with pytest.raises(ConfigError, match="model_iterations"):
         NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, model_iterations=0).check(2, 2)
+
+
+# -- constrained norm-optimal ILC ---------------------------------------------------------
+
+
+def _binding_ur5(duration=0.1):
+    """The UR5 example's motion with shoulder_lift's limit 5 % below what it needs."""
+    from pd_ilc.config.experiment import load_experiment
+    from pd_ilc.ilc.gains import default_gains
+    from pd_ilc.model.trajectory import sample
+
+    exp = load_experiment(Path(__file__).parents[3] / "examples" / "ur5.toml")
+    robot, traj = exp.robot, exp.trajectory
+    gains = default_gains(robot, traj, duration)
+    t = np.arange(0.0, duration + 1e-9, 1e-3)
+    ref = sample(traj, t, nv=robot.nv)
+    need = robot.inverse_dynamics_trajectory(ref.q, ref.dq, ref.ddq)
+    limit = np.array(robot.effort_limit, dtype=float)
+    limit[1] = 0.95 * np.abs(need[:, 1]).max()  # 34.9 N m against 36.7
+    return robot, traj, gains.kp0, gains.kd0, limit
+
+
+def _q_norms(history, q):
+    return [
+        float(np.sqrt(np.sum(q * np.concatenate([tr.result.e, tr.result.de], axis=1) ** 2)))
+        for tr in history.trials
+    ]
+
+
+def test_constrained_updates_keep_the_limits_and_reach_the_feasible_optimum() -> None:
+    from _dense_qp import dense_constrained_step
+
+    from pd_ilc.ilc.laws.base import previous_feedforward
+    from pd_ilc.ilc.laws.model_based import stacked_error
+
+    robot, traj, kp, kd, limit = _binding_ur5()
+    rate = 1000.0  # [N m/s], against 17 000-50 000 that clipped updates reach
+    kw = dict(n_trials=6, duration=0.1, dt=1e-3, torque_limit=limit)
+    hard = NormOptimalLaw(robot, traj, kp, kd, r=1e-8, torque_limit=limit, max_torque_rate=rate)
+    clip = NormOptimalLaw(robot, traj, kp, kd, r=1e-8, torque_limit=limit, constraints="clip")
+    hist = run_ilc(robot, traj, hard, **kw)
+    clipped = run_ilc(robot, traj, clip, **kw)
+    q = np.concatenate([np.ones(6), 1e-2 * np.ones(6)])
+    norms, clip_norms = _q_norms(hist, q), _q_norms(clipped, q)
+    # Measured: 0.2019, 0.0374, 0.0373, 0.0373, 0.0373, 0.0373 (the limit binds: the error
+    # stalls); clipped 0.2019, 0.152, 0.0486, 0.0489, 0.0497, 0.0490.
+    assert all(b <= 1.01 * a for a, b in itertools.pairwise(norms))
+    assert norms[-1] < 0.2 * norms[0] and norms[-1] < 0.8 * clip_norms[-1]
+    dt = np.diff(hist.t)[:, None]
+    for tr in hist.trials[1:]:
+        u, tau = tr.feedforward, tr.result.torque
+        assert np.all(np.abs(u) <= limit)
+        assert np.all(np.abs(np.diff(u, axis=0)) <= rate * dt * (1 + 1e-9))
+        # the applied torque: its rate as the lifted model predicts it, to its error
+        assert np.all(np.abs(np.diff(tau, axis=0)) <= rate * dt * (1 + 1e-3))
+        status = hard.update_status(tr.index)
+        assert status is not None and status.converged and status.active[1] > 0
+    assert any(
+        np.abs(np.diff(tr.feedforward, axis=0)).max() > 10 * rate * 1e-3
+        for tr in clipped.trials[1:]
+    )
+    # Converging: the error is stalled (the limit binds) and the command's change falls,
+    # measured 34.9, 2.51, 0.41, 0.19, 0.10 N m, then 0.077 (R = 1e-8 makes the last
+    # directions slow, as for the proximal-point iteration norm-optimal ILC is) ...
+    assert max(norms[3:]) - min(norms[3:]) < 1e-4 * norms[-1]
+    changes = [
+        np.abs(b.feedforward - a.feedforward).max() for a, b in itertools.pairwise(hist.trials)
+    ]
+    last = hist.trials[-1]
+    # the command the law learns from: recovered from the record (= the one it wrote,
+    # but where the plant clipped a torque the model had at the limit)
+    u_last = previous_feedforward(last.result, hard.gains(5, 6), hist.t.size, 6)
+    assert np.abs(u_last - last.feedforward).max() < 1e-2
+    u_next = hard.feedforward(6, last.result, hist.t.size, 6)
+    changes.append(np.abs(u_next - u_last).max())
+    assert all(b < a for a, b in itertools.pairwise(changes)) and changes[-1] < 3e-3 * changes[0]
+    # ... and each update is the optimum of the dense QP of the same linearised problem.
+    model = hard._state["model"]
+    ref, value = dense_constrained_step(
+        model,
+        stacked_error(last.result),
+        q,
+        np.full(6, 1e-8),
+        np.asarray(last.result.torque),
+        u_last,
+        limit,
+        np.full(6, rate),
+    )
+    from pd_ilc.ilc.constrained import objective
+
+    e_last = stacked_error(last.result)
+    mine = objective(model, e_last, q, np.full(6, 1e-8), u_next - u_last)
+    assert mine == pytest.approx(value, rel=1e-8) and mine <= value * (1 + 1e-12)
+    # The updates agree to 3e-6-2e-5 N m (measured; the dense solve varies there): on
+    # wrist_3 (least inertia) and on the last two samples (which move the motion only
+    # through Gam1, O(h^2)), R = 1e-8 leaves directions whose cost such a change moves by
+    # 1e-16 of J, below the dense solver's tolerance; at R = 1e-6 the two agree to 1e-6 N m
+    # (tests/ilc/test_constrained.py).
+    np.testing.assert_allclose(u_next - u_last, ref, rtol=0.0, atol=1e-4)
+
+
+def test_hard_constraints_that_never_bind_give_the_riccati_update_bit_for_bit() -> None:
+    limit = np.array([1e4, 1e4])
+    kw = dict(n_trials=3, duration=0.5, dt=1e-3, torque_limit=limit)
+    runs = [
+        run_ilc(ROBOT, TRAJ, NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, **extra), **kw)
+        for extra in ({"torque_limit": limit, "max_torque_rate": 1e7}, {})
+    ]
+    assert np.array_equal(runs[0].feedforward, runs[1].feedforward)
+    law = NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, torque_limit=limit)
+    run_ilc(ROBOT, TRAJ, law, **kw)
+    assert law.update_status(2).describe()["solver"] == "riccati"
+
+
+def test_bad_constraint_settings_name_the_fix() -> None:
+    with pytest.raises(ConfigError, match=r'constraints = "hard" keeps a torque limit, but'):
+        NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, constraints="hard")
+    with pytest.raises(ConfigError, match=r"max_torque_rate is kept only with constraints"):
+        NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, max_torque_rate=100.0)
+    with pytest.raises(ConfigError, match=r"constraints must be one of \['hard', 'clip'\]"):
+        NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, torque_limit=[1, 1], constraints="soft")
+    with pytest.raises(ConfigError, match=r"max_torque_rate must be positive for every joint"):
+        NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, torque_limit=[1, 1], max_torque_rate=-1.0)

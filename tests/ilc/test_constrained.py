@@ -1,0 +1,90 @@
+"""Constrained norm-optimal updates: the sparse stage-wise QP against a dense one (cvxpy)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _arms import smooth_motion
+from _dense_qp import dense_constrained_step
+
+import pd_ilc
+from pd_ilc.errors import ConfigError
+from pd_ilc.ilc.constrained import (
+    Limits,
+    objective,
+    predicted_torque,
+    solve_constrained,
+    violations,
+)
+from pd_ilc.ilc.laws.norm_optimal import norm_optimal_step
+from pd_ilc.ilc.lifted import lift_desired
+
+N = 200
+T = np.linspace(0.0, 0.199, N)  # 1 kHz
+
+
+def _case(name: str):
+    robot = pd_ilc.load_robot(name)
+    if name == "paper":
+        return robot, pd_ilc.paper_trajectory(), 210.0, 210.0
+    m = np.diag(robot.mass_matrix(np.zeros(robot.nv)))
+    return robot, smooth_motion([0.0, -1.2, 1.5, -1.5, -1.57, 0.0]), 50.0 * m, 50.0 * m
+
+
+@pytest.mark.parametrize(
+    "name",
+    # The UR5's dense QP (1200 variables, 4788 dense rows) takes cvxpy about 1 min.
+    ["paper", pytest.param("ur5", marks=pytest.mark.slow)],
+)
+def test_the_constrained_update_equals_the_dense_qp(name):
+    robot, traj, kp, kd = _case(name)
+    nv = robot.nv
+    model = lift_desired(robot, traj, T, kp=kp, kd=kd)
+    rng = np.random.default_rng(3)
+    e = rng.standard_normal((N, 2 * nv)) * 1e-2
+    q = np.concatenate([np.ones(nv), 1e-2 * np.ones(nv)])
+    r = np.full(nv, 1e-6)
+    torque = np.tile(np.sin(np.linspace(0.0, 3.0, N))[:, None], (1, nv)) * 0.2
+    command = torque.copy()
+    free = norm_optimal_step(model, e, q, r)
+    tau = predicted_torque(model, torque, free)
+    # limits below what the unconstrained update needs: both bounds bind
+    limit = 0.6 * np.abs(tau).max(axis=0)
+    rate = 0.5 * np.abs(np.diff(tau, axis=0)).max(axis=0) / 1e-3
+    limits = Limits(limit, rate)
+    assert violations(model, torque, command, free, limits)
+    du, status, _ = solve_constrained(
+        model, e, q, r, torque=torque, command=command, limits=limits
+    )
+    ref, value = dense_constrained_step(model, e, q, r, torque, command, limit, rate)
+    assert status.converged and status.polished and min(status.active) > 0
+    assert not violations(model, torque, command, du, limits)
+    np.testing.assert_allclose(du, ref, rtol=0.0, atol=1e-6)  # [N m]
+    assert status.objective == pytest.approx(value, rel=1e-8)
+    assert objective(model, e, q, r, du) <= value * (1 + 1e-10)  # no worse than the dense
+
+
+def test_no_update_within_the_limits_is_a_clear_error():
+    robot, traj, kp, kd = _case("paper")
+    model = lift_desired(robot, traj, T, kp=kp, kd=kd)
+    q, r = np.array([1.0, 1.0, 1e-2, 1e-2]), np.array([1e-6, 1e-6])
+    torque = np.full((N, 2), 50.0)  # the last trial's torque is far beyond the limit...
+    command = np.zeros((N, 2))  # ... and the command cannot move it at this rate
+    limits = Limits(np.array([10.0, 10.0]), np.array([1.0, 1.0]))
+    with pytest.raises(ConfigError, match="no update keeps the applied torque and the command"):
+        solve_constrained(
+            model, np.zeros((N, 4)), q, r, torque=torque, command=command, limits=limits
+        )
+
+
+@pytest.mark.parametrize(
+    ("limit", "rate", "match"),
+    [
+        ([0.0, 1.0], None, r"torque_limit must be positive and finite for every joint \[N m\]"),
+        ([1.0, 1.0], [-1.0, 1.0], r"max_torque_rate must be positive .*\[N m/s\]"),
+        ([np.nan, 1.0], None, r"torque_limit holds a non-finite value nan"),
+    ],
+)
+def test_bad_limits_are_refused(limit, rate, match):
+    with pytest.raises(ConfigError, match=match):
+        Limits(np.array(limit), None if rate is None else np.array(rate))
