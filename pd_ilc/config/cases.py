@@ -121,6 +121,19 @@ CASE_KEYS: dict[str, Key] = {
         f"Newton steps on the model per trial ({_takers('model_iterations')})",
         default=_option_default("model_iterations"),
     ),
+    "constraints": Key(
+        (str,),
+        f'how [run] torque_limit is kept: "hard" (the constrained optimum; the default '
+        f'with a limit) or "clip" ({_takers("constraints")})',
+        default_text='"hard" with a torque limit',
+    ),
+    "max_torque_rate": Key(
+        (int, float, list),
+        "the bound on the rates of the applied torque and of the command, one or one per "
+        f'joint, with constraints = "hard" ({_takers("max_torque_rate")})',
+        "N m/s",
+        default_text="none",
+    ),
 }
 
 
@@ -316,7 +329,16 @@ def _model_options(
 ) -> dict[str, Any]:
     """The LawSpec fields of the arm and of a model-based law's options."""
     allowed = LAWS[kind].options
-    for key in ("linearize", "q_position", "q_velocity", "r", "gamma", "model_iterations"):
+    for key in (
+        "linearize",
+        "q_position",
+        "q_velocity",
+        "r",
+        "gamma",
+        "model_iterations",
+        "constraints",
+        "max_torque_rate",
+    ):
         if key in entry and key not in allowed:
             raise reader.error(
                 ("case",), key, f"the {kind} law has no option {key!r} (options: {list(allowed)})"

@@ -54,6 +54,9 @@ lists them all). The layout (every table but ``[robot]`` is optional)::
     r = 1e-12                           # norm-optimal: feedforward-change weight [1/(N m)^2]
     gamma = "exact"                     # gradient: the line search, or a fixed step
     model_iterations = 1                # > 1: Newton steps on the model per trial
+    constraints = "hard"                # norm-optimal with [run] torque_limit: "hard" (the
+                                        # constrained optimum, the default) or "clip"
+    max_torque_rate = 1000.0            # norm-optimal, hard: rate bound [N m/s]; default none
 
     [disturbance]
     paper = { amplitude = 1.0 }         # the paper's Ta (2-link)

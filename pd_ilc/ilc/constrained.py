@@ -98,6 +98,9 @@ class UpdateStatus:
         objective: J of the update (``||e - G du||_Q^2 + ||du||_R^2``).
         seconds: the solver's wall time [s].
         polished: the solution was polished on the solver's active set (exact there).
+        tracking_feasible: whether the torque that tracks qd exactly (the model's inverse
+            dynamics along it) is within the limits, or None (not checked): False means
+            the error cannot reach zero, whatever the law.
     """
 
     solver: str
@@ -107,6 +110,7 @@ class UpdateStatus:
     objective: float
     seconds: float = 0.0
     polished: bool = False
+    tracking_feasible: bool | None = None
 
     def describe(self) -> dict[str, Any]:
         """JSON-able."""
@@ -118,6 +122,7 @@ class UpdateStatus:
             "objective": float(self.objective),
             "seconds": float(self.seconds),
             "polished": bool(self.polished),
+            "tracking_feasible": self.tracking_feasible,
         }
 
 

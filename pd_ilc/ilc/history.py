@@ -28,6 +28,8 @@ FORMAT = "pd-ilc-history"
 FORMAT_VERSION = 1
 _SERIES = ("q", "dq", "e", "de", "torque")
 _NOISE = ("q_noise", "dq_noise")
+#: A trial whose largest error changes by less than this share, with limits active, stalled.
+STALL = 0.01
 #: The per-trial series :meth:`History.to_dataframe` lays out, in its ``quantity`` order.
 QUANTITIES = (*_SERIES, "feedforward")
 
@@ -58,6 +60,9 @@ class TrialRecord:
         kd: (nv, nv) feedback velocity gain used [N m s/rad].
         feedforward: (n_steps, nv) torque replayed in this trial [N m].
         result: the simulated trial (t, q, dq, e, de, torque).
+        update: how the law computed this trial's feedforward, JSON-able, or None (laws
+            that report it: constrained norm-optimal ILC's solver, iterations, active
+            constraints per joint, whether perfect tracking is feasible within the limits).
     """
 
     index: int
@@ -66,6 +71,7 @@ class TrialRecord:
     kd: FloatArray
     feedforward: FloatArray
     result: TrialResult
+    update: dict[str, Any] | None = None
     metrics: TrialMetrics = field(init=False)
 
     def __post_init__(self) -> None:
@@ -86,6 +92,7 @@ class TrialRecord:
             "max_abs_error": m.max_abs_error.tolist(),
             "max_abs_velocity_error": m.max_abs_velocity_error.tolist(),
             "rms_error": m.rms_error.tolist(),
+            **({} if self.update is None else {"update": self.update}),
         }
 
 
@@ -250,13 +257,26 @@ class History:
         """The case's entry in ``summary.json``: ``{"trials": [...]}``.
 
         With a torque limit each trial also gives ``saturated_fraction``, (nv,): the share
-        of its samples at the limit (:attr:`saturation`).
+        of its samples with the applied torque at the limit (:attr:`saturation`), and
+        ``command_at_limit_fraction``, (nv,): the share with the feedforward at it. A trial
+        whose law reports active constraints (``update``) and whose largest error changed
+        by less than :data:`STALL` from the trial before says ``"stalled_at_limit":
+        true``: the limits, not the law, hold its error.
         """
         trials = [tr.summary() for tr in self.trials]
         saturation = self.saturation
         if saturation is not None:
-            for entry, row in zip(trials, saturation, strict=True):
+            bound = np.asarray(self.metadata["torque_limit"], dtype=np.float64) * (1.0 - 1e-9)
+            for entry, row, tr in zip(trials, saturation, self.trials, strict=True):
                 entry["saturated_fraction"] = row.tolist()
+                at_limit = np.mean(np.abs(tr.feedforward) >= bound, axis=0)
+                entry["command_at_limit_fraction"] = at_limit.tolist()
+        for before, after, entry in zip(self.trials, self.trials[1:], trials[1:], strict=False):
+            active = (after.update or {}).get("active_constraints")
+            if active is not None:
+                old = float(before.metrics.max_abs_error.max())
+                new = float(after.metrics.max_abs_error.max())
+                entry["stalled_at_limit"] = bool(sum(active) > 0 and abs(new - old) < STALL * old)
         return {"trials": trials}
 
     # -- persistence -----------------------------------------------------------------
@@ -371,6 +391,7 @@ class History:
                     kd=frozen(arrays["kd"][j].copy()),
                     feedforward=frozen(arrays["feedforward"][j].copy()),
                     result=result,
+                    update=meta.get("summary", {}).get("trials", [{}] * (j + 1))[j].get("update"),
                 )
             )
         return cls(

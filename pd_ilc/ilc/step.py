@@ -10,6 +10,7 @@ a real arm (:mod:`pd_ilc.session`) both learn through these two steps.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -27,11 +28,13 @@ class TrialInputs:
         index: the trial j.
         gains: beta(j) and the feedback gains Kp, Kd of trial j.
         feedforward: (n_steps, nv) feedforward torque on the grid [N m], read-only.
+        update: how the law computed it (JSON-able), for laws that report it, else None.
     """
 
     index: int
     gains: TrialGains
     feedforward: FloatArray
+    update: dict[str, Any] | None = None
 
     def record(self, result: TrialResult) -> TrialRecord:
         """Trial j's record: these inputs and what the trial recorded."""
@@ -42,6 +45,7 @@ class TrialInputs:
             kd=self.gains.kd,
             feedforward=self.feedforward,
             result=result,
+            update=self.update,
         )
 
 
@@ -59,7 +63,13 @@ def trial_inputs(
     """
     gains = law.gains(j, nv)
     feedforward = law.feedforward(j, previous, n_steps, nv)
-    return TrialInputs(index=j, gains=gains, feedforward=frozen(np.array(feedforward)))
+    # Laws that solve for their command within limits report how (optional protocol).
+    report = getattr(law, "update_status", None)
+    status = report(j) if callable(report) else None
+    update = None if status is None else status.describe()
+    return TrialInputs(
+        index=j, gains=gains, feedforward=frozen(np.array(feedforward)), update=update
+    )
 
 
 __all__ = ["TrialInputs", "trial_inputs"]

@@ -21,6 +21,7 @@ per sample and joint instead (not the constrained optimum; it can break a rate b
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -30,6 +31,7 @@ from numpy.typing import ArrayLike
 from ..._validation import FloatArray, check_one_of
 from ...errors import ConfigError, ShapeError
 from ...model.robot import RobotModel
+from ...model.trajectory import sample
 from ...sim import TrialResult
 from ..constrained import Limits, UpdateStatus, solve_constrained, violations
 from ..lifted import (
@@ -283,8 +285,10 @@ class NormOptimalLaw(ModelBasedLaw):
             rate = diagonal_weight(self.max_torque_rate, nv, "max_torque_rate", positive=True)
         limits = Limits(limit, rate)
         torque = np.asarray(along.torque, dtype=np.float64)
+        feasible = self._tracking_feasible(model.t, limits, nv)
         if not violations(model, torque, command, change, limits):
-            self._record(trial, UpdateStatus("riccati", True, 0, (0,) * nv, float("nan")))
+            free = UpdateStatus("riccati", True, 0, (0,) * nv, float("nan"))
+            self._record(trial, dataclasses.replace(free, tracking_feasible=feasible))
             return command + change
         du, status, active = solve_constrained(
             model,
@@ -297,9 +301,24 @@ class NormOptimalLaw(ModelBasedLaw):
             warm=self._state.get("active"),
         )
         self._state["active"] = active
-        self._record(trial, status)
+        self._record(trial, dataclasses.replace(status, tracking_feasible=feasible))
         # The solution meets the bounds to rounding (1e-12); the clip removes that.
         return np.clip(command + du, -limit, limit)
+
+    def _tracking_feasible(self, t: FloatArray, limits: Limits, nv: int) -> bool:
+        """Whether the torque of exact tracking (inverse dynamics along qd) meets the limits."""
+        key = f"tracking {t.size} {float(t[0])!r} {float(t[-1])!r}"
+        if key not in self._state:
+            ref = sample(self.trajectory, t, nv=nv)
+            need = self.robot.inverse_dynamics_trajectory(ref.q, ref.dq, ref.ddq)
+            limit, rate = limits.per_joint(nv)
+            ok = bool(np.all(np.abs(need) <= limit))
+            if rate is not None:
+                ok = ok and bool(
+                    np.all(np.abs(np.diff(need, axis=0)) <= rate * np.diff(t)[:, None])
+                )
+            self._state[key] = ok
+        return bool(self._state[key])
 
     def _record(self, trial: int, status: UpdateStatus) -> None:
         statuses = self._state.setdefault("status", {})

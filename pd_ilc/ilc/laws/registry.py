@@ -170,7 +170,8 @@ _TABLE = (
         _feedback,
     ),
     LawInfo(
-        "norm-optimal ILC on the lifted model (Riccati), PD feedback Kp0, Kd0",
+        "norm-optimal ILC on the lifted model (Riccati; within the torque limits, a QP), "
+        "PD feedback Kp0, Kd0",
         NormOptimalLaw,
         _feedback,
         options=(
@@ -180,6 +181,8 @@ _TABLE = (
             "linearize",
             "torque_limit",
             "model_iterations",
+            "constraints",
+            "max_torque_rate",
         ),
     ),
     LawInfo(

@@ -243,6 +243,15 @@ def test_constrained_updates_keep_the_limits_and_reach_the_feasible_optimum() ->
         np.abs(np.diff(tr.feedforward, axis=0)).max() > 10 * rate * 1e-3
         for tr in clipped.trials[1:]
     )
+    # The reports: the share of each command on the limit, the stall, and why.
+    summary = hist.summary()["trials"]
+    # shoulder_lift's applied torque is held at the limit (its command is not: Kp e + Kd e'
+    # makes up the rest)
+    assert summary[5]["saturated_fraction"][1] > 0.5
+    assert 0.0 < summary[5]["command_at_limit_fraction"][1] < summary[5]["saturated_fraction"][1]
+    assert summary[5]["stalled_at_limit"] and not summary[1]["stalled_at_limit"]
+    assert summary[5]["update"]["tracking_feasible"] is False
+    assert hist.trials[5].update == summary[5]["update"]
     # Converging: the error is stalled (the limit binds) and the command's change falls,
     # measured 34.9, 2.51, 0.41, 0.19, 0.10 N m, then 0.077 (R = 1e-8 makes the last
     # directions slow, as for the proximal-point iteration norm-optimal ILC is) ...
