@@ -188,16 +188,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--durations", type=float, nargs="+", default=[1.0, 2.0, 5.0])
     parser.add_argument("--rates", type=float, nargs="+", default=[30000.0, 3000.0, 300.0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--solvers", action="store_true", help="also time Clarabel, ProxQP and OSQP at N = 200"
+    )
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
     horizons = [_update(d, RATE, args.repeats) for d in args.durations]
     rates = [_update(2.0, r, args.repeats) for r in args.rates]
-    report = {
+    report: dict[str, object] = {
         "rate_bound": RATE,
         "horizons": horizons,
         "rates_at_2s": rates,
-        "solvers_n200": _solvers(),
     }
+    if args.solvers:
+        report["solvers_n200"] = _solvers()
     write_report(args.out, report)
     return 0
 

@@ -21,13 +21,16 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sparse
-from scipy.sparse.linalg import splu
 
 from .._optional import optional_import
 from .._validation import FloatArray
+
+if TYPE_CHECKING:
+    import scipy.sparse as sparse
+
 
 #: Regularisation of the polishing factorisation (removed by iterative refinement).
 _DELTA = 1e-11
@@ -129,6 +132,8 @@ def solve_qp(
         MissingDependencyError: ``clarabel`` is not installed (``pip install
             "pd-ilc[qp]"``).
     """
+    import scipy.sparse as sparse  # here: ``import pd_ilc`` loads no SciPy sparse
+
     start = time.perf_counter()
     h, c = sparse.csc_matrix(h), sparse.csr_matrix(c)
     eq = sparse.csr_matrix((0, h.shape[0])) if a is None else sparse.csr_matrix(a)
@@ -291,6 +296,9 @@ def _kkt(
     on_upper: np.ndarray,
 ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
     """(x, equality multipliers, held rows' multipliers) with ``index`` on its bounds."""
+    import scipy.sparse as sparse  # here: ``import pd_ilc`` loads no SciPy sparse
+    from scipy.sparse.linalg import splu
+
     dim = h.shape[0]
     side = np.where(on_upper, upper[index], lower[index])
     cons = sparse.vstack([eq, c[index]], format="csr")

@@ -33,10 +33,9 @@ in 50 000.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sparse
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_float_array, check_finite, frozen
@@ -44,6 +43,9 @@ from ..errors import ConfigError, ShapeError
 from ._qp import ACTIVE_SLACK, ActiveSet, solve_qp
 from .feasible import ON_BOUND
 from .lifted import LiftedModel
+
+if TYPE_CHECKING:
+    import scipy.sparse as sparse
 
 
 @dataclass(frozen=True)
@@ -225,6 +227,8 @@ def build_problem(
     Variables per stage k, in order: ``du_k / scale`` (nv) then ``x_k`` (nz); torques are
     scaled by the joints' limits so every bound is O(1).
     """
+    import scipy.sparse as sparse  # here: ``import pd_ilc`` loads no SciPy sparse
+
     n, nv = model.n_steps, model.nv
     nz = model.phi.shape[1]
     m = nv + nz
@@ -290,6 +294,8 @@ def build_problem(
 
 def _signal_rows(sx: FloatArray, su: FloatArray, scale: FloatArray, m: int) -> sparse.csr_matrix:
     """(n nv, n m) the map from the variables to ``Sx_k x_k + Su_k du_k`` per stage."""
+    import scipy.sparse as sparse  # here: ``import pd_ilc`` loads no SciPy sparse
+
     n, nv = sx.shape[:2]
     block = np.concatenate([su * scale[None, None, :], sx], axis=2)  # (n, nv, m)
     k, i, j = np.meshgrid(np.arange(n), np.arange(nv), np.arange(m), indexing="ij")
@@ -302,6 +308,8 @@ def _signal_rows(sx: FloatArray, su: FloatArray, scale: FloatArray, m: int) -> s
 def _dynamics(
     model: LiftedModel, scale: FloatArray, n: int, nv: int, nz: int
 ) -> sparse.csr_matrix:
+    import scipy.sparse as sparse  # here: ``import pd_ilc`` loads no SciPy sparse
+
     m = nv + nz
     eye = sparse.eye(nz, format="coo")
     r0 = eye.row

@@ -26,14 +26,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sparse
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_float_array, check_finite, check_shape, frozen
 from ..errors import ConfigError
 from ._qp import solve_qp
+
+if TYPE_CHECKING:
+    pass
+
 
 #: Relative tolerance of the bounds' tests (a value this close to a bound is on it).
 ON_BOUND = 1e-9
@@ -211,6 +215,8 @@ def _project_joint(
     u: FloatArray, dt: FloatArray, limit: float, rate: float, pins: list[tuple[int, float]]
 ) -> FloatArray:
     """One joint's projection by Clarabel, polished, then exactly feasible."""
+    import scipy.sparse as sparse  # here: ``import pd_ilc`` loads no SciPy sparse
+
     n = u.size
     diff = sparse.diags([-np.ones(n - 1), np.ones(n - 1)], [0, 1], shape=(n - 1, n))
     # Scaled to O(1) so the solver's tolerances are relative to the limit.
