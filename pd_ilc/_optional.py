@@ -18,6 +18,7 @@ EXTRAS = {
     "pandas": "sweep",
     "distributed": "sweep",
     "rosbags": "ros",
+    "clarabel": "qp",
 }
 
 

@@ -54,6 +54,9 @@ lists them all). The layout (every table but ``[robot]`` is optional)::
     r = 1e-12                           # norm-optimal: feedforward-change weight [1/(N m)^2]
     gamma = "exact"                     # gradient: the line search, or a fixed step
     model_iterations = 1                # > 1: Newton steps on the model per trial
+    constraints = "hard"                # norm-optimal with [run] torque_limit: "hard" (the
+                                        # constrained optimum, the default) or "clip"
+    max_torque_rate = 1000.0            # norm-optimal, hard: rate bound [N m/s]; default none
 
     [disturbance]
     paper = { amplitude = 1.0 }         # the paper's Ta (2-link)
@@ -78,7 +81,7 @@ lists them all). The layout (every table but ``[robot]`` is optional)::
 
     [session]                           # on a real arm (pd-ilc learn), checked per command
     max_torque_rate = 30000.0           # |d tff/dt| bound [N m/s] (or one per joint)
-    clip = false                        # clip a command to the limits instead of refusing
+    clip = false                        # project a command on the limits instead of refusing
     max_gap_steps = 3                   # longest gap in a log, in grid steps
     max_error = 0.5                     # [rad] a logged trial past it is diverged (or one
                                         # per joint; default a tenth of each joint's range)

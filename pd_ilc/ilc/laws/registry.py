@@ -170,7 +170,8 @@ _TABLE = (
         _feedback,
     ),
     LawInfo(
-        "norm-optimal ILC on the lifted model (Riccati), PD feedback Kp0, Kd0",
+        "norm-optimal ILC on the lifted model (Riccati; within the torque limits, a QP), "
+        "PD feedback Kp0, Kd0",
         NormOptimalLaw,
         _feedback,
         options=(
@@ -181,6 +182,8 @@ _TABLE = (
             "torque_limit",
             "model_iterations",
             "controller",
+            "constraints",
+            "max_torque_rate",
         ),
     ),
     LawInfo(
