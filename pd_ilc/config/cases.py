@@ -18,10 +18,12 @@ import numpy as np
 from .._files import check_case_name
 from ..errors import ConfigError
 from ..ilc.gains import DEFAULT_RATIO, resolve_gains
+from ..ilc.identification import IdentificationSet
 from ..ilc.initial import INITIAL_FEEDFORWARDS
 from ..ilc.laws import LAWS, Q_CUTOFF, SCHEDULES, LawInfo, LearningLaw
 from ..ilc.laws.schedules import check_beta_max
 from ..model.controller import JointController
+from ..model.friction import VELOCITY_SCALE
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from .keys import Key, lookup
@@ -142,6 +144,29 @@ CASE_KEYS: dict[str, Key] = {
         f'joint, with constraints = "hard" ({_takers("max_torque_rate")})',
         "N m/s",
         default_text="none",
+    ),
+    "identify": Key(
+        (dict,),
+        "learn on the arm identified from the trials: the parameters to fit, "
+        '{ payload = "FRAME", links = ["LINK", ...], friction = true } (any of them; '
+        f"velocity_scale [rad/s] for the Coulomb part) ({_takers('identify')})",
+        default_text="none: the law learns on the URDF",
+    ),
+    "refit": Key(
+        (str,),
+        'with identify: fit before "every-trial" update, or once, after the "first" trial '
+        f"({_takers('refit')})",
+        default="every-trial",
+    ),
+}
+
+#: The keys of a case's ``identify = { ... }``.
+IDENTIFY_KEYS: dict[str, Key] = {
+    "payload": Key((str,), "a frame carrying a payload the URDF lacks", default_text="none"),
+    "links": Key((list,), "links whose bodies are identified", default_text="none"),
+    "friction": Key((bool,), "identify viscous and Coulomb friction per joint", default=False),
+    "velocity_scale": Key(
+        NUMBER, "the Coulomb part's regularisation velocity", "rad/s", default=VELOCITY_SCALE
     ),
 }
 
@@ -376,6 +401,8 @@ def _model_options(
         "model_iterations",
         "constraints",
         "max_torque_rate",
+        "identify",
+        "refit",
     ):
         if key in entry and key not in allowed:
             raise reader.error(
@@ -386,12 +413,33 @@ def _model_options(
     fields: dict[str, Any] = {"robot": robot, "trajectory": trajectory}
     if LAWS[kind].model_based:
         options = {key: entry[key] for key in allowed if key in entry}
+        if "identify" in entry:
+            options["identify"] = _identify_set(reader, entry["identify"])
         if torque_limit is not None:
             options["torque_limit"] = torque_limit
         if controller is not None and controller.sampled:
             options["controller"] = controller
         fields["options"] = options
     return fields
+
+
+def _identify_set(reader: TomlReader, raw: Any) -> IdentificationSet:
+    """A case's ``identify = { ... }`` as the parameters to identify."""
+    where = ("case", "identify")
+    if not isinstance(raw, dict):
+        raise reader.error(
+            ("case",), "identify", 'expected a table, e.g. { payload = "tool0", friction = true }'
+        )
+    reader.check(raw, IDENTIFY_KEYS, where)
+    try:
+        return IdentificationSet(
+            payload=raw.get("payload"),
+            links=tuple(raw.get("links", ())),
+            friction=bool(lookup(raw, IDENTIFY_KEYS, "friction")),
+            velocity_scale=float(lookup(raw, IDENTIFY_KEYS, "velocity_scale")),
+        )
+    except ConfigError as exc:
+        raise reader.error(where, exc.name or "identify", str(exc), exc.value) from exc
 
 
 def _scalar_if_isotropic(matrix: np.ndarray) -> Any:

@@ -26,7 +26,7 @@ from ._tables import (
     TRAJECTORY_TYPES,
     URDF_EDIT_KEYS,
 )
-from .cases import CASE_KEYS
+from .cases import CASE_KEYS, IDENTIFY_KEYS
 from .keys import FileTable
 from .sweep import reader
 from .sweep.description import PARAMETERS
@@ -56,6 +56,11 @@ EXPERIMENT_TABLES: tuple[FileTable, ...] = (
         "[run] initial_state = { ... }", "where every trial starts", experiment._INITIAL_STATE_KEYS
     ),
     FileTable("[[case]]", "one learning run: a law of pd_ilc.LAWS and its gains", CASE_KEYS),
+    FileTable(
+        "[[case]] identify = { ... }",
+        "what a model-based law identifies from the trials to learn on",
+        IDENTIFY_KEYS,
+    ),
     FileTable(
         "[disturbance]", "the disturbance torque Ta(t), the sum of those given", DISTURBANCE_KEYS
     ),

@@ -278,6 +278,16 @@ def _joint_of(robot: RobotModel, name: str, what: str) -> int:
     return joint
 
 
+def check_identification_set(robot: RobotModel, parameters: IdentificationSet) -> None:
+    """Check that ``robot`` has the frames and links ``parameters`` names, before any fit.
+
+    Raises:
+        RobotModelError: a frame or link the robot does not have (the message lists them).
+        IdentificationError: a payload and a link on the same body (rank-deficient).
+    """
+    _bodies(robot, parameters)
+
+
 def _bodies(robot: RobotModel, parameters: IdentificationSet) -> list[_Body]:
     model = robot.model
     bodies = []
@@ -710,6 +720,7 @@ __all__ = [
     "HOLDS",
     "INERTIAL_NAMES",
     "IdentificationSet",
+    "check_identification_set",
     "identify",
     "placement_map",
     "pseudo_inertia_eigenvalues",

@@ -317,6 +317,15 @@ class Identification:
             robot = with_friction(robot, self.friction.friction)
         return robot
 
+    def summary(self) -> dict[str, Any]:
+        """JSON-able, short: each parameter's estimate and std dev, the residual per joint."""
+        return {
+            "parameters": dict(zip(self.parameter_names, self.estimate.tolist(), strict=True)),
+            "std": dict(zip(self.parameter_names, self.std.tolist(), strict=True)),
+            "residual_rms": self.residual_rms.tolist(),
+            "consistency": self.consistency,
+        }
+
     def describe(self) -> dict[str, Any]:
         """JSON-able: every estimate, std dev and fit report."""
         return {

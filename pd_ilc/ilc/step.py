@@ -77,6 +77,11 @@ def trial_inputs(
     report = getattr(law, "update_status", None)
     status = report(j) if callable(report) else None
     update = None if status is None else status.describe()
+    # Laws that learn on a model identified from the trials say which (optional too).
+    used = getattr(law, "model_used", None)
+    model = used(j) if callable(used) else None
+    if model is not None:
+        update = {**(update or {}), "model": model}
     return TrialInputs(
         index=j, gains=gains, feedforward=frozen(np.array(feedforward)), update=update
     )

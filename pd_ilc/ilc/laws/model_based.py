@@ -27,6 +27,7 @@ from ...model.controller import JointController
 from ...model.robot import RobotModel
 from ...model.trajectory import Trajectory
 from ...sim import TrialResult, simulate_trial
+from ..identification import IdentificationSet, check_identification_set, identify
 from ..lifted import LiftedModel, lift_desired, lift_trial
 from .base import (
     TrialGains,
@@ -39,6 +40,8 @@ from .base import (
 
 #: The linearisations a model-based law offers.
 LINEARIZATIONS = ("desired", "trial")
+#: When a law on the identified model fits it: before every update, or once after trial 0.
+REFITS = ("every-trial", "first")
 
 
 def diagonal_weight(value: ArrayLike, nv: int, name: str, *, positive: bool) -> FloatArray:
@@ -114,6 +117,13 @@ class ModelBasedLaw:
             nonlinearity of the first, large update (costs 2 model trials and one lifted
             model per extra step; the model starts on qd and has no disturbance).
         name: label in results.
+        identify: learn on the arm identified from the trials instead of ``robot``: the
+            parameters to fit (:class:`~pd_ilc.ilc.identification.IdentificationSet`: a
+            payload, link bodies, joint friction) from the recorded trials before each
+            update (:func:`~pd_ilc.ilc.identification.identify`), the law's model then the
+            identified robot; None: ``robot`` itself. The plant stays what it is.
+        refit: ``"every-trial"`` (fit again from every trial so far before each update) or
+            ``"first"`` (fit once, from trial 0, and keep it).
     """
 
     kind: ClassVar[str]
@@ -129,9 +139,14 @@ class ModelBasedLaw:
     model_iterations: int = 1
     name: str = ""
     controller: JointController | None = None
-    _cache: dict[tuple[int, float, float], LiftedModel] = field(
+    identify: IdentificationSet | None = None
+    refit: str = "every-trial"
+    _cache: dict[tuple[int, float, float, int], LiftedModel] = field(
         default_factory=dict, init=False, repr=False
     )
+    # The identified model: the trials seen, the current fit and which model each trial's
+    # update used (mutable state of a run, like the lifted models' cache).
+    _fits: dict[str, Any] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         check_gain(self.kp, "kp")
@@ -140,6 +155,14 @@ class ModelBasedLaw:
             check_weight(value, name, positive=False)
         positive_int(self.model_iterations, "model_iterations")
         check_one_of(self.linearize, LINEARIZATIONS, "linearize")
+        check_one_of(self.refit, REFITS, "refit")
+        if self.identify is not None and not isinstance(self.identify, IdentificationSet):
+            raise ConfigError(
+                "identify must be an IdentificationSet (e.g. IdentificationSet(payload="
+                f"'tool0', friction=True)) or None, got {self.identify!r:.80}",
+                name="identify",
+                value=self.identify,
+            )
         if self.controller is not None and not isinstance(self.controller, JointController):
             raise ConfigError(
                 "controller must be a JointController (e.g. JointController(1000.0, "
@@ -185,6 +208,8 @@ class ModelBasedLaw:
         positive_int(self.model_iterations, "model_iterations")
         self._check_step(nv)
         self._limit(nv)
+        if self.identify is not None:
+            check_identification_set(self.robot, self.identify)
 
     def _check_step(self, nv: int) -> None:
         """Validate the law's own step settings (subclasses)."""
@@ -204,12 +229,43 @@ class ModelBasedLaw:
             return self.model_along(previous)
         g = self.gains(0, self.robot.nv)
         t = np.asarray(previous.t)
-        key = (t.size, float(t[0]), float(t[-1]))
+        key = (t.size, float(t[0]), float(t[-1]), int(self._fits.get("version", 0)))
         if key not in self._cache:
             self._cache[key] = lift_desired(
-                self.robot, self.trajectory, t, kp=g.kp, kd=g.kd, controller=self.controller
+                self.model_robot, self.trajectory, t, kp=g.kp, kd=g.kd, controller=self.controller
             )
         return self._cache[key]
+
+    @property
+    def model_robot(self) -> RobotModel:
+        """The robot the law learns on: ``robot``, or the one identified from the trials."""
+        robot: RobotModel = self._fits.get("robot", self.robot)
+        return robot
+
+    def model_used(self, trial: int) -> dict[str, Any] | None:
+        """Which model trial ``trial``'s update used (None: ``robot``, no identification)."""
+        used: dict[str, Any] | None = self._fits.get("used", {}).get(trial)
+        return used
+
+    def _refit(self, trial: int, previous: TrialResult) -> None:
+        """Identify the arm from the trials so far before trial ``trial``'s update."""
+        if self.identify is None:
+            return
+        seen: dict[int, TrialResult] = self._fits.setdefault("seen", {})
+        seen[trial - 1] = previous
+        if self.refit == "every-trial" or "fit" not in self._fits:
+            trials = [seen[k] for k in sorted(seen)]
+            hold = "zoh" if previous.controller is not None else "continuous"
+            fit = identify(self.robot, trials, self.identify, hold=hold)
+            self._fits["fit"] = fit
+            self._fits["robot"] = fit.robot_model(self.robot)
+            self._fits["version"] = int(self._fits.get("version", 0)) + 1
+            self._fits["from"] = sorted(seen)
+        fit = self._fits["fit"]
+        self._fits.setdefault("used", {})[trial] = {
+            "identified": fit.summary(),
+            "from_trials": list(self._fits["from"]),
+        }
 
     def step(self, model: LiftedModel, error: FloatArray, nv: int) -> FloatArray:
         """The feedforward change (n_steps, nv) [N m] from the error (subclasses)."""
@@ -221,6 +277,7 @@ class ModelBasedLaw:
         """u_{j+1} = u_j + step(e_j), projected on the torque limit (zeros before trial 1)."""
         if previous is None:
             return np.zeros((n_steps, nv))
+        self._refit(trial, previous)
         u_j = previous_feedforward(previous, self.gains(trial - 1, nv), n_steps, nv)
         e_j = stacked_error(previous)
         if self.linearize == "trial":
@@ -256,7 +313,7 @@ class ModelBasedLaw:
         """The lifted model G along the motion of the trial ``along``."""
         g = self.gains(0, self.robot.nv)
         return lift_trial(
-            self.robot,
+            self.model_robot,
             along,
             kp=g.kp,
             kd=g.kd,
@@ -276,7 +333,7 @@ class ModelBasedLaw:
         """The model's trial under feedforward u (on qd at t = 0, no disturbance)."""
         g = self.gains(0, self.robot.nv)
         return simulate_trial(
-            self.robot,
+            self.model_robot,
             self.trajectory,
             t=np.asarray(previous.t),
             kp=g.kp,
@@ -305,4 +362,18 @@ class ModelBasedLaw:
             "model_iterations": int(self.model_iterations),
             "torque_limit": None if self.torque_limit is None else listed(self.torque_limit),
             **({} if self.controller is None else {"controller": self.controller.describe()}),
+            **({} if self.identify is None else self._identify_entry()),
+        }
+
+    def _identify_entry(self) -> dict[str, Any]:
+        """What describe records of an identified model (only when one is asked for)."""
+        assert self.identify is not None
+        return {
+            "identify": {
+                "payload": self.identify.payload,
+                "links": list(self.identify.links),
+                "friction": self.identify.friction,
+                "velocity_scale": self.identify.velocity_scale,
+            },
+            "refit": self.refit,
         }

@@ -331,7 +331,7 @@ class NormOptimalLaw(ModelBasedLaw):
         limit = None if self.mode == "hard" else self.torque_limit
         q = self.q_diag(nv)
         model, du = norm_optimal_update(
-            self.robot,
+            self.model_robot,
             along,
             error,
             q,
@@ -386,10 +386,11 @@ class NormOptimalLaw(ModelBasedLaw):
 
     def _tracking_feasible(self, t: FloatArray, limits: Limits, nv: int) -> bool:
         """Whether the torque of exact tracking (inverse dynamics along qd) meets the limits."""
-        key = f"tracking {t.size} {float(t[0])!r} {float(t[-1])!r}"
+        version = int(self._fits.get("version", 0))  # the identified model's, if any
+        key = f"tracking {t.size} {float(t[0])!r} {float(t[-1])!r} {version}"
         if key not in self._state:
             ref = sample(self.trajectory, t, nv=nv)
-            need = self.robot.inverse_dynamics_trajectory(ref.q, ref.dq, ref.ddq)
+            need = self.model_robot.inverse_dynamics_trajectory(ref.q, ref.dq, ref.ddq)
             limit, rate = limits.per_joint(nv)
             ok = bool(np.all(np.abs(need) <= limit))
             if rate is not None:

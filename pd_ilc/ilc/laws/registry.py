@@ -184,6 +184,8 @@ _TABLE = (
             "controller",
             "constraints",
             "max_torque_rate",
+            "identify",
+            "refit",
         ),
     ),
     LawInfo(
@@ -198,6 +200,8 @@ _TABLE = (
             "torque_limit",
             "model_iterations",
             "controller",
+            "identify",
+            "refit",
         ),
     ),
 )
