@@ -1,16 +1,15 @@
-"""A plant written apart from pd-ilc's simulator, for identification tests (not a test module).
+"""The identification tests' plant, written apart from pd-ilc's simulator (not a test module).
 
-A sampled PD loop as a real arm runs it: every ``dt`` the controller reads the state and
-computes ``tau = Kp (qd - q) + Kd (qd' - q') + RNEA_urdf(qd, qd', qd'')``, held over the
-tick (a zero-order hold); the arm is ``q'' = ABA(q, q', tau + tau_f(q'))`` with the
-friction torque ``tau_f = -(b q' + c tanh(q'/v_s))``, stepped by classical RK4 with
-``substeps`` steps per tick. Only Pinocchio's ABA and RNEA are used.
+The UR5 example carrying a payload, with joint friction, run by the plain sampled loop of
+tests/_sampled_arm.py (:func:`sampled_trial`: a tick per grid step, the feedforward the
+nominal robot's inverse dynamics of the reference).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from _sampled_arm import sampled_trial as sampled_trial  # the identification tests' trial
 
 import pd_ilc
 from pd_ilc.ilc.gains import default_gains
@@ -50,61 +49,6 @@ def ur5_plant(robot: pd_ilc.RobotModel, *, point_mass: bool = False) -> pd_ilc.R
         "tool0",
         offset=PAYLOAD_OFFSET,
         inertia=None if point_mass else payload_inertia(),
-    )
-
-
-def sampled_trial(
-    nominal: pd_ilc.RobotModel,
-    plant: pd_ilc.RobotModel,
-    friction: JointFriction,
-    trajectory,
-    t: np.ndarray,
-    kp: np.ndarray,
-    kd: np.ndarray,
-    *,
-    substeps: int = 4,
-) -> TrialResult:
-    """One trial of the sampled loop on ``plant`` (the module docstring), noise-free.
-
-    Returns:
-        The trial: the state at each tick, and the torque held from it (``torque[k]``
-        acts over [t_k, t_k+1)).
-    """
-    model, data = plant.model, plant.model.createData()
-    ref = pd_ilc.sample(trajectory, t, nv=nominal.nv)
-    feedforward = nominal.inverse_dynamics_trajectory(ref.q, ref.dq, ref.ddq)
-    dt = float(t[1] - t[0])
-    h = dt / substeps
-    q, v = ref.q[0].copy(), ref.dq[0].copy()
-    qs, vs, taus = [], [], []
-
-    def rate(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return v, pin.aba(model, data, q, v, tau + friction.torque(v))
-
-    for k in range(t.size):
-        tau = kp @ (ref.q[k] - q) + kd @ (ref.dq[k] - v) + feedforward[k]
-        qs.append(q.copy())
-        vs.append(v.copy())
-        taus.append(tau)
-        if k == t.size - 1:
-            break
-        for _ in range(substeps):
-            k1 = rate(q, v, tau)
-            k2 = rate(q + h / 2 * k1[0], v + h / 2 * k1[1], tau)
-            k3 = rate(q + h / 2 * k2[0], v + h / 2 * k2[1], tau)
-            k4 = rate(q + h * k3[0], v + h * k3[1], tau)
-            q = q + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-            v = v + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-    q_all, v_all, tau_all = np.array(qs), np.array(vs), np.array(taus)
-    return TrialResult(
-        t=np.array(t),
-        q=q_all,
-        dq=v_all,
-        e=ref.q - q_all,
-        de=ref.dq - v_all,
-        torque=tau_all,
-        n_steps_taken=(t.size - 1) * substeps,
-        max_error_ratio=0.0,
     )
 
 

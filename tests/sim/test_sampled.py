@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 import pytest
+from _sampled_arm import plain_zoh_loop
 
 import pd_ilc
 from pd_ilc import sim
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc.gains import default_gains
 from pd_ilc.model.controller import JointController
-from pd_ilc.model.trajectory import sample
 from pd_ilc.sim import TrialSettings
 from pd_ilc.sim.prepare import prepare_trial
 from pd_ilc.sim.sampled import run_sampled
@@ -31,55 +30,6 @@ UR5_TRAJ = pd_ilc.SumOfSines(
     phases=[[0.0], [0.6283], [1.2566], [1.8850], [2.5133], [3.1416]],
     offsets=[0.0, -1.2, 1.5, -1.5, -1.57, 0.0],
 )
-
-
-def plain_zoh_loop(
-    robot, trajectory, grid, kp, kd, tff, *, ticks, delay, disturbance=None, noise=None, limit=None
-):
-    """RK4 at tick/16 over pin.aba with a zero-order hold and a delay line.
-
-    At each tick (every ``ticks`` grid steps) the PD reads the state (plus the noise
-    sample of that grid point); the torque read ``delay`` ticks earlier acts, held over the
-    tick; before the first reading comes through, tick 0's torque acts.
-    """
-    model, data = robot.model, robot.model.createData()
-    ref = sample(trajectory, grid, nv=robot.nv)
-    nv, n = robot.nv, grid.size
-    dt = grid[1] - grid[0]
-    sub = 16 // ticks  # RK4 steps per grid step: 16 per tick
-    h = dt / sub
-
-    def acc(t, q, v, tau):
-        ta = np.zeros(nv) if disturbance is None else disturbance.evaluate(np.array([t]))[0]
-        return pin.aba(model, data, q, v, tau - ta)
-
-    q, v = ref.q[0].copy(), ref.dq[0].copy()
-    qs, vs, applied, line = np.empty((n, nv)), np.empty((n, nv)), np.empty((n, nv)), []
-    for k in range(n):
-        qs[k], vs[k] = q, v
-        if k % ticks == 0:
-            qm = q if noise is None else q + noise[0][k]
-            vm = v if noise is None else v + noise[1][k]
-            tau = kp @ (ref.q[k] - qm) + kd @ (ref.dq[k] - vm) + tff[k]
-            if limit is not None:
-                tau = np.clip(tau, -limit, limit)
-            line.append(tau)
-            held = line[max(len(line) - 1 - delay, 0)]
-        applied[k] = held
-        if k == n - 1:
-            break
-        for i in range(sub):
-            t = grid[k] + i * h
-            k1v, k1a = v, acc(t, q, v, held)
-            k2v = v + 0.5 * h * k1a
-            k2a = acc(t + 0.5 * h, q + 0.5 * h * k1v, k2v, held)
-            k3v = v + 0.5 * h * k2a
-            k3a = acc(t + 0.5 * h, q + 0.5 * h * k2v, k3v, held)
-            k4v = v + h * k3a
-            k4a = acc(t + h, q + h * k3v, k4v, held)
-            q = q + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-            v = v + h / 6 * (k1a + 2 * k2a + 2 * k3a + k4a)
-    return qs, vs, applied
 
 
 def _assert_matches(result, qs, vs, applied):
