@@ -600,6 +600,67 @@ def identification_tables(report: dict[str, Any]) -> list[Table]:
     return [Table(caption, ["step", "time [ms]"], rows)]
 
 
+#: bench_constrained.py's target: a constrained update within 10 simulated trials' time.
+CONSTRAINED_TARGET = 10.0
+
+
+def _constrained_row(first: str, r: dict[str, Any]) -> list[str]:
+    if "infeasible" in r:  # the limits left no feasible update
+        return [first, "infeasible", *["-"] * 7]
+    status = r["status"] or {}
+    return [
+        first,
+        ms(r["trial_seconds"]),
+        ms(r["riccati_update_seconds"]),
+        num(r["constrained_update_seconds"], 3),
+        f"{num(r['warm_update_seconds'], 2)} ({r['warm_solver']})",
+        f"{r['update_over_trial']:.0f} / {r['warm_update_seconds'] / r['trial_seconds']:.0f}",
+        str(status.get("iterations", "-")),
+        str(sum(status.get("active_constraints", []))),
+        f"{num(r['error_q_trial0'], 3)} -> {num(r['error_q_trial1'], 3)}",
+    ]
+
+
+def constrained_tables(report: dict[str, Any]) -> list[Table]:
+    """``bench_constrained.py``: one constrained norm-optimal update against one trial."""
+    head = [
+        "trial [ms]",
+        "Riccati [ms]",
+        "cold [s]",
+        "warm [s]",
+        "update / trial (cold / warm)",
+        "iterations",
+        "active",
+        "Q-norm of e, trial 0 -> 1",
+    ]
+    runs = [r for r in report["horizons"] + report.get("rates_at_2s", []) if "infeasible" not in r]
+    ratios = [r["update_over_trial"] for r in runs]
+    warm = [r["warm_update_seconds"] / r["trial_seconds"] for r in runs]
+    met = sum(x <= CONSTRAINED_TARGET for x in ratios)
+    verdict = (
+        f"the target update / trial <= {CONSTRAINED_TARGET:g} met in {met} of {len(ratios)} "
+        f"runs (cold {min(ratios, default=math.nan):.0f} to "
+        f"{max(ratios, default=math.nan):.0f}, warm {min(warm, default=math.nan):.0f} to "
+        f"{max(warm, default=math.nan):.0f})"
+    )
+    caption = (
+        f"UR5 example, rate bound {report['rate_bound']:g} N m/s: one constrained update "
+        f"(cold, then warm from its active set) against one simulated trial; {verdict}"
+    )
+    horizons = [
+        _constrained_row(f"{r['duration_s']:g} s ({r.get('n_steps', '-')} steps)", r)
+        for r in report["horizons"]
+    ]
+    tables = [Table(caption, ["horizon", *head], horizons)]
+    rates = report.get("rates_at_2s") or []
+    if rates:
+        rows = [_constrained_row(f"{r['rate_bound']:g}", r) for r in rates]
+        tables.append(
+            Table("2 s, the rate bound loose and tight", ["rate bound [N m/s]", *head], rows)
+        )
+    return tables
+
+
 def soak_tables(report: dict[str, Any]) -> list[Table]:
     """``soak.py``: long runs and their memory, kills resumed bit for bit."""
     parts = report["parts"]
@@ -688,6 +749,7 @@ REPORTS = {
     "identification": Report(
         "identification_results.json", "bench_identification.py", identification_tables
     ),
+    "constrained": Report("constrained_results.json", "bench_constrained.py", constrained_tables),
     "soak": Report("soak_results.json", "soak.py", soak_tables),
 }
 

@@ -141,3 +141,41 @@ def test_bench_identification_reports_times_and_accuracy(tmp_path):
     assert report["simulate_s"] > 0 and report["identify_s"] > 0
     assert report["identify_over_simulate"] > 0 and report["target"] == 1.0
     assert report["mass_error"] < 0.02 and report["friction_error"] < 0.05
+
+
+def _report_module():
+    sys.path.insert(0, str(BENCH))
+    try:
+        import report
+    finally:
+        sys.path.remove(str(BENCH))
+    return report
+
+
+def test_every_report_renders_from_its_json():
+    report = _report_module()
+    for key, entry in report.REPORTS.items():
+        text = report.section(key)
+        assert f"benchmarks/{entry.file}" in text and "| ---" in text, key
+
+
+def test_constrained_tables_hold_the_json_numbers_and_the_verdict():
+    report = _report_module()
+    data = report.load("constrained_results.json")
+    horizons, rates = report.constrained_tables(data)
+    assert len(horizons.rows) == len(data["horizons"]) and len(rates.rows) == len(
+        data["rates_at_2s"]
+    )
+    for row, run in zip(horizons.rows, data["horizons"], strict=True):
+        assert len(row) == len(horizons.header)
+        assert row[3] == report.num(run["constrained_update_seconds"], 3)
+        assert row[5].startswith(f"{run['update_over_trial']:.0f} / ")
+        assert row[7] == str(sum(run["status"]["active_constraints"]))
+    met = sum(r["update_over_trial"] <= 10 for r in data["horizons"] + data["rates_at_2s"])
+    assert f"met in {met} of {len(horizons.rows) + len(rates.rows)} runs" in horizons.caption
+    # a run the limits left infeasible is a row of its own, not an error
+    infeasible = {"duration_s": 2.0, "rate_bound": 1.0, "infeasible": "no feasible update"}
+    _, more = report.constrained_tables(
+        {**data, "rates_at_2s": [*data["rates_at_2s"], infeasible]}
+    )
+    assert more.rows[-1][:2] == ["1", "infeasible"] and len(more.rows[-1]) == len(more.header)
