@@ -125,10 +125,12 @@ def plain_zoh_loop(
     )  # fmt: skip
 
 
-def run_sampled_arm(command, robot, *, stop_error: float = STOP_ERROR):
+def run_sampled_arm(command, robot, *, stop_error: float = STOP_ERROR, noise=None):
     """Run ``command`` (a zoh command) on ``robot``; its log (t, q, dq, tau) per tick.
 
     The log has a row per tick: the state read then and the torque held from then on.
+    ``noise``: (q noise, q' noise), each (n, nv) on the command's grid: the encoders' error,
+    in what the controller reads and in what the log records.
     """
     controller = command.controller
     assert controller is not None and controller.sampled, "the arm needs a zoh command"
@@ -138,8 +140,10 @@ def run_sampled_arm(command, robot, *, stop_error: float = STOP_ERROR):
     q, dq, tau = plain_arm(
         robot, command.t, command.qd, command.dqd, command.kp, command.kd,
         command.feedforward, ticks=per_tick, delay=controller.delay,
-        limit=command.torque_limit, stop_error=stop_error,
+        limit=command.torque_limit, stop_error=stop_error, noise=noise,
     )  # fmt: skip
+    if noise is not None:  # the logger records the readings
+        q, dq = q + noise[0][: q.shape[0]], dq + noise[1][: q.shape[0]]
     rows = slice(0, q.shape[0], per_tick)
     return command.t[: q.shape[0]][rows], q[rows], dq[rows], tau[rows]
 

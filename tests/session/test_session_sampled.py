@@ -219,3 +219,44 @@ def test_recorded_trial_checks_divergence_before_units(tmp_path):
         )
         with pytest.raises(DivergedTrialError, match=r"trial 0 diverged on the arm"):
             recorded_trial(log, max_error=np.full(6, 1.0), **options)
+
+
+def test_a_noisy_sampled_arm_learns_as_the_in_process_run_within_the_noise():
+    """Norm-optimal ILC through a session whose robot is the plain sampled loop with
+    encoder noise (1e-6 rad, 1e-4 rad/s): each trial's max |e| is the in-process run's
+    within twice the spread that 10 noise seeds give the in-process run."""
+    import tempfile
+
+    from pd_ilc.model.noise import GaussianNoise
+
+    # norm-optimal ILC's last samples move fast on this short motion: no rate bound here
+    text = ur5_text("norm-optimal", trials=4).replace('schedule = "paper"\n', "")
+    text += "\n[session]\nmax_torque_rate = 1e7\n"
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        (folder / "ur5.toml").write_text(text, encoding="utf-8")
+        experiment = load_experiment(folder / "ur5.toml")
+        spec = experiment.runs()[0]
+        in_process = []
+        for seed in range(10):
+            noise = GaussianNoise(q_std=1e-6, dq_std=1e-4, seed=seed)
+            (outcome,) = run_specs([spec.replace(measurement_noise=noise)])
+            in_process.append([float(np.abs(r.result.e_measured).max()) for r in outcome.records])
+        in_process = np.array(in_process)  # (seeds, trials)
+        rng = np.random.default_rng(2026)
+        session_errors = []
+        with IlcSession.start(folder / "ur5.toml", folder / "session") as session:
+            n, nv = session.t.size, experiment.robot.nv
+            for _ in range(4):
+                noise = (rng.normal(0, 1e-6, (n, nv)), rng.normal(0, 1e-4, (n, nv)))
+                t, q, dq, tau = run_sampled_arm(session.command, experiment.robot, noise=noise)
+                record = session.record(t, q, dq, tau)
+                session_errors.append(float(np.abs(record.result.e).max()))
+    spread = in_process.max(axis=0) - in_process.min(axis=0)
+    centre = np.median(in_process, axis=0)
+    assert np.all(np.abs(np.array(session_errors) - centre) <= 2 * spread), (
+        session_errors,
+        centre,
+        spread,
+    )
+    assert session_errors[-1] < 1e-2 * session_errors[0]  # it learns through the noise
