@@ -57,6 +57,40 @@ def _expm(a: FloatArray) -> FloatArray:
     return np.asarray(r, dtype=np.float64)
 
 
+def open_loop(
+    robot: RobotModel, q: FloatArray, dq: FloatArray, ddq: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The open loop at n points (q, q', q''): A (n, 2 nv, 2 nv) and M^-1 (n, nv, nv).
+
+    ``A = [[0, I], [-M^-1 dRNEA/dq, -M^-1 dRNEA/dq']]`` from Pinocchio's analytic
+    derivatives, the inverse dynamics ``RNEA - tau_f(q')`` where the robot has joint
+    friction (d/dq' then gains diag(damping(q'))). The continuous PD's loop
+    (:func:`_continuous`) and the sampled loop's (:mod:`pd_ilc.ilc._lifted_sampled`) both
+    close it.
+    """
+    model = robot.model
+    data = model.createData()
+    n, nv = q.shape
+    mass = np.empty((n, nv, nv))
+    rhs = np.empty((n, nv, 3 * nv))  # [dRNEA/dq | dRNEA/dq' | I]
+    for k in range(n):
+        config = robot.configuration(q[k])
+        dtau_dq, dtau_dv, m = pin.computeRNEADerivatives(model, data, config, dq[k], ddq[k])
+        mass[k] = np.triu(m) + np.triu(m, 1).T  # Pinocchio 2 filled the upper triangle only
+        rhs[k, :, :nv] = dtau_dq
+        rhs[k, :, nv : 2 * nv] = dtau_dv
+    if robot.friction is not None:
+        rhs[:, :, nv : 2 * nv] += robot.friction.damping(dq)[:, None, :] * np.eye(nv)
+    rhs[:, :, 2 * nv :] = np.eye(nv)
+    sol = np.linalg.solve(mass, rhs)  # M^-1 [dRNEA/dq | dRNEA/dq' | I], one batched solve
+    a = np.zeros((n, 2 * nv, 2 * nv))
+    a[:, :nv, nv:] = np.eye(nv)
+    a[:, nv:, :nv] = -sol[:, :, :nv]
+    a[:, nv:, nv:] = -sol[:, :, nv : 2 * nv]
+    minv: FloatArray = np.ascontiguousarray(sol[:, :, 2 * nv :])
+    return a, minv
+
+
 def _continuous(
     robot: RobotModel,
     q: FloatArray,
@@ -66,29 +100,16 @@ def _continuous(
     kd: FloatArray,
     free: FloatArray,
 ) -> tuple[FloatArray, FloatArray]:
-    """A(t_k) (n, 2nv, 2nv) and B(t_k) (n, 2nv, nv) at the linearisation points."""
-    model = robot.model
-    data = model.createData()
-    n, nv = q.shape
-    mass = np.empty((n, nv, nv))
-    rhs = np.empty((n, nv, 3 * nv))  # [dRNEA/dq | dRNEA/dq' | F]
-    for k in range(n):
-        config = robot.configuration(q[k])
-        dtau_dq, dtau_dv, m = pin.computeRNEADerivatives(model, data, config, dq[k], ddq[k])
-        mass[k] = np.triu(m) + np.triu(m, 1).T  # Pinocchio 2 filled the upper triangle only
-        rhs[k, :, :nv] = dtau_dq
-        rhs[k, :, nv : 2 * nv] = dtau_dv
-    if robot.friction is not None:
-        # The inverse dynamics RNEA - tau_f(q'): d/dq' gains diag(damping(q')).
-        rhs[:, :, nv : 2 * nv] += robot.friction.damping(dq)[:, None, :] * np.eye(nv)
-    rhs[:, :, 2 * nv :] = free[:, :, None] * np.eye(nv)
-    sol = np.linalg.solve(mass, rhs)  # M^-1 [dRNEA/dq | dRNEA/dq' | F], one batched solve
-    minv_f = sol[:, :, 2 * nv :]
-    a = np.zeros((n, 2 * nv, 2 * nv))
-    a[:, :nv, nv:] = np.eye(nv)
-    a[:, nv:, :nv] = -sol[:, :, :nv] - minv_f @ kp
-    a[:, nv:, nv:] = -sol[:, :, nv : 2 * nv] - minv_f @ kd
-    b = np.zeros((n, 2 * nv, nv))
+    """A(t_k) (n, 2nv, 2nv) and B(t_k) (n, 2nv, nv) at the linearisation points.
+
+    The open loop closed by the PD, ``B = [0; M^-1 F]`` with F = diag(free).
+    """
+    a, minv = open_loop(robot, q, dq, ddq)
+    nv = q.shape[1]
+    minv_f = minv * free[:, None, :]
+    a[:, nv:, :nv] -= minv_f @ kp
+    a[:, nv:, nv:] -= minv_f @ kd
+    b = np.zeros((q.shape[0], 2 * nv, nv))
     b[:, nv:] = minv_f
     return a, b
 

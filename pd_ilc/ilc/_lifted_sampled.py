@@ -39,7 +39,7 @@ import pinocchio as pin
 
 from .._validation import FloatArray
 from ..model.robot import RobotModel
-from ._lifted_numpy import _expm
+from ._lifted_numpy import _expm, open_loop
 
 
 def state_size(nv: int, delay: int) -> int:
@@ -60,32 +60,6 @@ def tick_free(free: FloatArray, period: int, delay: int) -> FloatArray:
     inside = index < n
     out[inside] = free[index[inside]]
     return out
-
-
-def open_loop(
-    robot: RobotModel, q: FloatArray, dq: FloatArray, ddq: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """A (n, 2 nv, 2 nv) and B (n, 2 nv, nv) of the open loop at n points (q, q', q'')."""
-    model = robot.model
-    data = model.createData()
-    n, nv = q.shape
-    mass = np.empty((n, nv, nv))
-    rhs = np.empty((n, nv, 3 * nv))  # [dRNEA/dq | dRNEA/dq' | I]
-    for k in range(n):
-        config = robot.configuration(q[k])
-        dtau_dq, dtau_dv, m = pin.computeRNEADerivatives(model, data, config, dq[k], ddq[k])
-        mass[k] = np.triu(m) + np.triu(m, 1).T  # Pinocchio 2 filled the upper triangle only
-        rhs[k, :, :nv] = dtau_dq
-        rhs[k, :, nv : 2 * nv] = dtau_dv
-    rhs[:, :, 2 * nv :] = np.eye(nv)
-    sol = np.linalg.solve(mass, rhs)
-    a = np.zeros((n, 2 * nv, 2 * nv))
-    a[:, :nv, nv:] = np.eye(nv)
-    a[:, nv:, :nv] = -sol[:, :, :nv]
-    a[:, nv:, nv:] = -sol[:, :, nv : 2 * nv]
-    b = np.zeros((n, 2 * nv, nv))
-    b[:, nv:] = sol[:, :, 2 * nv :]
-    return a, b
 
 
 def hold_flow(
@@ -109,7 +83,7 @@ def hold_flow(
     n, nv = q.shape
     s = 2 * nv
     # Both ends of every interval in one batch: starts, then ends.
-    a, b = open_loop(
+    a, minv = open_loop(
         robot,
         np.concatenate([q[:-1], q[1:]]),
         np.concatenate([dq[:-1], dq[1:]]),
@@ -117,7 +91,7 @@ def hold_flow(
     )
     big = np.zeros((2 * (n - 1), s + nv, s + nv))
     big[:, :s, :s] = a
-    big[:, :s, s:] = b
+    big[:, nv:s, s:] = minv  # B = [0; M^-1]
     a0, a1 = big[: n - 1], big[n - 1 :]
     h = np.diff(grid)[:, None, None]
     omega = 0.5 * h * (a0 + a1) + (h**2 / 12.0) * (a1 @ a0 - a0 @ a1)

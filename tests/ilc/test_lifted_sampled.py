@@ -129,9 +129,19 @@ def test_norm_optimal_learns_the_ur5_through_a_delayed_1khz_loop(tmp_path: Path)
 
 
 @pytest.mark.skipif(not pd_ilc.sim.native_available(), reason="C++ kernel not built")
-@pytest.mark.parametrize(("frequency", "delay"), [(1000.0, 0), (1000.0, 1), (250.0, 2)])
-def test_the_kernel_lifts_the_sampled_loop_as_numpy(frequency: float, delay: int) -> None:
+@pytest.mark.parametrize(
+    ("frequency", "delay", "friction"),
+    [(1000.0, 0, False), (1000.0, 1, False), (250.0, 2, False), (1000.0, 1, True)],
+)
+def test_the_kernel_lifts_the_sampled_loop_as_numpy(
+    frequency: float, delay: int, friction: bool
+) -> None:
     robot, traj, kp, kd, _ = _case("ur5")
+    if friction:  # both sides take the friction's damping in the open loop
+        from pd_ilc.model.friction import JointFriction
+        from pd_ilc.model.plant_changes import with_friction
+
+        robot = with_friction(robot, JointFriction(np.full(6, 0.8), np.full(6, 0.5), 0.05))
     t = np.linspace(0.0, 0.1, 101)
     controller = JointController(frequency, "zoh", delay)
     models = {
