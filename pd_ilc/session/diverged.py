@@ -24,12 +24,13 @@ runs away.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -38,10 +39,9 @@ from ..analysis.sampled_stability import SampledLoop, stable_beta
 from ..errors import DivergedTrialError, UnstableGainsError
 from ..model.robot import RobotModel
 from ..results.writer import ResultWriter
+from ._log_csv import TrialLog
 from ._units import DEGREES_MIN_ERROR, DEGREES_RATIO
-
-if TYPE_CHECKING:
-    from .commands import Command
+from .commands import Command, command_npz
 
 #: The default ``[session] max_error``: this fraction of each joint's range [rad or m].
 MAX_ERROR_FRACTION = 0.1
@@ -214,6 +214,59 @@ def stored_diverged(store: ResultWriter) -> list[dict[str, Any]]:
     return sorted(entries, key=order)
 
 
+def store_diverged(
+    store: ResultWriter,
+    log: TrialLog,
+    command: Command,
+    exc: DivergedTrialError,
+    *,
+    settings: dict[str, Any],
+    advice: str,
+    attempt: int,
+) -> tuple[dict[str, Any], DivergedTrialError]:
+    """Keep a diverged trial in a session folder: its log, the command it ran and why.
+
+    Args:
+        store: the session folder's writer.
+        log: the trial's log.
+        command: the command it ran.
+        exc: the divergence :func:`check_divergence` found.
+        settings: the session settings it ran with (described).
+        advice: what to change (:func:`divergence_advice`).
+        attempt: how many times this trial diverged before.
+
+    Returns:
+        The stored entry (as :func:`stored_diverged` reads it back) and the error to raise,
+        which names where the trial is kept and the advice.
+    """
+    j = command.trial
+    stem = f"{DIVERGED_FOLDER}/trial_{j:04d}_{attempt}"
+    entry = {
+        **exc.details,
+        "attempt": attempt,
+        "command": command.sha256,
+        "beta": command.beta,
+        "settings": settings,
+        "advice": advice,
+        "log": f"{stem}.npz",
+        "command_file": f"{stem}_command.npz",
+    }
+    buffer = io.BytesIO()
+    np.savez(buffer, allow_pickle=False, t=log.t, q=log.q, dq=log.dq, tau=log.tau)
+    store.write_bytes(f"{stem}.npz", buffer.getvalue())
+    store.write_bytes(f"{stem}_command.npz", command_npz(command))
+    store.write_json(f"{stem}.json", entry)
+    error = DivergedTrialError(
+        f"{exc}; the trial is stored as diverged ({store.root / stem}.json) and no "
+        f"command is written until the settings change: {advice}",
+        reason=exc.reason,
+        time=exc.time,
+        trial=j,
+        details=entry,
+    )
+    return entry, error
+
+
 def divergence_advice(command: Command, loop: SampledLoop | None, folder: Path) -> str:
     """What to change after a divergence with ``command``: cap beta, or lower the gains.
 
@@ -263,5 +316,6 @@ __all__ = [
     "check_divergence",
     "default_max_error",
     "divergence_advice",
+    "store_diverged",
     "stored_diverged",
 ]

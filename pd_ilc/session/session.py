@@ -57,7 +57,6 @@ table (:func:`~pd_ilc.config.experiment.read_session_table`)::
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import os
@@ -92,7 +91,13 @@ from .alignment import BagOptions, bag_log
 from .changes import CHANGES_FOLDER, SettingsChange, stored_changes
 from .commands import Command, check_feedforward, command_csv, command_npz
 from .commands import read_command as read_command_file
-from .diverged import DIVERGED_FOLDER, default_max_error, divergence_advice, stored_diverged
+from .diverged import (
+    DIVERGED_FOLDER,
+    default_max_error,
+    divergence_advice,
+    store_diverged,
+    stored_diverged,
+)
 from .recorded import TrialLog, log_from_arrays, read_log, recorded_trial
 from .settings import SessionSettings, session_settings
 
@@ -649,34 +654,17 @@ class IlcSession:
     ) -> DivergedTrialError:
         """Keep a diverged trial (its log, its command, why) and say what to change."""
         j = command.trial
-        settings = self.settings_for(j)
-        advice = divergence_advice(command, self._sampled_loop(), self.folder)
-        n = sum(1 for d in self._diverged if d["trial"] == j)
-        stem = f"{DIVERGED_FOLDER}/trial_{j:04d}_{n}"
-        entry = {
-            **exc.details,
-            "attempt": n,
-            "command": command.sha256,
-            "beta": command.beta,
-            "settings": settings.describe(),
-            "advice": advice,
-            "log": f"{stem}.npz",
-            "command_file": f"{stem}_command.npz",
-        }
-        buffer = io.BytesIO()
-        np.savez(buffer, allow_pickle=False, t=log.t, q=log.q, dq=log.dq, tau=log.tau)
-        self._store.write_bytes(f"{stem}.npz", buffer.getvalue())
-        self._store.write_bytes(f"{stem}_command.npz", command_npz(command))
-        self._store.write_json(f"{stem}.json", entry)
-        self._diverged.append(entry)
-        return DivergedTrialError(
-            f"{exc}; the trial is stored as diverged ({self.folder / stem}.json) and no "
-            f"command is written until the settings change: {advice}",
-            reason=exc.reason,
-            time=exc.time,
-            trial=j,
-            details=entry,
+        entry, error = store_diverged(
+            self._store,
+            log,
+            command,
+            exc,
+            settings=self.settings_for(j).describe(),
+            advice=divergence_advice(command, self._sampled_loop(), self.folder),
+            attempt=sum(1 for d in self._diverged if d["trial"] == j),
         )
+        self._diverged.append(entry)
+        return error
 
     # -- internals ----------------------------------------------------------------------
     def _change(
