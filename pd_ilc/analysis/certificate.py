@@ -59,6 +59,7 @@ from ..errors import ConfigError, PdIlcError
 from ..ilc.history import History
 from ..ilc.laws import LearningLaw
 from ..ilc.laws.base import previous_feedforward
+from ..ilc.laws.model_based import ModelBasedLaw
 from ..ilc.lifted import LiftedModel, lift_desired
 from ..model.controller import JointController
 from ..model.robot import RobotModel
@@ -454,6 +455,21 @@ def certify(
                 f"the missing feedforward grows there; a Q filter with a cut-off below "
                 f"{lo:.3g} Hz stops it"
             )
+    warnings.extend(_limits_warning(law))
     return Certificate(
         law=law.name, n_steps=int(t.size), pairs=tuple(pairs), warnings=tuple(warnings)
     )
+
+
+def _limits_warning(law: LearningLaw) -> list[str]:
+    """What the certificate leaves out where the law keeps a torque limit."""
+    if not isinstance(law, ModelBasedLaw) or law.torque_limit is None:
+        return []
+    how = getattr(law, "mode", None) or "clip"
+    kept = "constrained QP" if how == "hard" else "clipped"
+    return [
+        f"the law keeps a torque limit ({how!r}): this certifies its linear update, valid "
+        f"while no limit is active; a trial whose {kept} update has an active limit is not "
+        "linear in the error and is not covered (its history records the active "
+        "constraints per joint)"
+    ]

@@ -191,3 +191,25 @@ def test_sampled_loop_certificate_finds_the_band_where_the_replay_grows() -> Non
     assert any("exceeds 1 from" in w for w in switched.warnings)
     assert all(p.growth_band is None for p in certificates[filtered.name].pairs)
     assert certificates[filtered.name].to_dict()["pairs"][0]["growth_band"] is None
+
+
+@pytest.mark.parametrize("constraints", ["hard", "clip"])
+def test_a_law_with_a_torque_limit_is_certified_away_from_active_limits(constraints) -> None:
+    kw = dict(n_trials=2, duration=0.05, dt=1e-3)
+    plain = NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, linearize="desired", r=1e-10)
+    limited = NormOptimalLaw(
+        ROBOT,
+        TRAJ,
+        210.0,
+        210.0,
+        linearize="desired",
+        r=1e-10,
+        torque_limit=[80.0, 40.0],
+        constraints=constraints,
+    )
+    free, kept = certify(ROBOT, TRAJ, plain, **kw), certify(ROBOT, TRAJ, limited, **kw)
+    # the linear map is the same: the limits change only what is said about it
+    assert kept.pairs[0].norm == pytest.approx(free.pairs[0].norm, rel=1e-12)
+    assert not any("torque limit" in w for w in free.warnings)
+    (said,) = [w for w in kept.warnings if "torque limit" in w]
+    assert f"({constraints!r})" in said and "no limit is active" in said
