@@ -41,6 +41,7 @@ from ..errors import ConfigError
 from ..ilc.laws import LearningLaw
 from ..ilc.laws.model_based import ModelBasedLaw
 from ..ilc.lifted import LiftedModel, lift_desired
+from ..model.controller import JointController
 from ..model.parameter_set import ParameterSet
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
@@ -243,6 +244,7 @@ def certify_robust(
     refine: int = 2,
     iterations: int = ITERATIONS,
     progress: Callable[[RobustPoint], None] | None = None,
+    controller: JointController | None = None,
 ) -> RobustCertificate:
     """The worst case of ``law``'s map A_j(theta) = R - L_j G_j(theta) over a box of plants.
 
@@ -260,6 +262,9 @@ def certify_robust(
         refine: rounds that halve the spacing next to the worst point (>= 0).
         iterations: Lanczos steps per operator (:func:`~.certificate.map_norm_and_radius`).
         progress: called with each point once evaluated.
+        controller: the arm's joint controller: with ``hold = "zoh"`` every G (the
+            plant's and the law's model's) is the sampled loop's lifted model; None: the
+            continuous PD.
 
     Returns:
         The robust certificate (grid only: no bound between grid points).
@@ -303,7 +308,7 @@ def certify_robust(
         # The one place a plant becomes its G: the certificate reads it only through
         # LiftedModel.apply / adjoint (and the diagonal blocks of a sample-by-sample law).
         g = law.gains(j, nv)
-        return lift_desired(plant, trajectory, t, kp=g.kp, kd=g.kd)
+        return lift_desired(plant, trajectory, t, kp=g.kp, kd=g.kd, controller=controller)
 
     def learning(key: tuple[float, ...], plant_model: LiftedModel) -> Any:
         # The PD-type laws' L takes only the grid from a model: the plant's serves.

@@ -44,6 +44,15 @@ def add(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
+def print_controller(controller: Any) -> None:
+    """Say which loop the certificate is of, where the arm's controller is sampled."""
+    if controller is not None and controller.sampled:
+        print(
+            f"on the lifted model of the sampled joint loop: {controller.frequency:g} Hz, "
+            f"zero-order hold, delay {controller.delay} tick(s)"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     """Certify the cases, print one table per case."""
     if certify_robust.wanted(args):
@@ -60,12 +69,7 @@ def run(args: argparse.Namespace) -> int:
         f"pd-ilc {__version__}: certificate of {exp.name!r} along qd, "
         f"{exp.settings.n_trials} trials of {duration:g} s at dt = {exp.settings.dt:g} s"
     )
-    controller = exp.settings.controller
-    if controller is not None and controller.sampled:
-        print(
-            f"on the lifted model of the sampled joint loop: {controller.frequency:g} Hz, "
-            f"zero-order hold, delay {controller.delay} tick(s)"
-        )
+    print_controller(exp.settings.controller)
     report: dict[str, Any] = {}
     certified: dict[str, Any] = {}
     for name in names:

@@ -166,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
     from ..config.paper import resolve_experiment
     from ..errors import ConfigError
     from ._format import write_report
+    from .certify import print_controller
 
     box = parameter_set(args)
     exp = resolve_experiment(args.experiment)
@@ -177,6 +178,7 @@ def run(args: argparse.Namespace) -> int:
         f"pd-ilc {__version__}: robust certificate of {exp.name!r} along qd over {ranges}, "
         f"{exp.settings.n_trials} trials of {duration:g} s at dt = {exp.settings.dt:g} s"
     )
+    print_controller(exp.settings.controller)
     report: dict[str, Any] = {}
     certified: dict[str, Any] = {}
     for name in names:
@@ -193,6 +195,7 @@ def run(args: argparse.Namespace) -> int:
                 grid=args.grid,
                 refine=args.refine,
                 iterations=args.iterations,
+                controller=exp.settings.controller,
             )
         except ConfigError as exc:
             if exc.name != "law":

@@ -204,3 +204,26 @@ def test_bad_input_is_refused_with_the_fix() -> None:
         certify_robust(UR5, MOTION, law, other, **kw)
     with pytest.raises(ConfigError, match="at least 2 trials"):
         certify_robust(UR5, MOTION, law, box, n_trials=1, duration=0.05, dt=1e-3)
+
+
+@pytest.mark.parametrize(
+    "law", [FixedPDLaw(BASE.kp0, BASE.kd0), _norm_optimal(1e-9)], ids=["fixed", "norm-optimal"]
+)
+def test_under_a_sampled_controller_each_plant_is_certified_on_its_sampled_loop(law) -> None:
+    """At the URDF's point the robust norm is pd_ilc.certify's on the sampled loop."""
+    from pd_ilc.analysis.certificate import certify
+    from pd_ilc.model.controller import JointController
+
+    duration, dt = 0.04, 1e-3
+    size = (time_grid(duration, dt).size - 1) * UR5.nv
+    controller = JointController(frequency=1000.0, hold="zoh", delay=1)
+    kw = {"n_trials": 2, "duration": duration, "dt": dt, "iterations": size}
+    box = ParameterSet((PayloadRange(frame="tool0", low=0.0, high=2.0),))
+    sampled = certify_robust(UR5, MOTION, law, box, grid=2, refine=0, controller=controller, **kw)
+    continuous = certify_robust(UR5, MOTION, law, box, grid=2, refine=0, **kw)
+    nominal = certify(UR5, MOTION, law, controller=controller, **kw).pairs[0]
+    at_urdf = next(p for p in sampled.points if p.values == (0.0,))
+    assert at_urdf.norm == pytest.approx(nominal.norm, rel=1e-9)
+    # the loop matters: the continuous PD's map is another one
+    cont = next(p for p in continuous.points if p.values == (0.0,))
+    assert abs(cont.norm - at_urdf.norm) > 1e-6 * at_urdf.norm

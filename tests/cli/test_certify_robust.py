@@ -87,3 +87,20 @@ def test_bad_boxes_are_errors_that_name_the_fix(experiment, capsys, options, mes
     err = capsys.readouterr().err
     assert err.startswith("pd-ilc certify: error: ")
     assert re.search(message, err), err
+
+
+def test_an_experiment_with_a_sampled_controller_is_certified_on_its_sampled_loop(
+    tmp_path, capsys
+) -> None:
+    controller = '\n[controller]\nfrequency = 1000.0\nhold = "zoh"\ndelay = 1\n'
+    said, norms = [], []
+    for name, text in (("sampled", EXPERIMENT + controller), ("continuous", EXPERIMENT)):
+        path, out = tmp_path / f"{name}.toml", tmp_path / f"{name}.json"
+        path.write_text(text, encoding="utf-8")
+        argv = ["certify", str(path), "--payload", "tool:0:2", "--grid", "2", "--refine", "0"]
+        assert main([*argv, "--case", "fixed", "--json", str(out)]) == 0
+        said.append(capsys.readouterr().out)
+        norms.append(json.loads(out.read_text(encoding="utf-8"))["fixed"]["norm"])
+    assert "on the lifted model of the sampled joint loop: 1000 Hz, zero-order hold" in said[0]
+    assert "sampled joint loop" not in said[1]
+    assert norms[0] != norms[1]  # another loop, another map
