@@ -12,7 +12,14 @@ import pytest
 from pd_ilc.analysis.robust import GRID_ONLY, certify_robust
 from pd_ilc.config.experiment import load_experiment
 from pd_ilc.errors import ConfigError, DivergenceError, RobotModelError
-from pd_ilc.ilc import FixedPDLaw, NormOptimalLaw, PDFeedbackLaw, SwitchedPDLaw, run_ilc
+from pd_ilc.ilc import (
+    FixedPDLaw,
+    NormOptimalLaw,
+    PDFeedbackLaw,
+    QFilteredPDLaw,
+    SwitchedPDLaw,
+    run_ilc,
+)
 from pd_ilc.ilc.laws.registry import make_law
 from pd_ilc.ilc.lifted import lift_desired
 from pd_ilc.model.parameter_set import MassScaleRange, ParameterSet, PayloadRange
@@ -207,7 +214,13 @@ def test_bad_input_is_refused_with_the_fix() -> None:
 
 
 @pytest.mark.parametrize(
-    "law", [FixedPDLaw(BASE.kp0, BASE.kd0), _norm_optimal(1e-9)], ids=["fixed", "norm-optimal"]
+    "law",
+    [
+        FixedPDLaw(BASE.kp0, BASE.kd0),
+        QFilteredPDLaw(BASE.kp0, BASE.kd0, cutoff=20.0),
+        _norm_optimal(1e-9),
+    ],
+    ids=["fixed", "q-filtered", "norm-optimal"],
 )
 def test_under_a_sampled_controller_each_plant_is_certified_on_its_sampled_loop(law) -> None:
     """At the URDF's point the robust norm is pd_ilc.certify's on the sampled loop."""
