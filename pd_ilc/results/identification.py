@@ -8,9 +8,9 @@ complete); :func:`identify_folder` reads them (every file verified) and identifi
 - the robot: a session's experiment file (its fingerprint names it), else the robot a
   complete case's history records (its source, joints and locked joints, at the URDF
   loader's gravity); an experiment file or a robot given here overrides it;
-- the hold: ``"zoh"`` for a run with a sampled ``[controller]`` (its recorded torque row
-  k acts over [t_k, t_k+1)), else ``"continuous"`` (a continuous PD, or a session's logged
-  applied torque).
+- the hold: ``"zoh"`` for a run or a session with a sampled ``[controller]`` (its
+  recorded torque row k acts over [t_k, t_k+1), as the drive held it), else
+  ``"continuous"`` (a continuous PD).
 """
 
 from __future__ import annotations
@@ -106,8 +106,8 @@ def _case(store: ResultFolder, case: str | None) -> str:
 
 
 def _hold(store: ResultFolder) -> str:
-    if store.kind == "session":
-        return "continuous"
+    # A session's log holds the torque the drive applied at each tick: held until the next
+    # one where its [controller] is sampled (as a run's sampled trial), so both read alike.
     controller: Any = store.fingerprint.get("controller")
     if isinstance(controller, dict) and controller.get("hold") == "zoh":
         return "zoh"

@@ -125,3 +125,31 @@ def test_run_folder_names_its_robot_and_hold(tmp_path, capsys):
     assert "identification of ur5" in printed and "torque hold zoh" in printed
     row = next(line for line in printed.splitlines() if line.startswith("payload.m "))
     assert abs(float(row.split()[1]) - 2.0) < 0.02 * 2.0
+
+
+def test_a_session_folder_is_identified_from_its_recorded_logs(tmp_path, capsys):
+    """pd-ilc learn's folder: the logs of a plain sampled arm carrying the tool."""
+    from _sampled_arm import run_sampled_arm
+
+    from pd_ilc.session import IlcSession
+
+    root = Path(__file__).resolve().parents[2]
+    text = (root / "examples" / "ur5.toml").read_text(encoding="utf-8")
+    text = text.replace("trials = 6", "trials = 2").replace("duration = 5.0", "duration = 1.0")
+    path = tmp_path / "ur5.toml"
+    path.write_text(text + "\n[controller]\nfrequency = 1000.0\ndelay = 1\n", encoding="utf-8")
+    with IlcSession.start(path, tmp_path / "session") as session:
+        plant = ur5_plant(session.experiment.robot)
+        session.record(*run_sampled_arm(session.command, plant))
+        folder = session.folder
+    out = tmp_path / "identified.json"
+    # The session's fingerprint names its experiment, hence the robot: no --robot needed.
+    assert main(["identify", str(folder), "--payload", "tool0", "--json", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert "torque hold zoh" in said  # the session's [controller]
+    ident = Identification.load(out)
+    assert ident.payload is not None
+    # Read as held over each tick, the noise-free log gives the tool to 7e-8 relative;
+    # read as continuous (what a session's log was taken as) it was 2.8e-4 off.
+    assert abs(ident.payload.mass - PAYLOAD_MASS) < 1e-5 * PAYLOAD_MASS, ident.payload.mass
+    assert [fit.trial for fit in ident.trials] == [0]
