@@ -115,6 +115,7 @@ KINDS: dict[str, _Kind] = {
     ),
     "frame": _Kind((), "a frame name (a URDF link or joint name, e.g. 'tool0')", strings=True),
     "link": _Kind((), "a link name (a URDF link, e.g. 'wrist_3_link')", strings=True),
+    "joint": _Kind((), "a joint name (a URDF joint, e.g. 'elbow_joint')", strings=True),
     "changes": _Kind(
         ("collections.abc.Mapping",),
         "a mapping {first trial: payload mass [kg]}, e.g. {3: 2.0}",

@@ -14,13 +14,23 @@ through its forward and adjoint sweeps only). Its induced 2-norm and spectral ra
 from :func:`~.certificate.map_norm_and_radius`, the radius by ARPACK wherever L and G come
 from different models (A is then similar to no symmetric matrix).
 
-**The worst case over the box** is searched on a grid: ``grid`` evenly spaced values per
-parameter (ends included, every trial pair with its own gains), then ``refine`` rounds that
-halve the spacing next to the point of the largest norm, along each parameter, for the
-trial pair that attained it. Nothing bounds the norm between grid points (a Lipschitz bound
-needs the second derivatives of the dynamics in the parameters, which is not derived
-here): the result is labelled ``"grid only"`` with its resolution, the spacing left on
-each side of the worst point.
+**The worst case over the box** is searched in one of two ways (``search``), then
+``refine`` rounds halve the spacing next to the point of the largest norm, along each
+parameter, for the trial pair that attained it:
+
+- ``"grid"``: ``grid`` evenly spaced values per parameter (ends included, every trial pair
+  with its own gains): ``grid ** n`` points for n parameters;
+- ``"axes"``: for boxes of many parameters (an identification's confidence box), a search
+  that grows linearly with n: the box's nominal point (a range's middle where its nominal
+  value lies outside it), each parameter alone at either end
+  of its range (2 n + 1 points), then the vertex every parameter's worse end points to.
+  It finds the worst vertex where the norm grows monotonically along each parameter and
+  the parameters' effects add, which nothing checks: the result says so.
+
+Nothing bounds the norm between the points evaluated (a Lipschitz bound needs the second
+derivatives of the dynamics in the parameters, which is not derived here): the result is
+labelled ``"grid only"`` (or ``"axes and worst vertex only"``) with its resolution, the
+spacing left on each side of the worst point.
 """
 
 from __future__ import annotations
@@ -36,7 +46,7 @@ import numpy as np
 
 from .._arguments import check_arguments
 from .._files import atomic_write_text, storage_faults
-from .._validation import whole_number
+from .._validation import check_one_of, whole_number
 from ..errors import ConfigError
 from ..ilc.laws import LearningLaw
 from ..ilc.laws.model_based import ModelBasedLaw
@@ -49,6 +59,10 @@ from .certificate import ITERATIONS, learning_operator, map_norm_and_radius
 
 #: What bounds the norm between grid points: nothing yet.
 GRID_ONLY = "grid only"
+#: What bounds it after the axis search: nothing either, and only axes and one vertex seen.
+AXES_ONLY = "axes and worst vertex only"
+#: The searches of the box: a tensor grid, or the axes and the worst vertex.
+SEARCHES = ("grid", "axes")
 
 
 @dataclass(frozen=True)
@@ -92,12 +106,15 @@ class RobustCertificate:
         law: the law's name.
         n_steps: grid samples N of a trial.
         parameters: the box.
-        points: every point evaluated, the grid's first, in order.
-        grid: values per parameter of the first grid.
+        points: every point evaluated, the grid's (or the axes') first, in order.
+        grid: values per parameter of the first grid (the axis search: 3, the range's
+            ends and its nominal value).
         refinements: refinement rounds run.
         pairs: the trial pairs evaluated on the first grid (one per distinct gains).
-        bound: what bounds the norm between grid points (:data:`GRID_ONLY`).
+        bound: what bounds the norm between the points (:data:`GRID_ONLY`,
+            :data:`AXES_ONLY`).
         warnings: plain-language findings.
+        search: how the box was searched (:data:`SEARCHES`).
     """
 
     law: str
@@ -109,10 +126,12 @@ class RobustCertificate:
     pairs: tuple[int, ...]
     bound: str = GRID_ONLY
     warnings: tuple[str, ...] = ()
+    search: str = "grid"
 
     def __post_init__(self) -> None:
         if not self.points:
             raise ConfigError("a robust certificate needs at least one point", name="points")
+        check_one_of(self.search, SEARCHES, "search")
 
     @property
     def worst(self) -> RobustPoint:
@@ -155,12 +174,14 @@ class RobustCertificate:
     def resolution(self) -> tuple[float, ...]:
         """Per parameter, the largest gap to an evaluated neighbour of the worst point.
 
-        Along each parameter through the worst point (the others held): how far the grid
-        leaves unexplored on either side of it, in the parameter's unit.
+        Along each parameter through the worst point (the others held): how far the search
+        leaves unexplored on either side of it, in the parameter's unit (up to the range's
+        end where no point on that side was evaluated: after the axis search, a vertex's
+        resolution is its ranges' widths).
         """
         worst = self.worst.values
         out = []
-        for i in range(self.parameters.size):
+        for i, item in enumerate(self.parameters.ranges):
             line = sorted(
                 {
                     p.values[i]
@@ -169,9 +190,9 @@ class RobustCertificate:
                 }
             )
             at = line.index(worst[i])
-            gaps = [line[at] - line[at - 1]] if at > 0 else []
-            gaps += [line[at + 1] - line[at]] if at + 1 < len(line) else []
-            out.append(max(gaps) if gaps else 0.0)
+            below = line[at - 1] if at > 0 else item.low
+            above = line[at + 1] if at + 1 < len(line) else item.high
+            out.append(max(worst[i] - below, above - worst[i], 0.0))
         return tuple(out)
 
     def to_dict(self) -> dict[str, object]:
@@ -181,6 +202,7 @@ class RobustCertificate:
             "law": self.law,
             "n_steps": self.n_steps,
             "parameters": self.parameters.describe(),
+            "search": self.search,
             "grid": list(self.grid),
             "refinements": self.refinements,
             "pairs": list(self.pairs),
@@ -212,13 +234,24 @@ def _gain_key(law: LearningLaw, trial: int, nv: int) -> tuple[float, ...]:
 
 
 def _refined(
-    points: dict[tuple[float, ...], RobustPoint], worst: RobustPoint
+    points: dict[tuple[float, ...], RobustPoint],
+    worst: RobustPoint,
+    nominal: tuple[float, ...] | None = None,
 ) -> list[tuple[float, ...]]:
-    """Midpoints between the worst point and its evaluated neighbours along each parameter."""
+    """Midpoints between the worst point and its evaluated neighbours along each parameter.
+
+    With ``nominal`` (the axis search), a side with no evaluated neighbour takes the
+    nominal value as one when it lies on that side (a vertex: halfway back to the centre).
+    """
     new: list[tuple[float, ...]] = []
     w = worst.values
     for i in range(len(w)):
         line = sorted({v[i] for v in points if all(v[k] == w[k] for k in range(len(w)) if k != i)})
+        if nominal is not None and nominal[i] not in line:
+            lower = [v for v in line if v < w[i]]
+            upper = [v for v in line if v > w[i]]
+            if (not lower and nominal[i] < w[i]) or (not upper and nominal[i] > w[i]):
+                line = sorted([*line, nominal[i]])
         at = line.index(w[i])
         for side in (at - 1, at + 1):
             if 0 <= side < len(line):
@@ -243,6 +276,7 @@ def certify_robust(
     refine: int = 2,
     iterations: int = ITERATIONS,
     progress: Callable[[RobustPoint], None] | None = None,
+    search: str = "grid",
 ) -> RobustCertificate:
     """The worst case of ``law``'s map A_j(theta) = R - L_j G_j(theta) over a box of plants.
 
@@ -256,17 +290,21 @@ def certify_robust(
             evaluated.
         duration: trial length [s].
         dt: grid step [s].
-        grid: values per parameter (>= 2, ends included): one number, or one per parameter.
+        grid: values per parameter (>= 2, ends included): one number, or one per parameter
+            (the grid search only).
         refine: rounds that halve the spacing next to the worst point (>= 0).
         iterations: Lanczos steps per operator (:func:`~.certificate.map_norm_and_radius`).
         progress: called with each point once evaluated.
+        search: ``"grid"`` (the tensor grid, ``grid ** n`` points) or ``"axes"`` (the
+            nominal point, each parameter alone at its range's ends, then the vertex of
+            every parameter's worse end: 2 n + 2 points), see the module docstring.
 
     Returns:
-        The robust certificate (grid only: no bound between grid points).
+        The robust certificate (grid only: no bound between the points evaluated).
 
     Raises:
-        ConfigError: the law is not linear in the error, n_trials < 2, a bad grid or a bad
-            refine count.
+        ConfigError: the law is not linear in the error, n_trials < 2, a bad grid, a bad
+            refine count or an unknown search.
         RobotModelError: a range names a frame or link the robot lacks.
     """
     check_arguments(
@@ -286,7 +324,8 @@ def certify_robust(
             value=n_trials,
         )
     rounds = whole_number(refine, "refine", what="a number of refinement rounds >= 0")
-    counts = parameters.counts(grid)
+    check_one_of(search, SEARCHES, "search")
+    counts = parameters.counts(grid) if search == "grid" else (3,) * parameters.size
     parameters.check(robot)
     nv = robot.nv
     law.check(n_trials, nv)
@@ -343,13 +382,20 @@ def certify_robust(
         return point
 
     evaluated: dict[tuple[float, ...], RobustPoint] = {}
-    for values in parameters.grid(counts):
+    first = parameters.grid(counts) if search == "grid" else _axes(parameters)
+    for values in first:
         evaluated[values] = evaluate(values, list(pairs), refined=False)
+    nominal = None
+    if search == "axes":
+        nominal = _centre(parameters)
+        vertex = _worse_vertex(parameters, evaluated)
+        if vertex not in evaluated:
+            evaluated[vertex] = evaluate(vertex, list(pairs), refined=False)
     done = 0
     for _ in range(rounds):
         worst = max(evaluated.values(), key=lambda p: p.norm)
         key = _gain_key(law, worst.trial, nv)
-        new = _refined(evaluated, worst)
+        new = _refined(evaluated, worst, nominal)
         if not new:
             break
         for values in new:
@@ -363,8 +409,47 @@ def certify_robust(
         grid=counts,
         refinements=done,
         pairs=tuple(pairs.values()),
+        bound=GRID_ONLY if search == "grid" else AXES_ONLY,
+        search=search,
     )
     return _with_warnings(cert)
+
+
+def _centre(parameters: ParameterSet) -> tuple[float, ...]:
+    """Each range's nominal value, or its middle where the nominal lies outside it."""
+    return tuple(
+        r.nominal if r.low <= r.nominal <= r.high else 0.5 * (r.low + r.high)
+        for r in parameters.ranges
+    )
+
+
+def _axes(parameters: ParameterSet) -> list[tuple[float, ...]]:
+    """The centre (:func:`_centre`), then each parameter alone at its low and its high end."""
+    centre = _centre(parameters)
+    points = [centre]
+    for i, item in enumerate(parameters.ranges):
+        for end in (item.low, item.high):
+            point = _along(centre, i, end)
+            if point not in points:
+                points.append(point)
+    return points
+
+
+def _along(centre: tuple[float, ...], i: int, value: float) -> tuple[float, ...]:
+    """``centre`` with parameter ``i`` at ``value``."""
+    return (*centre[:i], value, *centre[i + 1 :])
+
+
+def _worse_vertex(
+    parameters: ParameterSet, evaluated: dict[tuple[float, ...], RobustPoint]
+) -> tuple[float, ...]:
+    """The vertex at each parameter's end of the larger norm (the high end on a tie)."""
+    centre = _centre(parameters)
+    vertex = []
+    for i, item in enumerate(parameters.ranges):
+        low, high = (evaluated[_along(centre, i, end)] for end in (item.low, item.high))
+        vertex.append(item.low if low.norm > high.norm else item.high)
+    return tuple(vertex)
 
 
 def _with_warnings(cert: RobustCertificate) -> RobustCertificate:

@@ -28,12 +28,11 @@ from numpy.typing import ArrayLike
 from .._files import atomic_write_text, check_format, make_folder, storage_faults
 from .._validation import FloatArray, as_float_array, check_finite, check_shape, frozen
 from ..errors import ConfigError, HistoryFormatError
+from ..model.estimate_ranges import INERTIAL_NAMES
 from ..model.friction import JointFriction
 from ..model.plant_changes import with_friction, with_payload
 from ..model.robot import RobotModel
 
-#: The ten inertial parameters of a body, in Pinocchio's order (``toDynamicParameters``).
-INERTIAL_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
 #: Where an inertial estimate sits: a payload on a frame, or a link's body.
 KINDS = ("payload", "link")
 

@@ -7,12 +7,14 @@ that changes the nominal robot through :mod:`pd_ilc.model.plant_changes`:
 
 - :class:`PayloadRange`: a rigid payload of ``low`` .. ``high`` [kg] at a frame;
 - :class:`MassScaleRange`: the mass and inertia of the body a link belongs to, times
-  ``low`` .. ``high``.
+  ``low`` .. ``high``;
+- :mod:`pd_ilc.model.estimate_ranges`: one identified parameter (an inertial parameter
+  of a body, a joint's friction coefficient) about its estimate.
 
 Every range has the same small interface (``name``, ``unit``, ``low``, ``high``,
 ``nominal``, :meth:`~ParameterRange.check`, :meth:`~ParameterRange.apply`), so another kind
-of range (an identified inertial parameter with its confidence interval, say) is one more
-class; :class:`ParameterSet` builds the plant at a point by applying the ranges in order.
+of range is one more class; :class:`ParameterSet` builds the plant at a point by applying
+the ranges in order.
 """
 
 from __future__ import annotations
@@ -37,10 +39,10 @@ from .robot import RobotModel
 class ParameterRange:
     """One parameter of a plant and its closed interval [low, high] (the shared part).
 
-    Subclasses set ``kind``, ``unit``, ``stage`` (ranges apply in increasing stage: the
-    links' own inertias before what is attached to them), ``minimum`` (the smallest
-    physical value) with ``open_minimum`` (whether the minimum itself is excluded), and
-    define :attr:`target`, :attr:`nominal` and :meth:`apply`.
+    Subclasses set ``kind``, ``_unit`` (or override :attr:`unit`), ``stage`` (ranges
+    apply in increasing stage: the links' own inertias before what is attached to them),
+    ``minimum`` (the smallest physical value) with ``open_minimum`` (whether the minimum
+    itself is excluded), and define :attr:`target`, :attr:`nominal` and :meth:`apply`.
 
     Attributes:
         low: the interval's lower end (in :attr:`unit`).
@@ -48,7 +50,7 @@ class ParameterRange:
     """
 
     kind: ClassVar[str] = ""
-    unit: ClassVar[str] = ""
+    _unit: ClassVar[str] = ""
     stage: ClassVar[int] = 0
     minimum: ClassVar[float] = -np.inf
     open_minimum: ClassVar[bool] = False
@@ -91,6 +93,11 @@ class ParameterRange:
             )
         object.__setattr__(self, "low", low)
         object.__setattr__(self, "high", high)
+
+    @property
+    def unit(self) -> str:
+        """The unit of ``low``, ``high`` and the parameter's values."""
+        return self._unit
 
     @property
     def target(self) -> str:
@@ -136,7 +143,7 @@ class PayloadRange(ParameterRange):
     """
 
     kind: ClassVar[str] = "payload"
-    unit: ClassVar[str] = "kg"
+    _unit: ClassVar[str] = "kg"
     stage: ClassVar[int] = 1  # after the links' scales: a payload is not scaled
     minimum: ClassVar[float] = 0.0
 
@@ -185,7 +192,7 @@ class MassScaleRange(ParameterRange):
     """
 
     kind: ClassVar[str] = "mass-scale"
-    unit: ClassVar[str] = "factor"
+    _unit: ClassVar[str] = "factor"
     minimum: ClassVar[float] = 0.0
     open_minimum: ClassVar[bool] = True
 
