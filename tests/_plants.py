@@ -67,3 +67,26 @@ def logged(trial: TrialResult, seed: int, q_std: float = 1e-6, dq_std: float = 1
 def true_friction(nv: int) -> JointFriction:
     """The plants' friction: viscous 0.8 N m s/rad, Coulomb 0.5 N m on every joint."""
     return JointFriction(np.full(nv, VISCOUS), np.full(nv, COULOMB))
+
+
+def wrist_identification(duration: float = 2.0):
+    """The UR5 example and what one logged trial identifies of it: (robot, identification).
+
+    The plant's wrist_3_link body is 1.5 times the URDF's, with :func:`true_friction`; the
+    trial (``duration`` [s], seed 0) identifies that body's ten parameters and the friction.
+    """
+    import dataclasses
+
+    from pd_ilc.ilc.identification import IdentificationSet, identify
+
+    robot, trajectory, t, gains = ur5_case(duration)
+    model = robot.model.copy()
+    joint = model.getJointId("wrist_3_joint")
+    body = robot.model.inertias[joint].copy()
+    model.inertias[joint] = pin.Inertia(1.5 * body.mass, body.lever, 1.5 * body.inertia)
+    plant = dataclasses.replace(robot, model=model)
+    trial = sampled_trial(
+        robot, plant, true_friction(robot.nv), trajectory, t, gains.kp0, gains.kd0
+    )
+    wanted = IdentificationSet(links=("wrist_3_link",), friction=True)
+    return robot, identify(robot, logged(trial, 0), wanted, hold="zoh")

@@ -101,8 +101,8 @@ def confidence_box(
                 if low < 0.0:
                     raise ConfigError(
                         f"{name} = {value:.4g} - {k:g} x {std:.3g} = {low:.4g} at -{k:g} sigma: "
-                        f"a friction coefficient must be >= 0; lower sigma to at most "
-                        f"{value / std:.4g}, or leave {name} out of the box",
+                        f"a friction coefficient must be >= 0; lower sigma (--sigma) to at "
+                        f"most {value / std:.4g}, or leave {name} out of the box (vary, --vary)",
                         name=name,
                         value=low,
                     )
@@ -121,11 +121,9 @@ def confidence_box(
 
 
 def _sigma(sigma: float) -> float:
-    try:
-        k = float(sigma)
-    except (TypeError, ValueError):
-        k = float("nan")
-    if isinstance(sigma, bool) or not np.isfinite(k) or k <= 0.0:
+    number = isinstance(sigma, int | float | np.integer | np.floating)
+    k = float(sigma) if number and not isinstance(sigma, bool) else float("nan")
+    if not np.isfinite(k) or k <= 0.0:
         raise ConfigError(
             f"sigma (the box's half-width in standard deviations) must be a finite number "
             f"> 0, e.g. 2, got {sigma!r}",
@@ -213,8 +211,8 @@ def _check_body(prefix: str, body: InertialEstimate, indices: list[int], k: floa
     if 0 in indices and mass - k * std_mass <= 0.0:
         raise ConfigError(
             f"{prefix}.m = {mass:.4g} - {k:g} x {std_mass:.3g} = {mass - k * std_mass:.4g} kg "
-            f"at -{k:g} sigma: a mass must be > 0; lower sigma to below {mass / std_mass:.4g}, "
-            f"or leave {prefix}.m out of the box",
+            f"at -{k:g} sigma: a mass must be > 0; lower sigma (--sigma) to below "
+            f"{mass / std_mass:.4g}, or leave {prefix}.m out of the box (vary, --vary)",
             name=f"{prefix}.m",
             value=mass - k * std_mass,
         )
@@ -228,6 +226,14 @@ def _check_body(prefix: str, body: InertialEstimate, indices: list[int], k: floa
         )
     limit, signs = largest_consistent_sigma(body.parameters, body.std, indices)
     if limit <= k:
+        # the mass and first moment alone often stay consistent where the rotational
+        # inertia (the least excited) does not
+        moments = [i for i in indices if i < 4]
+        alone = ""
+        if len(moments) < len(indices) and moments:
+            bound, _ = largest_consistent_sigma(body.parameters, body.std, moments)
+            if bound > k:
+                alone = f"; its mass and first moment alone stay consistent: '{prefix}.m*'"
         vertex = ", ".join(
             f"{prefix}.{INERTIAL_NAMES[i]} {'+' if s > 0 else '-'}{k:g} sigma"
             for i, s in zip(indices, signs, strict=True)
@@ -235,8 +241,9 @@ def _check_body(prefix: str, body: InertialEstimate, indices: list[int], k: floa
         raise ConfigError(
             f"the {prefix}'s inertial parameters at {k:g} sigma are no physical body at the "
             f"box's vertex ({vertex}): its pseudo-inertia is not positive definite there; "
-            f"lower sigma to below {limit:.3g}, or leave {prefix}'s inertial parameters out "
-            f"of the box (vary), or identify from trials that excite them more",
+            f"lower sigma (--sigma) to below {limit:.3g}, leave {prefix}'s inertial "
+            f"parameters out of the box or vary fewer of them (vary, --vary{alone}), or "
+            "identify from trials that excite them more",
             name=prefix,
             value=k,
         )

@@ -2,12 +2,18 @@
 
 The options of the robust certificate (:func:`pd_ilc.analysis.robust.certify_robust`) and
 their command: each case's law keeps the experiment's robot as its model while the plant
-ranges over the box the options give.
+ranges over the box the options give. With ``--identified FILE --sigma K`` the box is the
+identification's confidence box (:func:`pd_ilc.analysis.confidence_box.confidence_box`):
+the plant is the identified robot with its identified parameters within +-K standard
+deviations, and a model-based law learns on the identified robot (as it would after the
+identification).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import math
 from pathlib import Path
 from typing import Any
 
@@ -89,17 +95,45 @@ def add_options(p: argparse.ArgumentParser) -> None:
     )
     group.add_argument(
         "--identified",
-        metavar="DIR",
-        help="the confidence box of an identification (needs an identification; not "
-        "available in this version)",
+        metavar="FILE",
+        help="the confidence box of an identification: the JSON file `pd-ilc identify "
+        "--json FILE` wrote (with --sigma); the plant is the identified robot, a "
+        "model-based law learns on it",
     )
     group.add_argument(
         "--sigma",
-        type=float,
+        type=_sigma,
         metavar="K",
-        help="the half-width of the identification's box in standard deviations (with "
-        "--identified)",
+        help="the half-width of the identification's box in standard deviations, > 0 "
+        "(with --identified)",
     )
+    group.add_argument(
+        "--vary",
+        action="append",
+        metavar="NAME",
+        help="an identified parameter the box ranges over, by name or pattern (e.g. "
+        "'payload.m', '*.viscous'; repeatable; default every one with a nonzero std; the "
+        "others stay at their estimates)",
+    )
+    group.add_argument(
+        "--search",
+        choices=("grid", "axes"),
+        default=None,
+        help="grid: every combination of --grid values; axes: the centre, each parameter "
+        "alone at its ends, then the worst vertex (2n+2 points; default with --identified)",
+    )
+
+
+def _sigma(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value) or value <= 0.0:
+        raise argparse.ArgumentTypeError(
+            f"expected a number of standard deviations > 0 (e.g. 2), got {text!r}"
+        )
+    return value
 
 
 def _grid_size(text: str) -> int:
@@ -114,35 +148,75 @@ def _grid_size(text: str) -> int:
 def wanted(args: argparse.Namespace) -> bool:
     """Whether the command line asks for the robust certificate."""
     return bool(
-        args.payload or args.mass_scale or args.identified is not None or args.sigma is not None
+        args.payload
+        or args.mass_scale
+        or args.identified is not None
+        or args.sigma is not None
+        or args.vary
     )
 
 
-def parameter_set(args: argparse.Namespace) -> Any:
-    """The box of the command line (payloads, then mass scales).
+def identification(args: argparse.Namespace) -> Any:
+    """The identification ``--identified`` names, or None.
 
     Raises:
-        ConfigError: ``--sigma`` without ``--identified``, ``--identified`` at all (no
-            identification in this version), ``--observe`` with a range, or a bad refine.
+        ConfigError: ``--sigma`` or ``--vary`` without ``--identified``, ``--identified``
+            without ``--sigma``, with ``--payload`` or ``--mass-scale``, or a folder.
+        HistoryFormatError: the file is missing, or not an identification.
+    """
+    from ..errors import ConfigError
+    from ..ilc.identified import Identification
+
+    if args.identified is None:
+        for given, flag in ((args.sigma, "--sigma"), (args.vary, "--vary")):
+            if given is not None:
+                shown = f"{given:g}" if isinstance(given, float) else " ".join(given)
+                raise ConfigError(
+                    f"{flag} {shown} needs an identification: give --identified FILE (what "
+                    "`pd-ilc identify --json FILE` wrote) with it, or a range with --payload "
+                    "or --mass-scale",
+                    name=flag.lstrip("-"),
+                    value=given,
+                )
+        return None
+    if args.sigma is None:
+        raise ConfigError(
+            f"--identified {args.identified} needs the box's half-width: give --sigma K "
+            "(standard deviations, e.g. --sigma 2)",
+            name="sigma",
+            value=None,
+        )
+    if args.payload or args.mass_scale:
+        raise ConfigError(
+            "--identified gives the box by itself (the identified parameters); leave out "
+            "--payload and --mass-scale, or --identified",
+            name="identified",
+            value=args.identified,
+        )
+    if Path(args.identified).is_dir():
+        raise ConfigError(
+            f"--identified {args.identified} is a folder; give the JSON file `pd-ilc "
+            "identify ... --json FILE` wrote",
+            name="identified",
+            value=args.identified,
+        )
+    return Identification.load(args.identified)
+
+
+def parameter_set(args: argparse.Namespace, identified: Any = None) -> Any:
+    """The box of the command line (payloads, then mass scales; or the identification's).
+
+    Args:
+        args: the parsed command line.
+        identified: the identification of ``--identified`` (:func:`identification`).
+
+    Raises:
+        ConfigError: ``--observe`` with a range, a bad refine, or a confidence box that
+            leaves the physical values (:func:`~pd_ilc.analysis.confidence_box.confidence_box`).
     """
     from ..errors import ConfigError
     from ..model.parameter_set import ParameterSet
 
-    if args.sigma is not None and args.identified is None:
-        raise ConfigError(
-            f"--sigma {args.sigma:g} needs an identification: give --identified DIR (the "
-            "folder of an identification) with it, or a range with --payload or --mass-scale",
-            name="sigma",
-            value=args.sigma,
-        )
-    if args.identified is not None:
-        raise ConfigError(
-            f"--identified {args.identified}: certifying over an identification's confidence "
-            "box needs an identification, which this version of pd-ilc cannot read yet; give "
-            "the ranges with --payload FRAME:MIN:MAX or --mass-scale LINK:MIN:MAX",
-            name="identified",
-            value=args.identified,
-        )
     if args.observe:
         raise ConfigError(
             "--observe simulates the experiment's own plant, not the box of a robust "
@@ -156,6 +230,10 @@ def parameter_set(args: argparse.Namespace) -> Any:
             name="refine",
             value=args.refine,
         )
+    if identified is not None:
+        from ..analysis.confidence_box import confidence_box
+
+        return confidence_box(identified, args.sigma, vary=args.vary)
     return ParameterSet((*(args.payload or ()), *(args.mass_scale or ())))
 
 
@@ -167,25 +245,37 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import ConfigError
     from ._format import write_report
 
-    box = parameter_set(args)
+    identified = identification(args)
+    box = parameter_set(args, identified)
     exp = resolve_experiment(args.experiment)
-    box.check(exp.robot)  # an unknown frame or link, before any case is certified
+    # The plant's base: the experiment's robot, or the identified one the box moves.
+    robot = exp.robot if identified is None else identified.robot_model(exp.robot)
+    box.check(robot)  # an unknown frame or link, before any case is certified
+    search = args.search or ("grid" if identified is None else "axes")
     duration = exp.settings.duration if args.duration is None else args.duration
     names = [c.name for c in exp.cases] if not args.case else list(args.case)
-    ranges = ", ".join(f"{r.name} {r.low:g} .. {r.high:g} [{r.unit}]" for r in box.ranges)
+    if identified is None:
+        over = ", ".join(f"{r.name} {r.low:g} .. {r.high:g} [{r.unit}]" for r in box.ranges)
+    else:
+        over = (
+            f"the identification {args.identified} at +-{args.sigma:g} sigma ({box.size} "
+            f"parameters; a model-based law learns on the identified robot)"
+        )
     print(
-        f"pd-ilc {__version__}: robust certificate of {exp.name!r} along qd over {ranges}, "
-        f"{exp.settings.n_trials} trials of {duration:g} s at dt = {exp.settings.dt:g} s"
+        f"pd-ilc {__version__}: robust certificate of {exp.name!r} along qd over {over}, "
+        f"{exp.settings.n_trials} trials of {duration:g} s at dt = {exp.settings.dt:g} s, "
+        f"{search} search"
     )
     report: dict[str, Any] = {}
     certified: dict[str, Any] = {}
     for name in names:
         spec = exp.run_of(name).replace(duration=duration)
+        law, model = _law_on(spec.law, robot, identified is not None)
         try:
             cert = certify_robust(
-                exp.robot,
+                robot,
                 exp.trajectory,
-                spec.law,
+                law,
                 box,
                 n_trials=exp.settings.n_trials,
                 duration=duration,
@@ -193,6 +283,7 @@ def run(args: argparse.Namespace) -> int:
                 grid=args.grid,
                 refine=args.refine,
                 iterations=args.iterations,
+                search=search,
             )
         except ConfigError as exc:
             if exc.name != "law":
@@ -200,8 +291,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"\ncase {name!r}: not certified: {exc}")
             report[name] = {"certified": False, "reason": str(exc)}
             continue
-        _print(name, cert)
-        report[name] = {"certified": True, **cert.to_dict()}
+        _print(name, cert, model)
+        report[name] = {"certified": True, "model": model, **cert.to_dict()}
         certified[name] = cert
 
     def save_figure(path: Path) -> None:
@@ -213,17 +304,27 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _print(name: str, cert: Any) -> None:
-    names, units = cert.parameters.names, cert.parameters.units
-    print(f"\ncase {name!r} (law {cert.law}): {len(cert.points)} plants, pairs {list(cert.pairs)}")
-    header = " ".join(f"{n + ' [' + u + ']':>24}" for n, u in zip(names, units, strict=True))
-    print(f"{header} {'norm':>10} {'radius':>10} {'pair':>6}")
-    for p in sorted(cert.points, key=lambda p: p.values):
-        cells = " ".join(f"{v:>24.6g}" for v in p.values)
-        mark = " (refined)" if p.refined else ""
-        print(
-            f"{cells} {p.norm:>10.6f} {p.spectral_radius:>10.6f} {p.trial:>3}->{p.trial + 1}{mark}"
-        )
+def _law_on(law: Any, robot: Any, identified: bool) -> tuple[Any, str]:
+    """The law to certify and what its model is: a model-based law's is the identified robot."""
+    from ..ilc.laws.model_based import ModelBasedLaw
+
+    if not isinstance(law, ModelBasedLaw):
+        return law, "none (the law's update takes no model)"
+    if not identified:
+        return law, f"{law.robot.name} (the experiment's robot)"
+    return dataclasses.replace(law, robot=robot), f"{robot.name} (the identified robot)"
+
+
+def _print(name: str, cert: Any, model: str) -> None:
+    names = cert.parameters.names
+    print(
+        f"\ncase {name!r} (law {cert.law}, model {model}): {len(cert.points)} plants, "
+        f"pairs {list(cert.pairs)}"
+    )
+    if cert.search == "axes":
+        _print_axes(cert)
+    else:
+        _print_grid(cert)
     at = ", ".join(f"{n} = {v:g}" for n, v in zip(names, cert.worst.values, strict=True))
     step = ", ".join(f"{n} {r:g}" for n, r in zip(names, cert.resolution, strict=True))
     print(
@@ -232,3 +333,46 @@ def _print(name: str, cert: Any) -> None:
     )
     for warning in cert.warnings:
         print(f"warning: {warning}")
+
+
+def _print_axes(cert: Any) -> None:
+    """One line per parameter: its ends and the norm there, the others at the centre."""
+    ranges = cert.parameters.ranges
+    first = cert.points[0]  # the axis search evaluates the centre first
+    at = {p.values: p for p in cert.points}
+    print(f"centre: norm {first.norm:.6f}, radius {first.spectral_radius:.6f}")
+    width = max(len(f"{r.name} [{r.unit}]") for r in ranges)
+    print(
+        f"{'parameter':<{width}} {'low':>12} {'high':>12} {'norm at low':>12} {'norm at high':>12}"
+    )
+    effects = []
+    for i, item in enumerate(ranges):
+        norms = []
+        for end in (item.low, item.high):
+            point = at.get((*first.values[:i], end, *first.values[i + 1 :]))
+            norms.append(math.nan if point is None else point.norm)
+        effects.append((max(norms), item.name))
+        label = f"{item.name} [{item.unit}]"
+        print(
+            f"{label:<{width}} {item.low:>12.6g} {item.high:>12.6g} {norms[0]:>12.6f} "
+            f"{norms[1]:>12.6f}"
+        )
+    norm, worst = max(effects)
+    print(f"largest norm of one parameter alone: {norm:.6f} ({worst})")
+    for p in cert.points:
+        moved = sum(v != c for v, c in zip(p.values, first.values, strict=True))
+        if p.refined or moved > 1:
+            what = "refined" if p.refined else "worse vertex"
+            print(f"{what}: norm {p.norm:.6f}, radius {p.spectral_radius:.6f}")
+
+
+def _print_grid(cert: Any) -> None:
+    names, units = cert.parameters.names, cert.parameters.units
+    header = " ".join(f"{n + ' [' + u + ']':>24}" for n, u in zip(names, units, strict=True))
+    print(f"{header} {'norm':>10} {'radius':>10} {'pair':>6}")
+    for p in sorted(cert.points, key=lambda p: p.values):
+        cells = " ".join(f"{v:>24.6g}" for v in p.values)
+        mark = " (refined)" if p.refined else ""
+        print(
+            f"{cells} {p.norm:>10.6f} {p.spectral_radius:>10.6f} {p.trial:>3}->{p.trial + 1}{mark}"
+        )

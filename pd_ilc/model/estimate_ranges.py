@@ -145,10 +145,17 @@ class InertialParameterRange(ParameterRange):
         moved[self.index] = value
         model = robot.model.copy()
         # The joint's body holds the identified body (and what else the link carries):
-        # take the identified one out, put the moved one in.
+        # take the identified one out, put the moved one in, in the dynamic parameters,
+        # where a sum of bodies is linear (a difference of pin.Inertia is not defined when
+        # nothing else is on the joint: zero mass).
         before = placement.act(pin.Inertia.FromDynamicParameters(estimate))
         after = placement.act(pin.Inertia.FromDynamicParameters(moved))
-        model.inertias[joint] = model.inertias[joint] - before + after
+        total = (
+            model.inertias[joint].toDynamicParameters()
+            - before.toDynamicParameters()
+            + after.toDynamicParameters()
+        )
+        model.inertias[joint] = pin.Inertia.FromDynamicParameters(total)
         return dataclasses.replace(robot, model=model)
 
     def describe(self) -> dict[str, Any]:

@@ -8,8 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _plants import wrist_identification
 
-from pd_ilc.analysis.robust import GRID_ONLY, certify_robust
+from pd_ilc.analysis.certificate import certify
+from pd_ilc.analysis.confidence_box import confidence_box
+from pd_ilc.analysis.robust import AXES_ONLY, GRID_ONLY, certify_robust
 from pd_ilc.config.experiment import load_experiment
 from pd_ilc.errors import ConfigError, DivergenceError, RobotModelError
 from pd_ilc.ilc import FixedPDLaw, NormOptimalLaw, PDFeedbackLaw, SwitchedPDLaw, run_ilc
@@ -204,3 +207,64 @@ def test_bad_input_is_refused_with_the_fix() -> None:
         certify_robust(UR5, MOTION, law, other, **kw)
     with pytest.raises(ConfigError, match="at least 2 trials"):
         certify_robust(UR5, MOTION, law, box, n_trials=1, duration=0.05, dt=1e-3)
+    with pytest.raises(ConfigError, match=r"search must be one of \['grid', 'axes'\]"):
+        certify_robust(UR5, MOTION, law, box, search="random", **kw)
+
+
+@pytest.fixture(scope="module")
+def identified():
+    """The identified UR5 (a 2 s trial: its wrist body and friction) and its 2-sigma box."""
+    robot, ident = wrist_identification()
+    box = confidence_box(ident, 2.0, vary=["wrist_3_link.m*", "*.viscous"])
+    return ident.robot_model(robot), box
+
+
+def test_the_axis_search_evaluates_the_centre_each_end_and_the_worse_vertex(identified) -> None:
+    """2 n + 1 points on the axes, then the vertex; each norm is certify's for that plant."""
+    plant, box = identified
+    law = FixedPDLaw(BASE.kp0, BASE.kd0)
+    duration, dt, n = 0.03, 1e-3, box.size
+    size = (time_grid(duration, dt).size - 1) * plant.nv
+    kw = {"n_trials": 2, "duration": duration, "dt": dt, "iterations": size}
+    cert = certify_robust(plant, MOTION, law, box, refine=0, search="axes", **kw)
+    assert n == 10 and len(cert.points) == 2 * n + 2
+    assert cert.bound == AXES_ONLY and cert.search == "axes" and cert.grid == (3,) * n
+    centre = cert.points[0].values
+    assert centre == box.nominal
+    ends = {p.values: p.norm for p in cert.points[1 : 2 * n + 1]}
+    for i, item in enumerate(box.ranges):
+        for end in (item.low, item.high):
+            assert (*centre[:i], end, *centre[i + 1 :]) in ends
+    vertex = cert.points[-1]
+    for i, item in enumerate(box.ranges):
+        low = ends[(*centre[:i], item.low, *centre[i + 1 :])]
+        high = ends[(*centre[:i], item.high, *centre[i + 1 :])]
+        assert vertex.values[i] == (item.low if low > high else item.high)
+    assert cert.norm == max(p.norm for p in cert.points)
+    # the plants differ: the search saw something to compare
+    assert max(ends.values()) - min(ends.values()) > 1e-9
+    # at a point, the robust norm is the single-plant certificate's (the PD law's L takes no
+    # model, so certifying the plant itself is the same map)
+    for point in (cert.points[0], cert.points[2 * n], vertex):
+        single = certify(box.plant(plant, point.values), MOTION, law, **kw)
+        assert point.norm == pytest.approx(single.pairs[0].norm, rel=1e-9)
+        assert point.spectral_radius == pytest.approx(single.pairs[0].spectral_radius, rel=1e-9)
+
+
+def test_refinement_after_the_axis_search_moves_halfway_back_to_the_centre(identified) -> None:
+    plant, box = identified
+    law = FixedPDLaw(BASE.kp0, BASE.kd0)
+    kw = {"n_trials": 2, "duration": 0.04, "dt": 1e-3, "search": "axes"}
+    coarse = certify_robust(plant, MOTION, law, box, refine=0, **kw)
+    fine = certify_robust(plant, MOTION, law, box, refine=1, **kw)
+    widths = tuple(r.high - r.low for r in box.ranges)
+    worst = coarse.worst.values
+    assert worst == coarse.points[-1].values  # the vertex is the worst
+    assert coarse.resolution == pytest.approx(widths, rel=1e-12)  # nothing else on its lines
+    added = [p for p in fine.points if p.refined]
+    assert len(added) == box.size and fine.refinements == 1
+    centre = box.nominal
+    for p in added:
+        (i,) = [k for k in range(box.size) if p.values[k] != worst[k]]
+        assert p.values[i] == pytest.approx(0.5 * (worst[i] + centre[i]), rel=1e-15)
+    assert fine.norm >= coarse.norm
