@@ -19,11 +19,12 @@ from .figure_sets import (
     save_paper_figures,
     save_sweep_figures,
 )
-from .robust import plot_robust_certificate, save_robust_figure
+from .robust import plot_axis_search, plot_robust_certificate, save_robust_figure
 from .sweep import plot_sweep_heatmap, plot_sweep_lines, plot_sweep_side_by_side
 from .tracking import plot_convergence, plot_final_tracking, plot_tracking
 
 __all__ = [
+    "plot_axis_search",
     "plot_certificate",
     "plot_comparison",
     "plot_comparison_grid",

@@ -28,7 +28,8 @@ def plot_robust_certificate(cert: RobustCertificate, ax: Axes | None = None) -> 
     One parameter: the norm (s) and the spectral radius (o) against it, refined points
     filled, the worst point circled, a line at 1. Two parameters: every point coloured by
     its norm (a colour bar), the worst point circled, and where the points allow it the
-    contour norm = 1.
+    contour norm = 1. The axis search (any number of parameters):
+    :func:`plot_axis_search`.
 
     Args:
         cert: a :class:`~pd_ilc.analysis.robust.RobustCertificate`.
@@ -40,6 +41,8 @@ def plot_robust_certificate(cert: RobustCertificate, ax: Axes | None = None) -> 
     Raises:
         ConfigError: the box has more than two parameters.
     """
+    if cert.search == "axes":
+        return plot_axis_search(cert, ax=ax)
     size = cert.parameters.size
     if size > 2:
         raise ConfigError(
@@ -84,10 +87,66 @@ def plot_robust_certificate(cert: RobustCertificate, ax: Axes | None = None) -> 
     return handles
 
 
+def plot_axis_search(cert: RobustCertificate, ax: Axes | None = None) -> list[Any]:
+    """The axis search's findings: how far each parameter alone moves the norm.
+
+    One row per parameter, largest effect on top: the norm at its low end (left bar) and
+    its high end (right bar) minus the norm at the centre, the others at the centre; the
+    title gives the centre's, the worse vertex's and the worst norm.
+
+    Args:
+        cert: a certificate of ``search="axes"``.
+        ax: the axes to draw on; default a new figure.
+
+    Returns:
+        The bar containers drawn.
+
+    Raises:
+        ConfigError: the certificate is not of the axis search.
+    """
+    if cert.search != "axes":
+        raise ConfigError(
+            f"plot_axis_search shows an axis search, this certificate's search is "
+            f"{cert.search!r}; use plot_robust_certificate",
+            name="search",
+            value=cert.search,
+        )
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(6.5, 0.6 + 0.3 * cert.parameters.size))
+    centre = cert.points[0]  # the axis search evaluates the centre first
+    at = {p.values: p.norm for p in cert.points}
+    rows = []
+    for i, item in enumerate(cert.parameters.ranges):
+        ends = [
+            (*centre.values[:i], end, *centre.values[i + 1 :]) for end in (item.low, item.high)
+        ]
+        low, high = (at.get(end, centre.norm) - centre.norm for end in ends)
+        rows.append((max(abs(low), abs(high)), _label(cert, i), low, high))
+    rows.sort()
+    y = np.arange(len(rows))
+    handles: list[Any] = [
+        ax.barh(y, [r[2] for r in rows], color="tab:blue", label="at the low end"),
+        ax.barh(y, [r[3] for r in rows], color="tab:orange", alpha=0.7, label="at the high end"),
+    ]
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.set_yticks(y, [r[1] for r in rows], fontsize=7)
+    vertex = [p for p in cert.points if not p.refined][-1]
+    ax.set(
+        xlabel="norm of A minus the centre's",
+        title=f"{cert.law}: centre {centre.norm:.4g}, vertex {vertex.norm:.4g}, worst "
+        f"{cert.norm:.4g}",
+    )
+    ax.legend(fontsize=7)
+    return handles
+
+
 def save_robust_figure(certificates: Mapping[str, RobustCertificate], path: str | Path) -> Path:
     """Write :func:`plot_robust_certificate` of each case side by side as a PNG file.
 
-    A case over more than two parameters gets a blank panel that says so.
+    A case of the axis search gets :func:`plot_axis_search`; one over more than two
+    parameters on a grid gets a blank panel that says so.
 
     Args:
         certificates: case name -> its robust certificate.
@@ -98,9 +157,14 @@ def save_robust_figure(certificates: Mapping[str, RobustCertificate], path: str 
     """
     plt = _pyplot()
     count = max(len(certificates), 1)
-    fig, axes = plt.subplots(1, count, figsize=(6.5 * count, 4.0), squeeze=False)
+    rows = [c.parameters.size for c in certificates.values() if c.search == "axes"]
+    height = max([4.0, *(0.8 + 0.25 * n for n in rows)])  # one bar row per parameter
+    fig, axes = plt.subplots(1, count, figsize=(6.5 * count, height), squeeze=False)
     for ax, (name, cert) in zip(axes[0], certificates.items(), strict=False):
-        if cert.parameters.size <= 2:
+        if cert.search == "axes":
+            plot_axis_search(cert, ax=ax)
+            ax.set_title(f"{name}: worst norm {cert.norm:.4g} ({cert.bound})")
+        elif cert.parameters.size <= 2:
             plot_robust_certificate(cert, ax=ax)
             ax.set_title(f"{name}: worst norm {cert.norm:.4g}")
         else:
