@@ -14,11 +14,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _plants import wrist_identification
 from _toml import PAPER_TRAJECTORY, SATURATING_MOVE, case_table, experiment_text, run_table
 from _toml import ROBOT as ROBOT_TOML
 
 import pd_ilc
-from pd_ilc.cli.certify_robust import parameter_set as robust_box
+from pd_ilc.analysis.confidence_box import confidence_box
+from pd_ilc.cli.certify_robust import identification as robust_identification
 from pd_ilc.config.experiment import load_experiment
 from pd_ilc.errors import (
     ConfigError,
@@ -442,12 +444,19 @@ def _cases() -> list[tuple[str, Callable, type[Exception], str]]:
         ),
         (
             "robust-sigma-without-identification",
-            lambda p, r: robust_box(
-                Namespace(payload=None, mass_scale=None, identified=None, sigma=2.0, observe=False)
+            lambda p, r: robust_identification(
+                Namespace(payload=None, mass_scale=None, identified=None, sigma=2.0, vary=None)
             ),
             ConfigError,
-            r"--sigma 2 needs an identification: give --identified DIR \(the folder of an "
-            r"identification\) with it, or a range with --payload or --mass-scale",
+            r"--sigma 2 needs an identification: give --identified FILE \(what `pd-ilc "
+            r"identify --json FILE` wrote\) with it, or a range with --payload or --mass-scale",
+        ),
+        (
+            "robust-identified-unphysical",
+            lambda p, r: confidence_box(wrist_identification()[1], 2000.0, vary="*.m"),
+            ConfigError,
+            r"wrist_3_link\.m = 0\.28\d* - 2000 x \d.* kg at -2000 sigma: a mass must be > 0; "
+            r"lower sigma \(--sigma\) to below \d+",
         ),
         (
             "divergence-integrator",

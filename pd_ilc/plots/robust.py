@@ -163,7 +163,7 @@ def save_robust_figure(certificates: Mapping[str, RobustCertificate], path: str 
     for ax, (name, cert) in zip(axes[0], certificates.items(), strict=False):
         if cert.search == "axes":
             plot_axis_search(cert, ax=ax)
-            ax.set_title(f"{name}: worst norm {cert.norm:.4g} ({cert.bound})")
+            ax.set_title(f"{name}: worst norm {cert.norm:.4g}")
         elif cert.parameters.size <= 2:
             plot_robust_certificate(cert, ax=ax)
             ax.set_title(f"{name}: worst norm {cert.norm:.4g}")
