@@ -22,10 +22,11 @@ parameter, for the trial pair that attained it:
   with its own gains): ``grid ** n`` points for n parameters;
 - ``"axes"``: for boxes of many parameters (an identification's confidence box), a search
   that grows linearly with n: the box's nominal point (a range's middle where its nominal
-  value lies outside it), each parameter alone at either end
-  of its range (2 n + 1 points), then the vertex every parameter's worse end points to.
-  It finds the worst vertex where the norm grows monotonically along each parameter and
-  the parameters' effects add, which nothing checks: the result says so.
+  value lies outside it), each parameter alone at either end of its range (2 n + 1
+  points), then the vertex every parameter's worse end points to; refinement then moves
+  the worst point's parameters halfway back to the centre where nothing lies between. It
+  finds the worst vertex where the norm grows monotonically along each parameter and the
+  parameters' effects add, which nothing checks: the result says so.
 
 Nothing bounds the norm between the points evaluated (a Lipschitz bound needs the second
 derivatives of the dynamics in the parameters, which is not derived here): the result is

@@ -153,3 +153,12 @@ def test_an_unphysical_identified_box_is_one_line_naming_the_fix(identified, cap
     assert err.count("\n") == 1 and "Traceback" not in err
     assert re.search(r"wrist_3_link's inertial parameters at 3 sigma are no physical body", err)
     assert "lower sigma (--sigma) to below" in err
+
+
+def test_a_file_that_is_no_identification_is_one_line(experiment, tmp_path, capsys) -> None:
+    other = tmp_path / "other.json"
+    other.write_text('{"format": "something-else"}', encoding="utf-8")
+    argv = ["certify", str(experiment), "--identified", str(other), "--sigma", "2"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a pd-ilc identification" in err
