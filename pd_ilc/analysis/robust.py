@@ -64,6 +64,8 @@ GRID_ONLY = "grid only"
 AXES_ONLY = "axes and worst vertex only"
 #: The searches of the box: a tensor grid, or the axes and the worst vertex.
 SEARCHES = ("grid", "axes")
+#: The most points a grid search evaluates (each one a lifted model and a norm: seconds).
+MAX_GRID_POINTS = 10_000
 
 
 @dataclass(frozen=True)
@@ -327,6 +329,16 @@ def certify_robust(
     rounds = whole_number(refine, "refine", what="a number of refinement rounds >= 0")
     check_one_of(search, SEARCHES, "search")
     counts = parameters.counts(grid) if search == "grid" else (3,) * parameters.size
+    total = int(np.prod(counts, dtype=float)) if search == "grid" else 2 * parameters.size + 2
+    if total > MAX_GRID_POINTS:
+        raise ConfigError(
+            f"a grid of {' x '.join(map(str, counts))} values over {parameters.size} parameters "
+            f"is {float(total):.3g} points (at most {MAX_GRID_POINTS}); search the box along "
+            f"its axes (search='axes', --search axes: {2 * parameters.size + 2} points), or "
+            "grid fewer parameters or values",
+            name="grid",
+            value=list(counts),
+        )
     parameters.check(robot)
     nv = robot.nv
     law.check(n_trials, nv)

@@ -207,6 +207,18 @@ def test_bad_input_is_refused_with_the_fix() -> None:
         certify_robust(UR5, MOTION, law, other, **kw)
     with pytest.raises(ConfigError, match="at least 2 trials"):
         certify_robust(UR5, MOTION, law, box, n_trials=1, duration=0.05, dt=1e-3)
+    many = ParameterSet(
+        tuple(
+            MassScaleRange(link=f"{j}_link", low=0.5, high=1.5)
+            for j in ("shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "wrist_3")
+        )
+    )
+    message = (
+        r"a grid of 5 x 5 x 5 x 5 x 5 x 5 values over 6 parameters is 1.56e\+04 points \(at "
+        r"most 10000\); search the box along its axes \(search='axes', --search axes: 14"
+    )
+    with pytest.raises(ConfigError, match=message):
+        certify_robust(UR5, MOTION, law, many, grid=5, **kw)
     with pytest.raises(ConfigError, match=r"search must be one of \['grid', 'axes'\]"):
         certify_robust(UR5, MOTION, law, box, search="random", **kw)
 
