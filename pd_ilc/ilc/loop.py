@@ -34,6 +34,7 @@ from ..sim import (
     prepare_trial,
 )
 from ..sim.plant import Plant, check_schedules, plant_schedule, run_on_plants
+from .feasible import check_rate_reaches
 from .history import History, TrialRecord
 from .initial import InitialFeedforward, initial_feedforward
 from .laws import LearningLaw
@@ -149,12 +150,24 @@ def learn(
     nv = robot.nv
     reference = sample(trajectory, t, nv=nv)
     members = []
+    need: FloatArray | None = None
     for i, run in enumerate(runs):
         if not isinstance(run, LearningRun):
             raise ConfigError(
                 f"runs[{i}] must be a LearningRun, got {run!r:.80}", name="runs", value=i
             )
         run.law.check(n_trials, nv)
+        rate = getattr(run.law, "max_torque_rate", None)
+        if rate is not None:  # a bound no command meets is refused as a session refuses it
+            if need is None:
+                need = robot.inverse_dynamics_trajectory(reference.q, reference.dq, reference.ddq)
+            check_rate_reaches(
+                need,
+                t,
+                rate,
+                robot.joint_names,
+                fix=f"raise max_torque_rate of case {run.name or run.law.name!r}",
+            )
         own = shared.with_conditions(run.settings)
         members.append(
             _Member(

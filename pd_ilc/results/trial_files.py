@@ -4,7 +4,8 @@ A trial file holds the series of the trial's :class:`~pd_ilc.sim.simulate.TrialR
 (``t``, ``q``, ``dq``, ``e``, ``de``, ``torque`` and, with measurement noise, ``q_noise``,
 ``dq_noise``; under a sampled controller, ``controller``, its JSON), the trial's ``kp``,
 ``kd`` and ``feedforward``, and its scalars (``index``, ``beta``, ``n_steps_taken``,
-``max_error_ratio``). Arrays are read with ``allow_pickle=False``.
+``max_error_ratio``) and, where the law (or the session) reports how it computed the
+trial's feedforward, ``update``, its JSON. Arrays are read with ``allow_pickle=False``.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import json
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -54,6 +56,8 @@ def trial_arrays(record: TrialRecord) -> dict[str, np.ndarray]:
             arrays[name] = value
     if r.controller is not None:  # a unicode scalar: read back without pickle
         arrays["controller"] = np.array(json.dumps(r.controller.describe()))
+    if record.update is not None:  # likewise
+        arrays["update"] = np.array(json.dumps(record.update))
     return arrays
 
 
@@ -90,7 +94,19 @@ def read_trial(path: Path, index: int) -> TrialRecord:
         kd=frozen(arrays["kd"]),
         feedforward=frozen(arrays["feedforward"]),
         result=result,
+        update=_update(arrays, path),
     )
+
+
+def _update(arrays: dict[str, np.ndarray], path: Path) -> dict[str, Any] | None:
+    """How the trial's feedforward was computed (JSON), or None (not reported)."""
+    if "update" not in arrays:
+        return None
+    try:
+        update: dict[str, Any] = json.loads(str(arrays["update"]))
+    except ValueError as exc:
+        raise HistoryFormatError(f"trial file {path} has a bad update: {exc}") from exc
+    return update
 
 
 def _controller(arrays: dict[str, np.ndarray], path: Path) -> JointController | None:

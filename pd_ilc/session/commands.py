@@ -24,11 +24,15 @@ another command is refused. A session writes each command twice, in the same fol
 
 Hardware safety (:func:`check_feedforward`), before a command is written: |tff| within the
 torque limits, and |d tff/dt| within a stated bound (default :func:`default_torque_rate`:
-the full effort range, -limit to +limit, in :data:`RATE_TIME` = 10 ms). A violation is
-refused, naming the joint, the time, the value and the limit, unless the session projects
-commands (``[session] clip = true``): then the command is the nearest one (2-norm per
-joint) within both bounds (:func:`pd_ilc.ilc.feasible.project_command`; a sample clip
-would break the rate bound at a clipped edge), and the command records by how much.
+the full effort range, -limit to +limit, in :data:`RATE_TIME` = 10 ms). The feedforward is
+what the robot adds to its PD during the trial, so before the trial it adds none: the step
+from zero to the first sample ``tff(0)`` is bounded like the others, over the grid's first
+interval (:data:`FEEDFORWARD_BEFORE`). A violation is refused, naming the joint, the time,
+the value and the limit, unless the session projects commands (``[session] clip =
+true``): then the command is the nearest one (2-norm per joint) within both bounds
+(:func:`pd_ilc.ilc.feasible.project_command`; a sample clip would break the rate bound at a
+clipped edge), and the command records by how much (:func:`projection_report`, the
+command's ``projection``).
 """
 
 from __future__ import annotations
@@ -47,12 +51,14 @@ from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, frozen
 from ..errors import ConfigError
-from ..ilc.feasible import project_command
+from ..ilc.feasible import ON_BOUND, project_command
 from ..model.controller import JointController
 
 COMMAND_FORMAT = "pd-ilc command"
 #: The default rate bound goes from zero to the full torque limit in this time [s].
 RATE_TIME = 0.01
+#: The feedforward the robot adds before the trial starts [N m]: none.
+FEEDFORWARD_BEFORE = 0.0
 _ARRAYS = ("t", "qd", "dqd", "kp", "kd", "feedforward", "q0", "dq0")
 _LIMITS = ("torque_limit", "max_torque_rate")
 
@@ -101,6 +107,9 @@ class Command:
         torque_limit: (nv,) the limits the feedforward was checked against [N m].
         max_torque_rate: (nv,) the bound on |d tff/dt| it was checked against [N m/s].
         clipped: what the projection on the limits changed ("" if nothing).
+        projection: how much of the feedforward sits on a limit and what projecting it
+            moved (:func:`projection_report`, JSON-able), or None (a command written
+            before commands stated it).
         controller: the arm's joint controller the command was checked for (its rate, hold
             and delay), or None (a command written before commands stated it: continuous).
         sha256: the checksum of the command (computed).
@@ -121,6 +130,7 @@ class Command:
     max_torque_rate: FloatArray | None = None
     clipped: str = ""
     controller: JointController | None = None
+    projection: dict[str, Any] | None = None
     sha256: str = field(init=False)
 
     def __post_init__(self) -> None:
@@ -130,6 +140,8 @@ class Command:
                 object.__setattr__(self, name, frozen(np.array(value, dtype=np.float64)))
         object.__setattr__(self, "joint_names", tuple(str(n) for n in self.joint_names))
         object.__setattr__(self, "trial", int(self.trial))
+        if self.projection is not None:  # a copy, JSON-able (it is written as JSON)
+            object.__setattr__(self, "projection", json.loads(json.dumps(self.projection)))
         if self.controller is not None and not isinstance(self.controller, JointController):
             raise ConfigError(
                 "command controller must be a JointController (e.g. JointController(1000.0, "
@@ -195,7 +207,8 @@ def check_feedforward(
         t: (n,) the grid [s].
         joint_names: the joints (for messages).
         torque_limit: (nv,) |tff| <= torque_limit [N m].
-        max_torque_rate: (nv,) |d tff/dt| <= max_torque_rate [N m/s] (between grid times).
+        max_torque_rate: (nv,) |d tff/dt| <= max_torque_rate [N m/s] (between grid times,
+            and from zero before the trial to the first sample over the first interval).
         clip: replace the feedforward by the nearest one (2-norm per joint) within both
             bounds (:func:`~pd_ilc.ilc.feasible.project_command`) instead of refusing it.
         trial: the trial (for messages).
@@ -211,8 +224,9 @@ def check_feedforward(
     u = np.array(feedforward, dtype=np.float64)
     limit = np.asarray(torque_limit, dtype=np.float64)
     rate = np.asarray(max_torque_rate, dtype=np.float64)
+    before = np.full(u.shape[1], FEEDFORWARD_BEFORE)
     if clip:
-        projected = project_command(u, t, limit, rate, joint_names=joint_names)
+        projected = project_command(u, t, limit, rate, before=before, joint_names=joint_names)
         return np.array(projected.command), projected.note(joint_names)
     dt = np.diff(t)
     over = np.abs(u) > limit
@@ -225,6 +239,19 @@ def check_feedforward(
             "it on the limits ([session] clip = true)",
             name="torque_limit",
             value=float(u[k, i]),
+        )
+    first = np.abs(u[0] - before) / dt[0]
+    fast_start = first > rate * (1 + 1e-12)
+    if fast_start.any():
+        i = int(np.argmax(fast_start))
+        raise ConfigError(
+            f"trial {trial}'s feedforward on joint {joint_names[i]!r} starts at {u[0, i]:.6g} "
+            f"N m at t = {t[0]:.6g} s, from zero before the trial (the robot adds none then): "
+            f"{first[i]:.6g} N m/s over the first {dt[0]:.6g} s, beyond the bound "
+            f"{rate[i]:.6g} N m/s; nothing was written. Raise [session] max_torque_rate, or "
+            "let the session project it on the limits ([session] clip = true)",
+            name="max_torque_rate",
+            value=float(first[i]),
         )
     speed = np.abs(np.diff(u, axis=0)) / dt[:, None]
     fast = speed > rate * (1 + 1e-12)
@@ -240,6 +267,50 @@ def check_feedforward(
             value=float(speed[k, i]),
         )
     return u, ""
+
+
+def projection_report(
+    law: ArrayLike,
+    written: ArrayLike,
+    t: FloatArray,
+    *,
+    torque_limit: ArrayLike,
+    max_torque_rate: ArrayLike,
+) -> dict[str, Any]:
+    """How much of a written command sits on a limit, and what projecting it moved (JSON).
+
+    Args:
+        law: (n, nv) the feedforward the law gave [N m].
+        written: (n, nv) the command written (``law`` itself, or its projection) [N m].
+        t: (n,) the grid [s].
+        torque_limit: (nv,) [N m].
+        max_torque_rate: (nv,) [N m/s].
+
+    Returns:
+        ``projected`` (whether any sample moved), per joint ``moved`` (the largest change
+        [N m]), ``distance`` (its 2-norm [N m]), ``at_limit`` (samples on the torque
+        limit), ``at_rate`` (steps on the rate bound, the one from zero into the first
+        sample included), and ``limit_fraction``, ``rate_fraction`` (those as shares of
+        the samples and of the steps).
+    """
+    u, x = np.asarray(law, dtype=np.float64), np.asarray(written, dtype=np.float64)
+    limit = np.asarray(torque_limit, dtype=np.float64)
+    rate = np.asarray(max_torque_rate, dtype=np.float64)
+    change = np.abs(x - u)
+    steps = np.diff(np.vstack([np.full(x.shape[1], FEEDFORWARD_BEFORE), x]), axis=0)
+    dt = np.diff(t)
+    dt = np.concatenate([dt[:1], dt])[:, None]
+    on_limit = np.sum(np.abs(x) >= limit * (1 - ON_BOUND), axis=0)
+    on_rate = np.sum(np.abs(steps) >= rate * dt * (1 - ON_BOUND), axis=0)
+    return {
+        "projected": bool(np.any(change > 0.0)),
+        "moved": change.max(axis=0).tolist(),
+        "distance": np.sqrt(np.sum(change**2, axis=0)).tolist(),
+        "at_limit": [int(c) for c in on_limit],
+        "at_rate": [int(c) for c in on_rate],
+        "limit_fraction": (on_limit / x.shape[0]).tolist(),
+        "rate_fraction": (on_rate / steps.shape[0]).tolist(),
+    }
 
 
 def _first(mask: np.ndarray) -> tuple[int, int]:
@@ -264,6 +335,8 @@ def command_npz(command: Command) -> bytes:
     arrays["clipped"] = np.array(command.clipped, dtype=np.str_)
     if command.controller is not None:
         arrays["controller"] = np.array(json.dumps(command.controller.describe()), dtype=np.str_)
+    if command.projection is not None:
+        arrays["projection"] = np.array(json.dumps(command.projection), dtype=np.str_)
     buffer = io.BytesIO()
     np.savez(buffer, allow_pickle=False, **arrays)
     return buffer.getvalue()
@@ -289,6 +362,11 @@ def command_csv(command: Command) -> str:
         f"# torque_limit = {js(command.torque_limit)}  [N m]",
         f"# max_torque_rate = {js(command.max_torque_rate)}  [N m/s]",
         f"# clipped = {json.dumps(command.clipped)}",
+        *(
+            []
+            if command.projection is None
+            else [f"# projection = {json.dumps(command.projection)}"]
+        ),
         *(
             []
             if command.controller is None
@@ -358,6 +436,7 @@ def _read_npz(file: Path) -> tuple[Command, str]:
         max_torque_rate=a.get("max_torque_rate"),
         clipped=str(a["clipped"]),
         controller=_controller(str(a["controller"])) if "controller" in a else None,
+        projection=json.loads(str(a["projection"])) if "projection" in a else None,
     )
     return command, str(a["sha256"])
 
@@ -412,12 +491,14 @@ def _read_csv(file: Path) -> tuple[Command, str]:
         max_torque_rate=array("max_torque_rate"),
         clipped=str(json.loads(meta["clipped"])),
         controller=_controller(meta["controller"]) if "controller" in meta else None,
+        projection=json.loads(meta["projection"]) if "projection" in meta else None,
     )
     return command, meta["command"]
 
 
 __all__ = [
     "COMMAND_FORMAT",
+    "FEEDFORWARD_BEFORE",
     "RATE_TIME",
     "Command",
     "check_feedforward",
@@ -426,5 +507,6 @@ __all__ = [
     "command_sha256",
     "default_torque_rate",
     "feedforward_hold",
+    "projection_report",
     "read_command",
 ]

@@ -76,6 +76,7 @@ from ..analysis.sampled_stability import (
 )
 from ..config.experiment import Experiment, load_experiment
 from ..errors import ArgumentTypeError, ConfigError, DivergedTrialError, UnstableGainsError
+from ..ilc.feasible import check_rate_reaches, first_violation
 from ..ilc.history import History, TrialRecord
 from ..ilc.initial import initial_feedforward
 from ..ilc.laws import TrialGains
@@ -89,7 +90,14 @@ from ..results.writer import ResultWriter
 from ..sim import TrialResult, time_grid
 from .alignment import BagOptions, bag_log
 from .changes import CHANGES_FOLDER, SettingsChange, stored_changes
-from .commands import Command, check_feedforward, command_csv, command_npz
+from .commands import (
+    FEEDFORWARD_BEFORE,
+    Command,
+    check_feedforward,
+    command_csv,
+    command_npz,
+    projection_report,
+)
 from .commands import read_command as read_command_file
 from .diverged import (
     DIVERGED_FOLDER,
@@ -158,6 +166,11 @@ class IlcSession:
         self.t = time_grid(experiment.settings.duration, experiment.settings.dt)
         reference = sample(experiment.trajectory, self.t, nv=experiment.robot.nv)
         self.qd, self.dqd = reference.q, reference.dq
+        # What exact tracking needs on the experiment's robot (its URDF: a payload it lacks
+        # is not in it): what the rate bound and the reports are checked against.
+        self._need = experiment.robot.inverse_dynamics_trajectory(
+            reference.q, reference.dq, reference.ddq
+        )
         self._initial = initial_feedforward(
             self.run.initial_feedforward, experiment.robot, reference
         )
@@ -599,12 +612,13 @@ class IlcSession:
             beta_max=beta_max,
             gain_scale=gain_scale,
         )
+        settings_j = self.settings_for(j)
         inputs = TrialInputs(
             index=j,
             gains=TrialGains(beta=command.beta, kp=command.kp, kd=command.kd),
             feedforward=command.feedforward,
+            update=self._update(command, settings_j),
         )
-        settings_j = self.settings_for(j)
         try:
             result = recorded_trial(
                 log,
@@ -642,6 +656,45 @@ class IlcSession:
         else:
             self._finish()
         return record
+
+    def _update(self, command: Command, settings: SessionSettings) -> dict[str, Any] | None:
+        """The trial's report: its command on the limits, what projecting it moved.
+
+        And whether exact tracking fits the limits at all (:meth:`tracking_infeasible`);
+        None for a command written before commands reported it.
+        """
+        if command.projection is None:
+            return None
+        report = dict(command.projection)
+        why = self.tracking_infeasible(settings)
+        return {
+            "command": report,
+            # For History.summary's stall report: the command's samples on a bound.
+            "active_constraints": [
+                a + r for a, r in zip(report["at_limit"], report["at_rate"], strict=True)
+            ],
+            "tracking_feasible": not why,
+            **({"tracking": why} if why else {}),
+        }
+
+    def tracking_infeasible(self, settings: SessionSettings | None = None) -> str:
+        """Why the feedforward of exact tracking breaks the limits, or "" (it meets them).
+
+        ``settings``: default the next command's. On the experiment's robot model, its
+        inverse dynamics along qd: within ``torque_limit``, and its steps within the rate
+        bound, the one from zero before the trial into t = 0 included. Not "": no command
+        can make the error vanish, whatever the law. A plant the model lacks (e.g. a tool)
+        can make exact tracking infeasible where this says "".
+        """
+        s = self.settings if settings is None else settings
+        return first_violation(
+            self._need,
+            self.t,
+            s.torque_limit,
+            s.max_torque_rate,
+            self.experiment.robot.joint_names,
+            before=np.full(self.experiment.robot.nv, FEEDFORWARD_BEFORE),
+        )
 
     def _max_error(self, settings: SessionSettings) -> FloatArray:
         """The bound on |qd - q| of a log (the default in a folder that stated none)."""
@@ -760,8 +813,20 @@ class IlcSession:
     ) -> Command:
         """Trial j's command from the law and trial j-1, checked against the limits."""
         nv = self.experiment.robot.nv
-        inputs = trial_inputs(self.run.law, j, previous, self.t.size, nv, initial=self._initial)
         s = self.settings_for(j) if settings is None else settings
+        names = self.experiment.robot.joint_names
+        check_rate_reaches(
+            self._need,
+            self.t,
+            s.max_torque_rate,
+            names,
+            fix=(
+                "nothing was written; raise the session's max_torque_rate ([session] "
+                "max_torque_rate, or max_torque_rate= of IlcSession.start and record, "
+                "--max-torque-rate of pd-ilc learn)"
+            ),
+        )
+        inputs = trial_inputs(self.run.law, j, previous, self.t.size, nv, initial=self._initial)
         gains = inputs.gains
         factor = s.scaled(gains.beta)
         if factor != 1.0:  # the session's cap and scale on the gains the robot runs
@@ -776,6 +841,13 @@ class IlcSession:
             max_torque_rate=s.max_torque_rate,
             clip=s.clip,
             trial=j,
+        )
+        report = projection_report(
+            inputs.feedforward,
+            safe,
+            self.t,
+            torque_limit=s.torque_limit,
+            max_torque_rate=s.max_torque_rate,
         )
         start = self.experiment.settings.initial_state
         return Command(
@@ -794,6 +866,7 @@ class IlcSession:
             max_torque_rate=s.max_torque_rate,
             clipped=clipped,
             controller=self.controller,
+            projection=report,
         )
 
     def _write_command(self, command: Command) -> None:
