@@ -5,7 +5,13 @@ import numpy as np
 import pytest
 
 from pd_ilc.errors import ConfigError
-from pd_ilc.ilc.feasible import feasible, project_command
+from pd_ilc.ilc.feasible import (
+    check_rate_reaches,
+    feasible,
+    first_violation,
+    least_torque_rate,
+    project_command,
+)
 
 T = np.linspace(0.0, 0.5, 501)  # 1 kHz
 
@@ -84,3 +90,59 @@ def test_pins_hold_and_infeasible_pins_are_refused_naming_the_joint():
 def test_bad_bounds_are_refused(limit, rate, match):
     with pytest.raises(ConfigError, match=match):
         project_command(_command(), T, limit, rate)
+
+
+def test_a_command_from_zero_is_the_nearest_whose_first_step_is_bounded_too():
+    u = _command(1) + np.array([50.0, 0.0])  # joint a starts near 50 N m
+    limit, rate = np.array([100.0, 40.0]), np.array([3000.0, 800.0])
+    out = project_command(u, T, limit, rate, before=[0.0, 0.0])
+    assert feasible(out.command, T, limit, rate, before=np.zeros(2))
+    assert not feasible(u, T, limit, rate, before=np.zeros(2))
+    for i in range(2):  # the same problem with the zero sample before t[0], by cvxpy
+        x = cp.Variable(u.shape[0])
+        step = rate[i] * 1e-3
+        constraints = [cp.abs(x) <= limit[i], cp.abs(cp.diff(x)) <= step, cp.abs(x[0]) <= step]
+        cp.Problem(cp.Minimize(cp.sum_squares(x - u[:, i])), constraints).solve(
+            solver=cp.CLARABEL, tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12
+        )
+        np.testing.assert_allclose(out.command[:, i], x.value, atol=1e-5)
+    assert abs(out.command[0, 0]) <= 3.0 * (1 + 1e-12)  # 3 N m per step from zero
+    assert out.at_rate[0] >= 1  # the first step is on the bound, and counted
+
+
+def test_the_least_rate_from_zero_and_the_error_below_it():
+    t = np.linspace(0.0, 1.0, 11)  # 0.1 s steps
+    need = np.column_stack([np.full(11, 20.0), np.linspace(5.0, -5.0, 11)])
+    # joint 0: 20 N m at every time, reached at t_k only at 20 / (t_k + 0.1) N m/s, least
+    # at the end: 20 / 1.1; joint 1 needs 0 at t = 0.5 s: any bound reaches it there.
+    np.testing.assert_allclose(least_torque_rate(need, t), [20.0 / 1.1, 0.0])
+    check_rate_reaches(need, t, [18.2, 1e-3], ["a", "b"])  # 18.2 > 18.18...
+    with pytest.raises(ConfigError) as refused:
+        check_rate_reaches(need, t, [18.0, 1.0], ["a", "b"], fix="raise it")
+    assert str(refused.value) == (
+        "no command meets the rate bound on joint 'a': the feedforward starts from zero "
+        "(nothing is added before the trial), and at 18 N m/s it stays below the torque the "
+        "motion needs at every time of the trial (20 N m at t = 0, where it holds the arm "
+        "against gravity; 20 N m at least), reaching 19.8 N m by its end: it needs at least "
+        "18.19 N m/s, 18 N m/s given (a bound in N m/s); raise it to at least 18.19 N m/s"
+    )
+    assert refused.value.value == 18.0
+
+
+def test_the_first_violation_in_words():
+    t = np.linspace(0.0, 0.01, 11)
+    names = ["a", "b"]
+    u = np.zeros((11, 2))
+    assert first_violation(u, t, np.array([1.0, 1.0]), np.array([100.0, 100.0]), names) == ""
+    u[5, 1] = 2.0
+    assert first_violation(u, t, np.array([1.0, 3.0]), np.array([1e3, 1e3]), names) == (
+        "b needs 2000 N m/s between t = 0.004 and 0.005 s, beyond the rate bound 1000 N m/s"
+    )
+    assert first_violation(u, t, np.array([1.0, 1.5]), np.array([1e3, 1e4]), names) == (
+        "b needs 2 N m at t = 0.005 s, beyond its torque limit 1.5 N m"
+    )
+    u[:, 0] = 0.5
+    assert first_violation(
+        u, t, np.array([1.0, 3.0]), np.array([1e2, 1e4]), names, before=np.zeros(2)
+    ) == ("a needs 0.5 N m at t = 0 s, from 0 N m before it: 500 N m/s, beyond the rate bound "
+          "100 N m/s")  # fmt: skip

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,7 @@ from pd_ilc.session.commands import (
     command_csv,
     command_npz,
     default_torque_rate,
+    projection_report,
     read_command,
 )
 from pd_ilc.sim import time_grid
@@ -133,3 +136,64 @@ def test_clip_projects_on_both_limits_and_says_what_it_did():
         ff * 0.0, T, NAMES, torque_limit=limit, max_torque_rate=rate, clip=True
     )
     assert empty == "" and not untouched.any()
+
+
+def test_the_step_from_zero_into_the_first_sample_is_bounded_too():
+    # The robot adds no feedforward before the trial: tff(0) = 40 N m is a 40 N m step.
+    ff = np.full((T.size, 2), 1.0)
+    ff[:, 0] = 40.0
+    with pytest.raises(
+        ConfigError,
+        match=r"trial 1's feedforward on joint 'shoulder' starts at 40 N m at t = 0 s, from "
+        r"zero before the trial \(the robot adds none then\): 20000 N m/s over the first "
+        r"0\.002 s, beyond the bound 15000 N m/s; nothing was written",
+    ):
+        check_feedforward(
+            ff, T, NAMES, torque_limit=[150, 28], max_torque_rate=[15000, 2800], trial=1
+        )
+    out, note = check_feedforward(
+        ff, T, NAMES, torque_limit=[150, 28], max_torque_rate=[15000, 2800], clip=True
+    )
+    # the nearest command within the bound from zero: a ramp of 30 N m per step to 40 N m
+    np.testing.assert_allclose(out[:3, 0], [30.0, 40.0, 40.0], atol=1e-6)
+    np.testing.assert_array_equal(out[:, 1], ff[:, 1])
+    assert note.startswith("shoulder projected by up to 10 N m") and "elbow" not in note
+    report = projection_report(
+        ff, out, T, torque_limit=[150.0, 28.0], max_torque_rate=[15000.0, 2800.0]
+    )
+    assert report["projected"] is True
+    assert report["moved"] == pytest.approx([10.0, 0.0], abs=1e-6)
+    assert report["at_rate"] == [1, 0] and report["at_limit"] == [0, 0]
+    assert report["rate_fraction"][0] == pytest.approx(1 / T.size)
+
+
+def test_the_projection_report_is_in_both_files(tmp_path):
+    ff = np.zeros((T.size, 2))
+    ff[:, 1] = 28.0
+    ff[0, 1] = 5.0  # 5 N m from zero, then 23 N m in one step: beyond 5.6 N m per step
+    out, note = check_feedforward(
+        ff, T, NAMES, torque_limit=[150, 28], max_torque_rate=[15000, 2800], clip=True
+    )
+    report = projection_report(
+        ff, out, T, torque_limit=[150.0, 28.0], max_torque_rate=[15000.0, 2800.0]
+    )
+    assert report["at_rate"][1] >= 4 and report["at_limit"][1] > T.size // 2
+    fields = {name: getattr(make_command(), name) for name in ("trial", "t", "qd", "dqd")}
+    fields.update(kp=np.eye(2), kd=np.eye(2), q0=[0.0, 0.0], dq0=[0.0, 0.0])
+    command = Command(
+        **fields, feedforward=out, joint_names=NAMES, clipped=note, projection=report
+    )
+    (tmp_path / "c.npz").write_bytes(command_npz(command))
+    (tmp_path / "c.csv").write_text(command_csv(command))
+    assert f"# projection = {json.dumps(report)}" in (tmp_path / "c.csv").read_text()
+    for name in ("c.npz", "c.csv"):
+        back = read_command(tmp_path / name)
+        assert back.projection == report and back.clipped == note
+    # a command written before commands reported it reads as None
+    assert read_command_bytes(tmp_path, make_command()).projection is None
+
+
+def read_command_bytes(tmp_path, command):
+    path = tmp_path / "old.npz"
+    path.write_bytes(command_npz(command))
+    return read_command(path)
