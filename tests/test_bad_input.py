@@ -2466,6 +2466,34 @@ def test_command_torque_rate(session, tmp_path):
     )
 
 
+def test_command_first_step(session, tmp_path):
+    t, q, dq, _ = _log_rows(session, jitter=0.0)
+    # replayed, 150 N m from t = 0 on: a step of 150 N m from zero in 2 ms, 75000 N m/s
+    tau = np.column_stack([np.full(t.size, 150.0), np.zeros(t.size)])
+    log = _write_log(session, tmp_path / "log.csv", (t, q, dq, tau))
+    _refused(
+        session,
+        log,
+        ConfigError,
+        r"trial 1's feedforward on joint 'joint1' starts at 150 N m at t = 0 s, from zero "
+        r"before the trial \(the robot adds none then\): 75000 N m/s over the first 0\.002 s, "
+        r"beyond the bound 60000 N m/s; nothing was written",
+    )
+
+
+def test_session_rate_unreachable(tmp_path):
+    # joint1 needs 5.87 N m at least over the 0.2 s: from zero, 29.06 N m/s reach it somewhere
+    with pytest.raises(
+        ConfigError,
+        match=r"no command meets the rate bound on joint 'joint1': the feedforward starts from "
+        r"zero \(nothing is added before the trial\), and at 20 N m/s it stays below the "
+        r"torque the motion needs at every time of the trial .* it needs at least 29\.06 N m/s, "
+        r"20 N m/s given \(a bound in N m/s\); nothing was written",
+    ):
+        _session(tmp_path, max_torque_rate=[20.0, 1000.0])
+    assert not (tmp_path / "session").exists()
+
+
 def test_command_clip(tmp_path):
     text = SESSION_TOML + "[session]\nclip = true\n"
     from pd_ilc.session import read_session_table
@@ -2478,8 +2506,12 @@ def test_command_clip(tmp_path):
         s.record(*rows[:3], tau)
         command = s.command
         assert np.abs(command.feedforward[:, 1]).max() == pytest.approx(100.0, abs=1e-9)
-        assert command.clipped.startswith("joint2 projected by up to 50 N m")
-        assert "101 samples on the limit" in command.clipped
+        # 150 N m from t = 0 on: on the limit, 100 N m, after a ramp from zero at 40 N m
+        # per step (20000 N m/s): 40, 80, then 100 N m
+        np.testing.assert_allclose(command.feedforward[:3, 1], [40.0, 80.0, 100.0], atol=1e-9)
+        assert command.clipped.startswith("joint2 projected by up to 110 N m")
+        assert "99 samples on the limit, 2 steps on the rate bound" in command.clipped
+        assert command.projection["at_limit"] == [0, 99]
         csv_text = s.command_file("csv").read_text()
         assert f"# clipped = {json.dumps(command.clipped)}" in csv_text
 

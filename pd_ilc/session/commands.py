@@ -14,11 +14,11 @@ all of these and the trial index; a log must copy it (``# command = ...``), so a
 another command is refused. A session writes each command twice, in the same folder:
 
 - ``commands/trial_0003.npz``: the arrays, and ``trial``, ``sha256``, ``joint_names``,
-  ``torque_limit``, ``max_torque_rate``, ``controller`` (JSON; read with
-  ``allow_pickle=False``);
+  ``torque_limit``, ``max_torque_rate``, ``controller`` and ``projection`` (JSON; read
+  with ``allow_pickle=False``);
 - ``commands/trial_0003.csv``: a commented header (``# pd-ilc command``,
-  ``# trial = 3``, ``# command = <sha256>``, the gains, limits, the controller, the
-  feedforward's hold and units as JSON) and the
+  ``# trial = 3``, ``# command = <sha256>``, the gains, limits, the controller, what the
+  projection did, the feedforward's hold and units as JSON) and the
   columns ``t, qd_<joint>..., dqd_<joint>..., tff_<joint>...`` (17 significant digits:
   the CSV gives back the NPZ's values bit for bit, and the same checksum).
 

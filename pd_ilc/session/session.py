@@ -25,7 +25,11 @@ so :func:`~pd_ilc.results.read_trials`, :func:`~pd_ilc.results.load_results` and
 ``pd-ilc export-html`` read it. Everything is in the folder: a process killed between two
 rounds (or inside one) loses nothing, and :meth:`IlcSession.open` finishes a round that a
 kill interrupted (the next command is a function of the stored trials). A bad log, or a next
-command beyond the hardware limits, is refused before anything is written.
+command beyond the hardware limits, is refused before anything is written; so is a rate
+bound under which no feedforward from zero (the robot adds none before the trial) reaches
+what the motion needs on some joint (:func:`~pd_ilc.ilc.feasible.check_rate_reaches`). Each
+stored trial reports its command's share on the limits, what projecting it moved and whether
+exact tracking fits the limits (its record's ``update``).
 
 A session needs the arm's joint controller (the experiment's ``[controller]``: a real arm
 is never continuous; folders started before sessions asked for it stay readable, as
