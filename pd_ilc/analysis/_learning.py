@@ -26,7 +26,7 @@ from ..ilc.laws import (
     SwitchedPDLaw,
 )
 from ..ilc.laws.base import tick_rows
-from ..ilc.laws.norm_optimal import norm_optimal_step
+from ..ilc.laws.norm_optimal_factor import NormOptimalFactor, factor_norm_optimal
 from ..ilc.lifted import LiftedModel
 
 _LINEAR_LAWS = (
@@ -158,10 +158,19 @@ def learning_operator(law: LearningLaw, trial: int, model: LiftedModel, nv: int)
     if isinstance(law, NormOptimalLaw):
         q, r = law.q_diag(nv), np.broadcast_to(np.asarray(law.r, dtype=float), (nv,))
         zeros = np.zeros((model.n_steps, 2 * nv))
+        # the model stays: its Riccati recursion is run once, on the first product, and
+        # each product is then two linear sweeps (ilc.laws.norm_optimal_factor)
+        factor: list[NormOptimalFactor] = []
+
+        def step(e: FloatArray, rhs: FloatArray | None = None) -> FloatArray:
+            if not factor:
+                factor.append(factor_norm_optimal(model, q, r))
+            return factor[0].solve(e, rhs)
+
         return _Learning(
-            apply=lambda e: norm_optimal_step(model, e, q, r),
+            apply=step,
             # L^T v = Q G (G^T Q G + R)^-1 v
-            adjoint=lambda v: q * model.apply(norm_optimal_step(model, zeros, q, r, rhs=v)),
+            adjoint=lambda v: q * model.apply(step(zeros, v)),
             samplewise=None,
             symmetrizer=np.sqrt(r),
         )

@@ -188,6 +188,22 @@ def _lanczos(op: Callable[[FloatArray], FloatArray], size: int, steps: int) -> F
     With full re-orthogonalisation, from a fixed start; the extremes converge to the
     operator's extreme eigenvalues from inside, much faster than power iteration.
     """
+    return _lanczos_run(op, size, steps)[0]
+
+
+def _lanczos_run(
+    op: Callable[[FloatArray], FloatArray], size: int, steps: int, tol: float = 0.0
+) -> tuple[FloatArray, int]:
+    """(Ritz values, steps run) of :func:`_lanczos`.
+
+    Args:
+        op: the symmetric operator.
+        size: its order.
+        steps: the most Lanczos steps.
+        tol: stop once the top Ritz pair's residual ``|beta_i y_i|`` (a bound on the
+            distance of its Ritz value to an eigenvalue) is <= ``tol`` times the value;
+            0: run every step.
+    """
     steps = min(steps, size)
     basis = np.zeros((steps, size))
     alpha = np.zeros(steps)
@@ -206,9 +222,20 @@ def _lanczos(op: Callable[[FloatArray], FloatArray], size: int, steps: int) -> F
         if beta[i] <= 1e-14 * max(1.0, abs(alpha[i])):
             m = i + 1
             break
+        if tol > 0.0 and i >= 1:
+            ritz, vectors = _tridiagonal_eigh(alpha[: i + 1], beta[:i])
+            if abs(beta[i] * vectors[-1, -1]) <= tol * abs(ritz[-1]):
+                m = i + 1
+                break
         basis[i + 1] = w / beta[i]
-    tri = np.diag(alpha[:m]) + np.diag(beta[: m - 1], 1) + np.diag(beta[: m - 1], -1)
-    return np.asarray(np.linalg.eigvalsh(tri), dtype=np.float64)
+    ritz, _ = _tridiagonal_eigh(alpha[:m], beta[: m - 1])
+    return ritz, m
+
+
+def _tridiagonal_eigh(alpha: FloatArray, beta: FloatArray) -> tuple[FloatArray, FloatArray]:
+    tri = np.diag(alpha) + np.diag(beta, 1) + np.diag(beta, -1)
+    values, vectors = np.linalg.eigh(tri)
+    return np.asarray(values, dtype=np.float64), np.asarray(vectors, dtype=np.float64)
 
 
 def _radius_arnoldi(a: LinearOperator, iterations: int) -> tuple[float, int]:
@@ -216,6 +243,18 @@ def _radius_arnoldi(a: LinearOperator, iterations: int) -> tuple[float, int]:
 
     Implicitly restarted Arnoldi with ``2 iterations`` (at least 20) Krylov vectors, from
     a fixed start; each product with A costs a forward sweep and the filter's two passes.
+    """
+    radius, count, _ = _arnoldi_run(a, iterations)
+    return radius, count
+
+
+def _arnoldi_run(
+    a: LinearOperator, iterations: int, start: FloatArray | None = None
+) -> tuple[float, int, FloatArray]:
+    """(radius, sweeps, the eigenvector's real part) of :func:`_radius_arnoldi`.
+
+    ``start``: the first vector (a neighbouring operator's top eigenvector), mixed with
+    1 % of the fixed random one; default the random one alone.
     """
     from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
@@ -227,18 +266,24 @@ def _radius_arnoldi(a: LinearOperator, iterations: int) -> tuple[float, int]:
         return np.asarray(a.matvec(x), dtype=np.float64)
 
     op = LinearOperator(a.shape, matvec=matvec, dtype=np.float64)
-    start = np.random.default_rng(0).standard_normal(size)
+    first = np.random.default_rng(0).standard_normal(size)
+    if start is not None:
+        first = start / np.linalg.norm(start) + 0.01 * first / np.linalg.norm(first)
     ncv = min(size - 1, max(2 * iterations, 20))
     try:
-        values = eigs(op, k=1, which="LM", ncv=ncv, v0=start, tol=1e-12, return_eigenvectors=False)
+        values, vectors = eigs(op, k=1, which="LM", ncv=ncv, v0=first, tol=1e-12)
     except ArpackNoConvergence as exc:
         if not len(exc.eigenvalues):
             raise PdIlcError(
                 f"ARPACK found no eigenvalue of A_j with {ncv} Krylov vectors; raise "
                 f"iterations (now {iterations})"
             ) from exc
-        values = exc.eigenvalues
-    return float(np.abs(values).max()), 2 * count[0]
+        values, vectors = exc.eigenvalues, exc.eigenvectors
+    top = int(np.argmax(np.abs(values)))
+    vector = np.asarray(vectors[:, top])
+    # a complex pair's real and imaginary parts span its invariant plane
+    guess = vector.real + vector.imag
+    return float(np.abs(values[top])), 2 * count[0], np.asarray(guess, dtype=np.float64)
 
 
 def map_norm_and_radius(
@@ -254,17 +299,66 @@ def map_norm_and_radius(
     With ``matched=False`` (L built from another model than ``model``'s plant, as in a
     robust certificate) A is similar to no symmetric matrix, and the radius is ARPACK's.
     """
+    found = map_estimate(model, learn, iterations=iterations, matched=matched)
+    return found.radius, found.norm, found.sweeps
+
+
+@dataclass(frozen=True)
+class MapEstimate:
+    """A map's norm and radius (:func:`map_estimate`), with ARPACK's eigenvector.
+
+    Attributes:
+        radius: the spectral radius of A.
+        norm: its induced 2-norm (a Lanczos lower bound).
+        sweeps: forward plus adjoint sweeps spent.
+        radius_vector: (size,) ARPACK's top eigenvector of A (real and imaginary parts
+            added), or None where the radius came another way.
+    """
+
+    radius: float
+    norm: float
+    sweeps: int
+    radius_vector: FloatArray | None = None
+
+
+def map_estimate(
+    model: LiftedModel,
+    learn: _Learning,
+    *,
+    iterations: int = ITERATIONS,
+    matched: bool = True,
+    radius_start: FloatArray | None = None,
+    tol: float = 0.0,
+) -> MapEstimate:
+    """:func:`map_norm_and_radius`, from given start vectors and with a stopping rule.
+
+    Args:
+        model: the plant's lifted model G.
+        learn: the law's L.
+        iterations: the most Lanczos steps (and half ARPACK's Krylov vectors).
+        matched: L comes from ``model`` (see :func:`map_norm_and_radius`).
+        radius_start: ARPACK's first vector (a neighbouring map's
+            :attr:`MapEstimate.radius_vector`: close plants have close eigenvectors);
+            default a fixed random one. The norm's Lanczos always starts from the fixed
+            random vector: a neighbour's top singular vector gave lower norms there.
+        tol: Lanczos stops once its top Ritz pair's residual is <= ``tol`` times the
+            Ritz value (0: after ``iterations`` steps).
+
+    Returns:
+        The estimate.
+    """
     a, at = _operator(model, learn)
     size = a.shape[0]
-    gram = _lanczos(lambda x: at.matvec(a.matvec(x)), size, iterations)
+    gram, steps = _lanczos_run(lambda x: at.matvec(a.matvec(x)), size, iterations, tol)
     norm = float(np.sqrt(max(gram[-1], 0.0)))
-    sweeps = 4 * iterations
+    sweeps = 4 * steps
+    vector = None
     if learn.radius is not None:
         radius = learn.radius
     elif learn.samplewise is not None:
         radius = _radius_samplewise(model, learn.samplewise)
     elif learn.retain is not None or not matched:
-        radius, count = _radius_arnoldi(a, iterations)
+        radius, count, vector = _arnoldi_run(a, iterations, radius_start)
         sweeps += count
     else:
         sym = learn.symmetrizer
@@ -272,7 +366,7 @@ def map_norm_and_radius(
         ritz = _lanczos(lambda x: scale * a.matvec(x / scale), size, iterations)
         radius = float(np.abs(ritz).max())
         sweeps += 2 * iterations
-    return radius, norm, sweeps
+    return MapEstimate(radius, norm, sweeps, vector)
 
 
 def map_frequency_gain(

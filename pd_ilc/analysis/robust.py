@@ -45,10 +45,14 @@ from ..model.parameter_set import ParameterSet
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from ..sim.result import time_grid
-from .certificate import ITERATIONS, learning_operator, map_norm_and_radius
+from .certificate import ITERATIONS, MapEstimate, learning_operator, map_estimate
 
 #: What bounds the norm between grid points: nothing yet.
 GRID_ONLY = "grid only"
+
+#: Lanczos stops once its top Ritz pair's residual is below this fraction of the value
+#: (the norm is then within it of a singular value; see :func:`~.certificate.map_estimate`).
+TOLERANCE = 1e-10
 
 
 @dataclass(frozen=True)
@@ -313,6 +317,19 @@ def certify_robust(
             learns[key] = learning_operator(law, j, own, nv)
         return learns[key]
 
+    # Per trial pair, the estimate of each evaluated point: ARPACK starts from the
+    # eigenvector of the nearest evaluated neighbour (close plants, close eigenvectors).
+    found: dict[tuple[float, ...], dict[tuple[float, ...], MapEstimate]] = {}
+    widths = np.array([max(item.high - item.low, 1e-300) for item in parameters.ranges])
+
+    def nearest(key: tuple[float, ...], values: tuple[float, ...]) -> MapEstimate | None:
+        done = found.get(key)
+        if not done:
+            return None
+        here = np.asarray(values) / widths
+        at = min(done, key=lambda v: float(np.sum((np.asarray(v) / widths - here) ** 2)))
+        return done[at]
+
     def evaluate(
         values: tuple[float, ...], keys: list[tuple[float, ...]], refined: bool
     ) -> RobustPoint:
@@ -322,10 +339,18 @@ def certify_robust(
         for key in keys:
             j = pairs[key]
             model = lifted(plant, j)
-            radius, norm, sweeps = map_norm_and_radius(
-                model, learning(key, model), iterations=iterations, matched=False
+            near = nearest(key, values)
+            estimate = map_estimate(
+                model,
+                learning(key, model),
+                iterations=iterations,
+                matched=False,
+                radius_start=None if near is None else near.radius_vector,
+                tol=TOLERANCE,
             )
-            products += sweeps
+            found.setdefault(key, {})[values] = estimate
+            norm, radius = estimate.norm, estimate.radius
+            products += estimate.sweeps
             radius_max = max(radius_max, radius)
             if best is None or norm > best[0]:
                 best = (norm, radius, j)
