@@ -47,7 +47,7 @@ says little there, the norm and the band where the gain exceeds 1 say what the t
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -180,6 +180,48 @@ def _operator(model: LiftedModel, learn: _Learning) -> tuple[LinearOperator, Lin
 
 #: Lanczos steps of the certificate (each costs a forward and an adjoint sweep per operator).
 ITERATIONS = 20
+
+
+def combination_norm(
+    models: Sequence[LiftedModel],
+    weights: Sequence[float],
+    learn: _Learning,
+    *,
+    iterations: int = ITERATIONS,
+    tol: float = 0.0,
+) -> tuple[float, int]:
+    """(induced 2-norm, sweeps) of ``sum_k w_k A_k`` for weights summing to zero.
+
+    ``A_k = R - L G_k`` (one L, the plants ``models``) on the samples :func:`_operator`
+    acts on: with ``sum_k w_k = 0`` the R terms cancel and the combination is
+    ``-L sum_k w_k G_k`` (a second difference of A along a parameter, say). The norm is
+    Lanczos' on its Gram operator, as in :func:`map_estimate`.
+    """
+    from scipy.sparse.linalg import LinearOperator
+
+    model = models[0]
+    n, nv = model.n_steps, model.nv
+    rows = active_samples(model, learn)
+    size = rows.size * nv
+
+    def embed(x: np.ndarray) -> FloatArray:
+        full = np.zeros((n, nv))
+        full[rows] = np.asarray(x).reshape(rows.size, nv)
+        return full
+
+    def forward(x: np.ndarray) -> FloatArray:
+        v = embed(x)
+        motion = sum(w * g.apply(v) for w, g in zip(weights, models, strict=True))
+        return -learn.apply(np.asarray(motion))[rows].ravel()
+
+    def backward(x: np.ndarray) -> FloatArray:
+        lv = learn.adjoint(embed(x))
+        back = sum(w * g.adjoint(lv) for w, g in zip(weights, models, strict=True))
+        return -np.asarray(back)[rows].ravel()
+
+    op = LinearOperator((size, size), matvec=forward, rmatvec=backward, dtype=np.float64)
+    gram, steps = _lanczos_run(lambda x: op.rmatvec(op.matvec(x)), size, iterations, tol)
+    return float(np.sqrt(max(gram[-1], 0.0))), 2 * (1 + len(models)) * steps
 
 
 def _lanczos(op: Callable[[FloatArray], FloatArray], size: int, steps: int) -> FloatArray:

@@ -46,6 +46,7 @@ from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from ..sim.result import time_grid
 from .certificate import ITERATIONS, MapEstimate, learning_operator, map_estimate
+from .robust_bound import CURVATURE, CurvatureBound, curvature_bound
 
 #: What bounds the norm between grid points: nothing yet.
 GRID_ONLY = "grid only"
@@ -100,7 +101,10 @@ class RobustCertificate:
         grid: values per parameter of the first grid.
         refinements: refinement rounds run.
         pairs: the trial pairs evaluated on the first grid (one per distinct gains).
-        bound: what bounds the norm between grid points (:data:`GRID_ONLY`).
+        bound: what bounds the norm between grid points: :data:`GRID_ONLY` (nothing), or
+            :data:`~.robust_bound.CURVATURE` (an estimate from the curvature, in
+            :attr:`between`).
+        between: the bound between grid points, or None (grid only).
         warnings: plain-language findings.
     """
 
@@ -112,6 +116,7 @@ class RobustCertificate:
     refinements: int
     pairs: tuple[int, ...]
     bound: str = GRID_ONLY
+    between: CurvatureBound | None = None
     warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
@@ -189,6 +194,16 @@ class RobustCertificate:
             "refinements": self.refinements,
             "pairs": list(self.pairs),
             "bound": self.bound,
+            "bound_norm": None if self.between is None else self.between.norm,
+            "curvature": None
+            if self.between is None
+            else dict(zip(names, self.between.curvature, strict=True)),
+            "bound_cell": None
+            if self.between is None
+            else {
+                "low": dict(zip(names, self.between.cell, strict=True)),
+                "widths": dict(zip(names, self.between.widths, strict=True)),
+            },
             "resolution": dict(zip(names, self.resolution, strict=True)),
             "norm": self.norm,
             "worst": dict(zip(names, self.worst.values, strict=True)),
@@ -247,6 +262,7 @@ def certify_robust(
     refine: int = 2,
     iterations: int = ITERATIONS,
     progress: Callable[[RobustPoint], None] | None = None,
+    curvature: bool = False,
 ) -> RobustCertificate:
     """The worst case of ``law``'s map A_j(theta) = R - L_j G_j(theta) over a box of plants.
 
@@ -264,9 +280,13 @@ def certify_robust(
         refine: rounds that halve the spacing next to the worst point (>= 0).
         iterations: Lanczos steps per operator (:func:`~.certificate.map_norm_and_radius`).
         progress: called with each point once evaluated.
+        curvature: also bound the norm between the grid points, from the curvature of A
+            estimated by second differences (:mod:`.robust_bound`; needs >= 3 values per
+            parameter, else the result stays grid only). It costs a lift per point and
+            a Lanczos run per second difference, about as much again as the grid.
 
     Returns:
-        The robust certificate (grid only: no bound between grid points).
+        The robust certificate: grid only, or with :attr:`RobustCertificate.between`.
 
     Raises:
         ConfigError: the law is not linear in the error, n_trials < 2, a bad grid or a bad
@@ -380,6 +400,23 @@ def certify_robust(
         for values in new:
             evaluated[values] = evaluate(values, [key], refined=True)
         done += 1
+    bound = None
+    if curvature:
+        recent: dict[tuple[tuple[float, ...], tuple[float, ...]], LiftedModel] = {}
+
+        def model_of(values: tuple[float, ...], key: tuple[float, ...]) -> LiftedModel:
+            # the triples along a line share points: keep the last few plants' models
+            if (values, key) not in recent:
+                if len(recent) >= 4:
+                    del recent[next(iter(recent))]
+                recent[values, key] = lifted(parameters.plant(robot, values), pairs[key])
+            return recent[values, key]
+
+        bound = curvature_bound(
+            list(evaluated.values()), parameters.grid(counts), list(pairs),
+            [item.high - item.low for item in parameters.ranges], model_of, learning,
+            iterations=iterations, tol=TOLERANCE,
+        )  # fmt: skip
     cert = RobustCertificate(
         law=law.name,
         n_steps=int(t.size),
@@ -388,6 +425,8 @@ def certify_robust(
         grid=counts,
         refinements=done,
         pairs=tuple(pairs.values()),
+        bound=GRID_ONLY if bound is None else CURVATURE,
+        between=bound,
     )
     return _with_warnings(cert)
 
