@@ -464,17 +464,49 @@ void lifted_apply(long n, long nv, long s, long m, const double* phi, const doub
 
 void lifted_adjoint(long n, long nv, long s, long m, const double* phi, const double* gam0,
                     const double* gam1, const double* w, double* out) {
-  MMap(out, n * nv, m).setZero();
+  // Plain loops over the row-major blocks: Eigen's products with their transposes cost
+  // several times the forward sweep's at these sizes (a few to a few tens of rows).
+  std::fill(out, out + n * nv * m, 0.0);
   // lam = dJ/dx_k for k = n-1 .. 1
-  RowMat lam = CMap(w + (n - 1) * s * m, s, m);
+  std::vector<double> lam(w + (n - 1) * s * m, w + n * s * m), prev(s * m);
+  // The sweep walks the blocks backwards, which the hardware prefetch does not follow
+  // (measured: a fifth of the forward sweep's bandwidth): fetch a few steps ahead.
+  constexpr long kAhead = 24, kLine = 8;  // steps ahead; doubles per cache line
   for (long k = n - 1; k >= 1; --k) {
-    MMap(out + k * nv * m, nv, m).noalias() +=
-        CMap(gam1 + (k - 1) * s * nv, s, nv).transpose() * lam;
-    MMap(out + (k - 1) * nv * m, nv, m).noalias() +=
-        CMap(gam0 + (k - 1) * s * nv, s, nv).transpose() * lam;
+    if (k - 1 - kAhead >= 0) {
+      const long ahead = k - 1 - kAhead;
+      for (long i = 0; i < s * s; i += kLine) __builtin_prefetch(phi + ahead * s * s + i);
+      for (long i = 0; i < s * nv; i += kLine) {
+        __builtin_prefetch(gam0 + ahead * s * nv + i);
+        __builtin_prefetch(gam1 + ahead * s * nv + i);
+      }
+      for (long i = 0; i < s * m; i += kLine) __builtin_prefetch(w + ahead * s * m + i);
+    }
+    const double* g1 = gam1 + (k - 1) * s * nv;
+    const double* g0 = gam0 + (k - 1) * s * nv;
+    double* at = out + k * nv * m;
+    double* before = out + (k - 1) * nv * m;
+    for (long r = 0; r < s; ++r) {
+      const double* lr = lam.data() + r * m;
+      for (long j = 0; j < nv; ++j) {
+        const double a1 = g1[r * nv + j], a0 = g0[r * nv + j];
+        for (long c = 0; c < m; ++c) {
+          at[j * m + c] += a1 * lr[c];
+          before[j * m + c] += a0 * lr[c];
+        }
+      }
+    }
     if (k > 1) {
-      RowMat prev = CMap(w + (k - 1) * s * m, s, m);
-      prev.noalias() += CMap(phi + (k - 1) * s * s, s, s).transpose() * lam;
+      const double* wk = w + (k - 1) * s * m;
+      const double* ph = phi + (k - 1) * s * s;
+      std::copy(wk, wk + s * m, prev.begin());
+      for (long r = 0; r < s; ++r) {
+        const double* lr = lam.data() + r * m;
+        for (long i = 0; i < s; ++i) {
+          const double a = ph[r * s + i];  // phi[r, i] = (phi^T)[i, r]
+          for (long c = 0; c < m; ++c) prev[i * m + c] += a * lr[c];
+        }
+      }
       lam.swap(prev);
     }
   }
