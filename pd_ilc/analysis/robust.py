@@ -12,15 +12,22 @@ it (the PD-type laws' L does not depend on a model at all; norm-optimal and grad
 does) and ``G_j(theta)`` the lifted model of the plant at theta (:mod:`pd_ilc.ilc.lifted`,
 through its forward and adjoint sweeps only). Its induced 2-norm and spectral radius come
 from :func:`~.certificate.map_norm_and_radius`, the radius by ARPACK wherever L and G come
-from different models (A is then similar to no symmetric matrix).
+from different models (A is then similar to no symmetric matrix), starting from the
+eigenvector found at the nearest point already evaluated. A norm-optimal law's L is
+factored once (its Riccati recursion depends on the law's model only,
+:mod:`pd_ilc.ilc.laws.norm_optimal_factor`), so each product with A costs a few sweeps.
 
 **The worst case over the box** is searched on a grid: ``grid`` evenly spaced values per
 parameter (ends included, every trial pair with its own gains), then ``refine`` rounds that
 halve the spacing next to the point of the largest norm, along each parameter, for the
-trial pair that attained it. Nothing bounds the norm between grid points (a Lipschitz bound
-needs the second derivatives of the dynamics in the parameters, which is not derived
-here): the result is labelled ``"grid only"`` with its resolution, the spacing left on
-each side of the worst point.
+trial pair that attained it. By default nothing bounds the norm between grid points: the
+result is labelled ``"grid only"`` with its resolution, the spacing left on each side of
+the worst point. With ``curvature=True`` (and at least 3 values along every parameter)
+the norm over every grid cell is bounded by the cell's largest vertex norm plus
+``sum_i h_i^2 / 8 kappa_i``, with ``kappa_i`` the curvature of A along parameter i
+estimated from second differences on the grid (:mod:`.robust_bound`): an estimate, not a
+proof (a second difference averages the second derivative), labelled
+``"curvature estimate"``.
 """
 
 from __future__ import annotations
@@ -48,7 +55,7 @@ from ..sim.result import time_grid
 from .certificate import ITERATIONS, MapEstimate, learning_operator, map_estimate
 from .robust_bound import CURVATURE, CurvatureBound, curvature_bound
 
-#: What bounds the norm between grid points: nothing yet.
+#: What bounds the norm between grid points by default: nothing (see ``curvature``).
 GRID_ONLY = "grid only"
 
 #: Lanczos stops once its top Ritz pair's residual is below this fraction of the value
@@ -289,8 +296,8 @@ def certify_robust(
         The robust certificate: grid only, or with :attr:`RobustCertificate.between`.
 
     Raises:
-        ConfigError: the law is not linear in the error, n_trials < 2, a bad grid or a bad
-            refine count.
+        ConfigError: the law is not linear in the error, n_trials < 2, a bad grid, a bad
+            refine count or a curvature that is not a bool.
         RobotModelError: a range names a frame or link the robot lacks.
     """
     check_arguments(
@@ -310,6 +317,13 @@ def certify_robust(
             value=n_trials,
         )
     rounds = whole_number(refine, "refine", what="a number of refinement rounds >= 0")
+    if not isinstance(curvature, bool):
+        raise ConfigError(
+            f"curvature must be True (bound the norm between grid points) or False (grid "
+            f"only), got {curvature!r}",
+            name="curvature",
+            value=curvature,
+        )
     counts = parameters.counts(grid)
     parameters.check(robot)
     nv = robot.nv

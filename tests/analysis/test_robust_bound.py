@@ -10,6 +10,7 @@ import pytest
 from pd_ilc.analysis.robust import GRID_ONLY, certify_robust
 from pd_ilc.analysis.robust_bound import CURVATURE
 from pd_ilc.config.experiment import load_experiment
+from pd_ilc.errors import ConfigError
 from pd_ilc.ilc import FixedPDLaw, NormOptimalLaw
 from pd_ilc.ilc.laws.registry import make_law
 from pd_ilc.ilc.lifted import lift_desired
@@ -105,3 +106,11 @@ def test_fewer_than_three_values_along_a_parameter_leave_it_grid_only() -> None:
     assert two.bound == CURVATURE and two.between is not None
     assert len(two.between.curvature) == 2 and min(two.between.curvature) > 0.0
     assert two.between.norm > two.norm
+
+
+def test_a_curvature_that_is_not_a_bool_is_refused() -> None:
+    with pytest.raises(ConfigError, match=r"curvature must be True .* got 'yes'"):
+        certify_robust(
+            UR5, MOTION, LAWS[0], PAYLOAD, n_trials=2, duration=DURATION, dt=DT,
+            curvature="yes",  # type: ignore[arg-type]
+        )  # fmt: skip
