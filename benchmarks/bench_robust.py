@@ -11,7 +11,10 @@ On the UR5 example (``examples/ur5.toml``: default gains, URDF torque limit, 6 t
    rounds), for the example's switched law (five trial pairs with distinct gains), the
    fixed law on the same base gains (one pair) and norm-optimal ILC along qd (one pair;
    its radius by ARPACK): seconds, points, sweeps, and that time in trials.
-3. Growth with the grid (the fixed law, no refinement: 3, 5, 9, 17 points) and with the
+3. The bound between grid points (``curvature=True``, :mod:`pd_ilc.analysis.robust_bound`)
+   for the fixed and norm-optimal laws on the same range: the grid's largest norm, the
+   bound, the curvature along the payload, and what the bound costs on top.
+4. Growth with the grid (the fixed law, no refinement: 3, 5, 9, 17 points) and with the
    number of parameters (grid 3: the payload, then a mass scale of ``wrist_3_link``, then
    one of ``forearm_link``: 3, 9, 27 points).
 
@@ -77,6 +80,9 @@ def _row(seconds, cert, trial_s):
         "spectral_radius": cert.spectral_radius,
         "worst": list(cert.worst.values),
         "verdict": cert.verdict,
+        "bound": cert.bound,
+        "bound_norm": None if cert.between is None else cert.between.norm,
+        "curvature": None if cert.between is None else list(cert.between.curvature),
     }
 
 
@@ -115,6 +121,18 @@ def main(argv: list[str] | None = None) -> int:
             f"{cert.worst.values[0]:g} kg, radius {cert.spectral_radius:.4f}: {cert.verdict}"
         )
 
+    bounds = {}
+    for name in ("fixed", "norm-optimal (qd)"):
+        law = _laws(experiment)[name]
+        seconds, cert = _timed(experiment, law, box, args.duration, curvature=True)
+        bounds[name] = _row(seconds, cert, trial_s)
+        assert cert.between is not None
+        print(
+            f"bound between grid points, {name}: grid max {cert.norm:.4f}, bound "
+            f"{cert.between.norm:.4f} (curvature {cert.between.curvature[0]:.4g} /kg^2), "
+            f"{seconds:.2f} s = {bounds[name]['trials_worth']:.0f} trials with the bound"
+        )
+
     fixed = _laws(experiment)["fixed"]
     by_grid = {}
     for n in args.grids:
@@ -141,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         # re-orthogonalisation the threads' hand-offs (several times faster there)
         "openblas_num_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
         "payload_range": one_d,
+        "bound_between_grid_points": bounds,
         "growth": {"grid": by_grid, "parameters": by_parameters},
     }
     write_report(args.out, report)

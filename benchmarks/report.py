@@ -537,6 +537,34 @@ def robust_tables(report: dict[str, Any]) -> list[Table]:
             rows,
         )
     ]
+    bounds = [
+        [
+            law,
+            f"{r['norm']:.4f}",
+            f"{r['bound_norm']:.4f}",
+            num(r["curvature"][0], 3),
+            num(r["seconds"], 3),
+            num(r["trials_worth"], 3),
+        ]
+        for law, r in report.get("bound_between_grid_points", {}).items()
+    ]
+    if bounds:
+        tables.append(
+            Table(
+                "the bound between grid points (curvature=True, the same range): the grid's "
+                "largest norm, the bound (an estimate from the curvature along the payload), "
+                "and the certificate's cost with it",
+                [
+                    "law",
+                    "grid max",
+                    "bound",
+                    "curvature [1/kg^2]",
+                    "time [s]",
+                    "trials' worth",
+                ],
+                bounds,
+            )
+        )
     growth = []
     for key, label in (("grid", "grid of {} (1 parameter)"), ("parameters", "{} parameter(s)")):
         for n, r in report["growth"][key].items():
