@@ -62,16 +62,14 @@ class CurvatureBound:
     sweeps: int
 
 
-def _tensor_grid(
-    points: Sequence[tuple[float, ...]],
-) -> tuple[list[list[float]], dict[tuple[float, ...], int]] | None:
-    """(values per axis, index of each point) when ``points`` fill their tensor grid."""
+def _tensor_grid(points: Sequence[tuple[float, ...]]) -> list[list[float]] | None:
+    """The values per axis, when ``points`` fill their tensor grid (else None)."""
     dims = len(points[0])
     axes = [sorted({p[i] for p in points}) for i in range(dims)]
     have = set(points)
     if any(combo not in have for combo in itertools.product(*axes)):
         return None
-    return axes, {p: k for k, p in enumerate(points)}
+    return axes
 
 
 def _triples(
@@ -116,13 +114,12 @@ def curvature_bound(
     norms = {p.values: p.norm for p in points}
     # the points every pair was evaluated at: all of them for one pair
     chosen = list(norms) if len(keys) == 1 else [v for v in first_grid if v in norms]
-    grid = _tensor_grid(chosen)
-    if grid is None:
+    axes = _tensor_grid(chosen)
+    if axes is None:
         chosen = [v for v in first_grid if v in norms]
-        grid = _tensor_grid(chosen)
-    if grid is None:
+        axes = _tensor_grid(chosen)
+    if axes is None:
         return None
-    axes, _ = grid
     if any(len(values) < 3 for values in axes):
         return None
     dims = len(axes)
