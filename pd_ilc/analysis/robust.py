@@ -12,7 +12,10 @@ it (the PD-type laws' L does not depend on a model at all; norm-optimal and grad
 does) and ``G_j(theta)`` the lifted model of the plant at theta (:mod:`pd_ilc.ilc.lifted`,
 through its forward and adjoint sweeps only). Its induced 2-norm and spectral radius come
 from :func:`~.certificate.map_norm_and_radius`, the radius by ARPACK wherever L and G come
-from different models (A is then similar to no symmetric matrix).
+from different models (A is then similar to no symmetric matrix), starting from the
+eigenvector found at the nearest point already evaluated. A norm-optimal law's L is
+factored once (its Riccati recursion depends on the law's model only,
+:mod:`pd_ilc.ilc.laws.norm_optimal_factor`), so each product with A costs a few sweeps.
 
 **The worst case over the box** is searched in one of two ways (``search``), then
 ``refine`` rounds halve the spacing next to the point of the largest norm, along each
@@ -28,10 +31,14 @@ parameter, for the trial pair that attained it:
   finds the worst vertex where the norm grows monotonically along each parameter and the
   parameters' effects add, which nothing checks: the result says so.
 
-Nothing bounds the norm between the points evaluated (a Lipschitz bound needs the second
-derivatives of the dynamics in the parameters, which is not derived here): the result is
-labelled ``"grid only"`` (or ``"axes and worst vertex only"``) with its resolution, the
-spacing left on each side of the worst point.
+By default nothing bounds the norm between the points evaluated: the result is labelled
+``"grid only"`` (or ``"axes and worst vertex only"``) with its resolution, the spacing
+left on each side of the worst point. With ``curvature=True`` (the grid search, at least 3
+values along every parameter) the norm over every grid cell is bounded by the cell's
+largest vertex norm plus ``sum_i h_i^2 / 8 kappa_i``, with ``kappa_i`` the curvature of A
+along parameter i estimated from second differences on the grid (:mod:`.robust_bound`):
+an estimate, not a proof (a second difference averages the second derivative), labelled
+``"curvature estimate"``.
 """
 
 from __future__ import annotations
@@ -57,9 +64,10 @@ from ..model.parameter_set import ParameterSet
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from ..sim.result import time_grid
-from .certificate import ITERATIONS, learning_operator, map_norm_and_radius
+from .certificate import ITERATIONS, MapEstimate, learning_operator, map_estimate
+from .robust_bound import CURVATURE, CurvatureBound, curvature_bound
 
-#: What bounds the norm between grid points: nothing yet.
+#: What bounds the norm between grid points by default: nothing (see ``curvature``).
 GRID_ONLY = "grid only"
 #: What bounds it after the axis search: nothing either, and only axes and one vertex seen.
 AXES_ONLY = "axes and worst vertex only"
@@ -67,6 +75,10 @@ AXES_ONLY = "axes and worst vertex only"
 SEARCHES = ("grid", "axes")
 #: The most points a grid search evaluates (each one a lifted model and a norm: seconds).
 MAX_GRID_POINTS = 10_000
+
+#: Lanczos stops once its top Ritz pair's residual is below this fraction of the value
+#: (the norm is then within it of a singular value; see :func:`~.certificate.map_estimate`).
+TOLERANCE = 1e-10
 
 
 @dataclass(frozen=True)
@@ -115,8 +127,10 @@ class RobustCertificate:
             ends and its nominal value).
         refinements: refinement rounds run.
         pairs: the trial pairs evaluated on the first grid (one per distinct gains).
-        bound: what bounds the norm between the points (:data:`GRID_ONLY`,
-            :data:`AXES_ONLY`).
+        bound: what bounds the norm between the points: :data:`GRID_ONLY` or
+            :data:`AXES_ONLY` (nothing), or :data:`~.robust_bound.CURVATURE` (an estimate
+            from the curvature, in :attr:`between`).
+        between: the bound between grid points, or None (grid only).
         warnings: plain-language findings.
         search: how the box was searched (:data:`SEARCHES`).
     """
@@ -129,6 +143,7 @@ class RobustCertificate:
     refinements: int
     pairs: tuple[int, ...]
     bound: str = GRID_ONLY
+    between: CurvatureBound | None = None
     warnings: tuple[str, ...] = ()
     search: str = "grid"
 
@@ -211,6 +226,16 @@ class RobustCertificate:
             "refinements": self.refinements,
             "pairs": list(self.pairs),
             "bound": self.bound,
+            "bound_norm": None if self.between is None else self.between.norm,
+            "curvature": None
+            if self.between is None
+            else dict(zip(names, self.between.curvature, strict=True)),
+            "bound_cell": None
+            if self.between is None
+            else {
+                "low": dict(zip(names, self.between.cell, strict=True)),
+                "widths": dict(zip(names, self.between.widths, strict=True)),
+            },
             "resolution": dict(zip(names, self.resolution, strict=True)),
             "norm": self.norm,
             "worst": dict(zip(names, self.worst.values, strict=True)),
@@ -282,6 +307,7 @@ def certify_robust(
     progress: Callable[[RobustPoint], None] | None = None,
     controller: JointController | None = None,
     search: str = "grid",
+    curvature: bool = False,
 ) -> RobustCertificate:
     """The worst case of ``law``'s map A_j(theta) = R - L_j G_j(theta) over a box of plants.
 
@@ -306,13 +332,20 @@ def certify_robust(
         search: ``"grid"`` (the tensor grid, ``grid ** n`` points) or ``"axes"`` (the
             nominal point, each parameter alone at its range's ends, then the vertex of
             every parameter's worse end: 2 n + 2 points), see the module docstring.
+        curvature: also bound the norm between the grid points, from the curvature of A
+            estimated by second differences (:mod:`.robust_bound`; the grid search only,
+            with >= 3 values per parameter, else the result stays grid only). It costs a
+            lift per point and a Lanczos run per second difference, about as much again
+            as the grid.
 
     Returns:
-        The robust certificate (grid only: no bound between the points evaluated).
+        The robust certificate: no bound between the points evaluated, or with
+        :attr:`RobustCertificate.between`.
 
     Raises:
         ConfigError: the law is not linear in the error, n_trials < 2, a bad grid, a bad
-            refine count or an unknown search.
+            refine count, an unknown search, a curvature that is not a bool, or a
+            curvature bound asked of the axis search.
         RobotModelError: a range names a frame or link the robot lacks.
     """
     check_arguments(
@@ -332,6 +365,21 @@ def certify_robust(
             value=n_trials,
         )
     rounds = whole_number(refine, "refine", what="a number of refinement rounds >= 0")
+    if not isinstance(curvature, bool):
+        raise ConfigError(
+            f"curvature must be True (bound the norm between grid points) or False (grid "
+            f"only), got {curvature!r}",
+            name="curvature",
+            value=curvature,
+        )
+    if curvature and search != "grid":
+        raise ConfigError(
+            "the curvature bound between points needs the grid search (second differences "
+            f"along every parameter), not search={search!r}; give search='grid' or drop "
+            "curvature",
+            name="curvature",
+            value=search,
+        )
     check_one_of(search, SEARCHES, "search")
     counts = parameters.counts(grid) if search == "grid" else (3,) * parameters.size
     total = int(np.prod(counts, dtype=float)) if search == "grid" else 2 * parameters.size + 2
@@ -370,6 +418,19 @@ def certify_robust(
             learns[key] = learning_operator(law, j, own, nv)
         return learns[key]
 
+    # Per trial pair, the estimate of each evaluated point: ARPACK starts from the
+    # eigenvector of the nearest evaluated neighbour (close plants, close eigenvectors).
+    found: dict[tuple[float, ...], dict[tuple[float, ...], MapEstimate]] = {}
+    widths = np.array([max(item.high - item.low, 1e-300) for item in parameters.ranges])
+
+    def nearest(key: tuple[float, ...], values: tuple[float, ...]) -> MapEstimate | None:
+        done = found.get(key)
+        if not done:
+            return None
+        here = np.asarray(values) / widths
+        at = min(done, key=lambda v: float(np.sum((np.asarray(v) / widths - here) ** 2)))
+        return done[at]
+
     def evaluate(
         values: tuple[float, ...], keys: list[tuple[float, ...]], refined: bool
     ) -> RobustPoint:
@@ -379,10 +440,18 @@ def certify_robust(
         for key in keys:
             j = pairs[key]
             model = lifted(plant, j)
-            radius, norm, sweeps = map_norm_and_radius(
-                model, learning(key, model), iterations=iterations, matched=False
+            near = nearest(key, values)
+            estimate = map_estimate(
+                model,
+                learning(key, model),
+                iterations=iterations,
+                matched=False,
+                radius_start=None if near is None else near.radius_vector,
+                tol=TOLERANCE,
             )
-            products += sweeps
+            found.setdefault(key, {})[values] = estimate
+            norm, radius = estimate.norm, estimate.radius
+            products += estimate.sweeps
             radius_max = max(radius_max, radius)
             if best is None or norm > best[0]:
                 best = (norm, radius, j)
@@ -419,6 +488,23 @@ def certify_robust(
         for values in new:
             evaluated[values] = evaluate(values, [key], refined=True)
         done += 1
+    bound = None
+    if curvature:
+        recent: dict[tuple[tuple[float, ...], tuple[float, ...]], LiftedModel] = {}
+
+        def model_of(values: tuple[float, ...], key: tuple[float, ...]) -> LiftedModel:
+            # the triples along a line share points: keep the last few plants' models
+            if (values, key) not in recent:
+                if len(recent) >= 4:
+                    del recent[next(iter(recent))]
+                recent[values, key] = lifted(parameters.plant(robot, values), pairs[key])
+            return recent[values, key]
+
+        bound = curvature_bound(
+            list(evaluated.values()), parameters.grid(counts), list(pairs),
+            [item.high - item.low for item in parameters.ranges], model_of, learning,
+            iterations=iterations, tol=TOLERANCE,
+        )  # fmt: skip
     cert = RobustCertificate(
         law=law.name,
         n_steps=int(t.size),
@@ -427,7 +513,8 @@ def certify_robust(
         grid=counts,
         refinements=done,
         pairs=tuple(pairs.values()),
-        bound=GRID_ONLY if search == "grid" else AXES_ONLY,
+        bound=CURVATURE if bound is not None else (GRID_ONLY if search == "grid" else AXES_ONLY),
+        between=bound,
         search=search,
     )
     return _with_warnings(cert)
