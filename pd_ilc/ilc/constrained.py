@@ -13,14 +13,19 @@ minimises the same J subject to the arm's limits, as the lifted model predicts t
   torque that ``Kp e + Kd e' + u`` becomes when the motion moves by ``G du``);
 - its **rate**, ``|tau_{k+1} - tau_k| <= max_torque_rate (t_{k+1} - t_k)``;
 - the **command** ``u_k + du_k`` (the feedforward written to the arm) within the same
-  limit and rate.
+  limit and rate;
+- optionally the **joint positions** ``q_k + dq_k`` within ``[lower, upper]`` and the
+  **joint velocities** ``|q'_k + dq'_k| <= velocity_limit``, where (q, q') is the last
+  trial's measured motion and (dq, dq') the model's predicted change (the first 2 nv
+  components of its state, affine in du). The first sample's rows are left out: there the
+  change is zero (x_0 = 0) whatever the update, and the start is checked before a run.
 
 **Formulation.** Stage-wise and sparse: the variables are, per grid sample, the change
 ``du_k`` (nv) and the model's state ``x_k`` (nz, whose first 2 nv components are the motion
 (dq, dq')), the dynamics ``x_{k+1} = Phi_k x_k + Gam0_k du_k + Gam1_k du_{k+1}``, ``x_0 =
 0`` are equality constraints, and the Hessian is diagonal (Q on the motion, R on du). Its
 size grows linearly with the horizon: N (nv + nz) variables, N nz equalities and at most
-4 N nv inequalities, never the dense (N nv)^2 matrix of G^T Q G.
+6 N nv inequalities, never the dense (N nv)^2 matrix of G^T Q G.
 
 **Solver.** Clarabel (interior point, sparse), polished on its active set to the exact
 optimum there (:mod:`pd_ilc.ilc._qp`); warm-started by the previous update's active set,
@@ -40,6 +45,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_float_array, check_finite, frozen
 from ..errors import ConfigError, ShapeError
+from ..model.limits import check_joint_bounds
 from ._qp import ACTIVE_SLACK, ActiveSet, solve_qp
 from .feasible import ON_BOUND
 from .lifted import LiftedModel
@@ -52,13 +58,23 @@ if TYPE_CHECKING:
 class Limits:
     """The limits a constrained update keeps, per joint (arrays read-only).
 
+    At least one of the torque limit, the position limits and the velocity limit is given.
+
     Attributes:
-        torque_limit: (nv,) bound on the applied torque and on the command [N m].
-        max_torque_rate: (nv,) bound on their rates [N m/s], or None (no rate bound).
+        torque_limit: (nv,) bound on the applied torque and on the command [N m], or None.
+        max_torque_rate: (nv,) bound on their rates [N m/s], or None (no rate bound; only
+            with a torque limit).
+        position_lower: (nv,) lower bound on the predicted joint positions [rad or m], or
+            None (no position limits; given together with ``position_upper``).
+        position_upper: (nv,) their upper bound [rad or m], or None.
+        velocity_limit: (nv,) bound on the predicted joint speeds [rad/s or m/s], or None.
     """
 
-    torque_limit: FloatArray
+    torque_limit: FloatArray | None = None
     max_torque_rate: FloatArray | None = None
+    position_lower: FloatArray | None = None
+    position_upper: FloatArray | None = None
+    velocity_limit: FloatArray | None = None
 
     def __post_init__(self) -> None:
         for name in ("torque_limit", "max_torque_rate"):
@@ -76,14 +92,60 @@ class Limits:
                     value=arr.tolist(),
                 )
             object.__setattr__(self, name, frozen(arr))
+        if self.max_torque_rate is not None and self.torque_limit is None:
+            raise ConfigError(
+                "max_torque_rate bounds the rate of a limited torque, but torque_limit is "
+                "None; give a torque_limit, or drop max_torque_rate",
+                name="max_torque_rate",
+                value=self.max_torque_rate.tolist(),
+            )
+        lower, upper, velocity = check_joint_bounds(
+            None,
+            lower=self.position_lower,
+            upper=self.position_upper,
+            velocity=self.velocity_limit,
+        )
+        object.__setattr__(self, "position_lower", lower)
+        object.__setattr__(self, "position_upper", upper)
+        object.__setattr__(self, "velocity_limit", velocity)
+        if self.torque_limit is None and lower is None and velocity is None:
+            raise ConfigError(
+                "Limits holds no limit; give a torque_limit, position limits or a velocity_limit",
+                name="torque_limit",
+                value=None,
+            )
+
+    @property
+    def limits_torque(self) -> bool:
+        """Whether the torque (and the command) is bounded."""
+        return self.torque_limit is not None
+
+    @property
+    def limits_position(self) -> bool:
+        """Whether the joint positions are bounded."""
+        return self.position_lower is not None
+
+    @property
+    def limits_velocity(self) -> bool:
+        """Whether the joint velocities are bounded."""
+        return self.velocity_limit is not None
 
     def per_joint(self, nv: int) -> tuple[FloatArray, FloatArray | None]:
-        """(limit, rate) broadcast to (nv,) each."""
+        """(limit, rate) broadcast to (nv,) each (an infinite limit where none is set)."""
+        if self.torque_limit is None:
+            return np.full(nv, np.inf), None
         limit = np.broadcast_to(self.torque_limit, (nv,)).copy()
         rate = None
         if self.max_torque_rate is not None:
             rate = np.broadcast_to(self.max_torque_rate, (nv,)).copy()
         return limit, rate
+
+    def motion(self, nv: int) -> tuple[FloatArray | None, FloatArray | None, FloatArray | None]:
+        """(lower, upper, velocity limit) broadcast to (nv,) each, None where unset."""
+        out = []
+        for value in (self.position_lower, self.position_upper, self.velocity_limit):
+            out.append(None if value is None else np.broadcast_to(value, (nv,)).copy())
+        return out[0], out[1], out[2]
 
 
 @dataclass(frozen=True)
@@ -97,6 +159,10 @@ class UpdateStatus:
         iterations: the solver's iterations (0 for Riccati).
         active: (nv,) constraints active at the solution per joint (applied torque,
             its rate, command and its rate together).
+        active_position: (nv,) position constraints active per joint, or None (no
+            position limits).
+        active_velocity: (nv,) velocity constraints active per joint, or None (no
+            velocity limit).
         objective: J of the update (``||e - G du||_Q^2 + ||du||_R^2``).
         seconds: the solver's wall time [s].
         polished: the solution was polished on the solver's active set (exact there).
@@ -113,9 +179,16 @@ class UpdateStatus:
     seconds: float = 0.0
     polished: bool = False
     tracking_feasible: bool | None = None
+    active_position: tuple[int, ...] | None = None
+    active_velocity: tuple[int, ...] | None = None
 
     def describe(self) -> dict[str, Any]:
-        """JSON-able."""
+        """JSON-able (the position and velocity counts only where those limits are set)."""
+        motion = {}
+        if self.active_position is not None:
+            motion["active_position_constraints"] = list(self.active_position)
+        if self.active_velocity is not None:
+            motion["active_velocity_constraints"] = list(self.active_velocity)
         return {
             "solver": self.solver,
             "converged": bool(self.converged),
@@ -125,6 +198,7 @@ class UpdateStatus:
             "seconds": float(self.seconds),
             "polished": bool(self.polished),
             "tracking_feasible": self.tracking_feasible,
+            **motion,
         }
 
 
@@ -203,20 +277,68 @@ def violations(
     command: FloatArray,
     du: FloatArray,
     limits: Limits,
+    motion: FloatArray | None = None,
 ) -> bool:
-    """Whether the update du breaks a limit on the predicted torque or on the command."""
-    limit, rate = limits.per_joint(model.nv)
-    tau = predicted_torque(model, torque, du)
-    u = command + du
-    dt = np.diff(model.t)[:, None]
-    for signal in (tau, u):
-        if np.any(np.abs(signal) > limit * (1 + ON_BOUND)):
+    """Whether the update du breaks a limit on the predicted torque, command or motion.
+
+    Args:
+        model: the lifted model.
+        torque: (n_steps, nv) the last trial's applied torque [N m].
+        command: (n_steps, nv) its command [N m].
+        du: (n_steps, nv) the update [N m].
+        limits: the bounds.
+        motion: (n_steps, 2 nv) the last trial's measured (q, q') [rad, rad/s]; needed
+            with position or velocity limits.
+    """
+    if limits.limits_torque:
+        limit, rate = limits.per_joint(model.nv)
+        tau = predicted_torque(model, torque, du)
+        u = command + du
+        dt = np.diff(model.t)[:, None]
+        for signal in (tau, u):
+            if np.any(np.abs(signal) > limit * (1 + ON_BOUND)):
+                return True
+            if rate is not None and np.any(
+                np.abs(np.diff(signal, axis=0)) > rate * dt * (1 + ON_BOUND)
+            ):
+                return True
+    if not (limits.limits_position or limits.limits_velocity):
+        return False
+    nv = model.nv
+    base = _checked_motion(motion, model.n_steps, nv)
+    # The first sample's change is zero whatever du (x_0 = 0): not the update's to keep.
+    predicted = (base + _states(model, du)[:, : 2 * nv])[1:]
+    lower, upper, velocity = limits.motion(nv)
+    if lower is not None and upper is not None:
+        mid, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
+        if np.any(np.abs(predicted[:, :nv] - mid) > half * (1 + ON_BOUND)):
             return True
-        if rate is not None and np.any(
-            np.abs(np.diff(signal, axis=0)) > rate * dt * (1 + ON_BOUND)
-        ):
-            return True
-    return False
+    return velocity is not None and bool(
+        np.any(np.abs(predicted[:, nv:]) > velocity * (1 + ON_BOUND))
+    )
+
+
+def _checked_motion(motion: ArrayLike | None, n: int, nv: int) -> FloatArray:
+    """The measured (q, q') as an (n, 2 nv) finite array, or an error."""
+    if motion is None:
+        raise ConfigError(
+            "position and velocity limits bound the last trial's motion plus its predicted "
+            "change, but no motion was given; pass motion = (n_steps, 2 nv) (q, q')",
+            name="motion",
+            value=None,
+        )
+    arr = check_finite(as_float_array(motion, "motion"), "motion")
+    if arr.shape != (n, 2 * nv):
+        raise ShapeError(
+            f"motion must have shape ({n}, {2 * nv}) ((q, q') per sample), got {arr.shape}",
+            name="motion",
+            value=arr.shape,
+        )
+    return arr
+
+
+#: The kinds of the QP's inequality rows (:attr:`_Problem.kind_of_row`).
+TORQUE_ROW, POSITION_ROW, VELOCITY_ROW = 0, 1, 2
 
 
 @dataclass(frozen=True)
@@ -235,6 +357,7 @@ class _Problem:
     nz: int
     n: int
     joint_of_row: np.ndarray  # (n_in,) the joint each inequality row limits
+    kind_of_row: np.ndarray  # (n_in,) what it limits: TORQUE_ROW, POSITION_ROW, VELOCITY_ROW
 
 
 def build_problem(
@@ -245,11 +368,14 @@ def build_problem(
     torque: FloatArray,
     command: FloatArray,
     limits: Limits,
+    motion: FloatArray | None = None,
 ) -> _Problem:
     """The constrained norm-optimal step as a sparse QP (see the module's docstring).
 
     Variables per stage k, in order: ``du_k / scale`` (nv) then ``x_k`` (nz); torques are
-    scaled by the joints' limits so every bound is O(1).
+    scaled by the joints' limits so every bound is O(1) (by 1 N m without a torque
+    limit), positions by half their range and velocities by their bound. The arguments
+    are :func:`solve_constrained`'s (``motion`` checked).
     """
     import scipy.sparse as sparse  # here: ``import pd_ilc`` loads no SciPy sparse
 
@@ -257,7 +383,7 @@ def build_problem(
     nz = model.phi.shape[1]
     m = nv + nz
     limit, rate = limits.per_joint(nv)
-    scale = limit
+    scale = limit if limits.limits_torque else np.ones(nv)
     # Objective: R (scaled) on du, Q on the motion part of x; the linear term -Q e.
     hdiag = np.zeros((n, m))
     hdiag[:, :nv] = r_diag * scale**2
@@ -267,6 +393,67 @@ def build_problem(
     h = sparse.diags(hdiag.reshape(-1), format="csc")
     # Dynamics: x_0 = 0; x_{k+1} - Phi_k x_k - Gam0_k du_k - Gam1_k du_{k+1} = 0.
     a = _dynamics(model, scale, n, nv, nz)
+    rows, lower, upper, joints = [], [], [], []
+    if limits.limits_torque:
+        _torque_rows(model, torque, command, limit, rate, scale, rows, lower, upper, joints)
+    kinds = [np.full(r.shape[0], TORQUE_ROW) for r in rows]
+    if limits.limits_position or limits.limits_velocity:
+        base = _checked_motion(motion, n, nv)
+        q_low, q_high, velocity = limits.motion(nv)
+        pick = np.zeros((n, nv, nz))
+        zero_u = np.zeros((n, nv, nv))
+        bounds = []
+        if q_low is not None and q_high is not None:
+            half = 0.5 * (q_high - q_low)
+            bounds.append((0, POSITION_ROW, half, q_low, q_high))
+        if velocity is not None:
+            bounds.append((nv, VELOCITY_ROW, velocity, -velocity, velocity))
+        for offset, kind, unit, low, high in bounds:
+            # s_k = (motion + dx_k) / unit within [low, high] / unit, for k >= 1 (x_0 = 0).
+            pick[:] = 0.0
+            pick[:, :, offset : offset + nv] = np.eye(nv)
+            cur = sparse.diags(np.tile(1.0 / unit, n)) @ _signal_rows(pick, zero_u, scale, m)
+            level = (base[:, offset : offset + nv] / unit).reshape(-1)
+            rows.append(cur[nv:])
+            lower.append((np.tile(low / unit, n) - level)[nv:])
+            upper.append((np.tile(high / unit, n) - level)[nv:])
+            joints.append(np.tile(np.arange(nv), n - 1))
+            kinds.append(np.full(nv * (n - 1), kind))
+    c = sparse.vstack(rows, format="csc")
+    return _Problem(
+        h=h,
+        g=g.reshape(-1),
+        a=a,
+        b=np.zeros(a.shape[0]),
+        c=c,
+        lower=np.concatenate(lower),
+        upper=np.concatenate(upper),
+        scale=scale,
+        nv=nv,
+        nz=nz,
+        n=n,
+        joint_of_row=np.concatenate(joints),
+        kind_of_row=np.concatenate(kinds),
+    )
+
+
+def _torque_rows(
+    model: LiftedModel,
+    torque: FloatArray,
+    command: FloatArray,
+    limit: FloatArray,
+    rate: FloatArray | None,
+    scale: FloatArray,
+    rows: list[Any],
+    lower: list[FloatArray],
+    upper: list[FloatArray],
+    joints: list[np.ndarray],
+) -> None:
+    """Append the rows on the applied torque and on the command (and their rates)."""
+    import scipy.sparse as sparse  # here: ``import pd_ilc`` loads no SciPy sparse
+
+    n, nv = model.n_steps, model.nv
+    m = nv + model.phi.shape[1]
     # Inequalities on the applied torque and on the command, each s = S w + s0 [N m],
     # in units of the joint's limit: the box |s_k| <= 1, the rate |s_k+1 - s_k| <= r dt.
     tx, tu = torque_response(model)
@@ -277,7 +464,6 @@ def build_problem(
         sparse.eye(nv),
         format="csr",
     )
-    rows, lower, upper, joints = [], [], [], []
     for sx, su, s0 in ((tx, tu, torque), (np.zeros_like(tx), eye, command)):
         cur = sparse.diags(per_row) @ _signal_rows(sx, su, scale, m)
         level = (s0 / limit).reshape(-1)
@@ -299,21 +485,6 @@ def build_problem(
         upper[0][:nv] = np.minimum(upper[0][:nv], upper[box][:nv])
         rows[box], lower[box], upper[box] = rows[box][nv:], lower[box][nv:], upper[box][nv:]
         joints[box] = joints[box][nv:]
-    c = sparse.vstack(rows, format="csc")
-    return _Problem(
-        h=h,
-        g=g.reshape(-1),
-        a=a,
-        b=np.zeros(a.shape[0]),
-        c=c,
-        lower=np.concatenate(lower),
-        upper=np.concatenate(upper),
-        scale=scale,
-        nv=nv,
-        nz=nz,
-        n=n,
-        joint_of_row=np.concatenate(joints),
-    )
 
 
 def _signal_rows(sx: FloatArray, su: FloatArray, scale: FloatArray, m: int) -> sparse.csr_matrix:
@@ -374,6 +545,7 @@ def solve_constrained(
     command: ArrayLike,
     limits: Limits,
     warm: ActiveSet | None = None,
+    motion: ArrayLike | None = None,
 ) -> tuple[FloatArray, UpdateStatus, ActiveSet]:
     """The norm-optimal step within the limits, by Clarabel on the stage-wise QP.
 
@@ -388,6 +560,9 @@ def solve_constrained(
         command: (n_steps, nv) the feedforward u_j the step is added to [N m].
         limits: the bounds to keep.
         warm: the active set of the last update (tried first), or None.
+        motion: (n_steps, 2 nv) the measured (q, q') of the trial the model is taken
+            along [rad, rad/s] (the base of the predicted motion), with position or
+            velocity limits.
 
     Returns:
         du (n_steps, nv) [N m], its status, and its active set (the next warm start).
@@ -416,7 +591,10 @@ def solve_constrained(
     e, tau, u = arrays
     qd = np.asarray(q_diag, dtype=np.float64)
     rd = np.asarray(r_diag, dtype=np.float64)
-    problem = build_problem(model, e, qd, rd, tau, u, limits)
+    base = None
+    if limits.limits_position or limits.limits_velocity:
+        base = _checked_motion(motion, n, nv)
+    problem = build_problem(model, e, qd, rd, tau, u, limits, base)
     res = solve_qp(
         problem.h,
         problem.g,
@@ -429,12 +607,22 @@ def solve_constrained(
         warm=warm,
     )
     if res.infeasible:
+        if not (limits.limits_position or limits.limits_velocity):
+            raise ConfigError(
+                f"no update keeps the applied torque and the command within the limits on "
+                f"the lifted model (Clarabel: {res.status}); raise the torque limit or the "
+                "rate bound, or lower the gains (the feedback alone needs more than the limit)",
+                name="torque_limit",
+                value=None if limits.torque_limit is None else limits.torque_limit.tolist(),
+            )
         raise ConfigError(
-            f"no update keeps the applied torque and the command within the limits on the "
-            f"lifted model (Clarabel: {res.status}); raise the torque limit or the rate "
-            "bound, or lower the gains (the feedback alone needs more than the limit)",
-            name="torque_limit",
-            value=limits.torque_limit.tolist(),
+            f"no update keeps the predicted motion (and the torque) within the limits on "
+            f"the lifted model (Clarabel: {res.status}): the last trial's motion leaves a "
+            "position or velocity limit where the update cannot move it back (near the "
+            "start, or beyond the torque limit); widen the position or velocity limits, "
+            "or raise the torque limit",
+            name="position_limits" if limits.limits_position else "velocity_limits",
+            value=None,
         )
     w = res.x.reshape(n, nv + problem.nz)
     du = w[:, :nv] * problem.scale
@@ -445,20 +633,28 @@ def solve_constrained(
         values = problem.c @ res.x
         slack = np.minimum(problem.upper - values, values - problem.lower)
         active_rows = slack < ACTIVE_SLACK
-    active = np.bincount(problem.joint_of_row[active_rows], minlength=nv)
+    counts = {}
+    for kind in (TORQUE_ROW, POSITION_ROW, VELOCITY_ROW):
+        rows = problem.joint_of_row[active_rows & (problem.kind_of_row == kind)]
+        counts[kind] = tuple(int(a) for a in np.bincount(rows, minlength=nv))
     info = UpdateStatus(
         solver="active-set" if res.iterations == 0 else "clarabel",
         converged=res.solved,
         iterations=res.iterations,
-        active=tuple(int(a) for a in active),
+        active=counts[TORQUE_ROW],
         objective=objective(model, e, qd, rd, du),
         seconds=res.seconds,
         polished=res.polished,
+        active_position=counts[POSITION_ROW] if limits.limits_position else None,
+        active_velocity=counts[VELOCITY_ROW] if limits.limits_velocity else None,
     )
     return du, info, res.active
 
 
 __all__ = [
+    "POSITION_ROW",
+    "TORQUE_ROW",
+    "VELOCITY_ROW",
     "Limits",
     "UpdateStatus",
     "build_problem",

@@ -14,6 +14,7 @@ joints) and velocity limits of 0 (Pinocchio's value for "none given").
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -184,3 +185,209 @@ def effort_torque_limit(robot: RobotModel, *, scale: float = 1.0) -> FloatArray:
             value=bad,
         )
     return frozen(np.array(limit))
+
+
+def check_joint_bounds(
+    names: Sequence[str] | None,
+    *,
+    lower: ArrayLike | None = None,
+    upper: ArrayLike | None = None,
+    velocity: ArrayLike | None = None,
+) -> tuple[FloatArray | None, FloatArray | None, FloatArray | None]:
+    """Position and velocity bounds checked joint by joint (a constrained update's limits).
+
+    Args:
+        names: the joints' names (for the messages), or None (``"joint 0"``, ...).
+        lower: scalar or (nv,) lower position bounds [rad or m], or None.
+        upper: scalar or (nv,) upper position bounds [rad or m], or None (with ``lower``).
+        velocity: scalar or (nv,) speed bounds [rad/s or m/s], or None.
+
+    Returns:
+        (lower, upper, velocity) as read-only 1-d arrays (None where not given).
+
+    Raises:
+        ConfigError: a bound is not finite, a lower bound is not below its upper one, or a
+            speed bound is not positive (the message names the joint, the value and the
+            fix); ``.name`` is the offending argument.
+    """
+    out: list[FloatArray | None] = []
+    for value, what in ((lower, "position_lower"), (upper, "position_upper")):
+        out.append(None if value is None else _bound_array(value, what))
+    if (out[0] is None) != (out[1] is None):
+        raise ConfigError(
+            "lower and upper position limits are given together (one is None); give both, "
+            "or neither",
+            name="position_lower" if out[0] is None else "position_upper",
+            value=None,
+        )
+    if out[0] is not None and out[1] is not None:
+        try:
+            lo, hi = np.broadcast_arrays(out[0], out[1])
+        except ValueError as exc:
+            raise ConfigError(
+                f"the lower position limits {out[0].tolist()} and the upper ones "
+                f"{out[1].tolist()} have different lengths; give one of each per joint",
+                name="position_limits",
+                value=[out[0].tolist(), out[1].tolist()],
+            ) from exc
+        joint = _joint_names(names, lo.size)
+        for i, (a, b) in enumerate(zip(lo.tolist(), hi.tolist(), strict=True)):
+            if not (np.isfinite(a) and np.isfinite(b)):
+                raise ConfigError(
+                    f"joint {joint[i]!r} has a non-finite position limit [{a}, {b}] [rad or "
+                    "m]; give finite limits for every joint (a continuous joint: a range "
+                    "wider than its motion)",
+                    name="position_limits",
+                    value=[a, b],
+                )
+            if not a < b:
+                raise ConfigError(
+                    f"joint {joint[i]!r} has position limits reversed or empty: lower {a} >= "
+                    f"upper {b} [rad or m]; give the lower limit first, below the upper",
+                    name="position_limits",
+                    value=[a, b],
+                )
+        out = [frozen(lo.copy()), frozen(hi.copy())]
+    v = None
+    if velocity is not None:
+        v = _bound_array(velocity, "velocity_limit")
+        joint = _joint_names(names, v.size)
+        for i, x in enumerate(v.tolist()):
+            if not (np.isfinite(x) and x > 0):
+                raise ConfigError(
+                    f"joint {joint[i]!r} has velocity limit {x} [rad/s or m/s]; give a "
+                    "positive, finite speed bound for every joint",
+                    name="velocity_limits",
+                    value=x,
+                )
+        v = frozen(v)
+    return out[0], out[1], v
+
+
+def _bound_array(value: ArrayLike, name: str) -> FloatArray:
+    try:
+        arr = np.atleast_1d(np.array(value, dtype=np.float64))
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"{name} must be numbers, one per joint, got {value!r}", name=name, value=value
+        ) from exc
+    if arr.ndim != 1:
+        raise ConfigError(
+            f"{name} must be a scalar or one value per joint, got shape {arr.shape}",
+            name=name,
+            value=arr.tolist(),
+        )
+    return arr
+
+
+def _joint_names(names: Sequence[str] | None, n: int) -> tuple[str, ...]:
+    if names is not None and len(names) == n:
+        return tuple(names)
+    return tuple(f"joint {i}" for i in range(n))
+
+
+def urdf_position_limits(robot: RobotModel) -> tuple[FloatArray, FloatArray]:
+    """The URDF's position limits as a constrained update's bounds.
+
+    Returns:
+        (lower (nv,), upper (nv,)) read-only [rad or m].
+
+    Raises:
+        ConfigError: a joint has no finite position limits in its URDF (a continuous
+            joint); give the limits per joint then.
+    """
+    lower, upper = robot.position_limits
+    bad = [
+        name
+        for name, a, b in zip(robot.joint_names, lower, upper, strict=True)
+        if not (np.isfinite(a) and np.isfinite(b) and a < b)
+    ]
+    if bad:
+        raise ConfigError(
+            f"joints {bad} of {robot.name} have no finite position limits in the URDF (got "
+            f"lower {lower.tolist()}, upper {upper.tolist()}); give position_limits = "
+            f"{{ lower = [...], upper = [...] }} with {robot.nv} values each instead",
+            name="position_limits",
+            value=bad,
+        )
+    return frozen(lower.copy()), frozen(upper.copy())
+
+
+def urdf_velocity_limit(robot: RobotModel) -> FloatArray:
+    """The URDF's velocity limits as a constrained update's speed bounds.
+
+    Returns:
+        (nv,) read-only [rad/s or m/s].
+
+    Raises:
+        ConfigError: a joint has no positive velocity limit in its URDF (0 is
+            Pinocchio's "none given"); give the bounds per joint then.
+    """
+    limit = robot.velocity_limit
+    bad = [
+        name
+        for name, x in zip(robot.joint_names, limit, strict=True)
+        if not (np.isfinite(x) and x > 0)
+    ]
+    if bad:
+        raise ConfigError(
+            f"joints {bad} of {robot.name} have no positive velocity limit in the URDF (got "
+            f"{limit.tolist()}); give velocity_limits as {robot.nv} values [rad/s] instead",
+            name="velocity_limits",
+            value=bad,
+        )
+    return frozen(limit.copy())
+
+
+def check_motion_in_bounds(
+    names: Sequence[str],
+    t: ArrayLike,
+    q: ArrayLike,
+    dq: ArrayLike,
+    *,
+    lower: FloatArray | None,
+    upper: FloatArray | None,
+    velocity: FloatArray | None,
+    what: str,
+    fix: str,
+) -> None:
+    """Raise unless the motion (q, dq) stays within the bounds at every sample.
+
+    Args:
+        names: the joints' names.
+        t: (n_steps,) the times [s].
+        q: (n_steps, nv) the positions [rad or m].
+        dq: (n_steps, nv) the velocities [rad/s or m/s].
+        lower: (nv,) lower position bounds, or None (with ``upper``).
+        upper: (nv,) upper position bounds, or None.
+        velocity: (nv,) speed bounds, or None.
+        what: what the motion is, for the message (``"the desired trajectory"``).
+        fix: how to fix it, for the message.
+
+    Raises:
+        ConfigError: the first joint whose motion leaves a bound, named with the time and
+            the value where it goes furthest, and the bound.
+    """
+    times = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    qs = np.atleast_2d(np.asarray(q, dtype=np.float64))
+    dqs = np.atleast_2d(np.asarray(dq, dtype=np.float64))
+    for j, name in enumerate(names):
+        checks = []
+        if lower is not None and upper is not None:
+            checks.append((lower[j] - qs[:, j], qs[:, j], "position", "lower", lower[j], "rad"))
+            checks.append((qs[:, j] - upper[j], qs[:, j], "position", "upper", upper[j], "rad"))
+        if velocity is not None:
+            checks.append(
+                (np.abs(dqs[:, j]) - velocity[j], dqs[:, j], "velocity", "", velocity[j], "rad/s")
+            )
+        for excess, value, kind, side, bound, unit in checks:
+            if np.any(excess > 0):
+                k = int(np.argmax(excess))
+                bound_name = f"{side} {kind} limit" if side else f"{kind} limit +-"
+                raise ConfigError(
+                    f"{what} leaves the {kind} limits at joint {name!r}: {kind} "
+                    f"{float(value[k]):.6g} {unit} at t = {float(times[k]):.6g} s, beyond its "
+                    f"{bound_name} {float(bound):.6g} {unit}; {fix}",
+                    name=f"{kind}_limits",
+                    value=float(value[k]),
+                )

@@ -64,6 +64,84 @@ def test_the_constrained_update_equals_the_dense_qp(name):
     assert objective(model, e, q, r, du) <= value * (1 + 1e-10)  # no worse than the dense
 
 
+def _motion_case(name):
+    """A lifted model, an error, and position and velocity limits the free update crosses.
+
+    The last trial's motion rests at a point per joint (the QP is affine in it); the
+    bounds are 0.6 of the free update's excursion, so both bind on every joint."""
+    robot, traj, kp, kd = _case(name)
+    nv = robot.nv
+    model = lift_desired(robot, traj, T, kp=kp, kd=kd)
+    e = np.random.default_rng(3).standard_normal((N, 2 * nv)) * 1e-2
+    q = np.concatenate([np.ones(nv), 1e-2 * np.ones(nv)])
+    r = np.full(nv, 1e-6)
+    free = norm_optimal_step(model, e, q, r)
+    change = free_motion(model, free)
+    centre = np.linspace(-0.5, 0.5, nv)
+    motion = np.hstack([np.tile(centre, (N, 1)), np.zeros((N, nv))])
+    lower = centre + 0.6 * change[:, :nv].min(axis=0)
+    upper = centre + 0.6 * change[:, :nv].max(axis=0)
+    velocity = 0.6 * np.abs(change[:, nv:]).max(axis=0)
+    return model, e, q, r, free, motion, (lower, upper), velocity
+
+
+def free_motion(model, du):
+    """(n, 2 nv) the motion change the model predicts under du (dense G, independent)."""
+    return (model.dense() @ du.reshape(-1)).reshape(model.n_steps, 2 * model.nv)
+
+
+@pytest.mark.parametrize(
+    ("name", "torque_box"),
+    [
+        ("paper", False),
+        ("paper", True),
+        # cvxpy's dense QP of the UR5 takes about 1 min.
+        pytest.param("ur5", False, marks=pytest.mark.slow),
+    ],
+)
+def test_the_update_within_position_and_velocity_limits_equals_the_dense_qp(name, torque_box):
+    model, e, q, r, free, motion, position, velocity = _motion_case(name)
+    nv = model.nv
+    torque = np.tile(np.sin(np.linspace(0.0, 3.0, N))[:, None], (1, nv)) * 0.2
+    command = torque.copy()
+    limit = None
+    if torque_box:  # and a torque limit that binds too
+        limit = 0.6 * np.abs(predicted_torque(model, torque, free)).max(axis=0)
+    limits = Limits(limit, None, *position, velocity)
+    assert violations(model, torque, command, free, limits, motion)
+    du, status, _ = solve_constrained(
+        model, e, q, r, torque=torque, command=command, limits=limits, motion=motion
+    )
+    ref, value = dense_constrained_step(
+        model,
+        e,
+        q,
+        r,
+        torque,
+        command,
+        limit,
+        None,
+        motion=motion,
+        position=position,
+        velocity=velocity,
+    )
+    assert status.converged and status.polished
+    assert status.active_position is not None and sum(status.active_position) > 0
+    assert status.active_velocity is not None
+    if torque_box:  # the torque limit holds the update back: fewer motion bounds bind
+        assert min(status.active) > 0
+    else:
+        assert min(status.active_position) > 0 and sum(status.active_velocity) > 0
+        assert status.active == (0,) * nv
+    assert not violations(model, torque, command, du, limits, motion)
+    predicted = motion + free_motion(model, du)
+    assert np.all(predicted[1:, :nv] <= position[1] + 1e-12)
+    assert np.all(predicted[1:, :nv] >= position[0] - 1e-12)
+    assert np.all(np.abs(predicted[1:, nv:]) <= velocity + 1e-12)
+    np.testing.assert_allclose(du, ref, rtol=0.0, atol=1e-6)  # [N m]
+    assert status.objective == pytest.approx(value, rel=1e-8)
+
+
 def test_no_update_within_the_limits_is_a_clear_error():
     robot, traj, kp, kd = _case("paper")
     model = lift_desired(robot, traj, T, kp=kp, kd=kd)
