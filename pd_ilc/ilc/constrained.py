@@ -393,7 +393,10 @@ def build_problem(
     h = sparse.diags(hdiag.reshape(-1), format="csc")
     # Dynamics: x_0 = 0; x_{k+1} - Phi_k x_k - Gam0_k du_k - Gam1_k du_{k+1} = 0.
     a = _dynamics(model, scale, n, nv, nz)
-    rows, lower, upper, joints = [], [], [], []
+    rows: list[Any] = []
+    lower: list[FloatArray] = []
+    upper: list[FloatArray] = []
+    joints: list[np.ndarray] = []
     if limits.limits_torque:
         _torque_rows(model, torque, command, limit, rate, scale, rows, lower, upper, joints)
     kinds = [np.full(r.shape[0], TORQUE_ROW) for r in rows]
