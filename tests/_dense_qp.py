@@ -26,7 +26,7 @@ def dense_constrained_step(
     gq, gv = g[rows.ravel()], g[(rows + nv).ravel()]  # (n nv, n nv) each
     kp = np.kron(np.eye(n), model.kp)
     kd = np.kron(np.eye(n), model.kd)
-    # Every bound as lo <= M du + s0 <= hi.
+    # Every bound as lo <= M du + s0 <= hi, symmetric ones (|M du + s0| <= hi) by cp.abs.
     blocks = []
     if limit is not None:
         to_tau = np.eye(n * nv) - kp @ gq - kd @ gv  # d tau = (I - Kp Gq - Kd Gv) du
@@ -38,43 +38,56 @@ def dense_constrained_step(
                 diff = np.kron(np.diff(np.eye(n), axis=0), np.eye(nv))
                 blocks.append((diff @ m, diff @ s0, -step, step))
     later = slice(nv, None)  # samples 1 .. n-1
-    if position is not None:
-        low, high = (np.tile(b, n - 1) for b in position)
-        blocks.append((gq[later], motion[:, :nv].ravel()[later], low, high))
     if velocity is not None:
         bound = np.tile(velocity, n - 1)
         blocks.append((gv[later], motion[:, nv:].ravel()[later], -bound, bound))
-    mat = np.vstack([b[0] for b in blocks])
-    lo = np.concatenate([b[2] - b[1] for b in blocks])
-    hi = np.concatenate([b[3] - b[1] for b in blocks])
+    sided = []
+    if position is not None:
+        low, high = (np.tile(b, n - 1) for b in position)
+        sided.append((gq[later], motion[:, :nv].ravel()[later], low, high))
     w = np.tile(q, n)
     rr = np.tile(r, n)
     x = cp.Variable(n * nv)
     cost = cp.sum_squares(cp.multiply(np.sqrt(w), e.ravel() - g @ x)) + cp.sum_squares(
         cp.multiply(np.sqrt(rr), x)
     )
-    upper, lower = mat @ x <= hi, mat @ x >= lo
-    problem = cp.Problem(cp.Minimize(cost), [upper, lower])
+    cons = [cp.abs(s0 + m @ x) <= hi for m, s0, _, hi in blocks]
+    for m, s0, lo, hi in sided:
+        cons += [s0 + m @ x <= hi, s0 + m @ x >= lo]
+    problem = cp.Problem(cp.Minimize(cost), cons)
     problem.solve(solver=cp.CLARABEL, tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-13)
     assert problem.status == "optimal"
     du = x.value
+    # The rows with a non-zero multiplier, each on the bound its value is nearest.
+    mats, levels, duals = [], [], []
+    for (m, s0, _, hi), con in zip(blocks, cons, strict=False):
+        mats.append(m)
+        levels.append(np.where(s0 + m @ du >= 0, hi, -hi) - s0)
+        duals.append(np.asarray(con.dual_value))
+    for k, (m, s0, lo, hi) in enumerate(sided):
+        upper, lower = cons[len(blocks) + 2 * k], cons[len(blocks) + 2 * k + 1]
+        mats += [m, m]
+        levels += [hi - s0, lo - s0]
+        duals += [np.asarray(upper.dual_value), np.asarray(lower.dual_value)]
+    mat, level, dual = (np.concatenate(v) for v in (mats, levels, duals))
+    lo_all = np.concatenate([-b[3] - b[1] for b in blocks] + [b[2] - b[1] for b in sided])
+    hi_all = np.concatenate([b[3] - b[1] for b in blocks] + [b[3] - b[1] for b in sided])
+    big_m = np.concatenate([b[0] for b in blocks] + [b[0] for b in sided])
 
     def value(v):
         res = e.ravel() - g @ v
         return float(np.sum(w * res**2) + np.sum(rr * v**2))
 
     # Polish: min J on the rows with a non-zero multiplier held on their bound.
-    zu, zl = np.asarray(upper.dual_value), np.asarray(lower.dual_value)
-    big = 1e-9 * max(float(zu.max(initial=0.0)), float(zl.max(initial=0.0)), 1e-300)
-    on_hi, on_lo = np.flatnonzero(zu > big), np.flatnonzero(zl > big)
-    held = np.concatenate([mat[on_hi], mat[on_lo]])
-    side = np.concatenate([hi[on_hi], lo[on_lo]])
+    on = np.flatnonzero(dual > 1e-9 * max(float(dual.max(initial=0.0)), 1e-300))
+    held, side = mat[on], level[on]
     hess = 2.0 * (g.T @ (w[:, None] * g) + np.diag(rr))
     kkt = np.block([[hess, held.T], [held, np.zeros((held.shape[0], held.shape[0]))]])
     rhs = np.concatenate([2.0 * g.T @ (w * e.ravel()), side])
     polished = np.linalg.lstsq(kkt, rhs, rcond=None)[0][: n * nv]
-    slack = 1e-9 * max(1.0, float(np.abs(hi).max()))
-    within = np.all(mat @ polished <= hi + slack) and np.all(mat @ polished >= lo - slack)
+    slack = 1e-9 * max(1.0, float(np.abs(hi_all).max()))
+    values = big_m @ polished
+    within = np.all(values <= hi_all + slack) and np.all(values >= lo_all - slack)
     if within and value(polished) <= value(du) * (1 + 1e-12):
         du = polished
     return du.reshape(n, nv), value(du)

@@ -145,6 +145,21 @@ CASE_KEYS: dict[str, Key] = {
         "N m/s",
         default_text="none",
     ),
+    "position_limits": Key(
+        (str, dict),
+        'bounds on the predicted joint positions of the next trial: "urdf" or '
+        "{ lower = [...], upper = [...] } (one or one per joint), kept as hard constraints "
+        f"({_takers('position_limits')})",
+        "rad",
+        default_text="none",
+    ),
+    "velocity_limits": Key(
+        (str, int, float, list),
+        'the bound on the predicted joint speeds: "urdf", one or one per joint, kept as '
+        f"hard constraints ({_takers('velocity_limits')})",
+        "rad/s",
+        default_text="none",
+    ),
     "identify": Key(
         (dict,),
         "learn on the arm identified from the trials: the parameters to fit, "
@@ -401,6 +416,8 @@ def _model_options(
         "model_iterations",
         "constraints",
         "max_torque_rate",
+        "position_limits",
+        "velocity_limits",
         "identify",
         "refit",
     ):
@@ -415,12 +432,39 @@ def _model_options(
         options = {key: entry[key] for key in allowed if key in entry}
         if "identify" in entry:
             options["identify"] = _identify_set(reader, entry["identify"])
+        if isinstance(entry.get("position_limits"), dict):
+            options["position_limits"] = _position_pair(reader, entry["position_limits"])
         if torque_limit is not None:
             options["torque_limit"] = torque_limit
         if controller is not None and controller.sampled:
             options["controller"] = controller
         fields["options"] = options
     return fields
+
+
+#: The keys of a case's ``position_limits = { ... }``.
+POSITION_LIMIT_KEYS: dict[str, Key] = {
+    "lower": Key(
+        (int, float, list), "the lower bounds, one or one per joint", "rad", default_text="none"
+    ),
+    "upper": Key(
+        (int, float, list), "the upper bounds, one or one per joint", "rad", default_text="none"
+    ),
+}
+
+
+def _position_pair(reader: TomlReader, raw: dict[str, Any]) -> tuple[Any, Any]:
+    """A case's ``position_limits = { lower = ..., upper = ... }`` as the pair."""
+    where = ("case", "position_limits")
+    reader.check(raw, POSITION_LIMIT_KEYS, where)
+    for key in ("lower", "upper"):
+        if key not in raw:
+            raise reader.error(
+                where,
+                key,
+                "position_limits needs both lower and upper (one or one per joint) [rad]",
+            )
+    return raw["lower"], raw["upper"]
 
 
 def _identify_set(reader: TomlReader, raw: Any) -> IdentificationSet:

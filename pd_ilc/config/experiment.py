@@ -57,6 +57,9 @@ lists them all). The layout (every table but ``[robot]`` is optional)::
     constraints = "hard"                # norm-optimal with [run] torque_limit: "hard" (the
                                         # constrained optimum, the default) or "clip"
     max_torque_rate = 1000.0            # norm-optimal, hard: rate bound [N m/s]; default none
+    position_limits = "urdf"            # norm-optimal: bounds on the predicted q, "urdf" or
+                                        # { lower = [...], upper = [...] } [rad]; default none
+    velocity_limits = "urdf"            # norm-optimal: |q'| bound, "urdf" or per joint [rad/s]
 
     [disturbance]
     paper = { amplitude = 1.0 }         # the paper's Ta (2-link)
@@ -495,6 +498,16 @@ def load_experiment(path: str | Path) -> Experiment:
         torque_limit=torque_limit,
         controller=controller,
     )
+    for case in cases:
+        # Motion limits that qd or the start leaves: refused before anything runs.
+        check_motion = getattr(case.law, "check_motion", None)
+        if callable(check_motion):
+            try:
+                check_motion(t, initial_state)
+            except ConfigError as exc:
+                raise reader.error(
+                    ("case",), exc.name or "position_limits", str(exc), exc.value
+                ) from exc
     disturbance = build_disturbance(reader, dict(doc.get("disturbance", {})), robot, seed)
     if disturbance is not None:
         try:

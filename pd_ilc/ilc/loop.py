@@ -156,6 +156,10 @@ def learn(
             )
         run.law.check(n_trials, nv)
         own = shared.with_conditions(run.settings)
+        # Laws with limits on the motion refuse a qd or a start outside them (optional).
+        check_motion = getattr(run.law, "check_motion", None)
+        if callable(check_motion):
+            check_motion(t, own.initial_state)
         members.append(
             _Member(
                 name=run.name or run.law.name,

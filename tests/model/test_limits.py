@@ -46,3 +46,19 @@ def test_a_urdf_without_effort_limits_needs_an_explicit_torque_limit():
     robot = pd_ilc.load_robot("double_pendulum_continuous")
     with pytest.raises(ConfigError, match=r"joints \['joint1', 'joint2'\] .* no positive effort"):
         effort_torque_limit(robot)
+
+
+def test_urdf_motion_limits_name_the_joints_that_have_none(tmp_path):
+    from _arms import chain_urdf
+
+    from pd_ilc.model.limits import check_joint_bounds, urdf_position_limits, urdf_velocity_limit
+
+    robot = pd_ilc.load_robot("ur5")
+    lower, upper = urdf_position_limits(robot)
+    assert upper[2] == pytest.approx(np.pi) and not lower.flags.writeable
+    assert urdf_velocity_limit(robot)[0] == pytest.approx(3.15)
+    chain = pd_ilc.load_robot(chain_urdf(tmp_path / "c.urdf", 2, joint_type="continuous"))
+    with pytest.raises(ConfigError, match=r"joints \['j0'\] of .* have no finite position"):
+        urdf_position_limits(chain)
+    with pytest.raises(ConfigError, match=r"lower and upper position limits are given together"):
+        check_joint_bounds(None, lower=[0.0])

@@ -17,6 +17,9 @@ optimum of the same problem on the lifted model, with the applied torque (as the
 predicts it), the command and, with ``max_torque_rate``, their rates within the bounds
 (:mod:`pd_ilc.ilc.constrained`). ``constraints="clip"`` clips the unconstrained update
 per sample and joint instead (not the constrained optimum; it can break a rate bound).
+``position_limits`` and ``velocity_limits`` (the URDF's, or given per joint) bound the
+predicted motion of the next trial the same way (hard constraints, with or without a
+torque limit).
 """
 
 from __future__ import annotations
@@ -31,6 +34,12 @@ from numpy.typing import ArrayLike
 from ..._validation import FloatArray, check_one_of
 from ...errors import ConfigError, ShapeError
 from ...model.controller import JointController
+from ...model.limits import (
+    check_joint_bounds,
+    check_motion_in_bounds,
+    urdf_position_limits,
+    urdf_velocity_limit,
+)
 from ...model.robot import RobotModel
 from ...model.trajectory import sample
 from ...sim import TrialResult
@@ -271,6 +280,12 @@ class NormOptimalLaw(ModelBasedLaw):
             unconstrained update clipped per sample).
         max_torque_rate: bound on the rate of the applied torque and of the command,
             scalar or (nv,) [N m/s], with ``constraints="hard"``; default none.
+        position_limits: bounds on the predicted joint positions of the next trial (the
+            last trial's measured q plus the model's change): ``"urdf"`` (the robot's) or
+            a pair (lower, upper), each scalar or (nv,) [rad or m]; default none. Kept as
+            hard constraints (the QP runs only when the unconstrained update crosses one).
+        velocity_limits: bound on the predicted joint speeds ``|q'|``: ``"urdf"`` or
+            scalar or (nv,) [rad/s or m/s]; default none.
     """
 
     kind: ClassVar[str] = "norm-optimal"
@@ -278,6 +293,8 @@ class NormOptimalLaw(ModelBasedLaw):
     r: ArrayLike = 1e-12
     constraints: str | None = None
     max_torque_rate: ArrayLike | None = None
+    position_limits: str | tuple[ArrayLike, ArrayLike] | None = None
+    velocity_limits: str | ArrayLike | None = None
     name: str = kind
     _state: dict[str, Any] = field(default_factory=dict, init=False, repr=False)
 
@@ -286,15 +303,24 @@ class NormOptimalLaw(ModelBasedLaw):
         check_weight(self.r, "r", positive=True)
         if self.constraints is not None:
             check_one_of(self.constraints, CONSTRAINTS, "constraints")
-        if self.constraints == "hard" and self.torque_limit is None:
+        motion = self.position_limits is not None or self.velocity_limits is not None
+        if self.constraints == "hard" and self.torque_limit is None and not motion:
             raise ConfigError(
                 'constraints = "hard" keeps a torque limit, but the law has none; give '
                 'torque_limit (in an experiment, [run] torque_limit) or drop "constraints"',
                 name="constraints",
                 value=self.constraints,
             )
+        if motion and self.constraints == "clip":
+            raise ConfigError(
+                "position_limits and velocity_limits are kept as hard constraints, not by a "
+                'clip; give constraints = "hard" (or drop it), or drop the motion limits',
+                name="constraints",
+                value=self.constraints,
+            )
+        self.motion_limits()  # checked here, against the robot's joints
         if self.max_torque_rate is not None:
-            if self.mode != "hard":
+            if self.mode != "hard" or self.torque_limit is None:
                 raise ConfigError(
                     'max_torque_rate is kept only with constraints = "hard" (and a torque '
                     "limit); give a torque_limit, or drop max_torque_rate",
@@ -305,15 +331,119 @@ class NormOptimalLaw(ModelBasedLaw):
 
     @property
     def mode(self) -> str | None:
-        """``"hard"``, ``"clip"``, or None (no torque limit)."""
-        if self.torque_limit is None:
+        """``"hard"``, ``"clip"``, or None (no limit at all)."""
+        motion = self.position_limits is not None or self.velocity_limits is not None
+        if self.torque_limit is None and not motion:
             return None
         return "hard" if self.constraints is None else self.constraints
+
+    def motion_limits(self) -> tuple[FloatArray | None, FloatArray | None, FloatArray | None]:
+        """(lower, upper, velocity) bounds of the predicted motion, (nv,) each or None.
+
+        Raises:
+            ConfigError: a bound is not finite, reversed or not positive, has the wrong
+                length, or the URDF gives none for a joint (the message names it).
+        """
+        robot = self.robot
+        nv = robot.nv
+        lower = upper = velocity = None
+        raw = self.position_limits
+        if isinstance(raw, str):
+            if raw != "urdf":
+                raise ConfigError(
+                    f'position_limits must be "urdf" or a pair (lower, upper), got {raw!r}',
+                    name="position_limits",
+                    value=raw,
+                )
+            lower, upper = urdf_position_limits(robot)
+        elif raw is not None:
+            if not isinstance(raw, (tuple, list)) or len(raw) != 2:
+                raise ConfigError(
+                    "position_limits must be a pair (lower, upper) of one bound per joint "
+                    f'[rad or m] (or "urdf"), got {raw!r:.80}',
+                    name="position_limits",
+                    value=raw,
+                )
+            lower, upper = (self._per_joint(b, nv, "position_limits") for b in raw)
+        speed = self.velocity_limits
+        if isinstance(speed, str):
+            if speed != "urdf":
+                raise ConfigError(
+                    f'velocity_limits must be "urdf" or bounds per joint, got {speed!r}',
+                    name="velocity_limits",
+                    value=speed,
+                )
+            velocity = urdf_velocity_limit(robot)
+        elif speed is not None:
+            velocity = self._per_joint(speed, nv, "velocity_limits")
+        return check_joint_bounds(robot.joint_names, lower=lower, upper=upper, velocity=velocity)
+
+    @staticmethod
+    def _per_joint(value: ArrayLike, nv: int, name: str) -> FloatArray:
+        try:
+            arr = np.atleast_1d(np.array(value, dtype=np.float64))
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(
+                f"{name} must be numbers, one per joint, got {value!r:.80}",
+                name=name,
+                value=value,
+            ) from exc
+        if arr.size == 1:
+            return np.full(nv, float(arr[0]))
+        if arr.shape != (nv,):
+            raise ConfigError(
+                f"{name} needs one value per joint ({nv}), got {arr.tolist()}",
+                name=name,
+                value=arr.tolist(),
+            )
+        return arr
+
+    def check_motion(self, t: ArrayLike, initial_state: tuple[Any, Any] | None = None) -> None:
+        """Refuse motion limits that no update can keep: qd or the arm's start leaves them.
+
+        Args:
+            t: (n_steps,) the trial's grid [s].
+            initial_state: the arm's (q0, dq0) [rad, rad/s], or None (it starts on qd).
+
+        Raises:
+            ConfigError: the desired trajectory leaves a position or velocity limit (the
+                message names the joint, the time and the value), or the start does.
+        """
+        lower, upper, velocity = self.motion_limits()
+        if lower is None and velocity is None:
+            return
+        grid = np.asarray(t, dtype=np.float64)
+        names = self.robot.joint_names
+        ref = sample(self.trajectory, grid, nv=self.robot.nv)
+        bounds = {"lower": lower, "upper": upper, "velocity": velocity}
+        check_motion_in_bounds(
+            names,
+            ref.t,
+            ref.q,
+            ref.dq,
+            **bounds,
+            what="the desired trajectory",
+            fix="no update can track it within the limits: widen the limits, or move the "
+            "motion inside them",
+        )
+        if initial_state is not None:
+            q0, dq0 = (np.asarray(x, dtype=np.float64) for x in initial_state)
+            check_motion_in_bounds(
+                names,
+                grid[:1],
+                q0[None, :],
+                dq0[None, :],
+                **bounds,
+                what="the arm's start (initial_state)",
+                fix="no update moves the start: give an initial_state within the limits, or "
+                "widen them",
+            )
 
     def _check_step(self, nv: int) -> None:
         diagonal_weight(self.r, nv, "r", positive=True)
         if self.max_torque_rate is not None:
             diagonal_weight(self.max_torque_rate, nv, "max_torque_rate", positive=True)
+        self.motion_limits()
 
     def step(self, model: LiftedModel, error: FloatArray, nv: int) -> FloatArray:
         """(G^T Q G + R)^-1 G^T Q e by the Riccati recursion."""
@@ -358,16 +488,35 @@ class NormOptimalLaw(ModelBasedLaw):
             return super()._feasible(trial, along, error, command, change, nv)
         model: LiftedModel = self._state["model"]
         limit = self._limit(nv)
-        assert limit is not None  # mode "hard" has a limit
         rate = None
         if self.max_torque_rate is not None:
             rate = diagonal_weight(self.max_torque_rate, nv, "max_torque_rate", positive=True)
-        limits = Limits(limit, rate)
+        lower, upper, velocity = self.motion_limits()
+        limits = Limits(limit, rate, lower, upper, velocity)
         torque = np.asarray(along.torque, dtype=np.float64)
+        motion = None
+        if lower is not None or velocity is not None:
+            # As measured (what the error the law learns from is taken from).
+            q, dq = np.asarray(along.q), np.asarray(along.dq)
+            if along.q_noise is not None:
+                q = q + along.q_noise
+            if along.dq_noise is not None:
+                dq = dq + along.dq_noise
+            motion = np.hstack([q, dq])
         feasible = self._tracking_feasible(model.t, limits, nv)
-        if not violations(model, torque, command, change, limits):
-            free = UpdateStatus("riccati", True, 0, (0,) * nv, float("nan"))
-            self._record(trial, dataclasses.replace(free, tracking_feasible=feasible))
+        if not violations(model, torque, command, change, limits, motion):
+            none = (0,) * nv
+            free = UpdateStatus(
+                "riccati",
+                True,
+                0,
+                none,
+                float("nan"),
+                tracking_feasible=feasible,
+                active_position=None if lower is None else none,
+                active_velocity=None if velocity is None else none,
+            )
+            self._record(trial, free)
             return command + change
         du, status, active = solve_constrained(
             model,
@@ -378,9 +527,12 @@ class NormOptimalLaw(ModelBasedLaw):
             command=command,
             limits=limits,
             warm=self._state.get("active"),
+            motion=motion,
         )
         self._state["active"] = active
         self._record(trial, dataclasses.replace(status, tracking_feasible=feasible))
+        if limit is None:
+            return command + du
         # The solution meets the bounds to rounding (1e-12); the clip removes that.
         return np.clip(command + du, -limit, limit)
 
@@ -416,4 +568,9 @@ class NormOptimalLaw(ModelBasedLaw):
             described["constraints"] = self.mode
         if self.max_torque_rate is not None:
             described["max_torque_rate"] = listed(self.max_torque_rate)
+        lower, upper, velocity = self.motion_limits()
+        if lower is not None and upper is not None:
+            described["position_limits"] = [lower.tolist(), upper.tolist()]
+        if velocity is not None:
+            described["velocity_limits"] = velocity.tolist()
         return described

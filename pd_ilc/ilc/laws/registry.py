@@ -184,6 +184,8 @@ _TABLE = (
             "controller",
             "constraints",
             "max_torque_rate",
+            "position_limits",
+            "velocity_limits",
             "identify",
             "refit",
         ),

@@ -314,3 +314,142 @@ def test_bad_constraint_settings_name_the_fix() -> None:
         NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, torque_limit=[1, 1], constraints="soft")
     with pytest.raises(ConfigError, match=r"max_torque_rate must be positive for every joint"):
         NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, torque_limit=[1, 1], max_torque_rate=-1.0)
+
+
+def _motion_limits_run(n_trials=2, **limits):
+    """The paper arm for 1 s at r = 1e-6: trial 0 overshoots qd (1.0206 against 1.0 rad on
+    joint1), and the free update predicts trial 1 at 1.0044 rad and 3.44 rad/s."""
+    law = NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, r=1e-6, **limits)
+    hist = run_ilc(ROBOT, TRAJ, law, n_trials=n_trials, duration=1.0, dt=1e-3)
+    return law, hist
+
+
+def test_position_and_velocity_limits_bind_on_the_prediction_and_the_next_trial() -> None:
+    from pd_ilc.ilc.constrained import _states
+
+    upper, speed = 1.002, 3.2  # [rad], [rad/s]: above qd's 1.0 and 3.0, below the update's
+    law, hist = _motion_limits_run(
+        position_limits=([-1.5, -1.5], [upper, 1.5]), velocity_limits=[speed, 10.0]
+    )
+    _, free = _motion_limits_run()
+    assert free.trials[1].result.q[:, 0].max() > upper + 2e-3  # 1.00445 rad unconstrained
+    assert np.abs(free.trials[1].result.dq[:, 0]).max() > speed + 0.2  # 3.443 rad/s
+    status = law.update_status(1)
+    assert status is not None and status.solver == "clarabel" and status.polished
+    assert status.active_position[0] > 0 and status.active_velocity[0] > 0
+    assert status.active_position[1] == status.active_velocity[1] == 0
+    described = hist.trials[1].update
+    assert described["active_position_constraints"] == list(status.active_position)
+    # The prediction (trial 0's motion + the model's change) keeps the bounds ...
+    model = law._state["model"]  # along trial 0: the last update of a 2-trial run
+    before, after = hist.trials[0], hist.trials[1]
+    x = _states(model, np.asarray(after.feedforward) - np.asarray(before.feedforward))
+    predicted_q = before.result.q + x[:, :2]
+    predicted_dq = before.result.dq + x[:, 2:]
+    assert predicted_q[:, 0].max() <= upper * (1 + 1e-9)
+    assert np.abs(predicted_dq[:, 0]).max() <= speed * (1 + 1e-9)
+    # ... and the simulated trial 1 within the linearisation's error (1.4e-4 rad on this
+    # update, free): measured 1.0020086 rad (8.6e-6 past) and 3.19987 rad/s.
+    assert after.result.q[:, 0].max() <= upper + 2e-5
+    assert np.abs(after.result.dq[:, 0]).max() <= speed + 1e-3
+    assert np.abs(after.result.q - predicted_q).max() < 2e-4
+
+
+def test_motion_limits_that_never_bind_give_the_riccati_update_bit_for_bit() -> None:
+    law, hist = _motion_limits_run(n_trials=3, position_limits="urdf", velocity_limits="urdf")
+    _, free = _motion_limits_run(n_trials=3)
+    assert np.array_equal(hist.feedforward, free.feedforward)
+    for j in (1, 2):
+        status = law.update_status(j)
+        assert status.solver == "riccati" and status.active_position == (0, 0)
+        assert status.active_velocity == (0, 0)
+    assert law.describe()["position_limits"] == [[-6.2832, -6.2832], [6.2832, 6.2832]]
+    assert law.describe()["velocity_limits"] == [20.0, 20.0]
+
+
+@pytest.mark.parametrize(
+    ("limits", "match"),
+    [
+        (
+            {"position_limits": ([np.nan, -1.0], [1.0, 1.0])},
+            r"joint 'joint1' has a non-finite position limit \[nan, 1.0\]",
+        ),
+        (
+            {"position_limits": ([-1.0, 1.0], [1.0, 0.5])},
+            r"joint 'joint2' has position limits reversed or empty: lower 1.0 >= upper 0.5",
+        ),
+        (
+            {"velocity_limits": [3.0, 0.0]},
+            r"joint 'joint2' has velocity limit 0.0 \[rad/s or m/s\]; give a positive",
+        ),
+        (
+            {"velocity_limits": [3.0, 2.0, 1.0]},
+            r"velocity_limits needs one value per joint \(2\), got \[3.0, 2.0, 1.0\]",
+        ),
+        ({"position_limits": "URDF"}, r'position_limits must be "urdf" or a pair'),
+        (
+            {"position_limits": "urdf", "constraints": "clip", "torque_limit": [9.0, 9.0]},
+            r"position_limits and velocity_limits are kept as hard constraints, not by a clip",
+        ),
+    ],
+)
+def test_bad_motion_limits_name_the_joint_the_value_and_the_fix(limits, match) -> None:
+    with pytest.raises(ConfigError, match=match):
+        NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, **limits)
+
+
+def test_motion_limits_that_qd_or_the_start_leaves_are_refused_before_a_trial() -> None:
+    law = NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, position_limits=([-1.5, -1.5], [0.5, 1.5]))
+    seen = []
+    with pytest.raises(
+        ConfigError,
+        match=r"the desired trajectory leaves the position limits at joint 'joint1': position "
+        r"0.999999 rad at t = 0.524 s, beyond its upper position limit 0.5 rad; no update can",
+    ):
+        run_ilc(ROBOT, TRAJ, law, n_trials=2, duration=1.0, progress=seen.append)
+    assert seen == [] and law.update_status(1) is None  # nothing ran
+    slow = NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, velocity_limits=2.5)
+    with pytest.raises(ConfigError, match=r"velocity 3 rad/s at t = 0 s, beyond its velocity"):
+        run_ilc(ROBOT, TRAJ, slow, n_trials=2, duration=1.0)
+    wide = NormOptimalLaw(ROBOT, TRAJ, 210.0, 210.0, position_limits=([-1.5, -1.5], [1.5, 1.5]))
+    with pytest.raises(
+        ConfigError,
+        match=r"the arm's start \(initial_state\) leaves the position limits at joint 'joint2':"
+        r" position 1.6 rad at t = 0 s, beyond its upper position limit 1.5 rad",
+    ):
+        run_ilc(
+            ROBOT, TRAJ, wide, n_trials=2, duration=1.0, initial_state=([0.0, 1.6], [3.0, 0.0])
+        )
+
+
+def test_experiment_files_take_motion_limits_and_refuse_bad_ones(tmp_path) -> None:
+    from pd_ilc.config.experiment import load_experiment
+
+    head = (
+        '[robot]\nsource = "paper"\n[trajectory]\ntype = "paper"\n[run]\ntrials = 2\n'
+        'duration = 1.0\n[[case]]\nlaw = "norm-optimal"\nkp0 = 210.0\nkd0 = 210.0\n'
+    )
+    path = tmp_path / "limits.toml"
+    path.write_text(
+        head
+        + 'position_limits = { lower = -1.5, upper = [1.002, 1.5] }\nvelocity_limits = "urdf"\n',
+        encoding="utf-8",
+    )
+    law = load_experiment(path).cases[0].law
+    assert law.describe()["position_limits"] == [[-1.5, -1.5], [1.002, 1.5]]
+    assert law.describe()["velocity_limits"] == [20.0, 20.0]
+    path.write_text(head + "position_limits = { lower = -1.5, upper = 0.5 }\n", encoding="utf-8")
+    with pytest.raises(
+        ConfigError,
+        match=r"line 12: .case.position_limits.: the desired trajectory leaves the position "
+        r"limits at joint 'joint1'",
+    ):
+        load_experiment(path)
+    path.write_text(head + "position_limits = { lower = -1.5 }\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"position_limits needs both lower and upper"):
+        load_experiment(path)
+    path.write_text(head + "velocity_limits = -1.0\n", encoding="utf-8")
+    with pytest.raises(
+        ConfigError, match=r"'case.velocity_limits': joint 'joint1' has velocity limit -1.0"
+    ):
+        load_experiment(path)
