@@ -494,4 +494,4 @@ def _scalar_if_isotropic(matrix: np.ndarray) -> Any:
     return matrix
 
 
-__all__ = ["CASE_KEYS", "Case", "build_cases"]
+__all__ = ["CASE_KEYS", "POSITION_LIMIT_KEYS", "Case", "build_cases"]

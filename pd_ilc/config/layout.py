@@ -26,7 +26,7 @@ from ._tables import (
     TRAJECTORY_TYPES,
     URDF_EDIT_KEYS,
 )
-from .cases import CASE_KEYS, IDENTIFY_KEYS
+from .cases import CASE_KEYS, IDENTIFY_KEYS, POSITION_LIMIT_KEYS
 from .keys import FileTable
 from .sweep import reader
 from .sweep.description import PARAMETERS
@@ -60,6 +60,11 @@ EXPERIMENT_TABLES: tuple[FileTable, ...] = (
         "[[case]] identify = { ... }",
         "what a model-based law identifies from the trials to learn on",
         IDENTIFY_KEYS,
+    ),
+    FileTable(
+        "[[case]] position_limits = { ... }",
+        "the bounds a norm-optimal law keeps on the predicted joint positions",
+        POSITION_LIMIT_KEYS,
     ),
     FileTable(
         "[disturbance]", "the disturbance torque Ta(t), the sum of those given", DISTURBANCE_KEYS

@@ -192,3 +192,44 @@ def test_the_applied_torque_of_a_sampled_loop_is_its_held_state(delay):
     change = np.asarray(after.torque) - np.asarray(before.torque)
     predicted = predicted_torque(model, np.asarray(before.torque), du) - before.torque
     assert np.abs(predicted - change).max() < 1e-6 * np.abs(change).max()
+
+
+def test_a_motion_the_update_cannot_bring_back_is_a_clear_error():
+    robot, traj, kp, kd = _case("paper")
+    model = lift_desired(robot, traj, T, kp=kp, kd=kd)
+    q, r = np.array([1.0, 1.0, 1e-2, 1e-2]), np.array([1e-6, 1e-6])
+    motion = np.zeros((N, 4))
+    motion[1:, 0] = 0.2  # 0.1 rad past the bound from t = 1 ms on: 1 N m cannot move it back
+    limits = Limits([1.0, 1.0], position_lower=[-0.1, -0.1], position_upper=[0.1, 0.1])
+    zeros = np.zeros((N, 2))
+    assert violations(model, zeros, zeros, zeros, limits, motion)
+    with pytest.raises(ConfigError, match="no update keeps the predicted motion"):
+        solve_constrained(
+            model,
+            np.zeros((N, 4)),
+            q,
+            r,
+            torque=zeros,
+            command=zeros,
+            limits=limits,
+            motion=motion,
+        )
+    with pytest.raises(ConfigError, match=r"no motion was given; pass motion"):
+        violations(model, zeros, zeros, zeros, limits)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({}, r"Limits holds no limit; give a torque_limit, position limits or a velocity"),
+        ({"max_torque_rate": [1.0]}, r"max_torque_rate bounds the rate of a limited torque"),
+        ({"velocity_limit": [1.0, -2.0]}, r"joint 'joint 1' has velocity limit -2.0"),
+        (
+            {"position_lower": [0.0, 1.0], "position_upper": [1.0, 1.0]},
+            r"joint 'joint 1' has position limits reversed or empty: lower 1.0 >= upper 1.0",
+        ),
+    ],
+)
+def test_bad_motion_limits_are_refused(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        Limits(**kwargs)
