@@ -31,6 +31,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..._arguments import check_argument
 from ..._validation import FloatArray, check_one_of
 from ...errors import ConfigError, ShapeError
 from ...model.controller import JointController
@@ -318,7 +319,9 @@ class NormOptimalLaw(ModelBasedLaw):
                 name="constraints",
                 value=self.constraints,
             )
-        self.motion_limits()  # checked here, against the robot's joints
+        if motion:  # checked here, against the robot's joints
+            check_argument(self.robot, "robot")
+            self.motion_limits()
         if self.max_torque_rate is not None:
             if self.mode != "hard" or self.torque_limit is None:
                 raise ConfigError(
