@@ -146,6 +146,17 @@ def _radius_samplewise(model: LiftedModel, matrix: FloatArray) -> float:
     return float(np.abs(np.linalg.eigvals(blocks)).max())
 
 
+def _embedding(rows: np.ndarray, n: int, nv: int) -> Callable[[np.ndarray], FloatArray]:
+    """The map from a vector (rows.size nv,) to the (n, nv) signal it is on ``rows``, else 0."""
+
+    def embed(x: np.ndarray) -> FloatArray:
+        full = np.zeros((n, nv))
+        full[rows] = np.asarray(x).reshape(rows.size, nv)
+        return full
+
+    return embed
+
+
 def _operator(model: LiftedModel, learn: _Learning) -> tuple[LinearOperator, LinearOperator]:
     # scipy.sparse costs a quarter second to import: only when a certificate is asked for
     from scipy.sparse.linalg import LinearOperator
@@ -161,10 +172,7 @@ def _operator(model: LiftedModel, learn: _Learning) -> tuple[LinearOperator, Lin
     retain = learn.retain or (lambda v: v)
     retain_adjoint = learn.retain_adjoint or (lambda v: v)
 
-    def embed(x: np.ndarray) -> FloatArray:
-        full = np.zeros((n, nv))
-        full[rows] = np.asarray(x).reshape(rows.size, nv)
-        return full
+    embed = _embedding(rows, n, nv)
 
     def forward(x: np.ndarray) -> FloatArray:
         v = embed(x)
@@ -205,10 +213,7 @@ def combination_norm(
     rows = active_samples(model, learn)
     size = rows.size * nv
 
-    def embed(x: np.ndarray) -> FloatArray:
-        full = np.zeros((n, nv))
-        full[rows] = np.asarray(x).reshape(rows.size, nv)
-        return full
+    embed = _embedding(rows, n, nv)
 
     def forward(x: np.ndarray) -> FloatArray:
         v = embed(x)

@@ -292,3 +292,12 @@ def print_written(out: Any, what: str, figures: Sequence[Any]) -> None:
     print(f"\nwrote {out / 'summary.json'}, {what} (.npz + .json), {len(figures)} figures:")
     for path in figures:
         print(f"  {path}")
+
+
+def print_controller(controller: Any) -> None:
+    """Say which loop the certificate is of, where the arm's controller is sampled."""
+    if controller is not None and controller.sampled:
+        print(
+            f"on the lifted model of the sampled joint loop: {controller.frequency:g} Hz, "
+            f"zero-order hold, delay {controller.delay} tick(s)"
+        )

@@ -8,7 +8,7 @@ from typing import Any
 
 from .._version import __version__
 from . import certify_robust
-from ._format import output_file, positive_float, write_report
+from ._format import output_file, positive_float, print_controller, write_report
 
 
 def add(sub: Any) -> None:
@@ -42,15 +42,6 @@ def add(sub: Any) -> None:
     )
     certify_robust.add_options(p)
     p.set_defaults(func=run)
-
-
-def print_controller(controller: Any) -> None:
-    """Say which loop the certificate is of, where the arm's controller is sampled."""
-    if controller is not None and controller.sampled:
-        print(
-            f"on the lifted model of the sampled joint loop: {controller.frequency:g} Hz, "
-            f"zero-order hold, delay {controller.delay} tick(s)"
-        )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -243,8 +243,7 @@ def run(args: argparse.Namespace) -> int:
     from ..analysis.robust import certify_robust
     from ..config.paper import resolve_experiment
     from ..errors import ConfigError
-    from ._format import write_report
-    from .certify import print_controller
+    from ._format import print_controller, write_report
 
     identified = identification(args)
     box = parameter_set(args, identified)
