@@ -65,7 +65,7 @@ def add_options(p: argparse.ArgumentParser) -> None:
         "certify every plant of a box: the law keeps the experiment's robot as its model, "
         "the plant ranges over the box (several ranges: their product); the worst norm and "
         "radius on a grid refined at the worst point (grid only: nothing bounds the norm "
-        "between grid points)",
+        "between grid points, unless --curvature)",
     )
     group.add_argument(
         "--payload",
@@ -114,6 +114,13 @@ def add_options(p: argparse.ArgumentParser) -> None:
         help="an identified parameter the box ranges over, by name or pattern (e.g. "
         "'payload.m', '*.viscous'; repeatable; default every one with a nonzero std; the "
         "others stay at their estimates)",
+    )
+    group.add_argument(
+        "--curvature",
+        action="store_true",
+        help="also bound the norm between grid points, from the curvature of the map "
+        "estimated by second differences (an estimate, not a proof; the grid search with "
+        "at least 3 values per parameter; about doubles the cost)",
     )
     group.add_argument(
         "--search",
@@ -286,6 +293,7 @@ def run(args: argparse.Namespace) -> int:
                 iterations=args.iterations,
                 controller=exp.settings.controller,
                 search=search,
+                curvature=args.curvature,
             )
         except ConfigError as exc:
             if exc.name != "law":
@@ -333,6 +341,15 @@ def _print(name: str, cert: Any, model: str) -> None:
         f"worst norm {cert.norm:.6f} at {at}; worst radius {cert.spectral_radius:.6f}; "
         f"verdict: {cert.verdict} ({cert.bound}, resolution at the worst point: {step})"
     )
+    if cert.between is not None:
+        kappa = ", ".join(
+            f"{n} {k:.3g} [1/{u}^2]"
+            for n, k, u in zip(names, cert.between.curvature, cert.parameters.units, strict=True)
+        )
+        print(
+            f"between the grid points (curvature estimate): norm <= {cert.between.norm:.6f}; "
+            f"curvature {kappa}"
+        )
     for warning in cert.warnings:
         print(f"warning: {warning}")
 

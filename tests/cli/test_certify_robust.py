@@ -179,3 +179,17 @@ def test_a_file_that_is_no_identification_is_one_line(experiment, tmp_path, caps
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not a pd-ilc identification" in err
+
+
+def test_curvature_bounds_the_norm_between_the_grid_points(experiment, tmp_path, capsys) -> None:
+    out = tmp_path / "r.json"
+    argv = ["certify", str(experiment), "--payload", "tool:0:2", "--case", "fixed"]
+    assert main([*argv, "--grid", "3", "--refine", "0", "--curvature", "--json", str(out)]) == 0
+    said = capsys.readouterr().out
+    fixed = json.loads(out.read_text(encoding="utf-8"))["fixed"]
+    assert fixed["bound"] == "curvature estimate"
+    assert fixed["bound_norm"] >= fixed["norm"]
+    assert f"norm <= {fixed['bound_norm']:.6f}" in said and "[1/kg^2]" in said
+    # the axis search has no second differences to estimate a curvature from
+    assert main([*argv, "--search", "axes", "--curvature"]) == 2
+    assert "needs the grid search" in capsys.readouterr().err
