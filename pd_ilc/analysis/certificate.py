@@ -41,8 +41,10 @@ feedforward samples that move the arm. A law that replays the recorded torque th
 replays ``S (u_j + K_j e_j)``, with S the shift of the torque recorded where it acts,
 ``delay`` ticks after its reading (:mod:`._learning`): ``A_j = S (I - K_j G_j)``, under a
 Q filter ``Q S (I - K_j G_j)``. G being strictly causal under a hold, the unfiltered map
-is block triangular with radius 1 (no delay) or 0 (nilpotent, with a delay): the radius
-says little there, the norm and the band where the gain exceeds 1 say what the trials do.
+is block triangular with the blocks of S on its diagonal: radius 1, whatever the delay (a
+tick's replayed sample is updated from a reading its own torque has not reached). The
+lifted map then does not converge asymptotically; the norm and the band where the gain
+exceeds 1 say what the next trials do.
 """
 
 from __future__ import annotations
@@ -571,17 +573,17 @@ def certify(
             peak_gain=spectrum.peak[1],
         )
         pairs.append(pair)
-        if pair.transient_growth and learn.radius == 0.0:
-            warnings.append(
-                f"trial {j} -> {j + 1}: the map is nilpotent (the replayed torque arrives a "
-                f"tick late: radius 0, reached only after as many trials as the trial has "
-                f"ticks) with norm {norm:.4g} >= 1: its norm and its gain on sinusoids say "
-                "how the trials that run behave"
-            )
-        elif pair.transient_growth:
+        if pair.transient_growth:
             warnings.append(
                 f"trial {j} -> {j + 1}: spectral radius {radius:.4g} < 1 but norm {norm:.4g} "
                 ">= 1: it converges asymptotically, with transient growth possible"
+            )
+        elif radius >= 1.0 and learn.radius == 1.0:
+            warnings.append(
+                f"trial {j} -> {j + 1}: spectral radius 1, the hold's (each tick's replayed "
+                "sample is updated from a reading its own torque has not reached): no "
+                "asymptotic convergence of the lifted model; its norm and its gain on "
+                "sinusoids say what the next trials do"
             )
         elif radius >= 1.0:
             warnings.append(

@@ -185,6 +185,7 @@ def test_sampled_loop_certificate_finds_the_band_where_the_replay_grows() -> Non
     switched = certificates[replay.name]
     # each tick replays where it was read: S (I - K G) has S on its diagonal (radius 1)
     assert [p.spectral_radius for p in switched.pairs] == [1.0, 1.0]
+    assert sum("spectral radius 1, the hold's" in w for w in switched.warnings) == 2
     low, high = switched.pairs[1].growth_band
     assert 5.0 < low < 50.0 < 200.0 < high <= 500.0
     assert switched.pairs[1].peak_gain > 2.0
