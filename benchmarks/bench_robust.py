@@ -16,7 +16,9 @@ On the UR5 example (``examples/ur5.toml``: default gains, URDF torque limit, 6 t
    bound, the curvature along the payload, and what the bound costs on top.
 4. Growth with the grid (the fixed law, no refinement: 3, 5, 9, 17 points) and with the
    number of parameters (grid 3: the payload, then a mass scale of ``wrist_3_link``, then
-   one of ``forearm_link``: 3, 9, 27 points).
+   one of ``forearm_link``: 3, 9, 27 points), and the same boxes searched along their
+   axes (``search="axes"``: 2 n + 2 points, at most; a vertex already evaluated is not
+   evaluated again).
 
 Prints the tables; ``--out`` writes them as JSON.
 """
@@ -148,6 +150,15 @@ def main(argv: list[str] | None = None) -> int:
             f"{count} parameters ({len(cert.points)} points): {seconds:.2f} s = "
             f"{by_parameters[str(count)]['trials_worth']:.0f} trials"
         )
+    by_axes = {}
+    for count in range(1, min(args.parameters, 1 + len(EXTRA)) + 1):
+        many = ParameterSet((PAYLOAD, *EXTRA[: count - 1]))
+        seconds, cert = _timed(experiment, fixed, many, args.duration, search="axes", refine=0)
+        by_axes[str(count)] = _row(seconds, cert, trial_s)
+        print(
+            f"{count} parameters, axis search ({len(cert.points)} points): {seconds:.2f} s = "
+            f"{by_axes[str(count)]['trials_worth']:.0f} trials"
+        )
     report = {
         "robot": "ur5",
         "duration_s": args.duration,
@@ -160,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
         "openblas_num_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
         "payload_range": one_d,
         "bound_between_grid_points": bounds,
-        "growth": {"grid": by_grid, "parameters": by_parameters},
+        "growth": {"grid": by_grid, "parameters": by_parameters, "axes": by_axes},
     }
     write_report(args.out, report)
     return 0

@@ -566,8 +566,13 @@ def robust_tables(report: dict[str, Any]) -> list[Table]:
             )
         )
     growth = []
-    for key, label in (("grid", "grid of {} (1 parameter)"), ("parameters", "{} parameter(s)")):
-        for n, r in report["growth"][key].items():
+    labels = (
+        ("grid", "grid of {} (1 parameter)"),
+        ("parameters", "{} parameter(s)"),
+        ("axes", "{} parameter(s), axis search"),
+    )
+    for key, label in labels:
+        for n, r in report["growth"].get(key, {}).items():
             growth.append(
                 [
                     label.format(n),
@@ -579,7 +584,8 @@ def robust_tables(report: dict[str, Any]) -> list[Table]:
             )
     tables.append(
         Table(
-            "growth, the fixed law, no refinement (parameters: grid of 3 each)",
+            "growth, the fixed law, no refinement (parameters: grid of 3 each, or the axis "
+            "search)",
             ["box", "points", "time [s]", "trials' worth", "per point"],
             growth,
         )
