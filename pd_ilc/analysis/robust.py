@@ -375,8 +375,8 @@ def certify_robust(
     if curvature and search != "grid":
         raise ConfigError(
             "the curvature bound between points needs the grid search (second differences "
-            f"along every parameter), not search={search!r}; give search='grid' or drop "
-            "curvature",
+            f"along every parameter), not search={search!r}; give search='grid' (--search "
+            "grid) or drop curvature (--curvature)",
             name="curvature",
             value=search,
         )
