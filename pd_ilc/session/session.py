@@ -62,7 +62,6 @@ table (:func:`~pd_ilc.config.experiment.read_session_table`)::
 from __future__ import annotations
 
 import json
-import math
 import os
 import weakref
 from pathlib import Path
@@ -75,12 +74,10 @@ from .._arguments import check_paths
 from .._validation import FloatArray
 from ..analysis.sampled_stability import (
     SampledLoop,
-    check_trial_gains,
     sampled_loop,
 )
 from ..config.experiment import Experiment, load_experiment
-from ..errors import ArgumentTypeError, ConfigError, DivergedTrialError, UnstableGainsError
-from ..ilc.feasible import check_rate_reaches, first_violation
+from ..errors import ArgumentTypeError, ConfigError, DivergedTrialError
 from ..ilc.history import History, TrialRecord
 from ..ilc.initial import initial_feedforward
 from ..ilc.laws import TrialGains
@@ -95,12 +92,9 @@ from ..sim import TrialResult, time_grid
 from .alignment import BagOptions, bag_log
 from .changes import CHANGES_FOLDER, SettingsChange, stored_changes
 from .commands import (
-    FEEDFORWARD_BEFORE,
     Command,
-    check_feedforward,
     command_csv,
     command_npz,
-    projection_report,
 )
 from .commands import read_command as read_command_file
 from .diverged import (
@@ -110,6 +104,14 @@ from .diverged import (
     store_diverged,
     stored_diverged,
 )
+from .next_command import (
+    CommandGrid,
+    check_command_rate,
+    command_for,
+    session_gains,
+    trial_report,
+)
+from .next_command import tracking_infeasible as infeasible_tracking
 from .recorded import TrialLog, log_from_arrays, read_log, recorded_trial
 from .settings import SessionSettings, session_settings
 
@@ -662,43 +664,16 @@ class IlcSession:
         return record
 
     def _update(self, command: Command, settings: SessionSettings) -> dict[str, Any] | None:
-        """The trial's report: its command on the limits, what projecting it moved.
-
-        And whether exact tracking fits the limits at all (:meth:`tracking_infeasible`);
-        None for a command written before commands reported it.
-        """
-        if command.projection is None:
-            return None
-        report = dict(command.projection)
-        why = self.tracking_infeasible(settings)
-        return {
-            "command": report,
-            # For History.summary's stall report: the command's samples on a bound.
-            "active_constraints": [
-                a + r for a, r in zip(report["at_limit"], report["at_rate"], strict=True)
-            ],
-            "tracking_feasible": not why,
-            **({"tracking": why} if why else {}),
-        }
+        """The trial's report (:func:`~.next_command.trial_report`)."""
+        return trial_report(command, self.tracking_infeasible(settings))
 
     def tracking_infeasible(self, settings: SessionSettings | None = None) -> str:
         """Why the feedforward of exact tracking breaks the limits, or "" (it meets them).
 
-        ``settings``: default the next command's. On the experiment's robot model, its
-        inverse dynamics along qd: within ``torque_limit``, and its steps within the rate
-        bound, the one from zero before the trial into t = 0 included. Not "": no command
-        can make the error vanish, whatever the law. A plant the model lacks (e.g. a tool)
-        can make exact tracking infeasible where this says "".
+        ``settings``: default the next command's (:func:`~.next_command.tracking_infeasible`).
         """
         s = self.settings if settings is None else settings
-        return first_violation(
-            self._need,
-            self.t,
-            s.torque_limit,
-            s.max_torque_rate,
-            self.experiment.robot.joint_names,
-            before=np.full(self.experiment.robot.nv, FEEDFORWARD_BEFORE),
-        )
+        return infeasible_tracking(self._need, self.t, s, self.experiment.robot.joint_names)
 
     def _max_error(self, settings: SessionSettings) -> FloatArray:
         """The bound on |qd - q| of a log (the default in a folder that stated none)."""
@@ -776,102 +751,28 @@ class IlcSession:
             self._loop = sampled_loop(exp.robot, exp.trajectory, controller, exp.settings.duration)
         return self._loop
 
-    def _check_gains(self, j: int, gains: TrialGains) -> None:
-        """Refuse trial j's gains when the sampled loop fails the stability check."""
-        loop = self._sampled_loop()
-        if loop is None:
-            return
-        try:
-            check_trial_gains(
-                loop,
-                gains.kp,
-                gains.kd,
-                trial=j,
-                beta=gains.beta,
-                joint_names=self.experiment.robot.joint_names,
-            )
-        except UnstableGainsError as exc:
-            cap = math.floor((exc.beta_max or 0.0) * 100) / 100
-            if j == 0 or not cap >= 1.0:
-                fix = (
-                    "lower kp0 and kd0 (or cap the schedule: beta_max) in the experiment's "
-                    "[[case]] and start a new session"
-                )
-            else:
-                fix = (
-                    f"record trial {j - 1}'s log again with a cap from trial {j} on "
-                    f"(record_log(LOG, beta_max={cap:g}), pd-ilc learn {self.folder} --record "
-                    f"LOG --beta-max {cap:g}) or lower gains (gain_scale)"
-                )
-            raise UnstableGainsError(
-                f"{exc}; nothing was written: {fix}",
-                scale=exc.scale,
-                radius=exc.radius,
-                trial=exc.trial,
-                beta=exc.beta,
-                beta_max=exc.beta_max,
-            ) from None
-
     def _command(
         self, j: int, previous: TrialResult | None, settings: SessionSettings | None = None
     ) -> Command:
-        """Trial j's command from the law and trial j-1, checked against the limits."""
-        nv = self.experiment.robot.nv
+        """Trial j's command from the law and trial j-1, checked (:mod:`.next_command`)."""
         s = self.settings_for(j) if settings is None else settings
         names = self.experiment.robot.joint_names
-        check_rate_reaches(
-            self._need,
-            self.t,
-            s.max_torque_rate,
-            names,
-            fix=(
-                "nothing was written; raise the session's max_torque_rate ([session] "
-                "max_torque_rate, or max_torque_rate= of IlcSession.start and record, "
-                "--max-torque-rate of pd-ilc learn)"
-            ),
-        )
+        check_command_rate(self._need, self.t, s, names)
+        nv = self.experiment.robot.nv
         inputs = trial_inputs(self.run.law, j, previous, self.t.size, nv, initial=self._initial)
-        gains = inputs.gains
-        factor = s.scaled(gains.beta)
-        if factor != 1.0:  # the session's cap and scale on the gains the robot runs
-            beta = gains.beta if s.beta_max is None else min(gains.beta, s.beta_max)
-            gains = TrialGains(kp=factor * gains.kp, kd=factor * gains.kd, beta=beta)
-        self._check_gains(j, gains)
-        safe, clipped = check_feedforward(
+        return command_for(
+            j,
             inputs.feedforward,
-            self.t,
-            self.experiment.robot.joint_names,
-            torque_limit=s.torque_limit,
-            max_torque_rate=s.max_torque_rate,
-            clip=s.clip,
-            trial=j,
-        )
-        report = projection_report(
-            inputs.feedforward,
-            safe,
-            self.t,
-            torque_limit=s.torque_limit,
-            max_torque_rate=s.max_torque_rate,
-        )
-        start = self.experiment.settings.initial_state
-        return Command(
-            trial=j,
-            t=self.t,
-            qd=self.qd,
-            dqd=self.dqd,
-            kp=gains.kp,
-            kd=gains.kd,
-            feedforward=safe,
-            q0=self.qd[0] if start is None else start[0],
-            dq0=self.dqd[0] if start is None else start[1],
-            joint_names=self.experiment.robot.joint_names,
-            beta=gains.beta,
-            torque_limit=s.torque_limit,
-            max_torque_rate=s.max_torque_rate,
-            clipped=clipped,
-            controller=self.controller,
-            projection=report,
-        )
+            session_gains(inputs.gains, s),
+            s,
+            grid=CommandGrid(
+                t=self.t, qd=self.qd, dqd=self.dqd, joint_names=tuple(names),
+                initial_state=self.experiment.settings.initial_state,
+                controller=self.controller,
+            ),
+            loop=self._sampled_loop(),
+            folder=self.folder if j > 0 else None,  # trial 0: before the folder
+        )  # fmt: skip
 
     def _write_command(self, command: Command) -> None:
         self._store.write_bytes(command_path(command.trial, "npz"), command_npz(command))
