@@ -29,7 +29,8 @@ from _common import gains_for, median_time, robot_named, smooth_trajectory, writ
 
 import pd_ilc
 from pd_ilc._validation import as_gain_matrix
-from pd_ilc.analysis.certificate import learning_operator, map_norm_and_radius
+from pd_ilc.analysis._learning import learning_operator
+from pd_ilc.analysis.map_norm import map_norm_and_radius
 from pd_ilc.config.experiment import load_experiment
 from pd_ilc.ilc import learn, lifted, make_law
 from pd_ilc.ilc.laws.model_based import stacked_error

@@ -11,7 +11,7 @@ with ``L_j`` built from the law's model as :func:`~.certificate.learning_operato
 it (the PD-type laws' L does not depend on a model at all; norm-optimal and gradient ILC's
 does) and ``G_j(theta)`` the lifted model of the plant at theta (:mod:`pd_ilc.ilc.lifted`,
 through its forward and adjoint sweeps only). Its induced 2-norm and spectral radius come
-from :func:`~.certificate.map_norm_and_radius`, the radius by ARPACK wherever L and G come
+from :func:`~.map_norm.map_norm_and_radius`, the radius by ARPACK wherever L and G come
 from different models (A is then similar to no symmetric matrix), starting from the
 eigenvector found at the nearest point already evaluated. A norm-optimal law's L is
 factored once (its Riccati recursion depends on the law's model only,
@@ -64,7 +64,8 @@ from ..model.parameter_set import ParameterSet
 from ..model.robot import RobotModel
 from ..model.trajectory import Trajectory
 from ..sim.result import time_grid
-from .certificate import ITERATIONS, MapEstimate, learning_operator, map_estimate
+from ._learning import learning_operator
+from .map_norm import ITERATIONS, MapEstimate, map_estimate
 from .robust_bound import CURVATURE, CurvatureBound, curvature_bound
 
 #: What bounds the norm between grid points by default: nothing (see ``curvature``).
@@ -77,7 +78,7 @@ SEARCHES = ("grid", "axes")
 MAX_GRID_POINTS = 10_000
 
 #: Lanczos stops once its top Ritz pair's residual is below this fraction of the value
-#: (the norm is then within it of a singular value; see :func:`~.certificate.map_estimate`).
+#: (the norm is then within it of a singular value; see :func:`~.map_norm.map_estimate`).
 TOLERANCE = 1e-10
 
 
@@ -324,7 +325,7 @@ def certify_robust(
         grid: values per parameter (>= 2, ends included): one number, or one per parameter
             (the grid search only).
         refine: rounds that halve the spacing next to the worst point (>= 0).
-        iterations: Lanczos steps per operator (:func:`~.certificate.map_norm_and_radius`).
+        iterations: Lanczos steps per operator (:func:`~.map_norm.map_norm_and_radius`).
         progress: called with each point once evaluated.
         controller: the arm's joint controller: with ``hold = "zoh"`` every G (the
             plant's and the law's model's) is the sampled loop's lifted model; None: the

@@ -37,7 +37,7 @@ import numpy as np
 
 from .._validation import FloatArray
 from ..ilc.lifted import LiftedModel
-from .certificate import combination_norm
+from .map_norm import combination_norm
 
 #: The label of a bound from the estimated curvature (see the module).
 CURVATURE = "curvature estimate"
@@ -109,7 +109,7 @@ def curvature_bound(
         model_of: the plant's lifted model at values, for a pair.
         learning_of: the pair's L.
         iterations: the most Lanczos steps per second difference.
-        tol: Lanczos' stopping rule (:func:`~.certificate.map_estimate`).
+        tol: Lanczos' stopping rule (:func:`~.map_norm.map_estimate`).
     """
     norms = {p.values: p.norm for p in points}
     # the points every pair was evaluated at: all of them for one pair

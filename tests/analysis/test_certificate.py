@@ -6,12 +6,9 @@ import numpy as np
 import pytest
 
 import pd_ilc
-from pd_ilc.analysis.certificate import (
-    _operator,
-    certify,
-    learning_operator,
-    map_norm_and_radius,
-)
+from pd_ilc.analysis._learning import learning_operator
+from pd_ilc.analysis.certificate import certify
+from pd_ilc.analysis.map_norm import _operator, map_norm_and_radius
 from pd_ilc.errors import ConfigError
 from pd_ilc.ilc import (
     DTypeLaw,
